@@ -1,0 +1,160 @@
+"""Command line of the planner: ``python -m planner solve|check|scenario|bench``.
+
+I/O and argument handling only; the work is in :mod:`planner.solvers`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from planner.plan import PlanError, claim_mismatches, load_plan, read_plan_document, write_plan
+from planner.scenario import SCENARIO_KEYS, ScenarioError, build_scenario
+
+EXIT_BAD_INPUT = 2
+EXIT_FAILED = 1
+
+
+def _scenario_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
+                   help="scenario file (TOML, flat keys); omitted: the embedded defaults")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="override one scenario key, e.g. --set eps=0.005 or --set q_W=350,450 "
+                        "(repeatable; SI units, linear unless the key ends in _dB)")
+    p.add_argument("--energy", choices=("paper", "exact"),
+                   help="propulsion model the plan is optimized under (overrides energy_model)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m planner",
+        description="Plan a UAV relay's trajectory, powers and phase split for covert and secure "
+                    "relaying (the paper's robust AO).")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    solve = sub.add_parser("solve", help="solve a scenario and write a plan file",
+                           description="Solve a scenario with one scheme and write a versioned plan file.")
+    _scenario_args(solve)
+    solve.add_argument("--scheme", choices=("prop", "ben1", "ben2"), default="prop",
+                       help="prop: optimize α, powers and trajectory (multi-start); ben1: α fixed; "
+                            "ben2: straight trajectory fixed (default: prop)")
+    solve.add_argument("--power", choices=("closed-form", "sca"), default="closed-form",
+                       help="power sub-problem: the exact closed form (default) or the paper's SCA P2.2.2")
+    solve.add_argument("--ben1-alpha", type=float, default=0.5, metavar="A",
+                       help="the fixed α of ben1 (default 0.5)")
+    solve.add_argument("--max-iterations", type=int, default=60, metavar="K",
+                       help="AO iteration cap per start (default 60)")
+    solve.add_argument("--optimize-T", action="store_true",
+                       help="also search the flight period T and return the best plan with its φ(T) curve")
+    solve.add_argument("--T-range", type=float, nargs=2, metavar=("LO", "HI"),
+                       help="with --optimize-T: the range of T searched, s (default: about 1.5 x the "
+                            "shortest flight to 200 s)")
+    solve.add_argument("--T-points", type=int, default=8, metavar="K",
+                       help="with --optimize-T: grid points before refinement (default 8)")
+    solve.add_argument("-o", "--output", default="plan.json", metavar="PLAN.json",
+                       help="plan file to write (default plan.json)")
+
+    check = sub.add_parser("check", help="re-check a plan file's constraints and claims",
+                           description="Validate a plan file against its schema and re-check every "
+                                       "constraint and claimed bound from the file alone.")
+    check.add_argument("plan", metavar="PLAN.json")
+
+    show = sub.add_parser("scenario", help="print the resolved scenario as TOML",
+                          description="Print the scenario that a solve would use, resolved, as TOML.")
+    _scenario_args(show)
+
+    bench = sub.add_parser("bench", help="benchmark the default prop solve and its scaling in N",
+                           description="Measure the default prop solve and its cost over N = N1 + N2.")
+    bench.add_argument("--sizes", type=int, nargs="+", default=[100, 200, 400, 800], metavar="N")
+    bench.add_argument("--repeats", type=int, default=3, metavar="K")
+    bench.add_argument("-o", "--output", default=None, metavar="FILE.json",
+                       help="also write the results as JSON")
+    return parser
+
+
+def _resolve_scenario(args):
+    changes = {"energy_model": args.energy} if args.energy else {}
+    return build_scenario(args.scenario, args.overrides, **changes)
+
+
+def _cmd_solve(args) -> int:
+    from planner.solvers.flight_period import optimize_flight_period
+    from planner.solvers.schemes import InfeasibleScenario, solve
+
+    if args.max_iterations < 1:
+        raise ScenarioError("--max-iterations: must be >= 1")
+    scenario = _resolve_scenario(args)
+    kw = {"power_method": args.power, "max_iterations": args.max_iterations,
+          "ben1_alpha": args.ben1_alpha}
+    if not 0 < args.ben1_alpha < 1:
+        raise ScenarioError(f"--ben1-alpha: must lie in (0, 1), got {args.ben1_alpha}")
+    try:
+        if args.optimize_T:
+            plan = optimize_flight_period(scenario, args.scheme, T_range=args.T_range,
+                                          n_grid=args.T_points, **kw)
+        else:
+            plan = solve(scenario, args.scheme, **kw)
+    except InfeasibleScenario as err:
+        raise ScenarioError(str(err)) from None
+    path = write_plan(plan, args.output)
+    ev = plan.evaluation()
+    s = plan.solver
+    print(f"{plan.scheme}: φ = {ev.cse:.4f} bit/s/J  R̄ = {ev.rate_avg / 1e6:.4f} Mbit/s  "
+          f"E = {ev.energy:.1f} J ({plan.scenario.energy_model})  α = {plan.alpha:.4f}  T = {plan.scenario.T:g} s")
+    print(f"  {s['iterations']} AO iterations, {s['wall_time']:.2f} s wall, {s['solver_time']:.2f} s in "
+          f"Clarabel, {s['retries']} retries -> {path}")
+    for note in s.get("notes", [])[:5]:
+        print(f"  note: {note}")
+    return 0
+
+
+def _cmd_check(args) -> int:
+    doc = read_plan_document(args.plan)
+    plan = load_plan(args.plan)
+    problems = plan.violations() + claim_mismatches(doc)
+    if problems:
+        for line in problems:
+            print(f"FAIL {line}")
+        return EXIT_FAILED
+    ev = plan.evaluation()
+    print(f"PASS {args.plan}: {plan.scheme}, φ = {ev.cse:.4f} bit/s/J, all constraints hold "
+          f"and every claim matches the design")
+    return 0
+
+
+def _cmd_scenario(args) -> int:
+    scenario = _resolve_scenario(args)
+    for key in SCENARIO_KEYS:
+        value = getattr(scenario, key)
+        if isinstance(value, tuple):
+            text = "[" + ", ".join(repr(float(v)) for v in value) + "]"
+        elif isinstance(value, str):
+            text = json.dumps(value)
+        else:
+            text = repr(value)
+        print(f"{key} = {text}")
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from planner.bench import run_benchmark
+
+    results = run_benchmark(sizes=args.sizes, repeats=args.repeats, echo=print)
+    if args.output:
+        Path(args.output).write_text(json.dumps(results, indent=1) + "\n")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    handlers = {"solve": _cmd_solve, "check": _cmd_check, "scenario": _cmd_scenario, "bench": _cmd_bench}
+    try:
+        return handlers[args.command](args)
+    except (ScenarioError, PlanError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130

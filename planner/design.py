@@ -1,0 +1,182 @@
+"""A design (α, trajectory, powers), its exact evaluation and its feasibility.
+
+This is where the model functions meet a scenario: every solver and the plan file evaluate a
+design through :func:`evaluate`, and every feasibility claim goes through :func:`violations`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner import model
+from planner.scenario import Scenario
+
+#: Relative slack of the feasibility checks: solver output is accurate to ~1e-9, not to the ulp.
+FEASIBILITY_RTOL = 1e-9
+#: Absolute tolerance on the take-off and landing points, m.
+ENDPOINT_ATOL = 1e-6
+
+
+def _frozen(array, shape=None) -> np.ndarray:
+    out = np.array(array, dtype=float)
+    if shape is not None and out.shape != shape:
+        raise ValueError(f"expected shape {shape}, got {out.shape}")
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class Design:
+    """Decision variables of ``P1``: α, waypoints q[0..N] (m), P_S (N1, W), P_R (N2, W)."""
+
+    alpha: float
+    waypoints: np.ndarray
+    P_S: np.ndarray
+    P_R: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "alpha", float(self.alpha))
+        object.__setattr__(self, "waypoints", _frozen(self.waypoints))
+        object.__setattr__(self, "P_S", _frozen(self.P_S))
+        object.__setattr__(self, "P_R", _frozen(self.P_R))
+
+    def with_(self, **changes) -> "Design":
+        values = {"alpha": self.alpha, "waypoints": self.waypoints, "P_S": self.P_S, "P_R": self.P_R}
+        values.update(changes)
+        return Design(**values)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Per-slot channel gains of a trajectory (MODEL.md §2); phase-1 arrays have N1 entries."""
+
+    SR: np.ndarray  # |h_SR(n)|², n <= N1
+    RW_robust: np.ndarray  # |h_RW^sec(n)|², n <= N1
+    RD: np.ndarray  # |h_RD(n)|², n > N1
+    RE_robust: np.ndarray  # |ĥ_RE(n)|², n > N1
+    SW_robust: float  # |h̄_SW^sec|²
+
+
+def slot_gains(scenario: Scenario, waypoints) -> Gains:
+    """The robust gains the planner uses, at slot positions q[1..N]."""
+    q = np.asarray(waypoints, dtype=float)
+    N1 = scenario.N1
+    q1, q2 = q[1:N1 + 1], q[N1 + 1:]
+    sc = scenario
+    return Gains(
+        SR=model.air_to_ground_gain(q1, sc.q_S, sc.H, sc.beta0),
+        RW_robust=model.robust_relay_warden_gain(q1, sc.q_W, sc.r_W, sc.H, sc.beta0),
+        RD=model.air_to_ground_gain(q2, sc.q_D, sc.H, sc.beta0),
+        RE_robust=model.robust_relay_eavesdropper_gain(q2, sc.q_E, sc.r_E, sc.H, sc.beta0),
+        SW_robust=float(model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)),
+    )
+
+
+def propulsion_constants(scenario: Scenario) -> dict[str, float]:
+    """The rotary-wing constants of a scenario as keyword arguments for :mod:`planner.model.energy`."""
+    return {k: getattr(scenario, k) for k in ("P0", "P1", "U_tip", "v0", "d0", "rho", "s", "A")}
+
+
+def design_energy(scenario: Scenario, waypoints, alpha, energy_model: str) -> float:
+    """E_sum of a trajectory flown with phase split α under ``energy_model``, J."""
+    sc = scenario
+    speeds = model.segment_speeds(waypoints, alpha, sc.T, sc.N1, sc.N2)
+    durations = model.segment_durations(alpha, sc.T, sc.N1, sc.N2)
+    return model.propulsion_energy(speeds, durations, energy_model, **propulsion_constants(sc))
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Exact value of a design under the planner's (robust) model."""
+
+    R1: np.ndarray  # R1^sec(n), bit/s, N1 values
+    R2: np.ndarray  # R2^sec(n), bit/s, N2 values (may be negative)
+    dep_lower: np.ndarray  # robust DEP lower bound per phase-1 slot
+    covert_cap: np.ndarray  # robust covert power cap per phase-1 slot, W
+    rate_avg: float  # R̄, bit/s
+    energy: float  # E_sum under the planning energy model, J
+    energy_paper: float
+    energy_exact: float
+    cse: float  # φ, bit/s/J
+    bits_per_joule: float
+    speeds: np.ndarray = field(repr=False)
+
+
+def evaluate(scenario: Scenario, design: Design, energy_model: str | None = None) -> Evaluation:
+    """Evaluate φ and every per-slot bound of ``design`` exactly (MODEL.md §2–§6)."""
+    sc = scenario
+    energy_model = energy_model or sc.energy_model
+    g = slot_gains(sc, design.waypoints)
+    P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
+    R1 = model.phase1_rate_lower_bound(design.P_S, g.SR, P_J_bar, sc.psi, sc.sigma2, sc.B)
+    R2 = model.phase2_secrecy_rate_lower_bound(design.P_R, g.RD, g.RE_robust, sc.sigma2, sc.B)
+    rate = float(model.average_rate_lower_bound(design.alpha, R1, R2))
+    energies = {m: design_energy(sc, design.waypoints, design.alpha, m) for m in ("paper", "exact")}
+    energy = energies[energy_model]
+    return Evaluation(
+        R1=R1, R2=R2,
+        dep_lower=model.detection_error_probability(design.P_S, g.SW_robust, g.RW_robust, sc.P_J_max),
+        covert_cap=model.covert_power_cap(g.SW_robust, g.RW_robust, sc.eps, sc.P_J_max),
+        rate_avg=rate, energy=energy,
+        energy_paper=energies["paper"], energy_exact=energies["exact"],
+        cse=float(model.covert_secure_energy_efficiency(rate, energy)),
+        bits_per_joule=float(model.bits_per_joule(rate, sc.T, energy)),
+        speeds=model.segment_speeds(design.waypoints, design.alpha, sc.T, sc.N1, sc.N2),
+    )
+
+
+def violations(scenario: Scenario, design: Design, rtol: float = FEASIBILITY_RTOL) -> list[str]:
+    """Every constraint of ``P2`` the design breaks, one readable line each (empty = feasible).
+
+    Checks shapes, 0 < α < 1 (``P1h``), endpoints (``P1e``), speed per phase (``P1f``, ``P1g``),
+    power bounds (``P1c``, ``P1d``), the robust covert constraint per slot (``P2b``) and a finite
+    energy under the planning model.
+    """
+    sc = scenario
+    out: list[str] = []
+    shapes = {"waypoints": (design.waypoints.shape, (sc.N + 1, 2)),
+              "P_S": (design.P_S.shape, (sc.N1,)), "P_R": (design.P_R.shape, (sc.N2,))}
+    for name, (got, want) in shapes.items():
+        if got != want:
+            out.append(f"{name}: shape {got}, expected {want}")
+    if out:
+        return out
+    arrays = {"waypoints": design.waypoints, "P_S": design.P_S, "P_R": design.P_R}
+    for name, arr in arrays.items():
+        if not np.all(np.isfinite(arr)):
+            out.append(f"{name}: contains non-finite values")
+    if not np.isfinite(design.alpha) or not 0 < design.alpha < 1:
+        out.append(f"alpha: {design.alpha!r} not in (0, 1)")
+    if out:
+        return out
+    for label, idx, target in (("q[0] = q_I", 0, sc.q_I), ("q[N] = q_F", -1, sc.q_F)):
+        err = float(np.linalg.norm(design.waypoints[idx] - np.asarray(target)))
+        if err > ENDPOINT_ATOL:
+            out.append(f"endpoint {label} missed by {err:.3g} m")
+    speeds = model.segment_speeds(design.waypoints, design.alpha, sc.T, sc.N1, sc.N2)
+    bad = np.flatnonzero(speeds > sc.V_max * (1 + rtol))
+    for n in bad[:5]:
+        phase = 1 if n < sc.N1 else 2
+        out.append(f"speed: segment {n + 1} (phase {phase}) at {speeds[n]:.6g} m/s > V_max = {sc.V_max:g}")
+    if len(bad) > 5:
+        out.append(f"speed: {len(bad) - 5} more segments too fast")
+    for name, arr, cap in (("P_S", design.P_S, sc.P_S_max), ("P_R", design.P_R, sc.P_R_max)):
+        low = np.flatnonzero(arr < 0)
+        high = np.flatnonzero(arr > cap * (1 + rtol))
+        if len(low):
+            out.append(f"{name}: negative in slot(s) {(low + 1).tolist()[:5]}")
+        if len(high):
+            out.append(f"{name}: above its maximum {cap:g} W in slot(s) {(high + 1).tolist()[:5]}")
+    g = slot_gains(sc, design.waypoints)
+    cap = model.covert_power_cap(g.SW_robust, g.RW_robust, sc.eps, sc.P_J_max)
+    over = np.flatnonzero(design.P_S > cap * (1 + rtol))
+    for n in over[:5]:
+        out.append(f"covert (P2b): slot {n + 1} P_S = {design.P_S[n]:.6g} W > robust cap {cap[n]:.6g} W")
+    if len(over) > 5:
+        out.append(f"covert (P2b): {len(over) - 5} more slots over the cap")
+    energy = design_energy(sc, design.waypoints, design.alpha, sc.energy_model)
+    if not np.isfinite(energy):
+        out.append(f"energy: infinite under the '{sc.energy_model}' model (a hovering segment)")
+    return out

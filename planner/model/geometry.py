@@ -1,0 +1,32 @@
+"""Discretization of the flight (``shared/MODEL.md`` §1).
+
+N = N1 + N2 slots and N+1 waypoints q[0..N], q[0] = q^I, q[N] = q^F. Slot n (1..N) has the
+relay at q[n]; segment n (q[n-1] -> q[n]) lasts δ1 = αT/N1 for n <= N1, δ2 = (1-α)T/N2 after.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def slot_durations(alpha, T, N1, N2):
+    """Slot lengths (δ1, δ2) = (αT/N1, (1-α)T/N2), in s (paper §II-A, below ``fig_model``)."""
+    alpha = np.asarray(alpha, dtype=float)
+    return alpha * T / N1, (1.0 - alpha) * T / N2
+
+
+def segment_durations(alpha, T, N1, N2):
+    """Duration of every segment n = 1..N, shape (N,), in s: N1 values δ1 then N2 values δ2."""
+    delta1, delta2 = slot_durations(alpha, T, N1, N2)
+    return np.concatenate([np.full(N1, float(delta1)), np.full(N2, float(delta2))])
+
+
+def segment_lengths(waypoints):
+    """Horizontal length |q[n] - q[n-1]| of each segment, shape (..., N), in m."""
+    waypoints = np.asarray(waypoints, dtype=float)
+    return np.linalg.norm(np.diff(waypoints, axis=-2), axis=-1)
+
+
+def segment_speeds(waypoints, alpha, T, N1, N2):
+    """Speed |v_R(n)| = |q[n] - q[n-1]| / δk of each segment, shape (N,), in m/s (``P1f``/``P1g``)."""
+    return segment_lengths(waypoints) / segment_durations(alpha, T, N1, N2)

@@ -1,0 +1,52 @@
+"""Achievable covert and secure rates, in bit/s (``phase1rate``, ``phase2rate``,
+``Averatelowerbound``, ``phase2ratelowerbound``; MODEL.md §4)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def jamming_power_in_rate(P_J_max, mode="peak"):
+    """The jamming power P̄_J the phase-1 rate bound assumes, in W (MODEL.md §4).
+
+    ``peak`` uses P̂ (the bound then holds for every jamming draw); ``mean`` uses P̂/2 (holds on
+    average over P_J ~ U[0, P̂]).
+    """
+    if mode == "peak":
+        return float(P_J_max)
+    if mode == "mean":
+        return 0.5 * float(P_J_max)
+    raise ValueError(f"jam_in_rate must be 'peak' or 'mean', got {mode!r}")
+
+
+def phase1_rate_lower_bound(P_S, gain_SR, P_J_bar, psi, sigma2, B):
+    """R1^sec(n) = B log2(1 + P_S(n)|h_SR(n)|² / (P̄_J ψ + σ²)), bit/s (``phase1rate``, Jensen step (a))."""
+    snr = np.asarray(P_S, dtype=float) * gain_SR / (P_J_bar * psi + sigma2)
+    return B * np.log2(1.0 + snr)
+
+
+def secrecy_capacity_term(P_R, gain, sigma2, B):
+    """B log2(1 + P_R |h|² / σ²), the rate of one link in phase 2, bit/s (``phase2rate``)."""
+    return B * np.log2(1.0 + np.asarray(P_R, dtype=float) * gain / sigma2)
+
+
+def phase2_secrecy_rate_lower_bound(P_R, gain_RD, gain_RE_robust, sigma2, B):
+    """R2^sec(n) = R_D(n) - B log2(1 + P_R(n)|ĥ_RE(n)|²/σ²), bit/s (``phase2ratelowerbound``).
+
+    May be negative where the eavesdropper's robust channel beats the destination's; the average
+    rate takes its positive part.
+    """
+    return (secrecy_capacity_term(P_R, gain_RD, sigma2, B)
+            - secrecy_capacity_term(P_R, gain_RE_robust, sigma2, B))
+
+
+def average_rate_lower_bound(alpha, R1, R2):
+    """R̄ = min((α/N1) Σ R1^sec(n), ((1-α)/N2) Σ [R2^sec(n)]^+), bit/s (``Averatelowerbound``).
+
+    The phase-1 and phase-2 sums are over the last axis of ``R1`` (N1) and ``R2`` (N2).
+    """
+    R1 = np.asarray(R1, dtype=float)
+    R2 = np.asarray(R2, dtype=float)
+    phase1 = alpha * R1.mean(axis=-1)
+    phase2 = (1.0 - alpha) * np.maximum(R2, 0.0).mean(axis=-1)
+    return np.minimum(phase1, phase2)

@@ -1,0 +1,259 @@
+"""The scenario: every physical and algorithmic input of a plan, typed and validated.
+
+Defaults are the paper's Table 2 read as ``shared/MODEL.md`` §1, §5 and §7 say. All values are
+SI and linear (W, m, s, Hz) unless a key ends in ``_dB``; the ``_dB`` spellings are accepted on
+input only and resolved to the linear key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Literal, Mapping, Sequence
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
+
+Point = tuple[float, float]
+
+#: Input-only decibel spellings and the linear key each one sets.
+DB_ALIASES = {"sigma2_dB": "sigma2", "beta0_dB": "beta0", "psi_dB": "psi"}
+
+
+class ScenarioError(ValueError):
+    """A scenario input is invalid. ``str(err)`` is one line naming the key and the problem."""
+
+
+class Scenario(BaseModel):
+    """A validated, immutable scenario (``shared/MODEL.md`` §1, §5, §7)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    # geometry (m), MODEL.md §1
+    q_I: Point = (0.0, 350.0)
+    q_F: Point = (700.0, 350.0)
+    q_S: Point = (200.0, 500.0)
+    q_D: Point = (500.0, 200.0)
+    q_W: Point = (350.0, 450.0)  # estimated warden position  q̂_W
+    q_E: Point = (350.0, 200.0)  # estimated eavesdropper position  q̂_E
+    r_W: float = 15.0
+    r_E: float = 15.0
+    H: float = 75.0
+    # radio
+    sigma2: float = 1e-12  # W  (-120 dBW)
+    P_S_max: float = 1.0  # W
+    P_R_max: float = 1.0  # W
+    P_J_max: float = 1.0  # W, P̂ of the uniform jammer P_J ~ U[0, P̂]
+    beta0: float = 1e-3  # -30 dB
+    eta: float = 2.1  # S->W path-loss exponent (Table 2's "ζ")
+    eps: float = 0.01  # covertness tolerance ε
+    B: float = 1e6  # Hz
+    psi: float = 1e-13  # residual self-interference level ψ (-130 dB)
+    jam_in_rate: Literal["peak", "mean"] = "peak"  # P̄_J in R1^sec: P̂ or P̂/2
+    # flight and discretization
+    V_max: float = 50.0  # m/s
+    T: float = 100.0  # s
+    N1: int = 50
+    N2: int = 50
+    # algorithm
+    xi: float = 0.01  # Dinkelbach/AO tolerance ξ̂ on φ (bit/s/J)
+    energy_model: Literal["paper", "exact"] = "paper"
+    # rotary-wing propulsion (Zeng, Xu, Zhang 2019), MODEL.md §5
+    P0: float = 79.8563  # W, blade profile power in hover
+    P1: float = 88.6279  # W, induced power in hover
+    U_tip: float = 120.0  # m/s
+    v0: float = 4.03  # m/s, mean rotor induced velocity in hover
+    d0: float = 0.6  # fuselage drag ratio
+    rho: float = 1.225  # kg/m^3
+    s: float = 0.05  # rotor solidity
+    A: float = 0.503  # m^2, rotor disc area
+
+    # ---------------------------------------------------------------- field checks
+    @field_validator("sigma2", "P_S_max", "P_R_max", "P_J_max", "beta0", "B", "psi", "H",
+                     "V_max", "T", "P0", "P1", "U_tip", "v0", "d0", "rho", "s", "A", "xi")
+    @classmethod
+    def _positive(cls, value: float) -> float:
+        if not value > 0:
+            raise ValueError(f"must be > 0, got {value!r}")
+        return value
+
+    @field_validator("r_W", "r_E")
+    @classmethod
+    def _non_negative(cls, value: float) -> float:
+        if value < 0:
+            raise ValueError(f"must be >= 0, got {value!r}")
+        return value
+
+    @field_validator("eps")
+    @classmethod
+    def _open_unit(cls, value: float) -> float:
+        if not 0 < value < 1:
+            raise ValueError(f"must lie in (0, 1), got {value!r}")
+        return value
+
+    @field_validator("eta")
+    @classmethod
+    def _path_loss(cls, value: float) -> float:
+        if not value > 0:
+            raise ValueError(f"must be > 0, got {value!r}")
+        return value
+
+    @field_validator("N1", "N2")
+    @classmethod
+    def _slots(cls, value: int) -> int:
+        if value < 1:
+            raise ValueError(f"must be >= 1, got {value!r}")
+        return value
+
+    # ---------------------------------------------------------------- cross checks
+    @model_validator(mode="after")
+    def _geometry(self) -> "Scenario":
+        d_sw = math.dist(self.q_S, self.q_W)
+        if self.r_W >= d_sw:
+            raise ValueError(
+                f"r_W: warden error radius {self.r_W:g} m must be smaller than |q_S - q_W| = "
+                f"{d_sw:g} m (the robust S->W gain would be unbounded)")
+        straight = math.dist(self.q_I, self.q_F)
+        if straight > self.T * self.V_max * (1 - 1e-9):
+            raise ValueError(
+                f"T: the flight q_I -> q_F ({straight:g} m) cannot be flown within T = {self.T:g} s "
+                f"at V_max = {self.V_max:g} m/s (needs T > {straight / self.V_max:g} s)")
+        return self
+
+    # ---------------------------------------------------------------- derived
+    @property
+    def N(self) -> int:
+        """Number of slots N = N1 + N2 (MODEL.md §1)."""
+        return self.N1 + self.N2
+
+    def point(self, name: str) -> np.ndarray:
+        """A node position as a float array of shape (2,), in m."""
+        return np.asarray(getattr(self, name), dtype=float)
+
+    def replace(self, **changes: Any) -> "Scenario":
+        """A validated copy with ``changes`` applied (raises :class:`ScenarioError`)."""
+        return scenario_from_mapping({**self.to_dict(), **changes})
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every key, resolved, SI units, JSON-ready (points as lists)."""
+        out = self.model_dump()
+        for key, value in out.items():
+            if isinstance(value, tuple):
+                out[key] = [float(v) for v in value]
+        return out
+
+
+SCENARIO_KEYS: tuple[str, ...] = tuple(Scenario.model_fields)
+
+
+def _format_validation_error(err: ValidationError, source: str) -> str:
+    first = err.errors()[0]
+    loc = first.get("loc", ())
+    key = str(loc[0]) if loc else ""
+    msg = first.get("msg", "invalid")
+    msg = msg.removeprefix("Value error, ")
+    if first.get("type") == "extra_forbidden":
+        msg = f"unknown key (known keys: {', '.join(SCENARIO_KEYS)})"
+    elif first.get("type") == "finite_number":
+        msg = f"must be a finite number, got {first.get('input')!r}"
+    elif "input" in first and first.get("type") not in ("value_error",):
+        msg = f"{msg}, got {first['input']!r}"
+    where = f"{source}: " if source else ""
+    if msg.startswith(f"{key}:") or not key:
+        return f"{where}{msg}"
+    extra = f" (and {len(err.errors()) - 1} more problem(s))" if len(err.errors()) > 1 else ""
+    return f"{where}key '{key}': {msg}{extra}"
+
+
+def _resolve_db(values: Mapping[str, Any], source: str) -> dict[str, Any]:
+    out = dict(values)
+    for db_key, lin_key in DB_ALIASES.items():
+        if db_key in out:
+            if lin_key in values:
+                raise ScenarioError(f"{source}: keys '{db_key}' and '{lin_key}' both given; use one")
+            raw = out.pop(db_key)
+            if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not math.isfinite(raw):
+                raise ScenarioError(f"{source}: key '{db_key}': must be a finite number in dB, "
+                                    f"got {raw!r}")
+            out[lin_key] = 10.0 ** (raw / 10.0)
+    return out
+
+
+def scenario_from_mapping(values: Mapping[str, Any], source: str = "scenario") -> Scenario:
+    """Validate a mapping of scenario keys (missing keys take the defaults)."""
+    values = _resolve_db(values, source)
+    for key, value in values.items():
+        if isinstance(value, bool):
+            raise ScenarioError(f"{source}: key '{key}': booleans are not accepted, got {value!r}")
+        if isinstance(value, list):
+            values[key] = tuple(value)
+    try:
+        return Scenario(**values)
+    except ValidationError as err:
+        raise ScenarioError(_format_validation_error(err, source)) from None
+    except TypeError as err:  # e.g. a non-string key from a hand-made mapping
+        raise ScenarioError(f"{source}: {err}") from None
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse one ``--set key=value``; ``q_W=350,450`` gives a point, numbers stay numbers."""
+    if "=" not in text:
+        raise ScenarioError(f"--set '{text}': expected key=value")
+    key, raw = (part.strip() for part in text.split("=", 1))
+    if not key:
+        raise ScenarioError(f"--set '{text}': missing key before '='")
+    if raw == "":
+        raise ScenarioError(f"--set '{text}': missing value after '='")
+
+    def scalar(token: str) -> Any:
+        token = token.strip()
+        for kind in (int, float):
+            try:
+                return kind(token)
+            except ValueError:
+                pass
+        return token
+
+    if "," in raw:
+        return key, tuple(scalar(tok) for tok in raw.split(","))
+    return key, scalar(raw)
+
+
+def load_scenario_file(path: str | Path) -> dict[str, Any]:
+    """Read a scenario TOML file into a plain mapping (not yet validated)."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{path}: not valid TOML ({err})") from None
+    except OSError as err:
+        raise ScenarioError(f"{path}: cannot read ({err.strerror})") from None
+    if "scenario" in data and isinstance(data["scenario"], dict) and len(data) == 1:
+        data = data["scenario"]
+    for key, value in data.items():
+        if isinstance(value, dict):
+            raise ScenarioError(f"{path}: key '{key}': tables are not scenario keys")
+    return data
+
+
+def build_scenario(path: str | Path | None = None, overrides: Sequence[str] = (),
+                   **changes: Any) -> Scenario:
+    """Defaults <- TOML file <- ``--set`` overrides <- keyword changes, validated once."""
+    values: dict[str, Any] = {}
+    source = "scenario"
+    if path is not None:
+        values.update(load_scenario_file(path))
+        source = str(path)
+    for text in overrides:
+        key, value = parse_override(text)
+        values[key] = value
+        source = f"{source} with --set" if "--set" not in source else source
+    values.update(changes)
+    return scenario_from_mapping(values, source)
+
+
+DEFAULT = Scenario()

@@ -1,0 +1,138 @@
+"""The phase-switching sub-problem ``P2.1.2``: PDSA (Algorithm 1) and an exact 1-D reference.
+
+With the trajectory and powers fixed, f(α) = min(α ρ1, (1-α) ρ2) - φ E_sum(α) is concave on
+[β1, 1-β2] (MODEL.md §8.4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq, minimize_scalar
+
+from planner import model
+from planner.design import Design, evaluate, propulsion_constants
+from planner.scenario import Scenario
+
+_EDGE = 1e-12
+
+
+@dataclass(frozen=True)
+class AlphaProblem:
+    """Data of ``P2.1.2`` for one trajectory: ρ1, ρ2 (bit/s), φ (bit/s/J), segment lengths (m)."""
+
+    rho1: float
+    rho2: float
+    phi: float
+    lengths: np.ndarray
+    N1: int
+    N2: int
+    T: float
+    V_max: float
+    energy_model: str
+    propulsion: dict
+
+    @property
+    def beta1(self) -> float:
+        """β1 = N1 max_{n<=N1} |q[n]-q[n-1]| / (T V_max): the smallest α phase 1 can fly."""
+        return self.N1 * float(self.lengths[:self.N1].max()) / (self.T * self.V_max)
+
+    @property
+    def beta2(self) -> float:
+        """β2 = N2 max_{n>N1} |q[n]-q[n-1]| / (T V_max)."""
+        return self.N2 * float(self.lengths[self.N1:].max()) / (self.T * self.V_max)
+
+    def _phase_terms(self, alpha):
+        d1, d2 = model.slot_durations(alpha, self.T, self.N1, self.N2)
+        return (self.lengths[:self.N1] / d1, d1), (self.lengths[self.N1:] / d2, d2)
+
+    def energy(self, alpha: float) -> float:
+        """E_sum(α), J (``energyconsumption``)."""
+        (v1, d1), (v2, d2) = self._phase_terms(alpha)
+        power = model.propulsion_power
+        return float(d1 * power(v1, self.energy_model, **self.propulsion).sum()
+                     + d2 * power(v2, self.energy_model, **self.propulsion).sum())
+
+    def energy_slope(self, alpha: float) -> float:
+        """dE_sum/dα, J: Σ (T/Nk)(±)[P(v) - v P'(v)] over the two phases."""
+        (v1, _), (v2, _) = self._phase_terms(alpha)
+
+        def per_length(v):
+            p = model.propulsion_power(v, self.energy_model, **self.propulsion)
+            dp = model.propulsion_power_slope(v, self.energy_model, **self.propulsion)
+            return (p - v * dp).sum()
+
+        return float(self.T / self.N1 * per_length(v1) - self.T / self.N2 * per_length(v2))
+
+    def objective(self, alpha: float) -> float:
+        """f(α) = min(α ρ1, (1-α) ρ2) - φ E_sum(α), bit/s (``P3.1.2a`` at its optimal ω1)."""
+        return min(alpha * self.rho1, (1 - alpha) * self.rho2) - self.phi * self.energy(alpha)
+
+    def _root(self, offset: float) -> float:
+        """α solving -φ E'(α) + offset = 0 on (0, 1), clamped to the ends when none exists."""
+        g = lambda a: offset - self.phi * self.energy_slope(a)  # noqa: E731 (decreasing in α)
+        lo, hi = _EDGE, 1 - _EDGE
+        if g(lo) <= 0:
+            return 0.0
+        if g(hi) >= 0:
+            return 1.0
+        return brentq(g, lo, hi, xtol=1e-14, rtol=1e-14, maxiter=200)
+
+
+def alpha_problem(scenario: Scenario, design: Design, phi: float) -> AlphaProblem:
+    """Build ``P2.1.2`` at a design; ρ2 averages [R2^sec]^+ so f is the exact objective."""
+    ev = evaluate(scenario, design)
+    return AlphaProblem(
+        rho1=float(ev.R1.mean()), rho2=float(np.maximum(ev.R2, 0).mean()), phi=float(phi),
+        lengths=model.segment_lengths(design.waypoints), N1=scenario.N1, N2=scenario.N2,
+        T=scenario.T, V_max=scenario.V_max, energy_model=scenario.energy_model,
+        propulsion=propulsion_constants(scenario))
+
+
+def pdsa(problem: AlphaProblem) -> float:
+    """Algorithm 1 (PDSA): the maximizer of f(α) on [β1, 1-β2].
+
+    α̂1 solves -φE'(α) + ρ1 = 0, α̂2 = ρ2/(ρ1+ρ2) (α ρ1 = (1-α) ρ2), α̂3 solves -φE'(α) - ρ2 = 0,
+    by bisection-type root finding. The branches follow the paper's Algorithm 1; the "similar way"
+    branch where α̂1 >= 1-β2, α̂2 in [β1, 1-β2) and α̂3 > α̂2 must also cap α̂3 at 1-β2, which the
+    paper omits (MODEL.md §8.4 asks PDSA to match an exact 1-D maximization on every instance).
+    """
+    b1, b2 = problem.beta1, problem.beta2
+    upper = 1 - b2
+    if problem.rho1 + problem.rho2 <= 0:
+        # no rate in either phase: f = -φ E(α); minimize energy alone
+        a3 = problem._root(0.0)
+        return float(min(max(a3, b1), upper))
+    a1 = problem._root(problem.rho1)
+    a2 = problem.rho2 / (problem.rho1 + problem.rho2)
+    a3 = problem._root(-problem.rho2)
+    if b1 < a1 < upper:
+        if a1 * problem.rho1 <= (1 - a1) * problem.rho2:
+            alpha = a1
+        elif b1 < a2 < a1:
+            alpha = a2 if a2 >= a3 else a3
+        else:
+            alpha = b1 if b1 >= a3 else a3
+    elif a1 <= b1:
+        alpha = b1
+    elif upper * problem.rho1 <= b2 * problem.rho2:
+        alpha = upper
+    elif b1 <= a2 < upper:
+        alpha = a2 if a2 >= a3 else min(a3, upper)
+    elif b1 >= a3:
+        alpha = b1
+    else:
+        alpha = a3 if a3 <= upper else upper
+    return float(alpha)
+
+
+def exact_alpha(problem: AlphaProblem) -> float:
+    """Reference maximizer of f on [β1, 1-β2] by bounded scalar search (for tests and checks)."""
+    lo, hi = problem.beta1, 1 - problem.beta2
+    if hi - lo < 1e-12:
+        return lo
+    res = minimize_scalar(lambda a: -problem.objective(a), bounds=(lo, hi), method="bounded",
+                          options={"xatol": 1e-12, "maxiter": 500})
+    candidates = [lo, hi, float(res.x)]
+    return max(candidates, key=problem.objective)

@@ -1,0 +1,77 @@
+"""Feasible initial trajectories for the AO (MODEL.md §7, §8.6).
+
+Each returns waypoints q[0..N] (m) and an α at which every segment respects V_max.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner import model
+from planner.scenario import Scenario
+
+
+def resample_polyline(points, n_segments: int) -> np.ndarray:
+    """``n_segments`` + 1 points equally spaced by arc length along a polyline, shape (n+1, 2)."""
+    points = np.asarray(points, dtype=float)
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    target = np.linspace(0.0, arc[-1], n_segments + 1)
+    out = np.column_stack([np.interp(target, arc, points[:, k]) for k in range(2)])
+    out[0], out[-1] = points[0], points[-1]
+    return out
+
+
+def two_phase_path(scenario: Scenario, phase1_points, phase2_points) -> np.ndarray:
+    """Waypoints with phase 1 along ``phase1_points`` in N1 equal steps, then phase 2 in N2."""
+    first = resample_polyline(phase1_points, scenario.N1)
+    second = resample_polyline(phase2_points, scenario.N2)
+    return np.vstack([first, second[1:]])
+
+
+def feasible_alpha_interval(scenario: Scenario, waypoints) -> tuple[float, float]:
+    """[β1, 1-β2]: the α for which both phases of ``waypoints`` respect V_max (``P3.1.2d/e``)."""
+    sc = scenario
+    lengths = model.segment_lengths(waypoints)
+    beta1 = sc.N1 * lengths[:sc.N1].max() / (sc.T * sc.V_max)
+    beta2 = sc.N2 * lengths[sc.N1:].max() / (sc.T * sc.V_max)
+    return float(beta1), float(1 - beta2)
+
+
+def feasible_alpha(scenario: Scenario, waypoints, preferred: float = 0.5) -> float | None:
+    """``preferred`` clipped into [β1, 1-β2] (strictly inside (0, 1)); None if the interval is empty."""
+    lo, hi = feasible_alpha_interval(scenario, waypoints)
+    lo, hi = max(lo, 1e-6), min(hi, 1 - 1e-6)
+    if lo > hi:
+        return None
+    return float(min(max(preferred, lo), hi))
+
+
+def straight_line(scenario: Scenario) -> np.ndarray:
+    """q^I -> q^F in N equal segments (the Ben2 trajectory, MODEL.md §7)."""
+    t = np.linspace(0.0, 1.0, scenario.N + 1)[:, None]
+    q_I, q_F = scenario.point("q_I"), scenario.point("q_F")
+    out = q_I + t * (q_F - q_I)
+    out[0], out[-1] = q_I, q_F
+    return out
+
+
+def detour_through_source(scenario: Scenario) -> np.ndarray | None:
+    """Phase 1 flies q^I -> the S/W area, phase 2 flies on over D to q^F (None if too long).
+
+    The phase-1 target is the midpoint of q_S and q̂_W, where the relay both hears S well and
+    jams W hard; phase 2 passes over q_D. If the path does not fit in T V_max it is pulled
+    toward the straight line until it does.
+    """
+    sc = scenario
+    q_I, q_F = sc.point("q_I"), sc.point("q_F")
+    hub = 0.5 * (sc.point("q_S") + sc.point("q_W"))
+    via_d = sc.point("q_D")
+    for shrink in (1.0, 0.75, 0.5, 0.25):
+        mid = q_I + 0.5 * (q_F - q_I)
+        a = mid + shrink * (hub - mid)
+        d = mid + shrink * (via_d - mid)
+        waypoints = two_phase_path(sc, [q_I, a], [a, d, q_F])
+        if feasible_alpha(sc, waypoints) is not None:
+            return waypoints
+    return None

@@ -1,0 +1,106 @@
+"""The three schemes of the paper's §V: Prop, Ben1 and Ben2, each returning a :class:`Plan`.
+
+- ``ben2``: the straight-line trajectory fixed; α and powers optimized.
+- ``ben1``: α fixed (default 0.5); trajectory and powers optimized.
+- ``prop``: everything optimized, run from several feasible starts (the Ben2 solution, a detour
+  through the S/W area, the Ben1 solution) keeping the best, so it is never below either
+  benchmark on the same scenario (MODEL.md §8.6).
+"""
+
+from __future__ import annotations
+
+import time
+
+from planner import model
+from planner.design import Design
+from planner.plan import SCHEMES, Plan
+from planner.scenario import Scenario
+from planner.solvers import initial
+from planner.solvers.ao import AOResult, AOSettings, run_ao
+from planner.solvers.power import closed_form_powers
+from planner.solvers.trajectory import TrajectorySCA
+
+BEN1_ALPHA = 0.5
+SOLVER_NAME = "CLARABEL via cvxpy (DPP)"
+
+
+class InfeasibleScenario(ValueError):
+    """No feasible starting design exists for the requested scheme."""
+
+
+def _start(scenario: Scenario, waypoints, alpha: float) -> Design:
+    P_S, P_R = closed_form_powers(scenario, waypoints)
+    return Design(alpha=alpha, waypoints=waypoints, P_S=P_S, P_R=P_R)
+
+
+def straight_start(scenario: Scenario, alpha: float | None = None) -> Design:
+    """The Ben2 straight line with α = 0.5 moved into its feasible interval (or ``alpha``)."""
+    w = initial.straight_line(scenario)
+    a = initial.feasible_alpha(scenario, w, BEN1_ALPHA if alpha is None else alpha)
+    if a is None or (alpha is not None and abs(a - alpha) > 1e-12):
+        raise InfeasibleScenario(
+            f"alpha: the straight line q_I -> q_F cannot be flown with alpha = {alpha} "
+            f"within T = {scenario.T:g} s at V_max = {scenario.V_max:g} m/s")
+    return _start(scenario, w, a)
+
+
+def detour_start(scenario: Scenario) -> Design | None:
+    w = initial.detour_through_source(scenario)
+    if w is None:
+        return None
+    lengths = model.segment_lengths(w)
+    share = float(lengths[:scenario.N1].sum() / lengths.sum())
+    return _start(scenario, w, initial.feasible_alpha(scenario, w, share))
+
+
+def _solver_block(results: list[AOResult], wall: float, power_method: str) -> dict:
+    return {
+        "name": SOLVER_NAME,
+        "statuses": [s for r in results for s in r.statuses],
+        "solver_time": sum(r.solver_time for r in results),
+        "wall_time": wall,
+        "iterations": sum(r.iterations for r in results),
+        "retries": sum(r.retries for r in results),
+        "power_method": power_method,
+        "notes": [n for r in results for n in r.notes],
+    }
+
+
+def solve(scenario: Scenario, scheme: str = "prop", power_method: str = "closed-form",
+          max_iterations: int = 60, ben1_alpha: float = BEN1_ALPHA) -> Plan:
+    """Plan ``scenario`` with ``scheme``; every returned plan is feasible."""
+    if scheme not in SCHEMES:
+        raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+    t0 = time.perf_counter()
+    traj = None if scheme == "ben2" else TrajectorySCA(scenario)
+    runs: list[tuple[str, AOResult]] = []
+
+    def run(label: str, start: Design, **kw) -> AOResult:
+        settings = AOSettings(power_method=power_method, max_iterations=max_iterations, **kw)
+        res = run_ao(scenario, start, settings, traj, label=label)
+        runs.append((label, res))
+        return res
+
+    if scheme == "ben2":
+        best = run("straight", straight_start(scenario), optimize_trajectory=False)
+    elif scheme == "ben1":
+        best = run("straight", straight_start(scenario, ben1_alpha), optimize_alpha=False)
+    else:
+        ben2 = run("ben2", straight_start(scenario), optimize_trajectory=False)
+        candidates = [run("from-ben2", ben2.design)]
+        detour = detour_start(scenario)
+        if detour is not None:
+            candidates.append(run("detour", detour))
+        try:
+            ben1 = run("ben1", straight_start(scenario, ben1_alpha), optimize_alpha=False)
+            candidates.append(run("from-ben1", ben1.design))
+        except InfeasibleScenario:
+            pass
+        best = max(candidates, key=lambda r: r.cse)
+    wall = time.perf_counter() - t0
+    results = [r for _, r in runs]
+    starts = tuple({"start": label, "cse": r.cse, "alpha": r.design.alpha, "iterations": r.iterations,
+                    "converged": r.converged, "used": r is best} for label, r in runs)
+    return Plan(scheme=scheme, scenario=scenario, design=best.design, trace=tuple(best.trace),
+                solver=_solver_block(results, wall, power_method),
+                starts=starts if scheme == "prop" else ())

@@ -1,0 +1,232 @@
+"""The trajectory sub-problem: the paper's SCA problem ``P2.3.3`` in cvxpy + Clarabel.
+
+Given α, P_S, P_R and the Dinkelbach value φ, one call maximizes the convex surrogate of
+R̄ - φ E_sum around the current trajectory q^(l). The surrogate is the paper's, with its slack
+variables ν (``P3.3.2f``), κ (``P3.3.2g``), ϖ (``P3.3.3e``), λ (``P3.3.3b``) and the linearizations
+B(n)..F(n) of ``SCApart``, including the errata of MODEL.md §8.1–8.3 (the factor B on log2(ϖσ²),
+max(·,0) inside F(n), all N segments in E_sum). The covert constraint ``P3.3.2e``/``P3.3.2i`` is
+kept exactly, as the second-order cone |q[n] - q̂_W| + r_W <= sqrt(ε β0 P̂ / (P_S |h̄_SW^sec|²) - H²)
+(ϑ eliminated). Under the ``exact`` energy model λ is replaced by Zeng's slack y.
+
+Numerics (MODEL.md §9): distances in 100 m, every gain divided by the noise (or interference
+plus noise) before it reaches a log, rates in nat/s/Hz and energy in kJ so the objective is O(1).
+The problem is built once per scenario with cvxpy Parameters (DPP) and re-solved; Clarabel
+cannot be warm-started.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from planner import model
+from planner.design import Design
+from planner.scenario import Scenario
+
+LENGTH_UNIT = 100.0  # m per scaled length unit
+ENERGY_UNIT = 1e3  # J per scaled energy unit
+#: Relative margin kept from the speed and covert limits, so that the solver's ~1e-8
+#: inaccuracy never produces an infeasible trajectory.
+MARGIN = 1e-7
+#: Radius used for the covert cone of a slot with P_S = 0 (no constraint), scaled units.
+NO_COVERT_LIMIT = 1e4
+
+#: Clarabel settings tried in turn when a solve fails or is not ``optimal``.
+RETRY_SETTINGS: tuple[dict, ...] = (
+    {},
+    {"equilibrate_enable": False},
+    {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7, "max_iter": 400},
+    {"equilibrate_enable": False, "tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-6,
+     "max_iter": 500, "static_regularization_constant": 1e-7},
+)
+
+
+@dataclass
+class TrajectoryStep:
+    """Outcome of one ``P2.3.3`` solve."""
+
+    waypoints: np.ndarray | None  # None when every attempt failed
+    status: str
+    statuses: list[str]
+    solver_time: float
+    build_time: float
+    retries: int
+
+
+def _param(shape=(), **kw):
+    return cp.Parameter(shape, **kw)
+
+
+class TrajectorySCA:
+    """``P2.3.3`` for one scenario, compiled once and re-solved with new parameters."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = sc = scenario
+        self.energy_model = sc.energy_model
+        N, N1, N2 = sc.N, sc.N1, sc.N2
+        L = LENGTH_UNIT
+        self.q_I = sc.point("q_I") / L
+        self.q_F = sc.point("q_F") / L
+        self.q_S, self.q_D = sc.point("q_S") / L, sc.point("q_D") / L
+        self.q_W, self.q_E = sc.point("q_W") / L, sc.point("q_E") / L
+        self.H2 = (sc.H / L) ** 2
+        self.r_W, self.r_E = sc.r_W / L, sc.r_E / L
+
+        t0 = time.perf_counter()
+        inner = cp.Variable((N - 1, 2), name="q")
+        q = cp.vstack([self.q_I[None, :], inner, self.q_F[None, :]])
+        dq = q[1:] - q[:-1]
+        q1, q2 = q[1:N1 + 1], q[N1 + 1:]
+        nu = cp.Variable(N1, name="nu")
+        kappa = cp.Variable(N2, name="kappa")
+        varpi = cp.Variable(N2, name="varpi")
+        t1, t2, omega = cp.Variable(name="t1"), cp.Variable(name="t2"), cp.Variable(name="omega")
+        p = self.params = {
+            "seg_max": _param(N, nonneg=True),  # δk V_max per segment
+            "covert_radius": _param(N1, nonneg=True),
+            "g1": _param(N1, nonneg=True),  # P_S β0 / (P̄_J ψ + σ²), scaled
+            "w_nu": _param(N1, nonneg=True),  # 1/ν^(l)
+            "c1": _param(),
+            "g2": _param(N2, nonneg=True),  # P_R β0 / σ², scaled
+            "w_kappa": _param(N2, nonneg=True),  # 1/κ^(l)
+            "w_varpi": _param(N2, nonneg=True),  # 1/(ϖ^(l) + g2)
+            "c2": _param(),
+            "F_slope": _param((N2, 2)),  # gradient of F(n) at q^(l)
+            "F_const": _param(N2),
+            "phi1": _param(nonneg=True),  # α/N1
+            "phi2": _param(nonneg=True),  # (1-α)/N2
+            "e_blade": _param(N, nonneg=True),  # φ-weighted energy coefficients
+            "e_induced": _param(N, nonneg=True),
+            "e_parasite": _param(N, nonneg=True),
+            "dq_lin": _param((N, 2)),  # q^(l)[n] - q^(l)[n-1]
+            "dq_lin_sq": _param(N),
+        }
+        sq_len = cp.sum(cp.square(dq), axis=1)
+        cons = [
+            cp.norm(dq, 2, axis=1) <= p["seg_max"],  # P1f, P1g
+            cp.norm(q1 - self.q_W[None, :], 2, axis=1) <= p["covert_radius"],  # P3.3.2e + P3.3.2i
+            cp.sum(cp.square(q1 - self.q_S[None, :]), axis=1) + self.H2 <= nu,  # P3.3.2f
+            cp.sum(cp.square(q2 - self.q_D[None, :]), axis=1) + self.H2 <= kappa,  # P3.3.2g
+            varpi <= cp.sum(cp.multiply(p["F_slope"], q2), axis=1) + p["F_const"] + self.H2,  # P3.3.3e
+            # P3.3.3c: R1^{sec,2} - C(n), nat/s/Hz, with the gains divided by P̄_J ψ + σ²
+            t1 <= cp.sum(cp.log(nu + p["g1"]) - cp.multiply(p["w_nu"], nu)) + p["c1"],
+            # P3.3.3d: R2^{sec,2} - D(n) - E(n)
+            t2 <= cp.sum(cp.log(kappa + p["g2"]) - cp.multiply(p["w_kappa"], kappa)
+                         + cp.log(varpi) - cp.multiply(p["w_varpi"], varpi)) + p["c2"],
+            omega <= p["phi1"] * t1,
+            omega <= p["phi2"] * t2,
+        ]
+        energy = p["e_blade"] @ sq_len + p["e_parasite"] @ cp.power(cp.norm(dq, 2, axis=1), 3)
+        linear_sq = 2 * cp.sum(cp.multiply(p["dq_lin"], dq), axis=1) - p["dq_lin_sq"]  # B(n)
+        if self.energy_model == "paper":
+            lam = cp.Variable(N, name="lambda", nonneg=True)
+            cons.append(cp.square(lam) <= linear_sq)  # P3.3.3b
+            energy = energy + p["e_induced"] @ cp.inv_pos(lam)
+            self._slack = lam
+        else:
+            # Zeng's slack: induced power P1 y, y >= 0, 1/y² <= y² + |v|²/v0² (right side linearized)
+            y = cp.Variable(N, name="y", nonneg=True)
+            p["y_lin"] = _param(N, nonneg=True)  # y^(l)
+            p["y_dq"] = _param((N, 2))  # 2 (L/(δ v0))² dq^(l)
+            p["y_const"] = _param(N)  # -y^(l)² - (L/(δ v0))² |dq^(l)|²
+            cons.append(cp.power(y, -2) <= 2 * cp.multiply(p["y_lin"], y)
+                        + cp.sum(cp.multiply(p["y_dq"], dq), axis=1) + p["y_const"])
+            energy = energy + p["e_induced"] @ y
+            self._slack = y
+        self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
+        self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
+        self.build_time = time.perf_counter() - t0
+        self.compiled = False
+
+    # ------------------------------------------------------------------ parameters
+    def _set_parameters(self, design: Design, phi: float) -> None:
+        sc, p = self.scenario, self.params
+        L = LENGTH_UNIT
+        N1 = sc.N1
+        q = np.asarray(design.waypoints, dtype=float) / L
+        dq = np.diff(q, axis=0)
+        delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
+        p["seg_max"].value = delta * sc.V_max / L * (1 - MARGIN)
+
+        gain_sw = model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)
+        P_S = np.asarray(design.P_S, dtype=float)
+        with np.errstate(divide="ignore"):
+            budget = np.where(P_S > 0, sc.eps * sc.beta0 * sc.P_J_max / (gain_sw * np.where(P_S > 0, P_S, 1.0)), np.inf)
+        # (|q - q̂_W| + r_W)² + H² <= budget (m²)  ->  |q - q̂_W| <= sqrt(budget - H²) - r_W
+        radius = np.sqrt(np.maximum(budget - sc.H**2, 0.0)) / L - self.r_W
+        radius = np.where(np.isfinite(radius), radius * (1 - MARGIN), NO_COVERT_LIMIT)
+        p["covert_radius"].value = np.maximum(radius, 0.0)
+
+        P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
+        g1 = P_S * sc.beta0 / ((P_J_bar * sc.psi + sc.sigma2) * L**2)
+        nu_l = np.sum((q[1:N1 + 1] - self.q_S) ** 2, axis=1) + self.H2
+        p["g1"].value = g1
+        p["w_nu"].value = 1.0 / nu_l
+        p["c1"].value = float(np.sum(1.0 - np.log(nu_l)))
+
+        P_R = np.asarray(design.P_R, dtype=float)
+        g2 = P_R * sc.beta0 / (sc.sigma2 * L**2)
+        q2 = q[N1 + 1:]
+        kappa_l = np.sum((q2 - self.q_D) ** 2, axis=1) + self.H2
+        rel_e = q2 - self.q_E
+        dist_e = np.linalg.norm(rel_e, axis=1)
+        excess = np.maximum(dist_e - self.r_E, 0.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            slope = np.where((excess > 0)[:, None], 2 * excess[:, None] * rel_e / dist_e[:, None], 0.0)
+        F_l = excess**2
+        p["F_slope"].value = slope
+        p["F_const"].value = F_l - np.sum(slope * q2, axis=1)
+        varpi_l = F_l + self.H2
+        p["g2"].value = g2
+        p["w_kappa"].value = 1.0 / kappa_l
+        p["w_varpi"].value = 1.0 / (varpi_l + g2)
+        p["c2"].value = float(np.sum(1.0 - np.log(kappa_l) - np.log(varpi_l + g2)
+                                     + varpi_l / (varpi_l + g2)))
+        p["phi1"].value = design.alpha / sc.N1
+        p["phi2"].value = (1 - design.alpha) / sc.N2
+
+        # energy coefficients, weighted by φ in the objective's units (nat/s/Hz per kJ)
+        weight = phi * np.log(2.0) / sc.B * ENERGY_UNIT
+        drag = 0.5 * sc.d0 * sc.rho * sc.s * sc.A
+        p["e_blade"].value = weight * 3 * sc.P0 * L**2 / (sc.U_tip**2 * delta) / ENERGY_UNIT
+        p["e_parasite"].value = weight * drag * L**3 / delta**2 / ENERGY_UNIT
+        p["dq_lin"].value = dq
+        p["dq_lin_sq"].value = np.sum(dq**2, axis=1)
+        if self.energy_model == "paper":
+            p["e_induced"].value = weight * delta**2 * sc.P1 * sc.v0 / L / ENERGY_UNIT
+        else:
+            speeds = np.linalg.norm(dq, axis=1) * L / delta
+            y_l = model.induced_power_exact(speeds, 1.0, sc.v0)
+            scale = (L / (delta * sc.v0)) ** 2
+            p["y_lin"].value = y_l
+            p["y_dq"].value = 2 * scale[:, None] * dq
+            p["y_const"].value = -y_l**2 - scale * np.sum(dq**2, axis=1)
+            p["e_induced"].value = weight * delta * sc.P1 / ENERGY_UNIT
+
+    # ------------------------------------------------------------------ solve
+    def step(self, design: Design, phi: float) -> TrajectoryStep:
+        """One SCA step from ``design`` at Dinkelbach value ``phi``; retries other settings."""
+        t0 = time.perf_counter()
+        self._set_parameters(design, phi)
+        build = time.perf_counter() - t0
+        statuses: list[str] = []
+        solver_time = 0.0
+        for attempt, settings in enumerate(RETRY_SETTINGS):
+            try:
+                self.problem.solve(solver=cp.CLARABEL, **settings)
+                status = self.problem.status
+            except cp.error.SolverError as err:  # Clarabel's InsufficientProgress and the like
+                status = f"solver_error: {str(err).splitlines()[0][:80]}"
+            stats = self.problem.solver_stats
+            if stats is not None and stats.solve_time:
+                solver_time += stats.solve_time
+            statuses.append(status)
+            if status == cp.OPTIMAL:
+                inner = self.variables["inner"].value * LENGTH_UNIT
+                sc = self.scenario
+                waypoints = np.vstack([sc.point("q_I"), inner, sc.point("q_F")])
+                return TrajectoryStep(waypoints, status, statuses, solver_time, build, attempt)
+        return TrajectoryStep(None, statuses[-1], statuses, solver_time, build, len(RETRY_SETTINGS) - 1)
