@@ -69,8 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
                            description="Measure the default prop solve and its cost over N = N1 + N2.")
     bench.add_argument("--sizes", type=int, nargs="+", default=[100, 200, 400, 800], metavar="N")
     bench.add_argument("--repeats", type=int, default=3, metavar="K")
-    bench.add_argument("-o", "--output", default=None, metavar="FILE.json",
-                       help="also write the results as JSON")
+    bench.add_argument("--results-dir", default="benchmarks/results", metavar="DIR",
+                       help="where planner.json and planner.md are written (default benchmarks/results)")
     return parser
 
 
@@ -141,9 +141,9 @@ def _cmd_scenario(args) -> int:
 def _cmd_bench(args) -> int:
     from planner.bench import run_benchmark
 
-    results = run_benchmark(sizes=args.sizes, repeats=args.repeats, echo=print)
-    if args.output:
-        Path(args.output).write_text(json.dumps(results, indent=1) + "\n")
+    if args.repeats < 1 or any(n < 2 for n in args.sizes):
+        raise ScenarioError("bench: --repeats must be >= 1 and every size N >= 2")
+    run_benchmark(sizes=args.sizes, repeats=args.repeats, echo=print, results_dir=Path(args.results_dir))
     return 0
 
 

@@ -28,7 +28,7 @@ class ScenarioError(ValueError):
 class Scenario(BaseModel):
     """A validated, immutable scenario (``shared/MODEL.md`` §1, §5, §7)."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=True)
 
     # geometry (m), MODEL.md §1
     q_I: Point = (0.0, 350.0)

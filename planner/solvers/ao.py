@@ -26,6 +26,7 @@ class AOSettings:
     optimize_trajectory: bool = True
     power_method: str = "closed-form"  # or "sca"
     max_iterations: int = 60
+    keep_history: bool = False  # keep every accepted design (for audits and tests)
 
 
 @dataclass
@@ -39,6 +40,7 @@ class AOResult:
     retries: int = 0
     notes: list[str] = field(default_factory=list)
     converged: bool = False
+    history: list[Design] = field(default_factory=list)
 
 
 def _feasible(scenario: Scenario, design: Design) -> bool:
@@ -56,15 +58,18 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
     design = start
     phi = evaluate(scenario, design).cse
     result = AOResult(design=design, cse=phi, trace=[{"iteration": 0, "cse": phi, "alpha": design.alpha,
-                                                      "start": label}])
+                                                      "start": label}],
+                      history=[design] if settings.keep_history else [])
 
     def accept(candidate: Design, what: str) -> bool:
         nonlocal design, phi
         new_phi = evaluate(scenario, candidate).cse
         if new_phi >= phi and _feasible(scenario, candidate):
             design, phi = candidate, new_phi
+            if settings.keep_history:
+                result.history.append(candidate)
             return True
-        if new_phi < phi - 1e-9 * max(1.0, abs(phi)):
+        if new_phi < phi * (1 - 1e-6):  # only real losses are worth a note, not solver noise
             result.notes.append(f"iteration {result.iterations}: {what} step rejected "
                                 f"(φ {new_phi:.6g} < {phi:.6g})")
         return False
@@ -101,8 +106,5 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
         if phi - phi_before <= scenario.xi:
             result.converged = True
             break
-    if not result.converged:
-        result.notes.append(f"stopped at the iteration cap ({settings.max_iterations}) "
-                            f"before the gain fell to ξ̂ = {scenario.xi:g}")
     result.design, result.cse = design, phi
     return result

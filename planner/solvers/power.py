@@ -16,9 +16,10 @@ from planner import model
 from planner.design import Design, slot_gains
 from planner.scenario import Scenario
 
-#: Tie-breaking weight of the sum-rate in the SCA objective: among the maximizers of ω2 (the
-#: non-binding phase is free) it picks the largest powers, the closed form's choice.
-SCA_TIE_BREAK = 1e-6
+#: Weight of the mean per-slot rates added to ω2 in the SCA objective. Every rate rises with its
+#: own power, so the maximal powers maximize ω2 and the sum together: the added term changes no
+#: optimum, it only makes the non-binding phase's powers determined (else any are optimal).
+SCA_SUM_RATE_WEIGHT = 1.0
 
 
 def closed_form_powers(scenario: Scenario, waypoints) -> tuple[np.ndarray, np.ndarray]:
@@ -40,12 +41,27 @@ class PowerSCAResult:
     solver_time: float
 
 
+#: An interior-point answer within this fraction of a bound is taken to sit on it.
+POLISH_RTOL = 1e-5
+
+
+def _polish(values, upper):
+    """Clip to [0, upper] and snap values within :data:`POLISH_RTOL` of a bound onto it.
+
+    Clarabel returns points strictly inside the feasible set, about 1e-8 from an active bound;
+    snapping recovers the vertex the SCA converges to without moving off the feasible set.
+    """
+    values = np.clip(np.asarray(values, dtype=float), 0.0, upper)
+    values = np.where(values >= upper * (1 - POLISH_RTOL), upper, values)
+    return np.where(values <= upper * POLISH_RTOL, 0.0, values)
+
+
 def sca_powers(scenario: Scenario, design: Design, max_iterations: int = 30,
                tol: float = 1e-9) -> PowerSCAResult:
     """Solve ``P2.2.1`` by repeated ``P2.2.2``: the eavesdropper term linearized (``TPSCA``).
 
     Works in bit/s/Hz with every gain divided by σ² (MODEL.md §9). E_sum is constant in the
-    powers, so the objective is ω2 (plus :data:`SCA_TIE_BREAK` times the sum-rate).
+    powers, so the objective is ω2 (plus :data:`SCA_SUM_RATE_WEIGHT` times the mean rates).
     """
     sc = scenario
     g = slot_gains(sc, design.waypoints)
@@ -65,7 +81,7 @@ def sca_powers(scenario: Scenario, design: Design, max_iterations: int = 30,
     # R_D^sec(n) - K(n): log(1 + P snr_D) minus the tangent of log(1 + P snr_E) at P_R^(l)
     rate2 = inv_ln2 * cp.sum(cp.log1p(cp.multiply(snr_d, P_R)) - e_const - cp.multiply(e_slope, P_R))
     problem = cp.Problem(
-        cp.Maximize(omega + SCA_TIE_BREAK * (rate1 + rate2)),
+        cp.Maximize(omega + SCA_SUM_RATE_WEIGHT * (rate1 / sc.N1 + rate2 / sc.N2)),
         [omega <= phi1 * rate1, omega <= phi2 * rate2, P_S <= cap, P_R <= sc.P_R_max])
     p_r = np.asarray(design.P_R, dtype=float).copy()
     statuses: list[str] = []
@@ -80,8 +96,7 @@ def sca_powers(scenario: Scenario, design: Design, max_iterations: int = 30,
         solver_time += problem.solver_stats.solve_time or 0.0
         if problem.status != cp.OPTIMAL:
             break
-        new_s = np.clip(P_S.value, 0, cap)
-        new_r = np.clip(P_R.value, 0, sc.P_R_max)
+        new_s, new_r = _polish(P_S.value, cap), _polish(P_R.value, np.full(sc.N2, sc.P_R_max))
         change = max(np.max(np.abs(new_s - p_s)), np.max(np.abs(new_r - p_r)))
         p_s, p_r = new_s, new_r
         if change <= tol * max(sc.P_S_max, sc.P_R_max):

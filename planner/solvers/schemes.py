@@ -21,6 +21,8 @@ from planner.solvers.power import closed_form_powers
 from planner.solvers.trajectory import TrajectorySCA
 
 BEN1_ALPHA = 0.5
+#: AO iterations each Prop start runs before only the best start is run on.
+PROBE_ITERATIONS = 6
 SOLVER_NAME = "CLARABEL via cvxpy (DPP)"
 
 
@@ -53,6 +55,18 @@ def detour_start(scenario: Scenario) -> Design | None:
     return _start(scenario, w, initial.feasible_alpha(scenario, w, share))
 
 
+def _joined(first: AOResult, rest: AOResult) -> AOResult:
+    """One AO history from a probe and its continuation (iterations renumbered)."""
+    offset = first.iterations
+    trace = first.trace + [{**row, "iteration": row["iteration"] + offset, "start": first.trace[0]["start"]}
+                           for row in rest.trace[1:]]
+    return AOResult(design=rest.design, cse=rest.cse, trace=trace,
+                    statuses=first.statuses + rest.statuses,
+                    solver_time=first.solver_time + rest.solver_time,
+                    iterations=first.iterations + rest.iterations, retries=first.retries + rest.retries,
+                    notes=first.notes + rest.notes, converged=rest.converged)
+
+
 def _solver_block(results: list[AOResult], wall: float, power_method: str) -> dict:
     return {
         "name": SOLVER_NAME,
@@ -76,7 +90,8 @@ def solve(scenario: Scenario, scheme: str = "prop", power_method: str = "closed-
     runs: list[tuple[str, AOResult]] = []
 
     def run(label: str, start: Design, **kw) -> AOResult:
-        settings = AOSettings(power_method=power_method, max_iterations=max_iterations, **kw)
+        kw.setdefault("max_iterations", max_iterations)
+        settings = AOSettings(power_method=power_method, **kw)
         res = run_ao(scenario, start, settings, traj, label=label)
         runs.append((label, res))
         return res
@@ -86,21 +101,33 @@ def solve(scenario: Scenario, scheme: str = "prop", power_method: str = "closed-
     elif scheme == "ben1":
         best = run("straight", straight_start(scenario, ben1_alpha), optimize_alpha=False)
     else:
+        # Ben2's and Ben1's solutions are feasible points of Prop, so AO started from them can
+        # only end above them. Every start is probed for a few iterations and the best probe
+        # is run on to convergence (successive halving: the starts' tails cost most).
         ben2 = run("ben2", straight_start(scenario), optimize_trajectory=False)
-        candidates = [run("from-ben2", ben2.design)]
-        detour = detour_start(scenario)
-        if detour is not None:
-            candidates.append(run("detour", detour))
+        starts = [("from-ben2", ben2.design), ("detour", detour_start(scenario))]
         try:
             ben1 = run("ben1", straight_start(scenario, ben1_alpha), optimize_alpha=False)
-            candidates.append(run("from-ben1", ben1.design))
+            starts.append(("from-ben1", ben1.design))
         except InfeasibleScenario:
             pass
-        best = max(candidates, key=lambda r: r.cse)
+        probe_cap = min(PROBE_ITERATIONS, max_iterations)
+        probes = [run(label, start, max_iterations=probe_cap)
+                  for label, start in starts if start is not None]
+        best = max(probes, key=lambda r: r.cse)
+        if not best.converged and max_iterations > probe_cap:
+            label = best.trace[0]["start"]
+            rest = run(f"{label} (continued)", best.design, max_iterations=max_iterations - probe_cap)
+            best = _joined(best, rest)
     wall = time.perf_counter() - t0
     results = [r for _, r in runs]
+    chosen = best.trace[0]["start"]
     starts = tuple({"start": label, "cse": r.cse, "alpha": r.design.alpha, "iterations": r.iterations,
-                    "converged": r.converged, "used": r is best} for label, r in runs)
+                    "converged": r.converged, "used": label.startswith(chosen)} for label, r in runs)
+    solver = _solver_block(results, wall, power_method)
+    if not best.converged:
+        solver["notes"].append(f"stopped at the iteration cap ({max_iterations}) before the gain "
+                               f"in φ fell to ξ̂ = {scenario.xi:g}")
     return Plan(scheme=scheme, scenario=scenario, design=best.design, trace=tuple(best.trace),
-                solver=_solver_block(results, wall, power_method),
+                solver=solver,
                 starts=starts if scheme == "prop" else ())

@@ -17,6 +17,7 @@ cannot be warm-started.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -28,9 +29,13 @@ from planner.scenario import Scenario
 
 LENGTH_UNIT = 100.0  # m per scaled length unit
 ENERGY_UNIT = 1e3  # J per scaled energy unit
-#: Relative margin kept from the speed and covert limits, so that the solver's ~1e-8
-#: inaccuracy never produces an infeasible trajectory.
-MARGIN = 1e-7
+#: Relative margin kept from the speed and covert limits, and an absolute one (scaled units,
+#: 1e-6 = 0.1 mm) on the covert radius, so that the solver's ~1e-8 inaccuracy never produces an
+#: infeasible trajectory.
+MARGIN = 1e-6
+COVERT_ABS_MARGIN = 1e-6
+#: Largest N for which ``auto`` compiles with DPP; above it a per-solve rebuild is cheaper.
+DPP_MAX_SLOTS = 150
 #: Radius used for the covert cone of a slot with P_S = 0 (no constraint), scaled units.
 NO_COVERT_LIMIT = 1e4
 
@@ -63,7 +68,14 @@ def _param(shape=(), **kw):
 class TrajectorySCA:
     """``P2.3.3`` for one scenario, compiled once and re-solved with new parameters."""
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, compile_mode: str = "auto"):
+        if compile_mode not in ("auto", "dpp", "rebuild"):
+            raise ValueError(f"compile_mode must be auto, dpp or rebuild, got {compile_mode!r}")
+        # DPP compiles once (cost ~N²) and re-solves cheaply; "rebuild" canonicalizes the
+        # problem afresh each solve (cost ~N). benchmarks/planner.md measures the crossover.
+        if compile_mode == "auto":
+            compile_mode = "dpp" if scenario.N <= DPP_MAX_SLOTS else "rebuild"
+        self.compile_mode = compile_mode
         self.scenario = sc = scenario
         self.energy_model = sc.energy_model
         N, N1, N2 = sc.N, sc.N1, sc.N2
@@ -157,7 +169,7 @@ class TrajectorySCA:
             budget = np.where(P_S > 0, sc.eps * sc.beta0 * sc.P_J_max / (gain_sw * np.where(P_S > 0, P_S, 1.0)), np.inf)
         # (|q - q̂_W| + r_W)² + H² <= budget (m²)  ->  |q - q̂_W| <= sqrt(budget - H²) - r_W
         radius = np.sqrt(np.maximum(budget - sc.H**2, 0.0)) / L - self.r_W
-        radius = np.where(np.isfinite(radius), radius * (1 - MARGIN), NO_COVERT_LIMIT)
+        radius = np.where(np.isfinite(radius), radius * (1 - MARGIN) - COVERT_ABS_MARGIN, NO_COVERT_LIMIT)
         p["covert_radius"].value = np.maximum(radius, 0.0)
 
         P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
@@ -216,7 +228,11 @@ class TrajectorySCA:
         solver_time = 0.0
         for attempt, settings in enumerate(RETRY_SETTINGS):
             try:
-                self.problem.solve(solver=cp.CLARABEL, **settings)
+                with warnings.catch_warnings():
+                    # an inaccurate solution is rejected below by its status; no need to warn
+                    warnings.simplefilter("ignore", UserWarning)
+                    self.problem.solve(solver=cp.CLARABEL, ignore_dpp=self.compile_mode == "rebuild",
+                                       **settings)
                 status = self.problem.status
             except cp.error.SolverError as err:  # Clarabel's InsufficientProgress and the like
                 status = f"solver_error: {str(err).splitlines()[0][:80]}"

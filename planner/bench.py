@@ -1,0 +1,130 @@
+"""Benchmark of the planner (issue 2, item 10): the default ``prop`` solve and its cost over N.
+
+Measured after import (cvxpy's import is not counted). For each N it also times single
+trajectory steps under both compile modes, which is how :data:`DPP_MAX_SLOTS` was chosen.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from planner.design import evaluate
+from planner.plan import software_versions
+from planner.scenario import DEFAULT
+from planner.solvers.schemes import solve, straight_start
+from planner.solvers.trajectory import DPP_MAX_SLOTS, TrajectorySCA
+
+RESULTS_DIR = Path("benchmarks") / "results"
+
+
+def _prop_once(scenario) -> dict:
+    t0 = time.perf_counter()
+    plan = solve(scenario, "prop")
+    wall = time.perf_counter() - t0
+    s = plan.solver
+    return {"wall_s": wall, "solver_s": s["solver_time"], "iterations": s["iterations"],
+            "solver_share": s["solver_time"] / wall, "cse": plan.evaluation().cse,
+            "per_iteration_s": wall / s["iterations"]}
+
+
+def _step_costs(scenario, steps: int = 3) -> dict:
+    design = straight_start(scenario)
+    phi = evaluate(scenario, design).cse
+    out = {}
+    for mode in ("dpp", "rebuild"):
+        sca = TrajectorySCA(scenario, mode)
+        times = []
+        for _ in range(steps):
+            t0 = time.perf_counter()
+            sca.step(design, phi)
+            times.append(time.perf_counter() - t0)
+        out[mode] = {"first_s": times[0], "repeat_s": float(np.median(times[1:]))}
+    return out
+
+
+def _slope(ns, values) -> float:
+    return float(np.polyfit(np.log(ns), np.log(values), 1)[0])
+
+
+def run_benchmark(sizes=(100, 200, 400, 800), repeats: int = 3, echo=print,
+                  results_dir: Path | None = RESULTS_DIR) -> dict:
+    """Run the benchmark; writes ``planner.json`` and ``planner.md`` into ``results_dir``."""
+    warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+    default_runs = []
+    for k in range(repeats):
+        default_runs.append(_prop_once(DEFAULT))
+        echo(f"default prop run {k + 1}: {default_runs[-1]['wall_s']:.2f} s wall, "
+             f"{default_runs[-1]['solver_share']:.0%} in Clarabel, {default_runs[-1]['iterations']} iterations")
+    scaling = []
+    for n in sizes:
+        sc = DEFAULT.replace(N1=n // 2, N2=n - n // 2)
+        row = {"N": n, **_prop_once(sc), "step": _step_costs(sc)}
+        row["compile_mode"] = "dpp" if n <= DPP_MAX_SLOTS else "rebuild"
+        scaling.append(row)
+        echo(f"N = {n}: {row['wall_s']:.2f} s wall, {row['iterations']} iterations, "
+             f"{row['per_iteration_s'] * 1e3:.1f} ms/iteration ({row['compile_mode']}); one step: "
+             f"dpp first {row['step']['dpp']['first_s']:.2f} s then {row['step']['dpp']['repeat_s']:.3f} s, "
+             f"rebuild {row['step']['rebuild']['repeat_s']:.3f} s")
+    ns = [r["N"] for r in scaling]
+    walls = [r["wall_s"] for r in default_runs]
+    results = {
+        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
+                    "processor": platform.processor(), "threads": os.environ.get("OMP_NUM_THREADS", "unset")},
+        "software": software_versions(),
+        "default_prop": {
+            "runs": default_runs,
+            "wall_s_median": float(np.median(walls)),
+            "solver_share_median": float(np.median([r["solver_share"] for r in default_runs])),
+            "iterations": default_runs[0]["iterations"],
+            "targets": {"wall_s": 3.0, "solver_share": 0.5},
+        },
+        "scaling": scaling,
+        "exponents": {"wall_vs_N": _slope(ns, [r["wall_s"] for r in scaling]),
+                      "per_iteration_vs_N": _slope(ns, [r["per_iteration_s"] for r in scaling]),
+                      "target": 1.3},
+        "dpp_max_slots": DPP_MAX_SLOTS,
+    }
+    echo(f"exponents: wall ~ N^{results['exponents']['wall_vs_N']:.2f}, per iteration ~ "
+         f"N^{results['exponents']['per_iteration_vs_N']:.2f}")
+    if results_dir is not None:
+        results_dir.mkdir(parents=True, exist_ok=True)
+        (results_dir / "planner.json").write_text(json.dumps(results, indent=1) + "\n")
+        (results_dir / "planner.md").write_text(markdown_summary(results))
+        echo(f"wrote {results_dir / 'planner.json'} and {results_dir / 'planner.md'}")
+    return results
+
+
+def markdown_summary(results: dict) -> str:
+    d = results["default_prop"]
+    lines = [
+        "# Planner benchmark", "",
+        f"Machine: {results['machine']['cpu_count']} cores, {results['machine']['platform']}; "
+        f"cvxpy {results['software']['cvxpy']}, clarabel {results['software']['clarabel']}.",
+        "Regenerate with `python -m planner bench` (one process, one core for the solver).", "",
+        "## Default `prop` solve (all starts), after import", "",
+        "| run | wall (s) | in Clarabel | AO iterations | φ (bit/s/J) |", "|---|---|---|---|---|",
+    ]
+    for k, r in enumerate(d["runs"], 1):
+        lines.append(f"| {k} | {r['wall_s']:.2f} | {r['solver_share']:.0%} | {r['iterations']} | {r['cse']:.3f} |")
+    lines += ["", f"Median wall {d['wall_s_median']:.2f} s (target <= 3 s); median share in Clarabel "
+                  f"{d['solver_share_median']:.0%} (target >= 50%).", "",
+              "## Cost over N = N1 + N2", "",
+              "| N | mode | wall (s) | iterations | ms / iteration | DPP first step (s) | DPP re-solve (s) | rebuild step (s) |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r in results["scaling"]:
+        lines.append(f"| {r['N']} | {r['compile_mode']} | {r['wall_s']:.2f} | {r['iterations']} | "
+                     f"{r['per_iteration_s'] * 1e3:.1f} | {r['step']['dpp']['first_s']:.2f} | "
+                     f"{r['step']['dpp']['repeat_s']:.3f} | {r['step']['rebuild']['repeat_s']:.3f} |")
+    e = results["exponents"]
+    lines += ["", f"Fitted growth: wall ~ N^{e['wall_vs_N']:.2f}, cost per AO iteration ~ "
+                  f"N^{e['per_iteration_vs_N']:.2f} (target about N^1.3).",
+              f"DPP is used up to N = {results['dpp_max_slots']}: above that its one-off compile "
+              "(~N²) costs more than re-canonicalizing every solve.", ""]
+    return "\n".join(lines)

@@ -1,0 +1,36 @@
+"""Shared, session-scoped fixtures: plans are solved once per test session."""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+from planner.scenario import DEFAULT, build_scenario
+from planner.solvers.schemes import solve
+
+warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+
+#: A small scenario (N = 20) for tests that need real plans but not the paper's N = 100.
+SMALL = ("N1=10", "N2=10")
+
+
+@pytest.fixture(scope="session")
+def default_scenario():
+    return DEFAULT
+
+
+@pytest.fixture(scope="session")
+def default_plans():
+    """The three schemes on the paper's default scenario, solved once."""
+    return {scheme: solve(DEFAULT, scheme) for scheme in ("prop", "ben1", "ben2")}
+
+
+@pytest.fixture(scope="session")
+def small_scenario():
+    return build_scenario(overrides=SMALL)
+
+
+@pytest.fixture(scope="session")
+def small_prop_plan(small_scenario):
+    return solve(small_scenario, "prop")

@@ -1,0 +1,96 @@
+"""The robust AO (Algorithm 2) and the three schemes (issue 2, items 4–6)."""
+
+import numpy as np
+import pytest
+
+from planner.design import evaluate, violations
+from planner.scenario import build_scenario
+from planner.solvers import trajectory
+from planner.solvers.ao import AOSettings, run_ao
+from planner.solvers.schemes import solve, straight_start
+
+
+def test_default_plans_are_feasible_monotone_and_ordered(default_plans):
+    for scheme, plan in default_plans.items():
+        assert plan.violations() == [], scheme
+        cse = [row["cse"] for row in plan.trace]
+        assert all(b >= a for a, b in zip(cse, cse[1:])), scheme
+        assert cse[-1] == pytest.approx(plan.evaluation().cse)
+        # every non-optimal attempt was retried (and counted), none was accepted
+        if not any("solve failed" in n for n in plan.solver["notes"]):
+            failed = sum(s != "optimal" for s in plan.solver["statuses"])
+            assert failed == plan.solver["retries"], scheme
+    phi = {k: p.evaluation().cse for k, p in default_plans.items()}
+    assert phi["prop"] >= phi["ben1"] >= phi["ben2"] > 0
+    # the paper's shape: Prop clearly above both benchmarks, converging within tens of iterations
+    assert phi["prop"] > 1.2 * phi["ben1"]
+    assert default_plans["ben1"].alpha == 0.5
+    assert np.allclose(default_plans["ben2"].waypoints,
+                       np.linspace(default_plans["ben2"].waypoints[0], default_plans["ben2"].waypoints[-1],
+                                   101))
+
+
+def test_every_accepted_iterate_is_feasible(small_scenario):
+    sc = small_scenario
+    res = run_ao(sc, straight_start(sc), AOSettings(keep_history=True))
+    assert len(res.history) > 3
+    values = [evaluate(sc, d).cse for d in res.history]
+    assert all(b >= a for a, b in zip(values, values[1:]))
+    for design in res.history:
+        assert violations(sc, design) == []
+    assert res.converged
+
+
+@pytest.mark.parametrize("overrides", [
+    ("eps=0.001",), ("T=40",), ("r_W=40", "r_E=40"), ("q_W=300,470",), ("energy_model=exact",),
+])
+def test_prop_never_below_the_benchmarks_on_perturbed_scenarios(overrides):
+    sc = build_scenario(overrides=("N1=12", "N2=12") + overrides)
+    plans = {s: solve(sc, s) for s in ("prop", "ben1", "ben2")}
+    phi = {s: p.evaluation().cse for s, p in plans.items()}
+    assert phi["prop"] >= phi["ben1"] - 1e-12
+    assert phi["prop"] >= phi["ben2"] - 1e-12
+    for p in plans.values():
+        assert p.violations() == []
+
+
+def test_exact_energy_model_plans_and_reports_both_energies(small_scenario):
+    sc = small_scenario.replace(energy_model="exact")
+    plan = solve(sc, "ben1")
+    ev = plan.evaluation()
+    assert ev.energy == ev.energy_exact
+    assert ev.energy_exact <= ev.energy_paper
+    assert plan.violations() == []
+
+
+def test_failed_solves_keep_the_last_feasible_iterate(small_scenario, monkeypatch):
+    # one interior-point iteration cannot reach "optimal": every attempt fails or is inaccurate
+    monkeypatch.setattr(trajectory, "RETRY_SETTINGS", ({"max_iter": 1}, {"max_iter": 1, "equilibrate_enable": False}))
+    sc = small_scenario
+    start = straight_start(sc, 0.5)
+    res = run_ao(sc, start, AOSettings(optimize_alpha=False, max_iterations=3))
+    assert res.design.waypoints.tolist() == start.waypoints.tolist()
+    assert any("trajectory solve failed" in n for n in res.notes)
+    assert res.retries >= 1
+    assert all(s != "optimal" for s in res.statuses)
+    assert violations(sc, res.design) == []
+
+
+def test_dpp_and_rebuild_give_the_same_step(small_scenario):
+    sc = small_scenario
+    design = straight_start(sc)
+    phi = evaluate(sc, design).cse
+    a = trajectory.TrajectorySCA(sc, "dpp").step(design, phi)
+    b = trajectory.TrajectorySCA(sc, "rebuild").step(design, phi)
+    assert a.status == b.status == "optimal"
+    assert np.allclose(a.waypoints, b.waypoints, atol=1e-4)
+    with pytest.raises(ValueError):
+        trajectory.TrajectorySCA(sc, "jit")
+
+
+def test_sca_power_option_runs_the_paper_ao(small_scenario):
+    closed = solve(small_scenario, "ben1")
+    sca = solve(small_scenario, "ben1", power_method="sca")
+    assert sca.solver["power_method"] == "sca"
+    assert sca.violations() == []
+    assert sca.evaluation().cse == pytest.approx(closed.evaluation().cse, rel=1e-3)
