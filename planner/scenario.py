@@ -71,7 +71,7 @@ class Scenario(BaseModel):
 
     # ---------------------------------------------------------------- field checks
     @field_validator("sigma2", "P_S_max", "P_R_max", "P_J_max", "beta0", "B", "psi", "H",
-                     "V_max", "T", "P0", "P1", "U_tip", "v0", "d0", "rho", "s", "A", "xi")
+                     "V_max", "T", "P0", "P1", "U_tip", "v0", "d0", "rho", "s", "A", "xi", "eta")
     @classmethod
     def _positive(cls, value: float) -> float:
         if not value > 0:
@@ -90,13 +90,6 @@ class Scenario(BaseModel):
     def _open_unit(cls, value: float) -> float:
         if not 0 < value < 1:
             raise ValueError(f"must lie in (0, 1), got {value!r}")
-        return value
-
-    @field_validator("eta")
-    @classmethod
-    def _path_loss(cls, value: float) -> float:
-        if not value > 0:
-            raise ValueError(f"must be > 0, got {value!r}")
         return value
 
     @field_validator("N1", "N2")
