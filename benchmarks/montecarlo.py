@@ -1,0 +1,176 @@
+"""Benchmark of the Monte-Carlo verifier (issue 3, item 8).
+
+Measures, on the default prop plan (N1 = N2 = 50):
+- samples per second per core of the ``paper`` and ``instantaneous`` warden campaigns at 10^6
+  trials per slot over all N1 slots (both placements: the searched worst position and warden
+  positions uniform in the disk), on one worker and on two;
+- peak resident memory of a full check at two trial counts (each in a fresh process), to show
+  it is flat in the trial count;
+- the wall time of ``python -m linksim check`` at its default settings.
+
+Usage: ``PYTHONPATH=. python benchmarks/montecarlo.py [--trials N] [-o benchmarks/results]``.
+Writes ``montecarlo.json`` and ``montecarlo.md`` in the output directory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+TARGET_PER_CORE = 10e6
+
+
+def _default_plan(path: Path) -> dict:
+    from planner.plan import plan_to_dict, write_plan
+    from planner.scenario import DEFAULT
+    from planner.solvers.schemes import solve
+
+    plan = solve(DEFAULT, "prop")
+    write_plan(plan, path)
+    return plan_to_dict(plan)
+
+
+def campaign_throughput(doc: dict, trials: int, workers: int) -> list[dict]:
+    """Samples/s of each paper and instantaneous warden campaign (trials x N1 samples each)."""
+    from linksim.montecarlo import make_settings
+    from linksim.montecarlo.check import build_campaigns, prepare
+    from linksim.montecarlo.executor import run_campaigns
+    from linksim.montecarlo.wardens import WardenModel
+
+    settings = make_settings(trials=trials, wardens=("paper", "instantaneous"), workers=workers,
+                             importance_sampling=False)
+    ctx, worst_w, _ = prepare(doc, settings, "default prop plan")
+    cset = build_campaigns(ctx, [WardenModel("paper"), WardenModel("instantaneous")], worst_w)
+    rows = []
+    for key, i in cset.index.items():
+        if key[0] not in ("worst", "disk"):
+            continue
+        campaign = cset.campaigns[i]
+        samples = campaign.trials * campaign.slots
+        start = time.perf_counter()
+        run_campaigns([campaign], seed=1, chunk=settings.chunk_size, workers=workers)
+        wall = time.perf_counter() - start
+        rows.append({"warden": key[1], "placement": key[0], "trials_per_slot": campaign.trials,
+                     "slots": campaign.slots, "samples": samples, "workers": workers,
+                     "wall_s": wall, "samples_per_s": samples / wall,
+                     "samples_per_s_per_core": samples / wall / workers})
+    return rows
+
+
+_RSS_CHILD = r"""
+import json, resource, sys, time
+sys.path.insert(0, sys.argv[1])
+from planner.plan import read_plan_document
+from linksim.montecarlo import check_plan, make_settings
+doc = read_plan_document(sys.argv[2])
+settings = make_settings(trials=int(sys.argv[3]), wardens=("paper", "instantaneous"), workers=1)
+start = time.perf_counter()
+out = check_plan(doc, settings)
+wall = time.perf_counter() - start
+print(json.dumps({"trials": int(sys.argv[3]), "samples": out["samples"], "wall_s": wall,
+                  "peak_rss_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def peak_rss(plan_path: Path, trials: int) -> dict:
+    """Peak RSS of a full check (paper + instantaneous wardens, one worker) in a fresh process."""
+    out = subprocess.run([sys.executable, "-c", _RSS_CHILD, str(ROOT), str(plan_path), str(trials)],
+                         check=True, capture_output=True, text=True, timeout=1800)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def default_cli_wall(plan_path: Path, out_dir: Path) -> dict:
+    """Wall time of ``python -m linksim check PLAN`` at its default settings (two workers)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "linksim", "check", str(plan_path), "-o",
+                           str(out_dir / "check.json"), "--quiet"],
+                          capture_output=True, text=True, env=env, timeout=600)
+    wall = time.perf_counter() - start
+    return {"command": "python -m linksim check plan.json (defaults)", "wall_s": wall,
+            "exit_code": proc.returncode, "output": proc.stdout.strip()}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=1_000_000)
+    parser.add_argument("--rss-trials", type=int, nargs=2, default=[100_000, 4_000_000])
+    parser.add_argument("-o", "--output", default=str(ROOT / "benchmarks" / "results"))
+    args = parser.parse_args(argv)
+    out_dir = Path(args.output)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    import numpy as np
+
+    from planner.plan import software_versions
+
+    with tempfile.TemporaryDirectory() as tmp:
+        plan_path = Path(tmp) / "plan.json"
+        doc = _default_plan(plan_path)
+        throughput = campaign_throughput(doc, args.trials, 1) + campaign_throughput(doc, args.trials, 2)
+        memory = [peak_rss(plan_path, n) for n in args.rss_trials]
+        cli = default_cli_wall(plan_path, Path(tmp))
+
+    per_core_1 = [r["samples_per_s_per_core"] for r in throughput if r["workers"] == 1]
+    result = {
+        "benchmark": "montecarlo",
+        "machine": {"platform": platform.platform(), "processor": platform.processor(),
+                    "cpus": os.cpu_count(), "load_average": os.getloadavg()},
+        "software": software_versions(),
+        "plan": "default prop plan (N1 = N2 = 50)",
+        "target_samples_per_s_per_core": TARGET_PER_CORE,
+        "throughput": throughput,
+        "min_samples_per_s_per_core_one_worker": min(per_core_1),
+        "meets_target": bool(min(per_core_1) >= TARGET_PER_CORE),
+        "memory": memory,
+        "memory_ratio": memory[1]["peak_rss_MiB"] / memory[0]["peak_rss_MiB"],
+        "default_cli": cli,
+        "numpy_version": np.__version__,
+        "note": "A sample is one trial in one slot (one H0 and one H1 decision of the warden). "
+                "Wall times include generator set-up and tally merging; two workers share a "
+                "machine other jobs may be using (see load_average).",
+    }
+    (out_dir / "montecarlo.json").write_text(json.dumps(result, indent=1) + "\n")
+    (out_dir / "montecarlo.md").write_text(markdown(result))
+    print(markdown(result))
+    return 0
+
+
+def markdown(r: dict) -> str:
+    lines = ["# Monte-Carlo verifier benchmark", "",
+             f"{r['plan']}; {r['machine']['platform']}, {r['machine']['cpus']} CPUs, load average "
+             f"{', '.join(f'{x:.2f}' for x in r['machine']['load_average'])}; numpy {r['numpy_version']}.",
+             "", "## Throughput (target >= 10 M samples/s per core)", "",
+             "| warden | placement | workers | samples | wall (s) | M samples/s | M samples/s per core |",
+             "|---|---|---|---|---|---|---|"]
+    for t in r["throughput"]:
+        lines.append(f"| {t['warden']} | {t['placement']} | {t['workers']} | {t['samples']:,} | "
+                     f"{t['wall_s']:.2f} | {t['samples_per_s'] / 1e6:.1f} | {t['samples_per_s_per_core'] / 1e6:.1f} |")
+    verdict = "meets" if r["meets_target"] else "MISSES"
+    lines += ["", f"Slowest campaign on one worker: {r['min_samples_per_s_per_core_one_worker'] / 1e6:.1f} M "
+                  f"samples/s per core: {verdict} the target.", "",
+              "## Memory (full check, paper + instantaneous, one worker, fresh process)", "",
+              "| trials per slot | samples | wall (s) | peak RSS (MiB) |", "|---|---|---|---|"]
+    for m in r["memory"]:
+        lines.append(f"| {m['trials']:,} | {m['samples']:,} | {m['wall_s']:.1f} | {m['peak_rss_MiB']:.1f} |")
+    lines += ["", f"Peak RSS ratio between the two trial counts: {r['memory_ratio']:.3f} (flat = 1).", "",
+              "## Default command", "",
+              f"`{r['default_cli']['command']}`: {r['default_cli']['wall_s']:.1f} s wall "
+              f"(exit code {r['default_cli']['exit_code']}: {r['default_cli']['output']}).", "",
+              r["note"], ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

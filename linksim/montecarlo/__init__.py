@@ -1,0 +1,16 @@
+"""Monte-Carlo verifier of a plan's covertness and rate claims (issue 3; MODEL.md §10).
+
+``check_plan(plan_doc, settings)`` simulates the randomness the planner's bounds abstract away
+(true warden and eavesdropper positions in their error disks, the uniform jammer, residual
+self-interference, S->W fading, radiometer noise), searches the error disks for the worst case,
+and returns a ``covert-relay-check`` 1.0 document with a verdict per check and per plan.
+"""
+
+from linksim.montecarlo.check import (
+    CHECK_FORMAT, CHECK_VERSION, check_document_errors, check_plan, check_schema, plan_trials, warden_models,
+)
+from linksim.montecarlo.settings import WARDEN_MODELS, CheckSettings, SettingsError, make_settings
+
+__all__ = ["CHECK_FORMAT", "CHECK_VERSION", "WARDEN_MODELS", "CheckSettings", "SettingsError",
+           "check_document_errors", "check_plan", "check_schema", "make_settings", "plan_trials",
+           "warden_models"]

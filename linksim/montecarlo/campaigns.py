@@ -1,0 +1,350 @@
+"""Simulation campaigns: what is drawn per trial and what each slot accumulates.
+
+A campaign runs ``trials`` independent trials in every slot of one phase. Its work is cut in
+seeding blocks (:mod:`linksim.montecarlo.streams`); :meth:`run_block` simulates one block in
+chunks of ``chunk`` trials and returns a :class:`Tally`. Kernels reuse chunk-sized buffers so
+memory does not grow with the trial count.
+
+Draw semantics (what each trial is):
+- warden, ``worst`` placement: the warden stands at the searched worst position of each slot;
+  per trial the jamming power P_J ~ U[0, P̂] and the model's extra variate (fading X, the
+  radiometer's Gamma statistic, or the noise level), one decision under H0 and one under H1.
+- warden, ``disk`` placement: the warden's true position is uniform in its error disk, one
+  position per trial shared by all slots (the warden does not move during the flight).
+- ``outage-is``: the instantaneous warden's per-block covert outage at the worst position by
+  importance sampling of the fading X.
+- ``rate1``: per slot and trial |h_RR|² ~ Exp(ψ) and P_J; the relay's rate both at the worst
+  jamming draw P_J = P̂ and at P_J ~ U[0, P̂].
+- ``rate2``: the eavesdropper's true position uniform in its disk, one per trial shared by all
+  phase-2 slots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from linksim.montecarlo.geometry import uniform_disk
+from linksim.montecarlo.physics import (
+    Radio, link_capacity, phase1_instantaneous_rate, relay_ground_gain, source_warden_mean_gain,
+)
+from linksim.montecarlo.streams import SHARED, Tally, campaign_key, generator
+from linksim.montecarlo.wardens import WardenModel, block_detection_error, infinite_sample_threshold
+
+# variate indices of the per-variate generators
+_V_PJ, _V_EXTRA, _V_RADIUS, _V_ANGLE, _V_SI = 0, 1, 2, 3, 4
+_LN10_OVER_10 = np.log(10.0) / 10.0
+
+
+@dataclass(frozen=True, eq=False)
+class WardenCampaign:
+    """Radiometer decisions of one warden model in every phase-1 slot."""
+
+    model: WardenModel
+    placement: str  # "worst" or "disk"
+    trials: int
+    relay: np.ndarray  # (S, 2) relay positions, m
+    P_S: np.ndarray  # (S,) W
+    radio: Radio
+    position: np.ndarray | None = None  # (S, 2) warden position per slot ("worst")
+    threshold: np.ndarray | None = None  # (S,) detection threshold, W ("worst")
+
+    @property
+    def name(self) -> str:
+        return f"warden/{self.model.label}/{self.placement}"
+
+    @property
+    def slots(self) -> int:
+        return len(self.P_S)
+
+    @property
+    def rows(self) -> int:
+        return self.slots
+
+    def run_block(self, seed: int, block: int, start: int, count: int, chunk: int) -> Tally:
+        if self.placement == "worst":
+            return self._worst(seed, block, start, count, chunk)
+        return self._disk(seed, block, start, count, chunk)
+
+    # -- fixed position per slot -------------------------------------------------------------
+    def _worst(self, seed, block, start, count, chunk) -> Tally:
+        r, key, name = self.radio, campaign_key(self.name), self.model.name
+        tally = Tally(self.slots)
+        t0 = np.empty(chunk)
+        extra = np.empty(chunk)
+        for s in range(self.slots):
+            a = float(relay_ground_gain(r, self.relay[s], self.position[s]))
+            b = float(self.P_S[s] * source_warden_mean_gain(r, self.position[s]))
+            tau = float(self.threshold[s])
+            jam_range = r.P_J_max * a
+            g_pj = generator(seed, key, block, 1 + s, _V_PJ)
+            g_x = generator(seed, key, block, 1 + s, _V_EXTRA) if name != "paper" else None
+            fa = md = outage = 0
+            for c0 in range(0, count, chunk):
+                m = min(chunk, count - c0)
+                T, X = t0[:m], extra[:m]
+                g_pj.random(out=T)
+                if name == "finite":
+                    g_x.standard_gamma(float(self.model.samples), out=X)
+                    X *= 1.0 / self.model.samples  # radiometer statistic / power ~ Gamma(n, 1/n)
+                    T *= jam_range
+                    T += r.sigma2  # H0 power P_J a + σ²
+                    fa += np.count_nonzero(T * X > tau)
+                    T += b  # H1 power
+                    T *= X
+                    md += np.count_nonzero(T < tau)
+                    continue
+                T *= jam_range  # P_J a
+                if name == "noise-uncertainty":
+                    g_x.random(out=X)  # U[0,1) -> U[-ρ, ρ] dB
+                    X *= 2.0 * self.model.rho_dB * _LN10_OVER_10
+                    X -= self.model.rho_dB * _LN10_OVER_10
+                    np.exp(X, out=X)
+                    X *= r.sigma2  # the warden's unknown noise power
+                    T += X
+                else:
+                    T += r.sigma2
+                fa += np.count_nonzero(T > tau)
+                if name == "instantaneous":
+                    g_x.standard_exponential(out=X)  # |ζ|²
+                    X *= b  # received source power in this block
+                    T += X
+                    md += np.count_nonzero(T < tau)
+                    dep = block_detection_error(X, a, r.P_J_max)
+                    tally.add("block_dep", s, dep)
+                    outage += np.count_nonzero(dep < 1.0 - r.eps)
+                else:
+                    T += b
+                    md += np.count_nonzero(T < tau)
+            tally.count("false_alarms", s, fa)
+            tally.count("misses", s, md)
+            if name == "instantaneous":
+                tally.count("outages", s, outage)
+        return tally.compact()
+
+    # -- warden position uniform in its disk -------------------------------------------------
+    def _disk(self, seed, block, start, count, chunk) -> Tally:
+        r, key, name = self.radio, campaign_key(self.name), self.model.name
+        if name not in ("paper", "instantaneous"):
+            raise ValueError(f"the disk placement is simulated for paper and instantaneous, not {name}")
+        tally = Tally(self.slots)
+        g_rad = generator(seed, key, block, SHARED, _V_RADIUS)
+        g_ang = generator(seed, key, block, SHARED, _V_ANGLE)
+        g_pj = [generator(seed, key, block, 1 + s, _V_PJ) for s in range(self.slots)]
+        g_x = [generator(seed, key, block, 1 + s, _V_EXTRA) for s in range(self.slots)] if name == "instantaneous" else None
+        xy_buf, u1, u2 = np.empty((chunk, 2)), np.empty(chunk), np.empty(chunk)
+        T_buf, X_buf = np.empty(chunk), np.empty(chunk)
+        fa = np.zeros(self.slots, dtype=np.int64)
+        md = np.zeros(self.slots, dtype=np.int64)
+        outage = np.zeros(self.slots, dtype=np.int64)
+        center = np.asarray(r.q_W)
+        for c0 in range(0, count, chunk):
+            m = min(chunk, count - c0)
+            xy = xy_buf[:m]
+            g_rad.random(out=u1[:m])
+            g_ang.random(out=u2[:m])
+            xy[:, 0], xy[:, 1] = uniform_disk(center, r.r_W, u1[:m], u2[:m])
+            mean_gain_SW = source_warden_mean_gain(r, xy)
+            for s in range(self.slots):
+                a = relay_ground_gain(r, self.relay[s], xy)
+                b = self.P_S[s] * mean_gain_SW
+                jam_range = r.P_J_max * a
+                tau = infinite_sample_threshold(a, r.P_J_max, r.sigma2)
+                T = T_buf[:m]
+                g_pj[s].random(out=T)
+                T *= jam_range
+                T += r.sigma2
+                fa[s] += np.count_nonzero(T > tau)
+                if name == "instantaneous":
+                    X = X_buf[:m]
+                    g_x[s].standard_exponential(out=X)
+                    X *= b
+                    T += X
+                    dep = block_detection_error(X, a, r.P_J_max)
+                    tally.add("block_dep", s, dep)
+                    outage[s] += np.count_nonzero(dep < 1.0 - r.eps)
+                else:
+                    T += b
+                md[s] += np.count_nonzero(T < tau)
+                # the worst drawn position: largest signal-to-jamming ratio λ = b / (P̂ a)
+                tally.minimum("neg_lambda", s, -(b / jam_range), start + c0, xy)
+        for s in range(self.slots):
+            tally.count("false_alarms", s, fa[s])
+            tally.count("misses", s, md[s])
+            if name == "instantaneous":
+                tally.count("outages", s, outage[s])
+        return tally.compact()
+
+
+@dataclass(frozen=True, eq=False)
+class OutageImportanceCampaign:
+    """Per-block covert outage of the instantaneous warden at the worst position, by importance
+    sampling: X ~ Exp(θ) with θ = min(1, λ/ε) instead of Exp(1), weight e^{-(1-θ)X}/θ.
+
+    The weights are stored multiplied by e^{c}, c = ε/λ, so they stay O(1) even for outage
+    probabilities far below the float range; the estimate is e^{-c} times their mean.
+    """
+
+    trials: int
+    relay: np.ndarray
+    P_S: np.ndarray
+    radio: Radio
+    position: np.ndarray
+
+    name = "outage-is/instantaneous/worst"
+
+    @property
+    def slots(self) -> int:
+        return len(self.P_S)
+
+    @property
+    def rows(self) -> int:
+        return self.slots
+
+    def log_scale(self) -> np.ndarray:
+        """c = ε/λ per slot (inf where λ = 0: no outage is possible)."""
+        r = self.radio
+        a = relay_ground_gain(r, self.relay, self.position)
+        b = self.P_S * source_warden_mean_gain(r, self.position)
+        with np.errstate(divide="ignore"):
+            return np.where(b > 0, r.eps * r.P_J_max * a / np.where(b > 0, b, 1.0), np.inf)
+
+    def run_block(self, seed, block, start, count, chunk) -> Tally:
+        r, key = self.radio, campaign_key(self.name)
+        tally = Tally(self.slots)
+        X = np.empty(chunk)
+        c_all = self.log_scale()
+        for s in range(self.slots):
+            c = float(c_all[s])
+            if not np.isfinite(c):
+                continue
+            a = float(relay_ground_gain(r, self.relay[s], self.position[s]))
+            b = float(self.P_S[s] * source_warden_mean_gain(r, self.position[s]))
+            theta = min(1.0, 1.0 / c)
+            g = generator(seed, key, block, 1 + s, _V_EXTRA)
+            for c0 in range(0, count, chunk):
+                m = min(chunk, count - c0)
+                x = X[:m]
+                g.standard_exponential(out=x)
+                x *= 1.0 / theta  # X ~ Exp(rate θ)
+                outage = block_detection_error(b * x, a, r.P_J_max) < 1.0 - r.eps
+                w = np.where(outage, np.exp(c - (1.0 - theta) * x) / theta, 0.0)
+                tally.add("weight", s, w)
+                tally.add("weight_sq", s, w * w)
+                tally.count("events", s, np.count_nonzero(outage))
+        return tally.compact()
+
+
+@dataclass(frozen=True, eq=False)
+class RelayRateCampaign:
+    """The relay's phase-1 rate over |h_RR|² ~ Exp(ψ) and the jamming power, per slot.
+
+    Accumulates, per slot, sums of (R - ref) and (R - ref)² at the worst jamming draw
+    P_J = P̂ (``worst``) and at P_J ~ U[0, P̂] (``joint``), and per trial the slot average
+    (α/N1)Σ R of the semantics the plan claims (``average``, one extra row).
+    """
+
+    trials: int
+    P_S: np.ndarray  # (S,)
+    gain_SR: np.ndarray  # (S,) |h_SR(n)|² at the relay positions
+    reference: np.ndarray  # (S,) centering constants (the claims), bit/s
+    average_weight: float  # α / N1
+    claimed: str  # "worst" (jam_in_rate = peak) or "joint" (mean)
+    radio: Radio
+
+    name = "rate1"
+
+    @property
+    def slots(self) -> int:
+        return len(self.P_S)
+
+    @property
+    def rows(self) -> int:  # one extra row: the per-trial phase-1 average
+        return self.slots + 1
+
+    def run_block(self, seed, block, start, count, chunk) -> Tally:
+        r, key = self.radio, campaign_key(self.name)
+        S = self.slots
+        tally = Tally(self.rows)
+        g_si = [generator(seed, key, block, 1 + s, _V_SI) for s in range(S)]
+        g_pj = [generator(seed, key, block, 1 + s, _V_PJ) for s in range(S)]
+        si, pj, avg = np.empty(chunk), np.empty(chunk), np.empty(chunk)
+        for c0 in range(0, count, chunk):
+            m = min(chunk, count - c0)
+            h, u, y = si[:m], pj[:m], avg[:m]
+            y[:] = 0.0
+            for s in range(S):
+                g_si[s].standard_exponential(out=h)
+                h *= r.psi  # |h_RR|², CN(0, ψ)
+                g_pj[s].random(out=u)
+                u *= r.P_J_max  # P_J
+                worst = phase1_instantaneous_rate(self.P_S[s], self.gain_SR[s], r.P_J_max, h, r.sigma2, r.B)
+                joint = phase1_instantaneous_rate(self.P_S[s], self.gain_SR[s], u, h, r.sigma2, r.B)
+                y += self.average_weight * (worst if self.claimed == "worst" else joint)
+                for label, rate in (("worst", worst), ("joint", joint)):
+                    d = rate - self.reference[s]
+                    tally.add(f"{label}_sum", s, d)
+                    tally.add(f"{label}_sq", s, d * d)
+            d = y - float(self.average_weight * np.sum(self.reference))
+            tally.add("average_sum", S, d)
+            tally.add("average_sq", S, d * d)
+        return tally.compact()
+
+
+@dataclass(frozen=True, eq=False)
+class SecrecyRateCampaign:
+    """Phase-2 secrecy rate at eavesdropper positions uniform in its disk (one per trial).
+
+    Per slot: violations of the claim (rate below claim - tol), the smallest margin and its
+    position; per trial: the phase-2 average ((1-α)/N2)Σ[R2]^+ (last row).
+    """
+
+    trials: int
+    relay: np.ndarray  # (S, 2)
+    P_R: np.ndarray  # (S,)
+    capacity_D: np.ndarray  # (S,) B log2(1 + P_R |h_RD|²/σ²), bit/s
+    claim: np.ndarray  # (S,) claimed R2_sec, bit/s
+    tolerance: np.ndarray  # (S,) bit/s
+    average_weight: float  # (1 - α)/N2
+    average_claim: float  # claimed R̄, bit/s
+    average_tolerance: float
+    radio: Radio
+
+    name = "rate2"
+
+    @property
+    def slots(self) -> int:
+        return len(self.P_R)
+
+    @property
+    def rows(self) -> int:  # one extra row: the per-trial phase-2 average
+        return self.slots + 1
+
+    def run_block(self, seed, block, start, count, chunk) -> Tally:
+        r, key = self.radio, campaign_key(self.name)
+        S = self.slots
+        tally = Tally(self.rows)
+        g_rad = generator(seed, key, block, SHARED, _V_RADIUS)
+        g_ang = generator(seed, key, block, SHARED, _V_ANGLE)
+        xy_buf, u1, u2, acc = np.empty((chunk, 2)), np.empty(chunk), np.empty(chunk), np.empty(chunk)
+        center = np.asarray(r.q_E)
+        for c0 in range(0, count, chunk):
+            m = min(chunk, count - c0)
+            xy, y = xy_buf[:m], acc[:m]
+            g_rad.random(out=u1[:m])
+            g_ang.random(out=u2[:m])
+            xy[:, 0], xy[:, 1] = uniform_disk(center, r.r_E, u1[:m], u2[:m])
+            y[:] = 0.0
+            for s in range(S):
+                gain_RE = relay_ground_gain(r, self.relay[s], xy)
+                rate = self.capacity_D[s] - link_capacity(self.P_R[s], gain_RE, r.sigma2, r.B)
+                margin = rate - self.claim[s]
+                tally.count("violations", s, np.count_nonzero(margin < -self.tolerance[s]))
+                tally.minimum("margin", s, margin, start + c0, xy)
+                y += np.maximum(rate, 0.0)
+            y *= self.average_weight
+            margin = y - self.average_claim
+            tally.count("violations", S, np.count_nonzero(margin < -self.average_tolerance))
+            tally.minimum("margin", S, margin, start + c0, xy)
+        return tally.compact()

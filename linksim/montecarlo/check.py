@@ -1,0 +1,664 @@
+"""``check_plan``: verify a plan's covertness and rate claims by simulation.
+
+Pipeline: deterministic worst-case search over the error disks -> campaigns (simulated
+physics) -> estimates with confidence intervals -> one verdict per check and per plan.
+
+The empirical side never calls the planner's robust or bound functions (``robust_*``,
+``covert_power_cap``, ``detection_error_probability``, ``phase*_rate_lower_bound``); the
+*analytic* references reported next to the estimates (the paper's DEP* at the searched worst
+position, the closed forms of MODEL.md §10) do, and are labelled as such.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import norm
+
+from planner import model
+from planner.plan import plan_from_dict, plan_hash, software_versions
+from linksim.montecarlo import stats
+from linksim.montecarlo.campaigns import (
+    OutageImportanceCampaign, RelayRateCampaign, SecrecyRateCampaign, WardenCampaign,
+)
+from linksim.montecarlo.executor import run_campaigns, total_samples
+from linksim.montecarlo.geometry import maximize_over_disk
+from linksim.montecarlo.physics import (
+    Radio, link_capacity, phase1_instantaneous_rate, relay_ground_gain, relay_positions,
+    secrecy_rate, source_warden_mean_gain,
+)
+from linksim.montecarlo.settings import DEFAULT_TRIALS, CheckSettings, SettingsError
+from linksim.montecarlo.stats import FAIL, INCONCLUSIVE, PASS
+from linksim.montecarlo.wardens import (
+    WardenModel, finite_sample_optimum, infinite_sample_threshold, instantaneous_mean_dep,
+    instantaneous_outage, noise_uncertainty_optimum,
+)
+
+CHECK_FORMAT = "covert-relay-check"
+CHECK_VERSION = "1.0"
+CHECK_SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schemas" / "check.schema.json"
+
+#: Below this many naive outage events the importance-sampling estimate is the one reported.
+RARE_EVENT_COUNT = 100
+
+
+@lru_cache(maxsize=1)
+def check_schema() -> dict:
+    """The committed JSON Schema of the check document."""
+    return json.loads(CHECK_SCHEMA_PATH.read_text())
+
+
+def check_document_errors(doc) -> list[str]:
+    """Schema violations of a check document, one line each (empty: valid)."""
+    import jsonschema
+
+    validator = jsonschema.Draft202012Validator(check_schema())
+    return [f"{'/'.join(str(p) for p in e.absolute_path) or '(top level)'}: {e.message}"
+            for e in sorted(validator.iter_errors(doc), key=lambda e: list(e.absolute_path))]
+
+
+# ================================================================================ trial planning
+@dataclass(frozen=True)
+class TrialPlan:
+    """Trials per slot of each kind of campaign, and how they were chosen."""
+
+    warden: int
+    rate_R1: int
+    rate_R2: int
+    rule: str
+
+    def as_dict(self) -> dict:
+        return {"warden": self.warden, "outage_is": self.warden, "rate_R1": self.rate_R1,
+                "rate_R2": self.rate_R2, "rule": self.rule}
+
+
+def plan_trials(settings: CheckSettings, N1: int, N2: int) -> TrialPlan:
+    """Fixed ``trials``, or the counts a ``halfwidth`` needs at the check's confidence.
+
+    With a halfwidth h: each slot's P_FA and P_MD within ±h/2 (so DEP within ±h) by the
+    Okamoto bound at the Bonferroni level (1 - confidence)/(2 N1); rates use the same count;
+    R2 uses the zero-failure count that shows P(violation) <= h per slot at (1 - confidence)/N2.
+    """
+    delta = 1.0 - settings.confidence
+    if settings.halfwidth is None:
+        n = settings.trials or DEFAULT_TRIALS
+        return TrialPlan(warden=n, rate_R1=n, rate_R2=n, rule="fixed")
+    h = settings.halfwidth
+    n_w = stats.okamoto_trials(h / 2.0, delta / (2.0 * N1))
+    n_e = stats.zero_failure_trials(h, delta / N2)
+    worst = max(n_w, n_e)
+    if worst > settings.max_trials:
+        raise SettingsError(f"setting 'halfwidth': ±{h:g} needs {worst:,} trials per slot, more than "
+                            f"max_trials = {settings.max_trials:,}; widen the halfwidth or raise max_trials")
+    return TrialPlan(warden=n_w, rate_R1=n_w, rate_R2=n_e, rule=f"halfwidth {h:g} (Okamoto / zero-failure)")
+
+
+# ================================================================================ worst cases
+@dataclass(frozen=True)
+class WardenWorstCase:
+    """Per phase-1 slot: the warden position in its disk maximizing λ = P_S|h̄_SW|²/(P̂|h_RW|²)
+    (minimizing DEP*), and the gains there."""
+
+    position: np.ndarray  # (N1, 2) m
+    gain_RW: np.ndarray  # a
+    mean_gain_SW: np.ndarray  # |h̄_SW|²
+    lam: np.ndarray
+    dep_star: np.ndarray  # the paper's DEP* at that position (analytic)
+    evaluations: int
+
+
+def search_warden(radio: Radio, q1: np.ndarray, P_S: np.ndarray, settings: CheckSettings) -> WardenWorstCase:
+    """Deterministic search of the warden's disk (interior grid, boundary, local refinement)."""
+
+    def ratio(points):  # |h̄_SW|² / |h_RW|², independent of P_S so P_S = 0 slots stay defined
+        mean_gain = source_warden_mean_gain(radio, points)
+        gain = relay_ground_gain(radio, q1[:, None, :], points[None, :, :])
+        return mean_gain[None, :] / gain
+
+    opt = maximize_over_disk(ratio, radio.q_W, radio.r_W, settings.search_rings,
+                             settings.search_angles, settings.search_boundary)
+    a = relay_ground_gain(radio, q1, opt.position)
+    g = source_warden_mean_gain(radio, opt.position)
+    return WardenWorstCase(position=opt.position, gain_RW=a, mean_gain_SW=g,
+                           lam=P_S * g / (radio.P_J_max * a),
+                           dep_star=model.detection_error_probability(P_S, g, a, radio.P_J_max),
+                           evaluations=opt.evaluations)
+
+
+@dataclass(frozen=True)
+class EavesdropperWorstCase:
+    position: np.ndarray  # (N2, 2) m: the point of E's disk nearest the relay (max R->E gain)
+    rate: np.ndarray  # (N2,) secrecy rate there, bit/s
+    average_position: np.ndarray  # (2,) minimizer of the phase-2 average ((1-α)/N2)Σ[R2]^+
+    average: float  # bit/s
+    evaluations: int
+
+
+def search_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: float,
+                        settings: CheckSettings) -> EavesdropperWorstCase:
+    """Deterministic search of the eavesdropper's disk, per slot and for the phase-2 average
+    (one position for the whole flight: E does not move)."""
+    grid = (settings.search_rings, settings.search_angles, settings.search_boundary)
+
+    def gain(points):
+        return relay_ground_gain(radio, q2[:, None, :], points[None, :, :])
+
+    per_slot = maximize_over_disk(gain, radio.q_E, radio.r_E, *grid)
+    weight = (1.0 - alpha) / len(P_R)
+
+    def neg_average(points):
+        rates = secrecy_rate(radio, P_R[:, None], q2[:, None, :], points[None, :, :])
+        return -weight * np.maximum(rates, 0.0).sum(axis=0)[None, :]
+
+    avg = maximize_over_disk(neg_average, radio.q_E, radio.r_E, *grid)
+    return EavesdropperWorstCase(
+        position=per_slot.position, rate=secrecy_rate(radio, P_R, q2, per_slot.position),
+        average_position=avg.position[0], average=float(-avg.value[0]),
+        evaluations=per_slot.evaluations + avg.evaluations)
+
+
+# ================================================================================ helpers
+def _f(x):
+    """A JSON-safe float (None for nan/inf)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _xy(p):
+    return [float(p[0]), float(p[1])]
+
+
+def _summarize(verdicts, estimate, lower, upper, bound):
+    """(check verdict, index of the worst slot, its margin estimate - bound)."""
+    verdicts = np.asarray(verdicts, dtype=object)
+    estimate, lower, upper = (np.asarray(v, dtype=float) for v in (estimate, lower, upper))
+    bound = np.broadcast_to(np.asarray(bound, dtype=float), estimate.shape)
+    if np.any(verdicts == FAIL):
+        idx = np.flatnonzero(verdicts == FAIL)
+        worst = idx[np.argmin((upper - bound)[idx])]
+    elif np.any(verdicts == INCONCLUSIVE):
+        idx = np.flatnonzero(verdicts == INCONCLUSIVE)
+        worst = idx[np.argmin((estimate - bound)[idx])]
+    else:
+        worst = int(np.argmin(lower - bound))
+    return stats.combine_verdicts(verdicts), int(worst), float(estimate[worst] - bound[worst])
+
+
+def _dep_interval(false_alarms, misses, trials, alpha):
+    lo, hi = stats.sum_of_probabilities_interval(false_alarms, misses, trials, alpha)
+    return (false_alarms + misses) / trials, lo, hi
+
+
+# ================================================================================ the check
+class _Context:
+    """Everything derived from the plan that the checks share."""
+
+    def __init__(self, plan_doc: dict, settings: CheckSettings, source: str):
+        self.doc = plan_doc
+        self.plan = plan_from_dict(plan_doc, source)
+        self.settings = settings
+        sc = self.plan.scenario
+        self.radio = Radio.of(self.plan)
+        self.q1, self.q2 = relay_positions(self.plan)
+        self.P_S = np.asarray(self.plan.design.P_S, dtype=float)
+        self.P_R = np.asarray(self.plan.design.P_R, dtype=float)
+        self.alpha = float(self.plan.design.alpha)
+        self.N1, self.N2 = sc.N1, sc.N2
+        claims = plan_doc["metrics"]["claims"]
+        self.R1_claim = np.asarray(claims["R1_sec"], dtype=float)
+        self.R2_claim = np.asarray(claims["R2_sec"], dtype=float)
+        self.dep_claim = np.asarray(claims["dep_lower"], dtype=float)
+        self.rate_avg_claim = float(plan_doc["metrics"]["rate_avg"])
+        self.delta = 1.0 - settings.confidence
+        self.trials = plan_trials(settings, self.N1, self.N2)
+        self.eps = sc.eps
+        self.semantics = "worst" if sc.jam_in_rate == "peak" else "joint"
+
+
+def warden_models(settings: CheckSettings) -> list[WardenModel]:
+    """The warden models a check simulates (finite: one per sample count)."""
+    out = []
+    for name in settings.wardens:
+        if name == "finite":
+            out.extend(WardenModel("finite", samples=n) for n in settings.finite_samples)
+        elif name == "noise-uncertainty":
+            out.append(WardenModel("noise-uncertainty", rho_dB=settings.rho_dB))
+        else:
+            out.append(WardenModel(name))
+    return out
+
+
+def _thresholds(ctx: _Context, wm: WardenModel, worst: WardenWorstCase):
+    """The simulated warden's threshold per slot (W) and the model's exact DEP there."""
+    r = ctx.radio
+    a, b = worst.gain_RW, ctx.P_S * worst.mean_gain_SW
+    if wm.name in ("paper", "instantaneous"):
+        tau = infinite_sample_threshold(a, r.P_J_max, r.sigma2)
+        exact = worst.dep_star if wm.name == "paper" else instantaneous_mean_dep(worst.lam)
+        return tau, np.asarray(exact, dtype=float)
+    opt = finite_sample_optimum if wm.name == "finite" else noise_uncertainty_optimum
+    param = wm.samples if wm.name == "finite" else wm.rho_dB
+    pairs = [opt(param, float(a[s]), float(b[s]), r.P_J_max, r.sigma2) for s in range(ctx.N1)]
+    return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+
+
+@dataclass(frozen=True)
+class CampaignSet:
+    """The campaigns of one check, keyed like ("worst", model label), ("rate1",), ..."""
+
+    campaigns: list
+    index: dict
+    exact: dict  # model label -> exact DEP of that model at the worst position, per slot
+    gain_SR: np.ndarray
+    tol2: np.ndarray
+    tol_avg: float
+
+
+def build_campaigns(ctx: "_Context", models: list[WardenModel], worst_w: WardenWorstCase) -> CampaignSet:
+    """Every campaign a check runs: per warden model the worst-position campaign (plus the
+    disk campaign for paper and instantaneous, and importance sampling of the outage), the
+    relay-rate and the secrecy-rate campaigns."""
+    r, settings = ctx.radio, ctx.settings
+    exact, campaigns, index = {}, [], {}
+
+    def add(key, campaign):
+        index[key] = len(campaigns)
+        campaigns.append(campaign)
+
+    n_w = ctx.trials.warden
+    for wm in models:
+        tau, exact[wm.label] = _thresholds(ctx, wm, worst_w)
+        add(("worst", wm.label), WardenCampaign(model=wm, placement="worst", trials=n_w, relay=ctx.q1,
+                                                P_S=ctx.P_S, radio=r, position=worst_w.position,
+                                                threshold=tau))
+        if wm.name in ("paper", "instantaneous"):
+            add(("disk", wm.label), WardenCampaign(model=wm, placement="disk", trials=n_w, relay=ctx.q1,
+                                                   P_S=ctx.P_S, radio=r))
+        if wm.name == "instantaneous" and settings.importance_sampling:
+            add(("outage-is", wm.label), OutageImportanceCampaign(trials=n_w, relay=ctx.q1, P_S=ctx.P_S,
+                                                                  radio=r, position=worst_w.position))
+    gain_SR = relay_ground_gain(r, ctx.q1, np.asarray(r.q_S))
+    add(("rate1",), RelayRateCampaign(trials=ctx.trials.rate_R1, P_S=ctx.P_S, gain_SR=gain_SR,
+                                      reference=ctx.R1_claim, average_weight=ctx.alpha / ctx.N1,
+                                      claimed=ctx.semantics, radio=r))
+    capacity_D = link_capacity(ctx.P_R, relay_ground_gain(r, ctx.q2, np.asarray(r.q_D)), r.sigma2, r.B)
+    tol2 = settings.rate_rtol * np.maximum(np.maximum(np.abs(ctx.R2_claim), capacity_D), 1.0)
+    tol_avg = settings.rate_rtol * max(abs(ctx.rate_avg_claim), 1.0)
+    add(("rate2",), SecrecyRateCampaign(trials=ctx.trials.rate_R2, relay=ctx.q2, P_R=ctx.P_R,
+                                        capacity_D=capacity_D, claim=ctx.R2_claim, tolerance=tol2,
+                                        average_weight=(1.0 - ctx.alpha) / ctx.N2,
+                                        average_claim=ctx.rate_avg_claim, average_tolerance=tol_avg,
+                                        radio=r))
+    return CampaignSet(campaigns=campaigns, index=index, exact=exact, gain_SR=gain_SR, tol2=tol2,
+                       tol_avg=tol_avg)
+
+
+def prepare(plan_doc: dict, settings: CheckSettings, source: str = "plan"):
+    """The shared context, the warden models and both worst-case searches of a check
+    (what :func:`check_plan` does before simulating; also used by the benchmark)."""
+    ctx = _Context(plan_doc, settings, source)
+    worst_w = search_warden(ctx.radio, ctx.q1, ctx.P_S, settings)
+    worst_e = search_eavesdropper(ctx.radio, ctx.q2, ctx.P_R, ctx.alpha, settings)
+    return ctx, worst_w, worst_e
+
+
+def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: str = "plan") -> dict:
+    """Verify a plan document by Monte Carlo; returns the ``covert-relay-check`` 1.0 document.
+
+    Raises :class:`planner.plan.PlanError` for an invalid plan and
+    :class:`linksim.montecarlo.settings.SettingsError` for impossible settings.
+    """
+    settings = settings or CheckSettings()
+    ctx, worst_w, worst_e = prepare(plan_doc, settings, source)
+
+    models = warden_models(settings)
+    if not any(m.name == "paper" for m in models):
+        models = [WardenModel("paper")] + models  # the dep_claim check needs the paper warden
+    cset = build_campaigns(ctx, models, worst_w)
+    campaigns, index, exact = cset.campaigns, cset.index, cset.exact
+    gain_SR, tol2, tol_avg = cset.gain_SR, cset.tol2, cset.tol_avg
+
+    tallies = run_campaigns(campaigns, settings.seed, settings.chunk_size, settings.workers, settings.progress)
+
+    def tally(*key):
+        return tallies[index[key]]
+
+    # ---------------------------------------------------------------- checks
+    checks = []
+    for wm in models:
+        if wm.name == "paper" and "paper" not in settings.wardens:
+            continue
+        checks.append(_covertness_check(ctx, wm, worst_w, exact[wm.label], tally, index))
+    checks.append(_dep_claim_check(ctx, worst_w, tally("worst", "paper")))
+    r1_check, phase1_avg = _rate_R1_check(ctx, gain_SR, tally("rate1"))
+    checks.append(r1_check)
+    checks.append(_rate_R2_check(ctx, worst_e, tally("rate2"), tol2))
+    checks.append(_rate_avg_check(ctx, worst_e, phase1_avg, tally("rate2"), tol_avg))
+
+    n_statistical = sum(1 for c in checks if c["requirement"] != "rate_R2")
+    doc = {
+        "format": CHECK_FORMAT,
+        "version": CHECK_VERSION,
+        "plan": {"hash": plan_hash(plan_doc), "source": source, "scheme": ctx.plan.scheme,
+                 "N1": ctx.N1, "N2": ctx.N2, "eps": ctx.eps,
+                 "jam_in_rate": ctx.plan.scenario.jam_in_rate, "rate_avg": ctx.rate_avg_claim},
+        "seed": settings.seed,
+        "confidence": settings.confidence,
+        "settings": settings.statistical(),
+        "trials": ctx.trials.as_dict(),
+        "samples": total_samples(campaigns),
+        "wardens": [m.as_dict() for m in models if m.name != "paper" or "paper" in settings.wardens],
+        "statistics": {
+            "probabilities": "two-sided Clopper-Pearson; DEP = P_FA + P_MD with each at half the "
+                             "slot's error (Bonferroni split)",
+            "means": "two-sided empirical Bernstein (Maurer & Pontil 2009, Thm 4) on the rate's "
+                     "known range [0, B log2(1 + P_S|h_SR|²/σ²)]",
+            "rate_R2": "deterministic at every draw and at the searched worst position; "
+                       "zero-failure upper bound on the violation probability",
+            "per_check": "each check holds at the stated confidence jointly over its slots "
+                         "(Bonferroni over slots)",
+            "statistical_checks": n_statistical,
+            "overall_confidence": max(0.0, 1.0 - n_statistical * ctx.delta),
+            "rare_events": "covert outage of the instantaneous warden also by importance sampling "
+                           "(exponential tilt), reported with its relative error",
+        },
+        "software": software_versions(),
+        "worst_case": _worst_case_section(ctx, worst_w, worst_e),
+        "checks": checks,
+        "overall": stats.combine_verdicts(c["verdict"] for c in checks),
+    }
+    problems = check_document_errors(doc)
+    if problems:  # a bug here, never the user's input: refuse to hand out an invalid document
+        raise RuntimeError(f"check document violates its schema: {problems[0]}")
+    return doc
+
+
+# ================================================================================ worst-case section
+def _worst_case_section(ctx: _Context, w: WardenWorstCase, e: EavesdropperWorstCase) -> dict:
+    bound = 1.0 - ctx.eps
+    exact_cap = ctx.eps * ctx.radio.P_J_max * w.gain_RW / w.mean_gain_SW
+    warden_slots = [{
+        "slot": s + 1, "position": _xy(w.position[s]), "lambda": float(w.lam[s]),
+        "dep_star": float(w.dep_star[s]), "dep_claimed": float(ctx.dep_claim[s]),
+        "exact_margin": float(w.dep_star[s] - bound), "robust_margin": float(ctx.dep_claim[s] - bound),
+        "robust_slack": float(w.dep_star[s] - ctx.dep_claim[s]),
+        "P_S": float(ctx.P_S[s]), "exact_cap": float(exact_cap[s]),
+    } for s in range(ctx.N1)]
+    eav_slots = [{
+        "slot": ctx.N1 + s + 1, "position": _xy(e.position[s]), "rate_min": float(e.rate[s]),
+        "claim": float(ctx.R2_claim[s]), "margin": float(e.rate[s] - ctx.R2_claim[s]),
+    } for s in range(ctx.N2)]
+    violated = [d["slot"] for d in warden_slots if d["exact_margin"] < 0]
+    invalid = [d["slot"] for d in warden_slots if d["robust_slack"] < -1e-12]
+    return {
+        "method": "polar grid of the disk interior, dense boundary ring, then bounded local "
+                  "refinement (L-BFGS-B in polar coordinates, Brent along the boundary)",
+        "warden": {"objective": "maximize λ = P_S|h̄_SW|²/(P̂|h_RW|²), i.e. minimize the paper's DEP*",
+                   "covert_violations": violated, "robust_bound_invalid": invalid,
+                   "evaluations": w.evaluations, "slots": warden_slots},
+        "eavesdropper": {"objective": "maximize |h_RE|² per slot; minimize the phase-2 average",
+                         "evaluations": e.evaluations, "slots": eav_slots,
+                         "phase2_average": {"position": _xy(e.average_position), "value": e.average}},
+    }
+
+
+# ================================================================================ covertness
+def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally, index) -> dict:
+    S, n, bound = ctx.N1, ctx.trials.warden, 1.0 - ctx.eps
+    alpha_slot = ctx.delta / S
+    t = tally("worst", wm.label)
+    fa, md = t.get_count("false_alarms"), t.get_count("misses")
+    est, lo, hi = _dep_interval(fa, md, n, alpha_slot)
+    verdicts = stats.verdict(lo, hi, bound)
+    disk = tally("disk", wm.label) if ("disk", wm.label) in index else None
+    outage = _outage_estimates(ctx, wm, worst, tally, index) if wm.name == "instantaneous" else None
+    slots = []
+    for s in range(S):
+        entry = {
+            "slot": s + 1, "verdict": verdicts[s], "estimate": float(est[s]), "lower": float(lo[s]),
+            "upper": float(hi[s]), "bound": bound, "margin": float(est[s] - bound),
+            "false_alarms": int(fa[s]), "misses": int(md[s]), "trials": n,
+            "position": _xy(worst.position[s]), "reference": float(exact[s]),
+        }
+        if disk is not None:
+            d_fa, d_md = disk.get_count("false_alarms"), disk.get_count("misses")
+            d_est, d_lo, d_hi = _dep_interval(d_fa[s], d_md[s], n, alpha_slot)
+            m = disk.minima["neg_lambda"]
+            entry["disk"] = {"estimate": float(d_est), "lower": float(d_lo), "upper": float(d_hi),
+                             "false_alarms": int(d_fa[s]), "misses": int(d_md[s]), "trials": n,
+                             "worst_drawn": {"position": _xy(m["witness"][s]), "lambda": float(-m["value"][s])}}
+        if outage is not None:
+            entry["outage"] = outage[s]
+        slots.append(entry)
+    verdict, worst_slot, margin = _summarize(verdicts, est, lo, hi, bound)
+    reference_kind = {"paper": "the paper's DEP* at the worst position",
+                      "instantaneous": "1 - λ(1 - e^{-1/λ}) (MODEL.md §10)",
+                      "finite": f"exact {wm.samples}-sample error curve at its optimal threshold",
+                      "noise-uncertainty": "exact noise-averaged error at the warden's optimal threshold"}[wm.name]
+    msg = _covert_message(ctx, wm, verdict, slots, worst_slot, worst)
+    return {"id": f"covertness.{wm.name}" + (f".n{wm.samples}" if wm.samples else ""),
+            "requirement": "covertness", "warden": wm.name, "warden_model": wm.as_dict(),
+            "verdict": verdict, "worst_slot": worst_slot + 1, "margin": margin, "message": msg,
+            "bound": f"DEP >= 1 - eps = {bound:g} at the worst warden position of every phase-1 slot",
+            "confidence": ctx.settings.confidence, "reference": reference_kind, "slots": slots}
+
+
+def _covert_message(ctx, wm, verdict, slots, worst_slot, worst: WardenWorstCase) -> str:
+    e = slots[worst_slot]
+    where = f"slot {e['slot']}, warden at ({e['position'][0]:.2f}, {e['position'][1]:.2f}) m"
+    if verdict == FAIL:
+        n_fail = sum(1 for x in slots if x["verdict"] == FAIL)
+        return (f"{wm.label}: DEP < 1 - ε in {n_fail} slot(s); worst {where}: DEP = {e['estimate']:.6f} "
+                f"(interval [{e['lower']:.6f}, {e['upper']:.6f}]) < {e['bound']:g}")
+    extra = ""
+    drawn = [x for x in slots if "disk" in x and x["disk"]["worst_drawn"]["lambda"]
+             > worst.lam[x["slot"] - 1] * (1 + 1e-9)]
+    if drawn:
+        extra = f"; WARNING: a drawn position beat the searched worst in slot(s) {[x['slot'] for x in drawn][:5]}"
+    if verdict == INCONCLUSIVE:
+        n_inc = sum(1 for x in slots if x["verdict"] == INCONCLUSIVE)
+        need = stats.trials_to_decide(1.0 - e["estimate"], e["estimate"] - e["bound"], ctx.delta / ctx.N1)
+        more = f"; about {need:.2g} trials per slot would decide it" if need else ""
+        return (f"{wm.label}: {n_inc} slot(s) straddle 1 - ε; closest {where}: DEP = {e['estimate']:.6f} "
+                f"in [{e['lower']:.6f}, {e['upper']:.6f}]{more}{extra}")
+    return (f"{wm.label}: DEP >= {e['bound']:g} in all {len(slots)} slots at {ctx.settings.confidence:g} "
+            f"confidence; smallest lower bound {e['lower']:.6f} at {where}{extra}")
+
+
+def _outage_estimates(ctx, wm, worst: WardenWorstCase, tally, index) -> list[dict]:
+    """Per-block covert outage P(DEP_block < 1 - ε) of the instantaneous warden, per slot."""
+    S, n = ctx.N1, ctx.trials.warden
+    alpha_slot = ctx.delta / S
+    t = tally("worst", wm.label)
+    k = t.get_count("outages")
+    lo, hi = stats.clopper_pearson(k, n, alpha_slot)
+    closed = instantaneous_outage(worst.lam, ctx.eps)
+    block_mean = t.total("block_dep") / n
+    disk = tally("disk", wm.label)
+    kd = disk.get_count("outages")
+    lo_d, hi_d = stats.clopper_pearson(kd, n, alpha_slot)
+    is_est = None
+    if ("outage-is", wm.label) in index:
+        ti = tally("outage-is", wm.label)
+        camp_c = OutageImportanceCampaign(trials=n, relay=ctx.q1, P_S=ctx.P_S, radio=ctx.radio,
+                                          position=worst.position).log_scale()
+        w1, w2 = ti.total("weight") / n, ti.total("weight_sq") / n
+        is_est = (camp_c, w1, w2, ti.get_count("events"))
+    out = []
+    z = float(norm.isf(alpha_slot / 2))
+    for s in range(S):
+        entry = {"count": int(k[s]), "trials": n, "estimate": float(k[s] / n), "lower": float(lo[s]),
+                 "upper": float(hi[s]), "closed_form": float(closed[s]),
+                 "block_dep_mean": float(block_mean[s]),
+                 "disk": {"count": int(kd[s]), "estimate": float(kd[s] / n), "lower": float(lo_d[s]),
+                          "upper": float(hi_d[s]), "block_dep_mean": float(disk.total("block_dep")[s] / n)}}
+        if is_est is not None:
+            c, w1, w2, ev = is_est[0][s], is_est[1][s], is_est[2][s], is_est[3][s]
+            if not np.isfinite(c) or w1 == 0:
+                entry["importance_sampling"] = {"estimate": 0.0, "log10_estimate": None, "relative_error": None,
+                                                "events": int(ev), "trials": n,
+                                                "note": "no outage possible (no source power at W)" if not np.isfinite(c)
+                                                else "no outage event drawn"}
+            else:
+                rel = math.sqrt(max(w2 - w1 * w1, 0.0) / n) / w1
+                log10 = -c / math.log(10.0) + math.log10(w1)
+                entry["importance_sampling"] = {
+                    "estimate": _f(10.0 ** log10) if log10 > -300 else 0.0, "log10_estimate": log10,
+                    "relative_error": rel, "events": int(ev), "trials": n,
+                    "interval_approx": [max(0.0, 10.0 ** log10 * (1 - z * rel)), 10.0 ** log10 * (1 + z * rel)],
+                }
+            entry["reported"] = "importance_sampling" if k[s] < RARE_EVENT_COUNT else "naive"
+        out.append(entry)
+    return out
+
+
+# ================================================================================ DEP claim
+def _dep_claim_check(ctx, worst: WardenWorstCase, t) -> dict:
+    S, n = ctx.N1, ctx.trials.warden
+    fa, md = t.get_count("false_alarms"), t.get_count("misses")
+    est, lo, hi = _dep_interval(fa, md, n, ctx.delta / S)
+    bound = ctx.dep_claim
+    verdicts = stats.verdict(lo, hi, bound)
+    slots = [{"slot": s + 1, "verdict": verdicts[s], "estimate": float(est[s]), "lower": float(lo[s]),
+              "upper": float(hi[s]), "bound": float(bound[s]), "margin": float(est[s] - bound[s]),
+              "position": _xy(worst.position[s]), "dep_star": float(worst.dep_star[s]),
+              "robust_slack": float(worst.dep_star[s] - bound[s])} for s in range(S)]
+    verdict, w, margin = _summarize(verdicts, est, lo, hi, bound)
+    invalid = [x["slot"] for x in slots if x["robust_slack"] < -1e-12]
+    analytic = (f"; the worst-case search proves the claim wrong at slot(s) {invalid[:5]} "
+                f"(DEP* = {slots[invalid[0] - 1]['dep_star']:.6f} < claimed {slots[invalid[0] - 1]['bound']:.6f})"
+                if invalid else "; the worst-case search confirms dep_lower <= DEP* in every slot")
+    e = slots[w]
+    if verdict == FAIL:
+        head = f"simulated paper-warden DEP below the claimed dep_lower at slot {e['slot']}: {e['upper']:.6f} < {e['bound']:.6f}"
+    elif verdict == INCONCLUSIVE:
+        head = f"closest slot {e['slot']}: DEP in [{e['lower']:.6f}, {e['upper']:.6f}] straddles dep_lower = {e['bound']:.6f}"
+    else:
+        head = f"simulated DEP >= dep_lower in all {S} slots (closest slot {e['slot']}: lower {e['lower']:.6f} >= {e['bound']:.6f})"
+    return {"id": "dep_claim", "requirement": "dep_claim", "warden": "paper", "verdict": verdict,
+            "worst_slot": w + 1, "margin": margin, "message": head + analytic,
+            "bound": "claims.dep_lower per phase-1 slot", "confidence": ctx.settings.confidence,
+            "slots": slots}
+
+
+# ================================================================================ rates
+def _rate_R1_check(ctx, gain_SR, t):
+    S, n, r = ctx.N1, ctx.trials.rate_R1, ctx.radio
+    alpha_slot = ctx.delta / S
+    rate_max = phase1_instantaneous_rate(ctx.P_S, gain_SR, 0.0, 0.0, r.sigma2, r.B)
+    est = {}
+    for label in ("worst", "joint"):
+        d, d2 = t.total(f"{label}_sum")[:S] / n, t.total(f"{label}_sq")[:S] / n
+        var = np.maximum(d2 - d * d, 0.0) * n / (n - 1) if n > 1 else np.full(S, np.inf)
+        hw = stats.empirical_bernstein_halfwidth(var, n, rate_max, alpha_slot) if n > 1 else np.full(S, np.inf)
+        mean = ctx.R1_claim + d
+        est[label] = (mean, mean - hw, mean + hw)
+    mean, lo, hi = est[ctx.semantics]
+    bound = ctx.R1_claim
+    verdicts = stats.verdict(lo, hi, bound)
+    other = "joint" if ctx.semantics == "worst" else "worst"
+    semantics_text = {"worst": "E over h_RR at the worst jamming draw P_J = P̂ (jam_in_rate = peak: the "
+                               "bound must hold for every draw of P_J)",
+                      "joint": "E over h_RR and P_J ~ U[0, P̂] (jam_in_rate = mean)"}
+    slots = [{"slot": s + 1, "verdict": verdicts[s], "estimate": float(mean[s]), "lower": float(lo[s]),
+              "upper": float(hi[s]), "bound": float(bound[s]), "margin": float(mean[s] - bound[s]),
+              "range": float(rate_max[s]),
+              other: {"estimate": float(est[other][0][s]), "lower": float(est[other][1][s]),
+                      "upper": float(est[other][2][s])}} for s in range(S)]
+    verdict, w, margin = _summarize(verdicts, mean, lo, hi, bound)
+    e = slots[w]
+    msg = {FAIL: f"ergodic R1 below the claim at slot {e['slot']}: {e['estimate']:.1f} bit/s "
+                 f"(upper {e['upper']:.1f}) < claimed {e['bound']:.1f}",
+           INCONCLUSIVE: f"slot {e['slot']}: ergodic R1 {e['estimate']:.1f} bit/s in [{e['lower']:.1f}, "
+                         f"{e['upper']:.1f}] straddles the claim {e['bound']:.1f}",
+           PASS: f"ergodic R1 >= claim in all {S} slots; smallest margin {e['margin']:.1f} bit/s "
+                 f"(lower bound {e['lower'] - e['bound']:+.1f}) at slot {e['slot']}"}[verdict]
+    # the per-trial phase-1 average (α/N1)Σ R for the rate_avg check (its own interval, full δ)
+    d, d2 = t.total("average_sum")[S] / n, t.total("average_sq")[S] / n
+    var = max(d2 - d * d, 0.0) * n / (n - 1) if n > 1 else math.inf
+    avg_range = ctx.alpha / S * float(np.sum(rate_max))
+    hw = float(stats.empirical_bernstein_halfwidth(var, n, avg_range, ctx.delta)) if n > 1 else math.inf
+    avg_mean = ctx.alpha / S * float(np.sum(ctx.R1_claim)) + d
+    check = {"id": "rate_R1", "requirement": "rate_R1", "verdict": verdict, "worst_slot": w + 1,
+             "margin": margin, "message": f"{msg} [{semantics_text[ctx.semantics]}]",
+             "bound": "claims.R1_sec per phase-1 slot", "semantics": semantics_text[ctx.semantics],
+             "confidence": ctx.settings.confidence, "slots": slots}
+    return check, (avg_mean, avg_mean - hw, avg_mean + hw)
+
+
+def _rate_R2_check(ctx, worst: EavesdropperWorstCase, t, tol):
+    S, n = ctx.N2, ctx.trials.rate_R2
+    alpha_slot = ctx.delta / S
+    viol = t.get_count("violations")[:S]
+    m = t.minima["margin"]
+    _, viol_hi = stats.clopper_pearson(viol, n, 2 * alpha_slot)  # one-sided upper at alpha_slot
+    search_margin = worst.rate - ctx.R2_claim
+    slots, verdicts, margins = [], [], []
+    for s in range(S):
+        bad = viol[s] > 0 or search_margin[s] < -tol[s]
+        verdicts.append(FAIL if bad else PASS)
+        margin = min(float(m["value"][s]), float(search_margin[s]))
+        margins.append(margin)
+        upper = stats.zero_failure_upper(n, alpha_slot) if viol[s] == 0 else float(viol_hi[s])
+        slots.append({"slot": ctx.N1 + s + 1, "verdict": verdicts[-1], "claim": float(ctx.R2_claim[s]),
+                      "violations": int(viol[s]), "trials": n, "margin": margin,
+                      "min_drawn_margin": float(m["value"][s]), "min_drawn_position": _xy(m["witness"][s]),
+                      "search_rate": float(worst.rate[s]), "search_margin": float(search_margin[s]),
+                      "search_position": _xy(worst.position[s]),
+                      "violation_probability_upper": float(upper), "tolerance": float(tol[s])})
+    margins = np.array(margins)
+    verdict = stats.combine_verdicts(verdicts)
+    fails = [i for i in range(S) if verdicts[i] == FAIL]
+    w = min(fails, key=lambda i: margins[i]) if fails else int(np.argmin(margins))
+    e = slots[w]
+    if verdict == FAIL:
+        witness = (e["min_drawn_position"] if e["min_drawn_margin"] <= e["search_margin"]
+                   else e["search_position"])
+        msg = (f"secrecy rate below the claim in {len(fails)} slot(s); worst slot {e['slot']}: "
+               f"{e['margin']:.1f} bit/s below R2_sec = {e['claim']:.1f} with the eavesdropper at "
+               f"({witness[0]:.2f}, {witness[1]:.2f}) m; {e['violations']} of {n} drawn positions violate")
+    else:
+        msg = (f"R2 >= claim at all {n} drawn positions and at the searched worst position in all {S} "
+               f"slots (smallest margin {e['margin']:.3g} bit/s at slot {e['slot']}); violation "
+               f"probability <= {e['violation_probability_upper']:.2g} per slot")
+    return {"id": "rate_R2", "requirement": "rate_R2", "verdict": verdict, "worst_slot": e["slot"],
+            "margin": float(margins[w]), "message": msg,
+            "bound": "claims.R2_sec per phase-2 slot, at every eavesdropper position in its disk",
+            "confidence": ctx.settings.confidence, "slots": slots}
+
+
+def _rate_avg_check(ctx, worst: EavesdropperWorstCase, phase1, t, tol):
+    S, n = ctx.N2, ctx.trials.rate_R2
+    claim = ctx.rate_avg_claim
+    p1_mean, p1_lo, p1_hi = phase1
+    m = t.minima["margin"]
+    drawn_min = claim + float(m["value"][S])
+    p2 = min(drawn_min, worst.average)
+    p2_position = _xy(m["witness"][S]) if drawn_min <= worst.average else _xy(worst.average_position)
+    v1 = stats.verdict(p1_lo, p1_hi, claim).item()
+    v2 = FAIL if p2 < claim - tol else PASS
+    verdict = stats.combine_verdicts([v1, v2])
+    estimate = min(p1_mean, p2)
+    lower, upper = min(p1_lo, p2), min(p1_hi, p2)
+    if verdict == FAIL:
+        part = "phase 2" if v2 == FAIL else "phase 1"
+        msg = (f"R̄ below the claim {claim:.1f} bit/s ({part}): phase 1 in [{p1_lo:.1f}, {p1_hi:.1f}], "
+               f"phase 2 worst {p2:.1f} with the eavesdropper at ({p2_position[0]:.2f}, {p2_position[1]:.2f}) m")
+    elif verdict == INCONCLUSIVE:
+        msg = f"phase-1 average in [{p1_lo:.1f}, {p1_hi:.1f}] bit/s straddles the claimed R̄ = {claim:.1f}"
+    else:
+        msg = (f"R̄ >= claim {claim:.1f} bit/s: phase 1 >= {p1_lo:.1f}, phase 2 worst {p2:.1f} over "
+               f"{n} drawn and the searched eavesdropper positions")
+    return {"id": "rate_avg", "requirement": "rate_avg", "verdict": verdict, "worst_slot": None,
+            "margin": float(estimate - claim), "message": msg, "bound": "metrics.rate_avg",
+            "confidence": ctx.settings.confidence, "claim": claim, "estimate": estimate,
+            "lower": lower, "upper": upper,
+            "phase1": {"estimate": p1_mean, "lower": p1_lo, "upper": p1_hi, "verdict": v1},
+            "phase2": {"worst": p2, "position": p2_position, "worst_drawn": drawn_min,
+                       "search": worst.average, "search_position": _xy(worst.average_position),
+                       "violations": int(t.get_count("violations")[S]), "trials": n, "verdict": v2}}

@@ -1,0 +1,126 @@
+"""``python -m linksim check``: Monte-Carlo verification of a plan file (I/O and arguments only)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from planner.plan import PlanError, read_plan_document, write_json_atomic
+
+EXIT_PASS = 0
+EXIT_FAIL = 1
+EXIT_BAD_INPUT = 2
+EXIT_INCONCLUSIVE = 3
+EXIT_CODES = {"PASS": EXIT_PASS, "FAIL": EXIT_FAIL, "INCONCLUSIVE": EXIT_INCONCLUSIVE}
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def _int_list(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(t) for t in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+
+
+def register(subparsers) -> None:
+    """Add the ``check`` sub-command (called by :mod:`linksim.cli`)."""
+    from linksim.montecarlo.settings import DEFAULT_TRIALS, WARDEN_MODELS, default_workers
+
+    p = subparsers.add_parser(
+        "check", help="verify a plan's covertness and rate claims by Monte Carlo",
+        description="Simulate the randomness the planner's bounds abstract away (true warden and "
+                    "eavesdropper positions, uniform jammer, self-interference, S->W fading, "
+                    "radiometer noise), search the error disks for the worst case, and give each "
+                    "claim a verdict PASS / FAIL / INCONCLUSIVE at the stated confidence. "
+                    "Exit code 0 PASS, 1 FAIL, 3 INCONCLUSIVE, 2 bad input.")
+    p.add_argument("plan", metavar="PLAN.json", help="plan file (covert-relay-plan 1.0)")
+    p.add_argument("--warden", action="append", metavar="MODEL",
+                   help=f"warden model: {', '.join(WARDEN_MODELS)} or all (repeatable or "
+                        f"comma-separated; default paper)")
+    n = p.add_mutually_exclusive_group()
+    n.add_argument("--trials", type=_positive_int, metavar="N",
+                   help=f"trials per slot and campaign (default {DEFAULT_TRIALS:,})")
+    n.add_argument("--halfwidth", type=_float, metavar="H",
+                   help="plan the trials so every DEP is within ±H (Okamoto) and R2 violations are "
+                        "shown below H (zero-failure bound)")
+    p.add_argument("--confidence", type=_float, default=0.99, metavar="C",
+                   help="confidence of every check, jointly over its slots (default 0.99)")
+    p.add_argument("--seed", type=int, default=1, metavar="S", help="random seed (default 1)")
+    p.add_argument("--workers", type=_positive_int, default=default_workers(), metavar="K",
+                   help="worker processes (default: available cores, at most 2); never changes the result")
+    p.add_argument("--chunk-size", type=_positive_int, default=1 << 13, metavar="M",
+                   help="trials per vectorized chunk, a power of two 1024..65536 (default 8192); "
+                        "never changes the result")
+    p.add_argument("--finite-n", type=_int_list, default=(1, 10, 100), metavar="N[,N...]",
+                   help="radiometer sample counts of the finite warden (default 1,10,100)")
+    p.add_argument("--rho-dB", type=_float, default=2.0, metavar="RHO",
+                   help="noise uncertainty of the noise-uncertainty warden, ±dB (default 2)")
+    p.add_argument("--no-importance-sampling", action="store_true",
+                   help="skip the importance-sampling estimate of the instantaneous warden's outage")
+    p.add_argument("-o", "--output", default="check.json", metavar="CHECK.json",
+                   help="check document to write (default check.json)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only the overall verdict")
+    p.set_defaults(run=run)
+
+
+def _wardens(values) -> tuple[str, ...]:
+    from linksim.montecarlo.settings import WARDEN_MODELS, SettingsError
+
+    if not values:
+        return ("paper",)
+    names = [v.strip() for value in values for v in value.split(",") if v.strip()]
+    if "all" in names:
+        return WARDEN_MODELS
+    unknown = [v for v in names if v not in WARDEN_MODELS]
+    if unknown:
+        raise SettingsError(f"--warden: unknown model {unknown[0]!r} (known: {', '.join(WARDEN_MODELS)}, all)")
+    return tuple(dict.fromkeys(names))
+
+
+def run(args) -> int:
+    """Run a check from parsed arguments; returns the exit code."""
+    from linksim.montecarlo import check_plan, make_settings
+    from linksim.montecarlo.settings import SettingsError
+    from linksim.montecarlo.summary import summary_lines
+
+    try:
+        settings = make_settings(
+            wardens=_wardens(args.warden), trials=args.trials, halfwidth=args.halfwidth,
+            confidence=args.confidence, seed=args.seed, workers=args.workers,
+            chunk_size=args.chunk_size, finite_samples=args.finite_n, rho_dB=args.rho_dB,
+            importance_sampling=not args.no_importance_sampling, progress=not args.quiet)
+        doc = read_plan_document(args.plan)
+        start = time.perf_counter()
+        result = check_plan(doc, settings, source=str(args.plan))
+        wall = time.perf_counter() - start
+    except (PlanError, SettingsError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        write_json_atomic(result, args.output)
+    except OSError as err:
+        print(f"error: cannot write {args.output}: {err.strerror or err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.quiet:
+        print(f"{result['overall']} {args.plan} -> {args.output}")
+    else:
+        print("\n".join(summary_lines(result, wall)))
+        print(f"written {args.output}")
+    return EXIT_CODES[result["overall"]]

@@ -1,0 +1,95 @@
+"""Run campaigns block by block, in this process or in worker processes.
+
+Each task is one seeding block of one campaign; tallies are merged as tasks finish (merging is
+order-free), so the result is the same for any number of workers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+from linksim.montecarlo.streams import Tally, block_ranges
+
+
+def _run_task(campaign, seed: int, block: int, start: int, count: int, chunk: int) -> Tally:
+    return campaign.run_block(seed, block, start, count, chunk)
+
+
+def _pool_context():
+    # fork starts workers in milliseconds with everything imported; elsewhere spawn
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods and sys.platform == "linux" else "spawn")
+
+
+def total_samples(campaigns) -> int:
+    """Trials x slots over all campaigns (what the progress bar and the benchmark count)."""
+    return sum(c.trials * c.slots for c in campaigns)
+
+
+def run_campaigns(campaigns, seed: int, chunk: int, workers: int = 1, progress: bool = False) -> list[Tally]:
+    """Simulate every campaign; returns one merged :class:`Tally` per campaign, in order."""
+    tasks = [(i, b, start, count)
+             for i, c in enumerate(campaigns)
+             for b, (start, count) in enumerate(block_ranges(c.trials))]
+    # interleave campaigns so the progress bar moves evenly
+    tasks.sort(key=lambda t: (t[1], t[0]))
+    tallies = [Tally(c.rows) for c in campaigns]
+    bar = _progress_bar(total_samples(campaigns), progress)
+    try:
+        if workers <= 1 or len(tasks) <= 1:
+            for i, b, start, count in tasks:
+                tallies[i] = _merge(tallies[i], _run_task(campaigns[i], seed, b, start, count, chunk))
+                bar.update(count * campaigns[i].slots)
+        else:
+            _run_parallel(campaigns, tasks, tallies, seed, chunk, workers, bar)
+    finally:
+        bar.close()
+    return tallies
+
+
+def _merge(into: Tally, part: Tally) -> Tally:
+    return into.merge(part)
+
+
+def _run_parallel(campaigns, tasks, tallies, seed, chunk, workers, bar):
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    pending = list(reversed(tasks))
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context()) as pool:
+        running = {}
+        try:
+            while pending or running:
+                # keep a bounded queue: memory stays flat however many blocks there are
+                while pending and len(running) < 2 * workers:
+                    i, b, start, count = pending.pop()
+                    fut = pool.submit(_run_task, campaigns[i], seed, b, start, count, chunk)
+                    running[fut] = (i, count)
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    i, count = running.pop(fut)
+                    tallies[i] = _merge(tallies[i], fut.result())
+                    bar.update(count * campaigns[i].slots)
+        except BaseException:
+            for fut in running:
+                fut.cancel()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def _progress_bar(total: int, enabled: bool):
+    if not enabled or not sys.stderr.isatty():
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="sample", unit_scale=True, file=sys.stderr, dynamic_ncols=True,
+                desc="simulating", leave=False)

@@ -1,0 +1,79 @@
+"""The physical link the Monte-Carlo verifier simulates (MODEL.md §2–§4, before any bound).
+
+Channel gains at *true* positions come from :mod:`planner.model.channels` (the physical
+channel, one home); nothing here calls the planner's robust or bound functions. Powers in W,
+gains linear, rates in bit/s, positions in m.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner import model
+from planner.plan import Plan
+
+
+@dataclass(frozen=True)
+class Radio:
+    """The scenario constants a simulation kernel needs (small and picklable)."""
+
+    sigma2: float
+    P_J_max: float
+    beta0: float
+    eta: float
+    H: float
+    eps: float
+    B: float
+    psi: float
+    q_S: tuple[float, float]
+    q_D: tuple[float, float]
+    q_W: tuple[float, float]  # estimated warden position q̂_W
+    r_W: float
+    q_E: tuple[float, float]  # estimated eavesdropper position q̂_E
+    r_E: float
+
+    @classmethod
+    def of(cls, plan: Plan) -> "Radio":
+        sc = plan.scenario
+        return cls(sigma2=sc.sigma2, P_J_max=sc.P_J_max, beta0=sc.beta0, eta=sc.eta, H=sc.H,
+                   eps=sc.eps, B=sc.B, psi=sc.psi, q_S=tuple(sc.q_S), q_D=tuple(sc.q_D),
+                   q_W=tuple(sc.q_W), r_W=sc.r_W, q_E=tuple(sc.q_E), r_E=sc.r_E)
+
+
+def relay_positions(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
+    """Relay positions q[n] of the phase-1 slots (N1, 2) and of the phase-2 slots (N2, 2), m."""
+    q = np.asarray(plan.waypoints, dtype=float)
+    n1 = plan.scenario.N1
+    return q[1:n1 + 1], q[n1 + 1:]
+
+
+def relay_ground_gain(radio: Radio, q_relay, ground_xy):
+    """|h_XR|² between the relay at ``q_relay`` and ground node(s) at their true position(s)
+    ``ground_xy`` (..., 2): the LoS air-to-ground law of ``phase1abR`` / ``phase2abR``."""
+    return model.air_to_ground_gain(ground_xy, q_relay, radio.H, radio.beta0)
+
+
+def source_warden_mean_gain(radio: Radio, warden_xy):
+    """Mean S->W gain |h̄_SW|² = E|h_SW|² at the warden's true position(s) (``phase1StoW``)."""
+    return model.ground_to_ground_mean_gain(np.asarray(radio.q_S), warden_xy, radio.beta0, radio.eta)
+
+
+def phase1_instantaneous_rate(P_S, gain_SR, P_J, self_interference, sigma2, B):
+    """B log2(1 + P_S|h_SR|² / (P_J |h_RR|² + σ²)), bit/s: the relay's rate for one draw of the
+    jamming power and of the residual self-interference gain |h_RR|² (``phase1rate`` before
+    Jensen's step)."""
+    return B * np.log2(1.0 + P_S * gain_SR / (P_J * self_interference + sigma2))
+
+
+def link_capacity(P, gain, sigma2, B):
+    """B log2(1 + P|h|²/σ²), bit/s, of one phase-2 link (``phase2rate``)."""
+    return model.secrecy_capacity_term(P, gain, sigma2, B)
+
+
+def secrecy_rate(radio: Radio, P_R, q_relay, eavesdropper_xy):
+    """R_D - R_E at the eavesdropper's true position(s), bit/s (``phase2rate``; no robust bound)."""
+    g_RD = relay_ground_gain(radio, q_relay, np.asarray(radio.q_D))
+    g_RE = relay_ground_gain(radio, q_relay, eavesdropper_xy)
+    return link_capacity(P_R, g_RD, radio.sigma2, radio.B) - link_capacity(P_R, g_RE, radio.sigma2, radio.B)

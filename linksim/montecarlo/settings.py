@@ -1,0 +1,164 @@
+"""Settings of a Monte-Carlo check: what is simulated, how many trials, at what confidence.
+
+A frozen pydantic model; invalid values raise :class:`SettingsError` with one line naming the
+setting. ``workers``, ``chunk_size`` and ``progress`` only change how the work is executed, never
+the result (see :mod:`linksim.montecarlo.streams`).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
+
+#: Warden models of MODEL.md §10, in the order they are reported.
+WARDEN_MODELS = ("paper", "instantaneous", "finite", "noise-uncertainty")
+
+#: Trials per slot and campaign when neither ``trials`` nor ``halfwidth`` is given. With the
+#: default plan (N1 = N2 = 50) and the paper warden this is about 2 x 10^8 simulated samples,
+#: a few seconds on two cores.
+DEFAULT_TRIALS = 1_000_000
+
+#: Smallest and largest compute chunk, trials (powers of two; see streams.SUM_BLOCK, STREAM_BLOCK).
+MIN_CHUNK = 1 << 10
+MAX_CHUNK = 1 << 16
+
+
+class SettingsError(ValueError):
+    """A check setting is invalid; ``str(err)`` is one line naming the setting."""
+
+
+def default_workers() -> int:
+    """Worker processes by default: the cores this process may use, at most 2."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(2, cores))
+
+
+class CheckSettings(BaseModel):
+    """What a check simulates and how (frozen; every field has a default).
+
+    Statistics: every check holds at ``confidence`` over all its slots jointly (Bonferroni over
+    slots; DEP = P_FA + P_MD splits each slot's error again in two).
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    wardens: tuple[Literal["paper", "instantaneous", "finite", "noise-uncertainty"], ...] = ("paper",)
+    trials: int | None = None  # trials per slot and campaign; None: DEFAULT_TRIALS or from halfwidth
+    halfwidth: float | None = None  # plan the trials so probabilities are within ±halfwidth
+    max_trials: int = 200_000_000  # refuse a halfwidth that needs more trials than this
+    confidence: float = 0.99
+    seed: int = 1
+    finite_samples: tuple[int, ...] = (1, 10, 100)  # radiometer samples n of the finite warden
+    rho_dB: float = 2.0  # noise uncertainty: warden noise power log-uniform within ±rho_dB
+    importance_sampling: bool = True  # covert outage of the instantaneous warden by IS as well
+    search_rings: int = 24  # worst-case search: interior rings of the error disk
+    search_angles: int = 96  # worst-case search: angles per interior ring
+    search_boundary: int = 1440  # worst-case search: points on the disk boundary
+    rate_rtol: float = 1e-9  # relative tolerance of deterministic rate comparisons (float rounding)
+    # execution only (never changes the result)
+    workers: int = 1
+    chunk_size: int = 1 << 13
+    progress: bool = False
+
+    @field_validator("wardens")
+    @classmethod
+    def _wardens(cls, value):
+        if not value:
+            raise ValueError("at least one warden model is needed")
+        if len(set(value)) != len(value):
+            raise ValueError(f"repeated warden model in {list(value)}")
+        return tuple(m for m in WARDEN_MODELS if m in value)
+
+    @field_validator("trials")
+    @classmethod
+    def _trials(cls, value):
+        if value is not None and value < 1:
+            raise ValueError(f"must be >= 1, got {value}")
+        return value
+
+    @field_validator("halfwidth")
+    @classmethod
+    def _halfwidth(cls, value):
+        if value is not None and not 0 < value < 0.5:
+            raise ValueError(f"must lie in (0, 0.5), got {value}")
+        return value
+
+    @field_validator("confidence")
+    @classmethod
+    def _confidence(cls, value):
+        if not 0 < value < 1:
+            raise ValueError(f"must lie in (0, 1), got {value}")
+        return value
+
+    @field_validator("seed")
+    @classmethod
+    def _seed(cls, value):
+        if value < 0:
+            raise ValueError(f"must be >= 0, got {value}")
+        return value
+
+    @field_validator("finite_samples")
+    @classmethod
+    def _finite_samples(cls, value):
+        if not value:
+            raise ValueError("at least one sample count is needed")
+        if any(n < 1 for n in value):
+            raise ValueError(f"sample counts must be >= 1, got {list(value)}")
+        return tuple(sorted(set(value)))
+
+    @field_validator("rho_dB", "rate_rtol")
+    @classmethod
+    def _positive(cls, value):
+        if not value > 0:
+            raise ValueError(f"must be > 0, got {value}")
+        return value
+
+    @field_validator("search_rings", "search_angles", "search_boundary", "workers", "max_trials")
+    @classmethod
+    def _at_least_one(cls, value):
+        if value < 1:
+            raise ValueError(f"must be >= 1, got {value}")
+        return value
+
+    @field_validator("chunk_size")
+    @classmethod
+    def _chunk(cls, value):
+        if value & (value - 1) or not MIN_CHUNK <= value <= MAX_CHUNK:
+            raise ValueError(f"must be a power of two from {MIN_CHUNK} to {MAX_CHUNK}, got {value}")
+        return value
+
+    @model_validator(mode="after")
+    def _trials_or_halfwidth(self):
+        if self.trials is not None and self.halfwidth is not None:
+            raise ValueError("trials: give either trials or halfwidth, not both")
+        return self
+
+    def statistical(self) -> dict:
+        """The settings that determine the result (everything but execution), JSON-ready."""
+        out = self.model_dump(exclude={"workers", "chunk_size", "progress"})
+        out["wardens"] = list(out["wardens"])
+        out["finite_samples"] = list(out["finite_samples"])
+        return out
+
+
+def make_settings(**values) -> CheckSettings:
+    """Validate settings, raising :class:`SettingsError` with one line naming the setting."""
+    try:
+        return CheckSettings(**values)
+    except ValidationError as err:
+        first = err.errors()[0]
+        key = ".".join(str(p) for p in first.get("loc", ())) or "settings"
+        msg = first.get("msg", "invalid").removeprefix("Value error, ")
+        if first.get("type") == "extra_forbidden":
+            msg = f"unknown setting (known: {', '.join(CheckSettings.model_fields)})"
+        elif first.get("type") == "literal_error":
+            msg = f"unknown warden model {first.get('input')!r} (known: {', '.join(WARDEN_MODELS)})"
+            key = "wardens"
+        if msg.startswith(f"{key}:"):
+            raise SettingsError(msg) from None
+        raise SettingsError(f"setting '{key}': {msg}") from None
