@@ -79,6 +79,12 @@ def register(subparsers) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="print only the overall verdict")
     p.set_defaults(run=run)
 
+    def one_line_error(message):  # argparse prints usage + error; bad input gets one line here
+        print(f"error: check: {message} (see python -m linksim check --help)", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+    p.error = one_line_error
+
 
 def _wardens(values) -> tuple[str, ...]:
     from linksim.montecarlo.settings import WARDEN_MODELS, SettingsError
