@@ -202,3 +202,20 @@ def test_halfwidth_plans_the_trials(small_plan_doc):
         assert slot["upper"] - slot["lower"] <= 2 * 0.02
     zero_failure = _check(out, "rate_R2")["slots"][1]["violation_probability_upper"]
     assert zero_failure <= 0.02
+
+
+@pytest.mark.timeout(120)
+def test_sequential_test_stops_once_every_check_is_decided(small_plan_doc):
+    budget = 2_000_000
+    out = check_plan(small_plan_doc, make_settings(trials=budget, sequential=True, workers=2))
+    seq = out["statistics"]["sequential"]
+    assert seq["looks"] == [65536, 131072, 262144, 524288, 1048576, budget]
+    assert seq["error_per_look"] == pytest.approx(0.01 / 6)
+    assert seq["stopped_at"] < budget and out["trials"]["warden"] == seq["stopped_at"]
+    assert all(c["verdict"] != "INCONCLUSIVE" for c in out["checks"])
+    # the fixed test at the look where it stopped, but at the full error, says the same
+    fixed = _run(small_plan_doc, trials=seq["stopped_at"])
+    assert [c["verdict"] for c in fixed["checks"]] == [c["verdict"] for c in out["checks"]]
+    # an undecidable plan runs to the budget and stays honest
+    lean = check_plan(small_plan_doc, make_settings(trials=150_000, sequential=True))
+    assert lean["statistics"]["sequential"]["stopped_at"] == 150_000

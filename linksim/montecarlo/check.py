@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -34,6 +34,7 @@ from linksim.montecarlo.physics import (
 )
 from linksim.montecarlo.settings import DEFAULT_TRIALS, CheckSettings, SettingsError
 from linksim.montecarlo.stats import FAIL, INCONCLUSIVE, PASS
+from linksim.montecarlo.streams import STREAM_BLOCK, Tally
 from linksim.montecarlo.wardens import (
     WardenModel, finite_sample_optimum, infinite_sample_threshold, instantaneous_mean_dep,
     instantaneous_outage, noise_uncertainty_optimum,
@@ -75,6 +76,31 @@ class TrialPlan:
     def as_dict(self) -> dict:
         return {"warden": self.warden, "outage_is": self.warden, "rate_R1": self.rate_R1,
                 "rate_R2": self.rate_R2, "rule": self.rule}
+
+    def of_kind(self, kind: str) -> int:
+        return {"warden": self.warden, "rate_R1": self.rate_R1, "rate_R2": self.rate_R2}[kind]
+
+
+def look_schedule(trials: TrialPlan, sequential: bool) -> list[TrialPlan]:
+    """The trial counts at which a check looks at its data.
+
+    Fixed: one look at the planned counts. Sequential: looks at STREAM_BLOCK x 2^k trials
+    (capped at the planned counts, which are the budget) so that each look extends the previous
+    one by whole seeding blocks; the check stops at the first look where nothing is
+    INCONCLUSIVE. The error of each check is split evenly over the looks (Bonferroni), so the
+    verdicts hold at the stated confidence whenever the test stops.
+    """
+    if not sequential:
+        return [trials]
+    top = max(trials.warden, trials.rate_R1, trials.rate_R2)
+    counts, n = [], STREAM_BLOCK
+    while n < top:
+        counts.append(n)
+        n *= 2
+    counts.append(top)
+    return [TrialPlan(warden=min(n, trials.warden), rate_R1=min(n, trials.rate_R1),
+                      rate_R2=min(n, trials.rate_R2), rule=f"{trials.rule}, sequential look {k + 1} of {len(counts)}")
+            for k, n in enumerate(counts)]
 
 
 def plan_trials(settings: CheckSettings, N1: int, N2: int) -> TrialPlan:
@@ -214,8 +240,9 @@ class _Context:
         self.R2_claim = np.asarray(claims["R2_sec"], dtype=float)
         self.dep_claim = np.asarray(claims["dep_lower"], dtype=float)
         self.rate_avg_claim = float(plan_doc["metrics"]["rate_avg"])
-        self.delta = 1.0 - settings.confidence
-        self.trials = plan_trials(settings, self.N1, self.N2)
+        self.delta_check = 1.0 - settings.confidence  # error allowed to each check
+        self.trials = plan_trials(settings, self.N1, self.N2)  # the budget; then the current look
+        self.delta = self.delta_check  # error per look (split over the looks if sequential)
         self.eps = sc.eps
         self.semantics = "worst" if sc.jam_in_rate == "peak" else "joint"
 
@@ -253,6 +280,7 @@ class CampaignSet:
 
     campaigns: list
     index: dict
+    kinds: list  # per campaign: which trial count of a TrialPlan it runs ("warden", "rate_R1", "rate_R2")
     exact: dict  # model label -> exact DEP of that model at the worst position, per slot
     gain_SR: np.ndarray
     tol2: np.ndarray
@@ -264,11 +292,12 @@ def build_campaigns(ctx: "_Context", models: list[WardenModel], worst_w: WardenW
     disk campaign for paper and instantaneous, and importance sampling of the outage), the
     relay-rate and the secrecy-rate campaigns."""
     r, settings = ctx.radio, ctx.settings
-    exact, campaigns, index = {}, [], {}
+    exact, campaigns, index, kinds = {}, [], {}, []
 
     def add(key, campaign):
         index[key] = len(campaigns)
         campaigns.append(campaign)
+        kinds.append({"rate1": "rate_R1", "rate2": "rate_R2"}.get(key[0], "warden"))
 
     n_w = ctx.trials.warden
     for wm in models:
@@ -294,8 +323,8 @@ def build_campaigns(ctx: "_Context", models: list[WardenModel], worst_w: WardenW
                                         average_weight=(1.0 - ctx.alpha) / ctx.N2,
                                         average_claim=ctx.rate_avg_claim, average_tolerance=tol_avg,
                                         radio=r))
-    return CampaignSet(campaigns=campaigns, index=index, exact=exact, gain_SR=gain_SR, tol2=tol2,
-                       tol_avg=tol_avg)
+    return CampaignSet(campaigns=campaigns, index=index, kinds=kinds, exact=exact, gain_SR=gain_SR,
+                       tol2=tol2, tol_avg=tol_avg)
 
 
 def prepare(plan_doc: dict, settings: CheckSettings, source: str = "plan"):
@@ -320,25 +349,24 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
     if not any(m.name == "paper" for m in models):
         models = [WardenModel("paper")] + models  # the dep_claim check needs the paper warden
     cset = build_campaigns(ctx, models, worst_w)
-    campaigns, index, exact = cset.campaigns, cset.index, cset.exact
-    gain_SR, tol2, tol_avg = cset.gain_SR, cset.tol2, cset.tol_avg
+    campaigns = cset.campaigns
 
-    tallies = run_campaigns(campaigns, settings.seed, settings.chunk_size, settings.workers, settings.progress)
-
-    def tally(*key):
-        return tallies[index[key]]
-
-    # ---------------------------------------------------------------- checks
-    checks = []
-    for wm in models:
-        if wm.name == "paper" and "paper" not in settings.wardens:
-            continue
-        checks.append(_covertness_check(ctx, wm, worst_w, exact[wm.label], tally, index))
-    checks.append(_dep_claim_check(ctx, worst_w, tally("worst", "paper")))
-    r1_check, phase1_avg = _rate_R1_check(ctx, gain_SR, tally("rate1"))
-    checks.append(r1_check)
-    checks.append(_rate_R2_check(ctx, worst_e, tally("rate2"), tol2))
-    checks.append(_rate_avg_check(ctx, worst_e, phase1_avg, tally("rate2"), tol_avg))
+    looks = look_schedule(ctx.trials, settings.sequential)
+    ctx.delta = ctx.delta_check / len(looks)
+    tallies = [Tally(c.rows) for c in campaigns]
+    done = [0] * len(campaigns)
+    for look in looks:
+        stage = [replace(c, trials=look.of_kind(kind)) for c, kind in zip(campaigns, cset.kinds)]
+        parts = run_campaigns(stage, settings.seed, settings.chunk_size, settings.workers,
+                              settings.progress, first_trials=done)
+        for i, part in enumerate(parts):
+            tallies[i].merge(part)
+        done = [c.trials for c in stage]
+        ctx.trials = look
+        checks = _checks(ctx, settings, models, worst_w, worst_e, cset, tallies)
+        if all(c["verdict"] != INCONCLUSIVE for c in checks):
+            break
+    campaigns = stage
 
     n_statistical = sum(1 for c in checks if c["requirement"] != "rate_R2")
     doc = {
@@ -363,7 +391,9 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
             "per_check": "each check holds at the stated confidence jointly over its slots "
                          "(Bonferroni over slots)",
             "statistical_checks": n_statistical,
-            "overall_confidence": max(0.0, 1.0 - n_statistical * ctx.delta),
+            "overall_confidence": max(0.0, 1.0 - n_statistical * ctx.delta_check),
+            "sequential": {"looks": [lk.warden for lk in looks], "stopped_at": ctx.trials.warden,
+                           "error_per_look": ctx.delta} if settings.sequential else None,
             "rare_events": "covert outage of the instantaneous warden also by importance sampling "
                            "(exponential tilt), reported with its relative error",
         },
@@ -376,6 +406,25 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
     if problems:  # a bug here, never the user's input: refuse to hand out an invalid document
         raise RuntimeError(f"check document violates its schema: {problems[0]}")
     return doc
+
+
+def _checks(ctx, settings, models, worst_w, worst_e, cset, tallies) -> list[dict]:
+    """Every check's verdict from the tallies collected so far."""
+
+    def tally(*key):
+        return tallies[cset.index[key]]
+
+    checks = []
+    for wm in models:
+        if wm.name == "paper" and "paper" not in settings.wardens:
+            continue
+        checks.append(_covertness_check(ctx, wm, worst_w, cset.exact[wm.label], tally, cset.index))
+    checks.append(_dep_claim_check(ctx, worst_w, tally("worst", "paper")))
+    r1_check, phase1_avg = _rate_R1_check(ctx, cset.gain_SR, tally("rate1"))
+    checks.append(r1_check)
+    checks.append(_rate_R2_check(ctx, worst_e, tally("rate2"), cset.tol2))
+    checks.append(_rate_avg_check(ctx, worst_e, phase1_avg, tally("rate2"), cset.tol_avg))
+    return checks
 
 
 # ================================================================================ worst-case section

@@ -60,6 +60,10 @@ def register(subparsers) -> None:
     n.add_argument("--halfwidth", type=_float, metavar="H",
                    help="plan the trials so every DEP is within ±H (Okamoto) and R2 violations are "
                         "shown below H (zero-failure bound)")
+    p.add_argument("--sequential", action="store_true",
+                   help="sequential test: look at 65536, 131072, ... trials up to the budget "
+                        "(--trials or --halfwidth) and stop as soon as no check is INCONCLUSIVE; "
+                        "the error is split over the looks")
     p.add_argument("--confidence", type=_float, default=0.99, metavar="C",
                    help="confidence of every check, jointly over its slots (default 0.99)")
     p.add_argument("--seed", type=int, default=1, metavar="S", help="random seed (default 1)")
@@ -111,7 +115,8 @@ def run(args) -> int:
             wardens=_wardens(args.warden), trials=args.trials, halfwidth=args.halfwidth,
             confidence=args.confidence, seed=args.seed, workers=args.workers,
             chunk_size=args.chunk_size, finite_samples=args.finite_n, rho_dB=args.rho_dB,
-            importance_sampling=not args.no_importance_sampling, progress=not args.quiet)
+            importance_sampling=not args.no_importance_sampling, sequential=args.sequential,
+            progress=not args.quiet)
         doc = read_plan_document(args.plan)
         start = time.perf_counter()
         result = check_plan(doc, settings, source=str(args.plan))

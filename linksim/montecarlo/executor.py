@@ -11,7 +11,7 @@ import os
 import sys
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-from linksim.montecarlo.streams import Tally, block_ranges
+from linksim.montecarlo.streams import STREAM_BLOCK, Tally, block_ranges
 
 
 def _run_task(campaign, seed: int, block: int, start: int, count: int, chunk: int) -> Tally:
@@ -29,15 +29,26 @@ def total_samples(campaigns) -> int:
     return sum(c.trials * c.slots for c in campaigns)
 
 
-def run_campaigns(campaigns, seed: int, chunk: int, workers: int = 1, progress: bool = False) -> list[Tally]:
-    """Simulate every campaign; returns one merged :class:`Tally` per campaign, in order."""
+def run_campaigns(campaigns, seed: int, chunk: int, workers: int = 1, progress: bool = False,
+                  first_trials=None) -> list[Tally]:
+    """Simulate every campaign; returns one merged :class:`Tally` per campaign, in order.
+
+    ``first_trials[i]`` (a multiple of STREAM_BLOCK) skips the blocks of campaign i that an
+    earlier call already simulated: the blocks are the same whatever the total, so a longer run
+    extends a shorter one (the sequential test relies on this).
+    """
+    first_trials = first_trials or [0] * len(campaigns)
+    for c, first in zip(campaigns, first_trials):
+        if first % STREAM_BLOCK and first < c.trials:
+            raise ValueError(f"{c.name}: can only continue from a whole seeding block, not trial {first}")
     tasks = [(i, b, start, count)
              for i, c in enumerate(campaigns)
-             for b, (start, count) in enumerate(block_ranges(c.trials))]
+             for b, (start, count) in enumerate(block_ranges(c.trials))
+             if start >= first_trials[i]]
     # interleave campaigns so the progress bar moves evenly
     tasks.sort(key=lambda t: (t[1], t[0]))
     tallies = [Tally(c.rows) for c in campaigns]
-    bar = _progress_bar(total_samples(campaigns), progress)
+    bar = _progress_bar(sum(t[3] * campaigns[t[0]].slots for t in tasks), progress)
     try:
         if workers <= 1 or len(tasks) <= 1:
             for i, b, start, count in tasks:

@@ -51,6 +51,7 @@ class CheckSettings(BaseModel):
     trials: int | None = None  # trials per slot and campaign; None: DEFAULT_TRIALS or from halfwidth
     halfwidth: float | None = None  # plan the trials so probabilities are within ±halfwidth
     max_trials: int = 200_000_000  # refuse a halfwidth that needs more trials than this
+    sequential: bool = False  # look at 65536 x 2^k trials and stop once nothing is INCONCLUSIVE
     confidence: float = 0.99
     seed: int = 1
     finite_samples: tuple[int, ...] = (1, 10, 100)  # radiometer samples n of the finite warden
