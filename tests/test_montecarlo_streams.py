@@ -70,3 +70,21 @@ def test_partial_sums_and_blocks():
     p = partial_sums(x)
     assert len(p) == 3 and p[0] == x[:SUM_BLOCK].sum() and p.sum() == x.sum()
     assert block_ranges(2 * STREAM_BLOCK + 5) == [(0, STREAM_BLOCK), (STREAM_BLOCK, STREAM_BLOCK), (2 * STREAM_BLOCK, 5)]
+
+
+def test_exact_accumulation_is_exact_in_any_order():
+    import math
+    import random
+
+    from linksim.montecarlo.streams import exact_add
+
+    rnd = random.Random(1)
+    xs = [rnd.uniform(-1, 1) * 10.0 ** rnd.randint(-20, 20) for _ in range(5000)]
+    forward, backward = [], []
+    for x in xs:
+        exact_add(forward, x)
+    for x in reversed(xs):
+        exact_add(backward, x)
+    assert math.fsum(forward) == math.fsum(backward) == math.fsum(xs)
+    assert len(forward) < 40  # a few partials, not one per addend
+    assert sum(xs) != math.fsum(xs)  # negative control: naive summation is order-dependent here

@@ -6,9 +6,11 @@ Why the result does not depend on workers or chunk size:
   stream, variate) has its own PCG64 generator from ``SeedSequence(seed, spawn_key=...)``, so a
   block's draws are the same whichever process runs it, and since each variate has its own
   generator, drawing a block in chunks of any size gives the same numbers.
-- Counts are integers. Float sums are kept as partial sums over fixed sub-blocks of
-  ``SUM_BLOCK`` trials and added at the end with ``math.fsum`` (exactly rounded, so the order of
-  the partials does not matter). Minima keep the first trial index on ties.
+- Counts are integers. Float sums are partial sums over fixed sub-blocks of ``SUM_BLOCK``
+  trials; a block's sub-block sums are added with ``math.fsum`` (correctly rounded, so the chunk
+  size does not matter), and block sums are accumulated *exactly* as Shewchuk's non-overlapping
+  partials (so the order in which workers finish does not matter, and memory stays a few floats
+  per accumulator). Minima keep the first trial index on ties.
 """
 
 from __future__ import annotations
@@ -55,16 +57,38 @@ def partial_sums(x: np.ndarray) -> np.ndarray:
     return np.append(head, x[full * SUM_BLOCK:].sum())
 
 
+def exact_add(partials: list[float], x: float) -> None:
+    """Add ``x`` to the exact sum represented by ``partials`` (non-overlapping floats, in place).
+
+    Shewchuk's error-free accumulation (1997; the algorithm behind ``math.fsum``): afterwards
+    the partials sum exactly to the old sum plus ``x``, whatever the order of the additions.
+    """
+    i = 0
+    for y in partials:
+        if abs(x) < abs(y):
+            x, y = y, x
+        hi = x + y
+        lo = y - (hi - x)
+        if lo:
+            partials[i] = lo
+            i += 1
+        x = hi
+    partials[i:] = [x]
+
+
 @dataclass
 class Tally:
-    """Per-slot accumulators of a campaign: integer counts, exact float sums, minima with witnesses.
+    """Per-slot accumulators of a campaign: integer counts, float sums, minima with witnesses.
 
-    ``slots`` rows; sums are lists of partial-sum arrays per row, combined by :meth:`total`.
+    ``slots`` rows. Within a block, sums collect sub-block partial sums (``pending``);
+    :meth:`compact` closes the block: its correctly rounded sum joins the exact accumulator
+    (``sums``, Shewchuk partials per row). Memory does not grow with the number of blocks.
     """
 
     slots: int
     counts: dict[str, np.ndarray] = field(default_factory=dict)
-    sums: dict[str, list[list[np.ndarray]]] = field(default_factory=dict)
+    sums: dict[str, list[list[float]]] = field(default_factory=dict)
+    pending: dict[str, list[list[np.ndarray]]] = field(default_factory=dict)
     minima: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
 
     def count(self, name: str, row: int, value: int) -> None:
@@ -72,7 +96,8 @@ class Tally:
         arr[row] += int(value)
 
     def add(self, name: str, row: int, x: np.ndarray) -> None:
-        rows = self.sums.setdefault(name, [[] for _ in range(self.slots)])
+        """Add the samples ``x`` (one chunk of one block) to the sum ``name`` of ``row``."""
+        rows = self.pending.setdefault(name, [[] for _ in range(self.slots)])
         rows[row].append(partial_sums(x))
 
     def minimum(self, name: str, row: int, x: np.ndarray, first_trial: int, witness: np.ndarray) -> None:
@@ -91,14 +116,16 @@ class Tally:
             m["value"][row], m["index"][row], m["witness"][row] = value, index, witness
 
     def merge(self, other: "Tally") -> "Tally":
-        """Fold ``other`` into this tally (any order gives the same result)."""
+        """Fold ``other`` (one or more closed blocks) into this tally; any order gives the same result."""
+        other.compact()
         for name, arr in other.counts.items():
             self.counts.setdefault(name, np.zeros(self.slots, dtype=np.int64))
             self.counts[name] += arr
         for name, rows in other.sums.items():
             mine = self.sums.setdefault(name, [[] for _ in range(self.slots)])
             for r in range(self.slots):
-                mine[r].extend(rows[r])
+                for x in rows[r]:
+                    exact_add(mine[r], x)
         for name, m in other.minima.items():
             for r in range(self.slots):
                 if m["index"][r] >= 0:
@@ -106,19 +133,22 @@ class Tally:
         return self
 
     def compact(self) -> "Tally":
-        """Join each row's partial-sum arrays into one (fewer objects to pickle; same totals)."""
-        for rows in self.sums.values():
+        """Close the current block: add each row's block sum (fsum of its sub-block sums) exactly."""
+        for name, rows in self.pending.items():
+            exact = self.sums.setdefault(name, [[] for _ in range(self.slots)])
             for r in range(self.slots):
-                if len(rows[r]) > 1:
-                    rows[r] = [np.concatenate(rows[r])]
+                if rows[r]:
+                    exact_add(exact[r], math.fsum(np.concatenate(rows[r])))
+        self.pending = {}
         return self
 
     def total(self, name: str) -> np.ndarray:
-        """Exactly rounded sum per row of every sample added under ``name``."""
+        """The sum per row of every sample added under ``name``."""
+        self.compact()
         rows = self.sums.get(name)
         if rows is None:
             return np.zeros(self.slots)
-        return np.array([math.fsum(np.concatenate(r)) if r else 0.0 for r in rows])
+        return np.array([math.fsum(r) for r in rows])
 
     def get_count(self, name: str) -> np.ndarray:
         return self.counts.get(name, np.zeros(self.slots, dtype=np.int64))
