@@ -18,7 +18,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
@@ -69,7 +68,7 @@ def campaign_throughput(doc: dict, trials: int, workers: int) -> list[dict]:
 
 
 _RSS_CHILD = r"""
-import json, resource, sys, time
+import json, sys, time
 sys.path.insert(0, sys.argv[1])
 from planner.plan import read_plan_document
 from linksim.montecarlo import check_plan, make_settings
@@ -78,8 +77,10 @@ settings = make_settings(trials=int(sys.argv[3]), wardens=("paper", "instantaneo
 start = time.perf_counter()
 out = check_plan(doc, settings)
 wall = time.perf_counter() - start
+# VmHWM is this process's own peak (ru_maxrss would carry the parent's peak across exec)
+hwm = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM:"))
 print(json.dumps({"trials": int(sys.argv[3]), "samples": out["samples"], "wall_s": wall,
-                  "peak_rss_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "peak_rss_MiB": hwm / 1024}))
 """
 
 

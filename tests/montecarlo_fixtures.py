@@ -1,6 +1,6 @@
 """Fixtures and plan-editing helpers for the Monte-Carlo verifier tests.
 
-Import the fixtures into a test module with ``from montecarlo_fixtures import *``. Plans are
+Test modules import the fixtures they use by name. Plans are
 solved once per session on a small scenario (N1 = N2 = 10); edited plans are rebuilt through
 the planner's own plan writer, so their claims are what the planner would claim for the edited
 design unless a test tampers with the claims on purpose.

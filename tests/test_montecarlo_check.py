@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from montecarlo_fixtures import *  # noqa: F401,F403  (session fixtures)
+from montecarlo_fixtures import small_mean_plan_doc, small_plan_doc  # noqa: F401  (session fixtures)
 from montecarlo_fixtures import r2_claims_without_triangle_correction, with_claims, with_design
 
 from planner import model
@@ -219,3 +219,15 @@ def test_sequential_test_stops_once_every_check_is_decided(small_plan_doc):
     # an undecidable plan runs to the budget and stays honest
     lean = check_plan(small_plan_doc, make_settings(trials=150_000, sequential=True))
     assert lean["statistics"]["sequential"]["stopped_at"] == 150_000
+
+
+@pytest.mark.parametrize("trials", [1, 2])
+def test_tiny_trial_counts_are_inconclusive_not_a_crash(small_plan_doc, trials):
+    import json
+
+    out = _run(small_plan_doc, trials=trials, wardens=("paper", "instantaneous", "finite", "noise-uncertainty"))
+    json.dumps(out, allow_nan=False)  # every number finite
+    assert check_document_errors(out) == []
+    for c in out["checks"]:
+        if c["requirement"] != "rate_R2":
+            assert c["verdict"] == "INCONCLUSIVE", c["id"]

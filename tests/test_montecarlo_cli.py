@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from montecarlo_fixtures import *  # noqa: F401,F403  (session fixtures)
+from montecarlo_fixtures import small_plan_doc  # noqa: F401  (session fixture)
 
 from planner.plan import write_json_atomic, write_plan
 from planner.scenario import DEFAULT

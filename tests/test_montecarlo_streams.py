@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from montecarlo_fixtures import *  # noqa: F401,F403  (session fixtures)
+from montecarlo_fixtures import small_plan_doc  # noqa: F401  (session fixture)
 
 from linksim.montecarlo import check_plan, make_settings
 from linksim.montecarlo.streams import STREAM_BLOCK, SUM_BLOCK, Tally, block_ranges, generator, partial_sums

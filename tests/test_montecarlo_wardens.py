@@ -8,7 +8,7 @@ import pytest
 from scipy import integrate, special
 from scipy import stats as sps
 
-from montecarlo_fixtures import *  # noqa: F401,F403  (session fixtures)
+from montecarlo_fixtures import small_plan_doc  # noqa: F401  (session fixture)
 from montecarlo_fixtures import with_design
 
 from planner import model

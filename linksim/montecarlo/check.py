@@ -603,10 +603,14 @@ def _rate_R1_check(ctx, gain_SR, t):
     est = {}
     for label in ("worst", "joint"):
         d, d2 = t.total(f"{label}_sum")[:S] / n, t.total(f"{label}_sq")[:S] / n
-        var = np.maximum(d2 - d * d, 0.0) * n / (n - 1) if n > 1 else np.full(S, np.inf)
-        hw = stats.empirical_bernstein_halfwidth(var, n, rate_max, alpha_slot) if n > 1 else np.full(S, np.inf)
         mean = ctx.R1_claim + d
-        est[label] = (mean, mean - hw, mean + hw)
+        if n > 1:
+            var = np.maximum(d2 - d * d, 0.0) * n / (n - 1)
+            hw = stats.empirical_bernstein_halfwidth(var, n, rate_max, alpha_slot)
+        else:  # one trial says nothing beyond the rate's range
+            hw = np.full(S, np.inf)
+        # the mean lies in the rate's range [0, R_max] whatever the samples
+        est[label] = (mean, np.maximum(mean - hw, 0.0), np.minimum(mean + hw, rate_max))
     mean, lo, hi = est[ctx.semantics]
     bound = ctx.R1_claim
     verdicts = stats.verdict(lo, hi, bound)
@@ -629,15 +633,18 @@ def _rate_R1_check(ctx, gain_SR, t):
                  f"(lower bound {e['lower'] - e['bound']:+.1f}) at slot {e['slot']}"}[verdict]
     # the per-trial phase-1 average (α/N1)Σ R for the rate_avg check (its own interval, full δ)
     d, d2 = t.total("average_sum")[S] / n, t.total("average_sq")[S] / n
-    var = max(d2 - d * d, 0.0) * n / (n - 1) if n > 1 else math.inf
     avg_range = ctx.alpha / S * float(np.sum(rate_max))
-    hw = float(stats.empirical_bernstein_halfwidth(var, n, avg_range, ctx.delta)) if n > 1 else math.inf
     avg_mean = ctx.alpha / S * float(np.sum(ctx.R1_claim)) + d
+    if n > 1:
+        var = max(d2 - d * d, 0.0) * n / (n - 1)
+        hw = float(stats.empirical_bernstein_halfwidth(var, n, avg_range, ctx.delta))
+    else:
+        hw = math.inf
     check = {"id": "rate_R1", "requirement": "rate_R1", "verdict": verdict, "worst_slot": w + 1,
              "margin": margin, "message": f"{msg} [{semantics_text[ctx.semantics]}]",
              "bound": "claims.R1_sec per phase-1 slot", "semantics": semantics_text[ctx.semantics],
              "confidence": ctx.settings.confidence, "slots": slots}
-    return check, (avg_mean, avg_mean - hw, avg_mean + hw)
+    return check, (avg_mean, max(avg_mean - hw, 0.0), min(avg_mean + hw, avg_range))
 
 
 def _rate_R2_check(ctx, worst: EavesdropperWorstCase, t, tol):
