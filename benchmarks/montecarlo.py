@@ -57,13 +57,17 @@ def campaign_throughput(doc: dict, trials: int, workers: int) -> list[dict]:
             continue
         campaign = cset.campaigns[i]
         samples = campaign.trials * campaign.slots
-        start = time.perf_counter()
+        t0, start = os.times(), time.perf_counter()
         run_campaigns([campaign], seed=1, chunk=settings.chunk_size, workers=workers)
-        wall = time.perf_counter() - start
+        wall, t1 = time.perf_counter() - start, os.times()
+        # CPU seconds of this process and its workers: per-core speed even on a busy machine
+        cpu = (t1.user - t0.user) + (t1.system - t0.system) + (t1.children_user - t0.children_user) \
+            + (t1.children_system - t0.children_system)
         rows.append({"warden": key[1], "placement": key[0], "trials_per_slot": campaign.trials,
                      "slots": campaign.slots, "samples": samples, "workers": workers,
-                     "wall_s": wall, "samples_per_s": samples / wall,
-                     "samples_per_s_per_core": samples / wall / workers})
+                     "wall_s": wall, "cpu_s": cpu, "samples_per_s": samples / wall,
+                     "samples_per_s_per_core": samples / wall / workers,
+                     "samples_per_cpu_s": samples / cpu})
     return rows
 
 
@@ -139,8 +143,10 @@ def main(argv=None) -> int:
         "default_cli": cli,
         "numpy_version": np.__version__,
         "note": "A sample is one trial in one slot (one H0 and one H1 decision of the warden). "
-                "Wall times include generator set-up and tally merging; two workers share a "
-                "machine other jobs may be using (see load_average).",
+                "Wall times include generator set-up, process start-up and tally merging. The "
+                "machine's two cores are shared with other jobs (see load_average), so the wall "
+                "speed-up of two workers understates them; samples per CPU-second (this process "
+                "and its workers) is the per-core speed independent of that load.",
     }
     (out_dir / "montecarlo.json").write_text(json.dumps(result, indent=1) + "\n")
     (out_dir / "montecarlo.md").write_text(markdown(result))
@@ -153,11 +159,13 @@ def markdown(r: dict) -> str:
              f"{r['plan']}; {r['machine']['platform']}, {r['machine']['cpus']} CPUs, load average "
              f"{', '.join(f'{x:.2f}' for x in r['machine']['load_average'])}; numpy {r['numpy_version']}.",
              "", "## Throughput (target >= 10 M samples/s per core)", "",
-             "| warden | placement | workers | samples | wall (s) | M samples/s | M samples/s per core |",
-             "|---|---|---|---|---|---|---|"]
+             "| warden | placement | workers | samples | wall (s) | CPU (s) | M samples/s | "
+             "M samples/s per core (wall) | M samples per CPU-second |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for t in r["throughput"]:
         lines.append(f"| {t['warden']} | {t['placement']} | {t['workers']} | {t['samples']:,} | "
-                     f"{t['wall_s']:.2f} | {t['samples_per_s'] / 1e6:.1f} | {t['samples_per_s_per_core'] / 1e6:.1f} |")
+                     f"{t['wall_s']:.2f} | {t['cpu_s']:.2f} | {t['samples_per_s'] / 1e6:.1f} | "
+                     f"{t['samples_per_s_per_core'] / 1e6:.1f} | {t['samples_per_cpu_s'] / 1e6:.1f} |")
     verdict = "meets" if r["meets_target"] else "MISSES"
     lines += ["", f"Slowest campaign on one worker: {r['min_samples_per_s_per_core_one_worker'] / 1e6:.1f} M "
                   f"samples/s per core: {verdict} the target.", "",
