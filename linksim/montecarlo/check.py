@@ -490,6 +490,10 @@ def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally
                       "finite": f"exact {wm.samples}-sample error curve at its optimal threshold",
                       "noise-uncertainty": "exact noise-averaged error at the warden's optimal threshold"}[wm.name]
     msg = _covert_message(ctx, wm, verdict, slots, worst_slot, worst)
+    if outage is not None:
+        k = max(range(S), key=lambda i: outage[i]["estimate"])
+        msg += (f"; per-block covert outage P(DEP < 1 - ε) up to {outage[k]['estimate']:.3g} "
+                f"(slot {k + 1}; closed form e^(-ε/λ) = {outage[k]['closed_form']:.3g})")
     return {"id": f"covertness.{wm.name}" + (f".n{wm.samples}" if wm.samples else ""),
             "requirement": "covertness", "warden": wm.name, "warden_model": wm.as_dict(),
             "verdict": verdict, "worst_slot": worst_slot + 1, "margin": margin, "message": msg,
@@ -679,8 +683,9 @@ def _rate_R2_check(ctx, worst: EavesdropperWorstCase, t, tol):
                f"{e['margin']:.1f} bit/s below R2_sec = {e['claim']:.1f} with the eavesdropper at "
                f"({witness[0]:.2f}, {witness[1]:.2f}) m; {e['violations']} of {n} drawn positions violate")
     else:
+        rounding = f", float rounding within the {e['tolerance']:.2g} bit/s tolerance" if e["margin"] < 0 else ""
         msg = (f"R2 >= claim at all {n} drawn positions and at the searched worst position in all {S} "
-               f"slots (smallest margin {e['margin']:.3g} bit/s at slot {e['slot']}); violation "
+               f"slots (smallest margin {e['margin']:.3g} bit/s at slot {e['slot']}{rounding}); violation "
                f"probability <= {e['violation_probability_upper']:.2g} per slot")
     return {"id": "rate_R2", "requirement": "rate_R2", "verdict": verdict, "worst_slot": e["slot"],
             "margin": float(margins[w]), "message": msg,
