@@ -8,10 +8,18 @@ from __future__ import annotations
 import numpy as np
 
 
-def _horizontal_distance(q_relay, q_node):
+def _squared_distance(q_relay, q_node):
+    # explicit dx² + dy²: an order of magnitude faster than np.linalg.norm on (..., 2) arrays,
+    # which matters for the Monte-Carlo verifier's millions of drawn positions
     q_relay = np.asarray(q_relay, dtype=float)
     q_node = np.asarray(q_node, dtype=float)
-    return np.linalg.norm(q_relay - q_node, axis=-1)
+    dx = q_relay[..., 0] - q_node[..., 0]
+    dy = q_relay[..., 1] - q_node[..., 1]
+    return dx * dx + dy * dy
+
+
+def _horizontal_distance(q_relay, q_node):
+    return np.sqrt(_squared_distance(q_relay, q_node))
 
 
 def air_to_ground_gain(q_relay, q_node, H, beta0):
@@ -19,8 +27,7 @@ def air_to_ground_gain(q_relay, q_node, H, beta0):
 
     ``q_relay`` has shape (..., 2) in m; the result has shape (...).
     """
-    d = _horizontal_distance(q_relay, q_node)
-    return beta0 / (d**2 + H**2)
+    return beta0 / (_squared_distance(q_relay, q_node) + H**2)
 
 
 def ground_to_ground_mean_gain(q_S, q_W, beta0, eta):
