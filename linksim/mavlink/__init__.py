@@ -1,0 +1,71 @@
+"""A SITL-style MAVLink 2 mock autopilot (PX4 or ArduPilot flavour) that third-party clients
+(MAVSDK 4.x, pymavlink ground stations, QGroundControl) accept unchanged.
+
+MAVLink 2 only. pymavlink chooses its wire protocol when :mod:`pymavlink.mavutil` is first
+imported, so importing this package sets ``MAVLINK20=1`` first. Import ``linksim.mavlink``
+before anything that imports mavutil (or export MAVLINK20=1); otherwise importing it raises
+ImportError.
+
+Layout (one module per service, as MAVSDK's plugins): :mod:`.vehicle` (the point-mass
+multicopter, no MAVLink), :mod:`.navigator` (modes and mission execution), :mod:`.mission`
+(mission protocol), :mod:`.command` (COMMAND_LONG/INT), :mod:`.telemetry` (streams and rates),
+:mod:`.params` (parameter protocol), :mod:`.signing` (MAVLink 2 signing), :mod:`.links`,
+:mod:`.modes` (flavour mode encodings), :mod:`.geo` (local frame <-> lat/lon),
+:mod:`.autopilot` (the process: scheduler, dispatch, failsafes), :mod:`.launch` (subprocess
+helper), :mod:`.cli` (``python -m linksim autopilot``).
+
+Stable Python API (for tests and the bridge):
+
+In-process::
+
+    from linksim.mavlink import MockAutopilot, AutopilotSettings
+    settings = AutopilotSettings.from_scenario(plan.scenario, flavor="px4",
+                                               urls=("udpin:127.0.0.1:0",), speedup=20, seed=1)
+    with MockAutopilot(settings) as ap:          # start() binds the ports, runs a thread
+        url = ap.links[0].client_url()             # "udpout:127.0.0.1:PORT"  (pymavlink)
+        url = ap.links[0].client_url("mavsdk")     # "udpout://127.0.0.1:PORT" (MAVSDK)
+        ...fly...
+        ap.executed_commands()   # [ExecutedCommand(seq, command, params(p1..p7), sim_time, detail)]
+        ap.snapshot()            # VehicleSnapshot: sim_time, armed, mode, NED, lat/lon, energy_j...
+        ap.events("failsafe_gcs_link_lost"), ap.signing_counters(), ap.link_stats()
+        ap.wait_until(lambda s: s.landed and not s.armed, timeout=10)
+
+Subprocess::
+
+    from linksim.mavlink import launch_autopilot
+    with launch_autopilot(["udpin:127.0.0.1:0"], flavor="px4", speedup=20, seed=1,
+                          extra_args=["--plan", "plan.json", "--events", "ev.jsonl"]) as proc:
+        proc.pid, proc.ports, proc.client_url(0, "mavsdk")
+    # leaving the block sends SIGTERM and waits (bounded); proc.stopped has the final counters
+
+What the bridge can read back over MAVLink: every immediate mission item executed
+(DO_CHANGE_SPEED, MAV_CMD_USER_1..5) is announced as ``NAMED_VALUE_INT(name="MIS_EXEC",
+value=seq, time_boot_ms=simulated ms)`` plus a STATUSTEXT ``"MIS_EXEC seq=S cmd=C t=T"``;
+every completed item as MISSION_ITEM_REACHED and ``NAMED_VALUE_INT("MIS_REACH", seq)``. All
+``time_boot_ms``/``time_usec`` fields are simulated time since boot. With ``--events FILE``
+(or ``events_path``) every event, including ``mission_command_executed`` with all seven
+parameters, is appended to FILE as a JSON line.
+"""
+
+import os as _os
+
+_os.environ.setdefault("MAVLINK20", "1")
+
+from linksim.mavlink.dialect import mavlink, mavutil  # noqa: E402
+from linksim.mavlink.autopilot import (  # noqa: E402
+    PX4_SITL_URLS, AutopilotSettings, Event, MockAutopilot, VehicleSnapshot)
+from linksim.mavlink.geo import PX4_SITL_HOME, Origin, deg_e7, global_from_ned, ned_from_global  # noqa: E402
+from linksim.mavlink.launch import AutopilotLaunchError, AutopilotProcess, launch_autopilot  # noqa: E402
+from linksim.mavlink.links import LinkError, LinkInfo  # noqa: E402
+from linksim.mavlink.mission import MissionItem, TransferSettings  # noqa: E402
+from linksim.mavlink.navigator import ExecutedCommand  # noqa: E402
+from linksim.mavlink.signing import SigningCounters, SigningKeyError, load_key, write_key  # noqa: E402
+from linksim.mavlink.vehicle import Battery, Environment, Propulsion, VehicleLimits  # noqa: E402
+
+__all__ = [
+    "AutopilotLaunchError", "AutopilotProcess", "AutopilotSettings", "Battery", "Environment",
+    "Event", "ExecutedCommand", "LinkError", "LinkInfo", "MissionItem", "MockAutopilot", "Origin",
+    "PX4_SITL_HOME", "PX4_SITL_URLS", "Propulsion", "SigningCounters", "SigningKeyError",
+    "TransferSettings", "VehicleLimits", "VehicleSnapshot", "deg_e7", "global_from_ned",
+    "launch_autopilot", "load_key", "mavlink", "mavutil", "ned_from_global", "write_key",
+]

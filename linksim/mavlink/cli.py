@@ -1,0 +1,166 @@
+"""``python -m linksim autopilot``: run the mock autopilot until SIGINT/SIGTERM.
+
+Argument handling and the process lifecycle only; the work is in :mod:`.autopilot`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import threading
+
+EXIT_BAD_INPUT = 2
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "autopilot", help="run a SITL-style MAVLink mock autopilot (PX4 or ArduPilot flavour)",
+        description="A MAVLink 2 mock autopilot that MAVSDK, QGroundControl and pymavlink accept: "
+                    "heartbeat, telemetry, mission protocol, commands, offboard setpoints, "
+                    "failsafes and signing, flying a point-mass multicopter on a simulated clock. "
+                    "Prints one JSON 'ready' line on stdout when its links are open; stops on "
+                    "SIGINT/SIGTERM.")
+    p.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4",
+                   help="firmware to imitate (identity, mode encodings, parameter names)")
+    p.add_argument("--url", action="append", default=[], metavar="URL",
+                   help="pymavlink connection string (repeatable), e.g. udpin:127.0.0.1:14560 or "
+                        "udpout:127.0.0.1:14550; none given: send like PX4 SITL to 127.0.0.1:14540 "
+                        "(API) and 127.0.0.1:14550 (GCS)")
+    p.add_argument("--unsigned-url", action="append", default=[], metavar="URL",
+                   help="a link that accepts unsigned MAVLink even with --signing-key (for clients "
+                        "without signing, e.g. MAVSDK); repeatable")
+    p.add_argument("--speedup", type=float, default=1.0, metavar="K",
+                   help="run the simulated clock K times faster than real time (default 1)")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits): --url links "
+                        "then require signed messages")
+    p.add_argument("--seed", type=int, default=0, help="seed of wind and GPS noise (default 0)")
+    p.add_argument("--origin", metavar="LAT,LON,ALT",
+                   help="home/origin in degrees and m AMSL (default PX4 SITL's 47.397742,8.545594,488)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--scenario", metavar="SCENARIO.toml",
+                     help="take V_max, H and the propulsion constants from a planner scenario file")
+    src.add_argument("--plan", metavar="PLAN.json", help="take them from a plan file's scenario")
+    p.add_argument("--v-max", type=float, metavar="M/S", help="horizontal speed limit (overrides the scenario)")
+    p.add_argument("--takeoff-alt", type=float, metavar="M", help="takeoff/RTL altitude above home (default H)")
+    p.add_argument("--cruise-speed", type=float, metavar="M/S", help="mission cruise speed (default min(10, V_max))")
+    p.add_argument("--accel", type=float, metavar="M/S2", help="horizontal acceleration limit (default 5)")
+    p.add_argument("--wind", metavar="N,E", help="mean wind towards north,east in m/s (default 0,0)")
+    p.add_argument("--gust", type=float, default=0.0, metavar="M/S", help="turbulence std per axis (default 0)")
+    p.add_argument("--gps-noise", metavar="H[,V]", help="GPS noise std in m, horizontal[,vertical] (default 0)")
+    p.add_argument("--gcs-timeout", type=float, default=5.0, metavar="S",
+                   help="wall seconds without a GCS heartbeat before the link-loss failsafe (default 5)")
+    p.add_argument("--failsafe-hold", type=float, default=5.0, metavar="S",
+                   help="simulated seconds of HOLD before the link-loss RTL (default 5)")
+    p.add_argument("--offboard-timeout", type=float, default=1.0, metavar="S",
+                   help="wall seconds without a setpoint before the offboard failsafe (default 1)")
+    p.add_argument("--mission-timeout", type=float, default=0.5, metavar="S",
+                   help="wall seconds before re-requesting a mission item (default 0.5)")
+    p.add_argument("--mission-retries", type=int, default=5, metavar="N",
+                   help="re-requests of one item before an upload is cancelled (default 5)")
+    p.add_argument("--system-id", type=int, default=1, metavar="ID", help="MAVLink system id (default 1)")
+    p.add_argument("--events", metavar="FILE", help="append every event as a JSON line to FILE")
+    p.add_argument("-v", "--verbose", action="store_true", help="log events to stderr")
+    p.set_defaults(run=run)
+
+
+def _pair(text: str, name: str, n_min: int = 2) -> tuple:
+    parts = [t.strip() for t in str(text).split(",")]
+    try:
+        values = tuple(float(t) for t in parts)
+    except ValueError:
+        raise ValueError(f"--{name} '{text}': expected comma-separated numbers") from None
+    if not n_min <= len(values) <= 2:
+        raise ValueError(f"--{name} '{text}': expected {'two' if n_min == 2 else 'one or two'} numbers")
+    return values
+
+
+def settings_from_args(args):
+    """AutopilotSettings from parsed arguments (raises ValueError with a one-line message)."""
+    from dataclasses import replace
+
+    from linksim.mavlink.autopilot import AutopilotSettings
+    from linksim.mavlink.geo import PX4_SITL_HOME, parse_origin
+    from linksim.mavlink.mission import TransferSettings
+    from linksim.mavlink.signing import load_key
+    from linksim.mavlink.vehicle import Environment, VehicleLimits
+
+    scenario = None
+    if args.scenario:
+        from planner.scenario import build_scenario
+        scenario = build_scenario(args.scenario)
+    elif args.plan:
+        from planner.plan import load_plan
+        scenario = load_plan(args.plan).scenario
+    wind = _pair(args.wind, "wind") if args.wind else (0.0, 0.0)
+    noise = _pair(args.gps_noise, "gps-noise", 1) if args.gps_noise else (0.0,)
+    env = Environment(wind_north=wind[0], wind_east=wind[1], gust_std=args.gust,
+                      gps_noise_h=noise[0], gps_noise_v=noise[-1] if len(noise) > 1 else noise[0])
+    limits = VehicleLimits()
+    if args.accel is not None:
+        limits = replace(limits, a_max=args.accel)
+    values = dict(
+        flavor=args.flavor, urls=tuple(args.url), unsigned_urls=tuple(args.unsigned_url),
+        speedup=args.speedup, seed=args.seed,
+        origin=parse_origin(args.origin) if args.origin else PX4_SITL_HOME,
+        signing_key=load_key(args.signing_key) if args.signing_key else None,
+        system_id=args.system_id, environment=env, limits=limits,
+        gcs_timeout=args.gcs_timeout, failsafe_hold=args.failsafe_hold,
+        offboard_timeout=args.offboard_timeout,
+        mission=TransferSettings(request_timeout=args.mission_timeout, max_retries=args.mission_retries),
+        events_path=args.events)
+    settings = (AutopilotSettings.from_scenario(scenario, **values) if scenario is not None
+                else AutopilotSettings(**values))
+    if args.v_max is not None:
+        settings = replace(settings, limits=replace(settings.limits, v_max=args.v_max),
+                           cruise_speed=min(settings.cruise_speed, args.v_max))
+    if args.takeoff_alt is not None:
+        settings = replace(settings, takeoff_alt=args.takeoff_alt, rtl_alt=args.takeoff_alt)
+    if args.cruise_speed is not None:
+        settings = replace(settings, cruise_speed=args.cruise_speed)
+    return settings
+
+
+def run(args) -> int:
+    import logging
+
+    from linksim.mavlink.autopilot import MockAutopilot
+    from linksim.mavlink.links import LinkError
+
+    try:
+        settings = settings_from_args(args)
+    except (ValueError, OSError) as err:  # ScenarioError, PlanError, SigningKeyError are ValueErrors
+        print(f"autopilot: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s", stream=sys.stderr)
+    ap = MockAutopilot(settings)
+    try:
+        ap.open()
+    except LinkError as err:
+        print(f"autopilot: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    stop = threading.Event()
+    received: list = []
+
+    def on_signal(signum, frame):
+        received.append(signal.Signals(signum).name)
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    print(json.dumps({"event": "ready", "pid": os.getpid(), "flavor": settings.flavor,
+                      "speedup": settings.speedup, "links": [i.to_dict() for i in ap.links]}), flush=True)
+    try:
+        ap.run(stop)
+    finally:
+        ap.close()
+    snap = ap.snapshot()
+    print(json.dumps({"event": "stopped", "signal": received[0] if received else None,
+                      "sim_time": round(snap.sim_time, 3), "armed": snap.armed,
+                      "executed_commands": len(ap.executed_commands()),
+                      "signing": ap.signing_counters().to_dict()}), flush=True)
+    return 0

@@ -1,0 +1,309 @@
+"""The command protocol: COMMAND_LONG / COMMAND_INT (and the legacy SET_MODE) -> COMMAND_ACK.
+
+Every command addressed to the vehicle gets exactly one COMMAND_ACK (repeats with a higher
+``confirmation`` are executed again, which is harmless because every handler is idempotent).
+Supported (result codes follow PX4 where the spec leaves a choice):
+
+================================  ===================================================
+command                           behaviour
+================================  ===================================================
+COMPONENT_ARM_DISARM (400)        arm; disarm on the ground, in the air only forced
+                                  (param2 = 21196); arming is DENIED in RTL/LAND
+NAV_TAKEOFF (22)                  PX4: param7 AMSL (NaN: MIS_TAKEOFF_ALT); ArduPilot:
+                                  param7 above home, only in GUIDED; must be armed
+NAV_LAND (21), NAV_RTL (20)       switch to land / return
+DO_SET_MODE (176)                 flavour custom modes (see :mod:`.modes`); a mode that
+                                  needs RC, MISSION without a mission, or OFFBOARD
+                                  without a setpoint stream is refused
+MISSION_START (300)               from param1 (if valid), mission mode
+DO_SET_MISSION_CURRENT (224)      jump to item param1
+DO_PAUSE_CONTINUE (193)           0: hold, 1: continue the mission
+DO_CHANGE_SPEED (178)             param2 m/s (ground or air speed), capped at V_max
+DO_REPOSITION (192)               hold (PX4) / go to (ArduPilot) at param5/6/7
+DO_SET_HOME (179)                 param1 = 1: here; else param5/6/7
+REQUEST_MESSAGE (512)             AUTOPILOT_VERSION, HOME_POSITION or any stream
+REQUEST_AUTOPILOT_CAPABILITIES    AUTOPILOT_VERSION (legacy form of the above)
+SET/GET_MESSAGE_INTERVAL          per link, µs of simulated time
+anything else                     UNSUPPORTED
+================================  ===================================================
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from linksim.mavlink.dialect import mavlink
+from linksim.mavlink.geo import ned_from_global
+from linksim.mavlink.mission import GLOBAL_FRAMES, GLOBAL_FRAMES_AMSL
+from linksim.mavlink.modes import Behaviour
+
+M = mavlink
+ACCEPTED, DENIED, UNSUPPORTED, TEMPORARILY_REJECTED, FAILED = (
+    M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_UNSUPPORTED,
+    M.MAV_RESULT_TEMPORARILY_REJECTED, M.MAV_RESULT_FAILED)
+FORCE_MAGIC = 21196
+
+
+@dataclass(frozen=True)
+class CommandRequest:
+    """A command in one form: COMMAND_LONG params, or COMMAND_INT with x/y turned to degrees
+    (global frames) and ``frame`` kept. ``p5, p6`` are degrees for positioned commands."""
+
+    command: int
+    p: tuple  # param1..param7
+    frame: int | None  # None for COMMAND_LONG
+    sender: tuple  # (system, component)
+
+    @classmethod
+    def from_message(cls, msg) -> "CommandRequest":
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())
+        if msg.get_type() == "COMMAND_LONG":
+            p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+            return cls(int(msg.command), tuple(float(x) for x in p), None, sender)
+        frame = int(msg.frame)
+        x, y = float(msg.x), float(msg.y)
+        if frame in GLOBAL_FRAMES:
+            x, y = x * 1e-7, y * 1e-7
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
+        return cls(int(msg.command), tuple(float(v) for v in p), frame, sender)
+
+
+def _finite(x: float) -> bool:
+    return x == x and math.isfinite(x)
+
+
+class CommandHandler:
+    """Executes commands on the autopilot ``core`` (a MockAutopilot)."""
+
+    def __init__(self, core):
+        self.core = core
+        c = M
+        self._table = {
+            c.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
+            c.MAV_CMD_NAV_TAKEOFF: self._takeoff,
+            c.MAV_CMD_NAV_LAND: self._land,
+            c.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._rtl,
+            c.MAV_CMD_DO_SET_MODE: self._set_mode,
+            c.MAV_CMD_MISSION_START: self._mission_start,
+            c.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
+            c.MAV_CMD_DO_PAUSE_CONTINUE: self._pause_continue,
+            c.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
+            c.MAV_CMD_DO_REPOSITION: self._reposition,
+            c.MAV_CMD_DO_SET_HOME: self._set_home,
+            c.MAV_CMD_REQUEST_MESSAGE: self._request_message,
+            c.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
+            c.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
+            c.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_message_interval,
+        }
+
+    # ------------------------------------------------------------------ entry points
+    def handle(self, msg, link) -> None:
+        """COMMAND_LONG or COMMAND_INT addressed to us."""
+        req = CommandRequest.from_message(msg)
+        handler = self._table.get(req.command)
+        follow_up = None
+        if handler is None:
+            result = UNSUPPORTED
+        else:
+            out = handler(req, link)
+            result, follow_up = out if isinstance(out, tuple) else (out, None)
+        link.send(M.MAVLink_command_ack_message(req.command, result, 0, 0, req.sender[0], req.sender[1]))
+        self.core.record("command", command=req.command, result=int(result),
+                         params=[p if _finite(p) else None for p in req.p], link=link.index)
+        if follow_up is not None:  # e.g. the message a REQUEST_MESSAGE asked for, after the ACK
+            for m in follow_up if isinstance(follow_up, list) else [follow_up]:
+                link.send(m)
+
+    def handle_set_mode(self, msg, link) -> None:
+        """The legacy SET_MODE message (acknowledged as COMMAND_ACK for command id 11)."""
+        core = self.core
+        mode = None
+        if msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            mode = core.modes.from_custom_mode(msg.custom_mode)
+        result = self._enter_mode(mode) if mode is not None else DENIED
+        link.send(M.MAVLink_command_ack_message(M.MAVLINK_MSG_ID_SET_MODE, result, 0, 0,
+                                                msg.get_srcSystem(), msg.get_srcComponent()))
+
+    # ------------------------------------------------------------------ helpers
+    def _enter_mode(self, mode) -> int:
+        core, nav = self.core, self.core.nav
+        b = mode.behaviour
+        if b is Behaviour.MISSION and nav.mission_count == 0:
+            core.record("mode_refused", mode=mode.name, reason="no mission")
+            return DENIED
+        if b is Behaviour.GUIDED and core.flavor.value == "px4" and not core.setpoint_stream_alive():
+            core.record("mode_refused", mode=mode.name, reason="no offboard setpoint stream")
+            return TEMPORARILY_REJECTED
+        if b is Behaviour.TAKEOFF and not core.vehicle.armed:
+            core.record("mode_refused", mode=mode.name, reason="not armed")
+            return DENIED
+        core.user_mode_change(mode)
+        return ACCEPTED
+
+    # ------------------------------------------------------------------ commands
+    def _arm_disarm(self, req: CommandRequest, link) -> int:
+        core, v, nav = self.core, self.core.vehicle, self.core.nav
+        if req.p[0] >= 0.5:
+            if v.armed:
+                return ACCEPTED
+            if nav.mode.behaviour in (Behaviour.RTL, Behaviour.LAND):
+                return DENIED
+            if v.battery.remaining(v.energy_j) <= 0.0:
+                return DENIED
+            core.set_armed(True, "command")
+            return ACCEPTED
+        if not v.armed:
+            return ACCEPTED
+        if not v.landed and int(req.p[1]) != FORCE_MAGIC:
+            return DENIED
+        core.set_armed(False, "command" if v.landed else "forced in air")
+        return ACCEPTED
+
+    def _takeoff(self, req: CommandRequest, link) -> int:
+        core, v = self.core, self.core.vehicle
+        if not v.armed:
+            return DENIED
+        p7 = req.p[6]
+        if core.flavor.value == "px4":
+            if _finite(p7) and req.frame not in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+                altitude = p7 - core.origin.alt  # PX4: AMSL
+            elif _finite(p7):
+                altitude = p7
+            else:
+                altitude = core.nav.params.takeoff_alt
+        else:
+            if core.nav.mode.behaviour is not Behaviour.GUIDED:
+                return DENIED
+            altitude = p7 if _finite(p7) and p7 > 0 else core.nav.params.takeoff_alt
+        if altitude <= 0.0:
+            return DENIED
+        core.nav.takeoff(altitude)
+        core.record("takeoff", altitude=altitude)
+        return ACCEPTED
+
+    def _land(self, req, link) -> int:
+        return self._enter_mode(self.core.modes.for_behaviour(Behaviour.LAND))
+
+    def _rtl(self, req, link) -> int:
+        return self._enter_mode(self.core.modes.for_behaviour(Behaviour.RTL))
+
+    def _set_mode(self, req: CommandRequest, link) -> int:
+        mode = self.core.modes.from_do_set_mode(req.p[0], req.p[1], req.p[2])
+        if mode is None:
+            self.core.record("mode_refused", request=list(req.p[:3]), reason="not a mode of the mock")
+            return DENIED
+        return self._enter_mode(mode)
+
+    def _mission_start(self, req: CommandRequest, link) -> int:
+        nav = self.core.nav
+        if nav.mission_count == 0:
+            return DENIED
+        first = req.p[0]
+        if _finite(first) and int(first) >= nav.first_seq and int(first) != 0 and int(first) < len(nav.store):
+            nav.set_current(int(first))
+        return self._enter_mode(self.core.modes.for_behaviour(Behaviour.MISSION))
+
+    def _set_mission_current(self, req: CommandRequest, link):
+        nav = self.core.nav
+        if not _finite(req.p[0]) or not nav.set_current(int(req.p[0])):
+            return DENIED
+        return ACCEPTED, self.core.telemetry.mission_current()
+
+    def _pause_continue(self, req: CommandRequest, link) -> int:
+        if req.p[0] == 0:
+            return self._enter_mode(self.core.modes.for_behaviour(Behaviour.HOLD))
+        if req.p[0] == 1:
+            return self._enter_mode(self.core.modes.for_behaviour(Behaviour.MISSION))
+        return DENIED
+
+    def _change_speed(self, req: CommandRequest, link) -> int:
+        core = self.core
+        kind, speed = req.p[0], req.p[1]
+        if not _finite(speed) or (speed < 0 and speed not in (-1.0, -2.0)):
+            return DENIED
+        if speed == -1.0:
+            return ACCEPTED
+        if speed == -2.0:
+            core.nav.params.cruise_speed = core.settings.cruise_speed
+            return ACCEPTED
+        if kind in (0.0, 1.0) or not _finite(kind):
+            core.nav.params.cruise_speed = min(speed, core.vehicle.limits.v_max)
+        elif kind == 2.0:
+            core.nav.params.mission_climb_rate = speed or None
+        elif kind == 3.0:
+            core.nav.params.mission_descent_rate = speed or None
+        else:
+            return DENIED
+        return ACCEPTED
+
+    def _target_ned(self, req: CommandRequest):
+        """NED target of a positioned command (p5 lat, p6 lon, p7 alt); None where NaN."""
+        core = self.core
+        lat, lon, alt = req.p[4], req.p[5], req.p[6]
+        north = east = down = None
+        if _finite(lat) and _finite(lon) and not (lat == 0 and lon == 0):
+            north, east = ned_from_global(lat, lon, core.origin)
+        if _finite(alt):
+            relative = req.frame is not None and req.frame in GLOBAL_FRAMES and req.frame not in GLOBAL_FRAMES_AMSL
+            down = -alt if relative else -(alt - core.origin.alt)
+        return north, east, down
+
+    def _reposition(self, req: CommandRequest, link) -> int:
+        core = self.core
+        if not core.vehicle.armed:
+            return DENIED
+        if req.frame is not None and req.frame not in GLOBAL_FRAMES:
+            return UNSUPPORTED
+        north, east, down = self._target_ned(req)
+        speed = req.p[0] if _finite(req.p[0]) and req.p[0] > 0 else None
+        if speed is not None:
+            speed = min(speed, core.vehicle.limits.v_max)
+        core.nav.reposition(north, east, down, speed)
+        return ACCEPTED
+
+    def _set_home(self, req: CommandRequest, link):
+        core, v = self.core, self.core.vehicle
+        if req.p[0] == 1:
+            core.nav.home = (v.north, v.east, v.down if not v.landed else 0.0)
+        else:
+            north, east, down = self._target_ned(req)
+            if north is None:
+                return DENIED
+            core.nav.home = (north, east, down if down is not None else 0.0)
+        core.record("home_set", home=list(core.nav.home))
+        return ACCEPTED, core.telemetry.home_position()
+
+    def _request_message(self, req: CommandRequest, link):
+        msg_id = int(req.p[0]) if _finite(req.p[0]) else -1
+        tel = self.core.telemetry
+        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT or not tel.can_build(msg_id):
+            return UNSUPPORTED
+        return ACCEPTED, tel.build(msg_id)
+
+    def _request_capabilities(self, req: CommandRequest, link):
+        if req.p[0] != 1:
+            return ACCEPTED  # param1 = 0: "do not send" per the spec
+        return ACCEPTED, self.core.telemetry.autopilot_version()
+
+    def _set_message_interval(self, req: CommandRequest, link) -> int:
+        msg_id, interval = req.p[0], req.p[1]
+        if not (_finite(msg_id) and _finite(interval)):
+            return DENIED
+        if int(msg_id) == M.MAVLINK_MSG_ID_HEARTBEAT:
+            return DENIED  # heartbeat runs on the wall clock at 1 Hz
+        ok = self.core.streams_of(link).set_interval_us(int(msg_id), interval, self.core.vehicle.t)
+        if not ok:
+            return UNSUPPORTED
+        self.core.streams_changed()
+        return ACCEPTED
+
+    def _get_message_interval(self, req: CommandRequest, link):
+        if not _finite(req.p[0]):
+            return DENIED
+        msg_id = int(req.p[0])
+        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
+            interval = 1_000_000
+        else:
+            interval = self.core.streams_of(link).interval_us(msg_id)
+        return ACCEPTED, M.MAVLink_message_interval_message(msg_id, interval)

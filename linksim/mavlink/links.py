@@ -1,0 +1,253 @@
+"""Links: a pymavlink connection string opened for the vehicle, with our own receive path.
+
+Sending goes through the pymavlink connection (``udpin:``, ``udpout:``, ``tcp:``, ``tcpin:``,
+serial devices, ...), which signs outgoing frames when a key is set. Receiving does not use
+``recv_msg``: each UDP datagram is parsed on its own (a corrupt datagram cannot desynchronise
+the next one), every frame is checked (bad data, MAVLink 1, signature policy) and counted, and a
+``udpin`` peer is only added to the reply set once it sent a valid, accepted MAVLink frame, so
+random datagrams from elsewhere neither crash the link nor redirect its telemetry.
+"""
+
+from __future__ import annotations
+
+import errno
+import socket
+from dataclasses import dataclass, field
+
+from linksim.mavlink.dialect import mavlink, mavutil
+from linksim.mavlink.signing import (UNSIGNED_ALLOWED_MSG_IDS, SignatureVerifier, SigningCounters,
+                                     is_signed, signing_timestamp)
+
+#: Connection-string prefixes the mock accepts (anything else must be a serial device path).
+KNOWN_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
+MAX_DATAGRAMS_PER_POLL = 256
+
+
+class LinkError(ValueError):
+    """A link could not be opened; one line naming the connection string."""
+
+
+@dataclass
+class LinkStats:
+    datagrams: int = 0
+    bytes: int = 0
+    messages: int = 0  # accepted frames
+    bad_data: int = 0  # undecodable bytes or frames (CRC, length, unknown prefix)
+    unknown: int = 0  # valid frames of message ids the dialect does not know
+    mavlink1: int = 0  # MAVLink 1 frames (dropped: the mock speaks MAVLink 2 only)
+    sent: int = 0
+    signing: SigningCounters = field(default_factory=SigningCounters)
+
+    def to_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in ("datagrams", "bytes", "messages", "bad_data", "unknown",
+                                           "mavlink1", "sent")}
+        d["signing"] = self.signing.to_dict()
+        return d
+
+
+@dataclass(frozen=True)
+class LinkInfo:
+    """Where a link is: its connection string, local socket address, and signing policy."""
+
+    url: str
+    host: str | None
+    port: int | None
+    signing_required: bool
+
+    def client_url(self, style: str = "pymavlink") -> str:
+        """The connection string a client on this machine uses to reach a ``udpin``/``tcpin``
+        link: ``pymavlink`` (``udpout:127.0.0.1:PORT``) or ``mavsdk`` (``udpout://...``)."""
+        if self.port is None:
+            raise ValueError(f"link {self.url!r} has no local port")
+        host = "127.0.0.1" if self.host in (None, "0.0.0.0", "") else self.host
+        if self.url.startswith("tcpin:"):
+            return f"tcp:{host}:{self.port}" if style == "pymavlink" else f"tcpout://{host}:{self.port}"
+        return f"udpout:{host}:{self.port}" if style == "pymavlink" else f"udpout://{host}:{self.port}"
+
+    def to_dict(self) -> dict:
+        return {"url": self.url, "host": self.host, "port": self.port,
+                "signing_required": self.signing_required}
+
+
+def check_url(url: str) -> None:
+    """Raise LinkError unless ``url`` looks like a pymavlink connection string."""
+    if not isinstance(url, str) or not url:
+        raise LinkError(f"connection string {url!r}: empty")
+    if url.startswith(KNOWN_PREFIXES):
+        rest = url.split(":", 1)[1]
+        host, sep, port = rest.rpartition(":")
+        if not sep or not port.isdigit() or not 0 <= int(port) <= 65535:
+            raise LinkError(f"connection string '{url}': expected PREFIX:HOST:PORT with a port 0-65535")
+        return
+    if url.startswith(("/", "COM")):
+        return
+    raise LinkError(f"connection string '{url}': unknown form; expected udpin:HOST:PORT, "
+                    "udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or a serial device path")
+
+
+def _reset_parser(parser) -> None:
+    parser.buf = bytearray()
+    parser.buf_index = 0
+    parser.expected_length = mavlink.HEADER_LEN_V1 + 2
+    parser.have_prefix_error = False
+
+
+class Link:
+    """One open connection of the vehicle."""
+
+    def __init__(self, url: str, index: int, *, system: int, component: int,
+                 key: bytes | None = None, allow_unsigned: bool = False,
+                 verifier: SignatureVerifier | None = None):
+        check_url(url)
+        self.url, self.index = url, index
+        self.system, self.component = system, component
+        self.key = key
+        self.signing_required = key is not None and not allow_unsigned
+        self.verifier = verifier
+        self.stats = LinkStats()
+        self.on_reject = None  # callable(link, kind, msg) set by the autopilot
+        self.new_peer = False  # set when a udpin peer first sends a valid frame
+        try:
+            self.conn = mavutil.mavlink_connection(url, source_system=system, source_component=component,
+                                                   autoreconnect=False)
+        except Exception as err:  # pymavlink raises many kinds (socket, serial, value errors)
+            raise LinkError(f"connection string '{url}': cannot open ({err})") from None
+        self.mav = self.conn.mav
+        if key is not None and not allow_unsigned:
+            self.mav.signing.secret_key = key
+            self.mav.signing.link_id = index & 0xFF
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.timestamp = signing_timestamp()
+        self.parser = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
+        self.parser.robust_parsing = True
+        self._udp = isinstance(self.conn, mavutil.mavudp)
+        if self._udp and self.conn.udp_server:
+            self.conn.clients = set()  # filled only by peers that sent valid frames
+
+    # ------------------------------------------------------------------ info
+    def info(self) -> LinkInfo:
+        host = port = None
+        sock = None
+        if self._udp:
+            sock = self.conn.port
+        elif isinstance(self.conn, mavutil.mavtcpin):
+            sock = self.conn.listen
+        elif isinstance(self.conn, mavutil.mavtcp):
+            sock = self.conn.port
+        if sock is not None:
+            try:
+                host, port = sock.getsockname()[:2]
+            except OSError:
+                pass
+            if port == 0:
+                port = None
+        return LinkInfo(self.url, host, port, self.signing_required)
+
+    def fileno(self) -> int | None:
+        fd = self.conn.port.fileno() if self._udp else getattr(self.conn, "fd", None)
+        return fd if isinstance(fd, int) and fd >= 0 else None
+
+    def refresh_signing_clock(self) -> None:
+        """Keep the outgoing signing timestamp at or above the wall clock (pymavlink only adds 1
+        per frame)."""
+        if self.mav.signing.sign_outgoing:
+            self.mav.signing.timestamp = max(self.mav.signing.timestamp, signing_timestamp())
+
+    # ------------------------------------------------------------------ I/O
+    def send(self, msg) -> None:
+        try:
+            self.mav.send(msg)
+            self.stats.sent += 1
+        except (OSError, mavlink.MAVError):
+            pass  # a send that fails (no peer yet, buffer full) is dropped like a lost datagram
+
+    def receive(self) -> list:
+        """Accepted messages from everything waiting on the link (non-blocking)."""
+        out: list = []
+        for _ in range(MAX_DATAGRAMS_PER_POLL):
+            try:
+                if self._udp:
+                    data, addr = self.conn.port.recvfrom(65535)
+                else:
+                    data, addr = self.conn.recv(4096), None
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError as err:
+                if err.errno in (errno.EAGAIN, errno.EWOULDBLOCK, errno.ECONNREFUSED):
+                    break
+                break
+            if not data:
+                break
+            if isinstance(data, str):
+                data = data.encode("latin-1")
+            self.stats.datagrams += 1
+            self.stats.bytes += len(data)
+            accepted = self._parse(data)
+            if self._udp:
+                _reset_parser(self.parser)
+                if accepted and addr is not None and self.conn.udp_server:
+                    if addr not in self.conn.clients:
+                        self.new_peer = True
+                    self.conn.clients.add(addr)
+                    self.conn.clients_last_alive[addr] = 0.0
+            out.extend(accepted)
+        return out
+
+    def _parse(self, data: bytes) -> list:
+        try:
+            msgs = self.parser.parse_buffer(bytearray(data)) or []
+        except Exception:  # robust parsing should not raise; never let a datagram kill the link
+            _reset_parser(self.parser)
+            self.stats.bad_data += 1
+            return []
+        accepted = []
+        for msg in msgs:
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                self.stats.bad_data += 1
+                continue
+            if isinstance(msg, mavlink.MAVLink_unknown):
+                self.stats.unknown += 1
+                continue
+            buf = msg.get_msgbuf()
+            if not buf or buf[0] != mavlink.PROTOCOL_MARKER_V2:
+                self.stats.mavlink1 += 1
+                continue
+            if msg.get_srcSystem() == self.system and msg.get_srcComponent() == self.component:
+                continue  # our own frame echoed back
+            verdict = self._check_signature(msg, bytes(buf))
+            if verdict is not None:
+                if self.on_reject is not None:
+                    self.on_reject(self, verdict, msg)
+                continue
+            self.stats.messages += 1
+            accepted.append(msg)
+        return accepted
+
+    def _check_signature(self, msg, buf: bytes) -> str | None:
+        """None if accepted, else the rejection kind (unsigned, bad_signature, replayed)."""
+        c = self.stats.signing
+        if is_signed(msg):
+            if self.verifier is None:
+                c.accepted_unsigned += 1  # no key: the signature cannot be checked
+                return None
+            verdict = self.verifier.verify(buf, msg.get_srcSystem(), msg.get_srcComponent())
+            if verdict == "ok":
+                c.accepted_signed += 1
+                return None
+            if verdict == "replayed":
+                c.rejected_replayed += 1
+            else:
+                c.rejected_bad_signature += 1
+            return verdict
+        if self.signing_required and msg.get_msgId() not in UNSIGNED_ALLOWED_MSG_IDS:
+            c.rejected_unsigned += 1
+            return "unsigned"
+        c.accepted_unsigned += 1
+        return None
+
+    def close(self) -> None:
+        try:
+            self.conn.close()
+        except OSError:
+            pass

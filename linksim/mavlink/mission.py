@@ -1,0 +1,455 @@
+"""Mission items, their validation, and the vehicle side of the MAVLink mission protocol.
+
+Protocol (https://mavlink.io/en/services/mission.html), vehicle side:
+
+- upload: GCS ``MISSION_COUNT`` -> vehicle ``MISSION_REQUEST_INT(0)`` -> GCS ``MISSION_ITEM_INT(0)``
+  -> ... -> vehicle ``MISSION_ACK``. The vehicle drives the transfer: it re-requests the expected
+  item after ``request_timeout`` s of wall time without it, at most ``max_retries`` times, then
+  cancels with ``MISSION_ACK(MAV_MISSION_OPERATION_CANCELLED)`` and keeps the old mission. A
+  client answering with the float ``MISSION_ITEM`` is then asked with ``MISSION_REQUEST``.
+  Out-of-order items are ignored and the expected one re-requested; a repeated final item (the
+  client lost our ACK) is acknowledged again. Each item is validated as it arrives; the first
+  bad one ends the upload with the specific ``MAV_MISSION_*`` error.
+- download: ``MISSION_REQUEST_LIST`` -> ``MISSION_COUNT``; each ``MISSION_REQUEST_INT`` (or
+  ``MISSION_REQUEST``) is answered with ``MISSION_ITEM_INT`` (or ``MISSION_ITEM``); the client
+  drives retries.
+- ``MISSION_CLEAR_ALL`` -> ``MISSION_ACK``; ``MISSION_SET_CURRENT`` -> ``MISSION_CURRENT``.
+- ``mission_type``: MISSION is stored and flown. FENCE and RALLY uploads are refused with
+  ``MAV_MISSION_UNSUPPORTED`` (the mock does not enforce geofences, and accepting one it would
+  not enforce would be a lie); their download reports 0 items and their clear is accepted.
+- ArduPilot flavour: seq 0 is home. It is stored but never flown; a download returns the
+  current home there (frame GLOBAL, altitude AMSL), as ArduPilot does.
+
+Wall-clock timeouts are used because the transfer is between real processes over a real link.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass, replace
+from typing import Callable
+
+from linksim.mavlink.dialect import mavlink
+from linksim.mavlink.geo import Origin, deg_e7
+
+# Frames
+GLOBAL_FRAMES_AMSL = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT)
+GLOBAL_FRAMES_RELATIVE = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                          # Terrain-relative frames: the mock's terrain is flat at home altitude.
+                          mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT)
+GLOBAL_FRAMES = GLOBAL_FRAMES_AMSL + GLOBAL_FRAMES_RELATIVE
+LOCAL_FRAMES = (mavlink.MAV_FRAME_LOCAL_NED,)
+POSITION_FRAMES = GLOBAL_FRAMES + LOCAL_FRAMES
+SUPPORTED_FRAMES = POSITION_FRAMES + (mavlink.MAV_FRAME_MISSION,)
+
+# Commands
+NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
+NAV_LOITER_UNLIM = mavlink.MAV_CMD_NAV_LOITER_UNLIM
+NAV_LOITER_TIME = mavlink.MAV_CMD_NAV_LOITER_TIME
+NAV_RETURN_TO_LAUNCH = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+NAV_LAND = mavlink.MAV_CMD_NAV_LAND
+NAV_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
+NAV_DELAY = mavlink.MAV_CMD_NAV_DELAY
+DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
+USER_COMMANDS = tuple(range(mavlink.MAV_CMD_USER_1, mavlink.MAV_CMD_USER_5 + 1))
+
+#: Navigation commands: the vehicle flies (or waits) until they complete.
+NAV_COMMANDS = (NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH, NAV_LAND,
+                NAV_TAKEOFF, NAV_DELAY)
+#: Commands that need a position frame (their x/y/z are a place to go to).
+POSITIONED_COMMANDS = (NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME)
+#: Immediate commands: executed (and recorded) the moment the mission reaches them.
+DO_COMMANDS = (DO_CHANGE_SPEED,) + USER_COMMANDS
+SUPPORTED_COMMANDS = NAV_COMMANDS + DO_COMMANDS
+
+#: Most items one mission may hold (MAV_MISSION_NO_SPACE above).
+MAX_ITEMS = 5000
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One mission item as received. ``x, y`` keep the form they arrived in: integers (degE7
+    for global frames, metres x 1e4 for local ones) when ``int_form``, else floats (degrees or
+    metres) from the float ``MISSION_ITEM``; conversions happen on demand."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: float
+    y: float
+    z: float
+    mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION
+    int_form: bool = True
+
+    @classmethod
+    def from_message(cls, msg) -> "MissionItem":
+        """From a MISSION_ITEM_INT or MISSION_ITEM message."""
+        is_int = msg.get_type() == "MISSION_ITEM_INT"
+        return cls(int(msg.seq), int(msg.frame), int(msg.command), int(msg.current),
+                   int(msg.autocontinue), float(msg.param1), float(msg.param2), float(msg.param3),
+                   float(msg.param4), msg.x, msg.y, float(msg.z),
+                   int(getattr(msg, "mission_type", 0)), is_int)
+
+    # -- coordinate views -------------------------------------------------------------
+    def _scale(self) -> float:
+        if self.frame in GLOBAL_FRAMES:
+            return 1e7
+        if self.frame in LOCAL_FRAMES:
+            return 1e4
+        return 1.0
+
+    def x_int(self) -> int:
+        """x as MISSION_ITEM_INT carries it."""
+        if self.int_form:
+            return int(self.x)
+        return 0 if not math.isfinite(self.x) else int(round(self.x * self._scale()))
+
+    def y_int(self) -> int:
+        if self.int_form:
+            return int(self.y)
+        return 0 if not math.isfinite(self.y) else int(round(self.y * self._scale()))
+
+    def x_float(self) -> float:
+        """x as MISSION_ITEM carries it (degrees or metres)."""
+        return float(self.x) / self._scale() if self.int_form else float(self.x)
+
+    def y_float(self) -> float:
+        return float(self.y) / self._scale() if self.int_form else float(self.y)
+
+    def as_int_message(self, target_system: int, target_component: int, seq: int | None = None):
+        return mavlink.MAVLink_mission_item_int_message(
+            target_system, target_component, self.seq if seq is None else seq, self.frame,
+            self.command, self.current, self.autocontinue, self.param1, self.param2, self.param3,
+            self.param4, self.x_int(), self.y_int(), self.z, self.mission_type)
+
+    def as_float_message(self, target_system: int, target_component: int, seq: int | None = None):
+        return mavlink.MAVLink_mission_item_message(
+            target_system, target_component, self.seq if seq is None else seq, self.frame,
+            self.command, self.current, self.autocontinue, self.param1, self.param2, self.param3,
+            self.param4, self.x_float(), self.y_float(), self.z, self.mission_type)
+
+    def params(self) -> tuple[float, ...]:
+        """param1..param7, with x/y in their float (degree or metre) form."""
+        return (self.param1, self.param2, self.param3, self.param4, self.x_float(), self.y_float(),
+                self.z)
+
+    @property
+    def is_nav(self) -> bool:
+        return self.command in NAV_COMMANDS
+
+
+def validate_item(item: MissionItem) -> int:
+    """The MAV_MISSION_* result for one mission item (MAV_MISSION_ACCEPTED if it is flyable)."""
+    if item.command not in SUPPORTED_COMMANDS:
+        return mavlink.MAV_MISSION_UNSUPPORTED
+    if item.frame not in SUPPORTED_FRAMES:
+        return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    if item.command in POSITIONED_COMMANDS and item.frame not in POSITION_FRAMES:
+        return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    if item.frame in POSITION_FRAMES and item.command in NAV_COMMANDS:
+        if not item.int_form and not (math.isfinite(item.x) and math.isfinite(item.y)) \
+                and item.command in POSITIONED_COMMANDS:
+            return mavlink.MAV_MISSION_INVALID_PARAM5_X if not math.isfinite(item.x) \
+                else mavlink.MAV_MISSION_INVALID_PARAM6_Y
+        if item.frame in GLOBAL_FRAMES:
+            lat, lon = item.x_float(), item.y_float()
+            if math.isfinite(lat) and not -90.0 <= lat <= 90.0:
+                return mavlink.MAV_MISSION_INVALID_PARAM5_X
+            if math.isfinite(lon) and not -180.0 <= lon <= 180.0:
+                return mavlink.MAV_MISSION_INVALID_PARAM6_Y
+        if item.command in POSITIONED_COMMANDS and not math.isfinite(item.z):
+            return mavlink.MAV_MISSION_INVALID_PARAM7
+    if item.command == NAV_WAYPOINT:
+        if math.isfinite(item.param1) and item.param1 < 0:
+            return mavlink.MAV_MISSION_INVALID_PARAM1  # hold time
+        if math.isfinite(item.param2) and item.param2 < 0:
+            return mavlink.MAV_MISSION_INVALID_PARAM2  # acceptance radius
+    if item.command == NAV_LOITER_TIME and not (math.isfinite(item.param1) and item.param1 >= 0):
+        return mavlink.MAV_MISSION_INVALID_PARAM1
+    if item.command == NAV_DELAY and not (math.isfinite(item.param1) and item.param1 >= 0):
+        # time-of-day delays (param1 = -1, hh:mm:ss in param2..4) are not simulated
+        return mavlink.MAV_MISSION_INVALID_PARAM1
+    if item.command == DO_CHANGE_SPEED:
+        if not math.isfinite(item.param2):
+            return mavlink.MAV_MISSION_INVALID_PARAM2
+    return mavlink.MAV_MISSION_ACCEPTED
+
+
+def mission_checksum(items: list[MissionItem]) -> int:
+    """CRC32 of the items' wire fields: identifies a stored mission (in events and the API)."""
+    crc = 0
+    for it in items:
+        crc = zlib.crc32(repr((it.frame, it.command, it.autocontinue, it.param1, it.param2,
+                               it.param3, it.param4, it.x_int(), it.y_int(), it.z)).encode(), crc)
+    return crc
+
+
+class MissionStore:
+    """The stored mission (mission_type MISSION). Fence and rally are not stored (see module doc)."""
+
+    def __init__(self):
+        self.items: list[MissionItem] = []
+        self.version = 0  # bumped on every replacement
+
+    def replace(self, items: list[MissionItem]) -> None:
+        self.items = [replace(it, seq=i) for i, it in enumerate(items)]
+        self.version += 1
+
+    def clear(self) -> None:
+        self.replace([])
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+
+@dataclass
+class Partner:
+    """Who a transfer is with: the link and the client's system and component ids."""
+
+    link: object
+    system: int
+    component: int
+
+    def same(self, link, system: int, component: int) -> bool:
+        return self.link is link and self.system == system and self.component == component
+
+
+@dataclass
+class _Upload:
+    partner: Partner
+    count: int
+    items: list
+    use_int: bool = True
+    last_request: float = 0.0
+    retries: int = 0
+
+
+@dataclass(frozen=True)
+class TransferSettings:
+    request_timeout: float = 0.5  # s (wall) without the requested item before re-requesting
+    max_retries: int = 5  # re-requests of one item before the upload is cancelled
+    repeat_ack_window: float = 5.0  # s (wall) in which a repeated final item is acknowledged again
+
+    def __post_init__(self):
+        if not (self.request_timeout > 0 and math.isfinite(self.request_timeout)):
+            raise ValueError(f"mission request_timeout must be > 0 s, got {self.request_timeout!r}")
+        if not (isinstance(self.max_retries, int) and self.max_retries >= 0):
+            raise ValueError(f"mission max_retries must be an integer >= 0, got {self.max_retries!r}")
+
+
+class MissionProtocol:
+    """The vehicle side of the mission protocol over any number of links.
+
+    ``home_item()`` gives the ArduPilot seq-0 home item (None for PX4); ``on_replaced(store)``
+    is called after an accepted upload or a clear; ``on_set_current(seq) -> bool`` handles
+    MISSION_SET_CURRENT; ``current_message()`` builds the MISSION_CURRENT reply; ``log(kind,
+    **detail)`` records protocol events.
+    """
+
+    def __init__(self, store: MissionStore, *, system: int, component: int,
+                 settings: TransferSettings = TransferSettings(),
+                 home_item: Callable[[], MissionItem | None] = lambda: None,
+                 on_replaced: Callable[[], None] = lambda: None,
+                 on_set_current: Callable[[int], bool] = lambda seq: False,
+                 current_message: Callable[[], object] | None = None,
+                 log: Callable[..., None] = lambda kind, **detail: None):
+        self.store = store
+        self.system, self.component = system, component
+        self.settings = settings
+        self.home_item = home_item
+        self.on_replaced = on_replaced
+        self.on_set_current = on_set_current
+        self.current_message = current_message
+        self.log = log
+        self._upload: _Upload | None = None
+        self._last_done: tuple[Partner, int, float] | None = None  # partner, count, wall time
+        self.uploads_completed = 0
+        self.uploads_cancelled = 0
+
+    # ------------------------------------------------------------------ helpers
+    def _send(self, partner: Partner, msg) -> None:
+        partner.link.send(msg)
+
+    def _ack(self, partner: Partner, result: int, mission_type: int) -> None:
+        self._send(partner, mavlink.MAVLink_mission_ack_message(
+            partner.system, partner.component, result, mission_type))
+
+    def _request(self, up: _Upload, seq: int, now: float) -> None:
+        cls = mavlink.MAVLink_mission_request_int_message if up.use_int else mavlink.MAVLink_mission_request_message
+        self._send(up.partner, cls(up.partner.system, up.partner.component, seq,
+                                   mavlink.MAV_MISSION_TYPE_MISSION))
+        up.last_request = now
+
+    @property
+    def busy(self) -> bool:
+        return self._upload is not None
+
+    def stored_items_for_download(self) -> list[MissionItem]:
+        items = list(self.store.items)
+        home = self.home_item()
+        if home is not None:
+            if items:
+                items[0] = home
+            else:
+                items = [home]
+        return items
+
+    # ------------------------------------------------------------------ dispatch
+    def handle(self, msg, link, now: float) -> bool:
+        """Handle one mission-protocol message; returns False if it is not one."""
+        kind = msg.get_type()
+        handler = getattr(self, "_on_" + kind.lower(), None)
+        if handler is None:
+            return False
+        partner = Partner(link, msg.get_srcSystem(), msg.get_srcComponent())
+        handler(msg, partner, now)
+        return True
+
+    def poll(self, now: float) -> None:
+        """Re-request or give up on a stalled upload (call often)."""
+        up = self._upload
+        if up is None or now - up.last_request < self.settings.request_timeout:
+            return
+        if up.retries >= self.settings.max_retries:
+            self._upload = None
+            self.uploads_cancelled += 1
+            self._ack(up.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED, mavlink.MAV_MISSION_TYPE_MISSION)
+            self.log("mission_upload_timeout", expected_seq=len(up.items), count=up.count)
+            return
+        up.retries += 1
+        self._request(up, len(up.items), now)
+
+    # ------------------------------------------------------------------ upload
+    def _on_mission_count(self, msg, partner: Partner, now: float) -> None:
+        mission_type = int(getattr(msg, "mission_type", 0))
+        count = int(msg.count)
+        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
+            result = mavlink.MAV_MISSION_UNSUPPORTED if count > 0 else mavlink.MAV_MISSION_ACCEPTED
+            self._ack(partner, result, mission_type)
+            self.log("mission_type_refused", mission_type=mission_type, count=count)
+            return
+        up = self._upload
+        if up is not None and not up.partner.same(partner.link, partner.system, partner.component):
+            self._ack(partner, mavlink.MAV_MISSION_DENIED, mission_type)  # busy with another client
+            return
+        if count > MAX_ITEMS:
+            self._upload = None
+            self._ack(partner, mavlink.MAV_MISSION_NO_SPACE, mission_type)
+            return
+        if count == 0:
+            self._upload = None
+            self.store.clear()
+            self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)
+            self.log("mission_cleared", by="count0")
+            self.on_replaced()
+            return
+        # A (repeated) count restarts the transfer: our first request may have been lost.
+        self._upload = _Upload(partner, count, [])
+        self._request(self._upload, 0, now)
+
+    def _on_mission_item_int(self, msg, partner: Partner, now: float) -> None:
+        self._on_item(MissionItem.from_message(msg), partner, now, use_int=True)
+
+    def _on_mission_item(self, msg, partner: Partner, now: float) -> None:
+        self._on_item(MissionItem.from_message(msg), partner, now, use_int=False)
+
+    def _on_item(self, item: MissionItem, partner: Partner, now: float, use_int: bool) -> None:
+        up = self._upload
+        if up is None or not up.partner.same(partner.link, partner.system, partner.component):
+            done = self._last_done
+            if done is not None and done[0].same(partner.link, partner.system, partner.component) \
+                    and item.seq == done[1] - 1 and now - done[2] <= self.settings.repeat_ack_window:
+                self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, item.mission_type)  # our ACK was lost
+            return
+        if item.mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
+            self._upload = None
+            self._ack(partner, mavlink.MAV_MISSION_INVALID, item.mission_type)
+            return
+        expected = len(up.items)
+        up.use_int = use_int
+        if item.seq != expected:
+            if item.seq > expected or item.seq >= up.count:
+                self._request(up, expected, now)  # a gap: ask again for the one we need
+            return  # a duplicate of one we have: ignore
+        result = validate_item(item)
+        if result != mavlink.MAV_MISSION_ACCEPTED and not (self.home_item() is not None and item.seq == 0):
+            self._upload = None
+            self.uploads_cancelled += 1
+            self._ack(partner, result, mavlink.MAV_MISSION_TYPE_MISSION)
+            self.log("mission_item_rejected", seq=item.seq, command=item.command, frame=item.frame,
+                     result=int(result))
+            return
+        up.items.append(item)
+        up.retries = 0
+        if len(up.items) < up.count:
+            self._request(up, len(up.items), now)
+            return
+        self._upload = None
+        self.store.replace(up.items)
+        self._last_done = (partner, up.count, now)
+        self.uploads_completed += 1
+        self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_TYPE_MISSION)
+        self.log("mission_uploaded", count=up.count, checksum=mission_checksum(self.store.items))
+        self.on_replaced()
+
+    # ------------------------------------------------------------------ download
+    def _on_mission_request_list(self, msg, partner: Partner, now: float) -> None:
+        mission_type = int(getattr(msg, "mission_type", 0))
+        count = len(self.stored_items_for_download()) if mission_type == mavlink.MAV_MISSION_TYPE_MISSION else 0
+        self._send(partner, mavlink.MAVLink_mission_count_message(
+            partner.system, partner.component, count, mission_type))
+
+    def _on_mission_request_int(self, msg, partner: Partner, now: float) -> None:
+        self._answer_request(msg, partner, use_int=True)
+
+    def _on_mission_request(self, msg, partner: Partner, now: float) -> None:
+        self._answer_request(msg, partner, use_int=False)
+
+    def _answer_request(self, msg, partner: Partner, use_int: bool) -> None:
+        mission_type = int(getattr(msg, "mission_type", 0))
+        items = self.stored_items_for_download() if mission_type == mavlink.MAV_MISSION_TYPE_MISSION else []
+        seq = int(msg.seq)
+        if not 0 <= seq < len(items):
+            self._ack(partner, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
+            return
+        item = items[seq]
+        build = item.as_int_message if use_int else item.as_float_message
+        self._send(partner, build(partner.system, partner.component, seq))
+
+    def _on_mission_ack(self, msg, partner: Partner, now: float) -> None:
+        up = self._upload
+        if up is not None and up.partner.same(partner.link, partner.system, partner.component) \
+                and int(msg.type) != mavlink.MAV_MISSION_ACCEPTED:
+            self._upload = None  # the client cancelled its upload
+            self.uploads_cancelled += 1
+            self.log("mission_upload_cancelled_by_client", result=int(msg.type))
+
+    # ------------------------------------------------------------------ clear / current
+    def _on_mission_clear_all(self, msg, partner: Partner, now: float) -> None:
+        mission_type = int(getattr(msg, "mission_type", 0))
+        if mission_type in (mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_ALL):
+            self._upload = None
+            self.store.clear()
+            self.log("mission_cleared", by="clear_all")
+            self.on_replaced()
+        self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)
+
+    def _on_mission_set_current(self, msg, partner: Partner, now: float) -> None:
+        ok = self.on_set_current(int(msg.seq))
+        if not ok:
+            self.log("mission_set_current_refused", seq=int(msg.seq))
+        if self.current_message is not None:
+            self._send(partner, self.current_message())
+
+
+def home_mission_item(origin: Origin, home_lat: float, home_lon: float) -> MissionItem:
+    """ArduPilot's seq-0 home item: NAV_WAYPOINT at home, frame GLOBAL, altitude AMSL."""
+    return MissionItem(0, mavlink.MAV_FRAME_GLOBAL, NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0,
+                       deg_e7(home_lat), deg_e7(home_lon), float(origin.alt))

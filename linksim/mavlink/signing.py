@@ -1,0 +1,144 @@
+"""MAVLink 2 message signing: key files, verification of incoming frames, and counters.
+
+Spec: https://mavlink.io/en/guide/message_signing.html. A signed frame ends with
+``link_id (1) | timestamp (6, units of 10 µs since 2015-01-01 UTC) | signature (6)`` where the
+signature is the first 48 bits of SHA-256(secret_key + frame-without-signature).
+
+Policy of the mock (as ArduPilot's): with a key, every link requires signed frames except the
+links explicitly allowed unsigned (for clients without signing, e.g. MAVSDK). On any link a
+signed frame is verified, and rejected if
+
+- ``bad_signature``: the signature does not match the key;
+- ``replayed``: its timestamp is not newer than the last accepted one of the same
+  (link_id, system, component) stream, or a new stream starts more than 60 s behind the
+  vehicle's timestamp;
+
+and on a signing-required link an unsigned frame is rejected (``unsigned``), except
+RADIO_STATUS, which radios inject unsigned (the spec recommends accepting it).
+
+pymavlink's own check is not used: it records a stream's timestamp *before* checking the
+signature, so one forged frame with a large timestamp would lock a stream out. Here the
+timestamp is only advanced by a frame whose signature verified.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import struct
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from linksim.mavlink.dialect import mavlink
+
+#: 2015-01-01T00:00:00Z as a Unix time (the signing epoch).
+SIGNING_EPOCH_UNIX = 1420070400
+SIGNATURE_BLOCK = 13  # link_id + timestamp + signature
+NEW_STREAM_MAX_AGE = 6_000_000  # 60 s in 10 µs units
+UNSIGNED_ALLOWED_MSG_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
+
+
+class SigningKeyError(ValueError):
+    """A signing key file is unreadable or malformed (one-line message naming the file)."""
+
+
+def load_key(path: str | Path) -> bytes:
+    """Read a 32-byte signing key: a file of exactly 32 raw bytes, or 64 hex digits (whitespace
+    around them allowed)."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise SigningKeyError(f"{path}: no such signing key file") from None
+    except OSError as err:
+        raise SigningKeyError(f"{path}: cannot read signing key ({err.strerror})") from None
+    if len(data) == 32:
+        return data
+    text = data.strip()
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text.decode("ascii"))
+        except (UnicodeDecodeError, ValueError):
+            pass
+    raise SigningKeyError(
+        f"{path}: a signing key must be 32 raw bytes or 64 hex digits, got {len(data)} bytes")
+
+
+def write_key(path: str | Path, key: bytes) -> Path:
+    """Write ``key`` (32 bytes) as 64 hex digits and a newline, readable by the owner only."""
+    if len(key) != 32:
+        raise ValueError(f"a signing key is 32 bytes, got {len(key)}")
+    path = Path(path)
+    path.write_text(key.hex() + "\n")
+    path.chmod(0o600)
+    return path
+
+
+def signing_timestamp(unix_time: float | None = None) -> int:
+    """The signing timestamp for a Unix time (now by default), in 10 µs since 2015-01-01."""
+    t = time.time() if unix_time is None else unix_time
+    return int((t - SIGNING_EPOCH_UNIX) * 100_000)
+
+
+def frame_signature(key: bytes, frame_without_signature: bytes) -> bytes:
+    """The 6-byte signature of a frame (everything up to and including the timestamp)."""
+    return hashlib.sha256(key + frame_without_signature).digest()[:6]
+
+
+@dataclass
+class SigningCounters:
+    """How many frames each verdict applied to (on one link, or summed)."""
+
+    accepted_signed: int = 0
+    accepted_unsigned: int = 0  # on an unsigned-allowed link, or without a key
+    rejected_unsigned: int = 0
+    rejected_bad_signature: int = 0
+    rejected_replayed: int = 0
+
+    @property
+    def rejected(self) -> int:
+        return self.rejected_unsigned + self.rejected_bad_signature + self.rejected_replayed
+
+    def add(self, other: "SigningCounters") -> "SigningCounters":
+        return SigningCounters(**{k: getattr(self, k) + getattr(other, k) for k in self.__dataclass_fields__})
+
+    def to_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d["rejected"] = self.rejected
+        return d
+
+
+@dataclass
+class SignatureVerifier:
+    """Verifies signed frames against one key; stream timestamps are shared by all links."""
+
+    key: bytes
+    timestamp: int = field(default_factory=signing_timestamp)  # the vehicle's own timestamp
+    streams: dict = field(default_factory=dict)  # (link_id, system, component) -> timestamp
+
+    def verify(self, frame: bytes, system: int, component: int) -> str:
+        """``"ok"``, ``"bad_signature"`` or ``"replayed"`` for a signed frame."""
+        if len(frame) < SIGNATURE_BLOCK + 12:
+            return "bad_signature"
+        link_id = frame[-13]
+        low, high = struct.unpack("<IH", frame[-12:-6])
+        ts = low | (high << 32)
+        if frame_signature(self.key, bytes(frame[:-6])) != bytes(frame[-6:]):
+            return "bad_signature"
+        self.timestamp = max(self.timestamp, signing_timestamp())
+        stream = (link_id, system, component)
+        last = self.streams.get(stream)
+        if last is not None:
+            if ts <= last:
+                return "replayed"
+        elif ts + NEW_STREAM_MAX_AGE < self.timestamp:
+            return "replayed"
+        self.streams[stream] = ts
+        self.timestamp = max(self.timestamp, ts)
+        return "ok"
+
+
+def is_signed(msg) -> bool:
+    """Whether a parsed MAVLink 2 frame carries a signature block."""
+    header = getattr(msg, "_header", None)
+    return bool(header is not None and header.incompat_flags & mavlink.MAVLINK_IFLAG_SIGNED)
