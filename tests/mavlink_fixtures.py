@@ -1,0 +1,372 @@
+"""Test helpers for the mock autopilot: a plain pymavlink ground station that follows the
+MAVLink mission and command protocols (with the client-side retries the spec asks for), a
+seeded lossy/faulty UDP relay, and mission builders. Imported by tests/test_mavlink_*.py and
+benchmarks/mavlink.py. Everything binds 127.0.0.1 ephemeral ports and bounds every wait.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import select
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+
+import linksim.mavlink  # noqa: F401  (sets MAVLINK20 before mavutil is imported)
+from linksim.mavlink import deg_e7, global_from_ned, mavlink, mavutil
+from linksim.mavlink.geo import PX4_SITL_HOME
+
+M = mavlink
+
+
+class ProtocolError(AssertionError):
+    pass
+
+
+class GroundStation:
+    """A pymavlink ground station (system 255, component 190) on its own UDP socket.
+
+    Sends a GCS heartbeat at 1 Hz from a background thread (``pause_heartbeat`` stops it).
+    Every received message is kept as the latest of its type; MISSION_ITEM_REACHED,
+    NAMED_VALUE_INT, STATUSTEXT and HEARTBEAT are also logged in order.
+    """
+
+    def __init__(self, url: str, *, system: int = 255, component: int = 190,
+                 signing_key: bytes | None = None, link_id: int = 7, heartbeat: bool = True):
+        self.conn = mavutil.mavlink_connection(url, source_system=system, source_component=component)
+        self.mav = self.conn.mav
+        if signing_key is not None:
+            self.conn.setup_signing(signing_key, sign_outgoing=True, link_id=link_id,
+                                    allow_unsigned_callback=lambda mav, msg_id: True)
+        self.latest: dict = {}
+        self.log: list = []
+        self.track: list = []  # every GLOBAL_POSITION_INT received
+        self._send_lock = threading.Lock()
+        self._hb_enabled = threading.Event()
+        self._stop = threading.Event()
+        if heartbeat:
+            self._hb_enabled.set()
+        self._hb_thread = threading.Thread(target=self._heartbeats, daemon=True)
+        self._hb_thread.start()
+
+    # ------------------------------------------------------------------ plumbing
+    def _heartbeats(self):
+        while not self._stop.is_set():
+            if self._hb_enabled.is_set():
+                self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+            self._stop.wait(1.0)
+
+    def pause_heartbeat(self):
+        self._hb_enabled.clear()
+
+    def resume_heartbeat(self):
+        self._hb_enabled.set()
+        self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+
+    def send(self, msg):
+        with self._send_lock:
+            self.mav.send(msg)
+
+    def pack(self, msg) -> bytes:
+        """The frame ``send`` would put on the wire (signed if a key is set), without sending."""
+        with self._send_lock:
+            return bytes(msg.pack(self.mav))
+
+    def write_raw(self, data: bytes):
+        with self._send_lock:
+            self.conn.write(data)
+
+    def close(self):
+        self._stop.set()
+        self._hb_thread.join(2)
+        self.conn.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def recv(self, timeout: float):
+        """One message within ``timeout`` s (None if nothing came)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            msg = self.conn.recv_msg()
+            if msg is not None:
+                if msg.get_type() == "BAD_DATA":
+                    continue
+                self.latest[msg.get_type()] = msg
+                if msg.get_type() in ("MISSION_ITEM_REACHED", "NAMED_VALUE_INT", "STATUSTEXT",
+                                      "HEARTBEAT", "COMMAND_ACK"):
+                    self.log.append((time.monotonic(), msg))
+                elif msg.get_type() == "GLOBAL_POSITION_INT":
+                    self.track.append(msg)
+                return msg
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return None
+            select.select([self.conn.fd], [], [], min(remaining, 0.05))
+
+    def wait(self, types, timeout: float, condition=lambda m: True):
+        """The next message of ``types`` satisfying ``condition``; raises TimeoutError."""
+        types = (types,) if isinstance(types, str) else tuple(types)
+        deadline = time.monotonic() + timeout
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise TimeoutError(f"no {types} within {timeout} s")
+            msg = self.recv(remaining)
+            if msg is not None and msg.get_type() in types and condition(msg):
+                return msg
+
+    def drain(self, duration: float):
+        end = time.monotonic() + duration
+        while time.monotonic() < end:
+            self.recv(end - time.monotonic())
+
+    def wait_heartbeat(self, timeout: float = 5.0):
+        return self.wait("HEARTBEAT", timeout, lambda m: m.get_srcComponent() == 1)
+
+    # ------------------------------------------------------------------ commands
+    def command(self, command: int, *params, timeout: float = 3.0, retries: int = 3,
+                int_frame: int | None = None) -> int:
+        """Send COMMAND_LONG (or COMMAND_INT with ``int_frame``) and return the ACK result."""
+        p = list(params) + [0.0] * (7 - len(params))
+        for attempt in range(retries + 1):
+            if int_frame is None:
+                self.send(M.MAVLink_command_long_message(1, 1, command, attempt, *p))
+            else:
+                self.send(M.MAVLink_command_int_message(1, 1, int_frame, command, 0, 0, p[0], p[1], p[2], p[3],
+                                                        int(p[4]), int(p[5]), p[6]))
+            try:
+                ack = self.wait("COMMAND_ACK", timeout / (retries + 1), lambda m: m.command == command)
+                return ack.result
+            except TimeoutError:
+                continue
+        raise TimeoutError(f"no COMMAND_ACK for command {command}")
+
+    def arm(self, **kw) -> int:
+        return self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, **kw)
+
+    def set_mode(self, flavor: str, name: str, **kw) -> int:
+        if flavor == "px4":
+            main, sub = {"AUTO_MISSION": (4, 4), "AUTO_LOITER": (4, 3), "AUTO_RTL": (4, 5),
+                         "AUTO_LAND": (4, 6), "AUTO_TAKEOFF": (4, 2), "OFFBOARD": (6, 0),
+                         "POSCTL": (3, 0), "MANUAL": (1, 0)}[name]
+            return self.command(M.MAV_CMD_DO_SET_MODE, 1, main, sub, **kw)
+        number = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9, "ACRO": 1}[name]
+        return self.command(M.MAV_CMD_DO_SET_MODE, 1, number, **kw)
+
+    # ------------------------------------------------------------------ mission protocol
+    def upload(self, items: list, *, timeout: float = 10.0, item_timeout: float = 0.3,
+               use_int: bool = True, mission_type: int = 0) -> int:
+        """Upload ``items`` (dicts of MISSION_ITEM_INT fields); returns the MISSION_ACK type.
+
+        Client side of the protocol: resend MISSION_COUNT while no request came, resend the
+        last item while the ACK is missing, otherwise let the vehicle re-request."""
+        count = len(items)
+        deadline = time.monotonic() + timeout
+        self.send(M.MAVLink_mission_count_message(1, 1, count, mission_type))
+        requested_any = False
+        last_sent = -1
+        while time.monotonic() < deadline:
+            msg = self.recv(min(item_timeout, max(0.0, deadline - time.monotonic())))
+            if msg is None:
+                if not requested_any:
+                    self.send(M.MAVLink_mission_count_message(1, 1, count, mission_type))
+                elif last_sent == count - 1:
+                    self._send_item(items[last_sent], last_sent, use_int, mission_type)
+                continue
+            kind = msg.get_type()
+            if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and msg.get_srcComponent() == 1:
+                requested_any = True
+                if 0 <= msg.seq < count:
+                    last_sent = msg.seq
+                    self._send_item(items[msg.seq], msg.seq, use_int and kind == "MISSION_REQUEST_INT",
+                                    mission_type)
+            elif kind == "MISSION_ACK" and msg.get_srcComponent() == 1:
+                if msg.type != M.MAV_MISSION_ACCEPTED or count == 0 or last_sent == count - 1:
+                    return msg.type
+        raise TimeoutError(f"mission upload of {count} items not acknowledged within {timeout} s")
+
+    def _send_item(self, item: dict, seq: int, use_int: bool, mission_type: int):
+        f = dict(item)
+        if use_int:
+            self.send(M.MAVLink_mission_item_int_message(
+                1, 1, seq, f["frame"], f["command"], 1 if seq == 0 else 0, 1, f.get("param1", 0.0),
+                f.get("param2", 0.0), f.get("param3", 0.0), f.get("param4", 0.0), int(f.get("x", 0)),
+                int(f.get("y", 0)), f.get("z", 0.0), mission_type))
+        else:
+            scale = 1e7 if f["frame"] in (0, 3, 5, 6, 10, 11) else (1e4 if f["frame"] == 1 else 1.0)
+            self.send(M.MAVLink_mission_item_message(
+                1, 1, seq, f["frame"], f["command"], 1 if seq == 0 else 0, 1, f.get("param1", 0.0),
+                f.get("param2", 0.0), f.get("param3", 0.0), f.get("param4", 0.0),
+                f.get("x", 0) / scale, f.get("y", 0) / scale, f.get("z", 0.0), mission_type))
+
+    def download(self, *, timeout: float = 10.0, item_timeout: float = 0.3, use_int: bool = True,
+                 mission_type: int = 0) -> list:
+        """Download the mission; returns the received MISSION_ITEM(_INT) messages in order."""
+        deadline = time.monotonic() + timeout
+        count = None
+        while count is None:
+            if time.monotonic() > deadline:
+                raise TimeoutError("no MISSION_COUNT")
+            self.send(M.MAVLink_mission_request_list_message(1, 1, mission_type))
+            try:
+                count = self.wait("MISSION_COUNT", item_timeout, lambda m: m.get_srcComponent() == 1).count
+            except TimeoutError:
+                pass
+        items = []
+        want = "MISSION_ITEM_INT" if use_int else "MISSION_ITEM"
+        cls = M.MAVLink_mission_request_int_message if use_int else M.MAVLink_mission_request_message
+        while len(items) < count:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"download stalled at item {len(items)} of {count}")
+            self.send(cls(1, 1, len(items), mission_type))
+            try:
+                msg = self.wait(want, item_timeout, lambda m, s=len(items): m.seq == s)
+            except TimeoutError:
+                continue
+            items.append(msg)
+        self.send(M.MAVLink_mission_ack_message(1, 1, M.MAV_MISSION_ACCEPTED, mission_type))
+        return items
+
+
+def waypoint(north: float, east: float, alt: float, *, frame: int = 3, hold: float = 0.0,
+             radius: float = 0.0, origin=PX4_SITL_HOME) -> dict:
+    """A NAV_WAYPOINT at ``north, east`` (m from origin) and ``alt`` (m relative, or AMSL for
+    frames 0/5), as MISSION_ITEM_INT fields."""
+    if frame == 1:
+        return dict(frame=1, command=16, param1=hold, param2=radius, x=round(north * 1e4),
+                    y=round(east * 1e4), z=-alt)
+    lat, lon = global_from_ned(north, east, origin)
+    z = alt + origin.alt if frame in (0, 5) else alt
+    return dict(frame=frame, command=16, param1=hold, param2=radius, x=deg_e7(lat), y=deg_e7(lon), z=z)
+
+
+def speed_item(speed: float) -> dict:
+    return dict(frame=2, command=178, param1=1.0, param2=speed, param3=-1.0, x=0, y=0, z=math.nan)
+
+
+def user_item(n: int, *params) -> dict:
+    p = list(params) + [0.0] * (5 - len(params))
+    return dict(frame=2, command=31010 + n - 1, param1=p[0], param2=p[1], param3=p[2], param4=p[3],
+                x=0, y=0, z=p[4])
+
+
+def home_item(origin=PX4_SITL_HOME) -> dict:
+    return dict(frame=0, command=16, x=deg_e7(origin.lat), y=deg_e7(origin.lon), z=origin.alt)
+
+
+@dataclass
+class RelayStats:
+    forwarded: int = 0
+    dropped: int = 0
+    duplicated: int = 0
+    corrupted: int = 0
+    reordered: int = 0
+
+
+@dataclass
+class FaultModel:
+    """Per-datagram fault probabilities of one direction."""
+
+    drop: float = 0.0
+    duplicate: float = 0.0
+    corrupt: float = 0.0
+    reorder: float = 0.0
+
+
+class FaultyRelay:
+    """A UDP relay on 127.0.0.1 between a client and a ``udpin`` vehicle port, injecting seeded
+    faults in each direction. Clients connect to ``client_url`` (``udpout:127.0.0.1:PORT``)."""
+
+    def __init__(self, vehicle_port: int, *, uplink: FaultModel = FaultModel(),
+                 downlink: FaultModel = FaultModel(), seed: int = 0):
+        self.vehicle_addr = ("127.0.0.1", vehicle_port)
+        self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.front.bind(("127.0.0.1", 0))
+        self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.back.bind(("127.0.0.1", 0))
+        self.port = self.front.getsockname()[1]
+        self.uplink, self.downlink = uplink, downlink
+        self.rng = random.Random(seed)
+        self.up, self.down = RelayStats(), RelayStats()
+        self._client = None
+        self._held = {"up": None, "down": None}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    @property
+    def client_url(self) -> str:
+        return f"udpout:127.0.0.1:{self.port}"
+
+    @property
+    def mavsdk_url(self) -> str:
+        return f"udpout://127.0.0.1:{self.port}"
+
+    def _forward(self, data: bytes, direction: str):
+        model, stats = (self.uplink, self.up) if direction == "up" else (self.downlink, self.down)
+        sock, addr = (self.back, self.vehicle_addr) if direction == "up" else (self.front, self._client)
+        if addr is None:
+            return
+        r = self.rng
+        if r.random() < model.drop:
+            stats.dropped += 1
+            return
+        if r.random() < model.corrupt and data:
+            buf = bytearray(data)
+            for _ in range(1 + r.randrange(3)):
+                buf[r.randrange(len(buf))] ^= 1 << r.randrange(8)
+            data = bytes(buf)
+            stats.corrupted += 1
+        if r.random() < model.reorder and self._held[direction] is None:
+            self._held[direction] = data  # sent after the next datagram
+            stats.reordered += 1
+            return
+        copies = 2 if r.random() < model.duplicate else 1
+        stats.duplicated += copies - 1
+        for _ in range(copies):
+            sock.sendto(data, addr)
+            stats.forwarded += 1
+        held, self._held[direction] = self._held[direction], None
+        if held is not None:
+            sock.sendto(held, addr)
+            stats.forwarded += 1
+
+    def _run(self):
+        while not self._stop.is_set():
+            ready = select.select([self.front, self.back], [], [], 0.05)[0]
+            for sock in ready:
+                try:
+                    data, addr = sock.recvfrom(65535)
+                except OSError:
+                    continue
+                if sock is self.front:
+                    self._client = addr
+                    self._forward(data, "up")
+                else:
+                    self._forward(data, "down")
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(2)
+        self.front.close()
+        self.back.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
