@@ -7,6 +7,7 @@ benchmarks/mavlink.py. Everything binds 127.0.0.1 ephemeral ports and bounds eve
 from __future__ import annotations
 
 import math
+import queue
 import random
 import select
 import socket
@@ -28,13 +29,16 @@ class ProtocolError(AssertionError):
 class GroundStation:
     """A pymavlink ground station (system 255, component 190) on its own UDP socket.
 
-    Sends a GCS heartbeat at 1 Hz from a background thread (``pause_heartbeat`` stops it).
+    Sends a GCS heartbeat every ``heartbeat_period`` s (1 Hz by default) from a background
+    thread (``pause_heartbeat`` stops it); a receiver thread keeps the socket drained.
     Every received message is kept as the latest of its type; MISSION_ITEM_REACHED,
     NAMED_VALUE_INT, STATUSTEXT and HEARTBEAT are also logged in order.
     """
 
     def __init__(self, url: str, *, system: int = 255, component: int = 190,
-                 signing_key: bytes | None = None, link_id: int = 7, heartbeat: bool = True):
+                 signing_key: bytes | None = None, link_id: int = 7, heartbeat: bool = True,
+                 heartbeat_period: float = 1.0):
+        self.heartbeat_period = heartbeat_period
         self.conn = mavutil.mavlink_connection(url, source_system=system, source_component=component)
         self.mav = self.conn.mav
         if signing_key is not None:
@@ -48,15 +52,18 @@ class GroundStation:
         self._stop = threading.Event()
         if heartbeat:
             self._hb_enabled.set()
+        self._queue: queue.Queue = queue.Queue()
         self._hb_thread = threading.Thread(target=self._heartbeats, daemon=True)
         self._hb_thread.start()
+        self._rx_thread = threading.Thread(target=self._receive, daemon=True)
+        self._rx_thread.start()
 
     # ------------------------------------------------------------------ plumbing
     def _heartbeats(self):
         while not self._stop.is_set():
             if self._hb_enabled.is_set():
                 self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
-            self._stop.wait(1.0)
+            self._stop.wait(self.heartbeat_period)
 
     def pause_heartbeat(self):
         self._hb_enabled.clear()
@@ -69,10 +76,14 @@ class GroundStation:
         with self._send_lock:
             self.mav.send(msg)
 
-    def pack(self, msg) -> bytes:
-        """The frame ``send`` would put on the wire (signed if a key is set), without sending."""
+    def send_and_capture(self, msg) -> bytes:
+        """Send ``msg`` and return the exact frame sent (signed if a key is set), e.g. to replay
+        it later. Atomic with respect to the heartbeat thread, so no later-stamped frame of
+        this stream overtakes it."""
         with self._send_lock:
-            return bytes(msg.pack(self.mav))
+            frame = bytes(msg.pack(self.mav))
+            self.conn.write(frame)
+            return frame
 
     def write_raw(self, data: bytes):
         with self._send_lock:
@@ -81,6 +92,7 @@ class GroundStation:
     def close(self):
         self._stop.set()
         self._hb_thread.join(2)
+        self._rx_thread.join(2)
         self.conn.close()
 
     def __enter__(self):
@@ -89,25 +101,37 @@ class GroundStation:
     def __exit__(self, *exc):
         self.close()
 
+    def _receive(self):
+        # A receiver thread keeps the socket drained (as a real GCS does), so the kernel never
+        # drops the vehicle's replies while a test is busy elsewhere.
+        while not self._stop.is_set():
+            try:
+                msg = self.conn.recv_msg()
+            except OSError:
+                msg = None
+            if msg is None:
+                try:
+                    select.select([self.conn.fd], [], [], 0.05)
+                except (OSError, ValueError):
+                    return
+                continue
+            if msg.get_type() == "BAD_DATA":
+                continue
+            self._queue.put(msg)
+
     def recv(self, timeout: float):
         """One message within ``timeout`` s (None if nothing came)."""
-        deadline = time.monotonic() + timeout
-        while True:
-            msg = self.conn.recv_msg()
-            if msg is not None:
-                if msg.get_type() == "BAD_DATA":
-                    continue
-                self.latest[msg.get_type()] = msg
-                if msg.get_type() in ("MISSION_ITEM_REACHED", "NAMED_VALUE_INT", "STATUSTEXT",
-                                      "HEARTBEAT", "COMMAND_ACK"):
-                    self.log.append((time.monotonic(), msg))
-                elif msg.get_type() == "GLOBAL_POSITION_INT":
-                    self.track.append(msg)
-                return msg
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                return None
-            select.select([self.conn.fd], [], [], min(remaining, 0.05))
+        try:
+            msg = self._queue.get(timeout=max(0.0, timeout))
+        except queue.Empty:
+            return None
+        kind = msg.get_type()
+        self.latest[kind] = msg
+        if kind in ("MISSION_ITEM_REACHED", "NAMED_VALUE_INT", "STATUSTEXT", "HEARTBEAT", "COMMAND_ACK"):
+            self.log.append((time.monotonic(), msg))
+        elif kind == "GLOBAL_POSITION_INT":
+            self.track.append(msg)
+        return msg
 
     def wait(self, types, timeout: float, condition=lambda m: True):
         """The next message of ``types`` satisfying ``condition``; raises TimeoutError."""
@@ -171,17 +195,22 @@ class GroundStation:
         self.send(M.MAVLink_mission_count_message(1, 1, count, mission_type))
         requested_any = False
         last_sent = -1
+        last_progress = time.monotonic()
         while time.monotonic() < deadline:
-            msg = self.recv(min(item_timeout, max(0.0, deadline - time.monotonic())))
-            if msg is None:
+            # telemetry keeps arriving, so silence is judged by time, not by an empty receive
+            if time.monotonic() - last_progress > item_timeout:
                 if not requested_any:
                     self.send(M.MAVLink_mission_count_message(1, 1, count, mission_type))
                 elif last_sent == count - 1:
                     self._send_item(items[last_sent], last_sent, use_int, mission_type)
+                last_progress = time.monotonic()
+            msg = self.recv(min(item_timeout, max(0.0, deadline - time.monotonic())))
+            if msg is None:
                 continue
             kind = msg.get_type()
             if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and msg.get_srcComponent() == 1:
                 requested_any = True
+                last_progress = time.monotonic()
                 if 0 <= msg.seq < count:
                     last_sent = msg.seq
                     self._send_item(items[msg.seq], msg.seq, use_int and kind == "MISSION_REQUEST_INT",

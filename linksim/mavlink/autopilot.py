@@ -58,6 +58,8 @@ log = logging.getLogger("linksim.mavlink")
 #: Where PX4 SITL sends: the offboard API port (MAVSDK, MAVROS) and the ground-station port.
 PX4_SITL_URLS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 AUTOPILOT_COMPONENT = M.MAV_COMP_ID_AUTOPILOT1
+MAX_SETPOINT_DISTANCE = 1e6  # m from the origin: farther setpoints are refused as nonsense
+MAX_SETPOINT_SPEED = 1e3  # m/s
 
 
 @dataclass(frozen=True)
@@ -201,7 +203,7 @@ class VehicleSnapshot:
 def _severity(kind: str) -> int:
     if kind.startswith("failsafe"):
         return M.MAV_SEVERITY_CRITICAL
-    if kind.startswith(("rejected", "handler_error", "mode_refused")):
+    if kind.startswith(("rejected", "handler_error")):
         return M.MAV_SEVERITY_WARNING
     return M.MAV_SEVERITY_INFO
 
@@ -619,7 +621,11 @@ class MockAutopilot:
                 self.record("setpoint_refused", reason=f"frame {frame} not supported")
                 return
             if use_pos_xy:
-                north, east = ned_from_global(msg.lat_int * 1e-7, msg.lon_int * 1e-7, self.origin)
+                lat, lon = msg.lat_int * 1e-7, msg.lon_int * 1e-7
+                if abs(lat) > 90.0 or abs(lon) > 180.0:
+                    self.record("setpoint_refused", reason="latitude/longitude out of range")
+                    return
+                north, east = ned_from_global(lat, lon, self.origin)
             if use_pos_z:
                 amsl = frame in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL)
                 down = -(msg.alt - self.origin.alt) if amsl else -msg.alt
@@ -627,9 +633,13 @@ class MockAutopilot:
             vn, ve = msg.vx, msg.vy
         if use_vel_z:
             vd = msg.vz
-        values = [x for x in (north, east, down, vn, ve, vd) if x is not None]
-        if not values or not all(math.isfinite(x) for x in values):
-            self.record("setpoint_refused", reason="no usable or non-finite fields", type_mask=mask)
+        positions = [x for x in (north, east, down) if x is not None]
+        velocities = [x for x in (vn, ve, vd) if x is not None]
+        if not positions + velocities or not all(math.isfinite(x) for x in positions + velocities) \
+                or any(abs(x) > MAX_SETPOINT_DISTANCE for x in positions) \
+                or any(abs(x) > MAX_SETPOINT_SPEED for x in velocities):
+            self.record("setpoint_refused", reason="no usable, non-finite or out-of-range fields",
+                        type_mask=mask)
             return
         if self.flavor is Flavor.ARDUPILOT and self.nav.mode.behaviour is not Behaviour.GUIDED:
             return  # ArduCopter only takes setpoints in GUIDED

@@ -73,6 +73,16 @@ def _finite(x: float) -> bool:
     return x == x and math.isfinite(x)
 
 
+def _as_int(x: float, low: int, high: int) -> int | None:
+    """``x`` as an integer in [low, high], or None (NaN, infinite, fractional junk far out)."""
+    if not _finite(x) or not low <= x <= high:
+        return None
+    return int(x)
+
+
+MAX_ALTITUDE = 10_000.0  # m: targets above this are refused as nonsense
+
+
 class CommandHandler:
     """Executes commands on the autopilot ``core`` (a MockAutopilot)."""
 
@@ -155,7 +165,7 @@ class CommandHandler:
             return ACCEPTED
         if not v.armed:
             return ACCEPTED
-        if not v.landed and int(req.p[1]) != FORCE_MAGIC:
+        if not v.landed and req.p[1] != FORCE_MAGIC:
             return DENIED
         core.set_armed(False, "command" if v.landed else "forced in air")
         return ACCEPTED
@@ -176,7 +186,7 @@ class CommandHandler:
             if core.nav.mode.behaviour is not Behaviour.GUIDED:
                 return DENIED
             altitude = p7 if _finite(p7) and p7 > 0 else core.nav.params.takeoff_alt
-        if altitude <= 0.0:
+        if not 0.0 < altitude <= MAX_ALTITUDE:
             return DENIED
         core.nav.takeoff(altitude)
         core.record("takeoff", altitude=altitude)
@@ -199,14 +209,15 @@ class CommandHandler:
         nav = self.core.nav
         if nav.mission_count == 0:
             return DENIED
-        first = req.p[0]
-        if _finite(first) and int(first) >= nav.first_seq and int(first) != 0 and int(first) < len(nav.store):
-            nav.set_current(int(first))
+        first = _as_int(req.p[0], 1, len(nav.store) - 1)
+        if first is not None and first >= nav.first_seq:
+            nav.set_current(first)
         return self._enter_mode(self.core.modes.for_behaviour(Behaviour.MISSION))
 
     def _set_mission_current(self, req: CommandRequest, link):
         nav = self.core.nav
-        if not _finite(req.p[0]) or not nav.set_current(int(req.p[0])):
+        seq = _as_int(req.p[0], 0, 65535)
+        if seq is None or not nav.set_current(seq):
             return DENIED
         return ACCEPTED, self.core.telemetry.mission_current()
 
@@ -238,9 +249,13 @@ class CommandHandler:
         return ACCEPTED
 
     def _target_ned(self, req: CommandRequest):
-        """NED target of a positioned command (p5 lat, p6 lon, p7 alt); None where NaN."""
+        """NED target of a positioned command (p5 lat, p6 lon, p7 alt); None where NaN.
+        Raises ValueError for coordinates out of range."""
         core = self.core
         lat, lon, alt = req.p[4], req.p[5], req.p[6]
+        if (_finite(lat) and abs(lat) > 90) or (_finite(lon) and abs(lon) > 180) \
+                or (_finite(alt) and abs(alt) > MAX_ALTITUDE) or math.isinf(lat) or math.isinf(lon):
+            raise ValueError("position out of range")
         north = east = down = None
         if _finite(lat) and _finite(lon) and not (lat == 0 and lon == 0):
             north, east = ned_from_global(lat, lon, core.origin)
@@ -255,7 +270,10 @@ class CommandHandler:
             return DENIED
         if req.frame is not None and req.frame not in GLOBAL_FRAMES:
             return UNSUPPORTED
-        north, east, down = self._target_ned(req)
+        try:
+            north, east, down = self._target_ned(req)
+        except ValueError:
+            return DENIED
         speed = req.p[0] if _finite(req.p[0]) and req.p[0] > 0 else None
         if speed is not None:
             speed = min(speed, core.vehicle.limits.v_max)
@@ -267,7 +285,10 @@ class CommandHandler:
         if req.p[0] == 1:
             core.nav.home = (v.north, v.east, v.down if not v.landed else 0.0)
         else:
-            north, east, down = self._target_ned(req)
+            try:
+                north, east, down = self._target_ned(req)
+            except ValueError:
+                return DENIED
             if north is None:
                 return DENIED
             core.nav.home = (north, east, down if down is not None else 0.0)
@@ -275,7 +296,9 @@ class CommandHandler:
         return ACCEPTED, core.telemetry.home_position()
 
     def _request_message(self, req: CommandRequest, link):
-        msg_id = int(req.p[0]) if _finite(req.p[0]) else -1
+        msg_id = _as_int(req.p[0], 0, 2**24 - 1)
+        if msg_id is None:
+            return DENIED
         tel = self.core.telemetry
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT or not tel.can_build(msg_id):
             return UNSUPPORTED
@@ -287,21 +310,21 @@ class CommandHandler:
         return ACCEPTED, self.core.telemetry.autopilot_version()
 
     def _set_message_interval(self, req: CommandRequest, link) -> int:
-        msg_id, interval = req.p[0], req.p[1]
-        if not (_finite(msg_id) and _finite(interval)):
+        msg_id, interval = _as_int(req.p[0], 0, 2**24 - 1), req.p[1]
+        if msg_id is None or not _finite(interval) or interval > 2**31 - 1:
             return DENIED
-        if int(msg_id) == M.MAVLINK_MSG_ID_HEARTBEAT:
+        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             return DENIED  # heartbeat runs on the wall clock at 1 Hz
-        ok = self.core.streams_of(link).set_interval_us(int(msg_id), interval, self.core.vehicle.t)
+        ok = self.core.streams_of(link).set_interval_us(msg_id, interval, self.core.vehicle.t)
         if not ok:
             return UNSUPPORTED
         self.core.streams_changed()
         return ACCEPTED
 
     def _get_message_interval(self, req: CommandRequest, link):
-        if not _finite(req.p[0]):
+        msg_id = _as_int(req.p[0], 0, 65535)  # MESSAGE_INTERVAL.message_id is uint16
+        if msg_id is None:
             return DENIED
-        msg_id = int(req.p[0])
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             interval = 1_000_000
         else:

@@ -121,8 +121,13 @@ class Link:
         self.parser = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
         self.parser.robust_parsing = True
         self._udp = isinstance(self.conn, mavutil.mavudp)
-        if self._udp and self.conn.udp_server:
-            self.conn.clients = set()  # filled only by peers that sent valid frames
+        if self._udp:
+            try:  # room for bursts (the kernel caps this at net.core.rmem_max)
+                self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+            except OSError:
+                pass
+            if self.conn.udp_server:
+                self.conn.clients = set()  # filled only by peers that sent valid frames
 
     # ------------------------------------------------------------------ info
     def info(self) -> LinkInfo:

@@ -88,6 +88,11 @@ ARDUCOPTER_MODES = {m.name: m for m in (
 )}
 
 
+def _small_int(x: float) -> int:
+    """A command parameter as a mode number: NaN, infinities and out-of-range values -> 0."""
+    return int(x) if x == x and -1 < x < 2**24 else 0
+
+
 class ModeTable:
     """The modes of one flavour and the conversions between MAVLink requests and modes."""
 
@@ -119,12 +124,10 @@ class ModeTable:
 
     def from_do_set_mode(self, base_mode: float, custom_main: float, custom_sub: float) -> Mode | None:
         """Decode MAV_CMD_DO_SET_MODE (param1 base mode, param2 custom main, param3 custom sub)."""
-        base = int(base_mode) if base_mode == base_mode else 0  # NaN -> 0
+        base, main, sub = _small_int(base_mode), _small_int(custom_main), _small_int(custom_sub)
         if base & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            main = int(custom_main) if custom_main == custom_main else 0
             if self.flavor is Flavor.ARDUPILOT:
                 return self.from_custom_mode(main)
-            sub = int(custom_sub) if custom_sub == custom_sub else 0
             if main == 4 and sub == 0:  # PX4 treats AUTO without a sub-mode as MISSION
                 sub = 4
             return self.from_custom_mode(px4_custom_mode(main, sub if main == 4 else 0))

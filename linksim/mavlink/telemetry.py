@@ -91,7 +91,7 @@ class StreamSchedule:
         if msg_id not in self.intervals:
             return 0
         interval = self.intervals[msg_id]
-        return -1 if interval is None else int(round(interval * 1e6))
+        return -1 if interval is None else min(2**31 - 1, int(round(interval * 1e6)))
 
     def pop_due(self, now: float) -> list[int]:
         """Streams due at simulated time ``now``; their next due times are advanced."""
