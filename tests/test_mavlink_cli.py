@@ -49,6 +49,7 @@ BAD = [
     (["--gps-noise", "a,b"], "--gps-noise"),
     (["--scenario", "/no/such.toml"], "no such scenario file"),
     (["--mission-retries", "-1"], "max_retries"),
+    (["--events", "/no/such/dir/ev.jsonl"], "events file"),
 ]
 
 
@@ -91,3 +92,16 @@ def test_default_links_are_the_px4_sitl_ports():
     assert AutopilotSettings(unsigned_urls=("udpin:127.0.0.1:0",)).all_urls == ("udpin:127.0.0.1:0",)
     with pytest.raises(ValueError, match="flavor"):
         AutopilotSettings(flavor="inav")
+
+
+def test_importing_after_a_mavlink1_mavutil_is_refused_clearly():
+    """MAVLINK20 must be set before pymavlink.mavutil is first imported; the package does it,
+    and refuses (ImportError naming the fix) if mavutil was already loaded for MAVLink 1."""
+    env = {k: v for k, v in os.environ.items() if k != "MAVLINK20"}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
+    ok = subprocess.run([sys.executable, "-c", "import linksim.mavlink as m; print(m.mavlink.WIRE_PROTOCOL_VERSION)"],
+                        capture_output=True, text=True, timeout=60, env=env)
+    assert ok.returncode == 0 and ok.stdout.strip() == "2.0"
+    bad = subprocess.run([sys.executable, "-c", "from pymavlink import mavutil; import linksim.mavlink"],
+                         capture_output=True, text=True, timeout=60, env=env)
+    assert bad.returncode != 0 and "MAVLINK20=1" in bad.stderr

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections import deque
 import math
 import select
 import threading
@@ -58,6 +59,7 @@ log = logging.getLogger("linksim.mavlink")
 #: Where PX4 SITL sends: the offboard API port (MAVSDK, MAVROS) and the ground-station port.
 PX4_SITL_URLS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 AUTOPILOT_COMPONENT = M.MAV_COMP_ID_AUTOPILOT1
+MAX_EVENTS_IN_MEMORY = 100_000  # older events stay only in the events file
 MAX_SETPOINT_DISTANCE = 1e6  # m from the origin: farther setpoints are refused as nonsense
 MAX_SETPOINT_SPEED = 1e3  # m/s
 
@@ -268,7 +270,7 @@ class MockAutopilot:
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._events: list[Event] = []
+        self._events: deque[Event] = deque(maxlen=MAX_EVENTS_IN_MEMORY)
         self._events_file = None
         self._reject_log_times: dict = {}
         self.error: BaseException | None = None
@@ -277,7 +279,8 @@ class MockAutopilot:
         self._next_heartbeat = 0.0
         self.sim_lag = 0.0
         self.max_sim_lag = 0.0
-        self.loop_load = 0.0
+        self.loop_load = 0.0  # busy fraction of the loop over the last second (SYS_STATUS.load)
+        self.loop_load_mean = 0.0  # busy fraction since start
         # failsafe state
         self._gcs_seen = False
         self._last_gcs_heartbeat = 0.0
@@ -304,7 +307,11 @@ class MockAutopilot:
             raise
         self.links = [link.info() for link in self._links]
         if s.events_path:
-            self._events_file = open(Path(s.events_path), "a", encoding="utf-8")
+            try:
+                self._events_file = open(Path(s.events_path), "a", encoding="utf-8")
+            except OSError as err:
+                self.close()
+                raise ValueError(f"events file '{s.events_path}': cannot open ({err.strerror})") from None
         self._wall0 = time.monotonic()
         self._next_heartbeat = self._wall0
         self.record("started", flavor=self.flavor.value, speedup=s.speedup, seed=s.seed,
@@ -368,6 +375,7 @@ class MockAutopilot:
     # ================================================================== the loop
     def _loop(self) -> None:
         busy_time, window_start = 0.0, time.monotonic()
+        run_start, busy_total = window_start, 0.0
         while not self._stop.is_set():
             t0 = time.monotonic()
             with self._lock:
@@ -392,10 +400,13 @@ class MockAutopilot:
                             link.send(self.telemetry.heartbeat())
             busy += time.monotonic() - t1
             busy_time += busy
+            busy_total += busy
             if t1 - window_start >= 1.0:
                 self.loop_load = min(1.0, busy_time / (t1 - window_start))
                 busy_time, window_start = 0.0, t1
-        self.record("stopped", sim_time=self.vehicle.t)
+            self.loop_load_mean = min(1.0, busy_total / max(1e-9, t1 - run_start))
+        self.record("stopped", sim_time=self.vehicle.t, max_sim_lag=self.max_sim_lag,
+                    loop_load_mean=self.loop_load_mean)
 
     def _advance(self, now: float) -> None:
         """Run physics steps up to the simulated time the wall clock asks for (bounded work)."""
@@ -526,6 +537,8 @@ class MockAutopilot:
         if self.failsafe_active == "gcs_hold":
             self.failsafe_active = "gcs_overridden"
         self.nav.set_mode(mode, "command")
+        if mode.behaviour is Behaviour.GUIDED and self.setpoint_stream_alive():
+            self.nav.set_guided(self._setpoint)  # PX4: the stream that allowed OFFBOARD applies at once
 
     def setpoint_stream_alive(self) -> bool:
         return self._setpoint_wall is not None and \

@@ -128,7 +128,6 @@ def run(args) -> int:
     import logging
 
     from linksim.mavlink.autopilot import MockAutopilot
-    from linksim.mavlink.links import LinkError
 
     try:
         settings = settings_from_args(args)
@@ -140,7 +139,7 @@ def run(args) -> int:
     ap = MockAutopilot(settings)
     try:
         ap.open()
-    except LinkError as err:
+    except ValueError as err:  # LinkError, or the events file
         print(f"autopilot: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     stop = threading.Event()
@@ -162,5 +161,6 @@ def run(args) -> int:
     print(json.dumps({"event": "stopped", "signal": received[0] if received else None,
                       "sim_time": round(snap.sim_time, 3), "armed": snap.armed,
                       "executed_commands": len(ap.executed_commands()),
+                      "max_sim_lag": round(ap.max_sim_lag, 4), "loop_load_mean": round(ap.loop_load_mean, 3),
                       "signing": ap.signing_counters().to_dict()}), flush=True)
     return 0

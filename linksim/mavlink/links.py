@@ -160,6 +160,8 @@ class Link:
 
     # ------------------------------------------------------------------ I/O
     def send(self, msg) -> None:
+        if self._udp and self.conn.udp_server and not self.conn.clients:
+            return  # nobody to send to yet: skip the packing
         try:
             self.mav.send(msg)
             self.stats.sent += 1
