@@ -2,6 +2,7 @@
 datagrams, random bytes and random well-formed messages never crash the mock (and it keeps
 answering); losing the ground link triggers HOLD then RTL (and does not without a loss)."""
 
+import asyncio
 import math
 import random
 import socket
@@ -177,3 +178,60 @@ def test_ground_link_loss_holds_then_returns(flavor):
         gs.close()
         ap.stop()
     assert ap.error is None
+
+
+@pytest.mark.timeout(120)
+def test_mavsdk_through_thirty_percent_loss_uploads_and_finishes():
+    """The real client too: MAVSDK's own retries plus the vehicle's re-requests get a mission
+    through 30 % loss each way (a client retrying a whole operation, as applications do)."""
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.mission import MissionAsync
+    from mavsdk.plugins.mission import MissionItem, MissionPlan
+
+    from linksim.mavlink.geo import PX4_SITL_HOME, global_from_ned
+
+    ap = start("px4", speedup=15.0, mission=TransferSettings(request_timeout=0.1, max_retries=50))
+    relay = FaultyRelay(ap.links[0].port, uplink=FaultModel(drop=0.3), downlink=FaultModel(drop=0.3), seed=5)
+    attempts = {}
+
+    async def retried(name, op, tries=5):
+        for k in range(tries):
+            attempts[name] = k + 1
+            try:
+                return await op()
+            except Exception:  # MissionError / ActionError after MAVSDK's own retries
+                if k == tries - 1:
+                    raise
+
+    async def session():
+        m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        try:
+            await m.add_any_connection(relay.mavsdk_url)
+            system = await m.first_autopilot(15.0)
+            assert system is not None
+            mission, action = MissionAsync(system), ActionAsync(system)
+            items = []
+            for k in range(10):
+                lat, lon = global_from_ned(10.0 * k, 0.0, PX4_SITL_HOME)
+                items.append(MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=10.0,
+                                         speed_m_s=8.0, is_fly_through=True))
+            await retried("upload", lambda: mission.upload_mission(MissionPlan(items)))
+            await retried("arm", action.arm)
+            await retried("start", mission.start_mission)
+            for _ in range(150):
+                if await mission.is_mission_finished():
+                    return True
+                await asyncio.sleep(0.1)
+            return False
+        finally:
+            m.destroy()
+
+    try:
+        assert asyncio.run(session())
+        assert len(ap.mission_items()) == 20  # MAVSDK sends a waypoint and a DO_CHANGE_SPEED per item
+    finally:
+        relay.close()
+        ap.stop()
+    assert ap.error is None and ap.snapshot().mission_state == 5
+    assert relay.down.dropped > 0.25 * (relay.down.dropped + relay.down.forwarded)

@@ -129,8 +129,11 @@ class AutopilotSettings:
 
     @classmethod
     def from_scenario(cls, scenario, **overrides) -> "AutopilotSettings":
-        """Settings whose V_max, altitude H and propulsion constants come from a planner
-        :class:`~planner.scenario.Scenario` (keyword overrides win)."""
+        """Settings whose V_max (``limits.v_max``), takeoff/RTL altitude H and propulsion
+        constants come from a planner :class:`~planner.scenario.Scenario`; cruise speed
+        min(10 m/s, V_max). Other keyword arguments are settings; a ``limits`` given here keeps
+        its other fields but takes the scenario's V_max (use ``dataclasses.replace`` afterwards
+        to fly faster or slower than the plan allows)."""
         limits = overrides.pop("limits", VehicleLimits())
         limits = replace(limits, v_max=float(scenario.V_max))
         values = dict(limits=limits, takeoff_alt=float(scenario.H), rtl_alt=float(scenario.H),
@@ -288,7 +291,6 @@ class MockAutopilot:
         self._failsafe_hold_started: float | None = None
         self._setpoint_wall: float | None = None
         self._setpoint: Setpoint | None = None
-        self._started = False
 
     # ================================================================== lifecycle
     def open(self) -> "MockAutopilot":

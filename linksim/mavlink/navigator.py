@@ -96,6 +96,11 @@ class Navigator:
         self._hold_speed: float | None = None
         self._guided: Setpoint | None = None
         self._landed_since: float | None = None
+        self._was_airborne = False  # auto-disarm only after a flight, not after arming on the ground
+        self._target: tuple | None = None
+        self._last_nav = False
+        self._mission_takeoff = False
+        self._takeoff_point: tuple | None = None
         self.executed: list[ExecutedCommand] = []
 
     # ------------------------------------------------------------------ mission bookkeeping
@@ -135,7 +140,11 @@ class Navigator:
 
     # ------------------------------------------------------------------ modes
     def set_mode(self, mode: Mode, reason: str) -> None:
+        """Switch to ``mode``. Asking for the mode already active changes nothing (a repeated
+        RTL must not restart the climb, a repeated MISSION must not restart the leg)."""
         previous = self.mode
+        if mode is previous:
+            return
         self.mode = mode
         self._phase = None
         if mode.behaviour is Behaviour.HOLD:
@@ -152,8 +161,7 @@ class Navigator:
             self.mission_state = PAUSED
         if mode.behaviour is Behaviour.GUIDED:
             self._guided = None
-        if previous is not mode:
-            self.on_mode(mode, reason)
+        self.on_mode(mode, reason)
 
     def switch(self, behaviour: Behaviour, reason: str) -> None:
         self.set_mode(self.modes.for_behaviour(behaviour), reason)
@@ -232,8 +240,6 @@ class Navigator:
         if not v.landed:
             self._was_airborne = True
         return sp
-
-    _was_airborne = False
 
     def _disarm_after_landing(self) -> None:
         v = self.vehicle
