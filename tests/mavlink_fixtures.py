@@ -13,7 +13,7 @@ import select
 import socket
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import linksim.mavlink  # noqa: F401  (sets MAVLINK20 before mavutil is imported)
 from linksim.mavlink import deg_e7, global_from_ned, mavlink, mavutil

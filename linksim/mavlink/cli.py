@@ -5,7 +5,6 @@ Argument handling and the process lifecycle only; the work is in :mod:`.autopilo
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
