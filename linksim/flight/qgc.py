@@ -1,0 +1,166 @@
+"""QGroundControl ``.plan`` files: export a plan's mission, read one back.
+
+The file is QGroundControl's JSON plan format (``fileType`` "Plan", ``version`` 1, mission
+``version`` 2; see QGroundControl's developer guide, "Plan File Format"). Every mission item of
+:func:`linksim.flight.mission_builder.build_mission` becomes one ``SimpleItem`` with its
+``command``, ``frame``, ``autoContinue`` and seven ``params`` (NaN written as ``null``, as
+QGroundControl does). Positional items (frame 3, GLOBAL_RELATIVE_ALT) store latitude and
+longitude in degrees in params 5 and 6 and the height above home in param 7; the USER_1 /
+USER_2 items carrying the phase switch and the powers keep their layout (frame 2, MISSION).
+``plannedHomePosition`` is q_I at the origin's ground altitude (AMSL, m).
+
+A ``.plan`` file has no place for the plan's local frame: :func:`read_qgc_plan` returns the
+items, and decoding them into plan coordinates needs the same ``--origin`` (and projection)
+the export used.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
+from linksim.flight.mission_builder import (
+    MAV_FRAME_GLOBAL,
+    MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    MissionItem,
+)
+
+#: MAV_AUTOPILOT values QGroundControl writes as ``firmwareType``.
+FIRMWARE_TYPES = {"px4": 12, "ardupilot": 3}
+MAV_TYPE_QUADROTOR = 2
+#: Frames whose params 5 and 6 are latitude and longitude (MAV_FRAME 0, 3, 10 and the _INT 5, 6, 11).
+GLOBAL_FRAMES = frozenset({0, 3, 10, 5, 6, 11})
+ALTITUDE_MODE_RELATIVE = 1
+
+
+class QGCPlanError(ValueError):
+    """A ``.plan`` file is unreadable or not a mission we can read; ``str(err)`` is one line."""
+
+
+def _param(value: float) -> float | None:
+    return None if math.isnan(value) else float(value)
+
+
+def _item_to_json(item: MissionItem, jump_id: int) -> dict[str, Any]:
+    if item.frame in GLOBAL_FRAMES:
+        x, y = float(from_degE7(item.x)), float(from_degE7(item.y))
+    else:
+        x, y = float(item.x), float(item.y)
+    out: dict[str, Any] = {
+        "autoContinue": bool(item.autocontinue),
+        "command": int(item.command),
+        "doJumpId": jump_id,
+        "frame": int(item.frame),
+        "params": [_param(item.param1), _param(item.param2), _param(item.param3),
+                   _param(item.param4), x, y, _param(item.z)],
+        "type": "SimpleItem",
+    }
+    if item.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT:
+        out.update({"AMSLAltAboveTerrain": None, "Altitude": float(item.z),
+                    "AltitudeMode": ALTITUDE_MODE_RELATIVE})
+    return out
+
+
+def qgc_plan_document(items, home_xy, frame: PlanFrame, *, flavor: str = "px4",
+                      cruise_speed: float = 15.0, hover_speed: float = 5.0) -> dict[str, Any]:
+    """The ``.plan`` JSON document of mission ``items`` (a home item at seq 0 is left out:
+    QGroundControl keeps home in ``plannedHomePosition``)."""
+    if flavor not in FIRMWARE_TYPES:
+        raise QGCPlanError(f"flavor must be one of {sorted(FIRMWARE_TYPES)}, got {flavor!r}")
+    lat, lon, _ = frame.to_geodetic(np.asarray(home_xy, dtype=float), 0.0)
+    mission_items = [it for it in items if not (it.seq == 0 and it.frame == MAV_FRAME_GLOBAL)]
+    return {
+        "fileType": "Plan",
+        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "groundStation": "QGroundControl",
+        "mission": {
+            "cruiseSpeed": float(cruise_speed),
+            "firmwareType": FIRMWARE_TYPES[flavor],
+            "globalPlanAltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "hoverSpeed": float(hover_speed),
+            "items": [_item_to_json(it, k + 1) for k, it in enumerate(mission_items)],
+            "plannedHomePosition": [float(lat), float(lon), float(frame.origin.alt_m)],
+            "vehicleType": MAV_TYPE_QUADROTOR,
+            "version": 2,
+        },
+        "rallyPoints": {"points": [], "version": 2},
+        "version": 1,
+    }
+
+
+def write_qgc_plan(path, items, home_xy, frame: PlanFrame, **kwargs) -> Path:
+    """Write a ``.plan`` file atomically; returns the path."""
+    from planner.plan import write_json_atomic
+
+    return write_json_atomic(qgc_plan_document(items, home_xy, frame, **kwargs), path)
+
+
+def _number(value: Any, where: str, allow_null: bool = True) -> float:
+    if value is None and allow_null:
+        return float("nan")
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise QGCPlanError(f"{where}: expected a number, got {value!r}")
+    return float(value)
+
+
+def items_from_qgc_document(doc: Any, source: str = "plan") -> tuple[list[MissionItem], list[float]]:
+    """Mission items (seq from 0) and ``plannedHomePosition`` of a ``.plan`` document."""
+    if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
+        raise QGCPlanError(f"{source}: not a QGroundControl plan (fileType must be \"Plan\")")
+    mission = doc.get("mission")
+    if not isinstance(mission, dict) or not isinstance(mission.get("items"), list):
+        raise QGCPlanError(f"{source}: 'mission/items' missing or not a list")
+    if mission.get("version") != 2:
+        raise QGCPlanError(f"{source}: mission version {mission.get('version')!r} not supported (expected 2)")
+    home = mission.get("plannedHomePosition")
+    if not (isinstance(home, list) and len(home) == 3):
+        raise QGCPlanError(f"{source}: 'mission/plannedHomePosition' must be [lat, lon, alt]")
+    home = [_number(v, f"{source}: mission/plannedHomePosition", allow_null=False) for v in home]
+    items = []
+    for k, raw in enumerate(mission["items"]):
+        where = f"{source}: mission/items/{k}"
+        if not isinstance(raw, dict):
+            raise QGCPlanError(f"{where}: not an object")
+        if raw.get("type") != "SimpleItem":
+            raise QGCPlanError(f"{where}: type {raw.get('type')!r} not supported (only SimpleItem)")
+        params = raw.get("params")
+        if not (isinstance(params, list) and len(params) == 7):
+            raise QGCPlanError(f"{where}: 'params' must be a list of 7 values")
+        p = [_number(v, f"{where}/params/{i}") for i, v in enumerate(params)]
+        command, frame = raw.get("command"), raw.get("frame")
+        if not isinstance(command, int) or isinstance(command, bool):
+            raise QGCPlanError(f"{where}: 'command' must be an integer, got {command!r}")
+        if not isinstance(frame, int) or isinstance(frame, bool):
+            raise QGCPlanError(f"{where}: 'frame' must be an integer, got {frame!r}")
+        if frame in GLOBAL_FRAMES:
+            if math.isnan(p[4]) or math.isnan(p[5]):
+                raise QGCPlanError(f"{where}: a positional item needs latitude and longitude")
+            x, y = int(to_degE7(p[4])), int(to_degE7(p[5]))
+        else:
+            x = 0 if math.isnan(p[4]) else int(round(p[4]))
+            y = 0 if math.isnan(p[5]) else int(round(p[5]))
+        items.append(MissionItem(seq=k, command=command, frame=frame, param1=p[0], param2=p[1],
+                                 param3=p[2], param4=p[3], x=x, y=y, z=p[6],
+                                 autocontinue=int(bool(raw.get("autoContinue", True)))))
+    if not items:
+        raise QGCPlanError(f"{source}: the mission has no items")
+    return items, home
+
+
+def read_qgc_plan(path) -> tuple[list[MissionItem], list[float]]:
+    """Read a ``.plan`` file: (mission items, plannedHomePosition [lat, lon, alt])."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise QGCPlanError(f"{path}: no such file") from None
+    except json.JSONDecodeError as err:
+        raise QGCPlanError(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise QGCPlanError(f"{path}: cannot read ({err})") from None
+    return items_from_qgc_document(doc, str(path))

@@ -1,0 +1,42 @@
+"""Helpers shared by the flight tests (plans come from tests/conftest.py's session fixtures)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
+from linksim.flight.mission_builder import flight_profile, reference_state
+
+#: Both projections are tested; the default one needs linksim.mavlink.geo.
+WGS84 = PlanFrame(DEFAULT_ORIGIN, "wgs84")
+
+
+def synthetic_flight(plan, *, noise_h=0.5, noise_v=0.8, rate_hz=20.0, seed=0, t_clock=1000.0,
+                     before=20.0, after=10.0, offset=None):
+    """A flight that follows the plan's reference exactly, seen through noisy telemetry.
+
+    Returns (profile, times on a vehicle clock, true positions, measured positions). ``offset``
+    is an optional function (true positions (M, 3), schedule times (M,) in s from q[0])
+    -> displacement (M, 3), m.
+    """
+    profile = flight_profile(plan)
+    t = np.arange(-profile.runup_duration - before, profile.T + after, 1.0 / rate_hz)
+    true, _ = reference_state(profile, t)
+    if offset is not None:
+        true = true + offset(true, t)
+    rng = np.random.default_rng(seed)
+    measured = true + rng.normal(0.0, [noise_h, noise_h, noise_v], size=true.shape)
+    return profile, t + t_clock, true, measured
+
+
+def battery_counter(plan, profile, times, t_clock=1000.0, scale=1.0):
+    """A cumulative energy counter (J) drawn by the exact propulsion power along the reference."""
+    from planner.design import propulsion_constants
+    from planner.model import propulsion_power
+
+    t = np.asarray(times) - t_clock
+    _, vel = reference_state(profile, t)
+    power = propulsion_power(np.linalg.norm(vel[:, :2], axis=1), "exact",
+                             **propulsion_constants(plan.scenario))
+    energy = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))])
+    return scale * energy

@@ -1,0 +1,168 @@
+"""Flight verification on synthetic flights: a faithful flight passes every check; each kind of
+deviation fails the check it concerns (negative controls)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from flight_fixtures import battery_counter, synthetic_flight
+
+from linksim.flight.estimation import estimate_track
+from linksim.flight.verification import (
+    FAIL,
+    INCONCLUSIVE,
+    PASS,
+    FlightTolerances,
+    along_track_lag,
+    energy_between,
+    overall_verdict,
+    verify_flight,
+)
+
+T0 = 1000.0
+
+
+def _fly(plan, offset=None, battery_scale=1.0, battery=True, landing=None, seed=0, accel_std=3.0,
+         **tol):
+    profile, t, _, measured = synthetic_flight(plan, offset=offset, seed=seed, t_clock=T0)
+    track = estimate_track(t, measured, 0.5, 0.8, accel_std=accel_std)
+    kwargs = {}
+    if battery:
+        kwargs = {"battery_times": t, "battery_energy_J": battery_counter(plan, profile, t, T0, battery_scale)}
+    if landing is None:
+        landing = np.array([*plan.scenario.q_F, 0.0])
+    return verify_flight(plan, profile, track, T0, landing_position=landing,
+                         tolerances=FlightTolerances(**tol), **kwargs)
+
+
+def _by_id(result):
+    return {c["id"]: c for c in result["checks"]}
+
+
+def test_faithful_flight_passes_everything(small_prop_plan):
+    result = _fly(small_prop_plan)
+    checks = _by_id(result)
+    assert set(checks) == {"tracking", "timing", "speed", "endpoint", "energy", "covertness",
+                           "secrecy", "rate_avg"}
+    for c in result["checks"]:
+        assert c["verdict"] == PASS, c
+        assert c["margin"] > 0
+    assert result["overall"] == PASS
+    assert len(result["slots"]) == small_prop_plan.scenario.N
+    assert abs(checks["energy"]["value"] / checks["energy"]["reference"] - 1) < 0.01
+
+
+def _phase1_mask(plan, t):
+    """1 during phase 1 of the schedule (t in s from q[0]; a little margin on both ends)."""
+    alpha_T = plan.design.alpha * plan.scenario.T
+    return ((t > -1.0) & (t < alpha_T + 1.0)).astype(float)[:, None]
+
+
+def test_cross_track_offset_fails_tracking(small_prop_plan):
+    def offset(pos, t):
+        return np.tile([0.0, 8.0, 0.0], (len(t), 1))  # 8 m north everywhere
+    checks = _by_id(_fly(small_prop_plan, offset))
+    assert checks["tracking"]["verdict"] == FAIL and checks["tracking"]["margin"] < 0
+    assert "8." in checks["tracking"]["message"]
+    assert checks["energy"]["verdict"] == PASS  # an offset does not change the power drawn
+
+
+def test_path_pushed_away_from_the_warden_fails_covertness(small_prop_plan):
+    sc = small_prop_plan.scenario
+
+    def away(pos, t):
+        d = pos[:, :2] - np.asarray(sc.q_W)
+        u = d / np.linalg.norm(d, axis=1, keepdims=True)
+        return np.column_stack([15.0 * u, np.zeros(len(t))]) * _phase1_mask(small_prop_plan, t)
+
+    def toward(pos, t):  # by up to 6 m, never past the warden
+        d = np.asarray(sc.q_W) - pos[:, :2]
+        dist = np.linalg.norm(d, axis=1, keepdims=True)
+        step = np.minimum(6.0, 0.8 * dist) * d / dist
+        return np.column_stack([step, np.zeros(len(t))]) * _phase1_mask(small_prop_plan, t)
+
+    # the tracking tolerance is widened so that covertness alone judges the path
+    bad = _by_id(_fly(small_prop_plan, away, position_m=20.0))
+    assert bad["tracking"]["verdict"] == PASS
+    assert bad["covertness"]["verdict"] == FAIL and bad["covertness"]["value"] > 1.05
+    assert 1 <= bad["covertness"]["worst_slot"] <= sc.N1
+    # closer to the warden the relay's jamming is stronger: the constraint gains slack
+    good = _by_id(_fly(small_prop_plan, toward, position_m=20.0))
+    assert good["covertness"]["verdict"] == PASS and good["covertness"]["value"] < 1.0
+
+
+def test_higher_altitude_also_breaks_covertness(small_prop_plan):
+    def climb(pos, t):
+        return np.column_stack([np.zeros((len(t), 2)), np.full(len(t), 6.0)]) * _phase1_mask(small_prop_plan, t)
+    checks = _by_id(_fly(small_prop_plan, climb, altitude_m=10.0))
+    assert checks["tracking"]["verdict"] == PASS and checks["covertness"]["verdict"] == FAIL
+
+
+def test_energy_mismatch_fails_energy(small_prop_plan):
+    for scale in (1.2, 0.8):
+        checks = _by_id(_fly(small_prop_plan, battery_scale=scale))
+        assert checks["energy"]["verdict"] == FAIL, scale
+        assert checks["tracking"]["verdict"] == PASS
+    assert _by_id(_fly(small_prop_plan, battery=False))["energy"]["verdict"] == INCONCLUSIVE
+
+
+def test_late_vehicle_fails_timing(small_prop_plan):
+    profile, t, _, _ = synthetic_flight(small_prop_plan, t_clock=T0)
+    from linksim.flight.mission_builder import reference_state
+
+    def late(pos, tt):
+        lagged, _ = reference_state(profile, tt - 0.8)  # 0.8 s behind the schedule
+        return lagged - pos
+    checks = _by_id(_fly(small_prop_plan, late, position_m=50.0, endpoint_m=50.0))
+    assert checks["timing"]["verdict"] == FAIL
+    assert checks["timing"]["value"] == pytest.approx(0.8, abs=0.1)  # positive = late
+
+
+def test_eavesdropper_side_path_fails_secrecy(small_prop_plan):
+    sc = small_prop_plan.scenario
+
+    def toward_e(pos, t):
+        phase2 = (t > small_prop_plan.design.alpha * sc.T + 0.5).astype(float)[:, None]
+        target = np.array([*sc.q_E, pos[0, 2]])
+        return (target - pos) * phase2 * np.array([1.0, 1.0, 0.0])
+    checks = _by_id(_fly(small_prop_plan, toward_e, position_m=1e4, endpoint_m=1e4, speed_rtol=100.0))
+    assert checks["secrecy"]["verdict"] == FAIL and checks["rate_avg"]["verdict"] == FAIL
+    assert checks["secrecy"]["worst_slot"] > sc.N1
+
+
+def test_zigzag_fails_speed_and_landing_elsewhere_fails_endpoint(small_prop_plan):
+    sc = small_prop_plan.scenario
+
+    def zigzag(pos, t):
+        s = np.sign(np.sin(2 * np.pi * t / (2 * small_prop_plan.design.alpha * sc.T / sc.N1) + 0.5))
+        return np.column_stack([np.zeros(len(t)), 60.0 * s, np.zeros(len(t))]) * _phase1_mask(small_prop_plan, t)
+    # a wide-open motion model, so that the estimate follows the zig-zag
+    checks = _by_id(_fly(small_prop_plan, zigzag, position_m=1e3, accel_std=1e4))
+    assert checks["speed"]["verdict"] == FAIL and checks["speed"]["value"] > sc.V_max
+    far = np.array([sc.q_F[0] + 30.0, sc.q_F[1], 0.0])
+    checks = _by_id(_fly(small_prop_plan, landing=far))
+    assert checks["endpoint"]["verdict"] == FAIL and "landed 30" in checks["endpoint"]["message"]
+
+
+def test_short_telemetry_is_inconclusive(small_prop_plan):
+    profile, t, _, measured = synthetic_flight(small_prop_plan, t_clock=T0)
+    keep = t < T0 + 0.5 * profile.T
+    track = estimate_track(t[keep], measured[keep], 0.5, 0.8)
+    result = verify_flight(small_prop_plan, profile, track, T0)
+    assert result["overall"] == INCONCLUSIVE
+    assert all(c["verdict"] == INCONCLUSIVE for c in result["checks"])
+
+
+def test_helpers():
+    assert overall_verdict([{"verdict": PASS}, {"verdict": INCONCLUSIVE}]) == INCONCLUSIVE
+    assert overall_verdict([{"verdict": FAIL}, {"verdict": INCONCLUSIVE}]) == FAIL
+    assert overall_verdict([{"verdict": PASS}]) == PASS
+    assert energy_between([0, 1, 2], [0, 10, 30], 0.5, 1.5) == pytest.approx(15.0)
+    assert energy_between([0, 1], [0, 10], -1.0, 0.5) is None
+    lag = along_track_lag([[9.0, 0.0], [0.0, 0.0]], [[10.0, 0.0], [0.0, 0.0]],
+                          np.array([[1.0, 0.0], [1.0, 0.0]]), [2.0, 0.1])
+    assert lag[0] == pytest.approx(0.5) and np.isnan(lag[1])
+    with pytest.raises(ValueError, match="energy_model"):
+        FlightTolerances(energy_model="measured")
+    with pytest.raises(ValueError, match="position_m"):
+        FlightTolerances(position_m=-1.0)
