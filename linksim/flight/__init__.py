@@ -1,0 +1,38 @@
+"""Flying a plan over MAVLink and verifying the flight.
+
+Layers (data flows one way: plan -> flight -> verification -> document):
+
+- :mod:`.geodesy` — plan metres <-> latitude/longitude (:class:`PlanFrame`);
+- :mod:`.mission_builder` — the plan as a timed mission (documented MAV_CMD_USER_1/2 layout)
+  and as a setpoint reference;
+- :mod:`.qgc` — QGroundControl ``.plan`` export and import;
+- :mod:`.bridge` — the MAVLink 2 ground-station link (mission protocol, commands, telemetry,
+  ``.tlog``);
+- :mod:`.flying` — the mission and offboard procedures;
+- :mod:`.estimation` — Kalman filter + RTS smoother over the position telemetry;
+- :mod:`.verification` — per-slot errors and PASS/FAIL checks with the planner's model;
+- :mod:`.recording` — the rerun ``.rrd``;
+- :mod:`.fly` — :func:`fly_plan`, the whole chain; :mod:`.cli` — ``python -m linksim fly``.
+
+Python API::
+
+    from linksim.flight import fly_plan, FlightSettings, FlightTolerances
+    doc = fly_plan(plan_doc, FlightSettings(mode="mission", speedup=50, rrd="flight.rrd"))
+    doc["overall"], doc["checks"]
+"""
+
+from linksim.flight.geodesy import DEFAULT_ORIGIN, GeodeticOrigin, PlanFrame
+from linksim.flight.settings import FlightSettings, FlightSettingsError
+from linksim.flight.verification import FlightTolerances
+
+
+def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dict:
+    """Fly a plan document and return its ``covert-relay-flight`` 1.0 document
+    (see :func:`linksim.flight.fly.fly_plan`)."""
+    from linksim.flight.fly import fly_plan as _fly_plan
+
+    return _fly_plan(plan_doc, settings)
+
+
+__all__ = ["DEFAULT_ORIGIN", "FlightSettings", "FlightSettingsError", "FlightTolerances",
+           "GeodeticOrigin", "PlanFrame", "fly_plan"]

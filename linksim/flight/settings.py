@@ -10,6 +10,7 @@ from linksim.flight.geodesy import DEFAULT_ORIGIN, PROJECTIONS, GeodeticOrigin
 from linksim.flight.verification import FlightTolerances
 
 MODES = ("mission", "offboard")
+POSITION_SOURCES = ("GPS_RAW_INT", "GLOBAL_POSITION_INT")
 FLAVORS = ("px4", "ardupilot")
 
 
@@ -31,13 +32,23 @@ class FlightSettings:
     - ``speedup``: the own mock's simulated-clock rate (K times real time); with an external
       autopilot it is measured, not set.
     - ``seed``: the own mock's random seed (GPS noise, turbulence).
-    - ``signing_key``: a file with the 32-byte MAVLink 2 signing key (raw, or 64 hex digits);
-      the bridge signs everything it sends and the own mock is started with the same key.
+    - ``signing_key``: a file with the 32-byte MAVLink 2 signing key (32 raw bytes or 64 hex
+      digits, :func:`linksim.mavlink.load_key`); the bridge signs everything it sends and the
+      own mock is started with the same key (its link then rejects unsigned messages).
     - ``origin``, ``projection``: the plan frame (:class:`linksim.flight.geodesy.PlanFrame`).
     - ``gps_noise_h_m``, ``gps_noise_v_m``: position telemetry noise 1-σ (m); the own mock is
       started with it, and the Kalman filter's measurement noise is set to it.
     - ``accel_std``: the Kalman filter's white-noise acceleration σ_a, m/s².
-    - ``telemetry_hz``: requested rate of GLOBAL_POSITION_INT (simulated-clock Hz).
+    - ``telemetry_hz``: requested rate of GPS_RAW_INT and GLOBAL_POSITION_INT (vehicle-clock Hz).
+    - ``position_source``: the message the Kalman filter reads, ``GPS_RAW_INT`` (raw noisy
+      fixes) or ``GLOBAL_POSITION_INT`` (the autopilot's estimate).
+    - ``setpoint_hz``: offboard setpoint rate (vehicle-clock Hz); ``offboard_final_hold_s``:
+      how long the offboard reference holds q_F after the schedule; then it waits (at most
+      ``offboard_settle_timeout_s`` of vehicle time) for the vehicle to rest over q_F and lands.
+    - ``vehicle_accel_mps2``: the vehicle's horizontal acceleration limit (our mock is started
+      with it; for another autopilot give its own, PX4's MPC_ACC_HOR_MAX is 5 by default). The
+      offboard reference is shaped to ``reference_accel_fraction`` of it
+      (:mod:`linksim.flight.reference`), leaving the rest to the vehicle's feedback.
     - ``runup_accel``, ``runup_margin``, ``transit_speed``, ``acceptance_radius_m``,
       ``runup_hold_s``: see :mod:`linksim.flight.mission_builder`.
     - ``tolerances``: :class:`linksim.flight.verification.FlightTolerances`.
@@ -60,6 +71,12 @@ class FlightSettings:
     gps_noise_v_m: float = 0.8
     accel_std: float = 3.0
     telemetry_hz: float = 20.0
+    position_source: str = "GPS_RAW_INT"
+    setpoint_hz: float = 10.0
+    offboard_final_hold_s: float = 3.0
+    offboard_settle_timeout_s: float = 30.0
+    vehicle_accel_mps2: float = 5.0
+    reference_accel_fraction: float = 0.8
     runup_accel: float = 2.0
     runup_margin: float = 1.5
     transit_speed: float = 8.0
@@ -81,18 +98,23 @@ class FlightSettings:
             raise FlightSettingsError(f"flavor must be one of {FLAVORS}, got {self.flavor!r}")
         if self.projection not in PROJECTIONS:
             raise FlightSettingsError(f"projection must be one of {PROJECTIONS}, got {self.projection!r}")
+        if self.position_source not in POSITION_SOURCES:
+            raise FlightSettingsError(f"position_source must be one of {POSITION_SOURCES}, "
+                                      f"got {self.position_source!r}")
         if self.autopilot is not None and not str(self.autopilot).strip():
             raise FlightSettingsError("autopilot: empty connection string")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise FlightSettingsError(f"seed must be an integer >= 0, got {self.seed!r}")
-        positive = ("speedup", "accel_std", "telemetry_hz", "runup_accel", "transit_speed",
+        positive = ("speedup", "accel_std", "telemetry_hz", "setpoint_hz", "runup_accel",
+                "vehicle_accel_mps2", "reference_accel_fraction", "transit_speed",
                     "acceptance_radius_m", "connect_timeout_s", "command_timeout_s",
                     "mission_timeout_s", "flight_timeout_s")
         for name in positive:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise FlightSettingsError(f"{name} must be a finite number > 0, got {value!r}")
-        for name in ("gps_noise_h_m", "gps_noise_v_m", "runup_hold_s"):
+        for name in ("gps_noise_h_m", "gps_noise_v_m", "runup_hold_s", "offboard_final_hold_s",
+                     "offboard_settle_timeout_s"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise FlightSettingsError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -115,24 +137,3 @@ class FlightSettings:
             out[name] = None if getattr(self, name) is None else str(getattr(self, name))
         out["mock_args"] = list(self.mock_args)
         return out
-
-
-def read_signing_key(path) -> bytes:
-    """The 32-byte signing key in ``path``: 32 raw bytes, or 64 hex digits (whitespace ignored)."""
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise FlightSettingsError(f"{path}: no such signing-key file") from None
-    except OSError as err:
-        raise FlightSettingsError(f"{path}: cannot read signing key ({err.strerror})") from None
-    text = data.strip()
-    if len(text) == 64:
-        try:
-            return bytes.fromhex(text.decode("ascii"))
-        except (UnicodeDecodeError, ValueError):
-            pass
-    if len(data) == 32:
-        return data
-    raise FlightSettingsError(f"{path}: a signing key is 32 raw bytes or 64 hex digits, "
-                              f"got {len(data)} bytes")

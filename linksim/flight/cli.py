@@ -1,0 +1,236 @@
+"""Command line of the flight bridge: ``python -m linksim fly | export-qgc | import-qgc``.
+
+Argument handling and output only; the work is in :mod:`linksim.flight.fly`.
+
+Exit codes of ``fly``: 0 every check PASSed, 1 a check FAILed or was INCONCLUSIVE, 2 bad input
+(plan, settings, files), 3 the flight could not be completed (no vehicle, refused command,
+mission not verified).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import fields
+from pathlib import Path
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_NOT_FLOWN = 0, 1, 2, 3
+
+
+def _frame_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--origin", metavar="LAT,LON[,ALT]",
+                   help="geodetic origin of the plan's local frame (deg, deg, m AMSL of the ground); "
+                        "default PX4 SITL's home 47.397742,8.545594,488")
+    p.add_argument("--projection", choices=("px4", "wgs84"), default="px4",
+                   help="plan metres <-> lat/lon: PX4's local projection (default; the vehicle's own "
+                        "metres) or the exact WGS-84 tangent plane")
+
+
+def register(subparsers) -> None:
+    fly = subparsers.add_parser(
+        "fly", help="fly a plan over MAVLink and verify the flight",
+        description="Upload a plan as a timed MAVLink mission (or stream it as setpoints), verify the "
+                    "upload by download, fly it on an autopilot (our own mock when --autopilot is not "
+                    "given), land, and check the flown path against the plan: tracking, timing, "
+                    "energy, covertness and secrecy re-evaluated along the flown positions.")
+    fly.add_argument("plan", metavar="PLAN.json", help="plan file written by 'python -m planner solve'")
+    fly.add_argument("--autopilot", metavar="URL",
+                     help="pymavlink connection string of a running autopilot (e.g. udpin:127.0.0.1:14540 "
+                          "for PX4 SITL); omitted: start our own mock autopilot")
+    fly.add_argument("--mode", choices=("mission", "offboard"), default="mission",
+                     help="fly a timed mission (default) or stream setpoints on the slot clock")
+    fly.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4",
+                     help="firmware flavour of our own mock (ignored with --autopilot)")
+    fly.add_argument("--signing-key", metavar="FILE",
+                     help="sign every message with this MAVLink 2 key (32 raw bytes or 64 hex digits)")
+    _frame_args(fly)
+    fly.add_argument("--speedup", type=float, default=1.0, metavar="K",
+                     help="our mock's simulated clock runs K times faster than real time (default 1)")
+    fly.add_argument("--seed", type=int, default=0, help="our mock's random seed (default 0)")
+    fly.add_argument("--gps-noise", metavar="H[,V]",
+                     help="GPS noise 1-sigma in m, horizontal[,vertical] (default 0.5,0.8): given to our "
+                          "mock and to the Kalman filter")
+    fly.add_argument("--tolerance", action="append", default=[], metavar="NAME=VALUE",
+                     help="override a verification tolerance, e.g. --tolerance position_m=3 "
+                          "(repeatable; names: " + ", ".join(_tolerance_names()) + ")")
+    fly.add_argument("--tlog", metavar="FILE", help="record the MAVLink traffic as a .tlog")
+    fly.add_argument("--rrd", metavar="FILE", help="write a rerun recording of the flight")
+    fly.add_argument("-o", "--output", default="flight.json", metavar="FLIGHT.json",
+                     help="flight document to write (default flight.json)")
+    fly.set_defaults(run=run_fly)
+
+    exp = subparsers.add_parser("export-qgc", help="export a plan as a QGroundControl .plan file",
+                                description="Write the timed mission of a plan as a QGroundControl "
+                                            "plan file (JSON).")
+    exp.add_argument("plan", metavar="PLAN.json")
+    exp.add_argument("-o", "--output", required=True, metavar="MISSION.plan")
+    exp.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4",
+                     help="firmwareType written into the file (default px4)")
+    _frame_args(exp)
+    exp.set_defaults(run=run_export_qgc)
+
+    imp = subparsers.add_parser("import-qgc", help="read a QGroundControl .plan file back into a schedule",
+                                description="Decode a .plan file written by export-qgc: waypoints, "
+                                            "slot speeds, phases and powers.")
+    imp.add_argument("plan_file", metavar="MISSION.plan")
+    _frame_args(imp)
+    imp.add_argument("-o", "--output", metavar="SCHEDULE.json", help="write the decoded schedule as JSON")
+    imp.set_defaults(run=run_import_qgc)
+
+
+def _tolerance_names() -> list[str]:
+    from linksim.flight.verification import FlightTolerances
+
+    return [f.name for f in fields(FlightTolerances)]
+
+
+def _err(command: str, message: str) -> int:
+    print(f"{command}: {message}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def _frame(args):
+    from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame, parse_origin
+
+    origin = parse_origin(args.origin) if args.origin else DEFAULT_ORIGIN
+    return PlanFrame(origin, args.projection)
+
+
+def _tolerances(items):
+    from linksim.flight.verification import FlightTolerances
+
+    values = {}
+    names = _tolerance_names()
+    for text in items:
+        if "=" not in text:
+            raise ValueError(f"--tolerance '{text}': expected NAME=VALUE")
+        name, raw = (part.strip() for part in text.split("=", 1))
+        if name not in names:
+            raise ValueError(f"--tolerance '{text}': unknown name '{name}' (known: {', '.join(names)})")
+        if name == "energy_model":
+            values[name] = raw
+        else:
+            try:
+                values[name] = float(raw)
+            except ValueError:
+                raise ValueError(f"--tolerance '{text}': value must be a number") from None
+    return FlightTolerances(**values)
+
+
+def _settings(args):
+    from linksim.flight.settings import FlightSettings
+
+    frame = _frame(args)
+    noise = (0.5, 0.8)
+    if args.gps_noise:
+        try:
+            parts = [float(p) for p in args.gps_noise.split(",")]
+        except ValueError:
+            raise ValueError(f"--gps-noise '{args.gps_noise}': expected H or H,V in m") from None
+        if len(parts) not in (1, 2):
+            raise ValueError(f"--gps-noise '{args.gps_noise}': expected H or H,V in m")
+        noise = (parts[0], parts[-1])
+    for name in ("signing_key",):
+        path = getattr(args, name)
+        if path is not None and not Path(path).is_file():
+            raise ValueError(f"--signing-key {path}: no such file")
+    return FlightSettings(
+        autopilot=args.autopilot, flavor=args.flavor, mode=args.mode, speedup=args.speedup,
+        seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,
+        gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], tolerances=_tolerances(args.tolerance),
+        tlog=args.tlog, rrd=args.rrd)
+
+
+def print_summary(doc: dict, out=sys.stdout) -> None:
+    """The flight in a few lines: verdicts, errors, energy, times, files."""
+    flown, timing = doc["flown"], doc["timing"]
+    print(f"flight: {doc['overall']}  ({doc['mission']['mode']} mode, {doc['vehicle']['flavor']} "
+          f"{'mock' if doc['vehicle']['own_mock'] else 'autopilot'}"
+          f"{', signed' if doc['vehicle']['signed'] else ''}; {doc['mission']['items']} items uploaded "
+          f"in {doc['mission']['upload_s']:.2f} s, verified by download)", file=out)
+    for c in doc["checks"]:
+        print(f"  {c['verdict']:<12} {c['id']:<11} {c['message']}", file=out)
+    print(f"  flown {timing['sim_s']:.1f} s of vehicle time in {timing['wall_s']:.1f} s wall "
+          f"(x{timing['speedup_achieved'] or 0:.1f}); max position error "
+          f"{flown.get('max_position_error_m', float('nan')):.2f} m", file=out)
+    files = [f"{k} {v}" for k, v in doc["files"].items() if v]
+    if files:
+        print("  wrote " + ", ".join(files), file=out)
+
+
+def run_fly(args) -> int:
+    from linksim.flight.fly import FlightError, fly_plan
+    from linksim.flight.geodesy import OriginError
+    from linksim.flight.settings import FlightSettingsError
+
+    from planner.plan import PlanError, read_plan_document, write_json_atomic
+
+    try:
+        doc = read_plan_document(args.plan)
+        settings = _settings(args)
+    except (PlanError, OriginError, FlightSettingsError, ValueError) as err:
+        return _err("fly", str(err))
+    try:
+        from linksim.mavlink import SigningKeyError, load_key
+
+        if settings.signing_key is not None:
+            load_key(settings.signing_key)
+    except SigningKeyError as err:
+        return _err("fly", str(err))
+    try:
+        flight = fly_plan(doc, settings)
+    except FlightError as err:
+        print(f"fly: flight not completed: {err}", file=sys.stderr)
+        return EXIT_NOT_FLOWN
+    write_json_atomic(flight, args.output)
+    print_summary(flight)
+    print(f"  -> {args.output}")
+    return EXIT_OK if flight["overall"] == "PASS" else EXIT_FAILED
+
+
+def run_export_qgc(args) -> int:
+    from linksim.flight.geodesy import OriginError
+    from linksim.flight.mission_builder import MissionBuildError, build_mission, flight_profile
+    from linksim.flight.qgc import write_qgc_plan
+
+    from planner.plan import PlanError, load_plan
+
+    try:
+        plan = load_plan(args.plan)
+        frame = _frame(args)
+        layout = build_mission(flight_profile(plan), frame, home_item=False)
+    except (PlanError, OriginError, MissionBuildError) as err:
+        return _err("export-qgc", str(err))
+    write_qgc_plan(args.output, layout.items, plan.scenario.q_I, frame, flavor=args.flavor)
+    print(f"export-qgc: {len(layout.items)} mission items ({plan.scenario.N} slots) -> {args.output}")
+    return EXIT_OK
+
+
+def run_import_qgc(args) -> int:
+    from linksim.flight.geodesy import OriginError
+    from linksim.flight.mission_builder import MissionBuildError, schedule_from_mission
+    from linksim.flight.qgc import QGCPlanError, read_qgc_plan
+
+    from planner.plan import write_json_atomic
+
+    try:
+        frame = _frame(args)
+        items, home = read_qgc_plan(args.plan_file)
+        sched = schedule_from_mission(items, frame)
+    except (QGCPlanError, OriginError, MissionBuildError) as err:
+        return _err("import-qgc", str(err))
+    d1, d2 = sched.slot_lengths
+    print(f"import-qgc: {len(items)} items, N1 = {sched.N1}, N2 = {sched.N2}, alpha = {sched.alpha:.6g}, "
+          f"delta1 = {d1:.4g} s, delta2 = {d2:.4g} s, altitude {sched.altitude:g} m, "
+          f"P_S {sched.P_S.min():.4g}..{sched.P_S.max():.4g} W, P_R {sched.P_R.min():.4g}..{sched.P_R.max():.4g} W")
+    if args.output:
+        doc = {"home": home, "alpha": sched.alpha, "N1": sched.N1, "N2": sched.N2,
+               "slot_lengths": list(sched.slot_lengths), "altitude": sched.altitude,
+               "waypoints": sched.waypoints.tolist(), "speeds": sched.speeds.tolist(),
+               "phases": sched.phases.tolist(), "P_S": sched.P_S.tolist(), "P_R": sched.P_R.tolist(),
+               "P_J_max": sched.P_J_max, "runup_start": sched.runup_start.tolist(),
+               "frame": frame.as_dict()}
+        write_json_atomic(json.loads(json.dumps(doc)), args.output)
+        print(f"  -> {args.output}")
+    return EXIT_OK

@@ -1,0 +1,297 @@
+"""``fly_plan``: one flight of a plan, from the plan document to the ``covert-relay-flight``
+document (schema ``linksim/schemas/flight.schema.json``).
+
+plan -> :func:`~linksim.flight.mission_builder.flight_profile` -> a MAVLink link (our own mock
+autopilot started as a subprocess when no URL is given) -> :mod:`linksim.flight.flying` ->
+:func:`~linksim.flight.estimation.estimate_track` over the position telemetry ->
+:func:`~linksim.flight.verification.verify_flight` -> the document (+ ``.tlog``, ``.rrd``).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import tempfile
+import time
+from functools import lru_cache
+from importlib import metadata
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+
+from linksim.flight.bridge import BridgeError, MavlinkBridge
+from linksim.flight.estimation import estimate_track
+from linksim.flight.flying import FlightRecord, _GpsRecorder, fly_mission, fly_offboard, prepare
+from linksim.flight.geodesy import PlanFrame
+from linksim.flight.mission_builder import MissionBuildError, flight_profile
+from linksim.flight.reference import shape_reference, transition_accelerations
+from linksim.flight.settings import FlightSettings
+from linksim.flight.verification import verify_flight
+
+FLIGHT_FORMAT = "covert-relay-flight"
+FLIGHT_VERSION = "1.0"
+SCHEMA_PATH = Path(__file__).resolve().parents[1] / "schemas" / "flight.schema.json"
+
+
+class FlightError(RuntimeError):
+    """A flight could not be flown to the end; ``str(err)`` is one line."""
+
+
+@lru_cache(maxsize=1)
+def flight_schema() -> dict:
+    """The committed JSON Schema of the flight document."""
+    return json.loads(SCHEMA_PATH.read_text())
+
+
+def validate_flight_document(doc: dict) -> None:
+    """Raise ``ValueError`` (one line) if ``doc`` does not follow the flight schema."""
+    validator = jsonschema.Draft202012Validator(flight_schema())
+    errors = sorted(validator.iter_errors(doc), key=lambda e: list(e.absolute_path))
+    if errors:
+        err = errors[0]
+        where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
+        raise ValueError(f"flight document: schema violation at '{where}': {err.message}")
+
+
+def _versions() -> dict:
+    out = {"python": platform.python_version()}
+    for dist in ("covert-relay", "numpy", "pymavlink", "filterpy", "rerun-sdk"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+def _own_mock(plan_doc: dict, frame: PlanFrame, settings: FlightSettings, workdir: Path):
+    """Start our mock autopilot with home at q_I, the plan's V_max/H/propulsion and the GPS noise."""
+    from linksim.mavlink import launch_autopilot
+
+    from planner.plan import write_json_atomic
+
+    plan_path = write_json_atomic(plan_doc, workdir / "plan.json")
+    q_I = np.asarray(plan_doc["scenario"]["q_I"], dtype=float)
+    lat, lon, _ = frame.to_geodetic(q_I, 0.0)
+    args = ["--plan", str(plan_path), "--accel", str(settings.vehicle_accel_mps2), "--origin", f"{float(lat):.9f},{float(lon):.9f},{frame.origin.alt_m}",
+            "--gps-noise", f"{settings.gps_noise_h_m},{settings.gps_noise_v_m}", *settings.mock_args]
+    log = open(workdir / "autopilot.log", "w")
+    try:
+        proc = launch_autopilot(("udpin:127.0.0.1:0",), flavor=settings.flavor, speedup=settings.speedup,
+                                seed=settings.seed, signing_key_file=settings.signing_key,
+                                extra_args=args, stderr=log)
+    except Exception:
+        log.close()
+        raise
+    return proc, log
+
+
+def _log_tail(path: Path, lines: int = 3) -> str:
+    try:
+        text = path.read_text(errors="replace")
+    except OSError:
+        return ""
+    return " | ".join([ln for ln in text.strip().splitlines() if ln.strip()][-lines:])
+
+
+def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dict:
+    """Fly ``plan_doc`` (a validated plan document) and return the flight document.
+
+    Raises :class:`planner.plan.PlanError` for a bad plan, :class:`FlightError` when the flight
+    cannot be completed (no vehicle, a refused command, a mission that did not verify).
+    """
+    from linksim.mavlink import load_key
+
+    from planner.plan import plan_from_dict, plan_hash
+
+    wall_start = time.monotonic()
+    plan = plan_from_dict(plan_doc)
+    frame = PlanFrame(settings.origin, settings.projection)
+    try:
+        profile = flight_profile(plan, settings.runup_accel, settings.runup_margin)
+    except MissionBuildError as err:
+        raise FlightError(f"plan cannot be flown: {err}") from None
+    key = load_key(settings.signing_key) if settings.signing_key is not None else None
+    accel = transition_accelerations(profile)
+    shaped = None
+    if settings.mode == "offboard":
+        shaped = shape_reference(profile, settings.reference_accel_fraction * settings.vehicle_accel_mps2,
+                                 plan.scenario.V_max)
+    feasibility = {
+        "vehicle_accel_mps2": settings.vehicle_accel_mps2,
+        "max_required_accel_mps2": float(accel.max()) if accel.size else 0.0,
+        "worst_waypoint": int(np.argmax(accel)) + 1 if accel.size else None,
+        "waypoints_over_limit": int(np.sum(accel > settings.vehicle_accel_mps2)),
+        "reference": None if shaped is None else {
+            "accel_limit_mps2": shaped.accel_limit, "max_deviation_m": shaped.max_deviation_m,
+            "status": shaped.status},
+    }
+    with tempfile.TemporaryDirectory(prefix="linksim-flight-") as tmp:
+        workdir = Path(tmp)
+        proc = log = None
+        if settings.autopilot is None:
+            try:
+                proc, log = _own_mock(plan_doc, frame, settings, workdir)
+            except Exception as err:
+                raise FlightError(f"cannot start the mock autopilot: {err} "
+                                  f"({_log_tail(workdir / 'autopilot.log')})") from None
+            url = proc.client_url(0)
+        else:
+            url = settings.autopilot
+
+        def check():
+            if proc is not None and proc.poll() is not None:
+                raise BridgeError(f"the mock autopilot exited with code {proc.poll()}")
+
+        try:
+            with MavlinkBridge(url, signing_key=key, tlog=settings.tlog,
+                               command_timeout_s=settings.command_timeout_s,
+                               mission_timeout_s=settings.mission_timeout_s) as bridge:
+                gps = _GpsRecorder()
+                bridge._handlers.append(gps)
+                sim_start = None
+                try:
+                    layout, upload_s, download_s, differences, home = prepare(
+                        bridge, profile, frame, settings, plan.scenario.q_I)
+                    if differences:
+                        raise BridgeError(f"the downloaded mission differs from the uploaded one "
+                                          f"({len(differences)} item(s)), e.g. {differences[0]}")
+                    sim_start = bridge.now()
+                    if settings.mode == "mission":
+                        facts = fly_mission(bridge, layout, settings, check)
+                        t0, t0_source, t0_hint = None, "passage of q_I on the estimated track", facts["t0_hint"]
+                    else:
+                        facts = fly_offboard(bridge, profile, frame, settings, home, check, shaped)
+                        t0, t0_source, t0_hint = facts["t0"], "the bridge's slot clock (offboard reference at q_I)", None
+                    # a last look at where it came to rest
+                    bridge.pump(wait_s=0.05)
+                except BridgeError as err:
+                    tail = f" (mock autopilot: {_log_tail(workdir / 'autopilot.log')})" if proc is not None else ""
+                    raise FlightError(f"{err}{tail}") from None
+                tel = bridge.telemetry
+                landing = None
+                if tel.position_t:
+                    landing = (tel.position_lat[-1], tel.position_lon[-1], tel.position_rel_alt[-1])
+                record = FlightRecord(
+                    flavor=bridge.flavor, system_id=int(bridge.target_system), home=home, layout=layout,
+                    upload_s=upload_s, download_s=download_s, differences=differences, mode=settings.mode,
+                    t0=t0, t0_source=t0_source, t0_hint=t0_hint, slot_commands=facts["commands"],
+                    gps=list(gps.fixes), sim_start=sim_start, sim_end=bridge.now(),
+                    clock_rate=bridge.clock_rate, landing=landing)
+                telemetry = tel
+                signed = bridge.signed
+        finally:
+            if proc is not None:
+                proc.stop()
+            if log is not None:
+                log.close()
+    doc = _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
+                           wall_start, plan_hash(plan_doc), feasibility)
+    return doc
+
+
+def _positions(record: FlightRecord, telemetry, frame: PlanFrame, source: str):
+    """Measurement times (s) and plan-coordinate positions (M, 3) for the estimator."""
+    if source == "GPS_RAW_INT":
+        if not record.gps:
+            raise FlightError("no GPS_RAW_INT fixes were received")
+        g = np.asarray(record.gps, dtype=float)
+        t, lat, lon, alt = g[:, 0], g[:, 1], g[:, 2], g[:, 3] - record.home[2]
+    else:
+        t, lat, lon, alt = telemetry.positions()
+        if len(t) == 0:
+            raise FlightError("no GLOBAL_POSITION_INT was received")
+    return t, frame.to_plan(lat, lon, alt)
+
+
+def _schedule_start(track, profile, hint: float) -> float:
+    """When the estimated track crosses the plane through q[0] normal to the first segment,
+    going forward, nearest to ``hint`` (the vehicle's "q[0] reached" time)."""
+    u1 = profile.segment_directions()[0]
+    grid = np.arange(hint - 3.0, hint + 3.0, 0.002)
+    pos, _ = track.at(grid)
+    along = (pos[:, :2] - profile.waypoints[0]) @ u1
+    crossing = np.flatnonzero((along[:-1] < 0) & (along[1:] >= 0))
+    if len(crossing) == 0:
+        return hint
+    k = crossing[np.argmin(np.abs(grid[crossing] - hint))]
+    a0, a1 = along[k], along[k + 1]
+    return float(grid[k] + (grid[k + 1] - grid[k]) * (-a0) / (a1 - a0))
+
+
+def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
+                     wall_start, digest, feasibility) -> dict:
+    from linksim.flight.recording import write_flight_recording
+
+    t, xyz = _positions(record, telemetry, frame, settings.position_source)
+    noise_h = max(settings.gps_noise_h_m, 0.02) if settings.position_source == "GPS_RAW_INT" else 0.05
+    noise_v = max(settings.gps_noise_v_m, 0.02) if settings.position_source == "GPS_RAW_INT" else 0.05
+    track = estimate_track(t, xyz, noise_h, noise_v, accel_std=settings.accel_std)
+    if record.t0 is None:
+        t0 = _schedule_start(track, profile, record.t0_hint)
+    else:
+        t0 = record.t0
+    landing = None
+    if record.landing is not None:
+        landing = frame.to_plan(*record.landing)
+    battery_t = np.asarray(telemetry.battery_t, dtype=float)
+    battery_E = np.asarray(telemetry.battery_energy_J, dtype=float)
+    result = verify_flight(plan, profile, track, t0, battery_times=battery_t if len(battery_t) else None,
+                           battery_energy_J=battery_E if len(battery_E) else None,
+                           landing_position=landing, tolerances=settings.tolerances)
+    commands = []
+    for c in record.slot_commands:
+        c = dict(c)
+        if c.get("vehicle_time") is not None:
+            c["schedule_time"] = float(c["vehicle_time"] - t0)
+        commands.append(c)
+    sim_s = float(record.sim_end - record.sim_start)
+    wall_s = time.monotonic() - wall_start
+    doc = {
+        "format": FLIGHT_FORMAT, "version": FLIGHT_VERSION,
+        "plan": {"hash": digest, "scheme": plan.scheme, "N1": plan.scenario.N1, "N2": plan.scenario.N2,
+                 "T": plan.scenario.T, "alpha": plan.design.alpha},
+        "settings": settings.as_dict() | {"frame": frame.as_dict()},
+        "vehicle": {"autopilot": url, "own_mock": settings.autopilot is None, "flavor": record.flavor,
+                    "system_id": record.system_id, "signed": bool(signed),
+                    "home": [float(v) for v in record.home]},
+        "mission": {"mode": record.mode, "items": len(record.layout.items), "upload_s": record.upload_s,
+                    "download_s": record.download_s, "verified": not record.differences,
+                    "differences": list(record.differences)},
+        "schedule": {"t0": float(t0), "T": profile.T,
+                     "runup_start_xy": [float(v) for v in profile.runup_start],
+                     "runup_length_m": profile.runup_length, "source": record.t0_source,
+                     "slot_commands": commands},
+        "telemetry": {"position_source": settings.position_source, "position_samples": int(len(t)),
+                      "battery_samples": int(len(battery_t)),
+                      "message_counts": dict(sorted(telemetry.counts.items())),
+                      "statustext": [f"{ts:.2f} {text}" for ts, _, text in telemetry.statustext
+                                     if not str(text).startswith("MIS_EXEC")][:200]},
+        "feasibility": feasibility,
+        "slots": result["slots"],
+        "flown": result["flown"],
+        "checks": result["checks"],
+        "overall": result["overall"],
+        "timing": {"wall_s": wall_s, "sim_s": sim_s,
+                   "speedup_achieved": sim_s / wall_s if wall_s > 0 else None},
+        "files": {"tlog": None if settings.tlog is None else str(settings.tlog),
+                  "rrd": None if settings.rrd is None else str(settings.rrd)},
+        "provenance": {"software": _versions()},
+    }
+    if settings.rrd is not None:
+        write_flight_recording(settings.rrd, plan, profile, track=track, measurements=xyz, t0=t0,
+                               slots=result["slots"], checks=result["checks"],
+                               recording_id=digest[:32])
+    doc = json.loads(json.dumps(doc, allow_nan=False, default=_json_default))
+    validate_flight_document(doc)
+    return doc
+
+
+def _json_default(obj):
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")

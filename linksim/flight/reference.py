@@ -1,0 +1,113 @@
+"""What a plan asks of the vehicle's dynamics, and a reference the vehicle can actually follow.
+
+The planner's model (``shared/MODEL.md`` §1) flies each segment at constant speed and changes
+velocity instantly at every waypoint. A multicopter has an acceleration limit a_max (PX4's
+MPC_ACC_HOR_MAX, 5 m/s² by default; our mock's ``--accel``), so a plan whose velocity jumps
+by Δv at a waypoint cannot be followed exactly there.
+
+:func:`transition_accelerations` is the acceleration a plan implies at each interior waypoint,
+|v_{n+1} - v_n| / ((δ_n + δ_{n+1}) / 2): where it exceeds a_max the plan itself is not flyable
+as drawn, whatever the bridge does.
+
+:func:`shape_reference` is the offboard reference: the trajectory on a grid of ``dt`` (s) over
+the schedule that respects |acceleration| <= a_max and |speed| <= V_max and passes as close as
+possible to every slot point q[n] at its time t_n (it minimizes the largest distance, then the
+mean square). It is a second-order cone program solved with Clarabel through cvxpy, written in
+deviations from the plan's piecewise-linear path (metres, O(1)) so it is well scaled. A plan
+that is dynamically feasible is returned unchanged (deviation 0); otherwise the deviation is the
+least any vehicle with that limit can achieve, and the flight checks still compare the flown
+path with the *plan's* points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from linksim.flight.mission_builder import FlightProfile, reference_state
+
+
+def transition_accelerations(profile: FlightProfile) -> np.ndarray:
+    """Acceleration the plan implies at waypoints q[1..N-1], m/s², shape (N-1,)."""
+    velocity = np.diff(profile.waypoints, axis=0) / profile.durations[:, None]
+    dv = np.linalg.norm(np.diff(velocity, axis=0), axis=1)
+    return dv / (0.5 * (profile.durations[1:] + profile.durations[:-1]))
+
+
+@dataclass(frozen=True)
+class ShapedReference:
+    """A dynamically feasible reference over the schedule (plan coordinates, s from q[0])."""
+
+    t: np.ndarray  # (K+1,) grid, 0..T
+    position: np.ndarray  # (K+1, 2) m
+    accel_limit: float  # m/s²
+    max_deviation_m: float  # largest distance to q[n] at t_n
+    status: str  # solver status, or "feasible as planned"
+
+    def state(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """Position (2,) and velocity (2,) at schedule time ``tau`` in [0, T]."""
+        k = int(np.clip(np.searchsorted(self.t, tau, side="right") - 1, 0, len(self.t) - 2))
+        h = self.t[k + 1] - self.t[k]
+        f = (tau - self.t[k]) / h
+        vel = (self.position[k + 1] - self.position[k]) / h
+        return self.position[k] + f * (self.position[k + 1] - self.position[k]), vel
+
+
+def _interpolation_matrix(grid: np.ndarray, times: np.ndarray):
+    """Sparse (len(times), len(grid)) linear interpolation weights."""
+    import scipy.sparse as sp
+
+    k = np.clip(np.searchsorted(grid, times, side="right") - 1, 0, len(grid) - 2)
+    f = (times - grid[k]) / (grid[k + 1] - grid[k])
+    rows = np.concatenate([np.arange(len(times)), np.arange(len(times))])
+    cols = np.concatenate([k, k + 1])
+    return sp.csr_matrix((np.concatenate([1 - f, f]), (rows, cols)), shape=(len(times), len(grid)))
+
+
+def shape_reference(profile: FlightProfile, accel_limit: float, speed_limit: float,
+                    dt: float = 0.1) -> ShapedReference:
+    """The closest reference to the plan's slot points that a vehicle limited to ``accel_limit``
+    (m/s²) and ``speed_limit`` (m/s) can follow (see the module docstring)."""
+    import cvxpy as cp
+    import scipy.sparse as sp
+
+    T = profile.T
+    K = max(int(np.ceil(T / dt)), 2)
+    grid = np.linspace(0.0, T, K + 1)
+    h = grid[1] - grid[0]
+    base, _ = reference_state(profile, grid)
+    base = base[:, :2]
+    required = transition_accelerations(profile)
+    if required.size == 0 or required.max() <= accel_limit:
+        return ShapedReference(grid, base, accel_limit, 0.0, "feasible as planned")
+
+    D = cp.Variable((K + 1, 2))  # deviation from the piecewise-linear path, m
+    second = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(K - 1, K + 1)) / h**2
+    first = sp.diags([-1.0, 1.0], [0, 1], shape=(K, K + 1)) / h
+    W = _interpolation_matrix(grid, profile.arrival_times[1:])
+    target = profile.waypoints[1:] - W @ base  # what D must add at each slot instant
+    base_acc = second @ base
+    base_vel = first @ base
+    s = cp.Variable(nonneg=True)
+    miss = W @ D - target
+    constraints = [
+        D[0] == 0, D[1] == 0,  # leave q[0] at v_1, as the run-up delivers it
+        cp.norm(base_acc + second @ D, axis=1) <= accel_limit,
+        cp.norm(base_vel + first @ D, axis=1) <= speed_limit,
+        cp.norm(miss, axis=1) <= s,
+    ]
+    problem = cp.Problem(cp.Minimize(s + 0.1 * cp.sum_squares(miss) / len(target)), constraints)
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError:
+        return ShapedReference(grid, base, accel_limit, _max_miss(grid, base, profile), "solver error")
+    if problem.status != cp.OPTIMAL or D.value is None:
+        return ShapedReference(grid, base, accel_limit, _max_miss(grid, base, profile), str(problem.status))
+    position = base + D.value
+    return ShapedReference(grid, position, accel_limit, _max_miss(grid, position, profile), "optimal")
+
+
+def _max_miss(grid, position, profile) -> float:
+    W = _interpolation_matrix(grid, profile.arrival_times[1:])
+    return float(np.max(np.linalg.norm(W @ position - profile.waypoints[1:], axis=1)))
