@@ -40,3 +40,19 @@ def battery_counter(plan, profile, times, t_clock=1000.0, scale=1.0):
                              **propulsion_constants(plan.scenario))
     energy = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))])
     return scale * energy
+
+
+def straight_plan(overrides=("N1=10", "N2=10")):
+    """A dynamically feasible plan: the straight line q_I -> q_F at α = 1/2 (so δ1 = δ2 and the
+    speed is constant), powers by the planner's closed form. Not optimized (the scheme label is
+    the nearest one, ben2); it is what a vehicle with any acceleration limit can fly exactly."""
+    from planner.plan import Plan
+    from planner.scenario import build_scenario
+    from planner.solvers.schemes import straight_start
+
+    scenario = build_scenario(overrides=overrides)
+    design = straight_start(scenario, alpha=scenario.N1 / scenario.N)
+    solver = {"name": "none: straight line at alpha = N1/N (test fixture)", "statuses": [],
+              "solver_time": 0.0, "wall_time": 0.0, "iterations": 0, "retries": 0,
+              "notes": ["fixed straight constant-speed design, powers by the closed form"]}
+    return Plan(scheme="ben2", scenario=scenario, design=design, solver=solver)

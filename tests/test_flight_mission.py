@@ -163,7 +163,7 @@ def test_reference_passes_each_waypoint_on_time(small_prop_plan, profile):
     np.testing.assert_allclose(p[3, :2], small_prop_plan.scenario.q_F)
     np.testing.assert_allclose(v[3], 0.0)
     # the run-up is long enough for the budgeted acceleration, with the margin
-    assert profile.runup_accel <= 2.0 / 1.5 + 1e-12
+    assert profile.runup_accel <= 3.0 / 1.5 + 1e-12
 
 
 def test_bad_mission_settings_are_rejected(small_prop_plan, profile):

@@ -23,12 +23,15 @@ T0 = 1000.0
 
 
 def _fly(plan, offset=None, battery_scale=1.0, battery=True, landing=None, seed=0, accel_std=3.0,
-         **tol):
+         command_delay=None, **tol):
     profile, t, _, measured = synthetic_flight(plan, offset=offset, seed=seed, t_clock=T0)
     track = estimate_track(t, measured, 0.5, 0.8, accel_std=accel_std)
-    kwargs = {}
+    # slot items take effect at each slot start, 20 ms late (a waypoint's acceptance radius)
+    delay = np.full(profile.N, 0.02) if command_delay is None else command_delay
+    kwargs = {"slot_command_times": T0 + profile.arrival_times[:-1] + delay}
     if battery:
-        kwargs = {"battery_times": t, "battery_energy_J": battery_counter(plan, profile, t, T0, battery_scale)}
+        kwargs.update({"battery_times": t,
+                       "battery_energy_J": battery_counter(plan, profile, t, T0, battery_scale)})
     if landing is None:
         landing = np.array([*plan.scenario.q_F, 0.0])
     return verify_flight(plan, profile, track, T0, landing_position=landing,
@@ -42,8 +45,9 @@ def _by_id(result):
 def test_faithful_flight_passes_everything(small_prop_plan):
     result = _fly(small_prop_plan)
     checks = _by_id(result)
-    assert set(checks) == {"tracking", "timing", "speed", "endpoint", "energy", "covertness",
-                           "secrecy", "rate_avg"}
+    assert set(checks) == {"tracking", "timing", "schedule", "speed", "endpoint", "energy",
+                           "covertness", "secrecy", "rate_avg"}
+    assert checks["schedule"]["requirement"] == "timing"
     for c in result["checks"]:
         assert c["verdict"] == PASS, c
         assert c["margin"] > 0
@@ -116,6 +120,22 @@ def test_late_vehicle_fails_timing(small_prop_plan):
     checks = _by_id(_fly(small_prop_plan, late, position_m=50.0, endpoint_m=50.0))
     assert checks["timing"]["verdict"] == FAIL
     assert checks["timing"]["value"] == pytest.approx(0.8, abs=0.1)  # positive = late
+
+
+def test_late_or_missing_slot_commands_fail_schedule(small_prop_plan):
+    N, N1 = small_prop_plan.scenario.N, small_prop_plan.scenario.N1
+    late = np.zeros(N)
+    late[N1] = 0.9  # the phase switch 0.9 s late
+    checks = _by_id(_fly(small_prop_plan, command_delay=late))
+    assert checks["schedule"]["verdict"] == FAIL and checks["schedule"]["worst_slot"] == N1 + 1
+    missing = np.zeros(N)
+    missing[3] = np.nan
+    checks = _by_id(_fly(small_prop_plan, command_delay=missing))
+    assert checks["schedule"]["verdict"] == INCONCLUSIVE and "never reported" in checks["schedule"]["message"]
+    missing[N1] = 0.9
+    assert _by_id(_fly(small_prop_plan, command_delay=missing))["schedule"]["verdict"] == FAIL
+    checks = _by_id(_fly(small_prop_plan, command_delay=np.full(N, np.nan)))
+    assert checks["schedule"]["verdict"] == INCONCLUSIVE
 
 
 def test_eavesdropper_side_path_fails_secrecy(small_prop_plan):

@@ -31,6 +31,7 @@ QGroundControl write), readable by pymavlink's ``mavlogdump.py``.
 from __future__ import annotations
 
 import math
+import socket
 import struct
 import time
 from dataclasses import dataclass, field
@@ -119,6 +120,14 @@ class MavlinkBridge:
                                                    autoreconnect=False, robust_parsing=True)
         except Exception as err:  # pymavlink raises a variety of socket and value errors
             raise BridgeError(f"cannot open MAVLink connection {url!r}: {err}") from None
+        sock = getattr(self.conn, "port", None)
+        if hasattr(sock, "setsockopt"):
+            # a sped-up vehicle sends in bursts: a large receive buffer keeps a busy bridge from
+            # losing datagrams (the kernel caps the value at net.core.rmem_max)
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 * 1024 * 1024)
+            except OSError:
+                pass
         self.command_timeout_s = command_timeout_s
         self.mission_timeout_s = mission_timeout_s
         self.item_timeout_s = item_timeout_s
@@ -213,12 +222,13 @@ class MavlinkBridge:
             self._last_heartbeat_vehicle = vt
             self._last_heartbeat_wall = wall
 
-    def pump(self, wait_s: float = 0.0) -> int:
-        """Handle every message waiting (after up to ``wait_s`` for the first); returns the count."""
+    def pump(self, wait_s: float = 0.0, max_messages: int | None = None) -> int:
+        """Handle the messages waiting (after up to ``wait_s`` for the first), at most
+        ``max_messages`` of them (None: all); returns the count."""
         n = 0
         if wait_s > 0:
             self.conn.select(wait_s)
-        while True:
+        while max_messages is None or n < max_messages:
             msg = self.conn.recv_msg()
             if msg is None:
                 break
@@ -316,7 +326,9 @@ class MavlinkBridge:
             self.heartbeat_tick(force=True)
             self.pump(wait_s=0.05)
             if time.monotonic() > deadline:
-                raise BridgeError(f"no autopilot HEARTBEAT on {self.url!r} within {timeout_s:g} s")
+                hint = (" (our messages are signed: a vehicle with another key, or none, drops them)"
+                        if self.signed else "")
+                raise BridgeError(f"no autopilot HEARTBEAT on {self.url!r} within {timeout_s:g} s{hint}")
 
     def command(self, command: int, *params: float, timeout_s: float | None = None,
                 accept_in_progress: bool = True) -> int:
@@ -349,6 +361,10 @@ class MavlinkBridge:
     def set_message_interval(self, msg_id: int, rate_hz: float) -> None:
         self.command_ok(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate_hz,
                         what=f"stream message {msg_id} at {rate_hz:g} Hz")
+
+    def disable_stream(self, msg_id: int) -> None:
+        """SET_MESSAGE_INTERVAL -1; a vehicle that refuses keeps sending, which is harmless."""
+        self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1)
 
     def request_home(self, timeout_s: float) -> tuple[float, float, float]:
         self.home = None

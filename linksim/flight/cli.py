@@ -48,6 +48,9 @@ def register(subparsers) -> None:
     fly.add_argument("--speedup", type=float, default=1.0, metavar="K",
                      help="our mock's simulated clock runs K times faster than real time (default 1)")
     fly.add_argument("--seed", type=int, default=0, help="our mock's random seed (default 0)")
+    fly.add_argument("--vehicle-accel", type=float, default=5.0, metavar="M/S2",
+                     help="the vehicle's horizontal acceleration limit (default 5, PX4's MPC_ACC_HOR_MAX): "
+                          "our mock is started with it; the offboard reference is shaped to it")
     fly.add_argument("--gps-noise", metavar="H[,V]",
                      help="GPS noise 1-sigma in m, horizontal[,vertical] (default 0.5,0.8): given to our "
                           "mock and to the Kalman filter")
@@ -138,7 +141,8 @@ def _settings(args):
     return FlightSettings(
         autopilot=args.autopilot, flavor=args.flavor, mode=args.mode, speedup=args.speedup,
         seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,
-        gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], tolerances=_tolerances(args.tolerance),
+        gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], vehicle_accel_mps2=args.vehicle_accel,
+        tolerances=_tolerances(args.tolerance),
         tlog=args.tlog, rrd=args.rrd)
 
 

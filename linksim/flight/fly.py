@@ -24,7 +24,7 @@ from linksim.flight.bridge import BridgeError, MavlinkBridge
 from linksim.flight.estimation import estimate_track
 from linksim.flight.flying import FlightRecord, _GpsRecorder, fly_mission, fly_offboard, prepare
 from linksim.flight.geodesy import PlanFrame
-from linksim.flight.mission_builder import MissionBuildError, flight_profile
+from linksim.flight.mission_builder import MAV_CMD_USER_1, MissionBuildError, flight_profile
 from linksim.flight.reference import shape_reference, transition_accelerations
 from linksim.flight.settings import FlightSettings
 from linksim.flight.verification import verify_flight
@@ -176,6 +176,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dic
                     flavor=bridge.flavor, system_id=int(bridge.target_system), home=home, layout=layout,
                     upload_s=upload_s, download_s=download_s, differences=differences, mode=settings.mode,
                     t0=t0, t0_source=t0_source, t0_hint=t0_hint, slot_commands=facts["commands"],
+                    command_acks=facts.get("acks", {}),
                     gps=list(gps.fixes), sim_start=sim_start, sim_end=bridge.now(),
                     clock_rate=bridge.clock_rate, landing=landing)
                 telemetry = tel
@@ -236,9 +237,17 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
         landing = frame.to_plan(*record.landing)
     battery_t = np.asarray(telemetry.battery_t, dtype=float)
     battery_E = np.asarray(telemetry.battery_energy_J, dtype=float)
+    slot_times = np.full(profile.N, np.nan)
+    for c in record.slot_commands:
+        if c["command"] == MAV_CMD_USER_1 and c.get("vehicle_time") is not None:
+            n = int(round(c["params"][0]))
+            if 1 <= n <= profile.N and np.isnan(slot_times[n - 1]):
+                slot_times[n - 1] = c["vehicle_time"]
     result = verify_flight(plan, profile, track, t0, battery_times=battery_t if len(battery_t) else None,
                            battery_energy_J=battery_E if len(battery_E) else None,
-                           landing_position=landing, tolerances=settings.tolerances)
+                           landing_position=landing,
+                           slot_command_times=slot_times if record.slot_commands else None,
+                           tolerances=settings.tolerances)
     commands = []
     for c in record.slot_commands:
         c = dict(c)
@@ -261,7 +270,7 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
         "schedule": {"t0": float(t0), "T": profile.T,
                      "runup_start_xy": [float(v) for v in profile.runup_start],
                      "runup_length_m": profile.runup_length, "source": record.t0_source,
-                     "slot_commands": commands},
+                     "slot_commands": commands, "command_acks": record.command_acks},
         "telemetry": {"position_source": settings.position_source, "position_samples": int(len(t)),
                       "battery_samples": int(len(battery_t)),
                       "message_counts": dict(sorted(telemetry.counts.items())),

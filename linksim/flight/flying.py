@@ -63,6 +63,7 @@ class FlightRecord:
     t0_source: str
     t0_hint: float | None  # mission mode: vehicle time of MISSION_ITEM_REACHED(q[0])
     slot_commands: list = field(default_factory=list)
+    command_acks: dict = field(default_factory=dict)  # offboard: answers to the USER_1/2 commands
     gps: list = field(default_factory=list)  # (t, lat, lon, alt AMSL)
     sim_start: float = 0.0
     sim_end: float = 0.0
@@ -88,16 +89,27 @@ class _GpsRecorder:
 
 
 class _ExecutedRecorder:
-    """Collects NAMED_VALUE_INT "MIS_EXEC" reports (executed immediate mission items)."""
+    """Collects the vehicle's reports of executed immediate mission items: NAMED_VALUE_INT
+    "MIS_EXEC" (value = seq, time_boot_ms) and, should that datagram be lost, the STATUSTEXT
+    "MIS_EXEC seq=S cmd=C t=T" sent with it."""
 
     def __init__(self):
-        self.executed: list[tuple[float, int]] = []
+        self.executed: dict[int, float] = {}
 
     def __call__(self, msg) -> None:
-        if msg.get_type() == "NAMED_VALUE_INT":
+        mtype = msg.get_type()
+        if mtype == "NAMED_VALUE_INT":
             name = msg.name.decode("ascii", "replace") if isinstance(msg.name, bytes) else str(msg.name)
             if name.rstrip("\x00") == "MIS_EXEC":
-                self.executed.append((msg.time_boot_ms / 1000.0, int(msg.value)))
+                self.executed.setdefault(int(msg.value), msg.time_boot_ms / 1000.0)
+        elif mtype == "STATUSTEXT":
+            text = msg.text.decode("ascii", "replace") if isinstance(msg.text, bytes) else str(msg.text)
+            fields = dict(part.split("=", 1) for part in text.split()[1:] if "=" in part) \
+                if text.startswith("MIS_EXEC ") else {}
+            try:
+                self.executed.setdefault(int(fields["seq"]), float(fields["t"]))
+            except (KeyError, ValueError):
+                pass
 
 
 def _home_distance(frame, home, q_I) -> float:
@@ -118,6 +130,9 @@ def prepare(bridge: MavlinkBridge, profile, frame, settings, q_I) -> tuple:
              mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 5.0}
     for msg_id, hz in rates.items():
         bridge.set_message_interval(msg_id, hz)
+    # streams the flight does not read only cost the bridge time (K times more at speed-up K)
+    for msg_id in (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
+        bridge.disable_stream(msg_id)
     home = bridge.request_home(settings.command_timeout_s)
     dist = _home_distance(frame, home, q_I)
     if dist > settings.tolerances.endpoint_m:
@@ -169,7 +184,7 @@ def fly_mission(bridge: MavlinkBridge, layout: MissionLayout, settings, check=No
                               f"not COMPLETE")
     finally:
         bridge._handlers.remove(executed)
-    by_seq = {seq: t for t, seq in executed.executed}
+    by_seq = dict(executed.executed)
     reached_at = {seq: t for t, seq in bridge.telemetry.reached}
     commands = []
     items = {it.seq: it for it in layout.items}
@@ -275,32 +290,34 @@ def fly_offboard(bridge: MavlinkBridge, profile, frame, settings, home, check=No
     bridge.set_mode("offboard")
     next_send = bridge.now()
     while True:
-        bridge.pump()
-        if check is not None:
-            check()
+        # sends first: a backlog of telemetry must not delay the slot clock
         now = bridge.now()
         if now >= next_send:
             send_setpoint(now)
             next_send = max(next_send + period, now)  # never burst to catch up
         while next_slot < profile.N and now - timeline.t0 >= slot_starts[next_slot]:
             n = next_slot + 1
+            planned = float(timeline.t0 + slot_starts[next_slot])
             if n in (1, profile.N1 + 1):
-                phase = 1 if n == 1 else 2
-                p = phase_command_params(profile, phase)
+                p = phase_command_params(profile, 1 if n == 1 else 2)
                 bridge.send("command_long_send", bridge.target_system, 1, MAV_CMD_USER_2, 0, *p)
                 commands.append({"command": MAV_CMD_USER_2, "params": list(p), "vehicle_time": now,
-                                 "planned_time": float(timeline.t0 + slot_starts[next_slot])})
+                                 "planned_time": planned})
             p = slot_command_params(profile, n)
             bridge.send("command_long_send", bridge.target_system, 1, MAV_CMD_USER_1, 0, *p)
             commands.append({"command": MAV_CMD_USER_1, "params": list(p), "vehicle_time": now,
-                             "planned_time": float(timeline.t0 + slot_starts[next_slot])})
+                             "planned_time": planned})
             next_slot += 1
+        bridge.pump(max_messages=32)
+        if check is not None:
+            check()
         if now >= end:
             break
         if now > sim_deadline or time.monotonic() > wall_deadline:
             raise BridgeError("the offboard flight did not finish in time")
-        wait_vehicle = min(next_send - now, 0.05)
-        bridge.conn.select(max(0.0, wait_vehicle / max(bridge.clock_rate, 1e-3)))
+        wait_vehicle = min(next_send - bridge.now(), 0.05)
+        if wait_vehicle > 0:
+            bridge.conn.select(wait_vehicle / max(bridge.clock_rate, 1e-3))
     # hold q_F until the vehicle has come to rest over it (bounded), then land there
     settle_end = bridge.now() + settings.offboard_settle_timeout_s
     q_F = profile.waypoints[-1]
@@ -316,10 +333,23 @@ def fly_offboard(bridge: MavlinkBridge, profile, frame, settings, home, check=No
         if tel.position_t:
             dist = float(np.linalg.norm(_current_xy(bridge, frame) - q_F))
             speed = math.hypot(*tel.position_v_ne[-1])
-            if dist < settings.acceptance_radius_m and speed < 0.3:
+            if dist < max(1.0, settings.acceptance_radius_m) and speed < 0.3:
                 break
         bridge.conn.select(max(0.0, min(next_send - now, 0.05) / max(bridge.clock_rate, 1e-3)))
     bridge.command_ok(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan,
                       what="land")
     _wait_landed_and_disarmed(bridge, settings, sim_deadline, wall_deadline, "the landing", check)
-    return {"t0": timeline.t0, "start": start, "commands": commands}
+    return {"t0": timeline.t0, "start": start, "commands": commands,
+            "acks": ack_summary(bridge, (MAV_CMD_USER_1, MAV_CMD_USER_2))}
+
+
+def ack_summary(bridge: MavlinkBridge, commands) -> dict:
+    """How the vehicle answered each of ``commands``: {command: {MAV_RESULT name: count}}."""
+    names = mavlink.enums["MAV_RESULT"]
+    out: dict = {}
+    for _, command, result in bridge.telemetry.acks:
+        if command in commands:
+            name = names[result].name if result in names else str(result)
+            out.setdefault(str(command), {}).setdefault(name, 0)
+            out[str(command)][name] += 1
+    return out

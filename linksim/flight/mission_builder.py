@@ -158,7 +158,7 @@ class FlightProfile:
         return np.divide(d, length, out=np.zeros_like(d), where=length > 0)
 
 
-def flight_profile(plan, runup_accel: float = 2.0, runup_margin: float = 1.5) -> FlightProfile:
+def flight_profile(plan, runup_accel: float = 3.0, runup_margin: float = 1.5) -> FlightProfile:
     """The :class:`FlightProfile` of a :class:`planner.plan.Plan`.
 
     ``runup_accel`` is the acceleration budget a (m/s²) the run-up length is sized for, and

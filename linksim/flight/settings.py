@@ -77,10 +77,10 @@ class FlightSettings:
     offboard_settle_timeout_s: float = 30.0
     vehicle_accel_mps2: float = 5.0
     reference_accel_fraction: float = 0.8
-    runup_accel: float = 2.0
+    runup_accel: float = 3.0
     runup_margin: float = 1.5
-    transit_speed: float = 8.0
-    acceptance_radius_m: float = 1.0
+    transit_speed: float = 10.0
+    acceptance_radius_m: float = 0.5
     runup_hold_s: float = 2.0
     tolerances: FlightTolerances = field(default_factory=FlightTolerances)
     tlog: Path | None = None

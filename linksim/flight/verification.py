@@ -18,6 +18,10 @@ t0 + t_n; its altitude is the flown altitude there (not the plan's H).
   -(p_n - q[n]) · u_n over the planned speed v_n (u_n = segment n's direction; a closest-approach
   time is ambiguous because optimized paths revisit points), |lag| <= ``timing_s`` in every
   slot. Cross-track errors are the tracking check's.
+- ``schedule`` (requirement ``timing``): when each slot's USER_1 item took effect on the
+  vehicle (mission mode: as the vehicle reports it; offboard: when the bridge sent it) minus
+  the slot's planned start t0 + t_{n-1}, |error| <= ``timing_s``; slots never reported make
+  the check INCONCLUSIVE (unless a reported one FAILs).
 - ``speed``: flown segment speed |p_n - p_{n-1}| / δk <= V_max (1 + ``speed_rtol``)
   (``P1f``/``P1g`` on the flown slot positions).
 - ``endpoint``: |p(t0) - q_I|, |p(t0+T) - q_F| and the landing point's distance to q_F are each
@@ -169,12 +173,15 @@ def model_along(scenario, design, positions) -> dict:
 
 
 def verify_flight(plan, profile, track, t0: float, *, battery_times=None, battery_energy_J=None,
-                  landing_position=None, tolerances: FlightTolerances = FlightTolerances()) -> dict:
+                  landing_position=None, slot_command_times=None,
+                  tolerances: FlightTolerances = FlightTolerances()) -> dict:
     """Per-slot rows, checks and the overall verdict of one flight (see the module docstring).
 
     ``track`` is a :class:`~linksim.flight.estimation.TrackEstimate` on the vehicle clock,
     ``t0`` the schedule start on that clock, ``battery_*`` the cumulative energy counter,
-    ``landing_position`` (3,) where the vehicle came to rest (None: not reported).
+    ``landing_position`` (3,) where the vehicle came to rest (None: not reported),
+    ``slot_command_times`` (N,) the vehicle time at which slot n's USER_1 item took effect
+    (NaN where not reported; None: no reports at all).
     """
     tol = tolerances
     sc, design = plan.scenario, plan.design
@@ -183,9 +190,10 @@ def verify_flight(plan, profile, track, t0: float, *, battery_times=None, batter
     if not track.covers(t0, t0 + profile.T):
         span = f"[{track.t[0]:.2f}, {track.t[-1]:.2f}] s" if len(track.t) else "nothing"
         msg = (f"telemetry covers {span}, the schedule needs [{t0:.2f}, {t0 + profile.T:.2f}] s")
-        for cid in ("tracking", "timing", "speed", "endpoint", "energy", "covertness", "secrecy",
-                    "rate_avg"):
-            checks.append(_check(cid, cid, INCONCLUSIVE, None, None, msg))
+        for cid, req in (("tracking", "tracking"), ("timing", "timing"), ("schedule", "timing"),
+                         ("speed", "speed"), ("endpoint", "endpoint"), ("energy", "energy"),
+                         ("covertness", "covertness"), ("secrecy", "secrecy"), ("rate_avg", "rate_avg")):
+            checks.append(_check(cid, req, INCONCLUSIVE, None, None, msg))
         return {"slots": [], "checks": checks, "overall": overall_verdict(checks), "flown": {}}
 
     slots = flown_slots(track, profile, t0)
@@ -224,6 +232,31 @@ def verify_flight(plan, profile, track, t0: float, *, battery_times=None, batter
             f"largest along-track timing error {timing_err[k]:+.3f} s at slot {k + 1} "
             f"(positive = late; tolerance {tol.timing_s:g} s)",
             value=float(timing_err[k]), tolerance=tol.timing_s, unit="s"))
+
+    # schedule: when each slot's powers took effect
+    if slot_command_times is None:
+        checks.append(_check("schedule", "timing", INCONCLUSIVE, None, None,
+                             "the vehicle reported no slot (USER_1) item execution times"))
+    else:
+        cmd_err = np.asarray(slot_command_times, dtype=float) - t0 - profile.arrival_times[:-1]
+        known = np.flatnonzero(np.isfinite(cmd_err))
+        if len(known) == 0:
+            checks.append(_check("schedule", "timing", INCONCLUSIVE, None, None,
+                                 "the vehicle reported no slot (USER_1) item execution times"))
+        else:
+            k = int(known[np.argmax(np.abs(cmd_err[known]))])
+            missing = N - len(known)
+            # a report lost on the link is not evidence of a late slot: unverified, not failed
+            verdict = FAIL if abs(cmd_err[k]) > tol.timing_s else (INCONCLUSIVE if missing else PASS)
+            note = f"; {missing} slot(s) never reported" if missing else ""
+            checks.append(_check(
+                "schedule", "timing", verdict, k + 1, tol.timing_s - abs(cmd_err[k]),
+                f"slot powers took effect within {abs(cmd_err[k]):.3f} s of each slot start (worst "
+                f"slot {k + 1}, {cmd_err[k]:+.3f} s; phase switch at slot {N1 + 1}: "
+                f"{cmd_err[N1]:+.3f} s; tolerance {tol.timing_s:g} s){note}"
+                if np.isfinite(cmd_err[N1]) else
+                f"worst slot-start error {cmd_err[k]:+.3f} s at slot {k + 1} (tolerance {tol.timing_s:g} s){note}",
+                value=float(cmd_err[k]), tolerance=tol.timing_s, unit="s"))
 
     # speed
     limit = sc.V_max * (1 + tol.speed_rtol)
@@ -315,6 +348,8 @@ def verify_flight(plan, profile, track, t0: float, *, battery_times=None, batter
             "flown_xyz": [float(v) for v in slots.positions[i]],
             "position_error_m": float(horiz_err[i]), "altitude_error_m": float(alt_err[i]),
             "timing_error_s": None if not np.isfinite(timing_err[i]) else float(timing_err[i]),
+            "slot_start_error_s": None if slot_command_times is None or not np.isfinite(slot_command_times[i])
+            else float(slot_command_times[i] - t0 - profile.arrival_times[i]),
             "planned_speed": float(profile.speeds[i]), "flown_speed": float(flown_speed[i]),
         }
         if n <= N1:

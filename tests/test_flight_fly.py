@@ -1,0 +1,203 @@
+"""End-to-end flights against our mock autopilot (a subprocess), both modes and both flavours,
+signed and unsigned; the .tlog read by pymavlink's mavlogdump.py, the .rrd by rerun's loader;
+link failures; the command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from flight_fixtures import straight_plan
+
+from linksim.flight import FlightSettings, fly_plan
+from linksim.flight.fly import FlightError, validate_flight_document
+from linksim.flight.mission_builder import MAV_CMD_USER_1
+from planner.plan import plan_to_dict
+
+SPEEDUP = 50.0
+#: Offboard flight streams setpoints on the slot clock: at K times real time a stall of the
+#: bridge of d wall seconds is K d seconds without setpoints, so on a shared 2-core machine the
+#: offboard tests run slower than the mission ones (whose vehicle flies by itself).
+OFFBOARD_SPEEDUP = 20.0
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope="module")
+def straight_doc():
+    return plan_to_dict(straight_plan())
+
+
+def _env(tmp_path):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([ROOT] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    # the rerun CLI: no analytics, and no config written outside the test's directory
+    env.update({"CI": "1", "HOME": str(tmp_path), "XDG_CONFIG_HOME": str(tmp_path / "cfg"),
+                "XDG_DATA_HOME": str(tmp_path / "data"), "MAVLINK20": "1"})
+    return env
+
+
+def _checks(doc):
+    return {c["id"]: c for c in doc["checks"]}
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("mode, flavor, signed", [
+    ("mission", "px4", False), ("offboard", "px4", False),
+    ("mission", "ardupilot", True), ("offboard", "ardupilot", True),
+])
+def test_flyable_plan_passes_every_check(tmp_path, straight_doc, mode, flavor, signed):
+    key = None
+    if signed:
+        key = tmp_path / "key.bin"
+        key.write_bytes(bytes(range(32)))
+    speedup = SPEEDUP if mode == "mission" else OFFBOARD_SPEEDUP
+    settings = FlightSettings(mode=mode, flavor=flavor, speedup=speedup, seed=3, signing_key=key,
+                              tlog=tmp_path / "flight.tlog", rrd=tmp_path / "flight.rrd")
+    doc = fly_plan(straight_doc, settings)
+    validate_flight_document(doc)
+    failed = [c for c in doc["checks"] if c["verdict"] != "PASS"]
+    assert doc["overall"] == "PASS", [(c["id"], c["message"]) for c in failed]
+    N = straight_doc["scenario"]["N1"] + straight_doc["scenario"]["N2"]
+    assert len(doc["slots"]) == N
+    assert doc["vehicle"]["flavor"] == flavor and doc["vehicle"]["signed"] is signed
+    assert doc["mission"]["verified"] and doc["mission"]["differences"] == []
+    # 3 items per slot + 2 phase items + takeoff, 2 speeds, run-up, q[0], land (+ ArduPilot's home)
+    assert doc["mission"]["items"] == 3 * N + 2 + 6 + (flavor == "ardupilot")
+    slot_items = [c for c in doc["schedule"]["slot_commands"] if c["command"] == MAV_CMD_USER_1]
+    assert [int(c["params"][0]) for c in slot_items] == list(range(1, N + 1))
+    if mode == "mission":
+        assert all(c["reported_by"] == "MIS_EXEC" for c in slot_items)
+    # the schedule ran on the vehicle's clock, at the requested speed-up
+    assert doc["timing"]["sim_s"] > straight_doc["scenario"]["T"]
+    assert doc["timing"]["speedup_achieved"] > 5.0
+    if mode == "offboard":  # the bridge sent each slot's USER_1 as a command; the answer is recorded
+        assert sum(doc["schedule"]["command_acks"][str(MAV_CMD_USER_1)].values()) == N
+    # the Kalman estimate is closer to the plan than GPS noise alone would allow
+    assert doc["flown"]["rms_position_error_m"] < settings.gps_noise_h_m
+
+
+def test_tlog_opens_with_mavlogdump_and_rrd_with_rerun(tmp_path, straight_doc):
+    settings = FlightSettings(mode="mission", speedup=SPEEDUP, tlog=tmp_path / "f.tlog",
+                              rrd=tmp_path / "f.rrd")
+    doc = fly_plan(straight_doc, settings)
+    assert doc["files"] == {"tlog": str(tmp_path / "f.tlog"), "rrd": str(tmp_path / "f.rrd")}
+    env = _env(tmp_path)
+    dump = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types",
+                           "MISSION_ITEM_INT,MISSION_ACK,GPS_RAW_INT,COMMAND_LONG", str(tmp_path / "f.tlog")],
+                          capture_output=True, text=True, timeout=60, env=env)
+    assert dump.returncode == 0, dump.stderr
+    lines = dump.stdout.splitlines()
+    # every item went up and came back down: twice the mission
+    assert sum(": MISSION_ITEM_INT {" in ln for ln in lines) == 2 * doc["mission"]["items"]
+    assert sum(": MISSION_ACK {" in ln for ln in lines) == 2  # vehicle's upload ack, our download ack
+    assert sum(": GPS_RAW_INT {" in ln for ln in lines) >= doc["telemetry"]["position_samples"]
+    assert any(": COMMAND_LONG {" in ln and "command : 400" in ln for ln in lines)  # arm
+    # rerun's own loaders: the CLI's verifier and the Python reader
+    rerun = os.path.join(os.path.dirname(sys.executable), "rerun")
+    subprocess.run([rerun, "analytics", "disable"], capture_output=True, timeout=60, env=env)
+    verify = subprocess.run([rerun, "rrd", "verify", str(tmp_path / "f.rrd")], capture_output=True,
+                            text=True, timeout=60, env=env)
+    assert verify.returncode == 0, verify.stderr
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(tmp_path / "f.rrd")
+    (entry,) = reader.recordings()
+    assert entry.application_id == "covert-relay-flight"
+    stats = subprocess.run([rerun, "rrd", "stats", str(tmp_path / "f.rrd")], capture_output=True,
+                           text=True, timeout=60, env=env)
+    for entity in ("/world/nodes", "/world/plan/path", "/world/flown/path", "/schedule/P_S",
+                   "/margins/covert_eps_ratio", "/world/error_disks/warden", "/checks"):
+        assert entity in stats.stdout, entity
+
+
+def test_wrong_key_unsigned_and_absent_vehicles_fail_cleanly(tmp_path, straight_doc):
+    from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
+    from linksim.mavlink import launch_autopilot
+
+    key = tmp_path / "vehicle.key"
+    key.write_bytes(bytes(range(32)))
+    other = tmp_path / "other.key"
+    other.write_bytes(bytes(range(1, 33)))
+    lat, lon, _ = PlanFrame(DEFAULT_ORIGIN).to_geodetic(np.asarray(straight_doc["scenario"]["q_I"]))
+    with launch_autopilot(signing_key_file=key, speedup=SPEEDUP,
+                          extra_args=["--origin", f"{lat:.9f},{lon:.9f},{DEFAULT_ORIGIN.alt_m}"],
+                          stderr=subprocess.DEVNULL) as proc:
+        url = proc.client_url(0)
+        for bridge_key in (other, None):
+            settings = FlightSettings(autopilot=url, signing_key=bridge_key, connect_timeout_s=1.5)
+            with pytest.raises(FlightError, match="no autopilot HEARTBEAT") as err:
+                fly_plan(straight_doc, settings)
+            assert "\n" not in str(err.value)
+        assert proc.poll() is None  # forged and unsigned traffic did not hurt the vehicle
+    with pytest.raises(FlightError, match="no autopilot HEARTBEAT"):
+        fly_plan(straight_doc, FlightSettings(autopilot="udpout:127.0.0.1:9", connect_timeout_s=0.5))
+
+
+def test_external_vehicle_must_have_its_home_at_q_I(tmp_path, straight_doc):
+    from linksim.mavlink import launch_autopilot
+
+    with launch_autopilot(speedup=SPEEDUP, stderr=subprocess.DEVNULL) as proc:  # home at the default origin
+        settings = FlightSettings(autopilot=proc.client_url(0), connect_timeout_s=5.0)
+        with pytest.raises(FlightError, match="home is 350.0 m from the plan's q_I"):
+            fly_plan(straight_doc, settings)
+
+
+def _cli(args, tmp_path, timeout=120):
+    return subprocess.run([sys.executable, "-m", "linksim", *args], capture_output=True, text=True,
+                          timeout=timeout, env=_env(tmp_path), cwd=tmp_path)
+
+
+@pytest.mark.timeout(120)
+def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, small_prop_plan):
+    """The optimized N = 20 plan zig-zags near D (turns of >100° every 8 s at ~9 m/s): a 5 m/s²
+    vehicle cannot follow it, and the flight says so; exit code 1, document written."""
+    from planner.plan import write_plan
+
+    write_plan(small_prop_plan, tmp_path / "plan.json")
+    run = _cli(["fly", "plan.json", "--speedup", str(SPEEDUP), "-o", "flight.json"], tmp_path)
+    assert run.returncode == 1, run.stderr
+    assert "flight: FAIL" in run.stdout and "FAIL         tracking" in run.stdout
+    doc = json.loads((tmp_path / "flight.json").read_text())
+    validate_flight_document(doc)
+    assert doc["feasibility"]["waypoints_over_limit"] >= 1
+    assert doc["feasibility"]["max_required_accel_mps2"] > doc["feasibility"]["vehicle_accel_mps2"]
+    assert _checks(doc)["covertness"]["verdict"] == "PASS"  # phase 1 is a straight line
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["fly", "absent.json"], "no such plan file"),
+    (["fly", "bad.json"], "not valid JSON"),
+    (["fly", "plan.json", "--origin", "95,8"], "latitude"),
+    (["fly", "plan.json", "--signing-key", "absent.key"], "absent.key"),
+    (["fly", "plan.json", "--signing-key", "short.key"], "32 raw bytes"),
+    (["fly", "plan.json", "--tolerance", "nonsense=1"], "unknown name"),
+    (["fly", "plan.json", "--tolerance", "position_m=-1"], "position_m"),
+    (["fly", "plan.json", "--speedup", "0"], "speedup"),
+    (["export-qgc", "absent.json", "-o", "x.plan"], "no such plan file"),
+    (["import-qgc", "bad.json"], "not a QGroundControl plan"),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, straight_doc, args, fragment):
+    (tmp_path / "plan.json").write_text(json.dumps(straight_doc))
+    (tmp_path / "bad.json").write_text("{\"fileType\": 3")
+    if "import-qgc" in args:
+        (tmp_path / "bad.json").write_text("{\"fileType\": 3}")
+    (tmp_path / "short.key").write_bytes(b"123")
+    run = _cli(args, tmp_path, timeout=60)
+    assert run.returncode == 2, (run.stdout, run.stderr)
+    assert fragment in run.stderr and run.stderr.count("\n") == 1 and "Traceback" not in run.stderr
+
+
+def test_cli_qgc_export_import_round_trip(tmp_path, straight_doc):
+    (tmp_path / "plan.json").write_text(json.dumps(straight_doc))
+    run = _cli(["export-qgc", "plan.json", "-o", "relay.plan", "--origin=-33.9,151.2,20"], tmp_path)
+    assert run.returncode == 0, run.stderr
+    run = _cli(["import-qgc", "relay.plan", "--origin=-33.9,151.2,20", "-o", "sched.json"], tmp_path)
+    assert run.returncode == 0, run.stderr
+    sched = json.loads((tmp_path / "sched.json").read_text())
+    np.testing.assert_allclose(sched["waypoints"], straight_doc["waypoints"], atol=0.012)
+    assert sched["P_S"] == straight_doc["P_S"] and sched["P_R"] == straight_doc["P_R"]
+    assert sched["alpha"] == straight_doc["alpha"]
