@@ -1,0 +1,41 @@
+"""What a plan asks of the vehicle's acceleration, and the closest reference a vehicle can fly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from flight_fixtures import straight_plan
+
+from linksim.flight.mission_builder import flight_profile
+from linksim.flight.reference import shape_reference, transition_accelerations
+
+
+def test_straight_constant_speed_plan_needs_no_acceleration_and_is_kept():
+    profile = flight_profile(straight_plan())
+    assert np.max(transition_accelerations(profile)) < 1e-9
+    ref = shape_reference(profile, accel_limit=1.0, speed_limit=50.0)
+    assert ref.status == "feasible as planned" and ref.max_deviation_m == 0.0
+    pos, vel = ref.state(profile.arrival_times[5])
+    np.testing.assert_allclose(pos, profile.waypoints[5], atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(vel), profile.speeds[5], rtol=1e-9)
+
+
+def test_turning_plan_is_shaped_within_the_limits(small_prop_plan):
+    profile = flight_profile(small_prop_plan)
+    need = transition_accelerations(profile)
+    # a velocity jump at a waypoint: |v_{n+1} - v_n| over the mean of the two slot lengths
+    v = np.diff(profile.waypoints, axis=0) / profile.durations[:, None]
+    k = int(np.argmax(need))
+    assert need[k] == pytest.approx(np.linalg.norm(v[k + 1] - v[k]) /
+                                    (0.5 * (profile.durations[k] + profile.durations[k + 1])))
+    limit = 4.0
+    assert need.max() > limit
+    ref = shape_reference(profile, accel_limit=limit, speed_limit=small_prop_plan.scenario.V_max)
+    assert ref.status == "optimal"
+    h = ref.t[1] - ref.t[0]
+    acc = np.linalg.norm(np.diff(ref.position, 2, axis=0), axis=1) / h**2
+    assert acc.max() <= limit * (1 + 1e-5)
+    np.testing.assert_allclose(ref.position[0], profile.waypoints[0], atol=1e-6)
+    # a tighter limit can only move the reference further from the plan's points
+    looser = shape_reference(profile, accel_limit=2 * limit, speed_limit=small_prop_plan.scenario.V_max)
+    assert 0 < looser.max_deviation_m <= ref.max_deviation_m + 1e-6
