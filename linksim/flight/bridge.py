@@ -156,7 +156,7 @@ class MavlinkBridge:
         self._last_heartbeat_vehicle = -math.inf
         self._last_heartbeat_wall = -math.inf
         self._acks: dict[int, object] = {}
-        self._handlers = []  # transient per-transfer callbacks (msg) -> None
+        self._listeners = []  # callbacks (msg) -> None, called for every message handled
 
     # ------------------------------------------------------------------ plumbing
     def _log_sent(self, msg, *args, **kwargs) -> None:
@@ -291,8 +291,15 @@ class MavlinkBridge:
         elif mtype == "COMMAND_ACK":
             self._acks[msg.command] = msg
             tel.acks.append((t, msg.command, msg.result))
-        for handler in list(self._handlers):
-            handler(msg)
+        for listener in list(self._listeners):
+            listener(msg)
+
+    def add_listener(self, listener) -> None:
+        """Call ``listener(msg)`` for every message from the vehicle from now on."""
+        self._listeners.append(listener)
+
+    def remove_listener(self, listener) -> None:
+        self._listeners.remove(listener)
 
     def wait_until(self, predicate, timeout_s: float, what: str, poll_s: float = 0.002):
         """Pump until ``predicate()`` is truthy (returned) or ``timeout_s`` wall seconds pass."""
@@ -414,7 +421,7 @@ class MavlinkBridge:
                 state["ack"] = msg
 
         start = time.monotonic()
-        self._handlers.append(on_msg)
+        self.add_listener(on_msg)
         try:
             self.send("mission_count_send", self.target_system, AUTOPILOT_COMPONENT_ID, len(items), 0)
             deadline = start + self.mission_timeout_s
@@ -429,7 +436,7 @@ class MavlinkBridge:
                     raise BridgeError(f"mission upload did not finish within {self.mission_timeout_s:g} s "
                                       f"({len(state['requested'])} of {len(items)} items requested)")
         finally:
-            self._handlers.remove(on_msg)
+            self.remove_listener(on_msg)
         ack = state["ack"]
         if ack.type != mavlink.MAV_MISSION_ACCEPTED:
             name = mavlink.enums["MAV_MISSION_RESULT"][ack.type].name \
@@ -455,7 +462,7 @@ class MavlinkBridge:
             elif mtype == "MISSION_ITEM_INT":
                 got[msg.seq] = msg
 
-        self._handlers.append(on_msg)
+        self.add_listener(on_msg)
         try:
             while count["n"] is None:
                 self.send("mission_request_list_send", self.target_system, AUTOPILOT_COMPONENT_ID, 0)
@@ -475,7 +482,7 @@ class MavlinkBridge:
             self.send("mission_ack_send", self.target_system, AUTOPILOT_COMPONENT_ID,
                       mavlink.MAV_MISSION_ACCEPTED, 0)
         finally:
-            self._handlers.remove(on_msg)
+            self.remove_listener(on_msg)
         items = [MissionItem(seq=m.seq, command=m.command, frame=m.frame, param1=m.param1,
                              param2=m.param2, param3=m.param3, param4=m.param4, x=m.x, y=m.y,
                              z=m.z, autocontinue=m.autocontinue, current=0,

@@ -148,7 +148,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dic
                                command_timeout_s=settings.command_timeout_s,
                                mission_timeout_s=settings.mission_timeout_s) as bridge:
                 gps = _GpsRecorder()
-                bridge._handlers.append(gps)
+                bridge.add_listener(gps)
                 sim_start = None
                 try:
                     layout, upload_s, download_s, differences, home = prepare(
@@ -289,8 +289,7 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
     }
     if settings.rrd is not None:
         write_flight_recording(settings.rrd, plan, profile, track=track, measurements=xyz, t0=t0,
-                               slots=result["slots"], checks=result["checks"],
-                               recording_id=digest[:32])
+                               slots=result["slots"], checks=result["checks"])
     doc = json.loads(json.dumps(doc, allow_nan=False, default=_json_default))
     validate_flight_document(doc)
     return doc

@@ -168,7 +168,7 @@ def _deadlines(bridge: MavlinkBridge, settings) -> tuple[float, float]:
 def fly_mission(bridge: MavlinkBridge, layout: MissionLayout, settings, check=None) -> dict:
     """Arm and fly the uploaded mission to the end; returns timing facts of the flight."""
     executed = _ExecutedRecorder()
-    bridge._handlers.append(executed)
+    bridge.add_listener(executed)
     try:
         start = bridge.now()
         bridge.arm(True)
@@ -183,7 +183,7 @@ def fly_mission(bridge: MavlinkBridge, layout: MissionLayout, settings, check=No
             raise BridgeError(f"the vehicle landed with the mission in state {bridge.mission_state}, "
                               f"not COMPLETE")
     finally:
-        bridge._handlers.remove(executed)
+        bridge.remove_listener(executed)
     by_seq = dict(executed.executed)
     reached_at = {seq: t for t, seq in bridge.telemetry.reached}
     commands = []
