@@ -201,3 +201,32 @@ def test_cli_qgc_export_import_round_trip(tmp_path, straight_doc):
     np.testing.assert_allclose(sched["waypoints"], straight_doc["waypoints"], atol=0.012)
     assert sched["P_S"] == straight_doc["P_S"] and sched["P_R"] == straight_doc["P_R"]
     assert sched["alpha"] == straight_doc["alpha"]
+
+
+@pytest.mark.timeout(150)
+def test_mission_flight_through_a_lossy_link(tmp_path, straight_doc):
+    """10 % of the datagrams lost, some duplicated and reordered, in both directions: the upload,
+    the verification by download and the flight still complete, and the flown path passes."""
+    from mavlink_fixtures import FaultModel, FaultyRelay
+
+    from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
+    from linksim.mavlink import launch_autopilot
+
+    lat, lon, _ = PlanFrame(DEFAULT_ORIGIN).to_geodetic(np.asarray(straight_doc["scenario"]["q_I"]))
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(json.dumps(straight_doc))
+    faults = FaultModel(drop=0.10, duplicate=0.05, reorder=0.05)
+    with launch_autopilot(speedup=20.0, stderr=subprocess.DEVNULL, extra_args=[
+            "--origin", f"{lat:.9f},{lon:.9f},{DEFAULT_ORIGIN.alt_m}", "--plan", str(plan_file),
+            "--gps-noise", "0.5,0.8", "--mission-timeout", "0.1"]) as proc, \
+            FaultyRelay(proc.ports[0], uplink=faults, downlink=faults, seed=11) as relay:
+        settings = FlightSettings(autopilot=relay.client_url, mission_item_timeout_s=0.1,
+                                  command_timeout_s=10.0)
+        doc = fly_plan(straight_doc, settings)
+        assert relay.up.dropped > 10 and relay.down.dropped > 100
+    checks = _checks(doc)
+    assert doc["mission"]["verified"]
+    for cid in ("tracking", "timing", "endpoint", "energy", "covertness", "secrecy", "rate_avg"):
+        assert checks[cid]["verdict"] == "PASS", checks[cid]
+    # a slot whose three reports were all lost leaves the schedule unverified, never failed
+    assert checks["schedule"]["verdict"] in ("PASS", "INCONCLUSIVE")

@@ -146,7 +146,8 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dic
         try:
             with MavlinkBridge(url, signing_key=key, tlog=settings.tlog,
                                command_timeout_s=settings.command_timeout_s,
-                               mission_timeout_s=settings.mission_timeout_s) as bridge:
+                               mission_timeout_s=settings.mission_timeout_s,
+                               item_timeout_s=settings.mission_item_timeout_s) as bridge:
                 gps = _GpsRecorder()
                 bridge.add_listener(gps)
                 sim_start = None

@@ -95,13 +95,17 @@ class _ExecutedRecorder:
 
     def __init__(self):
         self.executed: dict[int, float] = {}
+        self.reached: dict[int, float] = {}  # NAMED_VALUE_INT "MIS_REACH" (completed items)
 
     def __call__(self, msg) -> None:
         mtype = msg.get_type()
         if mtype == "NAMED_VALUE_INT":
             name = msg.name.decode("ascii", "replace") if isinstance(msg.name, bytes) else str(msg.name)
-            if name.rstrip("\x00") == "MIS_EXEC":
+            name = name.rstrip("\x00")
+            if name == "MIS_EXEC":
                 self.executed.setdefault(int(msg.value), msg.time_boot_ms / 1000.0)
+            elif name == "MIS_REACH":
+                self.reached.setdefault(int(msg.value), msg.time_boot_ms / 1000.0)
         elif mtype == "STATUSTEXT":
             text = msg.text.decode("ascii", "replace") if isinstance(msg.text, bytes) else str(msg.text)
             fields = dict(part.split("=", 1) for part in text.split()[1:] if "=" in part) \
@@ -176,7 +180,12 @@ def fly_mission(bridge: MavlinkBridge, layout: MissionLayout, settings, check=No
         sim_deadline, wall_deadline = _deadlines(bridge, settings)
         q0_seq = layout.waypoint_seq[0]
         _wait_landed_and_disarmed(bridge, settings, sim_deadline, wall_deadline, "the mission", check)
-        reached = [t for t, seq in bridge.telemetry.reached if seq == q0_seq]
+        # q_I reached: MIS_REACH (vehicle time), else MISSION_ITEM_REACHED (time of reception),
+        # else the execution of the phase-1 USER_2 item right after it (any one may be lost)
+        hints = [executed.reached.get(q0_seq)]
+        hints += [t for t, seq in bridge.telemetry.reached if seq == q0_seq][:1]
+        hints.append(executed.executed.get(layout.phase_seq[0]))
+        reached = [t for t in hints if t is not None]
         if not reached:
             raise BridgeError(f"the vehicle never reported reaching q_I (mission item {q0_seq})")
         if bridge.mission_state is not None and bridge.mission_state not in (0, 5):

@@ -55,7 +55,8 @@ class FlightSettings:
     - ``tlog``, ``rrd``: output files (None: not written).
     - ``connect_timeout_s``, ``command_timeout_s``, ``mission_timeout_s``: wall-clock bounds on
       waiting for the vehicle, for one command or transfer step, and for a whole upload or
-      download; ``flight_timeout_s``: a bound on the simulated flight time from arming to landed.
+      download (``mission_item_timeout_s``: re-request a downloaded item after this long);
+      ``flight_timeout_s``: a bound on the simulated flight time from arming to landed.
     - ``mock_args``: extra command-line arguments for the own mock (e.g. wind).
     """
 
@@ -88,6 +89,7 @@ class FlightSettings:
     connect_timeout_s: float = 15.0
     command_timeout_s: float = 5.0
     mission_timeout_s: float = 60.0
+    mission_item_timeout_s: float = 0.25
     flight_timeout_s: float = 1200.0
     mock_args: tuple[str, ...] = ()
 
@@ -108,7 +110,7 @@ class FlightSettings:
         positive = ("speedup", "accel_std", "telemetry_hz", "setpoint_hz", "runup_accel",
                 "vehicle_accel_mps2", "reference_accel_fraction", "transit_speed",
                     "acceptance_radius_m", "connect_timeout_s", "command_timeout_s",
-                    "mission_timeout_s", "flight_timeout_s")
+                    "mission_timeout_s", "mission_item_timeout_s", "flight_timeout_s")
         for name in positive:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
