@@ -155,6 +155,14 @@ def print_summary(doc: dict, out=sys.stdout) -> None:
           f"in {doc['mission']['upload_s']:.2f} s, verified by download)", file=out)
     for c in doc["checks"]:
         print(f"  {c['verdict']:<12} {c['id']:<11} {c['message']}", file=out)
+    feas = doc["feasibility"]
+    if feas["waypoints_over_limit"]:
+        ref = feas["reference"]
+        closest = (f"; the streamed reference, the closest one within {ref['accel_limit_mps2']:g} m/s², "
+                   f"misses a slot point by up to {ref['max_deviation_m']:.1f} m") if ref else ""
+        print(f"  note: the plan implies up to {feas['max_required_accel_mps2']:.1f} m/s² (waypoint "
+              f"{feas['worst_waypoint']}); {feas['waypoints_over_limit']} waypoint(s) exceed the "
+              f"vehicle's {feas['vehicle_accel_mps2']:g} m/s²{closest}", file=out)
     print(f"  flown {timing['sim_s']:.1f} s of vehicle time in {timing['wall_s']:.1f} s wall "
           f"(x{timing['speedup_achieved'] or 0:.1f}); max position error "
           f"{flown.get('max_position_error_m', float('nan')):.2f} m", file=out)
