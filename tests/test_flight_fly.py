@@ -230,3 +230,12 @@ def test_mission_flight_through_a_lossy_link(tmp_path, straight_doc):
         assert checks[cid]["verdict"] == "PASS", checks[cid]
     # a slot whose three reports were all lost leaves the schedule unverified, never failed
     assert checks["schedule"]["verdict"] in ("PASS", "INCONCLUSIVE")
+
+
+def test_cli_no_vehicle_is_inconclusive_exit_3(tmp_path, straight_doc):
+    (tmp_path / "plan.json").write_text(json.dumps(straight_doc))
+    run = _cli(["fly", "plan.json", "--autopilot", "udpout:127.0.0.1:9", "--connect-timeout", "1",
+                "-o", "flight.json"], tmp_path, timeout=60)
+    assert run.returncode == 3, (run.stdout, run.stderr)
+    assert "flight not completed" in run.stderr and "no autopilot HEARTBEAT" in run.stderr
+    assert run.stderr.count("\n") == 1 and not (tmp_path / "flight.json").exists()

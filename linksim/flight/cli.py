@@ -2,9 +2,10 @@
 
 Argument handling and output only; the work is in :mod:`linksim.flight.fly`.
 
-Exit codes of ``fly``: 0 every check PASSed, 1 a check FAILed or was INCONCLUSIVE, 2 bad input
-(plan, settings, files), 3 the flight could not be completed (no vehicle, refused command,
-mission not verified).
+Exit codes of ``fly`` (docs/interfaces.md, shared with ``check``): 0 PASS, 1 FAIL,
+3 INCONCLUSIVE — including a flight that could not be completed (no vehicle, refused command,
+mission not verified: no verdict is possible; stderr says why in one line) — and 2 bad input
+(plan, settings, files).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import sys
 from dataclasses import fields
 from pathlib import Path
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_NOT_FLOWN = 0, 1, 2, 3
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
 
 
 def _frame_args(p: argparse.ArgumentParser) -> None:
@@ -57,6 +58,8 @@ def register(subparsers) -> None:
     fly.add_argument("--tolerance", action="append", default=[], metavar="NAME=VALUE",
                      help="override a verification tolerance, e.g. --tolerance position_m=3 "
                           "(repeatable; names: " + ", ".join(_tolerance_names()) + ")")
+    fly.add_argument("--connect-timeout", type=float, default=15.0, metavar="S",
+                     help="wall seconds to wait for the autopilot's HEARTBEAT (default 15)")
     fly.add_argument("--tlog", metavar="FILE", help="record the MAVLink traffic as a .tlog")
     fly.add_argument("--rrd", metavar="FILE", help="write a rerun recording of the flight")
     fly.add_argument("-o", "--output", default="flight.json", metavar="FLIGHT.json",
@@ -142,7 +145,7 @@ def _settings(args):
         autopilot=args.autopilot, flavor=args.flavor, mode=args.mode, speedup=args.speedup,
         seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,
         gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], vehicle_accel_mps2=args.vehicle_accel,
-        tolerances=_tolerances(args.tolerance),
+        tolerances=_tolerances(args.tolerance), connect_timeout_s=args.connect_timeout,
         tlog=args.tlog, rrd=args.rrd)
 
 
@@ -194,11 +197,11 @@ def run_fly(args) -> int:
         flight = fly_plan(doc, settings)
     except FlightError as err:
         print(f"fly: flight not completed: {err}", file=sys.stderr)
-        return EXIT_NOT_FLOWN
+        return EXIT_INCONCLUSIVE
     write_json_atomic(flight, args.output)
     print_summary(flight)
     print(f"  -> {args.output}")
-    return EXIT_OK if flight["overall"] == "PASS" else EXIT_FAILED
+    return {"PASS": EXIT_OK, "FAIL": EXIT_FAILED}.get(flight["overall"], EXIT_INCONCLUSIVE)
 
 
 def run_export_qgc(args) -> int:
