@@ -131,7 +131,7 @@ def violations(scenario: Scenario, design: Design, rtol: float = FEASIBILITY_RTO
     """Every constraint of ``P2`` the design breaks, one readable line each (empty = feasible).
 
     Checks shapes, 0 < α < 1 (``P1h``), endpoints (``P1e``), speed per phase (``P1f``, ``P1g``),
-    power bounds (``P1c``, ``P1d``), the robust covert constraint per slot (``P2b``) and a finite
+    the acceleration limit ``a_max`` between segments (when set; not in the paper), power bounds (``P1c``, ``P1d``), the robust covert constraint per slot (``P2b``) and a finite
     energy under the planning model.
     """
     sc = scenario
@@ -162,6 +162,13 @@ def violations(scenario: Scenario, design: Design, rtol: float = FEASIBILITY_RTO
         out.append(f"speed: segment {n + 1} (phase {phase}) at {speeds[n]:.6g} m/s > V_max = {sc.V_max:g}")
     if len(bad) > 5:
         out.append(f"speed: {len(bad) - 5} more segments too fast")
+    if sc.a_max is not None and sc.N > 1:
+        acc = model.transition_accelerations(design.waypoints, design.alpha, sc.T, sc.N1, sc.N2)
+        over_acc = np.flatnonzero(acc > sc.a_max * (1 + rtol))
+        for n in over_acc[:5]:
+            out.append(f"acceleration: waypoint {n + 1} needs {acc[n]:.6g} m/s² > a_max = {sc.a_max:g}")
+        if len(over_acc) > 5:
+            out.append(f"acceleration: {len(over_acc) - 5} more waypoints too sharp")
     for name, arr, cap in (("P_S", design.P_S, sc.P_S_max), ("P_R", design.P_R, sc.P_R_max)):
         low = np.flatnonzero(arr < 0)
         high = np.flatnonzero(arr > cap * (1 + rtol))

@@ -53,6 +53,10 @@ class Scenario(BaseModel):
     jam_in_rate: Literal["peak", "mean"] = "peak"  # P̄_J in R1^sec: P̂ or P̂/2
     # flight and discretization
     V_max: float = 50.0  # m/s
+    # horizontal acceleration limit between consecutive segments (m/s²); None = unlimited, the
+    # paper as published. 5 m/s² is PX4's default MPC_ACC_HOR_MAX: without it the paper's
+    # plans ask for ~40 m/s² turns that no multicopter (nor our mock autopilot) can fly.
+    a_max: float | None = 5.0
     T: float = 100.0  # s
     N1: int = 50
     N2: int = 50
@@ -76,6 +80,22 @@ class Scenario(BaseModel):
     def _positive(cls, value: float) -> float:
         if not value > 0:
             raise ValueError(f"must be > 0, got {value!r}")
+        return value
+
+    @field_validator("a_max", mode="before")
+    @classmethod
+    def _unlimited(cls, value):
+        if isinstance(value, str) and value.strip().lower() in ("none", "inf", "unlimited"):
+            return None
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and value == math.inf:
+            return None
+        return value
+
+    @field_validator("a_max")
+    @classmethod
+    def _positive_or_unlimited(cls, value):
+        if value is not None and not value > 0:
+            raise ValueError(f"must be > 0 (or 'none' for no limit), got {value!r}")
         return value
 
     @field_validator("r_W", "r_E")

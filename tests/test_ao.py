@@ -94,3 +94,19 @@ def test_sca_power_option_runs_the_paper_ao(small_scenario):
     assert sca.solver["power_method"] == "sca"
     assert sca.violations() == []
     assert sca.evaluation().cse == pytest.approx(closed.evaluation().cse, rel=1e-3)
+
+
+def test_acceleration_limit_is_met_and_can_be_lifted(default_plans, small_scenario):
+    from planner import model
+    plan = default_plans["prop"]
+    sc = plan.scenario
+    acc = model.transition_accelerations(plan.waypoints, plan.alpha, sc.T, sc.N1, sc.N2)
+    assert acc.max() <= sc.a_max * (1 + 1e-9)
+    # without the limit (the paper as published) the optimum turns far harder than a multicopter can
+    free = solve(small_scenario.replace(a_max=None), "prop")
+    acc_free = model.transition_accelerations(free.waypoints, free.alpha, free.scenario.T, free.scenario.N1,
+                                              free.scenario.N2)
+    limited = solve(small_scenario, "prop")
+    assert acc_free.max() > small_scenario.a_max
+    assert free.evaluation().cse >= limited.evaluation().cse * 0.98
+    assert limited.violations() == [] and free.violations() == []

@@ -110,3 +110,13 @@ def test_geometry_and_energy():
 def test_efficiency():
     assert model.covert_secure_energy_efficiency(2e6, 1e4) == 200.0
     assert model.bits_per_joule(2e6, 100.0, 1e4) == 2e4
+
+
+def test_transition_accelerations():
+    # a right-angle turn at 10 m/s with 1 s segments: |Δv| = 10·√2 over 1 s
+    waypoints = np.array([[0, 0], [10, 0], [10, 10], [10, 20], [10, 30]], dtype=float)
+    acc = model.transition_accelerations(waypoints, 0.5, 4.0, 2, 2)  # δ1 = δ2 = 1 s
+    assert acc == pytest.approx([10 * math.sqrt(2), 0.0, 0.0])
+    # a speed change at the phase switch: 10 m/s (δ1 = 1 s) to 5 m/s (δ2 = 2 s) over 1.5 s
+    waypoints = np.array([[0, 0], [10, 0], [20, 0]], dtype=float)
+    assert model.transition_accelerations(waypoints, 1 / 3, 3.0, 1, 1) == pytest.approx([5 / 1.5])

@@ -81,6 +81,7 @@ def test_constraints_rechecked_from_the_file_alone(plan_doc):
     assert plan_from_dict(plan_doc).violations() == []
     # each tampering breaks exactly the constraint it targets
     cases = {
+        "acceleration: waypoint 4": lambda d: d["waypoints"].__setitem__(4, [d["waypoints"][4][0], d["waypoints"][4][1] + 25.0]),
         "speed": lambda d: d["waypoints"].__setitem__(3, [d["waypoints"][3][0] + 500.0, d["waypoints"][3][1]]),
         "endpoint": lambda d: d["waypoints"].__setitem__(-1, [710.0, 350.0]),
         "P_S: above its maximum": lambda d: d["P_S"].__setitem__(0, 5.0),

@@ -22,7 +22,8 @@ def test_closed_form_is_feasible_and_beats_random_feasible_powers(small_scenario
         P_S, P_R = closed_form_powers(sc, w)
         alpha = 0.5
         best = Design(alpha, w, P_S, P_R)
-        assert not [v for v in violations(sc, best) if not v.startswith("speed")]
+        # a random wiggle may be too fast or too sharp to fly; powers must still be feasible
+        assert not [v for v in violations(sc, best) if not v.startswith(("speed", "acceleration"))]
         top = evaluate(sc, best).rate_avg
         for _ in range(20):
             trial = best.with_(P_S=P_S * rng.uniform(0, 1, P_S.shape),

@@ -16,8 +16,17 @@ def test_defaults_are_model_md_table():
     assert (sc.N1, sc.N2, sc.eps, sc.xi, sc.V_max) == (50, 50, 0.01, 0.01, 50)
     assert (sc.jam_in_rate, sc.energy_model) == ("peak", "paper")
     assert set(SCENARIO_KEYS) == set(
-        "q_I q_F q_S q_D q_W q_E r_W r_E H sigma2 P_S_max P_R_max P_J_max V_max N1 N2 beta0 eta eps "
+        "q_I q_F q_S q_D q_W q_E r_W r_E H sigma2 P_S_max P_R_max P_J_max V_max a_max N1 N2 beta0 eta eps "
         "xi B psi T jam_in_rate energy_model P0 P1 U_tip v0 d0 rho s A".split())
+
+
+def test_acceleration_limit_can_be_lifted():
+    assert DEFAULT.a_max == 5.0
+    assert build_scenario(overrides=["a_max=none"]).a_max is None
+    assert scenario_from_mapping({"a_max": math.inf}).a_max is None
+    assert build_scenario(overrides=["a_max=8"]).a_max == 8
+    with pytest.raises(ScenarioError, match="key 'a_max': must be > 0"):
+        scenario_from_mapping({"a_max": 0})
 
 
 def test_frozen_and_hashable():

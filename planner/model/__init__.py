@@ -25,7 +25,9 @@ from planner.model.geometry import (
     segment_durations,
     segment_lengths,
     segment_speeds,
+    segment_velocities,
     slot_durations,
+    transition_accelerations,
 )
 from planner.model.rates import (
     average_rate_lower_bound,

@@ -30,3 +30,23 @@ def segment_lengths(waypoints):
 def segment_speeds(waypoints, alpha, T, N1, N2):
     """Speed |v_R(n)| = |q[n] - q[n-1]| / δk of each segment, shape (N,), in m/s (``P1f``/``P1g``)."""
     return segment_lengths(waypoints) / segment_durations(alpha, T, N1, N2)
+
+
+def segment_velocities(waypoints, alpha, T, N1, N2):
+    """Average velocity v_R(n) = (q[n] - q[n-1]) / δk of each segment, shape (N, 2), m/s."""
+    waypoints = np.asarray(waypoints, dtype=float)
+    return np.diff(waypoints, axis=0) / segment_durations(alpha, T, N1, N2)[:, None]
+
+
+def transition_accelerations(waypoints, alpha, T, N1, N2):
+    """Acceleration implied at each interior waypoint q[1..N-1], shape (N-1,), m/s².
+
+    |v_R(n+1) - v_R(n)| / ((δ_n + δ_{n+1}) / 2): the velocity change between consecutive
+    segments over the time between their midpoints. The paper's model changes velocity
+    instantly at every waypoint; a multicopter cannot exceed its acceleration limit, so the
+    planner's optional ``a_max`` bounds this (not in the paper; MODEL.md has no dynamics).
+    """
+    velocity = segment_velocities(waypoints, alpha, T, N1, N2)
+    durations = segment_durations(alpha, T, N1, N2)
+    dv = np.linalg.norm(np.diff(velocity, axis=0), axis=1)
+    return dv / (0.5 * (durations[1:] + durations[:-1]))

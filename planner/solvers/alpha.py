@@ -7,6 +7,7 @@ With the trajectory and powers fixed, f(α) = min(α ρ1, (1-α) ρ2) - φ E_sum
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
@@ -32,6 +33,8 @@ class AlphaProblem:
     V_max: float
     energy_model: str
     propulsion: dict
+    segments: np.ndarray | None = None  # (N, 2) segment vectors q[n] - q[n-1], m
+    a_max: float | None = None  # acceleration limit, m/s² (None: unlimited, the paper)
 
     @property
     def beta1(self) -> float:
@@ -65,6 +68,29 @@ class AlphaProblem:
 
         return float(self.T / self.N1 * per_length(v1) - self.T / self.N2 * per_length(v2))
 
+    @cached_property
+    def _turns(self) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """Largest |Δ(q[n]-q[n-1])| inside each phase and the two segments at the switch, m."""
+        seg = self.segments
+        turn = np.linalg.norm(np.diff(seg, axis=0), axis=1)
+        inner1 = float(turn[:self.N1 - 1].max()) if self.N1 > 1 else 0.0
+        inner2 = float(turn[self.N1:].max()) if self.N2 > 1 else 0.0
+        return inner1, inner2, seg[self.N1 - 1], seg[self.N1]
+
+    def acceleration_ok(self, alpha: float) -> bool:
+        """Whether α keeps every waypoint's transition acceleration <= a_max (True if unlimited).
+
+        The same quantity as :func:`planner.model.transition_accelerations`, in O(1) per α:
+        |Δq|/δk² inside phase k and |q_seg/δ2 - q_seg/δ1| / ((δ1+δ2)/2) at the switch.
+        """
+        if self.a_max is None or self.segments is None:
+            return True
+        d1, d2 = model.slot_durations(alpha, self.T, self.N1, self.N2)
+        inner1, inner2, last1, first2 = self._turns
+        limit = self.a_max * (1 + 1e-9)
+        switch = float(np.linalg.norm(first2 / d2 - last1 / d1)) / (0.5 * (d1 + d2))
+        return inner1 / d1**2 <= limit and inner2 / d2**2 <= limit and switch <= limit
+
     def objective(self, alpha: float) -> float:
         """f(α) = min(α ρ1, (1-α) ρ2) - φ E_sum(α), bit/s (``P3.1.2a`` at its optimal ω1)."""
         return min(alpha * self.rho1, (1 - alpha) * self.rho2) - self.phi * self.energy(alpha)
@@ -87,7 +113,8 @@ def alpha_problem(scenario: Scenario, design: Design, phi: float) -> AlphaProble
         rho1=float(ev.R1.mean()), rho2=float(np.maximum(ev.R2, 0).mean()), phi=float(phi),
         lengths=model.segment_lengths(design.waypoints), N1=scenario.N1, N2=scenario.N2,
         T=scenario.T, V_max=scenario.V_max, energy_model=scenario.energy_model,
-        propulsion=propulsion_constants(scenario))
+        propulsion=propulsion_constants(scenario), segments=np.diff(design.waypoints, axis=0),
+        a_max=scenario.a_max)
 
 
 def pdsa(problem: AlphaProblem) -> float:
@@ -136,3 +163,42 @@ def exact_alpha(problem: AlphaProblem) -> float:
                           options={"xatol": 1e-12, "maxiter": 500})
     candidates = [lo, hi, float(res.x)]
     return max(candidates, key=problem.objective)
+
+
+#: Grid points of the constrained α search used when PDSA's α breaks the acceleration limit.
+CONSTRAINED_GRID = 200
+
+
+def best_alpha(problem: AlphaProblem, current: float | None = None) -> float | None:
+    """The α step of the AO: PDSA, unless its α breaks the acceleration limit ``a_max``.
+
+    The limit (not in the paper) makes the feasible α a union of intervals inside [β1, 1-β2];
+    then f is maximized over a grid of the feasible α and refined inside the feasible interval
+    around the best grid point; the ``current`` α (feasible) is a candidate too, so the step never
+    loses. Returns None when no candidate is feasible (keep the current α).
+    """
+    alpha = pdsa(problem)
+    if problem.acceleration_ok(alpha):
+        return alpha
+    lo, hi = problem.beta1, 1 - problem.beta2
+    grid = np.linspace(lo, hi, CONSTRAINED_GRID)
+    if current is not None:
+        grid = np.sort(np.append(grid, current))
+    ok = np.array([problem.acceleration_ok(a) for a in grid])
+    if not ok.any():
+        return None
+    values = np.where(ok, [problem.objective(a) if good else -np.inf for a, good in zip(grid, ok)], -np.inf)
+    k = int(np.argmax(values))
+    left, right = k, k
+    while left > 0 and ok[left - 1]:
+        left -= 1
+    while right < len(grid) - 1 and ok[right + 1]:
+        right += 1
+    a, b = grid[max(left, k - 1)], grid[min(right, k + 1)]
+    best = float(grid[k])
+    if b > a:
+        res = minimize_scalar(lambda x: -problem.objective(x), bounds=(a, b), method="bounded",
+                              options={"xatol": 1e-10})
+        if problem.acceleration_ok(res.x) and problem.objective(res.x) > problem.objective(best):
+            best = float(res.x)
+    return best

@@ -74,12 +74,16 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
                                 f"(φ {new_phi:.6g} < {phi:.6g})")
         return False
 
+    failures = 0  # consecutive failed trajectory solves
     for iteration in range(1, settings.max_iterations + 1):
         result.iterations = iteration
         phi_before = phi
+        trajectory_failed = False
         if settings.optimize_alpha:
-            problem = alpha_step.alpha_problem(scenario, design, phi)
-            accept(design.with_(alpha=alpha_step.pdsa(problem)), "alpha")
+            new_alpha = alpha_step.best_alpha(alpha_step.alpha_problem(scenario, design, phi),
+                                              current=design.alpha)
+            if new_alpha is not None:
+                accept(design.with_(alpha=new_alpha), "alpha")
         if settings.power_method == "sca":
             sca = sca_powers(scenario, design)
             result.solver_time += sca.solver_time
@@ -93,6 +97,7 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
             result.solver_time += step.solver_time
             result.retries += step.retries
             if step.waypoints is None:
+                trajectory_failed = True
                 result.notes.append(f"iteration {iteration}: trajectory solve failed "
                                     f"({', '.join(step.statuses)}); kept the last feasible iterate")
             else:
@@ -103,7 +108,12 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
                 else:
                     accept(candidate, "trajectory")
         result.trace.append({"iteration": iteration, "cse": phi, "alpha": design.alpha, "start": label})
-        if phi - phi_before <= scenario.xi:
+        failures = failures + 1 if trajectory_failed else 0
+        if failures >= 2:
+            result.notes.append(f"iteration {iteration}: stopped after {failures} failed trajectory "
+                                "solves in a row; the plan is the last feasible iterate")
+            break
+        if not trajectory_failed and phi - phi_before <= scenario.xi:
             result.converged = True
             break
     result.design, result.cse = design, phi

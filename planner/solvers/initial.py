@@ -47,31 +47,66 @@ def feasible_alpha(scenario: Scenario, waypoints, preferred: float = 0.5) -> flo
     return float(min(max(preferred, lo), hi))
 
 
-def straight_line(scenario: Scenario) -> np.ndarray:
-    """q^I -> q^F in N equal segments (the Ben2 trajectory, MODEL.md §7)."""
-    t = np.linspace(0.0, 1.0, scenario.N + 1)[:, None]
+def straight_line(scenario: Scenario, split: float | None = None) -> np.ndarray:
+    """q^I -> q^F in a straight line: N equal segments (the Ben2 trajectory, MODEL.md §7), or
+    with phase 1 covering the fraction ``split`` of the line in N1 equal steps (then phase 2).
+
+    Flown with α = ``split`` (or N1/N for equal segments) the speed is constant, so the start
+    also meets an acceleration limit.
+    """
     q_I, q_F = scenario.point("q_I"), scenario.point("q_F")
-    out = q_I + t * (q_F - q_I)
+    if split is None:
+        t = np.linspace(0.0, 1.0, scenario.N + 1)
+    else:
+        t = np.concatenate([np.linspace(0.0, split, scenario.N1 + 1),
+                            np.linspace(split, 1.0, scenario.N2 + 1)[1:]])
+    out = q_I + t[:, None] * (q_F - q_I)
     out[0], out[-1] = q_I, q_F
     return out
 
 
-def detour_through_source(scenario: Scenario) -> np.ndarray | None:
-    """Phase 1 flies q^I -> the S/W area, phase 2 flies on over D to q^F (None if too long).
+def smooth_polyline(points, iterations: int = 5) -> np.ndarray:
+    """Chaikin corner cutting with the end points kept: a polyline with rounded corners."""
+    pts = np.asarray(points, dtype=float)
+    for _ in range(iterations):
+        a, b = pts[:-1], pts[1:]
+        cut = np.empty((2 * len(a), 2))
+        cut[0::2] = 0.75 * a + 0.25 * b
+        cut[1::2] = 0.25 * a + 0.75 * b
+        pts = np.vstack([pts[:1], cut[1:-1], pts[-1:]])
+    return pts
+
+
+def _acceleration_ok(scenario: Scenario, waypoints, alpha: float) -> bool:
+    if scenario.a_max is None:
+        return True
+    acc = model.transition_accelerations(waypoints, alpha, scenario.T, scenario.N1, scenario.N2)
+    return bool(np.all(acc <= scenario.a_max))
+
+
+def detour_through_source(scenario: Scenario) -> tuple[np.ndarray, float] | None:
+    """Phase 1 flies q^I -> the S/W area, phase 2 flies on over D to q^F; (waypoints, α).
 
     The phase-1 target is the midpoint of q_S and q̂_W, where the relay both hears S well and
-    jams W hard; phase 2 passes over q_D. If the path does not fit in T V_max it is pulled
-    toward the straight line until it does.
+    jams W hard; phase 2 passes over q_D. Corners are rounded (Chaikin) and α makes the speed
+    equal in both phases, so an acceleration limit can be met. If the path does not fit the
+    speed and acceleration limits it is pulled toward the straight line; None if it never fits.
     """
     sc = scenario
     q_I, q_F = sc.point("q_I"), sc.point("q_F")
     hub = 0.5 * (sc.point("q_S") + sc.point("q_W"))
     via_d = sc.point("q_D")
-    for shrink in (1.0, 0.75, 0.5, 0.25):
-        mid = q_I + 0.5 * (q_F - q_I)
+    mid = q_I + 0.5 * (q_F - q_I)
+    for shrink in (1.0, 0.75, 0.5, 0.25, 0.1):
         a = mid + shrink * (hub - mid)
         d = mid + shrink * (via_d - mid)
-        waypoints = two_phase_path(sc, [q_I, a], [a, d, q_F])
-        if feasible_alpha(sc, waypoints) is not None:
-            return waypoints
+        curve = smooth_polyline([q_I, a, d, q_F])
+        k = int(np.argmin(np.linalg.norm(curve - a, axis=1)))
+        k = min(max(k, 1), len(curve) - 2)
+        waypoints = two_phase_path(sc, curve[:k + 1], curve[k:])
+        lengths = model.segment_lengths(waypoints)
+        alpha = float(lengths[:sc.N1].sum() / lengths.sum())
+        lo, hi = feasible_alpha_interval(sc, waypoints)
+        if lo <= alpha <= hi and 0 < alpha < 1 and _acceleration_ok(sc, waypoints, alpha):
+            return waypoints, alpha
     return None

@@ -91,7 +91,7 @@ def sca_powers(scenario: Scenario, design: Design, max_iterations: int = 30,
     for it in range(1, max_iterations + 1):
         e_slope.value = snr_e / (1 + p_r * snr_e)
         e_const.value = np.log1p(p_r * snr_e) - p_r * snr_e / (1 + p_r * snr_e)
-        problem.solve(solver=cp.CLARABEL)
+        problem.solve(solver=cp.CLARABEL, warm_start=False)  # see trajectory.py: no stale solver
         statuses.append(problem.status)
         solver_time += problem.solver_stats.solve_time or 0.0
         if problem.status != cp.OPTIMAL:

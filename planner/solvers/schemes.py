@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import time
 
-from planner import model
 from planner.design import Design
 from planner.plan import SCHEMES, Plan
 from planner.scenario import Scenario
@@ -22,7 +21,7 @@ from planner.solvers.trajectory import TrajectorySCA
 
 BEN1_ALPHA = 0.5
 #: AO iterations each Prop start runs before only the best start is run on.
-PROBE_ITERATIONS = 6
+PROBE_ITERATIONS = 4
 SOLVER_NAME = "CLARABEL via cvxpy (DPP)"
 
 
@@ -36,23 +35,25 @@ def _start(scenario: Scenario, waypoints, alpha: float) -> Design:
 
 
 def straight_start(scenario: Scenario, alpha: float | None = None) -> Design:
-    """The Ben2 straight line with α = 0.5 moved into its feasible interval (or ``alpha``)."""
-    w = initial.straight_line(scenario)
-    a = initial.feasible_alpha(scenario, w, BEN1_ALPHA if alpha is None else alpha)
-    if a is None or (alpha is not None and abs(a - alpha) > 1e-12):
+    """The straight line flown at constant speed: N equal segments with α = N1/N (the Ben2
+    trajectory), or, for a fixed ``alpha`` (Ben1), phase 1 covering that fraction of the line."""
+    if alpha is None:
+        w = initial.straight_line(scenario)
+        a = scenario.N1 / scenario.N
+    else:
+        w = initial.straight_line(scenario, split=alpha)
+        a = alpha
+    lo, hi = initial.feasible_alpha_interval(scenario, w)
+    if not lo <= a <= hi:
         raise InfeasibleScenario(
-            f"alpha: the straight line q_I -> q_F cannot be flown with alpha = {alpha} "
+            f"alpha: the straight line q_I -> q_F cannot be flown with alpha = {a:g} "
             f"within T = {scenario.T:g} s at V_max = {scenario.V_max:g} m/s")
     return _start(scenario, w, a)
 
 
 def detour_start(scenario: Scenario) -> Design | None:
-    w = initial.detour_through_source(scenario)
-    if w is None:
-        return None
-    lengths = model.segment_lengths(w)
-    share = float(lengths[:scenario.N1].sum() / lengths.sum())
-    return _start(scenario, w, initial.feasible_alpha(scenario, w, share))
+    found = initial.detour_through_source(scenario)
+    return None if found is None else _start(scenario, *found)
 
 
 def _joined(first: AOResult, rest: AOResult) -> AOResult:

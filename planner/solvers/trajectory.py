@@ -39,7 +39,9 @@ DPP_MAX_SLOTS = 150
 #: Radius used for the covert cone of a slot with P_S = 0 (no constraint), scaled units.
 NO_COVERT_LIMIT = 1e4
 
-#: Clarabel settings tried in turn when a solve fails or is not ``optimal``.
+#: Clarabel settings tried in turn when a solve fails or is not ``optimal``. A key "solver" would
+#: name another cvxpy solver; SCS was tried as a last resort and cost seconds for answers that
+#: were still inaccurate, so the AO instead keeps its iterate and tries again next iteration.
 RETRY_SETTINGS: tuple[dict, ...] = (
     {},
     {"equilibrate_enable": False},
@@ -131,6 +133,13 @@ class TrajectorySCA:
             omega <= p["phi1"] * t1,
             omega <= p["phi2"] * t2,
         ]
+        if sc.a_max is not None and N > 1:
+            # |v(n+1) - v(n)| <= a_max (δ_n + δ_{n+1})/2 at every interior waypoint (not in the
+            # paper: keeps the plan flyable by a multicopter; convex for fixed α)
+            p["inv_delta"] = _param((N, 2), nonneg=True)
+            p["accel_budget"] = _param(N - 1, nonneg=True)
+            velocity = cp.multiply(p["inv_delta"], dq)
+            cons.append(cp.norm(velocity[1:] - velocity[:-1], 2, axis=1) <= p["accel_budget"])
         energy = p["e_blade"] @ sq_len + p["e_parasite"] @ cp.power(cp.norm(dq, 2, axis=1), 3)
         linear_sq = 2 * cp.sum(cp.multiply(p["dq_lin"], dq), axis=1) - p["dq_lin_sq"]  # B(n)
         if self.energy_model == "paper":
@@ -162,6 +171,9 @@ class TrajectorySCA:
         dq = np.diff(q, axis=0)
         delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
         p["seg_max"].value = delta * sc.V_max / L * (1 - MARGIN)
+        if "inv_delta" in p:
+            p["inv_delta"].value = np.repeat((1.0 / delta)[:, None], 2, axis=1)
+            p["accel_budget"].value = sc.a_max / L * 0.5 * (delta[1:] + delta[:-1]) * (1 - MARGIN)
 
         gain_sw = model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)
         P_S = np.asarray(design.P_S, dtype=float)
@@ -227,15 +239,21 @@ class TrajectorySCA:
         statuses: list[str] = []
         solver_time = 0.0
         for attempt, settings in enumerate(RETRY_SETTINGS):
+            settings = dict(settings)
+            solver = settings.pop("solver", cp.CLARABEL)
             try:
                 with warnings.catch_warnings():
                     # an inaccurate solution is rejected below by its status; no need to warn
                     warnings.simplefilter("ignore", UserWarning)
-                    self.problem.solve(solver=cp.CLARABEL, ignore_dpp=self.compile_mode == "rebuild",
-                                       **settings)
+                    # warm_start=False: cvxpy otherwise re-uses the cached Clarabel object via
+                    # update(), which keeps the previous attempt's settings (a retry's looser
+                    # tolerances leak into later solves) and has failed where a fresh solver
+                    # succeeds on the same data; Clarabel cannot be warm-started anyway.
+                    self.problem.solve(solver=solver, ignore_dpp=self.compile_mode == "rebuild",
+                                       warm_start=False, **settings)
                 status = self.problem.status
-            except cp.error.SolverError as err:  # Clarabel's InsufficientProgress and the like
-                status = f"solver_error: {str(err).splitlines()[0][:80]}"
+            except cp.error.SolverError:  # Clarabel's InsufficientProgress and the like
+                status = f"solver_error ({solver})"
             stats = self.problem.solver_stats
             if stats is not None and stats.solve_time:
                 solver_time += stats.solve_time
