@@ -1,0 +1,458 @@
+"""Campaign files: a base scenario, sweeps, schemes, checks, flights and seeds, validated up front.
+
+A campaign file is TOML::
+
+    name = "eps-sweep"
+    schemes = ["prop", "ben2"]
+    seeds = [1, 2]
+
+    [scenario]            # base scenario: any planner scenario key (defaults: the paper's Table 2)
+    N1 = 20
+    N2 = 20
+
+    [planner]             # how each point is solved
+    power_method = "closed-form"
+    max_iterations = 60
+
+    [sweep.grid]          # Cartesian product over these keys
+    eps = [0.005, 0.01]
+
+    [sweep.zip]           # these lists advance together (equal lengths)
+    r_W = [5, 15]
+    r_E = [5, 15]
+
+    [montecarlo]          # optional Monte-Carlo check of every run (linksim.montecarlo)
+    wardens = ["paper", "instantaneous"]
+    trials = 20000
+    confidence = 0.95
+
+    [flight]              # optional mock flight (linksim.flight) of the runs of these schemes
+    schemes = ["prop"]
+
+Runs are the product (grid points x zipped rows) x schemes x seeds. Problems a file can have on
+its own -- unknown keys, wrong types, a value out of its range, unequal zipped lists -- stop the
+campaign before anything runs, with one line naming the file and the key. A *combination* of
+valid values that makes a scenario inconsistent (e.g. a warden radius swept past the S-W
+distance) is not known until the point is built: that run is recorded as failed with the
+scenario's one-line error and the others proceed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+from pydantic import ValidationError
+
+from planner.plan import SCHEMES
+from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
+
+#: Format of the run records and of the config hash; bump when either changes meaning.
+RUN_FORMAT_VERSION = "1"
+
+TOP_LEVEL_KEYS = ("name", "description", "schemes", "seeds", "scenario", "planner", "sweep",
+                  "montecarlo", "flight")
+PLANNER_KEYS = {"power_method": ("closed-form", "sca"), "max_iterations": int, "ben1_alpha": float}
+SWEEP_KINDS = ("grid", "zip")
+#: Keys of ``[montecarlo]`` that verify itself understands; the rest go to linksim's settings.
+MONTECARLO_KEYS = ("enabled", "wardens", "trials", "half_width", "confidence")
+FLIGHT_KEYS = ("enabled", "schemes")
+
+
+class CampaignError(ValueError):
+    """A campaign file is invalid. ``str(err)`` is one line naming the file and the key."""
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """How every point of a campaign is solved (``planner.solvers.schemes.solve`` arguments)."""
+
+    power_method: str = "closed-form"
+    max_iterations: int = 60
+    ben1_alpha: float = 0.5
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"power_method": self.power_method, "max_iterations": self.max_iterations,
+                "ben1_alpha": self.ben1_alpha}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign: a scenario point, a scheme and a seed, with what to check.
+
+    ``scenario`` is the raw mapping (base scenario plus this point's swept values); it is
+    validated by the run itself, so an inconsistent combination becomes a recorded failure.
+    """
+
+    run_id: str  # config hash: SHA-256 of the canonical JSON of everything that defines the run
+    index: int
+    point: dict[str, Any]  # the swept keys and their values at this point
+    scenario: dict[str, Any]
+    scheme: str
+    seed: int
+    planner: dict[str, Any]
+    montecarlo: dict[str, Any] | None = None
+    flight: dict[str, Any] | None = None
+
+    @property
+    def label(self) -> str:
+        """Short human-readable name: scheme, swept values and seed."""
+        parts = [self.scheme] + [f"{k}={_fmt(v)}" for k, v in self.point.items()] + [f"seed={self.seed}"]
+        return " ".join(parts)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"run_id": self.run_id, "index": self.index, "point": self.point,
+                "scenario": self.scenario, "scheme": self.scheme, "seed": self.seed,
+                "planner": self.planner, "montecarlo": self.montecarlo, "flight": self.flight}
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A validated campaign: everything needed to enumerate and run its points."""
+
+    name: str
+    description: str
+    source: str  # file path or "<embedded default>"
+    text: str  # the campaign file as written (for provenance)
+    base_scenario: dict[str, Any]
+    grid: dict[str, list]
+    zipped: dict[str, list]
+    schemes: tuple[str, ...]
+    seeds: tuple[int, ...]
+    planner: PlannerSettings
+    montecarlo: dict[str, Any] | None
+    flight: dict[str, Any] | None
+    flight_schemes: tuple[str, ...] = field(default=())
+
+    @property
+    def campaign_hash(self) -> str:
+        """SHA-256 of the campaign's meaning (not its formatting): what ``--resume`` must match."""
+        return _hash({"base": self.base_scenario, "grid": self.grid, "zip": self.zipped,
+                      "schemes": self.schemes, "seeds": self.seeds, "planner": self.planner.as_dict(),
+                      "montecarlo": self.montecarlo, "flight": self.flight,
+                      "flight_schemes": self.flight_schemes, "format": RUN_FORMAT_VERSION})
+
+    def points(self) -> list[dict[str, Any]]:
+        """The swept values of every scenario point, grid product x zipped rows, in file order."""
+        grid_axes = [[(key, v) for v in values] for key, values in self.grid.items()]
+        zip_rows = ([list(zip(self.zipped, row)) for row in zip(*self.zipped.values())]
+                    if self.zipped else [[]])
+        out = []
+        for combo in itertools.product(*grid_axes):
+            for row in zip_rows:
+                out.append(dict(list(combo) + row))
+        return out
+
+    def runs(self) -> list[RunSpec]:
+        """Every run: points x schemes x seeds (raises :class:`CampaignError` on duplicates)."""
+        specs: list[RunSpec] = []
+        seen: dict[str, str] = {}
+        for point in self.points():
+            scenario = {**self.base_scenario, **point}
+            for scheme in self.schemes:
+                flight = self.flight if scheme in self.flight_schemes else None
+                for seed in self.seeds:
+                    identity = {"scenario": scenario, "scheme": scheme, "seed": seed,
+                                "planner": self.planner.as_dict(), "montecarlo": self.montecarlo,
+                                "flight": flight, "format": RUN_FORMAT_VERSION}
+                    run_id = _hash(identity)
+                    spec = RunSpec(run_id=run_id, index=len(specs), point=dict(point), scenario=scenario,
+                                   scheme=scheme, seed=seed, planner=self.planner.as_dict(),
+                                   montecarlo=self.montecarlo, flight=flight)
+                    if run_id in seen:
+                        raise CampaignError(f"{self.source}: [sweep]: runs '{seen[run_id]}' and "
+                                            f"'{spec.label}' are the same configuration (duplicate values)")
+                    seen[run_id] = spec.label
+                    specs.append(spec)
+        return specs
+
+
+# ---------------------------------------------------------------------------------- helpers
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, (list, tuple)):
+        return "(" + ",".join(_fmt(v) for v in value) + ")"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+def _canonical(value: Any) -> Any:
+    """JSON-ready copy with tuples as lists and ints that are whole floats left as written."""
+    if isinstance(value, Mapping):
+        return {str(k): _canonical(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    return value
+
+
+def _hash(obj: Any) -> str:
+    text = json.dumps(_canonical(obj), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _kind(value: Any) -> str:
+    return {dict: "a table", list: "a list", str: "a string", bool: "a boolean",
+            int: "an integer", float: "a number"}.get(type(value), type(value).__name__)
+
+
+def _prepared(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Scenario keyword arguments as ``scenario_from_mapping`` prepares them (dB resolved)."""
+    out = {}
+    for key, value in values.items():
+        if key in DB_ALIASES and isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[DB_ALIASES[key]] = 10.0 ** (value / 10.0)
+        else:
+            out[key] = tuple(value) if isinstance(value, list) else value
+    return out
+
+
+def _field_error(values: Mapping[str, Any]) -> bool:
+    """True if validating ``values`` fails on a single key (type, range, unknown key).
+
+    False if it passes or fails only in a cross-key check (pydantic reports those with an empty
+    location): such a combination is a run failure, not a campaign-file error.
+    """
+    try:
+        Scenario.model_validate(_prepared(values))
+    except ValidationError as err:
+        return any(e.get("loc") for e in err.errors())
+    except (TypeError, OverflowError):
+        return True
+    return False
+
+
+def _check_scenario_value(source: str, where: str, base: Mapping[str, Any], key: str, value: Any) -> None:
+    if key not in SCENARIO_KEYS and key not in DB_ALIASES:
+        raise CampaignError(f"{source}: {where}: unknown scenario key '{key}' "
+                            f"(known keys: {', '.join(SCENARIO_KEYS)})")
+    if isinstance(value, (dict, bool)) or value is None:
+        raise CampaignError(f"{source}: {where}: key '{key}': expected a number, a point [x, y] or a "
+                            f"string, got {_kind(value)}")
+    values = {k: v for k, v in base.items() if not (k in DB_ALIASES and DB_ALIASES[k] == key)
+              and not (key in DB_ALIASES and k == DB_ALIASES[key])}
+    values[key] = value
+    if _field_error(values):
+        try:
+            scenario_from_mapping(values, f"{source}: {where}")
+        except ScenarioError as err:
+            raise CampaignError(str(err)) from None
+
+
+def _expect(source: str, where: str, value: Any, kind: type | tuple, what: str) -> Any:
+    if isinstance(value, bool) and bool not in (kind if isinstance(kind, tuple) else (kind,)):
+        raise CampaignError(f"{source}: {where}: expected {what}, got {_kind(value)}")
+    if not isinstance(value, kind):
+        raise CampaignError(f"{source}: {where}: expected {what}, got {_kind(value)} {value!r}")
+    return value
+
+
+def _unknown(source: str, where: str, table: Mapping, known) -> None:
+    for key in table:
+        if key not in known:
+            raise CampaignError(f"{source}: {where}: unknown key '{key}' (known keys: {', '.join(known)})")
+
+
+def _enabled(source: str, where: str, table: Mapping) -> bool:
+    enabled = table.get("enabled", True)
+    _expect(source, f"{where} enabled", enabled, bool, "true or false")
+    return enabled
+
+
+# ---------------------------------------------------------------------------------- parsing
+
+def _parse_planner(source: str, table: Any) -> PlannerSettings:
+    _expect(source, "[planner]", table, dict, "a table")
+    _unknown(source, "[planner]", table, tuple(PLANNER_KEYS))
+    kw = {}
+    if "power_method" in table:
+        value = table["power_method"]
+        if value not in PLANNER_KEYS["power_method"]:
+            raise CampaignError(f"{source}: [planner] power_method: must be one of "
+                                f"{', '.join(PLANNER_KEYS['power_method'])}, got {value!r}")
+        kw["power_method"] = value
+    if "max_iterations" in table:
+        value = _expect(source, "[planner] max_iterations", table["max_iterations"], int, "an integer")
+        if value < 1:
+            raise CampaignError(f"{source}: [planner] max_iterations: must be >= 1, got {value}")
+        kw["max_iterations"] = value
+    if "ben1_alpha" in table:
+        value = _expect(source, "[planner] ben1_alpha", table["ben1_alpha"], (int, float), "a number")
+        if not 0 < value < 1:
+            raise CampaignError(f"{source}: [planner] ben1_alpha: must lie in (0, 1), got {value!r}")
+        kw["ben1_alpha"] = float(value)
+    return PlannerSettings(**kw)
+
+
+def _parse_schemes(source: str, where: str, value: Any) -> tuple[str, ...]:
+    _expect(source, where, value, list, "a list of schemes")
+    if not value:
+        raise CampaignError(f"{source}: {where}: must name at least one scheme")
+    for scheme in value:
+        if scheme not in SCHEMES:
+            raise CampaignError(f"{source}: {where}: unknown scheme {scheme!r} "
+                                f"(known: {', '.join(SCHEMES)})")
+    if len(set(value)) != len(value):
+        raise CampaignError(f"{source}: {where}: a scheme is listed twice")
+    return tuple(value)
+
+
+def _parse_seeds(source: str, value: Any) -> tuple[int, ...]:
+    _expect(source, "seeds", value, list, "a list of integers")
+    if not value:
+        raise CampaignError(f"{source}: seeds: must list at least one seed")
+    for seed in value:
+        _expect(source, "seeds", seed, int, "integers")
+        if not 0 <= seed < 2**63:
+            raise CampaignError(f"{source}: seeds: {seed} is not in [0, 2^63)")
+    if len(set(value)) != len(value):
+        raise CampaignError(f"{source}: seeds: a seed is listed twice")
+    return tuple(value)
+
+
+def _parse_sweep(source: str, table: Any, base: Mapping[str, Any]) -> tuple[dict, dict]:
+    _expect(source, "[sweep]", table, dict, "a table with 'grid' and/or 'zip'")
+    _unknown(source, "[sweep]", table, SWEEP_KINDS)
+    out = {}
+    for kind in SWEEP_KINDS:
+        sub = table.get(kind, {})
+        where = f"[sweep.{kind}]"
+        _expect(source, where, sub, dict, "a table of key = [values]")
+        for key, values in sub.items():
+            _expect(source, f"{where} {key}", values, list, "a list of values")
+            if not values:
+                raise CampaignError(f"{source}: {where} {key}: the list of values is empty")
+            for value in values:
+                _check_scenario_value(source, f"{where} {key}", base, key, value)
+            if len({json.dumps(v) for v in values}) != len(values):
+                raise CampaignError(f"{source}: {where} {key}: a value is listed twice")
+        out[kind] = {k: list(v) for k, v in sub.items()}
+    grid, zipped = out["grid"], out["zip"]
+    both = set(grid) & set(zipped)
+    if both:
+        raise CampaignError(f"{source}: [sweep]: key '{sorted(both)[0]}' is in both grid and zip")
+    lengths = {key: len(v) for key, v in zipped.items()}
+    if len(set(lengths.values())) > 1:
+        detail = ", ".join(f"{k} has {n}" for k, n in lengths.items())
+        raise CampaignError(f"{source}: [sweep.zip]: zipped lists must have equal lengths ({detail})")
+    for key in list(grid) + list(zipped):
+        alias_clash = [k for k, lin in DB_ALIASES.items() if (k == key and lin in grid | zipped)
+                       or (lin == key and k in grid | zipped)]
+        if alias_clash:
+            raise CampaignError(f"{source}: [sweep]: '{key}' and '{alias_clash[0]}' set the same key")
+    return grid, zipped
+
+
+def _parse_montecarlo(source: str, table: Any) -> dict[str, Any] | None:
+    _expect(source, "[montecarlo]", table, dict, "a table")
+    if not _enabled(source, "[montecarlo]", table):
+        return None
+    settings = {k: v for k, v in table.items() if k != "enabled"}
+    if "wardens" in settings:
+        wardens = _expect(source, "[montecarlo] wardens", settings["wardens"], list, "a list of warden models")
+        if not wardens or not all(isinstance(w, str) and w for w in wardens):
+            raise CampaignError(f"{source}: [montecarlo] wardens: expected a non-empty list of model names")
+    if "trials" in settings:
+        trials = _expect(source, "[montecarlo] trials", settings["trials"], int, "an integer")
+        if trials < 1:
+            raise CampaignError(f"{source}: [montecarlo] trials: must be >= 1, got {trials}")
+    for key, lo, hi in (("half_width", 0.0, 1.0), ("confidence", 0.0, 1.0)):
+        if key in settings:
+            value = _expect(source, f"[montecarlo] {key}", settings[key], (int, float), "a number")
+            if not lo < value < hi:
+                raise CampaignError(f"{source}: [montecarlo] {key}: must lie in ({lo:g}, {hi:g}), got {value!r}")
+    from verify import steps  # checks the remaining keys against linksim's own settings when present
+
+    problem = steps.montecarlo_settings_problem(settings)
+    if problem:
+        raise CampaignError(f"{source}: [montecarlo] {problem}")
+    return settings
+
+
+def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[dict | None, tuple]:
+    _expect(source, "[flight]", table, dict, "a table")
+    if not _enabled(source, "[flight]", table):
+        return None, ()
+    flown = _parse_schemes(source, "[flight] schemes", table["schemes"]) if "schemes" in table else schemes
+    for scheme in flown:
+        if scheme not in schemes:
+            raise CampaignError(f"{source}: [flight] schemes: {scheme!r} is not among the campaign's "
+                                f"schemes ({', '.join(schemes)})")
+    settings = {k: v for k, v in table.items() if k not in FLIGHT_KEYS}
+    from verify import steps
+
+    problem = steps.flight_settings_problem(settings)
+    if problem:
+        raise CampaignError(f"{source}: [flight] {problem}")
+    return settings, flown
+
+
+def parse_campaign(data: Mapping[str, Any], source: str, text: str = "") -> Campaign:
+    """Validate a decoded campaign mapping (raises :class:`CampaignError`)."""
+    _unknown(source, "(top level)", data, TOP_LEVEL_KEYS)
+    name = _expect(source, "name", data.get("name", Path(source).stem), str, "a string")
+    description = _expect(source, "description", data.get("description", ""), str, "a string")
+    base = data.get("scenario", {})
+    _expect(source, "[scenario]", base, dict, "a table of scenario keys")
+    try:
+        scenario_from_mapping(base, f"{source}: [scenario]")
+    except ScenarioError as err:
+        raise CampaignError(str(err)) from None
+    base = {k: (list(v) if isinstance(v, tuple) else v) for k, v in base.items()}
+    schemes = _parse_schemes(source, "schemes", data.get("schemes", ["prop"]))
+    seeds = _parse_seeds(source, data.get("seeds", [0]))
+    planner = _parse_planner(source, data.get("planner", {}))
+    grid, zipped = _parse_sweep(source, data.get("sweep", {}), base)
+    montecarlo = _parse_montecarlo(source, data["montecarlo"]) if "montecarlo" in data else None
+    flight, flown = _parse_flight(source, data["flight"], schemes) if "flight" in data else (None, ())
+    campaign = Campaign(name=name, description=description, source=source, text=text,
+                        base_scenario=base, grid=grid, zipped=zipped, schemes=schemes, seeds=seeds,
+                        planner=planner, montecarlo=montecarlo, flight=flight, flight_schemes=flown)
+    campaign.runs()  # duplicates are a file error
+    return campaign
+
+
+def load_campaign(path: str | Path | None = None) -> Campaign:
+    """Read and validate a campaign file; ``None`` gives the embedded default campaign."""
+    if path is None:
+        text = default_campaign_text()
+        source = "<embedded default campaign>"
+    else:
+        path = Path(path)
+        source = str(path)
+        try:
+            text = path.read_text()
+        except FileNotFoundError:
+            raise CampaignError(f"{path}: no such campaign file") from None
+        except IsADirectoryError:
+            raise CampaignError(f"{path}: is a directory, expected a campaign TOML file") from None
+        except (OSError, UnicodeDecodeError) as err:
+            raise CampaignError(f"{path}: cannot read ({err})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise CampaignError(f"{source}: not valid TOML ({err})") from None
+    return parse_campaign(data, source, text)
+
+
+def default_campaign_text() -> str:
+    """The embedded default campaign (``verify/campaigns/default.toml``)."""
+    return resources.files("verify").joinpath("campaigns/default.toml").read_text()
+
+
+def finite_json(value: Any) -> Any:
+    """``value`` with non-finite floats replaced by None (SQLite/JSON cannot hold them faithfully)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    return value

@@ -1,0 +1,176 @@
+"""Command line of verify: ``python -m verify campaign|report|paper|default-campaign``.
+
+I/O and argument handling only; the work is in :mod:`verify.runner`, :mod:`verify.report` and
+:mod:`verify.paper`. Exit codes: 0 done, 1 some run failed to execute (or, with ``--strict``,
+some verdict is not PASS), 2 bad input, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from datetime import datetime
+from pathlib import Path
+
+from verify.campaign import CampaignError, default_campaign_text, load_campaign
+from verify.executors import EXECUTORS, ExecutorError
+from verify.store import StoreError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m verify",
+        description="Run verification campaigns of covert-relay plans, write compliance reports, "
+                    "and reproduce the paper's figures.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    camp = sub.add_parser("campaign", help="plan, check and fly every point of a campaign; write its report",
+                          description="Run a campaign (a TOML file; omitted: the embedded default campaign) "
+                                      "into an output directory holding its SQLite store and report.")
+    camp.add_argument("campaign", nargs="?", metavar="CAMPAIGN.toml",
+                      help="campaign file; omitted: the embedded default (see `python -m verify default-campaign`)")
+    camp.add_argument("-o", "--output", metavar="DIR",
+                      help="output directory (default: verify-runs/<name>-<date>-<time>; required with --resume)")
+    camp.add_argument("--workers", type=_positive_int, metavar="K",
+                      help="parallel runs (default: all cores; with --scheduler: the cluster's threads)")
+    camp.add_argument("--executor", choices=EXECUTORS, default="local",
+                      help="local: a process pool on this machine (default); dask: Dask distributed")
+    camp.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                      help="with --executor dask: an existing scheduler (default: a LocalCluster on 127.0.0.1)")
+    camp.add_argument("--resume", action="store_true",
+                      help="continue the campaign in DIR: finished runs are kept, unfinished ones are re-run")
+    camp.add_argument("--retry-failed", action="store_true",
+                      help="with --resume: also re-run the runs that failed to execute")
+    camp.add_argument("--strict", action="store_true",
+                      help="exit 1 unless every run executed and every verdict is PASS")
+    camp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    camp.add_argument("--no-report", action="store_true", help="do not write the report at the end")
+
+    rep = sub.add_parser("report", help="write the compliance report of a campaign directory",
+                         description="Write report.html (self-contained), report.json and report.md "
+                                     "from a campaign directory's store.")
+    rep.add_argument("directory", metavar="DIR")
+    rep.add_argument("--detail-limit", type=_positive_int, default=24, metavar="K",
+                     help="runs shown with figures (default 24; beyond that the worst ones)")
+
+    paper = sub.add_parser("paper", help="regenerate the paper's Figs. 2-8 and its claims table",
+                           description="Solve the paper's sweeps with Prop, Ben1 and Ben2 and write the "
+                                       "figures, the data behind them and the table of the paper's claims.")
+    paper.add_argument("-o", "--output", default="reports/paper", metavar="DIR",
+                       help="output directory (default reports/paper)")
+    paper.add_argument("--workers", type=_positive_int, metavar="K", help="parallel solves (default: all cores)")
+    paper.add_argument("--executor", choices=EXECUTORS, default="local")
+    paper.add_argument("--scheduler", metavar="tcp://HOST:PORT")
+    paper.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                       help="change the base scenario of every figure (e.g. --set N1=20 --set N2=20 for a "
+                            "quick, coarser reproduction)")
+    paper.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    sub.add_parser("default-campaign", help="print the embedded default campaign file",
+                   description="Print the embedded default campaign (a starting point for your own).")
+    return parser
+
+
+def _cmd_campaign(args) -> int:
+    from verify.runner import RunnerOptions, run_campaign
+
+    if args.retry_failed and not args.resume:
+        raise CampaignError("--retry-failed: only meaningful with --resume")
+    if args.scheduler and args.executor != "dask":
+        raise CampaignError("--scheduler: needs --executor dask")
+    if args.resume and not args.output:
+        raise CampaignError("--resume: give the campaign directory with -o DIR")
+    campaign = load_campaign(args.campaign)
+    output = Path(args.output) if args.output else (
+        Path("verify-runs") / f"{campaign.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
+    options = RunnerOptions(output_dir=output, executor=args.executor, workers=args.workers,
+                            scheduler=args.scheduler, resume=args.resume, retry_failed=args.retry_failed,
+                            progress=not args.no_progress, report=not args.no_report,
+                            command_line=args.command_line)
+    n = len(campaign.runs())
+    print(f"campaign '{campaign.name}': {n} run(s) -> {output}", file=sys.stderr)
+    outcome = run_campaign(campaign, options, echo=lambda s: print(s, file=sys.stderr))
+    c = outcome.counts
+    print(f"{c['done']} done, {c['failed']} failed to execute, {c['pending'] + c['running']} unfinished "
+          f"({outcome.ran} run now); store: {output / 'campaign.sqlite'}")
+    if outcome.report:
+        doc_path = outcome.report["html"]
+        overall = _overall_line(outcome.report["json"])
+        print(f"verdicts: {overall}")
+        print(f"report: {doc_path}")
+    if c["failed"] or c["pending"] or c["running"]:
+        return EXIT_FAILED
+    if args.strict and outcome.report and not _all_pass(outcome.report["json"]):
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _overall_line(json_path: Path) -> str:
+    import json
+
+    doc = json.loads(Path(json_path).read_text())
+    o = doc["overall"]
+    return f"{o['PASS']} run(s) PASS, {o['FAIL']} FAIL, {o['INCONCLUSIVE']} INCONCLUSIVE"
+
+
+def _all_pass(json_path: Path) -> bool:
+    import json
+
+    doc = json.loads(Path(json_path).read_text())
+    return all(r["FAIL"] == 0 and r["INCONCLUSIVE"] == 0 for r in doc["verdict_table"])
+
+
+def _cmd_report(args) -> int:
+    from verify.report import write_report
+
+    paths = write_report(args.directory, detail_limit=args.detail_limit)
+    print(f"verdicts: {_overall_line(paths['json'])}")
+    print(f"report: {paths['html']} (also {paths['json'].name}, {paths['md'].name})")
+    return EXIT_OK
+
+
+def _cmd_paper(args) -> int:
+    from verify.paper import reproduce_paper
+
+    result = reproduce_paper(Path(args.output), workers=args.workers, executor=args.executor,
+                             scheduler=args.scheduler, overrides=args.overrides,
+                             progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr))
+    reproduced = sum(c["status"] == "reproduced" for c in result["claims"])
+    print(f"{reproduced} of {len(result['claims'])} claims reproduced; {result['solves']} solves in "
+          f"{result['wall_s']:.0f} s")
+    print(f"figures and claims: {Path(args.output) / 'README.md'}")
+    return EXIT_OK
+
+
+def _cmd_default_campaign(args) -> int:
+    sys.stdout.write(default_campaign_text())
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    args.command_line = shlex.join(["python", "-m", "verify", *argv])
+    handlers = {"campaign": _cmd_campaign, "report": _cmd_report, "paper": _cmd_paper,
+                "default-campaign": _cmd_default_campaign}
+    try:
+        return handlers[args.command](args)
+    except (CampaignError, StoreError, ExecutorError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted; finished runs are stored — continue with --resume -o DIR", file=sys.stderr)
+        return EXIT_INTERRUPTED

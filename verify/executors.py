@@ -1,0 +1,150 @@
+"""Executors: where campaign runs execute -- a local process pool or a Dask cluster.
+
+Both expose the same small interface (:class:`Executor`), so the runner has one code path: it
+keeps at most :attr:`Executor.slots` runs in flight, waits for any to finish and stores it.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+from typing import Any, Callable, Iterable
+
+from verify.tasks import SINGLE_THREAD_ENV, init_local_worker, single_thread_environment
+
+EXECUTORS = ("local", "dask")
+
+
+class ExecutorError(RuntimeError):
+    """An executor could not be started or reached; ``str(err)`` is one line."""
+
+
+class Executor:
+    """Submit tasks, wait for any to finish, read results."""
+
+    name = "executor"
+    slots = 1
+
+    def submit(self, fn: Callable, arg: Any, key: str):
+        raise NotImplementedError
+
+    def wait_any(self, futures: Iterable, timeout: float | None = None) -> tuple[set, set]:
+        raise NotImplementedError
+
+    def result(self, future) -> Any:
+        return future.result()
+
+    def close(self) -> None:
+        pass
+
+    def describe(self) -> dict:
+        return {"executor": self.name, "slots": self.slots}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def default_workers() -> int:
+    """All cores of this machine (the runs are single-threaded)."""
+    return max(1, os.cpu_count() or 1)
+
+
+class LocalExecutor(Executor):
+    """A ``concurrent.futures`` process pool on this machine (spawned, single-threaded workers)."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None):
+        self.slots = workers or default_workers()
+        single_thread_environment()
+        self._start()
+
+    def _start(self) -> None:
+        self.pool = cf.ProcessPoolExecutor(max_workers=self.slots, mp_context=multiprocessing.get_context("spawn"),
+                                           initializer=init_local_worker)
+
+    def restart(self) -> None:
+        """Replace a broken pool (a worker died) with a fresh one."""
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        self._start()
+
+    def submit(self, fn, arg, key):
+        return self.pool.submit(fn, arg)
+
+    def wait_any(self, futures, timeout=None):
+        done, not_done = cf.wait(list(futures), timeout=timeout, return_when=cf.FIRST_COMPLETED)
+        return set(done), set(not_done)
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskExecutor(Executor):
+    """A Dask distributed client: a given scheduler, or a loopback ``LocalCluster``."""
+
+    name = "dask"
+
+    def __init__(self, workers: int | None = None, scheduler: str | None = None):
+        single_thread_environment()
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as err:  # pragma: no cover - dask is a declared dependency
+            raise ExecutorError(f"--executor dask needs dask[distributed] ({err})") from None
+        self.cluster = None
+        self.scheduler = scheduler
+        try:
+            if scheduler:
+                self.client = Client(scheduler, timeout="20s")
+            else:
+                n = workers or default_workers()
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                            host="127.0.0.1", dashboard_address=None,
+                                            env=dict(SINGLE_THREAD_ENV))
+                self.client = Client(self.cluster)
+        except (OSError, TimeoutError) as err:
+            if self.cluster is not None:
+                self.cluster.close()
+            where = scheduler or "a LocalCluster"
+            raise ExecutorError(f"--executor dask: cannot reach {where} ({err})") from None
+        threads = sum(self.client.nthreads().values())
+        if threads < 1:
+            self.close()
+            raise ExecutorError(f"--scheduler {scheduler}: the cluster has no workers")
+        self.slots = workers if (scheduler and workers) else threads
+
+    def submit(self, fn, arg, key):
+        return self.client.submit(fn, arg, key=key, pure=False)
+
+    def wait_any(self, futures, timeout=None):
+        from distributed import wait
+
+        futures = list(futures)
+        try:
+            done, not_done = wait(futures, timeout=timeout, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            return set(), set(futures)
+        return set(done), set(not_done)
+
+    def describe(self) -> dict:
+        return {"executor": self.name, "slots": self.slots,
+                "scheduler": self.scheduler or "LocalCluster on 127.0.0.1",
+                "workers": len(self.client.nthreads())}
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def make_executor(kind: str, workers: int | None = None, scheduler: str | None = None) -> Executor:
+    if kind == "local":
+        if scheduler:
+            raise ExecutorError("--scheduler needs --executor dask")
+        return LocalExecutor(workers)
+    if kind == "dask":
+        return DaskExecutor(workers, scheduler)
+    raise ExecutorError(f"--executor: unknown executor {kind!r} (known: {', '.join(EXECUTORS)})")

@@ -1,0 +1,102 @@
+"""The plan's own re-checks as verdicts: ``Plan.violations()`` mapped to requirements.
+
+These are the planner-side checks of a run: they re-evaluate the design under the planner's
+robust model (so they show the plan is what it claims to be, not that the physics agrees --
+that is the Monte-Carlo check's job). Each requirement gets one check entry in the contract's
+shape ``{id, requirement, verdict, worst_slot, margin, message}`` plus ``unit`` and
+``source = "planner"``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from planner import model
+from planner.design import ENDPOINT_ATOL
+from planner.plan import Plan, claim_mismatches
+
+#: ``Plan.violations()`` line prefix -> requirement (docs/interfaces.md vocabulary, plus
+#: ``power`` and ``design`` for the power bounds and the well-formedness of the design).
+VIOLATION_REQUIREMENTS = (
+    ("speed:", "speed"),
+    ("endpoint", "endpoint"),
+    ("covert", "covertness"),
+    ("energy:", "energy"),
+    ("P_S:", "power"),
+    ("P_R:", "power"),
+    ("alpha:", "design"),
+    ("waypoints:", "design"),
+)
+PLANNER_WARDEN = "robust bound (P2b)"
+
+
+def requirement_of_violation(line: str) -> str:
+    """The requirement a ``Plan.violations()`` line belongs to."""
+    for prefix, requirement in VIOLATION_REQUIREMENTS:
+        if line.startswith(prefix):
+            return requirement
+    return "design"
+
+
+def _check(requirement: str, lines: list[str], ok_message: str, worst_slot, margin, unit: str,
+           **extra) -> dict:
+    margin = float(margin) if margin is not None and math.isfinite(margin) else None
+    return {"id": f"planner.{requirement}", "requirement": requirement,
+            "verdict": "FAIL" if lines else "PASS",
+            "worst_slot": None if worst_slot is None else int(worst_slot),
+            "margin": margin, "unit": unit, "source": "planner",
+            "message": "; ".join(lines) if lines else ok_message, **extra}
+
+
+def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
+    """Planner-side verdicts of a plan: speed, endpoint, covertness (P2b), power, energy, integrity."""
+    sc, d = plan.scenario, plan.design
+    by_req: dict[str, list[str]] = {}
+    for line in plan.violations():
+        by_req.setdefault(requirement_of_violation(line), []).append(line)
+    ev = plan.evaluation()
+    out = []
+
+    speeds = model.segment_speeds(d.waypoints, d.alpha, sc.T, sc.N1, sc.N2)
+    k = int(np.argmax(speeds))
+    out.append(_check("speed", by_req.get("speed", []),
+                      f"max segment speed {speeds[k]:.4g} m/s <= V_max = {sc.V_max:g} m/s (segment {k + 1})",
+                      k + 1, sc.V_max - speeds[k], "m/s"))
+
+    misses = [float(np.linalg.norm(d.waypoints[0] - sc.point("q_I"))),
+              float(np.linalg.norm(d.waypoints[-1] - sc.point("q_F")))]
+    out.append(_check("endpoint", by_req.get("endpoint", []),
+                      f"q[0] and q[N] within {max(misses):.2g} m of q_I and q_F (tolerance {ENDPOINT_ATOL:g} m)",
+                      0 if misses[0] >= misses[1] else sc.N, ENDPOINT_ATOL - max(misses), "m"))
+
+    dep_margin = ev.dep_lower - (1.0 - sc.eps)
+    n = int(np.argmin(dep_margin))
+    out.append(_check("covertness", by_req.get("covertness", []),
+                      f"robust DEP lower bound >= 1 - ε = {1 - sc.eps:g} in all {sc.N1} phase-1 slots "
+                      f"(lowest {ev.dep_lower[n]:.6g} in slot {n + 1})",
+                      n + 1, dep_margin[n], "probability", warden=PLANNER_WARDEN))
+
+    head_S, head_R = sc.P_S_max - d.P_S, sc.P_R_max - d.P_R
+    i, j = int(np.argmin(head_S)), int(np.argmin(head_R))
+    worst = (i + 1, head_S[i]) if head_S[i] <= head_R[j] else (sc.N1 + j + 1, head_R[j])
+    out.append(_check("power", by_req.get("power", []),
+                      f"0 <= P_S <= {sc.P_S_max:g} W and 0 <= P_R <= {sc.P_R_max:g} W in every slot",
+                      worst[0], worst[1], "W"))
+
+    bound_gap = ev.energy_paper - ev.energy_exact
+    energy_lines = list(by_req.get("energy", []))
+    if math.isfinite(ev.energy_paper) and bound_gap < -1e-9 * ev.energy_exact:
+        energy_lines.append(f"energy: paper-model energy {ev.energy_paper:.6g} J is below the exact "
+                            f"{ev.energy_exact:.6g} J (MODEL.md §5 says it is an upper bound)")
+    out.append(_check("energy", energy_lines,
+                      f"E_sum = {ev.energy:.6g} J under the '{sc.energy_model}' model; the paper model "
+                      f"({ev.energy_paper:.6g} J) bounds the exact one ({ev.energy_exact:.6g} J)",
+                      None, bound_gap, "J"))
+
+    integrity = claim_mismatches(plan_doc) + by_req.get("design", [])
+    out.append(_check("plan_integrity", integrity,
+                      "stored metrics and per-slot claims equal the design's re-evaluation",
+                      None, None, ""))
+    return out

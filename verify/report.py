@@ -1,0 +1,261 @@
+"""The compliance report of a campaign: ``report.html`` (self-contained), ``report.json``, ``report.md``.
+
+Reads only the campaign store. The report opens with the verdict table (per requirement and
+source: how many runs PASS / FAIL / INCONCLUSIVE, and how many were not checked), then the
+worst case of every requirement with its slot and margin, the failed runs with their errors,
+per-run detail (trajectory with error disks, power schedule, convergence trace, DEP margin per
+slot) and ends with provenance (command lines, campaign file, seeds, package versions, git
+commit, machine). ``report.json`` is the same content as data (schema
+``verify/schemas/report.schema.json``); the HTML verdict table is rendered from it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from datetime import datetime, timezone
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import jsonschema
+
+from verify import figures
+from verify.files import write_json_atomic, write_text_atomic
+from verify.store import CampaignStore
+from verify.verdicts import VERDICT_ORDER, parse_row_key, row_label, row_sort_key, run_checks
+
+REPORT_FORMAT = "covert-relay-report"
+REPORT_VERSION = "1.0"
+#: Runs shown with figures; beyond this, the worst runs (FAIL first) are shown.
+DEFAULT_DETAIL_LIMIT = 24
+
+
+@lru_cache(maxsize=1)
+def report_schema() -> dict:
+    return json.loads(resources.files("verify").joinpath("schemas/report.schema.json").read_text())
+
+
+def _margin_rank(check: dict) -> tuple:
+    margin = check.get("margin")
+    return (VERDICT_ORDER[check["verdict"]], math.inf if margin is None else margin)
+
+
+def _run_summary(row: dict) -> dict:
+    return {"run_id": row["run_id"], "index": row["idx"], "label": row["label"], "scheme": row["scheme"],
+            "seed": row["seed"], "point": row["point"], "status": row["status"], "attempts": row["attempts"],
+            "failed_step": row["failed_step"], "error": row["error"], "overall": row["overall"],
+            "verdicts": row["verdicts"] or {}, "metrics": row["metrics"], "timings": row["timings"] or {},
+            "plan_hash": row["plan_hash"], "warnings": row["warnings"] or [],
+            "finished_at": row["finished_at"]}
+
+
+def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
+    """The report document of a campaign directory, and the store rows it was built from."""
+    directory = Path(directory)
+    with CampaignStore.open_dir(directory, must_exist=True) as store:
+        meta = store.meta()
+        rows = list(store.rows())
+        sessions = store.sessions()
+        counts = store.counts()
+
+    table: dict[str, dict] = {}
+    worst_cases: dict[str, dict] = {}
+    for row in rows:
+        verdicts = row["verdicts"] or {}
+        for key, verdict in verdicts.items():
+            entry = table.setdefault(key, {"PASS": 0, "FAIL": 0, "INCONCLUSIVE": 0})
+            entry[verdict] += 1
+        for key, check in run_checks(row):
+            best = worst_cases.get(key)
+            if best is None or _margin_rank(check) < _margin_rank(best["check"]):
+                worst_cases[key] = {"check": check, "row": row}
+
+    verdict_table = []
+    for key in sorted(table, key=row_sort_key):
+        source, req, warden = parse_row_key(key)
+        entry = table[key]
+        checked = entry["PASS"] + entry["FAIL"] + entry["INCONCLUSIVE"]
+        verdict_table.append({"row": key, "label": row_label(key), "source": source, "requirement": req,
+                              "warden": warden, **entry, "not_checked": len(rows) - checked})
+    worst_list = []
+    for key in sorted(worst_cases, key=row_sort_key):
+        check, row = worst_cases[key]["check"], worst_cases[key]["row"]
+        worst_list.append({"row": key, "label": row_label(key), "run_id": row["run_id"], "run_label": row["label"],
+                           "verdict": check["verdict"], "worst_slot": check.get("worst_slot"),
+                           "margin": check.get("margin"), "unit": check.get("unit"),
+                           "check_id": check.get("id"), "message": check.get("message", "")})
+    overall_counts = {"PASS": 0, "FAIL": 0, "INCONCLUSIVE": 0, "failed_runs": counts["failed"],
+                      "unfinished_runs": counts["pending"] + counts["running"]}
+    for row in rows:
+        if row["status"] == "done" and row["overall"]:
+            overall_counts[row["overall"]] += 1
+
+    last = sessions[-1]["provenance"] if sessions else {}
+    doc = {
+        "format": REPORT_FORMAT, "version": REPORT_VERSION,
+        "generated_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "campaign": {"name": meta.get("campaign_name", ""), "source": meta.get("campaign_source", ""),
+                     "hash": meta.get("campaign_hash", ""), "run_count": len(rows),
+                     "created_at": meta.get("created_at", "")},
+        "status_counts": counts,
+        "overall": overall_counts,
+        "verdict_table": verdict_table,
+        "worst_cases": worst_list,
+        "failures": [{"run_id": r["run_id"], "label": r["label"], "failed_step": r["failed_step"],
+                      "error": r["error"]} for r in rows if r["status"] == "failed"],
+        "runs": [_run_summary(r) for r in rows],
+        "provenance": {
+            "sessions": [{"started_at": s["started_at"], "finished_at": s["finished_at"],
+                          "command_line": s["command"], "executor": s["executor"], "workers": s["workers"],
+                          "resumed": bool(s["resumed"])} for s in sessions],
+            "campaign_text": meta.get("campaign_text", ""),
+            "seeds": sorted({r["seed"] for r in rows}),
+            "versions": last.get("versions", {}),
+            "run_versions": sorted({json.dumps(r["versions"], sort_keys=True) for r in rows if r["versions"]}),
+            "git": last.get("git", {}),
+            "machine": last.get("machine", {}),
+        },
+    }
+    doc["provenance"]["run_versions"] = [json.loads(v) for v in doc["provenance"]["run_versions"]]
+    jsonschema.validate(doc, report_schema())
+    return doc, rows
+
+
+def _detail_rows(rows: list[dict], limit: int) -> list[dict]:
+    with_plan = [r for r in rows if r.get("plan")]
+    if len(with_plan) <= limit:
+        return with_plan
+    ranked = sorted(with_plan, key=lambda r: (VERDICT_ORDER.get(r["overall"] or "PASS", 2), r["idx"]))
+    return sorted(ranked[:limit], key=lambda r: r["idx"])
+
+
+def _flown_track(flight: dict | None):
+    """A flown (x, y) track in m from a flight document, if it carries one."""
+    if not flight:
+        return None
+    for key in ("track", "flown", "positions", "telemetry"):
+        value = flight.get(key)
+        if isinstance(value, dict):
+            xs, ys = value.get("x"), value.get("y")
+            if isinstance(xs, list) and isinstance(ys, list) and len(xs) == len(ys):
+                return list(zip(xs, ys))
+        if isinstance(value, list) and value and isinstance(value[0], (list, tuple)) and len(value[0]) >= 2:
+            return [(p[0], p[1]) for p in value]
+        if isinstance(value, list) and value and isinstance(value[0], dict) and {"x", "y"} <= set(value[0]):
+            return [(p["x"], p["y"]) for p in value]
+    return None
+
+
+def _empirical_dep(check_doc: dict | None) -> dict[str, list[float]]:
+    """Per-slot empirical DEP estimates in a check document, keyed by warden, if it has any."""
+    out: dict[str, list[float]] = {}
+    if not check_doc:
+        return out
+    for check in check_doc.get("checks", []):
+        if check.get("requirement") != "covertness":
+            continue
+        for key in ("dep_per_slot", "dep_estimate", "per_slot"):
+            values = check.get(key)
+            if isinstance(values, dict):
+                values = values.get("dep") or values.get("estimate")
+            if isinstance(values, list) and values and all(isinstance(v, (int, float)) for v in values):
+                out[f"Monte Carlo, warden {check.get('warden', '?')}"] = values
+                break
+    return out
+
+
+def _run_detail(row: dict) -> dict:
+    plan = row["plan"]
+    checks = [{"source": key.split(":", 1)[0], **c} for key, c in run_checks(row)]
+    figs = {
+        "trajectory": figures.to_data_uri(figures.trajectory_figure(plan, _flown_track(row.get("flight")))),
+        "power": figures.to_data_uri(figures.power_figure(plan)),
+        "convergence": figures.to_data_uri(figures.convergence_figure(plan)),
+        "dep_margin": figures.to_data_uri(figures.dep_margin_figure(plan, _empirical_dep(row.get("montecarlo")))),
+    }
+    return {"run_id": row["run_id"], "label": row["label"], "overall": row["overall"], "metrics": row["metrics"],
+            "checks": sorted(checks, key=lambda c: (VERDICT_ORDER[c["verdict"]], c.get("id", ""))),
+            "figures": figs, "timings": row["timings"] or {}, "error": row["error"]}
+
+
+def _fmt_number(value: Any, digits: int = 4) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if value == 0:
+            return "0"
+        if abs(value) >= 1e5 or abs(value) < 1e-3:
+            return f"{value:.{digits - 1}e}"
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def _environment() -> jinja2.Environment:
+    env = jinja2.Environment(loader=jinja2.PackageLoader("verify", "templates"),
+                             autoescape=jinja2.select_autoescape(["html", "j2"]),
+                             undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
+    env.filters["num"] = _fmt_number
+    env.filters["short"] = lambda s: (s or "")[:12]
+    return env
+
+
+def render_html(doc: dict, details: list[dict]) -> str:
+    return _environment().get_template("report.html.j2").render(report=doc, details=details)
+
+
+def render_markdown(doc: dict) -> str:
+    c = doc["campaign"]
+    lines = [f"# Compliance report: campaign '{c['name']}'", "",
+             f"{c['run_count']} runs ({doc['status_counts']['done']} done, {doc['status_counts']['failed']} failed, "
+             f"{doc['status_counts']['pending'] + doc['status_counts']['running']} unfinished); "
+             f"campaign hash `{c['hash'][:12]}`; generated {doc['generated_at']}.", "",
+             "## Verdicts (number of runs)", "",
+             "| requirement | PASS | FAIL | INCONCLUSIVE | not checked |", "|---|---:|---:|---:|---:|"]
+    for r in doc["verdict_table"]:
+        lines.append(f"| {r['label']} | {r['PASS']} | {r['FAIL']} | {r['INCONCLUSIVE']} | {r['not_checked']} |")
+    lines += ["", "## Worst cases", "", "| requirement | verdict | run | slot | margin | message |",
+              "|---|---|---|---:|---:|---|"]
+    for w in doc["worst_cases"]:
+        unit = f" {w['unit']}" if w.get("unit") else ""
+        msg = w["message"].replace("|", "\\|")
+        lines.append(f"| {w['label']} | {w['verdict']} | {w['run_label']} | {_fmt_number(w['worst_slot'])} | "
+                     f"{_fmt_number(w['margin'])}{unit} | {msg} |")
+    if doc["failures"]:
+        lines += ["", "## Failed runs", ""]
+        for f in doc["failures"]:
+            lines.append(f"- `{f['label']}`: {f['error']}")
+    prov = doc["provenance"]
+    lines += ["", "## Provenance", ""]
+    for s in prov["sessions"]:
+        lines.append(f"- `{s['command_line']}` ({s['executor']}, started {s['started_at']}"
+                     f"{', resumed' if s['resumed'] else ''})")
+    git = prov.get("git") or {}
+    lines.append(f"- git commit `{git.get('commit')}`{' (with local changes)' if git.get('dirty') else ''}")
+    m = prov.get("machine") or {}
+    lines.append(f"- machine {m.get('hostname')} ({m.get('platform')}, {m.get('cpu_count')} CPUs)")
+    lines.append(f"- seeds {prov['seeds']}")
+    lines.append("- versions " + ", ".join(f"{k} {v}" for k, v in prov.get("versions", {}).items()))
+    lines.append("")
+    lines.append("Full detail with figures: `report.html`; data: `report.json`.")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(directory: str | Path, detail_limit: int = DEFAULT_DETAIL_LIMIT) -> dict[str, Path]:
+    """Write ``report.html``, ``report.json`` and ``report.md`` into the campaign directory."""
+    directory = Path(directory)
+    doc, rows = build_report(directory)
+    details = [_run_detail(r) for r in _detail_rows(rows, detail_limit)]
+    doc["detail_runs"] = [d["run_id"] for d in details]
+    paths = {"json": directory / "report.json", "html": directory / "report.html", "md": directory / "report.md"}
+    write_json_atomic(doc, paths["json"])
+    write_text_atomic(paths["html"], render_html(doc, details))
+    write_text_atomic(paths["md"], render_markdown(doc))
+    return paths
+

@@ -1,0 +1,162 @@
+"""The campaign runner: enumerate runs, execute them, store each one as it finishes.
+
+The parent process owns the store. It keeps at most ``executor.slots`` runs in flight (marked
+``running`` in the store before they are submitted) so that a kill repeats at most those on
+resume; every finished run is committed in its own transaction before the next is awaited.
+"""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from tqdm import tqdm
+
+from verify.campaign import Campaign
+from verify.files import write_json_atomic, write_text_atomic
+from verify.executors import LocalExecutor, make_executor
+from verify.provenance import git_commit, machine, package_versions
+from verify.store import CampaignStore, StoreError
+from verify.tasks import execute_run
+
+#: Seconds between checks for finished runs (also how quickly Ctrl-C is noticed).
+POLL_S = 0.5
+
+
+@dataclass(frozen=True)
+class RunnerOptions:
+    """How a campaign is executed (the ``campaign`` command's options)."""
+
+    output_dir: Path
+    executor: str = "local"
+    workers: int | None = None
+    scheduler: str | None = None
+    resume: bool = False
+    retry_failed: bool = False
+    progress: bool = True
+    report: bool = True
+    command_line: str = field(default_factory=lambda: shlex.join([Path(sys.executable).name, *sys.argv]))
+
+
+@dataclass(frozen=True)
+class CampaignOutcome:
+    output_dir: Path
+    counts: dict
+    ran: int
+    report: dict | None
+
+
+def _worker_failure(spec: dict, err: BaseException) -> dict:
+    """The record of a run whose worker died or whose task could not be executed."""
+    if isinstance(err, BrokenProcessPool):
+        text = ("the local worker pool broke while this run was in flight (a worker process was killed "
+                "or crashed); rerun it with --resume --retry-failed")
+    else:
+        text = f"{type(err).__name__}: {' '.join(str(err).split())}"
+    return {"run_id": spec["run_id"], "status": "failed", "failed_step": "worker", "error": f"worker: {text}",
+            "scenario": spec["scenario"], "verdicts": {}, "overall": None, "timings": {}, "warnings": []}
+
+
+def session_provenance(campaign: Campaign, options: RunnerOptions) -> dict:
+    return {"command_line": options.command_line, "campaign_source": campaign.source,
+            "campaign_hash": campaign.campaign_hash, "seeds": list(campaign.seeds),
+            "versions": package_versions(), "git": git_commit(), "machine": machine(),
+            "executor": options.executor, "workers": options.workers, "scheduler": options.scheduler}
+
+
+def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[CampaignStore, bool]:
+    """Open (and if new, initialize) the output directory's store; returns (store, resumed)."""
+    out = Path(options.output_dir)
+    if out.exists() and not out.is_dir():
+        raise StoreError(f"{out}: exists and is not a directory")
+    store = CampaignStore.open_dir(out)
+    try:
+        if store.has_campaign():
+            if not options.resume:
+                raise StoreError(f"{out}: already holds a campaign store; pass --resume to continue it "
+                                 f"or choose another output directory with -o")
+            store.check_resumable(campaign)
+            return store, True
+        store.initialize(campaign, campaign.runs())
+        write_json_atomic({"source": campaign.source, "hash": campaign.campaign_hash}, out / "campaign.json")
+        write_text_atomic(out / "campaign.toml", campaign.text)
+        return store, False
+    except BaseException:
+        store.close()
+        raise
+
+
+def run_campaign(campaign: Campaign, options: RunnerOptions,
+                 echo: Callable[[str], None] = print) -> CampaignOutcome:
+    """Run (or resume) a campaign into ``options.output_dir`` and write its report."""
+    store, resumed = open_campaign_store(campaign, options)
+    with store:
+        total = sum(store.counts().values())
+        todo = store.pending_specs(retry_failed=options.retry_failed)
+        if resumed:
+            c = store.counts()
+            echo(f"resuming {options.output_dir}: {c['done']} done, {c['failed']} failed, "
+                 f"{len(todo)} to run")
+        session = store.start_session(options.command_line, options.executor, options.workers, resumed,
+                                      session_provenance(campaign, options))
+        ran = 0
+        if todo:
+            ran = _execute(store, todo, total, campaign.name, options)
+        store.finish_session(session)
+        counts = store.counts()
+    report = None
+    if options.report:
+        from verify.report import write_report
+
+        report = write_report(options.output_dir)
+    return CampaignOutcome(Path(options.output_dir), counts, ran, report)
+
+
+def _execute(store: CampaignStore, todo: list[dict], total: int, name: str, options: RunnerOptions) -> int:
+    counts = store.counts()
+    finished_before = total - len(todo)
+    failed = counts["failed"] if not options.retry_failed else 0
+    queue = list(todo)
+    in_flight: dict = {}
+    ran = 0
+    bar = tqdm(total=total, initial=finished_before, unit="run", desc=name, disable=not options.progress,
+               dynamic_ncols=True, file=sys.stderr)
+    bar.set_postfix(failed=failed)
+    with make_executor(options.executor, options.workers, options.scheduler) as executor:
+        try:
+            while queue or in_flight:
+                while queue and len(in_flight) < executor.slots:
+                    spec = queue.pop(0)
+                    store.mark_running(spec["run_id"])
+                    future = executor.submit(execute_run, spec, key=f"run-{spec['run_id'][:16]}-{spec['index']}")
+                    in_flight[future] = spec
+                done, _ = executor.wait_any(in_flight, timeout=POLL_S)
+                broken = False
+                for future in done:
+                    spec = in_flight.pop(future)
+                    try:
+                        record = executor.result(future)
+                    except BrokenProcessPool as err:
+                        record, broken = _worker_failure(spec, err), True
+                    except Exception as err:  # e.g. a Dask worker lost mid-task
+                        record = _worker_failure(spec, err)
+                    store.record_result(record)
+                    ran += 1
+                    failed += record["status"] == "failed"
+                    bar.update(1)
+                    bar.set_postfix(failed=failed)
+                if broken and isinstance(executor, LocalExecutor):
+                    for future, spec in list(in_flight.items()):
+                        store.record_result(_worker_failure(spec, BrokenProcessPool()))
+                        in_flight.pop(future)
+                        ran += 1
+                        failed += 1
+                        bar.update(1)
+                    executor.restart()
+        finally:
+            bar.close()
+    return ran

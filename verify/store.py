@@ -1,0 +1,248 @@
+"""The campaign store: one SQLite database per campaign output directory, one row per run.
+
+Only the campaign's parent process writes (workers return records), every change is one
+transaction, and the database runs in WAL mode with ``synchronous = FULL``, so a process killed
+at any moment leaves every committed run intact. A run's row moves
+``pending -> running -> done | failed``; a resumed campaign re-runs the rows still ``pending`` or
+``running`` (those that were in flight) and never touches a finished one.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from contextlib import closing
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Iterable, Iterator
+
+from verify.campaign import Campaign, RunSpec
+
+STORE_NAME = "campaign.sqlite"
+STORE_FORMAT = "covert-relay-campaign-store 1"
+STATUSES = ("pending", "running", "done", "failed")
+#: Record fields kept as JSON text columns.
+JSON_COLUMNS = ("point", "spec", "scenario", "plan", "metrics", "planner_checks", "montecarlo", "flight",
+                "verdicts", "timings", "versions", "worker", "warnings")
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (
+    key   TEXT PRIMARY KEY,
+    value TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS runs (
+    run_id         TEXT PRIMARY KEY,          -- config hash (verify.campaign.RunSpec.run_id)
+    idx            INTEGER NOT NULL UNIQUE,   -- position in the campaign's run order
+    label          TEXT NOT NULL,
+    scheme         TEXT NOT NULL,
+    seed           INTEGER NOT NULL,
+    point          TEXT NOT NULL,             -- JSON: swept keys and values
+    spec           TEXT NOT NULL,             -- JSON: the full RunSpec
+    status         TEXT NOT NULL CHECK (status IN ('pending', 'running', 'done', 'failed')),
+    attempts       INTEGER NOT NULL DEFAULT 0,
+    scenario       TEXT,                      -- JSON: resolved scenario (raw mapping if invalid)
+    plan           TEXT,                      -- JSON: covert-relay-plan document
+    plan_hash      TEXT,
+    metrics        TEXT,
+    planner_checks TEXT,
+    montecarlo     TEXT,                      -- JSON: covert-relay-check document
+    flight         TEXT,                      -- JSON: covert-relay-flight document
+    verdicts       TEXT,                      -- JSON: row key -> worst verdict
+    overall        TEXT,
+    timings        TEXT,
+    versions       TEXT,
+    worker         TEXT,
+    warnings       TEXT,
+    failed_step    TEXT,
+    error          TEXT,
+    traceback      TEXT,
+    submitted_at   TEXT,
+    finished_at    TEXT
+);
+CREATE TABLE IF NOT EXISTS sessions (
+    id          INTEGER PRIMARY KEY AUTOINCREMENT,
+    started_at  TEXT NOT NULL,
+    finished_at TEXT,
+    command     TEXT NOT NULL,
+    executor    TEXT NOT NULL,
+    workers     INTEGER,
+    resumed     INTEGER NOT NULL,
+    provenance  TEXT NOT NULL
+);
+"""
+
+
+class StoreError(ValueError):
+    """The output directory's store cannot be used as asked; ``str(err)`` is one line."""
+
+
+def utc_now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+
+
+def _dumps(value: Any) -> str | None:
+    return None if value is None else json.dumps(value, allow_nan=False, separators=(",", ":"))
+
+
+class CampaignStore:
+    """The SQLite store of one campaign (use as a context manager or call :meth:`close`)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.conn = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+        self.conn.row_factory = sqlite3.Row
+        self.conn.execute("PRAGMA journal_mode=WAL")
+        self.conn.execute("PRAGMA synchronous=FULL")
+        self.conn.execute("PRAGMA foreign_keys=ON")
+
+    # ------------------------------------------------------------------ lifecycle
+    @classmethod
+    def open_dir(cls, directory: str | Path, must_exist: bool = False) -> "CampaignStore":
+        directory = Path(directory)
+        path = directory / STORE_NAME
+        if must_exist and not path.is_file():
+            raise StoreError(f"{directory}: no campaign store ({STORE_NAME}) in this directory")
+        directory.mkdir(parents=True, exist_ok=True)
+        store = cls(path)
+        if must_exist and store.meta().get("format") != STORE_FORMAT:
+            store.close()
+            raise StoreError(f"{path}: not a covert-relay campaign store")
+        return store
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def __enter__(self) -> "CampaignStore":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _tx(self):
+        """A write transaction (BEGIN IMMEDIATE ... COMMIT, ROLLBACK on error)."""
+        store = self
+
+        class _Tx:
+            def __enter__(self):
+                store.conn.execute("BEGIN IMMEDIATE")
+                return store.conn
+
+            def __exit__(self, exc_type, exc, tb):
+                store.conn.execute("ROLLBACK" if exc_type else "COMMIT")
+                return False
+
+        return _Tx()
+
+    # ------------------------------------------------------------------ campaign
+    def meta(self) -> dict[str, str]:
+        try:
+            with closing(self.conn.execute("SELECT key, value FROM meta")) as cur:
+                return {row["key"]: row["value"] for row in cur}
+        except sqlite3.OperationalError:
+            return {}
+
+    def has_campaign(self) -> bool:
+        return "campaign_hash" in self.meta()
+
+    def initialize(self, campaign: Campaign, runs: list[RunSpec]) -> None:
+        """Create the tables and one ``pending`` row per run, all in one transaction."""
+        with self._tx() as conn:
+            for statement in SCHEMA.split(";"):
+                if statement.strip():
+                    conn.execute(statement)
+            meta = {"format": STORE_FORMAT, "campaign_hash": campaign.campaign_hash,
+                    "campaign_name": campaign.name, "campaign_source": campaign.source,
+                    "campaign_text": campaign.text, "created_at": utc_now(), "run_count": str(len(runs))}
+            conn.executemany("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)", meta.items())
+            conn.executemany(
+                "INSERT INTO runs (run_id, idx, label, scheme, seed, point, spec, status) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, 'pending')",
+                [(s.run_id, s.index, s.label, s.scheme, s.seed, _dumps(s.point), _dumps(s.as_dict()))
+                 for s in runs])
+
+    def check_resumable(self, campaign: Campaign) -> None:
+        meta = self.meta()
+        if meta.get("format") != STORE_FORMAT:
+            raise StoreError(f"{self.path}: not a covert-relay campaign store")
+        if meta.get("campaign_hash") != campaign.campaign_hash:
+            raise StoreError(f"{self.path}: holds campaign '{meta.get('campaign_name')}' with different "
+                             f"settings than {campaign.source}; resume it with the same campaign file "
+                             f"or use another output directory")
+
+    # ------------------------------------------------------------------ runs
+    def pending_specs(self, retry_failed: bool = False) -> list[dict]:
+        """Specs of the runs not finished (``pending``/``running``; plus ``failed`` if asked)."""
+        statuses = ("pending", "running", "failed") if retry_failed else ("pending", "running")
+        marks = ",".join("?" * len(statuses))
+        with closing(self.conn.execute(f"SELECT spec FROM runs WHERE status IN ({marks}) ORDER BY idx",
+                                       statuses)) as cur:
+            return [json.loads(row["spec"]) for row in cur]
+
+    def mark_running(self, run_id: str) -> None:
+        with self._tx() as conn:
+            cur = conn.execute("UPDATE runs SET status = 'running', attempts = attempts + 1, submitted_at = ?, "
+                               "finished_at = NULL WHERE run_id = ? AND status != 'done'",
+                               (utc_now(), run_id))
+            if cur.rowcount != 1:
+                raise StoreError(f"{self.path}: run {run_id[:12]} is unknown or already done")
+
+    def record_result(self, record: dict) -> None:
+        """Store a finished run (``done`` or ``failed``) in one transaction."""
+        status = record.get("status")
+        if status not in ("done", "failed"):
+            raise StoreError(f"run {record.get('run_id', '?')[:12]}: cannot store status {status!r}")
+        values = {col: _dumps(record.get(col)) for col in JSON_COLUMNS if col not in ("point", "spec")}
+        values.update({"plan_hash": record.get("plan_hash"), "overall": record.get("overall"),
+                       "failed_step": record.get("failed_step"), "error": record.get("error"),
+                       "traceback": record.get("traceback"), "status": status, "finished_at": utc_now()})
+        assignments = ", ".join(f"{col} = ?" for col in values)
+        with self._tx() as conn:
+            cur = conn.execute(f"UPDATE runs SET {assignments} WHERE run_id = ? AND status != 'done'",
+                               (*values.values(), record["run_id"]))
+            if cur.rowcount != 1:
+                raise StoreError(f"{self.path}: run {record['run_id'][:12]} is unknown or already done")
+
+    def counts(self) -> dict[str, int]:
+        out = dict.fromkeys(STATUSES, 0)
+        with closing(self.conn.execute("SELECT status, COUNT(*) AS n FROM runs GROUP BY status")) as cur:
+            for row in cur:
+                out[row["status"]] = row["n"]
+        return out
+
+    def rows(self, statuses: Iterable[str] | None = None) -> Iterator[dict]:
+        """Every run as a dict with JSON columns decoded, in campaign order."""
+        sql = "SELECT * FROM runs"
+        args: tuple = ()
+        if statuses is not None:
+            statuses = tuple(statuses)
+            sql += f" WHERE status IN ({','.join('?' * len(statuses))})"
+            args = statuses
+        with closing(self.conn.execute(sql + " ORDER BY idx", args)) as cur:
+            for row in cur:
+                out = dict(row)
+                for col in JSON_COLUMNS:
+                    if out.get(col) is not None:
+                        out[col] = json.loads(out[col])
+                yield out
+
+    # ------------------------------------------------------------------ sessions
+    def start_session(self, command: str, executor: str, workers: int | None, resumed: bool,
+                      provenance: dict) -> int:
+        with self._tx() as conn:
+            cur = conn.execute("INSERT INTO sessions (started_at, command, executor, workers, resumed, provenance) "
+                               "VALUES (?, ?, ?, ?, ?, ?)",
+                               (utc_now(), command, executor, workers, int(resumed), _dumps(provenance)))
+            return int(cur.lastrowid)
+
+    def finish_session(self, session_id: int) -> None:
+        with self._tx() as conn:
+            conn.execute("UPDATE sessions SET finished_at = ? WHERE id = ?", (utc_now(), session_id))
+
+    def sessions(self) -> list[dict]:
+        with closing(self.conn.execute("SELECT * FROM sessions ORDER BY id")) as cur:
+            out = []
+            for row in cur:
+                d = dict(row)
+                d["provenance"] = json.loads(d["provenance"])
+                out.append(d)
+            return out
