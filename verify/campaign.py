@@ -134,7 +134,7 @@ class Campaign:
     @property
     def campaign_hash(self) -> str:
         """SHA-256 of the campaign's meaning (not its formatting): what ``--resume`` must match."""
-        return _hash({"base": self.base_scenario, "grid": self.grid, "zip": self.zipped,
+        return config_hash({"base": self.base_scenario, "grid": self.grid, "zip": self.zipped,
                       "schemes": self.schemes, "seeds": self.seeds, "planner": self.planner.as_dict(),
                       "montecarlo": self.montecarlo, "flight": self.flight,
                       "flight_schemes": self.flight_schemes, "format": RUN_FORMAT_VERSION})
@@ -162,7 +162,7 @@ class Campaign:
                     identity = {"scenario": scenario, "scheme": scheme, "seed": seed,
                                 "planner": self.planner.as_dict(), "montecarlo": self.montecarlo,
                                 "flight": flight, "format": RUN_FORMAT_VERSION}
-                    run_id = _hash(identity)
+                    run_id = config_hash(identity)
                     spec = RunSpec(run_id=run_id, index=len(specs), point=dict(point), scenario=scenario,
                                    scheme=scheme, seed=seed, planner=self.planner.as_dict(),
                                    montecarlo=self.montecarlo, flight=flight)
@@ -193,7 +193,7 @@ def _canonical(value: Any) -> Any:
     return value
 
 
-def _hash(obj: Any) -> str:
+def config_hash(obj: Any) -> str:
     text = json.dumps(_canonical(obj), sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
 

@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from planner import model  # noqa: E402
 
@@ -75,7 +76,7 @@ def trajectory_figure(plan_doc: dict, flown: Sequence[Sequence[float]] | None = 
     sc = plan_doc["scenario"]
     q = np.asarray(plan_doc["waypoints"], dtype=float)
     N1 = int(sc["N1"])
-    fig, ax = new_figure(6.4, 5.0)
+    fig, ax = new_figure(7.6, 4.6)
     draw_scene(ax, sc)
     ax.plot(q[:N1 + 1, 0], q[:N1 + 1, 1], "-o", color=PHASE_COLORS[0], markersize=2.5,
             label=f"phase 1 (α = {plan_doc['alpha']:.3f})")
@@ -83,7 +84,7 @@ def trajectory_figure(plan_doc: dict, flown: Sequence[Sequence[float]] | None = 
     if flown is not None and len(flown):
         track = np.asarray(flown, dtype=float)
         ax.plot(track[:, 0], track[:, 1], color="black", linewidth=1.0, alpha=0.7, label="flown (mock)")
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     ax.set_title(title or f"Trajectory ({SCHEME_LABELS.get(plan_doc['scheme'], plan_doc['scheme'])}, "
                           f"H = {sc['H']:g} m)")
     return fig
@@ -96,23 +97,29 @@ def slot_times(plan_doc: dict) -> np.ndarray:
 
 
 def power_figure(plan_doc: dict) -> Figure:
-    """P_S per phase-1 slot with its robust covert cap, and P_R per phase-2 slot, against time."""
+    """P_S per phase-1 slot with its robust covert cap (top) and P_R per phase-2 slot (bottom)."""
     sc = plan_doc["scenario"]
     N1 = int(sc["N1"])
     t = slot_times(plan_doc)
     cap = np.asarray(plan_doc["metrics"]["claims"]["covert_cap"], dtype=float)
-    fig, ax = new_figure(6.4, 3.8)
-    ax.step(t[:N1], plan_doc["P_S"], where="post", color=PHASE_COLORS[0], label="P_S (source)")
-    ax.plot(t[:N1], np.minimum(cap, sc["P_S_max"] * 1.5), ":", color="tab:red",
-            label="robust covert cap (P2b)")
-    ax.step(t[N1:], plan_doc["P_R"], where="post", color=PHASE_COLORS[1], label="P_R (relay)")
-    ax.axvline(t[N1 - 1], color="grey", linewidth=0.8, linestyle="--")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("transmit power (W)")
-    ax.set_ylim(bottom=0)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    ax.set_title("Power schedule (dashed line: phase switch at αT)")
+    P_S = np.asarray(plan_doc["P_S"], dtype=float)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 4.6), constrained_layout=True, sharex=True)
+    top.plot(t[:N1], P_S, "-o", markersize=2.5, color=PHASE_COLORS[0], label="P_S (source)")
+    top.plot(t[:N1], cap, ":", color="tab:red", label="robust covert cap (P2b)")
+    top.axhline(sc["P_S_max"], color="grey", linewidth=0.8, linestyle="--", label="P_S,max")
+    top.set_ylim(0, 1.15 * max(float(P_S.max(initial=0.0)), 1e-12) if P_S.max(initial=0) < 0.5 * sc["P_S_max"]
+                 else 1.1 * sc["P_S_max"])
+    top.set_ylabel("P_S (W)")
+    top.set_title("Power schedule: phase 1 (source), phase 2 (relay)")
+    bottom.plot(t[N1:], plan_doc["P_R"], "-o", markersize=2.5, color=PHASE_COLORS[1], label="P_R (relay)")
+    bottom.axhline(sc["P_R_max"], color="grey", linewidth=0.8, linestyle="--", label="P_R,max")
+    bottom.set_ylim(-0.05 * sc["P_R_max"], 1.1 * sc["P_R_max"])
+    bottom.set_ylabel("P_R (W)")
+    bottom.set_xlabel("time (s)")
+    for ax in (top, bottom):
+        ax.axvline(t[N1 - 1], color="grey", linewidth=0.8, linestyle="-.")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
     return fig
 
 
@@ -131,6 +138,7 @@ def convergence_figure(plan_doc: dict) -> Figure:
     if plan_doc.get("starts"):
         ax.plot([], [], linestyle=":", color="grey", label="other starts' final φ")
     ax.set_xlabel("AO iteration")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("φ (bit/s/J)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="best")

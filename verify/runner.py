@@ -116,47 +116,65 @@ def run_campaign(campaign: Campaign, options: RunnerOptions,
     return CampaignOutcome(Path(options.output_dir), counts, ran, report)
 
 
-def _execute(store: CampaignStore, todo: list[dict], total: int, name: str, options: RunnerOptions) -> int:
-    counts = store.counts()
-    finished_before = total - len(todo)
-    failed = counts["failed"] if not options.retry_failed else 0
-    queue = list(todo)
+def execute_specs(specs: list[dict], executor_kind: str, workers: int | None, scheduler: str | None,
+                  on_result: Callable[[dict], None], on_submit: Callable[[dict], None] | None = None,
+                  bar: tqdm | None = None, failed_before: int = 0) -> int:
+    """Run ``specs`` on an executor, keeping at most ``slots`` in flight; returns how many finished.
+
+    ``on_submit(spec)`` runs before a spec is submitted and ``on_result(record)`` as each one
+    finishes (in the calling process, in completion order). A task whose worker died yields a
+    failed record instead of an exception.
+    """
+    queue = list(specs)
     in_flight: dict = {}
-    ran = 0
-    bar = tqdm(total=total, initial=finished_before, unit="run", desc=name, disable=not options.progress,
+    finished, failed = 0, failed_before
+
+    def finish(record: dict) -> None:
+        nonlocal finished, failed
+        on_result(record)
+        finished += 1
+        failed += record["status"] == "failed"
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(failed=failed)
+
+    with make_executor(executor_kind, workers, scheduler) as executor:
+        while queue or in_flight:
+            while queue and len(in_flight) < executor.slots:
+                spec = queue.pop(0)
+                if on_submit is not None:
+                    on_submit(spec)
+                future = executor.submit(execute_run, spec, key=f"run-{spec['run_id'][:16]}-{spec['index']}")
+                in_flight[future] = spec
+            done, _ = executor.wait_any(in_flight, timeout=POLL_S)
+            broken = False
+            for future in done:
+                spec = in_flight.pop(future)
+                try:
+                    record = executor.result(future)
+                except BrokenProcessPool as err:
+                    record, broken = _worker_failure(spec, err), True
+                except Exception as err:  # e.g. a Dask worker lost mid-task
+                    record = _worker_failure(spec, err)
+                finish(record)
+            if broken and isinstance(executor, LocalExecutor):
+                # every run in a broken pool is lost: record them, start a fresh pool for the rest
+                for future, spec in list(in_flight.items()):
+                    in_flight.pop(future)
+                    finish(_worker_failure(spec, BrokenProcessPool()))
+                executor.restart()
+    return finished
+
+
+def _execute(store: CampaignStore, todo: list[dict], total: int, name: str, options: RunnerOptions) -> int:
+    failed = store.counts()["failed"] if not options.retry_failed else 0
+    bar = tqdm(total=total, initial=total - len(todo), unit="run", desc=name, disable=not options.progress,
                dynamic_ncols=True, file=sys.stderr)
     bar.set_postfix(failed=failed)
-    with make_executor(options.executor, options.workers, options.scheduler) as executor:
-        try:
-            while queue or in_flight:
-                while queue and len(in_flight) < executor.slots:
-                    spec = queue.pop(0)
-                    store.mark_running(spec["run_id"])
-                    future = executor.submit(execute_run, spec, key=f"run-{spec['run_id'][:16]}-{spec['index']}")
-                    in_flight[future] = spec
-                done, _ = executor.wait_any(in_flight, timeout=POLL_S)
-                broken = False
-                for future in done:
-                    spec = in_flight.pop(future)
-                    try:
-                        record = executor.result(future)
-                    except BrokenProcessPool as err:
-                        record, broken = _worker_failure(spec, err), True
-                    except Exception as err:  # e.g. a Dask worker lost mid-task
-                        record = _worker_failure(spec, err)
-                    store.record_result(record)
-                    ran += 1
-                    failed += record["status"] == "failed"
-                    bar.update(1)
-                    bar.set_postfix(failed=failed)
-                if broken and isinstance(executor, LocalExecutor):
-                    for future, spec in list(in_flight.items()):
-                        store.record_result(_worker_failure(spec, BrokenProcessPool()))
-                        in_flight.pop(future)
-                        ran += 1
-                        failed += 1
-                        bar.update(1)
-                    executor.restart()
-        finally:
-            bar.close()
-    return ran
+    try:
+        return execute_specs(todo, options.executor, options.workers, options.scheduler,
+                             on_result=store.record_result,
+                             on_submit=lambda spec: store.mark_running(spec["run_id"]), bar=bar,
+                             failed_before=failed)
+    finally:
+        bar.close()
