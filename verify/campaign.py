@@ -156,10 +156,14 @@ class Campaign:
         seen: dict[str, str] = {}
         for point in self.points():
             scenario = {**self.base_scenario, **point}
+            try:  # identify a run by what it means: resolved keys, dB spellings and int/float alike
+                resolved: Any = scenario_from_mapping(scenario, "").to_dict()
+            except ScenarioError:  # an inconsistent combination: identified by what was written
+                resolved = {"unresolved": scenario}
             for scheme in self.schemes:
                 flight = self.flight if scheme in self.flight_schemes else None
                 for seed in self.seeds:
-                    identity = {"scenario": scenario, "scheme": scheme, "seed": seed,
+                    identity = {"scenario": resolved, "scheme": scheme, "seed": seed,
                                 "planner": self.planner.as_dict(), "montecarlo": self.montecarlo,
                                 "flight": flight, "format": RUN_FORMAT_VERSION}
                     run_id = config_hash(identity)

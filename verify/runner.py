@@ -57,8 +57,11 @@ def _worker_failure(spec: dict, err: BaseException) -> dict:
                 "or crashed); rerun it with --resume --retry-failed")
     else:
         text = f"{type(err).__name__}: {' '.join(str(err).split())}"
-    return {"run_id": spec["run_id"], "status": "failed", "failed_step": "worker", "error": f"worker: {text}",
-            "scenario": spec["scenario"], "verdicts": {}, "overall": None, "timings": {}, "warnings": []}
+    return {"run_id": spec["run_id"], "index": spec["index"], "point": spec["point"], "scheme": spec["scheme"],
+            "seed": spec["seed"], "scenario": spec["scenario"], "status": "failed", "failed_step": "worker",
+            "error": f"worker: {text}", "traceback": None, "plan": None, "plan_hash": None, "metrics": None,
+            "planner_checks": None, "montecarlo": None, "flight": None, "verdicts": {}, "overall": None,
+            "timings": {}, "warnings": []}
 
 
 def session_provenance(campaign: Campaign, options: RunnerOptions) -> dict:

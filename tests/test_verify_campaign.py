@@ -1,0 +1,113 @@
+"""Campaign files: parsing, enumeration and one-line errors for bad files."""
+
+from __future__ import annotations
+
+import pytest
+
+from verify.campaign import CampaignError, load_campaign, parse_campaign
+
+from verify_fixtures import TINY_CAMPAIGN, run_cli, write_campaign
+
+BAD_FILES = [
+    ('schemes = ["prop", "foo"]', "unknown scheme 'foo'"),
+    ("bogus = 1", "unknown key 'bogus'"),
+    ("[scenario]\neps = 2", "key 'eps': must lie in (0, 1)"),
+    ("[scenario]\nr_W = 500", "r_W: warden error radius 500 m"),
+    ("[sweep.grid]\nepsx = [1]", "unknown scenario key 'epsx'"),
+    ("[sweep.grid]\neps = []", "eps: the list of values is empty"),
+    ('[sweep.grid]\neps = [0.01, "a"]', "key 'eps'"),
+    ("[sweep.grid]\neps = [0.01, 0.01]", "a value is listed twice"),
+    ("[sweep.grid]\nT = [-5]", "key 'T': must be > 0"),
+    ("[sweep.zip]\nr_W = [1, 2]\nr_E = [1]", "zipped lists must have equal lengths"),
+    ("[sweep.grid]\neps = [0.01]\n[sweep.zip]\neps = [0.02]", "in both grid and zip"),
+    ("[sweep]\ncartesian = {eps = [0.1]}", "unknown key 'cartesian'"),
+    ("[montecarlo]\ntrials = -1", "trials: must be >= 1"),
+    ("[montecarlo]\nconfidence = 1.5", "confidence: must lie in (0, 1)"),
+    ('[montecarlo]\nwardens = "paper"', "wardens: expected a list"),
+    ("seeds = [1, 1]", "seeds: a seed is listed twice"),
+    ('seeds = ["a"]', "seeds: expected integers"),
+    ('[planner]\npower_method = "x"', "power_method: must be one of"),
+    ("[planner]\nmax_iterations = 0", "max_iterations: must be >= 1"),
+    ('schemes = ["prop"]\n[flight]\nschemes = ["ben1"]', "'ben1' is not among the campaign's schemes"),
+    ("x = [", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("text, expected", BAD_FILES)
+def test_bad_campaign_file_gets_one_clear_line(tmp_path, text, expected):
+    path = write_campaign(tmp_path, text)
+    with pytest.raises(CampaignError) as err:
+        load_campaign(path)
+    message = str(err.value)
+    assert "\n" not in message
+    assert message.startswith(str(path))
+    assert expected in message
+
+
+def test_bad_campaign_file_cli_exits_2_with_one_line(tmp_path):
+    path = write_campaign(tmp_path, "[sweep.grid]\nepsx = [0.1]\n")
+    out = tmp_path / "out"
+    res = run_cli("campaign", str(path), "-o", str(out), "--no-progress", timeout=60)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert lines[0].startswith("error: ") and "epsx" in lines[0] and "Traceback" not in res.stderr
+    assert not out.exists()  # nothing was created for a bad file
+    missing = run_cli("campaign", str(tmp_path / "nope.toml"), timeout=60)
+    assert missing.returncode == 2 and "no such campaign file" in missing.stderr
+
+
+def test_grid_times_zip_times_schemes_times_seeds(tmp_path):
+    text = """
+schemes = ["ben2", "prop"]
+seeds = [1, 2]
+[sweep.grid]
+eps = [0.005, 0.01, 0.02]
+[sweep.zip]
+r_W = [5, 10]
+r_E = [6, 12]
+"""
+    campaign = load_campaign(write_campaign(tmp_path, text))
+    runs = campaign.runs()
+    assert len(runs) == 3 * 2 * 2 * 2
+    assert len({r.run_id for r in runs}) == len(runs)
+    points = {(r.point["eps"], r.point["r_W"], r.point["r_E"]) for r in runs}
+    assert (0.01, 10, 12) in points and (0.01, 10, 6) not in points  # zipped, not crossed
+    assert [r.index for r in runs] == list(range(len(runs)))
+    # the run id is a config hash: same configuration -> same id, any change -> another id
+    again = load_campaign(write_campaign(tmp_path, text, "again.toml")).runs()
+    assert [r.run_id for r in again] == [r.run_id for r in runs]
+    other = load_campaign(write_campaign(tmp_path, text.replace("seeds = [1, 2]", "seeds = [1, 3]"), "o.toml"))
+    assert {r.run_id for r in other.runs()} != {r.run_id for r in runs}
+
+
+def test_invalid_combination_is_a_run_not_a_file_error(tmp_path):
+    # r_W = 500 m is a valid radius on its own but larger than |q_S - q_W|: that point must run
+    # (and be recorded as failed), not reject the whole campaign.
+    campaign = load_campaign(write_campaign(tmp_path, TINY_CAMPAIGN))
+    assert len(campaign.runs()) == 4
+    assert {r.point["r_W"] for r in campaign.runs()} == {15, 500}
+
+
+def test_duplicate_configurations_are_rejected():
+    # 100 and 100.0 are the same flight period: the run id hashes the resolved scenario
+    with pytest.raises(CampaignError, match="same configuration"):
+        parse_campaign({"sweep": {"grid": {"T": [100, 100.0]}}}, "dup.toml")
+
+
+def test_embedded_default_campaign():
+    campaign = load_campaign(None)
+    assert campaign.schemes == ("prop", "ben1", "ben2")
+    assert campaign.montecarlo["wardens"] == ["paper", "instantaneous"]
+    assert campaign.flight_schemes == ("prop",)
+    runs = campaign.runs()
+    assert len(runs) == 3
+    assert [r.flight is not None for r in runs] == [True, False, False]
+    assert all(r.montecarlo is not None for r in runs)
+    assert runs[0].scenario == {}  # the paper's default scenario
+
+
+def test_print_default_campaign_cli():
+    res = run_cli("default-campaign", timeout=60)
+    assert res.returncode == 0
+    assert 'schemes = ["prop", "ben1", "ben2"]' in res.stdout

@@ -1,0 +1,89 @@
+"""Shared helpers of the verify tests: small campaign files, CLI calls, store reads."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+PYTHON = sys.executable
+
+#: A tiny campaign: 2 schemes x 2 radii x 1 seed; r_W = 500 m is larger than |q_S - q_W| (158 m),
+#: so those runs must be recorded as failed while the others complete.
+TINY_CAMPAIGN = """
+name = "tiny"
+schemes = ["ben2", "prop"]
+seeds = [7]
+
+[scenario]
+N1 = 6
+N2 = 6
+
+[sweep.grid]
+r_W = [15, 500]
+"""
+
+#: Only valid points: used for determinism and executor-equivalence checks.
+VALID_CAMPAIGN = """
+name = "valid"
+schemes = ["ben2", "ben1"]
+seeds = [3]
+
+[scenario]
+N1 = 6
+N2 = 6
+
+[sweep.zip]
+eps = [0.005, 0.02]
+r_E = [10, 20]
+"""
+
+
+def write_campaign(directory: Path, text: str, name: str = "campaign.toml") -> Path:
+    path = Path(directory) / name
+    path.write_text(text)
+    return path
+
+
+def run_cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    """``python -m verify ARGS`` in a subprocess (bounded), from the repository root."""
+    env_path = str(REPO)
+    return subprocess.run([PYTHON, "-m", "verify", *args], cwd=REPO, capture_output=True, text=True,
+                          timeout=timeout, env={**_env(), "PYTHONPATH": env_path})
+
+
+def _env() -> dict:
+    import os
+
+    return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+
+
+def store_rows(directory: Path) -> list[dict]:
+    """Every run row of a campaign store, JSON columns decoded."""
+    conn = sqlite3.connect(Path(directory) / "campaign.sqlite")
+    conn.row_factory = sqlite3.Row
+    try:
+        rows = [dict(r) for r in conn.execute("SELECT * FROM runs ORDER BY idx")]
+    finally:
+        conn.close()
+    for row in rows:
+        for key in ("metrics", "verdicts", "planner_checks", "plan", "timings", "worker", "point"):
+            if row.get(key) is not None:
+                row[key] = json.loads(row[key])
+    return rows
+
+
+def comparable(row: dict) -> dict:
+    """The parts of a run that must not depend on when, where or how fast it ran."""
+    plan = row["plan"]
+    return {
+        "run_id": row["run_id"], "status": row["status"], "error": row["error"],
+        "verdicts": row["verdicts"], "overall": row["overall"], "metrics": row["metrics"],
+        "planner_checks": row["planner_checks"],
+        "design": None if plan is None else {k: plan[k] for k in ("alpha", "waypoints", "P_S", "P_R", "metrics",
+                                                                  "trace")},
+        "montecarlo": row.get("montecarlo"),
+    }
