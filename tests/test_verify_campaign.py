@@ -23,6 +23,7 @@ BAD_FILES = [
     ("[sweep]\ncartesian = {eps = [0.1]}", "unknown key 'cartesian'"),
     ("[montecarlo]\ntrials = -1", "trials: must be >= 1"),
     ("[montecarlo]\nconfidence = 1.5", "confidence: must lie in (0, 1)"),
+    ("[montecarlo]\nhalfwidth = 0", "halfwidth: must lie in (0, 1)"),
     ('[montecarlo]\nwardens = "paper"', "wardens: expected a list"),
     ("seeds = [1, 1]", "seeds: a seed is listed twice"),
     ('seeds = ["a"]', "seeds: expected integers"),

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from verify.store import JSON_COLUMNS
+
 REPO = Path(__file__).resolve().parent.parent
 PYTHON = sys.executable
 
@@ -70,7 +72,7 @@ def store_rows(directory: Path) -> list[dict]:
     finally:
         conn.close()
     for row in rows:
-        for key in ("metrics", "verdicts", "planner_checks", "plan", "timings", "worker", "point"):
+        for key in JSON_COLUMNS:
             if row.get(key) is not None:
                 row[key] = json.loads(row[key])
     return rows

@@ -23,8 +23,8 @@ A campaign file is TOML::
 
     [montecarlo]          # optional Monte-Carlo check of every run (linksim.montecarlo)
     wardens = ["paper", "instantaneous"]
-    trials = 20000
-    confidence = 0.95
+    trials = 20000        # or halfwidth = 0.002: plan the trials for this interval half-width
+    confidence = 0.99
 
     [flight]              # optional mock flight (linksim.flight) of the runs of these schemes
     schemes = ["prop"]
@@ -62,7 +62,7 @@ TOP_LEVEL_KEYS = ("name", "description", "schemes", "seeds", "scenario", "planne
 PLANNER_KEYS = {"power_method": ("closed-form", "sca"), "max_iterations": int, "ben1_alpha": float}
 SWEEP_KINDS = ("grid", "zip")
 #: Keys of ``[montecarlo]`` that verify itself understands; the rest go to linksim's settings.
-MONTECARLO_KEYS = ("enabled", "wardens", "trials", "half_width", "confidence")
+MONTECARLO_KEYS = ("enabled", "wardens", "trials", "halfwidth", "confidence")
 FLIGHT_KEYS = ("enabled", "schemes")
 
 
@@ -367,7 +367,7 @@ def _parse_montecarlo(source: str, table: Any) -> dict[str, Any] | None:
         trials = _expect(source, "[montecarlo] trials", settings["trials"], int, "an integer")
         if trials < 1:
             raise CampaignError(f"{source}: [montecarlo] trials: must be >= 1, got {trials}")
-    for key, lo, hi in (("half_width", 0.0, 1.0), ("confidence", 0.0, 1.0)):
+    for key, lo, hi in (("halfwidth", 0.0, 1.0), ("confidence", 0.0, 1.0)):
         if key in settings:
             value = _expect(source, f"[montecarlo] {key}", settings[key], (int, float), "a number")
             if not lo < value < hi:

@@ -100,8 +100,6 @@ def _cmd_campaign(args) -> int:
                             scheduler=args.scheduler, resume=args.resume, retry_failed=args.retry_failed,
                             progress=not args.no_progress, report=not args.no_report,
                             command_line=args.command_line)
-    n = len(campaign.runs())
-    print(f"campaign '{campaign.name}': {n} run(s) -> {output}", file=sys.stderr)
     outcome = run_campaign(campaign, options, echo=lambda s: print(s, file=sys.stderr))
     c = outcome.counts
     print(f"{c['done']} done, {c['failed']} failed to execute, {c['pending'] + c['running']} unfinished "

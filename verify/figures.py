@@ -146,21 +146,29 @@ def convergence_figure(plan_doc: dict) -> Figure:
     return fig
 
 
-def dep_margin_figure(plan_doc: dict, empirical: dict[str, Sequence[float]] | None = None) -> Figure:
-    """DEP margin DEP(n) - (1 - ε) per phase-1 slot: the plan's robust bound and any estimates."""
+def dep_margin_figure(plan_doc: dict, empirical: dict[str, dict[str, Sequence[float]]] | None = None) -> Figure:
+    """DEP margin DEP(n) - (1 - ε) per phase-1 slot: the plan's robust bound and Monte-Carlo estimates.
+
+    ``empirical`` maps a label to ``{"estimate": [...], "lower": [...], "upper": [...]}`` (the
+    interval is optional and drawn as a band).
+    """
     sc = plan_doc["scenario"]
     eps = float(sc["eps"])
     dep = np.asarray(plan_doc["metrics"]["claims"]["dep_lower"], dtype=float)
     slots = np.arange(1, len(dep) + 1)
-    fig, ax = new_figure(6.4, 3.6)
-    ax.plot(slots, dep - (1 - eps), "-o", markersize=3, color="black", label="robust bound (plan)")
-    for name, values in (empirical or {}).items():
-        values = np.asarray(values, dtype=float)
-        ax.plot(np.arange(1, len(values) + 1), values - (1 - eps), "-", linewidth=1.0, label=name)
+    fig, ax = new_figure(6.4, 3.8)
+    ax.plot(slots, dep - (1 - eps), "-o", markersize=3, color="black", label="robust bound of the plan")
+    for name, series in (empirical or {}).items():
+        est = np.asarray(series["estimate"], dtype=float)
+        x = np.arange(1, len(est) + 1)
+        line, = ax.plot(x, est - (1 - eps), "-", linewidth=1.2, label=name)
+        if "lower" in series and "upper" in series:
+            ax.fill_between(x, np.asarray(series["lower"]) - (1 - eps), np.asarray(series["upper"]) - (1 - eps),
+                            color=line.get_color(), alpha=0.2, linewidth=0)
     ax.axhline(0.0, color="tab:red", linewidth=1.0, linestyle="--", label="requirement DEP = 1 - ε")
     ax.set_xlabel("phase-1 slot n")
     ax.set_ylabel("DEP(n) - (1 - ε)  (probability)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="best")
-    ax.set_title(f"Covertness margin per slot (ε = {eps:g})")
+    ax.set_title(f"Covertness margin per slot (ε = {eps:g}; bands: confidence intervals)")
     return fig

@@ -71,19 +71,27 @@ def _point_key(changes: dict[str, float]) -> str:
     return ",".join(f"{k}={changes[k]:g}" for k in sorted(changes))
 
 
+def point_name(changes: dict[str, float], base: dict[str, Any]) -> str:
+    """Canonical name of a scenario change; values equal to the base scenario's are dropped, so a
+    sweep value at the default is the default point (solved once)."""
+    return _point_key({k: v for k, v in changes.items() if base.get(k) != v})
+
+
 def paper_points(base: dict[str, Any], sweeps: Sequence[Sweep] = SWEEPS,
                  convergence_T: Sequence[float] = CONVERGENCE_T) -> dict[str, dict[str, float]]:
     """Every distinct scenario change the figures need, keyed by a canonical name."""
     points: dict[str, dict[str, float]] = {}
+
+    def add(changes):
+        effective = {k: float(v) for k, v in changes.items() if base.get(k) != v}
+        points.setdefault(_point_key(effective), effective)
+
     for T in convergence_T:
-        points.setdefault(_point_key({"T": T}), {"T": float(T)})
-    points.setdefault(_point_key({}), {})
+        add({"T": T})
+    add({})
     for sweep in sweeps:
         for value in sweep.values:
-            changes = sweep.changes(value)
-            # a sweep value equal to the base value is the same scenario as the default point
-            effective = {k: v for k, v in changes.items() if base.get(k) != v}
-            points.setdefault(_point_key(effective), effective)
+            add(sweep.changes(value))
     return points
 
 
@@ -153,8 +161,7 @@ def rises_then_falls(x: Sequence[float], y: Sequence[float]) -> tuple[bool, str]
 def _series(results: dict, sweep: Sweep, scheme: str, base: dict) -> tuple[list[float], list[float], list[str]]:
     xs, ys, missing = [], [], []
     for value in sweep.values:
-        changes = {k: v for k, v in sweep.changes(value).items() if base.get(k) != v}
-        rec = results.get((_point_key(changes), scheme))
+        rec = results.get((point_name(sweep.changes(value), base), scheme))
         if rec is None or rec["status"] != "done":
             missing.append(f"{value:g}")
             continue
@@ -179,7 +186,7 @@ def evaluate_claims(results: dict, base: dict, sweeps: Sequence[Sweep] = SWEEPS,
     iters, near = {}, {}
     for T in convergence_T:
         for scheme in SCHEMES:
-            rec = results.get((_point_key({"T": T}), scheme))
+            rec = results.get((point_name({"T": T}, base), scheme))
             if rec is None or rec["status"] != "done":
                 continue
             trace = [row["cse"] for row in rec["plan"]["trace"]]
@@ -251,7 +258,7 @@ def evaluate_claims(results: dict, base: dict, sweeps: Sequence[Sweep] = SWEEPS,
     # α falls as T grows (Fig. 3, Prop)
     alphas = []
     for T in convergence_T:
-        rec = results.get((_point_key({"T": T}), "prop"))
+        rec = results.get((point_name({"T": T}, base), "prop"))
         if rec is not None and rec["status"] == "done":
             alphas.append((T, rec["metrics"]["alpha"]))
     if len(alphas) >= 2:
@@ -262,8 +269,7 @@ def evaluate_claims(results: dict, base: dict, sweeps: Sequence[Sweep] = SWEEPS,
         if sweep is not None:
             grid = []
             for T in sweep.values:
-                changes = {k: v for k, v in sweep.changes(T).items() if base.get(k) != v}
-                rec = results.get((_point_key(changes), "prop"))
+                rec = results.get((point_name(sweep.changes(T), base), "prop"))
                 if rec is not None and rec["status"] == "done":
                     grid.append(f"{T:g}: {rec['metrics']['alpha']:.4f}")
             extra = f"; on the Fig. 6 grid: {', '.join(grid)}"
@@ -301,12 +307,12 @@ def _T_colors(Ts: Sequence[float]) -> dict[float, Any]:
 LINESTYLES = {"prop": "-", "ben1": "--", "ben2": ":"}
 
 
-def fig_convergence(results, convergence_T):
+def fig_convergence(results, convergence_T, base):
     fig, ax = figures.new_figure(7.4, 4.4)
     colors = _T_colors(convergence_T)
     for T in convergence_T:
         for scheme in SCHEMES:
-            rec = results.get((_point_key({"T": T}), scheme))
+            rec = results.get((point_name({"T": T}, base), scheme))
             if rec is None or rec["status"] != "done":
                 continue
             trace = rec["plan"]["trace"]
@@ -391,8 +397,7 @@ def fig_T_with_alpha(results, sweep: Sweep, base):
         ax.plot(xs, ys, LINESTYLES[scheme], marker="o", markersize=4, color=color, label=SCHEMES_LABEL[scheme])
         alphas = []
         for x in xs:
-            changes = {k: v for k, v in sweep.changes(x).items() if base.get(k) != v}
-            alphas.append(results[(_point_key(changes), scheme)]["metrics"]["alpha"])
+            alphas.append(results[(point_name(sweep.changes(x), base), scheme)]["metrics"]["alpha"])
         ax2.plot(xs, alphas, LINESTYLES[scheme], marker="o", markersize=4, color=color, label=SCHEMES_LABEL[scheme])
     ax.set_ylabel("φ (bit/s/J)")
     ax.set_title("Fig. 6: φ against the flight period T")
@@ -502,16 +507,16 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
         write_text_atomic(output / "data" / name, text)
 
     # Fig. 2
-    save(fig_convergence(results, convergence_T), "fig02_convergence.png")
+    save(fig_convergence(results, convergence_T, base), "fig02_convergence.png")
     data("fig02_convergence.csv", _csv([
         {"T_s": T, "scheme": s, "iteration": r["iteration"], "phi_bit_per_s_per_J": r["cse"], "alpha": r["alpha"]}
         for T in convergence_T for s in SCHEMES
-        if results.get((_point_key({"T": T}), s), {}).get("status") == "done"
-        for r in results[(_point_key({"T": T}), s)]["plan"]["trace"]]))
+        if results.get((point_name({"T": T}, base), s), {}).get("status") == "done"
+        for r in results[(point_name({"T": T}, base), s)]["plan"]["trace"]]))
     # Fig. 3
     colors = _T_colors(convergence_T)
-    entries3 = [(f"T = {T:g} s", results[(_point_key({"T": T}), "prop")]["plan"], colors[T], "-")
-                for T in convergence_T if results.get((_point_key({"T": T}), "prop"), {}).get("status") == "done"]
+    entries3 = [(f"T = {T:g} s", results[(point_name({"T": T}, base), "prop")]["plan"], colors[T], "-")
+                for T in convergence_T if results.get((point_name({"T": T}, base), "prop"), {}).get("status") == "done"]
     save(fig_trajectories_and_power(entries3, "Fig. 3: Prop's trajectory and source power for different T"),
          "fig03_trajectory_power_T.png")
     data("fig03_trajectory_power_T.csv", _csv(_trajectory_rows([(lab, doc) for lab, doc, _, _ in entries3])))
@@ -532,9 +537,8 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
             save(fig_sweep(results, sweep, base, numbers[sweep.figure]), f"{name}.png")
         rows = []
         for value in sweep.values:
-            changes = {k: v for k, v in sweep.changes(value).items() if base.get(k) != v}
             for s in SCHEMES:
-                rec = results.get((_point_key(changes), s))
+                rec = results.get((point_name(sweep.changes(value), base), s))
                 m = rec["metrics"] if rec and rec["status"] == "done" else {}
                 rows.append({sweep.key: value, "scheme": s, "status": rec["status"] if rec else "missing",
                              "phi_bit_per_s_per_J": m.get("cse", ""), "alpha": m.get("alpha", ""),

@@ -149,21 +149,22 @@ def _flown_track(flight: dict | None):
     return None
 
 
-def _empirical_dep(check_doc: dict | None) -> dict[str, list[float]]:
-    """Per-slot empirical DEP estimates in a check document, keyed by warden, if it has any."""
-    out: dict[str, list[float]] = {}
+def _empirical_dep(check_doc: dict | None) -> dict[str, dict[str, list[float]]]:
+    """Per-slot Monte-Carlo DEP estimates (with interval) of each covertness check, keyed by warden."""
+    out: dict[str, dict[str, list[float]]] = {}
     if not check_doc:
         return out
     for check in check_doc.get("checks", []):
-        if check.get("requirement") != "covertness":
+        slots = check.get("slots")
+        if check.get("requirement") != "covertness" or not isinstance(slots, list) or not slots:
             continue
-        for key in ("dep_per_slot", "dep_estimate", "per_slot"):
-            values = check.get(key)
-            if isinstance(values, dict):
-                values = values.get("dep") or values.get("estimate")
-            if isinstance(values, list) and values and all(isinstance(v, (int, float)) for v in values):
-                out[f"Monte Carlo, warden {check.get('warden', '?')}"] = values
-                break
+        if not all(isinstance(e, dict) and isinstance(e.get("estimate"), (int, float)) for e in slots):
+            continue
+        series = {"estimate": [float(e["estimate"]) for e in slots]}
+        if all(isinstance(e.get("lower"), (int, float)) and isinstance(e.get("upper"), (int, float)) for e in slots):
+            series["lower"] = [float(e["lower"]) for e in slots]
+            series["upper"] = [float(e["upper"]) for e in slots]
+        out[f"Monte Carlo, {check.get('id', check.get('warden', '?'))}"] = series
     return out
 
 

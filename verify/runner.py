@@ -100,6 +100,7 @@ def run_campaign(campaign: Campaign, options: RunnerOptions,
     with store:
         total = sum(store.counts().values())
         todo = store.pending_specs(retry_failed=options.retry_failed)
+        echo(f"campaign '{campaign.name}': {total} run(s) -> {options.output_dir}")
         if resumed:
             c = store.counts()
             echo(f"resuming {options.output_dir}: {c['done']} done, {c['failed']} failed, "

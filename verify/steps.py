@@ -46,6 +46,13 @@ def _field_names(cls) -> set[str] | None:
 
 def _build(cls, values: Mapping[str, Any], what: str):
     """Instantiate a settings class from a mapping; errors become one line."""
+    for constructor in ("from_mapping", "from_dict"):  # a settings class that parses nested tables itself
+        build = getattr(cls, constructor, None)
+        if callable(build):
+            try:
+                return build(dict(values))
+            except Exception as err:
+                raise ValueError(" ".join(str(err).split()) or type(err).__name__) from None
     names = _field_names(cls)
     if names is not None:
         for key in values:
