@@ -359,6 +359,9 @@ def _parse_montecarlo(source: str, table: Any) -> dict[str, Any] | None:
     if not _enabled(source, "[montecarlo]", table):
         return None
     settings = {k: v for k, v in table.items() if k != "enabled"}
+    if "seed" in settings:
+        raise CampaignError(f"{source}: [montecarlo] seed: each run's seed comes from the campaign's "
+                            f"top-level 'seeds' list; remove it here")
     if "wardens" in settings:
         wardens = _expect(source, "[montecarlo] wardens", settings["wardens"], list, "a list of warden models")
         if not wardens or not all(isinstance(w, str) and w for w in wardens):
@@ -390,6 +393,9 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
             raise CampaignError(f"{source}: [flight] schemes: {scheme!r} is not among the campaign's "
                                 f"schemes ({', '.join(schemes)})")
     settings = {k: v for k, v in table.items() if k not in FLIGHT_KEYS}
+    if "seed" in settings:
+        raise CampaignError(f"{source}: [flight] seed: each run's seed comes from the campaign's "
+                            f"top-level 'seeds' list; remove it here")
     from verify import steps
 
     problem = steps.flight_settings_problem(settings)

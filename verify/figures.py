@@ -156,7 +156,7 @@ def dep_margin_figure(plan_doc: dict, empirical: dict[str, dict[str, Sequence[fl
     eps = float(sc["eps"])
     dep = np.asarray(plan_doc["metrics"]["claims"]["dep_lower"], dtype=float)
     slots = np.arange(1, len(dep) + 1)
-    fig, ax = new_figure(6.4, 3.8)
+    fig, ax = new_figure(6.4, 4.4)
     ax.plot(slots, dep - (1 - eps), "-o", markersize=3, color="black", label="robust bound of the plan")
     for name, series in (empirical or {}).items():
         est = np.asarray(series["estimate"], dtype=float)
@@ -168,7 +168,8 @@ def dep_margin_figure(plan_doc: dict, empirical: dict[str, dict[str, Sequence[fl
     ax.axhline(0.0, color="tab:red", linewidth=1.0, linestyle="--", label="requirement DEP = 1 - ε")
     ax.set_xlabel("phase-1 slot n")
     ax.set_ylabel("DEP(n) - (1 - ε)  (probability)")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2)
     ax.set_title(f"Covertness margin per slot (ε = {eps:g}; bands: confidence intervals)")
     return fig

@@ -65,7 +65,8 @@ def _build(cls, values: Mapping[str, Any], what: str):
         if callable(errors):
             first = errors()[0]
             loc = ".".join(str(p) for p in first.get("loc", ()))
-            raise ValueError(f"{loc}: {first.get('msg', 'invalid')}".lstrip(": ")) from None
+            msg = str(first.get("msg", "invalid")).removeprefix("Value error, ")
+            raise ValueError(f"{loc}: {msg}".lstrip(": ")) from None
         raise ValueError(str(err).splitlines()[0] if str(err) else type(err).__name__) from None
 
 

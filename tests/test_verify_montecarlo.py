@@ -1,0 +1,69 @@
+"""Campaigns with the Monte-Carlo check (linksim.montecarlo) as a step of every run."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import pytest
+
+from verify.campaign import CampaignError, load_campaign
+from verify.runner import RunnerOptions, run_campaign
+
+from verify_fixtures import comparable, store_rows, write_campaign
+
+HAVE_MONTECARLO = importlib.util.find_spec("linksim.montecarlo") is not None
+
+MC_CAMPAIGN = """
+name = "mc"
+schemes = ["ben2", "prop"]
+seeds = [11]
+[scenario]
+N1 = 5
+N2 = 5
+[montecarlo]
+wardens = ["paper", "instantaneous"]
+trials = 20000
+"""
+
+
+def _run(tmp_path, name):
+    campaign = load_campaign(write_campaign(tmp_path, MC_CAMPAIGN, f"{name}.toml"))
+    return run_campaign(campaign, RunnerOptions(output_dir=tmp_path / name, progress=False, workers=2,
+                                                command_line="pytest"), echo=lambda s: None)
+
+
+@pytest.mark.skipif(not HAVE_MONTECARLO, reason="linksim.montecarlo is not in this installation")
+@pytest.mark.timeout(180)
+def test_montecarlo_checks_in_every_run_and_reproducible(tmp_path):
+    _run(tmp_path, "a")
+    _run(tmp_path, "b")
+    a, b = store_rows(tmp_path / "a"), store_rows(tmp_path / "b")
+    assert all(r["status"] == "done" for r in a), [r["error"] for r in a]
+    for row in a:
+        mc = row["montecarlo"]
+        assert mc["format"] == "covert-relay-check" and mc["seed"] == 11
+        keys = set(row["verdicts"])
+        assert {"montecarlo:covertness[paper]", "montecarlo:covertness[instantaneous]", "montecarlo:rate_R1",
+                "montecarlo:rate_R2"} <= keys
+    assert [comparable(r) for r in a] == [comparable(r) for r in b]  # same seeds: same numbers
+    report = json.loads((tmp_path / "a" / "report.json").read_text())
+    rows = {r["row"] for r in report["verdict_table"]}
+    assert "montecarlo:covertness[instantaneous]" in rows
+    html = (tmp_path / "a" / "report.html").read_text()
+    assert "Monte Carlo" in html
+
+
+@pytest.mark.skipif(not HAVE_MONTECARLO, reason="linksim.montecarlo is not in this installation")
+@pytest.mark.parametrize("table, expected", [
+    ('wardens = ["psychic"]', "[montecarlo] wardens"),
+    ("foo = 1", "[montecarlo] unknown key 'foo'"),
+    ("trials = 10\nhalfwidth = 0.01", "give either trials or halfwidth"),
+    ("seed = 3", "top-level 'seeds' list"),
+])
+def test_montecarlo_settings_are_validated_up_front(tmp_path, table, expected):
+    path = write_campaign(tmp_path, f"[montecarlo]\n{table}\n")
+    with pytest.raises(CampaignError) as err:
+        load_campaign(path)
+    assert expected in str(err.value) and "\n" not in str(err.value)
+    assert "Value error" not in str(err.value)
