@@ -43,6 +43,7 @@ def test_montecarlo_checks_in_every_run_and_reproducible(tmp_path):
     for row in a:
         mc = row["montecarlo"]
         assert mc["format"] == "covert-relay-check" and mc["seed"] == 11
+        assert mc["plan"]["hash"] == row["plan_hash"]  # the check is of this run's plan
         keys = set(row["verdicts"])
         assert {"montecarlo:covertness[paper]", "montecarlo:covertness[instantaneous]", "montecarlo:rate_R1",
                 "montecarlo:rate_R2"} <= keys

@@ -87,5 +87,15 @@ def comparable(row: dict) -> dict:
         "planner_checks": row["planner_checks"],
         "design": None if plan is None else {k: plan[k] for k in ("alpha", "waypoints", "P_S", "P_R", "metrics",
                                                                   "trace")},
-        "montecarlo": row.get("montecarlo"),
+        # the check cites the plan's hash, which covers the solver's wall time: compare the rest
+        "montecarlo": _without_plan_hash(row.get("montecarlo")),
     }
+
+
+def _without_plan_hash(doc):
+    if not isinstance(doc, dict):
+        return doc
+    out = dict(doc)
+    if isinstance(out.get("plan"), dict):
+        out["plan"] = {k: v for k, v in out["plan"].items() if k != "hash"}
+    return out
