@@ -166,7 +166,7 @@ T = [60, 70, 80, 90, 100, 110, 120, 130]
     worker_pids = {r["worker"]["pid"] for r in before.values() if r["worker"]}
     _wait(lambda: not any(_pid_alive(p) for p in worker_pids), 15, "the orphaned worker to exit")
 
-    res = run_cli("campaign", str(path), "-o", str(out), "--resume", "--workers", "2", "--no-progress",
+    res = run_cli("campaign", "-o", str(out), "--resume", "--workers", "2", "--no-progress",  # stored campaign
                   timeout=150)
     assert res.returncode == 0, res.stderr
     assert "resuming" in res.stderr and "report:" in res.stdout

@@ -445,6 +445,11 @@ def load_campaign(path: str | Path | None = None) -> Campaign:
             raise CampaignError(f"{path}: is a directory, expected a campaign TOML file") from None
         except (OSError, UnicodeDecodeError) as err:
             raise CampaignError(f"{path}: cannot read ({err})") from None
+    return campaign_from_text(text, source)
+
+
+def campaign_from_text(text: str, source: str) -> Campaign:
+    """Parse and validate campaign TOML text (``source`` names it in errors)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:

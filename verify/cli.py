@@ -41,7 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
                           description="Run a campaign (a TOML file; omitted: the embedded default campaign) "
                                       "into an output directory holding its SQLite store and report.")
     camp.add_argument("campaign", nargs="?", metavar="CAMPAIGN.toml",
-                      help="campaign file; omitted: the embedded default (see `python -m verify default-campaign`)")
+                      help="campaign file; omitted: the embedded default (see `python -m verify default-campaign`), "
+                           "or with --resume the campaign stored in DIR")
     camp.add_argument("-o", "--output", metavar="DIR",
                       help="output directory (default: verify-runs/<name>-<date>-<time>; required with --resume)")
     camp.add_argument("--workers", type=_positive_int, metavar="K",
@@ -93,7 +94,10 @@ def _cmd_campaign(args) -> int:
         raise CampaignError("--scheduler: needs --executor dask")
     if args.resume and not args.output:
         raise CampaignError("--resume: give the campaign directory with -o DIR")
-    campaign = load_campaign(args.campaign)
+    if args.resume and args.campaign is None:
+        campaign = stored_campaign(Path(args.output))
+    else:
+        campaign = load_campaign(args.campaign)
     output = Path(args.output) if args.output else (
         Path("verify-runs") / f"{campaign.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
     options = RunnerOptions(output_dir=output, executor=args.executor, workers=args.workers,
@@ -114,6 +118,16 @@ def _cmd_campaign(args) -> int:
     if args.strict and outcome.report and not _all_pass(outcome.report["json"]):
         return EXIT_FAILED
     return EXIT_OK
+
+
+def stored_campaign(directory: Path):
+    """The campaign a store was created from (``--resume -o DIR`` without a campaign file)."""
+    from verify.campaign import campaign_from_text
+    from verify.store import CampaignStore
+
+    with CampaignStore.open_dir(directory, must_exist=True) as store:
+        meta = store.meta()
+    return campaign_from_text(meta["campaign_text"], meta.get("campaign_source", str(directory)))
 
 
 def _overall_line(json_path: Path) -> str:

@@ -17,7 +17,7 @@ from typing import Callable
 from tqdm import tqdm
 
 from verify.campaign import Campaign
-from verify.files import write_json_atomic, write_text_atomic
+from verify.files import write_text_atomic
 from verify.executors import LocalExecutor, make_executor
 from verify.provenance import git_commit, machine, package_versions
 from verify.store import CampaignStore, StoreError
@@ -85,7 +85,6 @@ def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[Cam
             store.check_resumable(campaign)
             return store, True
         store.initialize(campaign, campaign.runs())
-        write_json_atomic({"source": campaign.source, "hash": campaign.campaign_hash}, out / "campaign.json")
         write_text_atomic(out / "campaign.toml", campaign.text)
         return store, False
     except BaseException:
