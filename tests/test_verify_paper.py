@@ -8,8 +8,8 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import pytest
 
-from verify.paper import (Sweep, evaluate_claims, falls, paper_points, reproduce_paper, rises,
-                          rises_then_falls, rises_then_levels)
+from verify.paper import (Sweep, consistency_checks, evaluate_claims, falls, paper_points, reproduce_paper,
+                          rises, rises_then_falls, rises_then_levels)
 
 
 def test_trend_tests_accept_and_reject():
@@ -62,6 +62,26 @@ def test_claims_are_reproduced_or_not_by_the_numbers():
     assert claims["convergence-stop"]["status"] == "not reproduced" and "28" in claims["convergence-stop"]["numbers"]
 
 
+def test_consistency_checks_flag_a_worse_local_optimum():
+    base = {"eps": 0.01, "r_W": 15.0, "r_E": 15.0}
+    sweeps = (Sweep("fig05", "eps", (0.005, 0.01, 0.05), "ε"), Sweep("fig08", "r_j", (5.0, 15.0, 30.0), "r"))
+    results = {}
+    for scheme in ("prop", "ben1", "ben2"):
+        results[("eps=0.005", scheme)] = _record(1.0)
+        results[("", scheme)] = _record(1.2)
+        results[("eps=0.05", scheme)] = _record(1.3)
+        results[("r_E=5,r_W=5", scheme)] = _record(1.4)
+        results[("r_E=30,r_W=30", scheme)] = _record(1.1)
+    checks = {c["id"]: c for c in consistency_checks(results, base, sweeps)}
+    assert all(c["status"] == "holds" for c in checks.values()) and len(checks) == 6
+    results[("eps=0.05", "prop")] = _record(1.15)  # worse than the ε = 0.01 plan, feasible at 0.05
+    results[("r_E=30,r_W=30", "ben2")] = _record(1.25)  # better with larger disks: impossible
+    checks = {c["id"]: c for c in consistency_checks(results, base, sweeps)}
+    assert checks["monotone-eps-prop"]["status"] == "violated" and "0.05" in checks["monotone-eps-prop"]["numbers"]
+    assert checks["monotone-r_j-ben2"]["status"] == "violated"
+    assert checks["monotone-eps-ben1"]["status"] == "holds"
+
+
 @pytest.mark.timeout(240)
 def test_small_paper_reproduction_writes_every_figure_and_the_claims(tmp_path):
     sweeps = (Sweep("fig05", "eps", (0.005, 0.05), "covertness tolerance ε", True),
@@ -85,7 +105,8 @@ def test_small_paper_reproduction_writes_every_figure_and_the_claims(tmp_path):
     assert statuses <= {"reproduced", "not reproduced", "not evaluated", "not reproducible as stated"}
     assert all(c["numbers"] for c in claims)
     readme = (out / "README.md").read_text()
-    assert "pytest paper" in readme and "observation frequencies" in readme
+    assert "pytest paper" in readme and "observation frequencies" in readme and "Consistency checks" in readme
+    assert {c["status"] for c in json.loads((out / "claims.json").read_text())["consistency"]} <= {"holds", "violated"}
     for name in expected:
         assert f"]({name})" in readme
     paper = json.loads((out / "paper.json").read_text())

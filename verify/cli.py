@@ -160,7 +160,7 @@ def _cmd_paper(args) -> int:
     result = reproduce_paper(Path(args.output), workers=args.workers, executor=args.executor,
                              scheduler=args.scheduler, overrides=args.overrides,
                              progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
-                             command_line=args.command_line)
+                             command_line=args.command_line.replace(" --no-progress", ""))
     reproduced = sum(c["status"] == "reproduced" for c in result["claims"])
     print(f"{reproduced} of {len(result['claims'])} claims reproduced; {result['solves']} solves in "
           f"{result['wall_s']:.0f} s")

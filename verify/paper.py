@@ -296,6 +296,39 @@ def evaluate_claims(results: dict, base: dict, sweeps: Sequence[Sweep] = SWEEPS,
 
 SCHEMES_LABEL = figures.SCHEME_LABELS
 
+#: Sweeps along which every scheme's feasible set only grows (ε: the covert cap rises) or only
+#: shrinks (r_j: the robust gains get worse), so its optimal φ must be monotone.
+RELAXATIONS = {"eps": ("non-decreasing", "a larger ε raises every covert cap: the feasible set grows"),
+               "r_j": ("non-increasing", "larger error disks worsen every robust gain: the feasible set shrinks")}
+
+
+def consistency_checks(results: dict, base: dict, sweeps: Sequence[Sweep] = SWEEPS) -> list[dict]:
+    """Checks of the solver, not claims of the paper: φ must be monotone along relaxations.
+
+    A violation means a solve ended in a worse local optimum than a neighbouring point's plan,
+    which is feasible here too (a solver weakness, not a property of the model).
+    """
+    out = []
+    for sweep in sweeps:
+        if sweep.key not in RELAXATIONS:
+            continue
+        direction, why = RELAXATIONS[sweep.key]
+        for scheme in SCHEMES:
+            xs, ys, _ = _series(results, sweep, scheme, base)
+            if len(ys) < 2:
+                continue
+            seq = ys if direction == "non-decreasing" else [-v for v in ys]
+            drop, at = largest_drop(seq)
+            ok = drop <= FLAT_RTOL
+            where = (f"; worst between {sweep.key} = {xs[at - 1]:g} ({ys[at - 1]:.4g}) and {xs[at]:g} "
+                     f"({ys[at]:.4g}): {drop:.2%}" if drop > 0 else "")
+            out.append({"id": f"monotone-{sweep.key}-{scheme}", "figure": sweep.figure,
+                        "check": f"φ {direction} in {sweep.key} ({SCHEMES_LABEL[scheme]})", "why": why,
+                        "criterion": f"no step against the direction larger than {FLAT_RTOL:.1%}",
+                        "status": "holds" if ok else "violated",
+                        "numbers": f"largest step against the direction {drop:.2%}{where}"})
+    return out
+
 
 # ------------------------------------------------------------------------------ figures
 
@@ -465,6 +498,20 @@ def _claims_markdown(claims: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _consistency_markdown(checks: list[dict]) -> str:
+    if not checks:
+        return "None evaluated."
+    lines = ["| check | status | why it must hold | numbers |", "|---|---|---|---|"]
+    for c in checks:
+        mark = "✅ holds" if c["status"] == "holds" else "❌ violated"
+        lines.append(f"| {c['check']} | {mark} | {c['why']} | {c['numbers']} |")
+    violated = sum(c["status"] == "violated" for c in checks)
+    if violated:
+        lines += ["", f"{violated} violated: at those points the solver stopped in a worse local optimum "
+                      "than a neighbouring point's plan, which is feasible there too."]
+    return "\n".join(lines)
+
+
 def reproduce_paper(output: Path, workers: int | None = None, executor: str = "local",
                     scheduler: str | None = None, overrides: Sequence[str] = (), progress: bool = True,
                     echo: Callable[[str], None] = print, sweeps: Sequence[Sweep] = SWEEPS,
@@ -547,6 +594,7 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
         data(f"{name}.csv", _csv(rows))
 
     claims = evaluate_claims(results, base, sweeps, convergence_T)
+    consistency = consistency_checks(results, base, sweeps)
     failures = [{"point": r["point"], "scheme": r["scheme"], "error": r["error"]}
                 for r in results.values() if r["status"] != "done"]
     summary = {
@@ -555,13 +603,14 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
         "base_scenario": base, "overrides": list(overrides),
         "sweeps": [{"figure": s.figure, "key": s.key, "values": list(s.values), "label": s.label} for s in sweeps],
         "convergence_T": list(convergence_T), "solves": len(specs), "wall_s": wall,
-        "workers": workers, "executor": executor, "claims": claims, "failures": failures,
+        "workers": workers, "executor": executor, "claims": claims, "consistency": consistency,
+        "failures": failures,
         "figures": sorted(files), "provenance": {"versions": package_versions(), "git": git_commit(),
                                                  "machine": machine()},
         "results": [_summary(r) for r in sorted(results.values(), key=lambda r: (rec_point(r), r["scheme"]))],
     }
     write_json_atomic(summary, output / "paper.json")
-    write_json_atomic({"claims": claims}, output / "claims.json")
+    write_json_atomic({"claims": claims, "consistency": consistency}, output / "claims.json")
     write_text_atomic(output / "README.md", _readme(summary, claims, failures))
     return summary
 
@@ -618,6 +667,10 @@ The paper prints no axis values for Figs. 5–8; the sweeps are ours:
 on the solved data (criterion column); the numbers are what the test looked at.
 
 {_claims_markdown(claims)}
+
+## Consistency checks of the solver (not claims of the paper)
+
+{_consistency_markdown(summary["consistency"])}
 
 ## Figures
 
