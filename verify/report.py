@@ -136,6 +136,10 @@ def _flown_track(flight: dict | None):
     """A flown (x, y) track in m from a flight document, if it carries one."""
     if not flight:
         return None
+    slots = flight.get("slots")
+    if isinstance(slots, list) and slots and all(isinstance(e, dict) and isinstance(e.get("flown_xyz"), list)
+                                                 for e in slots):
+        return [(e["flown_xyz"][0], e["flown_xyz"][1]) for e in slots]
     for key in ("track", "flown", "positions", "telemetry"):
         value = flight.get(key)
         if isinstance(value, dict):

@@ -44,6 +44,31 @@ def _field_names(cls) -> set[str] | None:
     return set(fields) if fields is not None else None
 
 
+def _nested(cls, values: Mapping[str, Any]) -> dict[str, Any]:
+    """TOML tables and arrays for fields whose default is itself a dataclass (e.g. a flight's
+    ``tolerances`` table or ``origin = [lat, lon, alt]``) become instances of that dataclass."""
+    out = dict(values)
+    if not dataclasses.is_dataclass(cls):
+        return out
+    for f in dataclasses.fields(cls):
+        if f.name not in out:
+            continue
+        default = f.default
+        if default is dataclasses.MISSING and f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        if not dataclasses.is_dataclass(default) or isinstance(default, type):
+            continue
+        value, kind = out[f.name], type(default)
+        try:
+            if isinstance(value, dict):
+                out[f.name] = kind(**value)
+            elif isinstance(value, list):
+                out[f.name] = kind(*value)
+        except TypeError as err:
+            raise ValueError(f"{f.name}: {err}") from None
+    return out
+
+
 def _build(cls, values: Mapping[str, Any], what: str):
     """Instantiate a settings class from a mapping; errors become one line."""
     for constructor in ("from_mapping", "from_dict"):  # a settings class that parses nested tables itself
@@ -58,6 +83,7 @@ def _build(cls, values: Mapping[str, Any], what: str):
         for key in values:
             if key not in names:
                 raise ValueError(f"unknown key '{key}' (known keys: {', '.join(sorted(names))})")
+    values = _nested(cls, values)
     try:
         return cls(**values)
     except Exception as err:  # pydantic ValidationError, TypeError, ValueError from a validator
