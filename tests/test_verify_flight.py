@@ -1,0 +1,60 @@
+"""Campaigns with a mock flight (linksim.flight on our mock autopilot) as a step of chosen runs."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import pytest
+
+from verify.campaign import CampaignError, load_campaign
+from verify.runner import RunnerOptions, run_campaign
+
+from verify_fixtures import store_rows, write_campaign
+
+HAVE_FLIGHT = importlib.util.find_spec("linksim.flight") is not None
+
+FLIGHT_CAMPAIGN = """
+name = "fly"
+schemes = ["ben2", "ben1"]
+seeds = [2]
+[scenario]
+N1 = 5
+N2 = 5
+[flight]
+schemes = ["ben2"]
+mode = "offboard"
+speedup = 50
+tolerances = { position_m = 50.0, timing_s = 5.0 }
+"""
+
+
+@pytest.mark.skipif(not HAVE_FLIGHT, reason="linksim.flight is not in this installation")
+@pytest.mark.timeout(180)
+def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
+    campaign = load_campaign(write_campaign(tmp_path, FLIGHT_CAMPAIGN))
+    run_campaign(campaign, RunnerOptions(output_dir=tmp_path / "out", progress=False, workers=2,
+                                         command_line="pytest"), echo=lambda s: None)
+    rows = {r["scheme"]: r for r in store_rows(tmp_path / "out")}
+    assert rows["ben2"]["status"] == "done", rows["ben2"]["error"]
+    flight = rows["ben2"]["flight"]
+    assert flight["format"] == "covert-relay-flight"
+    assert flight["settings"]["seed"] == 2 and flight["settings"]["tolerances"]["position_m"] == 50.0
+    assert "flight:tracking" in rows["ben2"]["verdicts"]
+    assert rows["ben1"]["flight"] is None and not any(k.startswith("flight:") for k in rows["ben1"]["verdicts"])
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    tracking = next(r for r in report["verdict_table"] if r["row"] == "flight:tracking")
+    assert tracking["not_checked"] == 1 and tracking["PASS"] + tracking["FAIL"] + tracking["INCONCLUSIVE"] == 1
+
+
+@pytest.mark.skipif(not HAVE_FLIGHT, reason="linksim.flight is not in this installation")
+@pytest.mark.parametrize("table, expected", [
+    ("speedup = -1", "[flight] speedup must be a finite number > 0"),
+    ("tolerances = { bogus = 1 }", "[flight] tolerances:"),
+    ('mode = "fly"', "[flight] mode must be one of"),
+    ("warp = 9", "[flight] unknown key 'warp'"),
+])
+def test_flight_settings_are_validated_up_front(tmp_path, table, expected):
+    with pytest.raises(CampaignError) as err:
+        load_campaign(write_campaign(tmp_path, f"[flight]\n{table}\n"))
+    assert expected in str(err.value) and "\n" not in str(err.value)
