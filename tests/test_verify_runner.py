@@ -203,3 +203,41 @@ def test_store_rejects_recording_a_finished_run_twice(tiny_done, tmp_path):
         with pytest.raises(StoreError, match="already done"):
             store.mark_running(done["run_id"])
         assert store.counts()["done"] == 2
+
+
+@pytest.mark.timeout(120)
+def test_ctrl_c_stops_the_pool_and_the_campaign_resumes(tmp_path):
+    text = """
+name = "interrupt"
+schemes = ["prop"]
+[scenario]
+N1 = 8
+N2 = 8
+[sweep.grid]
+T = [60, 80, 100, 120, 140, 160]
+"""
+    path = write_campaign(tmp_path, text)
+    out = tmp_path / "out"
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env["PYTHONPATH"] = str(REPO)
+    proc = subprocess.Popen([PYTHON, "-m", "verify", "campaign", str(path), "-o", str(out), "--workers", "1",
+                             "--no-progress"], cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        _wait(lambda: sum(s == "done" for s in _statuses(out / "campaign.sqlite").values()) >= 1, 90,
+              "a finished run")
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    assert proc.returncode == 130, stderr
+    assert "interrupted; finished runs are stored" in stderr and "Traceback" not in stderr
+    rows = store_rows(out)
+    assert any(r["status"] == "done" for r in rows) and not all(r["status"] == "done" for r in rows)
+    pids = {r["worker"]["pid"] for r in rows if r["worker"]}
+    _wait(lambda: not any(_pid_alive(p) for p in pids), 15, "the pool's worker to stop")
+    res = run_cli("campaign", "-o", str(out), "--resume", "--no-progress", timeout=100)
+    assert res.returncode == 0, res.stderr
+    assert all(r["status"] == "done" for r in store_rows(out))

@@ -38,14 +38,21 @@ class Executor:
     def close(self) -> None:
         pass
 
+    def abort(self) -> None:
+        """Stop now (Ctrl-C): cancel what is queued and stop what is running."""
+        self.close()
+
     def describe(self) -> dict:
         return {"executor": self.name, "slots": self.slots}
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+            self.abort()
+        else:
+            self.close()
 
 
 def default_workers() -> int:
@@ -82,6 +89,19 @@ class LocalExecutor(Executor):
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
+    def abort(self) -> None:
+        # The pool has no public way to stop running tasks: terminate its workers (processes this
+        # executor started) by PID; their runs stay 'running' in the store and --resume redoes them.
+        processes = list(getattr(self.pool, "_processes", {}).values())
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in processes:
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.kill()
+
 
 class DaskExecutor(Executor):
     """A Dask distributed client: a given scheduler, or a loopback ``LocalCluster``."""
@@ -98,18 +118,19 @@ class DaskExecutor(Executor):
         self.scheduler = scheduler
         try:
             if scheduler:
-                self.client = Client(scheduler, timeout="20s")
+                self.client = Client(scheduler, timeout="10s")
             else:
                 n = workers or default_workers()
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", dashboard_address=None,
                                             env=dict(SINGLE_THREAD_ENV))
                 self.client = Client(self.cluster)
-        except (OSError, TimeoutError) as err:
+        except Exception as err:  # OSError, TimeoutError, ValueError for a malformed address
             if self.cluster is not None:
                 self.cluster.close()
-            where = scheduler or "a LocalCluster"
-            raise ExecutorError(f"--executor dask: cannot reach {where} ({err})") from None
+            where = f"the scheduler at {scheduler}" if scheduler else "a LocalCluster"
+            text = " ".join(str(err).split()) or type(err).__name__
+            raise ExecutorError(f"--executor dask: cannot reach {where} ({text})") from None
         threads = sum(self.client.nthreads().values())
         if threads < 1:
             self.close()
@@ -138,6 +159,10 @@ class DaskExecutor(Executor):
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+
+    def abort(self) -> None:
+        self.client.cancel(list(self.client.futures.values()) if hasattr(self.client, "futures") else [])
+        self.close()
 
 
 def make_executor(kind: str, workers: int | None = None, scheduler: str | None = None) -> Executor:

@@ -520,6 +520,7 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
     from tqdm import tqdm
 
     from verify.provenance import git_commit, machine, package_versions
+    from verify.executors import make_executor
     from verify.runner import execute_specs
 
     try:
@@ -536,8 +537,9 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
     t0 = time.perf_counter()
     bar = tqdm(total=len(specs), unit="solve", desc="paper", disable=not progress, dynamic_ncols=True)
     try:
-        execute_specs(specs, executor, workers, scheduler,
-                      on_result=lambda rec: results.__setitem__((rec_point(rec), rec["scheme"]), rec), bar=bar)
+        with make_executor(executor, workers, scheduler) as pool:
+            execute_specs(specs, pool, on_result=lambda rec: results.__setitem__((rec_point(rec), rec["scheme"]), rec),
+                          bar=bar)
     finally:
         bar.close()
     wall = time.perf_counter() - t0

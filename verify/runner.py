@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from verify.campaign import Campaign
 from verify.files import write_text_atomic
-from verify.executors import LocalExecutor, make_executor
+from verify.executors import Executor, LocalExecutor, make_executor
 from verify.provenance import git_commit, machine, package_versions
 from verify.store import CampaignStore, StoreError
 from verify.tasks import execute_run
@@ -72,7 +72,11 @@ def session_provenance(campaign: Campaign, options: RunnerOptions) -> dict:
 
 
 def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[CampaignStore, bool]:
-    """Open (and if new, initialize) the output directory's store; returns (store, resumed)."""
+    """Open the output directory's store and check it may be used; returns (store, resumed).
+
+    A new store is not initialized here (see :func:`run_campaign`): if the executor then fails to
+    start, the directory holds no campaign and the same command can simply be run again.
+    """
     out = Path(options.output_dir)
     if out.exists() and not out.is_dir():
         raise StoreError(f"{out}: exists and is not a directory")
@@ -84,8 +88,6 @@ def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[Cam
                                  f"or choose another output directory with -o")
             store.check_resumable(campaign)
             return store, True
-        store.initialize(campaign, campaign.runs())
-        write_text_atomic(out / "campaign.toml", campaign.text)
         return store, False
     except BaseException:
         store.close()
@@ -97,19 +99,32 @@ def run_campaign(campaign: Campaign, options: RunnerOptions,
     """Run (or resume) a campaign into ``options.output_dir`` and write its report."""
     store, resumed = open_campaign_store(campaign, options)
     with store:
-        total = sum(store.counts().values())
-        todo = store.pending_specs(retry_failed=options.retry_failed)
-        echo(f"campaign '{campaign.name}': {total} run(s) -> {options.output_dir}")
+        runs = campaign.runs()
+        todo = (store.pending_specs(retry_failed=options.retry_failed) if resumed
+                else [spec.as_dict() for spec in runs])
+        ran = 0
+        executor = make_executor(options.executor, options.workers, options.scheduler) if todo else None
+        echo(f"campaign '{campaign.name}': {len(runs)} run(s) -> {options.output_dir}")
         if resumed:
             c = store.counts()
-            echo(f"resuming {options.output_dir}: {c['done']} done, {c['failed']} failed, "
-                 f"{len(todo)} to run")
-        session = store.start_session(options.command_line, options.executor, options.workers, resumed,
-                                      session_provenance(campaign, options))
-        ran = 0
-        if todo:
-            ran = _execute(store, todo, total, campaign.name, options)
-        store.finish_session(session)
+            echo(f"resuming {options.output_dir}: {c['done']} done, {c['failed']} failed, {len(todo)} to run")
+        try:
+            if not resumed:
+                store.initialize(campaign, runs)
+                write_text_atomic(Path(options.output_dir) / "campaign.toml", campaign.text)
+            session = store.start_session(options.command_line, options.executor, options.workers, resumed,
+                                          session_provenance(campaign, options))
+            if executor is not None:
+                ran = _execute(store, executor, todo, len(runs), campaign.name, options)
+            store.finish_session(session)
+        except KeyboardInterrupt:
+            if executor is not None:
+                executor.abort()
+                executor = None
+            raise
+        finally:
+            if executor is not None:
+                executor.close()
         counts = store.counts()
     report = None
     if options.report:
@@ -119,10 +134,10 @@ def run_campaign(campaign: Campaign, options: RunnerOptions,
     return CampaignOutcome(Path(options.output_dir), counts, ran, report)
 
 
-def execute_specs(specs: list[dict], executor_kind: str, workers: int | None, scheduler: str | None,
-                  on_result: Callable[[dict], None], on_submit: Callable[[dict], None] | None = None,
-                  bar: tqdm | None = None, failed_before: int = 0) -> int:
-    """Run ``specs`` on an executor, keeping at most ``slots`` in flight; returns how many finished.
+def execute_specs(specs: list[dict], executor: Executor, on_result: Callable[[dict], None],
+                  on_submit: Callable[[dict], None] | None = None, bar: tqdm | None = None,
+                  failed_before: int = 0) -> int:
+    """Run ``specs`` on ``executor``, keeping at most ``executor.slots`` in flight; returns how many finished.
 
     ``on_submit(spec)`` runs before a spec is submitted and ``on_result(record)`` as each one
     finishes (in the calling process, in completion order). A task whose worker died yields a
@@ -141,42 +156,41 @@ def execute_specs(specs: list[dict], executor_kind: str, workers: int | None, sc
             bar.update(1)
             bar.set_postfix(failed=failed)
 
-    with make_executor(executor_kind, workers, scheduler) as executor:
-        while queue or in_flight:
-            while queue and len(in_flight) < executor.slots:
-                spec = queue.pop(0)
-                if on_submit is not None:
-                    on_submit(spec)
-                future = executor.submit(execute_run, spec, key=f"run-{spec['run_id'][:16]}-{spec['index']}")
-                in_flight[future] = spec
-            done, _ = executor.wait_any(in_flight, timeout=POLL_S)
-            broken = False
-            for future in done:
-                spec = in_flight.pop(future)
-                try:
-                    record = executor.result(future)
-                except BrokenProcessPool as err:
-                    record, broken = _worker_failure(spec, err), True
-                except Exception as err:  # e.g. a Dask worker lost mid-task
-                    record = _worker_failure(spec, err)
-                finish(record)
-            if broken and isinstance(executor, LocalExecutor):
-                # every run in a broken pool is lost: record them, start a fresh pool for the rest
-                for future, spec in list(in_flight.items()):
-                    in_flight.pop(future)
-                    finish(_worker_failure(spec, BrokenProcessPool()))
-                executor.restart()
+    while queue or in_flight:
+        while queue and len(in_flight) < executor.slots:
+            spec = queue.pop(0)
+            if on_submit is not None:
+                on_submit(spec)
+            future = executor.submit(execute_run, spec, key=f"run-{spec['run_id'][:16]}-{spec['index']}")
+            in_flight[future] = spec
+        done, _ = executor.wait_any(in_flight, timeout=POLL_S)
+        broken = False
+        for future in done:
+            spec = in_flight.pop(future)
+            try:
+                record = executor.result(future)
+            except BrokenProcessPool as err:
+                record, broken = _worker_failure(spec, err), True
+            except Exception as err:  # e.g. a Dask worker lost mid-task
+                record = _worker_failure(spec, err)
+            finish(record)
+        if broken and isinstance(executor, LocalExecutor):
+            # every run in a broken pool is lost: record them, start a fresh pool for the rest
+            for future, spec in list(in_flight.items()):
+                in_flight.pop(future)
+                finish(_worker_failure(spec, BrokenProcessPool()))
+            executor.restart()
     return finished
 
 
-def _execute(store: CampaignStore, todo: list[dict], total: int, name: str, options: RunnerOptions) -> int:
+def _execute(store: CampaignStore, executor: Executor, todo: list[dict], total: int, name: str,
+             options: RunnerOptions) -> int:
     failed = store.counts()["failed"] if not options.retry_failed else 0
     bar = tqdm(total=total, initial=total - len(todo), unit="run", desc=name, disable=not options.progress,
                dynamic_ncols=True, file=sys.stderr)
     bar.set_postfix(failed=failed)
     try:
-        return execute_specs(todo, options.executor, options.workers, options.scheduler,
-                             on_result=store.record_result,
+        return execute_specs(todo, executor, on_result=store.record_result,
                              on_submit=lambda spec: store.mark_running(spec["run_id"]), bar=bar,
                              failed_before=failed)
     finally:
