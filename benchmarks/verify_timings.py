@@ -53,10 +53,12 @@ def main() -> int:
                  "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
     with tempfile.TemporaryDirectory(prefix="verify-bench-") as tmp:
         out["default_campaign"] = _timed(["campaign", "-o", str(Path(tmp) / "campaign"), "--no-progress"], 1800)
+        out["default_campaign"]["command"] = out["default_campaign"]["command"].replace(tmp, "<tmpdir>")
         out["default_campaign"]["target"] = "a few minutes on 2 cores"
         if not args.skip_paper:
             target = args.paper_output or str(Path(tmp) / "paper")
             out["paper"] = _timed(["paper", "-o", target, "--no-progress"], 3600)
+            out["paper"]["command"] = out["paper"]["command"].replace(tmp, "<tmpdir>")
             out["paper"]["target"] = "under 15 minutes (900 s) on 2 cores"
             out["paper"]["meets_target"] = out["paper"]["wall_s"] < 900
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -67,7 +69,7 @@ def main() -> int:
     for key in ("default_campaign", "paper"):
         if key in out:
             r = out[key]
-            lines.append(f"| `{r['command'].replace(tempfile.gettempdir(), '/tmp')}` | {r['wall_s']} | {r['cpu_s']} | "
+            lines.append(f"| `{r['command']}` | {r['wall_s']} | {r['cpu_s']} | "
                          f"{r['peak_rss_MiB']} | {r['exit_code']} | {r['target']} |")
     (RESULTS / "verify_timings.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

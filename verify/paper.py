@@ -407,7 +407,7 @@ def fig_scheme_powers(results):
 
 
 def fig_sweep(results, sweep: Sweep, base, number: str):
-    fig, ax = figures.new_figure(6.4, 4.0)
+    fig, ax = figures.new_figure(7.2, 4.0)
     for scheme in SCHEMES:
         xs, ys, _ = _series(results, sweep, scheme, base)
         ax.plot(xs, ys, LINESTYLES[scheme], marker="o", markersize=4, color=figures.SCHEME_COLORS[scheme],
@@ -417,7 +417,7 @@ def fig_sweep(results, sweep: Sweep, base, number: str):
     ax.set_xlabel(sweep.label)
     ax.set_ylabel("φ (bit/s/J)")
     ax.grid(True, alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(f"Fig. {number}: φ against {sweep.label.split(' (')[0]}")
     return fig
 
