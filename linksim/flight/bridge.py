@@ -31,6 +31,7 @@ QGroundControl write), readable by pymavlink's ``mavlogdump.py``.
 from __future__ import annotations
 
 import math
+import socket
 import struct
 import time
 from dataclasses import dataclass, field
@@ -119,6 +120,14 @@ class MavlinkBridge:
                                                    autoreconnect=False, robust_parsing=True)
         except Exception as err:  # pymavlink raises a variety of socket and value errors
             raise BridgeError(f"cannot open MAVLink connection {url!r}: {err}") from None
+        sock = getattr(self.conn, "port", None)
+        if hasattr(sock, "setsockopt"):
+            # a sped-up vehicle sends in bursts: a large receive buffer keeps a busy bridge from
+            # losing datagrams (the kernel caps the value at net.core.rmem_max)
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 * 1024 * 1024)
+            except OSError:
+                pass
         self.command_timeout_s = command_timeout_s
         self.mission_timeout_s = mission_timeout_s
         self.item_timeout_s = item_timeout_s
@@ -147,7 +156,7 @@ class MavlinkBridge:
         self._last_heartbeat_vehicle = -math.inf
         self._last_heartbeat_wall = -math.inf
         self._acks: dict[int, object] = {}
-        self._handlers = []  # transient per-transfer callbacks (msg) -> None
+        self._listeners = []  # callbacks (msg) -> None, called for every message handled
 
     # ------------------------------------------------------------------ plumbing
     def _log_sent(self, msg, *args, **kwargs) -> None:
@@ -213,12 +222,13 @@ class MavlinkBridge:
             self._last_heartbeat_vehicle = vt
             self._last_heartbeat_wall = wall
 
-    def pump(self, wait_s: float = 0.0) -> int:
-        """Handle every message waiting (after up to ``wait_s`` for the first); returns the count."""
+    def pump(self, wait_s: float = 0.0, max_messages: int | None = None) -> int:
+        """Handle the messages waiting (after up to ``wait_s`` for the first), at most
+        ``max_messages`` of them (None: all); returns the count."""
         n = 0
         if wait_s > 0:
             self.conn.select(wait_s)
-        while True:
+        while max_messages is None or n < max_messages:
             msg = self.conn.recv_msg()
             if msg is None:
                 break
@@ -281,8 +291,15 @@ class MavlinkBridge:
         elif mtype == "COMMAND_ACK":
             self._acks[msg.command] = msg
             tel.acks.append((t, msg.command, msg.result))
-        for handler in list(self._handlers):
-            handler(msg)
+        for listener in list(self._listeners):
+            listener(msg)
+
+    def add_listener(self, listener) -> None:
+        """Call ``listener(msg)`` for every message from the vehicle from now on."""
+        self._listeners.append(listener)
+
+    def remove_listener(self, listener) -> None:
+        self._listeners.remove(listener)
 
     def wait_until(self, predicate, timeout_s: float, what: str, poll_s: float = 0.002):
         """Pump until ``predicate()`` is truthy (returned) or ``timeout_s`` wall seconds pass."""
@@ -316,7 +333,9 @@ class MavlinkBridge:
             self.heartbeat_tick(force=True)
             self.pump(wait_s=0.05)
             if time.monotonic() > deadline:
-                raise BridgeError(f"no autopilot HEARTBEAT on {self.url!r} within {timeout_s:g} s")
+                hint = (" (our messages are signed: a vehicle with another key, or none, drops them)"
+                        if self.signed else "")
+                raise BridgeError(f"no autopilot HEARTBEAT on {self.url!r} within {timeout_s:g} s{hint}")
 
     def command(self, command: int, *params: float, timeout_s: float | None = None,
                 accept_in_progress: bool = True) -> int:
@@ -349,6 +368,10 @@ class MavlinkBridge:
     def set_message_interval(self, msg_id: int, rate_hz: float) -> None:
         self.command_ok(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate_hz,
                         what=f"stream message {msg_id} at {rate_hz:g} Hz")
+
+    def disable_stream(self, msg_id: int) -> None:
+        """SET_MESSAGE_INTERVAL -1; a vehicle that refuses keeps sending, which is harmless."""
+        self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1)
 
     def request_home(self, timeout_s: float) -> tuple[float, float, float]:
         self.home = None
@@ -398,7 +421,7 @@ class MavlinkBridge:
                 state["ack"] = msg
 
         start = time.monotonic()
-        self._handlers.append(on_msg)
+        self.add_listener(on_msg)
         try:
             self.send("mission_count_send", self.target_system, AUTOPILOT_COMPONENT_ID, len(items), 0)
             deadline = start + self.mission_timeout_s
@@ -413,7 +436,7 @@ class MavlinkBridge:
                     raise BridgeError(f"mission upload did not finish within {self.mission_timeout_s:g} s "
                                       f"({len(state['requested'])} of {len(items)} items requested)")
         finally:
-            self._handlers.remove(on_msg)
+            self.remove_listener(on_msg)
         ack = state["ack"]
         if ack.type != mavlink.MAV_MISSION_ACCEPTED:
             name = mavlink.enums["MAV_MISSION_RESULT"][ack.type].name \
@@ -439,7 +462,7 @@ class MavlinkBridge:
             elif mtype == "MISSION_ITEM_INT":
                 got[msg.seq] = msg
 
-        self._handlers.append(on_msg)
+        self.add_listener(on_msg)
         try:
             while count["n"] is None:
                 self.send("mission_request_list_send", self.target_system, AUTOPILOT_COMPONENT_ID, 0)
@@ -459,7 +482,7 @@ class MavlinkBridge:
             self.send("mission_ack_send", self.target_system, AUTOPILOT_COMPONENT_ID,
                       mavlink.MAV_MISSION_ACCEPTED, 0)
         finally:
-            self._handlers.remove(on_msg)
+            self.remove_listener(on_msg)
         items = [MissionItem(seq=m.seq, command=m.command, frame=m.frame, param1=m.param1,
                              param2=m.param2, param3=m.param3, param4=m.param4, x=m.x, y=m.y,
                              z=m.z, autocontinue=m.autocontinue, current=0,

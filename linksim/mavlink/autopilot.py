@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections import deque
 import math
 import select
 import threading
@@ -58,6 +59,9 @@ log = logging.getLogger("linksim.mavlink")
 #: Where PX4 SITL sends: the offboard API port (MAVSDK, MAVROS) and the ground-station port.
 PX4_SITL_URLS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 AUTOPILOT_COMPONENT = M.MAV_COMP_ID_AUTOPILOT1
+MAX_EVENTS_IN_MEMORY = 100_000  # older events stay only in the events file
+MAX_SETPOINT_DISTANCE = 1e6  # m from the origin: farther setpoints are refused as nonsense
+MAX_SETPOINT_SPEED = 1e3  # m/s
 
 
 @dataclass(frozen=True)
@@ -125,8 +129,11 @@ class AutopilotSettings:
 
     @classmethod
     def from_scenario(cls, scenario, **overrides) -> "AutopilotSettings":
-        """Settings whose V_max, altitude H and propulsion constants come from a planner
-        :class:`~planner.scenario.Scenario` (keyword overrides win)."""
+        """Settings whose V_max (``limits.v_max``), takeoff/RTL altitude H and propulsion
+        constants come from a planner :class:`~planner.scenario.Scenario`; cruise speed
+        min(10 m/s, V_max). Other keyword arguments are settings; a ``limits`` given here keeps
+        its other fields but takes the scenario's V_max (use ``dataclasses.replace`` afterwards
+        to fly faster or slower than the plan allows)."""
         limits = overrides.pop("limits", VehicleLimits())
         limits = replace(limits, v_max=float(scenario.V_max))
         values = dict(limits=limits, takeoff_alt=float(scenario.H), rtl_alt=float(scenario.H),
@@ -201,7 +208,7 @@ class VehicleSnapshot:
 def _severity(kind: str) -> int:
     if kind.startswith("failsafe"):
         return M.MAV_SEVERITY_CRITICAL
-    if kind.startswith(("rejected", "handler_error", "mode_refused")):
+    if kind.startswith(("rejected", "handler_error")):
         return M.MAV_SEVERITY_WARNING
     return M.MAV_SEVERITY_INFO
 
@@ -266,7 +273,7 @@ class MockAutopilot:
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._events: list[Event] = []
+        self._events: deque[Event] = deque(maxlen=MAX_EVENTS_IN_MEMORY)
         self._events_file = None
         self._reject_log_times: dict = {}
         self.error: BaseException | None = None
@@ -275,7 +282,8 @@ class MockAutopilot:
         self._next_heartbeat = 0.0
         self.sim_lag = 0.0
         self.max_sim_lag = 0.0
-        self.loop_load = 0.0
+        self.loop_load = 0.0  # busy fraction of the loop over the last second (SYS_STATUS.load)
+        self.loop_load_mean = 0.0  # busy fraction since start
         # failsafe state
         self._gcs_seen = False
         self._last_gcs_heartbeat = 0.0
@@ -283,7 +291,6 @@ class MockAutopilot:
         self._failsafe_hold_started: float | None = None
         self._setpoint_wall: float | None = None
         self._setpoint: Setpoint | None = None
-        self._started = False
 
     # ================================================================== lifecycle
     def open(self) -> "MockAutopilot":
@@ -302,7 +309,11 @@ class MockAutopilot:
             raise
         self.links = [link.info() for link in self._links]
         if s.events_path:
-            self._events_file = open(Path(s.events_path), "a", encoding="utf-8")
+            try:
+                self._events_file = open(Path(s.events_path), "a", encoding="utf-8")
+            except OSError as err:
+                self.close()
+                raise ValueError(f"events file '{s.events_path}': cannot open ({err.strerror})") from None
         self._wall0 = time.monotonic()
         self._next_heartbeat = self._wall0
         self.record("started", flavor=self.flavor.value, speedup=s.speedup, seed=s.seed,
@@ -366,6 +377,7 @@ class MockAutopilot:
     # ================================================================== the loop
     def _loop(self) -> None:
         busy_time, window_start = 0.0, time.monotonic()
+        run_start, busy_total = window_start, 0.0
         while not self._stop.is_set():
             t0 = time.monotonic()
             with self._lock:
@@ -390,10 +402,13 @@ class MockAutopilot:
                             link.send(self.telemetry.heartbeat())
             busy += time.monotonic() - t1
             busy_time += busy
+            busy_total += busy
             if t1 - window_start >= 1.0:
                 self.loop_load = min(1.0, busy_time / (t1 - window_start))
                 busy_time, window_start = 0.0, t1
-        self.record("stopped", sim_time=self.vehicle.t)
+            self.loop_load_mean = min(1.0, busy_total / max(1e-9, t1 - run_start))
+        self.record("stopped", sim_time=self.vehicle.t, max_sim_lag=self.max_sim_lag,
+                    loop_load_mean=self.loop_load_mean)
 
     def _advance(self, now: float) -> None:
         """Run physics steps up to the simulated time the wall clock asks for (bounded work)."""
@@ -524,6 +539,8 @@ class MockAutopilot:
         if self.failsafe_active == "gcs_hold":
             self.failsafe_active = "gcs_overridden"
         self.nav.set_mode(mode, "command")
+        if mode.behaviour is Behaviour.GUIDED and self.setpoint_stream_alive():
+            self.nav.set_guided(self._setpoint)  # PX4: the stream that allowed OFFBOARD applies at once
 
     def setpoint_stream_alive(self) -> bool:
         return self._setpoint_wall is not None and \
@@ -619,7 +636,11 @@ class MockAutopilot:
                 self.record("setpoint_refused", reason=f"frame {frame} not supported")
                 return
             if use_pos_xy:
-                north, east = ned_from_global(msg.lat_int * 1e-7, msg.lon_int * 1e-7, self.origin)
+                lat, lon = msg.lat_int * 1e-7, msg.lon_int * 1e-7
+                if abs(lat) > 90.0 or abs(lon) > 180.0:
+                    self.record("setpoint_refused", reason="latitude/longitude out of range")
+                    return
+                north, east = ned_from_global(lat, lon, self.origin)
             if use_pos_z:
                 amsl = frame in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL)
                 down = -(msg.alt - self.origin.alt) if amsl else -msg.alt
@@ -627,9 +648,13 @@ class MockAutopilot:
             vn, ve = msg.vx, msg.vy
         if use_vel_z:
             vd = msg.vz
-        values = [x for x in (north, east, down, vn, ve, vd) if x is not None]
-        if not values or not all(math.isfinite(x) for x in values):
-            self.record("setpoint_refused", reason="no usable or non-finite fields", type_mask=mask)
+        positions = [x for x in (north, east, down) if x is not None]
+        velocities = [x for x in (vn, ve, vd) if x is not None]
+        if not positions + velocities or not all(math.isfinite(x) for x in positions + velocities) \
+                or any(abs(x) > MAX_SETPOINT_DISTANCE for x in positions) \
+                or any(abs(x) > MAX_SETPOINT_SPEED for x in velocities):
+            self.record("setpoint_refused", reason="no usable, non-finite or out-of-range fields",
+                        type_mask=mask)
             return
         if self.flavor is Flavor.ARDUPILOT and self.nav.mode.behaviour is not Behaviour.GUIDED:
             return  # ArduCopter only takes setpoints in GUIDED
