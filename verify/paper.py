@@ -31,6 +31,9 @@ from verify.campaign import PlannerSettings, RunSpec, config_hash
 from verify.files import write_json_atomic, write_text_atomic
 
 SCHEMES = ("prop", "ben1", "ben2")
+#: The paper's model has no acceleration limit: reproduce it as published (``--set a_max=5``
+#: gives the flyable variant the planner defaults to).
+PAPER_OVERRIDES = ("a_max=none",)
 #: Fig. 2 and Fig. 3: the flight periods the paper names, s.
 CONVERGENCE_T = (50.0, 70.0, 100.0, 120.0)
 #: Fig. 4 compares the schemes at the default scenario (T = 100 s, MODEL.md §7).
@@ -524,7 +527,7 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
     from verify.runner import execute_specs
 
     try:
-        base_scenario = build_scenario(None, overrides)
+        base_scenario = build_scenario(None, (*PAPER_OVERRIDES, *overrides))
     except ScenarioError as err:
         from verify.campaign import CampaignError
 
