@@ -188,9 +188,17 @@ def load_plan(path: str | Path) -> Plan:
     return plan_from_dict(read_plan_document(path), str(path))
 
 
+#: What a plan hash covers: the plan itself (scenario, design, claims), not how long it took.
+PLAN_HASH_KEYS = ("format", "version", "scheme", "scenario", "alpha", "waypoints", "P_S", "P_R", "metrics")
+
+
 def plan_hash(doc: dict) -> str:
-    """SHA-256 of a plan document's canonical JSON (what a check result cites)."""
-    return hashlib.sha256(json.dumps(doc, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    """SHA-256 of the canonical JSON of a plan's content (what a check result cites).
+
+    Solver timings, the trace and provenance are left out, so two identical solves hash alike.
+    """
+    content = {key: doc.get(key) for key in PLAN_HASH_KEYS}
+    return hashlib.sha256(json.dumps(content, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 def claim_mismatches(doc: dict, rtol: float = 1e-9) -> list[str]:
@@ -220,6 +228,9 @@ def write_json_atomic(doc: dict, path: str | Path) -> Path:
             fh.write("\n")
             fh.flush()
             os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
