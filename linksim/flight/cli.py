@@ -39,8 +39,9 @@ def register(subparsers) -> None:
     fly.add_argument("--autopilot", metavar="URL",
                      help="pymavlink connection string of a running autopilot (e.g. udpin:127.0.0.1:14540 "
                           "for PX4 SITL); omitted: start our own mock autopilot")
-    fly.add_argument("--mode", choices=("mission", "offboard"), default="mission",
-                     help="fly a timed mission (default) or stream setpoints on the slot clock")
+    fly.add_argument("--mode", choices=("mission", "offboard"), default="offboard",
+                     help="stream setpoints on the slot clock (default: holds the plan's timing) or fly a "
+                          "timed mission (waypoint following: the vehicle's own guidance sets the pace)")
     fly.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4",
                      help="firmware flavour of our own mock (ignored with --autopilot)")
     fly.add_argument("--signing-key", metavar="FILE",

@@ -62,7 +62,7 @@ class FlightSettings:
 
     autopilot: str | None = None
     flavor: str = "px4"
-    mode: str = "mission"
+    mode: str = "offboard"  # mission-mode guidance falls behind the slot clock on turning plans
     speedup: float = 1.0
     seed: int = 0
     signing_key: Path | None = None
