@@ -34,3 +34,10 @@ def small_scenario():
 @pytest.fixture(scope="session")
 def small_prop_plan(small_scenario):
     return solve(small_scenario, "prop")
+
+
+@pytest.fixture(scope="session")
+def unlimited_prop_plan(small_scenario):
+    """Prop on the small scenario without the acceleration limit (the paper as published): its
+    turns need far more than a multicopter's 5 m/s², so it is the flight tests' unflyable plan."""
+    return solve(small_scenario.replace(a_max=None), "prop")

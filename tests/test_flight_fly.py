@@ -152,12 +152,13 @@ def _cli(args, tmp_path, timeout=120):
 
 
 @pytest.mark.timeout(120)
-def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, small_prop_plan):
-    """The optimized N = 20 plan zig-zags near D (turns of >100° every 8 s at ~9 m/s): a 5 m/s²
-    vehicle cannot follow it, and the flight says so; exit code 1, document written."""
+def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, unlimited_prop_plan):
+    """The N = 20 plan optimized without an acceleration limit zig-zags near D (turns of >100°
+    every 8 s at ~9 m/s): a 5 m/s² vehicle cannot follow it, and the flight says so; exit code 1,
+    document written."""
     from planner.plan import write_plan
 
-    write_plan(small_prop_plan, tmp_path / "plan.json")
+    write_plan(unlimited_prop_plan, tmp_path / "plan.json")
     run = _cli(["fly", "plan.json", "--speedup", str(SPEEDUP), "-o", "flight.json"], tmp_path)
     assert run.returncode == 1, run.stderr
     assert "flight: FAIL" in run.stdout and "FAIL         tracking" in run.stdout

@@ -20,7 +20,8 @@ def test_straight_constant_speed_plan_needs_no_acceleration_and_is_kept():
     np.testing.assert_allclose(np.linalg.norm(vel), profile.speeds[5], rtol=1e-9)
 
 
-def test_turning_plan_is_shaped_within_the_limits(small_prop_plan):
+def test_turning_plan_is_shaped_within_the_limits(unlimited_prop_plan):
+    small_prop_plan = unlimited_prop_plan  # optimized without an acceleration limit: sharp turns
     profile = flight_profile(small_prop_plan)
     need = transition_accelerations(profile)
     # a velocity jump at a waypoint: |v_{n+1} - v_n| over the mean of the two slot lengths

@@ -26,13 +26,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from linksim.flight.mission_builder import FlightProfile, reference_state
+from planner.model import waypoint_accelerations
 
 
 def transition_accelerations(profile: FlightProfile) -> np.ndarray:
-    """Acceleration the plan implies at waypoints q[1..N-1], m/s², shape (N-1,)."""
-    velocity = np.diff(profile.waypoints, axis=0) / profile.durations[:, None]
-    dv = np.linalg.norm(np.diff(velocity, axis=0), axis=1)
-    return dv / (0.5 * (profile.durations[1:] + profile.durations[:-1]))
+    """Acceleration the plan implies at waypoints q[1..N-1], m/s², shape (N-1,) — the planner's
+    own definition (:func:`planner.model.waypoint_accelerations`, bounded by its ``a_max``)."""
+    return waypoint_accelerations(profile.waypoints, profile.durations)
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from planner.model.geometry import (
     segment_velocities,
     slot_durations,
     transition_accelerations,
+    waypoint_accelerations,
 )
 from planner.model.rates import (
     average_rate_lower_bound,

@@ -46,7 +46,13 @@ def transition_accelerations(waypoints, alpha, T, N1, N2):
     instantly at every waypoint; a multicopter cannot exceed its acceleration limit, so the
     planner's optional ``a_max`` bounds this (not in the paper; MODEL.md has no dynamics).
     """
-    velocity = segment_velocities(waypoints, alpha, T, N1, N2)
-    durations = segment_durations(alpha, T, N1, N2)
+    return waypoint_accelerations(waypoints, segment_durations(alpha, T, N1, N2))
+
+
+def waypoint_accelerations(waypoints, durations):
+    """:func:`transition_accelerations` for explicit segment durations (N,), s -> (N-1,) m/s²."""
+    waypoints = np.asarray(waypoints, dtype=float)
+    durations = np.asarray(durations, dtype=float)
+    velocity = np.diff(waypoints, axis=0) / durations[:, None]
     dv = np.linalg.norm(np.diff(velocity, axis=0), axis=1)
     return dv / (0.5 * (durations[1:] + durations[:-1]))
