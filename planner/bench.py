@@ -62,6 +62,9 @@ def run_benchmark(sizes=(100, 200, 400, 800), repeats: int = 3, echo=print,
         default_runs.append(_prop_once(DEFAULT))
         echo(f"default prop run {k + 1}: {default_runs[-1]['wall_s']:.2f} s wall, "
              f"{default_runs[-1]['solver_share']:.0%} in Clarabel, {default_runs[-1]['iterations']} iterations")
+    unlimited = [_prop_once(DEFAULT.replace(a_max=None)) for _ in range(repeats)]
+    echo(f"default prop without the acceleration limit (the paper as published): "
+         f"{np.median([r['wall_s'] for r in unlimited]):.2f} s median wall")
     scaling = []
     for n in sizes:
         sc = DEFAULT.replace(N1=n // 2, N2=n - n // 2)
@@ -84,6 +87,11 @@ def run_benchmark(sizes=(100, 200, 400, 800), repeats: int = 3, echo=print,
             "solver_share_median": float(np.median([r["solver_share"] for r in default_runs])),
             "iterations": default_runs[0]["iterations"],
             "targets": {"wall_s": 3.0, "solver_share": 0.5},
+        },
+        "default_prop_unlimited_acceleration": {
+            "runs": unlimited,
+            "wall_s_median": float(np.median([r["wall_s"] for r in unlimited])),
+            "solver_share_median": float(np.median([r["solver_share"] for r in unlimited])),
         },
         "scaling": scaling,
         "exponents": {"wall_vs_N": _slope(ns, [r["wall_s"] for r in scaling]),
@@ -113,8 +121,11 @@ def markdown_summary(results: dict) -> str:
     ]
     for k, r in enumerate(d["runs"], 1):
         lines.append(f"| {k} | {r['wall_s']:.2f} | {r['solver_share']:.0%} | {r['iterations']} | {r['cse']:.3f} |")
+    u = results["default_prop_unlimited_acceleration"]
     lines += ["", f"Median wall {d['wall_s_median']:.2f} s (target <= 3 s); median share in Clarabel "
-                  f"{d['solver_share_median']:.0%} (target >= 50%).", "",
+                  f"{d['solver_share_median']:.0%} (target >= 50%).",
+              f"The same solve without the acceleration limit (`a_max = none`, the paper as published): "
+              f"median wall {u['wall_s_median']:.2f} s, {u['solver_share_median']:.0%} in Clarabel.", "",
               "## Cost over N = N1 + N2", "",
               "| N | mode | wall (s) | iterations | ms / iteration | DPP first step (s) | DPP re-solve (s) | rebuild step (s) |",
               "|---|---|---|---|---|---|---|---|"]

@@ -167,17 +167,22 @@ def plan_from_dict(doc: Any, source: str = "plan") -> Plan:
                 provenance={k: v for k, v in doc.get("provenance", {}).items() if k != "software"})
 
 
-def read_plan_document(path: str | Path) -> dict:
-    """Read and schema-validate a plan file, returning the raw JSON document."""
+def read_json_file(path: str | Path, error: type[Exception] = PlanError, what: str = "plan file"):
+    """Parse a JSON file; any problem raises ``error`` with one line naming the file."""
     path = Path(path)
     try:
-        doc = json.loads(path.read_text())
+        return json.loads(path.read_text())
     except FileNotFoundError:
-        raise PlanError(f"{path}: no such plan file") from None
+        raise error(f"{path}: no such {what}") from None
     except json.JSONDecodeError as err:
-        raise PlanError(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
+        raise error(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
     except (OSError, UnicodeDecodeError) as err:
-        raise PlanError(f"{path}: cannot read ({err})") from None
+        raise error(f"{path}: cannot read ({err})") from None
+
+
+def read_plan_document(path: str | Path) -> dict:
+    """Read and schema-validate a plan file, returning the raw JSON document."""
+    doc = read_json_file(path)
     plan_from_dict(doc, str(path))
     return doc
 

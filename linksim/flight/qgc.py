@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.plan import read_json_file
 from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
 from linksim.flight.mission_builder import (
     MAV_FRAME_GLOBAL,
@@ -154,13 +155,5 @@ def items_from_qgc_document(doc: Any, source: str = "plan") -> tuple[list[Missio
 
 def read_qgc_plan(path) -> tuple[list[MissionItem], list[float]]:
     """Read a ``.plan`` file: (mission items, plannedHomePosition [lat, lon, alt])."""
-    path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise QGCPlanError(f"{path}: no such file") from None
-    except json.JSONDecodeError as err:
-        raise QGCPlanError(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise QGCPlanError(f"{path}: cannot read ({err})") from None
+    doc = read_json_file(path, QGCPlanError, "file")
     return items_from_qgc_document(doc, str(path))
