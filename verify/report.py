@@ -85,7 +85,8 @@ def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
         check, row = worst_cases[key]["check"], worst_cases[key]["row"]
         worst_list.append({"row": key, "label": row_label(key), "run_id": row["run_id"], "run_label": row["label"],
                            "verdict": check["verdict"], "worst_slot": check.get("worst_slot"),
-                           "margin": check.get("margin"), "unit": check.get("unit"),
+                           "margin": check.get("margin"),
+                           "unit": check.get("margin_unit", check.get("unit")),
                            "check_id": check.get("id"), "message": check.get("message", "")})
     overall_counts = {"PASS": 0, "FAIL": 0, "INCONCLUSIVE": 0, "failed_runs": counts["failed"],
                       "unfinished_runs": counts["pending"] + counts["running"]}

@@ -44,7 +44,8 @@ t0 + t_n; its altitude is the flown altitude there (not the plan's H).
 The covertness, secrecy and rate checks use :mod:`planner.model` — the planner's own bound
 functions — on purpose: the question is whether the flown path still satisfies the planner's
 constraints, not whether the model is right (that is the Monte-Carlo verifier's question).
-Margins are in the check's own unit (m, s, relative) and positive when it passes.
+Margins are positive when a check passes, in ``margin_unit`` when the entry has one (relative
+margins of energy and rates) and otherwise in ``unit``, the unit of ``value``.
 """
 
 from __future__ import annotations
@@ -263,7 +264,7 @@ def verify_flight(plan, profile, track, t0: float, *, battery_times=None, batter
     k = int(np.argmax(flown_speed))
     checks.append(_check(
         "speed", "speed", PASS if flown_speed[k] <= limit else FAIL, k + 1,
-        (limit - flown_speed[k]) / sc.V_max,
+        limit - flown_speed[k],
         f"fastest flown segment {flown_speed[k]:.2f} m/s (segment {k + 1}; V_max = "
         f"{sc.V_max:g} m/s, tolerance {tol.speed_rtol:.0%})",
         value=float(flown_speed[k]), tolerance=float(limit), unit="m/s"))
@@ -300,7 +301,8 @@ def verify_flight(plan, profile, track, t0: float, *, battery_times=None, batter
             tol.energy_rtol - abs(rel),
             f"battery drew {E_flown:.0f} J over the schedule, the plan's E_sum ({tol.energy_model} "
             f"model) is {E_ref:.0f} J: {rel:+.2%} (tolerance {tol.energy_rtol:.0%})",
-            value=float(E_flown), tolerance=tol.energy_rtol, unit="J", reference=float(E_ref)))
+            value=float(E_flown), tolerance=tol.energy_rtol, unit="J", margin_unit="relative",
+            reference=float(E_ref)))
 
     # covertness (phase 1)
     ratio = flown["eps_flown"] / sc.eps
@@ -324,7 +326,7 @@ def verify_flight(plan, profile, track, t0: float, *, battery_times=None, batter
         f"phase-2 secrecy rate at the flown positions {flown['phase2_rate'] / 1e6:.4f} Mbit/s vs "
         f"planned {planned_phase2 / 1e6:.4f} Mbit/s ({rel:+.2%}; tolerance -{tol.secrecy_rtol:.0%}); "
         f"largest per-slot drop in slot {N1 + k + 1}",
-        value=float(flown["phase2_rate"]), tolerance=tol.secrecy_rtol, unit="bit/s"))
+        value=float(flown["phase2_rate"]), tolerance=tol.secrecy_rtol, unit="bit/s", margin_unit="relative"))
     rel = flown["rate_avg"] / planned.rate_avg - 1 if planned.rate_avg > 0 else 0.0
     phase1_term = float(design.alpha * flown["R1"].mean())
     if phase1_term <= flown["phase2_rate"]:  # R̄ is bound by phase 1
@@ -336,7 +338,7 @@ def verify_flight(plan, profile, track, t0: float, *, battery_times=None, batter
         rel + tol.secrecy_rtol,
         f"R̄ at the flown positions {flown['rate_avg'] / 1e6:.4f} Mbit/s vs planned "
         f"{planned.rate_avg / 1e6:.4f} Mbit/s ({rel:+.2%}; tolerance -{tol.secrecy_rtol:.0%})",
-        value=float(flown["rate_avg"]), tolerance=tol.secrecy_rtol, unit="bit/s"))
+        value=float(flown["rate_avg"]), tolerance=tol.secrecy_rtol, unit="bit/s", margin_unit="relative"))
 
     rows = []
     for n in range(1, N + 1):
