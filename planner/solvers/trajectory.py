@@ -135,11 +135,20 @@ class TrajectorySCA:
         ]
         if sc.a_max is not None and N > 1:
             # |v(n+1) - v(n)| <= a_max (δ_n + δ_{n+1})/2 at every interior waypoint (not in the
-            # paper: keeps the plan flyable by a multicopter; convex for fixed α)
-            p["inv_delta"] = _param((N, 2), nonneg=True)
-            p["accel_budget"] = _param(N - 1, nonneg=True)
-            velocity = cp.multiply(p["inv_delta"], dq)
-            cons.append(cp.norm(velocity[1:] - velocity[:-1], 2, axis=1) <= p["accel_budget"])
+            # paper: keeps the plan flyable by a multicopter; convex for fixed α). Inside phase k
+            # it is |dq(n+1) - dq(n)| <= a_max δk², at the switch |δ1 dq(N1+1) - δ2 dq(N1)| <=
+            # a_max δ1 δ2 (δ1+δ2)/2: multiplied out so only two scalars multiply variables.
+            turn = cp.norm(dq[1:] - dq[:-1], 2, axis=1)
+            p["turn_budget"] = _param(N - 1, nonneg=True)
+            p["delta1"] = _param(nonneg=True)
+            p["delta2"] = _param(nonneg=True)
+            p["switch_budget"] = _param(nonneg=True)
+            inside = np.r_[np.arange(N1 - 1), np.arange(N1, N - 1)].astype(int)
+            if inside.size:
+                cons.append(turn[inside] <= p["turn_budget"][inside])
+            if N1 < N:
+                cons.append(cp.norm(p["delta1"] * dq[N1] - p["delta2"] * dq[N1 - 1], 2)
+                            <= p["switch_budget"])
         energy = p["e_blade"] @ sq_len + p["e_parasite"] @ cp.power(cp.norm(dq, 2, axis=1), 3)
         linear_sq = 2 * cp.sum(cp.multiply(p["dq_lin"], dq), axis=1) - p["dq_lin_sq"]  # B(n)
         if self.energy_model == "paper":
@@ -171,9 +180,12 @@ class TrajectorySCA:
         dq = np.diff(q, axis=0)
         delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
         p["seg_max"].value = delta * sc.V_max / L * (1 - MARGIN)
-        if "inv_delta" in p:
-            p["inv_delta"].value = np.repeat((1.0 / delta)[:, None], 2, axis=1)
-            p["accel_budget"].value = sc.a_max / L * 0.5 * (delta[1:] + delta[:-1]) * (1 - MARGIN)
+        if "turn_budget" in p:
+            a = sc.a_max / L * (1 - MARGIN)  # scaled units: 100 m/s²
+            d1, d2 = float(delta[0]), float(delta[-1])
+            p["turn_budget"].value = a * delta[:-1] * delta[1:]  # δk² inside a phase
+            p["delta1"].value, p["delta2"].value = d1, d2
+            p["switch_budget"].value = a * d1 * d2 * 0.5 * (d1 + d2)
 
         gain_sw = model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)
         P_S = np.asarray(design.P_S, dtype=float)
