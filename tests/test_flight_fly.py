@@ -221,7 +221,7 @@ def test_mission_flight_through_a_lossy_link(tmp_path, straight_doc):
             "--origin", f"{lat:.9f},{lon:.9f},{DEFAULT_ORIGIN.alt_m}", "--plan", str(plan_file),
             "--gps-noise", "0.5,0.8", "--mission-timeout", "0.1"]) as proc, \
             FaultyRelay(proc.ports[0], uplink=faults, downlink=faults, seed=11) as relay:
-        settings = FlightSettings(autopilot=relay.client_url, mission_item_timeout_s=0.1,
+        settings = FlightSettings(autopilot=relay.client_url, mode="mission", mission_item_timeout_s=0.1,
                                   command_timeout_s=10.0)
         doc = fly_plan(straight_doc, settings)
         assert relay.up.dropped > 10 and relay.down.dropped > 100

@@ -359,8 +359,18 @@ class MavlinkBridge:
                 raise BridgeError(f"command {command} not acknowledged within {timeout_s:g} s")
             confirmation = min(confirmation + 1, 255)
 
-    def command_ok(self, command: int, *params: float, what: str, **kwargs) -> None:
+    def command_ok(self, command: int, *params: float, what: str, retries_when_rejected: int = 0,
+                   before_retry=None, **kwargs) -> None:
+        """:meth:`command`, raising unless accepted. TEMPORARILY_REJECTED means "try again later"
+        (MAVLink command protocol): with ``retries_when_rejected`` the command is sent again after
+        calling ``before_retry`` (e.g. to stream more setpoints first)."""
         result = self.command(command, *params, **kwargs)
+        for _ in range(retries_when_rejected):
+            if result != mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+                break
+            if before_retry is not None:
+                before_retry()
+            result = self.command(command, *params, **kwargs)
         if result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
             name = mavlink.enums["MAV_RESULT"][result].name if result in mavlink.enums["MAV_RESULT"] else result
             raise BridgeError(f"vehicle refused to {what}: {name}")
@@ -379,17 +389,20 @@ class MavlinkBridge:
         return self.wait_until(lambda: self.home, timeout_s, "HOME_POSITION")
 
     # ------------------------------------------------------------------ modes
-    def set_mode(self, behaviour: str) -> None:
-        """``mission``, ``offboard``, ``land`` or ``guided`` in the vehicle's own encoding."""
+    def set_mode(self, behaviour: str, **retry) -> None:
+        """``mission``, ``offboard``, ``land`` or ``guided`` in the vehicle's own encoding
+        (``retry``: :meth:`command_ok`'s ``retries_when_rejected`` and ``before_retry``)."""
         custom = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         if self.flavor == "ardupilot":
             number = {"mission": ARDU_AUTO, "offboard": ARDU_GUIDED, "guided": ARDU_GUIDED,
                       "land": ARDU_LAND}[behaviour]
-            self.command_ok(mavlink.MAV_CMD_DO_SET_MODE, custom, number, what=f"enter {behaviour} mode")
+            self.command_ok(mavlink.MAV_CMD_DO_SET_MODE, custom, number, what=f"enter {behaviour} mode",
+                            **retry)
         else:
             main, sub = {"mission": (PX4_MAIN_AUTO, PX4_SUB_MISSION), "offboard": (PX4_MAIN_OFFBOARD, 0),
                          "guided": (PX4_MAIN_OFFBOARD, 0), "land": (PX4_MAIN_AUTO, PX4_SUB_LAND)}[behaviour]
-            self.command_ok(mavlink.MAV_CMD_DO_SET_MODE, custom, main, sub, what=f"enter {behaviour} mode")
+            self.command_ok(mavlink.MAV_CMD_DO_SET_MODE, custom, main, sub, what=f"enter {behaviour} mode",
+                            **retry)
 
     def arm(self, arm: bool = True) -> None:
         self.command_ok(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0,

@@ -292,11 +292,15 @@ def fly_offboard(bridge: MavlinkBridge, profile, frame, settings, home, check=No
         # plan (east, north, up) -> NED velocity
         bridge.send_position_target(float(lat), float(lon), float(alt), vel[1], vel[0], -vel[2])
 
-    # PX4 refuses OFFBOARD before setpoints arrive: stream a few first
-    for _ in range(5):
-        send_setpoint(bridge.now())
-        bridge.pump(wait_s=0.002)
-    bridge.set_mode("offboard")
+    # PX4 refuses OFFBOARD (TEMPORARILY_REJECTED) before setpoints arrive: stream a few first,
+    # and more before each retry (on a lossy link the first ones may all be lost)
+    def stream_some():
+        for _ in range(5):
+            send_setpoint(bridge.now())
+            bridge.pump(wait_s=0.002)
+
+    stream_some()
+    bridge.set_mode("offboard", retries_when_rejected=10, before_retry=stream_some)
     next_send = bridge.now()
     while True:
         # sends first: a backlog of telemetry must not delay the slot clock
