@@ -75,10 +75,14 @@ def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def software_versions() -> dict[str, str]:
-    """Versions of this package and of the numerical stack, for provenance."""
+#: The distributions a plan's provenance names (other documents pass their own).
+PLAN_DISTRIBUTIONS = ("covert-relay", "numpy", "scipy", "cvxpy", "clarabel")
+
+
+def software_versions(distributions=PLAN_DISTRIBUTIONS) -> dict[str, str]:
+    """Python and the installed version of each distribution, for provenance."""
     out = {"python": platform.python_version()}
-    for dist in ("covert-relay", "numpy", "scipy", "cvxpy", "clarabel"):
+    for dist in distributions:
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:

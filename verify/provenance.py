@@ -7,8 +7,9 @@ import platform
 import subprocess
 import sys
 from functools import lru_cache
-from importlib import metadata
 from pathlib import Path
+
+from planner.plan import software_versions
 
 #: Distributions whose versions go into every run record and report.
 DISTRIBUTIONS = ("covert-relay", "numpy", "scipy", "cvxpy", "clarabel", "pydantic", "jsonschema",
@@ -21,13 +22,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 @lru_cache(maxsize=1)
 def package_versions() -> dict[str, str]:
     """Python and the versions of :data:`DISTRIBUTIONS` in this interpreter."""
-    out = {"python": platform.python_version()}
-    for dist in DISTRIBUTIONS:
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            out[dist] = "not installed"
-    return out
+    return software_versions(DISTRIBUTIONS)
 
 
 def git_commit(root: Path = REPO_ROOT) -> dict[str, object]:

@@ -10,11 +10,9 @@ autopilot started as a subprocess when no URL is given) -> :mod:`linksim.flight.
 from __future__ import annotations
 
 import json
-import platform
 import tempfile
 import time
 from functools import lru_cache
-from importlib import metadata
 from pathlib import Path
 
 import jsonschema
@@ -28,6 +26,10 @@ from linksim.flight.mission_builder import MAV_CMD_USER_1, MissionBuildError, fl
 from linksim.flight.reference import shape_reference, transition_accelerations
 from linksim.flight.settings import FlightSettings
 from linksim.flight.verification import verify_flight
+from planner.plan import software_versions
+
+#: The distributions a flight document's provenance names.
+FLIGHT_DISTRIBUTIONS = ("covert-relay", "numpy", "pymavlink", "filterpy", "rerun-sdk")
 
 FLIGHT_FORMAT = "covert-relay-flight"
 FLIGHT_VERSION = "1.0"
@@ -52,16 +54,6 @@ def validate_flight_document(doc: dict) -> None:
         err = errors[0]
         where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
         raise ValueError(f"flight document: schema violation at '{where}': {err.message}")
-
-
-def _versions() -> dict:
-    out = {"python": platform.python_version()}
-    for dist in ("covert-relay", "numpy", "pymavlink", "filterpy", "rerun-sdk"):
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            out[dist] = "not installed"
-    return out
 
 
 def _own_mock(plan_doc: dict, frame: PlanFrame, settings: FlightSettings, workdir: Path):
@@ -286,7 +278,7 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
                    "speedup_achieved": sim_s / wall_s if wall_s > 0 else None},
         "files": {"tlog": None if settings.tlog is None else str(settings.tlog),
                   "rrd": None if settings.rrd is None else str(settings.rrd)},
-        "provenance": {"software": _versions()},
+        "provenance": {"software": software_versions(FLIGHT_DISTRIBUTIONS)},
     }
     if settings.rrd is not None:
         write_flight_recording(settings.rrd, plan, profile, track=track, measurements=xyz, t0=t0,
