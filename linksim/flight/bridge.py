@@ -445,6 +445,11 @@ class MavlinkBridge:
                     # the count (or the first request) was lost: say it again
                     self.send("mission_count_send", self.target_system, AUTOPILOT_COMPONENT_ID, len(items), 0)
                     state["last"] = now
+                elif len(items) - 1 in state["requested"] and now - state["last"] > 0.5:
+                    # the final item or its MISSION_ACK was lost: the spec has the sender repeat
+                    # the last item, which the vehicle acknowledges again
+                    self.conn.mav.send(self._item_message(items[-1], self.target_system))
+                    state["last"] = now
                 if now > deadline:
                     raise BridgeError(f"mission upload did not finish within {self.mission_timeout_s:g} s "
                                       f"({len(state['requested'])} of {len(items)} items requested)")
