@@ -89,7 +89,6 @@ class TrajectorySCA:
         self.H2 = (sc.H / L) ** 2
         self.r_W, self.r_E = sc.r_W / L, sc.r_E / L
 
-        t0 = time.perf_counter()
         inner = cp.Variable((N - 1, 2), name="q")
         q = cp.vstack([self.q_I[None, :], inner, self.q_F[None, :]])
         dq = q[1:] - q[:-1]
@@ -155,7 +154,6 @@ class TrajectorySCA:
             lam = cp.Variable(N, name="lambda", nonneg=True)
             cons.append(cp.square(lam) <= linear_sq)  # P3.3.3b
             energy = energy + p["e_induced"] @ cp.inv_pos(lam)
-            self._slack = lam
         else:
             # Zeng's slack: induced power P1 y, y >= 0, 1/y² <= y² + |v|²/v0² (right side linearized)
             y = cp.Variable(N, name="y", nonneg=True)
@@ -165,11 +163,8 @@ class TrajectorySCA:
             cons.append(cp.power(y, -2) <= 2 * cp.multiply(p["y_lin"], y)
                         + cp.sum(cp.multiply(p["y_dq"], dq), axis=1) + p["y_const"])
             energy = energy + p["e_induced"] @ y
-            self._slack = y
         self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
         self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
-        self.build_time = time.perf_counter() - t0
-        self.compiled = False
 
     # ------------------------------------------------------------------ parameters
     def _set_parameters(self, design: Design, phi: float) -> None:
