@@ -17,6 +17,17 @@ EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
 
 
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (shared by every command line of the project)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
 def _scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
                    help="scenario file (TOML, flat keys); omitted: the embedded defaults")
@@ -44,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="power sub-problem: the exact closed form (default) or the paper's SCA P2.2.2")
     solve.add_argument("--ben1-alpha", type=float, default=0.5, metavar="A",
                        help="the fixed α of ben1 (default 0.5)")
-    solve.add_argument("--max-iterations", type=int, default=60, metavar="K",
+    solve.add_argument("--max-iterations", type=positive_int, default=60, metavar="K",
                        help="AO iteration cap per start (default 60)")
     solve.add_argument("--optimize-T", action="store_true",
                        help="also search the flight period T and return the best plan with its φ(T) curve")
@@ -68,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmark the default prop solve and its scaling in N",
                            description="Measure the default prop solve and its cost over N = N1 + N2.")
     bench.add_argument("--sizes", type=int, nargs="+", default=[100, 200, 400, 800], metavar="N")
-    bench.add_argument("--repeats", type=int, default=3, metavar="K")
+    bench.add_argument("--repeats", type=positive_int, default=3, metavar="K")
     bench.add_argument("--results-dir", default="benchmarks/results", metavar="DIR",
                        help="where planner.json and planner.md are written (default benchmarks/results)")
     return parser
@@ -83,8 +94,6 @@ def _cmd_solve(args) -> int:
     from planner.solvers.flight_period import optimize_flight_period
     from planner.solvers.schemes import InfeasibleScenario, solve
 
-    if args.max_iterations < 1:
-        raise ScenarioError("--max-iterations: must be >= 1")
     scenario = _resolve_scenario(args)
     kw = {"power_method": args.power, "max_iterations": args.max_iterations,
           "ben1_alpha": args.ben1_alpha}
@@ -141,8 +150,8 @@ def _cmd_scenario(args) -> int:
 def _cmd_bench(args) -> int:
     from planner.bench import run_benchmark
 
-    if args.repeats < 1 or any(n < 2 for n in args.sizes):
-        raise ScenarioError("bench: --repeats must be >= 1 and every size N >= 2")
+    if any(n < 2 for n in args.sizes):
+        raise ScenarioError("bench: every size N must be >= 2")
     run_benchmark(sizes=args.sizes, repeats=args.repeats, echo=print, results_dir=Path(args.results_dir))
     return 0
 

@@ -13,21 +13,12 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
+from planner.cli import positive_int
 from verify.campaign import CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
                            "or with --resume the campaign stored in DIR")
     camp.add_argument("-o", "--output", metavar="DIR",
                       help="output directory (default: verify-runs/<name>-<date>-<time>; required with --resume)")
-    camp.add_argument("--workers", type=_positive_int, metavar="K",
+    camp.add_argument("--workers", type=positive_int, metavar="K",
                       help="parallel runs (default: all cores; with --scheduler: the cluster's threads)")
     camp.add_argument("--executor", choices=EXECUTORS, default="local",
                       help="local: a process pool on this machine (default); dask: Dask distributed")
@@ -64,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Write report.html (self-contained), report.json and report.md "
                                      "from a campaign directory's store.")
     rep.add_argument("directory", metavar="DIR")
-    rep.add_argument("--detail-limit", type=_positive_int, default=24, metavar="K",
+    rep.add_argument("--detail-limit", type=positive_int, default=24, metavar="K",
                      help="runs shown with figures (default 24; beyond that the worst ones)")
 
     paper = sub.add_parser("paper", help="regenerate the paper's Figs. 2-8 and its claims table",
@@ -72,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
                                        "figures, the data behind them and the table of the paper's claims.")
     paper.add_argument("-o", "--output", default="reports/paper", metavar="DIR",
                        help="output directory (default reports/paper)")
-    paper.add_argument("--workers", type=_positive_int, metavar="K", help="parallel solves (default: all cores)")
+    paper.add_argument("--workers", type=positive_int, metavar="K", help="parallel solves (default: all cores)")
     paper.add_argument("--executor", choices=EXECUTORS, default="local")
     paper.add_argument("--scheduler", metavar="tcp://HOST:PORT")
     paper.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",

@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 
+from planner.cli import positive_int
 from planner.plan import PlanError, read_plan_document, write_json_atomic
 
 EXIT_PASS = 0
@@ -13,16 +14,6 @@ EXIT_FAIL = 1
 EXIT_BAD_INPUT = 2
 EXIT_INCONCLUSIVE = 3
 EXIT_CODES = {"PASS": EXIT_PASS, "FAIL": EXIT_FAIL, "INCONCLUSIVE": EXIT_INCONCLUSIVE}
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
 
 
 def _float(text: str) -> float:
@@ -55,7 +46,7 @@ def register(subparsers) -> None:
                    help=f"warden model: {', '.join(WARDEN_MODELS)} or all (repeatable or "
                         f"comma-separated; default paper)")
     n = p.add_mutually_exclusive_group()
-    n.add_argument("--trials", type=_positive_int, metavar="N",
+    n.add_argument("--trials", type=positive_int, metavar="N",
                    help=f"trials per slot and campaign (default {DEFAULT_TRIALS:,})")
     n.add_argument("--halfwidth", type=_float, metavar="H",
                    help="plan the trials so every DEP is within ±H (Okamoto) and R2 violations are "
@@ -67,9 +58,9 @@ def register(subparsers) -> None:
     p.add_argument("--confidence", type=_float, default=0.99, metavar="C",
                    help="confidence of every check, jointly over its slots (default 0.99)")
     p.add_argument("--seed", type=int, default=1, metavar="S", help="random seed (default 1)")
-    p.add_argument("--workers", type=_positive_int, default=default_workers(), metavar="K",
+    p.add_argument("--workers", type=positive_int, default=default_workers(), metavar="K",
                    help="worker processes (default: available cores, at most 2); never changes the result")
-    p.add_argument("--chunk-size", type=_positive_int, default=1 << 13, metavar="M",
+    p.add_argument("--chunk-size", type=positive_int, default=1 << 13, metavar="M",
                    help="trials per vectorized chunk, a power of two 1024..65536 (default 8192); "
                         "never changes the result")
     p.add_argument("--finite-n", type=_int_list, default=(1, 10, 100), metavar="N[,N...]",
