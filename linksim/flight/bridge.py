@@ -417,9 +417,26 @@ class MavlinkBridge:
             item.autocontinue, item.param1, item.param2, item.param3, item.param4, item.x, item.y,
             item.z, item.mission_type)
 
+    #: Whole-upload attempts when the vehicle cancels a transfer (its re-requests ran out, e.g. on
+    #: a lossy link); the mission protocol leaves restarting the operation to the ground station.
+    UPLOAD_ATTEMPTS = 3
+
     def upload_mission(self, items) -> float:
         """Upload ``items`` (MissionItem); returns the wall time taken (raises on failure)."""
-        items = list(items)
+        start = time.monotonic()
+        for attempt in range(1, self.UPLOAD_ATTEMPTS + 1):
+            ack = self._upload_once(list(items))
+            if ack.type != mavlink.MAV_MISSION_OPERATION_CANCELLED:
+                break
+        if ack.type != mavlink.MAV_MISSION_ACCEPTED:
+            name = mavlink.enums["MAV_MISSION_RESULT"][ack.type].name \
+                if ack.type in mavlink.enums["MAV_MISSION_RESULT"] else ack.type
+            tries = f" after {attempt} attempts" if attempt > 1 else ""
+            raise BridgeError(f"vehicle rejected the mission upload{tries}: {name}")
+        return time.monotonic() - start
+
+    def _upload_once(self, items):
+        """One MISSION_COUNT ... MISSION_ACK transfer; returns the vehicle's MISSION_ACK."""
         state = {"ack": None, "requested": set(), "last": time.monotonic()}
 
         def on_msg(msg):
@@ -455,12 +472,7 @@ class MavlinkBridge:
                                       f"({len(state['requested'])} of {len(items)} items requested)")
         finally:
             self.remove_listener(on_msg)
-        ack = state["ack"]
-        if ack.type != mavlink.MAV_MISSION_ACCEPTED:
-            name = mavlink.enums["MAV_MISSION_RESULT"][ack.type].name \
-                if ack.type in mavlink.enums["MAV_MISSION_RESULT"] else ack.type
-            raise BridgeError(f"vehicle rejected the mission upload: {name}")
-        return time.monotonic() - start
+        return state["ack"]
 
     def download_mission(self) -> tuple[list, float]:
         """Download the vehicle's mission; returns (MissionItem list, wall time)."""
