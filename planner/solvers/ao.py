@@ -25,6 +25,9 @@ class AOSettings:
     optimize_alpha: bool = True
     optimize_trajectory: bool = True
     power_method: str = "closed-form"  # or "sca"
+    # trajectory step: P_S moves with the trajectory (joint) or is held at the power step's
+    # value, with the paper's covert cone (joint_power=False, ``P2.3.3`` as published)
+    joint_power: bool = True
     max_iterations: int = 60
     keep_history: bool = False  # keep every accepted design (for audits and tests)
 
@@ -54,7 +57,7 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
     if problems:
         raise ValueError(f"initial design '{label}' is infeasible: {problems[0]}")
     if settings.optimize_trajectory and trajectory_solver is None:
-        trajectory_solver = TrajectorySCA(scenario)
+        trajectory_solver = TrajectorySCA(scenario, joint_power=settings.joint_power)
     design = start
     phi = evaluate(scenario, design).cse
     result = AOResult(design=design, cse=phi, trace=[{"iteration": 0, "cse": phi, "alpha": design.alpha,
@@ -102,6 +105,10 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
                                     f"({', '.join(step.statuses)}); kept the last feasible iterate")
             else:
                 candidate = design.with_(waypoints=step.waypoints)
+                if trajectory_solver.joint_power:
+                    # the joint step chose P_S(n) = its closed form at the new positions
+                    P_S, _ = closed_form_powers(scenario, step.waypoints)
+                    candidate = candidate.with_(P_S=P_S)
                 if not _feasible(scenario, candidate):
                     result.notes.append(f"iteration {iteration}: trajectory step infeasible "
                                         f"({violations(scenario, candidate)[0]}); rejected")

@@ -70,9 +70,13 @@ def _param(shape=(), **kw):
 class TrajectorySCA:
     """``P2.3.3`` for one scenario, compiled once and re-solved with new parameters."""
 
-    def __init__(self, scenario: Scenario, compile_mode: str = "auto"):
+    def __init__(self, scenario: Scenario, compile_mode: str = "auto", joint_power: bool = True):
         if compile_mode not in ("auto", "dpp", "rebuild"):
             raise ValueError(f"compile_mode must be auto, dpp or rebuild, got {compile_mode!r}")
+        # joint_power: P_S(n) follows the trajectory at its closed-form optimum
+        # min(P_S,max, covert cap(q[n])) inside the step (see _joint_phase1); otherwise P_S is
+        # held and the covert constraint is the paper's cone around q̂_W.
+        self.joint_power = joint_power
         # DPP compiles once (cost ~N²) and re-solves cheaply; "rebuild" canonicalizes the
         # problem afresh each solve (cost ~N). benchmarks/planner.md measures the crossover.
         if compile_mode == "auto":
@@ -99,10 +103,6 @@ class TrajectorySCA:
         t1, t2, omega = cp.Variable(name="t1"), cp.Variable(name="t2"), cp.Variable(name="omega")
         p = self.params = {
             "seg_max": _param(N, nonneg=True),  # δk V_max per segment
-            "covert_radius": _param(N1, nonneg=True),
-            "g1": _param(N1, nonneg=True),  # P_S β0 / (P̄_J ψ + σ²), scaled
-            "w_nu": _param(N1, nonneg=True),  # 1/ν^(l)
-            "c1": _param(),
             "g2": _param(N2, nonneg=True),  # P_R β0 / σ², scaled
             "w_kappa": _param(N2, nonneg=True),  # 1/κ^(l)
             "w_varpi": _param(N2, nonneg=True),  # 1/(ϖ^(l) + g2)
@@ -120,18 +120,40 @@ class TrajectorySCA:
         sq_len = cp.sum(cp.square(dq), axis=1)
         cons = [
             cp.norm(dq, 2, axis=1) <= p["seg_max"],  # P1f, P1g
-            cp.norm(q1 - self.q_W[None, :], 2, axis=1) <= p["covert_radius"],  # P3.3.2e + P3.3.2i
             cp.sum(cp.square(q1 - self.q_S[None, :]), axis=1) + self.H2 <= nu,  # P3.3.2f
             cp.sum(cp.square(q2 - self.q_D[None, :]), axis=1) + self.H2 <= kappa,  # P3.3.2g
             varpi <= cp.sum(cp.multiply(p["F_slope"], q2), axis=1) + p["F_const"] + self.H2,  # P3.3.3e
-            # P3.3.3c: R1^{sec,2} - C(n), nat/s/Hz, with the gains divided by P̄_J ψ + σ²
-            t1 <= cp.sum(cp.log(nu + p["g1"]) - cp.multiply(p["w_nu"], nu)) + p["c1"],
             # P3.3.3d: R2^{sec,2} - D(n) - E(n)
             t2 <= cp.sum(cp.log(kappa + p["g2"]) - cp.multiply(p["w_kappa"], kappa)
                          + cp.log(varpi) - cp.multiply(p["w_varpi"], varpi)) + p["c2"],
             omega <= p["phi1"] * t1,
             omega <= p["phi2"] * t2,
         ]
+        if joint_power:
+            # u(n) >= (|q[n] - q̂_W| + r_W)² + H² = β0 / |h_RW^sec(n)|², and u(n) >= K / P_S,max, so
+            # that P_S(n) = K / u(n) (K = covert cap × β0-normalized distance) meets both the robust
+            # covert constraint P2b and P1c. R1 = log(1 + γ / (u ν)) is jointly convex in (u, ν),
+            # so its tangent plane at (u^(l), ν^(l)) is a global lower bound: linear in u and ν.
+            u = cp.Variable(N1, name="u")
+            p["u_min"] = _param(nonneg=True)
+            p["r1_u"] = _param(N1, nonpos=True)  # ∂R1/∂u at (u^(l), ν^(l)), nat/s/Hz per unit
+            p["r1_nu"] = _param(N1, nonpos=True)  # ∂R1/∂ν
+            p["c1"] = _param()
+            cons += [
+                cp.square(cp.norm(q1 - self.q_W[None, :], 2, axis=1) + self.r_W) + self.H2 <= u,
+                u >= p["u_min"],
+                t1 <= p["r1_u"] @ u + p["r1_nu"] @ nu + p["c1"],
+            ]
+        else:
+            p["covert_radius"] = _param(N1, nonneg=True)
+            p["g1"] = _param(N1, nonneg=True)  # P_S β0 / (P̄_J ψ + σ²), scaled
+            p["w_nu"] = _param(N1, nonneg=True)  # 1/ν^(l)
+            p["c1"] = _param()
+            cons += [
+                cp.norm(q1 - self.q_W[None, :], 2, axis=1) <= p["covert_radius"],  # P3.3.2e + P3.3.2i
+                # P3.3.3c: R1^{sec,2} - C(n), nat/s/Hz, with the gains divided by P̄_J ψ + σ²
+                t1 <= cp.sum(cp.log(nu + p["g1"]) - cp.multiply(p["w_nu"], nu)) + p["c1"],
+            ]
         if sc.a_max is not None and N > 1:
             # |v(n+1) - v(n)| <= a_max (δ_n + δ_{n+1})/2 at every interior waypoint (not in the
             # paper: keeps the plan flyable by a multicopter; convex for fixed α). Inside phase k
@@ -183,20 +205,12 @@ class TrajectorySCA:
             p["switch_budget"].value = a * d1 * d2 * 0.5 * (d1 + d2)
 
         gain_sw = model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)
-        P_S = np.asarray(design.P_S, dtype=float)
-        with np.errstate(divide="ignore"):
-            budget = np.where(P_S > 0, sc.eps * sc.beta0 * sc.P_J_max / (gain_sw * np.where(P_S > 0, P_S, 1.0)), np.inf)
-        # (|q - q̂_W| + r_W)² + H² <= budget (m²)  ->  |q - q̂_W| <= sqrt(budget - H²) - r_W
-        radius = np.sqrt(np.maximum(budget - sc.H**2, 0.0)) / L - self.r_W
-        radius = np.where(np.isfinite(radius), radius * (1 - MARGIN) - COVERT_ABS_MARGIN, NO_COVERT_LIMIT)
-        p["covert_radius"].value = np.maximum(radius, 0.0)
-
         P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
-        g1 = P_S * sc.beta0 / ((P_J_bar * sc.psi + sc.sigma2) * L**2)
         nu_l = np.sum((q[1:N1 + 1] - self.q_S) ** 2, axis=1) + self.H2
-        p["g1"].value = g1
-        p["w_nu"].value = 1.0 / nu_l
-        p["c1"].value = float(np.sum(1.0 - np.log(nu_l)))
+        if self.joint_power:
+            self._set_joint_phase1(q, nu_l, gain_sw, P_J_bar)
+        else:
+            self._set_held_phase1(design, nu_l, gain_sw, P_J_bar)
 
         P_R = np.asarray(design.P_R, dtype=float)
         g2 = P_R * sc.beta0 / (sc.sigma2 * L**2)
@@ -236,6 +250,37 @@ class TrajectorySCA:
             p["y_dq"].value = 2 * scale[:, None] * dq
             p["y_const"].value = -y_l**2 - scale * np.sum(dq**2, axis=1)
             p["e_induced"].value = weight * delta * sc.P1 / ENERGY_UNIT
+
+    def _set_joint_phase1(self, q, nu_l, gain_sw, P_J_bar) -> None:
+        """Tangent plane of R1 = log(1 + γ/(u ν)) at the current trajectory (joint power step)."""
+        sc, p, L = self.scenario, self.params, LENGTH_UNIT
+        # P_S = K / u_m with u_m = β0 / |h_RW^sec|² in m²: K is the covert cap at unit gain ratio
+        K = float(model.covert_power_cap(gain_sw, sc.beta0, sc.eps, sc.P_J_max))
+        u_min = K / (sc.P_S_max * L**2)
+        d_w = np.linalg.norm(q[1:sc.N1 + 1] - self.q_W, axis=1)
+        u_l = np.maximum((d_w + self.r_W) ** 2 + self.H2, u_min)
+        gamma = K * sc.beta0 / ((P_J_bar * sc.psi + sc.sigma2) * L**4)
+        x = u_l * nu_l
+        rate_l = np.log1p(gamma / x)
+        p["u_min"].value = u_min
+        p["r1_u"].value = -gamma / (u_l * (x + gamma))
+        p["r1_nu"].value = -gamma / (nu_l * (x + gamma))
+        p["c1"].value = float(np.sum(rate_l + gamma / (x + gamma) * 2.0))
+
+    def _set_held_phase1(self, design: Design, nu_l, gain_sw, P_J_bar) -> None:
+        """P_S held: the paper's covert cone and the linearization C(n) of ``P3.3.3c``."""
+        sc, p, L = self.scenario, self.params, LENGTH_UNIT
+        P_S = np.asarray(design.P_S, dtype=float)
+        with np.errstate(divide="ignore"):
+            budget = np.where(P_S > 0, sc.eps * sc.beta0 * sc.P_J_max / (gain_sw * np.where(P_S > 0, P_S, 1.0)), np.inf)
+        # (|q - q̂_W| + r_W)² + H² <= budget (m²)  ->  |q - q̂_W| <= sqrt(budget - H²) - r_W
+        radius = np.sqrt(np.maximum(budget - sc.H**2, 0.0)) / L - self.r_W
+        radius = np.where(np.isfinite(radius), radius * (1 - MARGIN) - COVERT_ABS_MARGIN, NO_COVERT_LIMIT)
+        p["covert_radius"].value = np.maximum(radius, 0.0)
+        g1 = P_S * sc.beta0 / ((P_J_bar * sc.psi + sc.sigma2) * L**2)
+        p["g1"].value = g1
+        p["w_nu"].value = 1.0 / nu_l
+        p["c1"].value = float(np.sum(1.0 - np.log(nu_l)))
 
     # ------------------------------------------------------------------ solve
     def step(self, design: Design, phi: float) -> TrajectoryStep:
