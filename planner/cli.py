@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="the fixed α of ben1 (default 0.5)")
     solve.add_argument("--max-iterations", type=positive_int, default=60, metavar="K",
                        help="AO iteration cap per start (default 60)")
+    solve.add_argument("--workers", type=positive_int, metavar="K",
+                       help="processes running Prop's starts (default: all cores; the plan is the "
+                            "same for any number)")
     solve.add_argument("--optimize-T", action="store_true",
                        help="also search the flight period T and return the best plan with its φ(T) curve")
     solve.add_argument("--T-range", type=float, nargs=2, metavar=("LO", "HI"),
@@ -82,6 +85,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=positive_int, default=3, metavar="K")
     bench.add_argument("--results-dir", default="benchmarks/results", metavar="DIR",
                        help="where planner.json and planner.md are written (default benchmarks/results)")
+    bench.add_argument("--quality", action="store_true",
+                       help="instead: the quality table (Prop over T, ε, P̂, r with and without a_max; "
+                            "raced vs every start, Ben1 over the α grid) -> planner-quality.{json,md}")
+    bench.add_argument("--baseline", metavar="DIR",
+                       help="with --quality: a checkout of the previous release, solved in the same run")
+    bench.add_argument("--workers", type=positive_int, metavar="K",
+                       help="processes for Prop's starts (default: all cores)")
     return parser
 
 
@@ -94,9 +104,14 @@ def _cmd_solve(args) -> int:
     from planner.solvers.flight_period import optimize_flight_period
     from planner.solvers.schemes import InfeasibleScenario, solve
 
+    from planner.solvers.portfolio import default_workers
+
     scenario = _resolve_scenario(args)
+    cores = default_workers()
+    if args.workers is not None and args.workers > cores:
+        raise ScenarioError(f"--workers: at most {cores} (the cores this process may use), got {args.workers}")
     kw = {"power_method": args.power, "max_iterations": args.max_iterations,
-          "ben1_alpha": args.ben1_alpha}
+          "ben1_alpha": args.ben1_alpha, "workers": args.workers or cores}
     if not 0 < args.ben1_alpha < 1:
         raise ScenarioError(f"--ben1-alpha: must lie in (0, 1), got {args.ben1_alpha}")
     try:
@@ -149,6 +164,15 @@ def _cmd_scenario(args) -> int:
 
 def _cmd_bench(args) -> int:
     from planner.bench import run_benchmark
+
+    if args.quality:
+        from planner.quality import run_quality
+
+        baseline = Path(args.baseline) if args.baseline else None
+        if baseline is not None and not (baseline / "planner" / "__init__.py").is_file():
+            raise ScenarioError(f"--baseline: {baseline} is not a checkout of this project")
+        run_quality(workers=args.workers, baseline=baseline, echo=print, results_dir=Path(args.results_dir))
+        return 0
 
     if any(n < 2 for n in args.sizes):
         raise ScenarioError("bench: every size N must be >= 2")

@@ -152,14 +152,17 @@ def _cli(args, tmp_path, timeout=120):
 
 
 @pytest.mark.timeout(120)
-def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, unlimited_prop_plan):
-    """The N = 20 plan optimized without an acceleration limit zig-zags near D (turns of >100°
-    every 8 s at ~9 m/s): a 5 m/s² vehicle cannot follow it, and the flight says so; exit code 1,
-    document written."""
+def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, sharp_turn_plan):
+    """The N = 20 Ben1 plan optimized without an acceleration limit zig-zags near D (turns of
+    ~3.5 m/s²): a 2 m/s² vehicle cannot follow it, and the flight says so; exit code 1, document
+    written."""
     from planner.plan import write_plan
 
-    write_plan(unlimited_prop_plan, tmp_path / "plan.json")
-    run = _cli(["fly", "plan.json", "--speedup", str(SPEEDUP), "-o", "flight.json"], tmp_path)
+    from conftest import SLOW_VEHICLE_ACCEL
+
+    write_plan(sharp_turn_plan, tmp_path / "plan.json")
+    run = _cli(["fly", "plan.json", "--speedup", str(SPEEDUP), "--vehicle-accel", str(SLOW_VEHICLE_ACCEL),
+                "-o", "flight.json"], tmp_path)
     assert run.returncode == 1, run.stderr
     assert "flight: FAIL" in run.stdout and "FAIL         tracking" in run.stdout
     doc = json.loads((tmp_path / "flight.json").read_text())

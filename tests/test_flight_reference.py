@@ -20,8 +20,8 @@ def test_straight_constant_speed_plan_needs_no_acceleration_and_is_kept():
     np.testing.assert_allclose(np.linalg.norm(vel), profile.speeds[5], rtol=1e-9)
 
 
-def test_turning_plan_is_shaped_within_the_limits(unlimited_prop_plan):
-    small_prop_plan = unlimited_prop_plan  # optimized without an acceleration limit: sharp turns
+def test_turning_plan_is_shaped_within_the_limits(sharp_turn_plan):
+    small_prop_plan = sharp_turn_plan  # optimized without an acceleration limit: sharp turns
     profile = flight_profile(small_prop_plan)
     need = transition_accelerations(profile)
     # a velocity jump at a waypoint: |v_{n+1} - v_n| over the mean of the two slot lengths
@@ -29,7 +29,7 @@ def test_turning_plan_is_shaped_within_the_limits(unlimited_prop_plan):
     k = int(np.argmax(need))
     assert need[k] == pytest.approx(np.linalg.norm(v[k + 1] - v[k]) /
                                     (0.5 * (profile.durations[k] + profile.durations[k + 1])))
-    limit = 4.0
+    limit = 1.5
     assert need.max() > limit
     ref = shape_reference(profile, accel_limit=limit, speed_limit=small_prop_plan.scenario.V_max)
     assert ref.status == "optimal"

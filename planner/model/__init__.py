@@ -15,6 +15,8 @@ from planner.model.covertness import covert_power_cap, detection_error_probabili
 from planner.model.efficiency import bits_per_joule, covert_secure_energy_efficiency
 from planner.model.energy import (
     induced_power_exact,
+    maximum_range_speed,
+    minimum_power_speed,
     propulsion_energy,
     propulsion_power,
     propulsion_power_exact,

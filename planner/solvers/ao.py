@@ -28,6 +28,10 @@ class AOSettings:
     # trajectory step: P_S moves with the trajectory (joint) or is held at the power step's
     # value, with the paper's covert cone (joint_power=False, ``P2.3.3`` as published)
     joint_power: bool = True
+    # the loop stops when an iteration gains <= ξ̂ × tolerance_factor (a held start is released
+    # at a looser tolerance: the released AO goes on improving the same trajectory)
+    tolerance_factor: float = 1.0
+    extrapolate: bool = True  # over-relax accepted trajectory steps (see _extrapolate)
     max_iterations: int = 60
     keep_history: bool = False  # keep every accepted design (for audits and tests)
 
@@ -44,10 +48,69 @@ class AOResult:
     notes: list[str] = field(default_factory=list)
     converged: bool = False
     history: list[Design] = field(default_factory=list)
+    retimed_solves: int = 0  # trajectory solves spent by the re-timed α step
+
+
+#: Fractions of the way from the current α toward PDSA's α tried by the re-timed α step.
+RETIME_FRACTIONS = (1.0, 0.3, 0.1)
+#: Smallest |PDSA α − current α| for which the re-timed α step is tried.
+RETIME_MIN_STEP = 1e-3
 
 
 def _feasible(scenario: Scenario, design: Design) -> bool:
     return not violations(scenario, design)
+
+
+def _with_trajectory(scenario: Scenario, design: Design, waypoints, joint_power: bool) -> Design:
+    """``design`` moved to ``waypoints``; with the joint step P_S follows at its closed form."""
+    candidate = design.with_(waypoints=waypoints)
+    if joint_power:
+        P_S, _ = closed_form_powers(scenario, waypoints)
+        candidate = candidate.with_(P_S=P_S)
+    return candidate
+
+
+#: Step multiples tried beyond an accepted trajectory step (over-relaxation), largest first.
+EXTRAPOLATION_FACTORS = (2.0, 1.0, 0.5)
+
+
+def _extrapolate(scenario: Scenario, before: Design, after: Design, joint_power: bool, accept) -> None:
+    """Try q + f (q - q_before) for the factors above; the first that raises φ is accepted.
+
+    An SCA step is a conservative move along a direction the surrogate trusts; early in the AO
+    consecutive steps point the same way, so going further costs one exact evaluation and often
+    saves iterations. Candidates are checked exactly (feasibility and φ) like any step.
+    """
+    move = after.waypoints - before.waypoints
+    for factor in EXTRAPOLATION_FACTORS:
+        candidate = _with_trajectory(scenario, after, after.waypoints + factor * move, joint_power)
+        if accept(candidate, "extrapolation", note=False):  # a guess, not a step: no note
+            return
+
+
+def _retimed(scenario: Scenario, design: Design, wanted_alpha: float, phi: float,
+             trajectory_solver: TrajectorySCA, result: "AOResult"):
+    """Feasible designs with α moved toward ``wanted_alpha`` and the trajectory re-solved there.
+
+    The trajectory step at the new α starts from the current waypoints, which the new timing may
+    make too fast or too sharp; the step's constraints restore feasibility (or the solve fails and
+    the candidate is skipped). Yields candidates, the largest move first.
+    """
+    for fraction in RETIME_FRACTIONS:
+        alpha = design.alpha + fraction * (wanted_alpha - design.alpha)
+        if not 0 < alpha < 1:
+            continue
+        step = trajectory_solver.step(design.with_(alpha=alpha), phi)
+        result.statuses.extend(step.statuses)
+        result.solver_time += step.solver_time
+        result.retries += step.retries
+        result.retimed_solves += 1
+        if step.waypoints is None:
+            continue
+        candidate = _with_trajectory(scenario, design.with_(alpha=alpha), step.waypoints,
+                                     trajectory_solver.joint_power)
+        if _feasible(scenario, candidate):
+            yield candidate
 
 
 def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
@@ -64,7 +127,7 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
                                                       "start": label}],
                       history=[design] if settings.keep_history else [])
 
-    def accept(candidate: Design, what: str) -> bool:
+    def accept(candidate: Design, what: str, note: bool = True) -> bool:
         nonlocal design, phi
         new_phi = evaluate(scenario, candidate).cse
         if new_phi >= phi and _feasible(scenario, candidate):
@@ -72,7 +135,7 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
             if settings.keep_history:
                 result.history.append(candidate)
             return True
-        if new_phi < phi * (1 - 1e-6):  # only real losses are worth a note, not solver noise
+        if note and new_phi < phi * (1 - 1e-6):  # real losses are worth a note, not solver noise
             result.notes.append(f"iteration {result.iterations}: {what} step rejected "
                                 f"(φ {new_phi:.6g} < {phi:.6g})")
         return False
@@ -83,10 +146,18 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
         phi_before = phi
         trajectory_failed = False
         if settings.optimize_alpha:
-            new_alpha = alpha_step.best_alpha(alpha_step.alpha_problem(scenario, design, phi),
-                                              current=design.alpha)
+            problem = alpha_step.alpha_problem(scenario, design, phi)
+            new_alpha = alpha_step.best_alpha(problem, current=design.alpha)
             if new_alpha is not None:
                 accept(design.with_(alpha=new_alpha), "alpha")
+            wanted = alpha_step.pdsa(problem)
+            if (settings.optimize_trajectory and scenario.a_max is not None
+                    and abs(wanted - design.alpha) > RETIME_MIN_STEP):
+                # the acceleration limit holds α where it is: changing α re-times every segment,
+                # so move α toward PDSA's choice with the trajectory re-solved at the new timing
+                for candidate in _retimed(scenario, design, wanted, phi, trajectory_solver, result):
+                    if accept(candidate, "alpha (re-timed)", note=False):
+                        break
         if settings.power_method == "sca":
             sca = sca_powers(scenario, design)
             result.solver_time += sca.solver_time
@@ -104,23 +175,21 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
                 result.notes.append(f"iteration {iteration}: trajectory solve failed "
                                     f"({', '.join(step.statuses)}); kept the last feasible iterate")
             else:
-                candidate = design.with_(waypoints=step.waypoints)
-                if trajectory_solver.joint_power:
-                    # the joint step chose P_S(n) = its closed form at the new positions
-                    P_S, _ = closed_form_powers(scenario, step.waypoints)
-                    candidate = candidate.with_(P_S=P_S)
+                candidate = _with_trajectory(scenario, design, step.waypoints, trajectory_solver.joint_power)
                 if not _feasible(scenario, candidate):
                     result.notes.append(f"iteration {iteration}: trajectory step infeasible "
                                         f"({violations(scenario, candidate)[0]}); rejected")
                 else:
-                    accept(candidate, "trajectory")
+                    before = design
+                    if accept(candidate, "trajectory") and settings.extrapolate:
+                        _extrapolate(scenario, before, design, trajectory_solver.joint_power, accept)
         result.trace.append({"iteration": iteration, "cse": phi, "alpha": design.alpha, "start": label})
         failures = failures + 1 if trajectory_failed else 0
         if failures >= 2:
             result.notes.append(f"iteration {iteration}: stopped after {failures} failed trajectory "
                                 "solves in a row; the plan is the last feasible iterate")
             break
-        if not trajectory_failed and phi - phi_before <= scenario.xi:
+        if not trajectory_failed and phi - phi_before <= scenario.xi * settings.tolerance_factor:
             result.converged = True
             break
     result.design, result.cse = design, phi

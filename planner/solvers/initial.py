@@ -110,3 +110,45 @@ def detour_through_source(scenario: Scenario) -> tuple[np.ndarray, float] | None
         if lo <= alpha <= hi and 0 < alpha < 1 and _acceleration_ok(sc, waypoints, alpha):
             return waypoints, alpha
     return None
+
+
+def orbit_path(scenario: Scenario, alpha: float, orbit_speed: float, transit_speed: float,
+               phase1=None) -> np.ndarray:
+    """Phase 1 as given (default: straight to the S/W hub), phase 2 over to a circle around q_D,
+    round it, and on to q^F.
+
+    The circle's radius is v²/a_max (the tightest turn at the orbit speed; v δ2 / 2 without a
+    limit). Phase 2's N2 equal-time segments are laid out by arc length: the transit legs at
+    ``transit_speed``, the orbit at ``orbit_speed`` (m/s). The path is a target, not necessarily
+    flyable: :func:`planner.solvers.flyable.flyable_trajectory` makes it so.
+    """
+    sc = scenario
+    q_I, q_F, q_D = sc.point("q_I"), sc.point("q_F"), sc.point("q_D")
+    if phase1 is None:
+        phase1 = resample_polyline([q_I, 0.5 * (sc.point("q_S") + sc.point("q_W"))], sc.N1)
+    phase1 = np.asarray(phase1, dtype=float)
+    hub = phase1[-1]
+    delta2 = (1 - alpha) * sc.T / sc.N2
+    radius = orbit_speed**2 / sc.a_max if sc.a_max is not None else 0.5 * orbit_speed * delta2
+    entry_dir = (hub - q_D) / max(np.linalg.norm(hub - q_D), 1e-9)
+    entry = q_D + radius * entry_dir
+    leg_in = np.linalg.norm(entry - hub)
+    leg_out = max(np.linalg.norm(q_F - q_D) - radius, 0.0)
+    step_transit = transit_speed * delta2
+    n_in = int(np.ceil(leg_in / step_transit))
+    n_out = int(np.ceil(leg_out / step_transit))
+    n_orbit = sc.N2 - n_in - n_out
+    if n_orbit < 1:  # no time to circle: straight over q_D
+        return np.vstack([phase1, resample_polyline([hub, q_D, q_F], sc.N2)[1:]])
+    # phase 2: hub -> entry (n_in steps), n_orbit steps round the circle, exit -> q_F (n_out)
+    inbound = hub + np.linspace(0.0, 1.0, n_in + 1)[1:, None] * (entry - hub)
+    start_angle = np.arctan2(entry_dir[1], entry_dir[0])
+    arc = orbit_speed * delta2 / max(radius, 1e-9)  # angle per step (rad)
+    angles = start_angle + arc * np.arange(1, n_orbit + 1)
+    circle = q_D + radius * np.column_stack([np.cos(angles), np.sin(angles)])
+    exit_point = circle[-1]
+    outbound = exit_point + np.linspace(0.0, 1.0, n_out + 1)[1:, None] * (q_F - exit_point)
+    phase2 = np.vstack([inbound, circle, outbound])
+    out = np.vstack([phase1, phase2])
+    out[-1] = q_F
+    return out

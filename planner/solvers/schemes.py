@@ -10,18 +10,18 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 from planner.design import Design
 from planner.plan import SCHEMES, Plan
 from planner.scenario import Scenario
-from planner.solvers import initial
+from planner.solvers import initial, portfolio
 from planner.solvers.ao import AOResult, AOSettings, run_ao
+from planner.solvers.portfolio import detour_start
 from planner.solvers.power import closed_form_powers
 from planner.solvers.trajectory import TrajectorySCA
 
 BEN1_ALPHA = 0.5
-#: AO iterations each Prop start runs before only the best start is run on.
-PROBE_ITERATIONS = 4
 SOLVER_NAME = "CLARABEL via cvxpy (DPP)"
 
 
@@ -51,23 +51,6 @@ def straight_start(scenario: Scenario, alpha: float | None = None) -> Design:
     return _start(scenario, w, a)
 
 
-def detour_start(scenario: Scenario) -> Design | None:
-    found = initial.detour_through_source(scenario)
-    return None if found is None else _start(scenario, *found)
-
-
-def _joined(first: AOResult, rest: AOResult) -> AOResult:
-    """One AO history from a probe and its continuation (iterations renumbered)."""
-    offset = first.iterations
-    trace = first.trace + [{**row, "iteration": row["iteration"] + offset, "start": first.trace[0]["start"]}
-                           for row in rest.trace[1:]]
-    return AOResult(design=rest.design, cse=rest.cse, trace=trace,
-                    statuses=first.statuses + rest.statuses,
-                    solver_time=first.solver_time + rest.solver_time,
-                    iterations=first.iterations + rest.iterations, retries=first.retries + rest.retries,
-                    notes=first.notes + rest.notes, converged=rest.converged)
-
-
 def _solver_block(results: list[AOResult], wall: float, power_method: str) -> dict:
     return {
         "name": SOLVER_NAME,
@@ -76,56 +59,55 @@ def _solver_block(results: list[AOResult], wall: float, power_method: str) -> di
         "wall_time": wall,
         "iterations": sum(r.iterations for r in results),
         "retries": sum(r.retries for r in results),
+        "retimed_solves": sum(r.retimed_solves for r in results),
         "power_method": power_method,
         "notes": [n for r in results for n in r.notes],
     }
 
 
 def solve(scenario: Scenario, scheme: str = "prop", power_method: str = "closed-form",
-          max_iterations: int = 60, ben1_alpha: float = BEN1_ALPHA) -> Plan:
-    """Plan ``scenario`` with ``scheme``; every returned plan is feasible."""
+          max_iterations: int = 60, ben1_alpha: float = BEN1_ALPHA, workers: int = 1,
+          warm_start: Design | None = None, joint_power: bool = True,
+          exhaustive: bool = False) -> Plan:
+    """Plan ``scenario`` with ``scheme``; every returned plan is feasible.
+
+    For ``prop``: ``workers`` processes run the start portfolio (the plan does not depend on
+    the number), ``warm_start`` adds a caller's feasible design to it (e.g. the neighbouring
+    point's plan in a sweep), ``exhaustive`` runs every start to convergence instead of racing.
+    ``joint_power=False`` uses the paper's trajectory step with P_S held.
+    """
     if scheme not in SCHEMES:
         raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
     t0 = time.perf_counter()
-    traj = None if scheme == "ben2" else TrajectorySCA(scenario)
+    settings = AOSettings(power_method=power_method, max_iterations=max_iterations,
+                          joint_power=joint_power)
     runs: list[tuple[str, AOResult]] = []
-
-    def run(label: str, start: Design, **kw) -> AOResult:
-        kw.setdefault("max_iterations", max_iterations)
-        settings = AOSettings(power_method=power_method, **kw)
-        res = run_ao(scenario, start, settings, traj, label=label)
-        runs.append((label, res))
-        return res
-
     if scheme == "ben2":
-        best = run("straight", straight_start(scenario), optimize_trajectory=False)
+        best = run_ao(scenario, straight_start(scenario), replace(settings, optimize_trajectory=False),
+                      label="straight")
+        runs.append(("straight", best))
     elif scheme == "ben1":
-        best = run("straight", straight_start(scenario, ben1_alpha), optimize_alpha=False)
+        traj = TrajectorySCA(scenario, joint_power=joint_power)
+        best = run_ao(scenario, straight_start(scenario, ben1_alpha), replace(settings, optimize_alpha=False),
+                      traj, label="straight")
+        runs.append(("straight", best))
     else:
-        # Ben2's and Ben1's solutions are feasible points of Prop, so AO started from them can
-        # only end above them. Every start is probed for a few iterations and the best probe
-        # is run on to convergence (successive halving: the starts' tails cost most).
-        ben2 = run("ben2", straight_start(scenario), optimize_trajectory=False)
-        starts = [("from-ben2", ben2.design), ("detour", detour_start(scenario))]
-        try:
-            ben1 = run("ben1", straight_start(scenario, ben1_alpha), optimize_alpha=False)
-            starts.append(("from-ben1", ben1.design))
-        except InfeasibleScenario:
-            pass
-        probe_cap = min(PROBE_ITERATIONS, max_iterations)
-        probes = [run(label, start, max_iterations=probe_cap)
-                  for label, start in starts if start is not None]
-        best = max(probes, key=lambda r: r.cse)
-        if not best.converged and max_iterations > probe_cap:
-            label = best.trace[0]["start"]
-            rest = run(f"{label} (continued)", best.design, max_iterations=max_iterations - probe_cap)
-            best = _joined(best, rest)
+        # Ben2's and every held start's (Ben1's) solutions are feasible points of Prop, so the
+        # portfolio can only end above them (docs/model.md: Prop is never below a benchmark).
+        ben2 = run_ao(scenario, straight_start(scenario), replace(settings, optimize_trajectory=False),
+                      label="ben2")
+        runs.append(("ben2", ben2))
+        jobs = portfolio.portfolio(scenario, ben2.design, ben1_alpha, warm_start)
+        outcome = portfolio.race(scenario, jobs, settings, workers=workers, exhaustive=exhaustive)
+        runs += [(job.label, job.result) for job in outcome.jobs]
+        best = outcome.best.result
     wall = time.perf_counter() - t0
     results = [r for _, r in runs]
     chosen = best.trace[0]["start"]
     starts = tuple({"start": label, "cse": r.cse, "alpha": r.design.alpha, "iterations": r.iterations,
-                    "converged": r.converged, "used": label.startswith(chosen)} for label, r in runs)
+                    "converged": r.converged, "used": label == chosen} for label, r in runs)
     solver = _solver_block(results, wall, power_method)
+    solver["workers"] = workers
     if not best.converged:
         solver["notes"].append(f"stopped at the iteration cap ({max_iterations}) before the gain "
                                f"in φ fell to ξ̂ = {scenario.xi:g}")

@@ -1,0 +1,162 @@
+"""Quality table of the planner: how good Prop's plan is, point by point, and what won.
+
+For every point of a one-axis-at-a-time grid around the default scenario (T, ε, P̂, r_W = r_E),
+with and without the acceleration limit, it measures in one run:
+
+- Prop as shipped (the raced portfolio) — φ, the start that won, wall time;
+- Prop with every start run to convergence (``exhaustive``) — the reference the racing rule is
+  judged by: the race must not drop the start that would have won;
+- Ben1 at every α of the held-start grid, to convergence — Prop must not be below any;
+- optionally the previous release (``baseline``: a checkout of it, solved in a subprocess with
+  the same interpreter) — "today's value".
+
+Written to ``benchmarks/results/planner-quality.{json,md}`` by ``python -m planner bench --quality``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from planner.plan import software_versions
+from planner.scenario import DEFAULT
+from planner.solvers.portfolio import HOLD_ALPHAS, default_workers
+from planner.solvers.schemes import BEN1_ALPHA, solve
+
+#: The grid: each axis varied alone around the default scenario.
+AXES: dict[str, tuple] = {
+    "T": (20.0, 30.0, 50.0, 70.0, 100.0, 120.0, 150.0, 200.0, 300.0),
+    "eps": (0.001, 0.005, 0.01, 0.05, 0.1),
+    "P_J_max": (0.25, 0.5, 1.0, 2.0, 4.0),
+    "r_W=r_E": (0.0, 10.0, 20.0, 30.0),
+}
+A_MAX = (None, 5.0)
+
+_BASELINE_SCRIPT = """
+import json, sys, warnings
+warnings.filterwarnings("ignore")
+from planner.scenario import DEFAULT
+from planner.solvers.schemes import solve
+changes = json.loads(sys.argv[1])
+plan = solve(DEFAULT.replace(**changes), "prop")
+print(json.dumps({"cse": plan.evaluation().cse,
+                  "start": next((s["start"] for s in plan.starts if s.get("used")), "")}))
+"""
+
+
+def point_changes(axis: str, value, a_max) -> dict:
+    """Scenario changes of one table point."""
+    changes = {"r_W": value, "r_E": value} if axis == "r_W=r_E" else {axis: value}
+    changes["a_max"] = a_max
+    return changes
+
+
+def _winner(plan) -> str:
+    return next((s["start"] for s in plan.starts if s["used"]), "")
+
+
+def _baseline(checkout: Path, changes: dict) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(checkout)}
+    run = subprocess.run([sys.executable, "-c", _BASELINE_SCRIPT, json.dumps(changes)], cwd=checkout,
+                         env=env, capture_output=True, text=True, timeout=600)
+    if run.returncode != 0:
+        return {"cse": None, "start": f"failed: {run.stderr.strip().splitlines()[-1:]}"}
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def measure_point(changes: dict, workers: int, baseline: Path | None = None) -> dict:
+    """Every measurement of one point (see the module docstring)."""
+    scenario = DEFAULT.replace(**changes)
+    t0 = time.perf_counter()
+    raced = solve(scenario, "prop", workers=workers)
+    wall = time.perf_counter() - t0
+    full = solve(scenario, "prop", workers=workers, exhaustive=True)
+    ben1 = {}
+    for alpha in sorted(set(HOLD_ALPHAS) | {BEN1_ALPHA}):
+        try:
+            ben1[f"{alpha:g}"] = solve(scenario, "ben1", ben1_alpha=alpha).evaluation().cse
+        except ValueError:  # the straight line cannot be flown at this α
+            ben1[f"{alpha:g}"] = None
+    row = {
+        "changes": {k: v for k, v in changes.items()},
+        "prop": raced.evaluation().cse, "winner": _winner(raced), "wall_s": wall,
+        "iterations": raced.solver["iterations"],
+        "exhaustive": full.evaluation().cse, "exhaustive_winner": _winner(full),
+        "ben1": ben1,
+    }
+    best_ben1 = max((v for v in ben1.values() if v is not None), default=None)
+    row["prop_not_below_ben1"] = best_ben1 is None or row["prop"] >= best_ben1 * (1 - 1e-9)
+    row["race_kept_winner"] = row["prop"] >= row["exhaustive"] * (1 - 1e-9)
+    if baseline is not None:
+        old = _baseline(baseline, changes)
+        row["baseline"], row["baseline_start"] = old["cse"], old["start"]
+    return row
+
+
+def run_quality(workers: int | None = None, baseline: Path | None = None, echo=print,
+                results_dir: Path | None = Path("benchmarks") / "results") -> dict:
+    """Measure the whole table; writes planner-quality.json and .md into ``results_dir``."""
+    workers = workers or default_workers()
+    rows = []
+    for a_max in A_MAX:
+        for axis, values in AXES.items():
+            for value in values:
+                row = {"axis": axis, "value": value, "a_max": a_max,
+                       **measure_point(point_changes(axis, value, a_max), workers, baseline)}
+                rows.append(row)
+                echo(f"a_max={a_max} {axis}={value:g}: prop {row['prop']:.3f} ({row['winner']}), "
+                     f"exhaustive {row['exhaustive']:.3f}, baseline {row.get('baseline')}, "
+                     f"{row['wall_s']:.1f} s")
+    results = {"software": software_versions(), "workers": workers,
+               "load_average_at_end": os.getloadavg(), "cpu_count": os.cpu_count(),
+               "baseline_checkout": str(baseline) if baseline else None, "rows": rows}
+    if results_dir is not None:
+        results_dir.mkdir(parents=True, exist_ok=True)
+        (results_dir / "planner-quality.json").write_text(json.dumps(results, indent=1) + "\n")
+        (results_dir / "planner-quality.md").write_text(quality_markdown(results))
+        echo(f"wrote {results_dir / 'planner-quality.md'}")
+    return results
+
+
+def _fmt(value, digits=2) -> str:
+    return "—" if value is None else f"{value:.{digits}f}"
+
+
+def quality_markdown(results: dict) -> str:
+    rows = results["rows"]
+    lines = ["# Planner quality table", "",
+             "Prop's φ (bit/s/J) around the default scenario, one axis at a time, with and without the "
+             "acceleration limit. *today* is the previous release solved in the same run "
+             f"({results['baseline_checkout'] or 'not measured'}); *new* is Prop as shipped (raced "
+             "start portfolio); *all starts* runs every start to convergence, the reference for the "
+             "racing rule; *best Ben1* is the best Ben1 over the held-start α grid. "
+             f"{results['workers']} worker processes; {results['cpu_count']} cores; the machine was "
+             f"shared (load average {results['load_average_at_end'][0]:.1f} at the end), so wall times "
+             "are upper bounds. Regenerate: `python -m planner bench --quality [--baseline DIR]`.", "",
+             "| a_max | point | today | new | start that won | all starts (won) | best Ben1 (α) | "
+             "race kept winner | Prop ≥ Ben1 | wall (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        ben1 = {k: v for k, v in r["ben1"].items() if v is not None}
+        best = max(ben1, key=ben1.get) if ben1 else None
+        lines.append(
+            f"| {'none' if r['a_max'] is None else _fmt(r['a_max'], 0)} | {r['axis']} = {r['value']:g} | "
+            f"{_fmt(r.get('baseline'))} | {_fmt(r['prop'])} | {r['winner']} | "
+            f"{_fmt(r['exhaustive'])} ({r['exhaustive_winner']}) | "
+            f"{_fmt(ben1[best]) if best else '—'} ({best or '—'}) | "
+            f"{'yes' if r['race_kept_winner'] else 'NO'} | {'yes' if r['prop_not_below_ben1'] else 'NO'} | "
+            f"{r['wall_s']:.1f} |")
+    lines += ["", "## The acceleration limit's cost over T", "",
+              "| T (s) | φ, a_max = none | φ, a_max = 5 m/s² | loss |", "|---|---|---|---|"]
+    by_t = {}
+    for r in rows:
+        if r["axis"] == "T":
+            by_t.setdefault(r["value"], {})[r["a_max"]] = r["prop"]
+    for T, v in sorted(by_t.items()):
+        if None in v and 5.0 in v:
+            lines.append(f"| {T:g} | {v[None]:.2f} | {v[5.0]:.2f} | {100 * (1 - v[5.0] / v[None]):.1f} % |")
+    return "\n".join(lines) + "\n"

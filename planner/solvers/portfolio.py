@@ -1,0 +1,217 @@
+"""Prop's start portfolio: many feasible starts, raced in rounds, run in parallel.
+
+The AO converges to a local optimum that depends on where it starts, so Prop runs it from a
+portfolio of feasible starts and keeps the best:
+
+- ``from-ben2``: the Ben2 solution (straight line, α and powers optimized);
+- ``hold α=a``: the straight line split at α = a with α *held* while trajectory and powers
+  converge (that is Ben1 at α = a), then released — one per α of :data:`HOLD_ALPHAS`, and the
+  scheme's Ben1 α; so Prop is never below Ben1 at any of those α;
+- ``detour``: phase 1 through the S/W area, phase 2 over D (:func:`initial.detour_through_source`);
+- ``orbit``: phase 2 circling q_D at the minimum-power speed on the tightest circle a_max allows,
+  the transit legs at the maximum-range speed, made flyable by :func:`flyable_trajectory`;
+- ``warm``: a caller's design, e.g. the neighbouring point's plan inside a sweep.
+
+Racing: every start runs :data:`PROBE_ITERATIONS` AO iterations (a held start finishes its hold
+first, so the Ben1 guarantee holds); the best :data:`SURVIVORS` run on to convergence. The
+planner benchmark's quality table compares the race with every start run to convergence.
+
+Each start is an independent job: the rounds are fixed in advance and a job's result does not
+depend on which process ran it, so the plan is identical for any number of workers.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
+import multiprocessing
+
+from planner import model
+from planner.design import Design, propulsion_constants, violations
+from planner.scenario import Scenario
+from planner.solvers import initial
+from planner.solvers.ao import AOResult, AOSettings, run_ao
+from planner.solvers.flyable import flyable_trajectory
+from planner.solvers.power import closed_form_powers
+from planner.solvers.trajectory import TrajectorySCA
+
+#: α values of the held starts (besides the scheme's Ben1 α).
+HOLD_ALPHAS = (0.15, 0.25, 0.35)
+#: α of the orbit start.
+ORBIT_ALPHA = 0.25
+#: A held α is released once an iteration gains <= this many ξ̂.
+HOLD_TOLERANCE_FACTOR = 20.0
+#: AO iterations every start runs in the first round.
+PROBE_ITERATIONS = 6
+#: Starts that run on to convergence after the first round.
+SURVIVORS = 2
+
+
+@dataclass(frozen=True)
+class StartJob:
+    """One start of the portfolio and how far its AO has run."""
+
+    label: str
+    design: Design
+    hold: bool = False  # α held until the AO converges, then released
+    result: AOResult | None = None  # accumulated AO history so far
+    done: bool = False
+
+    @property
+    def cse(self) -> float:
+        return self.result.cse if self.result is not None else float("nan")
+
+
+def _design(scenario: Scenario, waypoints, alpha: float) -> Design:
+    P_S, P_R = closed_form_powers(scenario, waypoints)
+    return Design(alpha=alpha, waypoints=waypoints, P_S=P_S, P_R=P_R)
+
+
+def orbit_start(scenario: Scenario, alpha: float = ORBIT_ALPHA, phase1=None) -> Design | None:
+    """The orbit start (see the module docstring), phase 1 straight to the S/W hub or
+    ``phase1`` (waypoints q[0..N1] of another start); None where no flyable version exists."""
+    sc = scenario
+    constants = propulsion_constants(sc)
+    v_orbit = min(model.minimum_power_speed(sc.energy_model, **constants), 0.9 * sc.V_max)
+    v_transit = min(model.maximum_range_speed(sc.energy_model, **constants), 0.9 * sc.V_max)
+    target = initial.orbit_path(sc, alpha, v_orbit, v_transit, phase1)
+    waypoints = flyable_trajectory(sc, target, alpha)
+    if waypoints is None:
+        return None
+    design = _design(sc, waypoints, alpha)
+    return design if not violations(sc, design) else None
+
+
+def held_start(scenario: Scenario, alpha: float) -> Design | None:
+    """The straight line with phase 1 covering the fraction α, flown at constant speed."""
+    waypoints = initial.straight_line(scenario, split=alpha)
+    lo, hi = initial.feasible_alpha_interval(scenario, waypoints)
+    if not lo <= alpha <= hi:
+        return None
+    design = _design(scenario, waypoints, alpha)
+    return design if not violations(scenario, design) else None
+
+
+def detour_start(scenario: Scenario) -> Design | None:
+    found = initial.detour_through_source(scenario)
+    return None if found is None else _design(scenario, *found)
+
+
+def joined(first: AOResult, rest: AOResult) -> AOResult:
+    """One AO history from a run and its continuation (iterations renumbered)."""
+    offset = first.iterations
+    label = first.trace[0]["start"]
+    trace = first.trace + [{**row, "iteration": row["iteration"] + offset, "start": label}
+                           for row in rest.trace[1:]]
+    return AOResult(design=rest.design, cse=rest.cse, trace=trace,
+                    statuses=first.statuses + rest.statuses,
+                    solver_time=first.solver_time + rest.solver_time,
+                    iterations=first.iterations + rest.iterations, retries=first.retries + rest.retries,
+                    notes=first.notes + rest.notes, converged=rest.converged,
+                    retimed_solves=first.retimed_solves + rest.retimed_solves)
+
+
+# ---------------------------------------------------------------------- running jobs
+_SOLVERS: dict[tuple[str, bool], TrajectorySCA] = {}  # per process: compiled trajectory steps
+
+
+def _trajectory_solver(scenario: Scenario, joint_power: bool) -> TrajectorySCA:
+    key = (scenario.model_dump_json(), joint_power)
+    if key not in _SOLVERS:
+        _SOLVERS.clear()  # one scenario at a time: a compiled N = 100 step holds ~10 MB
+        _SOLVERS[key] = TrajectorySCA(scenario, joint_power=joint_power)
+    return _SOLVERS[key]
+
+
+def advance(scenario: Scenario, job: StartJob, iterations: int, settings: AOSettings) -> StartJob:
+    """Run ``job``'s AO: a held α first to convergence, then up to ``iterations`` released ones."""
+    traj = _trajectory_solver(scenario, settings.joint_power)
+    result, hold, done = job.result, job.hold, job.done
+    left = iterations
+    while not done and (hold or left > 0):
+        design = job.design if result is None else result.design
+        budget = settings.max_iterations if hold else left
+        run = run_ao(scenario, design, replace(settings, max_iterations=budget, optimize_alpha=not hold,
+                                               tolerance_factor=HOLD_TOLERANCE_FACTOR if hold else 1.0),
+                     traj, label=job.label)
+        result = run if result is None else joined(result, run)
+        if not hold:
+            left -= run.iterations
+        stalled = any("stopped after" in n for n in run.notes)  # repeated solver failures
+        if hold:
+            hold = False  # converged or at the cap: release α
+            done = stalled
+        else:
+            done = run.converged or stalled
+    return replace(job, result=result, hold=hold, done=done)
+
+
+def _advance_task(args):
+    return advance(*args)
+
+
+def _map(tasks: list[tuple], workers: int) -> list[StartJob]:
+    if workers <= 1 or len(tasks) <= 1:
+        return [_advance_task(t) for t in tasks]
+    context = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context) as pool:
+        return list(pool.map(_advance_task, tasks))
+
+
+def default_workers() -> int:
+    """All cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@dataclass
+class RaceOutcome:
+    best: StartJob
+    jobs: list[StartJob] = field(default_factory=list)
+
+
+def race(scenario: Scenario, jobs: list[StartJob], settings: AOSettings, workers: int = 1,
+         exhaustive: bool = False) -> RaceOutcome:
+    """Run the portfolio in two rounds and return the best job.
+
+    Round 1 runs every job for :data:`PROBE_ITERATIONS` released iterations (``exhaustive``: to
+    convergence). Then the round's leader gets an orbit graft — its own phase 1, phase 2 on the
+    orbit around q_D — and round 2 runs the graft and the best :data:`SURVIVORS` unfinished jobs
+    (``exhaustive``: the graft) to convergence. The winner is the highest φ, ties going to the
+    earlier job, whatever ``workers`` is.
+    """
+    cap = settings.max_iterations
+    jobs = _map([(scenario, j, cap if exhaustive else min(PROBE_ITERATIONS, cap), settings)
+                 for j in jobs], workers)
+    order = sorted(range(len(jobs)), key=lambda k: (-jobs[k].cse, k))
+    leader = jobs[order[0]]
+    graft = orbit_start(scenario, leader.result.design.alpha,
+                        leader.result.design.waypoints[:scenario.N1 + 1])
+    chosen = [] if exhaustive else [k for k in order if not jobs[k].done][:SURVIVORS]
+    if graft is not None:
+        jobs.append(StartJob(f"orbit after {leader.label}", graft))
+        chosen.insert(0, len(jobs) - 1)
+    for k, job in zip(chosen, _map([(scenario, jobs[k], cap, settings) for k in chosen], workers)):
+        jobs[k] = job
+    best = max(range(len(jobs)), key=lambda k: (jobs[k].cse, -k))
+    return RaceOutcome(best=jobs[best], jobs=jobs)
+
+
+def portfolio(scenario: Scenario, ben2: Design, ben1_alpha: float,
+              warm: Design | None = None) -> list[StartJob]:
+    """The starts of Prop, in a fixed order (the order breaks ties)."""
+    jobs = [StartJob("from-ben2", ben2)]
+    alphas = sorted(set(HOLD_ALPHAS) | {ben1_alpha})
+    for a in alphas:
+        start = held_start(scenario, a)
+        if start is not None:
+            jobs.append(StartJob(f"hold α={a:g}", start, hold=True))
+    for label, start in (("detour", detour_start(scenario)), ("orbit", orbit_start(scenario))):
+        if start is not None:
+            jobs.append(StartJob(label, start))
+    if warm is not None and not violations(scenario, warm):
+        jobs.append(StartJob("warm", warm))
+    return jobs
