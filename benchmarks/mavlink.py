@@ -1,4 +1,4 @@
-"""Benchmark of the mock autopilot (issue 4): mission upload time on loopback and the
+"""Benchmark of the mock autopilot: mission upload time on loopback and the
 achievable speed-up of a 100 s flight.
 
     PYTHONPATH=. python benchmarks/mavlink.py            # writes benchmarks/results/mavlink.{json,md}

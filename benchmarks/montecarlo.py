@@ -1,4 +1,4 @@
-"""Benchmark of the Monte-Carlo verifier (issue 3, item 8).
+"""Benchmark of the Monte-Carlo verifier.
 
 Measures, on the default prop plan (N1 = N2 = 50):
 - samples per second per core of the ``paper`` and ``instantaneous`` warden campaigns at 10^6

@@ -1,4 +1,4 @@
-"""Benchmark of the planner (issue 2, item 10): the default ``prop`` solve and its cost over N.
+"""Benchmark of the planner: the default ``prop`` solve and its cost over N.
 
 Measured after import (cvxpy's import is not counted). For each N it also times single
 trajectory steps under both compile modes, which is how :data:`DPP_MAX_SLOTS` was chosen.

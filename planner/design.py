@@ -50,7 +50,7 @@ class Design:
 
 @dataclass(frozen=True)
 class Gains:
-    """Per-slot channel gains of a trajectory (MODEL.md §2); phase-1 arrays have N1 entries."""
+    """Per-slot channel gains of a trajectory (docs/model.md §2); phase-1 arrays have N1 entries."""
 
     SR: np.ndarray  # |h_SR(n)|², n <= N1
     RW_robust: np.ndarray  # |h_RW^sec(n)|², n <= N1
@@ -105,7 +105,7 @@ class Evaluation:
 
 
 def evaluate(scenario: Scenario, design: Design, energy_model: str | None = None) -> Evaluation:
-    """Evaluate φ and every per-slot bound of ``design`` exactly (MODEL.md §2–§6)."""
+    """Evaluate φ and every per-slot bound of ``design`` exactly (docs/model.md §2–§6)."""
     sc = scenario
     energy_model = energy_model or sc.energy_model
     g = slot_gains(sc, design.waypoints)

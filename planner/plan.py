@@ -63,7 +63,7 @@ class Plan:
         return self.design.waypoints
 
     def evaluation(self):
-        """Exact re-evaluation of the design (MODEL.md §2–§6)."""
+        """Exact re-evaluation of the design (docs/model.md §2–§6)."""
         return evaluate(self.scenario, self.design)
 
     def violations(self) -> list[str]:

@@ -1,6 +1,6 @@
 """The scenario: every physical and algorithmic input of a plan, typed and validated.
 
-Defaults are the paper's Table 2 read as ``shared/MODEL.md`` §1, §5 and §7 say. All values are
+Defaults are the paper's Table 2 read as docs/model.md §1, §5 and §7 say. All values are
 SI and linear (W, m, s, Hz) unless a key ends in ``_dB``; the ``_dB`` spellings are accepted on
 input only and resolved to the linear key.
 """
@@ -26,11 +26,11 @@ class ScenarioError(ValueError):
 
 
 class Scenario(BaseModel):
-    """A validated, immutable scenario (``shared/MODEL.md`` §1, §5, §7)."""
+    """A validated, immutable scenario (docs/model.md §1, §5, §7)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=True)
 
-    # geometry (m), MODEL.md §1
+    # geometry (m), docs/model.md §1
     q_I: Point = (0.0, 350.0)
     q_F: Point = (700.0, 350.0)
     q_S: Point = (200.0, 500.0)
@@ -63,7 +63,7 @@ class Scenario(BaseModel):
     # algorithm
     xi: float = 0.01  # Dinkelbach/AO tolerance ξ̂ on φ (bit/s/J)
     energy_model: Literal["paper", "exact"] = "paper"
-    # rotary-wing propulsion (Zeng, Xu, Zhang 2019), MODEL.md §5
+    # rotary-wing propulsion (Zeng, Xu, Zhang 2019), docs/model.md §5
     P0: float = 79.8563  # W, blade profile power in hover
     P1: float = 88.6279  # W, induced power in hover
     U_tip: float = 120.0  # m/s
@@ -137,7 +137,7 @@ class Scenario(BaseModel):
     # ---------------------------------------------------------------- derived
     @property
     def N(self) -> int:
-        """Number of slots N = N1 + N2 (MODEL.md §1)."""
+        """Number of slots N = N1 + N2 (docs/model.md §1)."""
         return self.N1 + self.N2
 
     def point(self, name: str) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""PDSA (Algorithm 1) against an exact bounded 1-D maximization (MODEL.md §8.4)."""
+"""PDSA (Algorithm 1) against an exact bounded 1-D maximization (docs/model.md §8.4)."""
 
 import numpy as np
 import pytest

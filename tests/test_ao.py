@@ -1,4 +1,4 @@
-"""The robust AO (Algorithm 2) and the three schemes (issue 2, items 4–6)."""
+"""The robust AO (Algorithm 2) and the three schemes."""
 
 import numpy as np
 import pytest

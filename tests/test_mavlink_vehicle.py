@@ -99,7 +99,7 @@ def test_battery_energy_is_the_planner_propulsion_power_integral():
     fly(v, Setpoint("goto", v.north, v.east, v.down, speed=0.0), 10.0)  # hover 10 s
     hover = float(propulsion_power(0.0, "exact", **consts))
     assert (v.energy_j - e0) == pytest.approx(10.0 * hover, rel=1e-6)
-    assert hover == pytest.approx(168.48, abs=0.01)  # MODEL.md §5 check value P(0)
+    assert hover == pytest.approx(168.48, abs=0.01)  # docs/model.md §5 check value P(0)
     # cruise at 10 m/s into a 4 m/s head wind: power at 14 m/s air speed
     v = airborne(env=Environment(wind_north=-4.0))
     fly(v, Setpoint("goto", 5000.0, 0.0, -20.0, speed=10.0, stop=False), 10.0)  # reach 10 m/s

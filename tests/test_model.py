@@ -1,4 +1,4 @@
-"""Every model function against hand-computed values (MODEL.md §2–§6)."""
+"""Every model function against hand-computed values (docs/model.md §2–§6)."""
 
 import math
 
@@ -31,7 +31,7 @@ def test_ground_to_ground_and_robust_warden_gains():
 
 
 def test_robust_eavesdropper_gain_keeps_the_positive_part():
-    # 10 m from q̂_E, inside r_E = 15: the worst case is directly below the relay (MODEL.md §2)
+    # 10 m from q̂_E, inside r_E = 15: the worst case is directly below the relay (docs/model.md §2)
     assert model.robust_relay_eavesdropper_gain([350, 210], (350, 200), 15, 75, 1e-3) == pytest.approx(1e-3 / 75**2)
     # 60 m away: (60 - 15)² + 75²
     assert model.robust_relay_eavesdropper_gain([350, 260], (350, 200), 15, 75, 1e-3) == pytest.approx(1.30718954248366e-07)
@@ -75,7 +75,7 @@ def test_propulsion_power_checks_of_model_md():
     v = np.linspace(0.1, 60, 600)
     assert np.all(model.propulsion_power_paper(v, **PROP) >= model.propulsion_power_exact(v, **PROP))
     assert model.propulsion_power_paper(0.0, **PROP) == np.inf
-    # minimum ~126.00 W near 10.2 m/s (MODEL.md rounds it to 125.99)
+    # minimum ~126.00 W near 10.2 m/s (docs/model.md §5)
     grid = np.linspace(5, 15, 100001)
     p = model.propulsion_power_exact(grid, **PROP)
     assert grid[p.argmin()] == pytest.approx(10.21, abs=0.02)

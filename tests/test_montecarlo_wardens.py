@@ -1,4 +1,4 @@
-"""The four warden models of MODEL.md §10 and the worst-case search: the simulation against
+"""The four warden models of docs/model.md §10 and the worst-case search: the simulation against
 exact references, and what each model shows."""
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def test_paper_warden_dep_agrees_with_analytic_dep_star(all_wardens_check, small
 # ---------------------------------------------------------------------------- instantaneous warden
 def test_instantaneous_covert_outage_matches_closed_form(all_wardens_check):
     """Acceptance: per-block covert outage P(DEP < 1 - ε) = e^{-ε/λ}, and the mean per-block DEP
-    1 - λ(1 - e^{-1/λ}) (MODEL.md §10), both inside the simulation's intervals."""
+    1 - λ(1 - e^{-1/λ}) (docs/model.md §10), both inside the simulation's intervals."""
     c = _check(all_wardens_check, "covertness.instantaneous")
     lam = np.array([s["lambda"] for s in all_wardens_check["worst_case"]["warden"]["slots"]])
     eps = all_wardens_check["plan"]["eps"]
@@ -198,7 +198,7 @@ def test_finite_warden_in_the_check_never_beats_dep_star(all_wardens_check):
 def test_noise_uncertainty_helps_only_when_it_rivals_the_jamming_range(small_plan_doc, all_wardens_check):
     """Measured, not assumed: with the uniform jammer, noise uncertainty leaves DEP = 1 - λ as
     long as σ²(10^{ρ/10} - 10^{-ρ/10}) <= P̂a - b (the default scenario is 48 dB inside that);
-    only beyond it does DEP rise above DEP* (MODEL.md §10 says it always raises DEP)."""
+    only beyond it does DEP rise above DEP* (docs/model.md §10 says it always raises DEP)."""
     c = _check(all_wardens_check, "covertness.noise-uncertainty")
     paper = _check(all_wardens_check, "covertness.paper")
     for slot, ref in zip(c["slots"], paper["slots"]):

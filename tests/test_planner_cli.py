@@ -1,4 +1,4 @@
-"""The planner's command line (issue 2, item 9): main job, help, bad input, optimal T."""
+"""The planner's command line: main job, help, bad input, optimal T."""
 
 import json
 import os

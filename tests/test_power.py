@@ -1,4 +1,4 @@
-"""The power sub-problem: closed form optimality and the paper's SCA reaching it (MODEL.md §8.5)."""
+"""The power sub-problem: closed form optimality and the paper's SCA reaching it (docs/model.md §8.5)."""
 
 import numpy as np
 import pytest

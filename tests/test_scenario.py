@@ -1,4 +1,4 @@
-"""Scenario defaults, loading, overrides and every kind of bad input (issue 2, item 2)."""
+"""Scenario defaults, loading, overrides and every kind of bad input."""
 
 import math
 

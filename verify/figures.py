@@ -91,7 +91,7 @@ def trajectory_figure(plan_doc: dict, flown: Sequence[Sequence[float]] | None = 
 
 
 def slot_times(plan_doc: dict) -> np.ndarray:
-    """End time of every slot n = 1..N, s (slot n is the relay at q[n], MODEL.md §1)."""
+    """End time of every slot n = 1..N, s (slot n is the relay at q[n], docs/model.md §1)."""
     sc = plan_doc["scenario"]
     return np.cumsum(model.segment_durations(plan_doc["alpha"], sc["T"], sc["N1"], sc["N2"]))
 

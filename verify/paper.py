@@ -9,7 +9,7 @@ Figs. 5-8, so the sweep ranges below are ours (chosen to span the paper's defaul
 Each claim is tested by a small function of the solved data that says *reproduced* or *not
 reproduced* and gives the numbers it looked at; tolerances are stated in the claim's
 ``criterion``. A claim the model cannot express (Fig. 6's "two observation frequencies of W",
-MODEL.md §8.7) is listed as *not reproducible as stated*.
+docs/model.md §8.7) is listed as *not reproducible as stated*.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ SCHEMES = ("prop", "ben1", "ben2")
 PAPER_OVERRIDES = ("a_max=none",)
 #: Fig. 2 and Fig. 3: the flight periods the paper names, s.
 CONVERGENCE_T = (50.0, 70.0, 100.0, 120.0)
-#: Fig. 4 compares the schemes at the default scenario (T = 100 s, MODEL.md §7).
+#: Fig. 4 compares the schemes at the default scenario (T = 100 s, docs/model.md §7).
 
 
 @dataclass(frozen=True)
@@ -291,7 +291,7 @@ def evaluate_claims(results: dict, base: dict, sweeps: Sequence[Sweep] = SWEEPS,
         "fig06-observation-frequencies", "fig06", "Fig. 6 compares two observation frequencies of W",
         "the model must define the warden's observation frequency",
         None, "The paper's model has no observation frequency (the warden's radiometer is analysed with "
-              "infinitely many samples per slot); MODEL.md §8.7: not reproducible as stated. Fig. 6 here "
+              "infinitely many samples per slot); docs/model.md §8.7: not reproducible as stated. Fig. 6 here "
               "shows φ against T for the three schemes only."))
     claims[-1]["status"] = "not reproducible as stated"
     return claims
@@ -658,7 +658,7 @@ Regenerate with:
 
 {summary['solves']} solves (Prop, Ben1, Ben2 at every point) took {summary['wall_s']:.0f} s wall on
 {m.get('cpu_count')} cores ({summary['executor']} executor){over}. Base scenario: the paper's Table 2 as
-`shared/MODEL.md` reads it (T = {summary['base_scenario']['T']:g} s, N1 = N2 = {summary['base_scenario']['N1']},
+`docs/model.md` reads it (T = {summary['base_scenario']['T']:g} s, N1 = N2 = {summary['base_scenario']['N1']},
 ψ = {10 * math.log10(summary['base_scenario']['psi']):g} dB, B = {summary['base_scenario']['B']:g} Hz).
 Commit `{git.get('commit')}`{' (with local changes)' if git.get('dirty') else ''}.
 
@@ -685,7 +685,7 @@ Data behind every figure: `data/*.csv`; every solve with its metrics, trace and 
 ![Fig. 2](fig02_convergence.png)
 
 Prop's curve is the AO run of the start Prop kept (Prop runs several starts: Ben2's solution, a
-detour through the S/W area, Ben1's solution — MODEL.md §8.6); its iteration 0 is that start's value.
+detour through the S/W area, Ben1's solution — docs/model.md §8.6); its iteration 0 is that start's value.
 
 ### Fig. 3 — Prop's trajectory and source power for T ∈ {{{', '.join(f'{t:g}' for t in summary['convergence_T'])}}} s
 ![Fig. 3](fig03_trajectory_power_T.png)
@@ -701,7 +701,7 @@ detour through the S/W area, Ben1's solution — MODEL.md §8.6); its iteration 
 ![Fig. 6](fig06_phi_vs_T.png)
 
 The paper's Fig. 6 shows "two observation frequencies of W", which its model does not define
-(MODEL.md §8.7): that part cannot be reproduced as stated, and this figure shows the three schemes.
+(docs/model.md §8.7): that part cannot be reproduced as stated, and this figure shows the three schemes.
 
 ### Fig. 7 — φ against P̂
 ![Fig. 7](fig07_phi_vs_P_J_max.png)
@@ -715,7 +715,7 @@ The paper's Fig. 6 shows "two observation frequencies of W", which its model doe
 
 ## Notes
 
-- Ben1's α is fixed at 0.5 and Ben2 flies the straight line q_I → q_F (MODEL.md §7).
+- Ben1's α is fixed at 0.5 and Ben2 flies the straight line q_I → q_F (docs/model.md §7).
 - {_bottleneck_note(summary)}
 - Versions: {', '.join(f"{k} {v}" for k, v in prov['versions'].items())}.
 """

@@ -89,7 +89,7 @@ def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
     energy_lines = list(by_req.get("energy", []))
     if math.isfinite(ev.energy_paper) and bound_gap < -1e-9 * ev.energy_exact:
         energy_lines.append(f"energy: paper-model energy {ev.energy_paper:.6g} J is below the exact "
-                            f"{ev.energy_exact:.6g} J (MODEL.md §5 says it is an upper bound)")
+                            f"{ev.energy_exact:.6g} J (docs/model.md §5 says it is an upper bound)")
     out.append(_check("energy", energy_lines,
                       f"E_sum = {ev.energy:.6g} J under the '{sc.energy_model}' model; the paper model "
                       f"({ev.energy_paper:.6g} J) bounds the exact one ({ev.energy_exact:.6g} J)",

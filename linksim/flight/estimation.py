@@ -10,7 +10,7 @@ the accelerations the vehicle makes). The measurement noise R = diag(σ_h², σ_
 
 The verification runs after landing, so the whole record is available: the forward filter is
 followed by the RTS smoother, which uses later samples as well (a lower error than the filter
-alone; both are returned). filterpy trap (shared/DEPENDENCY-FACTS.md): ``update(z)`` with an
+alone; both are returned). filterpy trap: ``update(z)`` with an
 explicit H skips reshaping z, so measurements are always passed as (3, 1) columns here.
 """
 

@@ -1,6 +1,6 @@
 """A plan as something a vehicle can fly: a timed MAVLink mission and a setpoint reference.
 
-The plan (``shared/MODEL.md`` §1) says where the relay is at the end of every segment: q[n] at
+The plan (docs/model.md §1) says where the relay is at the end of every segment: q[n] at
 time t_n = Σ_{k<=n} δk, with δ1 = αT/N1 for n <= N1 and δ2 = (1-α)T/N2 after, at constant
 speed v_n = |q[n] - q[n-1]| / δk along segment n. It also says which phase each slot is in and
 the powers: slot n (1..N) spans [t_{n-1}, t_n]; in phase 1 (n <= N1) the source sends with

@@ -1,6 +1,6 @@
 """What a plan asks of the vehicle's dynamics, and a reference the vehicle can actually follow.
 
-The planner's model (``shared/MODEL.md`` §1) flies each segment at constant speed and changes
+The planner's model (docs/model.md §1) flies each segment at constant speed and changes
 velocity instantly at every waypoint. A multicopter has an acceleration limit a_max (PX4's
 MPC_ACC_HOR_MAX, 5 m/s² by default; our mock's ``--accel``), so a plan whose velocity jumps
 by Δv at a waypoint cannot be followed exactly there.

@@ -1,4 +1,4 @@
-"""Monte-Carlo verifier of a plan's covertness and rate claims (issue 3; MODEL.md §10).
+"""Monte-Carlo verifier of a plan's covertness and rate claims (docs/model.md §10).
 
 ``check_plan(plan_doc, settings)`` simulates the randomness the planner's bounds abstract away
 (true warden and eavesdropper positions in their error disks, the uniform jammer, residual

@@ -6,7 +6,7 @@ physics) -> estimates with confidence intervals -> one verdict per check and per
 The empirical side never calls the planner's robust or bound functions (``robust_*``,
 ``covert_power_cap``, ``detection_error_probability``, ``phase*_rate_lower_bound``); the
 *analytic* references reported next to the estimates (the paper's DEP* at the searched worst
-position, the closed forms of MODEL.md §10) do, and are labelled as such.
+position, the closed forms of docs/model.md §10) do, and are labelled as such.
 """
 
 from __future__ import annotations
@@ -486,7 +486,7 @@ def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally
         slots.append(entry)
     verdict, worst_slot, margin = _summarize(verdicts, est, lo, hi, bound)
     reference_kind = {"paper": "the paper's DEP* at the worst position",
-                      "instantaneous": "1 - λ(1 - e^{-1/λ}) (MODEL.md §10)",
+                      "instantaneous": "1 - λ(1 - e^{-1/λ}) (docs/model.md §10)",
                       "finite": f"exact {wm.samples}-sample error curve at its optimal threshold",
                       "noise-uncertainty": "exact noise-averaged error at the warden's optimal threshold"}[wm.name]
     msg = _covert_message(ctx, wm, verdict, slots, worst_slot, worst)

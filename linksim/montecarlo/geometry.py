@@ -1,6 +1,6 @@
 """Error disks: uniform draws of true positions and the deterministic worst-case search.
 
-Random points can find a violation but cannot prove the worst case (MODEL.md §10), so the
+Random points can find a violation but cannot prove the worst case (docs/model.md §10), so the
 search evaluates a fixed polar grid of the disk's interior, a dense ring on its boundary, then
 refines the best candidates locally (interior in polar coordinates, boundary in angle) and keeps
 the best point seen. Positions in m.

@@ -1,4 +1,4 @@
-"""The physical link the Monte-Carlo verifier simulates (MODEL.md §2–§4, before any bound).
+"""The physical link the Monte-Carlo verifier simulates (docs/model.md §2–§4, before any bound).
 
 Channel gains at *true* positions come from :mod:`planner.model.channels` (the physical
 channel, one home); nothing here calls the planner's robust or bound functions. Powers in W,

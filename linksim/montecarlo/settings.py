@@ -12,7 +12,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
-#: Warden models of MODEL.md §10, in the order they are reported.
+#: Warden models of docs/model.md §10, in the order they are reported.
 WARDEN_MODELS = ("paper", "instantaneous", "finite", "noise-uncertainty")
 
 #: Trials per slot and campaign when neither ``trials`` nor ``halfwidth`` is given. With the

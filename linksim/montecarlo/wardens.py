@@ -1,4 +1,4 @@
-"""The warden's detector under the four models of MODEL.md §10, and their exact references.
+"""The warden's detector under the four models of docs/model.md §10, and their exact references.
 
 Notation (per slot, at the warden's true position): a = |h_RW|² (relay -> warden, LoS),
 b = P_S |h̄_SW|² (mean received source power), A = P̂ a (the jamming power range at W),
@@ -60,7 +60,7 @@ class WardenModel:
 # ---------------------------------------------------------------------------- paper / instantaneous
 def infinite_sample_threshold(a, P_J_max, sigma2):
     """τ* = σ² + P̂ a, W: optimal for the infinite-sample warden whatever the signal power
-    (MODEL.md §10; the upper end of the paper's optimal interval [z2, z1])."""
+    (docs/model.md §10; the upper end of the paper's optimal interval [z2, z1])."""
     return sigma2 + P_J_max * np.asarray(a, dtype=float)
 
 
@@ -74,14 +74,14 @@ def block_detection_error(signal_power, a, P_J_max):
 
 
 def instantaneous_mean_dep(lam):
-    """E_X[max(0, 1 - λX)] = 1 - λ(1 - e^{-1/λ}) for X ~ Exp(1) (MODEL.md §10); 1 at λ = 0."""
+    """E_X[max(0, 1 - λX)] = 1 - λ(1 - e^{-1/λ}) for X ~ Exp(1) (docs/model.md §10); 1 at λ = 0."""
     lam = np.asarray(lam, dtype=float)
     with np.errstate(divide="ignore", over="ignore"):
         return np.where(lam > 0, 1.0 - lam * -np.expm1(-1.0 / np.where(lam > 0, lam, 1.0)), 1.0)
 
 
 def instantaneous_outage(lam, eps):
-    """Per-block covert outage P(max(0, 1 - λX) < 1 - ε) = P(X > ε/λ) = e^{-ε/λ} (MODEL.md §10)."""
+    """Per-block covert outage P(max(0, 1 - λX) < 1 - ε) = P(X > ε/λ) = e^{-ε/λ} (docs/model.md §10)."""
     lam = np.asarray(lam, dtype=float)
     with np.errstate(divide="ignore"):
         return np.where(lam > 0, np.exp(-eps / np.where(lam > 0, lam, 1.0)), 0.0)
@@ -134,7 +134,7 @@ def _minimize_on_grid(errors, grid):
     minimum). Returns (threshold, DEP).
 
     With a uniform jammer the error curve has a flat optimal stretch (exactly flat for infinite
-    samples, MODEL.md §10). Every threshold on it is optimal for the warden, but its ends
+    samples, docs/model.md §10). Every threshold on it is optimal for the warden, but its ends
     (P_FA ≈ 0 or P_MD ≈ 0, like the paper's τ*) give the simulated DEP the smallest variance;
     the end with the smaller binomial variance is used. The tolerance costs the warden at most
     1e-10 of DEP.

@@ -1,7 +1,7 @@
 """The system model of the paper, one vectorized function per physical quantity.
 
 Models only: nothing here solves or does I/O. Units are SI and linear; each function's
-docstring gives the paper's equation label (``shared/MODEL.md`` names equations by label).
+docstring gives the paper's equation label (docs/model.md names equations by label).
 """
 
 from planner.model.channels import (

@@ -1,4 +1,4 @@
-"""Channel power gains (``phase1abR``, ``phase2abR``, ``phase1StoW``, ``P2b``; MODEL.md §2).
+"""Channel power gains (``phase1abR``, ``phase2abR``, ``phase1StoW``, ``P2b``; docs/model.md §2).
 
 All gains are linear power gains |h|² (dimensionless); positions in m.
 """
@@ -59,7 +59,7 @@ def robust_relay_warden_gain(q_relay, q_W_hat, r_W, H, beta0):
 def robust_relay_eavesdropper_gain(q_relay, q_E_hat, r_E, H, beta0):
     """Worst-case R->E gain |ĥ_RE(n)|² = β0 / (max(|q_R(n) - q̂_E| - r_E, 0)² + H²).
 
-    ``phase2ratelowerbound`` with the max(·, 0) the paper omits (MODEL.md §2, §8.2): without it
+    ``phase2ratelowerbound`` with the max(·, 0) the paper omits (docs/model.md §2, §8.2): without it
     the bound is wrong when the relay is within r_E of q̂_E.
     """
     d = np.maximum(_horizontal_distance(q_relay, q_E_hat) - r_E, 0.0)

@@ -1,4 +1,4 @@
-"""Covertness against the radiometer warden (``binary hypothesis`` ... ``P1b``; MODEL.md §3)."""
+"""Covertness against the radiometer warden (``binary hypothesis`` ... ``P1b``; docs/model.md §3)."""
 
 from __future__ import annotations
 

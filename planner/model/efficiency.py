@@ -1,4 +1,4 @@
-"""The objective (MODEL.md §6)."""
+"""The objective (docs/model.md §6)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Rotary-wing propulsion power and energy (``propulsionpower``, ``approximatepower``,
-``energyconsumption``; Zeng, Xu, Zhang 2019; MODEL.md §5). Speeds in m/s, powers in W."""
+``energyconsumption``; Zeng, Xu, Zhang 2019; docs/model.md §5). Speeds in m/s, powers in W."""
 
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ def propulsion_power(v, model, P0, P1, U_tip, v0, d0, rho, s, A):
 
 
 def propulsion_energy(speeds, durations, model, P0, P1, U_tip, v0, d0, rho, s, A):
-    """E_sum = Σ_n δk P(v_n) over all N segments, J (``energyconsumption``; MODEL.md §8.3)."""
+    """E_sum = Σ_n δk P(v_n) over all N segments, J (``energyconsumption``; docs/model.md §8.3)."""
     power = propulsion_power(speeds, model, P0, P1, U_tip, v0, d0, rho, s, A)
     return float(np.sum(np.asarray(durations, dtype=float) * power))
 

@@ -1,4 +1,4 @@
-"""Discretization of the flight (``shared/MODEL.md`` §1).
+"""Discretization of the flight (docs/model.md §1).
 
 N = N1 + N2 slots and N+1 waypoints q[0..N], q[0] = q^I, q[N] = q^F. Slot n (1..N) has the
 relay at q[n]; segment n (q[n-1] -> q[n]) lasts δ1 = αT/N1 for n <= N1, δ2 = (1-α)T/N2 after.
@@ -44,7 +44,7 @@ def transition_accelerations(waypoints, alpha, T, N1, N2):
     |v_R(n+1) - v_R(n)| / ((δ_n + δ_{n+1}) / 2): the velocity change between consecutive
     segments over the time between their midpoints. The paper's model changes velocity
     instantly at every waypoint; a multicopter cannot exceed its acceleration limit, so the
-    planner's optional ``a_max`` bounds this (not in the paper; MODEL.md has no dynamics).
+    planner's optional ``a_max`` bounds this (not in the paper; docs/model.md has no dynamics).
     """
     return waypoint_accelerations(waypoints, segment_durations(alpha, T, N1, N2))
 

@@ -1,5 +1,5 @@
 """Achievable covert and secure rates, in bit/s (``phase1rate``, ``phase2rate``,
-``Averatelowerbound``, ``phase2ratelowerbound``; MODEL.md §4)."""
+``Averatelowerbound``, ``phase2ratelowerbound``; docs/model.md §4)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 
 
 def jamming_power_in_rate(P_J_max, mode="peak"):
-    """The jamming power P̄_J the phase-1 rate bound assumes, in W (MODEL.md §4).
+    """The jamming power P̄_J the phase-1 rate bound assumes, in W (docs/model.md §4).
 
     ``peak`` uses P̂ (the bound then holds for every jamming draw); ``mean`` uses P̂/2 (holds on
     average over P_J ~ U[0, P̂]).

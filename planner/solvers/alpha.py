@@ -1,7 +1,7 @@
 """The phase-switching sub-problem ``P2.1.2``: PDSA (Algorithm 1) and an exact 1-D reference.
 
 With the trajectory and powers fixed, f(α) = min(α ρ1, (1-α) ρ2) - φ E_sum(α) is concave on
-[β1, 1-β2] (MODEL.md §8.4).
+[β1, 1-β2] (docs/model.md §8.4).
 """
 
 from __future__ import annotations
@@ -123,7 +123,7 @@ def pdsa(problem: AlphaProblem) -> float:
     α̂1 solves -φE'(α) + ρ1 = 0, α̂2 = ρ2/(ρ1+ρ2) (α ρ1 = (1-α) ρ2), α̂3 solves -φE'(α) - ρ2 = 0,
     by bisection-type root finding. The branches follow the paper's Algorithm 1; the "similar way"
     branch where α̂1 >= 1-β2, α̂2 in [β1, 1-β2) and α̂3 > α̂2 must also cap α̂3 at 1-β2, which the
-    paper omits (MODEL.md §8.4 asks PDSA to match an exact 1-D maximization on every instance).
+    paper omits (docs/model.md §8.4 asks PDSA to match an exact 1-D maximization on every instance).
     """
     b1, b2 = problem.beta1, problem.beta2
     upper = 1 - b2

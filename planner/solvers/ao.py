@@ -3,7 +3,7 @@
 Each iteration runs the α step (PDSA, Algorithm 1), the power step (closed form or the SCA
 ``P2.2.2``) and the trajectory step (SCA ``P2.3.3``), each at the current Dinkelbach value φ.
 A step is accepted only if the exact φ does not decrease and the design stays feasible
-(MODEL.md §9); a failed solve keeps the last feasible iterate and says so. The loop stops when
+(docs/model.md §9); a failed solve keeps the last feasible iterate and says so. The loop stops when
 an iteration gains <= ξ̂ in φ or at the iteration cap.
 """
 

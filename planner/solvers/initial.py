@@ -1,4 +1,4 @@
-"""Feasible initial trajectories for the AO (MODEL.md §7, §8.6).
+"""Feasible initial trajectories for the AO (docs/model.md §7, §8.6).
 
 Each returns waypoints q[0..N] (m) and an α at which every segment respects V_max.
 """
@@ -48,7 +48,7 @@ def feasible_alpha(scenario: Scenario, waypoints, preferred: float = 0.5) -> flo
 
 
 def straight_line(scenario: Scenario, split: float | None = None) -> np.ndarray:
-    """q^I -> q^F in a straight line: N equal segments (the Ben2 trajectory, MODEL.md §7), or
+    """q^I -> q^F in a straight line: N equal segments (the Ben2 trajectory, docs/model.md §7), or
     with phase 1 covering the fraction ``split`` of the line in N1 equal steps (then phase 2).
 
     Flown with α = ``split`` (or N1/N for equal segments) the speed is constant, so the start

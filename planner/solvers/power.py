@@ -2,7 +2,7 @@
 
 R1^sec rises with every P_S(n) and R2^sec(n) rises with P_R(n) iff |h_RD(n)|² > |ĥ_RE(n)|², while
 E_sum does not depend on the powers; so P_S(n) = min(P_S,max, covert cap) and P_R(n) is P_R,max
-or 0 (MODEL.md §8.5). The SCA is kept to show it reaches the same point.
+or 0 (docs/model.md §8.5). The SCA is kept to show it reaches the same point.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ SCA_SUM_RATE_WEIGHT = 1.0
 
 
 def closed_form_powers(scenario: Scenario, waypoints) -> tuple[np.ndarray, np.ndarray]:
-    """Optimal (P_S, P_R) of ``P2.2.1`` for a trajectory, W (MODEL.md §8.5)."""
+    """Optimal (P_S, P_R) of ``P2.2.1`` for a trajectory, W (docs/model.md §8.5)."""
     sc = scenario
     g = slot_gains(sc, waypoints)
     cap = model.covert_power_cap(g.SW_robust, g.RW_robust, sc.eps, sc.P_J_max)
@@ -60,7 +60,7 @@ def sca_powers(scenario: Scenario, design: Design, max_iterations: int = 30,
                tol: float = 1e-9) -> PowerSCAResult:
     """Solve ``P2.2.1`` by repeated ``P2.2.2``: the eavesdropper term linearized (``TPSCA``).
 
-    Works in bit/s/Hz with every gain divided by σ² (MODEL.md §9). E_sum is constant in the
+    Works in bit/s/Hz with every gain divided by σ² (docs/model.md §9). E_sum is constant in the
     powers, so the objective is ω2 (plus :data:`SCA_SUM_RATE_WEIGHT` times the mean rates).
     """
     sc = scenario

@@ -4,7 +4,7 @@
 - ``ben1``: α fixed (default 0.5); trajectory and powers optimized.
 - ``prop``: everything optimized, run from several feasible starts (the Ben2 solution, a detour
   through the S/W area, the Ben1 solution) keeping the best, so it is never below either
-  benchmark on the same scenario (MODEL.md §8.6).
+  benchmark on the same scenario (docs/model.md §8.6).
 """
 
 from __future__ import annotations

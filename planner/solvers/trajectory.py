@@ -3,12 +3,12 @@
 Given α, P_S, P_R and the Dinkelbach value φ, one call maximizes the convex surrogate of
 R̄ - φ E_sum around the current trajectory q^(l). The surrogate is the paper's, with its slack
 variables ν (``P3.3.2f``), κ (``P3.3.2g``), ϖ (``P3.3.3e``), λ (``P3.3.3b``) and the linearizations
-B(n)..F(n) of ``SCApart``, including the errata of MODEL.md §8.1–8.3 (the factor B on log2(ϖσ²),
+B(n)..F(n) of ``SCApart``, including the errata of docs/model.md §8.1–8.3 (the factor B on log2(ϖσ²),
 max(·,0) inside F(n), all N segments in E_sum). The covert constraint ``P3.3.2e``/``P3.3.2i`` is
 kept exactly, as the second-order cone |q[n] - q̂_W| + r_W <= sqrt(ε β0 P̂ / (P_S |h̄_SW^sec|²) - H²)
 (ϑ eliminated). Under the ``exact`` energy model λ is replaced by Zeng's slack y.
 
-Numerics (MODEL.md §9): distances in 100 m, every gain divided by the noise (or interference
+Numerics (docs/model.md §9): distances in 100 m, every gain divided by the noise (or interference
 plus noise) before it reaches a log, rates in nat/s/Hz and energy in kJ so the objective is O(1).
 The problem is built once per scenario with cvxpy Parameters (DPP) and re-solved; Clarabel
 cannot be warm-started.
