@@ -7,12 +7,14 @@ An area module exposes ``register(subparsers)``, which adds its sub-commands wit
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
 import sys
 
-#: Areas whose command-line modules are loaded when present in this installation.
-AREAS = ("linksim.montecarlo.cli", "linksim.mavlink.cli", "linksim.flight.cli")
+from linksim.flight import cli as flight_cli
+from linksim.mavlink import cli as mavlink_cli
+from linksim.montecarlo import cli as montecarlo_cli
+
+#: The areas' command-line modules, in the order their commands are listed.
+AREAS = (montecarlo_cli, mavlink_cli, flight_cli)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,10 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Verify a covert-relay plan by Monte Carlo, run a MAVLink mock autopilot, "
                     "or fly a plan over MAVLink.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in AREAS:
-        if importlib.util.find_spec(name.rsplit(".", 1)[0]) is None:
-            continue
-        importlib.import_module(name).register(sub)
+    for area in AREAS:
+        area.register(sub)
     return parser
 
 

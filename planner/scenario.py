@@ -202,7 +202,7 @@ def scenario_from_mapping(values: Mapping[str, Any], source: str = "scenario") -
         if isinstance(value, list):
             values[key] = tuple(value)
     try:
-        return Scenario(**values)
+        return Scenario.model_validate(values)
     except ValidationError as err:
         raise ScenarioError(_format_validation_error(err, source)) from None
     except TypeError as err:  # e.g. a non-string key from a hand-made mapping

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
 import pytest
@@ -12,7 +11,6 @@ from verify.runner import RunnerOptions, run_campaign
 
 from verify_fixtures import store_rows, write_campaign
 
-HAVE_FLIGHT = importlib.util.find_spec("linksim.flight") is not None
 
 FLIGHT_CAMPAIGN = """
 name = "fly"
@@ -29,7 +27,6 @@ tolerances = { position_m = 50.0, timing_s = 5.0 }
 """
 
 
-@pytest.mark.skipif(not HAVE_FLIGHT, reason="linksim.flight is not in this installation")
 @pytest.mark.timeout(180)
 def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
     campaign = load_campaign(write_campaign(tmp_path, FLIGHT_CAMPAIGN))
@@ -47,7 +44,6 @@ def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
     assert tracking["not_checked"] == 1 and tracking["PASS"] + tracking["FAIL"] + tracking["INCONCLUSIVE"] == 1
 
 
-@pytest.mark.skipif(not HAVE_FLIGHT, reason="linksim.flight is not in this installation")
 @pytest.mark.parametrize("table, expected", [
     ("speedup = -1", "[flight] speedup must be a finite number > 0"),
     ("tolerances = { bogus = 1 }", "[flight] tolerances:"),

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
 import pytest
@@ -12,7 +11,6 @@ from verify.runner import RunnerOptions, run_campaign
 
 from verify_fixtures import comparable, store_rows, write_campaign
 
-HAVE_MONTECARLO = importlib.util.find_spec("linksim.montecarlo") is not None
 
 MC_CAMPAIGN = """
 name = "mc"
@@ -33,7 +31,6 @@ def _run(tmp_path, name):
                                                 command_line="pytest"), echo=lambda s: None)
 
 
-@pytest.mark.skipif(not HAVE_MONTECARLO, reason="linksim.montecarlo is not in this installation")
 @pytest.mark.timeout(180)
 def test_montecarlo_checks_in_every_run_and_reproducible(tmp_path):
     _run(tmp_path, "a")
@@ -55,7 +52,6 @@ def test_montecarlo_checks_in_every_run_and_reproducible(tmp_path):
     assert "Monte Carlo" in html
 
 
-@pytest.mark.skipif(not HAVE_MONTECARLO, reason="linksim.montecarlo is not in this installation")
 @pytest.mark.parametrize("table, expected", [
     ('wardens = ["psychic"]', "[montecarlo] wardens"),
     ("foo = 1", "[montecarlo] unknown key 'foo'"),

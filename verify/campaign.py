@@ -45,21 +45,22 @@ import json
 import math
 import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
 from planner.plan import SCHEMES
 from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
+from planner.validation import build_settings
+from verify import steps
 
 #: Format of the run records and of the config hash; bump when either changes meaning.
 RUN_FORMAT_VERSION = "1"
 
 TOP_LEVEL_KEYS = ("name", "description", "schemes", "seeds", "scenario", "planner", "sweep",
                   "montecarlo", "flight")
-PLANNER_KEYS = {"power_method": ("closed-form", "sca"), "max_iterations": int, "ben1_alpha": float}
+POWER_METHODS = ("closed-form", "sca")
 SWEEP_KINDS = ("grid", "zip")
 #: Keys of ``[montecarlo]`` that verify itself understands; the rest go to linksim's settings.
 MONTECARLO_KEYS = ("enabled", "wardens", "trials", "halfwidth", "confidence")
@@ -70,17 +71,38 @@ class CampaignError(ValueError):
     """A campaign file is invalid. ``str(err)`` is one line naming the file and the key."""
 
 
-@dataclass(frozen=True)
-class PlannerSettings:
+class PlannerSettings(BaseModel):
     """How every point of a campaign is solved (``planner.solvers.schemes.solve`` arguments)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
 
     power_method: str = "closed-form"
     max_iterations: int = 60
     ben1_alpha: float = 0.5
 
+    @field_validator("power_method")
+    @classmethod
+    def _power_method(cls, value: str) -> str:
+        if value not in POWER_METHODS:
+            raise ValueError(f"must be one of {', '.join(POWER_METHODS)}, got {value!r}")
+        return value
+
+    @field_validator("max_iterations")
+    @classmethod
+    def _iterations(cls, value: int) -> int:
+        if value < 1:
+            raise ValueError(f"must be >= 1, got {value}")
+        return value
+
+    @field_validator("ben1_alpha")
+    @classmethod
+    def _alpha(cls, value: float) -> float:
+        if not 0 < value < 1:
+            raise ValueError(f"must lie in (0, 1), got {value!r}")
+        return float(value)
+
     def as_dict(self) -> dict[str, Any]:
-        return {"power_method": self.power_method, "max_iterations": self.max_iterations,
-                "ben1_alpha": self.ben1_alpha}
+        return self.model_dump()
 
 
 @dataclass(frozen=True)
@@ -274,25 +296,10 @@ def _enabled(source: str, where: str, table: Mapping) -> bool:
 
 def _parse_planner(source: str, table: Any) -> PlannerSettings:
     _expect(source, "[planner]", table, dict, "a table")
-    _unknown(source, "[planner]", table, tuple(PLANNER_KEYS))
-    kw = {}
-    if "power_method" in table:
-        value = table["power_method"]
-        if value not in PLANNER_KEYS["power_method"]:
-            raise CampaignError(f"{source}: [planner] power_method: must be one of "
-                                f"{', '.join(PLANNER_KEYS['power_method'])}, got {value!r}")
-        kw["power_method"] = value
-    if "max_iterations" in table:
-        value = _expect(source, "[planner] max_iterations", table["max_iterations"], int, "an integer")
-        if value < 1:
-            raise CampaignError(f"{source}: [planner] max_iterations: must be >= 1, got {value}")
-        kw["max_iterations"] = value
-    if "ben1_alpha" in table:
-        value = _expect(source, "[planner] ben1_alpha", table["ben1_alpha"], (int, float), "a number")
-        if not 0 < value < 1:
-            raise CampaignError(f"{source}: [planner] ben1_alpha: must lie in (0, 1), got {value!r}")
-        kw["ben1_alpha"] = float(value)
-    return PlannerSettings(**kw)
+    try:
+        return build_settings(PlannerSettings, table)
+    except ValueError as err:
+        raise CampaignError(f"{source}: [planner] {err}") from None
 
 
 def _parse_schemes(source: str, where: str, value: Any) -> tuple[str, ...]:
@@ -375,8 +382,6 @@ def _parse_montecarlo(source: str, table: Any) -> dict[str, Any] | None:
             value = _expect(source, f"[montecarlo] {key}", settings[key], (int, float), "a number")
             if not lo < value < hi:
                 raise CampaignError(f"{source}: [montecarlo] {key}: must lie in ({lo:g}, {hi:g}), got {value!r}")
-    from verify import steps  # checks the remaining keys against linksim's own settings when present
-
     problem = steps.montecarlo_settings_problem(settings)
     if problem:
         raise CampaignError(f"{source}: [montecarlo] {problem}")
@@ -396,8 +401,6 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
     if "seed" in settings:
         raise CampaignError(f"{source}: [flight] seed: each run's seed comes from the campaign's "
                             f"top-level 'seeds' list; remove it here")
-    from verify import steps
-
     problem = steps.flight_settings_problem(settings)
     if problem:
         raise CampaignError(f"{source}: [flight] {problem}")
@@ -459,7 +462,7 @@ def campaign_from_text(text: str, source: str) -> Campaign:
 
 def default_campaign_text() -> str:
     """The embedded default campaign (``verify/campaigns/default.toml``)."""
-    return resources.files("verify").joinpath("campaigns/default.toml").read_text()
+    return (Path(__file__).parent / "campaigns" / "default.toml").read_text()
 
 
 def finite_json(value: Any) -> Any:

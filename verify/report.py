@@ -15,7 +15,6 @@ import json
 import math
 from datetime import datetime, timezone
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +34,7 @@ DEFAULT_DETAIL_LIMIT = 24
 
 @lru_cache(maxsize=1)
 def report_schema() -> dict:
-    return json.loads(resources.files("verify").joinpath("schemas/report.schema.json").read_text())
+    return json.loads((Path(__file__).parent / "schemas" / "report.schema.json").read_text())
 
 
 def _margin_rank(check: dict) -> tuple:

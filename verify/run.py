@@ -28,7 +28,7 @@ STEPS = ("scenario", "solve", "planner_checks", "montecarlo", "flight")
 
 def _one_line(err: BaseException) -> str:
     text = " ".join(str(err).split()) or "(no message)"
-    if isinstance(err, (ScenarioError, steps.StepUnavailable)):
+    if isinstance(err, ScenarioError):
         return text
     return f"{type(err).__name__}: {text}"
 

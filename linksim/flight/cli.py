@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import fields
 from pathlib import Path
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
@@ -89,7 +88,7 @@ def register(subparsers) -> None:
 def _tolerance_names() -> list[str]:
     from linksim.flight.verification import FlightTolerances
 
-    return [f.name for f in fields(FlightTolerances)]
+    return list(FlightTolerances.model_fields)
 
 
 def _err(command: str, message: str) -> int:
@@ -106,6 +105,7 @@ def _frame(args):
 
 def _tolerances(items):
     from linksim.flight.verification import FlightTolerances
+    from planner.validation import build_settings
 
     values = {}
     names = _tolerance_names()
@@ -122,7 +122,7 @@ def _tolerances(items):
                 values[name] = float(raw)
             except ValueError:
                 raise ValueError(f"--tolerance '{text}': value must be a number") from None
-    return FlightTolerances(**values)
+    return build_settings(FlightTolerances, values)
 
 
 def _settings(args):
@@ -142,12 +142,12 @@ def _settings(args):
         path = getattr(args, name)
         if path is not None and not Path(path).is_file():
             raise ValueError(f"--signing-key {path}: no such file")
-    return FlightSettings(
+    return FlightSettings.from_mapping(dict(
         autopilot=args.autopilot, flavor=args.flavor, mode=args.mode, speedup=args.speedup,
         seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,
         gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], vehicle_accel_mps2=args.vehicle_accel,
         tolerances=_tolerances(args.tolerance), connect_timeout_s=args.connect_timeout,
-        tlog=args.tlog, rrd=args.rrd)
+        tlog=args.tlog, rrd=args.rrd))
 
 
 def print_summary(doc: dict, out=sys.stdout) -> None:

@@ -3,23 +3,34 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any, Mapping
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from linksim.flight.geodesy import DEFAULT_ORIGIN, PROJECTIONS, GeodeticOrigin
 from linksim.flight.verification import FlightTolerances
+from planner.validation import build_settings
 
 MODES = ("mission", "offboard")
 POSITION_SOURCES = ("GPS_RAW_INT", "GLOBAL_POSITION_INT")
 FLAVORS = ("px4", "ardupilot")
 
 
+#: Settings that must be finite and > 0, and those that must be finite and >= 0.
+POSITIVE = ("speedup", "accel_std", "telemetry_hz", "setpoint_hz", "runup_accel",
+            "vehicle_accel_mps2", "reference_accel_fraction", "transit_speed",
+            "acceptance_radius_m", "connect_timeout_s", "command_timeout_s",
+            "mission_timeout_s", "mission_item_timeout_s", "flight_timeout_s")
+NON_NEGATIVE = ("gps_noise_h_m", "gps_noise_v_m", "runup_hold_s", "offboard_final_hold_s",
+                "offboard_settle_timeout_s")
+
+
 class FlightSettingsError(ValueError):
     """A flight setting is invalid; ``str(err)`` is one line naming it."""
 
 
-@dataclass(frozen=True)
-class FlightSettings:
+class FlightSettings(BaseModel):
     """Everything :func:`linksim.flight.fly_plan` needs besides the plan.
 
     - ``autopilot``: a pymavlink connection string of a running autopilot (e.g.
@@ -58,7 +69,13 @@ class FlightSettings:
       download (``mission_item_timeout_s``: re-request a downloaded item after this long);
       ``flight_timeout_s``: a bound on the simulated flight time from arming to landed.
     - ``mock_args``: extra command-line arguments for the own mock (e.g. wind).
+
+    Build it from a mapping (a TOML table) with :meth:`from_mapping`: ``origin`` may be
+    ``[lat, lon, alt]``, ``tolerances`` a table, paths strings.
     """
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True,
+                              arbitrary_types_allowed=True)
 
     autopilot: str | None = None
     flavor: str = "px4"
@@ -83,7 +100,7 @@ class FlightSettings:
     transit_speed: float = 10.0
     acceptance_radius_m: float = 0.5
     runup_hold_s: float = 2.0
-    tolerances: FlightTolerances = field(default_factory=FlightTolerances)
+    tolerances: FlightTolerances = Field(default_factory=FlightTolerances)
     tlog: Path | None = None
     rrd: Path | None = None
     connect_timeout_s: float = 15.0
@@ -93,46 +110,59 @@ class FlightSettings:
     flight_timeout_s: float = 1200.0
     mock_args: tuple[str, ...] = ()
 
-    def __post_init__(self):
-        if self.mode not in MODES:
-            raise FlightSettingsError(f"mode must be one of {MODES}, got {self.mode!r}")
-        if self.flavor not in FLAVORS:
-            raise FlightSettingsError(f"flavor must be one of {FLAVORS}, got {self.flavor!r}")
-        if self.projection not in PROJECTIONS:
-            raise FlightSettingsError(f"projection must be one of {PROJECTIONS}, got {self.projection!r}")
-        if self.position_source not in POSITION_SOURCES:
-            raise FlightSettingsError(f"position_source must be one of {POSITION_SOURCES}, "
-                                      f"got {self.position_source!r}")
+    @field_validator("signing_key", "tlog", "rrd", mode="before")
+    @classmethod
+    def _path(cls, value):
+        return Path(value) if isinstance(value, str) else value
+
+    @field_validator("mock_args", mode="before")
+    @classmethod
+    def _arguments(cls, value):
+        return tuple(str(a) for a in value) if isinstance(value, (list, tuple)) else value
+
+    @field_validator("origin", mode="before")
+    @classmethod
+    def _origin(cls, value):
+        """``[lat, lon]``, ``[lat, lon, alt]`` or a table of ``lat_deg``, ``lon_deg``, ``alt_m``."""
+        try:
+            if isinstance(value, (list, tuple)):
+                return GeodeticOrigin(*value)
+            if isinstance(value, dict):
+                return GeodeticOrigin(**value)
+        except TypeError as err:
+            raise ValueError(f"origin: {err}") from None
+        return value
+
+    @model_validator(mode="after")
+    def _in_range(self) -> "FlightSettings":
+        for name, allowed in (("mode", MODES), ("flavor", FLAVORS), ("projection", PROJECTIONS),
+                              ("position_source", POSITION_SOURCES)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         if self.autopilot is not None and not str(self.autopilot).strip():
-            raise FlightSettingsError("autopilot: empty connection string")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise FlightSettingsError(f"seed must be an integer >= 0, got {self.seed!r}")
-        positive = ("speedup", "accel_std", "telemetry_hz", "setpoint_hz", "runup_accel",
-                "vehicle_accel_mps2", "reference_accel_fraction", "transit_speed",
-                    "acceptance_radius_m", "connect_timeout_s", "command_timeout_s",
-                    "mission_timeout_s", "mission_item_timeout_s", "flight_timeout_s")
-        for name in positive:
+            raise ValueError("autopilot: empty connection string")
+        if self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        for name in POSITIVE:
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise FlightSettingsError(f"{name} must be a finite number > 0, got {value!r}")
-        for name in ("gps_noise_h_m", "gps_noise_v_m", "runup_hold_s", "offboard_final_hold_s",
-                     "offboard_settle_timeout_s"):
+            if not math.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        for name in NON_NEGATIVE:
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise FlightSettingsError(f"{name} must be a finite number >= 0, got {value!r}")
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if not self.runup_margin >= 1:
-            raise FlightSettingsError(f"runup_margin must be >= 1, got {self.runup_margin!r}")
-        if not isinstance(self.tolerances, FlightTolerances):
-            raise FlightSettingsError("tolerances must be a FlightTolerances")
-        for name in ("signing_key", "tlog", "rrd"):
-            value = getattr(self, name)
-            if value is not None:
-                object.__setattr__(self, name, Path(value))
-        object.__setattr__(self, "mock_args", tuple(str(a) for a in self.mock_args))
+            raise ValueError(f"runup_margin must be >= 1, got {self.runup_margin!r}")
+        return self
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> "FlightSettings":
+        """Validated settings from a mapping; :class:`FlightSettingsError` (one line) if invalid."""
+        return build_settings(cls, values, FlightSettingsError)
 
     def as_dict(self) -> dict:
         """JSON-ready settings for the flight document (the signing key's path, never its bytes)."""
-        out = asdict(self)
+        out = self.model_dump()
         out["origin"] = self.origin.as_list()
         out["tolerances"] = self.tolerances.as_dict()
         for name in ("signing_key", "tlog", "rrd"):

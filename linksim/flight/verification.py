@@ -53,6 +53,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, model_validator
 
 from planner import model
 from planner.design import design_energy
@@ -60,9 +61,10 @@ from planner.design import design_energy
 PASS, FAIL, INCONCLUSIVE = "PASS", "FAIL", "INCONCLUSIVE"
 
 
-@dataclass(frozen=True)
-class FlightTolerances:
+class FlightTolerances(BaseModel):
     """What the flown path may deviate from the plan before a check fails (units in the name)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
 
     position_m: float = 5.0
     altitude_m: float = 2.0
@@ -74,17 +76,19 @@ class FlightTolerances:
     covert_rtol: float = 0.05
     secrecy_rtol: float = 0.02
 
-    def __post_init__(self):
-        for name, value in asdict(self).items():
+    @model_validator(mode="after")
+    def _in_range(self) -> "FlightTolerances":
+        for name, value in self.model_dump().items():
             if name == "energy_model":
                 if value not in ("paper", "exact"):
                     raise ValueError(f"tolerances: energy_model must be 'paper' or 'exact', got {value!r}")
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
+            if not np.isfinite(value) or value < 0:
                 raise ValueError(f"tolerances: {name} must be a finite number >= 0, got {value!r}")
+        return self
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        return self.model_dump()
 
 
 def overall_verdict(checks) -> str:

@@ -150,7 +150,7 @@ class CheckSettings(BaseModel):
 def make_settings(**values) -> CheckSettings:
     """Validate settings, raising :class:`SettingsError` with one line naming the setting."""
     try:
-        return CheckSettings(**values)
+        return CheckSettings.model_validate(values)
     except ValidationError as err:
         first = err.errors()[0]
         key = ".".join(str(p) for p in first.get("loc", ())) or "settings"

@@ -1,0 +1,51 @@
+"""Building settings, and one-line messages for invalid ones.
+
+Every settings class of the project is a frozen pydantic model built with ``model_validate``;
+what is wrong with an input is reported as one line naming the key, never as pydantic's
+multi-line report.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+Settings = TypeVar("Settings", bound=BaseModel)
+
+
+def validation_error_line(err: ValidationError, cls: type[BaseModel] | None = None) -> str:
+    """The first problem of ``err`` as one line: ``unknown key 'k' (known keys: ...)`` for an
+    unexpected key (prefixed by the nested table it is in), ``key.path: message`` otherwise, and a
+    model-level check's own message as it is."""
+    first = err.errors()[0]
+    loc = [str(part) for part in first.get("loc", ())]
+    msg = str(first.get("msg", "invalid")).removeprefix("Value error, ")
+    if first.get("type") == "extra_forbidden":
+        known = _fields_of(cls, loc[:-1])
+        line = f"unknown key '{loc[-1]}'" + (f" (known keys: {', '.join(known)})" if known else "")
+        return f"{'.'.join(loc[:-1])}: {line}" if len(loc) > 1 else line
+    key = ".".join(loc)
+    return f"{key}: {msg}" if key and not msg.startswith(key) else msg
+
+
+def _fields_of(cls: type[BaseModel] | None, path: list[str]) -> tuple[str, ...]:
+    """Field names of the (nested) settings model at ``path`` below ``cls``."""
+    model: Any = cls
+    for name in path:
+        field = model.model_fields.get(name) if _is_model(model) else None
+        model = field.annotation if field is not None else None
+    return tuple(model.model_fields) if _is_model(model) else ()
+
+
+def _is_model(obj: Any) -> bool:
+    return isinstance(obj, type) and issubclass(obj, BaseModel)
+
+
+def build_settings(cls: type[Settings], values: Mapping[str, Any],
+                   error: type[Exception] = ValueError) -> Settings:
+    """``cls.model_validate(values)``, raising ``error`` with one line naming the key."""
+    try:
+        return cls.model_validate(dict(values))
+    except ValidationError as err:
+        raise error(validation_error_line(err, cls)) from None
