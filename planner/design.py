@@ -59,18 +59,56 @@ class Gains:
     SW_robust: float  # |h̄_SW^sec|²
 
 
-def slot_gains(scenario: Scenario, waypoints) -> Gains:
-    """The robust gains the planner uses, at slot positions q[1..N]."""
+def slot_gains(scenario: Scenario, waypoints, altitudes=None) -> Gains:
+    """The robust gains the planner uses, at slot positions q[1..N] of ``waypoints`` q[0..N] (m).
+
+    ``altitudes`` (N,) gives the relay's altitude per slot, m (a flown path); None: H everywhere.
+    """
     q = np.asarray(waypoints, dtype=float)
-    N1 = scenario.N1
-    q1, q2 = q[1:N1 + 1], q[N1 + 1:]
     sc = scenario
+    N1 = sc.N1
+    h = np.full(sc.N, sc.H) if altitudes is None else np.asarray(altitudes, dtype=float)
+    q1, q2, h1, h2 = q[1:N1 + 1], q[N1 + 1:], h[:N1], h[N1:]
     return Gains(
-        SR=model.air_to_ground_gain(q1, sc.q_S, sc.H, sc.beta0),
-        RW_robust=model.robust_relay_warden_gain(q1, sc.q_W, sc.r_W, sc.H, sc.beta0),
-        RD=model.air_to_ground_gain(q2, sc.q_D, sc.H, sc.beta0),
-        RE_robust=model.robust_relay_eavesdropper_gain(q2, sc.q_E, sc.r_E, sc.H, sc.beta0),
+        SR=model.air_to_ground_gain(q1, sc.q_S, h1, sc.beta0),
+        RW_robust=model.robust_relay_warden_gain(q1, sc.q_W, sc.r_W, h1, sc.beta0),
+        RD=model.air_to_ground_gain(q2, sc.q_D, h2, sc.beta0),
+        RE_robust=model.robust_relay_eavesdropper_gain(q2, sc.q_E, sc.r_E, h2, sc.beta0),
         SW_robust=float(model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)),
+    )
+
+
+@dataclass(frozen=True)
+class SlotBounds:
+    """The planner's per-slot bounds of a design's powers at given gains."""
+
+    R1: np.ndarray  # R1^sec(n), bit/s, N1 values
+    R2: np.ndarray  # R2^sec(n), bit/s, N2 values (may be negative)
+    detection_ratio: np.ndarray  # λ(n) = 1 - DEP lower bound, per phase-1 slot
+    dep_lower: np.ndarray  # robust DEP lower bound per phase-1 slot
+    covert_cap: np.ndarray  # robust covert power cap per phase-1 slot, W
+    phase1_rate: float  # (α/N1) Σ R1^sec(n), bit/s
+    phase2_rate: float  # ((1-α)/N2) Σ [R2^sec(n)]^+, bit/s
+
+    @property
+    def rate_avg(self) -> float:
+        """R̄, the smaller phase term, bit/s (``Averatelowerbound``)."""
+        return min(self.phase1_rate, self.phase2_rate)
+
+
+def slot_bounds(scenario: Scenario, design: Design, gains: Gains) -> SlotBounds:
+    """Rates, DEP and covert caps of ``design``'s powers and α at ``gains`` (docs/model.md §3, §4)."""
+    sc = scenario
+    P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
+    R1 = model.phase1_rate_lower_bound(design.P_S, gains.SR, P_J_bar, sc.psi, sc.sigma2, sc.B)
+    R2 = model.phase2_secrecy_rate_lower_bound(design.P_R, gains.RD, gains.RE_robust, sc.sigma2, sc.B)
+    return SlotBounds(
+        R1=R1, R2=R2,
+        detection_ratio=model.detection_ratio(design.P_S, gains.SW_robust, gains.RW_robust, sc.P_J_max),
+        dep_lower=model.detection_error_probability(design.P_S, gains.SW_robust, gains.RW_robust, sc.P_J_max),
+        covert_cap=model.covert_power_cap(gains.SW_robust, gains.RW_robust, sc.eps, sc.P_J_max),
+        phase1_rate=float(model.phase1_average_rate(design.alpha, R1)),
+        phase2_rate=float(model.phase2_average_rate(design.alpha, R2)),
     )
 
 
@@ -108,17 +146,12 @@ def evaluate(scenario: Scenario, design: Design, energy_model: str | None = None
     """Evaluate φ and every per-slot bound of ``design`` exactly (docs/model.md §2–§6)."""
     sc = scenario
     energy_model = energy_model or sc.energy_model
-    g = slot_gains(sc, design.waypoints)
-    P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
-    R1 = model.phase1_rate_lower_bound(design.P_S, g.SR, P_J_bar, sc.psi, sc.sigma2, sc.B)
-    R2 = model.phase2_secrecy_rate_lower_bound(design.P_R, g.RD, g.RE_robust, sc.sigma2, sc.B)
-    rate = float(model.average_rate_lower_bound(design.alpha, R1, R2))
+    bounds = slot_bounds(sc, design, slot_gains(sc, design.waypoints))
+    rate = float(model.average_rate_lower_bound(design.alpha, bounds.R1, bounds.R2))
     energies = {m: design_energy(sc, design.waypoints, design.alpha, m) for m in ("paper", "exact")}
     energy = energies[energy_model]
     return Evaluation(
-        R1=R1, R2=R2,
-        dep_lower=model.detection_error_probability(design.P_S, g.SW_robust, g.RW_robust, sc.P_J_max),
-        covert_cap=model.covert_power_cap(g.SW_robust, g.RW_robust, sc.eps, sc.P_J_max),
+        R1=bounds.R1, R2=bounds.R2, dep_lower=bounds.dep_lower, covert_cap=bounds.covert_cap,
         rate_avg=rate, energy=energy,
         energy_paper=energies["paper"], energy_exact=energies["exact"],
         cse=float(model.covert_secure_energy_efficiency(rate, energy)),

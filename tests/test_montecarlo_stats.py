@@ -9,6 +9,7 @@ import pytest
 from scipy import stats as sps
 
 from linksim.montecarlo import stats
+from planner.verdicts import combine
 
 
 def test_clopper_pearson_matches_scipy_exact_interval():
@@ -64,6 +65,6 @@ def test_trial_planning_bounds():
 def test_verdicts_and_their_combination():
     v = stats.verdict([0.991, 0.985, 0.989], [0.995, 0.988, 0.992], 0.99)
     assert list(v) == ["PASS", "FAIL", "INCONCLUSIVE"]
-    assert stats.combine_verdicts(["PASS", "INCONCLUSIVE"]) == "INCONCLUSIVE"
-    assert stats.combine_verdicts(["PASS", "FAIL", "INCONCLUSIVE"]) == "FAIL"
-    assert stats.combine_verdicts(["PASS", "PASS"]) == "PASS"
+    assert combine(["PASS", "INCONCLUSIVE"]) == "INCONCLUSIVE"
+    assert combine(["PASS", "FAIL", "INCONCLUSIVE"]) == "FAIL"
+    assert combine(["PASS", "PASS"]) == "PASS"

@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from planner import model
 from planner.design import ENDPOINT_ATOL
 from planner.plan import Plan, claim_mismatches
+from planner.verdicts import FAIL, PASS, CheckEntry, check_dicts
 
 #: ``Plan.violations()`` line prefix -> requirement (docs/interfaces.md vocabulary, plus
 #: ``power`` and ``design`` for the power bounds and the well-formedness of the design).
@@ -41,13 +41,9 @@ def requirement_of_violation(line: str) -> str:
 
 
 def _check(requirement: str, lines: list[str], ok_message: str, worst_slot, margin, unit: str,
-           **extra) -> dict:
-    margin = float(margin) if margin is not None and math.isfinite(margin) else None
-    return {"id": f"planner.{requirement}", "requirement": requirement,
-            "verdict": "FAIL" if lines else "PASS",
-            "worst_slot": None if worst_slot is None else int(worst_slot),
-            "margin": margin, "unit": unit, "source": "planner",
-            "message": "; ".join(lines) if lines else ok_message, **extra}
+           **extra) -> CheckEntry:
+    return CheckEntry(f"planner.{requirement}", requirement, FAIL if lines else PASS, worst_slot, margin,
+                      "; ".join(lines) if lines else ok_message, {"unit": unit, "source": "planner", **extra})
 
 
 def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
@@ -57,9 +53,9 @@ def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
     for line in plan.violations():
         by_req.setdefault(requirement_of_violation(line), []).append(line)
     ev = plan.evaluation()
-    out = []
+    out: list[CheckEntry] = []
 
-    speeds = model.segment_speeds(d.waypoints, d.alpha, sc.T, sc.N1, sc.N2)
+    speeds = ev.speeds
     k = int(np.argmax(speeds))
     out.append(_check("speed", by_req.get("speed", []),
                       f"max segment speed {speeds[k]:.4g} m/s <= V_max = {sc.V_max:g} m/s (segment {k + 1})",
@@ -99,4 +95,4 @@ def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
     out.append(_check("plan_integrity", integrity,
                       "stored metrics and per-slot claims equal the design's re-evaluation",
                       None, None, ""))
-    return out
+    return check_dicts(out)

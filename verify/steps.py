@@ -13,8 +13,9 @@ from typing import Any, Mapping
 from linksim.flight import FlightSettings, fly_plan
 from linksim.montecarlo import CheckSettings, check_plan
 from planner.validation import build_settings
+from planner.verdicts import Verdict
 
-VERDICTS = ("PASS", "FAIL", "INCONCLUSIVE")
+VERDICTS = tuple(v.value for v in Verdict)
 CHECK_KEYS = ("id", "requirement", "verdict", "worst_slot", "margin", "message")
 
 

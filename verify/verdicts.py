@@ -9,7 +9,11 @@ from __future__ import annotations
 
 from typing import Iterable
 
-VERDICT_ORDER = {"FAIL": 0, "INCONCLUSIVE": 1, "PASS": 2}
+from planner.verdicts import SEVERITY, combine
+
+#: Verdicts from the most to the least severe, as the report orders them.
+VERDICT_ORDER = {str(v): i for i, v in enumerate(SEVERITY)}
+
 SOURCES = ("planner", "montecarlo", "flight")
 SOURCE_LABELS = {"planner": "plan re-check", "montecarlo": "Monte Carlo", "flight": "mock flight"}
 
@@ -37,9 +41,7 @@ REQUIREMENT_LABELS = {
 def worst(verdicts: Iterable[str]) -> str | None:
     """FAIL if any FAIL, else INCONCLUSIVE if any, else PASS; None for no verdicts."""
     verdicts = list(verdicts)
-    if not verdicts:
-        return None
-    return min(verdicts, key=lambda v: VERDICT_ORDER[v])
+    return combine(verdicts) if verdicts else None
 
 
 def row_key(source: str, check: dict) -> str:

@@ -50,15 +50,17 @@ margins of energy and rates) and otherwise in ``unit``, the unit of ``value``.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, model_validator
 
 from planner import model
-from planner.design import design_energy
+from planner.design import Evaluation, SlotBounds, design_energy, slot_bounds, slot_gains
+from planner.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dicts, combine
 
-PASS, FAIL, INCONCLUSIVE = "PASS", "FAIL", "INCONCLUSIVE"
+__all__ = ["FAIL", "INCONCLUSIVE", "PASS", "FlightTolerances", "along_track_lag", "energy_between",
+           "overall_verdict", "verify_flight"]
 
 
 class FlightTolerances(BaseModel):
@@ -92,22 +94,9 @@ class FlightTolerances(BaseModel):
 
 
 def overall_verdict(checks) -> str:
-    """FAIL if any check fails, else INCONCLUSIVE if any is, else PASS (docs/interfaces.md)."""
-    verdicts = {c["verdict"] for c in checks}
-    if FAIL in verdicts:
-        return FAIL
-    if INCONCLUSIVE in verdicts:
-        return INCONCLUSIVE
-    return PASS
-
-
-def _check(id_, requirement, verdict, worst_slot, margin, message, **extra) -> dict:
-    out = {"id": id_, "requirement": requirement, "verdict": verdict,
-           "worst_slot": None if worst_slot is None else int(worst_slot),
-           "margin": None if margin is None or not np.isfinite(margin) else float(margin),
-           "message": message}
-    out.update(extra)
-    return out
+    """FAIL if any check fails, else INCONCLUSIVE if any is, else PASS (docs/interfaces.md);
+    ``checks`` are check entries as documents store them."""
+    return combine(c["verdict"] for c in checks)
 
 
 def along_track_lag(positions_xy, waypoints, directions, speeds, min_speed: float = 0.5) -> np.ndarray:
@@ -149,32 +138,256 @@ def flown_slots(track, profile, t0: float) -> FlownSlots:
     return FlownSlots(times=times, positions=pos, start=start, end=end)
 
 
-def model_along(scenario, design, positions) -> dict:
-    """The planner's per-slot bounds at flown slot ``positions`` (N, 3) (altitudes included).
+@dataclass(frozen=True)
+class FlownPath:
+    """What the checks compare: the flown slot positions against the plan, and the planner's
+    per-slot bounds at the flown positions and altitudes (``flown``) and at the plan's (``planned``)."""
 
-    Returns eps_flown, dep_lower, covert_cap (phase 1), R1, R2 and R̄ flown.
-    """
-    sc = scenario
-    q1, h1 = positions[:sc.N1, :2], positions[:sc.N1, 2]
-    q2, h2 = positions[sc.N1:, :2], positions[sc.N1:, 2]
-    SW = float(model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta))
-    RW = model.robust_relay_warden_gain(q1, sc.q_W, sc.r_W, h1, sc.beta0)
-    SR = model.air_to_ground_gain(q1, sc.q_S, h1, sc.beta0)
-    RD = model.air_to_ground_gain(q2, sc.q_D, h2, sc.beta0)
-    RE = model.robust_relay_eavesdropper_gain(q2, sc.q_E, sc.r_E, h2, sc.beta0)
-    P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
-    R1 = model.phase1_rate_lower_bound(design.P_S, SR, P_J_bar, sc.psi, sc.sigma2, sc.B)
-    R2 = model.phase2_secrecy_rate_lower_bound(design.P_R, RD, RE, sc.sigma2, sc.B)
-    dep = model.detection_error_probability(design.P_S, SW, RW, sc.P_J_max)
-    eps_flown = np.asarray(design.P_S, dtype=float) * SW / (sc.P_J_max * RW)
+    plan: object  # planner.plan.Plan
+    profile: object  # linksim.flight.mission_builder.FlightProfile
+    tolerances: FlightTolerances
+    t0: float
+    slots: FlownSlots
+    horizontal_error: np.ndarray  # (N,) m
+    altitude_error: np.ndarray  # (N,) m
+    timing_error: np.ndarray  # (N,) s, NaN near hover
+    flown_speed: np.ndarray  # (N,) m/s
+    planned: Evaluation
+    flown: SlotBounds
+
+
+def measure_flown_path(plan, profile, track, t0: float, tolerances: FlightTolerances) -> FlownPath:
+    """Sample the track at the slot instants and evaluate the planner's model along it."""
+    sc, design = plan.scenario, plan.design
+    slots = flown_slots(track, profile, t0)
+    q = profile.waypoints
+    flown_xy = np.vstack([slots.start[:2], slots.positions[:, :2]])
+    return FlownPath(
+        plan=plan, profile=profile, tolerances=tolerances, t0=t0, slots=slots,
+        horizontal_error=np.linalg.norm(slots.positions[:, :2] - q[1:], axis=1),
+        altitude_error=np.abs(slots.positions[:, 2] - profile.altitude),
+        timing_error=along_track_lag(slots.positions[:, :2], q[1:], profile.segment_directions(),
+                                     profile.speeds),
+        flown_speed=model.segment_speeds(flown_xy, design.alpha, sc.T, sc.N1, sc.N2),
+        planned=plan.evaluation(),
+        flown=slot_bounds(sc, design, slot_gains(sc, flown_xy, slots.positions[:, 2])),
+    )
+
+
+def tracking_check(f: FlownPath) -> CheckEntry:
+    """Horizontal and altitude errors at every slot instant within ``position_m``, ``altitude_m``."""
+    tol, horiz_err, alt_err = f.tolerances, f.horizontal_error, f.altitude_error
+    k_h, k_a = int(np.argmax(horiz_err)), int(np.argmax(alt_err))
+    margin = min(tol.position_m - horiz_err[k_h], tol.altitude_m - alt_err[k_a])
+    ok = horiz_err[k_h] <= tol.position_m and alt_err[k_a] <= tol.altitude_m
+    worst = k_h + 1 if tol.position_m - horiz_err[k_h] <= tol.altitude_m - alt_err[k_a] else k_a + 1
+    return CheckEntry(
+        "tracking", "tracking", PASS if ok else FAIL, worst, margin,
+        f"largest horizontal error {horiz_err[k_h]:.2f} m (slot {k_h + 1}, tolerance "
+        f"{tol.position_m:g} m), largest altitude error {alt_err[k_a]:.2f} m (slot {k_a + 1}, "
+        f"tolerance {tol.altitude_m:g} m)",
+        {"value": float(horiz_err[k_h]), "tolerance": tol.position_m, "unit": "m"})
+
+
+def timing_check(f: FlownPath) -> CheckEntry:
+    """Along-track lag at every slot instant within ``timing_s``."""
+    tol, timing_err = f.tolerances, f.timing_error
+    timed = np.flatnonzero(np.isfinite(timing_err))
+    if len(timed) == 0:
+        return CheckEntry("timing", "timing", INCONCLUSIVE, None, None,
+                          "every segment is near hover: no along-track timing is defined")
+    k = int(timed[np.argmax(np.abs(timing_err[timed]))])
+    return CheckEntry(
+        "timing", "timing", PASS if abs(timing_err[k]) <= tol.timing_s else FAIL, k + 1,
+        tol.timing_s - abs(timing_err[k]),
+        f"largest along-track timing error {timing_err[k]:+.3f} s at slot {k + 1} "
+        f"(positive = late; tolerance {tol.timing_s:g} s)",
+        {"value": float(timing_err[k]), "tolerance": tol.timing_s, "unit": "s"})
+
+
+def slot_start_errors(f: FlownPath, slot_command_times) -> np.ndarray | None:
+    """When each slot's USER_1 item took effect minus the slot's planned start, s (NaN: not reported)."""
+    if slot_command_times is None:
+        return None
+    return np.asarray(slot_command_times, dtype=float) - f.t0 - f.profile.arrival_times[:-1]
+
+
+def schedule_check(f: FlownPath, slot_command_times) -> CheckEntry:
+    """Each slot's powers took effect within ``timing_s`` of its planned start."""
+    tol, N, N1 = f.tolerances, f.plan.scenario.N, f.plan.scenario.N1
+    cmd_err = slot_start_errors(f, slot_command_times)
+    known = np.array([], dtype=int) if cmd_err is None else np.flatnonzero(np.isfinite(cmd_err))
+    if len(known) == 0:
+        return CheckEntry("schedule", "timing", INCONCLUSIVE, None, None,
+                          "the vehicle reported no slot (USER_1) item execution times")
+    k = int(known[np.argmax(np.abs(cmd_err[known]))])
+    missing = N - len(known)
+    # a report lost on the link is not evidence of a late slot: unverified, not failed
+    verdict = FAIL if abs(cmd_err[k]) > tol.timing_s else (INCONCLUSIVE if missing else PASS)
+    note = f"; {missing} slot(s) never reported" if missing else ""
+    message = (f"slot powers took effect within {abs(cmd_err[k]):.3f} s of each slot start (worst "
+               f"slot {k + 1}, {cmd_err[k]:+.3f} s; phase switch at slot {N1 + 1}: "
+               f"{cmd_err[N1]:+.3f} s; tolerance {tol.timing_s:g} s){note}"
+               if np.isfinite(cmd_err[N1]) else
+               f"worst slot-start error {cmd_err[k]:+.3f} s at slot {k + 1} (tolerance {tol.timing_s:g} s){note}")
+    return CheckEntry("schedule", "timing", verdict, k + 1, tol.timing_s - abs(cmd_err[k]), message,
+                      {"value": float(cmd_err[k]), "tolerance": tol.timing_s, "unit": "s"})
+
+
+def speed_check(f: FlownPath) -> CheckEntry:
+    """Flown segment speeds within V_max (1 + ``speed_rtol``) (``P1f``/``P1g``)."""
+    tol, sc, flown_speed = f.tolerances, f.plan.scenario, f.flown_speed
+    limit = sc.V_max * (1 + tol.speed_rtol)
+    k = int(np.argmax(flown_speed))
+    return CheckEntry(
+        "speed", "speed", PASS if flown_speed[k] <= limit else FAIL, k + 1, limit - flown_speed[k],
+        f"fastest flown segment {flown_speed[k]:.2f} m/s (segment {k + 1}; V_max = "
+        f"{sc.V_max:g} m/s, tolerance {tol.speed_rtol:.0%})",
+        {"value": float(flown_speed[k]), "tolerance": float(limit), "unit": "m/s"})
+
+
+def endpoint_check(f: FlownPath, landing_position) -> CheckEntry:
+    """Start, schedule end and landing point within ``endpoint_m`` of q_I and q_F."""
+    tol, q, N = f.tolerances, f.profile.waypoints, f.plan.scenario.N
+    d_start = float(np.linalg.norm(f.slots.start[:2] - q[0]))
+    d_end = float(np.linalg.norm(f.slots.end[:2] - q[-1]))
+    parts = [f"start {d_start:.2f} m from q_I", f"schedule end {d_end:.2f} m from q_F"]
+    dists = [d_start, d_end]
+    if landing_position is not None:
+        d_land = float(np.linalg.norm(np.asarray(landing_position)[:2] - q[-1]))
+        dists.append(d_land)
+        parts.append(f"landed {d_land:.2f} m from q_F")
+    worst_d = max(dists)
+    return CheckEntry(
+        "endpoint", "endpoint", PASS if worst_d <= tol.endpoint_m else FAIL,
+        N if d_end == worst_d else (1 if d_start == worst_d else None), tol.endpoint_m - worst_d,
+        ", ".join(parts) + f" (tolerance {tol.endpoint_m:g} m)"
+        + ("" if landing_position is not None else "; landing point not reported"),
+        {"value": worst_d, "tolerance": tol.endpoint_m, "unit": "m"})
+
+
+def energy_check(f: FlownPath, E_flown: float | None, E_ref: float) -> CheckEntry:
+    """Battery energy over the schedule within ``energy_rtol`` of the plan's E_sum."""
+    tol = f.tolerances
+    if E_flown is None:
+        return CheckEntry("energy", "energy", INCONCLUSIVE, None, None,
+                          "the battery reported no energy counter over the schedule window")
+    rel = (E_flown - E_ref) / E_ref
+    return CheckEntry(
+        "energy", "energy", PASS if abs(rel) <= tol.energy_rtol else FAIL, None,
+        tol.energy_rtol - abs(rel),
+        f"battery drew {E_flown:.0f} J over the schedule, the plan's E_sum ({tol.energy_model} "
+        f"model) is {E_ref:.0f} J: {rel:+.2%} (tolerance {tol.energy_rtol:.0%})",
+        {"value": float(E_flown), "tolerance": tol.energy_rtol, "unit": "J", "margin_unit": "relative",
+         "reference": float(E_ref)})
+
+
+def covertness_check(f: FlownPath) -> CheckEntry:
+    """The robust covert constraint ``P2b`` at the flown positions: λ(n) <= ε (1 + ``covert_rtol``)."""
+    sc, eps_flown = f.plan.scenario, f.flown.detection_ratio
+    ratio = eps_flown / sc.eps
+    k = int(np.argmax(ratio))
+    limit = 1 + f.tolerances.covert_rtol
+    return CheckEntry(
+        "covertness", "covertness", PASS if ratio[k] <= limit else FAIL, k + 1, limit - ratio[k],
+        f"robust covert constraint at the flown positions: worst slot {k + 1} has "
+        f"1 - DEP = {eps_flown[k]:.5g} = {ratio[k]:.4f} ε (planned "
+        f"{(1 - f.planned.dep_lower[k]) / sc.eps:.4f} ε; tolerance {limit:.4f} ε)",
+        {"value": float(ratio[k]), "tolerance": float(limit), "unit": "ε", "warden": "robust-radiometer"})
+
+
+def _planned_phase2_rate(f: FlownPath) -> float:
+    return float(model.phase2_average_rate(f.plan.design.alpha, f.planned.R2))
+
+
+def secrecy_check(f: FlownPath) -> CheckEntry:
+    """The phase-2 term of R̄ at the flown positions >= the planned one (1 - ``secrecy_rtol``)."""
+    tol, N1 = f.tolerances, f.plan.scenario.N1
+    planned, flown = _planned_phase2_rate(f), f.flown.phase2_rate
+    k = int(np.argmax(f.planned.R2 - f.flown.R2))
+    rel = flown / planned - 1 if planned > 0 else 0.0
+    return CheckEntry(
+        "secrecy", "secrecy", PASS if rel >= -tol.secrecy_rtol else FAIL, N1 + k + 1, rel + tol.secrecy_rtol,
+        f"phase-2 secrecy rate at the flown positions {flown / 1e6:.4f} Mbit/s vs "
+        f"planned {planned / 1e6:.4f} Mbit/s ({rel:+.2%}; tolerance -{tol.secrecy_rtol:.0%}); "
+        f"largest per-slot drop in slot {N1 + k + 1}",
+        {"value": float(flown), "tolerance": tol.secrecy_rtol, "unit": "bit/s", "margin_unit": "relative"})
+
+
+def rate_avg_check(f: FlownPath) -> CheckEntry:
+    """R̄ at the flown positions >= the planned R̄ (1 - ``secrecy_rtol``); the worst slot is in the
+    phase whose term bounds R̄."""
+    tol, N1, planned, flown = f.tolerances, f.plan.scenario.N1, f.planned, f.flown
+    rel = flown.rate_avg / planned.rate_avg - 1 if planned.rate_avg > 0 else 0.0
+    if flown.phase1_rate <= flown.phase2_rate:  # R̄ is bound by phase 1
+        worst = int(np.argmax(planned.R1 - flown.R1)) + 1
+    else:
+        worst = N1 + int(np.argmax(planned.R2 - flown.R2)) + 1
+    return CheckEntry(
+        "rate_avg", "rate_avg", PASS if rel >= -tol.secrecy_rtol else FAIL, worst, rel + tol.secrecy_rtol,
+        f"R̄ at the flown positions {flown.rate_avg / 1e6:.4f} Mbit/s vs planned "
+        f"{planned.rate_avg / 1e6:.4f} Mbit/s ({rel:+.2%}; tolerance -{tol.secrecy_rtol:.0%})",
+        {"value": float(flown.rate_avg), "tolerance": tol.secrecy_rtol, "unit": "bit/s", "margin_unit": "relative"})
+
+
+def slot_rows(f: FlownPath, slot_command_times) -> list[dict]:
+    """One row per slot: planned and flown position, errors, speeds, powers and bounds."""
+    design, planned, flown, N1 = f.plan.design, f.planned, f.flown, f.plan.scenario.N1
+    start_err = slot_start_errors(f, slot_command_times)
+    rows = []
+    for i in range(f.plan.scenario.N):
+        row = {
+            "slot": i + 1, "phase": 1 if i < N1 else 2,
+            "planned_time_s": float(f.profile.arrival_times[i + 1]),
+            "planned_xy": [float(v) for v in f.profile.waypoints[i + 1]],
+            "flown_xyz": [float(v) for v in f.slots.positions[i]],
+            "position_error_m": float(f.horizontal_error[i]), "altitude_error_m": float(f.altitude_error[i]),
+            "timing_error_s": None if not np.isfinite(f.timing_error[i]) else float(f.timing_error[i]),
+            "slot_start_error_s": None if start_err is None or not np.isfinite(start_err[i]) else float(start_err[i]),
+            "planned_speed": float(f.profile.speeds[i]), "flown_speed": float(f.flown_speed[i]),
+        }
+        if i < N1:
+            row.update({"P_S": float(design.P_S[i]), "eps_flown": float(flown.detection_ratio[i]),
+                        "dep_lower_flown": float(flown.dep_lower[i]),
+                        "dep_lower_planned": float(planned.dep_lower[i]),
+                        "covert_cap_flown": float(flown.covert_cap[i]),
+                        "R1_flown": float(flown.R1[i]), "R1_planned": float(planned.R1[i])})
+        else:
+            j = i - N1
+            row.update({"P_R": float(design.P_R[j]), "R2_flown": float(flown.R2[j]),
+                        "R2_planned": float(planned.R2[j])})
+        rows.append(row)
+    return rows
+
+
+def flown_summary(f: FlownPath, E_flown: float | None, E_ref: float) -> dict:
+    """The flight in a few numbers: R̄, energy and φ flown and planned, position and timing errors."""
+    planned, rate, horiz_err, timing_err = f.planned, f.flown.rate_avg, f.horizontal_error, f.timing_error
     return {
-        "eps_flown": eps_flown,
-        "dep_lower": dep,
-        "covert_cap": model.covert_power_cap(SW, RW, sc.eps, sc.P_J_max),
-        "R1": R1, "R2": R2,
-        "rate_avg": float(model.average_rate_lower_bound(design.alpha, R1, R2)),
-        "phase2_rate": float((1.0 - design.alpha) * np.maximum(R2, 0.0).mean()),
+        "rate_avg": rate, "rate_avg_planned": planned.rate_avg,
+        "energy_J": E_flown, "energy_planned_J": float(E_ref),
+        "energy_planned_paper_J": None if not np.isfinite(planned.energy_paper) else planned.energy_paper,
+        "energy_planned_exact_J": planned.energy_exact,
+        "cse": (rate / E_flown) if E_flown else None, "cse_planned": planned.cse,
+        "max_position_error_m": float(horiz_err.max()), "rms_position_error_m":
+            float(np.sqrt(np.mean(horiz_err**2))),
+        "max_timing_error_s": float(np.nanmax(np.abs(timing_err))) if np.any(np.isfinite(timing_err)) else None,
+        "start_xyz": [float(v) for v in f.slots.start], "end_xyz": [float(v) for v in f.slots.end],
     }
+
+
+#: Every flight check as (id, requirement), in the order they are reported.
+CHECKS = (("tracking", "tracking"), ("timing", "timing"), ("schedule", "timing"), ("speed", "speed"),
+          ("endpoint", "endpoint"), ("energy", "energy"), ("covertness", "covertness"),
+          ("secrecy", "secrecy"), ("rate_avg", "rate_avg"))
+
+
+def _uncovered(track, t0: float, T: float) -> dict:
+    """Every check INCONCLUSIVE: the telemetry does not cover the schedule."""
+    span = f"[{track.t[0]:.2f}, {track.t[-1]:.2f}] s" if len(track.t) else "nothing"
+    msg = f"telemetry covers {span}, the schedule needs [{t0:.2f}, {t0 + T:.2f}] s"
+    checks = check_dicts(CheckEntry(cid, req, INCONCLUSIVE, None, None, msg) for cid, req in CHECKS)
+    return {"slots": [], "checks": checks, "overall": overall_verdict(checks), "flown": {}}
 
 
 def verify_flight(plan, profile, track, t0: float, *, battery_times=None, battery_energy_J=None,
@@ -188,196 +401,17 @@ def verify_flight(plan, profile, track, t0: float, *, battery_times=None, batter
     ``slot_command_times`` (N,) the vehicle time at which slot n's USER_1 item took effect
     (NaN where not reported; None: no reports at all).
     """
-    tol = tolerances
-    sc, design = plan.scenario, plan.design
-    N, N1 = sc.N, sc.N1
-    checks: list[dict] = []
     if not track.covers(t0, t0 + profile.T):
-        span = f"[{track.t[0]:.2f}, {track.t[-1]:.2f}] s" if len(track.t) else "nothing"
-        msg = (f"telemetry covers {span}, the schedule needs [{t0:.2f}, {t0 + profile.T:.2f}] s")
-        for cid, req in (("tracking", "tracking"), ("timing", "timing"), ("schedule", "timing"),
-                         ("speed", "speed"), ("endpoint", "endpoint"), ("energy", "energy"),
-                         ("covertness", "covertness"), ("secrecy", "secrecy"), ("rate_avg", "rate_avg")):
-            checks.append(_check(cid, req, INCONCLUSIVE, None, None, msg))
-        return {"slots": [], "checks": checks, "overall": overall_verdict(checks), "flown": {}}
-
-    slots = flown_slots(track, profile, t0)
-    q = profile.waypoints
-    horiz_err = np.linalg.norm(slots.positions[:, :2] - q[1:], axis=1)
-    alt_err = np.abs(slots.positions[:, 2] - profile.altitude)
-    timing_err = along_track_lag(slots.positions[:, :2], q[1:], profile.segment_directions(),
-                                 profile.speeds)
-    flown_xy = np.vstack([slots.start[:2], slots.positions[:, :2]])
-    flown_speed = np.linalg.norm(np.diff(flown_xy, axis=0), axis=1) / profile.durations
-    planned = plan.evaluation()
-    flown = model_along(sc, design, slots.positions)
-
-    # tracking
-    k_h, k_a = int(np.argmax(horiz_err)), int(np.argmax(alt_err))
-    margin = min(tol.position_m - horiz_err[k_h], tol.altitude_m - alt_err[k_a])
-    ok = horiz_err[k_h] <= tol.position_m and alt_err[k_a] <= tol.altitude_m
-    worst = k_h + 1 if tol.position_m - horiz_err[k_h] <= tol.altitude_m - alt_err[k_a] else k_a + 1
-    checks.append(_check(
-        "tracking", "tracking", PASS if ok else FAIL, worst, margin,
-        f"largest horizontal error {horiz_err[k_h]:.2f} m (slot {k_h + 1}, tolerance "
-        f"{tol.position_m:g} m), largest altitude error {alt_err[k_a]:.2f} m (slot {k_a + 1}, "
-        f"tolerance {tol.altitude_m:g} m)",
-        value=float(horiz_err[k_h]), tolerance=tol.position_m, unit="m"))
-
-    # timing
-    timed = np.flatnonzero(np.isfinite(timing_err))
-    if len(timed) == 0:
-        checks.append(_check("timing", "timing", INCONCLUSIVE, None, None,
-                             "every segment is near hover: no along-track timing is defined"))
-    else:
-        k = int(timed[np.argmax(np.abs(timing_err[timed]))])
-        checks.append(_check(
-            "timing", "timing", PASS if abs(timing_err[k]) <= tol.timing_s else FAIL, k + 1,
-            tol.timing_s - abs(timing_err[k]),
-            f"largest along-track timing error {timing_err[k]:+.3f} s at slot {k + 1} "
-            f"(positive = late; tolerance {tol.timing_s:g} s)",
-            value=float(timing_err[k]), tolerance=tol.timing_s, unit="s"))
-
-    # schedule: when each slot's powers took effect
-    if slot_command_times is None:
-        checks.append(_check("schedule", "timing", INCONCLUSIVE, None, None,
-                             "the vehicle reported no slot (USER_1) item execution times"))
-    else:
-        cmd_err = np.asarray(slot_command_times, dtype=float) - t0 - profile.arrival_times[:-1]
-        known = np.flatnonzero(np.isfinite(cmd_err))
-        if len(known) == 0:
-            checks.append(_check("schedule", "timing", INCONCLUSIVE, None, None,
-                                 "the vehicle reported no slot (USER_1) item execution times"))
-        else:
-            k = int(known[np.argmax(np.abs(cmd_err[known]))])
-            missing = N - len(known)
-            # a report lost on the link is not evidence of a late slot: unverified, not failed
-            verdict = FAIL if abs(cmd_err[k]) > tol.timing_s else (INCONCLUSIVE if missing else PASS)
-            note = f"; {missing} slot(s) never reported" if missing else ""
-            checks.append(_check(
-                "schedule", "timing", verdict, k + 1, tol.timing_s - abs(cmd_err[k]),
-                f"slot powers took effect within {abs(cmd_err[k]):.3f} s of each slot start (worst "
-                f"slot {k + 1}, {cmd_err[k]:+.3f} s; phase switch at slot {N1 + 1}: "
-                f"{cmd_err[N1]:+.3f} s; tolerance {tol.timing_s:g} s){note}"
-                if np.isfinite(cmd_err[N1]) else
-                f"worst slot-start error {cmd_err[k]:+.3f} s at slot {k + 1} (tolerance {tol.timing_s:g} s){note}",
-                value=float(cmd_err[k]), tolerance=tol.timing_s, unit="s"))
-
-    # speed
-    limit = sc.V_max * (1 + tol.speed_rtol)
-    k = int(np.argmax(flown_speed))
-    checks.append(_check(
-        "speed", "speed", PASS if flown_speed[k] <= limit else FAIL, k + 1,
-        limit - flown_speed[k],
-        f"fastest flown segment {flown_speed[k]:.2f} m/s (segment {k + 1}; V_max = "
-        f"{sc.V_max:g} m/s, tolerance {tol.speed_rtol:.0%})",
-        value=float(flown_speed[k]), tolerance=float(limit), unit="m/s"))
-
-    # endpoint
-    d_start = float(np.linalg.norm(slots.start[:2] - q[0]))
-    d_end = float(np.linalg.norm(slots.end[:2] - q[-1]))
-    parts = [f"start {d_start:.2f} m from q_I", f"schedule end {d_end:.2f} m from q_F"]
-    dists = [d_start, d_end]
-    if landing_position is not None:
-        d_land = float(np.linalg.norm(np.asarray(landing_position)[:2] - q[-1]))
-        dists.append(d_land)
-        parts.append(f"landed {d_land:.2f} m from q_F")
-    worst_d = max(dists)
-    checks.append(_check(
-        "endpoint", "endpoint", PASS if worst_d <= tol.endpoint_m else FAIL,
-        N if d_end == worst_d else (1 if d_start == worst_d else None), tol.endpoint_m - worst_d,
-        ", ".join(parts) + f" (tolerance {tol.endpoint_m:g} m)"
-        + ("" if landing_position is not None else "; landing point not reported"),
-        value=worst_d, tolerance=tol.endpoint_m, unit="m"))
-
-    # energy
-    E_ref = design_energy(sc, design.waypoints, design.alpha, tol.energy_model)
+        return _uncovered(track, t0, profile.T)
+    f = measure_flown_path(plan, profile, track, t0, tolerances)
+    sc, design = plan.scenario, plan.design
+    E_ref = design_energy(sc, design.waypoints, design.alpha, tolerances.energy_model)
     E_flown = None
     if battery_times is not None and battery_energy_J is not None:
         E_flown = energy_between(battery_times, battery_energy_J, t0, t0 + profile.T)
-    if E_flown is None:
-        checks.append(_check("energy", "energy", INCONCLUSIVE, None, None,
-                             "the battery reported no energy counter over the schedule window"))
-    else:
-        rel = (E_flown - E_ref) / E_ref
-        checks.append(_check(
-            "energy", "energy", PASS if abs(rel) <= tol.energy_rtol else FAIL, None,
-            tol.energy_rtol - abs(rel),
-            f"battery drew {E_flown:.0f} J over the schedule, the plan's E_sum ({tol.energy_model} "
-            f"model) is {E_ref:.0f} J: {rel:+.2%} (tolerance {tol.energy_rtol:.0%})",
-            value=float(E_flown), tolerance=tol.energy_rtol, unit="J", margin_unit="relative",
-            reference=float(E_ref)))
-
-    # covertness (phase 1)
-    ratio = flown["eps_flown"] / sc.eps
-    k = int(np.argmax(ratio))
-    limit = 1 + tol.covert_rtol
-    checks.append(_check(
-        "covertness", "covertness", PASS if ratio[k] <= limit else FAIL, k + 1, limit - ratio[k],
-        f"robust covert constraint at the flown positions: worst slot {k + 1} has "
-        f"1 - DEP = {flown['eps_flown'][k]:.5g} = {ratio[k]:.4f} ε (planned "
-        f"{(1 - planned.dep_lower[k]) / sc.eps:.4f} ε; tolerance {limit:.4f} ε)",
-        value=float(ratio[k]), tolerance=float(limit), unit="ε", warden="robust-radiometer"))
-
-    # secrecy (phase 2) and R̄
-    planned_phase2 = float((1 - design.alpha) * np.maximum(planned.R2, 0.0).mean())
-    drop = planned.R2 - flown["R2"]
-    k = int(np.argmax(drop))
-    rel = flown["phase2_rate"] / planned_phase2 - 1 if planned_phase2 > 0 else 0.0
-    checks.append(_check(
-        "secrecy", "secrecy", PASS if rel >= -tol.secrecy_rtol else FAIL, N1 + k + 1,
-        rel + tol.secrecy_rtol,
-        f"phase-2 secrecy rate at the flown positions {flown['phase2_rate'] / 1e6:.4f} Mbit/s vs "
-        f"planned {planned_phase2 / 1e6:.4f} Mbit/s ({rel:+.2%}; tolerance -{tol.secrecy_rtol:.0%}); "
-        f"largest per-slot drop in slot {N1 + k + 1}",
-        value=float(flown["phase2_rate"]), tolerance=tol.secrecy_rtol, unit="bit/s", margin_unit="relative"))
-    rel = flown["rate_avg"] / planned.rate_avg - 1 if planned.rate_avg > 0 else 0.0
-    phase1_term = float(design.alpha * flown["R1"].mean())
-    if phase1_term <= flown["phase2_rate"]:  # R̄ is bound by phase 1
-        worst = int(np.argmax(planned.R1 - flown["R1"])) + 1
-    else:
-        worst = N1 + k + 1
-    checks.append(_check(
-        "rate_avg", "rate_avg", PASS if rel >= -tol.secrecy_rtol else FAIL, worst,
-        rel + tol.secrecy_rtol,
-        f"R̄ at the flown positions {flown['rate_avg'] / 1e6:.4f} Mbit/s vs planned "
-        f"{planned.rate_avg / 1e6:.4f} Mbit/s ({rel:+.2%}; tolerance -{tol.secrecy_rtol:.0%})",
-        value=float(flown["rate_avg"]), tolerance=tol.secrecy_rtol, unit="bit/s", margin_unit="relative"))
-
-    rows = []
-    for n in range(1, N + 1):
-        i = n - 1
-        row = {
-            "slot": n, "phase": 1 if n <= N1 else 2,
-            "planned_time_s": float(profile.arrival_times[n]),
-            "planned_xy": [float(v) for v in q[n]],
-            "flown_xyz": [float(v) for v in slots.positions[i]],
-            "position_error_m": float(horiz_err[i]), "altitude_error_m": float(alt_err[i]),
-            "timing_error_s": None if not np.isfinite(timing_err[i]) else float(timing_err[i]),
-            "slot_start_error_s": None if slot_command_times is None or not np.isfinite(slot_command_times[i])
-            else float(slot_command_times[i] - t0 - profile.arrival_times[i]),
-            "planned_speed": float(profile.speeds[i]), "flown_speed": float(flown_speed[i]),
-        }
-        if n <= N1:
-            row.update({"P_S": float(design.P_S[i]), "eps_flown": float(flown["eps_flown"][i]),
-                        "dep_lower_flown": float(flown["dep_lower"][i]),
-                        "dep_lower_planned": float(planned.dep_lower[i]),
-                        "covert_cap_flown": float(flown["covert_cap"][i]),
-                        "R1_flown": float(flown["R1"][i]), "R1_planned": float(planned.R1[i])})
-        else:
-            j = n - N1 - 1
-            row.update({"P_R": float(design.P_R[j]), "R2_flown": float(flown["R2"][j]),
-                        "R2_planned": float(planned.R2[j])})
-        rows.append(row)
-    summary = {
-        "rate_avg": flown["rate_avg"], "rate_avg_planned": planned.rate_avg,
-        "energy_J": E_flown, "energy_planned_J": float(E_ref),
-        "energy_planned_paper_J": None if not np.isfinite(planned.energy_paper) else planned.energy_paper,
-        "energy_planned_exact_J": planned.energy_exact,
-        "cse": (flown["rate_avg"] / E_flown) if E_flown else None, "cse_planned": planned.cse,
-        "max_position_error_m": float(horiz_err.max()), "rms_position_error_m":
-            float(np.sqrt(np.mean(horiz_err**2))),
-        "max_timing_error_s": float(np.nanmax(np.abs(timing_err))) if np.any(np.isfinite(timing_err)) else None,
-        "start_xyz": [float(v) for v in slots.start], "end_xyz": [float(v) for v in slots.end],
-    }
-    return {"slots": rows, "checks": checks, "overall": overall_verdict(checks), "flown": summary}
+    entries = [tracking_check(f), timing_check(f), schedule_check(f, slot_command_times), speed_check(f),
+               endpoint_check(f, landing_position), energy_check(f, E_flown, E_ref), covertness_check(f),
+               secrecy_check(f), rate_avg_check(f)]
+    checks = check_dicts(entries)
+    return {"slots": slot_rows(f, slot_command_times), "checks": checks,
+            "overall": combine(e.verdict for e in entries), "flown": flown_summary(f, E_flown, E_ref)}

@@ -33,12 +33,12 @@ from linksim.montecarlo.physics import (
     secrecy_rate, source_warden_mean_gain,
 )
 from linksim.montecarlo.settings import DEFAULT_TRIALS, CheckSettings, SettingsError
-from linksim.montecarlo.stats import FAIL, INCONCLUSIVE, PASS
 from linksim.montecarlo.streams import STREAM_BLOCK, Tally
 from linksim.montecarlo.wardens import (
     WardenModel, finite_sample_optimum, infinite_sample_threshold, instantaneous_mean_dep,
     instantaneous_outage, noise_uncertainty_optimum,
 )
+from planner.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dicts, combine
 
 CHECK_FORMAT = "covert-relay-check"
 CHECK_VERSION = "1.0"
@@ -212,7 +212,7 @@ def _summarize(verdicts, estimate, lower, upper, bound):
         worst = idx[np.argmin((estimate - bound)[idx])]
     else:
         worst = int(np.argmin(lower - bound))
-    return stats.combine_verdicts(verdicts), int(worst), float(estimate[worst] - bound[worst])
+    return combine(verdicts), int(worst), float(estimate[worst] - bound[worst])
 
 
 def _dep_interval(false_alarms, misses, trials, alpha):
@@ -364,11 +364,11 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
         done = [c.trials for c in stage]
         ctx.trials = look
         checks = _checks(ctx, settings, models, worst_w, worst_e, cset, tallies)
-        if all(c["verdict"] != INCONCLUSIVE for c in checks):
+        if all(c.verdict != INCONCLUSIVE for c in checks):
             break
     campaigns = stage
 
-    n_statistical = sum(1 for c in checks if c["requirement"] != "rate_R2")
+    n_statistical = sum(1 for c in checks if c.requirement != "rate_R2")
     doc = {
         "format": CHECK_FORMAT,
         "version": CHECK_VERSION,
@@ -399,8 +399,8 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
         },
         "software": software_versions(),
         "worst_case": _worst_case_section(ctx, worst_w, worst_e),
-        "checks": checks,
-        "overall": stats.combine_verdicts(c["verdict"] for c in checks),
+        "checks": check_dicts(checks),
+        "overall": combine(c.verdict for c in checks),
     }
     problems = check_document_errors(doc)
     if problems:  # a bug here, never the user's input: refuse to hand out an invalid document
@@ -408,7 +408,7 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
     return doc
 
 
-def _checks(ctx, settings, models, worst_w, worst_e, cset, tallies) -> list[dict]:
+def _checks(ctx, settings, models, worst_w, worst_e, cset, tallies) -> list[CheckEntry]:
     """Every check's verdict from the tallies collected so far."""
 
     def tally(*key):
@@ -457,7 +457,7 @@ def _worst_case_section(ctx: _Context, w: WardenWorstCase, e: EavesdropperWorstC
 
 
 # ================================================================================ covertness
-def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally, index) -> dict:
+def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally, index) -> CheckEntry:
     S, n, bound = ctx.N1, ctx.trials.warden, 1.0 - ctx.eps
     alpha_slot = ctx.delta / S
     t = tally("worst", wm.label)
@@ -494,11 +494,12 @@ def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally
         k = max(range(S), key=lambda i: outage[i]["estimate"])
         msg += (f"; per-block covert outage P(DEP < 1 - ε) up to {outage[k]['estimate']:.3g} "
                 f"(slot {k + 1}; closed form e^(-ε/λ) = {outage[k]['closed_form']:.3g})")
-    return {"id": f"covertness.{wm.name}" + (f".n{wm.samples}" if wm.samples else ""),
-            "requirement": "covertness", "warden": wm.name, "warden_model": wm.as_dict(),
-            "verdict": verdict, "worst_slot": worst_slot + 1, "margin": margin, "message": msg,
-            "bound": f"DEP >= 1 - eps = {bound:g} at the worst warden position of every phase-1 slot",
-            "confidence": ctx.settings.confidence, "reference": reference_kind, "slots": slots}
+    return CheckEntry(
+        f"covertness.{wm.name}" + (f".n{wm.samples}" if wm.samples else ""), "covertness", verdict,
+        worst_slot + 1, margin, msg,
+        {"warden": wm.name, "warden_model": wm.as_dict(),
+         "bound": f"DEP >= 1 - eps = {bound:g} at the worst warden position of every phase-1 slot",
+         "confidence": ctx.settings.confidence, "reference": reference_kind, "slots": slots})
 
 
 def _covert_message(ctx, wm, verdict, slots, worst_slot, worst: WardenWorstCase) -> str:
@@ -571,7 +572,7 @@ def _outage_estimates(ctx, wm, worst: WardenWorstCase, tally, index) -> list[dic
 
 
 # ================================================================================ DEP claim
-def _dep_claim_check(ctx, worst: WardenWorstCase, t) -> dict:
+def _dep_claim_check(ctx, worst: WardenWorstCase, t) -> CheckEntry:
     S, n = ctx.N1, ctx.trials.warden
     fa, md = t.get_count("false_alarms"), t.get_count("misses")
     est, lo, hi = _dep_interval(fa, md, n, ctx.delta / S)
@@ -593,10 +594,9 @@ def _dep_claim_check(ctx, worst: WardenWorstCase, t) -> dict:
         head = f"closest slot {e['slot']}: DEP in [{e['lower']:.6f}, {e['upper']:.6f}] straddles dep_lower = {e['bound']:.6f}"
     else:
         head = f"simulated DEP >= dep_lower in all {S} slots (closest slot {e['slot']}: lower {e['lower']:.6f} >= {e['bound']:.6f})"
-    return {"id": "dep_claim", "requirement": "dep_claim", "warden": "paper", "verdict": verdict,
-            "worst_slot": w + 1, "margin": margin, "message": head + analytic,
-            "bound": "claims.dep_lower per phase-1 slot", "confidence": ctx.settings.confidence,
-            "slots": slots}
+    return CheckEntry("dep_claim", "dep_claim", verdict, w + 1, margin, head + analytic,
+                      {"warden": "paper", "bound": "claims.dep_lower per phase-1 slot",
+                       "confidence": ctx.settings.confidence, "slots": slots})
 
 
 # ================================================================================ rates
@@ -644,10 +644,9 @@ def _rate_R1_check(ctx, gain_SR, t):
         hw = float(stats.empirical_bernstein_halfwidth(var, n, avg_range, ctx.delta))
     else:
         hw = math.inf
-    check = {"id": "rate_R1", "requirement": "rate_R1", "verdict": verdict, "worst_slot": w + 1,
-             "margin": margin, "message": f"{msg} [{semantics_text[ctx.semantics]}]",
-             "bound": "claims.R1_sec per phase-1 slot", "semantics": semantics_text[ctx.semantics],
-             "confidence": ctx.settings.confidence, "slots": slots}
+    check = CheckEntry("rate_R1", "rate_R1", verdict, w + 1, margin, f"{msg} [{semantics_text[ctx.semantics]}]",
+                       {"bound": "claims.R1_sec per phase-1 slot", "semantics": semantics_text[ctx.semantics],
+                        "confidence": ctx.settings.confidence, "slots": slots})
     return check, (avg_mean, max(avg_mean - hw, 0.0), min(avg_mean + hw, avg_range))
 
 
@@ -672,7 +671,7 @@ def _rate_R2_check(ctx, worst: EavesdropperWorstCase, t, tol):
                       "search_position": _xy(worst.position[s]),
                       "violation_probability_upper": float(upper), "tolerance": float(tol[s])})
     margins = np.array(margins)
-    verdict = stats.combine_verdicts(verdicts)
+    verdict = combine(verdicts)
     fails = [i for i in range(S) if verdicts[i] == FAIL]
     w = min(fails, key=lambda i: margins[i]) if fails else int(np.argmin(margins))
     e = slots[w]
@@ -687,10 +686,9 @@ def _rate_R2_check(ctx, worst: EavesdropperWorstCase, t, tol):
         msg = (f"R2 >= claim at all {n} drawn positions and at the searched worst position in all {S} "
                f"slots (smallest margin {e['margin']:.3g} bit/s at slot {e['slot']}{rounding}); violation "
                f"probability <= {e['violation_probability_upper']:.2g} per slot")
-    return {"id": "rate_R2", "requirement": "rate_R2", "verdict": verdict, "worst_slot": e["slot"],
-            "margin": float(margins[w]), "message": msg,
-            "bound": "claims.R2_sec per phase-2 slot, at every eavesdropper position in its disk",
-            "confidence": ctx.settings.confidence, "slots": slots}
+    return CheckEntry("rate_R2", "rate_R2", verdict, e["slot"], float(margins[w]), msg,
+                      {"bound": "claims.R2_sec per phase-2 slot, at every eavesdropper position in its disk",
+                       "confidence": ctx.settings.confidence, "slots": slots})
 
 
 def _rate_avg_check(ctx, worst: EavesdropperWorstCase, phase1, t, tol):
@@ -703,7 +701,7 @@ def _rate_avg_check(ctx, worst: EavesdropperWorstCase, phase1, t, tol):
     p2_position = _xy(m["witness"][S]) if drawn_min <= worst.average else _xy(worst.average_position)
     v1 = stats.verdict(p1_lo, p1_hi, claim).item()
     v2 = FAIL if p2 < claim - tol else PASS
-    verdict = stats.combine_verdicts([v1, v2])
+    verdict = combine([v1, v2])
     estimate = min(p1_mean, p2)
     lower, upper = min(p1_lo, p2), min(p1_hi, p2)
     if verdict == FAIL:
@@ -715,11 +713,11 @@ def _rate_avg_check(ctx, worst: EavesdropperWorstCase, phase1, t, tol):
     else:
         msg = (f"R̄ >= claim {claim:.1f} bit/s: phase 1 >= {p1_lo:.1f}, phase 2 worst {p2:.1f} over "
                f"{n} drawn and the searched eavesdropper positions")
-    return {"id": "rate_avg", "requirement": "rate_avg", "verdict": verdict, "worst_slot": None,
-            "margin": float(estimate - claim), "message": msg, "bound": "metrics.rate_avg",
-            "confidence": ctx.settings.confidence, "claim": claim, "estimate": estimate,
-            "lower": lower, "upper": upper,
-            "phase1": {"estimate": p1_mean, "lower": p1_lo, "upper": p1_hi, "verdict": v1},
-            "phase2": {"worst": p2, "position": p2_position, "worst_drawn": drawn_min,
-                       "search": worst.average, "search_position": _xy(worst.average_position),
-                       "violations": int(t.get_count("violations")[S]), "trials": n, "verdict": v2}}
+    return CheckEntry(
+        "rate_avg", "rate_avg", verdict, None, float(estimate - claim), msg,
+        {"bound": "metrics.rate_avg", "confidence": ctx.settings.confidence, "claim": claim,
+         "estimate": estimate, "lower": lower, "upper": upper,
+         "phase1": {"estimate": p1_mean, "lower": p1_lo, "upper": p1_hi, "verdict": v1},
+         "phase2": {"worst": p2, "position": p2_position, "worst_drawn": drawn_min,
+                    "search": worst.average, "search_position": _xy(worst.average_position),
+                    "violations": int(t.get_count("violations")[S]), "trials": n, "verdict": v2}})

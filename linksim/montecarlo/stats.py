@@ -1,4 +1,4 @@
-"""Confidence intervals, trial planning and verdicts.
+"""Confidence intervals, trial planning and interval verdicts.
 
 Conventions: ``alpha`` is an error probability (1 - confidence) of a *two-sided* interval; a
 check over S slots gives each slot alpha/S (Bonferroni), and a DEP = P_FA + P_MD interval gives
@@ -12,7 +12,7 @@ import math
 import numpy as np
 from scipy import stats
 
-PASS, FAIL, INCONCLUSIVE = "PASS", "FAIL", "INCONCLUSIVE"
+from planner.verdicts import FAIL, INCONCLUSIVE, PASS
 
 
 def clopper_pearson(successes, trials, alpha):
@@ -88,13 +88,3 @@ def verdict(lower, upper, bound):
     out[lower >= bound] = PASS
     out[upper < bound] = FAIL
     return out
-
-
-def combine_verdicts(verdicts) -> str:
-    """FAIL if any FAIL, else INCONCLUSIVE if any INCONCLUSIVE, else PASS."""
-    verdicts = list(verdicts)
-    if FAIL in verdicts:
-        return FAIL
-    if INCONCLUSIVE in verdicts:
-        return INCONCLUSIVE
-    return PASS

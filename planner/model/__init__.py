@@ -11,7 +11,7 @@ from planner.model.channels import (
     robust_relay_warden_gain,
     robust_source_warden_gain,
 )
-from planner.model.covertness import covert_power_cap, detection_error_probability
+from planner.model.covertness import covert_power_cap, detection_error_probability, detection_ratio
 from planner.model.efficiency import bits_per_joule, covert_secure_energy_efficiency
 from planner.model.energy import (
     induced_power_exact,
@@ -33,7 +33,9 @@ from planner.model.geometry import (
 from planner.model.rates import (
     average_rate_lower_bound,
     jamming_power_in_rate,
+    phase1_average_rate,
     phase1_rate_lower_bound,
+    phase2_average_rate,
     phase2_secrecy_rate_lower_bound,
     secrecy_capacity_term,
 )

@@ -5,6 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 
+def detection_ratio(P_S, gain_SW, gain_RW, P_J_max):
+    """λ(n) = P_S(n) |h̄_SW|² / (P̂ |h_RW(n)|²), the source's power at the warden over the largest
+    jamming power there (dimensionless). DEP* = 1 - λ; the covert constraint is λ <= ε (``P1b``)."""
+    return np.asarray(P_S, dtype=float) * gain_SW / (P_J_max * np.asarray(gain_RW, dtype=float))
+
+
 def detection_error_probability(P_S, gain_SW, gain_RW, P_J_max):
     """Minimum detection error probability ξ*_W(n) = 1 - P_S |h̄_SW|² / (P̂ |h_RW(n)|²).
 
@@ -12,8 +18,7 @@ def detection_error_probability(P_S, gain_SW, gain_RW, P_J_max):
     (the unlabelled equation above ``P1b``). Where P_S |h̄_SW|² >= P̂ |h_RW|² the warden separates
     the hypotheses perfectly and the DEP is 0, so the result is clipped to [0, 1].
     """
-    ratio = np.asarray(P_S, dtype=float) * gain_SW / (P_J_max * np.asarray(gain_RW, dtype=float))
-    return np.clip(1.0 - ratio, 0.0, 1.0)
+    return np.clip(1.0 - detection_ratio(P_S, gain_SW, gain_RW, P_J_max), 0.0, 1.0)
 
 
 def covert_power_cap(gain_SW, gain_RW, eps, P_J_max):

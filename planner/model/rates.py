@@ -40,13 +40,25 @@ def phase2_secrecy_rate_lower_bound(P_R, gain_RD, gain_RE_robust, sigma2, B):
             - secrecy_capacity_term(P_R, gain_RE_robust, sigma2, B))
 
 
+def phase1_average_rate(alpha, R1):
+    """The phase-1 term of R̄, (α/N1) Σ_{n<=N1} R1^sec(n), bit/s (``Averatelowerbound``).
+
+    The sum is over the last axis of ``R1`` (N1).
+    """
+    return alpha * np.asarray(R1, dtype=float).mean(axis=-1)
+
+
+def phase2_average_rate(alpha, R2):
+    """The phase-2 term of R̄, ((1-α)/N2) Σ_{n>N1} [R2^sec(n)]^+, bit/s (``Averatelowerbound``).
+
+    The sum is over the last axis of ``R2`` (N2); negative slot rates count as 0.
+    """
+    return (1.0 - alpha) * np.maximum(np.asarray(R2, dtype=float), 0.0).mean(axis=-1)
+
+
 def average_rate_lower_bound(alpha, R1, R2):
     """R̄ = min((α/N1) Σ R1^sec(n), ((1-α)/N2) Σ [R2^sec(n)]^+), bit/s (``Averatelowerbound``).
 
     The phase-1 and phase-2 sums are over the last axis of ``R1`` (N1) and ``R2`` (N2).
     """
-    R1 = np.asarray(R1, dtype=float)
-    R2 = np.asarray(R2, dtype=float)
-    phase1 = alpha * R1.mean(axis=-1)
-    phase2 = (1.0 - alpha) * np.maximum(R2, 0.0).mean(axis=-1)
-    return np.minimum(phase1, phase2)
+    return np.minimum(phase1_average_rate(alpha, R1), phase2_average_rate(alpha, R2))
