@@ -12,7 +12,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
-#: Warden models of MODEL.md §10, in the order they are reported.
+#: Warden models of docs/model.md §10, in the order they are reported.
 WARDEN_MODELS = ("paper", "instantaneous", "finite", "noise-uncertainty")
 
 #: Trials per slot and campaign when neither ``trials`` nor ``halfwidth`` is given. With the
@@ -150,7 +150,7 @@ class CheckSettings(BaseModel):
 def make_settings(**values) -> CheckSettings:
     """Validate settings, raising :class:`SettingsError` with one line naming the setting."""
     try:
-        return CheckSettings(**values)
+        return CheckSettings.model_validate(values)
     except ValidationError as err:
         first = err.errors()[0]
         key = ".".join(str(p) for p in first.get("loc", ())) or "settings"

@@ -1,7 +1,7 @@
 """The system model of the paper, one vectorized function per physical quantity.
 
 Models only: nothing here solves or does I/O. Units are SI and linear; each function's
-docstring gives the paper's equation label (``shared/MODEL.md`` names equations by label).
+docstring gives the paper's equation label (docs/model.md names equations by label).
 """
 
 from planner.model.channels import (
@@ -11,7 +11,7 @@ from planner.model.channels import (
     robust_relay_warden_gain,
     robust_source_warden_gain,
 )
-from planner.model.covertness import covert_power_cap, detection_error_probability
+from planner.model.covertness import covert_power_cap, detection_error_probability, detection_ratio
 from planner.model.efficiency import bits_per_joule, covert_secure_energy_efficiency
 from planner.model.energy import (
     induced_power_exact,
@@ -35,7 +35,9 @@ from planner.model.geometry import (
 from planner.model.rates import (
     average_rate_lower_bound,
     jamming_power_in_rate,
+    phase1_average_rate,
     phase1_rate_lower_bound,
+    phase2_average_rate,
     phase2_secrecy_rate_lower_bound,
     secrecy_capacity_term,
 )
