@@ -101,23 +101,28 @@ def run_quality(workers: int | None = None, baseline: Path | None = None, echo=p
                 results_dir: Path | None = Path("benchmarks") / "results") -> dict:
     """Measure the whole table; writes planner-quality.json and .md into ``results_dir``."""
     workers = workers or default_workers()
-    rows = []
-    for a_max in A_MAX:
-        for axis, values in AXES.items():
+    rows, measured = [], {}
+    # the T axes first (the acceleration limit's cost over T), each distinct point measured once
+    for axis, values in AXES.items():
+        for a_max in A_MAX:
             for value in values:
-                row = {"axis": axis, "value": value, "a_max": a_max,
-                       **measure_point(point_changes(axis, value, a_max), workers, baseline)}
+                changes = point_changes(axis, value, a_max)
+                key = json.dumps(DEFAULT.replace(**changes).to_dict(), sort_keys=True)
+                if key not in measured:
+                    measured[key] = measure_point(changes, workers, baseline)
+                row = {"axis": axis, "value": value, "a_max": a_max, **measured[key]}
                 rows.append(row)
                 echo(f"a_max={a_max} {axis}={value:g}: prop {row['prop']:.3f} ({row['winner']}), "
                      f"exhaustive {row['exhaustive']:.3f}, baseline {row.get('baseline')}, "
                      f"{row['wall_s']:.1f} s")
-    results = {"software": software_versions(), "workers": workers,
-               "load_average_at_end": os.getloadavg(), "cpu_count": os.cpu_count(),
-               "baseline_checkout": str(baseline) if baseline else None, "rows": rows}
+                results = {"software": software_versions(), "workers": workers,
+                           "load_average_at_end": os.getloadavg(), "cpu_count": os.cpu_count(),
+                           "baseline_checkout": str(baseline) if baseline else None, "rows": rows}
+                if results_dir is not None:  # after every point: a long run keeps what it measured
+                    results_dir.mkdir(parents=True, exist_ok=True)
+                    (results_dir / "planner-quality.json").write_text(json.dumps(results, indent=1) + "\n")
+                    (results_dir / "planner-quality.md").write_text(quality_markdown(results))
     if results_dir is not None:
-        results_dir.mkdir(parents=True, exist_ok=True)
-        (results_dir / "planner-quality.json").write_text(json.dumps(results, indent=1) + "\n")
-        (results_dir / "planner-quality.md").write_text(quality_markdown(results))
         echo(f"wrote {results_dir / 'planner-quality.md'}")
     return results
 

@@ -122,6 +122,9 @@ class RunSpec:
     planner: dict[str, Any]
     montecarlo: dict[str, Any] | None = None
     flight: dict[str, Any] | None = None
+    # a feasible design (alpha, waypoints, P_S, P_R) added to the planner's starts, e.g. the
+    # neighbouring sweep point's plan
+    warm_start: dict[str, Any] | None = None
 
     @property
     def label(self) -> str:
@@ -130,9 +133,12 @@ class RunSpec:
         return " ".join(parts)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"run_id": self.run_id, "index": self.index, "point": self.point,
-                "scenario": self.scenario, "scheme": self.scheme, "seed": self.seed,
-                "planner": self.planner, "montecarlo": self.montecarlo, "flight": self.flight}
+        out = {"run_id": self.run_id, "index": self.index, "point": self.point,
+               "scenario": self.scenario, "scheme": self.scheme, "seed": self.seed,
+               "planner": self.planner, "montecarlo": self.montecarlo, "flight": self.flight}
+        if self.warm_start is not None:
+            out["warm_start"] = self.warm_start
+        return out
 
 
 @dataclass(frozen=True)

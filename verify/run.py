@@ -66,7 +66,12 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
             from planner.solvers.schemes import solve  # heavy import (cvxpy) only where runs execute
 
             t0 = time.perf_counter()
-            plan = solve(scenario, spec.scheme, **spec.planner)
+            warm = None
+            if spec.warm_start is not None:
+                from planner.design import Design
+
+                warm = Design(**{k: spec.warm_start[k] for k in ("alpha", "waypoints", "P_S", "P_R")})
+            plan = solve(scenario, spec.scheme, warm_start=warm, **spec.planner)
             doc = plan_to_dict(plan)
             record["timings"]["solve_s"] = time.perf_counter() - t0
             record["plan"], record["plan_hash"] = doc, plan_hash(doc)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
-from planner.design import Design
+from planner.design import Design, violations
 from planner.plan import SCHEMES, Plan
 from planner.scenario import Scenario
 from planner.solvers import initial, portfolio
@@ -88,9 +88,13 @@ def solve(scenario: Scenario, scheme: str = "prop", power_method: str = "closed-
         runs.append(("straight", best))
     elif scheme == "ben1":
         traj = TrajectorySCA(scenario, joint_power=joint_power)
-        best = run_ao(scenario, straight_start(scenario, ben1_alpha), replace(settings, optimize_alpha=False),
-                      traj, label="straight")
+        held = replace(settings, optimize_alpha=False)
+        best = run_ao(scenario, straight_start(scenario, ben1_alpha), held, traj, label="straight")
         runs.append(("straight", best))
+        if warm_start is not None and warm_start.alpha == ben1_alpha and not violations(scenario, warm_start):
+            warm = run_ao(scenario, warm_start, held, traj, label="warm")
+            runs.append(("warm", warm))
+            best = max((best, warm), key=lambda r: r.cse)
     else:
         # Ben2's and every held start's (Ben1's) solutions are feasible points of Prop, so the
         # portfolio can only end above them (docs/model.md: Prop is never below a benchmark).
@@ -113,4 +117,4 @@ def solve(scenario: Scenario, scheme: str = "prop", power_method: str = "closed-
                                f"in φ fell to ξ̂ = {scenario.xi:g}")
     return Plan(scheme=scheme, scenario=scenario, design=best.design, trace=tuple(best.trace),
                 solver=solver,
-                starts=starts if scheme == "prop" else ())
+                starts=starts if scheme == "prop" or len(runs) > 1 else ())

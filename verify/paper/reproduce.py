@@ -18,6 +18,7 @@ from verify.files import write_json_atomic, write_text_atomic
 from verify.paper.claims import consistency_checks, evaluate_claims
 from verify.paper.figures import write_figures
 from verify.paper.readme import readme_markdown
+from verify.paper.warm import warm_start_sweeps
 from verify.paper.sweeps import (CONVERGENCE_T, PAPER_OVERRIDES, SCHEMES, SWEEPS, Results, Sweep, paper_points,
                                  rec_point, run_specs, solve_points)
 
@@ -37,7 +38,7 @@ def _solve_summary(rec: dict) -> dict:
                     "trace": [{"iteration": r["iteration"], "cse": r["cse"], "alpha": r["alpha"]}
                               for r in rec["plan"]["trace"]],
                     "starts": rec["plan"].get("starts", []), "solve_s": rec["timings"].get("solve_s"),
-                    "plan_hash": rec["plan_hash"]})
+                    "plan_hash": rec["plan_hash"], "warm_start_from": rec.get("warm_start_from")})
     return out
 
 
@@ -63,6 +64,7 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
     echo(f"paper: {len(points)} scenario points x {len(SCHEMES)} schemes = {len(specs)} solves")
     t0 = time.perf_counter()
     records = solve_points(specs, workers, executor, scheduler, progress)
+    warmed = warm_start_sweeps(records, specs, base, sweeps, echo)
     wall = time.perf_counter() - t0
 
     output.mkdir(parents=True, exist_ok=True)
@@ -76,7 +78,7 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
         "command_line": command_line or "python -m verify paper -o reports/paper",
         "base_scenario": base, "overrides": list(overrides),
         "sweeps": [{"figure": s.figure, "key": s.key, "values": list(s.values), "label": s.label} for s in sweeps],
-        "convergence_T": list(convergence_T), "solves": len(specs), "wall_s": wall,
+        "convergence_T": list(convergence_T), "solves": len(specs), "warm_started": warmed, "wall_s": wall,
         "workers": workers, "executor": executor, "claims": claims, "consistency": consistency,
         "failures": failures,
         "figures": figure_files, "provenance": {"versions": package_versions(), "git": git_commit(),
