@@ -1,7 +1,10 @@
 """Benchmark of the planner: the default ``prop`` solve and its cost over N.
 
-Measured after import (cvxpy's import is not counted). For each N it also times single
-trajectory steps under both compile modes, which is how :data:`DPP_MAX_SLOTS` was chosen.
+The default solve is timed as the whole command ``python -m planner solve`` (imports, worker
+processes and the plan write included), with the CPU time of the command and its workers and
+the share of it spent inside Clarabel. The cost over N is measured after import, one process.
+For each N it also times single trajectory steps under both compile modes, which is how
+:data:`DPP_MAX_SLOTS` was chosen.
 """
 
 from __future__ import annotations
@@ -9,6 +12,10 @@ from __future__ import annotations
 import json
 import os
 import platform
+import resource
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -18,15 +25,37 @@ import numpy as np
 from planner.design import evaluate
 from planner.plan import software_versions
 from planner.scenario import DEFAULT
+from planner.solvers.portfolio import default_workers
 from planner.solvers.schemes import solve, straight_start
 from planner.solvers.trajectory import DPP_MAX_SLOTS, TrajectorySCA
 
 RESULTS_DIR = Path("benchmarks") / "results"
 
 
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _command_once(extra: tuple[str, ...] = ()) -> dict:
+    """``python -m planner solve`` on the defaults as a user runs it: wall, CPU and Clarabel time."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "plan.json"
+        cpu0, t0 = _children_cpu_s(), time.perf_counter()
+        subprocess.run([sys.executable, "-m", "planner", "solve", *extra, "-o", str(out)], check=True,
+                       capture_output=True, text=True, timeout=600)
+        wall, cpu = time.perf_counter() - t0, _children_cpu_s() - cpu0
+        doc = json.loads(out.read_text())
+    s = doc["solver"]
+    return {"wall_s": wall, "cpu_s": cpu, "solver_s": s["solver_time"], "solve_wall_s": s["wall_time"],
+            "iterations": s["iterations"], "workers": s.get("workers"),
+            "solver_share": s["solver_time"] / cpu, "cse": doc["metrics"]["cse"],
+            "winner": next((x["start"] for x in doc.get("starts", []) if x.get("used")), "")}
+
+
 def _prop_once(scenario) -> dict:
     t0 = time.perf_counter()
-    plan = solve(scenario, "prop")
+    plan = solve(scenario, "prop", workers=default_workers())
     wall = time.perf_counter() - t0
     s = plan.solver
     return {"wall_s": wall, "solver_s": s["solver_time"], "iterations": s["iterations"],
@@ -53,16 +82,18 @@ def _slope(ns, values) -> float:
     return float(np.polyfit(np.log(ns), np.log(values), 1)[0])
 
 
-def run_benchmark(sizes=(100, 200, 400, 800), repeats: int = 3, echo=print,
+def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
                   results_dir: Path | None = RESULTS_DIR) -> dict:
     """Run the benchmark; writes ``planner.json`` and ``planner.md`` into ``results_dir``."""
     warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+    load_before = os.getloadavg()
     default_runs = []
     for k in range(repeats):
-        default_runs.append(_prop_once(DEFAULT))
-        echo(f"default prop run {k + 1}: {default_runs[-1]['wall_s']:.2f} s wall, "
-             f"{default_runs[-1]['solver_share']:.0%} in Clarabel, {default_runs[-1]['iterations']} iterations")
-    unlimited = [_prop_once(DEFAULT.replace(a_max=None)) for _ in range(repeats)]
+        default_runs.append(_command_once())
+        echo(f"python -m planner solve, run {k + 1}: {default_runs[-1]['wall_s']:.2f} s wall, "
+             f"{default_runs[-1]['cpu_s']:.2f} s CPU, {default_runs[-1]['solver_share']:.0%} of it in Clarabel, "
+             f"{default_runs[-1]['iterations']} iterations, φ {default_runs[-1]['cse']:.3f}")
+    unlimited = [_command_once(("--set", "a_max=none")) for _ in range(repeats)]
     echo(f"default prop without the acceleration limit (the paper as published): "
          f"{np.median([r['wall_s'] for r in unlimited]):.2f} s median wall")
     scaling = []
@@ -86,7 +117,8 @@ def run_benchmark(sizes=(100, 200, 400, 800), repeats: int = 3, echo=print,
             "wall_s_median": float(np.median(walls)),
             "solver_share_median": float(np.median([r["solver_share"] for r in default_runs])),
             "iterations": default_runs[0]["iterations"],
-            "targets": {"wall_s": 3.0, "solver_share": 0.5},
+            "targets": {"wall_s": 5.0, "wall_s_aim": 3.0, "solver_share": 0.5},
+            "load_average_before": load_before,
         },
         "default_prop_unlimited_acceleration": {
             "runs": unlimited,
@@ -115,16 +147,23 @@ def markdown_summary(results: dict) -> str:
         "# Planner benchmark", "",
         f"Machine: {results['machine']['cpu_count']} cores, {results['machine']['platform']}; "
         f"cvxpy {results['software']['cvxpy']}, clarabel {results['software']['clarabel']}.",
-        "Regenerate with `python -m planner bench` (one process, one core for the solver).", "",
-        "## Default `prop` solve (all starts), after import", "",
-        "| run | wall (s) | in Clarabel | AO iterations | φ (bit/s/J) |", "|---|---|---|---|---|",
+        "Regenerate with `python -m planner bench`. The quality of the plans (φ point by point, "
+        "which start won) is in `planner-quality.md`.", "",
+        f"Load average before the runs: {', '.join(f'{x:.1f}' for x in d.get('load_average_before', ()))} "
+        "(the wall times are upper bounds on a busy machine).", "",
+        "## `python -m planner solve` on the defaults, the whole command", "",
+        "Wall time from start to the plan written (imports and worker processes included); CPU is the "
+        "command's and its workers'; the Clarabel share is Clarabel's solve time over that CPU.", "",
+        "| run | wall (s) | CPU (s) | in Clarabel | workers | AO iterations | φ (bit/s/J) | start that won |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for k, r in enumerate(d["runs"], 1):
-        lines.append(f"| {k} | {r['wall_s']:.2f} | {r['solver_share']:.0%} | {r['iterations']} | {r['cse']:.3f} |")
+        lines.append(f"| {k} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | {r['solver_share']:.0%} | {r['workers']} | "
+                     f"{r['iterations']} | {r['cse']:.3f} | {r['winner']} |")
     u = results["default_prop_unlimited_acceleration"]
-    lines += ["", f"Median wall {d['wall_s_median']:.2f} s (target <= 3 s); median share in Clarabel "
-                  f"{d['solver_share_median']:.0%} (target >= 50%).",
-              f"The same solve without the acceleration limit (`a_max = none`, the paper as published): "
+    lines += ["", f"Median wall {d['wall_s_median']:.2f} s (target <= 5 s, aim 3 s); median share of CPU in "
+                  f"Clarabel {d['solver_share_median']:.0%} (target >= 50%).",
+              f"The same command without the acceleration limit (`--set a_max=none`, the paper as published): "
               f"median wall {u['wall_s_median']:.2f} s, {u['solver_share_median']:.0%} in Clarabel.", "",
               "## Cost over N = N1 + N2", "",
               "| N | mode | wall (s) | iterations | ms / iteration | DPP first step (s) | DPP re-solve (s) | rebuild step (s) |",

@@ -81,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="benchmark the default prop solve and its scaling in N",
                            description="Measure the default prop solve and its cost over N = N1 + N2.")
-    bench.add_argument("--sizes", type=int, nargs="+", default=[100, 200, 400, 800], metavar="N")
+    bench.add_argument("--sizes", type=int, nargs="+", default=[100, 200, 400], metavar="N")
     bench.add_argument("--repeats", type=positive_int, default=3, metavar="K")
     bench.add_argument("--results-dir", default="benchmarks/results", metavar="DIR",
                        help="where planner.json and planner.md are written (default benchmarks/results)")

@@ -103,7 +103,7 @@ class AlphaProblem:
             return 0.0
         if g(hi) >= 0:
             return 1.0
-        return brentq(g, lo, hi, xtol=1e-14, rtol=1e-14, maxiter=200)
+        return brentq(g, lo, hi, xtol=1e-12, rtol=1e-12, maxiter=200)
 
 
 def alpha_problem(scenario: Scenario, design: Design, phi: float) -> AlphaProblem:

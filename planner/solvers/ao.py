@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from planner.design import Design, evaluate, violations
+from planner.design import Design, efficiency, violations
 from planner.scenario import Scenario
 from planner.solvers import alpha as alpha_step
 from planner.solvers.power import closed_form_powers, sca_powers
@@ -122,14 +122,14 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
     if settings.optimize_trajectory and trajectory_solver is None:
         trajectory_solver = TrajectorySCA(scenario, joint_power=settings.joint_power)
     design = start
-    phi = evaluate(scenario, design).cse
+    phi = efficiency(scenario, design)
     result = AOResult(design=design, cse=phi, trace=[{"iteration": 0, "cse": phi, "alpha": design.alpha,
                                                       "start": label}],
                       history=[design] if settings.keep_history else [])
 
     def accept(candidate: Design, what: str, note: bool = True) -> bool:
         nonlocal design, phi
-        new_phi = evaluate(scenario, candidate).cse
+        new_phi = efficiency(scenario, candidate)
         if new_phi >= phi and _feasible(scenario, candidate):
             design, phi = candidate, new_phi
             if settings.keep_history:

@@ -37,15 +37,15 @@ from planner.solvers.power import closed_form_powers
 from planner.solvers.trajectory import TrajectorySCA
 
 #: α values of the held starts (besides the scheme's Ben1 α).
-HOLD_ALPHAS = (0.15, 0.25, 0.35)
+HOLD_ALPHAS = (0.2, 0.35)
 #: α of the orbit start.
 ORBIT_ALPHA = 0.25
 #: A held α is released once an iteration gains <= this many ξ̂.
 HOLD_TOLERANCE_FACTOR = 20.0
 #: AO iterations every start runs in the first round.
-PROBE_ITERATIONS = 6
+PROBE_ITERATIONS = 4
 #: Starts that run on to convergence after the first round.
-SURVIVORS = 2
+SURVIVORS = 1
 
 
 @dataclass(frozen=True)

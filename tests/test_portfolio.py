@@ -1,0 +1,164 @@
+"""Prop's start portfolio and the steps that let the AO reach better plans.
+
+The joint power-trajectory step, the re-timed α step, the orbit start, the flyable projection,
+the racing and the parallel run, each on the small scenario (N = 20) to stay fast.
+"""
+
+import numpy as np
+import pytest
+
+from planner import model
+from planner.design import evaluate, slot_gains, violations
+from planner.solvers import ao, portfolio
+from planner.solvers.ao import AOSettings, run_ao
+from planner.solvers.flyable import flyable_trajectory
+from planner.solvers.power import closed_form_powers
+from planner.solvers.schemes import solve, straight_start
+from planner.solvers.trajectory import LENGTH_UNIT, TrajectorySCA
+
+
+def _phase1_distance_to_warden(scenario, waypoints):
+    return np.linalg.norm(np.asarray(waypoints)[1:scenario.N1 + 1] - np.asarray(scenario.q_W), axis=1)
+
+
+def test_joint_step_lower_bounds_the_phase1_rate_and_is_tight(small_scenario):
+    """The tangent plane of R1 = log(1 + γ/(u ν)) under-estimates the rate at the closed-form
+    covert power everywhere and equals it at the linearization point."""
+    sc = small_scenario
+    sca = TrajectorySCA(sc, joint_power=True)
+    design = straight_start(sc, 0.4)
+    sca._set_parameters(design, evaluate(sc, design).cse)
+    p = sca.params
+    rng = np.random.default_rng(3)
+    P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
+    L = LENGTH_UNIT
+
+    def surrogate_and_true(waypoints):
+        q = np.asarray(waypoints)[1:sc.N1 + 1] / L
+        u = np.maximum((np.linalg.norm(q - sca.q_W, axis=1) + sca.r_W) ** 2 + sca.H2, p["u_min"].value)
+        nu = np.sum((q - sca.q_S) ** 2, axis=1) + sca.H2
+        bound = p["r1_u"].value @ u + p["r1_nu"].value @ nu + p["c1"].value
+        P_S, _ = closed_form_powers(sc, waypoints)
+        rate = model.phase1_rate_lower_bound(P_S, slot_gains(sc, waypoints).SR, P_J_bar, sc.psi, sc.sigma2, 1.0)
+        return bound, float(np.sum(rate) * np.log(2.0))  # nat/s/Hz, as the step's t1
+
+    bound, true = surrogate_and_true(design.waypoints)
+    assert bound == pytest.approx(true, rel=1e-9)
+    for _ in range(20):
+        moved = design.waypoints + rng.normal(scale=60.0, size=design.waypoints.shape)
+        bound, true = surrogate_and_true(moved)
+        assert bound <= true + 1e-9
+
+
+def test_joint_step_lets_phase1_leave_the_warden_where_the_paper_step_cannot(small_scenario):
+    """With P_S at its covert cap the paper's cone is |q[n] - q̂_W| <= its current value: phase 1
+    can only move toward W (the ratchet). The joint step moves P_S with q, so it can leave."""
+    from planner.solvers import initial
+
+    sc = small_scenario.replace(a_max=None)
+    # phase 1 ends over q̂_W, away from S: moving toward S pays, at the price of distance to W
+    waypoints = initial.two_phase_path(sc, [sc.q_I, sc.q_W], [sc.q_W, sc.q_F])
+    P_S, P_R = closed_form_powers(sc, waypoints)
+    start = straight_start(sc, 0.4).with_(waypoints=waypoints, P_S=P_S, P_R=P_R)
+    assert violations(sc, start) == []
+    phi = evaluate(sc, start).cse
+    before = _phase1_distance_to_warden(sc, start.waypoints)
+    held = TrajectorySCA(sc, joint_power=False).step(start, phi)
+    joint = TrajectorySCA(sc, joint_power=True).step(start, phi)
+    assert held.waypoints is not None and joint.waypoints is not None
+    assert np.max(_phase1_distance_to_warden(sc, held.waypoints) - before) <= 1e-3  # the ratchet
+    assert np.max(_phase1_distance_to_warden(sc, joint.waypoints) - before) > 1.0  # broken
+
+
+def test_retimed_alpha_step_moves_alpha_the_acceleration_limit_holds(small_scenario):
+    sc = small_scenario.replace(a_max=2.0)
+    held = run_ao(sc, straight_start(sc, 0.5), AOSettings(optimize_alpha=False, max_iterations=15))
+    result = ao.AOResult(design=held.design, cse=held.cse, trace=[])
+    target = 0.3
+    candidates = list(ao._retimed(sc, held.design, target, held.cse, TrajectorySCA(sc), result))
+    assert candidates, "no re-timed candidate was feasible"
+    for c in candidates:
+        assert violations(sc, c) == []
+        assert target <= c.alpha < held.design.alpha
+    # the plain α step cannot move α this far: the held trajectory's turns are at the limit
+    moved = held.design.with_(alpha=candidates[0].alpha)
+    assert any(v.startswith("acceleration") for v in violations(sc, moved))
+    assert result.retimed_solves == len(ao.RETIME_FRACTIONS) or len(candidates) < len(ao.RETIME_FRACTIONS)
+
+
+def test_flyable_projection_restores_the_limits_and_keeps_a_flyable_target(small_scenario):
+    sc = small_scenario.replace(a_max=3.0)
+    rng = np.random.default_rng(7)
+    target = straight_start(sc, 0.4).waypoints + rng.normal(scale=40.0, size=(sc.N + 1, 2))
+    target[0], target[-1] = sc.q_I, sc.q_F
+    assert violations(sc, straight_start(sc, 0.4).with_(waypoints=target))  # the target is not flyable
+    fixed = flyable_trajectory(sc, target, 0.4)
+    P_S, P_R = closed_form_powers(sc, fixed)
+    assert violations(sc, straight_start(sc, 0.4).with_(waypoints=fixed, P_S=P_S, P_R=P_R)) == []
+    flyable = straight_start(sc, 0.4).waypoints
+    np.testing.assert_allclose(flyable_trajectory(sc, flyable, 0.4), flyable, atol=1e-3)
+
+
+def test_orbit_start_circles_the_destination_within_the_limits(default_scenario):
+    sc = default_scenario
+    start = portfolio.orbit_start(sc, 0.25)
+    assert start is not None and violations(sc, start) == []
+    d = np.linalg.norm(start.waypoints[sc.N1 + 1:] - np.asarray(sc.q_D), axis=1)
+    v = model.minimum_power_speed(sc.energy_model, **{k: getattr(sc, k) for k in
+                                                      ("P0", "P1", "U_tip", "v0", "d0", "rho", "s", "A")})
+    radius = v**2 / sc.a_max
+    on_circle = np.abs(d - radius) < 0.25 * radius
+    assert on_circle.sum() >= sc.N2 // 3  # a good part of phase 2 flies the orbit
+    speeds = model.segment_speeds(start.waypoints, start.alpha, sc.T, sc.N1, sc.N2)[sc.N1:]
+    assert np.median(speeds[sc.N1 // 2:]) == pytest.approx(v, rel=0.2)
+
+
+def test_characteristic_speeds_of_the_exact_model(default_scenario):
+    c = {k: getattr(default_scenario, k) for k in ("P0", "P1", "U_tip", "v0", "d0", "rho", "s", "A")}
+    v_end = model.minimum_power_speed("exact", **c)
+    assert v_end == pytest.approx(10.21, abs=0.02)
+    assert float(model.propulsion_power_exact(v_end, **c)) == pytest.approx(126.0, abs=0.02)
+    v_range = model.maximum_range_speed("exact", **c)
+    assert v_range > v_end
+    power = lambda v: float(model.propulsion_power_exact(v, **c)) / v  # noqa: E731
+    assert power(v_range) <= min(power(v_range * 0.95), power(v_range * 1.05))
+
+
+def test_prop_is_identical_for_any_number_of_workers(small_scenario):
+    one = solve(small_scenario, "prop", workers=1)
+    two = solve(small_scenario, "prop", workers=2)
+    np.testing.assert_array_equal(one.waypoints, two.waypoints)
+    assert one.alpha == two.alpha
+    assert [s["start"] for s in one.starts] == [s["start"] for s in two.starts]
+
+
+def test_prop_is_not_below_ben1_at_any_held_alpha_nor_below_a_warm_start(small_scenario):
+    prop = solve(small_scenario, "prop").evaluation().cse
+    for alpha in sorted(set(portfolio.HOLD_ALPHAS) | {0.5}):
+        assert prop >= solve(small_scenario, "ben1", ben1_alpha=alpha).evaluation().cse * (1 - 1e-9), alpha
+    # a caller's better design, given as a warm start, is never lost
+    better = solve(small_scenario, "prop", max_iterations=60)
+    warmed = solve(small_scenario.replace(eps=0.02), "prop", warm_start=better.design)
+    assert warmed.evaluation().cse >= evaluate(small_scenario.replace(eps=0.02), better.design).cse
+    assert "warm" in [s["start"] for s in warmed.starts]
+
+
+def test_race_keeps_the_start_every_start_run_to_convergence_picks(small_scenario):
+    raced = solve(small_scenario, "prop")
+    full = solve(small_scenario, "prop", exhaustive=True)
+    assert raced.evaluation().cse >= full.evaluation().cse * (1 - 1e-6)
+
+
+#: Regression pins (small N): Prop's φ on points of the quality table, with the value the
+#: previous planner reached at the same point for contrast. Prop must not fall below the pin.
+PINS = [
+    ({"a_max": None}, 112.2),
+    ({}, 112.2),
+    ({"T": 150.0}, 76.8),
+    ({"T": 150.0, "a_max": None}, 76.8),
+]
+
+
+@pytest.mark.parametrize("changes, floor", PINS)
+def test_regression_pins(small_scenario, changes, floor):
+    assert solve(small_scenario.replace(**changes), "prop").evaluation().cse >= floor
