@@ -5,16 +5,18 @@ portfolio of feasible starts and keeps the best:
 
 - ``from-ben2``: the Ben2 solution (straight line, α and powers optimized);
 - ``hold α=a``: the straight line split at α = a with α *held* while trajectory and powers
-  converge (that is Ben1 at α = a), then released — one per α of :data:`HOLD_ALPHAS`, and the
-  scheme's Ben1 α; so Prop is never below Ben1 at any of those α;
+  converge (that is Ben1 at α = a), then released — one per α of :data:`HOLD_ALPHAS` (released
+  at the looser tolerance :data:`HOLD_TOLERANCE_FACTOR` ξ̂) and one at the scheme's Ben1 α (held
+  to ξ̂ itself: that run *is* Ben1, so Prop is never below Ben1);
 - ``detour``: phase 1 through the S/W area, phase 2 over D (:func:`initial.detour_through_source`);
 - ``orbit``: phase 2 circling q_D at the minimum-power speed on the tightest circle a_max allows,
   the transit legs at the maximum-range speed, made flyable by :func:`flyable_trajectory`;
 - ``warm``: a caller's design, e.g. the neighbouring point's plan inside a sweep.
 
-Racing: every start runs :data:`PROBE_ITERATIONS` AO iterations (a held start finishes its hold
-first, so the Ben1 guarantee holds); the best :data:`SURVIVORS` run on to convergence. The
-planner benchmark's quality table compares the race with every start run to convergence.
+Racing: every start runs :data:`PROBE_ITERATIONS` released AO iterations (a held start finishes
+its hold first); the leader gets an orbit graft, and the best :data:`SURVIVORS` and the graft
+run on to convergence. The planner benchmark's quality table compares the race with every start
+run to convergence, and Prop with Ben1 at every held α.
 
 Each start is an independent job: the rounds are fixed in advance and a job's result does not
 depend on which process ran it, so the plan is identical for any number of workers.
@@ -55,6 +57,7 @@ class StartJob:
     label: str
     design: Design
     hold: bool = False  # α held until the AO converges, then released
+    hold_tolerance: float = 1.0  # the hold ends when an iteration gains <= this many ξ̂
     result: AOResult | None = None  # accumulated AO history so far
     done: bool = False
 
@@ -133,7 +136,7 @@ def advance(scenario: Scenario, job: StartJob, iterations: int, settings: AOSett
         design = job.design if result is None else result.design
         budget = settings.max_iterations if hold else left
         run = run_ao(scenario, design, replace(settings, max_iterations=budget, optimize_alpha=not hold,
-                                               tolerance_factor=HOLD_TOLERANCE_FACTOR if hold else 1.0),
+                                               tolerance_factor=job.hold_tolerance if hold else 1.0),
                      traj, label=job.label)
         result = run if result is None else joined(result, run)
         if not hold:
@@ -204,11 +207,11 @@ def portfolio(scenario: Scenario, ben2: Design, ben1_alpha: float,
               warm: Design | None = None) -> list[StartJob]:
     """The starts of Prop, in a fixed order (the order breaks ties)."""
     jobs = [StartJob("from-ben2", ben2)]
-    alphas = sorted(set(HOLD_ALPHAS) | {ben1_alpha})
-    for a in alphas:
+    for a in sorted(set(HOLD_ALPHAS) | {ben1_alpha}):
         start = held_start(scenario, a)
         if start is not None:
-            jobs.append(StartJob(f"hold α={a:g}", start, hold=True))
+            tolerance = 1.0 if a == ben1_alpha else HOLD_TOLERANCE_FACTOR
+            jobs.append(StartJob(f"hold α={a:g}", start, hold=True, hold_tolerance=tolerance))
     for label, start in (("detour", detour_start(scenario)), ("orbit", orbit_start(scenario))):
         if start is not None:
             jobs.append(StartJob(label, start))
