@@ -14,7 +14,7 @@ portfolio of feasible starts and keeps the best:
 - ``warm``: a caller's design, e.g. the neighbouring point's plan inside a sweep.
 
 Racing: every start runs :data:`PROBE_ITERATIONS` released AO iterations (a held start finishes
-its hold first); the leader gets an orbit graft, and the best :data:`SURVIVORS` and the graft
+its hold first); the best :data:`SURVIVORS` each get an orbit graft, and they and their grafts
 run on to convergence. The planner benchmark's quality table compares the race with every start
 run to convergence, and Prop with Ben1 at every held α.
 
@@ -46,8 +46,8 @@ ORBIT_ALPHA = 0.25
 HOLD_TOLERANCE_FACTOR = 20.0
 #: AO iterations every start runs in the first round.
 PROBE_ITERATIONS = 4
-#: Starts that run on to convergence after the first round.
-SURVIVORS = 1
+#: Starts that run on to convergence after the first round, each with its orbit graft.
+SURVIVORS = 2
 
 
 @dataclass(frozen=True)
@@ -176,27 +176,34 @@ class RaceOutcome:
     jobs: list[StartJob] = field(default_factory=list)
 
 
+def _graft(scenario: Scenario, job: StartJob) -> StartJob | None:
+    """The orbit graft of a job: its phase 1, phase 2 on the orbit around q_D."""
+    design = job.result.design
+    start = orbit_start(scenario, design.alpha, design.waypoints[:scenario.N1 + 1])
+    return None if start is None else StartJob(f"orbit after {job.label}", start)
+
+
 def race(scenario: Scenario, jobs: list[StartJob], settings: AOSettings, workers: int = 1,
          exhaustive: bool = False) -> RaceOutcome:
     """Run the portfolio in two rounds and return the best job.
 
     Round 1 runs every job for :data:`PROBE_ITERATIONS` released iterations (``exhaustive``: to
-    convergence). Then the round's leader gets an orbit graft — its own phase 1, phase 2 on the
-    orbit around q_D — and round 2 runs the graft and the best :data:`SURVIVORS` unfinished jobs
-    (``exhaustive``: the graft) to convergence. The winner is the highest φ, ties going to the
-    earlier job, whatever ``workers`` is.
+    convergence). Then the round's best :data:`SURVIVORS` jobs each get an orbit graft — the
+    job's own phase 1, phase 2 on the orbit around q_D — and round 2 runs the grafts and the
+    survivors (``exhaustive``: the grafts) to convergence. The winner is the highest φ, ties
+    going to the earlier job, whatever ``workers`` is.
     """
     cap = settings.max_iterations
     jobs = _map([(scenario, j, cap if exhaustive else min(PROBE_ITERATIONS, cap), settings)
                  for j in jobs], workers)
     order = sorted(range(len(jobs)), key=lambda k: (-jobs[k].cse, k))
-    leader = jobs[order[0]]
-    graft = orbit_start(scenario, leader.result.design.alpha,
-                        leader.result.design.waypoints[:scenario.N1 + 1])
-    chosen = [] if exhaustive else [k for k in order if not jobs[k].done][:SURVIVORS]
-    if graft is not None:
-        jobs.append(StartJob(f"orbit after {leader.label}", graft))
-        chosen.insert(0, len(jobs) - 1)
+    leaders = order[:SURVIVORS]
+    chosen = [] if exhaustive else [k for k in leaders if not jobs[k].done]
+    for k in leaders:
+        graft = _graft(scenario, jobs[k])
+        if graft is not None:
+            jobs.append(graft)
+            chosen.append(len(jobs) - 1)
     for k, job in zip(chosen, _map([(scenario, jobs[k], cap, settings) for k in chosen], workers)):
         jobs[k] = job
     best = max(range(len(jobs)), key=lambda k: (jobs[k].cse, -k))
