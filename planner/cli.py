@@ -60,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--workers", type=positive_int, metavar="K",
                        help="processes running Prop's starts (default: all cores; the plan is the "
                             "same for any number)")
+    solve.add_argument("--all-starts", action="store_true",
+                       help="prop: run every start to convergence instead of racing them (about twice "
+                            "the time; benchmarks/results/planner-quality.md shows what it gains)")
     solve.add_argument("--optimize-T", action="store_true",
                        help="also search the flight period T and return the best plan with its φ(T) curve")
     solve.add_argument("--T-range", type=float, nargs=2, metavar=("LO", "HI"),
@@ -111,7 +114,7 @@ def _cmd_solve(args) -> int:
     if args.workers is not None and args.workers > cores:
         raise ScenarioError(f"--workers: at most {cores} (the cores this process may use), got {args.workers}")
     kw = {"power_method": args.power, "max_iterations": args.max_iterations,
-          "ben1_alpha": args.ben1_alpha, "workers": args.workers or cores}
+          "ben1_alpha": args.ben1_alpha, "workers": args.workers or cores, "exhaustive": args.all_starts}
     if not 0 < args.ben1_alpha < 1:
         raise ScenarioError(f"--ben1-alpha: must lie in (0, 1), got {args.ben1_alpha}")
     try:

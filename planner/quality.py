@@ -155,6 +155,14 @@ def quality_markdown(results: dict) -> str:
             f"{_fmt(ben1[best]) if best else '—'} ({best or '—'}) | "
             f"{'yes' if r['race_kept_winner'] else 'NO'} | {'yes' if r['prop_not_below_ben1'] else 'NO'} | "
             f"{r['wall_s']:.1f} |")
+    losses = [1 - r["prop"] / r["exhaustive"] for r in rows]
+    worst = max(range(len(rows)), key=lambda k: losses[k])
+    below = sum(loss > 1e-9 for loss in losses)
+    w = rows[worst]
+    where = f"a_max = {'none' if w['a_max'] is None else format(w['a_max'], 'g')}, {w['axis']} = {w['value']:g}"
+    lines += ["", f"Racing the starts ended below running every start to convergence (`--all-starts`) at "
+                  f"{below} of {len(rows)} points, by at most {100 * losses[worst]:.2f} % ({where}); Prop "
+                  f"was below the best Ben1 at {sum(not r['prop_not_below_ben1'] for r in rows)} points."]
     lines += ["", "## The acceleration limit's cost over T", "",
               "| T (s) | φ, a_max = none | φ, a_max = 5 m/s² | loss |", "|---|---|---|---|"]
     by_t = {}

@@ -28,9 +28,6 @@ class AOSettings:
     # trajectory step: P_S moves with the trajectory (joint) or is held at the power step's
     # value, with the paper's covert cone (joint_power=False, ``P2.3.3`` as published)
     joint_power: bool = True
-    # the loop stops when an iteration gains <= ξ̂ × tolerance_factor (a held start is released
-    # at a looser tolerance: the released AO goes on improving the same trajectory)
-    tolerance_factor: float = 1.0
     extrapolate: bool = True  # over-relax accepted trajectory steps (see _extrapolate)
     max_iterations: int = 60
     keep_history: bool = False  # keep every accepted design (for audits and tests)
@@ -189,7 +186,7 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
             result.notes.append(f"iteration {iteration}: stopped after {failures} failed trajectory "
                                 "solves in a row; the plan is the last feasible iterate")
             break
-        if not trajectory_failed and phi - phi_before <= scenario.xi * settings.tolerance_factor:
+        if not trajectory_failed and phi - phi_before <= scenario.xi:
             result.converged = True
             break
     result.design, result.cse = design, phi

@@ -5,9 +5,8 @@ portfolio of feasible starts and keeps the best:
 
 - ``from-ben2``: the Ben2 solution (straight line, α and powers optimized);
 - ``hold α=a``: the straight line split at α = a with α *held* while trajectory and powers
-  converge (that is Ben1 at α = a), then released — one per α of :data:`HOLD_ALPHAS` (released
-  at the looser tolerance :data:`HOLD_TOLERANCE_FACTOR` ξ̂) and one at the scheme's Ben1 α (held
-  to ξ̂ itself: that run *is* Ben1, so Prop is never below Ben1);
+  converge to ξ̂ — that run *is* Ben1 at α = a — then released; one per α of
+  :data:`HOLD_ALPHAS` and one at the scheme's Ben1 α, so Prop is never below Ben1 at any of them;
 - ``detour``: phase 1 through the S/W area, phase 2 over D (:func:`initial.detour_through_source`);
 - ``orbit``: phase 2 circling q_D at the minimum-power speed on the tightest circle a_max allows,
   the transit legs at the maximum-range speed, made flyable by :func:`flyable_trajectory`;
@@ -42,8 +41,6 @@ from planner.solvers.trajectory import TrajectorySCA
 HOLD_ALPHAS = (0.2, 0.35)
 #: α of the orbit start.
 ORBIT_ALPHA = 0.25
-#: A held α is released once an iteration gains <= this many ξ̂.
-HOLD_TOLERANCE_FACTOR = 20.0
 #: AO iterations every start runs in the first round.
 PROBE_ITERATIONS = 4
 #: Starts that run on to convergence after the first round, each with its orbit graft.
@@ -57,7 +54,6 @@ class StartJob:
     label: str
     design: Design
     hold: bool = False  # α held until the AO converges, then released
-    hold_tolerance: float = 1.0  # the hold ends when an iteration gains <= this many ξ̂
     result: AOResult | None = None  # accumulated AO history so far
     done: bool = False
 
@@ -135,8 +131,7 @@ def advance(scenario: Scenario, job: StartJob, iterations: int, settings: AOSett
     while not done and (hold or left > 0):
         design = job.design if result is None else result.design
         budget = settings.max_iterations if hold else left
-        run = run_ao(scenario, design, replace(settings, max_iterations=budget, optimize_alpha=not hold,
-                                               tolerance_factor=job.hold_tolerance if hold else 1.0),
+        run = run_ao(scenario, design, replace(settings, max_iterations=budget, optimize_alpha=not hold),
                      traj, label=job.label)
         result = run if result is None else joined(result, run)
         if not hold:
@@ -217,8 +212,7 @@ def portfolio(scenario: Scenario, ben2: Design, ben1_alpha: float,
     for a in sorted(set(HOLD_ALPHAS) | {ben1_alpha}):
         start = held_start(scenario, a)
         if start is not None:
-            tolerance = 1.0 if a == ben1_alpha else HOLD_TOLERANCE_FACTOR
-            jobs.append(StartJob(f"hold α={a:g}", start, hold=True, hold_tolerance=tolerance))
+            jobs.append(StartJob(f"hold α={a:g}", start, hold=True))
     for label, start in (("detour", detour_start(scenario)), ("orbit", orbit_start(scenario))):
         if start is not None:
             jobs.append(StartJob(label, start))
