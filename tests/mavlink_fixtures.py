@@ -6,6 +6,7 @@ benchmarks/mavlink.py. Everything binds 127.0.0.1 ephemeral ports and bounds eve
 
 from __future__ import annotations
 
+import hashlib
 import math
 import queue
 import random
@@ -308,9 +309,24 @@ class FaultModel:
     reorder: float = 0.0
 
 
+def message_identity(data: bytes) -> bytes:
+    """What identifies a datagram's message independently of when it was sent: a MAVLink 2
+    frame without its sequence byte, CRC and signature (which change with every sending);
+    anything else as it is."""
+    if len(data) >= 12 and data[0] == 0xFD and len(data) >= 12 + data[1]:
+        return data[1:4] + data[5:10 + data[1]]
+    return data
+
+
 class FaultyRelay:
     """A UDP relay on 127.0.0.1 between a client and a ``udpin`` vehicle port, injecting seeded
-    faults in each direction. Clients connect to ``client_url`` (``udpout:127.0.0.1:PORT``)."""
+    faults in each direction. Clients connect to ``client_url`` (``udpout:127.0.0.1:PORT``).
+
+    The faults are keyed to the message sequence, not to timing: whether a datagram is dropped
+    (corrupted, reordered, duplicated) is drawn from a generator seeded with ``seed``, the
+    direction, the message (:func:`message_identity`) and how many times that same message went
+    this way before. The k-th MISSION_REQUEST_INT(5) of a run meets the same fate however the
+    CPU scheduled the sender, and a resent message gets a fresh draw."""
 
     def __init__(self, vehicle_port: int, *, uplink: FaultModel = FaultModel(),
                  downlink: FaultModel = FaultModel(), seed: int = 0):
@@ -321,7 +337,8 @@ class FaultyRelay:
         self.back.bind(("127.0.0.1", 0))
         self.port = self.front.getsockname()[1]
         self.uplink, self.downlink = uplink, downlink
-        self.rng = random.Random(seed)
+        self.seed = seed
+        self._occurrences: dict = {}
         self.up, self.down = RelayStats(), RelayStats()
         self._client = None
         self._held = {"up": None, "down": None}
@@ -337,12 +354,22 @@ class FaultyRelay:
     def mavsdk_url(self) -> str:
         return f"udpout://127.0.0.1:{self.port}"
 
+    def _draws(self, data: bytes, direction: str) -> random.Random:
+        """The generator of this datagram's faults (see the class docstring)."""
+        identity = message_identity(data)
+        key = (direction, identity)
+        k = self._occurrences.get(key, 0)
+        self._occurrences[key] = k + 1
+        digest = hashlib.blake2b(identity, digest_size=16,
+                                 key=f"{self.seed}/{direction}/{k}".encode()).digest()
+        return random.Random(int.from_bytes(digest, "big"))
+
     def _forward(self, data: bytes, direction: str):
         model, stats = (self.uplink, self.up) if direction == "up" else (self.downlink, self.down)
         sock, addr = (self.back, self.vehicle_addr) if direction == "up" else (self.front, self._client)
         if addr is None:
             return
-        r = self.rng
+        r = self._draws(data, direction)
         if r.random() < model.drop:
             stats.dropped += 1
             return
@@ -399,3 +426,38 @@ def free_udp_port() -> int:
     port = s.getsockname()[1]
     s.close()
     return port
+
+
+def cpu_share(duration: float = 0.2) -> float:
+    """The fraction of one core this thread gets now: CPU time over wall time of a short busy
+    loop (1 on an idle machine, about 1/3 with two other busy processes per core)."""
+    wall0, cpu0 = time.monotonic(), time.thread_time()
+    while time.monotonic() - wall0 < duration:
+        sum(range(1000))
+    return (time.thread_time() - cpu0) / max(1e-9, time.monotonic() - wall0)
+
+
+def load_factor(limit: float = 8.0) -> float:
+    """How many times slower than on an idle machine this process runs now (1 <= f <= limit):
+    the factor by which a test scales the wall-clock budgets it judges a live link by."""
+    return min(limit, 1.0 / max(cpu_share(), 1.0 / limit))
+
+
+def scaled_speedup(base: float, floor: float = 1.0) -> float:
+    """``base`` divided by the measured :func:`load_factor` (at least ``floor``): a sped-up
+    simulation asks K times real time of the client that follows it, so on a starved machine
+    the test asks less (the simulated flight it judges is the same)."""
+    return max(floor, base / load_factor())
+
+
+def set_mavsdk_timeout(mavsdk_instance, seconds: float) -> None:
+    """Set MAVSDK's timeout of one protocol step (default 0.5 s; commands and each step of a
+    mission transfer are retried a few times on it). The 4.x Python binding does not wrap the
+    C library's ``mavsdk_set_timeout_s`` (MAVSDK's ``Mavsdk::set_timeout_s``), so it is called
+    through ctypes on the instance's handle."""
+    import ctypes
+
+    inner = getattr(mavsdk_instance, "_mavsdk", mavsdk_instance)  # asyncio wrapper -> binding
+    fn = inner._lib.mavsdk_set_timeout_s
+    fn.argtypes, fn.restype = [ctypes.c_void_p, ctypes.c_double], None
+    fn(inner._handle, float(seconds))

@@ -12,6 +12,7 @@ import sys
 import numpy as np
 import pytest
 from flight_fixtures import straight_plan
+from mavlink_fixtures import scaled_speedup
 
 from linksim.flight import FlightSettings, fly_plan
 from linksim.flight.fly import FlightError, validate_flight_document
@@ -23,6 +24,10 @@ SPEEDUP = 50.0
 #: bridge of d wall seconds is K d seconds without setpoints, so on a shared 2-core machine the
 #: offboard tests run slower than the mission ones (whose vehicle flies by itself).
 OFFBOARD_SPEEDUP = 20.0
+#: Both are the speed-ups of an idle machine: a flight test divides them by the load factor it
+#: measures (mavlink_fixtures.scaled_speedup), since at K times real time the bridge must keep
+#: up with K times the telemetry and the setpoint clock.
+MIN_SPEEDUP = 6.0
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -54,7 +59,7 @@ def test_flyable_plan_passes_every_check(tmp_path, straight_doc, mode, flavor, s
     if signed:
         key = tmp_path / "key.bin"
         key.write_bytes(bytes(range(32)))
-    speedup = SPEEDUP if mode == "mission" else OFFBOARD_SPEEDUP
+    speedup = scaled_speedup(SPEEDUP if mode == "mission" else OFFBOARD_SPEEDUP, MIN_SPEEDUP)
     settings = FlightSettings(mode=mode, flavor=flavor, speedup=speedup, seed=3, signing_key=key,
                               tlog=tmp_path / "flight.tlog", rrd=tmp_path / "flight.rrd")
     doc = fly_plan(straight_doc, settings)
@@ -71,9 +76,10 @@ def test_flyable_plan_passes_every_check(tmp_path, straight_doc, mode, flavor, s
     assert [int(c["params"][0]) for c in slot_items] == list(range(1, N + 1))
     if mode == "mission":
         assert all(c["reported_by"] == "MIS_EXEC" for c in slot_items)
-    # the schedule ran on the vehicle's clock, at the requested speed-up
+    # the schedule ran on the vehicle's clock, sped up (on a starved machine the vehicle's
+    # clock lags the requested rate: it keeps its physics steps and falls behind the wall clock)
     assert doc["timing"]["sim_s"] > straight_doc["scenario"]["T"]
-    assert doc["timing"]["speedup_achieved"] > 5.0
+    assert doc["timing"]["speedup_achieved"] > 0.25 * speedup
     if mode == "offboard":  # the bridge sent each slot's USER_1 as a command; the answer is recorded
         assert sum(doc["schedule"]["command_acks"][str(MAV_CMD_USER_1)].values()) == N
     # the Kalman estimate is closer to the plan than GPS noise alone would allow
@@ -81,8 +87,8 @@ def test_flyable_plan_passes_every_check(tmp_path, straight_doc, mode, flavor, s
 
 
 def test_tlog_opens_with_mavlogdump_and_rrd_with_rerun(tmp_path, straight_doc):
-    settings = FlightSettings(mode="mission", speedup=SPEEDUP, tlog=tmp_path / "f.tlog",
-                              rrd=tmp_path / "f.rrd")
+    settings = FlightSettings(mode="mission", speedup=scaled_speedup(SPEEDUP, MIN_SPEEDUP),
+                              tlog=tmp_path / "f.tlog", rrd=tmp_path / "f.rrd")
     doc = fly_plan(straight_doc, settings)
     assert doc["files"] == {"tlog": str(tmp_path / "f.tlog"), "rrd": str(tmp_path / "f.rrd")}
     env = _env(tmp_path)
@@ -97,9 +103,9 @@ def test_tlog_opens_with_mavlogdump_and_rrd_with_rerun(tmp_path, straight_doc):
     assert sum(": GPS_RAW_INT {" in ln for ln in lines) >= doc["telemetry"]["position_samples"]
     assert any(": COMMAND_LONG {" in ln and "command : 400" in ln for ln in lines)  # arm
     # rerun's own loaders: the CLI's verifier and the Python reader
-    rerun = os.path.join(os.path.dirname(sys.executable), "rerun")
-    subprocess.run([rerun, "analytics", "disable"], capture_output=True, timeout=60, env=env)
-    verify = subprocess.run([rerun, "rrd", "verify", str(tmp_path / "f.rrd")], capture_output=True,
+    rerun = [sys.executable, "-m", "rerun_cli"]  # the `rerun` script of rerun-sdk, wherever bin/ is
+    subprocess.run([*rerun, "analytics", "disable"], capture_output=True, timeout=60, env=env)
+    verify = subprocess.run([*rerun, "rrd", "verify", str(tmp_path / "f.rrd")], capture_output=True,
                             text=True, timeout=60, env=env)
     assert verify.returncode == 0, verify.stderr
     from rerun.chunk import RrdReader
@@ -107,7 +113,7 @@ def test_tlog_opens_with_mavlogdump_and_rrd_with_rerun(tmp_path, straight_doc):
     reader = RrdReader(tmp_path / "f.rrd")
     (entry,) = reader.recordings()
     assert entry.application_id == "covert-relay-flight"
-    stats = subprocess.run([rerun, "rrd", "stats", str(tmp_path / "f.rrd")], capture_output=True,
+    stats = subprocess.run([*rerun, "rrd", "stats", str(tmp_path / "f.rrd")], capture_output=True,
                            text=True, timeout=60, env=env)
     for entity in ("/world/nodes", "/world/plan/path", "/world/flown/path", "/schedule/P_S",
                    "/margins/covert_eps_ratio", "/world/error_disks/warden", "/checks"):
@@ -159,7 +165,8 @@ def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, unlimite
     from planner.plan import write_plan
 
     write_plan(unlimited_prop_plan, tmp_path / "plan.json")
-    run = _cli(["fly", "plan.json", "--speedup", str(SPEEDUP), "-o", "flight.json"], tmp_path)
+    speedup = scaled_speedup(SPEEDUP, MIN_SPEEDUP)
+    run = _cli(["fly", "plan.json", "--speedup", f"{speedup:g}", "-o", "flight.json"], tmp_path)
     assert run.returncode == 1, run.stderr
     assert "flight: FAIL" in run.stdout and "FAIL         tracking" in run.stdout
     doc = json.loads((tmp_path / "flight.json").read_text())
@@ -217,7 +224,7 @@ def test_mission_flight_through_a_lossy_link(tmp_path, straight_doc):
     plan_file = tmp_path / "plan.json"
     plan_file.write_text(json.dumps(straight_doc))
     faults = FaultModel(drop=0.10, duplicate=0.05, reorder=0.05)
-    with launch_autopilot(speedup=20.0, stderr=subprocess.DEVNULL, extra_args=[
+    with launch_autopilot(speedup=scaled_speedup(20.0, MIN_SPEEDUP), stderr=subprocess.DEVNULL, extra_args=[
             "--origin", f"{lat:.9f},{lon:.9f},{DEFAULT_ORIGIN.alt_m}", "--plan", str(plan_file),
             "--gps-noise", "0.5,0.8", "--mission-timeout", "0.1"]) as proc, \
             FaultyRelay(proc.ports[0], uplink=faults, downlink=faults, seed=11) as relay:

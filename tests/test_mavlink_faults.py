@@ -11,7 +11,8 @@ import time
 import pytest
 
 from linksim.mavlink import AutopilotSettings, MockAutopilot, TransferSettings, mavlink
-from tests.mavlink_fixtures import FaultModel, FaultyRelay, GroundStation, home_item, speed_item, user_item, waypoint
+from tests.mavlink_fixtures import (FaultModel, FaultyRelay, GroundStation, home_item, load_factor,
+                                   set_mavsdk_timeout, speed_item, user_item, waypoint)
 
 M = mavlink
 
@@ -146,7 +147,11 @@ def test_duplicated_reordered_corrupted_datagrams_and_garbage_never_crash_it():
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize("flavor", ("px4", "ardupilot"))
 def test_ground_link_loss_holds_then_returns(flavor):
-    ap = start(flavor, speedup=10.0, gcs_timeout=1.0, failsafe_hold=3.0)
+    # the link timeout is judged in wall time: on a starved machine the test's heartbeat thread
+    # and the vehicle's loop get the CPU later, so the timeout and the bounds scale with the load
+    slow = load_factor()
+    gcs_timeout = 1.0 * slow
+    ap = start(flavor, speedup=10.0, gcs_timeout=gcs_timeout, failsafe_hold=3.0)
     gs = GroundStation(ap.links[0].client_url(), heartbeat_period=0.25)  # well inside gcs_timeout
     hold = (4 << 16) | (3 << 24) if flavor == "px4" else 5
     rtl = (4 << 16) | (5 << 24) if flavor == "px4" else 6
@@ -157,14 +162,16 @@ def test_ground_link_loss_holds_then_returns(flavor):
         assert gs.set_mode(flavor, "AUTO_MISSION" if flavor == "px4" else "AUTO") == 0
         ap.wait_until(lambda s: s.north > 20.0, 10)
         # control: with heartbeats flowing for longer than the timeout, nothing happens
-        gs.drain(1.5)
+        gs.drain(1.5 * gcs_timeout)
         assert not ap.events("failsafe_gcs_link_lost")
         gs.pause_heartbeat()
         t_lost = time.monotonic()
-        gs.wait("HEARTBEAT", 3, lambda m: m.get_srcComponent() == 1 and m.custom_mode == hold)
+        gs.wait("HEARTBEAT", 3 * slow, lambda m: m.get_srcComponent() == 1 and m.custom_mode == hold)
         held_after = time.monotonic() - t_lost
-        assert 0.9 < held_after < 2.5  # gcs_timeout is 1 s of wall time
-        gs.wait("HEARTBEAT", 3, lambda m: m.get_srcComponent() == 1 and m.custom_mode == rtl)
+        # gcs_timeout is wall time, counted from the last heartbeat (up to 0.25 s before the pause)
+        assert gcs_timeout - 0.3 < held_after < gcs_timeout + 1.5 * slow
+        assert ap.events("failsafe_gcs_link_lost")[0].detail["silent_for"] >= round(gcs_timeout, 3) - 1e-3  # never early
+        gs.wait("HEARTBEAT", 3 * slow, lambda m: m.get_srcComponent() == 1 and m.custom_mode == rtl)
         texts = [m.text for _, m in gs.log if m.get_type() == "STATUSTEXT"]
         assert any("failsafe gcs link lost" in t for t in texts)
         lost, to_rtl = ap.events("failsafe_gcs_link_lost")[0], ap.events("failsafe_gcs_rtl")[0]
@@ -180,10 +187,21 @@ def test_ground_link_loss_holds_then_returns(flavor):
     assert ap.error is None
 
 
-@pytest.mark.timeout(120)
-def test_mavsdk_through_thirty_percent_loss_uploads_and_finishes():
-    """The real client too: MAVSDK's own retries plus the vehicle's re-requests get a mission
-    through 30 % loss each way (a client retrying a whole operation, as applications do)."""
+MAVSDK_STEP_TIMEOUT_S = 2.0
+
+
+def lossy_px4(re_requests: int):
+    """A PX4 mock behind a relay losing 30 % each way (seeded); the vehicle re-requests a
+    missing mission item after 0.1 s, up to ``re_requests`` times."""
+    ap = start("px4", speedup=15.0, mission=TransferSettings(request_timeout=0.1, max_retries=re_requests))
+    relay = FaultyRelay(ap.links[0].port, uplink=FaultModel(drop=0.3), downlink=FaultModel(drop=0.3), seed=5)
+    return ap, relay
+
+
+async def mavsdk_mission(ap, relay, tries: int) -> bool:
+    """MAVSDK uploads a 10-waypoint mission, arms, starts it and follows it to the end (True);
+    each operation is retried ``tries`` times in all, as applications do, then what MAVSDK
+    raised is raised."""
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.mission import MissionAsync
@@ -191,47 +209,91 @@ def test_mavsdk_through_thirty_percent_loss_uploads_and_finishes():
 
     from linksim.mavlink.geo import PX4_SITL_HOME, global_from_ned
 
-    ap = start("px4", speedup=15.0, mission=TransferSettings(request_timeout=0.1, max_retries=50))
-    relay = FaultyRelay(ap.links[0].port, uplink=FaultModel(drop=0.3), downlink=FaultModel(drop=0.3), seed=5)
-    attempts = {}
-
-    async def retried(name, op, tries=5):
+    async def retried(op):
         for k in range(tries):
-            attempts[name] = k + 1
             try:
                 return await op()
             except Exception:  # MissionError / ActionError after MAVSDK's own retries
                 if k == tries - 1:
                     raise
 
-    async def session():
-        m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-        try:
-            await m.add_any_connection(relay.mavsdk_url)
-            system = await m.first_autopilot(15.0)
-            assert system is not None
-            mission, action = MissionAsync(system), ActionAsync(system)
-            items = []
-            for k in range(10):
-                lat, lon = global_from_ned(10.0 * k, 0.0, PX4_SITL_HOME)
-                items.append(MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=10.0,
-                                         speed_m_s=8.0, is_fly_through=True))
-            await retried("upload", lambda: mission.upload_mission(MissionPlan(items)))
-            await retried("arm", action.arm)
-            await retried("start", mission.start_mission)
-            for _ in range(150):
-                if await mission.is_mission_finished():
-                    return True
-                await asyncio.sleep(0.1)
-            return False
-        finally:
-            m.destroy()
-
+    m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    # MAVSDK's 0.5 s per protocol step races a starved CPU (this process also runs the vehicle
+    # and the relay); a lossy link needs patience per step, not more steps
+    set_mavsdk_timeout(m, MAVSDK_STEP_TIMEOUT_S)
     try:
-        assert asyncio.run(session())
+        await m.add_any_connection(relay.mavsdk_url)
+        system = await m.first_autopilot(15.0)
+        assert system is not None
+        mission, action = MissionAsync(system), ActionAsync(system)
+        items = []
+        for k in range(10):
+            lat, lon = global_from_ned(10.0 * k, 0.0, PX4_SITL_HOME)
+            items.append(MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=10.0,
+                                     speed_m_s=8.0, is_fly_through=True))
+        await retried(lambda: mission.upload_mission(MissionPlan(items)))
+        await retried(action.arm)
+        await retried(mission.start_mission)
+        # the flight is simulated: wait on the vehicle's clock (60 s is 3x the mission)
+        sim_end = ap.snapshot().sim_time + 60.0
+        while ap.snapshot().sim_time < sim_end:
+            if await mission.is_mission_finished():
+                return True
+            await asyncio.sleep(0.1)
+        return False
+    finally:
+        m.destroy()
+
+
+@pytest.mark.timeout(120)
+def test_mavsdk_through_thirty_percent_loss_uploads_and_finishes():
+    """The real client too: MAVSDK's own retries plus the vehicle's re-requests get a mission
+    through 30 % loss each way (a client retrying a whole operation, as applications do)."""
+    ap, relay = lossy_px4(re_requests=50)
+    try:
+        assert asyncio.run(mavsdk_mission(ap, relay, tries=5))
         assert len(ap.mission_items()) == 20  # MAVSDK sends a waypoint and a DO_CHANGE_SPEED per item
     finally:
         relay.close()
         ap.stop()
     assert ap.error is None and ap.snapshot().mission_state == 5
     assert relay.down.dropped > 0.25 * (relay.down.dropped + relay.down.forwarded)
+
+
+@pytest.mark.timeout(120)
+def test_mavsdk_upload_through_loss_fails_without_the_vehicles_re_requests():
+    """Negative control: MAVSDK never resends an item by itself, so with the vehicle's
+    re-requests disabled the same lossy upload fails, and nothing is stored."""
+    from mavsdk.plugins.mission import MissionError
+
+    ap, relay = lossy_px4(re_requests=0)
+    try:
+        with pytest.raises(MissionError, match="upload_mission"):
+            asyncio.run(mavsdk_mission(ap, relay, tries=2))
+        assert ap.mission_items() == [] and ap.mission.uploads_cancelled >= 1
+    finally:
+        relay.close()
+        ap.stop()
+    assert ap.error is None
+
+
+@pytest.mark.timeout(60)
+def test_pymavlink_upload_through_loss_fails_without_the_vehicles_re_requests():
+    """Negative control of the 30 %-loss test: the vehicle cancels at the first missing item
+    when it may not re-request, so the same lossy upload is not accepted and nothing is stored."""
+    ap = start("px4", mission=TransferSettings(request_timeout=0.1, max_retries=0))
+    relay = FaultyRelay(ap.links[0].port, uplink=FaultModel(drop=0.3), downlink=FaultModel(drop=0.3), seed=11)
+    gs = GroundStation(relay.client_url)
+    try:
+        gs.wait_heartbeat(10)
+        try:
+            result = gs.upload(mission("px4"), timeout=5, item_timeout=0.1)
+        except TimeoutError:
+            result = None  # the vehicle's MISSION_ACK(CANCELLED) was lost as well
+        assert result in (M.MAV_MISSION_OPERATION_CANCELLED, None)
+        assert ap.mission_items() == [] and ap.mission.uploads_cancelled >= 1
+    finally:
+        gs.close()
+        relay.close()
+        ap.stop()
+    assert ap.error is None

@@ -10,6 +10,7 @@ import pytest
 
 from linksim.mavlink import AutopilotSettings, MockAutopilot, launch_autopilot
 from linksim.mavlink.geo import PX4_SITL_HOME, deg_e7, global_from_ned, ned_from_global
+from tests.mavlink_fixtures import set_mavsdk_timeout
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
@@ -26,6 +27,7 @@ ALT = 10.0
 
 async def _first_autopilot(url):
     m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    set_mavsdk_timeout(m, 2.0)  # per protocol step (default 0.5 s): room for a starved CPU
     await m.add_any_connection(url)
     system = await m.first_autopilot(10.0)
     assert system is not None, "MAVSDK did not discover the mock autopilot"

@@ -10,6 +10,7 @@ import pytest
 from verify.campaign import CampaignError, load_campaign
 from verify.runner import RunnerOptions, run_campaign
 
+from mavlink_fixtures import scaled_speedup
 from verify_fixtures import store_rows, write_campaign
 
 HAVE_FLIGHT = importlib.util.find_spec("linksim.flight") is not None
@@ -24,7 +25,7 @@ N2 = 5
 [flight]
 schemes = ["ben2"]
 mode = "offboard"
-speedup = 50
+speedup = SPEEDUP
 tolerances = { position_m = 50.0, timing_s = 5.0 }
 """
 
@@ -32,7 +33,9 @@ tolerances = { position_m = 50.0, timing_s = 5.0 }
 @pytest.mark.skipif(not HAVE_FLIGHT, reason="linksim.flight is not in this installation")
 @pytest.mark.timeout(180)
 def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
-    campaign = load_campaign(write_campaign(tmp_path, FLIGHT_CAMPAIGN))
+    # 50 times real time on an idle machine, less on a starved one (see scaled_speedup)
+    text = FLIGHT_CAMPAIGN.replace("SPEEDUP", f"{scaled_speedup(50.0, 6.0):g}")
+    campaign = load_campaign(write_campaign(tmp_path, text))
     run_campaign(campaign, RunnerOptions(output_dir=tmp_path / "out", progress=False, workers=2,
                                          command_line="pytest"), echo=lambda s: None)
     rows = {r["scheme"]: r for r in store_rows(tmp_path / "out")}
