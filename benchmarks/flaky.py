@@ -200,6 +200,7 @@ def main(argv=None) -> int:
     ap.add_argument("--run-timeout-s", type=float, default=1800.0, help="bound on one pytest run")
     ap.add_argument("--max-hog-s", type=float, default=4 * 3600.0, help="a hog ends by itself after this")
     ap.add_argument("--load-period-s", type=float, default=5.0)
+    ap.add_argument("--commit", default=None, help="commit the tree is at (default: git rev-parse HEAD)")
     ap.add_argument("-o", "--output", default=str(RESULTS / "flaky"), help="output stem (.json and .md)")
     args = ap.parse_args(argv)
     for name in ("runs", "workers"):
@@ -227,6 +228,9 @@ def main(argv=None) -> int:
                 bad = sum(r["outcome"] in ("failed", "error") for r in run["tests"])
                 print(f"run {run['run']}: {len(run['tests'])} tests, {bad} failed, {run['wall_s']} s "
                       f"({run['summary']})", flush=True)
+                for r in run["tests"]:
+                    if r["outcome"] in ("failed", "error"):
+                        print(f"  {r['id']}: {r['message']}", flush=True)
     finally:
         for h in hogs:
             if h.pid is not None and h.is_alive():
@@ -237,7 +241,7 @@ def main(argv=None) -> int:
     per_test = aggregate(runs)
     run_walls = [r["wall_s"] for r in runs]
     doc = {
-        "benchmark": "flaky", "commit": _commit(), "runs": args.runs, "workers": args.workers, "hogs": args.hogs,
+        "benchmark": "flaky", "commit": args.commit or _commit(), "runs": args.runs, "workers": args.workers, "hogs": args.hogs,
         "tests_selected": tests, "k": deselect,
         "machine": {"python": f"Python {platform.python_version()}", "cpus": os.cpu_count()},
         "load_period_s": args.load_period_s, "load": sampler.summary(), "wall_s": round(wall, 1),
