@@ -7,12 +7,13 @@ import pytest
 from flight_fixtures import straight_plan
 
 from linksim.flight.mission_builder import flight_profile
-from linksim.flight.reference import shape_reference, transition_accelerations
+from linksim.flight.reference import shape_reference
+from planner.model import waypoint_accelerations
 
 
 def test_straight_constant_speed_plan_needs_no_acceleration_and_is_kept():
     profile = flight_profile(straight_plan())
-    assert np.max(transition_accelerations(profile)) < 1e-9
+    assert np.max(waypoint_accelerations(profile.waypoints, profile.durations)) < 1e-9
     ref = shape_reference(profile, accel_limit=1.0, speed_limit=50.0)
     assert ref.status == "feasible as planned" and ref.max_deviation_m == 0.0
     pos, vel = ref.state(profile.arrival_times[5])
@@ -23,7 +24,7 @@ def test_straight_constant_speed_plan_needs_no_acceleration_and_is_kept():
 def test_turning_plan_is_shaped_within_the_limits(unlimited_prop_plan):
     small_prop_plan = unlimited_prop_plan  # optimized without an acceleration limit: sharp turns
     profile = flight_profile(small_prop_plan)
-    need = transition_accelerations(profile)
+    need = waypoint_accelerations(profile.waypoints, profile.durations)
     # a velocity jump at a waypoint: |v_{n+1} - v_n| over the mean of the two slot lengths
     v = np.diff(profile.waypoints, axis=0) / profile.durations[:, None]
     k = int(np.argmax(need))

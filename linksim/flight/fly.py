@@ -23,9 +23,10 @@ from linksim.flight.estimation import estimate_track
 from linksim.flight.flying import FlightRecord, _GpsRecorder, fly_mission, fly_offboard, prepare
 from linksim.flight.geodesy import PlanFrame
 from linksim.flight.mission_builder import MAV_CMD_USER_1, MissionBuildError, flight_profile
-from linksim.flight.reference import shape_reference, transition_accelerations
+from linksim.flight.reference import shape_reference
 from linksim.flight.settings import FlightSettings
 from linksim.flight.verification import verify_flight
+from planner.model import waypoint_accelerations
 from planner.plan import software_versions
 
 #: The distributions a flight document's provenance names.
@@ -104,7 +105,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dic
     except MissionBuildError as err:
         raise FlightError(f"plan cannot be flown: {err}") from None
     key = load_key(settings.signing_key) if settings.signing_key is not None else None
-    accel = transition_accelerations(profile)
+    accel = waypoint_accelerations(profile.waypoints, profile.durations)
     shaped = None
     if settings.mode == "offboard":
         shaped = shape_reference(profile, settings.reference_accel_fraction * settings.vehicle_accel_mps2,

@@ -5,7 +5,8 @@ velocity instantly at every waypoint. A multicopter has an acceleration limit a_
 MPC_ACC_HOR_MAX, 5 m/s² by default; our mock's ``--accel``), so a plan whose velocity jumps
 by Δv at a waypoint cannot be followed exactly there.
 
-:func:`transition_accelerations` is the acceleration a plan implies at each interior waypoint,
+:func:`planner.model.waypoint_accelerations` (the planner's own definition, bounded by its
+``a_max``) is the acceleration a plan implies at each interior waypoint,
 |v_{n+1} - v_n| / ((δ_n + δ_{n+1}) / 2): where it exceeds a_max the plan itself is not flyable
 as drawn, whatever the bridge does.
 
@@ -27,12 +28,6 @@ import numpy as np
 
 from linksim.flight.mission_builder import FlightProfile, reference_state
 from planner.model import waypoint_accelerations
-
-
-def transition_accelerations(profile: FlightProfile) -> np.ndarray:
-    """Acceleration the plan implies at waypoints q[1..N-1], m/s², shape (N-1,) — the planner's
-    own definition (:func:`planner.model.waypoint_accelerations`, bounded by its ``a_max``)."""
-    return waypoint_accelerations(profile.waypoints, profile.durations)
 
 
 @dataclass(frozen=True)
@@ -78,7 +73,7 @@ def shape_reference(profile: FlightProfile, accel_limit: float, speed_limit: flo
     h = grid[1] - grid[0]
     base, _ = reference_state(profile, grid)
     base = base[:, :2]
-    required = transition_accelerations(profile)
+    required = waypoint_accelerations(profile.waypoints, profile.durations)
     if required.size == 0 or required.max() <= accel_limit:
         return ShapedReference(grid, base, accel_limit, 0.0, "feasible as planned")
 
