@@ -28,6 +28,9 @@ OFFBOARD_SPEEDUP = 20.0
 #: measures (mavlink_fixtures.scaled_speedup), since at K times real time the bridge must keep
 #: up with K times the telemetry and the setpoint clock.
 MIN_SPEEDUP = 6.0
+# The flight tests' time limits only catch hangs: on a starved machine a flight runs as fast as
+# the CPU lets the vehicle's clock go, which may be a few times real time.
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -49,7 +52,7 @@ def _checks(doc):
     return {c["id"]: c for c in doc["checks"]}
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(300)
 @pytest.mark.parametrize("mode, flavor, signed", [
     ("mission", "px4", False), ("offboard", "px4", False),
     ("mission", "ardupilot", True), ("offboard", "ardupilot", True),
@@ -157,7 +160,7 @@ def _cli(args, tmp_path, timeout=120):
                           timeout=timeout, env=_env(tmp_path), cwd=tmp_path)
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(300)
 def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, unlimited_prop_plan):
     """The N = 20 plan optimized without an acceleration limit zig-zags near D (turns of >100°
     every 8 s at ~9 m/s): a 5 m/s² vehicle cannot follow it, and the flight says so; exit code 1,
@@ -166,7 +169,7 @@ def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, unlimite
 
     write_plan(unlimited_prop_plan, tmp_path / "plan.json")
     speedup = scaled_speedup(SPEEDUP, MIN_SPEEDUP)
-    run = _cli(["fly", "plan.json", "--speedup", f"{speedup:g}", "-o", "flight.json"], tmp_path)
+    run = _cli(["fly", "plan.json", "--speedup", f"{speedup:g}", "-o", "flight.json"], tmp_path, timeout=280)
     assert run.returncode == 1, run.stderr
     assert "flight: FAIL" in run.stdout and "FAIL         tracking" in run.stdout
     doc = json.loads((tmp_path / "flight.json").read_text())
@@ -211,7 +214,7 @@ def test_cli_qgc_export_import_round_trip(tmp_path, straight_doc):
     assert sched["alpha"] == straight_doc["alpha"]
 
 
-@pytest.mark.timeout(150)
+@pytest.mark.timeout(300)
 def test_mission_flight_through_a_lossy_link(tmp_path, straight_doc):
     """10 % of the datagrams lost, some duplicated and reordered, in both directions: the upload,
     the verification by download and the flight still complete, and the flown path passes."""

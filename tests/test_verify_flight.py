@@ -31,7 +31,7 @@ tolerances = { position_m = 50.0, timing_s = 5.0 }
 
 
 @pytest.mark.skipif(not HAVE_FLIGHT, reason="linksim.flight is not in this installation")
-@pytest.mark.timeout(180)
+@pytest.mark.timeout(300)
 def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
     # 50 times real time on an idle machine, less on a starved one (see scaled_speedup)
     text = FLIGHT_CAMPAIGN.replace("SPEEDUP", f"{scaled_speedup(50.0, 6.0):g}")
