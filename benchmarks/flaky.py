@@ -22,6 +22,7 @@ import json
 import multiprocessing
 import os
 import platform
+import signal
 import subprocess
 import sys
 import tempfile
@@ -113,6 +114,26 @@ def read_junit(path: Path) -> list[dict]:
     return rows
 
 
+#: Running pytest processes (each the leader of its own process group) and a flag to start no more.
+_RUNNING: set = set()
+_STOPPING = threading.Event()
+
+
+def _interrupt(signum, frame):
+    """SIGTERM (e.g. from ``timeout``) unwinds like Ctrl-C, so hogs and runs are stopped."""
+    raise KeyboardInterrupt
+
+
+def _stop_runs() -> None:
+    """Stop every running pytest process group (its vehicles and flights with it)."""
+    _STOPPING.set()
+    for proc in list(_RUNNING):
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+        except OSError:
+            pass
+
+
 def run_once(index: int, tests: list[str], deselect: str, workdir: Path, timeout_s: float) -> dict:
     """One pytest process over ``tests``; its per-test outcomes and wall time."""
     report = workdir / f"run{index:03d}.xml"
@@ -121,16 +142,33 @@ def run_once(index: int, tests: list[str], deselect: str, workdir: Path, timeout
     if deselect:
         cmd += ["-k", deselect]
     t0 = time.monotonic()
+    if _STOPPING.is_set():
+        return {"run": index, "returncode": None, "wall_s": 0.0, "summary": "not started", "tests": []}
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    _RUNNING.add(proc)
     try:
-        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout_s)
+        out, _ = proc.communicate(timeout=timeout_s)
         code = proc.returncode
-        tail = proc.stdout.strip().splitlines()[-1:] if proc.stdout else []
+        tail = out.strip().splitlines()[-1:] if out else []
     except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.communicate()
         code, tail = None, [f"pytest run exceeded {timeout_s:g} s"]
+    finally:
+        _RUNNING.discard(proc)
     wall = time.monotonic() - t0
     rows = read_junit(report) if report.exists() else []
     return {"run": index, "returncode": code, "wall_s": round(wall, 1), "summary": tail[0] if tail else "",
             "tests": rows}
+
+
+def _print_run(run: dict) -> None:
+    bad = [r for r in run["tests"] if r["outcome"] in ("failed", "error")]
+    print(f"run {run['run']}: {len(run['tests'])} tests, {len(bad)} failed, {run['wall_s']} s "
+          f"({run['summary']})", flush=True)
+    for r in bad:
+        print(f"  {r['id']}: {r['message']}", flush=True)
 
 
 def aggregate(runs: list[dict]) -> dict:
@@ -211,6 +249,7 @@ def main(argv=None) -> int:
     tests = args.tests or list(DEFAULT_TESTS)
     deselect = args.deselect if args.deselect is not None else ("" if args.tests else DEFAULT_DESELECT)
 
+    signal.signal(signal.SIGTERM, _interrupt)
     ctx = multiprocessing.get_context("spawn")
     hogs = [ctx.Process(target=_hog, args=(time.time() + args.max_hog_s,), daemon=True) for _ in range(args.hogs)]
     t0 = time.monotonic()
@@ -222,15 +261,13 @@ def main(argv=None) -> int:
                 ThreadPoolExecutor(max_workers=args.workers) as pool:
             futures = [pool.submit(run_once, k + 1, tests, deselect, Path(tmp), args.run_timeout_s)
                        for k in range(args.runs)]
-            for fut in futures:
-                run = fut.result()
-                runs.append(run)
-                bad = sum(r["outcome"] in ("failed", "error") for r in run["tests"])
-                print(f"run {run['run']}: {len(run['tests'])} tests, {bad} failed, {run['wall_s']} s "
-                      f"({run['summary']})", flush=True)
-                for r in run["tests"]:
-                    if r["outcome"] in ("failed", "error"):
-                        print(f"  {r['id']}: {r['message']}", flush=True)
+            try:
+                for fut in futures:
+                    runs.append(fut.result())
+                    _print_run(runs[-1])
+            except KeyboardInterrupt:
+                _stop_runs()  # before the pool waits for its threads
+                raise
     finally:
         for h in hogs:
             if h.pid is not None and h.is_alive():
@@ -260,4 +297,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("flaky: interrupted; hogs and runs stopped, no results written", file=sys.stderr)
+        sys.exit(130)

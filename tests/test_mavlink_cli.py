@@ -20,7 +20,7 @@ M = mavlink
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize("sig", (signal.SIGINT, signal.SIGTERM))
 def test_subprocess_answers_and_exits_cleanly_on_signal(sig):
-    proc = launch_autopilot(["udpin:127.0.0.1:0"], speedup=10.0, timeout=20)
+    proc = launch_autopilot(["udpin:127.0.0.1:0"], speedup=10.0)
     try:
         assert proc.ready["pid"] == proc.pid and proc.ports[0] > 0
         gs = GroundStation(proc.client_url())

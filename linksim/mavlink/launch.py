@@ -108,13 +108,15 @@ def autopilot_command(urls=(), *, flavor: str = "px4", speedup: float = 1.0, see
 
 def launch_autopilot(urls=("udpin:127.0.0.1:0",), *, flavor: str = "px4", speedup: float = 1.0,
                      seed: int = 0, signing_key_file: str | Path | None = None, unsigned_urls=(),
-                     extra_args=(), timeout: float = 20.0, python: str | None = None,
+                     extra_args=(), timeout: float = 60.0, python: str | None = None,
                      env: dict | None = None, stderr=None) -> AutopilotProcess:
     """Start the mock autopilot as a subprocess and return once it reported ready.
 
     ``urls`` default to one ``udpin`` link on an ephemeral loopback port (read the port from
     ``.links``). Raises :class:`AutopilotLaunchError` (after killing the process) if it exits or
-    is not ready within ``timeout`` s; the message includes its exit code.
+    is not ready within ``timeout`` s; the message includes its exit code. The default is
+    generous because it only bounds a start-up: on a starved machine importing numpy and
+    pymavlink alone can take tens of seconds.
     """
     argv = autopilot_command(urls, flavor=flavor, speedup=speedup, seed=seed,
                              signing_key_file=signing_key_file, unsigned_urls=unsigned_urls,
