@@ -26,8 +26,9 @@ SPEEDUP = 50.0
 OFFBOARD_SPEEDUP = 20.0
 #: Both are the speed-ups of an idle machine: a flight test divides them by the load factor it
 #: measures (mavlink_fixtures.scaled_speedup), since at K times real time the bridge must keep
-#: up with K times the telemetry and the setpoint clock.
-MIN_SPEEDUP = 6.0
+#: up with K times the telemetry and the setpoint clock (a starved 2-core machine measures up to
+#: 8, so offboard flights may go down to 2.5x).
+MIN_SPEEDUP = 2.0
 # The flight tests' time limits only catch hangs: on a starved machine a flight runs as fast as
 # the CPU lets the vehicle's clock go, which may be a few times real time.
 
