@@ -169,7 +169,7 @@ def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, unlimite
     from planner.plan import write_plan
 
     write_plan(unlimited_prop_plan, tmp_path / "plan.json")
-    speedup = scaled_speedup(SPEEDUP, MIN_SPEEDUP)
+    speedup = scaled_speedup(OFFBOARD_SPEEDUP, MIN_SPEEDUP)  # `fly` flies offboard by default
     run = _cli(["fly", "plan.json", "--speedup", f"{speedup:g}", "-o", "flight.json"], tmp_path, timeout=280)
     assert run.returncode == 1, run.stderr
     assert "flight: FAIL" in run.stdout and "FAIL         tracking" in run.stdout
