@@ -194,13 +194,15 @@ def aggregate(runs: list[dict]) -> dict:
 def write_markdown(doc: dict, path: Path) -> None:
     load = doc["load"]
     lines = ["# Stress harness: end-to-end MAVLink/flight tests on a busy machine", "",
+             *([doc["note"], ""] if doc.get("note") else []),
              f"{doc['machine']['python']}, {doc['machine']['cpus']} CPUs shared with other users; "
              f"{doc['hogs']} CPU hog process(es) started here for the whole session, "
              f"{doc['workers']} pytest run(s) side by side; {doc['runs']} runs; commit {doc['commit']}.", "",
              f"Load while measuring (sampled every {doc['load_period_s']:g} s, {load['samples']} samples): "
              f"1-min load average {_fmt(load['loadavg_1min'])}; CPU busy fraction "
-             f"{_fmt(load['cpu_busy_fraction'])}. Wall time {doc['wall_s']:.0f} s; per run "
-             f"{_fmt(doc['run_wall_s'])} s.", "",
+             f"{_fmt(load['cpu_busy_fraction'])} (the hogs, the pytest runs with their vehicles and "
+             f"flights, and whatever else the machine's other users ran meanwhile). Wall time "
+             f"{doc['wall_s']:.0f} s; per run {_fmt(doc['run_wall_s'])} s.", "",
              "| test | runs | passed | failed | skipped | slowest (s) |", "|---|---|---|---|---|---|"]
     for test_id, t in doc["tests"].items():
         lines.append(f"| `{test_id}` | {t['runs']} | {t['passed']} | {t['failed']} | {t['skipped']} | {t['max_s']} |")
