@@ -10,7 +10,9 @@ import json
 import sys
 from pathlib import Path
 
-from planner.plan import PlanError, claim_mismatches, load_plan, read_plan_document, write_plan
+from planner.io import FileError, ensure_writable
+from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, read_plan_document,
+                          read_sign_key, write_plan)
 from planner.scenario import SCENARIO_KEYS, ScenarioError, build_scenario
 
 EXIT_BAD_INPUT = 2
@@ -28,6 +30,24 @@ def positive_int(text: str) -> int:
     return value
 
 
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr and exit code 2 (shared by every
+    command line of the project; sub-command parsers inherit it)."""
+
+    def error(self, message: str):
+        print(f"error: {self.prog}: {message} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def integrity_args(p: argparse.ArgumentParser) -> None:
+    """``--allow-edited`` and ``--sign-key``: how a verifier treats the plan's integrity block."""
+    p.add_argument("--allow-edited", action="store_true",
+                   help="check a plan edited after it was solved (or a 1.0 plan without a content hash) "
+                        "instead of refusing it; the result says so")
+    p.add_argument("--sign-key", metavar="FILE",
+                   help="verify the plan's HMAC signature with this key file (refused if it does not match)")
+
+
 def _scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
                    help="scenario file (TOML, flat keys); omitted: the embedded defaults")
@@ -39,7 +59,7 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineArgumentParser(
         prog="python -m planner",
         description="Plan a UAV relay's trajectory, powers and phase split for covert and secure "
                     "relaying (the paper's robust AO).")
@@ -66,11 +86,15 @@ def build_parser() -> argparse.ArgumentParser:
                        help="with --optimize-T: grid points before refinement (default 8)")
     solve.add_argument("-o", "--output", default="plan.json", metavar="PLAN.json",
                        help="plan file to write (default plan.json)")
+    solve.add_argument("--sign-key", metavar="FILE",
+                       help="also sign the plan with HMAC-SHA256 under this key file (at least 16 bytes), "
+                            "so verifiers given the key can prove its origin")
 
     check = sub.add_parser("check", help="re-check a plan file's constraints and claims",
                            description="Validate a plan file against its schema and re-check every "
                                        "constraint and claimed bound from the file alone.")
     check.add_argument("plan", metavar="PLAN.json")
+    integrity_args(check)
 
     show = sub.add_parser("scenario", help="print the resolved scenario as TOML",
                           description="Print the scenario that a solve would use, resolved, as TOML.")
@@ -95,6 +119,8 @@ def _cmd_solve(args) -> int:
     from planner.solvers.schemes import InfeasibleScenario, solve
 
     scenario = _resolve_scenario(args)
+    sign_key = read_sign_key(args.sign_key) if args.sign_key else None
+    ensure_writable(args.output, "plan file")
     kw = {"power_method": args.power, "max_iterations": args.max_iterations,
           "ben1_alpha": args.ben1_alpha}
     if not 0 < args.ben1_alpha < 1:
@@ -107,7 +133,7 @@ def _cmd_solve(args) -> int:
             plan = solve(scenario, args.scheme, **kw)
     except InfeasibleScenario as err:
         raise ScenarioError(str(err)) from None
-    path = write_plan(plan, args.output)
+    path = write_plan(plan, args.output, sign_key=sign_key)
     ev = plan.evaluation()
     s = plan.solver
     print(f"{plan.scheme}: φ = {ev.cse:.4f} bit/s/J  R̄ = {ev.rate_avg / 1e6:.4f} Mbit/s  "
@@ -120,8 +146,13 @@ def _cmd_solve(args) -> int:
 
 
 def _cmd_check(args) -> int:
-    doc = read_plan_document(args.plan)
-    plan = load_plan(args.plan)
+    sign_key = read_sign_key(args.sign_key) if args.sign_key else None
+    doc = read_plan_document(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
+    plan = plan_from_dict(doc, args.plan, allow_edited=True)  # integrity judged just above
+    integrity = check_integrity(doc, args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
+    if integrity in ("edited", "unsealed"):
+        print(f"note: {args.plan} is {integrity} (checked with --allow-edited): its content is not "
+              f"what was solved, or cannot be shown to be")
     problems = plan.violations() + claim_mismatches(doc)
     if problems:
         for line in problems:
@@ -129,7 +160,7 @@ def _cmd_check(args) -> int:
         return EXIT_FAILED
     ev = plan.evaluation()
     print(f"PASS {args.plan}: {plan.scheme}, φ = {ev.cse:.4f} bit/s/J, all constraints hold "
-          f"and every claim matches the design")
+          f"and every claim matches the design ({integrity})")
     return 0
 
 
@@ -161,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     handlers = {"solve": _cmd_solve, "check": _cmd_check, "scenario": _cmd_scenario, "bench": _cmd_bench}
     try:
         return handlers[args.command](args)
-    except (ScenarioError, PlanError) as err:
+    except (ScenarioError, PlanError, FileError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

@@ -8,11 +8,10 @@ scenario through its validator, so a plan that loads is well-formed.
 from __future__ import annotations
 
 import hashlib
+import hmac
 import json
 import math
-import os
 import platform
-import tempfile
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import metadata
@@ -23,10 +22,17 @@ import jsonschema
 import numpy as np
 
 from planner.design import Design, evaluate, violations
+from planner.io import finite_or_none, read_json_file, write_json_atomic
 from planner.scenario import Scenario, ScenarioError, scenario_from_mapping
 
 PLAN_FORMAT = "covert-relay-plan"
-PLAN_VERSION = "1.0"
+PLAN_VERSION = "1.1"
+#: Versions this software reads: 1.0 files carry no content hash (see :func:`check_integrity`).
+READABLE_VERSIONS = ("1.0", PLAN_VERSION)
+#: The message an edited plan is refused with.
+EDITED = "plan edited after it was solved"
+#: Shortest HMAC key accepted (bytes): an HMAC-SHA256 key is meant to hold >= 128 bits.
+MIN_SIGN_KEY_BYTES = 16
 SCHEMA_PATH = Path(__file__).with_name("schemas") / "plan.schema.json"
 SCHEMES = ("prop", "ben1", "ben2")
 
@@ -71,10 +77,6 @@ class Plan:
         return violations(self.scenario, self.design)
 
 
-def _finite_or_none(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
 #: The distributions a plan's provenance names (other documents pass their own).
 PLAN_DISTRIBUTIONS = ("covert-relay", "numpy", "scipy", "cvxpy", "clarabel")
 
@@ -96,7 +98,7 @@ def metrics_dict(scenario: Scenario, design: Design) -> dict[str, Any]:
     return {
         "cse": ev.cse,
         "rate_avg": ev.rate_avg,
-        "energy_paper": _finite_or_none(ev.energy_paper),
+        "energy_paper": finite_or_none(ev.energy_paper),
         "energy_exact": ev.energy_exact,
         "bits_per_joule": ev.bits_per_joule,
         "claims": {
@@ -128,7 +130,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
     if plan.T_curve:
         doc["T_curve"] = [dict(p) for p in plan.T_curve]
     doc["provenance"] = {"software": software_versions(), **plan.provenance}
-    return doc
+    return seal_plan_document(doc)
 
 
 def _validate_document(doc: Any, source: str) -> None:
@@ -141,15 +143,20 @@ def _validate_document(doc: Any, source: str) -> None:
         raise PlanError(f"{source}: schema violation at '{where}': {err.message}{more}")
 
 
-def plan_from_dict(doc: Any, source: str = "plan") -> Plan:
-    """Validate a plan document and rebuild the :class:`Plan` (raises :class:`PlanError`)."""
+def plan_from_dict(doc: Any, source: str = "plan", *, allow_edited: bool = False,
+                   sign_key: bytes | None = None) -> Plan:
+    """Validate a plan document and rebuild the :class:`Plan` (raises :class:`PlanError`).
+
+    The structure is checked first (its errors say more), then the integrity as
+    :func:`check_integrity` does with ``allow_edited`` and ``sign_key``.
+    """
     if not isinstance(doc, dict):
         raise PlanError(f"{source}: a plan must be a JSON object, got {type(doc).__name__}")
     if doc.get("format") != PLAN_FORMAT:
         raise PlanError(f"{source}: 'format' is {doc.get('format')!r}, expected {PLAN_FORMAT!r}")
-    if doc.get("version") != PLAN_VERSION:
+    if doc.get("version") not in READABLE_VERSIONS:
         raise PlanError(f"{source}: plan version {doc.get('version')!r} is not supported "
-                        f"(this software reads {PLAN_VERSION!r})")
+                        f"(this software reads {', '.join(map(repr, READABLE_VERSIONS))})")
     _validate_document(doc, source)
     try:
         scenario = scenario_from_mapping(doc["scenario"], f"{source}: scenario")
@@ -164,6 +171,7 @@ def plan_from_dict(doc: Any, source: str = "plan") -> Plan:
     for key, want in (("R1_sec", n1), ("R2_sec", n2), ("dep_lower", n1)):
         if len(claims[key]) != want:
             raise PlanError(f"{source}: metrics/claims/{key} has {len(claims[key])} values, expected {want}")
+    check_integrity(doc, source, allow_edited=allow_edited, sign_key=sign_key)
     design = Design(alpha=doc["alpha"], waypoints=doc["waypoints"], P_S=doc["P_S"], P_R=doc["P_R"])
     return Plan(scheme=doc["scheme"], scenario=scenario, design=design,
                 trace=tuple(doc["trace"]), solver=doc["solver"],
@@ -171,30 +179,18 @@ def plan_from_dict(doc: Any, source: str = "plan") -> Plan:
                 provenance={k: v for k, v in doc.get("provenance", {}).items() if k != "software"})
 
 
-def read_json_file(path: str | Path, error: type[Exception] = PlanError, what: str = "plan file"):
-    """Parse a JSON file; any problem raises ``error`` with one line naming the file."""
-    path = Path(path)
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise error(f"{path}: no such {what}") from None
-    except json.JSONDecodeError as err:
-        raise error(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise error(f"{path}: cannot read ({err})") from None
-
-
-def read_plan_document(path: str | Path) -> dict:
-    """Read and schema-validate a plan file, returning the raw JSON document."""
-    doc = read_json_file(path)
-    plan_from_dict(doc, str(path))
+def read_plan_document(path: str | Path, *, allow_edited: bool = False, sign_key: bytes | None = None) -> dict:
+    """Read and validate a plan file (strict JSON, schema, integrity), returning the raw document."""
+    doc = read_json_file(path, PlanError, "plan file")
+    plan_from_dict(doc, str(path), allow_edited=allow_edited, sign_key=sign_key)
     return doc
 
 
-def load_plan(path: str | Path) -> Plan:
-    """Load and validate a plan file (schema, scenario, sizes)."""
+def load_plan(path: str | Path, *, allow_edited: bool = False, sign_key: bytes | None = None) -> Plan:
+    """Load and validate a plan file (schema, scenario, sizes, integrity)."""
     path = Path(path)
-    return plan_from_dict(read_plan_document(path), str(path))
+    doc = read_plan_document(path, allow_edited=allow_edited, sign_key=sign_key)
+    return plan_from_dict(doc, str(path), allow_edited=True)  # judged once, just above
 
 
 #: What a plan hash covers: the plan itself (scenario, design, claims), not how long it took.
@@ -206,49 +202,121 @@ def plan_hash(doc: dict) -> str:
 
     Solver timings, the trace and provenance are left out, so two identical solves hash alike.
     """
+    return hashlib.sha256(_canonical_content(doc)).hexdigest()
+
+
+def _canonical_content(doc: dict) -> bytes:
     content = {key: doc.get(key) for key in PLAN_HASH_KEYS}
-    return hashlib.sha256(json.dumps(content, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    return json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+
+
+# ------------------------------------------------------------------ integrity and signatures
+def sign_key_id(key: bytes) -> str:
+    """A short public name of an HMAC key (first 16 hex digits of its SHA-256)."""
+    return hashlib.sha256(key).hexdigest()[:16]
+
+
+def read_sign_key(path: str | Path) -> bytes:
+    """The HMAC key in a file (its raw bytes, at least 16); raises :class:`PlanError`."""
+    path = Path(path)
+    try:
+        key = path.read_bytes()
+    except FileNotFoundError:
+        raise PlanError(f"{path}: no such key file") from None
+    except OSError as err:
+        raise PlanError(f"{path}: cannot read the key file ({err.strerror or err})") from None
+    if len(key) < MIN_SIGN_KEY_BYTES:
+        raise PlanError(f"{path}: a signing key must hold at least {MIN_SIGN_KEY_BYTES} bytes, "
+                        f"this file has {len(key)}")
+    return key
+
+
+def plan_signature(doc: dict, key: bytes) -> str:
+    """HMAC-SHA256 of a plan's canonical content under ``key`` (hex)."""
+    return hmac.new(key, _canonical_content(doc), hashlib.sha256).hexdigest()
+
+
+def seal_plan_document(doc: dict, sign_key: bytes | None = None) -> dict:
+    """``doc`` with its ``integrity`` block: the content hash, and an HMAC signature with a key."""
+    integrity: dict[str, Any] = {"content_sha256": plan_hash(doc)}
+    if sign_key is not None:
+        integrity["hmac_sha256"] = plan_signature(doc, sign_key)
+        integrity["key_id"] = sign_key_id(sign_key)
+    return {**doc, "integrity": integrity}
+
+
+def check_integrity(doc: dict, source: str = "plan", *, allow_edited: bool = False,
+                    sign_key: bytes | None = None) -> str:
+    """Judge a plan document's integrity; returns what the verifiers record, or raises PlanError.
+
+    - ``sealed``: the content hash matches (a signature, if any, not checked: no key given);
+    - ``signed``: the content hash and the HMAC under ``sign_key`` match;
+    - ``edited``: the content differs from its hash, accepted because ``allow_edited``;
+    - ``unsealed``: a 1.0 plan (no hash), accepted only with ``allow_edited`` — a file without a
+      hash cannot show it was not edited, so a compliance check refuses it by default.
+    A key given for an unsigned plan, or a signature that does not match the key, is refused
+    whatever ``allow_edited`` says: origin is what a signature proves.
+    """
+    integrity = doc.get("integrity")
+    if doc.get("version") == "1.0" or not isinstance(integrity, dict):
+        if not allow_edited:
+            raise PlanError(f"{source}: plan {doc.get('version')} file has no content hash, so edits cannot "
+                            f"be ruled out; solve it again, or pass --allow-edited to check it as it is")
+        if sign_key is not None:
+            raise PlanError(f"{source}: plan is not signed, but a signing key was given")
+        return "unsealed"
+    status = "sealed"
+    if integrity.get("content_sha256") != plan_hash(doc):
+        if not allow_edited:
+            raise PlanError(f"{source}: {EDITED} (its content no longer matches integrity/content_sha256; "
+                            f"pass --allow-edited to check it as edited)")
+        status = "edited"
+    if sign_key is not None:
+        signature = integrity.get("hmac_sha256")
+        if signature is None:
+            raise PlanError(f"{source}: plan is not signed, but a signing key was given")
+        if not hmac.compare_digest(signature, plan_signature(doc, sign_key)):
+            raise PlanError(f"{source}: signature does not match the given key (plan signed with key "
+                            f"{integrity.get('key_id')}, the key given is {sign_key_id(sign_key)})")
+        status = "signed" if status == "sealed" else status
+    return status
 
 
 def claim_mismatches(doc: dict, rtol: float = 1e-9) -> list[str]:
-    """Where a plan document's stored metrics or claims differ from the design's re-evaluation."""
-    plan = plan_from_dict(doc)
+    """Where a plan document's stored metrics or claims differ from the design's re-evaluation.
+
+    Every stored number is re-derived: φ, R̄, both energies (``energy_paper`` null exactly when
+    the paper model's energy is infinite), bit/J and each per-slot claim, covert cap included.
+    """
+    plan = plan_from_dict(doc, allow_edited=True)  # the re-derivation is what judges the numbers
     fresh = metrics_dict(plan.scenario, plan.design)
+    stored_metrics = doc["metrics"]
     out = []
-    for key in ("cse", "rate_avg", "energy_exact", "bits_per_joule"):
-        if not math.isclose(doc["metrics"][key], fresh[key], rel_tol=rtol, abs_tol=1e-12):
-            out.append(f"metrics/{key}: stored {doc['metrics'][key]!r}, design gives {fresh[key]!r}")
-    for key in ("R1_sec", "R2_sec", "dep_lower"):
-        stored = np.asarray(doc["metrics"]["claims"][key], dtype=float)
-        bad = np.flatnonzero(~np.isclose(stored, fresh["claims"][key], rtol=rtol, atol=1e-9))
+    for key in ("cse", "rate_avg", "energy_paper", "energy_exact", "bits_per_joule"):
+        stored, want = stored_metrics[key], fresh[key]
+        same = (stored is None and want is None) or (
+            stored is not None and want is not None and math.isclose(stored, want, rel_tol=rtol, abs_tol=1e-12))
+        if not same:
+            out.append(f"metrics/{key}: stored {stored!r}, design gives {want!r}")
+    for key in ("R1_sec", "R2_sec", "dep_lower", "covert_cap"):
+        if key not in stored_metrics["claims"]:
+            out.append(f"metrics/claims/{key}: missing (the design gives {len(fresh['claims'][key])} values)")
+            continue
+        stored = np.asarray(stored_metrics["claims"][key], dtype=float)
+        want = np.asarray(fresh["claims"][key], dtype=float)
+        if stored.shape != want.shape:
+            out.append(f"metrics/claims/{key}: {stored.size} values, the design gives {want.size}")
+            continue
+        bad = np.flatnonzero(~np.isclose(stored, want, rtol=rtol, atol=1e-9))
         if len(bad):
             out.append(f"metrics/claims/{key}: {len(bad)} slot(s) differ from the design, first slot {bad[0] + 1}")
     return out
 
 
-def write_json_atomic(doc: dict, path: str | Path) -> Path:
-    """Write ``doc`` as JSON to ``path`` atomically (no partial file is ever visible)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(doc, fh, indent=1, allow_nan=False)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def write_plan(plan: Plan, path: str | Path) -> Path:
-    """Validate and atomically write a plan file; returns the path."""
+def write_plan(plan: Plan, path: str | Path, sign_key: bytes | None = None) -> Path:
+    """Validate and atomically write a plan file (sealed; signed with ``sign_key``); returns the path."""
     doc = plan_to_dict(plan)
+    if sign_key is not None:
+        doc = seal_plan_document(doc, sign_key)
     _validate_document(doc, str(path))
     return write_json_atomic(doc, path)

@@ -243,6 +243,10 @@ def load_scenario_file(path: str | Path) -> dict[str, Any]:
         raise ScenarioError(f"{path}: no such scenario file") from None
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"{path}: not valid TOML ({err})") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a scenario TOML file (not UTF-8 text)") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a directory, expected a scenario TOML file") from None
     except OSError as err:
         raise ScenarioError(f"{path}: cannot read ({err.strerror})") from None
     if "scenario" in data and isinstance(data["scenario"], dict) and len(data) == 1:

@@ -37,7 +37,9 @@ def test_check_fails_a_tampered_plan(tmp_path, capsys):
     doc = json.loads(out.read_text())
     doc["P_S"][0] = doc["metrics"]["claims"]["covert_cap"][0] * 2
     out.write_text(json.dumps(doc))
-    assert main(["check", str(out)]) == 1
+    assert main(["check", str(out)]) == 2  # refused: edited after it was solved
+    assert "plan edited after it was solved" in capsys.readouterr().err
+    assert main(["check", "--allow-edited", str(out)]) == 1
     text = capsys.readouterr().out
     assert "FAIL covert (P2b): slot 1" in text
 

@@ -66,6 +66,10 @@ MONTECARLO_KEYS = ("enabled", "wardens", "trials", "halfwidth", "confidence")
 FLIGHT_KEYS = ("enabled", "schemes")
 
 
+#: Most runs a campaign may ask for unless the user raises the limit (``--max-runs``).
+MAX_RUNS = 10_000
+
+
 class CampaignError(ValueError):
     """A campaign file is invalid. ``str(err)`` is one line naming the file and the key."""
 
@@ -138,6 +142,14 @@ class Campaign:
                       "schemes": self.schemes, "seeds": self.seeds, "planner": self.planner.as_dict(),
                       "montecarlo": self.montecarlo, "flight": self.flight,
                       "flight_schemes": self.flight_schemes, "format": RUN_FORMAT_VERSION})
+
+    @property
+    def run_count(self) -> int:
+        """How many runs the campaign asks for (points x schemes x seeds), without listing them."""
+        n_points = math.prod(len(values) for values in self.grid.values())
+        if self.zipped:
+            n_points *= len(next(iter(self.zipped.values())))
+        return n_points * len(self.schemes) * len(self.seeds)
 
     def points(self) -> list[dict[str, Any]]:
         """The swept values of every scenario point, grid product x zipped rows, in file order."""
@@ -404,8 +416,13 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
     return settings, flown
 
 
-def parse_campaign(data: Mapping[str, Any], source: str, text: str = "") -> Campaign:
-    """Validate a decoded campaign mapping (raises :class:`CampaignError`)."""
+def parse_campaign(data: Mapping[str, Any], source: str, text: str = "",
+                   max_runs: int = MAX_RUNS) -> Campaign:
+    """Validate a decoded campaign mapping (raises :class:`CampaignError`).
+
+    The number of runs is computed first: a campaign above ``max_runs`` is refused before any
+    run is listed (a mistyped grid can ask for millions).
+    """
     _unknown(source, "(top level)", data, TOP_LEVEL_KEYS)
     name = _expect(source, "name", data.get("name", Path(source).stem), str, "a string")
     description = _expect(source, "description", data.get("description", ""), str, "a string")
@@ -425,11 +442,14 @@ def parse_campaign(data: Mapping[str, Any], source: str, text: str = "") -> Camp
     campaign = Campaign(name=name, description=description, source=source, text=text,
                         base_scenario=base, grid=grid, zipped=zipped, schemes=schemes, seeds=seeds,
                         planner=planner, montecarlo=montecarlo, flight=flight, flight_schemes=flown)
+    if campaign.run_count > max_runs:
+        raise CampaignError(f"{source}: the campaign asks for {campaign.run_count:,} runs, more than the "
+                            f"limit of {max_runs:,} (raise it with --max-runs if that is meant)")
     campaign.runs()  # duplicates are a file error
     return campaign
 
 
-def load_campaign(path: str | Path | None = None) -> Campaign:
+def load_campaign(path: str | Path | None = None, max_runs: int = MAX_RUNS) -> Campaign:
     """Read and validate a campaign file; ``None`` gives the embedded default campaign."""
     if path is None:
         text = default_campaign_text()
@@ -443,31 +463,25 @@ def load_campaign(path: str | Path | None = None) -> Campaign:
             raise CampaignError(f"{path}: no such campaign file") from None
         except IsADirectoryError:
             raise CampaignError(f"{path}: is a directory, expected a campaign TOML file") from None
-        except (OSError, UnicodeDecodeError) as err:
-            raise CampaignError(f"{path}: cannot read ({err})") from None
-    return campaign_from_text(text, source)
+        except UnicodeDecodeError:
+            raise CampaignError(f"{path}: not a campaign TOML file (not UTF-8 text)") from None
+        except OSError as err:
+            raise CampaignError(f"{path}: cannot read ({err.strerror or err})") from None
+    if not text.strip():
+        raise CampaignError(f"{source}: the campaign file is empty (start from `python -m verify "
+                            f"default-campaign`)")
+    return campaign_from_text(text, source, max_runs)
 
 
-def campaign_from_text(text: str, source: str) -> Campaign:
+def campaign_from_text(text: str, source: str, max_runs: int = MAX_RUNS) -> Campaign:
     """Parse and validate campaign TOML text (``source`` names it in errors)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise CampaignError(f"{source}: not valid TOML ({err})") from None
-    return parse_campaign(data, source, text)
+    return parse_campaign(data, source, text, max_runs)
 
 
 def default_campaign_text() -> str:
     """The embedded default campaign (``verify/campaigns/default.toml``)."""
     return resources.files("verify").joinpath("campaigns/default.toml").read_text()
-
-
-def finite_json(value: Any) -> Any:
-    """``value`` with non-finite floats replaced by None (SQLite/JSON cannot hold them faithfully)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, Mapping):
-        return {k: finite_json(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite_json(v) for v in value]
-    return value

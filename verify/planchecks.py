@@ -15,6 +15,7 @@ import numpy as np
 
 from planner import model
 from planner.design import ENDPOINT_ATOL
+from planner.io import finite_or_none
 from planner.plan import Plan, claim_mismatches
 
 #: ``Plan.violations()`` line prefix -> requirement (docs/interfaces.md vocabulary, plus
@@ -42,7 +43,7 @@ def requirement_of_violation(line: str) -> str:
 
 def _check(requirement: str, lines: list[str], ok_message: str, worst_slot, margin, unit: str,
            **extra) -> dict:
-    margin = float(margin) if margin is not None and math.isfinite(margin) else None
+    margin = finite_or_none(margin)
     return {"id": f"planner.{requirement}", "requirement": requirement,
             "verdict": "FAIL" if lines else "PASS",
             "worst_slot": None if worst_slot is None else int(worst_slot),

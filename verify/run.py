@@ -15,10 +15,11 @@ import traceback
 import warnings
 from typing import Any
 
+from planner.io import json_safe
 from planner.plan import plan_hash, plan_to_dict
 from planner.scenario import ScenarioError, scenario_from_mapping
 from verify import steps
-from verify.campaign import RUN_FORMAT_VERSION, RunSpec, finite_json
+from verify.campaign import RUN_FORMAT_VERSION, RunSpec
 from verify.planchecks import plan_checks
 from verify.provenance import package_versions
 from verify.verdicts import run_verdicts, worst
@@ -99,4 +100,4 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
     record["verdicts"] = run_verdicts(record)
     record["overall"] = worst(record["verdicts"].values())
     record["timings"]["total_s"] = time.perf_counter() - t_start
-    return finite_json(record)
+    return json_safe(record)

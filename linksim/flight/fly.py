@@ -60,7 +60,7 @@ def _own_mock(plan_doc: dict, frame: PlanFrame, settings: FlightSettings, workdi
     """Start our mock autopilot with home at q_I, the plan's V_max/H/propulsion and the GPS noise."""
     from linksim.mavlink import launch_autopilot
 
-    from planner.plan import write_json_atomic
+    from planner.io import write_json_atomic
 
     plan_path = write_json_atomic(plan_doc, workdir / "plan.json")
     q_I = np.asarray(plan_doc["scenario"]["q_I"], dtype=float)
@@ -86,18 +86,21 @@ def _log_tail(path: Path, lines: int = 3) -> str:
     return " | ".join([ln for ln in text.strip().splitlines() if ln.strip()][-lines:])
 
 
-def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dict:
+def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, allow_edited: bool = False,
+             sign_key: bytes | None = None) -> dict:
     """Fly ``plan_doc`` (a validated plan document) and return the flight document.
 
-    Raises :class:`planner.plan.PlanError` for a bad plan, :class:`FlightError` when the flight
+    Raises :class:`planner.plan.PlanError` for a bad or edited plan (unless ``allow_edited``;
+    the document's ``plan/integrity`` then says so), :class:`FlightError` when the flight
     cannot be completed (no vehicle, a refused command, a mission that did not verify).
     """
     from linksim.mavlink import load_key
 
-    from planner.plan import plan_from_dict, plan_hash
+    from planner.plan import check_integrity, plan_from_dict, plan_hash
 
     wall_start = time.monotonic()
-    plan = plan_from_dict(plan_doc)
+    plan = plan_from_dict(plan_doc, allow_edited=allow_edited, sign_key=sign_key)
+    integrity = check_integrity(plan_doc, allow_edited=allow_edited, sign_key=sign_key)
     frame = PlanFrame(settings.origin, settings.projection)
     try:
         profile = flight_profile(plan, settings.runup_accel, settings.runup_margin)
@@ -181,6 +184,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dic
                 log.close()
     doc = _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
                            wall_start, plan_hash(plan_doc), feasibility)
+    doc["plan"]["integrity"] = integrity
     return doc
 
 

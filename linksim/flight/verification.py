@@ -56,6 +56,7 @@ import numpy as np
 
 from planner import model
 from planner.design import design_energy
+from planner.io import finite_or_none
 
 PASS, FAIL, INCONCLUSIVE = "PASS", "FAIL", "INCONCLUSIVE"
 
@@ -368,7 +369,7 @@ def verify_flight(plan, profile, track, t0: float, *, battery_times=None, batter
     summary = {
         "rate_avg": flown["rate_avg"], "rate_avg_planned": planned.rate_avg,
         "energy_J": E_flown, "energy_planned_J": float(E_ref),
-        "energy_planned_paper_J": None if not np.isfinite(planned.energy_paper) else planned.energy_paper,
+        "energy_planned_paper_J": finite_or_none(planned.energy_paper),
         "energy_planned_exact_J": planned.energy_exact,
         "cse": (flown["rate_avg"] / E_flown) if E_flown else None, "cse_planned": planned.cse,
         "max_position_error_m": float(horiz_err.max()), "rms_position_error_m":

@@ -93,7 +93,7 @@ def settings_from_args(args):
         scenario = build_scenario(args.scenario)
     elif args.plan:
         from planner.plan import load_plan
-        scenario = load_plan(args.plan).scenario
+        scenario = load_plan(args.plan, allow_edited=True).scenario  # a vehicle, not a verifier
     wind = _pair(args.wind, "wind") if args.wind else (0.0, 0.0)
     noise = _pair(args.gps_noise, "gps-noise", 1) if args.gps_noise else (0.0,)
     env = Environment(wind_north=wind[0], wind_east=wind[1], gust_std=args.gust,

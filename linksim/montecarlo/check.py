@@ -21,7 +21,8 @@ import numpy as np
 from scipy.stats import norm
 
 from planner import model
-from planner.plan import plan_from_dict, plan_hash, software_versions
+from planner.io import finite_or_none
+from planner.plan import check_integrity, plan_from_dict, plan_hash, software_versions
 from linksim.montecarlo import stats
 from linksim.montecarlo.campaigns import (
     OutageImportanceCampaign, RelayRateCampaign, SecrecyRateCampaign, WardenCampaign,
@@ -189,12 +190,6 @@ def search_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: fl
 
 
 # ================================================================================ helpers
-def _f(x):
-    """A JSON-safe float (None for nan/inf)."""
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
 def _xy(p):
     return [float(p[0]), float(p[1])]
 
@@ -224,9 +219,11 @@ def _dep_interval(false_alarms, misses, trials, alpha):
 class _Context:
     """Everything derived from the plan that the checks share."""
 
-    def __init__(self, plan_doc: dict, settings: CheckSettings, source: str):
+    def __init__(self, plan_doc: dict, settings: CheckSettings, source: str, *, allow_edited: bool = False,
+                 sign_key: bytes | None = None):
         self.doc = plan_doc
-        self.plan = plan_from_dict(plan_doc, source)
+        self.plan = plan_from_dict(plan_doc, source, allow_edited=allow_edited, sign_key=sign_key)
+        self.integrity = check_integrity(plan_doc, source, allow_edited=allow_edited, sign_key=sign_key)
         self.settings = settings
         sc = self.plan.scenario
         self.radio = Radio.of(self.plan)
@@ -327,23 +324,26 @@ def build_campaigns(ctx: "_Context", models: list[WardenModel], worst_w: WardenW
                        tol2=tol2, tol_avg=tol_avg)
 
 
-def prepare(plan_doc: dict, settings: CheckSettings, source: str = "plan"):
+def prepare(plan_doc: dict, settings: CheckSettings, source: str = "plan", **integrity):
     """The shared context, the warden models and both worst-case searches of a check
-    (what :func:`check_plan` does before simulating; also used by the benchmark)."""
-    ctx = _Context(plan_doc, settings, source)
+    (what :func:`check_plan` does before simulating; also used by the benchmark).
+    ``integrity``: ``allow_edited`` and ``sign_key`` as :func:`planner.plan.check_integrity` takes them."""
+    ctx = _Context(plan_doc, settings, source, **integrity)
     worst_w = search_warden(ctx.radio, ctx.q1, ctx.P_S, settings)
     worst_e = search_eavesdropper(ctx.radio, ctx.q2, ctx.P_R, ctx.alpha, settings)
     return ctx, worst_w, worst_e
 
 
-def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: str = "plan") -> dict:
+def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: str = "plan", *,
+               allow_edited: bool = False, sign_key: bytes | None = None) -> dict:
     """Verify a plan document by Monte Carlo; returns the ``covert-relay-check`` 1.0 document.
 
-    Raises :class:`planner.plan.PlanError` for an invalid plan and
+    Raises :class:`planner.plan.PlanError` for an invalid or edited plan (unless
+    ``allow_edited``; the document's ``plan/integrity`` then says so) and
     :class:`linksim.montecarlo.settings.SettingsError` for impossible settings.
     """
     settings = settings or CheckSettings()
-    ctx, worst_w, worst_e = prepare(plan_doc, settings, source)
+    ctx, worst_w, worst_e = prepare(plan_doc, settings, source, allow_edited=allow_edited, sign_key=sign_key)
 
     models = warden_models(settings)
     if not any(m.name == "paper" for m in models):
@@ -372,7 +372,8 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
     doc = {
         "format": CHECK_FORMAT,
         "version": CHECK_VERSION,
-        "plan": {"hash": plan_hash(plan_doc), "source": source, "scheme": ctx.plan.scheme,
+        "plan": {"hash": plan_hash(plan_doc), "integrity": ctx.integrity, "source": source,
+                 "scheme": ctx.plan.scheme,
                  "N1": ctx.N1, "N2": ctx.N2, "eps": ctx.eps,
                  "jam_in_rate": ctx.plan.scenario.jam_in_rate, "rate_avg": ctx.rate_avg_claim},
         "seed": settings.seed,
@@ -561,7 +562,7 @@ def _outage_estimates(ctx, wm, worst: WardenWorstCase, tally, index) -> list[dic
                 rel = math.sqrt(max(w2 - w1 * w1, 0.0) / n) / w1
                 log10 = -c / math.log(10.0) + math.log10(w1)
                 entry["importance_sampling"] = {
-                    "estimate": _f(10.0 ** log10) if log10 > -300 else 0.0, "log10_estimate": log10,
+                    "estimate": finite_or_none(10.0 ** log10) if log10 > -300 else 0.0, "log10_estimate": log10,
                     "relative_error": rel, "events": int(ev), "trials": n,
                     "interval_approx": [max(0.0, 10.0 ** log10 * (1 - z * rel)), 10.0 ** log10 * (1 + z * rel)],
                 }
