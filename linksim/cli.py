@@ -11,12 +11,14 @@ import importlib
 import importlib.util
 import sys
 
+from planner.cli import OneLineArgumentParser
+
 #: Areas whose command-line modules are loaded when present in this installation.
 AREAS = ("linksim.montecarlo.cli", "linksim.mavlink.cli", "linksim.flight.cli")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineArgumentParser(
         prog="python -m linksim",
         description="Verify a covert-relay plan by Monte Carlo, run a MAVLink mock autopilot, "
                     "or fly a plan over MAVLink.")

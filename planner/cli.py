@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -27,6 +28,28 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def available_cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def worker_count(text: str) -> int:
+    """argparse type: a number of local worker processes, 1 up to the cores (at least 2 allowed).
+
+    More processes than cores only slow a CPU-bound job down, and a typo such as 10000 would
+    fork thousands of processes.
+    """
+    value = positive_int(text)
+    limit = max(2, available_cores())
+    if value > limit:
+        raise argparse.ArgumentTypeError(f"{value} is more than this machine's {available_cores()} core(s) "
+                                         f"(at most {limit})")
     return value
 
 

@@ -16,7 +16,7 @@ import pytest
 
 from planner import model
 from planner.design import Design
-from planner.plan import Plan, plan_from_dict, plan_to_dict
+from planner.plan import Plan, plan_from_dict, plan_to_dict, seal_plan_document
 from planner.scenario import build_scenario
 from planner.solvers.schemes import solve
 
@@ -50,14 +50,15 @@ def with_design(doc: dict, **changes) -> dict:
 
 
 def with_claims(doc: dict, **claims) -> dict:
-    """A copy of ``doc`` whose ``metrics.claims`` entries (or ``rate_avg``) are replaced."""
+    """A copy of ``doc`` whose ``metrics.claims`` entries (or ``rate_avg``) are replaced, sealed
+    again: what a planner that claimed these numbers would have written."""
     out = copy.deepcopy(doc)
     for key, value in claims.items():
         if key == "rate_avg":
             out["metrics"]["rate_avg"] = float(value)
         else:
             out["metrics"]["claims"][key] = [float(v) for v in value]
-    return out
+    return seal_plan_document(out)
 
 
 def r2_claims_without_triangle_correction(doc: dict) -> np.ndarray:

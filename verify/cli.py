@@ -13,8 +13,9 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from planner.cli import positive_int
-from verify.campaign import CampaignError, default_campaign_text, load_campaign
+from planner.cli import OneLineArgumentParser, positive_int
+from planner.io import FileError
+from verify.campaign import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
 
@@ -22,7 +23,7 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineArgumentParser(
         prog="python -m verify",
         description="Run verification campaigns of covert-relay plans, write compliance reports, "
                     "and reproduce the paper's figures.")
@@ -50,6 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="exit 1 unless every run executed and every verdict is PASS")
     camp.add_argument("--no-progress", action="store_true", help="no progress bar")
     camp.add_argument("--no-report", action="store_true", help="do not write the report at the end")
+    camp.add_argument("--max-runs", type=positive_int, default=MAX_RUNS, metavar="N",
+                      help=f"refuse a campaign that asks for more than N runs (default {MAX_RUNS:,})")
 
     rep = sub.add_parser("report", help="write the compliance report of a campaign directory",
                          description="Write report.html (self-contained), report.json and report.md "
@@ -86,9 +89,9 @@ def _cmd_campaign(args) -> int:
     if args.resume and not args.output:
         raise CampaignError("--resume: give the campaign directory with -o DIR")
     if args.resume and args.campaign is None:
-        campaign = stored_campaign(Path(args.output))
+        campaign = stored_campaign(Path(args.output), args.max_runs)
     else:
-        campaign = load_campaign(args.campaign)
+        campaign = load_campaign(args.campaign, args.max_runs)
     output = Path(args.output) if args.output else (
         Path("verify-runs") / f"{campaign.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
     options = RunnerOptions(output_dir=output, executor=args.executor, workers=args.workers,
@@ -111,14 +114,14 @@ def _cmd_campaign(args) -> int:
     return EXIT_OK
 
 
-def stored_campaign(directory: Path):
+def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
     """The campaign a store was created from (``--resume -o DIR`` without a campaign file)."""
     from verify.campaign import campaign_from_text
     from verify.store import CampaignStore
 
     with CampaignStore.open_dir(directory, must_exist=True) as store:
         meta = store.meta()
-    return campaign_from_text(meta["campaign_text"], meta.get("campaign_source", str(directory)))
+    return campaign_from_text(meta["campaign_text"], meta.get("campaign_source", str(directory)), max_runs)
 
 
 def _overall_line(json_path: Path) -> str:
@@ -172,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
                 "default-campaign": _cmd_default_campaign}
     try:
         return handlers[args.command](args)
-    except (CampaignError, StoreError, ExecutorError) as err:
+    except (CampaignError, StoreError, ExecutorError, FileError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

@@ -28,7 +28,7 @@ from planner.model import average_rate_lower_bound
 from planner.scenario import ScenarioError, build_scenario
 from verify import figures
 from verify.campaign import PlannerSettings, RunSpec, config_hash
-from verify.files import write_json_atomic, write_text_atomic
+from planner.io import write_json_atomic, write_text_atomic
 
 SCHEMES = ("prop", "ben1", "ben2")
 #: The paper's model has no acceleration limit: reproduce it as published (``--set a_max=5``

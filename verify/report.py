@@ -23,7 +23,7 @@ import jinja2
 import jsonschema
 
 from verify import figures
-from verify.files import write_json_atomic, write_text_atomic
+from planner.io import remove_stale_temporaries, write_json_atomic, write_text_atomic
 from verify.store import CampaignStore
 from verify.verdicts import VERDICT_ORDER, parse_row_key, row_label, row_sort_key, run_checks
 
@@ -260,6 +260,8 @@ def write_report(directory: str | Path, detail_limit: int = DEFAULT_DETAIL_LIMIT
     details = [_run_detail(r) for r in _detail_rows(rows, detail_limit)]
     doc["detail_runs"] = [d["run_id"] for d in details]
     paths = {"json": directory / "report.json", "html": directory / "report.html", "md": directory / "report.md"}
+    for path in paths.values():  # left by a report write that was killed
+        remove_stale_temporaries(directory, path.name)
     write_json_atomic(doc, paths["json"])
     write_text_atomic(paths["html"], render_html(doc, details))
     write_text_atomic(paths["md"], render_markdown(doc))

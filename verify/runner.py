@@ -17,10 +17,10 @@ from typing import Callable
 from tqdm import tqdm
 
 from verify.campaign import Campaign
-from verify.files import write_text_atomic
-from verify.executors import Executor, LocalExecutor, make_executor
+from planner.io import write_text_atomic
+from verify.executors import Executor, ExecutorError, LocalExecutor, make_executor
 from verify.provenance import git_commit, machine, package_versions
-from verify.store import CampaignStore, StoreError
+from verify.store import LOCK_NAME, CampaignStore, DirectoryLock, StoreError
 from verify.tasks import execute_run
 
 #: Seconds between checks for finished runs (also how quickly Ctrl-C is noticed).
@@ -78,8 +78,6 @@ def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[Cam
     start, the directory holds no campaign and the same command can simply be run again.
     """
     out = Path(options.output_dir)
-    if out.exists() and not out.is_dir():
-        raise StoreError(f"{out}: exists and is not a directory")
     store = CampaignStore.open_dir(out)
     try:
         if store.has_campaign():
@@ -94,16 +92,48 @@ def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[Cam
         raise
 
 
+def _campaign_directory(out: Path) -> Path:
+    if out.exists() and not out.is_dir():
+        raise StoreError(f"{out}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise StoreError(f"{out}: cannot create the campaign directory ({err.strerror or err})") from None
+    return out
+
+
 def run_campaign(campaign: Campaign, options: RunnerOptions,
                  echo: Callable[[str], None] = print) -> CampaignOutcome:
-    """Run (or resume) a campaign into ``options.output_dir`` and write its report."""
+    """Run (or resume) a campaign into ``options.output_dir`` and write its report.
+
+    The directory is locked for the whole run (a second writer is refused, naming the holder's
+    PID). If nothing could be stored (the executor did not start), a directory this call
+    created is removed again.
+    """
+    out = Path(options.output_dir)
+    created = not out.exists()
+    try:
+        with DirectoryLock(_campaign_directory(out)):
+            return _run_locked(campaign, options, echo)
+    finally:
+        if created and out.is_dir() and {p.name for p in out.iterdir()} <= {LOCK_NAME}:
+            (out / LOCK_NAME).unlink(missing_ok=True)
+            out.rmdir()
+
+
+def _run_locked(campaign: Campaign, options: RunnerOptions, echo: Callable[[str], None]) -> CampaignOutcome:
     store, resumed = open_campaign_store(campaign, options)
     with store:
         runs = campaign.runs()
         todo = (store.pending_specs(retry_failed=options.retry_failed) if resumed
                 else [spec.as_dict() for spec in runs])
         ran = 0
-        executor = make_executor(options.executor, options.workers, options.scheduler) if todo else None
+        try:
+            executor = make_executor(options.executor, options.workers, options.scheduler) if todo else None
+        except ExecutorError:
+            if not resumed:
+                store.remove()  # a failed start leaves no empty store behind
+            raise
         echo(f"campaign '{campaign.name}': {len(runs)} run(s) -> {options.output_dir}")
         if resumed:
             c = store.counts()

@@ -10,6 +10,7 @@ at any moment leaves every committed run intact. A run's row moves
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 from contextlib import closing
 from datetime import datetime, timezone
@@ -89,11 +90,19 @@ class CampaignStore:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.conn = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
-        self.conn.row_factory = sqlite3.Row
-        self.conn.execute("PRAGMA journal_mode=WAL")
-        self.conn.execute("PRAGMA synchronous=FULL")
-        self.conn.execute("PRAGMA foreign_keys=ON")
+        try:
+            self.conn = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+        except sqlite3.Error as err:
+            raise StoreError(f"{self.path}: cannot open the campaign store ({err})") from None
+        try:
+            self.conn.row_factory = sqlite3.Row
+            self.conn.execute("PRAGMA journal_mode=WAL")
+            self.conn.execute("PRAGMA synchronous=FULL")
+            self.conn.execute("PRAGMA foreign_keys=ON")
+            self.conn.execute("SELECT count(*) FROM sqlite_master").fetchone()  # reads the header
+        except sqlite3.DatabaseError as err:
+            self.conn.close()
+            raise StoreError(f"{self.path}: not a usable campaign store ({err})") from None
 
     # ------------------------------------------------------------------ lifecycle
     @classmethod
@@ -102,7 +111,10 @@ class CampaignStore:
         path = directory / STORE_NAME
         if must_exist and not path.is_file():
             raise StoreError(f"{directory}: no campaign store ({STORE_NAME}) in this directory")
-        directory.mkdir(parents=True, exist_ok=True)
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise StoreError(f"{directory}: cannot create the campaign directory ({err.strerror or err})") from None
         store = cls(path)
         if must_exist and store.meta().get("format") != STORE_FORMAT:
             store.close()
@@ -111,6 +123,12 @@ class CampaignStore:
 
     def close(self) -> None:
         self.conn.close()
+
+    def remove(self) -> None:
+        """Close and delete the store's files (a store that never held a campaign)."""
+        self.close()
+        for suffix in ("", "-wal", "-shm"):
+            Path(f"{self.path}{suffix}").unlink(missing_ok=True)
 
     def __enter__(self) -> "CampaignStore":
         return self
@@ -246,3 +264,52 @@ class CampaignStore:
                 d["provenance"] = json.loads(d["provenance"])
                 out.append(d)
             return out
+
+
+LOCK_NAME = "campaign.lock"
+
+
+class DirectoryLock:
+    """An exclusive lock on a campaign directory, held by the one process that writes its store.
+
+    ``flock`` on ``DIR/campaign.lock`` (released by the kernel however the holder ends, so a
+    killed campaign never leaves a stale lock); the file holds the holder's PID for the message
+    a second writer gets. The file itself stays: deleting a lock file races with its next user.
+    """
+
+    def __init__(self, directory: str | Path):
+        self.path = Path(directory) / LOCK_NAME
+        self._fh = None
+
+    def acquire(self) -> "DirectoryLock":
+        import fcntl
+
+        try:
+            fh = open(self.path, "a+")
+        except OSError as err:
+            raise StoreError(f"{self.path}: cannot create the lock file ({err.strerror or err})") from None
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "unknown"
+            fh.close()
+            raise StoreError(f"{self.path.parent}: in use by another campaign process (PID {holder}); "
+                             f"wait for it to finish or stop it first") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        self._fh = fh
+        return self
+
+    def release(self) -> None:
+        if self._fh is not None:
+            self._fh.close()  # closing releases the flock
+            self._fh = None
+
+    def __enter__(self) -> "DirectoryLock":
+        return self.acquire()
+
+    def __exit__(self, *exc) -> None:
+        self.release()

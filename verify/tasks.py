@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import os
 import signal
-import sys
+
+from linksim.montecarlo.executor import die_with_parent
 
 #: Every worker runs one numerical task per core: no nested BLAS/OpenMP threading.
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -20,28 +21,10 @@ def single_thread_environment() -> None:
         os.environ[key] = value
 
 
-def _die_with_parent() -> None:
-    """On Linux, have the kernel kill this worker when the process that started it dies.
-
-    Without it a campaign killed with SIGKILL would leave its pool workers finishing (and
-    wasting) their runs in the background.
-    """
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        PR_SET_PDEATHSIG = 1
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):
-        pass
-
-
 def init_local_worker() -> None:
     """Initializer of the local process pool's workers."""
     single_thread_environment()
-    _die_with_parent()
+    die_with_parent()
     # The parent owns Ctrl-C: it records what finished and stops the pool.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 

@@ -11,12 +11,17 @@ mission not verified: no verdict is possible; stderr says why in one line) — a
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from dataclasses import fields
 from pathlib import Path
 
+from planner.cli import integrity_args
+
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
+#: Simulated-clock rate of our own mock unless --speedup says otherwise: fast enough that the
+#: default plan flies in well under 30 s wall, slow enough that offboard setpoints keep the slot
+#: clock on 2 busy cores (benchmarks/results/flight.md). An external autopilot flies in real time.
+DEFAULT_MOCK_SPEEDUP = 10.0
 
 
 def _frame_args(p: argparse.ArgumentParser) -> None:
@@ -47,8 +52,10 @@ def register(subparsers) -> None:
     fly.add_argument("--signing-key", metavar="FILE",
                      help="sign every message with this MAVLink 2 key (32 raw bytes or 64 hex digits)")
     _frame_args(fly)
-    fly.add_argument("--speedup", type=float, default=1.0, metavar="K",
-                     help="our mock's simulated clock runs K times faster than real time (default 1)")
+    fly.add_argument("--speedup", type=float, default=None, metavar="K",
+                     help=f"our mock's simulated clock runs K times faster than real time (default "
+                          f"{DEFAULT_MOCK_SPEEDUP:g}; 1 = real time; ignored with --autopilot, which flies "
+                          f"in real time)")
     fly.add_argument("--seed", type=int, default=0, help="our mock's random seed (default 0)")
     fly.add_argument("--vehicle-accel", type=float, default=5.0, metavar="M/S2",
                      help="the vehicle's horizontal acceleration limit (default 5, PX4's MPC_ACC_HOR_MAX): "
@@ -65,6 +72,7 @@ def register(subparsers) -> None:
     fly.add_argument("--rrd", metavar="FILE", help="write a rerun recording of the flight")
     fly.add_argument("-o", "--output", default="flight.json", metavar="FLIGHT.json",
                      help="flight document to write (default flight.json)")
+    integrity_args(fly)
     fly.set_defaults(run=run_fly)
 
     exp = subparsers.add_parser("export-qgc", help="export a plan as a QGroundControl .plan file",
@@ -75,6 +83,7 @@ def register(subparsers) -> None:
     exp.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4",
                      help="firmwareType written into the file (default px4)")
     _frame_args(exp)
+    integrity_args(exp)
     exp.set_defaults(run=run_export_qgc)
 
     imp = subparsers.add_parser("import-qgc", help="read a QGroundControl .plan file back into a schedule",
@@ -84,6 +93,12 @@ def register(subparsers) -> None:
     _frame_args(imp)
     imp.add_argument("-o", "--output", metavar="SCHEDULE.json", help="write the decoded schedule as JSON")
     imp.set_defaults(run=run_import_qgc)
+
+
+def _speedup(args) -> float:
+    if args.speedup is None:
+        return 1.0 if args.autopilot else DEFAULT_MOCK_SPEEDUP
+    return args.speedup
 
 
 def _tolerance_names() -> list[str]:
@@ -143,7 +158,7 @@ def _settings(args):
         if path is not None and not Path(path).is_file():
             raise ValueError(f"--signing-key {path}: no such file")
     return FlightSettings(
-        autopilot=args.autopilot, flavor=args.flavor, mode=args.mode, speedup=args.speedup,
+        autopilot=args.autopilot, flavor=args.flavor, mode=args.mode, speedup=_speedup(args),
         seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,
         gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], vehicle_accel_mps2=args.vehicle_accel,
         tolerances=_tolerances(args.tolerance), connect_timeout_s=args.connect_timeout,
@@ -175,17 +190,31 @@ def print_summary(doc: dict, out=sys.stdout) -> None:
         print("  wrote " + ", ".join(files), file=out)
 
 
+def _outputs_writable(outputs) -> None:
+    """Raise FileError unless every given output path can be written (checked before flying)."""
+    from planner.io import ensure_writable
+
+    for path, what in outputs:
+        if path is not None:
+            ensure_writable(path, what)
+
+
 def run_fly(args) -> int:
+    from linksim.flight.bridge import BridgeError
     from linksim.flight.fly import FlightError, fly_plan
     from linksim.flight.geodesy import OriginError
     from linksim.flight.settings import FlightSettingsError
 
-    from planner.plan import PlanError, read_plan_document, write_json_atomic
+    from planner.io import FileError, write_json_atomic
+    from planner.plan import PlanError, read_plan_document, read_sign_key
 
     try:
-        doc = read_plan_document(args.plan)
+        sign_key = read_sign_key(args.sign_key) if args.sign_key else None
+        doc = read_plan_document(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
         settings = _settings(args)
-    except (PlanError, OriginError, FlightSettingsError, ValueError) as err:
+        _outputs_writable(((args.output, "flight document"), (args.tlog, "telemetry log"),
+                           (args.rrd, "rerun recording")))
+    except (PlanError, OriginError, FlightSettingsError, FileError, ValueError) as err:
         return _err("fly", str(err))
     try:
         from linksim.mavlink import SigningKeyError, load_key
@@ -195,11 +224,17 @@ def run_fly(args) -> int:
     except SigningKeyError as err:
         return _err("fly", str(err))
     try:
-        flight = fly_plan(doc, settings)
-    except FlightError as err:
-        print(f"fly: flight not completed: {err}", file=sys.stderr)
+        flight = fly_plan(doc, settings, allow_edited=args.allow_edited, sign_key=sign_key)
+    except (FlightError, BridgeError) as err:
+        print(f"fly: flight not completed: {' '.join(str(err).split())}", file=sys.stderr)
         return EXIT_INCONCLUSIVE
-    write_json_atomic(flight, args.output)
+    try:
+        write_json_atomic(flight, args.output)
+    except FileError as err:
+        return _err("fly", str(err))
+    if flight["plan"]["integrity"] in ("edited", "unsealed"):
+        print(f"note: {args.plan} is {flight['plan']['integrity']} (flown with --allow-edited); the "
+              f"flight document says so")
     print_summary(flight)
     print(f"  -> {args.output}")
     return {"PASS": EXIT_OK, "FAIL": EXIT_FAILED}.get(flight["overall"], EXIT_INCONCLUSIVE)
@@ -210,15 +245,17 @@ def run_export_qgc(args) -> int:
     from linksim.flight.mission_builder import MissionBuildError, build_mission, flight_profile
     from linksim.flight.qgc import write_qgc_plan
 
-    from planner.plan import PlanError, load_plan
+    from planner.io import FileError
+    from planner.plan import PlanError, load_plan, read_sign_key
 
     try:
-        plan = load_plan(args.plan)
+        sign_key = read_sign_key(args.sign_key) if args.sign_key else None
+        plan = load_plan(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
         frame = _frame(args)
         layout = build_mission(flight_profile(plan), frame, home_item=False)
-    except (PlanError, OriginError, MissionBuildError) as err:
+        write_qgc_plan(args.output, layout.items, plan.scenario.q_I, frame, flavor=args.flavor)
+    except (PlanError, OriginError, MissionBuildError, FileError) as err:
         return _err("export-qgc", str(err))
-    write_qgc_plan(args.output, layout.items, plan.scenario.q_I, frame, flavor=args.flavor)
     print(f"export-qgc: {len(layout.items)} mission items ({plan.scenario.N} slots) -> {args.output}")
     return EXIT_OK
 
@@ -228,13 +265,15 @@ def run_import_qgc(args) -> int:
     from linksim.flight.mission_builder import MissionBuildError, schedule_from_mission
     from linksim.flight.qgc import QGCPlanError, read_qgc_plan
 
-    from planner.plan import write_json_atomic
+    from planner.io import FileError, ensure_writable, json_safe, write_json_atomic
 
     try:
         frame = _frame(args)
         items, home = read_qgc_plan(args.plan_file)
         sched = schedule_from_mission(items, frame)
-    except (QGCPlanError, OriginError, MissionBuildError) as err:
+        if args.output:
+            ensure_writable(args.output, "schedule")
+    except (QGCPlanError, OriginError, MissionBuildError, FileError) as err:
         return _err("import-qgc", str(err))
     d1, d2 = sched.slot_lengths
     print(f"import-qgc: {len(items)} items, N1 = {sched.N1}, N2 = {sched.N2}, alpha = {sched.alpha:.6g}, "
@@ -247,6 +286,9 @@ def run_import_qgc(args) -> int:
                "phases": sched.phases.tolist(), "P_S": sched.P_S.tolist(), "P_R": sched.P_R.tolist(),
                "P_J_max": sched.P_J_max, "runup_start": sched.runup_start.tolist(),
                "frame": frame.as_dict()}
-        write_json_atomic(json.loads(json.dumps(doc)), args.output)
+        try:
+            write_json_atomic(json_safe(doc), args.output)
+        except FileError as err:
+            return _err("import-qgc", str(err))
         print(f"  -> {args.output}")
     return EXIT_OK

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.plan import read_json_file
+from planner.io import read_json_file
 from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
 from linksim.flight.mission_builder import (
     MAV_FRAME_GLOBAL,
@@ -95,7 +95,7 @@ def qgc_plan_document(items, home_xy, frame: PlanFrame, *, flavor: str = "px4",
 
 def write_qgc_plan(path, items, home_xy, frame: PlanFrame, **kwargs) -> Path:
     """Write a ``.plan`` file atomically; returns the path."""
-    from planner.plan import write_json_atomic
+    from planner.io import write_json_atomic
 
     return write_json_atomic(qgc_plan_document(items, home_xy, frame, **kwargs), path)
 
@@ -106,6 +106,13 @@ def _number(value: Any, where: str, allow_null: bool = True) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise QGCPlanError(f"{where}: expected a number, got {value!r}")
     return float(value)
+
+
+def _check_lat_lon(lat: float, lon: float, where: str) -> None:
+    if not -90.0 <= lat <= 90.0:
+        raise QGCPlanError(f"{where}: latitude {lat:g} is outside [-90, 90] degrees")
+    if not -180.0 <= lon <= 180.0:
+        raise QGCPlanError(f"{where}: longitude {lon:g} is outside [-180, 180] degrees")
 
 
 def items_from_qgc_document(doc: Any, source: str = "plan") -> tuple[list[MissionItem], list[float]]:
@@ -121,6 +128,7 @@ def items_from_qgc_document(doc: Any, source: str = "plan") -> tuple[list[Missio
     if not (isinstance(home, list) and len(home) == 3):
         raise QGCPlanError(f"{source}: 'mission/plannedHomePosition' must be [lat, lon, alt]")
     home = [_number(v, f"{source}: mission/plannedHomePosition", allow_null=False) for v in home]
+    _check_lat_lon(home[0], home[1], f"{source}: mission/plannedHomePosition")
     items = []
     for k, raw in enumerate(mission["items"]):
         where = f"{source}: mission/items/{k}"
@@ -140,6 +148,7 @@ def items_from_qgc_document(doc: Any, source: str = "plan") -> tuple[list[Missio
         if frame in GLOBAL_FRAMES:
             if math.isnan(p[4]) or math.isnan(p[5]):
                 raise QGCPlanError(f"{where}: a positional item needs latitude and longitude")
+            _check_lat_lon(p[4], p[5], f"{where}/params")
             x, y = int(to_degE7(p[4])), int(to_degE7(p[5]))
         else:
             x = 0 if math.isnan(p[4]) else int(round(p[4]))

@@ -18,7 +18,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import norm
+from scipy.special import ndtri
 
 from planner import model
 from planner.io import finite_or_none
@@ -544,7 +544,7 @@ def _outage_estimates(ctx, wm, worst: WardenWorstCase, tally, index) -> list[dic
         w1, w2 = ti.total("weight") / n, ti.total("weight_sq") / n
         is_est = (camp_c, w1, w2, ti.get_count("events"))
     out = []
-    z = float(norm.isf(alpha_slot / 2))
+    z = float(-ndtri(alpha_slot / 2))
     for s in range(S):
         entry = {"count": int(k[s]), "trials": n, "estimate": float(k[s] / n), "lower": float(lo[s]),
                  "upper": float(hi[s]), "closed_form": float(closed[s]),

@@ -6,8 +6,9 @@ import argparse
 import sys
 import time
 
-from planner.cli import positive_int
-from planner.plan import PlanError, read_plan_document, write_json_atomic
+from planner.cli import integrity_args, positive_int, worker_count
+from planner.io import FileError, ensure_writable, write_json_atomic
+from planner.plan import PlanError, read_plan_document, read_sign_key
 
 EXIT_PASS = 0
 EXIT_FAIL = 1
@@ -58,8 +59,9 @@ def register(subparsers) -> None:
     p.add_argument("--confidence", type=_float, default=0.99, metavar="C",
                    help="confidence of every check, jointly over its slots (default 0.99)")
     p.add_argument("--seed", type=int, default=1, metavar="S", help="random seed (default 1)")
-    p.add_argument("--workers", type=positive_int, default=default_workers(), metavar="K",
-                   help="worker processes (default: available cores, at most 2); never changes the result")
+    p.add_argument("--workers", type=worker_count, default=default_workers(), metavar="K",
+                   help="worker processes (default: available cores, at most 2; at most the cores); "
+                        "never changes the result")
     p.add_argument("--chunk-size", type=positive_int, default=1 << 13, metavar="M",
                    help="trials per vectorized chunk, a power of two 1024..65536 (default 8192); "
                         "never changes the result")
@@ -72,13 +74,8 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", default="check.json", metavar="CHECK.json",
                    help="check document to write (default check.json)")
     p.add_argument("-q", "--quiet", action="store_true", help="print only the overall verdict")
+    integrity_args(p)
     p.set_defaults(run=run)
-
-    def one_line_error(message):  # argparse prints usage + error; bad input gets one line here
-        print(f"error: check: {message} (see python -m linksim check --help)", file=sys.stderr)
-        raise SystemExit(EXIT_BAD_INPUT)
-
-    p.error = one_line_error
 
 
 def _wardens(values) -> tuple[str, ...]:
@@ -108,18 +105,20 @@ def run(args) -> int:
             chunk_size=args.chunk_size, finite_samples=args.finite_n, rho_dB=args.rho_dB,
             importance_sampling=not args.no_importance_sampling, sequential=args.sequential,
             progress=not args.quiet)
-        doc = read_plan_document(args.plan)
+        sign_key = read_sign_key(args.sign_key) if args.sign_key else None
+        doc = read_plan_document(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
+        ensure_writable(args.output, "check document")
         start = time.perf_counter()
-        result = check_plan(doc, settings, source=str(args.plan))
+        result = check_plan(doc, settings, source=str(args.plan), allow_edited=args.allow_edited,
+                            sign_key=sign_key)
         wall = time.perf_counter() - start
-    except (PlanError, SettingsError) as err:
+        write_json_atomic(result, args.output)
+    except (PlanError, SettingsError, FileError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    try:
-        write_json_atomic(result, args.output)
-    except OSError as err:
-        print(f"error: cannot write {args.output}: {err.strerror or err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    if result["plan"]["integrity"] in ("edited", "unsealed"):
+        print(f"note: {args.plan} is {result['plan']['integrity']} (checked with --allow-edited); the "
+              f"check document says so")
     if args.quiet:
         print(f"{result['overall']} {args.plan} -> {args.output}")
     else:

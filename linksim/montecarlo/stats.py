@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import stats
+from scipy import special  # not scipy.stats: its import alone costs about a second per check
 
 PASS, FAIL, INCONCLUSIVE = "PASS", "FAIL", "INCONCLUSIVE"
 
@@ -23,8 +23,8 @@ def clopper_pearson(successes, trials, alpha):
     k = np.asarray(successes, dtype=float)
     n = np.asarray(trials, dtype=float)
     with np.errstate(invalid="ignore", divide="ignore"):
-        lower = np.where(k > 0, stats.beta.ppf(alpha / 2, k, n - k + 1), 0.0)
-        upper = np.where(k < n, stats.beta.ppf(1 - alpha / 2, k + 1, n - k), 1.0)
+        lower = np.where(k > 0, special.betaincinv(k, n - k + 1, alpha / 2), 0.0)
+        upper = np.where(k < n, special.betaincinv(k + 1, n - k, 1 - alpha / 2), 1.0)
     return lower, upper
 
 
@@ -75,7 +75,7 @@ def trials_to_decide(estimate, margin, alpha):
     """Rough number of trials that would make a Bernoulli-type interval narrower than |margin|."""
     if margin == 0:
         return None
-    z = stats.norm.isf(alpha / 4)
+    z = -special.ndtri(alpha / 4)
     var = max(estimate * (1.0 - estimate), 1e-300)
     return int(math.ceil(z * z * var / margin**2))
 
