@@ -18,10 +18,11 @@ from pathlib import Path
 from planner.cli import integrity_args
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
-#: Simulated-clock rate of our own mock unless --speedup says otherwise: fast enough that the
-#: default plan flies in well under 30 s wall, slow enough that offboard setpoints keep the slot
-#: clock on 2 busy cores (benchmarks/results/flight.md). An external autopilot flies in real time.
-DEFAULT_MOCK_SPEEDUP = 10.0
+#: Simulated-clock rate of our own mock unless --speedup says otherwise: the default plan then
+#: flies in about 15 s wall and offboard setpoints keep the slot clock on 2 busy cores (every
+#: flight measured at 20x passed; at a load of 6, 30x missed the clock in one flight of two, 10x
+#: takes 25 s; benchmarks/results/first_use.md). An external autopilot flies in real time.
+DEFAULT_MOCK_SPEEDUP = 20.0
 
 
 def _frame_args(p: argparse.ArgumentParser) -> None:

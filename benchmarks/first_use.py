@@ -1,0 +1,135 @@
+"""Benchmark of the first-use commands on the default plan: ``linksim check`` and ``linksim fly``.
+
+Measures, each command in a fresh process exactly as a user types it:
+- ``python -m linksim check plan.json --warden paper --trials 1000000`` on one and two workers:
+  samples (from the check document) per second per core over the whole command, by wall time
+  (samples / wall / workers) and by CPU time of the command and its workers (what a core does
+  whatever else the machine runs); target >= 10 M samples/s per core;
+- ``python -m linksim fly plan.json -o flight.json`` on the built-in mock at its default
+  speed-up, and at half and 1.5 times it for comparison: verdict and wall time; target PASS in
+  <= 30 s wall.
+
+Usage: ``python benchmarks/first_use.py [--flights K] [-o benchmarks/results]``.
+Writes ``first_use.json`` and ``first_use.md`` in the output directory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+CHECK_TARGET_PER_CORE = 10e6
+FLY_TARGET_S = 30.0
+
+
+def _timed(cmd: list[str], cwd: Path) -> dict:
+    """Run ``cmd``; its exit code, wall time, CPU seconds (it and its children) and load average."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=600)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"exit_code": proc.returncode, "wall_s": wall, "cpu_s": cpu, "load": os.getloadavg()[0],
+            "stderr": proc.stderr.strip().splitlines()[-1:] if proc.returncode not in (0, 1) else []}
+
+
+def check_runs(plan: Path, work: Path) -> list[dict]:
+    rows = []
+    for workers in (1, 2):
+        out = work / f"check{workers}.json"
+        row = _timed([sys.executable, "-m", "linksim", "check", str(plan), "--warden", "paper", "--trials",
+                      "1000000", "--workers", str(workers), "-q", "-o", str(out)], work)
+        doc = json.loads(out.read_text())
+        samples = doc["samples"]
+        row.update(workers=workers, samples=samples, overall=doc["overall"],
+                   per_core_wall=samples / row["wall_s"] / workers, per_cpu_s=samples / row["cpu_s"])
+        rows.append(row)
+    return rows
+
+
+def fly_runs(plan: Path, work: Path, flights: int) -> list[dict]:
+    from linksim.flight.cli import DEFAULT_MOCK_SPEEDUP
+
+    rows = []
+    plan_of_runs = [(None, flights), (DEFAULT_MOCK_SPEEDUP / 2, 1), (DEFAULT_MOCK_SPEEDUP * 1.5, 1)]
+    for speedup, repeats in plan_of_runs:
+        for _ in range(repeats):
+            out = work / "flight.json"
+            out.unlink(missing_ok=True)
+            extra = [] if speedup is None else ["--speedup", f"{speedup:g}"]
+            row = _timed([sys.executable, "-m", "linksim", "fly", str(plan), "-o", str(out), *extra], work)
+            doc = json.loads(out.read_text()) if out.exists() else None
+            row.update(speedup=DEFAULT_MOCK_SPEEDUP if speedup is None else speedup, default=speedup is None,
+                       overall=doc["overall"] if doc else "not completed",
+                       failed=[c["id"] for c in doc["checks"] if c["verdict"] != "PASS"] if doc else [])
+            rows.append(row)
+    return rows
+
+
+def _markdown(result: dict) -> str:
+    m = result["machine"]
+    lines = ["# First-use benchmark: `linksim check` and `linksim fly` on the default plan", "",
+             f"default prop plan (N1 = N2 = 50); {m['platform']}, {m['cpus']} CPUs, load average at the start "
+             f"{m['load_start']:.2f} (the machine's cores are shared with other jobs: wall times include "
+             f"waiting for a core, CPU time does not).", "",
+             f"## `python -m linksim check plan.json --warden paper --trials 1000000` (target >= "
+             f"{CHECK_TARGET_PER_CORE / 1e6:.0f} M samples/s per core)", "",
+             "| workers | samples | verdict | wall (s) | CPU (s) | load | M samples/s per core (wall) | "
+             "M samples per CPU-second |", "|---|---|---|---|---|---|---|---|"]
+    for r in result["check"]:
+        lines.append(f"| {r['workers']} | {r['samples']:,} | {r['overall']} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | "
+                     f"{r['load']:.2f} | {r['per_core_wall'] / 1e6:.1f} | {r['per_cpu_s'] / 1e6:.1f} |")
+    worst = min(min(r["per_core_wall"], r["per_cpu_s"]) for r in result["check"])
+    lines += ["", f"Slowest: {worst / 1e6:.1f} M samples/s per core over the whole command (imports, worst-case "
+              f"searches, simulation, statistics, writing): "
+              f"{'meets' if worst >= CHECK_TARGET_PER_CORE else 'misses'} the target.", "",
+              f"## `python -m linksim fly plan.json -o flight.json` on the built-in mock (target PASS in <= "
+              f"{FLY_TARGET_S:.0f} s wall)", "",
+              "| speed-up | default | verdict | not PASS | wall (s) | CPU (s) | load |", "|---|---|---|---|---|---|---|"]
+    for r in result["fly"]:
+        lines.append(f"| {r['speedup']:g} | {'yes' if r['default'] else ''} | {r['overall']} | "
+                     f"{', '.join(r['failed']) or '-'} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['load']:.2f} |")
+    default = [r for r in result["fly"] if r["default"]]
+    ok = all(r["overall"] == "PASS" and r["wall_s"] <= FLY_TARGET_S for r in default)
+    lines += ["", f"Default speed-up: {sum(r['overall'] == 'PASS' for r in default)} of {len(default)} flights "
+              f"PASS, slowest {max(r['wall_s'] for r in default):.1f} s wall: "
+              f"{'meets' if ok else 'misses'} the target.", ""]
+    return "\n".join(lines)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--flights", type=int, default=3, help="flights at the default speed-up (default 3)")
+    parser.add_argument("-o", "--output", default=str(ROOT / "benchmarks" / "results"))
+    args = parser.parse_args()
+    from planner.plan import write_plan
+    from planner.scenario import DEFAULT
+    from planner.solvers.schemes import solve
+
+    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "load_start": os.getloadavg()[0]}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        plan = write_plan(solve(DEFAULT, "prop"), work / "plan.json")
+        result = {"machine": machine, "check": check_runs(plan, work), "fly": fly_runs(plan, work, args.flights)}
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "first_use.json").write_text(json.dumps(result, indent=1) + "\n")
+    (out / "first_use.md").write_text(_markdown(result))
+    print(_markdown(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
