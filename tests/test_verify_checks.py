@@ -20,7 +20,7 @@ def plan_doc():
 
 
 def _by_req(doc):
-    return {c["requirement"]: c for c in plan_checks(plan_from_dict(doc), doc)}
+    return {c["requirement"]: c for c in plan_checks(plan_from_dict(doc, allow_edited=True), doc)}
 
 
 def test_feasible_plan_passes_every_planner_check(plan_doc):

@@ -185,7 +185,7 @@ def test_report_counts_a_failing_check_with_its_slot_and_margin(campaign_dir, tm
         row = next(store.rows(["done"]))
         doc = copy.deepcopy(row["plan"])
         doc["P_S"][2] *= 5.0  # slot 3 now over its covert cap
-        checks = plan_checks(plan_from_dict(doc), doc)
+        checks = plan_checks(plan_from_dict(doc, allow_edited=True), doc)
         record = {"run_id": row["run_id"], "status": "done", "plan": doc, "metrics": row["metrics"],
                   "planner_checks": {"checks": checks, "overall": worst(c["verdict"] for c in checks)}}
         record["verdicts"] = run_verdicts(record)

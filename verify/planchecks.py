@@ -16,7 +16,7 @@ import numpy as np
 from planner import model
 from planner.design import ENDPOINT_ATOL
 from planner.io import finite_or_none
-from planner.plan import Plan, claim_mismatches
+from planner.plan import Plan, check_integrity, claim_mismatches
 
 #: ``Plan.violations()`` line prefix -> requirement (docs/interfaces.md vocabulary, plus
 #: ``power`` and ``design`` for the power bounds and the well-formedness of the design).
@@ -96,8 +96,11 @@ def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
                       f"({ev.energy_paper:.6g} J) bounds the exact one ({ev.energy_exact:.6g} J)",
                       None, bound_gap, "J"))
 
-    integrity = claim_mismatches(plan_doc) + by_req.get("design", [])
+    sealed = check_integrity(plan_doc, allow_edited=True)
+    integrity = ([f"plan {sealed}: its content does not match its integrity hash"] if sealed != "sealed" else []) \
+        + claim_mismatches(plan_doc) + by_req.get("design", [])
     out.append(_check("plan_integrity", integrity,
-                      "stored metrics and per-slot claims equal the design's re-evaluation",
+                      "content matches its hash; stored metrics and per-slot claims equal the design's "
+                      "re-evaluation",
                       None, None, ""))
     return out
