@@ -11,7 +11,7 @@ import os
 import sys
 from pathlib import Path
 
-from planner.io import FileError, ensure_writable
+from planner.io import FileError, ensure_writable, ensure_writable_directory
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, read_plan_document,
                           read_sign_key, write_plan)
 from planner.scenario import SCENARIO_KEYS, ScenarioError, build_scenario
@@ -206,6 +206,7 @@ def _cmd_bench(args) -> int:
 
     if any(n < 2 for n in args.sizes):
         raise ScenarioError("bench: every size N must be >= 2")
+    ensure_writable_directory(args.results_dir, "benchmark results")
     run_benchmark(sizes=args.sizes, repeats=args.repeats, echo=print, results_dir=Path(args.results_dir))
     return 0
 

@@ -23,30 +23,6 @@ class FileError(ValueError):
     """A file cannot be read or written as asked; ``str(err)`` is one line naming the file."""
 
 
-class _NonFinite:
-    """Placeholder the strict reader leaves where the text has a non-finite number."""
-
-    def __init__(self, token: str):
-        self.token = token
-
-
-def _parse_float(text: str) -> float | _NonFinite:
-    value = float(text)
-    return value if math.isfinite(value) else _NonFinite(text)
-
-
-def _non_finite_at(obj: Any, where: tuple = ()) -> tuple[tuple, str] | None:
-    """The key path and token of the first non-finite number in a parsed document, or None."""
-    if isinstance(obj, _NonFinite):
-        return where, obj.token
-    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) else ()
-    for key, value in items:
-        found = _non_finite_at(value, (*where, key))
-        if found is not None:
-            return found
-    return None
-
-
 def key_path(where) -> str:
     """A JSON location as ``a/b/3`` (``(top level)`` for the root)."""
     return "/".join(str(k) for k in where) or "(top level)"
@@ -55,15 +31,18 @@ def key_path(where) -> str:
 def loads_strict(text: str, source: str, error: type[Exception] = FileError) -> Any:
     """Parse JSON text, refusing NaN, Infinity and out-of-range numbers with the key named."""
     try:
-        doc = json.loads(text, parse_constant=_NonFinite, parse_float=_parse_float)
+        doc = json.loads(text)  # NaN, Infinity and 1e999 arrive as non-finite floats: found below
     except json.JSONDecodeError as err:
         raise error(f"{source}: not valid JSON ({err.msg} at line {err.lineno})") from None
     except RecursionError:
         raise error(f"{source}: not valid JSON (nested too deeply)") from None
-    found = _non_finite_at(doc)
-    if found is not None:
-        where, token = found
-        raise error(f"{source}: '{key_path(where)}' is {token}: only finite numbers are allowed") from None
+    where = find_non_finite(doc)
+    if where is not None:
+        value = doc
+        for key in where:
+            value = value[key]
+        what = "NaN" if math.isnan(value) else "infinite (Infinity, or a number too large for a float)"
+        raise error(f"{source}: '{key_path(where)}' is {what}: only finite numbers are allowed") from None
     return doc
 
 
@@ -135,6 +114,34 @@ def ensure_writable(path: str | Path, what: str = "output") -> Path:
     os.close(fd)
     os.unlink(tmp)
     return path
+
+
+def ensure_writable_directory(path: str | Path, what: str = "outputs") -> Path:
+    """Check that files can be written into directory ``path`` (created later if missing);
+    raises :class:`FileError`. Probes as :func:`ensure_writable` does and creates nothing."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise FileError(f"{path}: exists and is not a directory, cannot write the {what} there")
+    probe_dir = path if path.is_dir() else _existing_ancestor(path / "x")
+    if not probe_dir.is_dir():
+        raise FileError(f"{path}: {probe_dir} is not a directory, cannot write the {what}")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".probe.", dir=probe_dir))
+    except OSError as err:
+        raise FileError(f"{path}: cannot write the {what} ({err.strerror or err})") from None
+    return path
+
+
+def find_non_finite(obj: Any, where: tuple = ()) -> tuple | None:
+    """The key path of the first NaN or infinite float in a decoded document, or None."""
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else where
+    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, (list, tuple)) else ()
+    for key, value in items:
+        found = find_non_finite(value, (*where, key))
+        if found is not None:
+            return found
+    return None
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

@@ -22,7 +22,7 @@ import jsonschema
 import numpy as np
 
 from planner.design import Design, evaluate, violations
-from planner.io import finite_or_none, read_json_file, write_json_atomic
+from planner.io import find_non_finite, finite_or_none, key_path, read_json_file, write_json_atomic
 from planner.scenario import Scenario, ScenarioError, scenario_from_mapping
 
 PLAN_FORMAT = "covert-relay-plan"
@@ -158,6 +158,9 @@ def plan_from_dict(doc: Any, source: str = "plan", *, allow_edited: bool = False
         raise PlanError(f"{source}: plan version {doc.get('version')!r} is not supported "
                         f"(this software reads {', '.join(map(repr, READABLE_VERSIONS))})")
     _validate_document(doc, source)
+    where = find_non_finite({key: doc[key] for key in PLAN_HASH_KEYS if key in doc})
+    if where is not None:  # JSON Schema's "number" admits NaN and infinities from Python
+        raise PlanError(f"{source}: '{key_path(where)}' is not a finite number")
     try:
         scenario = scenario_from_mapping(doc["scenario"], f"{source}: scenario")
     except ScenarioError as err:

@@ -90,7 +90,7 @@ BAD_INPUTS = [
     ("planner solve --max-iterations 0", 2, "--max-iterations"),
     ("planner scenario {in}/binary.toml", 2, "binary.toml: not a scenario TOML file"),
     ("planner check {in}/nan_plan.json", 2, "'P_S/0' is NaN"),
-    ("planner check {in}/inf_plan.json", 2, "'P_S/0' is 1e999"),
+    ("planner check {in}/inf_plan.json", 2, "'P_S/0' is infinite"),
     ("planner check {in}/edited_plan.json", 2, "plan edited after it was solved"),
     ("planner check {in}/plan.json --sign-key {in}/empty.toml", 2, "empty.toml: a signing key must hold"),
     ("linksim check {in}/nan_plan.json", 2, "'P_S/0' is NaN"),
@@ -117,6 +117,8 @@ BAD_INPUTS = [
     ("verify campaign {in}/one.toml -o out --executor dask --scheduler tcp://127.0.0.1:9", 2,
      "tcp://127.0.0.1:9"),
     ("verify report {in}/corrupt", 2, "campaign.sqlite: not a usable campaign store"),
+    ("verify paper -o /proc/x", 2, "/proc/x: cannot write"),
+    ("planner bench --results-dir /proc/x", 2, "/proc/x: cannot write"),
     ("verify campaign --bogus", 2, "--bogus"),
 ]
 
@@ -143,14 +145,23 @@ def test_a_good_command_passes_the_same_harness(inputs, tmp_path):
 
 # ------------------------------------------------------------------ strict JSON and the I/O module
 def test_strict_reader_names_the_non_finite_key(tmp_path):
-    with pytest.raises(FileError, match=r"'a/b/1' is -Infinity"):
+    with pytest.raises(FileError, match=r"'a/b/1' is infinite"):
         loads_strict('{"a": {"b": [1, -Infinity]}}', "x.json")
     with pytest.raises(FileError, match=r"'\(top level\)' is NaN"):
         loads_strict("NaN", "x.json")
     assert loads_strict('{"a": [1.5, 2]}', "x.json") == {"a": [1.5, 2]}
+    with pytest.raises(FileError, match=r"'x' is infinite"):
+        loads_strict('{"x": 1e999}', "x.json")
     (tmp_path / "bin.json").write_bytes(b"\xff\x00")
     with pytest.raises(FileError, match="not UTF-8"):
         read_json_file(tmp_path / "bin.json")
+
+
+def test_plan_loader_refuses_non_finite_numbers_from_python(plan_doc):
+    doc = json.loads(json.dumps(plan_doc))
+    doc["metrics"]["claims"]["R1_sec"][1] = float("nan")  # jsonschema's "number" admits it
+    with pytest.raises(PlanError, match="'metrics/claims/R1_sec/1' is not a finite number"):
+        plan_from_dict(doc, allow_edited=True)
 
 
 def test_json_safe_and_writability_probe(tmp_path):

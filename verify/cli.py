@@ -14,7 +14,7 @@ from datetime import datetime
 from pathlib import Path
 
 from planner.cli import OneLineArgumentParser, positive_int
-from planner.io import FileError
+from planner.io import FileError, ensure_writable_directory
 from verify.campaign import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
@@ -150,6 +150,8 @@ def _cmd_report(args) -> int:
 
 def _cmd_paper(args) -> int:
     from verify.paper import reproduce_paper
+
+    ensure_writable_directory(args.output, "paper reproduction")
 
     result = reproduce_paper(Path(args.output), workers=args.workers, executor=args.executor,
                              scheduler=args.scheduler, overrides=args.overrides,
