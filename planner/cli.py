@@ -46,11 +46,18 @@ def worker_count(text: str) -> int:
     fork thousands of processes.
     """
     value = positive_int(text)
+    problem = too_many_workers(value)
+    if problem:
+        raise argparse.ArgumentTypeError(problem)
+    return value
+
+
+def too_many_workers(value: int) -> str | None:
+    """Why ``value`` local worker processes are too many for this machine, or None."""
     limit = max(2, available_cores())
     if value > limit:
-        raise argparse.ArgumentTypeError(f"{value} is more than this machine's {available_cores()} core(s) "
-                                         f"(at most {limit})")
-    return value
+        return f"{value} is more than this machine's {available_cores()} core(s) (at most {limit})"
+    return None
 
 
 class OneLineArgumentParser(argparse.ArgumentParser):

@@ -120,6 +120,7 @@ BAD_INPUTS = [
     ("verify paper -o /proc/x", 2, "/proc/x: cannot write"),
     ("planner bench --results-dir /proc/x", 2, "/proc/x: cannot write"),
     ("verify campaign --bogus", 2, "--bogus"),
+    ("verify campaign {in}/one.toml -o out --workers 10000", 2, "--workers: 10000 is more than"),
 ]
 
 

@@ -13,7 +13,7 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from planner.cli import OneLineArgumentParser, positive_int
+from planner.cli import OneLineArgumentParser, positive_int, too_many_workers
 from planner.io import FileError, ensure_writable_directory
 from verify.campaign import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError
@@ -88,6 +88,7 @@ def _cmd_campaign(args) -> int:
         raise CampaignError("--scheduler: needs --executor dask")
     if args.resume and not args.output:
         raise CampaignError("--resume: give the campaign directory with -o DIR")
+    _check_local_workers(args)
     if args.resume and args.campaign is None:
         campaign = stored_campaign(Path(args.output), args.max_runs)
     else:
@@ -112,6 +113,13 @@ def _cmd_campaign(args) -> int:
     if args.strict and outcome.report and not _all_pass(outcome.report["json"]):
         return EXIT_FAILED
     return EXIT_OK
+
+
+def _check_local_workers(args) -> None:
+    # a local pool is bounded by the cores; a Dask cluster's size is its own
+    problem = too_many_workers(args.workers) if args.workers and args.executor == "local" else None
+    if problem:
+        raise CampaignError(f"--workers: {problem}")
 
 
 def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
@@ -151,6 +159,7 @@ def _cmd_report(args) -> int:
 def _cmd_paper(args) -> int:
     from verify.paper import reproduce_paper
 
+    _check_local_workers(args)
     ensure_writable_directory(args.output, "paper reproduction")
 
     result = reproduce_paper(Path(args.output), workers=args.workers, executor=args.executor,
