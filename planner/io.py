@@ -46,20 +46,31 @@ def loads_strict(text: str, source: str, error: type[Exception] = FileError) -> 
     return doc
 
 
-def read_json_file(path: str | Path, error: type[Exception] = FileError, what: str = "file") -> Any:
-    """Parse a JSON file strictly; any problem raises ``error`` with one line naming the file."""
+def read_file_bytes(path: str | Path, error: type[Exception] = FileError, what: str = "file") -> bytes:
+    """The bytes of a file; any problem raises ``error`` with one line naming the file."""
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
+        return path.read_bytes()
     except FileNotFoundError:
         raise error(f"{path}: no such {what}") from None
     except IsADirectoryError:
         raise error(f"{path}: is a directory, not a {what}") from None
-    except UnicodeDecodeError:
-        raise error(f"{path}: not a JSON {what} (not UTF-8 text)") from None
     except OSError as err:
-        raise error(f"{path}: cannot read ({err.strerror or err})") from None
-    return loads_strict(text, str(path), error)
+        raise error(f"{path}: cannot read the {what} ({err.strerror or err})") from None
+
+
+def read_text_file(path: str | Path, error: type[Exception] = FileError, what: str = "file") -> str:
+    """The UTF-8 text of a file (a binary file is refused); errors as :func:`read_file_bytes`."""
+    data = read_file_bytes(path, error, what)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a {what} (not UTF-8 text)") from None
+
+
+def read_json_file(path: str | Path, error: type[Exception] = FileError, what: str = "file") -> Any:
+    """Parse a JSON file strictly; any problem raises ``error`` with one line naming the file."""
+    return loads_strict(read_text_file(path, error, what), str(path), error)
 
 
 def finite_or_none(x: Any) -> float | None:

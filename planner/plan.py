@@ -22,7 +22,7 @@ import jsonschema
 import numpy as np
 
 from planner.design import Design, evaluate, violations
-from planner.io import find_non_finite, finite_or_none, key_path, read_json_file, write_json_atomic
+from planner.io import find_non_finite, finite_or_none, key_path, read_file_bytes, read_json_file, write_json_atomic
 from planner.scenario import Scenario, ScenarioError, scenario_from_mapping
 
 PLAN_FORMAT = "covert-relay-plan"
@@ -221,13 +221,7 @@ def sign_key_id(key: bytes) -> str:
 
 def read_sign_key(path: str | Path) -> bytes:
     """The HMAC key in a file (its raw bytes, at least 16); raises :class:`PlanError`."""
-    path = Path(path)
-    try:
-        key = path.read_bytes()
-    except FileNotFoundError:
-        raise PlanError(f"{path}: no such key file") from None
-    except OSError as err:
-        raise PlanError(f"{path}: cannot read the key file ({err.strerror or err})") from None
+    key = read_file_bytes(path, PlanError, "key file")
     if len(key) < MIN_SIGN_KEY_BYTES:
         raise PlanError(f"{path}: a signing key must hold at least {MIN_SIGN_KEY_BYTES} bytes, "
                         f"this file has {len(key)}")

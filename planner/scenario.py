@@ -15,6 +15,8 @@ from typing import Any, Literal, Mapping, Sequence
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
+from planner.io import read_text_file
+
 Point = tuple[float, float]
 
 #: Input-only decibel spellings and the linear key each one sets.
@@ -236,19 +238,11 @@ def parse_override(text: str) -> tuple[str, Any]:
 def load_scenario_file(path: str | Path) -> dict[str, Any]:
     """Read a scenario TOML file into a plain mapping (not yet validated)."""
     path = Path(path)
+    text = read_text_file(path, ScenarioError, "scenario file")
     try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"{path}: not valid TOML ({err})") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{path}: not a scenario TOML file (not UTF-8 text)") from None
-    except IsADirectoryError:
-        raise ScenarioError(f"{path}: is a directory, expected a scenario TOML file") from None
-    except OSError as err:
-        raise ScenarioError(f"{path}: cannot read ({err.strerror})") from None
     if "scenario" in data and isinstance(data["scenario"], dict) and len(data) == 1:
         data = data["scenario"]
     for key, value in data.items():

@@ -51,6 +51,7 @@ from typing import Any, Mapping
 
 from pydantic import ValidationError
 
+from planner.io import read_text_file
 from planner.plan import SCHEMES
 from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
 
@@ -455,18 +456,8 @@ def load_campaign(path: str | Path | None = None, max_runs: int = MAX_RUNS) -> C
         text = default_campaign_text()
         source = "<embedded default campaign>"
     else:
-        path = Path(path)
         source = str(path)
-        try:
-            text = path.read_text()
-        except FileNotFoundError:
-            raise CampaignError(f"{path}: no such campaign file") from None
-        except IsADirectoryError:
-            raise CampaignError(f"{path}: is a directory, expected a campaign TOML file") from None
-        except UnicodeDecodeError:
-            raise CampaignError(f"{path}: not a campaign TOML file (not UTF-8 text)") from None
-        except OSError as err:
-            raise CampaignError(f"{path}: cannot read ({err.strerror or err})") from None
+        text = read_text_file(path, CampaignError, "campaign file")
     if not text.strip():
         raise CampaignError(f"{source}: the campaign file is empty (start from `python -m verify "
                             f"default-campaign`)")
