@@ -322,13 +322,20 @@ def test_second_campaign_writer_is_refused_with_the_holders_pid(inputs, tmp_path
     DirectoryLock(out).acquire().release()  # the kernel released the dead holder's lock
 
 
-def test_report_removes_temporaries_an_interrupted_write_left(tmp_path):
+def test_signed_campaign_and_report_temporaries(tmp_path):
     out = tmp_path / "c"
     (tmp_path / "one.toml").write_text(ONE_RUN_CAMPAIGN)
-    run = _run("verify", "campaign", "one.toml", "-o", str(out), "--no-progress", "--no-report", cwd=tmp_path)
+    (tmp_path / "k1").write_bytes(b"1" * 32)
+    (tmp_path / "k2").write_bytes(b"2" * 32)
+    run = _run("verify", "campaign", "one.toml", "-o", str(out), "--no-progress", "--no-report",
+               "--sign-key", "k1", cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     (out / ".report.html.12345.tmp").write_text("")  # what a kill during the write leaves
-    rep = _run("verify", "report", str(out), cwd=tmp_path)
+    wrong = _run("verify", "report", str(out), "--sign-key", "k2", cwd=tmp_path)
+    assert wrong.returncode == 2 and len(wrong.stderr.strip().splitlines()) == 1
+    assert "run " in wrong.stderr and "signature does not match" in wrong.stderr
+    rep = _run("verify", "report", str(out), "--sign-key", "k1", cwd=tmp_path)
     assert rep.returncode == 0, rep.stderr
+    assert "1 stored plan(s) signed with the given key" in rep.stdout
     assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
     assert {"report.html", "report.json", "report.md"} <= {p.name for p in out.iterdir()}

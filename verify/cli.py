@@ -15,6 +15,7 @@ from pathlib import Path
 
 from planner.cli import OneLineArgumentParser, positive_int, too_many_workers
 from planner.io import FileError, ensure_writable_directory
+from planner.plan import PlanError, read_sign_key
 from verify.campaign import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
@@ -51,6 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="exit 1 unless every run executed and every verdict is PASS")
     camp.add_argument("--no-progress", action="store_true", help="no progress bar")
     camp.add_argument("--no-report", action="store_true", help="do not write the report at the end")
+    camp.add_argument("--sign-key", metavar="FILE",
+                      help="sign every stored plan with HMAC-SHA256 under this key file, so "
+                           "`verify report --sign-key` and the verifiers can prove the plans' origin")
     camp.add_argument("--max-runs", type=positive_int, default=MAX_RUNS, metavar="N",
                       help=f"refuse a campaign that asks for more than N runs (default {MAX_RUNS:,})")
 
@@ -58,6 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Write report.html (self-contained), report.json and report.md "
                                      "from a campaign directory's store.")
     rep.add_argument("directory", metavar="DIR")
+    rep.add_argument("--sign-key", metavar="FILE",
+                     help="first verify every stored plan's signature with this key file (refused on a mismatch)")
     rep.add_argument("--detail-limit", type=positive_int, default=24, metavar="K",
                      help="runs shown with figures (default 24; beyond that the worst ones)")
 
@@ -98,7 +104,8 @@ def _cmd_campaign(args) -> int:
     options = RunnerOptions(output_dir=output, executor=args.executor, workers=args.workers,
                             scheduler=args.scheduler, resume=args.resume, retry_failed=args.retry_failed,
                             progress=not args.no_progress, report=not args.no_report,
-                            command_line=args.command_line)
+                            command_line=args.command_line,
+                            sign_key=read_sign_key(args.sign_key) if args.sign_key else None)
     outcome = run_campaign(campaign, options, echo=lambda s: print(s, file=sys.stderr))
     c = outcome.counts
     print(f"{c['done']} done, {c['failed']} failed to execute, {c['pending'] + c['running']} unfinished "
@@ -148,8 +155,11 @@ def _all_pass(json_path: Path) -> bool:
 
 
 def _cmd_report(args) -> int:
-    from verify.report import write_report
+    from verify.report import verify_plan_signatures, write_report
 
+    if args.sign_key:
+        count = verify_plan_signatures(args.directory, read_sign_key(args.sign_key))
+        print(f"plans: {count} stored plan(s) signed with the given key")
     paths = write_report(args.directory, detail_limit=args.detail_limit)
     print(f"verdicts: {_overall_line(paths['json'])}")
     print(f"report: {paths['html']} (also {paths['json'].name}, {paths['md'].name})")
@@ -186,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
                 "default-campaign": _cmd_default_campaign}
     try:
         return handlers[args.command](args)
-    except (CampaignError, StoreError, ExecutorError, FileError) as err:
+    except (CampaignError, StoreError, ExecutorError, FileError, PlanError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

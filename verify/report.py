@@ -253,6 +253,21 @@ def render_markdown(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def verify_plan_signatures(directory: str | Path, sign_key: bytes) -> int:
+    """Check every stored plan's HMAC signature under ``sign_key``; returns how many were checked.
+
+    Raises :class:`planner.plan.PlanError` (one line naming the run) for the first plan that is
+    unsigned, signed with another key, or edited after it was signed.
+    """
+    from planner.plan import check_integrity
+
+    with CampaignStore.open_dir(directory, must_exist=True) as store:
+        rows = [r for r in store.rows() if r.get("plan") is not None]
+    for row in rows:
+        check_integrity(row["plan"], f"{Path(directory) / 'campaign.sqlite'}: run {row['label']}", sign_key=sign_key)
+    return len(rows)
+
+
 def write_report(directory: str | Path, detail_limit: int = DEFAULT_DETAIL_LIMIT) -> dict[str, Path]:
     """Write ``report.html``, ``report.json`` and ``report.md`` into the campaign directory."""
     directory = Path(directory)

@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from verify.campaign import Campaign
 from planner.io import write_text_atomic
+from planner.plan import seal_plan_document, sign_key_id
 from verify.executors import Executor, ExecutorError, LocalExecutor, make_executor
 from verify.provenance import git_commit, machine, package_versions
 from verify.store import LOCK_NAME, CampaignStore, DirectoryLock, StoreError
@@ -40,6 +41,8 @@ class RunnerOptions:
     progress: bool = True
     report: bool = True
     command_line: str = field(default_factory=lambda: shlex.join([Path(sys.executable).name, *sys.argv]))
+    #: HMAC key the parent signs every stored plan with (``--sign-key``); never sent to workers
+    sign_key: bytes | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -68,7 +71,8 @@ def session_provenance(campaign: Campaign, options: RunnerOptions) -> dict:
     return {"command_line": options.command_line, "campaign_source": campaign.source,
             "campaign_hash": campaign.campaign_hash, "seeds": list(campaign.seeds),
             "versions": package_versions(), "git": git_commit(), "machine": machine(),
-            "executor": options.executor, "workers": options.workers, "scheduler": options.scheduler}
+            "executor": options.executor, "workers": options.workers, "scheduler": options.scheduler,
+            "plan_sign_key_id": sign_key_id(options.sign_key) if options.sign_key else None}
 
 
 def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[CampaignStore, bool]:
@@ -213,6 +217,13 @@ def execute_specs(specs: list[dict], executor: Executor, on_result: Callable[[di
     return finished
 
 
+def _signed(record: dict, sign_key: bytes | None) -> dict:
+    """``record`` with its plan signed (in the parent: the key never leaves this process)."""
+    if sign_key is None or record.get("plan") is None:
+        return record
+    return {**record, "plan": seal_plan_document(record["plan"], sign_key)}
+
+
 def _execute(store: CampaignStore, executor: Executor, todo: list[dict], total: int, name: str,
              options: RunnerOptions) -> int:
     failed = store.counts()["failed"] if not options.retry_failed else 0
@@ -220,7 +231,8 @@ def _execute(store: CampaignStore, executor: Executor, todo: list[dict], total: 
                dynamic_ncols=True, file=sys.stderr)
     bar.set_postfix(failed=failed)
     try:
-        return execute_specs(todo, executor, on_result=store.record_result,
+        return execute_specs(todo, executor, on_result=lambda record: store.record_result(
+                                 _signed(record, options.sign_key)),
                              on_submit=lambda spec: store.mark_running(spec["run_id"]), bar=bar,
                              failed_before=failed)
     finally:
