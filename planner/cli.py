@@ -6,6 +6,7 @@ I/O and argument handling only; the work is in :mod:`planner.solvers`.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -64,6 +65,10 @@ def build_parser() -> argparse.ArgumentParser:
                             "shortest flight to 200 s)")
     solve.add_argument("--T-points", type=int, default=8, metavar="K",
                        help="with --optimize-T: grid points before refinement (default 8)")
+    solve.add_argument("--certify", metavar="TRIALS[,CONFIDENCE]",
+                       help="choose covert_margin so that `python -m linksim check --trials TRIALS "
+                            "--confidence CONFIDENCE` (default 0.99) is expected to decide PASS; the "
+                            "plan records how (see README, certification margin)")
     solve.add_argument("-o", "--output", default="plan.json", metavar="PLAN.json",
                        help="plan file to write (default plan.json)")
 
@@ -95,6 +100,14 @@ def _cmd_solve(args) -> int:
     from planner.solvers.schemes import InfeasibleScenario, solve
 
     scenario = _resolve_scenario(args)
+    certification = None
+    if args.certify is not None:
+        from planner.certify import certification_margin, parse_certify
+
+        if scenario.covert_margin != 0:
+            raise ScenarioError("--certify: chooses covert_margin itself; do not set covert_margin too")
+        margin, certification = certification_margin(scenario, *parse_certify(args.certify))
+        scenario = scenario.replace(covert_margin=margin)
     kw = {"power_method": args.power, "max_iterations": args.max_iterations,
           "ben1_alpha": args.ben1_alpha}
     if not 0 < args.ben1_alpha < 1:
@@ -107,6 +120,8 @@ def _cmd_solve(args) -> int:
             plan = solve(scenario, args.scheme, **kw)
     except InfeasibleScenario as err:
         raise ScenarioError(str(err)) from None
+    if certification is not None:
+        plan = dataclasses.replace(plan, certification=certification)
     path = write_plan(plan, args.output)
     ev = plan.evaluation()
     s = plan.solver
@@ -114,6 +129,10 @@ def _cmd_solve(args) -> int:
           f"E = {ev.energy:.1f} J ({plan.scenario.energy_model})  α = {plan.alpha:.4f}  T = {plan.scenario.T:g} s")
     print(f"  {s['iterations']} AO iterations, {s['wall_time']:.2f} s wall, {s['solver_time']:.2f} s in "
           f"Clarabel, {s['retries']} retries -> {path}")
+    if certification is not None:
+        print(f"  certified for {certification['trials']:,} trials at confidence "
+              f"{certification['confidence']:g}: covert_margin = {plan.scenario.covert_margin:.4g} "
+              f"(designed against λ_max = {plan.scenario.covert_ratio:.6g}, claims ε = {plan.scenario.eps:g})")
     for note in s.get("notes", [])[:5]:
         print(f"  note: {note}")
     return 0
@@ -141,6 +160,8 @@ def _cmd_scenario(args) -> int:
             text = "[" + ", ".join(repr(float(v)) for v in value) + "]"
         elif isinstance(value, str):
             text = json.dumps(value)
+        elif value is None:  # TOML has no null; the scenario reads "none" as unset/unlimited
+            text = '"none"'
         else:
             text = repr(value)
         print(f"{key} = {text}")

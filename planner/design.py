@@ -118,7 +118,7 @@ def evaluate(scenario: Scenario, design: Design, energy_model: str | None = None
     return Evaluation(
         R1=R1, R2=R2,
         dep_lower=model.detection_error_probability(design.P_S, g.SW_robust, g.RW_robust, sc.P_J_max),
-        covert_cap=model.covert_power_cap(g.SW_robust, g.RW_robust, sc.eps, sc.P_J_max),
+        covert_cap=model.covert_power_cap(g.SW_robust, g.RW_robust, sc.covert_ratio, sc.P_J_max),
         rate_avg=rate, energy=energy,
         energy_paper=energies["paper"], energy_exact=energies["exact"],
         cse=float(model.covert_secure_energy_efficiency(rate, energy)),
@@ -177,7 +177,7 @@ def violations(scenario: Scenario, design: Design, rtol: float = FEASIBILITY_RTO
         if len(high):
             out.append(f"{name}: above its maximum {cap:g} W in slot(s) {(high + 1).tolist()[:5]}")
     g = slot_gains(sc, design.waypoints)
-    cap = model.covert_power_cap(g.SW_robust, g.RW_robust, sc.eps, sc.P_J_max)
+    cap = model.covert_power_cap(g.SW_robust, g.RW_robust, sc.covert_ratio, sc.P_J_max)
     over = np.flatnonzero(design.P_S > cap * (1 + rtol))
     for n in over[:5]:
         out.append(f"covert (P2b): slot {n + 1} P_S = {design.P_S[n]:.6g} W > robust cap {cap[n]:.6g} W")

@@ -26,7 +26,9 @@ from planner.design import Design, evaluate, violations
 from planner.scenario import Scenario, ScenarioError, scenario_from_mapping
 
 PLAN_FORMAT = "covert-relay-plan"
-PLAN_VERSION = "1.0"
+PLAN_VERSION = "1.1"
+#: Plan versions this software reads (1.0 files lack the covertness design keys: defaults apply).
+READABLE_VERSIONS = ("1.0", "1.1")
 SCHEMA_PATH = Path(__file__).with_name("schemas") / "plan.schema.json"
 SCHEMES = ("prop", "ben1", "ben2")
 
@@ -53,6 +55,7 @@ class Plan:
     starts: tuple[dict, ...] = ()
     T_curve: tuple[dict, ...] = ()
     provenance: dict = field(default_factory=dict)
+    certification: dict | None = None  # how --certify chose covert_margin (None: set by hand)
 
     @property
     def alpha(self) -> float:
@@ -123,6 +126,12 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
         "trace": [dict(row) for row in plan.trace],
         "solver": dict(plan.solver),
     }
+    sc = plan.scenario
+    doc["covertness"] = {
+        "claim": {"eps": sc.eps, "criterion": sc.covert_criterion, "outage_max": sc.outage_max},
+        "design": {"covert_margin": sc.covert_margin, "ratio_max": sc.covert_ratio},
+        "certify": None if plan.certification is None else dict(plan.certification),
+    }
     if plan.starts:
         doc["starts"] = [dict(s) for s in plan.starts]
     if plan.T_curve:
@@ -147,9 +156,9 @@ def plan_from_dict(doc: Any, source: str = "plan") -> Plan:
         raise PlanError(f"{source}: a plan must be a JSON object, got {type(doc).__name__}")
     if doc.get("format") != PLAN_FORMAT:
         raise PlanError(f"{source}: 'format' is {doc.get('format')!r}, expected {PLAN_FORMAT!r}")
-    if doc.get("version") != PLAN_VERSION:
+    if doc.get("version") not in READABLE_VERSIONS:
         raise PlanError(f"{source}: plan version {doc.get('version')!r} is not supported "
-                        f"(this software reads {PLAN_VERSION!r})")
+                        f"(this software reads {', '.join(map(repr, READABLE_VERSIONS))})")
     _validate_document(doc, source)
     try:
         scenario = scenario_from_mapping(doc["scenario"], f"{source}: scenario")
@@ -168,6 +177,7 @@ def plan_from_dict(doc: Any, source: str = "plan") -> Plan:
     return Plan(scheme=doc["scheme"], scenario=scenario, design=design,
                 trace=tuple(doc["trace"]), solver=doc["solver"],
                 starts=tuple(doc.get("starts", ())), T_curve=tuple(doc.get("T_curve", ())),
+                certification=(doc.get("covertness") or {}).get("certify"),
                 provenance={k: v for k, v in doc.get("provenance", {}).items() if k != "software"})
 
 

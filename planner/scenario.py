@@ -15,6 +15,8 @@ from typing import Any, Literal, Mapping, Sequence
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
+from planner.model.covertness import design_covert_ratio
+
 Point = tuple[float, float]
 
 #: Input-only decibel spellings and the linear key each one sets.
@@ -47,7 +49,13 @@ class Scenario(BaseModel):
     P_J_max: float = 1.0  # W, P̂ of the uniform jammer P_J ~ U[0, P̂]
     beta0: float = 1e-3  # -30 dB
     eta: float = 2.1  # S->W path-loss exponent (Table 2's "ζ")
-    eps: float = 0.01  # covertness tolerance ε
+    eps: float = 0.01  # covertness tolerance ε (what the plan claims and the verifier checks)
+    # certification margin m: design against ε(1 - m) so a finite Monte-Carlo check can decide
+    covert_margin: float = 0.0
+    # mean: the paper's mean-channel DEP >= 1 - ε; outage: per fading block, DEP >= 1 - ε with
+    # probability >= 1 - outage_max against a warden that knows the block fading
+    covert_criterion: Literal["mean", "outage"] = "mean"
+    outage_max: float | None = None  # δ of the outage criterion (required with it, unused otherwise)
     B: float = 1e6  # Hz
     psi: float = 1e-13  # residual self-interference level ψ (-130 dB)
     jam_in_rate: Literal["peak", "mean"] = "peak"  # P̄_J in R1^sec: P̂ or P̂/2
@@ -112,6 +120,27 @@ class Scenario(BaseModel):
             raise ValueError(f"must lie in (0, 1), got {value!r}")
         return value
 
+    @field_validator("covert_margin")
+    @classmethod
+    def _unit_interval(cls, value: float) -> float:
+        if not 0 <= value < 1:
+            raise ValueError(f"must lie in [0, 1), got {value!r}")
+        return value
+
+    @field_validator("outage_max", mode="before")
+    @classmethod
+    def _unset(cls, value):
+        if isinstance(value, str) and value.strip().lower() == "none":
+            return None
+        return value
+
+    @field_validator("outage_max")
+    @classmethod
+    def _probability(cls, value):
+        if value is not None and not 0 < value < 1:
+            raise ValueError(f"must lie in (0, 1), got {value!r}")
+        return value
+
     @field_validator("N1", "N2")
     @classmethod
     def _slots(cls, value: int) -> int:
@@ -120,6 +149,16 @@ class Scenario(BaseModel):
         return value
 
     # ---------------------------------------------------------------- cross checks
+    @model_validator(mode="after")
+    def _outage(self) -> "Scenario":
+        if self.covert_criterion == "outage" and self.outage_max is None:
+            raise ValueError("outage_max: required with covert_criterion = 'outage' "
+                             "(the per-block outage probability δ allowed, e.g. 0.05)")
+        if self.covert_criterion == "mean" and self.outage_max is not None:
+            raise ValueError("outage_max: only used with covert_criterion = 'outage' "
+                             "(set covert_criterion = 'outage' too)")
+        return self
+
     @model_validator(mode="after")
     def _geometry(self) -> "Scenario":
         d_sw = math.dist(self.q_S, self.q_W)
@@ -139,6 +178,12 @@ class Scenario(BaseModel):
     def N(self) -> int:
         """Number of slots N = N1 + N2 (MODEL.md §1)."""
         return self.N1 + self.N2
+
+    @property
+    def covert_ratio(self) -> float:
+        """λ_max the plan is designed against (:func:`planner.model.design_covert_ratio`)."""
+        return float(design_covert_ratio(self.eps, self.covert_margin, self.covert_criterion,
+                                         self.outage_max))
 
     def point(self, name: str) -> np.ndarray:
         """A node position as a float array of shape (2,), in m."""

@@ -244,6 +244,10 @@ class _Context:
         self.trials = plan_trials(settings, self.N1, self.N2)  # the budget; then the current look
         self.delta = self.delta_check  # error per look (split over the looks if sequential)
         self.eps = sc.eps
+        # the per-block covert outage requirement δ of the instantaneous warden: the check's
+        # own setting, else what the plan claims (outage criterion), else none
+        self.outage_max = settings.outage_max if settings.outage_max is not None else (
+            sc.outage_max if sc.covert_criterion == "outage" else None)
         self.semantics = "worst" if sc.jam_in_rate == "peak" else "joint"
 
 
@@ -348,6 +352,8 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
     models = warden_models(settings)
     if not any(m.name == "paper" for m in models):
         models = [WardenModel("paper")] + models  # the dep_claim check needs the paper warden
+    if ctx.outage_max is not None and not any(m.name == "instantaneous" for m in models):
+        models = models + [WardenModel("instantaneous")]  # the outage requirement is about it
     cset = build_campaigns(ctx, models, worst_w)
     campaigns = cset.campaigns
 
@@ -374,6 +380,7 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
         "version": CHECK_VERSION,
         "plan": {"hash": plan_hash(plan_doc), "source": source, "scheme": ctx.plan.scheme,
                  "N1": ctx.N1, "N2": ctx.N2, "eps": ctx.eps,
+                 "covert_criterion": ctx.plan.scenario.covert_criterion, "outage_max": ctx.outage_max,
                  "jam_in_rate": ctx.plan.scenario.jam_in_rate, "rate_avg": ctx.rate_avg_claim},
         "seed": settings.seed,
         "confidence": settings.confidence,
@@ -419,6 +426,8 @@ def _checks(ctx, settings, models, worst_w, worst_e, cset, tallies) -> list[dict
         if wm.name == "paper" and "paper" not in settings.wardens:
             continue
         checks.append(_covertness_check(ctx, wm, worst_w, cset.exact[wm.label], tally, cset.index))
+        if wm.name == "instantaneous" and ctx.outage_max is not None:
+            checks.append(_outage_check(ctx, wm, worst_w, tally, cset.index))
     checks.append(_dep_claim_check(ctx, worst_w, tally("worst", "paper")))
     r1_check, phase1_avg = _rate_R1_check(ctx, cset.gain_SR, tally("rate1"))
     checks.append(r1_check)
@@ -560,14 +569,81 @@ def _outage_estimates(ctx, wm, worst: WardenWorstCase, tally, index) -> list[dic
             else:
                 rel = math.sqrt(max(w2 - w1 * w1, 0.0) / n) / w1
                 log10 = -c / math.log(10.0) + math.log10(w1)
+                # the scaled weights lie in [0, e^{θc}/θ] (largest at the outage edge X = c), so the
+                # empirical-Bernstein interval of their mean is exact, not a normal approximation
+                theta = min(1.0, 1.0 / c)
+                hw = float(stats.empirical_bernstein_halfwidth(
+                    max(w2 - w1 * w1, 0.0) * n / max(n - 1, 1), n, math.exp(theta * c) / theta, alpha_slot)) \
+                    if n > 1 else math.inf
+                scale = math.exp(-c)
                 entry["importance_sampling"] = {
                     "estimate": _f(10.0 ** log10) if log10 > -300 else 0.0, "log10_estimate": log10,
                     "relative_error": rel, "events": int(ev), "trials": n,
                     "interval_approx": [max(0.0, 10.0 ** log10 * (1 - z * rel)), 10.0 ** log10 * (1 + z * rel)],
+                    "interval": [scale * max(w1 - hw, 0.0), min(1.0, scale * (w1 + hw))],
                 }
             entry["reported"] = "importance_sampling" if k[s] < RARE_EVENT_COUNT else "naive"
         out.append(entry)
     return out
+
+
+# ================================================================================ covert outage
+def outage_method(settings: CheckSettings, trials: int, outage_max: float) -> str:
+    """How the outage requirement is decided: counting (exact Clopper–Pearson interval) unless
+    fewer than RARE_EVENT_COUNT outages are expected at the bound, then importance sampling.
+
+    Chosen from the settings and the requirement, never from the data, so the interval keeps its
+    coverage."""
+    if settings.importance_sampling and trials * outage_max < RARE_EVENT_COUNT:
+        return "importance_sampling"
+    return "counting"
+
+
+def _outage_check(ctx, wm, worst: WardenWorstCase, tally, index) -> dict:
+    """The instantaneous warden's per-block covert outage P(DEP_block < 1 - ε) <= δ in every
+    phase-1 slot at its worst position (the outage e^{-ε/λ} rises with λ, so the position
+    maximizing λ is the worst for it too)."""
+    S, n, delta = ctx.N1, ctx.trials.warden, ctx.outage_max
+    method = outage_method(ctx.settings, n, delta)
+    outage = _outage_estimates(ctx, wm, worst, tally, index)
+    est, lo, hi = (np.empty(S) for _ in range(3))
+    for s, entry in enumerate(outage):
+        if method == "importance_sampling" and "interval" in entry.get("importance_sampling", {}):
+            est[s] = entry["importance_sampling"]["estimate"]
+            lo[s], hi[s] = entry["importance_sampling"]["interval"]
+        elif method == "importance_sampling":  # no outage possible (P_S = 0) or none drawn
+            est[s] = lo[s] = 0.0
+            hi[s] = entry["upper"] if entry["importance_sampling"].get("estimate", 0.0) else 0.0
+        else:
+            est[s], lo[s], hi[s] = entry["estimate"], entry["lower"], entry["upper"]
+    # verdict() asks lower >= bound: negate to ask upper <= δ (PASS) and lower > δ (FAIL)
+    verdicts = stats.verdict(-hi, -lo, -delta)
+    slots = [{"slot": s + 1, "verdict": verdicts[s], "estimate": float(est[s]), "lower": float(lo[s]),
+              "upper": float(hi[s]), "bound": float(delta), "margin": float(delta - est[s]),
+              "method": method, "count": outage[s]["count"], "trials": n,
+              "closed_form": outage[s]["closed_form"], "position": _xy(worst.position[s])}
+             for s in range(S)]
+    verdict, w, margin = _summarize(verdicts, -est, -hi, -lo, -delta)
+    e = slots[w]
+    how = {"counting": "Clopper-Pearson on the outage count",
+           "importance_sampling": "importance sampling, empirical-Bernstein interval"}[method]
+    where = f"slot {e['slot']}, warden at ({e['position'][0]:.2f}, {e['position'][1]:.2f}) m"
+    if verdict == FAIL:
+        n_fail = sum(1 for x in slots if x["verdict"] == FAIL)
+        msg = (f"per-block covert outage above δ = {delta:g} in {n_fail} slot(s); worst {where}: "
+               f"{e['estimate']:.4g} in [{e['lower']:.4g}, {e['upper']:.4g}] (closed form e^(-ε/λ) = "
+               f"{e['closed_form']:.4g})")
+    elif verdict == INCONCLUSIVE:
+        msg = (f"per-block covert outage straddles δ = {delta:g}; closest {where}: {e['estimate']:.4g} "
+               f"in [{e['lower']:.4g}, {e['upper']:.4g}]")
+    else:
+        msg = (f"per-block covert outage <= δ = {delta:g} in all {S} slots at {ctx.settings.confidence:g} "
+               f"confidence; largest upper bound {e['upper']:.4g} at {where}")
+    return {"id": "covert_outage.instantaneous", "requirement": "covert_outage", "warden": "instantaneous",
+            "verdict": verdict, "worst_slot": w + 1, "margin": margin, "message": f"{msg} [{how}]",
+            "bound": f"P(DEP_block < 1 - eps) <= outage_max = {delta:g} at the worst warden position "
+                     f"of every phase-1 slot",
+            "method": method, "confidence": ctx.settings.confidence, "slots": slots}
 
 
 # ================================================================================ DEP claim

@@ -41,7 +41,7 @@ def register(subparsers) -> None:
                     "radiometer noise), search the error disks for the worst case, and give each "
                     "claim a verdict PASS / FAIL / INCONCLUSIVE at the stated confidence. "
                     "Exit code 0 PASS, 1 FAIL, 3 INCONCLUSIVE, 2 bad input.")
-    p.add_argument("plan", metavar="PLAN.json", help="plan file (covert-relay-plan 1.0)")
+    p.add_argument("plan", metavar="PLAN.json", help="plan file (covert-relay-plan 1.0 or 1.1)")
     p.add_argument("--warden", action="append", metavar="MODEL",
                    help=f"warden model: {', '.join(WARDEN_MODELS)} or all (repeatable or "
                         f"comma-separated; default paper)")
@@ -67,6 +67,10 @@ def register(subparsers) -> None:
                    help="radiometer sample counts of the finite warden (default 1,10,100)")
     p.add_argument("--rho-dB", type=_float, default=2.0, metavar="RHO",
                    help="noise uncertainty of the noise-uncertainty warden, ±dB (default 2)")
+    p.add_argument("--outage-max", type=_float, metavar="DELTA",
+                   help="require the instantaneous warden's per-block covert outage P(DEP < 1 - ε) "
+                        "<= DELTA in every slot (a check of its own; default: the plan's outage_max "
+                        "if it was designed with covert_criterion = outage, else no requirement)")
     p.add_argument("--no-importance-sampling", action="store_true",
                    help="skip the importance-sampling estimate of the instantaneous warden's outage")
     p.add_argument("-o", "--output", default="check.json", metavar="CHECK.json",
@@ -107,6 +111,7 @@ def run(args) -> int:
             confidence=args.confidence, seed=args.seed, workers=args.workers,
             chunk_size=args.chunk_size, finite_samples=args.finite_n, rho_dB=args.rho_dB,
             importance_sampling=not args.no_importance_sampling, sequential=args.sequential,
+            outage_max=args.outage_max,
             progress=not args.quiet)
         doc = read_plan_document(args.plan)
         start = time.perf_counter()

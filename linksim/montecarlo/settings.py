@@ -57,6 +57,9 @@ class CheckSettings(BaseModel):
     finite_samples: tuple[int, ...] = (1, 10, 100)  # radiometer samples n of the finite warden
     rho_dB: float = 2.0  # noise uncertainty: warden noise power log-uniform within ±rho_dB
     importance_sampling: bool = True  # covert outage of the instantaneous warden by IS as well
+    # per-block covert outage requirement δ of the instantaneous warden; None: the plan's own
+    # (covert_criterion = outage), or no outage requirement for a plan that claims none
+    outage_max: float | None = None
     search_rings: int = 24  # worst-case search: interior rings of the error disk
     search_angles: int = 96  # worst-case search: angles per interior ring
     search_boundary: int = 1440  # worst-case search: points on the disk boundary
@@ -111,6 +114,13 @@ class CheckSettings(BaseModel):
         if any(n < 1 for n in value):
             raise ValueError(f"sample counts must be >= 1, got {list(value)}")
         return tuple(sorted(set(value)))
+
+    @field_validator("outage_max")
+    @classmethod
+    def _outage_max(cls, value):
+        if value is not None and not 0 < value < 1:
+            raise ValueError(f"must lie in (0, 1), got {value}")
+        return value
 
     @field_validator("rho_dB", "rate_rtol")
     @classmethod

@@ -7,7 +7,7 @@ def _fmt_margin(check: dict) -> str:
     m = check.get("margin")
     if m is None:
         return "-"
-    if check["requirement"] in ("covertness", "dep_claim"):
+    if check["requirement"] in ("covertness", "dep_claim", "covert_outage"):
         return f"{m:+.2e}"
     return f"{m:+.4g} bit/s"
 

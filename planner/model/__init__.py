@@ -11,7 +11,7 @@ from planner.model.channels import (
     robust_relay_warden_gain,
     robust_source_warden_gain,
 )
-from planner.model.covertness import covert_power_cap, detection_error_probability
+from planner.model.covertness import covert_power_cap, design_covert_ratio, detection_error_probability
 from planner.model.efficiency import bits_per_joule, covert_secure_energy_efficiency
 from planner.model.energy import (
     induced_power_exact,

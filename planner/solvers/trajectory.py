@@ -185,7 +185,7 @@ class TrajectorySCA:
         gain_sw = model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)
         P_S = np.asarray(design.P_S, dtype=float)
         with np.errstate(divide="ignore"):
-            budget = np.where(P_S > 0, sc.eps * sc.beta0 * sc.P_J_max / (gain_sw * np.where(P_S > 0, P_S, 1.0)), np.inf)
+            budget = np.where(P_S > 0, sc.covert_ratio * sc.beta0 * sc.P_J_max / (gain_sw * np.where(P_S > 0, P_S, 1.0)), np.inf)
         # (|q - q̂_W| + r_W)² + H² <= budget (m²)  ->  |q - q̂_W| <= sqrt(budget - H²) - r_W
         radius = np.sqrt(np.maximum(budget - sc.H**2, 0.0)) / L - self.r_W
         radius = np.where(np.isfinite(radius), radius * (1 - MARGIN) - COVERT_ABS_MARGIN, NO_COVERT_LIMIT)

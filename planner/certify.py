@@ -1,0 +1,132 @@
+"""The certification margin: how much below ε to design so a Monte-Carlo check can decide.
+
+A plan designed exactly at its covert bound has DEP = 1 - ε at the worst warden position of
+some slot, and no finite Monte-Carlo check can then say PASS: its confidence interval straddles
+the bound. Designing against ε(1 - m) moves the DEP there to 1 - ε(1 - m); the margin m is
+chosen so that the check at a given trial budget and confidence is expected to decide PASS.
+
+The prediction models the check of ``python -m linksim check`` (fixed trials, not sequential):
+per slot the error allowed is (1 - confidence)/N1 (Bonferroni over slots), DEP is estimated from
+the warden's misses and false alarms with the two-sided Clopper–Pearson intervals of
+:func:`linksim.montecarlo.stats.sum_of_probabilities_interval`, and the per-block outage of the
+instantaneous warden from its outage count with a Clopper–Pearson interval. The count is taken
+:data:`SAFETY_SIGMAS` standard deviations on the unfavourable side of its expectation, which is
+the stated safety factor: a slot exactly at the design point then comes out PASS with
+probability about 99.9 %.
+
+The DEP (outage) at the worst position is at least (at most) its robust bound, with equality
+where the worst positions for the S->W and the relay->W gains coincide; the margin is computed
+from the robust bound, so the prediction holds in every slot whatever the trajectory.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import optimize
+
+from linksim.montecarlo import stats
+from planner.scenario import Scenario, ScenarioError
+
+#: Standard deviations of the count on the unfavourable side of its expectation (safety factor).
+SAFETY_SIGMAS = 3.0
+#: Confidence of the check when ``--certify`` gives only the trial count (linksim's default).
+DEFAULT_CONFIDENCE = 0.99
+
+
+def predicted_dep_lower(dep, trials: int, alpha: float, safety: float = SAFETY_SIGMAS):
+    """Lower end of the check's DEP interval when the error count falls ``safety`` standard
+    deviations below its expectation n·DEP (the τ* detector has no false alarms)."""
+    dep = np.asarray(dep, dtype=float)
+    k = np.clip(trials * dep - safety * np.sqrt(trials * dep * (1.0 - dep)), 0.0, trials)
+    lower, _ = stats.sum_of_probabilities_interval(0.0, k, trials, alpha)
+    return lower
+
+
+def predicted_outage_upper(outage, trials: int, alpha: float, safety: float = SAFETY_SIGMAS):
+    """Upper end of the check's Clopper–Pearson interval on the per-block covert outage when the
+    outage count rises ``safety`` standard deviations above its expectation n·p."""
+    p = np.asarray(outage, dtype=float)
+    k = np.clip(trials * p + safety * np.sqrt(trials * p * (1.0 - p)), 0.0, trials)
+    _, upper = stats.clopper_pearson(k, trials, alpha)
+    return upper
+
+
+def _smallest_margin(decides, what: str) -> float:
+    """The smallest m in [0, 1) with ``decides(m) >= 0`` (``decides`` rises with m)."""
+    if decides(0.0) >= 0:
+        return 0.0
+    top = 1.0 - 1e-9
+    if decides(top) < 0:
+        raise ScenarioError(f"--certify: no margin below 1 lets the check decide {what}; "
+                            f"raise the trial budget")
+    return float(optimize.brentq(decides, 0.0, top, xtol=1e-12))
+
+
+def certification_margin(scenario: Scenario, trials: int, confidence: float = DEFAULT_CONFIDENCE,
+                         safety: float = SAFETY_SIGMAS) -> tuple[float, dict]:
+    """The smallest covert_margin for which a check of ``trials`` per slot at ``confidence`` is
+    expected to decide PASS, and the record of how it was chosen (for the plan file).
+
+    Mean criterion: DEP = 1 - ε(1 - m) must give a predicted lower end >= 1 - ε. Outage
+    criterion: the outage e^{-ε/λ_max} = δ^{1/(1 - m)} must give a predicted upper end <= δ (the
+    DEP is then far above 1 - ε, λ_max being ε(1 - m)/ln(1/δ)).
+    """
+    if trials < 1:
+        raise ScenarioError(f"--certify: trials must be >= 1, got {trials}")
+    if not 0 < confidence < 1:
+        raise ScenarioError(f"--certify: confidence must lie in (0, 1), got {confidence}")
+    sc = scenario
+    alpha = (1.0 - confidence) / sc.N1
+    eps, delta = sc.eps, sc.outage_max
+    if sc.covert_criterion == "mean":
+        def decides(m):
+            return float(predicted_dep_lower(1.0 - eps * (1.0 - m), trials, alpha, safety)) - (1.0 - eps)
+
+        margin = _smallest_margin(decides, "DEP >= 1 - eps")
+        predicted = {"requirement": "DEP >= 1 - eps at the worst warden position",
+                     "dep": 1.0 - eps * (1.0 - margin), "bound": 1.0 - eps,
+                     "predicted_lower": float(predicted_dep_lower(1.0 - eps * (1.0 - margin), trials, alpha, safety))}
+    else:
+        def outage(m):
+            return math.exp(math.log(delta) / (1.0 - m))
+
+        def decides(m):
+            return delta - float(predicted_outage_upper(outage(m), trials, alpha, safety))
+
+        margin = _smallest_margin(decides, "the outage <= outage_max")
+        predicted = {"requirement": "per-block covert outage <= outage_max at the worst warden position",
+                     "outage": outage(margin), "bound": delta,
+                     "predicted_upper": float(predicted_outage_upper(outage(margin), trials, alpha, safety))}
+    record = {
+        "trials": int(trials), "confidence": float(confidence), "safety_sigmas": float(safety),
+        "covert_margin": margin, "criterion": sc.covert_criterion,
+        "rule": ("smallest covert_margin for which a fixed-trial linksim check (per-slot error "
+                 "(1 - confidence)/N1, Clopper-Pearson) decides PASS at the robust bound with the "
+                 f"count {safety:g} standard deviations on the unfavourable side"),
+        "predicted": predicted,
+    }
+    return margin, record
+
+
+def parse_certify(text: str) -> tuple[int, float]:
+    """``TRIALS[,CONFIDENCE]`` of ``--certify`` (raises :class:`ScenarioError` naming the option)."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) > 2 or not parts[0]:
+        raise ScenarioError(f"--certify: expected TRIALS[,CONFIDENCE], got {text!r}")
+    try:
+        trials = int(parts[0])
+    except ValueError:
+        raise ScenarioError(f"--certify: trials must be an integer, got {parts[0]!r}") from None
+    if trials < 1:
+        raise ScenarioError(f"--certify: trials must be >= 1, got {trials}")
+    confidence = DEFAULT_CONFIDENCE
+    if len(parts) == 2:
+        try:
+            confidence = float(parts[1])
+        except ValueError:
+            raise ScenarioError(f"--certify: confidence must be a number, got {parts[1]!r}") from None
+        if not 0 < confidence < 1:
+            raise ScenarioError(f"--certify: confidence must lie in (0, 1), got {confidence}")
+    return trials, confidence
