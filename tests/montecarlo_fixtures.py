@@ -45,7 +45,7 @@ def with_design(doc: dict, **changes) -> dict:
                        "P_S": plan.design.P_S, "P_R": plan.design.P_R, **changes})
     edited = Plan(scheme=plan.scheme, scenario=plan.scenario, design=design, trace=plan.trace,
                   solver=plan.solver, starts=plan.starts, T_curve=plan.T_curve,
-                  provenance=plan.provenance)
+                  provenance=plan.provenance, certification=plan.certification)
     return plan_to_dict(edited)
 
 
