@@ -65,9 +65,12 @@ def _smallest_margin(decides, what: str) -> float:
 
 
 def certification_margin(scenario: Scenario, trials: int, confidence: float = DEFAULT_CONFIDENCE,
-                         safety: float = SAFETY_SIGMAS) -> tuple[float, dict]:
+                         safety: float = SAFETY_SIGMAS, looks: int = 1) -> tuple[float, dict]:
     """The smallest covert_margin for which a check of ``trials`` per slot at ``confidence`` is
     expected to decide PASS, and the record of how it was chosen (for the plan file).
+
+    ``looks``: the number of looks of a sequential check (its error is split over them; the
+    prediction is for its last look, at the full budget).
 
     Mean criterion: DEP = 1 - ε(1 - m) must give a predicted lower end >= 1 - ε. Outage
     criterion: the outage e^{-ε/λ_max} = δ^{1/(1 - m)} must give a predicted upper end <= δ (the
@@ -78,7 +81,9 @@ def certification_margin(scenario: Scenario, trials: int, confidence: float = DE
     if not 0 < confidence < 1:
         raise ScenarioError(f"--certify: confidence must lie in (0, 1), got {confidence}")
     sc = scenario
-    alpha = (1.0 - confidence) / sc.N1
+    if looks < 1:
+        raise ScenarioError(f"--certify: looks must be >= 1, got {looks}")
+    alpha = (1.0 - confidence) / (sc.N1 * looks)
     eps, delta = sc.eps, sc.outage_max
     if sc.covert_criterion == "mean":
         def decides(m):
@@ -101,9 +106,10 @@ def certification_margin(scenario: Scenario, trials: int, confidence: float = DE
                      "predicted_upper": float(predicted_outage_upper(outage(margin), trials, alpha, safety))}
     record = {
         "trials": int(trials), "confidence": float(confidence), "safety_sigmas": float(safety),
+        "looks": int(looks),
         "covert_margin": margin, "criterion": sc.covert_criterion,
-        "rule": ("smallest covert_margin for which a fixed-trial linksim check (per-slot error "
-                 "(1 - confidence)/N1, Clopper-Pearson) decides PASS at the robust bound with the "
+        "rule": ("smallest covert_margin for which a linksim check (per-slot error "
+                 "(1 - confidence)/(N1 looks), Clopper-Pearson) decides PASS at the robust bound with the "
                  f"count {safety:g} standard deviations on the unfavourable side"),
         "predicted": predicted,
     }

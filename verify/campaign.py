@@ -29,7 +29,17 @@ A campaign file is TOML::
     [flight]              # optional mock flight (linksim.flight) of the runs of these schemes
     schemes = ["prop"]
 
-Runs are the product (grid points x zipped rows) x schemes x seeds. Problems a file can have on
+    [[variants]]          # optional extra runs of some schemes at every point, not flown
+    name = "certified"
+    schemes = ["prop"]
+    certify = true        # choose covert_margin (planner --certify) at [montecarlo]'s trials/confidence
+    [[variants]]
+    name = "outage"
+    schemes = ["prop"]
+    scenario = {covert_criterion = "outage", outage_max = 0.05}
+
+Runs are the product (grid points x zipped rows) x schemes x seeds, then the same points x each
+variant's schemes x seeds. Problems a file can have on
 its own -- unknown keys, wrong types, a value out of its range, unequal zipped lists -- stop the
 campaign before anything runs, with one line naming the file and the key. A *combination* of
 valid values that makes a scenario inconsistent (e.g. a warden radius swept past the S-W
@@ -58,7 +68,8 @@ from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError,
 RUN_FORMAT_VERSION = "1"
 
 TOP_LEVEL_KEYS = ("name", "description", "schemes", "seeds", "scenario", "planner", "sweep",
-                  "montecarlo", "flight")
+                  "montecarlo", "flight", "variants")
+VARIANT_KEYS = ("name", "schemes", "scenario", "certify")
 PLANNER_KEYS = {"power_method": ("closed-form", "sca"), "max_iterations": int, "ben1_alpha": float}
 SWEEP_KINDS = ("grid", "zip")
 #: Keys of ``[montecarlo]`` that verify itself understands; the rest go to linksim's settings.
@@ -100,17 +111,35 @@ class RunSpec:
     planner: dict[str, Any]
     montecarlo: dict[str, Any] | None = None
     flight: dict[str, Any] | None = None
+    variant: str | None = None  # name of the campaign variant this run belongs to (None: the main product)
+    certify: dict[str, Any] | None = None  # {"trials", "confidence"}: choose covert_margin for that check
 
     @property
     def label(self) -> str:
-        """Short human-readable name: scheme, swept values and seed."""
-        parts = [self.scheme] + [f"{k}={_fmt(v)}" for k, v in self.point.items()] + [f"seed={self.seed}"]
+        """Short human-readable name: scheme (and variant), swept values and seed."""
+        head = self.scheme if self.variant is None else f"{self.scheme}[{self.variant}]"
+        parts = [head] + [f"{k}={_fmt(v)}" for k, v in self.point.items()] + [f"seed={self.seed}"]
         return " ".join(parts)
 
     def as_dict(self) -> dict[str, Any]:
         return {"run_id": self.run_id, "index": self.index, "point": self.point,
                 "scenario": self.scenario, "scheme": self.scheme, "seed": self.seed,
-                "planner": self.planner, "montecarlo": self.montecarlo, "flight": self.flight}
+                "planner": self.planner, "montecarlo": self.montecarlo, "flight": self.flight,
+                "variant": self.variant, "certify": self.certify}
+
+
+@dataclass(frozen=True)
+class Variant:
+    """Extra runs of a campaign: some schemes with scenario changes and/or a certified margin."""
+
+    name: str
+    schemes: tuple[str, ...]
+    scenario: dict[str, Any]
+    certify: dict[str, Any] | None  # {"trials", "confidence"} of the check the margin is chosen for
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "schemes": list(self.schemes), "scenario": self.scenario,
+                "certify": self.certify}
 
 
 @dataclass(frozen=True)
@@ -130,14 +159,18 @@ class Campaign:
     montecarlo: dict[str, Any] | None
     flight: dict[str, Any] | None
     flight_schemes: tuple[str, ...] = field(default=())
+    variants: tuple[Variant, ...] = field(default=())
 
     @property
     def campaign_hash(self) -> str:
         """SHA-256 of the campaign's meaning (not its formatting): what ``--resume`` must match."""
-        return config_hash({"base": self.base_scenario, "grid": self.grid, "zip": self.zipped,
-                      "schemes": self.schemes, "seeds": self.seeds, "planner": self.planner.as_dict(),
-                      "montecarlo": self.montecarlo, "flight": self.flight,
-                      "flight_schemes": self.flight_schemes, "format": RUN_FORMAT_VERSION})
+        identity = {"base": self.base_scenario, "grid": self.grid, "zip": self.zipped,
+                    "schemes": self.schemes, "seeds": self.seeds, "planner": self.planner.as_dict(),
+                    "montecarlo": self.montecarlo, "flight": self.flight,
+                    "flight_schemes": self.flight_schemes, "format": RUN_FORMAT_VERSION}
+        if self.variants:  # campaigns without variants keep their hash
+            identity["variants"] = [v.as_dict() for v in self.variants]
+        return config_hash(identity)
 
     def points(self) -> list[dict[str, Any]]:
         """The swept values of every scenario point, grid product x zipped rows, in file order."""
@@ -154,27 +187,33 @@ class Campaign:
         """Every run: points x schemes x seeds (raises :class:`CampaignError` on duplicates)."""
         specs: list[RunSpec] = []
         seen: dict[str, str] = {}
-        for point in self.points():
-            scenario = {**self.base_scenario, **point}
-            try:  # identify a run by what it means: resolved keys, dB spellings and int/float alike
-                resolved: Any = scenario_from_mapping(scenario, "").to_dict()
-            except ScenarioError:  # an inconsistent combination: identified by what was written
-                resolved = {"unresolved": scenario}
-            for scheme in self.schemes:
-                flight = self.flight if scheme in self.flight_schemes else None
-                for seed in self.seeds:
-                    identity = {"scenario": resolved, "scheme": scheme, "seed": seed,
-                                "planner": self.planner.as_dict(), "montecarlo": self.montecarlo,
-                                "flight": flight, "format": RUN_FORMAT_VERSION}
-                    run_id = config_hash(identity)
-                    spec = RunSpec(run_id=run_id, index=len(specs), point=dict(point), scenario=scenario,
-                                   scheme=scheme, seed=seed, planner=self.planner.as_dict(),
-                                   montecarlo=self.montecarlo, flight=flight)
-                    if run_id in seen:
-                        raise CampaignError(f"{self.source}: [sweep]: runs '{seen[run_id]}' and "
-                                            f"'{spec.label}' are the same configuration (duplicate values)")
-                    seen[run_id] = spec.label
-                    specs.append(spec)
+        groups = [(None, self.schemes, {}, None)] + [(v.name, v.schemes, v.scenario, v.certify)
+                                                     for v in self.variants]
+        for variant, schemes, changes, certify in groups:
+            for point in self.points():
+                scenario = {**self.base_scenario, **point, **changes}
+                try:  # identify a run by what it means: resolved keys, dB spellings and int/float alike
+                    resolved: Any = scenario_from_mapping(scenario, "").to_dict()
+                except ScenarioError:  # an inconsistent combination: identified by what was written
+                    resolved = {"unresolved": scenario}
+                for scheme in schemes:
+                    flight = self.flight if scheme in self.flight_schemes and variant is None else None
+                    for seed in self.seeds:
+                        identity = {"scenario": resolved, "scheme": scheme, "seed": seed,
+                                    "planner": self.planner.as_dict(), "montecarlo": self.montecarlo,
+                                    "flight": flight, "format": RUN_FORMAT_VERSION}
+                        if certify is not None:  # runs without a certified margin keep their ids
+                            identity["certify"] = certify
+                        run_id = config_hash(identity)
+                        spec = RunSpec(run_id=run_id, index=len(specs), point=dict(point), scenario=scenario,
+                                       scheme=scheme, seed=seed, planner=self.planner.as_dict(),
+                                       montecarlo=self.montecarlo, flight=flight, variant=variant,
+                                       certify=certify)
+                        if run_id in seen:
+                            raise CampaignError(f"{self.source}: [sweep]: runs '{seen[run_id]}' and "
+                                                f"'{spec.label}' are the same configuration (duplicate values)")
+                        seen[run_id] = spec.label
+                        specs.append(spec)
         return specs
 
 
@@ -404,6 +443,48 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
     return settings, flown
 
 
+def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: tuple[str, ...],
+                    montecarlo: Mapping[str, Any] | None) -> tuple[Variant, ...]:
+    _expect(source, "[[variants]]", value, list, "an array of tables ([[variants]])")
+    out: list[Variant] = []
+    for i, table in enumerate(value):
+        where = f"[[variants]] #{i + 1}"
+        _expect(source, where, table, dict, "a table")
+        _unknown(source, where, table, VARIANT_KEYS)
+        if "name" not in table:
+            raise CampaignError(f"{source}: {where}: missing key 'name'")
+        name = _expect(source, f"{where} name", table["name"], str, "a string")
+        if not name or any(v.name == name for v in out):
+            raise CampaignError(f"{source}: {where} name: {name!r} is empty or used twice")
+        where = f"[[variants]] '{name}'"
+        chosen = _parse_schemes(source, f"{where} schemes", table["schemes"]) if "schemes" in table else schemes
+        changes = table.get("scenario", {})
+        _expect(source, f"{where} scenario", changes, dict, "a table of scenario keys")
+        try:
+            scenario_from_mapping({**base, **changes}, f"{source}: {where} scenario")
+        except ScenarioError as err:
+            raise CampaignError(str(err)) from None
+        certify = None
+        if _expect(source, f"{where} certify", table.get("certify", False), bool, "true or false"):
+            if montecarlo is None:
+                raise CampaignError(f"{source}: {where} certify: needs a [montecarlo] table (the check "
+                                    f"the margin is chosen for)")
+            if "halfwidth" in montecarlo:
+                raise CampaignError(f"{source}: {where} certify: give [montecarlo] trials, not halfwidth "
+                                    f"(the margin is chosen for a trial budget)")
+            from linksim.montecarlo.check import TrialPlan, look_schedule
+            from linksim.montecarlo.settings import DEFAULT_TRIALS
+
+            trials = int(montecarlo.get("trials", DEFAULT_TRIALS))
+            budget = TrialPlan(warden=trials, rate_R1=trials, rate_R2=trials, rule="budget")
+            certify = {"trials": trials, "confidence": float(montecarlo.get("confidence", 0.99)),
+                       "looks": len(look_schedule(budget, bool(montecarlo.get("sequential", False))))}
+        out.append(Variant(name=name, schemes=chosen,
+                           scenario={k: (list(v) if isinstance(v, tuple) else v) for k, v in changes.items()},
+                           certify=certify))
+    return tuple(out)
+
+
 def parse_campaign(data: Mapping[str, Any], source: str, text: str = "") -> Campaign:
     """Validate a decoded campaign mapping (raises :class:`CampaignError`)."""
     _unknown(source, "(top level)", data, TOP_LEVEL_KEYS)
@@ -422,9 +503,12 @@ def parse_campaign(data: Mapping[str, Any], source: str, text: str = "") -> Camp
     grid, zipped = _parse_sweep(source, data.get("sweep", {}), base)
     montecarlo = _parse_montecarlo(source, data["montecarlo"]) if "montecarlo" in data else None
     flight, flown = _parse_flight(source, data["flight"], schemes) if "flight" in data else (None, ())
+    variants = (_parse_variants(source, data["variants"], base, schemes, montecarlo)
+                if "variants" in data else ())
     campaign = Campaign(name=name, description=description, source=source, text=text,
                         base_scenario=base, grid=grid, zipped=zipped, schemes=schemes, seeds=seeds,
-                        planner=planner, montecarlo=montecarlo, flight=flight, flight_schemes=flown)
+                        planner=planner, montecarlo=montecarlo, flight=flight, flight_schemes=flown,
+                        variants=variants)
     campaign.runs()  # duplicates are a file error
     return campaign
 

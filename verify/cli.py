@@ -1,4 +1,4 @@
-"""Command line of verify: ``python -m verify campaign|report|paper|default-campaign``.
+"""Command line of verify: ``python -m verify campaign|report|paper|certainty|default-campaign``.
 
 I/O and argument handling only; the work is in :mod:`verify.runner`, :mod:`verify.report` and
 :mod:`verify.paper`. Exit codes: 0 done, 1 some run failed to execute (or, with ``--strict``,
@@ -70,6 +70,19 @@ def build_parser() -> argparse.ArgumentParser:
                        help="change the base scenario of every figure (e.g. --set N1=20 --set N2=20 for a "
                             "quick, coarser reproduction)")
     paper.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    cert = sub.add_parser("certainty", help="φ against the certification margin and the outage level δ",
+                          description="Solve Prop, Ben1 and Ben2 for a grid of covert_margin values and "
+                                      "for the outage criterion at δ = 0.5 ... 0.01, and write the figure, "
+                                      "its data and a README (the price of certainty).")
+    cert.add_argument("-o", "--output", default="reports/certainty", metavar="DIR",
+                      help="output directory (default reports/certainty)")
+    cert.add_argument("--workers", type=positive_int, metavar="K", help="parallel solves (default: all cores)")
+    cert.add_argument("--executor", choices=EXECUTORS, default="local")
+    cert.add_argument("--scheduler", metavar="tcp://HOST:PORT")
+    cert.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                      help="change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
+    cert.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     sub.add_parser("default-campaign", help="print the embedded default campaign file",
                    description="Print the embedded default campaign (a starting point for your own).")
@@ -159,6 +172,19 @@ def _cmd_paper(args) -> int:
     return EXIT_OK
 
 
+def _cmd_certainty(args) -> int:
+    from verify.certainty import price_of_certainty
+
+    result = price_of_certainty(Path(args.output), workers=args.workers, executor=args.executor,
+                                scheduler=args.scheduler, overrides=args.overrides,
+                                progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
+                                command_line=args.command_line.replace(" --no-progress", ""))
+    print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
+          f"{result['wall_s']:.0f} s; --certify margin for 10^6 trials at 0.99: {result['certified_margin']:.4f}")
+    print(f"figure and data: {Path(args.output) / 'README.md'}")
+    return EXIT_FAILED if result["failures"] else EXIT_OK
+
+
 def _cmd_default_campaign(args) -> int:
     sys.stdout.write(default_campaign_text())
     return EXIT_OK
@@ -169,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     args.command_line = shlex.join(["python", "-m", "verify", *argv])
     handlers = {"campaign": _cmd_campaign, "report": _cmd_report, "paper": _cmd_paper,
-                "default-campaign": _cmd_default_campaign}
+                "certainty": _cmd_certainty, "default-campaign": _cmd_default_campaign}
     try:
         return handlers[args.command](args)
     except (CampaignError, StoreError, ExecutorError) as err:

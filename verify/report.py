@@ -49,7 +49,41 @@ def _run_summary(row: dict) -> dict:
             "failed_step": row["failed_step"], "error": row["error"], "overall": row["overall"],
             "verdicts": row["verdicts"] or {}, "metrics": row["metrics"], "timings": row["timings"] or {},
             "plan_hash": row["plan_hash"], "warnings": row["warnings"] or [],
-            "finished_at": row["finished_at"]}
+            "finished_at": row["finished_at"], "variant": (row.get("spec") or {}).get("variant"),
+            "covertness": _covertness_design(row.get("plan")),
+            "montecarlo_use": _montecarlo_use(row.get("montecarlo"))}
+
+
+def _montecarlo_use(check_doc: dict | None) -> dict | None:
+    """Trials a run's Monte-Carlo check used, its budget, and whether every verdict was decided."""
+    if not check_doc or "trials" not in check_doc:
+        return None
+    used = check_doc["trials"].get("warden")
+    sequential = (check_doc.get("statistics") or {}).get("sequential")
+    budget = sequential["looks"][-1] if sequential else used
+    verdicts = [c.get("verdict") for c in check_doc.get("checks", [])]
+    return {"trials": used, "budget": budget, "sequential": bool(sequential),
+            "decided": "INCONCLUSIVE" not in verdicts, "overall": check_doc.get("overall")}
+
+
+def _covertness_design(plan_doc: dict | None) -> dict | None:
+    """What a run's plan claims and was designed against (plan 1.1; 1.0 plans: the paper's)."""
+    if not plan_doc:
+        return None
+    sc = plan_doc.get("scenario", {})
+    block = plan_doc.get("covertness") or {}
+    return {"eps": sc.get("eps"), "criterion": sc.get("covert_criterion", "mean"),
+            "outage_max": sc.get("outage_max"), "covert_margin": sc.get("covert_margin", 0.0),
+            "certified": bool(block.get("certify"))}
+
+
+def _cse_relative_to_main_runs(runs: list[dict]) -> None:
+    """Each variant run's φ relative to the main run of the same scheme, point and seed (in place)."""
+    main = {(r["scheme"], json.dumps(r["point"], sort_keys=True), r["seed"]): r for r in runs if not r["variant"]}
+    for r in runs:
+        base = main.get((r["scheme"], json.dumps(r["point"], sort_keys=True), r["seed"]))
+        ok = (r["variant"] and base and r["metrics"] and base["metrics"] and base["metrics"].get("cse"))
+        r["cse_relative"] = r["metrics"]["cse"] / base["metrics"]["cse"] - 1.0 if ok else None
 
 
 def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
@@ -94,6 +128,8 @@ def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
         if row["status"] == "done" and row["overall"]:
             overall_counts[row["overall"]] += 1
 
+    runs = [_run_summary(r) for r in rows]
+    _cse_relative_to_main_runs(runs)
     last = sessions[-1]["provenance"] if sessions else {}
     doc = {
         "format": REPORT_FORMAT, "version": REPORT_VERSION,
@@ -107,7 +143,7 @@ def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
         "worst_cases": worst_list,
         "failures": [{"run_id": r["run_id"], "label": r["label"], "failed_step": r["failed_step"],
                       "error": r["error"]} for r in rows if r["status"] == "failed"],
-        "runs": [_run_summary(r) for r in rows],
+        "runs": runs,
         "provenance": {
             "sessions": [{"started_at": s["started_at"], "finished_at": s["finished_at"],
                           "command_line": s["command"], "executor": s["executor"], "workers": s["workers"],
@@ -233,6 +269,23 @@ def render_markdown(doc: dict) -> str:
         msg = w["message"].replace("|", "\\|")
         lines.append(f"| {w['label']} | {w['verdict']} | {w['run_label']} | {_fmt_number(w['worst_slot'])} | "
                      f"{_fmt_number(w['margin'])}{unit} | {msg} |")
+    lines += ["", "## Covertness design and Monte-Carlo decisions", "",
+              "What each run's plan was designed against (it always claims DEP >= 1 - ε), what that "
+              "costs in φ against the main run of its scheme, and how many Monte-Carlo trials per slot its "
+              "check used (of its budget) and whether every verdict was decided.", "",
+              "| run | criterion | margin | φ (bit/s/J) | φ vs main run | MC trials (budget) | decided | overall |",
+              "|---|---|---:|---:|---:|---:|---|---|"]
+    for r in doc["runs"]:
+        cov, mc = r.get("covertness"), r.get("montecarlo_use")
+        criterion = "—" if not cov else (cov["criterion"] if cov["criterion"] == "mean"
+                                          else f"outage δ = {_fmt_number(cov['outage_max'])}")
+        margin = "—" if not cov else _fmt_number(cov["covert_margin"]) + (" (certified)" if cov["certified"] else "")
+        cse = _fmt_number(r["metrics"]["cse"]) if r.get("metrics") else "—"
+        rel = "—" if r.get("cse_relative") is None else f"{100 * r['cse_relative']:+.2f} %"
+        trials = "—" if not mc else f"{mc['trials']:,} ({mc['budget']:,}{', sequential' if mc['sequential'] else ''})"
+        decided = "—" if not mc else ("yes" if mc["decided"] else "no")
+        lines.append(f"| {r['label']} | {criterion} | {margin} | {cse} | {rel} | {trials} | {decided} | "
+                     f"{r['overall'] or '—'} |")
     if doc["failures"]:
         lines += ["", "## Failed runs", ""]
         for f in doc["failures"]:

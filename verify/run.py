@@ -8,6 +8,7 @@ campaign record the failure and go on.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import platform
 import time
@@ -47,7 +48,8 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
     t_start = time.perf_counter()
     record: dict[str, Any] = {
         "format": RUN_FORMAT_VERSION, "run_id": spec.run_id, "index": spec.index, "label": spec.label,
-        "point": spec.point, "scheme": spec.scheme, "seed": spec.seed, "scenario": spec.scenario,
+        "point": spec.point, "scheme": spec.scheme, "seed": spec.seed, "variant": spec.variant,
+        "scenario": spec.scenario,
         "status": "running", "failed_step": None, "error": None, "traceback": None,
         "plan": None, "plan_hash": None, "metrics": None, "planner_checks": None,
         "montecarlo": None, "flight": None, "timings": {}, "warnings": [],
@@ -60,6 +62,14 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             scenario = scenario_from_mapping(spec.scenario, "")
+            certification = None
+            if spec.certify is not None:  # a certified run: the margin its own check can decide
+                from planner.certify import certification_margin
+
+                margin, certification = certification_margin(scenario, spec.certify["trials"],
+                                                             spec.certify["confidence"],
+                                                             looks=spec.certify.get("looks", 1))
+                scenario = scenario.replace(covert_margin=margin)
             record["scenario"] = scenario.to_dict()
 
             step = "solve"
@@ -67,6 +77,8 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
 
             t0 = time.perf_counter()
             plan = solve(scenario, spec.scheme, **spec.planner)
+            if certification is not None:
+                plan = dataclasses.replace(plan, certification=certification)
             doc = plan_to_dict(plan)
             record["timings"]["solve_s"] = time.perf_counter() - t0
             record["plan"], record["plan_hash"] = doc, plan_hash(doc)

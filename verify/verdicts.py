@@ -14,10 +14,11 @@ SOURCES = ("planner", "montecarlo", "flight")
 SOURCE_LABELS = {"planner": "plan re-check", "montecarlo": "Monte Carlo", "flight": "mock flight"}
 
 #: Report order of requirements; anything else follows alphabetically.
-REQUIREMENT_ORDER = ("covertness", "dep_claim", "rate_R1", "rate_R2", "rate_avg", "secrecy", "speed",
-                     "endpoint", "power", "energy", "tracking", "timing", "plan_integrity", "design")
+REQUIREMENT_ORDER = ("covertness", "covert_outage", "dep_claim", "rate_R1", "rate_R2", "rate_avg", "secrecy",
+                     "speed", "endpoint", "power", "energy", "tracking", "timing", "plan_integrity", "design")
 REQUIREMENT_LABELS = {
     "covertness": "covertness DEP >= 1-ε",
+    "covert_outage": "per-block covert outage <= δ",
     "dep_claim": "DEP claim of the plan",
     "rate_R1": "R1 bound (phase 1)",
     "rate_R2": "R2 bound (phase 2)",

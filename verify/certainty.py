@@ -1,0 +1,170 @@
+"""The price of certainty: φ against the certification margin and against the outage level δ.
+
+``python -m verify certainty -o reports/certainty`` solves Prop, Ben1 and Ben2 at the default
+scenario (planner only, the same executor and run function as a campaign) for a grid of
+``covert_margin`` values (mean criterion) and for the outage criterion at δ in
+:data:`OUTAGE_LEVELS`, and writes ``certainty.png`` (both panels), the data behind it
+(``data/certainty.csv``), ``certainty.json`` and a ``README.md``. The margin ``--certify``
+picks for a 10^6-trial check at 0.99 confidence is marked on the margin panel.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from planner.plan import SCHEMES
+from planner.scenario import ScenarioError, build_scenario
+from verify import figures
+from verify.campaign import CampaignError, PlannerSettings, RunSpec, config_hash
+from verify.files import write_json_atomic, write_text_atomic
+
+#: Certification margins m of the left panel (mean criterion).
+MARGINS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)
+#: Outage levels δ of the right panel (outage criterion, no margin).
+OUTAGE_LEVELS = (0.5, 0.2, 0.1, 0.05, 0.01)
+#: The check the marked --certify margin is chosen for: trials per slot, confidence.
+CERTIFY_CHECK = (1_000_000, 0.99)
+
+
+def certainty_points(margins: Sequence[float] = MARGINS,
+                     outage_levels: Sequence[float] = OUTAGE_LEVELS) -> list[dict[str, Any]]:
+    """The scenario changes of every point: the margin grid, then the outage levels."""
+    points: list[dict[str, Any]] = [{"covert_margin": float(m)} for m in margins]
+    points += [{"covert_criterion": "outage", "outage_max": float(d)} for d in outage_levels]
+    return points
+
+
+def _specs(base: dict[str, Any], points: list[dict[str, Any]], schemes: Sequence[str]) -> list[dict]:
+    planner = PlannerSettings().as_dict()
+    specs = []
+    for changes in points:
+        for scheme in schemes:
+            scenario = {**base, **changes}
+            run_id = config_hash({"certainty": True, "scenario": scenario, "scheme": scheme, "planner": planner})
+            specs.append(RunSpec(run_id=run_id, index=len(specs), point=dict(changes), scenario=scenario,
+                                 scheme=scheme, seed=0, planner=planner).as_dict())
+    return specs
+
+
+def certainty_figure(rows: list[dict], certified_margin: float | None):
+    """φ against the margin (left) and against δ (right, log axis) per scheme."""
+    fig, (ax_m, ax_d) = figures.new_figure(10.0, 4.2, ncols=2)
+    for scheme in SCHEMES:
+        style = {"color": figures.SCHEME_COLORS[scheme], "marker": "o", "label": figures.SCHEME_LABELS[scheme]}
+        mean = sorted((r["covert_margin"], r["cse"]) for r in rows
+                      if r["scheme"] == scheme and r["criterion"] == "mean" and r["cse"] is not None)
+        outage = sorted((r["outage_max"], r["cse"]) for r in rows
+                        if r["scheme"] == scheme and r["criterion"] == "outage" and r["cse"] is not None)
+        if mean:
+            ax_m.plot(*zip(*mean), **style)
+        if outage:
+            ax_d.plot(*zip(*outage), **style)
+    if certified_margin is not None:
+        n, c = CERTIFY_CHECK
+        ax_m.axvline(certified_margin, color="gray", linestyle="--", linewidth=1.0,
+                     label=f"--certify {n:.0e},{c:g}: m = {certified_margin:.3f}")
+    ax_m.set_xlabel("certification margin m (designed against ε(1 - m))")
+    ax_m.set_ylabel("φ (bit/s/J)")
+    ax_m.set_title("mean criterion: DEP ≥ 1 - ε(1 - m)")
+    ax_d.set_xscale("log")
+    ax_d.invert_xaxis()
+    ax_d.set_xlabel("outage level δ (log scale; stricter to the right)")
+    ax_d.set_ylabel("φ (bit/s/J)")
+    ax_d.set_title("outage criterion: P(DEP_block < 1 - ε) ≤ δ")
+    for ax in (ax_m, ax_d):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    return fig
+
+
+def _row(rec: dict) -> dict:
+    sc = rec.get("scenario") or {}
+    m = rec.get("metrics") or {}
+    return {"scheme": rec["scheme"], "criterion": sc.get("covert_criterion", rec["point"].get("covert_criterion", "mean")),
+            "covert_margin": sc.get("covert_margin", rec["point"].get("covert_margin", 0.0)),
+            "outage_max": sc.get("outage_max", rec["point"].get("outage_max")),
+            "status": rec["status"], "cse": m.get("cse"), "rate_avg": m.get("rate_avg"),
+            "energy": m.get("energy"), "alpha": m.get("alpha"), "error": rec.get("error")}
+
+
+def _csv(rows: list[dict]) -> str:
+    keys = ("scheme", "criterion", "covert_margin", "outage_max", "status", "cse", "rate_avg", "energy", "alpha")
+    lines = [",".join(keys)]
+    for r in rows:
+        lines.append(",".join("" if r[k] is None else str(r[k]) for k in keys))
+    return "\n".join(lines) + "\n"
+
+
+def _readme(summary: dict) -> str:
+    rows = summary["rows"]
+    base = {r["scheme"]: r["cse"] for r in rows if r["criterion"] == "mean" and r["covert_margin"] == 0.0}
+    lines = ["# The price of certainty", "",
+             f"Regenerate: `{summary['command_line']}` ({summary['solves']} solves, {summary['wall_s']:.0f} s on "
+             f"{summary['machine'].get('cpu_count')} cores). Scenario: the default one"
+             f"{' with ' + ', '.join(summary['overrides']) if summary['overrides'] else ''}; every plan claims "
+             f"DEP ≥ 1 − ε = {1 - summary['eps']:g}.", "",
+             "![φ against the margin and against δ](certainty.png)", "",
+             f"`--certify {CERTIFY_CHECK[0]},{CERTIFY_CHECK[1]}` picks m = {summary['certified_margin']:.4f} "
+             "for this scenario (the dashed line).", "",
+             "| scheme | criterion | m | δ | φ (bit/s/J) | φ vs m = 0 |", "|---|---|---:|---:|---:|---:|"]
+    for r in rows:
+        rel = (f"{100 * (r['cse'] / base[r['scheme']] - 1):+.2f} %"
+               if r["cse"] is not None and base.get(r["scheme"]) else "—")
+        cse = f"{r['cse']:.4f}" if r["cse"] is not None else f"failed: {r['error']}"
+        delta = "—" if r["outage_max"] is None else f"{r['outage_max']:g}"
+        lines.append(f"| {figures.SCHEME_LABELS[r['scheme']]} | {r['criterion']} | {r['covert_margin']:g} | "
+                     f"{delta} | {cse} | {rel} |")
+    return "\n".join(lines) + "\n"
+
+
+def price_of_certainty(output: Path, workers: int | None = None, executor: str = "local",
+                       scheduler: str | None = None, overrides: Sequence[str] = (), progress: bool = True,
+                       echo: Callable[[str], None] = print, margins: Sequence[float] = MARGINS,
+                       outage_levels: Sequence[float] = OUTAGE_LEVELS, schemes: Sequence[str] = SCHEMES,
+                       command_line: str | None = None) -> dict:
+    """Solve every point, write the figure, its data and a README into ``output``; returns the summary."""
+    from tqdm import tqdm
+
+    from planner.certify import certification_margin
+    from verify.executors import make_executor
+    from verify.provenance import git_commit, machine, package_versions
+    from verify.runner import execute_specs
+
+    try:
+        base_scenario = build_scenario(None, overrides)
+        certified, _ = certification_margin(base_scenario, *CERTIFY_CHECK)
+    except ScenarioError as err:
+        raise CampaignError(str(err)) from None
+    base = base_scenario.to_dict()
+    specs = _specs(base, certainty_points(margins, outage_levels), schemes)
+    echo(f"certainty: {len(specs)} solves")
+    records: list[dict] = []
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(specs), unit="solve", desc="certainty", disable=not progress, dynamic_ncols=True)
+    try:
+        with make_executor(executor, workers, scheduler) as pool:
+            execute_specs(specs, pool, on_result=records.append, bar=bar)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    rows = sorted((_row(r) for r in records),
+                  key=lambda r: (SCHEMES.index(r["scheme"]), r["criterion"], r["covert_margin"],
+                                 -(r["outage_max"] or 0.0)))
+    output.mkdir(parents=True, exist_ok=True)
+    (output / "data").mkdir(exist_ok=True)
+    (output / "certainty.png").write_bytes(figures.to_png(certainty_figure(rows, certified), dpi=120))
+    write_text_atomic(output / "data" / "certainty.csv", _csv(rows))
+    summary = {
+        "format": "covert-relay-certainty", "version": "1.0",
+        "command_line": command_line or "python -m verify certainty -o reports/certainty",
+        "overrides": list(overrides), "eps": base["eps"], "margins": list(margins),
+        "outage_levels": list(outage_levels), "certify_check": list(CERTIFY_CHECK),
+        "certified_margin": certified, "solves": len(specs), "wall_s": wall, "rows": rows,
+        "failures": [r for r in rows if r["status"] != "done"],
+        "versions": package_versions(), "git": git_commit(), "machine": machine(),
+    }
+    write_json_atomic(summary, output / "certainty.json")
+    write_text_atomic(output / "README.md", _readme(summary))
+    return summary
