@@ -27,6 +27,7 @@ import numpy as np
 from scipy import optimize
 
 from linksim.montecarlo import stats
+from planner.model.covertness import design_covert_ratio
 from planner.scenario import Scenario, ScenarioError
 
 #: Standard deviations of the count on the unfavourable side of its expectation (safety factor).
@@ -72,9 +73,8 @@ def certification_margin(scenario: Scenario, trials: int, confidence: float = DE
     ``looks``: the number of looks of a sequential check (its error is split over them; the
     prediction is for its last look, at the full budget).
 
-    Mean criterion: DEP = 1 - ε(1 - m) must give a predicted lower end >= 1 - ε. Outage
-    criterion: the outage e^{-ε/λ_max} = δ^{1/(1 - m)} must give a predicted upper end <= δ (the
-    DEP is then far above 1 - ε, λ_max being ε(1 - m)/ln(1/δ)).
+    The DEP 1 - λ_max at the design ratio must give a predicted lower end >= 1 - ε; for the
+    outage criterion the outage e^{-ε/λ_max} must also give a predicted upper end <= δ.
     """
     if trials < 1:
         raise ScenarioError(f"--certify: trials must be >= 1, got {trials}")
@@ -85,25 +85,30 @@ def certification_margin(scenario: Scenario, trials: int, confidence: float = DE
         raise ScenarioError(f"--certify: looks must be >= 1, got {looks}")
     alpha = (1.0 - confidence) / (sc.N1 * looks)
     eps, delta = sc.eps, sc.outage_max
+
+    def ratio(m):
+        return float(design_covert_ratio(eps, m, sc.covert_criterion, delta))
+
+    def dep_gap(m):  # predicted lower end of the DEP interval above 1 - ε
+        return float(predicted_dep_lower(1.0 - ratio(m), trials, alpha, safety)) - (1.0 - eps)
+
+    def outage_gap(m):  # δ above the predicted upper end of the outage interval
+        return delta - float(predicted_outage_upper(math.exp(-eps / ratio(m)), trials, alpha, safety))
+
     if sc.covert_criterion == "mean":
-        def decides(m):
-            return float(predicted_dep_lower(1.0 - eps * (1.0 - m), trials, alpha, safety)) - (1.0 - eps)
-
-        margin = _smallest_margin(decides, "DEP >= 1 - eps")
-        predicted = {"requirement": "DEP >= 1 - eps at the worst warden position",
-                     "dep": 1.0 - eps * (1.0 - margin), "bound": 1.0 - eps,
-                     "predicted_lower": float(predicted_dep_lower(1.0 - eps * (1.0 - margin), trials, alpha, safety))}
-    else:
-        def outage(m):
-            return math.exp(math.log(delta) / (1.0 - m))
-
-        def decides(m):
-            return delta - float(predicted_outage_upper(outage(m), trials, alpha, safety))
-
-        margin = _smallest_margin(decides, "the outage <= outage_max")
-        predicted = {"requirement": "per-block covert outage <= outage_max at the worst warden position",
-                     "outage": outage(margin), "bound": delta,
-                     "predicted_upper": float(predicted_outage_upper(outage(margin), trials, alpha, safety))}
+        margin = _smallest_margin(dep_gap, "DEP >= 1 - eps")
+    else:  # both gaps rise with m, so does their minimum
+        margin = _smallest_margin(lambda m: min(dep_gap(m), outage_gap(m)),
+                                  "DEP >= 1 - eps and the outage <= outage_max")
+    lam = ratio(margin)
+    predicted = {"requirement": "DEP >= 1 - eps at the worst warden position", "ratio_max": lam,
+                 "dep": 1.0 - lam, "bound": 1.0 - eps,
+                 "predicted_lower": float(predicted_dep_lower(1.0 - lam, trials, alpha, safety))}
+    if sc.covert_criterion == "outage":
+        predicted["outage"] = {"requirement": "per-block covert outage <= outage_max at the worst warden position",
+                               "outage": math.exp(-eps / lam), "bound": delta,
+                               "predicted_upper": float(predicted_outage_upper(math.exp(-eps / lam), trials,
+                                                                               alpha, safety))}
     record = {
         "trials": int(trials), "confidence": float(confidence), "safety_sigmas": float(safety),
         "looks": int(looks),

@@ -95,6 +95,8 @@ def test_design_ratio_of_each_criterion():
     assert model.design_covert_ratio(0.01, 0.2) == pytest.approx(0.008)
     assert model.design_covert_ratio(0.01, 0.0, "outage", 0.05) == pytest.approx(0.01 / np.log(20.0))
     assert model.design_covert_ratio(0.01, 0.5, "outage", np.exp(-2)) == pytest.approx(0.0025)
+    # the mean constraint the plan claims still holds where the outage cap is looser (δ > 1/e)
+    assert model.design_covert_ratio(0.01, 0.1, "outage", 0.5) == pytest.approx(0.009)
     sc = build_scenario(overrides=OUTAGE + ("covert_margin=0.1",))
     assert sc.covert_ratio == pytest.approx(0.009 / np.log(20.0))
 
@@ -103,9 +105,10 @@ def test_design_ratio_of_each_criterion():
 def test_outage_cap_meets_the_closed_form_exactly(delta):
     eps = 0.01
     lam = float(model.design_covert_ratio(eps, 0.0, "outage", delta))
-    assert float(instantaneous_outage(lam, eps)) == pytest.approx(delta, rel=1e-12)
-    # the closed form rises with λ: 20% more source power breaks the cap
-    assert float(instantaneous_outage(1.2 * lam, eps)) > delta
+    # at the cap the outage is δ; for δ > 1/e the mean constraint λ <= ε binds: e^{-1} < δ
+    assert float(instantaneous_outage(lam, eps)) == pytest.approx(min(delta, np.exp(-1.0)), rel=1e-12)
+    if delta < np.exp(-1.0):  # the closed form rises with λ: 20% more source power breaks the cap
+        assert float(instantaneous_outage(1.2 * lam, eps)) > delta
 
 
 @pytest.mark.parametrize("delta", [0.2, 0.05])

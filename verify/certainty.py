@@ -48,7 +48,8 @@ def _specs(base: dict[str, Any], points: list[dict[str, Any]], schemes: Sequence
     return specs
 
 
-def certainty_figure(rows: list[dict], certified_margin: float | None):
+def certainty_figure(rows: list[dict], certified_margin: float | None,
+                     outage_levels: Sequence[float] = OUTAGE_LEVELS):
     """φ against the margin (left) and against δ (right, log axis) per scheme."""
     fig, (ax_m, ax_d) = figures.new_figure(10.0, 4.2, ncols=2)
     for scheme in SCHEMES:
@@ -69,6 +70,8 @@ def certainty_figure(rows: list[dict], certified_margin: float | None):
     ax_m.set_ylabel("φ (bit/s/J)")
     ax_m.set_title("mean criterion: DEP ≥ 1 - ε(1 - m)")
     ax_d.set_xscale("log")
+    ax_d.set_xticks(list(outage_levels), [f"{d:g}" for d in outage_levels])
+    ax_d.minorticks_off()
     ax_d.invert_xaxis()
     ax_d.set_xlabel("outage level δ (log scale; stricter to the right)")
     ax_d.set_ylabel("φ (bit/s/J)")
@@ -154,7 +157,7 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
                                  -(r["outage_max"] or 0.0)))
     output.mkdir(parents=True, exist_ok=True)
     (output / "data").mkdir(exist_ok=True)
-    (output / "certainty.png").write_bytes(figures.to_png(certainty_figure(rows, certified), dpi=120))
+    (output / "certainty.png").write_bytes(figures.to_png(certainty_figure(rows, certified, outage_levels), dpi=120))
     write_text_atomic(output / "data" / "certainty.csv", _csv(rows))
     summary = {
         "format": "covert-relay-certainty", "version": "1.0",

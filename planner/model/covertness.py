@@ -37,7 +37,8 @@ def design_covert_ratio(eps, covert_margin=0.0, criterion="mean", outage_max=Non
     - ``mean``: the paper's mean-channel DEP* = 1 - λ >= 1 - ε(1 - m), so λ_max = ε(1 - m).
     - ``outage``: the warden knows the block fading X = |ζ|² ~ Exp(1); its per-block DEP is
       max(0, 1 - λX) and P(DEP < 1 - ε) = P(X > ε/λ) = e^{-ε/λ}. Asking this to be <= δ
-      (``outage_max``) gives λ <= ε / ln(1/δ); with the margin, λ_max = ε(1 - m) / ln(1/δ).
+      (``outage_max``) gives λ <= ε / ln(1/δ); the plan keeps the mean constraint it claims as
+      well, which binds only for δ > e^{-1}: λ_max = ε(1 - m) min(1, 1/ln(1/δ)).
     """
     base = np.asarray(eps, dtype=float) * (1.0 - covert_margin)
     if criterion == "mean":
@@ -45,5 +46,5 @@ def design_covert_ratio(eps, covert_margin=0.0, criterion="mean", outage_max=Non
     if criterion == "outage":
         if outage_max is None or not 0 < outage_max < 1:
             raise ValueError(f"outage_max: must lie in (0, 1) for the outage criterion, got {outage_max!r}")
-        return base / np.log(1.0 / outage_max)
+        return base * min(1.0, 1.0 / np.log(1.0 / outage_max))
     raise ValueError(f"covert_criterion: unknown criterion {criterion!r} (known: mean, outage)")
