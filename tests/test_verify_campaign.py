@@ -102,10 +102,13 @@ def test_embedded_default_campaign():
     assert campaign.montecarlo["wardens"] == ["paper", "instantaneous"]
     assert campaign.flight_schemes == ("prop",)
     runs = campaign.runs()
-    assert len(runs) == 3
-    assert [r.flight is not None for r in runs] == [True, False, False]
+    assert len(runs) == 5  # the three schemes, then the certified and the outage Prop variants
+    assert [r.flight is not None for r in runs] == [True, False, False, False, False]
     assert all(r.montecarlo is not None for r in runs)
     assert runs[0].scenario == {}  # the paper's default scenario
+    assert [r.label.split()[0] for r in runs[3:]] == ["prop[certified]", "prop[outage]"]
+    assert runs[3].certify == {"trials": 1_000_000, "confidence": 0.95, "looks": 1}
+    assert runs[4].scenario == {"covert_criterion": "outage", "outage_max": 0.05}
 
 
 def test_print_default_campaign_cli():
