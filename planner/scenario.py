@@ -113,10 +113,10 @@ class Scenario(BaseModel):
             raise ValueError(f"must be >= 0, got {value!r}")
         return value
 
-    @field_validator("eps")
+    @field_validator("eps", "outage_max")
     @classmethod
-    def _open_unit(cls, value: float) -> float:
-        if not 0 < value < 1:
+    def _open_unit(cls, value):
+        if value is not None and not 0 < value < 1:
             raise ValueError(f"must lie in (0, 1), got {value!r}")
         return value
 
@@ -132,13 +132,6 @@ class Scenario(BaseModel):
     def _unset(cls, value):
         if isinstance(value, str) and value.strip().lower() == "none":
             return None
-        return value
-
-    @field_validator("outage_max")
-    @classmethod
-    def _probability(cls, value):
-        if value is not None and not 0 < value < 1:
-            raise ValueError(f"must lie in (0, 1), got {value!r}")
         return value
 
     @field_validator("N1", "N2")

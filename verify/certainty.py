@@ -19,6 +19,7 @@ from planner.scenario import ScenarioError, build_scenario
 from verify import figures
 from verify.campaign import CampaignError, PlannerSettings, RunSpec, config_hash
 from verify.files import write_json_atomic, write_text_atomic
+from verify.paper import csv_text
 
 #: Certification margins m of the left panel (mean criterion).
 MARGINS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)
@@ -92,12 +93,8 @@ def _row(rec: dict) -> dict:
             "energy": m.get("energy"), "alpha": m.get("alpha"), "error": rec.get("error")}
 
 
-def _csv(rows: list[dict]) -> str:
-    keys = ("scheme", "criterion", "covert_margin", "outage_max", "status", "cse", "rate_avg", "energy", "alpha")
-    lines = [",".join(keys)]
-    for r in rows:
-        lines.append(",".join("" if r[k] is None else str(r[k]) for k in keys))
-    return "\n".join(lines) + "\n"
+#: Columns of ``data/certainty.csv``.
+CSV_COLUMNS = ("scheme", "criterion", "covert_margin", "outage_max", "status", "cse", "rate_avg", "energy", "alpha")
 
 
 def _readme(summary: dict) -> str:
@@ -158,7 +155,8 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
     output.mkdir(parents=True, exist_ok=True)
     (output / "data").mkdir(exist_ok=True)
     (output / "certainty.png").write_bytes(figures.to_png(certainty_figure(rows, certified, outage_levels), dpi=120))
-    write_text_atomic(output / "data" / "certainty.csv", _csv(rows))
+    write_text_atomic(output / "data" / "certainty.csv",
+                      csv_text([{k: ("" if r[k] is None else r[k]) for k in CSV_COLUMNS} for r in rows]))
     summary = {
         "format": "covert-relay-certainty", "version": "1.0",
         "command_line": command_line or "python -m verify certainty -o reports/certainty",

@@ -21,6 +21,15 @@ from verify.store import StoreError
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
+def _solve_pool_args(p: argparse.ArgumentParser, set_help: str) -> None:
+    """Options of the commands that solve many scenario points on an executor (paper, certainty)."""
+    p.add_argument("--workers", type=positive_int, metavar="K", help="parallel solves (default: all cores)")
+    p.add_argument("--executor", choices=EXECUTORS, default="local")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides", help=set_help)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m verify",
@@ -63,13 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
                                        "figures, the data behind them and the table of the paper's claims.")
     paper.add_argument("-o", "--output", default="reports/paper", metavar="DIR",
                        help="output directory (default reports/paper)")
-    paper.add_argument("--workers", type=positive_int, metavar="K", help="parallel solves (default: all cores)")
-    paper.add_argument("--executor", choices=EXECUTORS, default="local")
-    paper.add_argument("--scheduler", metavar="tcp://HOST:PORT")
-    paper.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
-                       help="change the base scenario of every figure (e.g. --set N1=20 --set N2=20 for a "
+    _solve_pool_args(paper, "change the base scenario of every figure (e.g. --set N1=20 --set N2=20 for a "
                             "quick, coarser reproduction)")
-    paper.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     cert = sub.add_parser("certainty", help="φ against the certification margin and the outage level δ",
                           description="Solve Prop, Ben1 and Ben2 for a grid of covert_margin values and "
@@ -77,12 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "its data and a README (the price of certainty).")
     cert.add_argument("-o", "--output", default="reports/certainty", metavar="DIR",
                       help="output directory (default reports/certainty)")
-    cert.add_argument("--workers", type=positive_int, metavar="K", help="parallel solves (default: all cores)")
-    cert.add_argument("--executor", choices=EXECUTORS, default="local")
-    cert.add_argument("--scheduler", metavar="tcp://HOST:PORT")
-    cert.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
-                      help="change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
-    cert.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _solve_pool_args(cert, "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
 
     sub.add_parser("default-campaign", help="print the embedded default campaign file",
                    description="Print the embedded default campaign (a starting point for your own).")

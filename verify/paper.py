@@ -447,7 +447,8 @@ def fig_T_with_alpha(results, sweep: Sweep, base):
 
 # ------------------------------------------------------------------------------ data files
 
-def _csv(rows: list[dict]) -> str:
+def csv_text(rows: list[dict]) -> str:
+    """Rows of equal keys as CSV text (floats to 10 significant digits), header first."""
     if not rows:
         return ""
     buf = io.StringIO()
@@ -560,7 +561,7 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
 
     # Fig. 2
     save(fig_convergence(results, convergence_T, base), "fig02_convergence.png")
-    data("fig02_convergence.csv", _csv([
+    data("fig02_convergence.csv", csv_text([
         {"T_s": T, "scheme": s, "iteration": r["iteration"], "phi_bit_per_s_per_J": r["cse"], "alpha": r["alpha"]}
         for T in convergence_T for s in SCHEMES
         if results.get((point_name({"T": T}, base), s), {}).get("status") == "done"
@@ -571,14 +572,14 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
                 for T in convergence_T if results.get((point_name({"T": T}, base), "prop"), {}).get("status") == "done"]
     save(fig_trajectories_and_power(entries3, "Fig. 3: Prop's trajectory and source power for different T"),
          "fig03_trajectory_power_T.png")
-    data("fig03_trajectory_power_T.csv", _csv(_trajectory_rows([(lab, doc) for lab, doc, _, _ in entries3])))
+    data("fig03_trajectory_power_T.csv", csv_text(_trajectory_rows([(lab, doc) for lab, doc, _, _ in entries3])))
     # Fig. 4
     entries4 = [(SCHEMES_LABEL[s], results[(_point_key({}), s)]["plan"], figures.SCHEME_COLORS[s], LINESTYLES[s])
                 for s in SCHEMES if results.get((_point_key({}), s), {}).get("status") == "done"]
     save(fig_trajectories_and_power(entries4, f"Fig. 4: trajectory and source power per scheme (T = {base['T']:g} s)"),
          "fig04_trajectory_power_schemes.png")
     save(fig_scheme_powers(results), "fig04c_relay_power_schemes.png")
-    data("fig04_trajectory_power_schemes.csv", _csv(_trajectory_rows([(lab, doc) for lab, doc, _, _ in entries4])))
+    data("fig04_trajectory_power_schemes.csv", csv_text(_trajectory_rows([(lab, doc) for lab, doc, _, _ in entries4])))
     # Figs. 5-8
     numbers = {"fig05": "5", "fig06": "6", "fig07": "7", "fig08": "8"}
     for sweep in sweeps:
@@ -596,7 +597,7 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
                              "phi_bit_per_s_per_J": m.get("cse", ""), "alpha": m.get("alpha", ""),
                              "rate_avg_bit_per_s": m.get("rate_avg", ""), "energy_J": m.get("energy", ""),
                              "energy_exact_J": m.get("energy_exact", ""), "iterations": m.get("iterations", "")})
-        data(f"{name}.csv", _csv(rows))
+        data(f"{name}.csv", csv_text(rows))
 
     claims = evaluate_claims(results, base, sweeps, convergence_T)
     consistency = consistency_checks(results, base, sweeps)

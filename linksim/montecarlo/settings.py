@@ -92,10 +92,10 @@ class CheckSettings(BaseModel):
             raise ValueError(f"must lie in (0, 0.5), got {value}")
         return value
 
-    @field_validator("confidence")
+    @field_validator("confidence", "outage_max")
     @classmethod
-    def _confidence(cls, value):
-        if not 0 < value < 1:
+    def _open_unit(cls, value):
+        if value is not None and not 0 < value < 1:
             raise ValueError(f"must lie in (0, 1), got {value}")
         return value
 
@@ -114,13 +114,6 @@ class CheckSettings(BaseModel):
         if any(n < 1 for n in value):
             raise ValueError(f"sample counts must be >= 1, got {list(value)}")
         return tuple(sorted(set(value)))
-
-    @field_validator("outage_max")
-    @classmethod
-    def _outage_max(cls, value):
-        if value is not None and not 0 < value < 1:
-            raise ValueError(f"must lie in (0, 1), got {value}")
-        return value
 
     @field_validator("rho_dB", "rate_rtol")
     @classmethod
