@@ -242,9 +242,12 @@ def test_small_outage_is_decided_by_importance_sampling():
     k = _worst_slot(out)
     P_S = plan.design.P_S.copy()
     P_S[k] *= 1.5
+    j = (k + 1) % len(P_S)
+    P_S[j] = 0.0  # and a silent slot: no outage is possible there
     bad = _check(_verify(with_design(doc, P_S=P_S), trials=20_000, wardens=("instantaneous",)),
                  "covert_outage.instantaneous")
     assert bad["verdict"] == "FAIL" and bad["worst_slot"] == k + 1
+    assert bad["slots"][j]["verdict"] == "PASS" and bad["slots"][j]["upper"] == 0.0
 
 
 def test_bad_outage_max_setting_is_one_line():

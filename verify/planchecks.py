@@ -75,7 +75,9 @@ def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
     n = int(np.argmin(dep_margin))
     out.append(_check("covertness", by_req.get("covertness", []),
                       f"robust DEP lower bound >= 1 - ε = {1 - sc.eps:g} in all {sc.N1} phase-1 slots "
-                      f"(lowest {ev.dep_lower[n]:.6g} in slot {n + 1})",
+                      f"(lowest {ev.dep_lower[n]:.6g} in slot {n + 1}"
+                      + (f"; designed for >= 1 - λ_max = {1 - sc.covert_ratio:.6g})" if sc.covert_ratio < sc.eps
+                         else ")"),
                       n + 1, dep_margin[n], "probability", warden=PLANNER_WARDEN))
 
     head_S, head_R = sc.P_S_max - d.P_S, sc.P_R_max - d.P_R

@@ -611,9 +611,10 @@ def _outage_check(ctx, wm, worst: WardenWorstCase, tally, index) -> dict:
         if method == "importance_sampling" and "interval" in entry.get("importance_sampling", {}):
             est[s] = entry["importance_sampling"]["estimate"]
             lo[s], hi[s] = entry["importance_sampling"]["interval"]
-        elif method == "importance_sampling":  # no outage possible (P_S = 0) or none drawn
-            est[s] = lo[s] = 0.0
-            hi[s] = entry["upper"] if entry["importance_sampling"].get("estimate", 0.0) else 0.0
+        elif method == "importance_sampling":  # no outage possible (P_S = 0), or none drawn:
+            est[s] = lo[s] = 0.0                # then the counting interval still bounds it
+            impossible = entry["importance_sampling"].get("note", "").startswith("no outage possible")
+            hi[s] = 0.0 if impossible else entry["upper"]
         else:
             est[s], lo[s], hi[s] = entry["estimate"], entry["lower"], entry["upper"]
     # verdict() asks lower >= bound: negate to ask upper <= δ (PASS) and lower > δ (FAIL)
