@@ -107,8 +107,22 @@ def _readme(summary: dict) -> str:
              f"DEP ≥ 1 − ε = {1 - summary['eps']:g}.", "",
              "![φ against the margin and against δ](certainty.png)", "",
              f"`--certify {CERTIFY_CHECK[0]},{CERTIFY_CHECK[1]}` picks m = {summary['certified_margin']:.4f} "
-             "for this scenario (the dashed line).", "",
-             "| scheme | criterion | m | δ | φ (bit/s/J) | φ vs m = 0 |", "|---|---|---:|---:|---:|---:|"]
+             "for this scenario (the dashed line)."]
+    lines += ["", "Certainty can only cost φ: a plan designed for a larger margin or a smaller δ is feasible "
+              "for every weaker requirement. Where φ rises along a curve (by more than the AO tolerance "
+              f"ξ̂ = {summary['xi']:g} bit/s/J) the solver ended in a worse local optimum at the weaker point:", ""]
+    for scheme in dict.fromkeys(r["scheme"] for r in rows):
+        for criterion, key, label in (("mean", "covert_margin", "m"), ("outage", "outage_max", "δ")):
+            curve = [r["cse"] for r in sorted((r for r in rows if r["scheme"] == scheme and r["criterion"] == criterion
+                                               and r["cse"] is not None),
+                                              key=lambda r: r[key] if criterion == "mean" else -r[key])]
+            rises = [i for i in range(1, len(curve)) if curve[i] > curve[i - 1] + summary["xi"]]
+            verdict = ("never rises" if not rises else
+                       f"rises at {len(rises)} of {len(curve) - 1} steps (largest +"
+                       f"{100 * max(curve[i] / curve[i - 1] - 1 for i in rises):.2f} %)")
+            if len(curve) > 1:
+                lines.append(f"- {figures.SCHEME_LABELS[scheme]}, φ as {label} tightens: {verdict}")
+    lines += ["", "| scheme | criterion | m | δ | φ (bit/s/J) | φ vs m = 0 |", "|---|---|---:|---:|---:|---:|"]
     for r in rows:
         rel = (f"{100 * (r['cse'] / base[r['scheme']] - 1):+.2f} %"
                if r["cse"] is not None and base.get(r["scheme"]) else "—")
@@ -160,7 +174,7 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
     summary = {
         "format": "covert-relay-certainty", "version": "1.0",
         "command_line": command_line or "python -m verify certainty -o reports/certainty",
-        "overrides": list(overrides), "eps": base["eps"], "margins": list(margins),
+        "overrides": list(overrides), "eps": base["eps"], "xi": base["xi"], "margins": list(margins),
         "outage_levels": list(outage_levels), "certify_check": list(CERTIFY_CHECK),
         "certified_margin": certified, "solves": len(specs), "wall_s": wall, "rows": rows,
         "failures": [r for r in rows if r["status"] != "done"],
