@@ -154,7 +154,7 @@ def test_plan_records_claim_and_design_and_reads_version_1_0(outage_plan_doc, tm
     del old["covertness"]
     for key in ("covert_margin", "covert_criterion", "outage_max"):
         del old["scenario"][key]
-    plan = plan_from_dict(old)
+    plan = plan_from_dict(old, allow_edited=True)  # a 1.0 file carries no hash
     assert (plan.scenario.covert_margin, plan.scenario.covert_criterion) == (0.0, "mean")
     bad = copy.deepcopy(doc)
     bad["version"] = "0.9"

@@ -6,8 +6,9 @@ import jsonschema
 import numpy as np
 import pytest
 
+from planner.io import write_json_atomic
 from planner.plan import (PlanError, claim_mismatches, load_plan, plan_from_dict, plan_schema,
-                          plan_to_dict, read_plan_document, write_json_atomic, write_plan)
+                          plan_to_dict, read_plan_document, write_plan)
 
 
 @pytest.fixture()
@@ -91,7 +92,7 @@ def test_constraints_rechecked_from_the_file_alone(plan_doc):
     for needle, tamper in cases.items():
         doc = json.loads(json.dumps(plan_doc))
         tamper(doc)
-        problems = plan_from_dict(doc).violations()
+        problems = plan_from_dict(doc, allow_edited=True).violations()
         assert any(needle in p for p in problems), (needle, problems)
     assert sc_N1 >= 2
 

@@ -18,7 +18,7 @@ from planner.plan import SCHEMES
 from planner.scenario import ScenarioError, build_scenario
 from verify import figures
 from verify.campaign import CampaignError, PlannerSettings, RunSpec, config_hash
-from verify.files import write_json_atomic, write_text_atomic
+from planner.io import write_json_atomic, write_text_atomic
 from verify.paper import csv_text
 
 #: Certification margins m of the left panel (mean criterion).

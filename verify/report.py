@@ -23,7 +23,7 @@ import jinja2
 import jsonschema
 
 from verify import figures
-from verify.files import write_json_atomic, write_text_atomic
+from planner.io import remove_stale_temporaries, write_json_atomic, write_text_atomic
 from verify.store import CampaignStore
 from verify.verdicts import VERDICT_ORDER, parse_row_key, row_label, row_sort_key, run_checks
 
@@ -306,6 +306,21 @@ def render_markdown(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def verify_plan_signatures(directory: str | Path, sign_key: bytes) -> int:
+    """Check every stored plan's HMAC signature under ``sign_key``; returns how many were checked.
+
+    Raises :class:`planner.plan.PlanError` (one line naming the run) for the first plan that is
+    unsigned, signed with another key, or edited after it was signed.
+    """
+    from planner.plan import check_integrity
+
+    with CampaignStore.open_dir(directory, must_exist=True) as store:
+        rows = [r for r in store.rows() if r.get("plan") is not None]
+    for row in rows:
+        check_integrity(row["plan"], f"{Path(directory) / 'campaign.sqlite'}: run {row['label']}", sign_key=sign_key)
+    return len(rows)
+
+
 def write_report(directory: str | Path, detail_limit: int = DEFAULT_DETAIL_LIMIT) -> dict[str, Path]:
     """Write ``report.html``, ``report.json`` and ``report.md`` into the campaign directory."""
     directory = Path(directory)
@@ -313,6 +328,8 @@ def write_report(directory: str | Path, detail_limit: int = DEFAULT_DETAIL_LIMIT
     details = [_run_detail(r) for r in _detail_rows(rows, detail_limit)]
     doc["detail_runs"] = [d["run_id"] for d in details]
     paths = {"json": directory / "report.json", "html": directory / "report.html", "md": directory / "report.md"}
+    for path in paths.values():  # left by a report write that was killed
+        remove_stale_temporaries(directory, path.name)
     write_json_atomic(doc, paths["json"])
     write_text_atomic(paths["html"], render_html(doc, details))
     write_text_atomic(paths["md"], render_markdown(doc))

@@ -17,10 +17,11 @@ from typing import Callable
 from tqdm import tqdm
 
 from verify.campaign import Campaign
-from verify.files import write_text_atomic
-from verify.executors import Executor, LocalExecutor, make_executor
+from planner.io import write_text_atomic
+from planner.plan import seal_plan_document, sign_key_id
+from verify.executors import Executor, ExecutorError, LocalExecutor, make_executor
 from verify.provenance import git_commit, machine, package_versions
-from verify.store import CampaignStore, StoreError
+from verify.store import LOCK_NAME, CampaignStore, DirectoryLock, StoreError
 from verify.tasks import execute_run
 
 #: Seconds between checks for finished runs (also how quickly Ctrl-C is noticed).
@@ -40,6 +41,8 @@ class RunnerOptions:
     progress: bool = True
     report: bool = True
     command_line: str = field(default_factory=lambda: shlex.join([Path(sys.executable).name, *sys.argv]))
+    #: HMAC key the parent signs every stored plan with (``--sign-key``); never sent to workers
+    sign_key: bytes | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -68,7 +71,8 @@ def session_provenance(campaign: Campaign, options: RunnerOptions) -> dict:
     return {"command_line": options.command_line, "campaign_source": campaign.source,
             "campaign_hash": campaign.campaign_hash, "seeds": list(campaign.seeds),
             "versions": package_versions(), "git": git_commit(), "machine": machine(),
-            "executor": options.executor, "workers": options.workers, "scheduler": options.scheduler}
+            "executor": options.executor, "workers": options.workers, "scheduler": options.scheduler,
+            "plan_sign_key_id": sign_key_id(options.sign_key) if options.sign_key else None}
 
 
 def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[CampaignStore, bool]:
@@ -78,8 +82,6 @@ def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[Cam
     start, the directory holds no campaign and the same command can simply be run again.
     """
     out = Path(options.output_dir)
-    if out.exists() and not out.is_dir():
-        raise StoreError(f"{out}: exists and is not a directory")
     store = CampaignStore.open_dir(out)
     try:
         if store.has_campaign():
@@ -94,16 +96,48 @@ def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[Cam
         raise
 
 
+def _campaign_directory(out: Path) -> Path:
+    if out.exists() and not out.is_dir():
+        raise StoreError(f"{out}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise StoreError(f"{out}: cannot create the campaign directory ({err.strerror or err})") from None
+    return out
+
+
 def run_campaign(campaign: Campaign, options: RunnerOptions,
                  echo: Callable[[str], None] = print) -> CampaignOutcome:
-    """Run (or resume) a campaign into ``options.output_dir`` and write its report."""
+    """Run (or resume) a campaign into ``options.output_dir`` and write its report.
+
+    The directory is locked for the whole run (a second writer is refused, naming the holder's
+    PID). If nothing could be stored (the executor did not start), a directory this call
+    created is removed again.
+    """
+    out = Path(options.output_dir)
+    created = not out.exists()
+    try:
+        with DirectoryLock(_campaign_directory(out)):
+            return _run_locked(campaign, options, echo)
+    finally:
+        if created and out.is_dir() and {p.name for p in out.iterdir()} <= {LOCK_NAME}:
+            (out / LOCK_NAME).unlink(missing_ok=True)
+            out.rmdir()
+
+
+def _run_locked(campaign: Campaign, options: RunnerOptions, echo: Callable[[str], None]) -> CampaignOutcome:
     store, resumed = open_campaign_store(campaign, options)
     with store:
         runs = campaign.runs()
         todo = (store.pending_specs(retry_failed=options.retry_failed) if resumed
                 else [spec.as_dict() for spec in runs])
         ran = 0
-        executor = make_executor(options.executor, options.workers, options.scheduler) if todo else None
+        try:
+            executor = make_executor(options.executor, options.workers, options.scheduler) if todo else None
+        except ExecutorError:
+            if not resumed:
+                store.remove()  # a failed start leaves no empty store behind
+            raise
         echo(f"campaign '{campaign.name}': {len(runs)} run(s) -> {options.output_dir}")
         if resumed:
             c = store.counts()
@@ -183,6 +217,13 @@ def execute_specs(specs: list[dict], executor: Executor, on_result: Callable[[di
     return finished
 
 
+def _signed(record: dict, sign_key: bytes | None) -> dict:
+    """``record`` with its plan signed (in the parent: the key never leaves this process)."""
+    if sign_key is None or record.get("plan") is None:
+        return record
+    return {**record, "plan": seal_plan_document(record["plan"], sign_key)}
+
+
 def _execute(store: CampaignStore, executor: Executor, todo: list[dict], total: int, name: str,
              options: RunnerOptions) -> int:
     failed = store.counts()["failed"] if not options.retry_failed else 0
@@ -190,7 +231,8 @@ def _execute(store: CampaignStore, executor: Executor, todo: list[dict], total: 
                dynamic_ncols=True, file=sys.stderr)
     bar.set_postfix(failed=failed)
     try:
-        return execute_specs(todo, executor, on_result=store.record_result,
+        return execute_specs(todo, executor, on_result=lambda record: store.record_result(
+                                 _signed(record, options.sign_key)),
                              on_submit=lambda spec: store.mark_running(spec["run_id"]), bar=bar,
                              failed_before=failed)
     finally:
