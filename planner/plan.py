@@ -27,7 +27,8 @@ from planner.scenario import Scenario, ScenarioError, scenario_from_mapping
 
 PLAN_FORMAT = "covert-relay-plan"
 PLAN_VERSION = "1.1"
-#: Versions this software reads: 1.0 files carry no content hash (see :func:`check_integrity`).
+#: Versions this software reads: 1.0 files carry no content hash (see :func:`check_integrity`)
+#: and lack the covertness design keys (their defaults apply).
 READABLE_VERSIONS = ("1.0", PLAN_VERSION)
 #: The message an edited plan is refused with.
 EDITED = "plan edited after it was solved"
@@ -59,6 +60,7 @@ class Plan:
     starts: tuple[dict, ...] = ()
     T_curve: tuple[dict, ...] = ()
     provenance: dict = field(default_factory=dict)
+    certification: dict | None = None  # how --certify chose covert_margin (None: set by hand)
 
     @property
     def alpha(self) -> float:
@@ -125,6 +127,12 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
         "trace": [dict(row) for row in plan.trace],
         "solver": dict(plan.solver),
     }
+    sc = plan.scenario
+    doc["covertness"] = {
+        "claim": {"eps": sc.eps, "criterion": sc.covert_criterion, "outage_max": sc.outage_max},
+        "design": {"covert_margin": sc.covert_margin, "ratio_max": sc.covert_ratio},
+        "certify": None if plan.certification is None else dict(plan.certification),
+    }
     if plan.starts:
         doc["starts"] = [dict(s) for s in plan.starts]
     if plan.T_curve:
@@ -179,6 +187,7 @@ def plan_from_dict(doc: Any, source: str = "plan", *, allow_edited: bool = False
     return Plan(scheme=doc["scheme"], scenario=scenario, design=design,
                 trace=tuple(doc["trace"]), solver=doc["solver"],
                 starts=tuple(doc.get("starts", ())), T_curve=tuple(doc.get("T_curve", ())),
+                certification=(doc.get("covertness") or {}).get("certify"),
                 provenance={k: v for k, v in doc.get("provenance", {}).items() if k != "software"})
 
 
@@ -197,7 +206,8 @@ def load_plan(path: str | Path, *, allow_edited: bool = False, sign_key: bytes |
 
 
 #: What a plan hash covers: the plan itself (scenario, design, claims), not how long it took.
-PLAN_HASH_KEYS = ("format", "version", "scheme", "scenario", "alpha", "waypoints", "P_S", "P_R", "metrics")
+PLAN_HASH_KEYS = ("format", "version", "scheme", "scenario", "alpha", "waypoints", "P_S", "P_R", "metrics",
+                  "covertness")
 
 
 def plan_hash(doc: dict) -> str:
