@@ -31,6 +31,7 @@ from linksim.montecarlo.physics import (
 )
 from linksim.montecarlo.streams import SHARED, Tally, campaign_key, generator
 from linksim.montecarlo.wardens import WardenModel, block_detection_error, infinite_sample_threshold
+from planner import model
 
 # variate indices of the per-variate generators
 _V_PJ, _V_EXTRA, _V_RADIUS, _V_ANGLE, _V_SI = 0, 1, 2, 3, 4
@@ -206,9 +207,8 @@ class OutageImportanceCampaign:
         """c = ε/λ per slot (inf where λ = 0: no outage is possible)."""
         r = self.radio
         a = relay_ground_gain(r, self.relay, self.position)
-        b = self.P_S * source_warden_mean_gain(r, self.position)
-        with np.errstate(divide="ignore"):
-            return np.where(b > 0, r.eps * r.P_J_max * a / np.where(b > 0, b, 1.0), np.inf)
+        lam = model.detection_ratio(self.P_S, source_warden_mean_gain(r, self.position), a, r.P_J_max)
+        return np.where(lam > 0, r.eps / np.where(lam > 0, lam, 1.0), np.inf)
 
     def run_block(self, seed, block, start, count, chunk) -> Tally:
         r, key = self.radio, campaign_key(self.name)

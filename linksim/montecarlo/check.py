@@ -151,7 +151,7 @@ def search_warden(radio: Radio, q1: np.ndarray, P_S: np.ndarray, settings: Check
     a = relay_ground_gain(radio, q1, opt.position)
     g = source_warden_mean_gain(radio, opt.position)
     return WardenWorstCase(position=opt.position, gain_RW=a, mean_gain_SW=g,
-                           lam=P_S * g / (radio.P_J_max * a),
+                           lam=model.detection_ratio(P_S, g, a, radio.P_J_max),
                            dep_star=model.detection_error_probability(P_S, g, a, radio.P_J_max),
                            evaluations=opt.evaluations)
 
@@ -175,11 +175,9 @@ def search_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: fl
         return relay_ground_gain(radio, q2[:, None, :], points[None, :, :])
 
     per_slot = maximize_over_disk(gain, radio.q_E, radio.r_E, *grid)
-    weight = (1.0 - alpha) / len(P_R)
-
-    def neg_average(points):
+    def neg_average(points):  # the phase-2 term of R̄ for E at each point
         rates = secrecy_rate(radio, P_R[:, None], q2[:, None, :], points[None, :, :])
-        return -weight * np.maximum(rates, 0.0).sum(axis=0)[None, :]
+        return -model.phase2_average_rate(alpha, rates.T)[None, :]
 
     avg = maximize_over_disk(neg_average, radio.q_E, radio.r_E, *grid)
     return EavesdropperWorstCase(
@@ -430,7 +428,7 @@ def _checks(ctx, settings, models, worst_w, worst_e, cset, tallies) -> list[Chec
 # ================================================================================ worst-case section
 def _worst_case_section(ctx: _Context, w: WardenWorstCase, e: EavesdropperWorstCase) -> dict:
     bound = 1.0 - ctx.eps
-    exact_cap = ctx.eps * ctx.radio.P_J_max * w.gain_RW / w.mean_gain_SW
+    exact_cap = model.covert_power_cap(w.mean_gain_SW, w.gain_RW, ctx.eps, ctx.radio.P_J_max)
     warden_slots = [{
         "slot": s + 1, "position": _xy(w.position[s]), "lambda": float(w.lam[s]),
         "dep_star": float(w.dep_star[s]), "dep_claimed": float(ctx.dep_claim[s]),
@@ -637,8 +635,8 @@ def _rate_R1_check(ctx, gain_SR, t):
                  f"(lower bound {e['lower'] - e['bound']:+.1f}) at slot {e['slot']}"}[verdict]
     # the per-trial phase-1 average (α/N1)Σ R for the rate_avg check (its own interval, full δ)
     d, d2 = t.total("average_sum")[S] / n, t.total("average_sq")[S] / n
-    avg_range = ctx.alpha / S * float(np.sum(rate_max))
-    avg_mean = ctx.alpha / S * float(np.sum(ctx.R1_claim)) + d
+    avg_range = float(model.phase1_average_rate(ctx.alpha, rate_max))
+    avg_mean = float(model.phase1_average_rate(ctx.alpha, ctx.R1_claim)) + d
     if n > 1:
         var = max(d2 - d * d, 0.0) * n / (n - 1)
         hw = float(stats.empirical_bernstein_halfwidth(var, n, avg_range, ctx.delta))

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize, special
 
+from planner import model
+
 #: Gauss–Legendre nodes per panel of the exact error integrals.
 _GL_ORDER = 24
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(_GL_ORDER)
@@ -70,7 +72,8 @@ def block_detection_error(signal_power, a, P_J_max):
     P_FA = P(P_J a > P̂ a) = 0 and P_MD = P(P_J a + b' < P̂ a) = P(P_J < P̂ - b'/a) for
     P_J ~ U[0, P̂]: the error probability over the jamming draw, conditional on the block.
     """
-    return np.clip(1.0 - np.asarray(signal_power) / (P_J_max * np.asarray(a)), 0.0, 1.0)
+    # DEP* with the block's received source power in place of P_S |h̄_SW|²
+    return model.detection_error_probability(signal_power, 1.0, a, P_J_max)
 
 
 def instantaneous_mean_dep(lam):

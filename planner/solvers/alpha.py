@@ -110,7 +110,7 @@ def alpha_problem(scenario: Scenario, design: Design, phi: float) -> AlphaProble
     """Build ``P2.1.2`` at a design; ρ2 averages [R2^sec]^+ so f is the exact objective."""
     ev = evaluate(scenario, design)
     return AlphaProblem(
-        rho1=float(ev.R1.mean()), rho2=float(np.maximum(ev.R2, 0).mean()), phi=float(phi),
+        rho1=float(model.phase1_average_rate(1.0, ev.R1)), rho2=float(model.phase2_average_rate(0.0, ev.R2)), phi=float(phi),
         lengths=model.segment_lengths(design.waypoints), N1=scenario.N1, N2=scenario.N2,
         T=scenario.T, V_max=scenario.V_max, energy_model=scenario.energy_model,
         propulsion=propulsion_constants(scenario), segments=np.diff(design.waypoints, axis=0),
