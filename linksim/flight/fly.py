@@ -86,6 +86,79 @@ def _log_tail(path: Path, lines: int = 3) -> str:
     return " | ".join([ln for ln in text.strip().splitlines() if ln.strip()][-lines:])
 
 
+def _feasibility(plan, profile, settings: FlightSettings):
+    """The offboard reference shaped to the vehicle's acceleration (None in mission mode), and
+    what the plan asks of the vehicle's dynamics."""
+    accel = transition_accelerations(profile)
+    shaped = None
+    if settings.mode == "offboard":
+        shaped = shape_reference(profile, settings.reference_accel_fraction * settings.vehicle_accel_mps2,
+                                 plan.scenario.V_max)
+    feasibility = {
+        "vehicle_accel_mps2": settings.vehicle_accel_mps2,
+        "max_required_accel_mps2": float(accel.max()) if accel.size else 0.0,
+        "worst_waypoint": int(np.argmax(accel)) + 1 if accel.size else None,
+        "waypoints_over_limit": int(np.sum(accel > settings.vehicle_accel_mps2)),
+        "reference": None if shaped is None else {
+            "accel_limit_mps2": shaped.accel_limit, "max_deviation_m": shaped.max_deviation_m,
+            "status": shaped.status},
+    }
+    return shaped, feasibility
+
+
+def _fly_procedure(bridge: MavlinkBridge, plan, profile, frame, settings: FlightSettings, shaped, check) -> dict:
+    """Prepare (home, upload, verify by download) and fly in the configured mode; what happened."""
+    layout, upload_s, download_s, differences, home = prepare(bridge, profile, frame, settings, plan.scenario.q_I)
+    if differences:
+        raise BridgeError(f"the downloaded mission differs from the uploaded one "
+                          f"({len(differences)} item(s)), e.g. {differences[0]}")
+    sim_start = bridge.now()
+    if settings.mode == "mission":
+        facts = fly_mission(bridge, layout, settings, check)
+        t0, t0_source, t0_hint = None, "passage of q_I on the estimated track", facts["t0_hint"]
+    else:
+        facts = fly_offboard(bridge, profile, frame, settings, home, check, shaped)
+        t0, t0_source, t0_hint = facts["t0"], "the bridge's slot clock (offboard reference at q_I)", None
+    # a last look at where it came to rest
+    bridge.pump(wait_s=0.05)
+    return {"layout": layout, "upload_s": upload_s, "download_s": download_s, "differences": differences,
+            "home": home, "sim_start": sim_start, "facts": facts, "t0": t0, "t0_source": t0_source,
+            "t0_hint": t0_hint}
+
+
+def _flight_record(bridge: MavlinkBridge, gps: _GpsRecorder, flown: dict, mode: str) -> FlightRecord:
+    tel = bridge.telemetry
+    landing = None
+    if tel.position_t:
+        landing = (tel.position_lat[-1], tel.position_lon[-1], tel.position_rel_alt[-1])
+    facts = flown["facts"]
+    return FlightRecord(
+        flavor=bridge.flavor, system_id=int(bridge.target_system), home=flown["home"], layout=flown["layout"],
+        upload_s=flown["upload_s"], download_s=flown["download_s"], differences=flown["differences"], mode=mode,
+        t0=flown["t0"], t0_source=flown["t0_source"], t0_hint=flown["t0_hint"], slot_commands=facts["commands"],
+        command_acks=facts.get("acks", {}),
+        gps=list(gps.fixes), sim_start=flown["sim_start"], sim_end=bridge.now(),
+        clock_rate=bridge.clock_rate, landing=landing)
+
+
+def _fly_over_mavlink(url: str, key, plan, profile, frame, settings: FlightSettings, shaped, check,
+                      autopilot_log: Path | None):
+    """Connect, fly and record; (record, telemetry, signed). A bridge failure becomes a FlightError
+    (with the tail of the own mock's log when there is one)."""
+    with MavlinkBridge(url, signing_key=key, tlog=settings.tlog,
+                       command_timeout_s=settings.command_timeout_s,
+                       mission_timeout_s=settings.mission_timeout_s,
+                       item_timeout_s=settings.mission_item_timeout_s) as bridge:
+        gps = _GpsRecorder()
+        bridge.add_listener(gps)
+        try:
+            flown = _fly_procedure(bridge, plan, profile, frame, settings, shaped, check)
+        except BridgeError as err:
+            tail = f" (mock autopilot: {_log_tail(autopilot_log)})" if autopilot_log is not None else ""
+            raise FlightError(f"{err}{tail}") from None
+        return _flight_record(bridge, gps, flown, settings.mode), bridge.telemetry, bridge.signed
+
+
 def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dict:
     """Fly ``plan_doc`` (a validated plan document) and return the flight document.
 
@@ -104,20 +177,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dic
     except MissionBuildError as err:
         raise FlightError(f"plan cannot be flown: {err}") from None
     key = load_key(settings.signing_key) if settings.signing_key is not None else None
-    accel = transition_accelerations(profile)
-    shaped = None
-    if settings.mode == "offboard":
-        shaped = shape_reference(profile, settings.reference_accel_fraction * settings.vehicle_accel_mps2,
-                                 plan.scenario.V_max)
-    feasibility = {
-        "vehicle_accel_mps2": settings.vehicle_accel_mps2,
-        "max_required_accel_mps2": float(accel.max()) if accel.size else 0.0,
-        "worst_waypoint": int(np.argmax(accel)) + 1 if accel.size else None,
-        "waypoints_over_limit": int(np.sum(accel > settings.vehicle_accel_mps2)),
-        "reference": None if shaped is None else {
-            "accel_limit_mps2": shaped.accel_limit, "max_deviation_m": shaped.max_deviation_m,
-            "status": shaped.status},
-    }
+    shaped, feasibility = _feasibility(plan, profile, settings)
     with tempfile.TemporaryDirectory(prefix="linksim-flight-") as tmp:
         workdir = Path(tmp)
         proc = log = None
@@ -136,52 +196,16 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dic
                 raise BridgeError(f"the mock autopilot exited with code {proc.poll()}")
 
         try:
-            with MavlinkBridge(url, signing_key=key, tlog=settings.tlog,
-                               command_timeout_s=settings.command_timeout_s,
-                               mission_timeout_s=settings.mission_timeout_s,
-                               item_timeout_s=settings.mission_item_timeout_s) as bridge:
-                gps = _GpsRecorder()
-                bridge.add_listener(gps)
-                sim_start = None
-                try:
-                    layout, upload_s, download_s, differences, home = prepare(
-                        bridge, profile, frame, settings, plan.scenario.q_I)
-                    if differences:
-                        raise BridgeError(f"the downloaded mission differs from the uploaded one "
-                                          f"({len(differences)} item(s)), e.g. {differences[0]}")
-                    sim_start = bridge.now()
-                    if settings.mode == "mission":
-                        facts = fly_mission(bridge, layout, settings, check)
-                        t0, t0_source, t0_hint = None, "passage of q_I on the estimated track", facts["t0_hint"]
-                    else:
-                        facts = fly_offboard(bridge, profile, frame, settings, home, check, shaped)
-                        t0, t0_source, t0_hint = facts["t0"], "the bridge's slot clock (offboard reference at q_I)", None
-                    # a last look at where it came to rest
-                    bridge.pump(wait_s=0.05)
-                except BridgeError as err:
-                    tail = f" (mock autopilot: {_log_tail(workdir / 'autopilot.log')})" if proc is not None else ""
-                    raise FlightError(f"{err}{tail}") from None
-                tel = bridge.telemetry
-                landing = None
-                if tel.position_t:
-                    landing = (tel.position_lat[-1], tel.position_lon[-1], tel.position_rel_alt[-1])
-                record = FlightRecord(
-                    flavor=bridge.flavor, system_id=int(bridge.target_system), home=home, layout=layout,
-                    upload_s=upload_s, download_s=download_s, differences=differences, mode=settings.mode,
-                    t0=t0, t0_source=t0_source, t0_hint=t0_hint, slot_commands=facts["commands"],
-                    command_acks=facts.get("acks", {}),
-                    gps=list(gps.fixes), sim_start=sim_start, sim_end=bridge.now(),
-                    clock_rate=bridge.clock_rate, landing=landing)
-                telemetry = tel
-                signed = bridge.signed
+            record, telemetry, signed = _fly_over_mavlink(
+                url, key, plan, profile, frame, settings, shaped, check,
+                workdir / "autopilot.log" if proc is not None else None)
         finally:
             if proc is not None:
                 proc.stop()
             if log is not None:
                 log.close()
-    doc = _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
-                           wall_start, plan_hash(plan_doc), feasibility)
-    return doc
+    return _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
+                            wall_start, plan_hash(plan_doc), feasibility)
 
 
 def _positions(record: FlightRecord, telemetry, frame: PlanFrame, source: str):
@@ -213,40 +237,43 @@ def _schedule_start(track, profile, hint: float) -> float:
     return float(grid[k] + (grid[k + 1] - grid[k]) * (-a0) / (a1 - a0))
 
 
-def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
-                     wall_start, digest, feasibility) -> dict:
-    from linksim.flight.recording import write_flight_recording
-
-    t, xyz = _positions(record, telemetry, frame, settings.position_source)
-    noise_h = max(settings.gps_noise_h_m, 0.02) if settings.position_source == "GPS_RAW_INT" else 0.05
-    noise_v = max(settings.gps_noise_v_m, 0.02) if settings.position_source == "GPS_RAW_INT" else 0.05
-    track = estimate_track(t, xyz, noise_h, noise_v, accel_std=settings.accel_std)
-    if record.t0 is None:
-        t0 = _schedule_start(track, profile, record.t0_hint)
-    else:
-        t0 = record.t0
-    landing = None
-    if record.landing is not None:
-        landing = frame.to_plan(*record.landing)
-    battery_t = np.asarray(telemetry.battery_t, dtype=float)
-    battery_E = np.asarray(telemetry.battery_energy_J, dtype=float)
+def _slot_command_times(record: FlightRecord, profile) -> np.ndarray:
+    """Vehicle time at which each slot's USER_1 took effect (NaN: not reported), (N,)."""
     slot_times = np.full(profile.N, np.nan)
     for c in record.slot_commands:
         if c["command"] == MAV_CMD_USER_1 and c.get("vehicle_time") is not None:
             n = int(round(c["params"][0]))
             if 1 <= n <= profile.N and np.isnan(slot_times[n - 1]):
                 slot_times[n - 1] = c["vehicle_time"]
+    return slot_times
+
+
+def _estimated_track(record: FlightRecord, telemetry, frame, settings: FlightSettings):
+    """The measurements (times, plan positions) and the smoothed track through them."""
+    t, xyz = _positions(record, telemetry, frame, settings.position_source)
+    noise_h = max(settings.gps_noise_h_m, 0.02) if settings.position_source == "GPS_RAW_INT" else 0.05
+    noise_v = max(settings.gps_noise_v_m, 0.02) if settings.position_source == "GPS_RAW_INT" else 0.05
+    return t, xyz, estimate_track(t, xyz, noise_h, noise_v, accel_std=settings.accel_std)
+
+
+def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
+                     wall_start, digest, feasibility) -> dict:
+    from linksim.flight.recording import write_flight_recording
+
+    t, xyz, track = _estimated_track(record, telemetry, frame, settings)
+    t0 = _schedule_start(track, profile, record.t0_hint) if record.t0 is None else record.t0
+    landing = None
+    if record.landing is not None:
+        landing = frame.to_plan(*record.landing)
+    battery_t = np.asarray(telemetry.battery_t, dtype=float)
+    battery_E = np.asarray(telemetry.battery_energy_J, dtype=float)
     result = verify_flight(plan, profile, track, t0, battery_times=battery_t if len(battery_t) else None,
                            battery_energy_J=battery_E if len(battery_E) else None,
                            landing_position=landing,
-                           slot_command_times=slot_times if record.slot_commands else None,
+                           slot_command_times=_slot_command_times(record, profile) if record.slot_commands else None,
                            tolerances=settings.tolerances)
-    commands = []
-    for c in record.slot_commands:
-        c = dict(c)
-        if c.get("vehicle_time") is not None:
-            c["schedule_time"] = float(c["vehicle_time"] - t0)
-        commands.append(c)
+    commands = [dict(c, schedule_time=float(c["vehicle_time"] - t0)) if c.get("vehicle_time") is not None
+                else dict(c) for c in record.slot_commands]
     sim_s = float(record.sim_end - record.sim_start)
     wall_s = time.monotonic() - wall_start
     doc = {

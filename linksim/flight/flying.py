@@ -246,13 +246,8 @@ def _current_xy(bridge: MavlinkBridge, frame) -> np.ndarray:
     return frame.to_plan(tel.position_lat[-1], tel.position_lon[-1], 0.0)[:2]
 
 
-def fly_offboard(bridge: MavlinkBridge, profile, frame, settings, home, check=None, shaped=None) -> dict:
-    """Take off, stream the reference on the slot clock, land; returns timing facts.
-
-    ``shaped`` is the dynamically feasible reference of :func:`linksim.flight.reference.shape_reference`
-    (None: stream the plan's piecewise-linear path itself)."""
-    H = profile.altitude
-    start = bridge.now()
+def _take_off(bridge: MavlinkBridge, home, H: float) -> None:
+    """Arm and take off to H as a command (ArduPilot: in GUIDED, param7 relative; PX4: AMSL)."""
     if bridge.flavor == "ardupilot":
         bridge.set_mode("guided")
         bridge.arm(True)
@@ -262,7 +257,11 @@ def fly_offboard(bridge: MavlinkBridge, profile, frame, settings, home, check=No
         bridge.arm(True)
         bridge.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
                           home[2] + H, what="take off")  # PX4: param7 is AMSL
-    sim_deadline, wall_deadline = _deadlines(bridge, settings)
+
+
+def _climb_to(bridge: MavlinkBridge, H: float, deadlines: tuple[float, float], check) -> None:
+    """Wait until the vehicle is within 1 m below H (bounded by the flight's deadlines)."""
+    sim_deadline, wall_deadline = deadlines
 
     def rel_alt():
         tel = bridge.telemetry
@@ -274,84 +273,128 @@ def fly_offboard(bridge: MavlinkBridge, profile, frame, settings, home, check=No
             check()
         if bridge.now() > sim_deadline or time.monotonic() > wall_deadline:
             raise BridgeError(f"the vehicle did not climb to {H:g} m")
-    here = _current_xy(bridge, frame)
-    transit_s = float(np.linalg.norm(profile.runup_start - here)) / settings.transit_speed
-    lead = 1.0  # s of vehicle time for the mode switch before the reference starts moving
-    timeline = OffboardTimeline(start=bridge.now() + lead, origin_xy=here, transit_s=transit_s,
-                                hold_s=settings.runup_hold_s, t0=0.0, shaped=shaped)
-    timeline.t0 = timeline.start + transit_s + settings.runup_hold_s + profile.runup_duration
-    period = 1.0 / settings.setpoint_hz
+
+
+class _SetpointStream:
+    """Position setpoints along the offboard timeline at a fixed period of the vehicle's clock."""
+
+    def __init__(self, bridge: MavlinkBridge, profile, frame, timeline: OffboardTimeline, period: float):
+        self.bridge, self.profile, self.frame, self.timeline = bridge, profile, frame, timeline
+        self.period = period
+        self.next_send = bridge.now()
+
+    def send(self, t: float) -> None:
+        """The reference half a period ahead (the vehicle holds a setpoint until the next one)."""
+        pos, vel = self.timeline.state(self.profile, t + self.period / 2)
+        lat, lon, alt = self.frame.to_geodetic(pos[:2], pos[2])
+        # plan (east, north, up) -> NED velocity
+        self.bridge.send_position_target(float(lat), float(lon), float(alt), vel[1], vel[0], -vel[2])
+
+    def prime(self) -> None:
+        """A few setpoints at once: PX4 refuses OFFBOARD (TEMPORARILY_REJECTED) before setpoints
+        arrive, and on a lossy link the first ones may all be lost."""
+        for _ in range(5):
+            self.send(self.bridge.now())
+            self.bridge.pump(wait_s=0.002)
+
+    def restart(self) -> None:
+        self.next_send = self.bridge.now()
+
+    def when_due(self, now: float) -> None:
+        """Send if the period has elapsed; never burst to catch up."""
+        if now >= self.next_send:
+            self.send(now)
+            self.next_send = max(self.next_send + self.period, now)
+
+
+def _send_slot_commands(bridge: MavlinkBridge, profile, t0: float, next_slot: int, now: float,
+                        commands: list[dict]) -> int:
+    """USER_1 (and at a phase start USER_2) for every slot that has started; the next slot index."""
     slot_starts = profile.arrival_times[:-1]
+    while next_slot < profile.N and now - t0 >= slot_starts[next_slot]:
+        n = next_slot + 1
+        planned = float(t0 + slot_starts[next_slot])
+        if n in (1, profile.N1 + 1):
+            p = phase_command_params(profile, 1 if n == 1 else 2)
+            bridge.send("command_long_send", bridge.target_system, 1, MAV_CMD_USER_2, 0, *p)
+            commands.append({"command": MAV_CMD_USER_2, "params": list(p), "vehicle_time": now,
+                             "planned_time": planned})
+        p = slot_command_params(profile, n)
+        bridge.send("command_long_send", bridge.target_system, 1, MAV_CMD_USER_1, 0, *p)
+        commands.append({"command": MAV_CMD_USER_1, "params": list(p), "vehicle_time": now,
+                         "planned_time": planned})
+        next_slot += 1
+    return next_slot
+
+
+def _stream_schedule(bridge: MavlinkBridge, profile, stream: _SetpointStream, end: float,
+                     deadlines: tuple[float, float], check) -> list[dict]:
+    """Setpoints and slot commands on the slot clock until ``end``; the commands sent."""
+    sim_deadline, wall_deadline = deadlines
+    t0 = stream.timeline.t0
     commands: list[dict] = []
     next_slot = 0
-    end = timeline.t0 + profile.T + settings.offboard_final_hold_s
-
-    def send_setpoint(t):
-        pos, vel = timeline.state(profile, t + period / 2)
-        lat, lon, alt = frame.to_geodetic(pos[:2], pos[2])
-        # plan (east, north, up) -> NED velocity
-        bridge.send_position_target(float(lat), float(lon), float(alt), vel[1], vel[0], -vel[2])
-
-    # PX4 refuses OFFBOARD (TEMPORARILY_REJECTED) before setpoints arrive: stream a few first,
-    # and more before each retry (on a lossy link the first ones may all be lost)
-    def stream_some():
-        for _ in range(5):
-            send_setpoint(bridge.now())
-            bridge.pump(wait_s=0.002)
-
-    stream_some()
-    bridge.set_mode("offboard", retries_when_rejected=10, before_retry=stream_some)
-    next_send = bridge.now()
     while True:
         # sends first: a backlog of telemetry must not delay the slot clock
         now = bridge.now()
-        if now >= next_send:
-            send_setpoint(now)
-            next_send = max(next_send + period, now)  # never burst to catch up
-        while next_slot < profile.N and now - timeline.t0 >= slot_starts[next_slot]:
-            n = next_slot + 1
-            planned = float(timeline.t0 + slot_starts[next_slot])
-            if n in (1, profile.N1 + 1):
-                p = phase_command_params(profile, 1 if n == 1 else 2)
-                bridge.send("command_long_send", bridge.target_system, 1, MAV_CMD_USER_2, 0, *p)
-                commands.append({"command": MAV_CMD_USER_2, "params": list(p), "vehicle_time": now,
-                                 "planned_time": planned})
-            p = slot_command_params(profile, n)
-            bridge.send("command_long_send", bridge.target_system, 1, MAV_CMD_USER_1, 0, *p)
-            commands.append({"command": MAV_CMD_USER_1, "params": list(p), "vehicle_time": now,
-                             "planned_time": planned})
-            next_slot += 1
+        stream.when_due(now)
+        next_slot = _send_slot_commands(bridge, profile, t0, next_slot, now, commands)
         bridge.pump(max_messages=32)
         if check is not None:
             check()
         if now >= end:
-            break
+            return commands
         if now > sim_deadline or time.monotonic() > wall_deadline:
             raise BridgeError("the offboard flight did not finish in time")
-        wait_vehicle = min(next_send - bridge.now(), 0.05)
+        wait_vehicle = min(stream.next_send - bridge.now(), 0.05)
         if wait_vehicle > 0:
             bridge.conn.select(wait_vehicle / max(bridge.clock_rate, 1e-3))
-    # hold q_F until the vehicle has come to rest over it (bounded), then land there
+
+
+def _settle_over(bridge: MavlinkBridge, frame, q_F, stream: _SetpointStream, settings, check) -> None:
+    """Hold q_F until the vehicle has come to rest over it (bounded by ``offboard_settle_timeout_s``)."""
     settle_end = bridge.now() + settings.offboard_settle_timeout_s
-    q_F = profile.waypoints[-1]
     while bridge.now() < settle_end:
         bridge.pump()
         if check is not None:
             check()
         now = bridge.now()
-        if now >= next_send:
-            send_setpoint(now)
-            next_send = max(next_send + period, now)
+        stream.when_due(now)
         tel = bridge.telemetry
         if tel.position_t:
             dist = float(np.linalg.norm(_current_xy(bridge, frame) - q_F))
             speed = math.hypot(*tel.position_v_ne[-1])
             if dist < max(1.0, settings.acceptance_radius_m) and speed < 0.3:
                 break
-        bridge.conn.select(max(0.0, min(next_send - now, 0.05) / max(bridge.clock_rate, 1e-3)))
+        bridge.conn.select(max(0.0, min(stream.next_send - now, 0.05) / max(bridge.clock_rate, 1e-3)))
+
+
+def fly_offboard(bridge: MavlinkBridge, profile, frame, settings, home, check=None, shaped=None) -> dict:
+    """Take off, stream the reference on the slot clock, land; returns timing facts.
+
+    ``shaped`` is the dynamically feasible reference of :func:`linksim.flight.reference.shape_reference`
+    (None: stream the plan's piecewise-linear path itself)."""
+    H = profile.altitude
+    start = bridge.now()
+    _take_off(bridge, home, H)
+    deadlines = _deadlines(bridge, settings)
+    _climb_to(bridge, H, deadlines, check)
+    here = _current_xy(bridge, frame)
+    transit_s = float(np.linalg.norm(profile.runup_start - here)) / settings.transit_speed
+    lead = 1.0  # s of vehicle time for the mode switch before the reference starts moving
+    timeline = OffboardTimeline(start=bridge.now() + lead, origin_xy=here, transit_s=transit_s,
+                                hold_s=settings.runup_hold_s, t0=0.0, shaped=shaped)
+    timeline.t0 = timeline.start + transit_s + settings.runup_hold_s + profile.runup_duration
+    stream = _SetpointStream(bridge, profile, frame, timeline, 1.0 / settings.setpoint_hz)
+    stream.prime()
+    bridge.set_mode("offboard", retries_when_rejected=10, before_retry=stream.prime)
+    stream.restart()
+    end = timeline.t0 + profile.T + settings.offboard_final_hold_s
+    commands = _stream_schedule(bridge, profile, stream, end, deadlines, check)
+    _settle_over(bridge, frame, profile.waypoints[-1], stream, settings, check)
     bridge.command_ok(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan,
                       what="land")
-    _wait_landed_and_disarmed(bridge, settings, sim_deadline, wall_deadline, "the landing", check)
+    _wait_landed_and_disarmed(bridge, settings, *deadlines, "the landing", check)
     return {"t0": timeline.t0, "start": start, "commands": commands,
             "acks": ack_summary(bridge, (MAV_CMD_USER_1, MAV_CMD_USER_2))}
 
