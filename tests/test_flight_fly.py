@@ -14,7 +14,7 @@ import pytest
 from flight_fixtures import straight_plan
 
 from linksim.flight import FlightSettings, fly_plan
-from linksim.flight.fly import FlightError, validate_flight_document
+from linksim.flight.session import FlightError, validate_flight_document
 from linksim.flight.mission_builder import MAV_CMD_USER_1
 from planner.plan import plan_to_dict
 

@@ -14,7 +14,7 @@ from montecarlo_fixtures import with_design
 from planner import model
 from planner.plan import plan_from_dict
 from linksim.montecarlo import check_plan, make_settings
-from linksim.montecarlo.campaigns import WardenCampaign
+from linksim.montecarlo.kernels import WardenCampaign
 from linksim.montecarlo.check import search_eavesdropper, search_warden
 from linksim.montecarlo.executor import run_campaigns
 from linksim.montecarlo.physics import Radio, relay_ground_gain, relay_positions, source_warden_mean_gain

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from verify.campaign import CampaignError, load_campaign, parse_campaign
+from verify.campaign_file import CampaignError, load_campaign, parse_campaign
 
 from verify_fixtures import TINY_CAMPAIGN, run_cli, write_campaign
 

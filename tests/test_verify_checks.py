@@ -9,8 +9,8 @@ import pytest
 from planner.plan import plan_from_dict, plan_to_dict
 from planner.scenario import DEFAULT
 from planner.solvers.schemes import solve
-from verify import steps
-from verify.planchecks import plan_checks, requirement_of_violation
+from verify import linksim_steps as steps
+from verify.plan_rechecks import plan_checks, requirement_of_violation
 from verify.verdicts import parse_row_key, row_key, row_label, run_verdicts, worst
 
 

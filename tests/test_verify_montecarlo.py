@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from verify.campaign import CampaignError, load_campaign
-from verify.runner import RunnerOptions, run_campaign
+from verify.campaign_file import CampaignError, load_campaign
+from verify.campaign_runner import RunnerOptions, run_campaign
 
 from verify_fixtures import comparable, store_rows, write_campaign
 

@@ -16,10 +16,10 @@ import matplotlib.image as mpimg
 import pytest
 
 from planner.plan import plan_from_dict
-from verify.campaign import load_campaign
-from verify.planchecks import plan_checks
+from verify.campaign_file import load_campaign
+from verify.plan_rechecks import plan_checks
 from verify.report import build_report, report_schema, write_report
-from verify.runner import RunnerOptions, run_campaign
+from verify.campaign_runner import RunnerOptions, run_campaign
 from verify.store import CampaignStore
 from verify.verdicts import run_verdicts, worst
 

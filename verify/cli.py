@@ -1,6 +1,6 @@
 """Command line of verify: ``python -m verify campaign|report|paper|default-campaign``.
 
-I/O and argument handling only; the work is in :mod:`verify.runner`, :mod:`verify.report` and
+I/O and argument handling only; the work is in :mod:`verify.campaign_runner`, :mod:`verify.report` and
 :mod:`verify.paper`. Exit codes: 0 done, 1 some run failed to execute (or, with ``--strict``,
 some verdict is not PASS), 2 bad input, 130 interrupted.
 """
@@ -14,7 +14,7 @@ from datetime import datetime
 from pathlib import Path
 
 from planner.cli import positive_int
-from verify.campaign import CampaignError, default_campaign_text, load_campaign
+from verify.campaign_file import CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
 
@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_campaign(args) -> int:
-    from verify.runner import RunnerOptions, run_campaign
+    from verify.campaign_runner import RunnerOptions, run_campaign
 
     if args.retry_failed and not args.resume:
         raise CampaignError("--retry-failed: only meaningful with --resume")
@@ -113,7 +113,7 @@ def _cmd_campaign(args) -> int:
 
 def stored_campaign(directory: Path):
     """The campaign a store was created from (``--resume -o DIR`` without a campaign file)."""
-    from verify.campaign import campaign_from_text
+    from verify.campaign_file import campaign_from_text
     from verify.store import CampaignStore
 
     with CampaignStore.open_dir(directory, must_exist=True) as store:

@@ -11,7 +11,7 @@ import multiprocessing
 import os
 from typing import Any, Callable, Iterable
 
-from verify.tasks import SINGLE_THREAD_ENV, init_local_worker, single_thread_environment
+from verify.worker_tasks import SINGLE_THREAD_ENV, init_local_worker, single_thread_environment
 
 EXECUTORS = ("local", "dask")
 

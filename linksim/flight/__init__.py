@@ -8,11 +8,11 @@ Layers (data flows one way: plan -> flight -> verification -> document):
 - :mod:`.qgc` — QGroundControl ``.plan`` export and import;
 - :mod:`.bridge` — the MAVLink 2 ground-station link (mission protocol, commands, telemetry,
   ``.tlog``);
-- :mod:`.flying` — the mission and offboard procedures;
+- :mod:`.procedures` — the mission and offboard procedures;
 - :mod:`.estimation` — Kalman filter + RTS smoother over the position telemetry;
 - :mod:`.verification` — per-slot errors and PASS/FAIL checks with the planner's model;
 - :mod:`.recording` — the rerun ``.rrd``;
-- :mod:`.fly` — :func:`fly_plan`, the whole chain; :mod:`.cli` — ``python -m linksim fly``.
+- :mod:`.session` — :func:`fly_plan`, the whole chain; :mod:`.cli` — ``python -m linksim fly``.
 
 Python API::
 
@@ -28,8 +28,8 @@ from linksim.flight.verification import FlightTolerances
 
 def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dict:
     """Fly a plan document and return its ``covert-relay-flight`` 1.0 document
-    (see :func:`linksim.flight.fly.fly_plan`)."""
-    from linksim.flight.fly import fly_plan as _fly_plan
+    (see :func:`linksim.flight.session.fly_plan`)."""
+    from linksim.flight.session import fly_plan as _fly_plan
 
     return _fly_plan(plan_doc, settings)
 

@@ -1,6 +1,6 @@
 """Command line of the flight bridge: ``python -m linksim fly | export-qgc | import-qgc``.
 
-Argument handling and output only; the work is in :mod:`linksim.flight.fly`.
+Argument handling and output only; the work is in :mod:`linksim.flight.session`.
 
 Exit codes of ``fly`` (docs/interfaces.md, shared with ``check``): 0 PASS, 1 FAIL,
 3 INCONCLUSIVE — including a flight that could not be completed (no vehicle, refused command,
@@ -176,7 +176,7 @@ def print_summary(doc: dict, out=sys.stdout) -> None:
 
 
 def run_fly(args) -> int:
-    from linksim.flight.fly import FlightError, fly_plan
+    from linksim.flight.session import FlightError, fly_plan
     from linksim.flight.geodesy import OriginError
     from linksim.flight.settings import FlightSettingsError
 

@@ -23,7 +23,7 @@ from scipy.stats import norm
 from planner import model
 from planner.plan import plan_from_dict, plan_hash, software_versions
 from linksim.montecarlo import stats
-from linksim.montecarlo.campaigns import (
+from linksim.montecarlo.kernels import (
     OutageImportanceCampaign, RelayRateCampaign, SecrecyRateCampaign, WardenCampaign,
 )
 from linksim.montecarlo.executor import run_campaigns, total_samples

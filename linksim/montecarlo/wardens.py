@@ -15,7 +15,7 @@ mean-channel detector and b' = b X, X = |ζ|² ~ Exp(1), under block fading.
 - ``noise-uncertainty``: infinite samples, the warden's noise power is σ² 10^{U/10},
   U ~ U[-ρ, ρ] dB, unknown to it; the threshold minimizes the error averaged over U.
 
-The simulation kernels (in :mod:`linksim.montecarlo.campaigns`) draw these quantities; the
+The simulation kernels (in :mod:`linksim.montecarlo.kernels`) draw these quantities; the
 functions here give the exact values the tests compare the simulation against and the
 thresholds the simulated warden uses.
 """

@@ -46,16 +46,12 @@ def _bottleneck_note(summary: dict) -> str:
             f"against ε or P̂ come from this, not from the solver (`rate_bottleneck` in paper.json).")
 
 
-def readme_markdown(summary: dict, claims: list[dict], failures: list[dict]) -> str:
-    """The reproduction's README from its summary document."""
-    reproduced = sum(c["status"] == "reproduced" for c in claims)
+def _header(summary: dict) -> str:
+    """How to regenerate, what it cost, the base scenario and the sweeps."""
     prov = summary["provenance"]
-    git = prov["git"]
-    m = prov["machine"]
+    git, m, base = prov["git"], prov["machine"], summary["base_scenario"]
     sweeps = "\n".join(f"- {s['figure']}: {s['label']} in {{{', '.join(f'{v:g}' for v in s['values'])}}}"
                        for s in summary["sweeps"])
-    fail_text = ("\n".join(f"- {f['scheme']} at {f['point'] or 'default'}: {f['error']}" for f in failures)
-                 if failures else "None: every solve returned a feasible plan.")
     over = (" with " + " ".join(f"--set {o}" for o in summary["overrides"])) if summary["overrides"] else ""
     return f"""# The paper's Figs. 2–8, reproduced
 
@@ -67,26 +63,19 @@ Regenerate with:
 
 {summary['solves']} solves (Prop, Ben1, Ben2 at every point) took {summary['wall_s']:.0f} s wall on
 {m.get('cpu_count')} cores ({summary['executor']} executor){over}. Base scenario: the paper's Table 2 as
-`docs/model.md` reads it (T = {summary['base_scenario']['T']:g} s, N1 = N2 = {summary['base_scenario']['N1']},
-ψ = {10 * math.log10(summary['base_scenario']['psi']):g} dB, B = {summary['base_scenario']['B']:g} Hz).
+`docs/model.md` reads it (T = {base['T']:g} s, N1 = N2 = {base['N1']},
+ψ = {10 * math.log10(base['psi']):g} dB, B = {base['B']:g} Hz).
 Commit `{git.get('commit')}`{' (with local changes)' if git.get('dirty') else ''}.
 
 The paper prints no axis values for Figs. 5–8; the sweeps are ours:
 
 {sweeps}
+"""
 
-## Claims
 
-{reproduced} of {len(claims)} claims reproduced. Each is tested by `verify.paper.evaluate_claims`
-on the solved data (criterion column); the numbers are what the test looked at.
-
-{_claims_markdown(claims)}
-
-## Consistency checks of the solver (not claims of the paper)
-
-{_consistency_markdown(summary["consistency"])}
-
-## Figures
+def _figures_section(summary: dict) -> str:
+    Ts = ', '.join(f'{t:g}' for t in summary['convergence_T'])
+    return f"""## Figures
 
 Data behind every figure: `data/*.csv`; every solve with its metrics, trace and starts: `paper.json`.
 
@@ -96,7 +85,7 @@ Data behind every figure: `data/*.csv`; every solve with its metrics, trace and 
 Prop's curve is the AO run of the start Prop kept (Prop runs several starts: Ben2's solution, a
 detour through the S/W area, Ben1's solution — docs/model.md §8.6); its iteration 0 is that start's value.
 
-### Fig. 3 — Prop's trajectory and source power for T ∈ {{{', '.join(f'{t:g}' for t in summary['convergence_T'])}}} s
+### Fig. 3 — Prop's trajectory and source power for T ∈ {{{Ts}}} s
 ![Fig. 3](fig03_trajectory_power_T.png)
 
 ### Fig. 4 — trajectory and powers per scheme
@@ -117,7 +106,28 @@ The paper's Fig. 6 shows "two observation frequencies of W", which its model doe
 
 ### Fig. 8 — φ against r_j (r_W = r_E = r_j)
 ![Fig. 8](fig08_phi_vs_r_j.png)
+"""
 
+
+def readme_markdown(summary: dict, claims: list[dict], failures: list[dict]) -> str:
+    """The reproduction's README from its summary document."""
+    reproduced = sum(c["status"] == "reproduced" for c in claims)
+    fail_text = ("\n".join(f"- {f['scheme']} at {f['point'] or 'default'}: {f['error']}" for f in failures)
+                 if failures else "None: every solve returned a feasible plan.")
+    versions = ', '.join(f"{k} {v}" for k, v in summary["provenance"]['versions'].items())
+    return f"""{_header(summary)}
+## Claims
+
+{reproduced} of {len(claims)} claims reproduced. Each is tested by `verify.paper.evaluate_claims`
+on the solved data (criterion column); the numbers are what the test looked at.
+
+{_claims_markdown(claims)}
+
+## Consistency checks of the solver (not claims of the paper)
+
+{_consistency_markdown(summary["consistency"])}
+
+{_figures_section(summary)}
 ## Solves that failed
 
 {fail_text}
@@ -126,5 +136,5 @@ The paper's Fig. 6 shows "two observation frequencies of W", which its model doe
 
 - Ben1's α is fixed at 0.5 and Ben2 flies the straight line q_I → q_F (docs/model.md §7).
 - {_bottleneck_note(summary)}
-- Versions: {', '.join(f"{k} {v}" for k, v in prov['versions'].items())}.
+- Versions: {versions}.
 """

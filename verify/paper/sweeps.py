@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
-from verify.campaign import PlannerSettings, RunSpec, config_hash
+from verify.campaign_file import PlannerSettings, RunSpec, config_hash
 
 SCHEMES = ("prop", "ben1", "ben2")
 #: The paper's model has no acceleration limit: reproduce it as published (``--set a_max=5``
@@ -97,7 +97,7 @@ def solve_points(specs: list[dict], workers: int | None, executor: str, schedule
     from tqdm import tqdm
 
     from verify.executors import make_executor
-    from verify.runner import execute_specs
+    from verify.campaign_runner import execute_specs
 
     results: dict[tuple[str, str], dict] = {}
     bar = tqdm(total=len(specs), unit="solve", desc="paper", disable=not progress, dynamic_ncols=True)

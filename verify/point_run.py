@@ -17,9 +17,9 @@ from typing import Any
 
 from planner.plan import plan_hash, plan_to_dict
 from planner.scenario import ScenarioError, scenario_from_mapping
-from verify import steps
-from verify.campaign import RUN_FORMAT_VERSION, RunSpec, finite_json
-from verify.planchecks import plan_checks
+from verify import linksim_steps
+from verify.campaign_file import RUN_FORMAT_VERSION, RunSpec, finite_json
+from verify.plan_rechecks import plan_checks
 from verify.provenance import package_versions
 from verify.verdicts import run_verdicts, worst
 
@@ -81,13 +81,13 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
             if spec.montecarlo is not None:
                 step = "montecarlo"
                 t0 = time.perf_counter()
-                record["montecarlo"] = steps.run_montecarlo(doc, spec.montecarlo, spec.seed)
+                record["montecarlo"] = linksim_steps.run_montecarlo(doc, spec.montecarlo, spec.seed)
                 record["timings"]["montecarlo_s"] = time.perf_counter() - t0
 
             if spec.flight is not None:
                 step = "flight"
                 t0 = time.perf_counter()
-                record["flight"] = steps.run_flight(doc, spec.flight, spec.seed)
+                record["flight"] = linksim_steps.run_flight(doc, spec.flight, spec.seed)
                 record["timings"]["flight_s"] = time.perf_counter() - t0
         record["status"] = "done"
     except Exception as err:  # a run's own failure is data, not a crash of the campaign

@@ -53,7 +53,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 from planner.plan import SCHEMES
 from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
 from planner.validation import build_settings
-from verify import steps
+from verify import linksim_steps
 
 #: Format of the run records and of the config hash; bump when either changes meaning.
 RUN_FORMAT_VERSION = "1"
@@ -382,7 +382,7 @@ def _parse_montecarlo(source: str, table: Any) -> dict[str, Any] | None:
             value = _expect(source, f"[montecarlo] {key}", settings[key], (int, float), "a number")
             if not lo < value < hi:
                 raise CampaignError(f"{source}: [montecarlo] {key}: must lie in ({lo:g}, {hi:g}), got {value!r}")
-    problem = steps.montecarlo_settings_problem(settings)
+    problem = linksim_steps.montecarlo_settings_problem(settings)
     if problem:
         raise CampaignError(f"{source}: [montecarlo] {problem}")
     return settings
@@ -401,7 +401,7 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
     if "seed" in settings:
         raise CampaignError(f"{source}: [flight] seed: each run's seed comes from the campaign's "
                             f"top-level 'seeds' list; remove it here")
-    problem = steps.flight_settings_problem(settings)
+    problem = linksim_steps.flight_settings_problem(settings)
     if problem:
         raise CampaignError(f"{source}: [flight] {problem}")
     return settings, flown

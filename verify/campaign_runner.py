@@ -16,12 +16,12 @@ from typing import Callable
 
 from tqdm import tqdm
 
-from verify.campaign import Campaign
+from verify.campaign_file import Campaign
 from verify.files import write_text_atomic
 from verify.executors import Executor, LocalExecutor, make_executor
 from verify.provenance import git_commit, machine, package_versions
 from verify.store import CampaignStore, StoreError
-from verify.tasks import execute_run
+from verify.worker_tasks import execute_run
 
 #: Seconds between checks for finished runs (also how quickly Ctrl-C is noticed).
 POLL_S = 0.5

@@ -2,7 +2,7 @@
 document (schema ``linksim/schemas/flight.schema.json``).
 
 plan -> :func:`~linksim.flight.mission_builder.flight_profile` -> a MAVLink link (our own mock
-autopilot started as a subprocess when no URL is given) -> :mod:`linksim.flight.flying` ->
+autopilot started as a subprocess when no URL is given) -> :mod:`linksim.flight.procedures` ->
 :func:`~linksim.flight.estimation.estimate_track` over the position telemetry ->
 :func:`~linksim.flight.verification.verify_flight` -> the document (+ ``.tlog``, ``.rrd``).
 """
@@ -20,7 +20,7 @@ import numpy as np
 
 from linksim.flight.bridge import BridgeError, MavlinkBridge
 from linksim.flight.estimation import estimate_track
-from linksim.flight.flying import FlightRecord, _GpsRecorder, fly_mission, fly_offboard, prepare
+from linksim.flight.procedures import FlightRecord, _GpsRecorder, fly_mission, fly_offboard, prepare
 from linksim.flight.geodesy import PlanFrame
 from linksim.flight.mission_builder import MAV_CMD_USER_1, MissionBuildError, flight_profile
 from linksim.flight.reference import shape_reference, transition_accelerations

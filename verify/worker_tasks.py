@@ -47,7 +47,7 @@ def init_local_worker() -> None:
 
 
 def execute_run(spec: dict) -> dict:
-    """Run one campaign point (``verify.run.run_point``) and return its record."""
-    from verify.run import run_point
+    """Run one campaign point (``verify.point_run.run_point``) and return its record."""
+    from verify.point_run import run_point
 
     return run_point(spec)
