@@ -12,17 +12,16 @@ import sys
 from linksim.flight import cli as flight_cli
 from linksim.mavlink import cli as mavlink_cli
 from linksim.montecarlo import cli as montecarlo_cli
+from planner.cli import command_parser
 
 #: The areas' command-line modules, in the order their commands are listed.
 AREAS = (montecarlo_cli, mavlink_cli, flight_cli)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="python -m linksim",
-        description="Verify a covert-relay plan by Monte Carlo, run a MAVLink mock autopilot, "
-                    "or fly a plan over MAVLink.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser, sub = command_parser(
+        "python -m linksim", "Verify a covert-relay plan by Monte Carlo, run a MAVLink mock autopilot, "
+                             "or fly a plan over MAVLink.")
     for area in AREAS:
         area.register(sub)
     return parser

@@ -38,12 +38,24 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
                    help="propulsion model the plan is optimized under (overrides energy_model)")
 
 
+def command_parser(prog: str, description: str):
+    """A ``python -m PACKAGE COMMAND`` parser and its sub-command registry (every command line)."""
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    return parser, parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+
+def plan_command(subparsers, name: str, help: str, description: str,
+                 plan_help: str = "plan file (covert-relay-plan 1.0)") -> argparse.ArgumentParser:
+    """A sub-command whose first argument is a plan file."""
+    command = subparsers.add_parser(name, help=help, description=description)
+    command.add_argument("plan", metavar="PLAN.json", help=plan_help)
+    return command
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="python -m planner",
-        description="Plan a UAV relay's trajectory, powers and phase split for covert and secure "
-                    "relaying (the paper's robust AO).")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser, sub = command_parser(
+        "python -m planner", "Plan a UAV relay's trajectory, powers and phase split for covert and secure "
+                             "relaying (the paper's robust AO).")
 
     solve = sub.add_parser("solve", help="solve a scenario and write a plan file",
                            description="Solve a scenario with one scheme and write a versioned plan file.")

@@ -15,10 +15,16 @@ from typing import Any, Literal, Mapping, Sequence
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
+from planner.validation import minimum_validator
+
 Point = tuple[float, float]
 
 #: Input-only decibel spellings and the linear key each one sets.
 DB_ALIASES = {"sigma2_dB": "sigma2", "beta0_dB": "beta0", "psi_dB": "psi"}
+
+
+#: Smallest value of the keys bounded below (error radii m, slot counts).
+MINIMUM = {"r_W": 0, "r_E": 0, "N1": 1, "N2": 1}
 
 
 class ScenarioError(ValueError):
@@ -98,25 +104,13 @@ class Scenario(BaseModel):
             raise ValueError(f"must be > 0 (or 'none' for no limit), got {value!r}")
         return value
 
-    @field_validator("r_W", "r_E")
-    @classmethod
-    def _non_negative(cls, value: float) -> float:
-        if value < 0:
-            raise ValueError(f"must be >= 0, got {value!r}")
-        return value
+    _at_least = field_validator(*MINIMUM)(minimum_validator(MINIMUM))
 
     @field_validator("eps")
     @classmethod
     def _open_unit(cls, value: float) -> float:
         if not 0 < value < 1:
             raise ValueError(f"must lie in (0, 1), got {value!r}")
-        return value
-
-    @field_validator("N1", "N2")
-    @classmethod
-    def _slots(cls, value: int) -> int:
-        if value < 1:
-            raise ValueError(f"must be >= 1, got {value!r}")
         return value
 
     # ---------------------------------------------------------------- cross checks

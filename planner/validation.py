@@ -7,6 +7,7 @@ multi-line report.
 
 from __future__ import annotations
 
+import math
 from typing import Any, Mapping, TypeVar
 
 from pydantic import BaseModel, ValidationError
@@ -49,3 +50,25 @@ def build_settings(cls: type[Settings], values: Mapping[str, Any],
         return cls.model_validate(dict(values))
     except ValidationError as err:
         raise error(validation_error_line(err, cls)) from None
+
+
+def minimum_validator(minimums: Mapping[str, float]):
+    """A pydantic field validator: each field named in ``minimums`` must be >= its minimum
+    (use as ``field_validator(*minimums)(minimum_validator(minimums))``)."""
+
+    def at_least(cls, value, info):
+        minimum = minimums[info.field_name]
+        if value < minimum:
+            raise ValueError(f"must be >= {minimum}, got {value!r}")
+        return value
+
+    return at_least
+
+
+def require_finite(values: Mapping[str, float], minimum: float = 0.0, inclusive: bool = True,
+                   prefix: str = "") -> None:
+    """Raise ValueError naming the first value that is not finite and >= (or >) ``minimum``."""
+    relation = ">=" if inclusive else ">"
+    for name, value in values.items():
+        if not math.isfinite(value) or value < minimum or (not inclusive and value == minimum):
+            raise ValueError(f"{prefix}{name} must be a finite number {relation} {minimum:g}, got {value!r}")

@@ -6,25 +6,17 @@ import json
 
 import pytest
 
-from verify.campaign_file import CampaignError, load_campaign
+from verify.campaign_file import load_campaign
 from verify.campaign_runner import RunnerOptions, run_campaign
 
-from verify_fixtures import store_rows, write_campaign
+from verify_fixtures import campaign_error, small_campaign, store_rows, write_campaign
 
-
-FLIGHT_CAMPAIGN = """
-name = "fly"
-schemes = ["ben2", "ben1"]
-seeds = [2]
-[scenario]
-N1 = 5
-N2 = 5
-[flight]
+FLIGHT_CAMPAIGN = small_campaign("fly", ("ben2", "ben1"), 2, 5, """[flight]
 schemes = ["ben2"]
 mode = "offboard"
 speedup = 50
 tolerances = { position_m = 50.0, timing_s = 5.0 }
-"""
+""")
 
 
 @pytest.mark.timeout(180)
@@ -51,6 +43,5 @@ def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
     ("warp = 9", "[flight] unknown key 'warp'"),
 ])
 def test_flight_settings_are_validated_up_front(tmp_path, table, expected):
-    with pytest.raises(CampaignError) as err:
-        load_campaign(write_campaign(tmp_path, f"[flight]\n{table}\n"))
-    assert expected in str(err.value) and "\n" not in str(err.value)
+    message = campaign_error(tmp_path, f"[flight]\n{table}\n")
+    assert expected in message and "\n" not in message

@@ -6,23 +6,13 @@ import json
 
 import pytest
 
-from verify.campaign_file import CampaignError, load_campaign
+from verify.campaign_file import load_campaign
 from verify.campaign_runner import RunnerOptions, run_campaign
 
-from verify_fixtures import comparable, store_rows, write_campaign
+from verify_fixtures import campaign_error, comparable, small_campaign, store_rows, write_campaign
 
-
-MC_CAMPAIGN = """
-name = "mc"
-schemes = ["ben2", "prop"]
-seeds = [11]
-[scenario]
-N1 = 5
-N2 = 5
-[montecarlo]
-wardens = ["paper", "instantaneous"]
-trials = 20000
-"""
+MC_CAMPAIGN = small_campaign("mc", ("ben2", "prop"), 11, 5,
+                             '[montecarlo]\nwardens = ["paper", "instantaneous"]\ntrials = 20000\n')
 
 
 def _run(tmp_path, name):
@@ -59,8 +49,6 @@ def test_montecarlo_checks_in_every_run_and_reproducible(tmp_path):
     ("seed = 3", "top-level 'seeds' list"),
 ])
 def test_montecarlo_settings_are_validated_up_front(tmp_path, table, expected):
-    path = write_campaign(tmp_path, f"[montecarlo]\n{table}\n")
-    with pytest.raises(CampaignError) as err:
-        load_campaign(path)
-    assert expected in str(err.value) and "\n" not in str(err.value)
-    assert "Value error" not in str(err.value)
+    message = campaign_error(tmp_path, f"[montecarlo]\n{table}\n")
+    assert expected in message and "\n" not in message
+    assert "Value error" not in message

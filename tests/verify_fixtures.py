@@ -8,46 +8,43 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from verify.store import JSON_COLUMNS
 
 REPO = Path(__file__).resolve().parent.parent
 PYTHON = sys.executable
 
+
+
+def small_campaign(name: str, schemes: tuple[str, ...], seed: int, slots: int, tables: str) -> str:
+    """A campaign file: ``schemes`` at one seed, N1 = N2 = ``slots``, then ``tables`` (TOML)."""
+    listed = ", ".join(f'"{s}"' for s in schemes)
+    return (f'name = "{name}"\nschemes = [{listed}]\nseeds = [{seed}]\n\n'
+            f"[scenario]\nN1 = {slots}\nN2 = {slots}\n\n{tables}")
+
+
 #: A tiny campaign: 2 schemes x 2 radii x 1 seed; r_W = 500 m is larger than |q_S - q_W| (158 m),
 #: so those runs must be recorded as failed while the others complete.
-TINY_CAMPAIGN = """
-name = "tiny"
-schemes = ["ben2", "prop"]
-seeds = [7]
-
-[scenario]
-N1 = 6
-N2 = 6
-
-[sweep.grid]
-r_W = [15, 500]
-"""
+TINY_CAMPAIGN = small_campaign("tiny", ("ben2", "prop"), 7, 6, "[sweep.grid]\nr_W = [15, 500]\n")
 
 #: Only valid points: used for determinism and executor-equivalence checks.
-VALID_CAMPAIGN = """
-name = "valid"
-schemes = ["ben2", "ben1"]
-seeds = [3]
-
-[scenario]
-N1 = 6
-N2 = 6
-
-[sweep.zip]
-eps = [0.005, 0.02]
-r_E = [10, 20]
-"""
+VALID_CAMPAIGN = small_campaign("valid", ("ben2", "ben1"), 3, 6, "[sweep.zip]\neps = [0.005, 0.02]\nr_E = [10, 20]\n")
 
 
 def write_campaign(directory: Path, text: str, name: str = "campaign.toml") -> Path:
     path = Path(directory) / name
     path.write_text(text)
     return path
+
+
+def campaign_error(directory: Path, text: str) -> str:
+    """The one-line CampaignError that loading the campaign ``text`` raises (fails if none)."""
+    from verify.campaign_file import CampaignError, load_campaign
+
+    with pytest.raises(CampaignError) as err:
+        load_campaign(write_campaign(directory, text))
+    return str(err.value)
 
 
 def run_cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
 from planner.plan import SCHEMES
 from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
@@ -80,26 +80,18 @@ class PlannerSettings(BaseModel):
     max_iterations: int = 60
     ben1_alpha: float = 0.5
 
-    @field_validator("power_method")
-    @classmethod
-    def _power_method(cls, value: str) -> str:
-        if value not in POWER_METHODS:
-            raise ValueError(f"must be one of {', '.join(POWER_METHODS)}, got {value!r}")
-        return value
-
-    @field_validator("max_iterations")
-    @classmethod
-    def _iterations(cls, value: int) -> int:
-        if value < 1:
-            raise ValueError(f"must be >= 1, got {value}")
-        return value
-
-    @field_validator("ben1_alpha")
-    @classmethod
-    def _alpha(cls, value: float) -> float:
-        if not 0 < value < 1:
-            raise ValueError(f"must lie in (0, 1), got {value!r}")
-        return float(value)
+    @model_validator(mode="after")
+    def _in_range(self) -> "PlannerSettings":
+        problem = None
+        if self.power_method not in POWER_METHODS:
+            problem = f"power_method: must be one of {', '.join(POWER_METHODS)}, got {self.power_method!r}"
+        elif self.max_iterations < 1:
+            problem = f"max_iterations: must be >= 1, got {self.max_iterations}"
+        elif not 0 < self.ben1_alpha < 1:
+            problem = f"ben1_alpha: must lie in (0, 1), got {self.ben1_alpha!r}"
+        if problem:
+            raise ValueError(problem)
+        return self
 
     def as_dict(self) -> dict[str, Any]:
         return self.model_dump()

@@ -13,7 +13,7 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from planner.cli import positive_int
+from planner.cli import command_parser, positive_int
 from verify.campaign_file import CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
@@ -22,11 +22,9 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="python -m verify",
-        description="Run verification campaigns of covert-relay plans, write compliance reports, "
-                    "and reproduce the paper's figures.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser, sub = command_parser(
+        "python -m verify", "Run verification campaigns of covert-relay plans, write compliance reports, "
+                            "and reproduce the paper's figures.")
 
     camp = sub.add_parser("campaign", help="plan, check and fly every point of a campaign; write its report",
                           description="Run a campaign (a TOML file; omitted: the embedded default campaign) "

@@ -52,7 +52,13 @@ def flight_settings_problem(settings: Mapping[str, Any]) -> str | None:
     return _problem(flight_settings, settings)
 
 
-def _checked(doc: Any, what: str, producer: str) -> dict:
+def _run_step(what: str, build, produce, producer: str, plan_doc: dict, settings: Mapping[str, Any],
+              seed: int) -> dict:
+    try:
+        checked = build(settings, seed)
+    except ValueError as err:
+        raise ValueError(f"[{what}] settings: {err}") from None
+    doc = produce(plan_doc, checked)
     problem = result_problem(doc)
     if problem:
         raise ValueError(f"{what}: {producer}() returned a malformed result: {problem}")
@@ -61,20 +67,13 @@ def _checked(doc: Any, what: str, producer: str) -> dict:
 
 def run_montecarlo(plan_doc: dict, settings: Mapping[str, Any], seed: int) -> dict:
     """Monte-Carlo check of a plan document (``linksim.montecarlo.check_plan``)."""
-    try:
-        checked = montecarlo_settings(settings, seed)
-    except ValueError as err:
-        raise ValueError(f"[montecarlo] settings: {err}") from None
-    return _checked(check_plan(plan_doc, checked), "montecarlo", "linksim.montecarlo.check_plan")
+    return _run_step("montecarlo", montecarlo_settings, check_plan, "linksim.montecarlo.check_plan",
+                     plan_doc, settings, seed)
 
 
 def run_flight(plan_doc: dict, settings: Mapping[str, Any], seed: int) -> dict:
     """Mock flight of a plan document (``linksim.flight.fly_plan``)."""
-    try:
-        checked = flight_settings(settings, seed)
-    except ValueError as err:
-        raise ValueError(f"[flight] settings: {err}") from None
-    return _checked(fly_plan(plan_doc, checked), "flight", "linksim.flight.fly_plan")
+    return _run_step("flight", flight_settings, fly_plan, "linksim.flight.fly_plan", plan_doc, settings, seed)
 
 
 def result_problem(doc: Any) -> str | None:

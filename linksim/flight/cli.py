@@ -15,6 +15,8 @@ import json
 import sys
 from pathlib import Path
 
+from planner.cli import plan_command
+
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
 
 
@@ -28,13 +30,13 @@ def _frame_args(p: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers) -> None:
-    fly = subparsers.add_parser(
-        "fly", help="fly a plan over MAVLink and verify the flight",
-        description="Upload a plan as a timed MAVLink mission (or stream it as setpoints), verify the "
-                    "upload by download, fly it on an autopilot (our own mock when --autopilot is not "
-                    "given), land, and check the flown path against the plan: tracking, timing, "
-                    "energy, covertness and secrecy re-evaluated along the flown positions.")
-    fly.add_argument("plan", metavar="PLAN.json", help="plan file written by 'python -m planner solve'")
+    fly = plan_command(
+        subparsers, "fly", "fly a plan over MAVLink and verify the flight",
+        "Upload a plan as a timed MAVLink mission (or stream it as setpoints), verify the "
+        "upload by download, fly it on an autopilot (our own mock when --autopilot is not "
+        "given), land, and check the flown path against the plan: tracking, timing, "
+        "energy, covertness and secrecy re-evaluated along the flown positions.",
+        "plan file written by 'python -m planner solve'")
     fly.add_argument("--autopilot", metavar="URL",
                      help="pymavlink connection string of a running autopilot (e.g. udpin:127.0.0.1:14540 "
                           "for PX4 SITL); omitted: start our own mock autopilot")

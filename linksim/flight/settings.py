@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -10,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from linksim.flight.geodesy import DEFAULT_ORIGIN, PROJECTIONS, GeodeticOrigin
 from linksim.flight.verification import FlightTolerances
-from planner.validation import build_settings
+from planner.validation import build_settings, require_finite
 
 MODES = ("mission", "offboard")
 POSITION_SOURCES = ("GPS_RAW_INT", "GLOBAL_POSITION_INT")
@@ -143,14 +142,8 @@ class FlightSettings(BaseModel):
             raise ValueError("autopilot: empty connection string")
         if self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
-        for name in POSITIVE:
-            value = getattr(self, name)
-            if not math.isfinite(value) or value <= 0:
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        for name in NON_NEGATIVE:
-            value = getattr(self, name)
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        require_finite({name: getattr(self, name) for name in POSITIVE}, 0.0, inclusive=False)
+        require_finite({name: getattr(self, name) for name in NON_NEGATIVE}, 0.0)
         if not self.runup_margin >= 1:
             raise ValueError(f"runup_margin must be >= 1, got {self.runup_margin!r}")
         return self

@@ -57,6 +57,7 @@ from pydantic import BaseModel, ConfigDict, model_validator
 
 from planner import model
 from planner.design import Evaluation, SlotBounds, design_energy, slot_bounds, slot_gains
+from planner.validation import require_finite
 from planner.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dicts, combine
 
 __all__ = ["FAIL", "INCONCLUSIVE", "PASS", "FlightTolerances", "along_track_lag", "energy_between",
@@ -80,13 +81,11 @@ class FlightTolerances(BaseModel):
 
     @model_validator(mode="after")
     def _in_range(self) -> "FlightTolerances":
-        for name, value in self.model_dump().items():
-            if name == "energy_model":
-                if value not in ("paper", "exact"):
-                    raise ValueError(f"tolerances: energy_model must be 'paper' or 'exact', got {value!r}")
-                continue
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"tolerances: {name} must be a finite number >= 0, got {value!r}")
+        values = self.model_dump()
+        energy_model = values.pop("energy_model")
+        if energy_model not in ("paper", "exact"):
+            raise ValueError(f"tolerances: energy_model must be 'paper' or 'exact', got {energy_model!r}")
+        require_finite(values, 0.0, prefix="tolerances: ")
         return self
 
     def as_dict(self) -> dict:

@@ -6,7 +6,7 @@ import argparse
 import sys
 import time
 
-from planner.cli import positive_int
+from planner.cli import plan_command, positive_int
 from planner.plan import PlanError, read_plan_document, write_json_atomic
 
 EXIT_PASS = 0
@@ -34,14 +34,13 @@ def register(subparsers) -> None:
     """Add the ``check`` sub-command (called by :mod:`linksim.cli`)."""
     from linksim.montecarlo.settings import DEFAULT_TRIALS, WARDEN_MODELS, default_workers
 
-    p = subparsers.add_parser(
-        "check", help="verify a plan's covertness and rate claims by Monte Carlo",
-        description="Simulate the randomness the planner's bounds abstract away (true warden and "
-                    "eavesdropper positions, uniform jammer, self-interference, S->W fading, "
-                    "radiometer noise), search the error disks for the worst case, and give each "
-                    "claim a verdict PASS / FAIL / INCONCLUSIVE at the stated confidence. "
-                    "Exit code 0 PASS, 1 FAIL, 3 INCONCLUSIVE, 2 bad input.")
-    p.add_argument("plan", metavar="PLAN.json", help="plan file (covert-relay-plan 1.0)")
+    p = plan_command(
+        subparsers, "check", "verify a plan's covertness and rate claims by Monte Carlo",
+        "Simulate the randomness the planner's bounds abstract away (true warden and "
+        "eavesdropper positions, uniform jammer, self-interference, S->W fading, "
+        "radiometer noise), search the error disks for the worst case, and give each "
+        "claim a verdict PASS / FAIL / INCONCLUSIVE at the stated confidence. "
+        "Exit code 0 PASS, 1 FAIL, 3 INCONCLUSIVE, 2 bad input.")
     p.add_argument("--warden", action="append", metavar="MODEL",
                    help=f"warden model: {', '.join(WARDEN_MODELS)} or all (repeatable or "
                         f"comma-separated; default paper)")

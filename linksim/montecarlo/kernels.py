@@ -1,4 +1,5 @@
-"""Simulation campaigns: what is drawn per trial and what each slot accumulates.
+"""Simulation kernels (the Monte Carlo's campaigns): what is drawn per trial and what each slot
+accumulates.
 
 A campaign runs ``trials`` independent trials in every slot of one phase. Its work is cut in
 seeding blocks (:mod:`linksim.montecarlo.streams`); :meth:`run_block` simulates one block in
@@ -38,8 +39,20 @@ _V_PJ, _V_EXTRA, _V_RADIUS, _V_ANGLE, _V_SI = 0, 1, 2, 3, 4
 _LN10_OVER_10 = np.log(10.0) / 10.0
 
 
+class _PhaseOneSlots:
+    """A warden kernel: one tally row per phase-1 slot (the slots of ``P_S``)."""
+
+    @property
+    def slots(self) -> int:
+        return len(self.P_S)
+
+    @property
+    def rows(self) -> int:
+        return self.slots
+
+
 @dataclass(frozen=True, eq=False)
-class WardenCampaign:
+class WardenCampaign(_PhaseOneSlots):
     """Radiometer decisions of one warden model in every phase-1 slot."""
 
     model: WardenModel
@@ -54,14 +67,6 @@ class WardenCampaign:
     @property
     def name(self) -> str:
         return f"warden/{self.model.label}/{self.placement}"
-
-    @property
-    def slots(self) -> int:
-        return len(self.P_S)
-
-    @property
-    def rows(self) -> int:
-        return self.slots
 
     def run_block(self, seed: int, block: int, start: int, count: int, chunk: int) -> Tally:
         if self.placement == "worst":
@@ -179,7 +184,7 @@ class WardenCampaign:
 
 
 @dataclass(frozen=True, eq=False)
-class OutageImportanceCampaign:
+class OutageImportanceCampaign(_PhaseOneSlots):
     """Per-block covert outage of the instantaneous warden at the worst position, by importance
     sampling: X ~ Exp(θ) with θ = min(1, λ/ε) instead of Exp(1), weight e^{-(1-θ)X}/θ.
 
@@ -194,14 +199,6 @@ class OutageImportanceCampaign:
     position: np.ndarray
 
     name = "outage-is/instantaneous/worst"
-
-    @property
-    def slots(self) -> int:
-        return len(self.P_S)
-
-    @property
-    def rows(self) -> int:
-        return self.slots
 
     def log_scale(self) -> np.ndarray:
         """c = ε/λ per slot (inf where λ = 0: no outage is possible)."""
@@ -236,8 +233,26 @@ class OutageImportanceCampaign:
         return tally.compact()
 
 
+class _SlotsWithAverage:
+    """A rate kernel: one tally row per slot and one extra row for the per-trial phase average."""
+
+    per_slot: str  # the name of a per-slot array field: its length is the number of slots
+
+    @property
+    def slots(self) -> int:
+        return len(getattr(self, self.per_slot))
+
+    @property
+    def rows(self) -> int:
+        return self.slots + 1
+
+    def _block_start(self):
+        """The radio, this kernel's stream key, the slot count and an empty tally."""
+        return self.radio, campaign_key(self.name), self.slots, Tally(self.rows)
+
+
 @dataclass(frozen=True, eq=False)
-class RelayRateCampaign:
+class RelayRateCampaign(_SlotsWithAverage):
     """The relay's phase-1 rate over |h_RR|² ~ Exp(ψ) and the jamming power, per slot.
 
     Accumulates, per slot, sums of (R - ref) and (R - ref)² at the worst jamming draw
@@ -254,19 +269,10 @@ class RelayRateCampaign:
     radio: Radio
 
     name = "rate1"
-
-    @property
-    def slots(self) -> int:
-        return len(self.P_S)
-
-    @property
-    def rows(self) -> int:  # one extra row: the per-trial phase-1 average
-        return self.slots + 1
+    per_slot = "P_S"
 
     def run_block(self, seed, block, start, count, chunk) -> Tally:
-        r, key = self.radio, campaign_key(self.name)
-        S = self.slots
-        tally = Tally(self.rows)
+        r, key, S, tally = self._block_start()
         g_si = [generator(seed, key, block, 1 + s, _V_SI) for s in range(S)]
         g_pj = [generator(seed, key, block, 1 + s, _V_PJ) for s in range(S)]
         si, pj, avg = np.empty(chunk), np.empty(chunk), np.empty(chunk)
@@ -293,7 +299,7 @@ class RelayRateCampaign:
 
 
 @dataclass(frozen=True, eq=False)
-class SecrecyRateCampaign:
+class SecrecyRateCampaign(_SlotsWithAverage):
     """Phase-2 secrecy rate at eavesdropper positions uniform in its disk (one per trial).
 
     Per slot: violations of the claim (rate below claim - tol), the smallest margin and its
@@ -312,19 +318,10 @@ class SecrecyRateCampaign:
     radio: Radio
 
     name = "rate2"
-
-    @property
-    def slots(self) -> int:
-        return len(self.P_R)
-
-    @property
-    def rows(self) -> int:  # one extra row: the per-trial phase-2 average
-        return self.slots + 1
+    per_slot = "P_R"
 
     def run_block(self, seed, block, start, count, chunk) -> Tally:
-        r, key = self.radio, campaign_key(self.name)
-        S = self.slots
-        tally = Tally(self.rows)
+        r, key, S, tally = self._block_start()
         g_rad = generator(seed, key, block, SHARED, _V_RADIUS)
         g_ang = generator(seed, key, block, SHARED, _V_ANGLE)
         xy_buf, u1, u2, acc = np.empty((chunk, 2)), np.empty(chunk), np.empty(chunk), np.empty(chunk)

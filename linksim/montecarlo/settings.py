@@ -12,6 +12,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
+from planner.validation import minimum_validator
+
 #: Warden models of docs/model.md §10, in the order they are reported.
 WARDEN_MODELS = ("paper", "instantaneous", "finite", "noise-uncertainty")
 
@@ -23,6 +25,11 @@ DEFAULT_TRIALS = 1_000_000
 #: Smallest and largest compute chunk, trials (powers of two; see streams.SUM_BLOCK, STREAM_BLOCK).
 MIN_CHUNK = 1 << 10
 MAX_CHUNK = 1 << 16
+
+
+#: Smallest value of each integer setting.
+INTEGER_MINIMUM = {"seed": 0, "search_rings": 1, "search_angles": 1, "search_boundary": 1, "workers": 1,
+                   "max_trials": 1}
 
 
 class SettingsError(ValueError):
@@ -96,13 +103,6 @@ class CheckSettings(BaseModel):
             raise ValueError(f"must lie in (0, 1), got {value}")
         return value
 
-    @field_validator("seed")
-    @classmethod
-    def _seed(cls, value):
-        if value < 0:
-            raise ValueError(f"must be >= 0, got {value}")
-        return value
-
     @field_validator("finite_samples")
     @classmethod
     def _finite_samples(cls, value):
@@ -119,12 +119,7 @@ class CheckSettings(BaseModel):
             raise ValueError(f"must be > 0, got {value}")
         return value
 
-    @field_validator("search_rings", "search_angles", "search_boundary", "workers", "max_trials")
-    @classmethod
-    def _at_least_one(cls, value):
-        if value < 1:
-            raise ValueError(f"must be >= 1, got {value}")
-        return value
+    _at_least = field_validator(*INTEGER_MINIMUM)(minimum_validator(INTEGER_MINIMUM))
 
     @field_validator("chunk_size")
     @classmethod
