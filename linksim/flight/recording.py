@@ -58,6 +58,63 @@ def _checks_markdown(checks) -> str:
     return "\n".join(lines)
 
 
+def _log_scene(rec, rr, plan, profile) -> None:
+    """Ground nodes, error disks, the planned path, its waypoints by phase and the run-up."""
+    sc = plan.scenario
+    H = profile.altitude
+    names = ["S", "D", "W", "E", "q_I", "q_F"]
+    keys = ["q_S", "q_D", "q_W", "q_E", "q_I", "q_F"]
+    nodes = np.array([[*sc.point(k), 0.0] for k in keys])
+    rec.log("world/nodes", rr.Points3D(nodes, radii=4.0, labels=names,
+                                       colors=[_COLORS[n] for n in names]), static=True)
+    rec.log("world/error_disks/warden", rr.LineStrips3D([_circle(sc.q_W, sc.r_W)],
+                                                        colors=[_COLORS["W"]]), static=True)
+    rec.log("world/error_disks/eavesdropper",
+            rr.LineStrips3D([_circle(sc.q_E, sc.r_E)], colors=[_COLORS["E"]]), static=True)
+    planned = np.column_stack([profile.waypoints, np.full(len(profile.waypoints), H)])
+    rec.log("world/plan/path", rr.LineStrips3D([planned], colors=[(90, 90, 255)]), static=True)
+    phase_colors = [(40, 160, 40) if n <= profile.N1 else (40, 90, 220) for n in range(profile.N + 1)]
+    rec.log("world/plan/waypoints", rr.Points3D(planned, radii=0.8, colors=phase_colors),
+            static=True)
+    runup = np.array([[*profile.runup_start, H], [*profile.waypoints[0], H]])
+    rec.log("world/plan/runup", rr.LineStrips3D([runup], colors=[(150, 150, 150)]), static=True)
+
+
+def _log_flown(rec, rr, track, measurements, t0: float) -> None:
+    """The raw measurements, the estimated path, and the vehicle and its altitude over flight time."""
+    if measurements is not None and len(measurements):
+        rec.log("world/flown/measured", rr.Points3D(np.asarray(measurements, dtype=float),
+                                                    radii=0.3, colors=[(200, 200, 200)]),
+                static=True)
+    if track is not None and len(track.t):
+        rec.log("world/flown/path", rr.LineStrips3D([track.position], colors=[(255, 120, 0)]),
+                static=True)
+        times = track.t - t0
+        rec.send_columns("world/flown/vehicle",
+                         indexes=[rr.TimeColumn("flight_time", duration=times)],
+                         columns=rr.Points3D.columns(positions=track.position))
+        rec.send_columns("telemetry/altitude_m",
+                         indexes=[rr.TimeColumn("flight_time", duration=times)],
+                         columns=rr.Scalars.columns(scalars=track.position[:, 2]))
+
+
+def _log_slots(rec, rr, slots: list[dict], eps: float) -> None:
+    """The flown slot positions, the power schedule and the per-slot margins."""
+    n = np.array([row["slot"] for row in slots])
+
+    def column(key):
+        return [row.get(key) if row.get(key) is not None else np.nan for row in slots]
+
+    rec.log("world/flown/slots", rr.Points3D(np.array([row["flown_xyz"] for row in slots]),
+                                             radii=0.8, colors=[(255, 120, 0)]), static=True)
+    _scalar_series(rec, rr, "schedule/P_S", n, column("P_S"))
+    _scalar_series(rec, rr, "schedule/P_R", n, column("P_R"))
+    eps_ratio = np.array(column("eps_flown"), dtype=float) / eps
+    _scalar_series(rec, rr, "margins/covert_eps_ratio", n, eps_ratio)
+    for key in ("position_error_m", "timing_error_s", "R1_flown", "R2_flown", "R2_planned"):
+        _scalar_series(rec, rr, f"margins/{key}", n, column(key))
+
+
 def write_flight_recording(path, plan, profile, *, track=None, measurements=None, t0: float = 0.0,
                            slots=(), checks=(), recording_id: str | None = None) -> Path:
     """Write the ``.rrd`` of a flight (layout in the module docstring); returns the path.
@@ -75,53 +132,11 @@ def write_flight_recording(path, plan, profile, *, track=None, measurements=None
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid, send_properties=False)
     rec.save(tmp)
     try:
-        sc = plan.scenario
-        H = profile.altitude
-        names = ["S", "D", "W", "E", "q_I", "q_F"]
-        keys = ["q_S", "q_D", "q_W", "q_E", "q_I", "q_F"]
-        nodes = np.array([[*sc.point(k), 0.0] for k in keys])
-        rec.log("world/nodes", rr.Points3D(nodes, radii=4.0, labels=names,
-                                           colors=[_COLORS[n] for n in names]), static=True)
-        rec.log("world/error_disks/warden", rr.LineStrips3D([_circle(sc.q_W, sc.r_W)],
-                                                            colors=[_COLORS["W"]]), static=True)
-        rec.log("world/error_disks/eavesdropper",
-                rr.LineStrips3D([_circle(sc.q_E, sc.r_E)], colors=[_COLORS["E"]]), static=True)
-        planned = np.column_stack([profile.waypoints, np.full(len(profile.waypoints), H)])
-        rec.log("world/plan/path", rr.LineStrips3D([planned], colors=[(90, 90, 255)]), static=True)
-        phase_colors = [(40, 160, 40) if n <= profile.N1 else (40, 90, 220) for n in range(profile.N + 1)]
-        rec.log("world/plan/waypoints", rr.Points3D(planned, radii=0.8, colors=phase_colors),
-                static=True)
-        runup = np.array([[*profile.runup_start, H], [*profile.waypoints[0], H]])
-        rec.log("world/plan/runup", rr.LineStrips3D([runup], colors=[(150, 150, 150)]), static=True)
-        if measurements is not None and len(measurements):
-            rec.log("world/flown/measured", rr.Points3D(np.asarray(measurements, dtype=float),
-                                                        radii=0.3, colors=[(200, 200, 200)]),
-                    static=True)
-        if track is not None and len(track.t):
-            rec.log("world/flown/path", rr.LineStrips3D([track.position], colors=[(255, 120, 0)]),
-                    static=True)
-            times = track.t - t0
-            rec.send_columns("world/flown/vehicle",
-                             indexes=[rr.TimeColumn("flight_time", duration=times)],
-                             columns=rr.Points3D.columns(positions=track.position))
-            rec.send_columns("telemetry/altitude_m",
-                             indexes=[rr.TimeColumn("flight_time", duration=times)],
-                             columns=rr.Scalars.columns(scalars=track.position[:, 2]))
+        _log_scene(rec, rr, plan, profile)
+        _log_flown(rec, rr, track, measurements, t0)
         slots = list(slots)
         if slots:
-            n = np.array([row["slot"] for row in slots])
-
-            def column(key):
-                return [row.get(key) if row.get(key) is not None else np.nan for row in slots]
-
-            rec.log("world/flown/slots", rr.Points3D(np.array([row["flown_xyz"] for row in slots]),
-                                                     radii=0.8, colors=[(255, 120, 0)]), static=True)
-            _scalar_series(rec, rr, "schedule/P_S", n, column("P_S"))
-            _scalar_series(rec, rr, "schedule/P_R", n, column("P_R"))
-            eps_ratio = np.array(column("eps_flown"), dtype=float) / sc.eps
-            _scalar_series(rec, rr, "margins/covert_eps_ratio", n, eps_ratio)
-            for key in ("position_error_m", "timing_error_s", "R1_flown", "R2_flown", "R2_planned"):
-                _scalar_series(rec, rr, f"margins/{key}", n, column(key))
+            _log_slots(rec, rr, slots, plan.scenario.eps)
         if checks:
             rec.log("checks", rr.TextDocument(_checks_markdown(checks), media_type="text/markdown"),
                     static=True)
