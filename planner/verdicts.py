@@ -8,10 +8,11 @@ where a document is written.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any, Iterable, Mapping
+
+from planner.io import finite_or_none
 
 
 class Verdict(StrEnum):
@@ -31,11 +32,6 @@ def combine(verdicts: Iterable[str]) -> Verdict:
     """FAIL if any check fails, else INCONCLUSIVE if any is, else PASS (also for no checks)."""
     present = {Verdict(v) for v in verdicts}
     return next((v for v in SEVERITY if v in present), PASS)
-
-
-def finite_or_none(value) -> float | None:
-    """A float for a finite number, None for None, NaN or ±inf (JSON has no NaN)."""
-    return None if value is None or not math.isfinite(value) else float(value)
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,10 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from planner.cli import command_parser, positive_int
-from verify.campaign_file import CampaignError, default_campaign_text, load_campaign
+from planner.cli import command_parser, positive_int, too_many_workers
+from planner.io import FileError, ensure_writable_directory
+from planner.plan import PlanError, read_sign_key
+from verify.campaign_file import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
 
@@ -48,11 +50,18 @@ def build_parser() -> argparse.ArgumentParser:
                       help="exit 1 unless every run executed and every verdict is PASS")
     camp.add_argument("--no-progress", action="store_true", help="no progress bar")
     camp.add_argument("--no-report", action="store_true", help="do not write the report at the end")
+    camp.add_argument("--sign-key", metavar="FILE",
+                      help="sign every stored plan with HMAC-SHA256 under this key file, so "
+                           "`verify report --sign-key` and the verifiers can prove the plans' origin")
+    camp.add_argument("--max-runs", type=positive_int, default=MAX_RUNS, metavar="N",
+                      help=f"refuse a campaign that asks for more than N runs (default {MAX_RUNS:,})")
 
     rep = sub.add_parser("report", help="write the compliance report of a campaign directory",
                          description="Write report.html (self-contained), report.json and report.md "
                                      "from a campaign directory's store.")
     rep.add_argument("directory", metavar="DIR")
+    rep.add_argument("--sign-key", metavar="FILE",
+                     help="first verify every stored plan's signature with this key file (refused on a mismatch)")
     rep.add_argument("--detail-limit", type=positive_int, default=24, metavar="K",
                      help="runs shown with figures (default 24; beyond that the worst ones)")
 
@@ -83,16 +92,18 @@ def _cmd_campaign(args) -> int:
         raise CampaignError("--scheduler: needs --executor dask")
     if args.resume and not args.output:
         raise CampaignError("--resume: give the campaign directory with -o DIR")
+    _check_local_workers(args)
     if args.resume and args.campaign is None:
-        campaign = stored_campaign(Path(args.output))
+        campaign = stored_campaign(Path(args.output), args.max_runs)
     else:
-        campaign = load_campaign(args.campaign)
+        campaign = load_campaign(args.campaign, args.max_runs)
     output = Path(args.output) if args.output else (
         Path("verify-runs") / f"{campaign.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
     options = RunnerOptions(output_dir=output, executor=args.executor, workers=args.workers,
                             scheduler=args.scheduler, resume=args.resume, retry_failed=args.retry_failed,
                             progress=not args.no_progress, report=not args.no_report,
-                            command_line=args.command_line)
+                            command_line=args.command_line,
+                            sign_key=read_sign_key(args.sign_key) if args.sign_key else None)
     outcome = run_campaign(campaign, options, echo=lambda s: print(s, file=sys.stderr))
     c = outcome.counts
     print(f"{c['done']} done, {c['failed']} failed to execute, {c['pending'] + c['running']} unfinished "
@@ -109,14 +120,21 @@ def _cmd_campaign(args) -> int:
     return EXIT_OK
 
 
-def stored_campaign(directory: Path):
+def _check_local_workers(args) -> None:
+    # a local pool is bounded by the cores; a Dask cluster's size is its own
+    problem = too_many_workers(args.workers) if args.workers and args.executor == "local" else None
+    if problem:
+        raise CampaignError(f"--workers: {problem}")
+
+
+def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
     """The campaign a store was created from (``--resume -o DIR`` without a campaign file)."""
     from verify.campaign_file import campaign_from_text
     from verify.store import CampaignStore
 
     with CampaignStore.open_dir(directory, must_exist=True) as store:
         meta = store.meta()
-    return campaign_from_text(meta["campaign_text"], meta.get("campaign_source", str(directory)))
+    return campaign_from_text(meta["campaign_text"], meta.get("campaign_source", str(directory)), max_runs)
 
 
 def _overall_line(json_path: Path) -> str:
@@ -135,8 +153,11 @@ def _all_pass(json_path: Path) -> bool:
 
 
 def _cmd_report(args) -> int:
-    from verify.report import write_report
+    from verify.report import verify_plan_signatures, write_report
 
+    if args.sign_key:
+        count = verify_plan_signatures(args.directory, read_sign_key(args.sign_key))
+        print(f"plans: {count} stored plan(s) signed with the given key")
     paths = write_report(args.directory, detail_limit=args.detail_limit)
     print(f"verdicts: {_overall_line(paths['json'])}")
     print(f"report: {paths['html']} (also {paths['json'].name}, {paths['md'].name})")
@@ -145,6 +166,9 @@ def _cmd_report(args) -> int:
 
 def _cmd_paper(args) -> int:
     from verify.paper import reproduce_paper
+
+    _check_local_workers(args)
+    ensure_writable_directory(args.output, "paper reproduction")
 
     result = reproduce_paper(Path(args.output), workers=args.workers, executor=args.executor,
                              scheduler=args.scheduler, overrides=args.overrides,
@@ -170,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
                 "default-campaign": _cmd_default_campaign}
     try:
         return handlers[args.command](args)
-    except (CampaignError, StoreError, ExecutorError) as err:
+    except (CampaignError, StoreError, ExecutorError, FileError, PlanError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

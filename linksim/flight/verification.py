@@ -57,6 +57,7 @@ from pydantic import BaseModel, ConfigDict, model_validator
 
 from planner import model
 from planner.design import Evaluation, SlotBounds, design_energy, slot_bounds, slot_gains
+from planner.io import finite_or_none
 from planner.validation import require_finite
 from planner.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dicts, combine
 
@@ -365,7 +366,7 @@ def flown_summary(f: FlownPath, E_flown: float | None, E_ref: float) -> dict:
     return {
         "rate_avg": rate, "rate_avg_planned": planned.rate_avg,
         "energy_J": E_flown, "energy_planned_J": float(E_ref),
-        "energy_planned_paper_J": None if not np.isfinite(planned.energy_paper) else planned.energy_paper,
+        "energy_planned_paper_J": finite_or_none(planned.energy_paper),
         "energy_planned_exact_J": planned.energy_exact,
         "cse": (rate / E_flown) if E_flown else None, "cse_planned": planned.cse,
         "max_position_error_m": float(horiz_err.max()), "rms_position_error_m":
