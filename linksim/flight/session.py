@@ -86,6 +86,79 @@ def _log_tail(path: Path, lines: int = 3) -> str:
     return " | ".join([ln for ln in text.strip().splitlines() if ln.strip()][-lines:])
 
 
+def _feasibility(plan, profile, settings: FlightSettings):
+    """The offboard reference shaped to the vehicle's acceleration (None in mission mode), and
+    what the plan asks of the vehicle's dynamics."""
+    accel = transition_accelerations(profile)
+    shaped = None
+    if settings.mode == "offboard":
+        shaped = shape_reference(profile, settings.reference_accel_fraction * settings.vehicle_accel_mps2,
+                                 plan.scenario.V_max)
+    feasibility = {
+        "vehicle_accel_mps2": settings.vehicle_accel_mps2,
+        "max_required_accel_mps2": float(accel.max()) if accel.size else 0.0,
+        "worst_waypoint": int(np.argmax(accel)) + 1 if accel.size else None,
+        "waypoints_over_limit": int(np.sum(accel > settings.vehicle_accel_mps2)),
+        "reference": None if shaped is None else {
+            "accel_limit_mps2": shaped.accel_limit, "max_deviation_m": shaped.max_deviation_m,
+            "status": shaped.status},
+    }
+    return shaped, feasibility
+
+
+def _fly_procedure(bridge: MavlinkBridge, plan, profile, frame, settings: FlightSettings, shaped, check) -> dict:
+    """Prepare (home, upload, verify by download) and fly in the configured mode; what happened."""
+    layout, upload_s, download_s, differences, home = prepare(bridge, profile, frame, settings, plan.scenario.q_I)
+    if differences:
+        raise BridgeError(f"the downloaded mission differs from the uploaded one "
+                          f"({len(differences)} item(s)), e.g. {differences[0]}")
+    sim_start = bridge.now()
+    if settings.mode == "mission":
+        facts = fly_mission(bridge, layout, settings, check)
+        t0, t0_source, t0_hint = None, "passage of q_I on the estimated track", facts["t0_hint"]
+    else:
+        facts = fly_offboard(bridge, profile, frame, settings, home, check, shaped)
+        t0, t0_source, t0_hint = facts["t0"], "the bridge's slot clock (offboard reference at q_I)", None
+    # a last look at where it came to rest
+    bridge.pump(wait_s=0.05)
+    return {"layout": layout, "upload_s": upload_s, "download_s": download_s, "differences": differences,
+            "home": home, "sim_start": sim_start, "facts": facts, "t0": t0, "t0_source": t0_source,
+            "t0_hint": t0_hint}
+
+
+def _flight_record(bridge: MavlinkBridge, gps: _GpsRecorder, flown: dict, mode: str) -> FlightRecord:
+    tel = bridge.telemetry
+    landing = None
+    if tel.position_t:
+        landing = (tel.position_lat[-1], tel.position_lon[-1], tel.position_rel_alt[-1])
+    facts = flown["facts"]
+    return FlightRecord(
+        flavor=bridge.flavor, system_id=int(bridge.target_system), home=flown["home"], layout=flown["layout"],
+        upload_s=flown["upload_s"], download_s=flown["download_s"], differences=flown["differences"], mode=mode,
+        t0=flown["t0"], t0_source=flown["t0_source"], t0_hint=flown["t0_hint"], slot_commands=facts["commands"],
+        command_acks=facts.get("acks", {}),
+        gps=list(gps.fixes), sim_start=flown["sim_start"], sim_end=bridge.now(),
+        clock_rate=bridge.clock_rate, landing=landing)
+
+
+def _fly_over_mavlink(url: str, key, plan, profile, frame, settings: FlightSettings, shaped, check,
+                      autopilot_log: Path | None):
+    """Connect, fly and record; (record, telemetry, signed). A bridge failure becomes a FlightError
+    (with the tail of the own mock's log when there is one)."""
+    with MavlinkBridge(url, signing_key=key, tlog=settings.tlog,
+                       command_timeout_s=settings.command_timeout_s,
+                       mission_timeout_s=settings.mission_timeout_s,
+                       item_timeout_s=settings.mission_item_timeout_s) as bridge:
+        gps = _GpsRecorder()
+        bridge.add_listener(gps)
+        try:
+            flown = _fly_procedure(bridge, plan, profile, frame, settings, shaped, check)
+        except BridgeError as err:
+            tail = f" (mock autopilot: {_log_tail(autopilot_log)})" if autopilot_log is not None else ""
+            raise FlightError(f"{err}{tail}") from None
+        return _flight_record(bridge, gps, flown, settings.mode), bridge.telemetry, bridge.signed
+
+
 def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, allow_edited: bool = False,
              sign_key: bytes | None = None) -> dict:
     """Fly ``plan_doc`` (a validated plan document) and return the flight document.
