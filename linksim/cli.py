@@ -7,26 +7,23 @@ An area module exposes ``register(subparsers)``, which adds its sub-commands wit
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
 import sys
 
-from planner.cli import OneLineArgumentParser
+from linksim.flight import cli as flight_cli
+from linksim.mavlink import cli as mavlink_cli
+from linksim.montecarlo import cli as montecarlo_cli
+from planner.cli import command_parser
 
-#: Areas whose command-line modules are loaded when present in this installation.
-AREAS = ("linksim.montecarlo.cli", "linksim.mavlink.cli", "linksim.flight.cli")
+#: The areas' command-line modules, in the order their commands are listed.
+AREAS = (montecarlo_cli, mavlink_cli, flight_cli)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineArgumentParser(
-        prog="python -m linksim",
-        description="Verify a covert-relay plan by Monte Carlo, run a MAVLink mock autopilot, "
-                    "or fly a plan over MAVLink.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in AREAS:
-        if importlib.util.find_spec(name.rsplit(".", 1)[0]) is None:
-            continue
-        importlib.import_module(name).register(sub)
+    parser, sub = command_parser(
+        "python -m linksim", "Verify a covert-relay plan by Monte Carlo, run a MAVLink mock autopilot, "
+                             "or fly a plan over MAVLink.")
+    for area in AREAS:
+        area.register(sub)
     return parser
 
 

@@ -1,6 +1,6 @@
 """The scenario: every physical and algorithmic input of a plan, typed and validated.
 
-Defaults are the paper's Table 2 read as ``shared/MODEL.md`` §1, §5 and §7 say. All values are
+Defaults are the paper's Table 2 read as docs/model.md §1, §5 and §7 say. All values are
 SI and linear (W, m, s, Hz) unless a key ends in ``_dB``; the ``_dB`` spellings are accepted on
 input only and resolved to the linear key.
 """
@@ -17,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, mo
 
 from planner.model.covertness import design_covert_ratio
 from planner.io import read_text_file
+from planner.validation import minimum_validator
 
 Point = tuple[float, float]
 
@@ -24,16 +25,20 @@ Point = tuple[float, float]
 DB_ALIASES = {"sigma2_dB": "sigma2", "beta0_dB": "beta0", "psi_dB": "psi"}
 
 
+#: Smallest value of the keys bounded below (error radii m, slot counts).
+MINIMUM = {"r_W": 0, "r_E": 0, "N1": 1, "N2": 1}
+
+
 class ScenarioError(ValueError):
     """A scenario input is invalid. ``str(err)`` is one line naming the key and the problem."""
 
 
 class Scenario(BaseModel):
-    """A validated, immutable scenario (``shared/MODEL.md`` §1, §5, §7)."""
+    """A validated, immutable scenario (docs/model.md §1, §5, §7)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=True)
 
-    # geometry (m), MODEL.md §1
+    # geometry (m), docs/model.md §1
     q_I: Point = (0.0, 350.0)
     q_F: Point = (700.0, 350.0)
     q_S: Point = (200.0, 500.0)
@@ -72,7 +77,7 @@ class Scenario(BaseModel):
     # algorithm
     xi: float = 0.01  # Dinkelbach/AO tolerance ξ̂ on φ (bit/s/J)
     energy_model: Literal["paper", "exact"] = "paper"
-    # rotary-wing propulsion (Zeng, Xu, Zhang 2019), MODEL.md §5
+    # rotary-wing propulsion (Zeng, Xu, Zhang 2019), docs/model.md §5
     P0: float = 79.8563  # W, blade profile power in hover
     P1: float = 88.6279  # W, induced power in hover
     U_tip: float = 120.0  # m/s
@@ -107,12 +112,7 @@ class Scenario(BaseModel):
             raise ValueError(f"must be > 0 (or 'none' for no limit), got {value!r}")
         return value
 
-    @field_validator("r_W", "r_E")
-    @classmethod
-    def _non_negative(cls, value: float) -> float:
-        if value < 0:
-            raise ValueError(f"must be >= 0, got {value!r}")
-        return value
+    _at_least = field_validator(*MINIMUM)(minimum_validator(MINIMUM))
 
     @field_validator("eps", "outage_max")
     @classmethod
@@ -133,13 +133,6 @@ class Scenario(BaseModel):
     def _unset(cls, value):
         if isinstance(value, str) and value.strip().lower() == "none":
             return None
-        return value
-
-    @field_validator("N1", "N2")
-    @classmethod
-    def _slots(cls, value: int) -> int:
-        if value < 1:
-            raise ValueError(f"must be >= 1, got {value!r}")
         return value
 
     # ---------------------------------------------------------------- cross checks
@@ -170,7 +163,7 @@ class Scenario(BaseModel):
     # ---------------------------------------------------------------- derived
     @property
     def N(self) -> int:
-        """Number of slots N = N1 + N2 (MODEL.md §1)."""
+        """Number of slots N = N1 + N2 (docs/model.md §1)."""
         return self.N1 + self.N2
 
     @property
@@ -241,7 +234,7 @@ def scenario_from_mapping(values: Mapping[str, Any], source: str = "scenario") -
         if isinstance(value, list):
             values[key] = tuple(value)
     try:
-        return Scenario(**values)
+        return Scenario.model_validate(values)
     except ValidationError as err:
         raise ScenarioError(_format_validation_error(err, source)) from None
     except TypeError as err:  # e.g. a non-string key from a hand-made mapping

@@ -22,7 +22,7 @@ from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_fro
                           read_plan_document, seal_plan_document)
 from planner.scenario import build_scenario
 from planner.solvers.schemes import solve
-from verify.campaign import CampaignError, campaign_from_text
+from verify.campaign_file import CampaignError, campaign_from_text
 from verify.store import DirectoryLock, StoreError
 
 REPO = Path(__file__).resolve().parent.parent

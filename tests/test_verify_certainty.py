@@ -7,9 +7,9 @@ import json
 
 import pytest
 
-from verify.campaign import CampaignError, load_campaign
+from verify.campaign_file import CampaignError, load_campaign
 from verify.certainty import price_of_certainty
-from verify.runner import RunnerOptions, run_campaign
+from verify.campaign_runner import RunnerOptions, run_campaign
 
 from verify_fixtures import run_cli, store_rows, write_campaign
 

@@ -2,35 +2,24 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
 import pytest
 
-from verify.campaign import CampaignError, load_campaign
-from verify.runner import RunnerOptions, run_campaign
+from verify.campaign_file import load_campaign
+from verify.campaign_runner import RunnerOptions, run_campaign
 
 from mavlink_fixtures import scaled_speedup
-from verify_fixtures import store_rows, write_campaign
+from verify_fixtures import campaign_error, small_campaign, store_rows, write_campaign
 
-HAVE_FLIGHT = importlib.util.find_spec("linksim.flight") is not None
-
-FLIGHT_CAMPAIGN = """
-name = "fly"
-schemes = ["ben2", "ben1"]
-seeds = [2]
-[scenario]
-N1 = 5
-N2 = 5
-[flight]
+FLIGHT_CAMPAIGN = small_campaign("fly", ("ben2", "ben1"), 2, 5, """[flight]
 schemes = ["ben2"]
 mode = "offboard"
 speedup = SPEEDUP
 tolerances = { position_m = 50.0, timing_s = 5.0 }
-"""
+""")
 
 
-@pytest.mark.skipif(not HAVE_FLIGHT, reason="linksim.flight is not in this installation")
 @pytest.mark.timeout(300)
 def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
     # 50 times real time on an idle machine, less on a starved one (see scaled_speedup)
@@ -50,7 +39,6 @@ def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
     assert tracking["not_checked"] == 1 and tracking["PASS"] + tracking["FAIL"] + tracking["INCONCLUSIVE"] == 1
 
 
-@pytest.mark.skipif(not HAVE_FLIGHT, reason="linksim.flight is not in this installation")
 @pytest.mark.parametrize("table, expected", [
     ("speedup = -1", "[flight] speedup must be a finite number > 0"),
     ("tolerances = { bogus = 1 }", "[flight] tolerances:"),
@@ -58,6 +46,5 @@ def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
     ("warp = 9", "[flight] unknown key 'warp'"),
 ])
 def test_flight_settings_are_validated_up_front(tmp_path, table, expected):
-    with pytest.raises(CampaignError) as err:
-        load_campaign(write_campaign(tmp_path, f"[flight]\n{table}\n"))
-    assert expected in str(err.value) and "\n" not in str(err.value)
+    message = campaign_error(tmp_path, f"[flight]\n{table}\n")
+    assert expected in message and "\n" not in message

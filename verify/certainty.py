@@ -17,9 +17,9 @@ from typing import Any, Callable, Sequence
 from planner.plan import SCHEMES
 from planner.scenario import ScenarioError, build_scenario
 from verify import figures
-from verify.campaign import CampaignError, PlannerSettings, RunSpec, config_hash
+from verify.campaign_file import CampaignError, PlannerSettings, RunSpec, config_hash
 from planner.io import write_json_atomic, write_text_atomic
-from verify.paper import csv_text
+from verify.paper.figures import csv_text
 
 #: Certification margins m of the left panel (mean criterion).
 MARGINS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)
@@ -144,7 +144,7 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
     from planner.certify import certification_margin
     from verify.executors import make_executor
     from verify.provenance import git_commit, machine, package_versions
-    from verify.runner import execute_specs
+    from verify.campaign_runner import execute_specs
 
     try:
         base_scenario = build_scenario(None, overrides)

@@ -1,6 +1,6 @@
 """Command line of verify: ``python -m verify campaign|report|paper|certainty|default-campaign``.
 
-I/O and argument handling only; the work is in :mod:`verify.runner`, :mod:`verify.report` and
+I/O and argument handling only; the work is in :mod:`verify.campaign_runner`, :mod:`verify.report` and
 :mod:`verify.paper`. Exit codes: 0 done, 1 some run failed to execute (or, with ``--strict``,
 some verdict is not PASS), 2 bad input, 130 interrupted.
 """
@@ -13,10 +13,10 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from planner.cli import OneLineArgumentParser, positive_int, too_many_workers
+from planner.cli import command_parser, positive_int, too_many_workers
 from planner.io import FileError, ensure_writable_directory
 from planner.plan import PlanError, read_sign_key
-from verify.campaign import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
+from verify.campaign_file import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
 
@@ -33,11 +33,9 @@ def _solve_pool_args(p: argparse.ArgumentParser, set_help: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineArgumentParser(
-        prog="python -m verify",
-        description="Run verification campaigns of covert-relay plans, write compliance reports, "
-                    "and reproduce the paper's figures.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser, sub = command_parser(
+        "python -m verify", "Run verification campaigns of covert-relay plans, write compliance reports, "
+                            "and reproduce the paper's figures.")
 
     camp = sub.add_parser("campaign", help="plan, check and fly every point of a campaign; write its report",
                           description="Run a campaign (a TOML file; omitted: the embedded default campaign) "
@@ -98,7 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_campaign(args) -> int:
-    from verify.runner import RunnerOptions, run_campaign
+    from verify.campaign_runner import RunnerOptions, run_campaign
 
     if args.retry_failed and not args.resume:
         raise CampaignError("--retry-failed: only meaningful with --resume")
@@ -143,7 +141,7 @@ def _check_local_workers(args) -> None:
 
 def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
     """The campaign a store was created from (``--resume -o DIR`` without a campaign file)."""
-    from verify.campaign import campaign_from_text
+    from verify.campaign_file import campaign_from_text
     from verify.store import CampaignStore
 
     with CampaignStore.open_dir(directory, must_exist=True) as store:

@@ -1,6 +1,6 @@
 """Command line of the flight bridge: ``python -m linksim fly | export-qgc | import-qgc``.
 
-Argument handling and output only; the work is in :mod:`linksim.flight.fly`.
+Argument handling and output only; the work is in :mod:`linksim.flight.session`.
 
 Exit codes of ``fly`` (docs/interfaces.md, shared with ``check``): 0 PASS, 1 FAIL,
 3 INCONCLUSIVE — including a flight that could not be completed (no vehicle, refused command,
@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import fields
 from pathlib import Path
 
-from planner.cli import integrity_args
+from planner.cli import integrity_args, plan_command
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
 #: Simulated-clock rate of our own mock unless --speedup says otherwise: the default plan then
@@ -35,13 +34,13 @@ def _frame_args(p: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers) -> None:
-    fly = subparsers.add_parser(
-        "fly", help="fly a plan over MAVLink and verify the flight",
-        description="Upload a plan as a timed MAVLink mission (or stream it as setpoints), verify the "
-                    "upload by download, fly it on an autopilot (our own mock when --autopilot is not "
-                    "given), land, and check the flown path against the plan: tracking, timing, "
-                    "energy, covertness and secrecy re-evaluated along the flown positions.")
-    fly.add_argument("plan", metavar="PLAN.json", help="plan file written by 'python -m planner solve'")
+    fly = plan_command(
+        subparsers, "fly", "fly a plan over MAVLink and verify the flight",
+        "Upload a plan as a timed MAVLink mission (or stream it as setpoints), verify the "
+        "upload by download, fly it on an autopilot (our own mock when --autopilot is not "
+        "given), land, and check the flown path against the plan: tracking, timing, "
+        "energy, covertness and secrecy re-evaluated along the flown positions.",
+        "plan file written by 'python -m planner solve'")
     fly.add_argument("--autopilot", metavar="URL",
                      help="pymavlink connection string of a running autopilot (e.g. udpin:127.0.0.1:14540 "
                           "for PX4 SITL); omitted: start our own mock autopilot")
@@ -105,7 +104,7 @@ def _speedup(args) -> float:
 def _tolerance_names() -> list[str]:
     from linksim.flight.verification import FlightTolerances
 
-    return [f.name for f in fields(FlightTolerances)]
+    return list(FlightTolerances.model_fields)
 
 
 def _err(command: str, message: str) -> int:
@@ -122,6 +121,7 @@ def _frame(args):
 
 def _tolerances(items):
     from linksim.flight.verification import FlightTolerances
+    from planner.validation import build_settings
 
     values = {}
     names = _tolerance_names()
@@ -138,7 +138,7 @@ def _tolerances(items):
                 values[name] = float(raw)
             except ValueError:
                 raise ValueError(f"--tolerance '{text}': value must be a number") from None
-    return FlightTolerances(**values)
+    return build_settings(FlightTolerances, values)
 
 
 def _settings(args):
@@ -158,12 +158,12 @@ def _settings(args):
         path = getattr(args, name)
         if path is not None and not Path(path).is_file():
             raise ValueError(f"--signing-key {path}: no such file")
-    return FlightSettings(
+    return FlightSettings.from_mapping(dict(
         autopilot=args.autopilot, flavor=args.flavor, mode=args.mode, speedup=_speedup(args),
         seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,
         gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], vehicle_accel_mps2=args.vehicle_accel,
         tolerances=_tolerances(args.tolerance), connect_timeout_s=args.connect_timeout,
-        tlog=args.tlog, rrd=args.rrd)
+        tlog=args.tlog, rrd=args.rrd))
 
 
 def print_summary(doc: dict, out=sys.stdout) -> None:
@@ -202,7 +202,7 @@ def _outputs_writable(outputs) -> None:
 
 def run_fly(args) -> int:
     from linksim.flight.bridge import BridgeError
-    from linksim.flight.fly import FlightError, fly_plan
+    from linksim.flight.session import FlightError, fly_plan
     from linksim.flight.geodesy import OriginError
     from linksim.flight.settings import FlightSettingsError
 

@@ -6,7 +6,7 @@ physics) -> estimates with confidence intervals -> one verdict per check and per
 The empirical side never calls the planner's robust or bound functions (``robust_*``,
 ``covert_power_cap``, ``detection_error_probability``, ``phase*_rate_lower_bound``); the
 *analytic* references reported next to the estimates (the paper's DEP* at the searched worst
-position, the closed forms of MODEL.md §10) do, and are labelled as such.
+position, the closed forms of docs/model.md §10) do, and are labelled as such.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from planner import model
 from planner.io import finite_or_none
 from planner.plan import check_integrity, plan_from_dict, plan_hash, software_versions
 from linksim.montecarlo import stats
-from linksim.montecarlo.campaigns import (
+from linksim.montecarlo.kernels import (
     OutageImportanceCampaign, RelayRateCampaign, SecrecyRateCampaign, WardenCampaign,
 )
 from linksim.montecarlo.executor import run_campaigns, total_samples
@@ -34,12 +34,12 @@ from linksim.montecarlo.physics import (
     secrecy_rate, source_warden_mean_gain,
 )
 from linksim.montecarlo.settings import DEFAULT_TRIALS, CheckSettings, SettingsError
-from linksim.montecarlo.stats import FAIL, INCONCLUSIVE, PASS
 from linksim.montecarlo.streams import STREAM_BLOCK, Tally
 from linksim.montecarlo.wardens import (
     WardenModel, finite_sample_optimum, infinite_sample_threshold, instantaneous_mean_dep,
     instantaneous_outage, noise_uncertainty_optimum,
 )
+from planner.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dicts, combine
 
 CHECK_FORMAT = "covert-relay-check"
 CHECK_VERSION = "1.0"
@@ -152,7 +152,7 @@ def search_warden(radio: Radio, q1: np.ndarray, P_S: np.ndarray, settings: Check
     a = relay_ground_gain(radio, q1, opt.position)
     g = source_warden_mean_gain(radio, opt.position)
     return WardenWorstCase(position=opt.position, gain_RW=a, mean_gain_SW=g,
-                           lam=P_S * g / (radio.P_J_max * a),
+                           lam=model.detection_ratio(P_S, g, a, radio.P_J_max),
                            dep_star=model.detection_error_probability(P_S, g, a, radio.P_J_max),
                            evaluations=opt.evaluations)
 
@@ -176,11 +176,9 @@ def search_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: fl
         return relay_ground_gain(radio, q2[:, None, :], points[None, :, :])
 
     per_slot = maximize_over_disk(gain, radio.q_E, radio.r_E, *grid)
-    weight = (1.0 - alpha) / len(P_R)
-
-    def neg_average(points):
+    def neg_average(points):  # the phase-2 term of R̄ for E at each point
         rates = secrecy_rate(radio, P_R[:, None], q2[:, None, :], points[None, :, :])
-        return -weight * np.maximum(rates, 0.0).sum(axis=0)[None, :]
+        return -model.phase2_average_rate(alpha, rates.T)[None, :]
 
     avg = maximize_over_disk(neg_average, radio.q_E, radio.r_E, *grid)
     return EavesdropperWorstCase(
@@ -207,7 +205,7 @@ def _summarize(verdicts, estimate, lower, upper, bound):
         worst = idx[np.argmin((estimate - bound)[idx])]
     else:
         worst = int(np.argmin(lower - bound))
-    return stats.combine_verdicts(verdicts), int(worst), float(estimate[worst] - bound[worst])
+    return combine(verdicts), int(worst), float(estimate[worst] - bound[worst])
 
 
 def _dep_interval(false_alarms, misses, trials, alpha):
@@ -370,11 +368,11 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
         done = [c.trials for c in stage]
         ctx.trials = look
         checks = _checks(ctx, settings, models, worst_w, worst_e, cset, tallies)
-        if all(c["verdict"] != INCONCLUSIVE for c in checks):
+        if all(c.verdict != INCONCLUSIVE for c in checks):
             break
     campaigns = stage
 
-    n_statistical = sum(1 for c in checks if c["requirement"] != "rate_R2")
+    n_statistical = sum(1 for c in checks if c.requirement != "rate_R2")
     doc = {
         "format": CHECK_FORMAT,
         "version": CHECK_VERSION,
@@ -407,8 +405,8 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
         },
         "software": software_versions(),
         "worst_case": _worst_case_section(ctx, worst_w, worst_e),
-        "checks": checks,
-        "overall": stats.combine_verdicts(c["verdict"] for c in checks),
+        "checks": check_dicts(checks),
+        "overall": combine(c.verdict for c in checks),
     }
     problems = check_document_errors(doc)
     if problems:  # a bug here, never the user's input: refuse to hand out an invalid document
@@ -416,7 +414,7 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
     return doc
 
 
-def _checks(ctx, settings, models, worst_w, worst_e, cset, tallies) -> list[dict]:
+def _checks(ctx, settings, models, worst_w, worst_e, cset, tallies) -> list[CheckEntry]:
     """Every check's verdict from the tallies collected so far."""
 
     def tally(*key):
@@ -440,7 +438,7 @@ def _checks(ctx, settings, models, worst_w, worst_e, cset, tallies) -> list[dict
 # ================================================================================ worst-case section
 def _worst_case_section(ctx: _Context, w: WardenWorstCase, e: EavesdropperWorstCase) -> dict:
     bound = 1.0 - ctx.eps
-    exact_cap = ctx.eps * ctx.radio.P_J_max * w.gain_RW / w.mean_gain_SW
+    exact_cap = model.covert_power_cap(w.mean_gain_SW, w.gain_RW, ctx.eps, ctx.radio.P_J_max)
     warden_slots = [{
         "slot": s + 1, "position": _xy(w.position[s]), "lambda": float(w.lam[s]),
         "dep_star": float(w.dep_star[s]), "dep_claimed": float(ctx.dep_claim[s]),
@@ -467,7 +465,7 @@ def _worst_case_section(ctx: _Context, w: WardenWorstCase, e: EavesdropperWorstC
 
 
 # ================================================================================ covertness
-def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally, index) -> dict:
+def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally, index) -> CheckEntry:
     S, n, bound = ctx.N1, ctx.trials.warden, 1.0 - ctx.eps
     alpha_slot = ctx.delta / S
     t = tally("worst", wm.label)
@@ -496,7 +494,7 @@ def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally
         slots.append(entry)
     verdict, worst_slot, margin = _summarize(verdicts, est, lo, hi, bound)
     reference_kind = {"paper": "the paper's DEP* at the worst position",
-                      "instantaneous": "1 - λ(1 - e^{-1/λ}) (MODEL.md §10)",
+                      "instantaneous": "1 - λ(1 - e^{-1/λ}) (docs/model.md §10)",
                       "finite": f"exact {wm.samples}-sample error curve at its optimal threshold",
                       "noise-uncertainty": "exact noise-averaged error at the warden's optimal threshold"}[wm.name]
     msg = _covert_message(ctx, wm, verdict, slots, worst_slot, worst)
@@ -504,11 +502,12 @@ def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally
         k = max(range(S), key=lambda i: outage[i]["estimate"])
         msg += (f"; per-block covert outage P(DEP < 1 - ε) up to {outage[k]['estimate']:.3g} "
                 f"(slot {k + 1}; closed form e^(-ε/λ) = {outage[k]['closed_form']:.3g})")
-    return {"id": f"covertness.{wm.name}" + (f".n{wm.samples}" if wm.samples else ""),
-            "requirement": "covertness", "warden": wm.name, "warden_model": wm.as_dict(),
-            "verdict": verdict, "worst_slot": worst_slot + 1, "margin": margin, "message": msg,
-            "bound": f"DEP >= 1 - eps = {bound:g} at the worst warden position of every phase-1 slot",
-            "confidence": ctx.settings.confidence, "reference": reference_kind, "slots": slots}
+    return CheckEntry(
+        f"covertness.{wm.name}" + (f".n{wm.samples}" if wm.samples else ""), "covertness", verdict,
+        worst_slot + 1, margin, msg,
+        {"warden": wm.name, "warden_model": wm.as_dict(),
+         "bound": f"DEP >= 1 - eps = {bound:g} at the worst warden position of every phase-1 slot",
+         "confidence": ctx.settings.confidence, "reference": reference_kind, "slots": slots})
 
 
 def _covert_message(ctx, wm, verdict, slots, worst_slot, worst: WardenWorstCase) -> str:
@@ -600,7 +599,7 @@ def outage_method(settings: CheckSettings, trials: int, outage_max: float) -> st
     return "counting"
 
 
-def _outage_check(ctx, wm, worst: WardenWorstCase, tally, index) -> dict:
+def _outage_check(ctx, wm, worst: WardenWorstCase, tally, index) -> CheckEntry:
     """The instantaneous warden's per-block covert outage P(DEP_block < 1 - ε) <= δ in every
     phase-1 slot at its worst position (the outage e^{-ε/λ} rises with λ, so the position
     maximizing λ is the worst for it too)."""
@@ -641,15 +640,15 @@ def _outage_check(ctx, wm, worst: WardenWorstCase, tally, index) -> dict:
     else:
         msg = (f"per-block covert outage <= δ = {delta:g} in all {S} slots at {ctx.settings.confidence:g} "
                f"confidence; largest upper bound {e['upper']:.4g} at {where}")
-    return {"id": "covert_outage.instantaneous", "requirement": "covert_outage", "warden": "instantaneous",
-            "verdict": verdict, "worst_slot": w + 1, "margin": margin, "message": f"{msg} [{how}]",
-            "bound": f"P(DEP_block < 1 - eps) <= outage_max = {delta:g} at the worst warden position "
-                     f"of every phase-1 slot",
-            "method": method, "confidence": ctx.settings.confidence, "slots": slots}
+    return CheckEntry("covert_outage.instantaneous", "covert_outage", verdict, w + 1, margin, f"{msg} [{how}]",
+                      {"warden": "instantaneous",
+                       "bound": f"P(DEP_block < 1 - eps) <= outage_max = {delta:g} at the worst warden "
+                                f"position of every phase-1 slot",
+                       "method": method, "confidence": ctx.settings.confidence, "slots": slots})
 
 
 # ================================================================================ DEP claim
-def _dep_claim_check(ctx, worst: WardenWorstCase, t) -> dict:
+def _dep_claim_check(ctx, worst: WardenWorstCase, t) -> CheckEntry:
     S, n = ctx.N1, ctx.trials.warden
     fa, md = t.get_count("false_alarms"), t.get_count("misses")
     est, lo, hi = _dep_interval(fa, md, n, ctx.delta / S)
@@ -671,10 +670,9 @@ def _dep_claim_check(ctx, worst: WardenWorstCase, t) -> dict:
         head = f"closest slot {e['slot']}: DEP in [{e['lower']:.6f}, {e['upper']:.6f}] straddles dep_lower = {e['bound']:.6f}"
     else:
         head = f"simulated DEP >= dep_lower in all {S} slots (closest slot {e['slot']}: lower {e['lower']:.6f} >= {e['bound']:.6f})"
-    return {"id": "dep_claim", "requirement": "dep_claim", "warden": "paper", "verdict": verdict,
-            "worst_slot": w + 1, "margin": margin, "message": head + analytic,
-            "bound": "claims.dep_lower per phase-1 slot", "confidence": ctx.settings.confidence,
-            "slots": slots}
+    return CheckEntry("dep_claim", "dep_claim", verdict, w + 1, margin, head + analytic,
+                      {"warden": "paper", "bound": "claims.dep_lower per phase-1 slot",
+                       "confidence": ctx.settings.confidence, "slots": slots})
 
 
 # ================================================================================ rates
@@ -715,17 +713,16 @@ def _rate_R1_check(ctx, gain_SR, t):
                  f"(lower bound {e['lower'] - e['bound']:+.1f}) at slot {e['slot']}"}[verdict]
     # the per-trial phase-1 average (α/N1)Σ R for the rate_avg check (its own interval, full δ)
     d, d2 = t.total("average_sum")[S] / n, t.total("average_sq")[S] / n
-    avg_range = ctx.alpha / S * float(np.sum(rate_max))
-    avg_mean = ctx.alpha / S * float(np.sum(ctx.R1_claim)) + d
+    avg_range = float(model.phase1_average_rate(ctx.alpha, rate_max))
+    avg_mean = float(model.phase1_average_rate(ctx.alpha, ctx.R1_claim)) + d
     if n > 1:
         var = max(d2 - d * d, 0.0) * n / (n - 1)
         hw = float(stats.empirical_bernstein_halfwidth(var, n, avg_range, ctx.delta))
     else:
         hw = math.inf
-    check = {"id": "rate_R1", "requirement": "rate_R1", "verdict": verdict, "worst_slot": w + 1,
-             "margin": margin, "message": f"{msg} [{semantics_text[ctx.semantics]}]",
-             "bound": "claims.R1_sec per phase-1 slot", "semantics": semantics_text[ctx.semantics],
-             "confidence": ctx.settings.confidence, "slots": slots}
+    check = CheckEntry("rate_R1", "rate_R1", verdict, w + 1, margin, f"{msg} [{semantics_text[ctx.semantics]}]",
+                       {"bound": "claims.R1_sec per phase-1 slot", "semantics": semantics_text[ctx.semantics],
+                        "confidence": ctx.settings.confidence, "slots": slots})
     return check, (avg_mean, max(avg_mean - hw, 0.0), min(avg_mean + hw, avg_range))
 
 
@@ -750,7 +747,7 @@ def _rate_R2_check(ctx, worst: EavesdropperWorstCase, t, tol):
                       "search_position": _xy(worst.position[s]),
                       "violation_probability_upper": float(upper), "tolerance": float(tol[s])})
     margins = np.array(margins)
-    verdict = stats.combine_verdicts(verdicts)
+    verdict = combine(verdicts)
     fails = [i for i in range(S) if verdicts[i] == FAIL]
     w = min(fails, key=lambda i: margins[i]) if fails else int(np.argmin(margins))
     e = slots[w]
@@ -765,10 +762,9 @@ def _rate_R2_check(ctx, worst: EavesdropperWorstCase, t, tol):
         msg = (f"R2 >= claim at all {n} drawn positions and at the searched worst position in all {S} "
                f"slots (smallest margin {e['margin']:.3g} bit/s at slot {e['slot']}{rounding}); violation "
                f"probability <= {e['violation_probability_upper']:.2g} per slot")
-    return {"id": "rate_R2", "requirement": "rate_R2", "verdict": verdict, "worst_slot": e["slot"],
-            "margin": float(margins[w]), "message": msg,
-            "bound": "claims.R2_sec per phase-2 slot, at every eavesdropper position in its disk",
-            "confidence": ctx.settings.confidence, "slots": slots}
+    return CheckEntry("rate_R2", "rate_R2", verdict, e["slot"], float(margins[w]), msg,
+                      {"bound": "claims.R2_sec per phase-2 slot, at every eavesdropper position in its disk",
+                       "confidence": ctx.settings.confidence, "slots": slots})
 
 
 def _rate_avg_check(ctx, worst: EavesdropperWorstCase, phase1, t, tol):
@@ -781,7 +777,7 @@ def _rate_avg_check(ctx, worst: EavesdropperWorstCase, phase1, t, tol):
     p2_position = _xy(m["witness"][S]) if drawn_min <= worst.average else _xy(worst.average_position)
     v1 = stats.verdict(p1_lo, p1_hi, claim).item()
     v2 = FAIL if p2 < claim - tol else PASS
-    verdict = stats.combine_verdicts([v1, v2])
+    verdict = combine([v1, v2])
     estimate = min(p1_mean, p2)
     lower, upper = min(p1_lo, p2), min(p1_hi, p2)
     if verdict == FAIL:
@@ -793,11 +789,11 @@ def _rate_avg_check(ctx, worst: EavesdropperWorstCase, phase1, t, tol):
     else:
         msg = (f"R̄ >= claim {claim:.1f} bit/s: phase 1 >= {p1_lo:.1f}, phase 2 worst {p2:.1f} over "
                f"{n} drawn and the searched eavesdropper positions")
-    return {"id": "rate_avg", "requirement": "rate_avg", "verdict": verdict, "worst_slot": None,
-            "margin": float(estimate - claim), "message": msg, "bound": "metrics.rate_avg",
-            "confidence": ctx.settings.confidence, "claim": claim, "estimate": estimate,
-            "lower": lower, "upper": upper,
-            "phase1": {"estimate": p1_mean, "lower": p1_lo, "upper": p1_hi, "verdict": v1},
-            "phase2": {"worst": p2, "position": p2_position, "worst_drawn": drawn_min,
-                       "search": worst.average, "search_position": _xy(worst.average_position),
-                       "violations": int(t.get_count("violations")[S]), "trials": n, "verdict": v2}}
+    return CheckEntry(
+        "rate_avg", "rate_avg", verdict, None, float(estimate - claim), msg,
+        {"bound": "metrics.rate_avg", "confidence": ctx.settings.confidence, "claim": claim,
+         "estimate": estimate, "lower": lower, "upper": upper,
+         "phase1": {"estimate": p1_mean, "lower": p1_lo, "upper": p1_hi, "verdict": v1},
+         "phase2": {"worst": p2, "position": p2_position, "worst_drawn": drawn_min,
+                    "search": worst.average, "search_position": _xy(worst.average_position),
+                    "violations": int(t.get_count("violations")[S]), "trials": n, "verdict": v2}})

@@ -1,7 +1,7 @@
 """The phase-switching sub-problem ``P2.1.2``: PDSA (Algorithm 1) and an exact 1-D reference.
 
 With the trajectory and powers fixed, f(α) = min(α ρ1, (1-α) ρ2) - φ E_sum(α) is concave on
-[β1, 1-β2] (MODEL.md §8.4).
+[β1, 1-β2] (docs/model.md §8.4).
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ def alpha_problem(scenario: Scenario, design: Design, phi: float) -> AlphaProble
     """Build ``P2.1.2`` at a design; ρ2 averages [R2^sec]^+ so f is the exact objective."""
     ev = evaluate(scenario, design)
     return AlphaProblem(
-        rho1=float(ev.R1.mean()), rho2=float(np.maximum(ev.R2, 0).mean()), phi=float(phi),
+        rho1=float(model.phase1_average_rate(1.0, ev.R1)), rho2=float(model.phase2_average_rate(0.0, ev.R2)), phi=float(phi),
         lengths=model.segment_lengths(design.waypoints), N1=scenario.N1, N2=scenario.N2,
         T=scenario.T, V_max=scenario.V_max, energy_model=scenario.energy_model,
         propulsion=propulsion_constants(scenario), segments=np.diff(design.waypoints, axis=0),
@@ -123,7 +123,7 @@ def pdsa(problem: AlphaProblem) -> float:
     α̂1 solves -φE'(α) + ρ1 = 0, α̂2 = ρ2/(ρ1+ρ2) (α ρ1 = (1-α) ρ2), α̂3 solves -φE'(α) - ρ2 = 0,
     by bisection-type root finding. The branches follow the paper's Algorithm 1; the "similar way"
     branch where α̂1 >= 1-β2, α̂2 in [β1, 1-β2) and α̂3 > α̂2 must also cap α̂3 at 1-β2, which the
-    paper omits (MODEL.md §8.4 asks PDSA to match an exact 1-D maximization on every instance).
+    paper omits (docs/model.md §8.4 asks PDSA to match an exact 1-D maximization on every instance).
     """
     b1, b2 = problem.beta1, problem.beta2
     upper = 1 - b2

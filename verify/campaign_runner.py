@@ -16,13 +16,13 @@ from typing import Callable
 
 from tqdm import tqdm
 
-from verify.campaign import Campaign
 from planner.io import write_text_atomic
 from planner.plan import seal_plan_document, sign_key_id
+from verify.campaign_file import Campaign
 from verify.executors import Executor, ExecutorError, LocalExecutor, make_executor
 from verify.provenance import git_commit, machine, package_versions
 from verify.store import LOCK_NAME, CampaignStore, DirectoryLock, StoreError
-from verify.tasks import execute_run
+from verify.worker_tasks import execute_run
 
 #: Seconds between checks for finished runs (also how quickly Ctrl-C is noticed).
 POLL_S = 0.5

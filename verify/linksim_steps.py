@@ -1,0 +1,96 @@
+"""The verification steps of a run that live in linksim: the Monte-Carlo check and the flight.
+
+``linksim.montecarlo.check_plan(plan_doc, settings) -> dict`` and
+``linksim.flight.fly_plan(plan_doc, settings) -> dict`` (``docs/interfaces.md``). A campaign's
+``[montecarlo]`` and ``[flight]`` tables are their settings classes' keys; they are validated
+when the campaign is read, and each run adds its seed.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from linksim.flight import FlightSettings, fly_plan
+from linksim.montecarlo import CheckSettings, check_plan
+from planner.validation import build_settings
+from planner.verdicts import Verdict
+
+VERDICTS = tuple(v.value for v in Verdict)
+CHECK_KEYS = ("id", "requirement", "verdict", "worst_slot", "margin", "message")
+
+
+def _with_seed(settings: Mapping[str, Any], seed: int) -> dict[str, Any]:
+    """The campaign's per-run seed goes into the settings (both classes have a ``seed``)."""
+    return {"seed": seed, **settings}
+
+
+def montecarlo_settings(settings: Mapping[str, Any], seed: int = 0) -> CheckSettings:
+    """``[montecarlo]`` settings of one run (raises ValueError with one line naming the key)."""
+    return build_settings(CheckSettings, _with_seed(settings, seed))
+
+
+def flight_settings(settings: Mapping[str, Any], seed: int = 0) -> FlightSettings:
+    """``[flight]`` settings of one run (raises ValueError with one line naming the key)."""
+    return build_settings(FlightSettings, _with_seed(settings, seed))
+
+
+def _problem(build, settings: Mapping[str, Any]) -> str | None:
+    try:
+        build(settings)
+    except ValueError as err:
+        return str(err)
+    return None
+
+
+def montecarlo_settings_problem(settings: Mapping[str, Any]) -> str | None:
+    """One line describing what is wrong with ``[montecarlo]`` settings, or None."""
+    return _problem(montecarlo_settings, settings)
+
+
+def flight_settings_problem(settings: Mapping[str, Any]) -> str | None:
+    """One line describing what is wrong with ``[flight]`` settings, or None."""
+    return _problem(flight_settings, settings)
+
+
+def _run_step(what: str, build, produce, producer: str, plan_doc: dict, settings: Mapping[str, Any],
+              seed: int) -> dict:
+    try:
+        checked = build(settings, seed)
+    except ValueError as err:
+        raise ValueError(f"[{what}] settings: {err}") from None
+    doc = produce(plan_doc, checked)
+    problem = result_problem(doc)
+    if problem:
+        raise ValueError(f"{what}: {producer}() returned a malformed result: {problem}")
+    return doc
+
+
+def run_montecarlo(plan_doc: dict, settings: Mapping[str, Any], seed: int) -> dict:
+    """Monte-Carlo check of a plan document (``linksim.montecarlo.check_plan``)."""
+    return _run_step("montecarlo", montecarlo_settings, check_plan, "linksim.montecarlo.check_plan",
+                     plan_doc, settings, seed)
+
+
+def run_flight(plan_doc: dict, settings: Mapping[str, Any], seed: int) -> dict:
+    """Mock flight of a plan document (``linksim.flight.fly_plan``)."""
+    return _run_step("flight", flight_settings, fly_plan, "linksim.flight.fly_plan", plan_doc, settings, seed)
+
+
+def result_problem(doc: Any) -> str | None:
+    """What makes ``doc`` not a result document of the interface contract, or None."""
+    if not isinstance(doc, dict):
+        return f"expected a JSON object, got {type(doc).__name__}"
+    checks = doc.get("checks")
+    if not isinstance(checks, list):
+        return "no 'checks' list"
+    for i, check in enumerate(checks):
+        if not isinstance(check, dict):
+            return f"checks[{i}] is not an object"
+        missing = [k for k in CHECK_KEYS if k not in check]
+        if missing:
+            return f"checks[{i}] lacks {', '.join(missing)}"
+        if check["verdict"] not in VERDICTS:
+            return f"checks[{i}] verdict {check['verdict']!r} not in {VERDICTS}"
+    if doc.get("overall") not in VERDICTS:
+        return f"'overall' is {doc.get('overall')!r}, expected one of {VERDICTS}"
+    return None
