@@ -25,7 +25,7 @@ import numpy as np
 from planner.design import evaluate
 from planner.plan import software_versions
 from planner.scenario import DEFAULT
-from planner.solvers.portfolio import default_workers
+from planner.cli import available_cores
 from planner.solvers.schemes import solve, straight_start
 from planner.solvers.trajectory import DPP_MAX_SLOTS, TrajectorySCA
 
@@ -55,7 +55,7 @@ def _command_once(extra: tuple[str, ...] = ()) -> dict:
 
 def _prop_once(scenario) -> dict:
     t0 = time.perf_counter()
-    plan = solve(scenario, "prop", workers=default_workers())
+    plan = solve(scenario, "prop", workers=available_cores())
     wall = time.perf_counter() - t0
     s = plan.solver
     return {"wall_s": wall, "solver_s": s["solver_time"], "iterations": s["iterations"],

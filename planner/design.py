@@ -106,7 +106,7 @@ def slot_bounds(scenario: Scenario, design: Design, gains: Gains) -> SlotBounds:
         R1=R1, R2=R2,
         detection_ratio=model.detection_ratio(design.P_S, gains.SW_robust, gains.RW_robust, sc.P_J_max),
         dep_lower=model.detection_error_probability(design.P_S, gains.SW_robust, gains.RW_robust, sc.P_J_max),
-        covert_cap=model.covert_power_cap(gains.SW_robust, gains.RW_robust, sc.eps, sc.P_J_max),
+        covert_cap=model.covert_power_cap(gains.SW_robust, gains.RW_robust, sc.covert_ratio, sc.P_J_max),
         phase1_rate=float(model.phase1_average_rate(design.alpha, R1)),
         phase2_rate=float(model.phase2_average_rate(design.alpha, R2)),
     )
@@ -224,7 +224,7 @@ def violations(scenario: Scenario, design: Design, rtol: float = FEASIBILITY_RTO
         if len(high):
             out.append(f"{name}: above its maximum {cap:g} W in slot(s) {(high + 1).tolist()[:5]}")
     g = slot_gains(sc, design.waypoints)
-    cap = model.covert_power_cap(g.SW_robust, g.RW_robust, sc.eps, sc.P_J_max)
+    cap = model.covert_power_cap(g.SW_robust, g.RW_robust, sc.covert_ratio, sc.P_J_max)
     over = np.flatnonzero(design.P_S > cap * (1 + rtol))
     for n in over[:5]:
         out.append(f"covert (P2b): slot {n + 1} P_S = {design.P_S[n]:.6g} W > robust cap {cap[n]:.6g} W")

@@ -24,7 +24,8 @@ from pathlib import Path
 
 from planner.plan import software_versions
 from planner.scenario import DEFAULT
-from planner.solvers.portfolio import HOLD_ALPHAS, default_workers
+from planner.cli import available_cores
+from planner.solvers.portfolio import HOLD_ALPHAS
 from planner.solvers.schemes import BEN1_ALPHA, solve
 
 #: The grid: each axis varied alone around the default scenario.
@@ -100,7 +101,7 @@ def measure_point(changes: dict, workers: int, baseline: Path | None = None) -> 
 def run_quality(workers: int | None = None, baseline: Path | None = None, echo=print,
                 results_dir: Path | None = Path("benchmarks") / "results") -> dict:
     """Measure the whole table; writes planner-quality.json and .md into ``results_dir``."""
-    workers = workers or default_workers()
+    workers = workers or available_cores()
     rows, measured = [], {}
     # the T axes first (the acceleration limit's cost over T), each distinct point measured once
     for axis, values in AXES.items():

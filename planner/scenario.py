@@ -15,10 +15,18 @@ from typing import Any, Literal, Mapping, Sequence
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
+from planner.model.covertness import design_covert_ratio
+from planner.io import read_text_file
+from planner.validation import minimum_validator
+
 Point = tuple[float, float]
 
 #: Input-only decibel spellings and the linear key each one sets.
 DB_ALIASES = {"sigma2_dB": "sigma2", "beta0_dB": "beta0", "psi_dB": "psi"}
+
+
+#: Smallest value of the keys bounded below (error radii m, slot counts).
+MINIMUM = {"r_W": 0, "r_E": 0, "N1": 1, "N2": 1}
 
 
 class ScenarioError(ValueError):
@@ -47,7 +55,13 @@ class Scenario(BaseModel):
     P_J_max: float = 1.0  # W, P̂ of the uniform jammer P_J ~ U[0, P̂]
     beta0: float = 1e-3  # -30 dB
     eta: float = 2.1  # S->W path-loss exponent (Table 2's "ζ")
-    eps: float = 0.01  # covertness tolerance ε
+    eps: float = 0.01  # covertness tolerance ε (what the plan claims and the verifier checks)
+    # certification margin m: design against ε(1 - m) so a finite Monte-Carlo check can decide
+    covert_margin: float = 0.0
+    # mean: the paper's mean-channel DEP >= 1 - ε; outage: per fading block, DEP >= 1 - ε with
+    # probability >= 1 - outage_max against a warden that knows the block fading
+    covert_criterion: Literal["mean", "outage"] = "mean"
+    outage_max: float | None = None  # δ of the outage criterion (required with it, unused otherwise)
     B: float = 1e6  # Hz
     psi: float = 1e-13  # residual self-interference level ψ (-130 dB)
     jam_in_rate: Literal["peak", "mean"] = "peak"  # P̄_J in R1^sec: P̂ or P̂/2
@@ -98,28 +112,40 @@ class Scenario(BaseModel):
             raise ValueError(f"must be > 0 (or 'none' for no limit), got {value!r}")
         return value
 
-    @field_validator("r_W", "r_E")
-    @classmethod
-    def _non_negative(cls, value: float) -> float:
-        if value < 0:
-            raise ValueError(f"must be >= 0, got {value!r}")
-        return value
+    _at_least = field_validator(*MINIMUM)(minimum_validator(MINIMUM))
 
-    @field_validator("eps")
+    @field_validator("eps", "outage_max")
     @classmethod
-    def _open_unit(cls, value: float) -> float:
-        if not 0 < value < 1:
+    def _open_unit(cls, value):
+        if value is not None and not 0 < value < 1:
             raise ValueError(f"must lie in (0, 1), got {value!r}")
         return value
 
-    @field_validator("N1", "N2")
+    @field_validator("covert_margin")
     @classmethod
-    def _slots(cls, value: int) -> int:
-        if value < 1:
-            raise ValueError(f"must be >= 1, got {value!r}")
+    def _unit_interval(cls, value: float) -> float:
+        if not 0 <= value < 1:
+            raise ValueError(f"must lie in [0, 1), got {value!r}")
+        return value
+
+    @field_validator("outage_max", mode="before")
+    @classmethod
+    def _unset(cls, value):
+        if isinstance(value, str) and value.strip().lower() == "none":
+            return None
         return value
 
     # ---------------------------------------------------------------- cross checks
+    @model_validator(mode="after")
+    def _outage(self) -> "Scenario":
+        if self.covert_criterion == "outage" and self.outage_max is None:
+            raise ValueError("outage_max: required with covert_criterion = 'outage' "
+                             "(the per-block outage probability δ allowed, e.g. 0.05)")
+        if self.covert_criterion == "mean" and self.outage_max is not None:
+            raise ValueError("outage_max: only used with covert_criterion = 'outage' "
+                             "(set covert_criterion = 'outage' too)")
+        return self
+
     @model_validator(mode="after")
     def _geometry(self) -> "Scenario":
         d_sw = math.dist(self.q_S, self.q_W)
@@ -139,6 +165,12 @@ class Scenario(BaseModel):
     def N(self) -> int:
         """Number of slots N = N1 + N2 (docs/model.md §1)."""
         return self.N1 + self.N2
+
+    @property
+    def covert_ratio(self) -> float:
+        """λ_max the plan is designed against (:func:`planner.model.design_covert_ratio`)."""
+        return float(design_covert_ratio(self.eps, self.covert_margin, self.covert_criterion,
+                                         self.outage_max))
 
     def point(self, name: str) -> np.ndarray:
         """A node position as a float array of shape (2,), in m."""
@@ -236,15 +268,11 @@ def parse_override(text: str) -> tuple[str, Any]:
 def load_scenario_file(path: str | Path) -> dict[str, Any]:
     """Read a scenario TOML file into a plain mapping (not yet validated)."""
     path = Path(path)
+    text = read_text_file(path, ScenarioError, "scenario file")
     try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"{path}: not valid TOML ({err})") from None
-    except OSError as err:
-        raise ScenarioError(f"{path}: cannot read ({err.strerror})") from None
     if "scenario" in data and isinstance(data["scenario"], dict) and len(data) == 1:
         data = data["scenario"]
     for key, value in data.items():

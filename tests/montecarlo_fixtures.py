@@ -16,7 +16,7 @@ import pytest
 
 from planner import model
 from planner.design import Design
-from planner.plan import Plan, plan_from_dict, plan_to_dict
+from planner.plan import Plan, plan_from_dict, plan_to_dict, seal_plan_document
 from planner.scenario import build_scenario
 from planner.solvers.schemes import solve
 
@@ -45,19 +45,20 @@ def with_design(doc: dict, **changes) -> dict:
                        "P_S": plan.design.P_S, "P_R": plan.design.P_R, **changes})
     edited = Plan(scheme=plan.scheme, scenario=plan.scenario, design=design, trace=plan.trace,
                   solver=plan.solver, starts=plan.starts, T_curve=plan.T_curve,
-                  provenance=plan.provenance)
+                  provenance=plan.provenance, certification=plan.certification)
     return plan_to_dict(edited)
 
 
 def with_claims(doc: dict, **claims) -> dict:
-    """A copy of ``doc`` whose ``metrics.claims`` entries (or ``rate_avg``) are replaced."""
+    """A copy of ``doc`` whose ``metrics.claims`` entries (or ``rate_avg``) are replaced, sealed
+    again: what a planner that claimed these numbers would have written."""
     out = copy.deepcopy(doc)
     for key, value in claims.items():
         if key == "rate_avg":
             out["metrics"]["rate_avg"] = float(value)
         else:
             out["metrics"]["claims"][key] = [float(v) for v in value]
-    return out
+    return seal_plan_document(out)
 
 
 def r2_claims_without_triangle_correction(doc: dict) -> np.ndarray:

@@ -6,30 +6,25 @@ import json
 
 import pytest
 
-from verify.campaign import CampaignError, load_campaign
-from verify.runner import RunnerOptions, run_campaign
+from verify.campaign_file import load_campaign
+from verify.campaign_runner import RunnerOptions, run_campaign
 
-from verify_fixtures import store_rows, write_campaign
+from mavlink_fixtures import scaled_speedup
+from verify_fixtures import campaign_error, small_campaign, store_rows, write_campaign
 
-
-FLIGHT_CAMPAIGN = """
-name = "fly"
-schemes = ["ben2", "ben1"]
-seeds = [2]
-[scenario]
-N1 = 5
-N2 = 5
-[flight]
+FLIGHT_CAMPAIGN = small_campaign("fly", ("ben2", "ben1"), 2, 5, """[flight]
 schemes = ["ben2"]
 mode = "offboard"
-speedup = 50
+speedup = SPEEDUP
 tolerances = { position_m = 50.0, timing_s = 5.0 }
-"""
+""")
 
 
-@pytest.mark.timeout(180)
+@pytest.mark.timeout(300)
 def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
-    campaign = load_campaign(write_campaign(tmp_path, FLIGHT_CAMPAIGN))
+    # 50 times real time on an idle machine, less on a starved one (see scaled_speedup)
+    text = FLIGHT_CAMPAIGN.replace("SPEEDUP", f"{scaled_speedup(50.0, 6.0):g}")
+    campaign = load_campaign(write_campaign(tmp_path, text))
     run_campaign(campaign, RunnerOptions(output_dir=tmp_path / "out", progress=False, workers=2,
                                          command_line="pytest"), echo=lambda s: None)
     rows = {r["scheme"]: r for r in store_rows(tmp_path / "out")}
@@ -51,6 +46,5 @@ def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
     ("warp = 9", "[flight] unknown key 'warp'"),
 ])
 def test_flight_settings_are_validated_up_front(tmp_path, table, expected):
-    with pytest.raises(CampaignError) as err:
-        load_campaign(write_campaign(tmp_path, f"[flight]\n{table}\n"))
-    assert expected in str(err.value) and "\n" not in str(err.value)
+    message = campaign_error(tmp_path, f"[flight]\n{table}\n")
+    assert expected in message and "\n" not in message

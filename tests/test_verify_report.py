@@ -16,10 +16,10 @@ import matplotlib.image as mpimg
 import pytest
 
 from planner.plan import plan_from_dict
-from verify.campaign import load_campaign
-from verify.planchecks import plan_checks
+from verify.campaign_file import load_campaign
+from verify.plan_rechecks import plan_checks
 from verify.report import build_report, report_schema, write_report
-from verify.runner import RunnerOptions, run_campaign
+from verify.campaign_runner import RunnerOptions, run_campaign
 from verify.store import CampaignStore
 from verify.verdicts import run_verdicts, worst
 
@@ -185,7 +185,7 @@ def test_report_counts_a_failing_check_with_its_slot_and_margin(campaign_dir, tm
         row = next(store.rows(["done"]))
         doc = copy.deepcopy(row["plan"])
         doc["P_S"][2] *= 5.0  # slot 3 now over its covert cap
-        checks = plan_checks(plan_from_dict(doc), doc)
+        checks = plan_checks(plan_from_dict(doc, allow_edited=True), doc)
         record = {"run_id": row["run_id"], "status": "done", "plan": doc, "metrics": row["metrics"],
                   "planner_checks": {"checks": checks, "overall": worst(c["verdict"] for c in checks)}}
         record["verdicts"] = run_verdicts(record)

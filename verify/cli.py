@@ -1,6 +1,6 @@
-"""Command line of verify: ``python -m verify campaign|report|paper|default-campaign``.
+"""Command line of verify: ``python -m verify campaign|report|paper|certainty|default-campaign``.
 
-I/O and argument handling only; the work is in :mod:`verify.runner`, :mod:`verify.report` and
+I/O and argument handling only; the work is in :mod:`verify.campaign_runner`, :mod:`verify.report` and
 :mod:`verify.paper`. Exit codes: 0 done, 1 some run failed to execute (or, with ``--strict``,
 some verdict is not PASS), 2 bad input, 130 interrupted.
 """
@@ -13,20 +13,29 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from planner.cli import positive_int
-from verify.campaign import CampaignError, default_campaign_text, load_campaign
+from planner.cli import command_parser, positive_int, too_many_workers
+from planner.io import FileError, ensure_writable_directory
+from planner.plan import PlanError, read_sign_key
+from verify.campaign_file import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
+def _solve_pool_args(p: argparse.ArgumentParser, set_help: str) -> None:
+    """Options of the commands that solve many scenario points on an executor (paper, certainty)."""
+    p.add_argument("--workers", type=positive_int, metavar="K", help="parallel solves (default: all cores)")
+    p.add_argument("--executor", choices=EXECUTORS, default="local")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides", help=set_help)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="python -m verify",
-        description="Run verification campaigns of covert-relay plans, write compliance reports, "
-                    "and reproduce the paper's figures.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser, sub = command_parser(
+        "python -m verify", "Run verification campaigns of covert-relay plans, write compliance reports, "
+                            "and reproduce the paper's figures.")
 
     camp = sub.add_parser("campaign", help="plan, check and fly every point of a campaign; write its report",
                           description="Run a campaign (a TOML file; omitted: the embedded default campaign) "
@@ -50,11 +59,18 @@ def build_parser() -> argparse.ArgumentParser:
                       help="exit 1 unless every run executed and every verdict is PASS")
     camp.add_argument("--no-progress", action="store_true", help="no progress bar")
     camp.add_argument("--no-report", action="store_true", help="do not write the report at the end")
+    camp.add_argument("--sign-key", metavar="FILE",
+                      help="sign every stored plan with HMAC-SHA256 under this key file, so "
+                           "`verify report --sign-key` and the verifiers can prove the plans' origin")
+    camp.add_argument("--max-runs", type=positive_int, default=MAX_RUNS, metavar="N",
+                      help=f"refuse a campaign that asks for more than N runs (default {MAX_RUNS:,})")
 
     rep = sub.add_parser("report", help="write the compliance report of a campaign directory",
                          description="Write report.html (self-contained), report.json and report.md "
                                      "from a campaign directory's store.")
     rep.add_argument("directory", metavar="DIR")
+    rep.add_argument("--sign-key", metavar="FILE",
+                     help="first verify every stored plan's signature with this key file (refused on a mismatch)")
     rep.add_argument("--detail-limit", type=positive_int, default=24, metavar="K",
                      help="runs shown with figures (default 24; beyond that the worst ones)")
 
@@ -63,13 +79,16 @@ def build_parser() -> argparse.ArgumentParser:
                                        "figures, the data behind them and the table of the paper's claims.")
     paper.add_argument("-o", "--output", default="reports/paper", metavar="DIR",
                        help="output directory (default reports/paper)")
-    paper.add_argument("--workers", type=positive_int, metavar="K", help="parallel solves (default: all cores)")
-    paper.add_argument("--executor", choices=EXECUTORS, default="local")
-    paper.add_argument("--scheduler", metavar="tcp://HOST:PORT")
-    paper.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
-                       help="change the base scenario of every figure (e.g. --set N1=20 --set N2=20 for a "
+    _solve_pool_args(paper, "change the base scenario of every figure (e.g. --set N1=20 --set N2=20 for a "
                             "quick, coarser reproduction)")
-    paper.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    cert = sub.add_parser("certainty", help="φ against the certification margin and the outage level δ",
+                          description="Solve Prop, Ben1 and Ben2 for a grid of covert_margin values and "
+                                      "for the outage criterion at δ = 0.5 ... 0.01, and write the figure, "
+                                      "its data and a README (the price of certainty).")
+    cert.add_argument("-o", "--output", default="reports/certainty", metavar="DIR",
+                      help="output directory (default reports/certainty)")
+    _solve_pool_args(cert, "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
 
     sub.add_parser("default-campaign", help="print the embedded default campaign file",
                    description="Print the embedded default campaign (a starting point for your own).")
@@ -77,7 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_campaign(args) -> int:
-    from verify.runner import RunnerOptions, run_campaign
+    from verify.campaign_runner import RunnerOptions, run_campaign
 
     if args.retry_failed and not args.resume:
         raise CampaignError("--retry-failed: only meaningful with --resume")
@@ -85,16 +104,18 @@ def _cmd_campaign(args) -> int:
         raise CampaignError("--scheduler: needs --executor dask")
     if args.resume and not args.output:
         raise CampaignError("--resume: give the campaign directory with -o DIR")
+    _check_local_workers(args)
     if args.resume and args.campaign is None:
-        campaign = stored_campaign(Path(args.output))
+        campaign = stored_campaign(Path(args.output), args.max_runs)
     else:
-        campaign = load_campaign(args.campaign)
+        campaign = load_campaign(args.campaign, args.max_runs)
     output = Path(args.output) if args.output else (
         Path("verify-runs") / f"{campaign.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
     options = RunnerOptions(output_dir=output, executor=args.executor, workers=args.workers,
                             scheduler=args.scheduler, resume=args.resume, retry_failed=args.retry_failed,
                             progress=not args.no_progress, report=not args.no_report,
-                            command_line=args.command_line)
+                            command_line=args.command_line,
+                            sign_key=read_sign_key(args.sign_key) if args.sign_key else None)
     outcome = run_campaign(campaign, options, echo=lambda s: print(s, file=sys.stderr))
     c = outcome.counts
     print(f"{c['done']} done, {c['failed']} failed to execute, {c['pending'] + c['running']} unfinished "
@@ -111,14 +132,21 @@ def _cmd_campaign(args) -> int:
     return EXIT_OK
 
 
-def stored_campaign(directory: Path):
+def _check_local_workers(args) -> None:
+    # a local pool is bounded by the cores; a Dask cluster's size is its own
+    problem = too_many_workers(args.workers) if args.workers and args.executor == "local" else None
+    if problem:
+        raise CampaignError(f"--workers: {problem}")
+
+
+def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
     """The campaign a store was created from (``--resume -o DIR`` without a campaign file)."""
-    from verify.campaign import campaign_from_text
+    from verify.campaign_file import campaign_from_text
     from verify.store import CampaignStore
 
     with CampaignStore.open_dir(directory, must_exist=True) as store:
         meta = store.meta()
-    return campaign_from_text(meta["campaign_text"], meta.get("campaign_source", str(directory)))
+    return campaign_from_text(meta["campaign_text"], meta.get("campaign_source", str(directory)), max_runs)
 
 
 def _overall_line(json_path: Path) -> str:
@@ -137,8 +165,11 @@ def _all_pass(json_path: Path) -> bool:
 
 
 def _cmd_report(args) -> int:
-    from verify.report import write_report
+    from verify.report import verify_plan_signatures, write_report
 
+    if args.sign_key:
+        count = verify_plan_signatures(args.directory, read_sign_key(args.sign_key))
+        print(f"plans: {count} stored plan(s) signed with the given key")
     paths = write_report(args.directory, detail_limit=args.detail_limit)
     print(f"verdicts: {_overall_line(paths['json'])}")
     print(f"report: {paths['html']} (also {paths['json'].name}, {paths['md'].name})")
@@ -147,6 +178,9 @@ def _cmd_report(args) -> int:
 
 def _cmd_paper(args) -> int:
     from verify.paper import reproduce_paper
+
+    _check_local_workers(args)
+    ensure_writable_directory(args.output, "paper reproduction")
 
     result = reproduce_paper(Path(args.output), workers=args.workers, executor=args.executor,
                              scheduler=args.scheduler, overrides=args.overrides,
@@ -159,6 +193,19 @@ def _cmd_paper(args) -> int:
     return EXIT_OK
 
 
+def _cmd_certainty(args) -> int:
+    from verify.certainty import price_of_certainty
+
+    result = price_of_certainty(Path(args.output), workers=args.workers, executor=args.executor,
+                                scheduler=args.scheduler, overrides=args.overrides,
+                                progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
+                                command_line=args.command_line.replace(" --no-progress", ""))
+    print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
+          f"{result['wall_s']:.0f} s; --certify margin for 10^6 trials at 0.99: {result['certified_margin']:.4f}")
+    print(f"figure and data: {Path(args.output) / 'README.md'}")
+    return EXIT_FAILED if result["failures"] else EXIT_OK
+
+
 def _cmd_default_campaign(args) -> int:
     sys.stdout.write(default_campaign_text())
     return EXIT_OK
@@ -169,10 +216,10 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     args.command_line = shlex.join(["python", "-m", "verify", *argv])
     handlers = {"campaign": _cmd_campaign, "report": _cmd_report, "paper": _cmd_paper,
-                "default-campaign": _cmd_default_campaign}
+                "certainty": _cmd_certainty, "default-campaign": _cmd_default_campaign}
     try:
         return handlers[args.command](args)
-    except (CampaignError, StoreError, ExecutorError) as err:
+    except (CampaignError, StoreError, ExecutorError, FileError, PlanError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

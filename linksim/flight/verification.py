@@ -57,6 +57,8 @@ from pydantic import BaseModel, ConfigDict, model_validator
 
 from planner import model
 from planner.design import Evaluation, SlotBounds, design_energy, slot_bounds, slot_gains
+from planner.io import finite_or_none
+from planner.validation import require_finite
 from planner.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dicts, combine
 
 __all__ = ["FAIL", "INCONCLUSIVE", "PASS", "FlightTolerances", "along_track_lag", "energy_between",
@@ -80,13 +82,11 @@ class FlightTolerances(BaseModel):
 
     @model_validator(mode="after")
     def _in_range(self) -> "FlightTolerances":
-        for name, value in self.model_dump().items():
-            if name == "energy_model":
-                if value not in ("paper", "exact"):
-                    raise ValueError(f"tolerances: energy_model must be 'paper' or 'exact', got {value!r}")
-                continue
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"tolerances: {name} must be a finite number >= 0, got {value!r}")
+        values = self.model_dump()
+        energy_model = values.pop("energy_model")
+        if energy_model not in ("paper", "exact"):
+            raise ValueError(f"tolerances: energy_model must be 'paper' or 'exact', got {energy_model!r}")
+        require_finite(values, 0.0, prefix="tolerances: ")
         return self
 
     def as_dict(self) -> dict:
@@ -366,7 +366,7 @@ def flown_summary(f: FlownPath, E_flown: float | None, E_ref: float) -> dict:
     return {
         "rate_avg": rate, "rate_avg_planned": planned.rate_avg,
         "energy_J": E_flown, "energy_planned_J": float(E_ref),
-        "energy_planned_paper_J": None if not np.isfinite(planned.energy_paper) else planned.energy_paper,
+        "energy_planned_paper_J": finite_or_none(planned.energy_paper),
         "energy_planned_exact_J": planned.energy_exact,
         "cse": (rate / E_flown) if E_flown else None, "cse_planned": planned.cse,
         "max_position_error_m": float(horiz_err.max()), "rms_position_error_m":

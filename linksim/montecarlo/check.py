@@ -18,12 +18,13 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import norm
+from scipy.special import ndtri
 
 from planner import model
-from planner.plan import plan_from_dict, plan_hash, software_versions
+from planner.io import finite_or_none
+from planner.plan import check_integrity, plan_from_dict, plan_hash, software_versions
 from linksim.montecarlo import stats
-from linksim.montecarlo.campaigns import (
+from linksim.montecarlo.kernels import (
     OutageImportanceCampaign, RelayRateCampaign, SecrecyRateCampaign, WardenCampaign,
 )
 from linksim.montecarlo.executor import run_campaigns, total_samples
@@ -151,7 +152,7 @@ def search_warden(radio: Radio, q1: np.ndarray, P_S: np.ndarray, settings: Check
     a = relay_ground_gain(radio, q1, opt.position)
     g = source_warden_mean_gain(radio, opt.position)
     return WardenWorstCase(position=opt.position, gain_RW=a, mean_gain_SW=g,
-                           lam=P_S * g / (radio.P_J_max * a),
+                           lam=model.detection_ratio(P_S, g, a, radio.P_J_max),
                            dep_star=model.detection_error_probability(P_S, g, a, radio.P_J_max),
                            evaluations=opt.evaluations)
 
@@ -175,11 +176,9 @@ def search_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: fl
         return relay_ground_gain(radio, q2[:, None, :], points[None, :, :])
 
     per_slot = maximize_over_disk(gain, radio.q_E, radio.r_E, *grid)
-    weight = (1.0 - alpha) / len(P_R)
-
-    def neg_average(points):
+    def neg_average(points):  # the phase-2 term of R̄ for E at each point
         rates = secrecy_rate(radio, P_R[:, None], q2[:, None, :], points[None, :, :])
-        return -weight * np.maximum(rates, 0.0).sum(axis=0)[None, :]
+        return -model.phase2_average_rate(alpha, rates.T)[None, :]
 
     avg = maximize_over_disk(neg_average, radio.q_E, radio.r_E, *grid)
     return EavesdropperWorstCase(
@@ -189,12 +188,6 @@ def search_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: fl
 
 
 # ================================================================================ helpers
-def _f(x):
-    """A JSON-safe float (None for nan/inf)."""
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
 def _xy(p):
     return [float(p[0]), float(p[1])]
 
@@ -224,9 +217,11 @@ def _dep_interval(false_alarms, misses, trials, alpha):
 class _Context:
     """Everything derived from the plan that the checks share."""
 
-    def __init__(self, plan_doc: dict, settings: CheckSettings, source: str):
+    def __init__(self, plan_doc: dict, settings: CheckSettings, source: str, *, allow_edited: bool = False,
+                 sign_key: bytes | None = None):
         self.doc = plan_doc
-        self.plan = plan_from_dict(plan_doc, source)
+        self.plan = plan_from_dict(plan_doc, source, allow_edited=allow_edited, sign_key=sign_key)
+        self.integrity = check_integrity(plan_doc, source, allow_edited=allow_edited, sign_key=sign_key)
         self.settings = settings
         sc = self.plan.scenario
         self.radio = Radio.of(self.plan)
@@ -244,6 +239,10 @@ class _Context:
         self.trials = plan_trials(settings, self.N1, self.N2)  # the budget; then the current look
         self.delta = self.delta_check  # error per look (split over the looks if sequential)
         self.eps = sc.eps
+        # the per-block covert outage requirement δ of the instantaneous warden: the check's
+        # own setting, else what the plan claims (outage criterion), else none
+        self.outage_max = settings.outage_max if settings.outage_max is not None else (
+            sc.outage_max if sc.covert_criterion == "outage" else None)
         self.semantics = "worst" if sc.jam_in_rate == "peak" else "joint"
 
 
@@ -327,27 +326,32 @@ def build_campaigns(ctx: "_Context", models: list[WardenModel], worst_w: WardenW
                        tol2=tol2, tol_avg=tol_avg)
 
 
-def prepare(plan_doc: dict, settings: CheckSettings, source: str = "plan"):
+def prepare(plan_doc: dict, settings: CheckSettings, source: str = "plan", **integrity):
     """The shared context, the warden models and both worst-case searches of a check
-    (what :func:`check_plan` does before simulating; also used by the benchmark)."""
-    ctx = _Context(plan_doc, settings, source)
+    (what :func:`check_plan` does before simulating; also used by the benchmark).
+    ``integrity``: ``allow_edited`` and ``sign_key`` as :func:`planner.plan.check_integrity` takes them."""
+    ctx = _Context(plan_doc, settings, source, **integrity)
     worst_w = search_warden(ctx.radio, ctx.q1, ctx.P_S, settings)
     worst_e = search_eavesdropper(ctx.radio, ctx.q2, ctx.P_R, ctx.alpha, settings)
     return ctx, worst_w, worst_e
 
 
-def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: str = "plan") -> dict:
+def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: str = "plan", *,
+               allow_edited: bool = False, sign_key: bytes | None = None) -> dict:
     """Verify a plan document by Monte Carlo; returns the ``covert-relay-check`` 1.0 document.
 
-    Raises :class:`planner.plan.PlanError` for an invalid plan and
+    Raises :class:`planner.plan.PlanError` for an invalid or edited plan (unless
+    ``allow_edited``; the document's ``plan/integrity`` then says so) and
     :class:`linksim.montecarlo.settings.SettingsError` for impossible settings.
     """
     settings = settings or CheckSettings()
-    ctx, worst_w, worst_e = prepare(plan_doc, settings, source)
+    ctx, worst_w, worst_e = prepare(plan_doc, settings, source, allow_edited=allow_edited, sign_key=sign_key)
 
     models = warden_models(settings)
     if not any(m.name == "paper" for m in models):
         models = [WardenModel("paper")] + models  # the dep_claim check needs the paper warden
+    if ctx.outage_max is not None and not any(m.name == "instantaneous" for m in models):
+        models = models + [WardenModel("instantaneous")]  # the outage requirement is about it
     cset = build_campaigns(ctx, models, worst_w)
     campaigns = cset.campaigns
 
@@ -372,8 +376,10 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
     doc = {
         "format": CHECK_FORMAT,
         "version": CHECK_VERSION,
-        "plan": {"hash": plan_hash(plan_doc), "source": source, "scheme": ctx.plan.scheme,
+        "plan": {"hash": plan_hash(plan_doc), "integrity": ctx.integrity, "source": source,
+                 "scheme": ctx.plan.scheme,
                  "N1": ctx.N1, "N2": ctx.N2, "eps": ctx.eps,
+                 "covert_criterion": ctx.plan.scenario.covert_criterion, "outage_max": ctx.outage_max,
                  "jam_in_rate": ctx.plan.scenario.jam_in_rate, "rate_avg": ctx.rate_avg_claim},
         "seed": settings.seed,
         "confidence": settings.confidence,
@@ -419,6 +425,8 @@ def _checks(ctx, settings, models, worst_w, worst_e, cset, tallies) -> list[Chec
         if wm.name == "paper" and "paper" not in settings.wardens:
             continue
         checks.append(_covertness_check(ctx, wm, worst_w, cset.exact[wm.label], tally, cset.index))
+        if wm.name == "instantaneous" and ctx.outage_max is not None:
+            checks.append(_outage_check(ctx, wm, worst_w, tally, cset.index))
     checks.append(_dep_claim_check(ctx, worst_w, tally("worst", "paper")))
     r1_check, phase1_avg = _rate_R1_check(ctx, cset.gain_SR, tally("rate1"))
     checks.append(r1_check)
@@ -430,7 +438,7 @@ def _checks(ctx, settings, models, worst_w, worst_e, cset, tallies) -> list[Chec
 # ================================================================================ worst-case section
 def _worst_case_section(ctx: _Context, w: WardenWorstCase, e: EavesdropperWorstCase) -> dict:
     bound = 1.0 - ctx.eps
-    exact_cap = ctx.eps * ctx.radio.P_J_max * w.gain_RW / w.mean_gain_SW
+    exact_cap = model.covert_power_cap(w.mean_gain_SW, w.gain_RW, ctx.eps, ctx.radio.P_J_max)
     warden_slots = [{
         "slot": s + 1, "position": _xy(w.position[s]), "lambda": float(w.lam[s]),
         "dep_star": float(w.dep_star[s]), "dep_claimed": float(ctx.dep_claim[s]),
@@ -544,7 +552,7 @@ def _outage_estimates(ctx, wm, worst: WardenWorstCase, tally, index) -> list[dic
         w1, w2 = ti.total("weight") / n, ti.total("weight_sq") / n
         is_est = (camp_c, w1, w2, ti.get_count("events"))
     out = []
-    z = float(norm.isf(alpha_slot / 2))
+    z = float(-ndtri(alpha_slot / 2))
     for s in range(S):
         entry = {"count": int(k[s]), "trials": n, "estimate": float(k[s] / n), "lower": float(lo[s]),
                  "upper": float(hi[s]), "closed_form": float(closed[s]),
@@ -561,14 +569,82 @@ def _outage_estimates(ctx, wm, worst: WardenWorstCase, tally, index) -> list[dic
             else:
                 rel = math.sqrt(max(w2 - w1 * w1, 0.0) / n) / w1
                 log10 = -c / math.log(10.0) + math.log10(w1)
+                # the scaled weights lie in [0, e^{θc}/θ] (largest at the outage edge X = c), so the
+                # empirical-Bernstein interval of their mean is exact, not a normal approximation
+                theta = min(1.0, 1.0 / c)
+                hw = float(stats.empirical_bernstein_halfwidth(
+                    max(w2 - w1 * w1, 0.0) * n / max(n - 1, 1), n, math.exp(theta * c) / theta, alpha_slot)) \
+                    if n > 1 else math.inf
+                scale = math.exp(-c)
                 entry["importance_sampling"] = {
-                    "estimate": _f(10.0 ** log10) if log10 > -300 else 0.0, "log10_estimate": log10,
+                    "estimate": finite_or_none(10.0 ** log10) if log10 > -300 else 0.0, "log10_estimate": log10,
                     "relative_error": rel, "events": int(ev), "trials": n,
                     "interval_approx": [max(0.0, 10.0 ** log10 * (1 - z * rel)), 10.0 ** log10 * (1 + z * rel)],
+                    "interval": [scale * max(w1 - hw, 0.0), min(1.0, scale * (w1 + hw))],
                 }
             entry["reported"] = "importance_sampling" if k[s] < RARE_EVENT_COUNT else "naive"
         out.append(entry)
     return out
+
+
+# ================================================================================ covert outage
+def outage_method(settings: CheckSettings, trials: int, outage_max: float) -> str:
+    """How the outage requirement is decided: counting (exact Clopper–Pearson interval) unless
+    fewer than RARE_EVENT_COUNT outages are expected at the bound, then importance sampling.
+
+    Chosen from the settings and the requirement, never from the data, so the interval keeps its
+    coverage."""
+    if settings.importance_sampling and trials * outage_max < RARE_EVENT_COUNT:
+        return "importance_sampling"
+    return "counting"
+
+
+def _outage_check(ctx, wm, worst: WardenWorstCase, tally, index) -> CheckEntry:
+    """The instantaneous warden's per-block covert outage P(DEP_block < 1 - ε) <= δ in every
+    phase-1 slot at its worst position (the outage e^{-ε/λ} rises with λ, so the position
+    maximizing λ is the worst for it too)."""
+    S, n, delta = ctx.N1, ctx.trials.warden, ctx.outage_max
+    method = outage_method(ctx.settings, n, delta)
+    outage = _outage_estimates(ctx, wm, worst, tally, index)
+    est, lo, hi = (np.empty(S) for _ in range(3))
+    for s, entry in enumerate(outage):
+        if method == "importance_sampling" and "interval" in entry.get("importance_sampling", {}):
+            est[s] = entry["importance_sampling"]["estimate"]
+            lo[s], hi[s] = entry["importance_sampling"]["interval"]
+        elif method == "importance_sampling":  # no outage possible (P_S = 0), or none drawn:
+            est[s] = lo[s] = 0.0                # then the counting interval still bounds it
+            impossible = entry["importance_sampling"].get("note", "").startswith("no outage possible")
+            hi[s] = 0.0 if impossible else entry["upper"]
+        else:
+            est[s], lo[s], hi[s] = entry["estimate"], entry["lower"], entry["upper"]
+    # verdict() asks lower >= bound: negate to ask upper <= δ (PASS) and lower > δ (FAIL)
+    verdicts = stats.verdict(-hi, -lo, -delta)
+    slots = [{"slot": s + 1, "verdict": verdicts[s], "estimate": float(est[s]), "lower": float(lo[s]),
+              "upper": float(hi[s]), "bound": float(delta), "margin": float(delta - est[s]),
+              "method": method, "count": outage[s]["count"], "trials": n,
+              "closed_form": outage[s]["closed_form"], "position": _xy(worst.position[s])}
+             for s in range(S)]
+    verdict, w, margin = _summarize(verdicts, -est, -hi, -lo, -delta)
+    e = slots[w]
+    how = {"counting": "Clopper-Pearson on the outage count",
+           "importance_sampling": "importance sampling, empirical-Bernstein interval"}[method]
+    where = f"slot {e['slot']}, warden at ({e['position'][0]:.2f}, {e['position'][1]:.2f}) m"
+    if verdict == FAIL:
+        n_fail = sum(1 for x in slots if x["verdict"] == FAIL)
+        msg = (f"per-block covert outage above δ = {delta:g} in {n_fail} slot(s); worst {where}: "
+               f"{e['estimate']:.4g} in [{e['lower']:.4g}, {e['upper']:.4g}] (closed form e^(-ε/λ) = "
+               f"{e['closed_form']:.4g})")
+    elif verdict == INCONCLUSIVE:
+        msg = (f"per-block covert outage straddles δ = {delta:g}; closest {where}: {e['estimate']:.4g} "
+               f"in [{e['lower']:.4g}, {e['upper']:.4g}]")
+    else:
+        msg = (f"per-block covert outage <= δ = {delta:g} in all {S} slots at {ctx.settings.confidence:g} "
+               f"confidence; largest upper bound {e['upper']:.4g} at {where}")
+    return CheckEntry("covert_outage.instantaneous", "covert_outage", verdict, w + 1, margin, f"{msg} [{how}]",
+                      {"warden": "instantaneous",
+                       "bound": f"P(DEP_block < 1 - eps) <= outage_max = {delta:g} at the worst warden "
+                                f"position of every phase-1 slot",
+                       "method": method, "confidence": ctx.settings.confidence, "slots": slots})
 
 
 # ================================================================================ DEP claim
@@ -637,8 +713,8 @@ def _rate_R1_check(ctx, gain_SR, t):
                  f"(lower bound {e['lower'] - e['bound']:+.1f}) at slot {e['slot']}"}[verdict]
     # the per-trial phase-1 average (α/N1)Σ R for the rate_avg check (its own interval, full δ)
     d, d2 = t.total("average_sum")[S] / n, t.total("average_sq")[S] / n
-    avg_range = ctx.alpha / S * float(np.sum(rate_max))
-    avg_mean = ctx.alpha / S * float(np.sum(ctx.R1_claim)) + d
+    avg_range = float(model.phase1_average_rate(ctx.alpha, rate_max))
+    avg_mean = float(model.phase1_average_rate(ctx.alpha, ctx.R1_claim)) + d
     if n > 1:
         var = max(d2 - d * d, 0.0) * n / (n - 1)
         hw = float(stats.empirical_bernstein_halfwidth(var, n, avg_range, ctx.delta))

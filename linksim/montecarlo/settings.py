@@ -12,6 +12,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
+from planner.validation import minimum_validator
+
 #: Warden models of docs/model.md §10, in the order they are reported.
 WARDEN_MODELS = ("paper", "instantaneous", "finite", "noise-uncertainty")
 
@@ -23,6 +25,11 @@ DEFAULT_TRIALS = 1_000_000
 #: Smallest and largest compute chunk, trials (powers of two; see streams.SUM_BLOCK, STREAM_BLOCK).
 MIN_CHUNK = 1 << 10
 MAX_CHUNK = 1 << 16
+
+
+#: Smallest value of each integer setting.
+INTEGER_MINIMUM = {"seed": 0, "search_rings": 1, "search_angles": 1, "search_boundary": 1, "workers": 1,
+                   "max_trials": 1}
 
 
 class SettingsError(ValueError):
@@ -57,6 +64,9 @@ class CheckSettings(BaseModel):
     finite_samples: tuple[int, ...] = (1, 10, 100)  # radiometer samples n of the finite warden
     rho_dB: float = 2.0  # noise uncertainty: warden noise power log-uniform within ±rho_dB
     importance_sampling: bool = True  # covert outage of the instantaneous warden by IS as well
+    # per-block covert outage requirement δ of the instantaneous warden; None: the plan's own
+    # (covert_criterion = outage), or no outage requirement for a plan that claims none
+    outage_max: float | None = None
     search_rings: int = 24  # worst-case search: interior rings of the error disk
     search_angles: int = 96  # worst-case search: angles per interior ring
     search_boundary: int = 1440  # worst-case search: points on the disk boundary
@@ -89,18 +99,11 @@ class CheckSettings(BaseModel):
             raise ValueError(f"must lie in (0, 0.5), got {value}")
         return value
 
-    @field_validator("confidence")
+    @field_validator("confidence", "outage_max")
     @classmethod
-    def _confidence(cls, value):
-        if not 0 < value < 1:
+    def _open_unit(cls, value):
+        if value is not None and not 0 < value < 1:
             raise ValueError(f"must lie in (0, 1), got {value}")
-        return value
-
-    @field_validator("seed")
-    @classmethod
-    def _seed(cls, value):
-        if value < 0:
-            raise ValueError(f"must be >= 0, got {value}")
         return value
 
     @field_validator("finite_samples")
@@ -119,12 +122,7 @@ class CheckSettings(BaseModel):
             raise ValueError(f"must be > 0, got {value}")
         return value
 
-    @field_validator("search_rings", "search_angles", "search_boundary", "workers", "max_trials")
-    @classmethod
-    def _at_least_one(cls, value):
-        if value < 1:
-            raise ValueError(f"must be >= 1, got {value}")
-        return value
+    _at_least = field_validator(*INTEGER_MINIMUM)(minimum_validator(INTEGER_MINIMUM))
 
     @field_validator("chunk_size")
     @classmethod

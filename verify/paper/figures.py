@@ -13,9 +13,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from planner.io import write_text_atomic
 from verify import figures
 from verify.figures import SCHEME_COLORS, SCHEME_LABELS
-from verify.files import write_text_atomic
 from verify.paper.sweeps import SCHEMES, Results, Sweep
 
 LINESTYLES = {"prop": "-", "ben1": "--", "ben2": ":"}

@@ -29,7 +29,17 @@ A campaign file is TOML::
     [flight]              # optional mock flight (linksim.flight) of the runs of these schemes
     schemes = ["prop"]
 
-Runs are the product (grid points x zipped rows) x schemes x seeds. Problems a file can have on
+    [[variants]]          # optional extra runs of some schemes at every point, not flown
+    name = "certified"
+    schemes = ["prop"]
+    certify = true        # choose covert_margin (planner --certify) at [montecarlo]'s trials/confidence
+    [[variants]]
+    name = "outage"
+    schemes = ["prop"]
+    scenario = {covert_criterion = "outage", outage_max = 0.05}
+
+Runs are the product (grid points x zipped rows) x schemes x seeds, then the same points x each
+variant's schemes x seeds. Problems a file can have on
 its own -- unknown keys, wrong types, a value out of its range, unequal zipped lists -- stop the
 campaign before anything runs, with one line naming the file and the key. A *combination* of
 valid values that makes a scenario inconsistent (e.g. a warden radius swept past the S-W
@@ -48,23 +58,29 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
+from planner.io import read_text_file
 from planner.plan import SCHEMES
 from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
 from planner.validation import build_settings
-from verify import steps
+from verify import linksim_steps
 
 #: Format of the run records and of the config hash; bump when either changes meaning.
 RUN_FORMAT_VERSION = "1"
 
 TOP_LEVEL_KEYS = ("name", "description", "schemes", "seeds", "scenario", "planner", "sweep",
-                  "montecarlo", "flight")
+                  "montecarlo", "flight", "variants")
+VARIANT_KEYS = ("name", "schemes", "scenario", "certify")
 POWER_METHODS = ("closed-form", "sca")
 SWEEP_KINDS = ("grid", "zip")
 #: Keys of ``[montecarlo]`` that verify itself understands; the rest go to linksim's settings.
 MONTECARLO_KEYS = ("enabled", "wardens", "trials", "halfwidth", "confidence")
 FLIGHT_KEYS = ("enabled", "schemes")
+
+
+#: Most runs a campaign may ask for unless the user raises the limit (``--max-runs``).
+MAX_RUNS = 10_000
 
 
 class CampaignError(ValueError):
@@ -80,26 +96,18 @@ class PlannerSettings(BaseModel):
     max_iterations: int = 60
     ben1_alpha: float = 0.5
 
-    @field_validator("power_method")
-    @classmethod
-    def _power_method(cls, value: str) -> str:
-        if value not in POWER_METHODS:
-            raise ValueError(f"must be one of {', '.join(POWER_METHODS)}, got {value!r}")
-        return value
-
-    @field_validator("max_iterations")
-    @classmethod
-    def _iterations(cls, value: int) -> int:
-        if value < 1:
-            raise ValueError(f"must be >= 1, got {value}")
-        return value
-
-    @field_validator("ben1_alpha")
-    @classmethod
-    def _alpha(cls, value: float) -> float:
-        if not 0 < value < 1:
-            raise ValueError(f"must lie in (0, 1), got {value!r}")
-        return float(value)
+    @model_validator(mode="after")
+    def _in_range(self) -> "PlannerSettings":
+        problem = None
+        if self.power_method not in POWER_METHODS:
+            problem = f"power_method: must be one of {', '.join(POWER_METHODS)}, got {self.power_method!r}"
+        elif self.max_iterations < 1:
+            problem = f"max_iterations: must be >= 1, got {self.max_iterations}"
+        elif not 0 < self.ben1_alpha < 1:
+            problem = f"ben1_alpha: must lie in (0, 1), got {self.ben1_alpha!r}"
+        if problem:
+            raise ValueError(problem)
+        return self
 
     def as_dict(self) -> dict[str, Any]:
         return self.model_dump()
@@ -122,23 +130,41 @@ class RunSpec:
     planner: dict[str, Any]
     montecarlo: dict[str, Any] | None = None
     flight: dict[str, Any] | None = None
+    variant: str | None = None  # name of the campaign variant this run belongs to (None: the main product)
+    certify: dict[str, Any] | None = None  # {"trials", "confidence"}: choose covert_margin for that check
     # a feasible design (alpha, waypoints, P_S, P_R) added to the planner's starts, e.g. the
     # neighbouring sweep point's plan
     warm_start: dict[str, Any] | None = None
 
     @property
     def label(self) -> str:
-        """Short human-readable name: scheme, swept values and seed."""
-        parts = [self.scheme] + [f"{k}={_fmt(v)}" for k, v in self.point.items()] + [f"seed={self.seed}"]
+        """Short human-readable name: scheme (and variant), swept values and seed."""
+        head = self.scheme if self.variant is None else f"{self.scheme}[{self.variant}]"
+        parts = [head] + [f"{k}={_fmt(v)}" for k, v in self.point.items()] + [f"seed={self.seed}"]
         return " ".join(parts)
 
     def as_dict(self) -> dict[str, Any]:
         out = {"run_id": self.run_id, "index": self.index, "point": self.point,
                "scenario": self.scenario, "scheme": self.scheme, "seed": self.seed,
-               "planner": self.planner, "montecarlo": self.montecarlo, "flight": self.flight}
+               "planner": self.planner, "montecarlo": self.montecarlo, "flight": self.flight,
+               "variant": self.variant, "certify": self.certify}
         if self.warm_start is not None:
             out["warm_start"] = self.warm_start
         return out
+
+
+@dataclass(frozen=True)
+class Variant:
+    """Extra runs of a campaign: some schemes with scenario changes and/or a certified margin."""
+
+    name: str
+    schemes: tuple[str, ...]
+    scenario: dict[str, Any]
+    certify: dict[str, Any] | None  # {"trials", "confidence"} of the check the margin is chosen for
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "schemes": list(self.schemes), "scenario": self.scenario,
+                "certify": self.certify}
 
 
 @dataclass(frozen=True)
@@ -158,14 +184,28 @@ class Campaign:
     montecarlo: dict[str, Any] | None
     flight: dict[str, Any] | None
     flight_schemes: tuple[str, ...] = field(default=())
+    variants: tuple[Variant, ...] = field(default=())
 
     @property
     def campaign_hash(self) -> str:
         """SHA-256 of the campaign's meaning (not its formatting): what ``--resume`` must match."""
-        return config_hash({"base": self.base_scenario, "grid": self.grid, "zip": self.zipped,
-                      "schemes": self.schemes, "seeds": self.seeds, "planner": self.planner.as_dict(),
-                      "montecarlo": self.montecarlo, "flight": self.flight,
-                      "flight_schemes": self.flight_schemes, "format": RUN_FORMAT_VERSION})
+        identity = {"base": self.base_scenario, "grid": self.grid, "zip": self.zipped,
+                    "schemes": self.schemes, "seeds": self.seeds, "planner": self.planner.as_dict(),
+                    "montecarlo": self.montecarlo, "flight": self.flight,
+                    "flight_schemes": self.flight_schemes, "format": RUN_FORMAT_VERSION}
+        if self.variants:  # campaigns without variants keep their hash
+            identity["variants"] = [v.as_dict() for v in self.variants]
+        return config_hash(identity)
+
+    @property
+    def run_count(self) -> int:
+        """How many runs the campaign asks for (points x (schemes + each variant's schemes) x
+        seeds), without listing them."""
+        n_points = math.prod(len(values) for values in self.grid.values())
+        if self.zipped:
+            n_points *= len(next(iter(self.zipped.values())))
+        schemes = len(self.schemes) + sum(len(v.schemes) for v in self.variants)
+        return n_points * schemes * len(self.seeds)
 
     def points(self) -> list[dict[str, Any]]:
         """The swept values of every scenario point, grid product x zipped rows, in file order."""
@@ -182,27 +222,33 @@ class Campaign:
         """Every run: points x schemes x seeds (raises :class:`CampaignError` on duplicates)."""
         specs: list[RunSpec] = []
         seen: dict[str, str] = {}
-        for point in self.points():
-            scenario = {**self.base_scenario, **point}
-            try:  # identify a run by what it means: resolved keys, dB spellings and int/float alike
-                resolved: Any = scenario_from_mapping(scenario, "").to_dict()
-            except ScenarioError:  # an inconsistent combination: identified by what was written
-                resolved = {"unresolved": scenario}
-            for scheme in self.schemes:
-                flight = self.flight if scheme in self.flight_schemes else None
-                for seed in self.seeds:
-                    identity = {"scenario": resolved, "scheme": scheme, "seed": seed,
-                                "planner": self.planner.as_dict(), "montecarlo": self.montecarlo,
-                                "flight": flight, "format": RUN_FORMAT_VERSION}
-                    run_id = config_hash(identity)
-                    spec = RunSpec(run_id=run_id, index=len(specs), point=dict(point), scenario=scenario,
-                                   scheme=scheme, seed=seed, planner=self.planner.as_dict(),
-                                   montecarlo=self.montecarlo, flight=flight)
-                    if run_id in seen:
-                        raise CampaignError(f"{self.source}: [sweep]: runs '{seen[run_id]}' and "
-                                            f"'{spec.label}' are the same configuration (duplicate values)")
-                    seen[run_id] = spec.label
-                    specs.append(spec)
+        groups = [(None, self.schemes, {}, None)] + [(v.name, v.schemes, v.scenario, v.certify)
+                                                     for v in self.variants]
+        for variant, schemes, changes, certify in groups:
+            for point in self.points():
+                scenario = {**self.base_scenario, **point, **changes}
+                try:  # identify a run by what it means: resolved keys, dB spellings and int/float alike
+                    resolved: Any = scenario_from_mapping(scenario, "").to_dict()
+                except ScenarioError:  # an inconsistent combination: identified by what was written
+                    resolved = {"unresolved": scenario}
+                for scheme in schemes:
+                    flight = self.flight if scheme in self.flight_schemes and variant is None else None
+                    for seed in self.seeds:
+                        identity = {"scenario": resolved, "scheme": scheme, "seed": seed,
+                                    "planner": self.planner.as_dict(), "montecarlo": self.montecarlo,
+                                    "flight": flight, "format": RUN_FORMAT_VERSION}
+                        if certify is not None:  # runs without a certified margin keep their ids
+                            identity["certify"] = certify
+                        run_id = config_hash(identity)
+                        spec = RunSpec(run_id=run_id, index=len(specs), point=dict(point), scenario=scenario,
+                                       scheme=scheme, seed=seed, planner=self.planner.as_dict(),
+                                       montecarlo=self.montecarlo, flight=flight, variant=variant,
+                                       certify=certify)
+                        if run_id in seen:
+                            raise CampaignError(f"{self.source}: [sweep]: runs '{seen[run_id]}' and "
+                                                f"'{spec.label}' are the same configuration (duplicate values)")
+                        seen[run_id] = spec.label
+                        specs.append(spec)
         return specs
 
 
@@ -388,7 +434,7 @@ def _parse_montecarlo(source: str, table: Any) -> dict[str, Any] | None:
             value = _expect(source, f"[montecarlo] {key}", settings[key], (int, float), "a number")
             if not lo < value < hi:
                 raise CampaignError(f"{source}: [montecarlo] {key}: must lie in ({lo:g}, {hi:g}), got {value!r}")
-    problem = steps.montecarlo_settings_problem(settings)
+    problem = linksim_steps.montecarlo_settings_problem(settings)
     if problem:
         raise CampaignError(f"{source}: [montecarlo] {problem}")
     return settings
@@ -407,14 +453,61 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
     if "seed" in settings:
         raise CampaignError(f"{source}: [flight] seed: each run's seed comes from the campaign's "
                             f"top-level 'seeds' list; remove it here")
-    problem = steps.flight_settings_problem(settings)
+    problem = linksim_steps.flight_settings_problem(settings)
     if problem:
         raise CampaignError(f"{source}: [flight] {problem}")
     return settings, flown
 
 
-def parse_campaign(data: Mapping[str, Any], source: str, text: str = "") -> Campaign:
-    """Validate a decoded campaign mapping (raises :class:`CampaignError`)."""
+def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: tuple[str, ...],
+                    montecarlo: Mapping[str, Any] | None) -> tuple[Variant, ...]:
+    _expect(source, "[[variants]]", value, list, "an array of tables ([[variants]])")
+    out: list[Variant] = []
+    for i, table in enumerate(value):
+        where = f"[[variants]] #{i + 1}"
+        _expect(source, where, table, dict, "a table")
+        _unknown(source, where, table, VARIANT_KEYS)
+        if "name" not in table:
+            raise CampaignError(f"{source}: {where}: missing key 'name'")
+        name = _expect(source, f"{where} name", table["name"], str, "a string")
+        if not name or any(v.name == name for v in out):
+            raise CampaignError(f"{source}: {where} name: {name!r} is empty or used twice")
+        where = f"[[variants]] '{name}'"
+        chosen = _parse_schemes(source, f"{where} schemes", table["schemes"]) if "schemes" in table else schemes
+        changes = table.get("scenario", {})
+        _expect(source, f"{where} scenario", changes, dict, "a table of scenario keys")
+        try:
+            scenario_from_mapping({**base, **changes}, f"{source}: {where} scenario")
+        except ScenarioError as err:
+            raise CampaignError(str(err)) from None
+        certify = None
+        if _expect(source, f"{where} certify", table.get("certify", False), bool, "true or false"):
+            if montecarlo is None:
+                raise CampaignError(f"{source}: {where} certify: needs a [montecarlo] table (the check "
+                                    f"the margin is chosen for)")
+            if "halfwidth" in montecarlo:
+                raise CampaignError(f"{source}: {where} certify: give [montecarlo] trials, not halfwidth "
+                                    f"(the margin is chosen for a trial budget)")
+            from linksim.montecarlo.check import TrialPlan, look_schedule
+            from linksim.montecarlo.settings import DEFAULT_TRIALS
+
+            trials = int(montecarlo.get("trials", DEFAULT_TRIALS))
+            budget = TrialPlan(warden=trials, rate_R1=trials, rate_R2=trials, rule="budget")
+            certify = {"trials": trials, "confidence": float(montecarlo.get("confidence", 0.99)),
+                       "looks": len(look_schedule(budget, bool(montecarlo.get("sequential", False))))}
+        out.append(Variant(name=name, schemes=chosen,
+                           scenario={k: (list(v) if isinstance(v, tuple) else v) for k, v in changes.items()},
+                           certify=certify))
+    return tuple(out)
+
+
+def parse_campaign(data: Mapping[str, Any], source: str, text: str = "",
+                   max_runs: int = MAX_RUNS) -> Campaign:
+    """Validate a decoded campaign mapping (raises :class:`CampaignError`).
+
+    The number of runs is computed first: a campaign above ``max_runs`` is refused before any
+    run is listed (a mistyped grid can ask for millions).
+    """
     _unknown(source, "(top level)", data, TOP_LEVEL_KEYS)
     name = _expect(source, "name", data.get("name", Path(source).stem), str, "a string")
     description = _expect(source, "description", data.get("description", ""), str, "a string")
@@ -431,52 +524,42 @@ def parse_campaign(data: Mapping[str, Any], source: str, text: str = "") -> Camp
     grid, zipped = _parse_sweep(source, data.get("sweep", {}), base)
     montecarlo = _parse_montecarlo(source, data["montecarlo"]) if "montecarlo" in data else None
     flight, flown = _parse_flight(source, data["flight"], schemes) if "flight" in data else (None, ())
+    variants = (_parse_variants(source, data["variants"], base, schemes, montecarlo)
+                if "variants" in data else ())
     campaign = Campaign(name=name, description=description, source=source, text=text,
                         base_scenario=base, grid=grid, zipped=zipped, schemes=schemes, seeds=seeds,
-                        planner=planner, montecarlo=montecarlo, flight=flight, flight_schemes=flown)
+                        planner=planner, montecarlo=montecarlo, flight=flight, flight_schemes=flown,
+                        variants=variants)
+    if campaign.run_count > max_runs:
+        raise CampaignError(f"{source}: the campaign asks for {campaign.run_count:,} runs, more than the "
+                            f"limit of {max_runs:,} (raise it with --max-runs if that is meant)")
     campaign.runs()  # duplicates are a file error
     return campaign
 
 
-def load_campaign(path: str | Path | None = None) -> Campaign:
+def load_campaign(path: str | Path | None = None, max_runs: int = MAX_RUNS) -> Campaign:
     """Read and validate a campaign file; ``None`` gives the embedded default campaign."""
     if path is None:
         text = default_campaign_text()
         source = "<embedded default campaign>"
     else:
-        path = Path(path)
         source = str(path)
-        try:
-            text = path.read_text()
-        except FileNotFoundError:
-            raise CampaignError(f"{path}: no such campaign file") from None
-        except IsADirectoryError:
-            raise CampaignError(f"{path}: is a directory, expected a campaign TOML file") from None
-        except (OSError, UnicodeDecodeError) as err:
-            raise CampaignError(f"{path}: cannot read ({err})") from None
-    return campaign_from_text(text, source)
+        text = read_text_file(path, CampaignError, "campaign file")
+    if not text.strip():
+        raise CampaignError(f"{source}: the campaign file is empty (start from `python -m verify "
+                            f"default-campaign`)")
+    return campaign_from_text(text, source, max_runs)
 
 
-def campaign_from_text(text: str, source: str) -> Campaign:
+def campaign_from_text(text: str, source: str, max_runs: int = MAX_RUNS) -> Campaign:
     """Parse and validate campaign TOML text (``source`` names it in errors)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise CampaignError(f"{source}: not valid TOML ({err})") from None
-    return parse_campaign(data, source, text)
+    return parse_campaign(data, source, text, max_runs)
 
 
 def default_campaign_text() -> str:
     """The embedded default campaign (``verify/campaigns/default.toml``)."""
     return (Path(__file__).parent / "campaigns" / "default.toml").read_text()
-
-
-def finite_json(value: Any) -> Any:
-    """``value`` with non-finite floats replaced by None (SQLite/JSON cannot hold them faithfully)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, Mapping):
-        return {k: finite_json(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite_json(v) for v in value]
-    return value

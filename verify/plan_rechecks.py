@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from planner.design import ENDPOINT_ATOL
-from planner.plan import Plan, claim_mismatches
+from planner.plan import Plan, check_integrity, claim_mismatches
 from planner.verdicts import FAIL, PASS, CheckEntry, check_dicts
 
 #: ``Plan.violations()`` line prefix -> requirement (docs/interfaces.md vocabulary, plus
@@ -71,7 +71,9 @@ def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
     n = int(np.argmin(dep_margin))
     out.append(_check("covertness", by_req.get("covertness", []),
                       f"robust DEP lower bound >= 1 - ε = {1 - sc.eps:g} in all {sc.N1} phase-1 slots "
-                      f"(lowest {ev.dep_lower[n]:.6g} in slot {n + 1})",
+                      f"(lowest {ev.dep_lower[n]:.6g} in slot {n + 1}"
+                      + (f"; designed for >= 1 - λ_max = {1 - sc.covert_ratio:.6g})" if sc.covert_ratio < sc.eps
+                         else ")"),
                       n + 1, dep_margin[n], "probability", warden=PLANNER_WARDEN))
 
     head_S, head_R = sc.P_S_max - d.P_S, sc.P_R_max - d.P_R
@@ -91,8 +93,11 @@ def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
                       f"({ev.energy_paper:.6g} J) bounds the exact one ({ev.energy_exact:.6g} J)",
                       None, bound_gap, "J"))
 
-    integrity = claim_mismatches(plan_doc) + by_req.get("design", [])
+    sealed = check_integrity(plan_doc, allow_edited=True)
+    integrity = ([f"plan {sealed}: its content does not match its integrity hash"] if sealed != "sealed" else []) \
+        + claim_mismatches(plan_doc) + by_req.get("design", [])
     out.append(_check("plan_integrity", integrity,
-                      "stored metrics and per-slot claims equal the design's re-evaluation",
+                      "content matches its hash; stored metrics and per-slot claims equal the design's "
+                      "re-evaluation",
                       None, None, ""))
     return check_dicts(out)

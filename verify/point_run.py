@@ -8,6 +8,7 @@ campaign record the failure and go on.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import platform
 import time
@@ -15,11 +16,12 @@ import traceback
 import warnings
 from typing import Any
 
+from planner.io import json_safe
 from planner.plan import plan_hash, plan_to_dict
 from planner.scenario import ScenarioError, scenario_from_mapping
-from verify import steps
-from verify.campaign import RUN_FORMAT_VERSION, RunSpec, finite_json
-from verify.planchecks import plan_checks
+from verify import linksim_steps
+from verify.campaign_file import RUN_FORMAT_VERSION, RunSpec
+from verify.plan_rechecks import plan_checks
 from verify.provenance import package_versions
 from verify.verdicts import run_verdicts, worst
 
@@ -47,7 +49,8 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
     t_start = time.perf_counter()
     record: dict[str, Any] = {
         "format": RUN_FORMAT_VERSION, "run_id": spec.run_id, "index": spec.index, "label": spec.label,
-        "point": spec.point, "scheme": spec.scheme, "seed": spec.seed, "scenario": spec.scenario,
+        "point": spec.point, "scheme": spec.scheme, "seed": spec.seed, "variant": spec.variant,
+        "scenario": spec.scenario,
         "status": "running", "failed_step": None, "error": None, "traceback": None,
         "plan": None, "plan_hash": None, "metrics": None, "planner_checks": None,
         "montecarlo": None, "flight": None, "timings": {}, "warnings": [],
@@ -60,6 +63,14 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             scenario = scenario_from_mapping(spec.scenario, "")
+            certification = None
+            if spec.certify is not None:  # a certified run: the margin its own check can decide
+                from planner.certify import certification_margin
+
+                margin, certification = certification_margin(scenario, spec.certify["trials"],
+                                                             spec.certify["confidence"],
+                                                             looks=spec.certify.get("looks", 1))
+                scenario = scenario.replace(covert_margin=margin)
             record["scenario"] = scenario.to_dict()
 
             step = "solve"
@@ -72,6 +83,8 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
 
                 warm = Design(**{k: spec.warm_start[k] for k in ("alpha", "waypoints", "P_S", "P_R")})
             plan = solve(scenario, spec.scheme, warm_start=warm, **spec.planner)
+            if certification is not None:
+                plan = dataclasses.replace(plan, certification=certification)
             doc = plan_to_dict(plan)
             record["timings"]["solve_s"] = time.perf_counter() - t0
             record["plan"], record["plan_hash"] = doc, plan_hash(doc)
@@ -86,13 +99,13 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
             if spec.montecarlo is not None:
                 step = "montecarlo"
                 t0 = time.perf_counter()
-                record["montecarlo"] = steps.run_montecarlo(doc, spec.montecarlo, spec.seed)
+                record["montecarlo"] = linksim_steps.run_montecarlo(doc, spec.montecarlo, spec.seed)
                 record["timings"]["montecarlo_s"] = time.perf_counter() - t0
 
             if spec.flight is not None:
                 step = "flight"
                 t0 = time.perf_counter()
-                record["flight"] = steps.run_flight(doc, spec.flight, spec.seed)
+                record["flight"] = linksim_steps.run_flight(doc, spec.flight, spec.seed)
                 record["timings"]["flight_s"] = time.perf_counter() - t0
         record["status"] = "done"
     except Exception as err:  # a run's own failure is data, not a crash of the campaign
@@ -104,4 +117,4 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
     record["verdicts"] = run_verdicts(record)
     record["overall"] = worst(record["verdicts"].values())
     record["timings"]["total_s"] = time.perf_counter() - t_start
-    return finite_json(record)
+    return json_safe(record)
