@@ -148,12 +148,31 @@ def _advance_task(args):
     return advance(*args)
 
 
-def _map(tasks: list[tuple], workers: int) -> list[StartJob]:
-    if workers <= 1 or len(tasks) <= 1:
-        return [_advance_task(t) for t in tasks]
-    context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=context) as pool:
-        return list(pool.map(_advance_task, tasks))
+class _Runner:
+    """Runs rounds of jobs in this process or in one pool of worker processes kept for all rounds
+    (each worker compiles its trajectory step once). Held jobs, the longest, are handed out first;
+    results come back in the jobs' order, so nothing depends on the scheduling."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.pool = None
+
+    def __enter__(self):
+        if self.workers > 1:
+            self.pool = ProcessPoolExecutor(max_workers=self.workers,
+                                            mp_context=multiprocessing.get_context("fork"))
+        return self
+
+    def __exit__(self, *exc):
+        if self.pool is not None:
+            self.pool.shutdown(cancel_futures=True)
+
+    def map(self, tasks: list[tuple]) -> list[StartJob]:
+        if self.pool is None or len(tasks) <= 1:
+            return [_advance_task(t) for t in tasks]
+        order = sorted(range(len(tasks)), key=lambda k: (not tasks[k][1].hold, k))
+        futures = {k: self.pool.submit(_advance_task, tasks[k]) for k in order}
+        return [futures[k].result() for k in range(len(tasks))]
 
 
 @dataclass
@@ -180,8 +199,13 @@ def race(scenario: Scenario, jobs: list[StartJob], settings: AOSettings, workers
     going to the earlier job, whatever ``workers`` is.
     """
     cap = settings.max_iterations
-    jobs = _map([(scenario, j, cap if exhaustive else min(PROBE_ITERATIONS, cap), settings)
-                 for j in jobs], workers)
+    with _Runner(workers) as runner:
+        return _two_rounds(scenario, jobs, settings, runner, cap, exhaustive)
+
+
+def _two_rounds(scenario, jobs, settings, runner: _Runner, cap: int, exhaustive: bool) -> RaceOutcome:
+    jobs = runner.map([(scenario, j, cap if exhaustive else min(PROBE_ITERATIONS, cap), settings)
+                       for j in jobs])
     order = sorted(range(len(jobs)), key=lambda k: (-jobs[k].cse, k))
     leaders = order[:SURVIVORS]
     chosen = [] if exhaustive else [k for k in leaders if not jobs[k].done]
@@ -190,7 +214,7 @@ def race(scenario: Scenario, jobs: list[StartJob], settings: AOSettings, workers
         if graft is not None:
             jobs.append(graft)
             chosen.append(len(jobs) - 1)
-    for k, job in zip(chosen, _map([(scenario, jobs[k], cap, settings) for k in chosen], workers)):
+    for k, job in zip(chosen, runner.map([(scenario, jobs[k], cap, settings) for k in chosen])):
         jobs[k] = job
     best = max(range(len(jobs)), key=lambda k: (jobs[k].cse, -k))
     return RaceOutcome(best=jobs[best], jobs=jobs)
