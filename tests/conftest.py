@@ -14,7 +14,7 @@ warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 #: A small scenario (N = 20) for tests that need real plans but not the paper's N = 100.
 SMALL = ("N1=10", "N2=10")
 #: A vehicle acceleration limit (m/s²) below what :func:`sharp_turn_plan` needs.
-SLOW_VEHICLE_ACCEL = 2.0
+SLOW_VEHICLE_ACCEL = 3.0
 
 
 @pytest.fixture(scope="session")
@@ -41,6 +41,6 @@ def small_prop_plan(small_scenario):
 @pytest.fixture(scope="session")
 def sharp_turn_plan(small_scenario):
     """Ben1 on the small scenario without the acceleration limit: phase 1 is a straight line and
-    phase 2 zig-zags near D with turns of ~3.5 m/s², more than a 2 m/s² vehicle can fly
+    phase 2 zig-zags near D with turns of ~3.5 m/s², more than a 3 m/s² vehicle can fly
     (:data:`SLOW_VEHICLE_ACCEL`): the flight tests' unflyable plan."""
     return solve(small_scenario.replace(a_max=None), "ben1")

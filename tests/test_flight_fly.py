@@ -164,7 +164,7 @@ def _cli(args, tmp_path, timeout=120):
 @pytest.mark.timeout(300)
 def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, sharp_turn_plan):
     """The N = 20 Ben1 plan optimized without an acceleration limit zig-zags near D (turns of
-    ~3.5 m/s²): a 2 m/s² vehicle cannot follow it, and the flight says so; exit code 1, document
+    ~3.5-3.9 m/s²): a 3 m/s² vehicle cannot follow it, and the flight says so; exit code 1, document
     written."""
     from planner.plan import write_plan
 
