@@ -96,9 +96,10 @@ def test_path_pushed_away_from_the_warden_fails_covertness(small_prop_plan):
 
 
 def test_higher_altitude_also_breaks_covertness(small_prop_plan):
+    # phase 1 at its covert cap 180-330 m from q̂_W: 20 m higher weakens the jamming at W by ~8 %
     def climb(pos, t):
-        return np.column_stack([np.zeros((len(t), 2)), np.full(len(t), 6.0)]) * _phase1_mask(small_prop_plan, t)
-    checks = _by_id(_fly(small_prop_plan, climb, altitude_m=10.0))
+        return np.column_stack([np.zeros((len(t), 2)), np.full(len(t), 20.0)]) * _phase1_mask(small_prop_plan, t)
+    checks = _by_id(_fly(small_prop_plan, climb, altitude_m=25.0))
     assert checks["tracking"]["verdict"] == PASS and checks["covertness"]["verdict"] == FAIL
 
 
