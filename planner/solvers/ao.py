@@ -110,6 +110,25 @@ def _retimed(scenario: Scenario, design: Design, wanted_alpha: float, phi: float
             yield candidate
 
 
+def _alpha_step(scenario: Scenario, current, settings: AOSettings, trajectory_solver, result, accept) -> None:
+    """The α step: PDSA (constrained by a_max where set), then, when the acceleration limit holds
+    α away from PDSA's choice, the re-timed α step. ``current()`` gives the (design, φ) now."""
+    design, phi = current()
+    problem = alpha_step.alpha_problem(scenario, design, phi)
+    new_alpha = alpha_step.best_alpha(problem, current=design.alpha)
+    if new_alpha is not None:
+        accept(design.with_(alpha=new_alpha), "alpha")
+    design, phi = current()
+    wanted = alpha_step.pdsa(problem)
+    if (settings.optimize_trajectory and scenario.a_max is not None
+            and abs(wanted - design.alpha) > RETIME_MIN_STEP):
+        # the acceleration limit holds α where it is: changing α re-times every segment, so move
+        # α toward PDSA's choice with the trajectory re-solved at the new timing
+        for candidate in _retimed(scenario, design, wanted, phi, trajectory_solver, result):
+            if accept(candidate, "alpha (re-timed)", note=False):
+                break
+
+
 def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
            trajectory_solver: TrajectorySCA | None = None, label: str = "") -> AOResult:
     """Algorithm 2 from a feasible ``start``; returns the best feasible iterate."""
@@ -143,18 +162,7 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
         phi_before = phi
         trajectory_failed = False
         if settings.optimize_alpha:
-            problem = alpha_step.alpha_problem(scenario, design, phi)
-            new_alpha = alpha_step.best_alpha(problem, current=design.alpha)
-            if new_alpha is not None:
-                accept(design.with_(alpha=new_alpha), "alpha")
-            wanted = alpha_step.pdsa(problem)
-            if (settings.optimize_trajectory and scenario.a_max is not None
-                    and abs(wanted - design.alpha) > RETIME_MIN_STEP):
-                # the acceleration limit holds α where it is: changing α re-times every segment,
-                # so move α toward PDSA's choice with the trajectory re-solved at the new timing
-                for candidate in _retimed(scenario, design, wanted, phi, trajectory_solver, result):
-                    if accept(candidate, "alpha (re-timed)", note=False):
-                        break
+            _alpha_step(scenario, lambda: (design, phi), settings, trajectory_solver, result, accept)
         if settings.power_method == "sca":
             sca = sca_powers(scenario, design)
             result.solver_time += sca.solver_time

@@ -129,7 +129,17 @@ class TrajectorySCA:
             omega <= p["phi1"] * t1,
             omega <= p["phi2"] * t2,
         ]
-        if joint_power:
+        cons += self._phase1_constraints(q1, nu, t1)
+        cons += self._acceleration_constraints(dq)
+        energy = self._energy(dq, sq_len, cons)
+        self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
+        self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
+
+    def _phase1_constraints(self, q1, nu, t1):
+        """Phase 1: the joint power step (P_S follows q) or the paper's held P_S with its covert cone."""
+        p, N1 = self.params, self.scenario.N1
+        cons = []
+        if self.joint_power:
             # u(n) >= (|q[n] - q̂_W| + r_W)² + H² = β0 / |h_RW^sec(n)|², and u(n) >= K / P_S,max, so
             # that P_S(n) = K / u(n) (K = covert cap × β0-normalized distance) meets both the robust
             # covert constraint P2b and P1c. R1 = log(1 + γ / (u ν)) is jointly convex in (u, ν),
@@ -154,6 +164,13 @@ class TrajectorySCA:
                 # P3.3.3c: R1^{sec,2} - C(n), nat/s/Hz, with the gains divided by P̄_J ψ + σ²
                 t1 <= cp.sum(cp.log(nu + p["g1"]) - cp.multiply(p["w_nu"], nu)) + p["c1"],
             ]
+        return cons
+
+    def _acceleration_constraints(self, dq):
+        """The acceleration limit a_max at every interior waypoint (none without a limit)."""
+        sc, p = self.scenario, self.params
+        N, N1 = sc.N, sc.N1
+        cons = []
         if sc.a_max is not None and N > 1:
             # |v(n+1) - v(n)| <= a_max (δ_n + δ_{n+1})/2 at every interior waypoint (not in the
             # paper: keeps the plan flyable by a multicopter; convex for fixed α). Inside phase k
@@ -170,6 +187,12 @@ class TrajectorySCA:
             if N1 < N:
                 cons.append(cp.norm(p["delta1"] * dq[N1] - p["delta2"] * dq[N1 - 1], 2)
                             <= p["switch_budget"])
+        return cons
+
+    def _energy(self, dq, sq_len, cons):
+        """φ-weighted E_sum in the step's units; appends the induced-power slack's constraint."""
+        p = self.params
+        N = self.scenario.N
         energy = p["e_blade"] @ sq_len + p["e_parasite"] @ cp.power(cp.norm(dq, 2, axis=1), 3)
         linear_sq = 2 * cp.sum(cp.multiply(p["dq_lin"], dq), axis=1) - p["dq_lin_sq"]  # B(n)
         if self.energy_model == "paper":
@@ -185,8 +208,7 @@ class TrajectorySCA:
             cons.append(cp.power(y, -2) <= 2 * cp.multiply(p["y_lin"], y)
                         + cp.sum(cp.multiply(p["y_dq"], dq), axis=1) + p["y_const"])
             energy = energy + p["e_induced"] @ y
-        self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
-        self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
+        return energy
 
     # ------------------------------------------------------------------ parameters
     def _set_parameters(self, design: Design, phi: float) -> None:
