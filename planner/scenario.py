@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, mo
 
 from planner.model.covertness import design_covert_ratio
 from planner.io import read_text_file
-from planner.validation import minimum_validator
+from planner.validation import minimum_validator, open_unit_interval
 
 Point = tuple[float, float]
 
@@ -114,12 +114,7 @@ class Scenario(BaseModel):
 
     _at_least = field_validator(*MINIMUM)(minimum_validator(MINIMUM))
 
-    @field_validator("eps", "outage_max")
-    @classmethod
-    def _open_unit(cls, value):
-        if value is not None and not 0 < value < 1:
-            raise ValueError(f"must lie in (0, 1), got {value!r}")
-        return value
+    _open_unit = field_validator("eps", "outage_max")(open_unit_interval)
 
     @field_validator("covert_margin")
     @classmethod

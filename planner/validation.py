@@ -65,6 +65,14 @@ def minimum_validator(minimums: Mapping[str, float]):
     return at_least
 
 
+def open_unit_interval(cls, value):
+    """A pydantic field validator: the value is unset (None) or lies in (0, 1) (use as
+    ``field_validator(*names)(open_unit_interval)``)."""
+    if value is not None and not 0 < value < 1:
+        raise ValueError(f"must lie in (0, 1), got {value!r}")
+    return value
+
+
 def require_finite(values: Mapping[str, float], minimum: float = 0.0, inclusive: bool = True,
                    prefix: str = "") -> None:
     """Raise ValueError naming the first value that is not finite and >= (or >) ``minimum``."""

@@ -12,7 +12,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
-from planner.validation import minimum_validator
+from planner.validation import minimum_validator, open_unit_interval
 
 #: Warden models of docs/model.md §10, in the order they are reported.
 WARDEN_MODELS = ("paper", "instantaneous", "finite", "noise-uncertainty")
@@ -99,12 +99,7 @@ class CheckSettings(BaseModel):
             raise ValueError(f"must lie in (0, 0.5), got {value}")
         return value
 
-    @field_validator("confidence", "outage_max")
-    @classmethod
-    def _open_unit(cls, value):
-        if value is not None and not 0 < value < 1:
-            raise ValueError(f"must lie in (0, 1), got {value}")
-        return value
+    _open_unit = field_validator("confidence", "outage_max")(open_unit_interval)
 
     @field_validator("finite_samples")
     @classmethod
