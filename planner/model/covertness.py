@@ -37,7 +37,7 @@ def design_covert_ratio(eps, covert_margin=0.0, criterion="mean", outage_max=Non
     The covert constraint of every scheme is λ(n) <= λ_max at the robust gains (``P2b`` with ε
     replaced by λ_max); the plan still claims covertness against ε. With the certification
     margin m (designing against ε(1 - m) so a finite Monte-Carlo check can decide), the
-    criteria are (docs/model.md §covert outage):
+    criteria are (docs/model.md §12):
 
     - ``mean``: the paper's mean-channel DEP* = 1 - λ >= 1 - ε(1 - m), so λ_max = ε(1 - m).
     - ``outage``: the warden knows the block fading X = |ζ|² ~ Exp(1); its per-block DEP is
