@@ -220,9 +220,11 @@ T = [60, 80, 100, 120, 140, 160]
     out = tmp_path / "out"
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env["PYTHONPATH"] = str(REPO)
+    # a suite started as a background job inherits SIGINT ignored (POSIX shells do that); the
+    # campaign must see Ctrl-C as a terminal would deliver it
     proc = subprocess.Popen([PYTHON, "-m", "verify", "campaign", str(path), "-o", str(out), "--workers", "1",
                              "--no-progress"], cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         _wait(lambda: sum(s == "done" for s in _statuses(out / "campaign.sqlite").values()) >= 1, 90,
               "a finished run")
