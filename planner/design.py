@@ -165,11 +165,8 @@ def efficiency(scenario: Scenario, design: Design) -> float:
     :func:`evaluate` gives as ``cse``, without the per-slot bounds and the other energy model
     (the AO compares candidates by this alone)."""
     sc = scenario
-    g = slot_gains(sc, design.waypoints)
-    P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
-    R1 = model.phase1_rate_lower_bound(design.P_S, g.SR, P_J_bar, sc.psi, sc.sigma2, sc.B)
-    R2 = model.phase2_secrecy_rate_lower_bound(design.P_R, g.RD, g.RE_robust, sc.sigma2, sc.B)
-    rate = float(model.average_rate_lower_bound(design.alpha, R1, R2))
+    bounds = slot_bounds(sc, design, slot_gains(sc, design.waypoints))
+    rate = min(bounds.phase1_rate, bounds.phase2_rate)  # R̄, as evaluate() has it
     energy = design_energy(sc, design.waypoints, design.alpha, sc.energy_model)
     return float(model.covert_secure_energy_efficiency(rate, energy))
 

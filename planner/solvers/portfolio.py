@@ -61,7 +61,8 @@ class StartJob:
         return self.result.cse if self.result is not None else float("nan")
 
 
-def _design(scenario: Scenario, waypoints, alpha: float) -> Design:
+def design_at(scenario: Scenario, waypoints, alpha: float) -> Design:
+    """The design flying ``waypoints`` with phase split ``alpha`` at its closed-form powers."""
     P_S, P_R = closed_form_powers(scenario, waypoints)
     return Design(alpha=alpha, waypoints=waypoints, P_S=P_S, P_R=P_R)
 
@@ -77,7 +78,7 @@ def orbit_start(scenario: Scenario, alpha: float = ORBIT_ALPHA, phase1=None) -> 
     waypoints = flyable_trajectory(sc, target, alpha)
     if waypoints is None:
         return None
-    design = _design(sc, waypoints, alpha)
+    design = design_at(sc, waypoints, alpha)
     return design if not violations(sc, design) else None
 
 
@@ -87,13 +88,13 @@ def held_start(scenario: Scenario, alpha: float) -> Design | None:
     lo, hi = initial.feasible_alpha_interval(scenario, waypoints)
     if not lo <= alpha <= hi:
         return None
-    design = _design(scenario, waypoints, alpha)
+    design = design_at(scenario, waypoints, alpha)
     return design if not violations(scenario, design) else None
 
 
 def detour_start(scenario: Scenario) -> Design | None:
     found = initial.detour_through_source(scenario)
-    return None if found is None else _design(scenario, *found)
+    return None if found is None else design_at(scenario, *found)
 
 
 def joined(first: AOResult, rest: AOResult) -> AOResult:

@@ -18,7 +18,6 @@ from planner.scenario import Scenario
 from planner.solvers import initial, portfolio
 from planner.solvers.ao import AOResult, AOSettings, run_ao
 from planner.solvers.portfolio import detour_start
-from planner.solvers.power import closed_form_powers
 from planner.solvers.trajectory import TrajectorySCA
 
 BEN1_ALPHA = 0.5
@@ -27,11 +26,6 @@ SOLVER_NAME = "CLARABEL via cvxpy (DPP)"
 
 class InfeasibleScenario(ValueError):
     """No feasible starting design exists for the requested scheme."""
-
-
-def _start(scenario: Scenario, waypoints, alpha: float) -> Design:
-    P_S, P_R = closed_form_powers(scenario, waypoints)
-    return Design(alpha=alpha, waypoints=waypoints, P_S=P_S, P_R=P_R)
 
 
 def straight_start(scenario: Scenario, alpha: float | None = None) -> Design:
@@ -48,7 +42,7 @@ def straight_start(scenario: Scenario, alpha: float | None = None) -> Design:
         raise InfeasibleScenario(
             f"alpha: the straight line q_I -> q_F cannot be flown with alpha = {a:g} "
             f"within T = {scenario.T:g} s at V_max = {scenario.V_max:g} m/s")
-    return _start(scenario, w, a)
+    return portfolio.design_at(scenario, w, a)
 
 
 def _solver_block(results: list[AOResult], wall: float, power_method: str) -> dict:
