@@ -199,6 +199,27 @@ def test_certify_picks_a_margin_that_decides_pass(tmp_path, capsys):
     assert _check(_verify(plan_to_dict(load_plan(plain)), **settings), "covertness.paper")["verdict"] == "INCONCLUSIVE"
 
 
+def test_certified_plan_is_decided_by_the_check_it_was_certified_for(tmp_path, capsys):
+    """solve --certify N,C then check --trials N --confidence C: PASS with nothing INCONCLUSIVE.
+    The planner's robust bound is nearly exact, so some dep_claim intervals straddle dep_lower;
+    there the exact worst case decides, the simulation agreeing with it."""
+    import json
+
+    from linksim.cli import main as linksim_main
+
+    plan, out = tmp_path / "cert.json", tmp_path / "check.json"
+    assert planner_main(["solve", *SMALL_SET, "--certify", "200000,0.99", "-o", str(plan)]) == 0
+    assert linksim_main(["check", str(plan), "--trials", "200000", "--confidence", "0.99", "-q",
+                         "-o", str(out)]) == 0
+    capsys.readouterr()
+    doc = json.loads(out.read_text())
+    assert doc["overall"] == "PASS" and all(c["verdict"] == "PASS" for c in doc["checks"])
+    d = _check(doc, "dep_claim")
+    by_search = [s for s in d["slots"] if s["decided_by"] == "worst-case search"]
+    assert by_search and all(s["lower"] < s["bound"] <= s["upper"] for s in by_search)
+    assert all(s["bound"] <= s["dep_star"] <= s["upper"] for s in by_search)
+
+
 # ---------------------------------------------------------------------------- outage requirement
 def test_outage_requirement_passes_the_outage_plan_and_fails_the_mean_plan(mean_plan_doc, outage_plan_doc):
     out = _verify(outage_plan_doc, wardens=("instantaneous",))

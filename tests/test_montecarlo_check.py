@@ -14,7 +14,7 @@ from montecarlo_fixtures import r2_claims_without_triangle_correction, with_clai
 from planner import model
 from planner.plan import plan_from_dict, plan_hash
 from linksim.montecarlo import check_document_errors, check_plan, make_settings
-from linksim.montecarlo.check import search_eavesdropper, search_warden
+from linksim.montecarlo.check import dep_claim_verdicts, search_eavesdropper, search_warden
 from linksim.montecarlo.physics import Radio, relay_ground_gain, relay_positions, secrecy_rate
 
 
@@ -106,7 +106,14 @@ def test_plan_at_the_exact_bound_is_never_a_false_fail(exact_bound_doc, seed):
     # it is genuinely at the bound: the intervals straddle it
     assert _check(out, "covertness.paper")["verdict"] == "INCONCLUSIVE"
     assert _check(out, "rate_R1")["verdict"] == "INCONCLUSIVE"
-    assert _check(out, "dep_claim")["verdict"] == "INCONCLUSIVE"
+    # dep_lower = DEP* exactly: where the interval straddles it, the exact worst case decides
+    d = _check(out, "dep_claim")
+    straddling = [s for s in d["slots"] if s["lower"] < s["bound"] <= s["upper"]]
+    assert straddling and d["verdict"] == "PASS", d["message"]
+    assert all(s["decided_by"] == "worst-case search" and s["verdict"] == "PASS" for s in straddling)
+    assert not any(s["verdict"] == "INCONCLUSIVE" for s in d["slots"])
+    assert f"{len(straddling)} slot(s) decided by the exact worst case (simulation interval contains DEP*)" \
+        in d["message"]
 
 
 # ---------------------------------------------------------------------------- rates
@@ -159,11 +166,51 @@ def test_tampered_claims_fail(small_plan_doc, honest_check):
     out = _run(doc, trials=50_000)
     d = _check(out, "dep_claim")
     assert d["verdict"] == "FAIL" and d["worst_slot"] == 4
+    assert d["slots"][3]["upper"] < 0.999 and d["slots"][3]["decided_by"] == "simulation"
     assert "proves the claim wrong at slot(s) [4]" in d["message"]
     assert _check(out, "rate_R1")["verdict"] == "FAIL"
     assert _check(out, "rate_avg")["verdict"] == "FAIL"
     for cid in ("dep_claim", "rate_R1", "rate_avg"):
         assert _check(honest_check, cid)["verdict"] != "FAIL"
+
+
+# ---------------------------------------------------------------------------- the DEP claim's decision
+def test_dep_claim_decision_rule_covers_every_branch():
+    b = 0.99
+    lo = np.array([0.991, 0.980, 0.989, 0.989, 0.989, 0.989, 0.989])
+    hi = np.array([0.992, 0.985, 0.991, 0.991, 0.991, 0.991, 0.991])
+    dep_star = np.array([0.9915,   # interval above b: the simulation decides PASS
+                         0.9915,   # interval below b: the simulation decides FAIL, whatever DEP* says
+                         0.99 - 1e-6,  # straddles, DEP* < b: the search proves the claim wrong
+                         0.99 + 1e-6,  # straddles, DEP* inside the interval: the exact worst case decides
+                         0.991,    # DEP* at the interval's upper end still agrees
+                         0.99 - 5e-13,  # DEP* = b within the float tolerance of the search
+                         0.9911])  # interval below DEP*: the simulation contradicts the model
+    verdicts, by = dep_claim_verdicts(lo, hi, b, dep_star)
+    assert list(verdicts) == ["PASS", "FAIL", "FAIL", "PASS", "PASS", "PASS", "INCONCLUSIVE"]
+    assert list(by) == ["simulation", "simulation", "worst-case search", "worst-case search",
+                        "worst-case search", "worst-case search", "undecided"]
+
+
+def test_dep_lower_raised_above_dep_star_inside_the_interval_fails_by_the_search(small_plan_doc, honest_check):
+    """A claim the simulation cannot tell from the truth at this budget, but the exact worst case
+    shows is 1e-5 too high, fails; the untouched slots still pass."""
+    k = 9
+    dep = np.asarray(small_plan_doc["metrics"]["claims"]["dep_lower"])
+    dep_star = honest_check["worst_case"]["warden"]["slots"][k]["dep_star"]
+    dep[k] = dep_star + 1e-5
+    out = _run(with_claims(small_plan_doc, dep_lower=dep), trials=200_000)
+    d = _check(out, "dep_claim")
+    slot = d["slots"][k]
+    assert slot["lower"] < slot["bound"] <= slot["upper"]  # the simulation alone cannot decide
+    assert slot["verdict"] == "FAIL" and slot["decided_by"] == "worst-case search"
+    assert d["verdict"] == "FAIL" and d["worst_slot"] == k + 1 and d["margin"] == pytest.approx(-1e-5, abs=1e-9)
+    assert "1 slot(s) proved wrong by the exact worst case" in d["message"]
+    assert [s["slot"] for s in d["slots"] if s["verdict"] != "PASS"] == [k + 1]
+    assert out["worst_case"]["warden"]["robust_bound_invalid"] == [k + 1]
+    assert check_document_errors(out) == []
+    # negative control: the same slot of the honest plan passes
+    assert _check(honest_check, "dep_claim")["slots"][k]["verdict"] == "PASS"
 
 
 # ---------------------------------------------------------------------------- the document
@@ -190,6 +237,9 @@ def test_check_document_validates_and_records_provenance(small_plan_doc, honest_
     assert check_document_errors(broken)
     broken = copy.deepcopy(doc)
     del broken["checks"][0]["warden"]
+    assert check_document_errors(broken)
+    broken = copy.deepcopy(doc)
+    _check(broken, "dep_claim")["slots"][0]["decided_by"] = "guess"
     assert check_document_errors(broken)
 
 
@@ -229,5 +279,8 @@ def test_tiny_trial_counts_are_inconclusive_not_a_crash(small_plan_doc, trials):
     json.dumps(out, allow_nan=False)  # every number finite
     assert check_document_errors(out) == []
     for c in out["checks"]:
-        if c["requirement"] != "rate_R2":
+        if c["requirement"] not in ("rate_R2", "dep_claim"):
             assert c["verdict"] == "INCONCLUSIVE", c["id"]
+    # an interval this wide contains DEP*: the exact worst case decides the DEP claim alone
+    d = _check(out, "dep_claim")
+    assert d["verdict"] == "PASS" and all(s["decided_by"] == "worst-case search" for s in d["slots"])

@@ -89,6 +89,8 @@ def test_certified_and_outage_runs_decide_and_the_report_shows_trials_and_cost(t
     assert runs["ben2 seed=5"]["montecarlo_use"] == {"trials": 262144, "budget": 262144, "sequential": True,
                                                      "decided": False, "overall": main["montecarlo"]["overall"]}
     assert runs["ben2[certified] seed=5"]["covertness"]["certified"] is True
+    for label in ("ben2[certified] seed=5", "ben2[outage] seed=5"):  # dep_claim included
+        assert runs[label]["montecarlo_use"]["decided"] is True, label
     assert runs["ben2 seed=5"]["cse_relative"] is None
     rel = runs["ben2[certified] seed=5"]["cse_relative"]
     assert rel == pytest.approx(certified["metrics"]["cse"] / main["metrics"]["cse"] - 1)

@@ -48,6 +48,11 @@ CHECK_SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schemas" / "check.
 #: Below this many naive outage events the importance-sampling estimate is the one reported.
 RARE_EVENT_COUNT = 100
 
+#: dep_claim: DEP* at the searched worst position below the claimed bound by more than this
+#: proves the claim wrong; and what decided each slot.
+ROBUST_TOL = 1e-12
+BY_SIMULATION, BY_SEARCH, UNDECIDED = "simulation", "worst-case search", "undecided"
+
 
 @lru_cache(maxsize=1)
 def check_schema() -> dict:
@@ -451,7 +456,7 @@ def _worst_case_section(ctx: _Context, w: WardenWorstCase, e: EavesdropperWorstC
         "claim": float(ctx.R2_claim[s]), "margin": float(e.rate[s] - ctx.R2_claim[s]),
     } for s in range(ctx.N2)]
     violated = [d["slot"] for d in warden_slots if d["exact_margin"] < 0]
-    invalid = [d["slot"] for d in warden_slots if d["robust_slack"] < -1e-12]
+    invalid = [d["slot"] for d in warden_slots if d["robust_slack"] < -ROBUST_TOL]
     return {
         "method": "polar grid of the disk interior, dense boundary ring, then bounded local "
                   "refinement (L-BFGS-B in polar coordinates, Brent along the boundary)",
@@ -648,31 +653,76 @@ def _outage_check(ctx, wm, worst: WardenWorstCase, tally, index) -> CheckEntry:
 
 
 # ================================================================================ DEP claim
+def dep_claim_verdicts(lower, upper, bound, dep_star):
+    """Per-slot (verdict, decided_by) of the claim DEP >= ``bound`` at the worst warden position.
+
+    The claim has two parts: the DEP formula at that position, tested by the simulation's
+    interval [lower, upper], and the position itself, found deterministically by the worst-case
+    search together with its exact DEP*. The interval alone decides when it clears the bound
+    (PASS) or lies below it (FAIL). When it straddles the bound: DEP* < bound - ROBUST_TOL
+    proves the claim wrong (FAIL); else if DEP* <= upper the simulation agrees with the exact
+    worst case, which decides (PASS); else the simulation contradicts the model's DEP*
+    (INCONCLUSIVE, ``UNDECIDED``)."""
+    lower, upper, bound, dep_star = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (lower, upper, bound, dep_star)))
+    verdicts = stats.verdict(lower, upper, bound)
+    decided_by = np.full(verdicts.shape, BY_SIMULATION, dtype=object)
+    straddle = verdicts == INCONCLUSIVE
+    disproved = straddle & (dep_star < bound - ROBUST_TOL)
+    agrees = straddle & ~disproved & (dep_star <= upper)
+    verdicts[disproved], verdicts[agrees] = FAIL, PASS
+    decided_by[disproved | agrees] = BY_SEARCH
+    decided_by[straddle & ~disproved & ~agrees] = UNDECIDED
+    return verdicts, decided_by
+
+
 def _dep_claim_check(ctx, worst: WardenWorstCase, t) -> CheckEntry:
     S, n = ctx.N1, ctx.trials.warden
     fa, md = t.get_count("false_alarms"), t.get_count("misses")
     est, lo, hi = _dep_interval(fa, md, n, ctx.delta / S)
-    bound = ctx.dep_claim
-    verdicts = stats.verdict(lo, hi, bound)
-    slots = [{"slot": s + 1, "verdict": verdicts[s], "estimate": float(est[s]), "lower": float(lo[s]),
-              "upper": float(hi[s]), "bound": float(bound[s]), "margin": float(est[s] - bound[s]),
-              "position": _xy(worst.position[s]), "dep_star": float(worst.dep_star[s]),
-              "robust_slack": float(worst.dep_star[s] - bound[s])} for s in range(S)]
-    verdict, w, margin = _summarize(verdicts, est, lo, hi, bound)
-    invalid = [x["slot"] for x in slots if x["robust_slack"] < -1e-12]
+    bound, dep_star = ctx.dep_claim, worst.dep_star
+    verdicts, decided_by = dep_claim_verdicts(lo, hi, bound, dep_star)
+    exact = decided_by == BY_SEARCH  # decided by the exact DEP*: that is the slot's value
+    value, v_lo, v_hi = (np.where(exact, dep_star, x) for x in (est, lo, hi))
+    slots = [{"slot": s + 1, "verdict": verdicts[s], "decided_by": decided_by[s], "estimate": float(est[s]),
+              "lower": float(lo[s]), "upper": float(hi[s]), "bound": float(bound[s]),
+              "margin": float(value[s] - bound[s]), "position": _xy(worst.position[s]),
+              "dep_star": float(dep_star[s]), "robust_slack": float(dep_star[s] - bound[s])} for s in range(S)]
+    verdict, w, margin = _summarize(verdicts, value, v_lo, v_hi, bound)
+    return CheckEntry("dep_claim", "dep_claim", verdict, w + 1, margin, _dep_claim_message(verdict, slots, w),
+                      {"warden": "paper", "bound": "claims.dep_lower per phase-1 slot",
+                       "decision": "the simulated DEP interval at the searched worst position decides when it "
+                                   "clears or misses dep_lower; where it straddles dep_lower the exact DEP* "
+                                   "there decides, provided the interval does not lie below DEP*",
+                       "confidence": ctx.settings.confidence, "slots": slots})
+
+
+def _dep_claim_message(verdict, slots, w) -> str:
+    e = slots[w]
+    count = {by: sum(1 for x in slots if x["decided_by"] == by) for by in (BY_SIMULATION, UNDECIDED)}
+    invalid = [x["slot"] for x in slots if x["robust_slack"] < -ROBUST_TOL]
     analytic = (f"; the worst-case search proves the claim wrong at slot(s) {invalid[:5]} "
                 f"(DEP* = {slots[invalid[0] - 1]['dep_star']:.6f} < claimed {slots[invalid[0] - 1]['bound']:.6f})"
                 if invalid else "; the worst-case search confirms dep_lower <= DEP* in every slot")
-    e = slots[w]
-    if verdict == FAIL:
-        head = f"simulated paper-warden DEP below the claimed dep_lower at slot {e['slot']}: {e['upper']:.6f} < {e['bound']:.6f}"
+    by_search = [x["verdict"] for x in slots if x["decided_by"] == BY_SEARCH]
+    exact = "".join(f"; {k} slot(s) {what} by the exact worst case ({why})" for k, what, why in (
+        (by_search.count(PASS), "decided", "simulation interval contains DEP*"),
+        (by_search.count(FAIL), "proved wrong", "DEP* < dep_lower inside the simulation interval")) if k)
+    interval = f"DEP in [{e['lower']:.6f}, {e['upper']:.6f}]"
+    if verdict == FAIL and e["decided_by"] == BY_SEARCH:
+        head = (f"claimed dep_lower above the exact worst case at slot {e['slot']}: DEP* = {e['dep_star']:.6f} "
+                f"< {e['bound']:.6f} ({interval} straddles it)")
+    elif verdict == FAIL:
+        head = (f"simulated paper-warden DEP below the claimed dep_lower at slot {e['slot']}: "
+                f"{e['upper']:.6f} < {e['bound']:.6f}")
     elif verdict == INCONCLUSIVE:
-        head = f"closest slot {e['slot']}: DEP in [{e['lower']:.6f}, {e['upper']:.6f}] straddles dep_lower = {e['bound']:.6f}"
+        head = (f"{count[UNDECIDED]} slot(s) undecided: the simulation contradicts the model's DEP* at the worst "
+                f"position; closest slot {e['slot']}: {interval} straddles dep_lower = {e['bound']:.6f} and lies "
+                f"below DEP* = {e['dep_star']:.6f}")
     else:
-        head = f"simulated DEP >= dep_lower in all {S} slots (closest slot {e['slot']}: lower {e['lower']:.6f} >= {e['bound']:.6f})"
-    return CheckEntry("dep_claim", "dep_claim", verdict, w + 1, margin, head + analytic,
-                      {"warden": "paper", "bound": "claims.dep_lower per phase-1 slot",
-                       "confidence": ctx.settings.confidence, "slots": slots})
+        head = (f"DEP >= dep_lower in all {len(slots)} slots, {count[BY_SIMULATION]} decided by the simulation "
+                f"alone; closest slot {e['slot']}: {interval}, DEP* = {e['dep_star']:.6f} >= {e['bound']:.6f}")
+    return head + exact + analytic
 
 
 # ================================================================================ rates
