@@ -177,19 +177,20 @@ def test_tampered_claims_fail(small_plan_doc, honest_check):
 # ---------------------------------------------------------------------------- the DEP claim's decision
 def test_dep_claim_decision_rule_covers_every_branch():
     b = 0.99
-    lo = np.array([0.991, 0.980, 0.989, 0.989, 0.989, 0.989, 0.989])
-    hi = np.array([0.992, 0.985, 0.991, 0.991, 0.991, 0.991, 0.991])
+    lo = np.array([0.991, 0.980, 0.989, 0.989, 0.989, 0.989, 0.989, 0.5])
+    hi = np.array([0.992, 0.985, 0.991, 0.991, 0.991, 0.991, 0.991, 1.0])
     dep_star = np.array([0.9915,   # interval above b: the simulation decides PASS
                          0.9915,   # interval below b: the simulation decides FAIL, whatever DEP* says
                          0.99 - 1e-6,  # straddles, DEP* < b: the search proves the claim wrong
                          0.99 + 1e-6,  # straddles, DEP* inside the interval: the exact worst case decides
                          0.991,    # DEP* at the interval's upper end still agrees
                          0.99 - 5e-13,  # DEP* = b within the float tolerance of the search
-                         0.9911])  # interval below DEP*: the simulation contradicts the model
+                         0.9911,   # interval below DEP*: the simulation contradicts the model
+                         0.9905])  # interval [0.5, 1] contains DEP* but corroborates nothing
     verdicts, by = dep_claim_verdicts(lo, hi, b, dep_star)
-    assert list(verdicts) == ["PASS", "FAIL", "FAIL", "PASS", "PASS", "PASS", "INCONCLUSIVE"]
+    assert list(verdicts) == ["PASS", "FAIL", "FAIL", "PASS", "PASS", "PASS", "INCONCLUSIVE", "INCONCLUSIVE"]
     assert list(by) == ["simulation", "simulation", "worst-case search", "worst-case search",
-                        "worst-case search", "worst-case search", "undecided"]
+                        "worst-case search", "worst-case search", "undecided", "undecided"]
 
 
 def test_dep_lower_raised_above_dep_star_inside_the_interval_fails_by_the_search(small_plan_doc, honest_check):
@@ -279,8 +280,9 @@ def test_tiny_trial_counts_are_inconclusive_not_a_crash(small_plan_doc, trials):
     json.dumps(out, allow_nan=False)  # every number finite
     assert check_document_errors(out) == []
     for c in out["checks"]:
-        if c["requirement"] not in ("rate_R2", "dep_claim"):
+        if c["requirement"] != "rate_R2":
             assert c["verdict"] == "INCONCLUSIVE", c["id"]
-    # an interval this wide contains DEP*: the exact worst case decides the DEP claim alone
+    # an interval this wide contains DEP* but is too coarse for the exact worst case to decide
     d = _check(out, "dep_claim")
-    assert d["verdict"] == "PASS" and all(s["decided_by"] == "worst-case search" for s in d["slots"])
+    assert all(s["decided_by"] == "undecided" for s in d["slots"])
+    assert "too wide to corroborate" in d["message"]

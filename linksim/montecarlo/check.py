@@ -51,6 +51,10 @@ RARE_EVENT_COUNT = 100
 #: dep_claim: DEP* at the searched worst position below the claimed bound by more than this
 #: proves the claim wrong; and what decided each slot.
 ROBUST_TOL = 1e-12
+#: ... and the exact DEP* decides a straddling slot only where the simulation could have told it
+#: apart: its interval no wider than this fraction of the claimed miss budget 1 - dep_lower (a
+#: budget of a few trials gives [0, 1], which corroborates nothing).
+DEP_RESOLUTION = 0.25
 BY_SIMULATION, BY_SEARCH, UNDECIDED = "simulation", "worst-case search", "undecided"
 
 
@@ -660,8 +664,9 @@ def dep_claim_verdicts(lower, upper, bound, dep_star):
     interval [lower, upper], and the position itself, found deterministically by the worst-case
     search together with its exact DEP*. The interval alone decides when it clears the bound
     (PASS) or lies below it (FAIL). When it straddles the bound: DEP* < bound - ROBUST_TOL
-    proves the claim wrong (FAIL); else if DEP* <= upper the simulation agrees with the exact
-    worst case, which decides (PASS); else the simulation contradicts the model's DEP*
+    proves the claim wrong (FAIL); else if DEP* <= upper and the interval resolves the claim
+    (width <= DEP_RESOLUTION (1 - bound)) the simulation agrees with the exact worst case, which
+    decides (PASS); else the simulation contradicts the model's DEP* or is too coarse to say
     (INCONCLUSIVE, ``UNDECIDED``)."""
     lower, upper, bound, dep_star = np.broadcast_arrays(
         *(np.asarray(v, dtype=float) for v in (lower, upper, bound, dep_star)))
@@ -669,7 +674,8 @@ def dep_claim_verdicts(lower, upper, bound, dep_star):
     decided_by = np.full(verdicts.shape, BY_SIMULATION, dtype=object)
     straddle = verdicts == INCONCLUSIVE
     disproved = straddle & (dep_star < bound - ROBUST_TOL)
-    agrees = straddle & ~disproved & (dep_star <= upper)
+    resolved = upper - lower <= DEP_RESOLUTION * (1.0 - bound)
+    agrees = straddle & ~disproved & (dep_star <= upper) & resolved
     verdicts[disproved], verdicts[agrees] = FAIL, PASS
     decided_by[disproved | agrees] = BY_SEARCH
     decided_by[straddle & ~disproved & ~agrees] = UNDECIDED
@@ -715,10 +721,14 @@ def _dep_claim_message(verdict, slots, w) -> str:
     elif verdict == FAIL:
         head = (f"simulated paper-warden DEP below the claimed dep_lower at slot {e['slot']}: "
                 f"{e['upper']:.6f} < {e['bound']:.6f}")
-    elif verdict == INCONCLUSIVE:
+    elif verdict == INCONCLUSIVE and e["upper"] < e["dep_star"]:
         head = (f"{count[UNDECIDED]} slot(s) undecided: the simulation contradicts the model's DEP* at the worst "
                 f"position; closest slot {e['slot']}: {interval} straddles dep_lower = {e['bound']:.6f} and lies "
                 f"below DEP* = {e['dep_star']:.6f}")
+    elif verdict == INCONCLUSIVE:
+        head = (f"{count[UNDECIDED]} slot(s) undecided: the simulated interval is too wide to corroborate the exact "
+                f"worst case (wider than {DEP_RESOLUTION:g} x (1 - dep_lower)); closest slot {e['slot']}: {interval} "
+                f"straddles dep_lower = {e['bound']:.6f}")
     else:
         head = (f"DEP >= dep_lower in all {len(slots)} slots, {count[BY_SIMULATION]} decided by the simulation "
                 f"alone; closest slot {e['slot']}: {interval}, DEP* = {e['dep_star']:.6f} >= {e['bound']:.6f}")
