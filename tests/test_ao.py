@@ -16,9 +16,10 @@ def test_default_plans_are_feasible_monotone_and_ordered(default_plans):
         cse = [row["cse"] for row in plan.trace]
         assert all(b >= a for a, b in zip(cse, cse[1:])), scheme
         assert cse[-1] == pytest.approx(plan.evaluation().cse)
-        # every non-optimal attempt was retried (and counted), none was accepted
+        # every attempt without a usable answer was retried (and counted), none was accepted;
+        # Clarabel's reduced-accuracy answers are candidates like optimal ones
         if not any("solve failed" in n for n in plan.solver["notes"]):
-            failed = sum(s != "optimal" for s in plan.solver["statuses"])
+            failed = sum(s not in ("optimal", "optimal_inaccurate") for s in plan.solver["statuses"])
             assert failed == plan.solver["retries"], scheme
     phi = {k: p.evaluation().cse for k, p in default_plans.items()}
     assert phi["prop"] >= phi["ben1"] >= phi["ben2"] > 0

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from planner.design import Design, efficiency, violations
 from planner.scenario import Scenario
 from planner.solvers import alpha as alpha_step
+from planner.solvers.flyable import flyable_trajectory
 from planner.solvers.power import closed_form_powers, sca_powers
 from planner.solvers.trajectory import TrajectorySCA
 
@@ -30,6 +31,8 @@ class AOSettings:
     joint_power: bool = True
     extrapolate: bool = True  # over-relax accepted trajectory steps (see _extrapolate)
     max_iterations: int = 60
+    # stop when an iteration gains <= this in φ (bit/s/J); None: the scenario's ξ̂
+    tolerance: float | None = None
     keep_history: bool = False  # keep every accepted design (for audits and tests)
 
 
@@ -68,21 +71,38 @@ def _with_trajectory(scenario: Scenario, design: Design, waypoints, joint_power:
 
 
 #: Step multiples tried beyond an accepted trajectory step (over-relaxation), largest first.
-EXTRAPOLATION_FACTORS = (2.0, 1.0, 0.5)
+EXTRAPOLATION_FACTORS = (4.0, 2.0, 1.0, 0.5)
+#: Of those, the ones whose candidate is made flyable when it breaks only V_max or a_max.
+PROJECTED_FACTORS = (4.0, 2.0)
 
 
 def _extrapolate(scenario: Scenario, before: Design, after: Design, joint_power: bool, accept) -> None:
     """Try q + f (q - q_before) for the factors above; the first that raises φ is accepted.
 
-    An SCA step is a conservative move along a direction the surrogate trusts; early in the AO
-    consecutive steps point the same way, so going further costs one exact evaluation and often
-    saves iterations. Candidates are checked exactly (feasibility and φ) like any step.
+    An SCA step is a conservative move along a direction the surrogate trusts; consecutive steps
+    point the same way, so going further costs one exact evaluation and often saves iterations.
+    Under the acceleration limit the steady late steps run along the limit, and their
+    extrapolation overshoots it by a few per cent: the large factors are then tried once more
+    after :func:`flyable_trajectory` restores V_max and a_max (a small least-squares SOCP).
+    Candidates are checked exactly (feasibility and φ) like any step.
     """
     move = after.waypoints - before.waypoints
     for factor in EXTRAPOLATION_FACTORS:
-        candidate = _with_trajectory(scenario, after, after.waypoints + factor * move, joint_power)
+        target = after.waypoints + factor * move
+        candidate = _with_trajectory(scenario, after, target, joint_power)
         if accept(candidate, "extrapolation", note=False):  # a guess, not a step: no note
             return
+        if factor in PROJECTED_FACTORS and scenario.a_max is not None and _only_flight_limits(scenario, candidate):
+            waypoints = flyable_trajectory(scenario, target, after.alpha)
+            if waypoints is not None and accept(_with_trajectory(scenario, after, waypoints, joint_power),
+                                                "extrapolation (made flyable)", note=False):
+                return
+
+
+def _only_flight_limits(scenario: Scenario, design: Design) -> bool:
+    """Whether every violation of ``design`` is of the speed or acceleration limit."""
+    found = violations(scenario, design)
+    return bool(found) and all(v.startswith(("speed", "acceleration")) for v in found)
 
 
 def _retimed(scenario: Scenario, design: Design, wanted_alpha: float, phi: float,
@@ -156,6 +176,7 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
                                 f"(φ {new_phi:.6g} < {phi:.6g})")
         return False
 
+    tolerance = scenario.xi if settings.tolerance is None else settings.tolerance
     failures = 0  # consecutive failed trajectory solves
     for iteration in range(1, settings.max_iterations + 1):
         result.iterations = iteration
@@ -194,7 +215,7 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
             result.notes.append(f"iteration {iteration}: stopped after {failures} failed trajectory "
                                 "solves in a row; the plan is the last feasible iterate")
             break
-        if not trajectory_failed and phi - phi_before <= scenario.xi:
+        if not trajectory_failed and phi - phi_before <= tolerance:
             result.converged = True
             break
     result.design, result.cse = design, phi

@@ -36,6 +36,9 @@ MARGIN = 1e-6
 COVERT_ABS_MARGIN = 1e-6
 #: Largest N for which ``auto`` compiles with DPP; above it a per-solve rebuild is cheaper.
 DPP_MAX_SLOTS = 150
+#: cvxpy's canonicalization backend: "COO" compiles this many-parameter DPP problem ~3-4x
+#: faster than the default (benchmarks/results/planner.md measures it).
+CANON_BACKEND = "COO"
 #: Radius used for the covert cone of a slot with P_S = 0 (no constraint), scaled units.
 NO_COVERT_LIMIT = 1e4
 
@@ -43,6 +46,9 @@ NO_COVERT_LIMIT = 1e4
 #: name another cvxpy solver; SCS was tried as a last resort and cost seconds for answers that
 #: were still inaccurate, so the AO instead keeps its iterate and tries again next iteration.
 RETRY_SETTINGS: tuple[dict, ...] = (
+    # first: gap 1e-6 (Clarabel's default 1e-8 costs ~2 more interior-point iterations for
+    # steps equal to 1e-3 bit/s/J; the AO checks every step exactly anyway)
+    {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-7},
     {},
     {"equilibrate_enable": False},
     {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7, "max_iter": 400},
@@ -77,6 +83,8 @@ class TrajectorySCA:
         # min(P_S,max, covert cap(q[n])) inside the step (see _joint_phase1); otherwise P_S is
         # held and the covert constraint is the paper's cone around q̂_W.
         self.joint_power = joint_power
+        # the paper's step (held P_S) keeps P3.3.3d's exact logs; ours uses their minorant
+        self.log_minorant = joint_power
         # DPP compiles once (cost ~N²) and re-solves cheaply; "rebuild" canonicalizes the
         # problem afresh each solve (cost ~N). benchmarks/planner.md measures the crossover.
         if compile_mode == "auto":
@@ -118,22 +126,48 @@ class TrajectorySCA:
             "dq_lin_sq": _param(N),
         }
         sq_len = cp.sum(cp.square(dq), axis=1)
+        self.extra_constraints = []
         cons = [
             cp.norm(dq, 2, axis=1) <= p["seg_max"],  # P1f, P1g
             cp.sum(cp.square(q1 - self.q_S[None, :]), axis=1) + self.H2 <= nu,  # P3.3.2f
             cp.sum(cp.square(q2 - self.q_D[None, :]), axis=1) + self.H2 <= kappa,  # P3.3.2g
             varpi <= cp.sum(cp.multiply(p["F_slope"], q2), axis=1) + p["F_const"] + self.H2,  # P3.3.3e
             # P3.3.3d: R2^{sec,2} - D(n) - E(n)
-            t2 <= cp.sum(cp.log(kappa + p["g2"]) - cp.multiply(p["w_kappa"], kappa)
-                         + cp.log(varpi) - cp.multiply(p["w_varpi"], varpi)) + p["c2"],
+            t2 <= self._phase2_rate(kappa, varpi),
             omega <= p["phi1"] * t1,
             omega <= p["phi2"] * t2,
         ]
+        cons += self.extra_constraints
         cons += self._phase1_constraints(q1, nu, t1)
         cons += self._acceleration_constraints(dq)
         energy = self._energy(dq, sq_len, cons)
         self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
         self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
+
+    def _phase2_rate(self, kappa, varpi):
+        """P3.3.3d's surrogate of Σ R2^sec (nat/s/Hz): the convex logs by their tangents; the
+        concave logs exact (the paper's step) or by the minorant log z >= log z0 + 1 - z0/z.
+
+        The minorant is tangent at z0 and below log everywhere (its difference has its minimum
+        0 at z0), so the step still maximizes a lower bound that is exact at the current
+        trajectory; it needs second-order cones only, which Clarabel solves in about half the
+        interior-point iterations of the exponential cones of the exact logs.
+        """
+        p = self.params
+        if self.log_minorant:
+            p["z_kappa"] = _param(self.scenario.N2, nonneg=True)  # κ^(l) + g2
+            p["z_varpi"] = _param(self.scenario.N2, nonneg=True)  # ϖ^(l)
+            # in ratios z/z0 (about 1 near the current point: κ + g2 is dominated by the SNR
+            # g2, ~1e5 here, and the reciprocal of raw values is ill-scaled for the solver),
+            # which also keeps the step DPP (no parameter times a parameter-dependent atom)
+            ratio_kappa = cp.Variable(self.scenario.N2, name="ratio_kappa")
+            ratio_varpi = cp.Variable(self.scenario.N2, name="ratio_varpi")
+            self.extra_constraints += [cp.multiply(p["z_kappa"], ratio_kappa) <= kappa + p["g2"],
+                                       cp.multiply(p["z_varpi"], ratio_varpi) <= varpi]
+            concave = -cp.sum(cp.inv_pos(ratio_kappa) + cp.inv_pos(ratio_varpi))
+        else:
+            concave = cp.sum(cp.log(kappa + p["g2"]) + cp.log(varpi))
+        return concave - p["w_kappa"] @ kappa - p["w_varpi"] @ varpi + p["c2"]
 
     def _phase1_constraints(self, q1, nu, t1):
         """Phase 1: the joint power step (P_S follows q) or the paper's held P_S with its covert cone."""
@@ -250,8 +284,12 @@ class TrajectorySCA:
         p["g2"].value = g2
         p["w_kappa"].value = 1.0 / kappa_l
         p["w_varpi"].value = 1.0 / (varpi_l + g2)
-        p["c2"].value = float(np.sum(1.0 - np.log(kappa_l) - np.log(varpi_l + g2)
-                                     + varpi_l / (varpi_l + g2)))
+        constant = 1.0 - np.log(kappa_l) - np.log(varpi_l + g2) + varpi_l / (varpi_l + g2)
+        if self.log_minorant:
+            p["z_kappa"].value = kappa_l + g2
+            p["z_varpi"].value = varpi_l
+            constant = constant + np.log(kappa_l + g2) + np.log(varpi_l) + 2.0
+        p["c2"].value = float(np.sum(constant))
         p["phi1"].value = design.alpha / sc.N1
         p["phi2"].value = (1 - design.alpha) / sc.N2
 
@@ -317,14 +355,14 @@ class TrajectorySCA:
             solver = settings.pop("solver", cp.CLARABEL)
             try:
                 with warnings.catch_warnings():
-                    # an inaccurate solution is rejected below by its status; no need to warn
+                    # an inaccurate solution is still a candidate (below); no need to warn
                     warnings.simplefilter("ignore", UserWarning)
                     # warm_start=False: cvxpy otherwise re-uses the cached Clarabel object via
                     # update(), which keeps the previous attempt's settings (a retry's looser
                     # tolerances leak into later solves) and has failed where a fresh solver
                     # succeeds on the same data; Clarabel cannot be warm-started anyway.
                     self.problem.solve(solver=solver, ignore_dpp=self.compile_mode == "rebuild",
-                                       warm_start=False, **settings)
+                                       warm_start=False, canon_backend=CANON_BACKEND, **settings)
                 status = self.problem.status
             except cp.error.SolverError:  # Clarabel's InsufficientProgress and the like
                 status = f"solver_error ({solver})"
@@ -332,7 +370,10 @@ class TrajectorySCA:
             if stats is not None and stats.solve_time:
                 solver_time += stats.solve_time
             statuses.append(status)
-            if status == cp.OPTIMAL:
+            # Clarabel's reduced-accuracy answer ("almost solved") is a usable candidate: the AO
+            # accepts a step only after checking its feasibility and φ exactly, and such answers
+            # were measured equal to a stricter retry's to 1e-4 bit/s/J (retrying cost a solve)
+            if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
                 inner = self.variables["inner"].value * LENGTH_UNIT
                 sc = self.scenario
                 waypoints = np.vstack([sc.point("q_I"), inner, sc.point("q_F")])
