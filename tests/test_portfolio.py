@@ -50,6 +50,71 @@ def test_joint_step_lower_bounds_the_phase1_rate_and_is_tight(small_scenario):
         assert bound <= true + 1e-9
 
 
+def test_phase2_minorant_lower_bounds_the_secrecy_rate_and_is_tight(small_scenario):
+    """Our step's phase-2 surrogate (concave logs by log z >= log z0 + 1 - z0/z, convex ones by
+    their tangents, the eavesdropper distance by its linearization) under-estimates Σ R2^sec
+    everywhere and equals it at the current trajectory; it needs no exponential cone, which the
+    paper's step (exact logs) does."""
+    sc = small_scenario.replace(r_E=10.0)
+    sca = TrajectorySCA(sc, joint_power=True)
+    design = straight_start(sc, 0.4)
+    sca._set_parameters(design, evaluate(sc, design).cse)
+    p = sca.params
+    L = LENGTH_UNIT
+    g2 = p["g2"].value
+
+    def surrogate_and_true(waypoints):
+        q2 = np.asarray(waypoints)[sc.N1 + 1:] / L
+        kappa = np.sum((q2 - sca.q_D) ** 2, axis=1) + sca.H2
+        varpi = np.sum(p["F_slope"].value * q2, axis=1) + p["F_const"].value + sca.H2
+        excess = np.maximum(np.linalg.norm(q2 - sca.q_E, axis=1) - sca.r_E, 0.0)
+        true = np.sum(np.log1p(g2 / kappa) - np.log1p(g2 / (excess**2 + sca.H2)))
+        if np.any(varpi <= 0):
+            return None, true
+        bound = (-np.sum(p["z_kappa"].value / (kappa + g2)) - np.sum(p["z_varpi"].value / varpi)
+                 - p["w_kappa"].value @ kappa - p["w_varpi"].value @ varpi + p["c2"].value)
+        return bound, true
+
+    bound, true = surrogate_and_true(design.waypoints)
+    assert bound == pytest.approx(true, rel=1e-9)
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(30):
+        bound, true = surrogate_and_true(design.waypoints + rng.normal(scale=60.0, size=design.waypoints.shape))
+        if bound is not None:
+            assert bound <= true + 1e-9
+            checked += 1
+    assert checked >= 20
+    dims = lambda s: s.problem.get_problem_data("CLARABEL")[0]["dims"]  # noqa: E731
+    assert dims(sca).exp == 0
+    assert dims(TrajectorySCA(sc, joint_power=False)).exp == 2 * sc.N2 + sc.N1  # the paper's logs
+
+
+def test_extrapolation_is_made_flyable_where_it_overshoots_the_acceleration_limit(small_scenario):
+    """Under a tight a_max the over-relaxed steps overshoot the limit; made flyable, some of them
+    raise φ, and every candidate offered that way meets every constraint."""
+    sc = small_scenario.replace(a_max=3.0)
+    run = run_ao(sc, straight_start(sc, 0.4), AOSettings(optimize_alpha=False, max_iterations=12, keep_history=True))
+    made_flyable, improving = 0, 0
+    for before, after in zip(run.history, run.history[1:]):
+        phi = evaluate(sc, after).cse
+
+        def offered(candidate, what, note=True):
+            nonlocal made_flyable, improving
+            if what.endswith("(made flyable)"):
+                assert violations(sc, candidate) == []
+                made_flyable += 1
+                improving += evaluate(sc, candidate).cse > phi
+            return False  # see every candidate
+
+        ao._extrapolate(sc, before, after, True, offered)
+    assert made_flyable > 0 and improving > 0
+    # only speed and acceleration violations are repaired that way
+    good = run.design
+    assert not ao._only_flight_limits(sc, good)
+    assert not ao._only_flight_limits(sc, good.with_(P_S=good.P_S * 0 + 2 * sc.P_S_max))
+
+
 def test_joint_step_lets_phase1_leave_the_warden_where_the_paper_step_cannot(small_scenario):
     """With P_S at its covert cap the paper's cone is |q[n] - q̂_W| <= its current value: phase 1
     can only move toward W (the ratchet). The joint step moves P_S with q, so it can leave."""
