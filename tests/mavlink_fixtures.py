@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import linksim.mavlink  # noqa: F401  (sets MAVLINK20 before mavutil is imported)
 from linksim.mavlink import deg_e7, global_from_ned, mavlink, mavutil
-from linksim.mavlink.geo import PX4_SITL_HOME
+from linksim.mavproto.geo import PX4_SITL_HOME
 
 M = mavlink
 

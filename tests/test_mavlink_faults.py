@@ -207,7 +207,7 @@ async def mavsdk_mission(ap, relay, tries: int) -> bool:
     from mavsdk.asyncio.plugins.mission import MissionAsync
     from mavsdk.plugins.mission import MissionItem, MissionPlan
 
-    from linksim.mavlink.geo import PX4_SITL_HOME, global_from_ned
+    from linksim.mavproto.geo import PX4_SITL_HOME, global_from_ned
 
     async def retried(op):
         for k in range(tries):

@@ -9,7 +9,7 @@ import math
 import pytest
 
 from linksim.mavlink import AutopilotSettings, MockAutopilot, launch_autopilot
-from linksim.mavlink.geo import PX4_SITL_HOME, deg_e7, global_from_ned, ned_from_global
+from linksim.mavproto.geo import PX4_SITL_HOME, deg_e7, global_from_ned, ned_from_global
 from tests.mavlink_fixtures import set_mavsdk_timeout
 
 mavsdk = pytest.importorskip("mavsdk")

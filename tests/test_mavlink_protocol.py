@@ -11,7 +11,7 @@ from contextlib import contextmanager
 import pytest
 
 from linksim.mavlink import AutopilotSettings, MockAutopilot, TransferSettings, mavlink
-from linksim.mavlink.geo import PX4_SITL_HOME, deg_e7, global_from_ned
+from linksim.mavproto.geo import PX4_SITL_HOME, deg_e7, global_from_ned
 from tests.mavlink_fixtures import GroundStation, home_item, speed_item, user_item, waypoint
 
 M = mavlink

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from linksim.mavlink import mission as ms
-from linksim.mavlink.geo import PX4_SITL_HOME, Origin, deg_e7, global_from_ned, ned_from_global, parse_origin
-from linksim.mavlink.modes import Behaviour, Flavor, ModeTable, px4_custom_mode
+from linksim.mavproto.geo import PX4_SITL_HOME, Origin, deg_e7, global_from_ned, ned_from_global
+from linksim.mavproto.geo import parse_home as parse_origin  # the mock's --origin: ALT required
+from linksim.mavproto.modes import Behaviour, Flavor, ModeTable, px4_custom_mode
 from linksim.mavlink.navigator import COMPLETE, NavParameters, Navigator
 from linksim.mavlink.vehicle import Environment, Propulsion, Setpoint, Vehicle, VehicleLimits
 from planner.design import propulsion_constants

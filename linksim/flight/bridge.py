@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from linksim.mavlink.dialect import mavlink, mavutil
+from linksim.mavproto.dialect import mavlink, mavutil
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER

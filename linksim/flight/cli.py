@@ -218,7 +218,7 @@ def run_fly(args) -> int:
     except (PlanError, OriginError, FlightSettingsError, FileError, ValueError) as err:
         return _err("fly", str(err))
     try:
-        from linksim.mavlink import SigningKeyError, load_key
+        from linksim.mavproto.keys import SigningKeyError, load_key
 
         if settings.signing_key is not None:
             load_key(settings.signing_key)

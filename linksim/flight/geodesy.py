@@ -10,8 +10,9 @@ PX4's own local projection (so the vehicle's metres are the plan's metres), or t
 WGS-84 east-north-up tangent plane (geodetic -> Earth-centred Earth-fixed (ECEF) -> rotation
 into ENU, and back with Bowring's iteration). Both are exact inverses of themselves to far
 below a millimetre at the kilometre scale of a plan (tested by round trip), so no error of ours
-enters the flight checks. MAVLink carries positions as 1e-7 degree
-integers (about 1.1 cm), which :func:`to_degE7` encodes with ``round`` (``int`` truncates).
+enters the flight checks. The origin, PX4's projection and MAVLink's 1e-7 degree
+integers (:func:`to_degE7`) are shared with the mock autopilot and live in
+:mod:`linksim.mavproto.geo`; they are re-exported here.
 
 MAVLink's LOCAL_NED frame has x north, y east, z down; :func:`enu_to_ned` swaps the axes.
 """
@@ -22,6 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from linksim.mavproto.geo import (PX4_SITL_HOME, Origin, OriginError, from_degE7, global_from_ned,
+                                  ned_from_global, parse_origin, to_degE7)
+
+__all__ = ["DEFAULT_ORIGIN", "PROJECTIONS", "GeodeticOrigin", "Origin", "OriginError", "PlanFrame",
+           "ecef_to_geodetic", "enu_to_geodetic", "enu_to_ned", "from_degE7", "geodetic_to_ecef",
+           "geodetic_to_enu", "ned_to_enu", "parse_origin", "to_degE7"]
+
 #: WGS-84 semi-major axis, m.
 WGS84_A = 6378137.0
 #: WGS-84 flattening.
@@ -31,49 +39,10 @@ WGS84_B = WGS84_A * (1.0 - WGS84_F)
 WGS84_EP2 = WGS84_E2 / (1.0 - WGS84_E2)
 
 
-class OriginError(ValueError):
-    """A geodetic origin is malformed or out of range; ``str(err)`` is one line."""
-
-
-@dataclass(frozen=True)
-class GeodeticOrigin:
-    """Where the plan's local (0, 0, 0) lies: latitude and longitude in degrees, ground height in m."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_m: float = 0.0
-
-    def __post_init__(self):
-        for name in ("lat_deg", "lon_deg", "alt_m"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-                raise OriginError(f"origin: {name} must be a finite number, got {value!r}")
-        if not -89.0 <= self.lat_deg <= 89.0:
-            raise OriginError(f"origin: latitude {self.lat_deg!r} deg outside [-89, 89] "
-                              f"(the local tangent plane degenerates at the poles)")
-        if not -180.0 <= self.lon_deg <= 180.0:
-            raise OriginError(f"origin: longitude {self.lon_deg!r} deg outside [-180, 180]")
-        if not -1000.0 <= self.alt_m <= 10000.0:
-            raise OriginError(f"origin: altitude {self.alt_m!r} m outside [-1000, 10000]")
-
-    def as_list(self) -> list[float]:
-        return [float(self.lat_deg), float(self.lon_deg), float(self.alt_m)]
-
-
+#: The flight side's name for the shared :class:`~linksim.mavproto.geo.Origin`.
+GeodeticOrigin = Origin
 #: PX4 SITL's default home (Zurich); a plan has no geodetic position of its own.
-DEFAULT_ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
-
-
-def parse_origin(text: str) -> GeodeticOrigin:
-    """Parse ``LAT,LON[,ALT]`` (degrees, degrees, metres) into a :class:`GeodeticOrigin`."""
-    parts = [p.strip() for p in str(text).split(",")]
-    if len(parts) not in (2, 3):
-        raise OriginError(f"--origin '{text}': expected LAT,LON or LAT,LON,ALT")
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        raise OriginError(f"--origin '{text}': LAT, LON and ALT must be numbers") from None
-    return GeodeticOrigin(*values)
+DEFAULT_ORIGIN = PX4_SITL_HOME
 
 
 def geodetic_to_ecef(lat_deg, lon_deg, alt_m):
@@ -144,7 +113,7 @@ class PlanFrame:
     """The plan's local frame on the Earth: an origin and how metres map to latitude/longitude.
 
     ``px4`` (default): the azimuthal equidistant projection on a sphere of radius 6 371 000 m
-    that PX4 uses for its local frame (and so does our mock, :mod:`linksim.mavlink.geo`). A
+    that PX4 uses for its local frame (and so does our mock; :mod:`linksim.mavproto.geo`). A
     vehicle then measures the plan's metres as its own metres, so a segment flown at the
     plan's speed takes the plan's time. True WGS-84 distances differ from these by up to
     ~0.3 % (the sphere is not the ellipsoid).
@@ -171,9 +140,7 @@ class PlanFrame:
         """
         pts = np.asarray(points_xy, dtype=float)
         if self.projection == "px4":
-            from linksim.mavlink.geo import global_from_ned
-
-            lat, lon = global_from_ned(pts[..., 1], pts[..., 0], self._mock_origin())
+            lat, lon = global_from_ned(pts[..., 1], pts[..., 0], self.origin)
             lat, lon = np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
         else:
             # the tangent-plane point (x, y, 0) projected along its ellipsoid normal
@@ -189,9 +156,7 @@ class PlanFrame:
         lat = np.asarray(lat_deg, dtype=float)
         lon = np.asarray(lon_deg, dtype=float)
         if self.projection == "px4":
-            from linksim.mavlink.geo import ned_from_global
-
-            north, east = ned_from_global(lat, lon, self._mock_origin())
+            north, east = ned_from_global(lat, lon, self.origin)
             xy = np.stack(np.broadcast_arrays(np.asarray(east, dtype=float),
                                               np.asarray(north, dtype=float)), axis=-1)
         else:
@@ -203,23 +168,8 @@ class PlanFrame:
         rel = np.broadcast_to(np.asarray(rel_alt_m, dtype=float), xy.shape[:-1])
         return np.concatenate([xy, rel[..., None]], axis=-1)
 
-    def _mock_origin(self):
-        from linksim.mavlink.geo import Origin
-
-        return Origin(self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_m)
-
     def as_dict(self) -> dict:
         return {"origin": self.origin.as_list(), "projection": self.projection}
-
-
-def to_degE7(deg) -> np.ndarray:
-    """Degrees -> MAVLink's 1e-7 degree integers, rounded to nearest (int64 array)."""
-    return np.round(np.asarray(deg, dtype=float) * 1e7).astype(np.int64)
-
-
-def from_degE7(value) -> np.ndarray:
-    """MAVLink's 1e-7 degree integers -> degrees."""
-    return np.asarray(value, dtype=float) * 1e-7
 
 
 def enu_to_ned(enu) -> np.ndarray:

@@ -64,23 +64,24 @@ The same USER_1/USER_2 layouts are sent as COMMAND_LONG in offboard mode, at eac
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
+from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.mission import MissionItem
 
-# MAVLink ids used here (common.xml), spelled out so this module needs no pymavlink import.
-MAV_CMD_NAV_WAYPOINT = 16
-MAV_CMD_NAV_LAND = 21
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_CMD_DO_CHANGE_SPEED = 178
-MAV_CMD_USER_1 = 31010
-MAV_CMD_USER_2 = 31011
-MAV_FRAME_GLOBAL = 0
-MAV_FRAME_MISSION = 2
-MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
-MAV_MISSION_TYPE_MISSION = 0
+# MAVLink ids used here (common.xml).
+MAV_CMD_NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
+MAV_CMD_NAV_LAND = mavlink.MAV_CMD_NAV_LAND
+MAV_CMD_NAV_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
+MAV_CMD_DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
+MAV_CMD_USER_1 = mavlink.MAV_CMD_USER_1
+MAV_CMD_USER_2 = mavlink.MAV_CMD_USER_2
+MAV_FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL
+MAV_FRAME_MISSION = mavlink.MAV_FRAME_MISSION
+MAV_FRAME_GLOBAL_RELATIVE_ALT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
 SPEED_TYPE_GROUND = 1
 
 #: Relay phases as carried in USER_1 param2 and USER_2 param1.
@@ -90,28 +91,6 @@ PHASE_FORWARD = 2
 
 class MissionBuildError(ValueError):
     """A plan cannot be turned into a flyable mission; ``str(err)`` is one line."""
-
-
-@dataclass(frozen=True)
-class MissionItem:
-    """One MISSION_ITEM_INT as uploaded (``seq`` is the item's index in the mission)."""
-
-    seq: int
-    command: int
-    frame: int
-    param1: float = 0.0
-    param2: float = 0.0
-    param3: float = 0.0
-    param4: float = 0.0
-    x: int = 0
-    y: int = 0
-    z: float = 0.0
-    autocontinue: int = 1
-    current: int = 0
-    mission_type: int = MAV_MISSION_TYPE_MISSION
-
-    def params(self) -> tuple[float, float, float, float]:
-        return (self.param1, self.param2, self.param3, self.param4)
 
 
 @dataclass(frozen=True)
@@ -331,11 +310,8 @@ def float32(value: float) -> float:
 
 def as_transmitted(item: MissionItem) -> MissionItem:
     """``item`` with its float fields rounded to float32, as a vehicle stores and returns it."""
-    return MissionItem(seq=item.seq, command=item.command, frame=item.frame,
-                       param1=float32(item.param1), param2=float32(item.param2),
-                       param3=float32(item.param3), param4=float32(item.param4),
-                       x=item.x, y=item.y, z=float32(item.z), autocontinue=item.autocontinue,
-                       current=item.current, mission_type=item.mission_type)
+    return replace(item, param1=float32(item.param1), param2=float32(item.param2),
+                   param3=float32(item.param3), param4=float32(item.param4), z=float32(item.z))
 
 
 def _same_float(a: float, b: float) -> bool:

@@ -45,7 +45,7 @@ from linksim.flight.mission_builder import (
     reference_state,
     slot_command_params,
 )
-from linksim.mavlink.dialect import mavlink
+from linksim.mavproto.dialect import mavlink
 
 @dataclass
 class FlightRecord:

@@ -24,17 +24,12 @@ import numpy as np
 
 from planner.io import read_json_file
 from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
-from linksim.flight.mission_builder import (
-    MAV_FRAME_GLOBAL,
-    MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    MissionItem,
-)
+from linksim.flight.mission_builder import MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT
+from linksim.mavproto.mission import GLOBAL_FRAMES, MissionItem
 
 #: MAV_AUTOPILOT values QGroundControl writes as ``firmwareType``.
 FIRMWARE_TYPES = {"px4": 12, "ardupilot": 3}
 MAV_TYPE_QUADROTOR = 2
-#: Frames whose params 5 and 6 are latitude and longitude (MAV_FRAME 0, 3, 10 and the _INT 5, 6, 11).
-GLOBAL_FRAMES = frozenset({0, 3, 10, 5, 6, 11})
 ALTITUDE_MODE_RELATIVE = 1
 
 

@@ -59,7 +59,7 @@ def validate_flight_document(doc: dict) -> None:
 
 def _own_mock(plan_doc: dict, frame: PlanFrame, settings: FlightSettings, workdir: Path):
     """Start our mock autopilot with home at q_I, the plan's V_max/H/propulsion and the GPS noise."""
-    from linksim.mavlink import launch_autopilot
+    from linksim.mavlink.launch import launch_autopilot
 
     from planner.io import write_json_atomic
 
@@ -168,7 +168,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
     the document's ``plan/integrity`` then says so), :class:`FlightError` when the flight
     cannot be completed (no vehicle, a refused command, a mission that did not verify).
     """
-    from linksim.mavlink import load_key
+    from linksim.mavproto.keys import load_key
 
     from planner.plan import check_integrity, plan_from_dict, plan_hash
 

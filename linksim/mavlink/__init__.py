@@ -51,10 +51,10 @@ import os as _os
 
 _os.environ.setdefault("MAVLINK20", "1")
 
-from linksim.mavlink.dialect import mavlink, mavutil  # noqa: E402
+from linksim.mavproto.dialect import mavlink, mavutil  # noqa: E402
 from linksim.mavlink.autopilot import (  # noqa: E402
     PX4_SITL_URLS, AutopilotSettings, Event, MockAutopilot, VehicleSnapshot)
-from linksim.mavlink.geo import PX4_SITL_HOME, Origin, deg_e7, global_from_ned, ned_from_global  # noqa: E402
+from linksim.mavproto.geo import PX4_SITL_HOME, Origin, deg_e7, global_from_ned, ned_from_global  # noqa: E402
 from linksim.mavlink.launch import AutopilotLaunchError, AutopilotProcess, launch_autopilot  # noqa: E402
 from linksim.mavlink.links import LinkError, LinkInfo  # noqa: E402
 from linksim.mavlink.mission import MissionItem, TransferSettings  # noqa: E402

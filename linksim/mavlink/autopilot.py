@@ -42,11 +42,11 @@ from typing import Callable
 import numpy as np
 
 from linksim.mavlink.command import CommandHandler
-from linksim.mavlink.dialect import mavlink
-from linksim.mavlink.geo import PX4_SITL_HOME, Origin, global_from_ned, ned_from_global
+from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.geo import PX4_SITL_HOME, Origin, global_from_ned, ned_from_global
 from linksim.mavlink.links import Link, LinkError, LinkInfo
 from linksim.mavlink.mission import MissionItem, MissionProtocol, MissionStore, TransferSettings, home_mission_item
-from linksim.mavlink.modes import Behaviour, Flavor, Mode, ModeTable
+from linksim.mavproto.modes import Behaviour, Flavor, Mode, ModeTable
 from linksim.mavlink.navigator import ExecutedCommand, NavParameters, Navigator
 from linksim.mavlink.params import ParameterServer
 from linksim.mavlink.signing import SignatureVerifier, SigningCounters

@@ -82,7 +82,7 @@ def settings_from_args(args):
     from dataclasses import replace
 
     from linksim.mavlink.autopilot import AutopilotSettings
-    from linksim.mavlink.geo import PX4_SITL_HOME, parse_origin
+    from linksim.mavproto.geo import PX4_SITL_HOME, parse_home
     from linksim.mavlink.mission import TransferSettings
     from linksim.mavlink.signing import load_key
     from linksim.mavlink.vehicle import Environment, VehicleLimits
@@ -104,7 +104,7 @@ def settings_from_args(args):
     values = dict(
         flavor=args.flavor, urls=tuple(args.url), unsigned_urls=tuple(args.unsigned_url),
         speedup=args.speedup, seed=args.seed,
-        origin=parse_origin(args.origin) if args.origin else PX4_SITL_HOME,
+        origin=parse_home(args.origin) if args.origin else PX4_SITL_HOME,
         signing_key=load_key(args.signing_key) if args.signing_key else None,
         system_id=args.system_id, environment=env, limits=limits,
         gcs_timeout=args.gcs_timeout, failsafe_hold=args.failsafe_hold,

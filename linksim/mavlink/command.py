@@ -33,10 +33,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from linksim.mavlink.dialect import mavlink
-from linksim.mavlink.geo import ned_from_global
+from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.geo import ned_from_global
 from linksim.mavlink.mission import GLOBAL_FRAMES, GLOBAL_FRAMES_AMSL
-from linksim.mavlink.modes import Behaviour
+from linksim.mavproto.modes import Behaviour
 
 M = mavlink
 ACCEPTED, DENIED, UNSUPPORTED, TEMPORARILY_REJECTED, FAILED = (

@@ -14,7 +14,7 @@ import errno
 import socket
 from dataclasses import dataclass, field
 
-from linksim.mavlink.dialect import mavlink, mavutil
+from linksim.mavproto.dialect import mavlink, mavutil
 from linksim.mavlink.signing import (UNSIGNED_ALLOWED_MSG_IDS, SignatureVerifier, SigningCounters,
                                      is_signed, signing_timestamp)
 

@@ -2,7 +2,7 @@
 :class:`~linksim.mavlink.vehicle.Setpoint` per physics step, and reports mission progress.
 
 Runs entirely on simulated time (it is called once per physics step). Behaviour per mode
-(:class:`~linksim.mavlink.modes.Behaviour`):
+(:class:`~linksim.mavproto.modes.Behaviour`):
 
 - HOLD: brake to the stopping point and hold it (or a DO_REPOSITION target); on the ground:
   stay.
@@ -31,9 +31,9 @@ from dataclasses import dataclass
 from typing import Callable
 
 from linksim.mavlink import mission as ms
-from linksim.mavlink.dialect import mavlink
-from linksim.mavlink.geo import Origin, ned_from_global
-from linksim.mavlink.modes import Behaviour, Mode, ModeTable
+from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.geo import Origin, ned_from_global
+from linksim.mavproto.modes import Behaviour, Mode, ModeTable
 from linksim.mavlink.vehicle import Setpoint, Vehicle
 
 # MISSION_STATE values (MAVLink common)

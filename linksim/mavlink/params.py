@@ -19,8 +19,8 @@ import struct
 from dataclasses import dataclass
 from typing import Callable
 
-from linksim.mavlink.dialect import mavlink
-from linksim.mavlink.modes import Flavor
+from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.modes import Flavor
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32

@@ -27,51 +27,15 @@ import hashlib
 import struct
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
-from linksim.mavlink.dialect import mavlink
+from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.keys import SigningKeyError, load_key, write_key  # noqa: F401  (re-exported)
 
 #: 2015-01-01T00:00:00Z as a Unix time (the signing epoch).
 SIGNING_EPOCH_UNIX = 1420070400
 SIGNATURE_BLOCK = 13  # link_id + timestamp + signature
 NEW_STREAM_MAX_AGE = 6_000_000  # 60 s in 10 µs units
 UNSIGNED_ALLOWED_MSG_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
-
-
-class SigningKeyError(ValueError):
-    """A signing key file is unreadable or malformed (one-line message naming the file)."""
-
-
-def load_key(path: str | Path) -> bytes:
-    """Read a 32-byte signing key: a file of exactly 32 raw bytes, or 64 hex digits (whitespace
-    around them allowed)."""
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise SigningKeyError(f"{path}: no such signing key file") from None
-    except OSError as err:
-        raise SigningKeyError(f"{path}: cannot read signing key ({err.strerror})") from None
-    if len(data) == 32:
-        return data
-    text = data.strip()
-    if len(text) == 64:
-        try:
-            return bytes.fromhex(text.decode("ascii"))
-        except (UnicodeDecodeError, ValueError):
-            pass
-    raise SigningKeyError(
-        f"{path}: a signing key must be 32 raw bytes or 64 hex digits, got {len(data)} bytes")
-
-
-def write_key(path: str | Path, key: bytes) -> Path:
-    """Write ``key`` (32 bytes) as 64 hex digits and a newline, readable by the owner only."""
-    if len(key) != 32:
-        raise ValueError(f"a signing key is 32 bytes, got {len(key)}")
-    path = Path(path)
-    path.write_text(key.hex() + "\n")
-    path.chmod(0o600)
-    return path
 
 
 def signing_timestamp(unix_time: float | None = None) -> int:

@@ -32,8 +32,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from linksim.mavlink.dialect import mavlink
-from linksim.mavlink.geo import deg_e7, global_from_ned
+from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.geo import deg_e7, global_from_ned
 
 M = mavlink
 UINT16_MAX = 65535

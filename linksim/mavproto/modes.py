@@ -17,7 +17,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-from linksim.mavlink.dialect import mavlink
+from linksim.mavproto.dialect import mavlink
 
 
 class Behaviour(enum.Enum):
@@ -144,3 +144,15 @@ class ModeTable:
         if armed:
             flags |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
         return flags
+
+
+def do_set_mode_params(flavor: Flavor, behaviour: Behaviour) -> tuple[int, int, int]:
+    """MAV_CMD_DO_SET_MODE param1..3 (base mode, custom main, custom sub) that put a ``flavor``
+    vehicle in the mode it uses for ``behaviour``: the inverse of
+    :meth:`ModeTable.from_do_set_mode`."""
+    table = ModeTable(flavor)
+    custom = table.for_behaviour(behaviour).custom_mode
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if table.flavor is Flavor.ARDUPILOT:
+        return base, custom, 0
+    return base, (custom >> 16) & 0xFF, (custom >> 24) & 0xFF

@@ -1,0 +1,43 @@
+"""MAVLink 2 signing key files, read by both ends of a signed link (the mock autopilot and the
+bridge load the same file). The signing itself: :mod:`linksim.mavlink.signing` (verification
+on the vehicle) and pymavlink's ``setup_signing`` (the bridge)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class SigningKeyError(ValueError):
+    """A signing key file is unreadable or malformed (one-line message naming the file)."""
+
+
+def load_key(path: str | Path) -> bytes:
+    """Read a 32-byte signing key: a file of exactly 32 raw bytes, or 64 hex digits (whitespace
+    around them allowed)."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise SigningKeyError(f"{path}: no such signing key file") from None
+    except OSError as err:
+        raise SigningKeyError(f"{path}: cannot read signing key ({err.strerror})") from None
+    if len(data) == 32:
+        return data
+    text = data.strip()
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text.decode("ascii"))
+        except (UnicodeDecodeError, ValueError):
+            pass
+    raise SigningKeyError(
+        f"{path}: a signing key must be 32 raw bytes or 64 hex digits, got {len(data)} bytes")
+
+
+def write_key(path: str | Path, key: bytes) -> Path:
+    """Write ``key`` (32 bytes) as 64 hex digits and a newline, readable by the owner only."""
+    if len(key) != 32:
+        raise ValueError(f"a signing key is 32 bytes, got {len(key)}")
+    path = Path(path)
+    path.write_text(key.hex() + "\n")
+    path.chmod(0o600)
+    return path
