@@ -6,8 +6,8 @@ Layers (data flows one way: plan -> flight -> verification -> document):
 - :mod:`.mission_builder` — the plan as a timed mission (documented MAV_CMD_USER_1/2 layout)
   and as a setpoint reference;
 - :mod:`.qgc` — QGroundControl ``.plan`` export and import;
-- :mod:`.bridge` — the MAVLink 2 ground-station link (mission protocol, commands, telemetry,
-  ``.tlog``);
+- :mod:`.bridge` — the MAVLink 2 ground-station link, one module per service (connection,
+  telemetry, mission, action, offboard), speaking :mod:`linksim.mavproto` with the vehicle;
 - :mod:`.procedures` — the mission and offboard procedures;
 - :mod:`.estimation` — Kalman filter + RTS smoother over the position telemetry;
 - :mod:`.verification` — per-slot errors and PASS/FAIL checks with the planner's model;

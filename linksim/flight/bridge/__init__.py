@@ -1,0 +1,33 @@
+"""The MAVLink bridge: connect to an autopilot, upload and verify a timed mission, fly it (as a
+mission or by streamed setpoints), land, and hand back what the vehicle reported.
+
+Everything here speaks plain MAVLink 2 through pymavlink, so it works with PX4 or ArduPilot
+SITL as with our mock; what it shares with the mock (dialect, positions, modes, mission items)
+comes from :mod:`linksim.mavproto`. One module per service, as MAVSDK's plugins:
+
+- :mod:`.connection` — the link, the vehicle's clock, the message loop, the command protocol,
+  the ``.tlog``;
+- :mod:`.telemetry` — what the vehicle reports (:class:`Telemetry`), message intervals, home;
+- :mod:`.mission` — mission upload and download;
+- :mod:`.action` — arm, disarm, mode changes;
+- :mod:`.offboard` — streamed position setpoints.
+
+:class:`MavlinkBridge` is all of them on one link.
+"""
+
+from linksim.flight.bridge.action import ActionService
+from linksim.flight.bridge.connection import (AUTOPILOT_COMPONENT_ID, GCS_COMPONENT_ID, GCS_SYSTEM_ID,
+                                              BridgeError, Connection, TlogWriter)
+from linksim.flight.bridge.mission import MissionService
+from linksim.flight.bridge.offboard import POSITION_TYPE_MASK, OffboardService
+from linksim.flight.bridge.telemetry import Telemetry, TelemetryService
+
+
+class MavlinkBridge(ActionService, MissionService, OffboardService, TelemetryService):
+    """A MAVLink 2 ground-station link to one vehicle: the services of this package on one
+    :class:`~.connection.Connection` (see the module docstrings)."""
+
+
+__all__ = ["AUTOPILOT_COMPONENT_ID", "GCS_COMPONENT_ID", "GCS_SYSTEM_ID", "POSITION_TYPE_MASK",
+           "ActionService", "BridgeError", "Connection", "MavlinkBridge", "MissionService",
+           "OffboardService", "Telemetry", "TelemetryService", "TlogWriter"]

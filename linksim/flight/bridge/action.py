@@ -1,0 +1,31 @@
+"""The action service: arm, disarm and switch modes (in the vehicle's own mode encoding, from
+the shared tables of :mod:`linksim.mavproto.modes`)."""
+
+from __future__ import annotations
+
+from linksim.flight.bridge.connection import Connection
+from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.modes import Behaviour, Flavor, do_set_mode_params
+
+#: The bridge's mode requests and what the vehicle is to do in each.
+BEHAVIOURS = {"mission": Behaviour.MISSION, "offboard": Behaviour.GUIDED,
+              "guided": Behaviour.GUIDED, "land": Behaviour.LAND}
+
+
+class ActionService(Connection):
+    """Mode changes and arming."""
+
+    def set_mode(self, behaviour: str, **retry) -> None:
+        """``mission``, ``offboard``, ``land`` or ``guided`` in the vehicle's own encoding
+        (``retry``: :meth:`command_ok`'s ``retries_when_rejected`` and ``before_retry``); a
+        vehicle that is neither PX4 nor ArduPilot is sent PX4's encoding."""
+        flavor = Flavor.ARDUPILOT if self.flavor == "ardupilot" else Flavor.PX4
+        params = do_set_mode_params(flavor, BEHAVIOURS[behaviour])
+        self.command_ok(mavlink.MAV_CMD_DO_SET_MODE, *params, what=f"enter {behaviour} mode",
+                        **retry)
+
+    def arm(self, arm: bool = True) -> None:
+        self.command_ok(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0,
+                        what="arm" if arm else "disarm")
+        self.wait_until(lambda: self.armed == arm, self.command_timeout_s,
+                        "the armed flag in HEARTBEAT" if arm else "disarm")
