@@ -10,9 +10,11 @@ Layout (one module per service, as MAVSDK's plugins): :mod:`.vehicle` (the point
 multicopter, no MAVLink), :mod:`.navigator` (modes and mission execution), :mod:`.mission`
 (mission protocol), :mod:`.command` (COMMAND_LONG/INT), :mod:`.telemetry` (streams and rates),
 :mod:`.params` (parameter protocol), :mod:`.signing` (MAVLink 2 signing), :mod:`.links`,
-:mod:`.modes` (flavour mode encodings), :mod:`.geo` (local frame <-> lat/lon),
-:mod:`.autopilot` (the process: scheduler, dispatch, failsafes), :mod:`.launch` (subprocess
-helper), :mod:`.cli` (``python -m linksim autopilot``).
+:mod:`.offboard` (streamed setpoints and their timeout), :mod:`.failsafe` (ground-link loss),
+:mod:`.autopilot` (the process: scheduler, dispatch), :mod:`.launch` (subprocess helper),
+:mod:`.cli` (``python -m linksim autopilot``). What the mock shares with the ground station
+(dialect, origin and projection, mode encodings, mission items, key files) lives in
+:mod:`linksim.mavproto`.
 
 Stable Python API (for tests and the bridge):
 

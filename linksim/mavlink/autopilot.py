@@ -1,21 +1,13 @@
-"""The mock autopilot process: links, the scheduler that runs the simulated clock, message
-dispatch, and the failsafes.
+"""The mock autopilot process: links, the scheduler that runs the simulated clock, and message
+dispatch to the services (:mod:`.command`, :mod:`.mission`, :mod:`.params`, :mod:`.offboard`).
 
 Clocks. The vehicle, the navigator and the telemetry streams run on *simulated* time, which
 advances ``speedup`` times faster than the wall clock in fixed physics steps (``physics_dt``);
 every ``time_boot_ms`` / ``time_usec`` the mock sends is simulated time since boot. Things that
 judge a real link run on the *wall* clock: HEARTBEAT (1 Hz), the ground-station heartbeat
 timeout, the offboard setpoint timeout and the mission-protocol re-requests. The hold before
-the link-loss RTL is simulated time (it is a flight decision).
-
-Failsafes (each logged as an event, a log line and a STATUSTEXT):
-
-- ground link lost: once a ground station (HEARTBEAT with type GCS) has been heard, no GCS
-  heartbeat for ``gcs_timeout`` s of wall time while armed and in the air switches to HOLD;
-  ``failsafe_hold`` s of simulated time later, if no one changed the mode meanwhile, to RTL.
-  A GCS heartbeat ends the failsafe state (the mode stays, as in PX4).
-- offboard/guided setpoint stream lost for ``offboard_timeout`` s (wall): PX4 leaves OFFBOARD
-  for HOLD; ArduCopter stays in GUIDED and holds position.
+the link-loss RTL is simulated time (it is a flight decision). The failsafes themselves:
+:mod:`.failsafe` (ground link) and :mod:`.offboard` (setpoint stream).
 
 Records for the bridge and tests: :meth:`MockAutopilot.executed_commands` (immediate mission
 items with their simulated time), :meth:`MockAutopilot.events`, :meth:`MockAutopilot.snapshot`,
@@ -42,16 +34,18 @@ from typing import Callable
 import numpy as np
 
 from linksim.mavlink.command import CommandHandler
+from linksim.mavlink.failsafe import FailsafeParameters, GcsLinkFailsafe
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.geo import PX4_SITL_HOME, Origin, global_from_ned, ned_from_global
+from linksim.mavproto.geo import PX4_SITL_HOME, Origin, global_from_ned
 from linksim.mavlink.links import Link, LinkError, LinkInfo
 from linksim.mavlink.mission import MissionItem, MissionProtocol, MissionStore, TransferSettings, home_mission_item
-from linksim.mavproto.modes import Behaviour, Flavor, Mode, ModeTable
+from linksim.mavproto.modes import Flavor, Mode, ModeTable
 from linksim.mavlink.navigator import ExecutedCommand, NavParameters, Navigator
+from linksim.mavlink.offboard import SETPOINT_MESSAGES, OffboardInput
 from linksim.mavlink.params import ParameterServer
 from linksim.mavlink.signing import SignatureVerifier, SigningCounters
 from linksim.mavlink.telemetry import StreamSchedule, TelemetryBuilder
-from linksim.mavlink.vehicle import Battery, Environment, Propulsion, Setpoint, Vehicle, VehicleLimits
+from linksim.mavlink.vehicle import Battery, Environment, Propulsion, Vehicle, VehicleLimits
 
 M = mavlink
 log = logging.getLogger("linksim.mavlink")
@@ -60,8 +54,6 @@ log = logging.getLogger("linksim.mavlink")
 PX4_SITL_URLS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 AUTOPILOT_COMPONENT = M.MAV_COMP_ID_AUTOPILOT1
 MAX_EVENTS_IN_MEMORY = 100_000  # older events stay only in the events file
-MAX_SETPOINT_DISTANCE = 1e6  # m from the origin: farther setpoints are refused as nonsense
-MAX_SETPOINT_SPEED = 1e3  # m/s
 
 
 @dataclass(frozen=True)
@@ -145,16 +137,6 @@ class AutopilotSettings:
 
 def _bad(name, value, why):
     raise ValueError(f"autopilot setting '{name}' {why}, got {value!r}")
-
-
-@dataclass
-class FailsafeParameters:
-    """Live failsafe settings (parameters change them)."""
-
-    gcs_timeout: float
-    offboard_timeout: float
-    hold_time: float
-    gcs_action_code: int
 
 
 @dataclass
@@ -284,13 +266,9 @@ class MockAutopilot:
         self.max_sim_lag = 0.0
         self.loop_load = 0.0  # busy fraction of the loop over the last second (SYS_STATUS.load)
         self.loop_load_mean = 0.0  # busy fraction since start
-        # failsafe state
-        self._gcs_seen = False
-        self._last_gcs_heartbeat = 0.0
-        self.failsafe_active: str | None = None
-        self._failsafe_hold_started: float | None = None
-        self._setpoint_wall: float | None = None
-        self._setpoint: Setpoint | None = None
+        self.gcs_failsafe = GcsLinkFailsafe(self.failsafe_params, self.vehicle, self.nav, self.record)
+        self.offboard = OffboardInput(self.flavor, self.vehicle, self.nav, self.origin,
+                                      self.failsafe_params, self.record)
 
     # ================================================================== lifecycle
     def open(self) -> "MockAutopilot":
@@ -421,8 +399,7 @@ class MockAutopilot:
             n += 1
             if v.t + 1e-9 >= self._next_stream_due:
                 self._emit_streams()
-            if self.failsafe_active == "gcs_hold" and v.t - self._failsafe_hold_started >= self.failsafe_params.hold_time:
-                self._failsafe_rtl()
+            self.gcs_failsafe.check_escalation()
             if n % 128 == 0 and time.monotonic() > budget_end:
                 break
         v.settle_energy()
@@ -438,16 +415,8 @@ class MockAutopilot:
             for link in self._links:
                 link.refresh_signing_clock()
         self.mission.poll(now)
-        fs = self.failsafe_params
-        v = self.vehicle
-        if (self._gcs_seen and self.failsafe_active is None and v.armed and not v.landed
-                and now - self._last_gcs_heartbeat > fs.gcs_timeout):
-            self._failsafe_hold(now)
-        if (self.nav.mode.behaviour is Behaviour.GUIDED and self._setpoint_wall is not None
-                and now - self._setpoint_wall > fs.offboard_timeout):
-            self._setpoint_wall = None
-            self.record("failsafe_offboard_timeout", timeout=fs.offboard_timeout)
-            self.nav.guided_timeout()
+        self.gcs_failsafe.check_link(now)
+        self.offboard.check_timeout(now)
 
     # ================================================================== outgoing
     def _broadcast(self, msg) -> None:
@@ -536,27 +505,17 @@ class MockAutopilot:
 
     def user_mode_change(self, mode: Mode) -> None:
         """A mode change by command: it also ends a pending link-loss escalation."""
-        if self.failsafe_active == "gcs_hold":
-            self.failsafe_active = "gcs_overridden"
+        self.gcs_failsafe.mode_commanded()
         self.nav.set_mode(mode, "command")
-        if mode.behaviour is Behaviour.GUIDED and self.setpoint_stream_alive():
-            self.nav.set_guided(self._setpoint)  # PX4: the stream that allowed OFFBOARD applies at once
+        self.offboard.mode_commanded(mode.behaviour)
 
     def setpoint_stream_alive(self) -> bool:
-        return self._setpoint_wall is not None and \
-            time.monotonic() - self._setpoint_wall <= self.failsafe_params.offboard_timeout
+        return self.offboard.stream_alive()
 
-    def _failsafe_hold(self, now: float) -> None:
-        self.failsafe_active = "gcs_hold"
-        self._failsafe_hold_started = self.vehicle.t
-        self.record("failsafe_gcs_link_lost", action="hold", timeout=self.failsafe_params.gcs_timeout,
-                    silent_for=round(now - self._last_gcs_heartbeat, 3))
-        self.nav.switch(Behaviour.HOLD, "failsafe: ground link lost")
-
-    def _failsafe_rtl(self) -> None:
-        self.failsafe_active = "gcs_rtl"
-        self.record("failsafe_gcs_rtl", action="rtl", held=self.failsafe_params.hold_time)
-        self.nav.switch(Behaviour.RTL, "failsafe: ground link lost")
+    @property
+    def failsafe_active(self) -> str | None:
+        """The ground-link failsafe's state (:class:`~linksim.mavlink.failsafe.GcsLinkFailsafe`)."""
+        return self.gcs_failsafe.active
 
     # ================================================================== incoming
     def _dispatch(self, msg, link: Link, now: float) -> None:
@@ -574,13 +533,7 @@ class MockAutopilot:
         target_comp = getattr(msg, "target_component", None)
         if kind == "HEARTBEAT":
             if msg.type == M.MAV_TYPE_GCS:
-                self._last_gcs_heartbeat = now
-                if not self._gcs_seen:
-                    self._gcs_seen = True
-                    self.record("gcs_seen", link=link.index, src=[msg.get_srcSystem(), msg.get_srcComponent()])
-                if self.failsafe_active is not None and self.failsafe_active.startswith("gcs"):
-                    self.failsafe_active = None
-                    self.record("gcs_link_regained", link=link.index)
+                self.gcs_failsafe.gcs_heartbeat(now, link, msg)
             return
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             if target_comp not in (0, self.component):
@@ -609,59 +562,9 @@ class MockAutopilot:
         if kind == "SET_MODE":
             self.commands.handle_set_mode(msg, link)
             return
-        if kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
-            self._handle_setpoint(msg, now)
+        if kind in SETPOINT_MESSAGES:
+            self.offboard.handle(msg, now)
             return
-
-    def _handle_setpoint(self, msg, now: float) -> None:
-        v = self.vehicle
-        mask = int(msg.type_mask)
-        frame = int(msg.coordinate_frame)
-        use_pos_xy, use_pos_z = not (mask & 0b011), not (mask & 0b100)
-        use_vel_xy, use_vel_z = not (mask & 0b011000), not (mask & 0b100000)
-        north = east = down = vn = ve = vd = None
-        if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
-            if frame not in (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED):
-                self.record("setpoint_refused", reason=f"frame {frame} not supported")
-                return
-            offset = frame == M.MAV_FRAME_LOCAL_OFFSET_NED
-            if use_pos_xy:
-                north, east = msg.x + (v.north if offset else 0.0), msg.y + (v.east if offset else 0.0)
-            if use_pos_z:
-                down = msg.z + (v.down if offset else 0.0)
-        else:
-            if frame not in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                             M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, M.MAV_FRAME_GLOBAL,
-                             M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT):
-                self.record("setpoint_refused", reason=f"frame {frame} not supported")
-                return
-            if use_pos_xy:
-                lat, lon = msg.lat_int * 1e-7, msg.lon_int * 1e-7
-                if abs(lat) > 90.0 or abs(lon) > 180.0:
-                    self.record("setpoint_refused", reason="latitude/longitude out of range")
-                    return
-                north, east = ned_from_global(lat, lon, self.origin)
-            if use_pos_z:
-                amsl = frame in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL)
-                down = -(msg.alt - self.origin.alt) if amsl else -msg.alt
-        if use_vel_xy:
-            vn, ve = msg.vx, msg.vy
-        if use_vel_z:
-            vd = msg.vz
-        positions = [x for x in (north, east, down) if x is not None]
-        velocities = [x for x in (vn, ve, vd) if x is not None]
-        if not positions + velocities or not all(math.isfinite(x) for x in positions + velocities) \
-                or any(abs(x) > MAX_SETPOINT_DISTANCE for x in positions) \
-                or any(abs(x) > MAX_SETPOINT_SPEED for x in velocities):
-            self.record("setpoint_refused", reason="no usable, non-finite or out-of-range fields",
-                        type_mask=mask)
-            return
-        if self.flavor is Flavor.ARDUPILOT and self.nav.mode.behaviour is not Behaviour.GUIDED:
-            return  # ArduCopter only takes setpoints in GUIDED
-        sp = Setpoint("track", north, east, down, vn, ve, vd)
-        self._setpoint, self._setpoint_wall = sp, now
-        if self.nav.mode.behaviour is Behaviour.GUIDED:
-            self.nav.set_guided(sp)
 
     # ================================================================== introspection API
     def snapshot(self) -> VehicleSnapshot:
