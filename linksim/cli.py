@@ -10,6 +10,7 @@ import argparse
 import sys
 
 from linksim.flight import cli as flight_cli
+from linksim.flight import mock_vehicle
 from linksim.mavlink import cli as mavlink_cli
 from linksim.montecarlo import cli as montecarlo_cli
 from planner.cli import command_parser
@@ -23,7 +24,10 @@ def build_parser() -> argparse.ArgumentParser:
         "python -m linksim", "Verify a covert-relay plan by Monte Carlo, run a MAVLink mock autopilot, "
                              "or fly a plan over MAVLink.")
     for area in AREAS:
-        area.register(sub)
+        if area is mavlink_cli:  # the mock's vehicle from a planner scenario: the client's side
+            area.register(sub, vehicle_source=mock_vehicle)
+        else:
+            area.register(sub)
     return parser
 
 

@@ -11,7 +11,9 @@ from linksim.mavproto.geo import PX4_SITL_HOME, Origin, deg_e7, global_from_ned,
 from linksim.mavproto.geo import parse_home as parse_origin  # the mock's --origin: ALT required
 from linksim.mavproto.modes import Behaviour, Flavor, ModeTable, px4_custom_mode
 from linksim.mavlink.navigator import COMPLETE, NavParameters, Navigator
-from linksim.mavlink.vehicle import Environment, Propulsion, Setpoint, Vehicle, VehicleLimits
+from linksim.flight.mock_vehicle import Propulsion, power_curve
+from linksim.mavlink.power import DEFAULT_POWER, PowerCurve
+from linksim.mavlink.vehicle import Environment, Setpoint, Vehicle, VehicleLimits
 from planner.design import propulsion_constants
 from planner.model import propulsion_power
 from planner.scenario import DEFAULT
@@ -109,6 +111,16 @@ def test_battery_energy_is_the_planner_propulsion_power_integral():
     assert v.airspeed == pytest.approx(14.0, abs=1e-9)
     assert (v.energy_j - e1) == pytest.approx(5.0 * float(propulsion_power(14.0, "exact", **consts)), rel=1e-6)
     assert v.charge_c > 0 and 0 < v.battery.remaining(v.energy_j) < 1
+
+
+def test_default_power_curve_is_the_planner_power_sampled():
+    """The mock's default power (a sampled curve: linksim.mavlink has no power formula) is the
+    planner's exact model at the paper's constants, to 1e-9 between the samples."""
+    assert DEFAULT_POWER == PowerCurve.from_dict(power_curve(Propulsion()))
+    speeds = np.linspace(0.0, 100.0, 100_001)
+    exact = Propulsion().power(speeds)
+    assert np.max(np.abs(DEFAULT_POWER.power(speeds) / exact - 1.0)) < 1e-9
+    assert Propulsion.parse(Propulsion.from_scenario(DEFAULT).spec()) == Propulsion()
 
 
 def test_paper_model_can_be_selected_and_settings_are_validated():

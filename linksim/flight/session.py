@@ -57,16 +57,14 @@ def validate_flight_document(doc: dict) -> None:
         raise ValueError(f"flight document: schema violation at '{where}': {err.message}")
 
 
-def _own_mock(plan_doc: dict, frame: PlanFrame, settings: FlightSettings, workdir: Path):
+def _own_mock(scenario, frame: PlanFrame, settings: FlightSettings, workdir: Path):
     """Start our mock autopilot with home at q_I, the plan's V_max/H/propulsion and the GPS noise."""
+    from linksim.flight.mock_vehicle import mock_arguments
     from linksim.mavlink.launch import launch_autopilot
 
-    from planner.io import write_json_atomic
-
-    plan_path = write_json_atomic(plan_doc, workdir / "plan.json")
-    q_I = np.asarray(plan_doc["scenario"]["q_I"], dtype=float)
-    lat, lon, _ = frame.to_geodetic(q_I, 0.0)
-    args = ["--plan", str(plan_path), "--accel", str(settings.vehicle_accel_mps2), "--origin", f"{float(lat):.9f},{float(lon):.9f},{frame.origin.alt_m}",
+    lat, lon, _ = frame.to_geodetic(np.asarray(scenario.q_I, dtype=float), 0.0)
+    args = [*mock_arguments(scenario), "--accel", str(settings.vehicle_accel_mps2),
+            "--origin", f"{float(lat):.9f},{float(lon):.9f},{frame.origin.alt_m}",
             "--gps-noise", f"{settings.gps_noise_h_m},{settings.gps_noise_v_m}", *settings.mock_args]
     log = open(workdir / "autopilot.log", "w")
     try:
@@ -187,7 +185,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
         proc = log = None
         if settings.autopilot is None:
             try:
-                proc, log = _own_mock(plan_doc, frame, settings, workdir)
+                proc, log = _own_mock(plan.scenario, frame, settings, workdir)
             except Exception as err:
                 raise FlightError(f"cannot start the mock autopilot: {err} "
                                   f"({_log_tail(workdir / 'autopilot.log')})") from None

@@ -11,6 +11,7 @@ multicopter, no MAVLink), :mod:`.navigator` (modes and mission execution), :mod:
 (mission protocol), :mod:`.command` (COMMAND_LONG/INT), :mod:`.telemetry` (streams and rates),
 :mod:`.params` (parameter protocol), :mod:`.signing` (MAVLink 2 signing), :mod:`.links`,
 :mod:`.offboard` (streamed setpoints and their timeout), :mod:`.failsafe` (ground-link loss),
+:mod:`.power` (the power model passed in, and the sampled default),
 :mod:`.autopilot` (the process: scheduler, dispatch), :mod:`.launch` (subprocess helper),
 :mod:`.cli` (``python -m linksim autopilot``). What the mock shares with the ground station
 (dialect, origin and projection, mode encodings, mission items, key files) lives in
@@ -20,9 +21,12 @@ Stable Python API (for tests and the bridge):
 
 In-process::
 
-    from linksim.mavlink import MockAutopilot, AutopilotSettings
-    settings = AutopilotSettings.from_scenario(plan.scenario, flavor="px4",
-                                               urls=("udpin:127.0.0.1:0",), speedup=20, seed=1)
+    from linksim.mavlink import MockAutopilot, AutopilotSettings, VehicleLimits
+    from linksim.flight.mock_vehicle import Propulsion   # the planner's power, passed in
+    sc = plan.scenario
+    settings = AutopilotSettings(flavor="px4", urls=("udpin:127.0.0.1:0",), speedup=20, seed=1,
+                                 limits=VehicleLimits(v_max=sc.V_max), takeoff_alt=sc.H,
+                                 propulsion=Propulsion.from_scenario(sc))
     with MockAutopilot(settings) as ap:          # start() binds the ports, runs a thread
         url = ap.links[0].client_url()             # "udpout:127.0.0.1:PORT"  (pymavlink)
         url = ap.links[0].client_url("mavsdk")     # "udpout://127.0.0.1:PORT" (MAVSDK)
@@ -62,12 +66,14 @@ from linksim.mavlink.links import LinkError, LinkInfo  # noqa: E402
 from linksim.mavlink.mission import MissionItem, TransferSettings  # noqa: E402
 from linksim.mavlink.navigator import ExecutedCommand  # noqa: E402
 from linksim.mavlink.signing import SigningCounters, SigningKeyError, load_key, write_key  # noqa: E402
-from linksim.mavlink.vehicle import Battery, Environment, Propulsion, VehicleLimits  # noqa: E402
+from linksim.mavlink.power import DEFAULT_POWER, PowerCurve, PowerModel  # noqa: E402
+from linksim.mavlink.vehicle import Battery, Environment, VehicleLimits  # noqa: E402
 
 __all__ = [
-    "AutopilotLaunchError", "AutopilotProcess", "AutopilotSettings", "Battery", "Environment",
-    "Event", "ExecutedCommand", "LinkError", "LinkInfo", "MissionItem", "MockAutopilot", "Origin",
-    "PX4_SITL_HOME", "PX4_SITL_URLS", "Propulsion", "SigningCounters", "SigningKeyError",
-    "TransferSettings", "VehicleLimits", "VehicleSnapshot", "deg_e7", "global_from_ned",
-    "launch_autopilot", "load_key", "mavlink", "mavutil", "ned_from_global", "write_key",
+    "DEFAULT_POWER", "AutopilotLaunchError", "AutopilotProcess", "AutopilotSettings", "Battery",
+    "Environment", "Event", "ExecutedCommand", "LinkError", "LinkInfo", "MissionItem", "MockAutopilot",
+    "Origin", "PX4_SITL_HOME", "PX4_SITL_URLS", "PowerCurve", "PowerModel", "SigningCounters",
+    "SigningKeyError", "TransferSettings", "VehicleLimits", "VehicleSnapshot", "deg_e7",
+    "global_from_ned", "launch_autopilot", "load_key", "mavlink", "mavutil", "ned_from_global",
+    "write_key",
 ]

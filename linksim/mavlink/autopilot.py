@@ -45,7 +45,8 @@ from linksim.mavlink.offboard import SETPOINT_MESSAGES, OffboardInput
 from linksim.mavlink.params import ParameterServer
 from linksim.mavlink.signing import SignatureVerifier, SigningCounters
 from linksim.mavlink.telemetry import StreamSchedule, TelemetryBuilder
-from linksim.mavlink.vehicle import Battery, Environment, Propulsion, Vehicle, VehicleLimits
+from linksim.mavlink.power import DEFAULT_POWER, PowerModel
+from linksim.mavlink.vehicle import Battery, Environment, Vehicle, VehicleLimits
 
 M = mavlink
 log = logging.getLogger("linksim.mavlink")
@@ -75,7 +76,7 @@ class AutopilotSettings:
     limits: VehicleLimits = VehicleLimits()
     environment: Environment = Environment()
     battery: Battery = Battery()
-    propulsion: Propulsion = Propulsion()
+    propulsion: PowerModel = DEFAULT_POWER  # power(airspeed) -> W, passed in (see .power)
     cruise_speed: float = 10.0  # m/s
     takeoff_alt: float = 75.0  # m above home (the scenario's H)
     rtl_alt: float | None = None  # m above home; None: takeoff_alt
@@ -118,21 +119,6 @@ class AutopilotSettings:
         if not self.urls and not self.unsigned_urls:
             return PX4_SITL_URLS
         return self.urls + self.unsigned_urls
-
-    @classmethod
-    def from_scenario(cls, scenario, **overrides) -> "AutopilotSettings":
-        """Settings whose V_max (``limits.v_max``), takeoff/RTL altitude H and propulsion
-        constants come from a planner :class:`~planner.scenario.Scenario`; cruise speed
-        min(10 m/s, V_max). Other keyword arguments are settings; a ``limits`` given here keeps
-        its other fields but takes the scenario's V_max (use ``dataclasses.replace`` afterwards
-        to fly faster or slower than the plan allows)."""
-        limits = overrides.pop("limits", VehicleLimits())
-        limits = replace(limits, v_max=float(scenario.V_max))
-        values = dict(limits=limits, takeoff_alt=float(scenario.H), rtl_alt=float(scenario.H),
-                      propulsion=Propulsion.from_scenario(scenario),
-                      cruise_speed=min(10.0, float(scenario.V_max)))
-        values.update(overrides)
-        return cls(**values)
 
 
 def _bad(name, value, why):

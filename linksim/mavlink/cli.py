@@ -14,7 +14,11 @@ import threading
 EXIT_BAD_INPUT = 2
 
 
-def register(subparsers) -> None:
+def register(subparsers, vehicle_source=None) -> None:
+    """Add ``autopilot``. ``vehicle_source`` (a module with ``add_arguments(parser)`` and
+    ``vehicle_values(args)``, e.g. :mod:`linksim.flight.mock_vehicle`) adds the options that
+    give the vehicle its V_max, altitude and power model from elsewhere (a planner scenario):
+    this package has no power formula and imports nothing from the planner."""
     p = subparsers.add_parser(
         "autopilot", help="run a SITL-style MAVLink mock autopilot (PX4 or ArduPilot flavour)",
         description="A MAVLink 2 mock autopilot that MAVSDK, QGroundControl and pymavlink accept: "
@@ -39,10 +43,8 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of wind and GPS noise (default 0)")
     p.add_argument("--origin", metavar="LAT,LON,ALT",
                    help="home/origin in degrees and m AMSL (default PX4 SITL's 47.397742,8.545594,488)")
-    src = p.add_mutually_exclusive_group()
-    src.add_argument("--scenario", metavar="SCENARIO.toml",
-                     help="take V_max, H and the propulsion constants from a planner scenario file")
-    src.add_argument("--plan", metavar="PLAN.json", help="take them from a plan file's scenario")
+    if vehicle_source is not None:
+        vehicle_source.add_arguments(p)
     p.add_argument("--v-max", type=float, metavar="M/S", help="horizontal speed limit (overrides the scenario)")
     p.add_argument("--takeoff-alt", type=float, metavar="M", help="takeoff/RTL altitude above home (default H)")
     p.add_argument("--cruise-speed", type=float, metavar="M/S", help="mission cruise speed (default min(10, V_max))")
@@ -63,7 +65,7 @@ def register(subparsers) -> None:
     p.add_argument("--system-id", type=int, default=1, metavar="ID", help="MAVLink system id (default 1)")
     p.add_argument("--events", metavar="FILE", help="append every event as a JSON line to FILE")
     p.add_argument("-v", "--verbose", action="store_true", help="log events to stderr")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, vehicle_source=vehicle_source)
 
 
 def _pair(text: str, name: str, n_min: int = 2) -> tuple:
@@ -87,13 +89,8 @@ def settings_from_args(args):
     from linksim.mavlink.signing import load_key
     from linksim.mavlink.vehicle import Environment, VehicleLimits
 
-    scenario = None
-    if args.scenario:
-        from planner.scenario import build_scenario
-        scenario = build_scenario(args.scenario)
-    elif args.plan:
-        from planner.plan import load_plan
-        scenario = load_plan(args.plan, allow_edited=True).scenario  # a vehicle, not a verifier
+    source = getattr(args, "vehicle_source", None)
+    vehicle = source.vehicle_values(args) if source is not None else {}
     wind = _pair(args.wind, "wind") if args.wind else (0.0, 0.0)
     noise = _pair(args.gps_noise, "gps-noise", 1) if args.gps_noise else (0.0,)
     env = Environment(wind_north=wind[0], wind_east=wind[1], gust_std=args.gust,
@@ -111,15 +108,25 @@ def settings_from_args(args):
         offboard_timeout=args.offboard_timeout,
         mission=TransferSettings(request_timeout=args.mission_timeout, max_retries=args.mission_retries),
         events_path=args.events)
-    settings = (AutopilotSettings.from_scenario(scenario, **values) if scenario is not None
-                else AutopilotSettings(**values))
-    if args.v_max is not None:
-        settings = replace(settings, limits=replace(settings.limits, v_max=args.v_max),
-                           cruise_speed=min(settings.cruise_speed, args.v_max))
-    if args.takeoff_alt is not None:
-        settings = replace(settings, takeoff_alt=args.takeoff_alt, rtl_alt=args.takeoff_alt)
+    settings = _with_vehicle(AutopilotSettings(**values), **vehicle)  # the scenario's, then ours
+    settings = _with_vehicle(settings, v_max=args.v_max, takeoff_alt=args.takeoff_alt)
     if args.cruise_speed is not None:
         settings = replace(settings, cruise_speed=args.cruise_speed)
+    return settings
+
+
+def _with_vehicle(settings, v_max=None, takeoff_alt=None, propulsion=None):
+    """``settings`` flying a vehicle with speed limit ``v_max`` (the cruise speed capped at it),
+    takeoff and RTL altitude ``takeoff_alt`` and the power model ``propulsion``, where given."""
+    from dataclasses import replace
+
+    if v_max is not None:
+        settings = replace(settings, limits=replace(settings.limits, v_max=v_max),
+                           cruise_speed=min(settings.cruise_speed, v_max))
+    if takeoff_alt is not None:
+        settings = replace(settings, takeoff_alt=takeoff_alt, rtl_alt=takeoff_alt)
+    if propulsion is not None:
+        settings = replace(settings, propulsion=propulsion)
     return settings
 
 

@@ -1,5 +1,5 @@
 """A point-mass multicopter on a simulated clock: speed and acceleration limits, climb, wind,
-GPS noise and a battery drawn down by the planner's propulsion power.
+GPS noise and a battery drawn down by a propulsion power model passed in (:mod:`.power`).
 
 No MAVLink here. :class:`Vehicle` advances in fixed steps ``dt`` of simulated time; each step
 follows one :class:`Setpoint` from the navigator:
@@ -13,10 +13,10 @@ follows one :class:`Setpoint` from the navigator:
   speed (and so the power); turbulence is an Ornstein-Uhlenbeck velocity disturbance per axis
   that the controller does not anticipate, so it moves the vehicle off its path;
 - GPS: a fix every ``1/gps_rate`` s, truth plus white Gaussian noise;
-- battery: energy = ∫ P(|v_air|) dt while in the air with P from
-  :func:`planner.model.propulsion_power` (``exact`` rotary-wing model by default: the paper's
-  model is infinite at hover, which a real battery is not). Vertical and take-off/landing
-  transients are not in the paper's level-flight model and are not added.
+- battery: energy = ∫ P(|v_air|) dt while in the air, with P the ``propulsion`` power model
+  (:mod:`.power`; by default the planner's ``exact`` rotary-wing model at the paper's constants,
+  sampled: the paper's own model is infinite at hover, which a real battery is not). Vertical
+  and take-off/landing transients are not in the paper's level-flight model and are not added.
 
 Every random draw comes from generators seeded by ``seed``, consumed once per step or fix, so
 two vehicles given the same setpoints at the same steps produce identical states.
@@ -25,13 +25,11 @@ two vehicles given the same setpoints at the same steps produce identical states
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from planner.design import propulsion_constants
-from planner.model import propulsion_power
-from planner.scenario import DEFAULT, Scenario
+from linksim.mavlink.power import DEFAULT_POWER, PowerModel
 
 GRAVITY = 9.80665  # m/s²
 
@@ -117,26 +115,6 @@ class Battery:
 
 
 @dataclass(frozen=True)
-class Propulsion:
-    """Which of the planner's propulsion models draws the battery, with its constants."""
-
-    model: str = "exact"
-    constants: dict = field(default_factory=lambda: propulsion_constants(DEFAULT))
-
-    def __post_init__(self):
-        if self.model not in ("exact", "paper"):
-            raise ValueError(f"propulsion model must be 'exact' or 'paper', got {self.model!r}")
-
-    @classmethod
-    def from_scenario(cls, scenario: Scenario, model: str = "exact") -> "Propulsion":
-        return cls(model=model, constants=propulsion_constants(scenario))
-
-    def power(self, airspeed) -> np.ndarray:
-        """Propulsion power, W, at horizontal air speeds ``airspeed`` (m/s)."""
-        return propulsion_power(airspeed, self.model, **self.constants)
-
-
-@dataclass(frozen=True)
 class Setpoint:
     """What the navigator asks for during one step.
 
@@ -180,7 +158,7 @@ class Vehicle:
     """The simulated multicopter. Mutable; owned by one thread (the autopilot loop)."""
 
     def __init__(self, limits: VehicleLimits = VehicleLimits(), environment: Environment = Environment(),
-                 propulsion: Propulsion = Propulsion(), battery: Battery = Battery(), *,
+                 propulsion: PowerModel = DEFAULT_POWER, battery: Battery = Battery(), *,
                  seed: int = 0, dt: float = 0.02):
         _check_positive("dt", dt)
         self.limits, self.env, self.propulsion, self.battery = limits, environment, propulsion, battery
