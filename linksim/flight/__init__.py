@@ -8,6 +8,7 @@ Layers (data flows one way: plan -> flight -> verification -> document):
 - :mod:`.qgc` — QGroundControl ``.plan`` export and import;
 - :mod:`.bridge` — the MAVLink 2 ground-station link, one module per service (connection,
   telemetry, mission, action, offboard), speaking :mod:`linksim.mavproto` with the vehicle;
+- :mod:`.mock_vehicle` — a scenario's vehicle (V_max, H, the planner's power) as our mock takes it;
 - :mod:`.procedures` — the mission and offboard procedures;
 - :mod:`.estimation` — Kalman filter + RTS smoother over the position telemetry;
 - :mod:`.verification` — per-slot errors and PASS/FAIL checks with the planner's model;

@@ -70,15 +70,14 @@ import numpy as np
 
 from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.mission import MissionItem
+from linksim.mavproto.mission import DO_CHANGE_SPEED as MAV_CMD_DO_CHANGE_SPEED
+from linksim.mavproto.mission import NAV_LAND as MAV_CMD_NAV_LAND
+from linksim.mavproto.mission import NAV_TAKEOFF as MAV_CMD_NAV_TAKEOFF
+from linksim.mavproto.mission import NAV_WAYPOINT as MAV_CMD_NAV_WAYPOINT
+from linksim.mavproto.mission import USER_COMMANDS, MissionItem
 
-# MAVLink ids used here (common.xml).
-MAV_CMD_NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
-MAV_CMD_NAV_LAND = mavlink.MAV_CMD_NAV_LAND
-MAV_CMD_NAV_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
-MAV_CMD_DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
-MAV_CMD_USER_1 = mavlink.MAV_CMD_USER_1
-MAV_CMD_USER_2 = mavlink.MAV_CMD_USER_2
+# The MAVLink ids used here (common.xml): the commands from the shared command set.
+MAV_CMD_USER_1, MAV_CMD_USER_2 = USER_COMMANDS[:2]  # "relay slot", "phase switch"
 MAV_FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL
 MAV_FRAME_MISSION = mavlink.MAV_FRAME_MISSION
 MAV_FRAME_GLOBAL_RELATIVE_ALT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT

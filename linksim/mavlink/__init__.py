@@ -26,7 +26,7 @@ In-process::
     sc = plan.scenario
     settings = AutopilotSettings(flavor="px4", urls=("udpin:127.0.0.1:0",), speedup=20, seed=1,
                                  limits=VehicleLimits(v_max=sc.V_max), takeoff_alt=sc.H,
-                                 propulsion=Propulsion.from_scenario(sc))
+                                 cruise_speed=min(10.0, sc.V_max), propulsion=Propulsion.from_scenario(sc))
     with MockAutopilot(settings) as ap:          # start() binds the ports, runs a thread
         url = ap.links[0].client_url()             # "udpout:127.0.0.1:PORT"  (pymavlink)
         url = ap.links[0].client_url("mavsdk")     # "udpout://127.0.0.1:PORT" (MAVSDK)

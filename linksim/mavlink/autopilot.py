@@ -46,7 +46,7 @@ from linksim.mavlink.params import ParameterServer
 from linksim.mavlink.signing import SignatureVerifier, SigningCounters
 from linksim.mavlink.telemetry import StreamSchedule, TelemetryBuilder
 from linksim.mavlink.power import DEFAULT_POWER, PowerModel
-from linksim.mavlink.vehicle import Battery, Environment, Vehicle, VehicleLimits
+from linksim.mavlink.vehicle import Battery, Environment, NedState, Vehicle, VehicleLimits
 
 M = mavlink
 log = logging.getLogger("linksim.mavlink")
@@ -146,9 +146,10 @@ class Event:
                 "kind": self.kind, **_json_clean(self.detail)}
 
 
-@dataclass(frozen=True)
-class VehicleSnapshot:
-    """A consistent copy of the vehicle state (SI units, NED from the origin)."""
+@dataclass(frozen=True, kw_only=True)
+class VehicleSnapshot(NedState):
+    """A consistent copy of the vehicle state (SI units; NED position and ground velocity from
+    the origin, as :class:`~linksim.mavlink.vehicle.NedState`)."""
 
     sim_time: float
     armed: bool
@@ -156,12 +157,6 @@ class VehicleSnapshot:
     mode: str
     custom_mode: int
     behaviour: str
-    north: float
-    east: float
-    down: float
-    vn: float
-    ve: float
-    vd: float
     lat: float
     lon: float
     alt_amsl: float
@@ -558,11 +553,13 @@ class MockAutopilot:
         with self._lock:
             v, nav = self.vehicle, self.nav
             lat, lon = global_from_ned(v.north, v.east, self.origin)
-            return VehicleSnapshot(v.t, v.armed, v.landed, nav.mode.name, nav.mode.custom_mode,
-                                   nav.mode.behaviour.value, v.north, v.east, v.down,
-                                   v.ground_vn, v.ground_ve, v.vd, lat, lon, self.origin.alt - v.down,
-                                   v.energy_j, nav.current, nav.mission_state, nav.mission_count,
-                                   self.failsafe_active, self.sim_lag)
+            return VehicleSnapshot(
+                sim_time=v.t, armed=v.armed, landed=v.landed, mode=nav.mode.name,
+                custom_mode=nav.mode.custom_mode, behaviour=nav.mode.behaviour.value,
+                north=v.north, east=v.east, down=v.down, vn=v.ground_vn, ve=v.ground_ve, vd=v.vd,
+                lat=lat, lon=lon, alt_amsl=self.origin.alt - v.down, energy_j=v.energy_j,
+                mission_current=nav.current, mission_state=nav.mission_state,
+                mission_count=nav.mission_count, failsafe=self.failsafe_active, sim_lag=self.sim_lag)
 
     def events(self, kind: str | None = None) -> list[Event]:
         """Recorded events (all, or of one kind)."""

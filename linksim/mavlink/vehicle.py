@@ -141,17 +141,23 @@ class Setpoint:
 IDLE = Setpoint()
 
 
-@dataclass
-class GpsFix:
-    """One GPS fix: NED position (m) and velocity (m/s) as measured, at sim time ``t`` (s)."""
+@dataclass(frozen=True, kw_only=True)
+class NedState:
+    """A NED position (m from home) and velocity (m/s)."""
 
-    t: float
     north: float
     east: float
     down: float
     vn: float
     ve: float
     vd: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class GpsFix(NedState):
+    """One GPS fix: position and velocity as measured, at sim time ``t`` (s)."""
+
+    t: float
 
 
 class Vehicle:
@@ -184,7 +190,7 @@ class Vehicle:
         self._gust_index = 0
         self._gps_period = 1.0 / environment.gps_rate
         self._next_gps = 0.0
-        self.gps = GpsFix(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.gps = GpsFix(t=0.0, north=0.0, east=0.0, down=0.0, vn=0.0, ve=0.0, vd=0.0)
         self._sample_gps()
 
     # ------------------------------------------------------------------ derived state
@@ -332,11 +338,9 @@ class Vehicle:
     def _sample_gps(self) -> None:
         env = self.env
         zn, ze, zd = self._gps_rng.standard_normal(3)
-        self.gps = GpsFix(self.t,
-                          self.north + env.gps_noise_h * zn,
-                          self.east + env.gps_noise_h * ze,
-                          self.down + env.gps_noise_v * zd,
-                          self.ground_vn, self.ground_ve, self.vd)
+        self.gps = GpsFix(t=self.t, north=self.north + env.gps_noise_h * zn,
+                          east=self.east + env.gps_noise_h * ze, down=self.down + env.gps_noise_v * zd,
+                          vn=self.ground_vn, ve=self.ground_ve, vd=self.vd)
         self._next_gps += self._gps_period
 
     # ------------------------------------------------------------------ battery
