@@ -444,7 +444,7 @@ class Navigator:
     def _nav_setpoint(self, item: ms.MissionItem) -> Setpoint | None:
         """The setpoint towards a navigation item, or None if the item completed this step."""
         v, p = self.vehicle, self.params
-        climb, descent = p.mission_climb_rate, p.mission_descent_rate
+        climb = p.mission_climb_rate
         cmd = item.command
         if cmd == ms.NAV_RETURN_TO_LAUNCH:
             # Completing the mission by returning: no MISSION_ITEM_REACHED for this item
@@ -479,7 +479,14 @@ class Navigator:
                 self._advance()
                 return None
             return Setpoint("goto", tn, te, td, speed=v.limits.v_max, stop=True)
-        # WAYPOINT, LOITER_TIME, LOITER_UNLIM
+        return self._waypoint_setpoint(item)
+
+    def _waypoint_setpoint(self, item: ms.MissionItem) -> Setpoint | None:
+        """NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LOITER_UNLIM: fly to the target, hold, complete."""
+        v, p = self.vehicle, self.params
+        climb, descent = p.mission_climb_rate, p.mission_descent_rate
+        cmd = item.command
+        tn, te, td = self._target
         hold = item.param1 if cmd in (ms.NAV_WAYPOINT, ms.NAV_LOITER_TIME) and math.isfinite(item.param1) else 0.0
         stop = cmd != ms.NAV_WAYPOINT or hold > 0 or self._last_nav
         if self._hold_until is None:

@@ -225,29 +225,7 @@ class Vehicle:
             return
         self.landed = False
 
-        # horizontal desired velocity
-        if sp.law == "goto" and sp.north is not None:
-            en, ee = sp.north - self.north, sp.east - self.east
-            dist = math.hypot(en, ee)
-            speed = min(sp.speed, lim.v_max)
-            if sp.stop:
-                # brake at half the acceleration limit so the stop is reached without overshoot
-                speed = min(speed, math.sqrt(lim.a_max * dist), 2.0 * dist)
-            if dist > 1e-9:
-                dn, de = en / dist * speed, ee / dist * speed
-            else:
-                dn = de = 0.0
-        elif sp.law == "track":
-            dn = (sp.vn or 0.0)
-            de = (sp.ve or 0.0)
-            if sp.north is not None and sp.east is not None:
-                dn += lim.position_gain * (sp.north - self.north)
-                de += lim.position_gain * (sp.east - self.east)
-            norm = math.hypot(dn, de)
-            if norm > lim.v_max:
-                dn, de = dn / norm * lim.v_max, de / norm * lim.v_max
-        else:
-            dn = de = 0.0
+        dn, de = self._desired_ground_velocity(sp)
         # acceleration limit
         ddn, dde = dn - self.vn, de - self.ve
         dv = math.hypot(ddn, dde)
@@ -281,6 +259,31 @@ class Vehicle:
             self._airspeeds.append(self.airspeed)
         self._update_attitude(dt)
         self._tick(dt)
+
+    def _desired_ground_velocity(self, sp: Setpoint) -> tuple[float, float]:
+        """The horizontal velocity (north, east) the controller wants for ``sp``, m/s."""
+        lim = self.limits
+        if sp.law == "goto" and sp.north is not None:
+            en, ee = sp.north - self.north, sp.east - self.east
+            dist = math.hypot(en, ee)
+            speed = min(sp.speed, lim.v_max)
+            if sp.stop:
+                # brake at half the acceleration limit so the stop is reached without overshoot
+                speed = min(speed, math.sqrt(lim.a_max * dist), 2.0 * dist)
+            if dist > 1e-9:
+                return en / dist * speed, ee / dist * speed
+            return 0.0, 0.0
+        if sp.law == "track":
+            dn = (sp.vn or 0.0)
+            de = (sp.ve or 0.0)
+            if sp.north is not None and sp.east is not None:
+                dn += lim.position_gain * (sp.north - self.north)
+                de += lim.position_gain * (sp.east - self.east)
+            norm = math.hypot(dn, de)
+            if norm > lim.v_max:
+                dn, de = dn / norm * lim.v_max, de / norm * lim.v_max
+            return dn, de
+        return 0.0, 0.0
 
     def _wants_to_climb(self, sp: Setpoint) -> bool:
         if sp.down is not None:
