@@ -1,5 +1,5 @@
 """A point-mass multicopter on a simulated clock: speed and acceleration limits, climb, wind,
-GPS noise and a battery drawn down by the planner's propulsion power.
+GPS noise and a battery drawn down by a propulsion power model passed in (:mod:`.power`).
 
 No MAVLink here. :class:`Vehicle` advances in fixed steps ``dt`` of simulated time; each step
 follows one :class:`Setpoint` from the navigator:
@@ -13,10 +13,10 @@ follows one :class:`Setpoint` from the navigator:
   speed (and so the power); turbulence is an Ornstein-Uhlenbeck velocity disturbance per axis
   that the controller does not anticipate, so it moves the vehicle off its path;
 - GPS: a fix every ``1/gps_rate`` s, truth plus white Gaussian noise;
-- battery: energy = ∫ P(|v_air|) dt while in the air with P from
-  :func:`planner.model.propulsion_power` (``exact`` rotary-wing model by default: the paper's
-  model is infinite at hover, which a real battery is not). Vertical and take-off/landing
-  transients are not in the paper's level-flight model and are not added.
+- battery: energy = ∫ P(|v_air|) dt while in the air, with P the ``propulsion`` power model
+  (:mod:`.power`; by default the planner's ``exact`` rotary-wing model at the paper's constants,
+  sampled: the paper's own model is infinite at hover, which a real battery is not). Vertical
+  and take-off/landing transients are not in the paper's level-flight model and are not added.
 
 Every random draw comes from generators seeded by ``seed``, consumed once per step or fix, so
 two vehicles given the same setpoints at the same steps produce identical states.
@@ -25,13 +25,11 @@ two vehicles given the same setpoints at the same steps produce identical states
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from planner.design import propulsion_constants
-from planner.model import propulsion_power
-from planner.scenario import DEFAULT, Scenario
+from linksim.mavlink.power import DEFAULT_POWER, PowerModel
 
 GRAVITY = 9.80665  # m/s²
 
@@ -117,26 +115,6 @@ class Battery:
 
 
 @dataclass(frozen=True)
-class Propulsion:
-    """Which of the planner's propulsion models draws the battery, with its constants."""
-
-    model: str = "exact"
-    constants: dict = field(default_factory=lambda: propulsion_constants(DEFAULT))
-
-    def __post_init__(self):
-        if self.model not in ("exact", "paper"):
-            raise ValueError(f"propulsion model must be 'exact' or 'paper', got {self.model!r}")
-
-    @classmethod
-    def from_scenario(cls, scenario: Scenario, model: str = "exact") -> "Propulsion":
-        return cls(model=model, constants=propulsion_constants(scenario))
-
-    def power(self, airspeed) -> np.ndarray:
-        """Propulsion power, W, at horizontal air speeds ``airspeed`` (m/s)."""
-        return propulsion_power(airspeed, self.model, **self.constants)
-
-
-@dataclass(frozen=True)
 class Setpoint:
     """What the navigator asks for during one step.
 
@@ -163,11 +141,10 @@ class Setpoint:
 IDLE = Setpoint()
 
 
-@dataclass
-class GpsFix:
-    """One GPS fix: NED position (m) and velocity (m/s) as measured, at sim time ``t`` (s)."""
+@dataclass(frozen=True, kw_only=True)
+class NedState:
+    """A NED position (m from home) and velocity (m/s)."""
 
-    t: float
     north: float
     east: float
     down: float
@@ -176,11 +153,18 @@ class GpsFix:
     vd: float
 
 
+@dataclass(frozen=True, kw_only=True)
+class GpsFix(NedState):
+    """One GPS fix: position and velocity as measured, at sim time ``t`` (s)."""
+
+    t: float
+
+
 class Vehicle:
     """The simulated multicopter. Mutable; owned by one thread (the autopilot loop)."""
 
     def __init__(self, limits: VehicleLimits = VehicleLimits(), environment: Environment = Environment(),
-                 propulsion: Propulsion = Propulsion(), battery: Battery = Battery(), *,
+                 propulsion: PowerModel = DEFAULT_POWER, battery: Battery = Battery(), *,
                  seed: int = 0, dt: float = 0.02):
         _check_positive("dt", dt)
         self.limits, self.env, self.propulsion, self.battery = limits, environment, propulsion, battery
@@ -206,7 +190,7 @@ class Vehicle:
         self._gust_index = 0
         self._gps_period = 1.0 / environment.gps_rate
         self._next_gps = 0.0
-        self.gps = GpsFix(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.gps = GpsFix(t=0.0, north=0.0, east=0.0, down=0.0, vn=0.0, ve=0.0, vd=0.0)
         self._sample_gps()
 
     # ------------------------------------------------------------------ derived state
@@ -241,29 +225,7 @@ class Vehicle:
             return
         self.landed = False
 
-        # horizontal desired velocity
-        if sp.law == "goto" and sp.north is not None:
-            en, ee = sp.north - self.north, sp.east - self.east
-            dist = math.hypot(en, ee)
-            speed = min(sp.speed, lim.v_max)
-            if sp.stop:
-                # brake at half the acceleration limit so the stop is reached without overshoot
-                speed = min(speed, math.sqrt(lim.a_max * dist), 2.0 * dist)
-            if dist > 1e-9:
-                dn, de = en / dist * speed, ee / dist * speed
-            else:
-                dn = de = 0.0
-        elif sp.law == "track":
-            dn = (sp.vn or 0.0)
-            de = (sp.ve or 0.0)
-            if sp.north is not None and sp.east is not None:
-                dn += lim.position_gain * (sp.north - self.north)
-                de += lim.position_gain * (sp.east - self.east)
-            norm = math.hypot(dn, de)
-            if norm > lim.v_max:
-                dn, de = dn / norm * lim.v_max, de / norm * lim.v_max
-        else:
-            dn = de = 0.0
+        dn, de = self._desired_ground_velocity(sp)
         # acceleration limit
         ddn, dde = dn - self.vn, de - self.ve
         dv = math.hypot(ddn, dde)
@@ -297,6 +259,31 @@ class Vehicle:
             self._airspeeds.append(self.airspeed)
         self._update_attitude(dt)
         self._tick(dt)
+
+    def _desired_ground_velocity(self, sp: Setpoint) -> tuple[float, float]:
+        """The horizontal velocity (north, east) the controller wants for ``sp``, m/s."""
+        lim = self.limits
+        if sp.law == "goto" and sp.north is not None:
+            en, ee = sp.north - self.north, sp.east - self.east
+            dist = math.hypot(en, ee)
+            speed = min(sp.speed, lim.v_max)
+            if sp.stop:
+                # brake at half the acceleration limit so the stop is reached without overshoot
+                speed = min(speed, math.sqrt(lim.a_max * dist), 2.0 * dist)
+            if dist > 1e-9:
+                return en / dist * speed, ee / dist * speed
+            return 0.0, 0.0
+        if sp.law == "track":
+            dn = (sp.vn or 0.0)
+            de = (sp.ve or 0.0)
+            if sp.north is not None and sp.east is not None:
+                dn += lim.position_gain * (sp.north - self.north)
+                de += lim.position_gain * (sp.east - self.east)
+            norm = math.hypot(dn, de)
+            if norm > lim.v_max:
+                dn, de = dn / norm * lim.v_max, de / norm * lim.v_max
+            return dn, de
+        return 0.0, 0.0
 
     def _wants_to_climb(self, sp: Setpoint) -> bool:
         if sp.down is not None:
@@ -354,11 +341,9 @@ class Vehicle:
     def _sample_gps(self) -> None:
         env = self.env
         zn, ze, zd = self._gps_rng.standard_normal(3)
-        self.gps = GpsFix(self.t,
-                          self.north + env.gps_noise_h * zn,
-                          self.east + env.gps_noise_h * ze,
-                          self.down + env.gps_noise_v * zd,
-                          self.ground_vn, self.ground_ve, self.vd)
+        self.gps = GpsFix(t=self.t, north=self.north + env.gps_noise_h * zn,
+                          east=self.east + env.gps_noise_h * ze, down=self.down + env.gps_noise_v * zd,
+                          vn=self.ground_vn, ve=self.ground_ve, vd=self.vd)
         self._next_gps += self._gps_period
 
     # ------------------------------------------------------------------ battery
