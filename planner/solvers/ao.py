@@ -87,12 +87,15 @@ def _extrapolate(scenario: Scenario, before: Design, after: Design, joint_power:
     Candidates are checked exactly (feasibility and φ) like any step.
     """
     move = after.waypoints - before.waypoints
+    phi = efficiency(scenario, after)
     for factor in EXTRAPOLATION_FACTORS:
         target = after.waypoints + factor * move
         candidate = _with_trajectory(scenario, after, target, joint_power)
         if accept(candidate, "extrapolation", note=False):  # a guess, not a step: no note
             return
-        if factor in PROJECTED_FACTORS and scenario.a_max is not None and _only_flight_limits(scenario, candidate):
+        # worth a projection only if the overshooting candidate itself would pay
+        if (factor in PROJECTED_FACTORS and scenario.a_max is not None
+                and efficiency(scenario, candidate) > phi and _only_flight_limits(scenario, candidate)):
             waypoints = flyable_trajectory(scenario, target, after.alpha)
             if waypoints is not None and accept(_with_trajectory(scenario, after, waypoints, joint_power),
                                                 "extrapolation (made flyable)", note=False):
