@@ -49,7 +49,9 @@ def _command_once(extra: tuple[str, ...] = ()) -> dict:
     s = doc["solver"]
     return {"wall_s": wall, "cpu_s": cpu, "solver_s": s["solver_time"], "solve_wall_s": s["wall_time"],
             "iterations": s["iterations"], "workers": s.get("workers"),
-            "solver_share": s["solver_time"] / cpu, "cse": doc["metrics"]["cse"],
+            "solver_share": s["solver_time"] / cpu, "ao_cpu_s": s.get("cpu_time"),
+            "solver_share_ao": s["solver_time"] / s["cpu_time"] if s.get("cpu_time") else None,
+            "cse": doc["metrics"]["cse"],
             "winner": next((x["start"] for x in doc.get("starts", []) if x.get("used")), "")}
 
 
@@ -116,6 +118,7 @@ def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
             "runs": default_runs,
             "wall_s_median": float(np.median(walls)),
             "solver_share_median": float(np.median([r["solver_share"] for r in default_runs])),
+            "solver_share_ao_median": float(np.median([r["solver_share_ao"] or 0.0 for r in default_runs])),
             "iterations": default_runs[0]["iterations"],
             "targets": {"wall_s": 5.0, "wall_s_aim": 3.0, "solver_share": 0.5},
             "load_average_before": load_before,
@@ -124,6 +127,7 @@ def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
             "runs": unlimited,
             "wall_s_median": float(np.median([r["wall_s"] for r in unlimited])),
             "solver_share_median": float(np.median([r["solver_share"] for r in unlimited])),
+            "solver_share_ao_median": float(np.median([r["solver_share_ao"] or 0.0 for r in unlimited])),
         },
         "scaling": scaling,
         "exponents": {"wall_vs_N": _slope(ns, [r["wall_s"] for r in scaling]),
@@ -153,18 +157,24 @@ def markdown_summary(results: dict) -> str:
         "(the wall times are upper bounds on a busy machine).", "",
         "## `python -m planner solve` on the defaults, the whole command", "",
         "Wall time from start to the plan written (imports and worker processes included); CPU is the "
-        "command's and its workers'; the Clarabel share is Clarabel's solve time over that CPU.", "",
-        "| run | wall (s) | CPU (s) | in Clarabel | workers | AO iterations | φ (bit/s/J) | start that won |",
-        "|---|---|---|---|---|---|---|---|",
+        "command's and its workers' (the operating system's count); AO CPU is what the processes "
+        "solving spent in the AO runs (each run's process time, summed: Python start-up and imports "
+        "excluded); the Clarabel shares are Clarabel's solve time over each.", "",
+        "| run | wall (s) | CPU (s) | in Clarabel | AO CPU (s) | in Clarabel | workers | AO iterations | "
+        "φ (bit/s/J) | start that won |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for k, r in enumerate(d["runs"], 1):
-        lines.append(f"| {k} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | {r['solver_share']:.0%} | {r['workers']} | "
-                     f"{r['iterations']} | {r['cse']:.3f} | {r['winner']} |")
+        ao_cpu = f"{r['ao_cpu_s']:.2f} | {r['solver_share_ao']:.0%}" if r.get("ao_cpu_s") else "— | —"
+        lines.append(f"| {k} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | {r['solver_share']:.0%} | {ao_cpu} | "
+                     f"{r['workers']} | {r['iterations']} | {r['cse']:.3f} | {r['winner']} |")
     u = results["default_prop_unlimited_acceleration"]
-    lines += ["", f"Median wall {d['wall_s_median']:.2f} s (target <= 5 s, aim 3 s); median share of CPU in "
-                  f"Clarabel {d['solver_share_median']:.0%} (target >= 50%).",
+    lines += ["", f"Median wall {d['wall_s_median']:.2f} s (target <= 5 s, aim 3 s); median share in Clarabel "
+                  f"{d['solver_share_median']:.0%} of the command's CPU, {d['solver_share_ao_median']:.0%} of "
+                  "the solver processes' AO CPU (target >= 50%).",
               f"The same command without the acceleration limit (`--set a_max=none`, the paper as published): "
-              f"median wall {u['wall_s_median']:.2f} s, {u['solver_share_median']:.0%} in Clarabel.", "",
+              f"median wall {u['wall_s_median']:.2f} s, {u['solver_share_median']:.0%} of its CPU and "
+              f"{u['solver_share_ao_median']:.0%} of its AO CPU in Clarabel.", "",
               "## Cost over N = N1 + N2", "",
               "| N | mode | wall (s) | iterations | ms / iteration | DPP first step (s) | DPP re-solve (s) | rebuild step (s) |",
               "|---|---|---|---|---|---|---|---|"]

@@ -10,6 +10,7 @@ an iteration gains <= ξ̂ in φ or at the iteration cap.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import time
 
 from planner.design import Design, efficiency, violations
 from planner.scenario import Scenario
@@ -49,6 +50,7 @@ class AOResult:
     converged: bool = False
     history: list[Design] = field(default_factory=list)
     retimed_solves: int = 0  # trajectory solves spent by the re-timed α step
+    cpu_time: float = 0.0  # s of CPU of the process that ran the AO (solver included)
 
 
 #: Fractions of the way from the current α toward PDSA's α tried by the re-timed α step.
@@ -155,6 +157,7 @@ def _alpha_step(scenario: Scenario, current, settings: AOSettings, trajectory_so
 def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
            trajectory_solver: TrajectorySCA | None = None, label: str = "") -> AOResult:
     """Algorithm 2 from a feasible ``start``; returns the best feasible iterate."""
+    cpu0 = time.process_time()
     problems = violations(scenario, start)
     if problems:
         raise ValueError(f"initial design '{label}' is infeasible: {problems[0]}")
@@ -222,4 +225,5 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
             result.converged = True
             break
     result.design, result.cse = design, phi
+    result.cpu_time = time.process_time() - cpu0
     return result

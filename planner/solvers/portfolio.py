@@ -108,7 +108,8 @@ def joined(first: AOResult, rest: AOResult) -> AOResult:
                     solver_time=first.solver_time + rest.solver_time,
                     iterations=first.iterations + rest.iterations, retries=first.retries + rest.retries,
                     notes=first.notes + rest.notes, converged=rest.converged,
-                    retimed_solves=first.retimed_solves + rest.retimed_solves)
+                    retimed_solves=first.retimed_solves + rest.retimed_solves,
+                    cpu_time=first.cpu_time + rest.cpu_time)
 
 
 # ---------------------------------------------------------------------- running jobs

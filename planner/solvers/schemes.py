@@ -50,6 +50,7 @@ def _solver_block(results: list[AOResult], wall: float, power_method: str) -> di
         "name": SOLVER_NAME,
         "statuses": [s for r in results for s in r.statuses],
         "solver_time": sum(r.solver_time for r in results),
+        "cpu_time": sum(r.cpu_time for r in results),  # the AO's processes, summed
         "wall_time": wall,
         "iterations": sum(r.iterations for r in results),
         "retries": sum(r.retries for r in results),
