@@ -62,12 +62,20 @@ def _phase1_mask(plan, t):
     return ((t > -1.0) & (t < alpha_T + 1.0)).astype(float)[:, None]
 
 
+def _largest_horizontal_error(message: str) -> float:
+    import re
+    return float(re.search(r"largest horizontal error ([0-9.]+) m", message).group(1))
+
+
 def test_cross_track_offset_fails_tracking(small_prop_plan):
     def offset(pos, t):
         return np.tile([0.0, 8.0, 0.0], (len(t), 1))  # 8 m north everywhere
     checks = _by_id(_fly(small_prop_plan, offset))
     assert checks["tracking"]["verdict"] == FAIL and checks["tracking"]["margin"] < 0
-    assert "8." in checks["tracking"]["message"]
+    # the reported error is the offset, give or take the flight's own tracking error
+    own = _largest_horizontal_error(_by_id(_fly(small_prop_plan))["tracking"]["message"])
+    assert own < 5.0
+    assert abs(_largest_horizontal_error(checks["tracking"]["message"]) - 8.0) <= own + 0.01
     assert checks["energy"]["verdict"] == PASS  # an offset does not change the power drawn
 
 

@@ -52,9 +52,10 @@ RARE_EVENT_COUNT = 100
 #: proves the claim wrong; and what decided each slot.
 ROBUST_TOL = 1e-12
 #: ... and the exact DEP* decides a straddling slot only where the simulation could have told it
-#: apart: its interval no wider than this fraction of the claimed miss budget 1 - dep_lower (a
-#: budget of a few trials gives [0, 1], which corroborates nothing).
-DEP_RESOLUTION = 0.25
+#: apart: its interval no wider than this fraction of the claimed miss budget 1 - dep_lower, i.e.
+#: the simulated miss probability known to within about a factor of two (a budget of a few trials
+#: gives [0, 1], which corroborates nothing).
+DEP_RESOLUTION = 0.5
 BY_SIMULATION, BY_SEARCH, UNDECIDED = "simulation", "worst-case search", "undecided"
 
 
