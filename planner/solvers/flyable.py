@@ -13,8 +13,8 @@ from __future__ import annotations
 import cvxpy as cp
 import numpy as np
 
-from planner import model
 from planner.scenario import Scenario
+from planner.solvers.flight_limits import acceleration_constraints, set_flight_limits, speed_constraints
 
 LENGTH_UNIT = 100.0  # m per scaled unit, as in the trajectory step
 #: Fraction of the limits kept as margin, so that solver inaccuracy never yields a violation.
@@ -26,36 +26,18 @@ class FlyableProjection:
 
     def __init__(self, scenario: Scenario):
         sc = self.scenario = scenario
-        L, N, N1 = LENGTH_UNIT, sc.N, sc.N1
+        L, N = LENGTH_UNIT, sc.N
         self.inner = cp.Variable((N - 1, 2))
         q = cp.vstack([sc.point("q_I")[None, :] / L, self.inner, sc.point("q_F")[None, :] / L])
         dq = q[1:] - q[:-1]
-        p = self.params = {"target": cp.Parameter((N - 1, 2)), "seg_max": cp.Parameter(N, nonneg=True)}
-        cons = [cp.norm(dq, 2, axis=1) <= p["seg_max"]]
-        if sc.a_max is not None and N > 1:
-            # the trajectory step's acceleration constraint (trajectory._acceleration_constraints)
-            p.update(turn_budget=cp.Parameter(N - 1, nonneg=True), delta1=cp.Parameter(nonneg=True),
-                     delta2=cp.Parameter(nonneg=True), switch_budget=cp.Parameter(nonneg=True))
-            turn = cp.norm(dq[1:] - dq[:-1], 2, axis=1)
-            inside = np.r_[np.arange(N1 - 1), np.arange(N1, N - 1)].astype(int)
-            if inside.size:
-                cons.append(turn[inside] <= p["turn_budget"][inside])
-            if N1 < N:
-                cons.append(cp.norm(p["delta1"] * dq[N1] - p["delta2"] * dq[N1 - 1], 2) <= p["switch_budget"])
+        p = self.params = {"target": cp.Parameter((N - 1, 2))}
+        cons = speed_constraints(sc, dq, p) + acceleration_constraints(sc, dq, p)
         self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.inner - p["target"])), cons)
 
     def __call__(self, target, alpha: float) -> np.ndarray | None:
         sc, p, L = self.scenario, self.params, LENGTH_UNIT
-        keep = 1 - MARGIN
-        delta = model.segment_durations(alpha, sc.T, sc.N1, sc.N2)
         p["target"].value = np.asarray(target, dtype=float)[1:-1] / L
-        p["seg_max"].value = delta * sc.V_max / L * keep
-        if "turn_budget" in p:
-            a = sc.a_max / L * keep
-            d1, d2 = float(delta[0]), float(delta[-1])
-            p["turn_budget"].value = a * delta[:-1] * delta[1:]
-            p["delta1"].value, p["delta2"].value = d1, d2
-            p["switch_budget"].value = a * d1 * d2 * 0.5 * (d1 + d2)
+        set_flight_limits(sc, p, alpha, L, 1 - MARGIN)
         try:
             self.problem.solve(solver=cp.CLARABEL, warm_start=False, canon_backend="COO")
         except cp.error.SolverError:

@@ -26,6 +26,7 @@ import numpy as np
 from planner import model
 from planner.design import Design
 from planner.scenario import Scenario
+from planner.solvers.flight_limits import acceleration_constraints, set_flight_limits, speed_constraints
 
 LENGTH_UNIT = 100.0  # m per scaled length unit
 ENERGY_UNIT = 1e3  # J per scaled energy unit
@@ -110,7 +111,6 @@ class TrajectorySCA:
         varpi = cp.Variable(N2, name="varpi")
         t1, t2, omega = cp.Variable(name="t1"), cp.Variable(name="t2"), cp.Variable(name="omega")
         p = self.params = {
-            "seg_max": _param(N, nonneg=True),  # δk V_max per segment
             "g2": _param(N2, nonneg=True),  # P_R β0 / σ², scaled
             "w_kappa": _param(N2, nonneg=True),  # 1/κ^(l)
             "w_varpi": _param(N2, nonneg=True),  # 1/(ϖ^(l) + g2)
@@ -127,8 +127,7 @@ class TrajectorySCA:
         }
         sq_len = cp.sum(cp.square(dq), axis=1)
         self.extra_constraints = []
-        cons = [
-            cp.norm(dq, 2, axis=1) <= p["seg_max"],  # P1f, P1g
+        cons = speed_constraints(sc, dq, p) + [  # P1f, P1g
             cp.sum(cp.square(q1 - self.q_S[None, :]), axis=1) + self.H2 <= nu,  # P3.3.2f
             cp.sum(cp.square(q2 - self.q_D[None, :]), axis=1) + self.H2 <= kappa,  # P3.3.2g
             varpi <= cp.sum(cp.multiply(p["F_slope"], q2), axis=1) + p["F_const"] + self.H2,  # P3.3.3e
@@ -139,7 +138,7 @@ class TrajectorySCA:
         ]
         cons += self.extra_constraints
         cons += self._phase1_constraints(q1, nu, t1)
-        cons += self._acceleration_constraints(dq)
+        cons += acceleration_constraints(sc, dq, p)
         energy = self._energy(dq, sq_len, cons)
         self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
         self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
@@ -200,29 +199,6 @@ class TrajectorySCA:
             ]
         return cons
 
-    def _acceleration_constraints(self, dq):
-        """The acceleration limit a_max at every interior waypoint (none without a limit)."""
-        sc, p = self.scenario, self.params
-        N, N1 = sc.N, sc.N1
-        cons = []
-        if sc.a_max is not None and N > 1:
-            # |v(n+1) - v(n)| <= a_max (δ_n + δ_{n+1})/2 at every interior waypoint (not in the
-            # paper: keeps the plan flyable by a multicopter; convex for fixed α). Inside phase k
-            # it is |dq(n+1) - dq(n)| <= a_max δk², at the switch |δ1 dq(N1+1) - δ2 dq(N1)| <=
-            # a_max δ1 δ2 (δ1+δ2)/2: multiplied out so only two scalars multiply variables.
-            turn = cp.norm(dq[1:] - dq[:-1], 2, axis=1)
-            p["turn_budget"] = _param(N - 1, nonneg=True)
-            p["delta1"] = _param(nonneg=True)
-            p["delta2"] = _param(nonneg=True)
-            p["switch_budget"] = _param(nonneg=True)
-            inside = np.r_[np.arange(N1 - 1), np.arange(N1, N - 1)].astype(int)
-            if inside.size:
-                cons.append(turn[inside] <= p["turn_budget"][inside])
-            if N1 < N:
-                cons.append(cp.norm(p["delta1"] * dq[N1] - p["delta2"] * dq[N1 - 1], 2)
-                            <= p["switch_budget"])
-        return cons
-
     def _energy(self, dq, sq_len, cons):
         """φ-weighted E_sum in the step's units; appends the induced-power slack's constraint."""
         p = self.params
@@ -252,13 +228,7 @@ class TrajectorySCA:
         q = np.asarray(design.waypoints, dtype=float) / L
         dq = np.diff(q, axis=0)
         delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
-        p["seg_max"].value = delta * sc.V_max / L * (1 - MARGIN)
-        if "turn_budget" in p:
-            a = sc.a_max / L * (1 - MARGIN)  # scaled units: 100 m/s²
-            d1, d2 = float(delta[0]), float(delta[-1])
-            p["turn_budget"].value = a * delta[:-1] * delta[1:]  # δk² inside a phase
-            p["delta1"].value, p["delta2"].value = d1, d2
-            p["switch_budget"].value = a * d1 * d2 * 0.5 * (d1 + d2)
+        set_flight_limits(sc, p, design.alpha, L, 1 - MARGIN)
 
         gain_sw = model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)
         P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
