@@ -99,7 +99,7 @@ def test_extrapolation_is_made_flyable_where_it_overshoots_the_acceleration_limi
     for before, after in zip(run.history, run.history[1:]):
         phi = evaluate(sc, after).cse
 
-        def offered(candidate, what, note=True):
+        def offered(candidate, what, note=True, new_phi=None):
             nonlocal made_flyable, improving
             if what.endswith("(made flyable)"):
                 assert violations(sc, candidate) == []
@@ -107,7 +107,7 @@ def test_extrapolation_is_made_flyable_where_it_overshoots_the_acceleration_limi
                 improving += evaluate(sc, candidate).cse > phi
             return False  # see every candidate
 
-        ao._extrapolate(sc, before, after, True, offered)
+        ao._extrapolate(sc, before, after, phi, True, offered)
     assert made_flyable > 0 and improving > 0
     # only speed and acceleration violations are repaired that way
     good = run.design

@@ -32,8 +32,6 @@ class AOSettings:
     joint_power: bool = True
     extrapolate: bool = True  # over-relax accepted trajectory steps (see _extrapolate)
     max_iterations: int = 60
-    # stop when an iteration gains <= this in φ (bit/s/J); None: the scenario's ξ̂
-    tolerance: float | None = None
     keep_history: bool = False  # keep every accepted design (for audits and tests)
 
 
@@ -78,8 +76,10 @@ EXTRAPOLATION_FACTORS = (4.0, 2.0, 1.0, 0.5)
 PROJECTED_FACTORS = (4.0, 2.0)
 
 
-def _extrapolate(scenario: Scenario, before: Design, after: Design, joint_power: bool, accept) -> None:
-    """Try q + f (q - q_before) for the factors above; the first that raises φ is accepted.
+def _extrapolate(scenario: Scenario, before: Design, after: Design, phi: float, joint_power: bool,
+                 accept) -> None:
+    """Try q + f (q - q_before) for the factors above; the first that raises φ (``after``'s is
+    ``phi``) is accepted.
 
     An SCA step is a conservative move along a direction the surrogate trusts; consecutive steps
     point the same way, so going further costs one exact evaluation and often saves iterations.
@@ -89,15 +89,15 @@ def _extrapolate(scenario: Scenario, before: Design, after: Design, joint_power:
     Candidates are checked exactly (feasibility and φ) like any step.
     """
     move = after.waypoints - before.waypoints
-    phi = efficiency(scenario, after)
     for factor in EXTRAPOLATION_FACTORS:
         target = after.waypoints + factor * move
         candidate = _with_trajectory(scenario, after, target, joint_power)
-        if accept(candidate, "extrapolation", note=False):  # a guess, not a step: no note
+        candidate_phi = efficiency(scenario, candidate)
+        if accept(candidate, "extrapolation", note=False, new_phi=candidate_phi):  # a guess: no note
             return
         # worth a projection only if the overshooting candidate itself would pay
         if (factor in PROJECTED_FACTORS and scenario.a_max is not None
-                and efficiency(scenario, candidate) > phi and _only_flight_limits(scenario, candidate)):
+                and candidate_phi > phi and _only_flight_limits(scenario, candidate)):
             waypoints = flyable_trajectory(scenario, target, after.alpha)
             if waypoints is not None and accept(_with_trajectory(scenario, after, waypoints, joint_power),
                                                 "extrapolation (made flyable)", note=False):
@@ -169,9 +169,12 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
                                                       "start": label}],
                       history=[design] if settings.keep_history else [])
 
-    def accept(candidate: Design, what: str, note: bool = True) -> bool:
+    def accept(candidate: Design, what: str, note: bool = True, new_phi: float | None = None) -> bool:
+        """Take ``candidate`` if its exact φ (``new_phi`` when the caller has it) is no lower and it
+        is feasible."""
         nonlocal design, phi
-        new_phi = efficiency(scenario, candidate)
+        if new_phi is None:
+            new_phi = efficiency(scenario, candidate)
         if new_phi >= phi and _feasible(scenario, candidate):
             design, phi = candidate, new_phi
             if settings.keep_history:
@@ -182,7 +185,6 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
                                 f"(φ {new_phi:.6g} < {phi:.6g})")
         return False
 
-    tolerance = scenario.xi if settings.tolerance is None else settings.tolerance
     failures = 0  # consecutive failed trajectory solves
     for iteration in range(1, settings.max_iterations + 1):
         result.iterations = iteration
@@ -214,14 +216,14 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
                 else:
                     before = design
                     if accept(candidate, "trajectory") and settings.extrapolate:
-                        _extrapolate(scenario, before, design, trajectory_solver.joint_power, accept)
+                        _extrapolate(scenario, before, design, phi, trajectory_solver.joint_power, accept)
         result.trace.append({"iteration": iteration, "cse": phi, "alpha": design.alpha, "start": label})
         failures = failures + 1 if trajectory_failed else 0
         if failures >= 2:
             result.notes.append(f"iteration {iteration}: stopped after {failures} failed trajectory "
                                 "solves in a row; the plan is the last feasible iterate")
             break
-        if not trajectory_failed and phi - phi_before <= tolerance:
+        if not trajectory_failed and phi - phi_before <= scenario.xi:
             result.converged = True
             break
     result.design, result.cse = design, phi

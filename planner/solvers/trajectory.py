@@ -126,24 +126,25 @@ class TrajectorySCA:
             "dq_lin_sq": _param(N),
         }
         sq_len = cp.sum(cp.square(dq), axis=1)
-        self.extra_constraints = []
+        ratio_constraints: list = []  # the minorant's, filled by _phase2_rate
+        rate2 = self._phase2_rate(kappa, varpi, ratio_constraints)
         cons = speed_constraints(sc, dq, p) + [  # P1f, P1g
             cp.sum(cp.square(q1 - self.q_S[None, :]), axis=1) + self.H2 <= nu,  # P3.3.2f
             cp.sum(cp.square(q2 - self.q_D[None, :]), axis=1) + self.H2 <= kappa,  # P3.3.2g
             varpi <= cp.sum(cp.multiply(p["F_slope"], q2), axis=1) + p["F_const"] + self.H2,  # P3.3.3e
             # P3.3.3d: R2^{sec,2} - D(n) - E(n)
-            t2 <= self._phase2_rate(kappa, varpi),
+            t2 <= rate2,
             omega <= p["phi1"] * t1,
             omega <= p["phi2"] * t2,
         ]
-        cons += self.extra_constraints
+        cons += ratio_constraints
         cons += self._phase1_constraints(q1, nu, t1)
         cons += acceleration_constraints(sc, dq, p)
         energy = self._energy(dq, sq_len, cons)
         self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
         self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
 
-    def _phase2_rate(self, kappa, varpi):
+    def _phase2_rate(self, kappa, varpi, cons: list):
         """P3.3.3d's surrogate of Σ R2^sec (nat/s/Hz): the convex logs by their tangents; the
         concave logs exact (the paper's step) or by the minorant log z >= log z0 + 1 - z0/z.
 
@@ -161,7 +162,7 @@ class TrajectorySCA:
             # which also keeps the step DPP (no parameter times a parameter-dependent atom)
             ratio_kappa = cp.Variable(self.scenario.N2, name="ratio_kappa")
             ratio_varpi = cp.Variable(self.scenario.N2, name="ratio_varpi")
-            self.extra_constraints += [cp.multiply(p["z_kappa"], ratio_kappa) <= kappa + p["g2"],
+            cons += [cp.multiply(p["z_kappa"], ratio_kappa) <= kappa + p["g2"],
                                        cp.multiply(p["z_varpi"], ratio_varpi) <= varpi]
             concave = -cp.sum(cp.inv_pos(ratio_kappa) + cp.inv_pos(ratio_varpi))
         else:
