@@ -116,7 +116,8 @@ def test_battery_energy_is_the_planner_propulsion_power_integral():
 def test_default_power_curve_is_the_planner_power_sampled():
     """The mock's default power (a sampled curve: linksim.mavlink has no power formula) is the
     planner's exact model at the paper's constants, to 1e-9 between the samples."""
-    assert DEFAULT_POWER == PowerCurve.from_dict(power_curve(Propulsion()))
+    assert DEFAULT_POWER == PowerCurve.from_dict(power_curve(Propulsion())), \
+        "default_power_curve.json is stale: rewrite it as linksim/mavlink/power.py says"
     speeds = np.linspace(0.0, 100.0, 100_001)
     exact = Propulsion().power(speeds)
     assert np.max(np.abs(DEFAULT_POWER.power(speeds) / exact - 1.0)) < 1e-9

@@ -12,7 +12,11 @@ rotary-wing power at the paper's default constants, *sampled* (power and slope e
 :data:`DEFAULT_STEP` m/s, ``default_power_curve.json``) and evaluated as a cubic Hermite
 spline, so that no second copy of the formula exists. Between samples the spline is within
 1e-9 of the formula relative to it (``tests/test_mavlink_vehicle.py`` checks the file against
-the planner); beyond the last sample it continues along the last slope.
+the planner); beyond the last sample it continues along the last slope. Should the planner's
+power model change, rewrite the file from it::
+
+    python -c "import json; from linksim.flight.mock_vehicle import Propulsion, power_curve; \
+    open('linksim/mavlink/default_power_curve.json', 'w').write(json.dumps(power_curve(Propulsion())))"
 """
 
 from __future__ import annotations
