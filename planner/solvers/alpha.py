@@ -169,15 +169,17 @@ def exact_alpha(problem: AlphaProblem) -> float:
 CONSTRAINED_GRID = 200
 
 
-def best_alpha(problem: AlphaProblem, current: float | None = None) -> float | None:
-    """The α step of the AO: PDSA, unless its α breaks the acceleration limit ``a_max``.
+def best_alpha(problem: AlphaProblem, current: float | None = None,
+               unconstrained: float | None = None) -> float | None:
+    """The α step of the AO: PDSA, unless its α breaks the acceleration limit ``a_max``
+    (``unconstrained``: PDSA's α when the caller has it already).
 
     The limit (not in the paper) makes the feasible α a union of intervals inside [β1, 1-β2];
     then f is maximized over a grid of the feasible α and refined inside the feasible interval
     around the best grid point; the ``current`` α (feasible) is a candidate too, so the step never
     loses. Returns None when no candidate is feasible (keep the current α).
     """
-    alpha = pdsa(problem)
+    alpha = pdsa(problem) if unconstrained is None else unconstrained
     if problem.acceleration_ok(alpha):
         return alpha
     lo, hi = problem.beta1, 1 - problem.beta2

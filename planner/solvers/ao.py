@@ -15,7 +15,7 @@ import time
 from planner.design import Design, efficiency, violations
 from planner.scenario import Scenario
 from planner.solvers import alpha as alpha_step
-from planner.solvers.flyable import flyable_trajectory
+from planner.solvers.flyable import project_flyable
 from planner.solvers.power import closed_form_powers, sca_powers
 from planner.solvers.trajectory import TrajectorySCA
 
@@ -77,7 +77,7 @@ PROJECTED_FACTORS = (4.0, 2.0)
 
 
 def _extrapolate(scenario: Scenario, before: Design, after: Design, phi: float, joint_power: bool,
-                 accept) -> None:
+                 accept, result: "AOResult") -> None:
     """Try q + f (q - q_before) for the factors above; the first that raises φ (``after``'s is
     ``phi``) is accepted.
 
@@ -85,8 +85,9 @@ def _extrapolate(scenario: Scenario, before: Design, after: Design, phi: float, 
     point the same way, so going further costs one exact evaluation and often saves iterations.
     Under the acceleration limit the steady late steps run along the limit, and their
     extrapolation overshoots it by a few per cent: the large factors are then tried once more
-    after :func:`flyable_trajectory` restores V_max and a_max (a small least-squares SOCP).
-    Candidates are checked exactly (feasibility and φ) like any step.
+    after the closest-flyable projection restores V_max and a_max (a small least-squares SOCP,
+    whose solver time is added to ``result``). Candidates are checked exactly (feasibility and
+    φ) like any step.
     """
     move = after.waypoints - before.waypoints
     for factor in EXTRAPOLATION_FACTORS:
@@ -98,9 +99,11 @@ def _extrapolate(scenario: Scenario, before: Design, after: Design, phi: float, 
         # worth a projection only if the overshooting candidate itself would pay
         if (factor in PROJECTED_FACTORS and scenario.a_max is not None
                 and candidate_phi > phi and _only_flight_limits(scenario, candidate)):
-            waypoints = flyable_trajectory(scenario, target, after.alpha)
-            if waypoints is not None and accept(_with_trajectory(scenario, after, waypoints, joint_power),
-                                                "extrapolation (made flyable)", note=False):
+            projection = project_flyable(scenario, target, after.alpha)
+            result.solver_time += projection.solver_time
+            if projection.waypoints is not None and accept(
+                    _with_trajectory(scenario, after, projection.waypoints, joint_power),
+                    "extrapolation (made flyable)", note=False):
                 return
 
 
@@ -140,11 +143,11 @@ def _alpha_step(scenario: Scenario, current, settings: AOSettings, trajectory_so
     α away from PDSA's choice, the re-timed α step. ``current()`` gives the (design, φ) now."""
     design, phi = current()
     problem = alpha_step.alpha_problem(scenario, design, phi)
-    new_alpha = alpha_step.best_alpha(problem, current=design.alpha)
+    wanted = alpha_step.pdsa(problem)
+    new_alpha = alpha_step.best_alpha(problem, current=design.alpha, unconstrained=wanted)
     if new_alpha is not None:
         accept(design.with_(alpha=new_alpha), "alpha")
     design, phi = current()
-    wanted = alpha_step.pdsa(problem)
     if (settings.optimize_trajectory and scenario.a_max is not None
             and abs(wanted - design.alpha) > RETIME_MIN_STEP):
         # the acceleration limit holds α where it is: changing α re-times every segment, so move
@@ -169,13 +172,14 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
                                                       "start": label}],
                       history=[design] if settings.keep_history else [])
 
-    def accept(candidate: Design, what: str, note: bool = True, new_phi: float | None = None) -> bool:
+    def accept(candidate: Design, what: str, note: bool = True, new_phi: float | None = None,
+               feasible: bool = False) -> bool:
         """Take ``candidate`` if its exact φ (``new_phi`` when the caller has it) is no lower and it
-        is feasible."""
+        is feasible (``feasible``: the caller has checked that already)."""
         nonlocal design, phi
         if new_phi is None:
             new_phi = efficiency(scenario, candidate)
-        if new_phi >= phi and _feasible(scenario, candidate):
+        if new_phi >= phi and (feasible or _feasible(scenario, candidate)):
             design, phi = candidate, new_phi
             if settings.keep_history:
                 result.history.append(candidate)
@@ -210,13 +214,15 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
                                     f"({', '.join(step.statuses)}); kept the last feasible iterate")
             else:
                 candidate = _with_trajectory(scenario, design, step.waypoints, trajectory_solver.joint_power)
-                if not _feasible(scenario, candidate):
+                problems = violations(scenario, candidate)
+                if problems:
                     result.notes.append(f"iteration {iteration}: trajectory step infeasible "
-                                        f"({violations(scenario, candidate)[0]}); rejected")
+                                        f"({problems[0]}); rejected")
                 else:
                     before = design
-                    if accept(candidate, "trajectory") and settings.extrapolate:
-                        _extrapolate(scenario, before, design, phi, trajectory_solver.joint_power, accept)
+                    if accept(candidate, "trajectory", feasible=True) and settings.extrapolate:
+                        _extrapolate(scenario, before, design, phi, trajectory_solver.joint_power, accept,
+                                     result)
         result.trace.append({"iteration": iteration, "cse": phi, "alpha": design.alpha, "start": label})
         failures = failures + 1 if trajectory_failed else 0
         if failures >= 2:

@@ -10,17 +10,27 @@ problem is re-solved at another α by :func:`set_flight_limits`.
 from __future__ import annotations
 
 import cvxpy as cp
-import numpy as np
 
 from planner import model
 from planner.scenario import Scenario
 
 
-def speed_constraints(scenario: Scenario, dq, params: dict) -> list:
+def speed_constraints(scenario: Scenario, dq, params: dict, length=None) -> list:
     """|dq[n]| <= δk V_max (``P1f``, ``P1g``) on the steps ``dq`` (N x 2 expression); adds the
-    Parameter ``seg_max`` to ``params``."""
-    params["seg_max"] = cp.Parameter(scenario.N, nonneg=True)  # δk V_max per segment
-    return [cp.norm(dq, 2, axis=1) <= params["seg_max"]]
+    Parameters ``seg_max1`` and ``seg_max2`` (δ1 V_max and δ2 V_max) to ``params``. ``length``:
+    an upper bound on |dq[n]| the caller already has (its cone stands for the norm's).
+
+    One scalar per phase, not one per segment: every segment of a phase lasts δk, and fewer
+    parameter entries make cvxpy's one-off DPP compilation cheaper.
+    """
+    params.update(seg_max1=cp.Parameter(nonneg=True), seg_max2=cp.Parameter(nonneg=True))
+    if length is None:
+        length = cp.norm(dq, 2, axis=1)
+    N1 = scenario.N1
+    cons = [length[:N1] <= params["seg_max1"]]
+    if scenario.N2:
+        cons.append(length[N1:] <= params["seg_max2"])
+    return cons
 
 
 def acceleration_constraints(scenario: Scenario, dq, params: dict) -> list:
@@ -35,11 +45,13 @@ def acceleration_constraints(scenario: Scenario, dq, params: dict) -> list:
         # a_max δk², at the switch |δ1 dq(N1+1) - δ2 dq(N1)| <= a_max δ1 δ2 (δ1+δ2)/2: multiplied
         # out so that only two scalars multiply variables (DPP).
         turn = cp.norm(dq[1:] - dq[:-1], 2, axis=1)
-        params.update(turn_budget=cp.Parameter(N - 1, nonneg=True), delta1=cp.Parameter(nonneg=True),
-                      delta2=cp.Parameter(nonneg=True), switch_budget=cp.Parameter(nonneg=True))
-        inside = np.r_[np.arange(N1 - 1), np.arange(N1, N - 1)].astype(int)
-        if inside.size:
-            cons.append(turn[inside] <= params["turn_budget"][inside])
+        params.update(turn_budget1=cp.Parameter(nonneg=True), turn_budget2=cp.Parameter(nonneg=True),
+                      delta1=cp.Parameter(nonneg=True), delta2=cp.Parameter(nonneg=True),
+                      switch_budget=cp.Parameter(nonneg=True))
+        if N1 > 1:  # turns at waypoints 1..N1-1, inside phase 1
+            cons.append(turn[:N1 - 1] <= params["turn_budget1"])
+        if N - 1 > N1:  # turns at waypoints N1+1..N-1, inside phase 2
+            cons.append(turn[N1:] <= params["turn_budget2"])
         if N1 < N:
             cons.append(cp.norm(params["delta1"] * dq[N1] - params["delta2"] * dq[N1 - 1], 2)
                         <= params["switch_budget"])
@@ -51,10 +63,11 @@ def set_flight_limits(scenario: Scenario, params: dict, alpha: float, length_uni
     below its bound by the factor ``keep`` (a margin against solver inaccuracy)."""
     sc = scenario
     delta = model.segment_durations(alpha, sc.T, sc.N1, sc.N2)
-    params["seg_max"].value = delta * sc.V_max / length_unit * keep
-    if "turn_budget" in params:
+    d1, d2 = float(delta[0]), float(delta[-1])
+    params["seg_max1"].value = d1 * sc.V_max / length_unit * keep
+    params["seg_max2"].value = d2 * sc.V_max / length_unit * keep
+    if "turn_budget1" in params:
         a = sc.a_max / length_unit * keep
-        d1, d2 = float(delta[0]), float(delta[-1])
-        params["turn_budget"].value = a * delta[:-1] * delta[1:]  # δk² inside a phase
+        params["turn_budget1"].value, params["turn_budget2"].value = a * d1**2, a * d2**2
         params["delta1"].value, params["delta2"].value = d1, d2
         params["switch_budget"].value = a * d1 * d2 * 0.5 * (d1 + d2)

@@ -10,6 +10,8 @@ each target and α: the AO projects several candidates per iteration.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cvxpy as cp
 import numpy as np
 
@@ -34,27 +36,45 @@ class FlyableProjection:
         cons = speed_constraints(sc, dq, p) + acceleration_constraints(sc, dq, p)
         self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.inner - p["target"])), cons)
 
-    def __call__(self, target, alpha: float) -> np.ndarray | None:
+    def __call__(self, target, alpha: float) -> "Projection":
         sc, p, L = self.scenario, self.params, LENGTH_UNIT
         p["target"].value = np.asarray(target, dtype=float)[1:-1] / L
         set_flight_limits(sc, p, alpha, L, 1 - MARGIN)
         try:
-            self.problem.solve(solver=cp.CLARABEL, warm_start=False, canon_backend="COO")
+            # iterative refinement off: ~40 % faster here, and the answer is checked by the caller
+            self.problem.solve(solver=cp.CLARABEL, warm_start=False, canon_backend="COO",
+                               iterative_refinement_enable=False)
         except cp.error.SolverError:
-            return None
+            return Projection(None, 0.0)
+        stats = self.problem.solver_stats
+        seconds = float(stats.solve_time or 0.0) if stats is not None else 0.0
         if self.problem.status != cp.OPTIMAL:
-            return None
-        return np.vstack([sc.point("q_I"), self.inner.value * L, sc.point("q_F")])
+            return Projection(None, seconds)
+        return Projection(np.vstack([sc.point("q_I"), self.inner.value * L, sc.point("q_F")]), seconds)
+
+
+@dataclass(frozen=True)
+class Projection:
+    """The closest flyable waypoints q[0..N] (m), None if none was found, and Clarabel's time (s)."""
+
+    waypoints: np.ndarray | None
+    solver_time: float
 
 
 _PROJECTIONS: dict[str, FlyableProjection] = {}  # per process, one scenario at a time
 
 
-def flyable_trajectory(scenario: Scenario, target, alpha: float) -> np.ndarray | None:
-    """Waypoints q[0..N] (m) nearest ``target`` that meet V_max and a_max at ``alpha``; None
-    if no such trajectory exists (or the solve fails)."""
+def project_flyable(scenario: Scenario, target, alpha: float) -> Projection:
+    """The trajectory nearest ``target`` that meets V_max and a_max at ``alpha`` (see
+    :func:`flyable_trajectory`), with the solver time it took."""
     key = scenario.model_dump_json()
     if key not in _PROJECTIONS:
         _PROJECTIONS.clear()
         _PROJECTIONS[key] = FlyableProjection(scenario)
     return _PROJECTIONS[key](target, alpha)
+
+
+def flyable_trajectory(scenario: Scenario, target, alpha: float) -> np.ndarray | None:
+    """Waypoints q[0..N] (m) nearest ``target`` that meet V_max and a_max at ``alpha``; None
+    if no such trajectory exists (or the solve fails)."""
+    return project_flyable(scenario, target, alpha).waypoints

@@ -49,7 +49,7 @@ NO_COVERT_LIMIT = 1e4
 RETRY_SETTINGS: tuple[dict, ...] = (
     # first: gap 1e-6 (Clarabel's default 1e-8 costs ~2 more interior-point iterations for
     # steps equal to 1e-3 bit/s/J; the AO checks every step exactly anyway)
-    {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-7},
+    {"tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-7, "iterative_refinement_enable": False},
     {},
     {"equilibrate_enable": False},
     {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7, "max_iter": 400},
@@ -72,6 +72,13 @@ class TrajectoryStep:
 
 def _param(shape=(), **kw):
     return cp.Parameter(shape, **kw)
+
+
+def _squared_norm_at_most(rows, bound):
+    """|rows[n]|² <= bound[n] for an (n, 2) expression, as one 4-dimensional second-order cone
+    per row: |(2 x, b - 1)| <= b + 1. cvxpy would spend a cone on every squared coordinate."""
+    n = rows.shape[0]
+    return cp.SOC(bound + 1, cp.hstack([2 * rows, cp.reshape(bound - 1, (n, 1), order="C")]), axis=1)
 
 
 class TrajectorySCA:
@@ -119,18 +126,21 @@ class TrajectorySCA:
             "F_const": _param(N2),
             "phi1": _param(nonneg=True),  # α/N1
             "phi2": _param(nonneg=True),  # (1-α)/N2
-            "e_blade": _param(N, nonneg=True),  # φ-weighted energy coefficients
-            "e_induced": _param(N, nonneg=True),
-            "e_parasite": _param(N, nonneg=True),
+            # φ-weighted energy coefficients, one per phase (every segment of phase k lasts δk)
+            **{f"{name}{k}": _param(nonneg=True) for name in ("e_blade", "e_induced", "e_parasite")
+               for k in (1, 2)},
             "dq_lin": _param((N, 2)),  # q^(l)[n] - q^(l)[n-1]
             "dq_lin_sq": _param(N),
         }
         sq_len = cp.sum(cp.square(dq), axis=1)
+        # segment lengths |dq[n]| <= length[n]: one cone shared by the speed limit and the parasite
+        # power (both only push length down, so it equals |dq[n]| wherever it matters)
+        length = cp.Variable(N, name="length", nonneg=True)
         ratio_constraints: list = []  # the minorant's, filled by _phase2_rate
         rate2 = self._phase2_rate(kappa, varpi, ratio_constraints)
-        cons = speed_constraints(sc, dq, p) + [  # P1f, P1g
-            cp.sum(cp.square(q1 - self.q_S[None, :]), axis=1) + self.H2 <= nu,  # P3.3.2f
-            cp.sum(cp.square(q2 - self.q_D[None, :]), axis=1) + self.H2 <= kappa,  # P3.3.2g
+        cons = [cp.SOC(length, dq, axis=1)] + speed_constraints(sc, dq, p, length) + [  # P1f, P1g
+            _squared_norm_at_most(q1 - self.q_S[None, :], nu - self.H2),  # P3.3.2f
+            _squared_norm_at_most(q2 - self.q_D[None, :], kappa - self.H2),  # P3.3.2g
             varpi <= cp.sum(cp.multiply(p["F_slope"], q2), axis=1) + p["F_const"] + self.H2,  # P3.3.3e
             # P3.3.3d: R2^{sec,2} - D(n) - E(n)
             t2 <= rate2,
@@ -140,7 +150,7 @@ class TrajectorySCA:
         cons += ratio_constraints
         cons += self._phase1_constraints(q1, nu, t1)
         cons += acceleration_constraints(sc, dq, p)
-        energy = self._energy(dq, sq_len, cons)
+        energy = self._energy(dq, sq_len, length, cons)
         self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
         self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
 
@@ -200,16 +210,17 @@ class TrajectorySCA:
             ]
         return cons
 
-    def _energy(self, dq, sq_len, cons):
+    def _energy(self, dq, sq_len, length, cons):
         """φ-weighted E_sum in the step's units; appends the induced-power slack's constraint."""
         p = self.params
         N = self.scenario.N
-        energy = p["e_blade"] @ sq_len + p["e_parasite"] @ cp.power(cp.norm(dq, 2, axis=1), 3)
+        energy = (self._per_phase("e_blade", sq_len)
+                  + self._per_phase("e_parasite", cp.power(length, 3)))
         linear_sq = 2 * cp.sum(cp.multiply(p["dq_lin"], dq), axis=1) - p["dq_lin_sq"]  # B(n)
         if self.energy_model == "paper":
             lam = cp.Variable(N, name="lambda", nonneg=True)
             cons.append(cp.square(lam) <= linear_sq)  # P3.3.3b
-            energy = energy + p["e_induced"] @ cp.inv_pos(lam)
+            energy = energy + self._per_phase("e_induced", cp.inv_pos(lam))
         else:
             # Zeng's slack: induced power P1 y, y >= 0, 1/y² <= y² + |v|²/v0² (right side linearized)
             y = cp.Variable(N, name="y", nonneg=True)
@@ -218,8 +229,13 @@ class TrajectorySCA:
             p["y_const"] = _param(N)  # -y^(l)² - (L/(δ v0))² |dq^(l)|²
             cons.append(cp.power(y, -2) <= 2 * cp.multiply(p["y_lin"], y)
                         + cp.sum(cp.multiply(p["y_dq"], dq), axis=1) + p["y_const"])
-            energy = energy + p["e_induced"] @ y
+            energy = energy + self._per_phase("e_induced", y)
         return energy
+
+    def _per_phase(self, name: str, per_segment):
+        """Σ_n c_k(n) x[n] with the coefficient ``name``1 on phase 1's segments, ``name``2 on phase 2's."""
+        N1 = self.scenario.N1
+        return self.params[f"{name}1"] * cp.sum(per_segment[:N1]) + self.params[f"{name}2"] * cp.sum(per_segment[N1:])
 
     # ------------------------------------------------------------------ parameters
     def _set_parameters(self, design: Design, phi: float) -> None:
@@ -267,20 +283,20 @@ class TrajectorySCA:
         # energy coefficients, weighted by φ in the objective's units (nat/s/Hz per kJ)
         weight = phi * np.log(2.0) / sc.B * ENERGY_UNIT
         drag = 0.5 * sc.d0 * sc.rho * sc.s * sc.A
-        p["e_blade"].value = weight * 3 * sc.P0 * L**2 / (sc.U_tip**2 * delta) / ENERGY_UNIT
-        p["e_parasite"].value = weight * drag * L**3 / delta**2 / ENERGY_UNIT
         p["dq_lin"].value = dq
         p["dq_lin_sq"].value = np.sum(dq**2, axis=1)
-        if self.energy_model == "paper":
-            p["e_induced"].value = weight * delta**2 * sc.P1 * sc.v0 / L / ENERGY_UNIT
-        else:
+        for k, d in ((1, float(delta[0])), (2, float(delta[-1]))):
+            p[f"e_blade{k}"].value = weight * 3 * sc.P0 * L**2 / (sc.U_tip**2 * d) / ENERGY_UNIT
+            p[f"e_parasite{k}"].value = weight * drag * L**3 / d**2 / ENERGY_UNIT
+            p[f"e_induced{k}"].value = weight * (d**2 * sc.P1 * sc.v0 / L if self.energy_model == "paper"
+                                                 else d * sc.P1) / ENERGY_UNIT
+        if self.energy_model != "paper":
             speeds = np.linalg.norm(dq, axis=1) * L / delta
             y_l = model.induced_power_exact(speeds, 1.0, sc.v0)
             scale = (L / (delta * sc.v0)) ** 2
             p["y_lin"].value = y_l
             p["y_dq"].value = 2 * scale[:, None] * dq
             p["y_const"].value = -y_l**2 - scale * np.sum(dq**2, axis=1)
-            p["e_induced"].value = weight * delta * sc.P1 / ENERGY_UNIT
 
     def _set_joint_phase1(self, q, nu_l, gain_sw, P_J_bar) -> None:
         """Tangent plane of R1 = log(1 + γ/(u ν)) at the current trajectory (joint power step)."""
