@@ -124,8 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="processes running Prop's starts (default: all cores; the plan is the "
                             "same for any number)")
     solve.add_argument("--all-starts", action="store_true",
-                       help="prop: run every start to convergence instead of racing them (about twice "
-                            "the time; benchmarks/results/planner-quality.md shows what it gains)")
+                       help="accepted for older scripts and ignored: every start of Prop now runs to "
+                            "convergence")
     solve.add_argument("--optimize-T", action="store_true",
                        help="also search the flight period T and return the best plan with its φ(T) curve")
     solve.add_argument("--T-range", type=float, nargs=2, metavar=("LO", "HI"),
@@ -190,7 +190,10 @@ def _cmd_solve(args) -> int:
         margin, certification = certification_margin(scenario, *parse_certify(args.certify))
         scenario = scenario.replace(covert_margin=margin)
     kw = {"power_method": args.power, "max_iterations": args.max_iterations,
-          "ben1_alpha": args.ben1_alpha, "workers": args.workers or available_cores(), "exhaustive": args.all_starts}
+          "ben1_alpha": args.ben1_alpha, "workers": args.workers or available_cores()}
+    if args.all_starts:
+        print("note: --all-starts is no longer needed (every start runs to convergence); ignored",
+              file=sys.stderr)
     if not 0 < args.ben1_alpha < 1:
         raise ScenarioError(f"--ben1-alpha: must lie in (0, 1), got {args.ben1_alpha}")
     try:

@@ -3,9 +3,8 @@
 For every point of a one-axis-at-a-time grid around the default scenario (T, ε, P̂, r_W = r_E),
 with and without the acceleration limit, it measures in one run:
 
-- Prop as shipped (the raced portfolio) — φ, the start that won, wall time;
-- Prop with every start run to convergence (``exhaustive``) — the reference the racing rule is
-  judged by: the race must not drop the start that would have won;
+- Prop as shipped (every start of the portfolio run to convergence) — φ, the start that won,
+  wall time, AO iterations;
 - Ben1 at every α of the held-start grid, to convergence — Prop must not be below any;
 - optionally the previous release (``baseline``: a checkout of it, solved in a subprocess with
   the same interpreter) — "today's value".
@@ -73,9 +72,8 @@ def measure_point(changes: dict, workers: int, baseline: Path | None = None) -> 
     """Every measurement of one point (see the module docstring)."""
     scenario = DEFAULT.replace(**changes)
     t0 = time.perf_counter()
-    raced = solve(scenario, "prop", workers=workers)
+    prop = solve(scenario, "prop", workers=workers)
     wall = time.perf_counter() - t0
-    full = solve(scenario, "prop", workers=workers, exhaustive=True)
     ben1 = {}
     for alpha in sorted(set(HOLD_ALPHAS) | {BEN1_ALPHA}):
         try:
@@ -84,14 +82,11 @@ def measure_point(changes: dict, workers: int, baseline: Path | None = None) -> 
             ben1[f"{alpha:g}"] = None
     row = {
         "changes": {k: v for k, v in changes.items()},
-        "prop": raced.evaluation().cse, "winner": _winner(raced), "wall_s": wall,
-        "iterations": raced.solver["iterations"],
-        "exhaustive": full.evaluation().cse, "exhaustive_winner": _winner(full),
-        "ben1": ben1,
+        "prop": prop.evaluation().cse, "winner": _winner(prop), "wall_s": wall,
+        "iterations": prop.solver["iterations"], "ben1": ben1,
     }
     best_ben1 = max((v for v in ben1.values() if v is not None), default=None)
     row["prop_not_below_ben1"] = best_ben1 is None or row["prop"] >= best_ben1 * (1 - 1e-9)
-    row["race_kept_winner"] = row["prop"] >= row["exhaustive"] * (1 - 1e-9)
     if baseline is not None:
         old = _baseline(baseline, changes)
         row["baseline"], row["baseline_start"] = old["cse"], old["start"]
@@ -114,8 +109,7 @@ def run_quality(workers: int | None = None, baseline: Path | None = None, echo=p
                 row = {"axis": axis, "value": value, "a_max": a_max, **measured[key]}
                 rows.append(row)
                 echo(f"a_max={a_max} {axis}={value:g}: prop {row['prop']:.3f} ({row['winner']}), "
-                     f"exhaustive {row['exhaustive']:.3f}, baseline {row.get('baseline')}, "
-                     f"{row['wall_s']:.1f} s")
+                     f"baseline {row.get('baseline')}, {row['wall_s']:.1f} s")
                 results = {"software": software_versions(), "workers": workers,
                            "load_average_at_end": os.getloadavg(), "cpu_count": os.cpu_count(),
                            "baseline_checkout": str(baseline) if baseline else None, "rows": rows}
@@ -137,33 +131,28 @@ def quality_markdown(results: dict) -> str:
     lines = ["# Planner quality table", "",
              "Prop's φ (bit/s/J) around the default scenario, one axis at a time, with and without the "
              "acceleration limit. *today* is the previous release solved in the same run "
-             f"({results['baseline_checkout'] or 'not measured'}); *new* is Prop as shipped (raced "
-             "start portfolio); *all starts* runs every start to convergence, the reference for the "
-             "racing rule; *best Ben1* is the best Ben1 over the held-start α grid. "
+             f"({results['baseline_checkout'] or 'not measured'}); *new* is Prop as shipped (every start "
+             "of its portfolio run to convergence); *best Ben1* is the best Ben1 over the held-start "
+             "α grid. "
              f"{results['workers']} worker processes; {results['cpu_count']} cores; the machine was "
              f"shared (load average {results['load_average_at_end'][0]:.1f} at the end), so wall times "
              "are upper bounds. Regenerate: `python -m planner bench --quality [--baseline DIR]`.", "",
-             "| a_max | point | today | new | start that won | all starts (won) | best Ben1 (α) | "
-             "race kept winner | Prop ≥ Ben1 | wall (s) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| a_max | point | today | new | start that won | best Ben1 (α) | Prop ≥ Ben1 | "
+             "AO iterations | wall (s) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         ben1 = {k: v for k, v in r["ben1"].items() if v is not None}
         best = max(ben1, key=ben1.get) if ben1 else None
         lines.append(
             f"| {'none' if r['a_max'] is None else _fmt(r['a_max'], 0)} | {r['axis']} = {r['value']:g} | "
             f"{_fmt(r.get('baseline'))} | {_fmt(r['prop'])} | {r['winner']} | "
-            f"{_fmt(r['exhaustive'])} ({r['exhaustive_winner']}) | "
             f"{_fmt(ben1[best]) if best else '—'} ({best or '—'}) | "
-            f"{'yes' if r['race_kept_winner'] else 'NO'} | {'yes' if r['prop_not_below_ben1'] else 'NO'} | "
-            f"{r['wall_s']:.1f} |")
-    losses = [1 - r["prop"] / r["exhaustive"] for r in rows]
-    worst = max(range(len(rows)), key=lambda k: losses[k])
-    below = sum(loss > 1e-9 for loss in losses)
-    w = rows[worst]
-    where = f"a_max = {'none' if w['a_max'] is None else format(w['a_max'], 'g')}, {w['axis']} = {w['value']:g}"
-    lines += ["", f"Racing the starts ended below running every start to convergence (`--all-starts`) at "
-                  f"{below} of {len(rows)} points, by at most {100 * losses[worst]:.2f} % ({where}); Prop "
-                  f"was below the best Ben1 at {sum(not r['prop_not_below_ben1'] for r in rows)} points."]
+            f"{'yes' if r['prop_not_below_ben1'] else 'NO'} | {r['iterations']} | {r['wall_s']:.1f} |")
+    gains = [r["prop"] / r["baseline"] - 1 for r in rows if r.get("baseline")]
+    lines += ["", f"Prop was below the best Ben1 at {sum(not r['prop_not_below_ben1'] for r in rows)} of "
+                  f"{len(rows)} points"
+              + (f"; against the previous release it gained {100 * min(gains):.1f} % to "
+                 f"{100 * max(gains):.1f} %." if gains else ".")]
     lines += ["", "## The acceleration limit's cost over T", "",
               "| T (s) | φ, a_max = none | φ, a_max = 5 m/s² | loss |", "|---|---|---|---|"]
     by_t = {}

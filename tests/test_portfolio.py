@@ -1,7 +1,7 @@
 """Prop's start portfolio and the steps that let the AO reach better plans.
 
 The joint power-trajectory step, the re-timed α step, the orbit start, the flyable projection,
-the racing and the parallel run, each on the small scenario (N = 20) to stay fast.
+the rounds of the portfolio and the parallel run, each on the small scenario (N = 20) to stay fast.
 """
 
 import numpy as np
@@ -107,7 +107,10 @@ def test_extrapolation_is_made_flyable_where_it_overshoots_the_acceleration_limi
                 improving += evaluate(sc, candidate).cse > phi
             return False  # see every candidate
 
-        ao._extrapolate(sc, before, after, phi, True, offered)
+        timing, offered_before = ao.AOResult(design=after, cse=phi, trace=[]), made_flyable
+        ao._extrapolate(sc, before, after, phi, True, offered, timing)
+        # the projections' solver time is counted
+        assert (timing.solver_time > 0) == (made_flyable > offered_before)
     assert made_flyable > 0 and improving > 0
     # only speed and acceleration violations are repaired that way
     good = run.design
@@ -208,19 +211,27 @@ def test_prop_is_not_below_ben1_at_any_held_alpha_nor_below_a_warm_start(small_s
     assert "warm" in [s["start"] for s in warmed.starts]
 
 
-#: What racing the starts may cost against running every start to convergence. The quality table
-#: (benchmarks/results/planner-quality.md) measures it point by point: at most ~0.2 %.
-RACE_LOSS_BOUND = 0.005
+def test_every_start_runs_to_convergence_and_the_best_is_kept(small_scenario):
+    plan = solve(small_scenario, "prop")
+    starts = [s for s in plan.starts if s["start"] != "ben2"]
+    assert all(s["converged"] for s in starts)
+    # the grafts are those of the best converged starts
+    grafts = [s["start"] for s in starts if s["start"].startswith("orbit after")]
+    roots = sorted((s for s in starts if not s["start"].startswith("orbit after")), key=lambda s: -s["cse"])
+    assert grafts == [f"orbit after {s['start']}" for s in roots[:len(grafts)]]
+    assert 0 < len(grafts) <= portfolio.GRAFTS
+    used = [s for s in starts if s["used"]]
+    assert len(used) == 1 and used[0]["cse"] == max(s["cse"] for s in starts)
+    assert plan.evaluation().cse == pytest.approx(used[0]["cse"], rel=1e-12)
 
 
-def test_racing_loses_little_against_every_start_run_to_convergence(small_scenario):
-    raced = solve(small_scenario, "prop")
-    full = solve(small_scenario, "prop", exhaustive=True)
-    assert raced.evaluation().cse >= full.evaluation().cse * (1 - RACE_LOSS_BOUND)
-    # every start ran to convergence in the exhaustive run, and each is a start of the race
-    assert all(s["converged"] for s in full.starts if s["start"] != "ben2")
-    assert {s["start"] for s in full.starts} <= {s["start"] for s in raced.starts} | {
-        s["start"] for s in full.starts if s["start"].startswith("orbit after")}
+def test_the_no_longer_needed_all_starts_flag_is_accepted_and_says_so(tmp_path, capsys):
+    from planner.cli import main
+
+    out = tmp_path / "plan.json"
+    assert main(["solve", "--scheme", "ben2", "--all-starts", "-o", str(out)]) == 0
+    assert "no longer needed" in capsys.readouterr().err
+    assert out.exists()
 
 
 #: Regression pins (small N = 20): Prop's φ on points of the quality table, just below what the

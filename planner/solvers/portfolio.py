@@ -1,4 +1,4 @@
-"""Prop's start portfolio: many feasible starts, raced in rounds, run in parallel.
+"""Prop's start portfolio: many feasible starts, each run to convergence, in parallel.
 
 The AO converges to a local optimum that depends on where it starts, so Prop runs it from a
 portfolio of feasible starts and keeps the best:
@@ -12,10 +12,9 @@ portfolio of feasible starts and keeps the best:
   the transit legs at the maximum-range speed, made flyable by :func:`flyable_trajectory`;
 - ``warm``: a caller's design, e.g. the neighbouring point's plan inside a sweep.
 
-Racing: every start runs :data:`PROBE_ITERATIONS` released AO iterations (a held start finishes
-its hold first); the best :data:`SURVIVORS` each get an orbit graft, and they and their grafts
-run on to convergence. The planner benchmark's quality table compares the race with every start
-run to convergence, and Prop with Ben1 at every held α.
+Two rounds: every start runs its AO to convergence; then the best :data:`GRAFTS` each get an
+orbit graft (their own phase 1, phase 2 on the orbit around q_D), which runs to convergence too.
+Nothing is dropped on a partial run, so no start that would have won is lost to a racing rule.
 
 Each start is an independent job: the rounds are fixed in advance and a job's result does not
 depend on which process ran it, so the plan is identical for any number of workers.
@@ -40,10 +39,8 @@ from planner.solvers.trajectory import TrajectorySCA
 HOLD_ALPHAS = (0.2, 0.35)
 #: α of the orbit start.
 ORBIT_ALPHA = 0.25
-#: AO iterations every start runs in the first round.
-PROBE_ITERATIONS = 4
-#: Starts that run on to convergence after the first round, each with its orbit graft.
-SURVIVORS = 2
+#: Converged starts, the best first, that get an orbit graft in the second round.
+GRAFTS = 2
 
 
 @dataclass(frozen=True)
@@ -53,8 +50,7 @@ class StartJob:
     label: str
     design: Design
     hold: bool = False  # α held until the AO converges, then released
-    result: AOResult | None = None  # accumulated AO history so far
-    done: bool = False
+    result: AOResult | None = None  # the AO's history once run
 
     @property
     def cse(self) -> float:
@@ -124,26 +120,17 @@ def _trajectory_solver(scenario: Scenario, joint_power: bool) -> TrajectorySCA:
     return _SOLVERS[key]
 
 
-def advance(scenario: Scenario, job: StartJob, iterations: int, settings: AOSettings) -> StartJob:
-    """Run ``job``'s AO: a held α first to convergence, then up to ``iterations`` released ones."""
+def advance(scenario: Scenario, job: StartJob, settings: AOSettings) -> StartJob:
+    """Run ``job``'s AO to convergence (or the iteration cap): a held α first, then released."""
     traj = _trajectory_solver(scenario, settings.joint_power)
-    result, hold, done = job.result, job.hold, job.done
-    left = iterations
-    while not done and (hold or left > 0):
+    result = None
+    for hold in ((True, False) if job.hold else (False,)):
         design = job.design if result is None else result.design
-        budget = settings.max_iterations if hold else left
-        run = run_ao(scenario, design, replace(settings, max_iterations=budget, optimize_alpha=not hold),
-                     traj, label=job.label)
+        run = run_ao(scenario, design, replace(settings, optimize_alpha=not hold), traj, label=job.label)
         result = run if result is None else joined(result, run)
-        if not hold:
-            left -= run.iterations
-        stalled = any("stopped after" in n for n in run.notes)  # repeated solver failures
-        if hold:
-            hold = False  # converged or at the cap: release α
-            done = stalled
-        else:
-            done = run.converged or stalled
-    return replace(job, result=result, hold=hold, done=done)
+        if any("stopped after" in n for n in run.notes):  # repeated solver failures: give up
+            break
+    return replace(job, result=result)
 
 
 def _advance_task(args):
@@ -152,8 +139,9 @@ def _advance_task(args):
 
 class _Runner:
     """Runs rounds of jobs in this process or in one pool of worker processes kept for all rounds
-    (each worker compiles its trajectory step once). Held jobs, the longest, are handed out first;
-    results come back in the jobs' order, so nothing depends on the scheduling."""
+    (each worker compiles its trajectory step once). Held jobs, the longest, are handed out
+    first, so a round's last job starts early; results come back in the jobs' order, so nothing
+    depends on the scheduling."""
 
     def __init__(self, workers: int):
         self.workers = workers
@@ -178,7 +166,7 @@ class _Runner:
 
 
 @dataclass
-class RaceOutcome:
+class PortfolioOutcome:
     best: StartJob
     jobs: list[StartJob] = field(default_factory=list)
 
@@ -190,36 +178,17 @@ def _graft(scenario: Scenario, job: StartJob) -> StartJob | None:
     return None if start is None else StartJob(f"orbit after {job.label}", start)
 
 
-def race(scenario: Scenario, jobs: list[StartJob], settings: AOSettings, workers: int = 1,
-         exhaustive: bool = False) -> RaceOutcome:
-    """Run the portfolio in two rounds and return the best job.
-
-    Round 1 runs every job for :data:`PROBE_ITERATIONS` released iterations (``exhaustive``: to
-    convergence). Then the round's best :data:`SURVIVORS` jobs each get an orbit graft — the
-    job's own phase 1, phase 2 on the orbit around q_D — and round 2 runs the grafts and the
-    survivors (``exhaustive``: the grafts) to convergence. The winner is the highest φ, ties
-    going to the earlier job, whatever ``workers`` is.
-    """
-    cap = settings.max_iterations
+def run_portfolio(scenario: Scenario, jobs: list[StartJob], settings: AOSettings,
+                  workers: int = 1) -> PortfolioOutcome:
+    """Run every job to convergence, then the orbit grafts of the best :data:`GRAFTS`; the
+    winner is the highest φ, ties going to the earlier job, whatever ``workers`` is."""
     with _Runner(workers) as runner:
-        return _two_rounds(scenario, jobs, settings, runner, cap, exhaustive)
-
-
-def _two_rounds(scenario, jobs, settings, runner: _Runner, cap: int, exhaustive: bool) -> RaceOutcome:
-    jobs = runner.map([(scenario, j, cap if exhaustive else min(PROBE_ITERATIONS, cap), settings)
-                       for j in jobs])
-    order = sorted(range(len(jobs)), key=lambda k: (-jobs[k].cse, k))
-    leaders = order[:SURVIVORS]
-    chosen = [] if exhaustive else [k for k in leaders if not jobs[k].done]
-    for k in leaders:
-        graft = _graft(scenario, jobs[k])
-        if graft is not None:
-            jobs.append(graft)
-            chosen.append(len(jobs) - 1)
-    for k, job in zip(chosen, runner.map([(scenario, jobs[k], cap, settings) for k in chosen])):
-        jobs[k] = job
+        jobs = runner.map([(scenario, job, settings) for job in jobs])
+        leaders = sorted(range(len(jobs)), key=lambda k: (-jobs[k].cse, k))[:GRAFTS]
+        grafts = [g for g in (_graft(scenario, jobs[k]) for k in leaders) if g is not None]
+        jobs += runner.map([(scenario, graft, settings) for graft in grafts])
     best = max(range(len(jobs)), key=lambda k: (jobs[k].cse, -k))
-    return RaceOutcome(best=jobs[best], jobs=jobs)
+    return PortfolioOutcome(best=jobs[best], jobs=jobs)
 
 
 def portfolio(scenario: Scenario, ben2: Design, ben1_alpha: float,

@@ -62,13 +62,12 @@ def _solver_block(results: list[AOResult], wall: float, power_method: str) -> di
 
 def solve(scenario: Scenario, scheme: str = "prop", power_method: str = "closed-form",
           max_iterations: int = 60, ben1_alpha: float = BEN1_ALPHA, workers: int = 1,
-          warm_start: Design | None = None, joint_power: bool = True,
-          exhaustive: bool = False) -> Plan:
+          warm_start: Design | None = None, joint_power: bool = True) -> Plan:
     """Plan ``scenario`` with ``scheme``; every returned plan is feasible.
 
     For ``prop``: ``workers`` processes run the start portfolio (the plan does not depend on
     the number), ``warm_start`` adds a caller's feasible design to it (e.g. the neighbouring
-    point's plan in a sweep), ``exhaustive`` runs every start to convergence instead of racing.
+    point's plan in a sweep); every start runs to convergence.
     ``joint_power=False`` uses the paper's trajectory step with P_S held.
     """
     if scheme not in SCHEMES:
@@ -97,7 +96,7 @@ def solve(scenario: Scenario, scheme: str = "prop", power_method: str = "closed-
                       label="ben2")
         runs.append(("ben2", ben2))
         jobs = portfolio.portfolio(scenario, ben2.design, ben1_alpha, warm_start)
-        outcome = portfolio.race(scenario, jobs, settings, workers=workers, exhaustive=exhaustive)
+        outcome = portfolio.run_portfolio(scenario, jobs, settings, workers=workers)
         runs += [(job.label, job.result) for job in outcome.jobs]
         best = outcome.best.result
     wall = time.perf_counter() - t0
