@@ -161,7 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="where planner.json and planner.md are written (default benchmarks/results)")
     bench.add_argument("--quality", action="store_true",
                        help="instead: the quality table (Prop over T, ε, P̂, r with and without a_max; "
-                            "raced vs every start, Ben1 over the α grid) -> planner-quality.{json,md}")
+                            "the start that won, Ben1 over the α grid) -> planner-quality.{json,md}")
     bench.add_argument("--baseline", metavar="DIR",
                        help="with --quality: a checkout of the previous release, solved in the same run")
     bench.add_argument("--workers", type=worker_count, metavar="K",
