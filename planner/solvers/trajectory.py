@@ -36,7 +36,7 @@ ENERGY_UNIT = 1e3  # J per scaled energy unit
 MARGIN = 1e-6
 COVERT_ABS_MARGIN = 1e-6
 #: Largest N for which ``auto`` compiles with DPP; above it a per-solve rebuild is cheaper.
-DPP_MAX_SLOTS = 150
+DPP_MAX_SLOTS = 300
 #: cvxpy's canonicalization backend: "COO" compiles this many-parameter DPP problem ~3-4x
 #: faster than the default (benchmarks/results/planner.md measures it).
 CANON_BACKEND = "COO"
