@@ -37,13 +37,17 @@ def _children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def _command_once(extra: tuple[str, ...] = ()) -> dict:
-    """``python -m planner solve`` on the defaults as a user runs it: wall, CPU and Clarabel time."""
+def _command_once(extra: tuple[str, ...] = (), checkout: Path | None = None) -> dict:
+    """``python -m planner solve`` on the defaults as a user runs it: wall, CPU and Clarabel time.
+    ``checkout``: run that checkout's planner (e.g. the previous release) with this interpreter."""
+    env, cwd = None, None
+    if checkout is not None:
+        env, cwd = {**os.environ, "PYTHONPATH": str(checkout)}, checkout
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "plan.json"
         cpu0, t0 = _children_cpu_s(), time.perf_counter()
         subprocess.run([sys.executable, "-m", "planner", "solve", *extra, "-o", str(out)], check=True,
-                       capture_output=True, text=True, timeout=600)
+                       capture_output=True, text=True, timeout=600, env=env, cwd=cwd)
         wall, cpu = time.perf_counter() - t0, _children_cpu_s() - cpu0
         doc = json.loads(out.read_text())
     s = doc["solver"]
@@ -85,16 +89,26 @@ def _slope(ns, values) -> float:
 
 
 def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
-                  results_dir: Path | None = RESULTS_DIR) -> dict:
-    """Run the benchmark; writes ``planner.json`` and ``planner.md`` into ``results_dir``."""
+                  results_dir: Path | None = RESULTS_DIR, baseline: Path | None = None,
+                  baseline_label: str | None = None) -> dict:
+    """Run the benchmark; writes ``planner.json`` and ``planner.md`` into ``results_dir``.
+
+    ``baseline``: a checkout of the previous release (``baseline_label`` names it in the
+    report) whose ``python -m planner solve`` runs alternately with this one's, so that both
+    see the same machine: a shared VM's speed drifts by tens of per cent within minutes.
+    """
     warnings.filterwarnings("ignore", message="Solution may be inaccurate")
     load_before = os.getloadavg()
-    default_runs = []
+    default_runs, baseline_runs = [], []
     for k in range(repeats):
         default_runs.append(_command_once())
         echo(f"python -m planner solve, run {k + 1}: {default_runs[-1]['wall_s']:.2f} s wall, "
              f"{default_runs[-1]['cpu_s']:.2f} s CPU, {default_runs[-1]['solver_share']:.0%} of it in Clarabel, "
              f"{default_runs[-1]['iterations']} iterations, φ {default_runs[-1]['cse']:.3f}")
+        if baseline is not None:
+            baseline_runs.append(_command_once(checkout=baseline))
+            echo(f"  the previous release, run {k + 1}: {baseline_runs[-1]['wall_s']:.2f} s wall, "
+                 f"φ {baseline_runs[-1]['cse']:.3f}")
     unlimited = [_command_once(("--set", "a_max=none")) for _ in range(repeats)]
     echo(f"default prop without the acceleration limit (the paper as published): "
          f"{np.median([r['wall_s'] for r in unlimited]):.2f} s median wall")
@@ -122,6 +136,10 @@ def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
             "iterations": default_runs[0]["iterations"],
             "targets": {"wall_s": 5.0, "wall_s_aim": 3.0, "solver_share": 0.5},
             "load_average_before": load_before,
+        },
+        "previous_release": None if baseline is None else {
+            "checkout": baseline_label or str(baseline), "runs": baseline_runs,
+            "wall_s_median": float(np.median([r["wall_s"] for r in baseline_runs])),
         },
         "default_prop_unlimited_acceleration": {
             "runs": unlimited,
@@ -151,7 +169,8 @@ def markdown_summary(results: dict) -> str:
         "# Planner benchmark", "",
         f"Machine: {results['machine']['cpu_count']} cores, {results['machine']['platform']}; "
         f"cvxpy {results['software']['cvxpy']}, clarabel {results['software']['clarabel']}.",
-        "Regenerate with `python -m planner bench`. The quality of the plans (φ point by point, "
+        "Regenerate with `python -m planner bench [--repeats K] [--baseline DIR --baseline-label TEXT]`. "
+        "The quality of the plans (φ point by point, "
         "which start won) is in `planner-quality.md`.", "",
         f"Load average before the runs: {', '.join(f'{x:.1f}' for x in d.get('load_average_before', ()))} "
         "(the wall times are upper bounds on a busy machine).", "",
@@ -172,8 +191,15 @@ def markdown_summary(results: dict) -> str:
     u = results["default_prop_unlimited_acceleration"]
     lines += ["", f"Median wall {d['wall_s_median']:.2f} s (target <= 5 s, aim 3 s); median share in Clarabel "
                   f"{d['solver_share_median']:.0%} of the command's CPU, {d['solver_share_ao_median']:.0%} of "
-                  "the solver processes' AO CPU (target >= 50%).",
-              f"The same command without the acceleration limit (`--set a_max=none`, the paper as published): "
+                  "the solver processes' AO CPU (target >= 50%)."]
+    previous = results.get("previous_release")
+    if previous:
+        walls = ", ".join(f"{r['wall_s']:.2f}" for r in previous["runs"])
+        lines.append(f"The previous release ({previous['checkout']}), run alternately with these runs on "
+                     f"the same machine: {walls} s, median {previous['wall_s_median']:.2f} s, φ "
+                     f"{previous['runs'][0]['cse']:.3f}; this release takes "
+                     f"{d['wall_s_median'] / previous['wall_s_median']:.0%} of its time.")
+    lines += [f"The same command without the acceleration limit (`--set a_max=none`, the paper as published): "
               f"median wall {u['wall_s_median']:.2f} s, {u['solver_share_median']:.0%} of its CPU and "
               f"{u['solver_share_ao_median']:.0%} of its AO CPU in Clarabel.", "",
               "## Cost over N = N1 + N2", "",

@@ -163,7 +163,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="instead: the quality table (Prop over T, ε, P̂, r with and without a_max; "
                             "the start that won, Ben1 over the α grid) -> planner-quality.{json,md}")
     bench.add_argument("--baseline", metavar="DIR",
-                       help="with --quality: a checkout of the previous release, solved in the same run")
+                       help="a checkout of the previous release, run in the same benchmark (alternately "
+                            "with this one's solves; with --quality: at every point)")
+    bench.add_argument("--baseline-label", metavar="TEXT",
+                       help="how the reports name the --baseline checkout (default: its path)")
     bench.add_argument("--workers", type=worker_count, metavar="K",
                        help="processes for Prop's starts (default: all cores)")
     return parser
@@ -260,19 +263,21 @@ def _cmd_scenario(args) -> int:
 def _cmd_bench(args) -> int:
     from planner.bench import run_benchmark
 
+    baseline = Path(args.baseline) if args.baseline else None
+    if baseline is not None and not (baseline / "planner" / "__init__.py").is_file():
+        raise ScenarioError(f"--baseline: {baseline} is not a checkout of this project")
+    ensure_writable_directory(args.results_dir, "benchmark results")
     if args.quality:
         from planner.quality import run_quality
 
-        baseline = Path(args.baseline) if args.baseline else None
-        if baseline is not None and not (baseline / "planner" / "__init__.py").is_file():
-            raise ScenarioError(f"--baseline: {baseline} is not a checkout of this project")
-        run_quality(workers=args.workers, baseline=baseline, echo=print, results_dir=Path(args.results_dir))
+        run_quality(workers=args.workers, baseline=baseline, echo=print, results_dir=Path(args.results_dir),
+                    baseline_label=args.baseline_label)
         return 0
 
     if any(n < 2 for n in args.sizes):
         raise ScenarioError("bench: every size N must be >= 2")
-    ensure_writable_directory(args.results_dir, "benchmark results")
-    run_benchmark(sizes=args.sizes, repeats=args.repeats, echo=print, results_dir=Path(args.results_dir))
+    run_benchmark(sizes=args.sizes, repeats=args.repeats, echo=print, results_dir=Path(args.results_dir),
+                  baseline=baseline, baseline_label=args.baseline_label)
     return 0
 
 

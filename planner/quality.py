@@ -94,8 +94,10 @@ def measure_point(changes: dict, workers: int, baseline: Path | None = None) -> 
 
 
 def run_quality(workers: int | None = None, baseline: Path | None = None, echo=print,
-                results_dir: Path | None = Path("benchmarks") / "results") -> dict:
-    """Measure the whole table; writes planner-quality.json and .md into ``results_dir``."""
+                results_dir: Path | None = Path("benchmarks") / "results",
+                baseline_label: str | None = None) -> dict:
+    """Measure the whole table; writes planner-quality.json and .md into ``results_dir``
+    (``baseline_label`` names the ``baseline`` checkout there; default: its path)."""
     workers = workers or available_cores()
     rows, measured = [], {}
     # the T axes first (the acceleration limit's cost over T), each distinct point measured once
@@ -112,7 +114,7 @@ def run_quality(workers: int | None = None, baseline: Path | None = None, echo=p
                      f"baseline {row.get('baseline')}, {row['wall_s']:.1f} s")
                 results = {"software": software_versions(), "workers": workers,
                            "load_average_at_end": os.getloadavg(), "cpu_count": os.cpu_count(),
-                           "baseline_checkout": str(baseline) if baseline else None, "rows": rows}
+                           "baseline_checkout": (baseline_label or str(baseline)) if baseline else None, "rows": rows}
                 if results_dir is not None:  # after every point: a long run keeps what it measured
                     results_dir.mkdir(parents=True, exist_ok=True)
                     (results_dir / "planner-quality.json").write_text(json.dumps(results, indent=1) + "\n")

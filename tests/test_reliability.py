@@ -119,6 +119,7 @@ BAD_INPUTS = [
     ("verify report {in}/corrupt", 2, "campaign.sqlite: not a usable campaign store"),
     ("verify paper -o /proc/x", 2, "/proc/x: cannot write"),
     ("planner bench --results-dir /proc/x", 2, "/proc/x: cannot write"),
+    ("planner bench --baseline {in}/a_dir", 2, "a_dir is not a checkout of this project"),
     ("verify campaign --bogus", 2, "--bogus"),
     ("verify campaign {in}/one.toml -o out --workers 10000", 2, "--workers: 10000 is more than"),
 ]
