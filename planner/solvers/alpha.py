@@ -17,6 +17,8 @@ from planner.design import Design, evaluate, propulsion_constants
 from planner.scenario import Scenario
 
 _EDGE = 1e-12
+#: Grid points of the bracketing pass before each PDSA root search.
+ROOT_GRID = 33
 
 
 @dataclass(frozen=True)
@@ -46,27 +48,31 @@ class AlphaProblem:
         """β2 = N2 max_{n>N1} |q[n]-q[n-1]| / (T V_max)."""
         return self.N2 * float(self.lengths[self.N1:].max()) / (self.T * self.V_max)
 
-    def _phase_terms(self, alpha):
+    def _phase_speeds(self, alpha):
+        """Speeds (..., Nk) of each phase's segments and the slot durations (...) at ``alpha``."""
         d1, d2 = model.slot_durations(alpha, self.T, self.N1, self.N2)
-        return (self.lengths[:self.N1] / d1, d1), (self.lengths[self.N1:] / d2, d2)
+        d1, d2 = np.asarray(d1)[..., None], np.asarray(d2)[..., None]
+        return (self.lengths[:self.N1] / d1, d1[..., 0]), (self.lengths[self.N1:] / d2, d2[..., 0])
 
-    def energy(self, alpha: float) -> float:
-        """E_sum(α), J (``energyconsumption``)."""
-        (v1, d1), (v2, d2) = self._phase_terms(alpha)
+    def energy(self, alpha):
+        """E_sum(α), J (``energyconsumption``); vectorized over an array of α."""
+        (v1, d1), (v2, d2) = self._phase_speeds(alpha)
         power = model.propulsion_power
-        return float(d1 * power(v1, self.energy_model, **self.propulsion).sum()
-                     + d2 * power(v2, self.energy_model, **self.propulsion).sum())
+        out = (d1 * power(v1, self.energy_model, **self.propulsion).sum(axis=-1)
+               + d2 * power(v2, self.energy_model, **self.propulsion).sum(axis=-1))
+        return float(out) if np.ndim(out) == 0 else out
 
-    def energy_slope(self, alpha: float) -> float:
-        """dE_sum/dα, J: Σ (T/Nk)(±)[P(v) - v P'(v)] over the two phases."""
-        (v1, _), (v2, _) = self._phase_terms(alpha)
+    def energy_slope(self, alpha):
+        """dE_sum/dα, J: Σ (T/Nk)(±)[P(v) - v P'(v)] over the two phases; vectorized over α."""
+        (v1, _), (v2, _) = self._phase_speeds(alpha)
 
         def per_length(v):
             p = model.propulsion_power(v, self.energy_model, **self.propulsion)
             dp = model.propulsion_power_slope(v, self.energy_model, **self.propulsion)
-            return (p - v * dp).sum()
+            return (p - v * dp).sum(axis=-1)
 
-        return float(self.T / self.N1 * per_length(v1) - self.T / self.N2 * per_length(v2))
+        out = self.T / self.N1 * per_length(v1) - self.T / self.N2 * per_length(v2)
+        return float(out) if np.ndim(out) == 0 else out
 
     @cached_property
     def _turns(self) -> tuple[float, float, np.ndarray, np.ndarray]:
@@ -77,23 +83,28 @@ class AlphaProblem:
         inner2 = float(turn[self.N1:].max()) if self.N2 > 1 else 0.0
         return inner1, inner2, seg[self.N1 - 1], seg[self.N1]
 
-    def acceleration_ok(self, alpha: float) -> bool:
-        """Whether α keeps every waypoint's transition acceleration <= a_max (True if unlimited).
+    def acceleration_ok(self, alpha):
+        """Whether α keeps every waypoint's transition acceleration <= a_max (True if unlimited);
+        vectorized over an array of α.
 
         The same quantity as :func:`planner.model.transition_accelerations`, in O(1) per α:
         |Δq|/δk² inside phase k and |q_seg/δ2 - q_seg/δ1| / ((δ1+δ2)/2) at the switch.
         """
         if self.a_max is None or self.segments is None:
-            return True
+            return True if np.ndim(alpha) == 0 else np.ones(np.shape(alpha), dtype=bool)
         d1, d2 = model.slot_durations(alpha, self.T, self.N1, self.N2)
+        d1, d2 = np.asarray(d1)[..., None], np.asarray(d2)[..., None]
         inner1, inner2, last1, first2 = self._turns
         limit = self.a_max * (1 + 1e-9)
-        switch = float(np.linalg.norm(first2 / d2 - last1 / d1)) / (0.5 * (d1 + d2))
-        return inner1 / d1**2 <= limit and inner2 / d2**2 <= limit and switch <= limit
+        switch = np.linalg.norm(first2 / d2 - last1 / d1, axis=-1) / (0.5 * (d1 + d2))[..., 0]
+        ok = (inner1 / d1[..., 0]**2 <= limit) & (inner2 / d2[..., 0]**2 <= limit) & (switch <= limit)
+        return bool(ok) if np.ndim(ok) == 0 else ok
 
-    def objective(self, alpha: float) -> float:
-        """f(α) = min(α ρ1, (1-α) ρ2) - φ E_sum(α), bit/s (``P3.1.2a`` at its optimal ω1)."""
-        return min(alpha * self.rho1, (1 - alpha) * self.rho2) - self.phi * self.energy(alpha)
+    def objective(self, alpha):
+        """f(α) = min(α ρ1, (1-α) ρ2) - φ E_sum(α), bit/s (``P3.1.2a`` at its optimal ω1);
+        vectorized over an array of α."""
+        out = np.minimum(alpha * self.rho1, (1 - np.asarray(alpha)) * self.rho2) - self.phi * self.energy(alpha)
+        return float(out) if np.ndim(out) == 0 else out
 
     def _root(self, offset: float) -> float:
         """α solving -φ E'(α) + offset = 0 on (0, 1), clamped to the ends when none exists."""
@@ -103,6 +114,15 @@ class AlphaProblem:
             return 0.0
         if g(hi) >= 0:
             return 1.0
+        # one vectorized pass over a grid narrows the bracket, so that the root finder needs
+        # about half the evaluations; only where g falls on the whole grid (one root), else the
+        # full bracket (the exact energy model's slope need not be monotone)
+        grid = np.linspace(lo, hi, ROOT_GRID)
+        values = offset - self.phi * self.energy_slope(grid)
+        past = np.flatnonzero(values <= 0)
+        if (np.all(np.diff(values) < 0) and past.size and past[0] > 0
+                and g(grid[past[0] - 1]) > 0 > g(grid[past[0]])):
+            lo, hi = grid[past[0] - 1], grid[past[0]]
         return brentq(g, lo, hi, xtol=1e-12, rtol=1e-12, maxiter=200)
 
 
@@ -186,10 +206,10 @@ def best_alpha(problem: AlphaProblem, current: float | None = None,
     grid = np.linspace(lo, hi, CONSTRAINED_GRID)
     if current is not None:
         grid = np.sort(np.append(grid, current))
-    ok = np.array([problem.acceleration_ok(a) for a in grid])
+    ok = problem.acceleration_ok(grid)
     if not ok.any():
         return None
-    values = np.where(ok, [problem.objective(a) if good else -np.inf for a, good in zip(grid, ok)], -np.inf)
+    values = np.where(ok, problem.objective(grid), -np.inf)
     k = int(np.argmax(values))
     left, right = k, k
     while left > 0 and ok[left - 1]:
