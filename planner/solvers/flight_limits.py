@@ -10,6 +10,7 @@ problem is re-solved at another α by :func:`set_flight_limits`.
 from __future__ import annotations
 
 import cvxpy as cp
+import numpy as np
 
 from planner import model
 from planner.scenario import Scenario
@@ -44,17 +45,19 @@ def acceleration_constraints(scenario: Scenario, dq, params: dict) -> list:
         # flyable by a multicopter; convex for fixed α). Inside phase k it is |dq(n+1) - dq(n)| <=
         # a_max δk², at the switch |δ1 dq(N1+1) - δ2 dq(N1)| <= a_max δ1 δ2 (δ1+δ2)/2: multiplied
         # out so that only two scalars multiply variables (DPP).
-        turn = cp.norm(dq[1:] - dq[:-1], 2, axis=1)
+        # written as second-order cones directly: cvxpy's norm(...) <= b adds a variable and a
+        # row per waypoint
+        turn = dq[1:] - dq[:-1]
         params.update(turn_budget1=cp.Parameter(nonneg=True), turn_budget2=cp.Parameter(nonneg=True),
                       delta1=cp.Parameter(nonneg=True), delta2=cp.Parameter(nonneg=True),
                       switch_budget=cp.Parameter(nonneg=True))
         if N1 > 1:  # turns at waypoints 1..N1-1, inside phase 1
-            cons.append(turn[:N1 - 1] <= params["turn_budget1"])
+            cons.append(cp.SOC(params["turn_budget1"] * np.ones(N1 - 1), turn[:N1 - 1], axis=1))
         if N - 1 > N1:  # turns at waypoints N1+1..N-1, inside phase 2
-            cons.append(turn[N1:] <= params["turn_budget2"])
+            cons.append(cp.SOC(params["turn_budget2"] * np.ones(N - 1 - N1), turn[N1:], axis=1))
         if N1 < N:
-            cons.append(cp.norm(params["delta1"] * dq[N1] - params["delta2"] * dq[N1 - 1], 2)
-                        <= params["switch_budget"])
+            switch = params["delta1"] * dq[N1] - params["delta2"] * dq[N1 - 1]
+            cons.append(cp.SOC(params["switch_budget"], switch))
     return cons
 
 

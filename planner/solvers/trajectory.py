@@ -75,9 +75,12 @@ def _param(shape=(), **kw):
 
 
 def _squared_norm_at_most(rows, bound):
-    """|rows[n]|² <= bound[n] for an (n, 2) expression, as one 4-dimensional second-order cone
-    per row: |(2 x, b - 1)| <= b + 1. cvxpy would spend a cone on every squared coordinate."""
+    """|rows[n]|² <= bound[n] for an (n, k) or (n,) expression, as one second-order cone per row:
+    |(2 x, b - 1)| <= b + 1. cvxpy's own canonicalization spends a cone and an auxiliary variable
+    on every squared coordinate."""
     n = rows.shape[0]
+    if len(rows.shape) == 1:
+        rows = cp.reshape(rows, (n, 1), order="C")
     return cp.SOC(bound + 1, cp.hstack([2 * rows, cp.reshape(bound - 1, (n, 1), order="C")]), axis=1)
 
 
@@ -132,9 +135,10 @@ class TrajectorySCA:
             "dq_lin": _param((N, 2)),  # q^(l)[n] - q^(l)[n-1]
             "dq_lin_sq": _param(N),
         }
-        sq_len = cp.sum(cp.square(dq), axis=1)
-        # segment lengths |dq[n]| <= length[n]: one cone shared by the speed limit and the parasite
-        # power (both only push length down, so it equals |dq[n]| wherever it matters)
+        # segment lengths |dq[n]| <= length[n]: one cone shared by the speed limit, the blade and
+        # the parasite power (all only push length down, so it equals |dq[n]| wherever it
+        # matters); the blade term length² is then a plain quadratic, where |dq|² would cost cvxpy
+        # an auxiliary copy of dq and its equality rows
         length = cp.Variable(N, name="length", nonneg=True)
         ratio_constraints: list = []  # the minorant's, filled by _phase2_rate
         rate2 = self._phase2_rate(kappa, varpi, ratio_constraints)
@@ -150,7 +154,7 @@ class TrajectorySCA:
         cons += ratio_constraints
         cons += self._phase1_constraints(q1, nu, t1)
         cons += acceleration_constraints(sc, dq, p)
-        energy = self._energy(dq, sq_len, length, cons)
+        energy = self._energy(dq, length, cons)
         self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
         self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
 
@@ -189,12 +193,16 @@ class TrajectorySCA:
             # covert constraint P2b and P1c. R1 = log(1 + γ / (u ν)) is jointly convex in (u, ν),
             # so its tangent plane at (u^(l), ν^(l)) is a global lower bound: linear in u and ν.
             u = cp.Variable(N1, name="u")
+            w_dist = cp.Variable(N1, name="w_dist")  # an upper bound on |q[n] - q̂_W|, scaled units
             p["u_min"] = _param(nonneg=True)
             p["r1_u"] = _param(N1, nonpos=True)  # ∂R1/∂u at (u^(l), ν^(l)), nat/s/Hz per unit
             p["r1_nu"] = _param(N1, nonpos=True)  # ∂R1/∂ν
             p["c1"] = _param()
             cons += [
-                cp.square(cp.norm(q1 - self.q_W[None, :], 2, axis=1) + self.r_W) + self.H2 <= u,
+                # w >= |q[n] - q̂_W| and (w + r_W)² + H² <= u: the same set, in cones without
+                # cvxpy's auxiliary variables (the bound is increasing in w >= 0)
+                cp.SOC(w_dist, q1 - self.q_W[None, :], axis=1),
+                _squared_norm_at_most(w_dist + self.r_W, u - self.H2),
                 u >= p["u_min"],
                 t1 <= p["r1_u"] @ u + p["r1_nu"] @ nu + p["c1"],
             ]
@@ -210,16 +218,16 @@ class TrajectorySCA:
             ]
         return cons
 
-    def _energy(self, dq, sq_len, length, cons):
+    def _energy(self, dq, length, cons):
         """φ-weighted E_sum in the step's units; appends the induced-power slack's constraint."""
         p = self.params
         N = self.scenario.N
-        energy = (self._per_phase("e_blade", sq_len)
+        energy = (self._per_phase("e_blade", cp.square(length))
                   + self._per_phase("e_parasite", cp.power(length, 3)))
         linear_sq = 2 * cp.sum(cp.multiply(p["dq_lin"], dq), axis=1) - p["dq_lin_sq"]  # B(n)
         if self.energy_model == "paper":
             lam = cp.Variable(N, name="lambda", nonneg=True)
-            cons.append(cp.square(lam) <= linear_sq)  # P3.3.3b
+            cons.append(_squared_norm_at_most(lam, linear_sq))  # P3.3.3b: λ² <= B(n)
             energy = energy + self._per_phase("e_induced", cp.inv_pos(lam))
         else:
             # Zeng's slack: induced power P1 y, y >= 0, 1/y² <= y² + |v|²/v0² (right side linearized)
