@@ -34,10 +34,7 @@ class FlyableProjection:
         dq = q[1:] - q[:-1]
         p = self.params = {"target": cp.Parameter((N - 1, 2))}
         cons = speed_constraints(sc, dq, p) + acceleration_constraints(sc, dq, p)
-        # |inner - target|² up to a constant, written so that the quadratic is on the variable
-        # itself (cvxpy would otherwise add a copy of inner - target and an equality row each)
-        distance = cp.sum_squares(self.inner) - 2 * cp.sum(cp.multiply(p["target"], self.inner))
-        self.problem = cp.Problem(cp.Minimize(distance), cons)
+        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.inner - p["target"])), cons)
 
     def __call__(self, target, alpha: float) -> "Projection":
         sc, p, L = self.scenario, self.params, LENGTH_UNIT
