@@ -89,6 +89,18 @@ def test_dpp_and_rebuild_give_the_same_step(small_scenario):
         trajectory.TrajectorySCA(sc, "jit")
 
 
+@pytest.mark.parametrize("changes, joint_power", [({}, True), ({}, False), ({"energy_model": "exact"}, True),
+                                                  ({"a_max": None}, True)])
+def test_every_compiled_problem_is_dpp(small_scenario, changes, joint_power):
+    """Compiled once and re-solved: a formulation that multiplies two parameters would silently
+    re-canonicalize on every solve (~10x the cost)."""
+    from planner.solvers.flyable import FlyableProjection
+
+    sc = small_scenario.replace(**changes)
+    assert trajectory.TrajectorySCA(sc, joint_power=joint_power).problem.is_dpp()
+    assert FlyableProjection(sc).problem.is_dpp()
+
+
 def test_sca_power_option_runs_the_paper_ao(small_scenario):
     closed = solve(small_scenario, "ben1")
     sca = solve(small_scenario, "ben1", power_method="sca")
