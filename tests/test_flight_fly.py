@@ -22,8 +22,10 @@ from planner.plan import plan_to_dict
 SPEEDUP = 50.0
 #: Offboard flight streams setpoints on the slot clock: at K times real time a stall of the
 #: bridge of d wall seconds is K d seconds without setpoints, so on a shared 2-core machine the
-#: offboard tests run slower than the mission ones (whose vehicle flies by itself).
-OFFBOARD_SPEEDUP = 20.0
+#: offboard tests run slower than the mission ones (whose vehicle flies by itself). 10, not 20:
+#: the load is measured once, before the flight, and this VM's speed also drops for seconds in
+#: mid-flight; at 20x one such drop put a straight plan 12 m off track in a CI run.
+OFFBOARD_SPEEDUP = 10.0
 #: Both are the speed-ups of an idle machine: a flight test divides them by the load factor it
 #: measures (mavlink_fixtures.scaled_speedup), since at K times real time the bridge must keep
 #: up with K times the telemetry and the setpoint clock (a starved 2-core machine measures up to
