@@ -4,6 +4,7 @@ link failures; the command line."""
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import subprocess
@@ -24,7 +25,8 @@ SPEEDUP = 50.0
 #: bridge of d wall seconds is K d seconds without setpoints, so on a shared 2-core machine the
 #: offboard tests run slower than the mission ones (whose vehicle flies by itself). 10, not 20:
 #: the load is measured once, before the flight, and this VM's speed also drops for seconds in
-#: mid-flight; at 20x one such drop put a straight plan 12 m off track in a CI run.
+#: mid-flight (and before the flight froze the heap, a 0.1 s garbage collection of the test
+#: process put a straight plan 12 m off track at 20x in a CI run).
 OFFBOARD_SPEEDUP = 10.0
 #: Both are the speed-ups of an idle machine: a flight test divides them by the load factor it
 #: measures (mavlink_fixtures.scaled_speedup), since at K times real time the bridge must keep
@@ -72,6 +74,7 @@ def test_flyable_plan_passes_every_check(tmp_path, straight_doc, mode, flavor, s
     validate_flight_document(doc)
     failed = [c for c in doc["checks"] if c["verdict"] != "PASS"]
     assert doc["overall"] == "PASS", [(c["id"], c["message"]) for c in failed]
+    assert gc.get_freeze_count() == 0  # the heap frozen for the flight is handed back
     N = straight_doc["scenario"]["N1"] + straight_doc["scenario"]["N2"]
     assert len(doc["slots"]) == N
     assert doc["vehicle"]["flavor"] == flavor and doc["vehicle"]["signed"] is signed
@@ -256,3 +259,16 @@ def test_cli_no_vehicle_is_inconclusive_exit_3(tmp_path, straight_doc):
     assert run.returncode == 3, (run.stdout, run.stderr)
     assert "flight not completed" in run.stderr and "no autopilot HEARTBEAT" in run.stderr
     assert run.stderr.count("\n") == 1 and not (tmp_path / "flight.json").exists()
+
+
+def test_frozen_heap_keeps_old_objects_out_of_collections_and_hands_them_back():
+    from linksim.flight.session import frozen_heap
+
+    assert gc.get_freeze_count() == 0
+    with frozen_heap():
+        assert gc.get_freeze_count() > 0  # what lived before the block is out of the passes
+        cycle = []
+        cycle.append(cycle)  # garbage made inside the block is still collected
+        del cycle
+        assert gc.collect() >= 1
+    assert gc.get_freeze_count() == 0

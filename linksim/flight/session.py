@@ -9,6 +9,8 @@ autopilot started as a subprocess when no URL is given) -> :mod:`linksim.flight.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import json
 import tempfile
 import time
@@ -158,6 +160,24 @@ def _fly_over_mavlink(url: str, key, plan, profile, frame, settings: FlightSetti
         return _flight_record(bridge, gps, flown, settings.mode), bridge.telemetry, bridge.signed
 
 
+@contextlib.contextmanager
+def frozen_heap():
+    """Keep the objects alive now out of the garbage collector's passes while the block runs.
+
+    The bridge streams setpoints and reads telemetry on the vehicle's clock. A full collection
+    of a large heap — a process that has planned or run tests holds ~10^5 objects, ~0.1 s a
+    pass — stalls it, and at 20x real time that is 2 s of flight without setpoints. Garbage is
+    collected once before (outside the flight), objects made during the block are still
+    collected, and everything returns to the collector afterwards.
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
 def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, allow_edited: bool = False,
              sign_key: bytes | None = None) -> dict:
     """Fly ``plan_doc`` (a validated plan document) and return the flight document.
@@ -198,9 +218,10 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
                 raise BridgeError(f"the mock autopilot exited with code {proc.poll()}")
 
         try:
-            record, telemetry, signed = _fly_over_mavlink(
-                url, key, plan, profile, frame, settings, shaped, check,
-                workdir / "autopilot.log" if proc is not None else None)
+            with frozen_heap():
+                record, telemetry, signed = _fly_over_mavlink(
+                    url, key, plan, profile, frame, settings, shaped, check,
+                    workdir / "autopilot.log" if proc is not None else None)
         finally:
             if proc is not None:
                 proc.stop()
