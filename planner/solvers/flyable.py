@@ -11,14 +11,15 @@ each target and α: the AO projects several candidates per iteration.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cvxpy as cp
 import numpy as np
 
 from planner.scenario import Scenario
 from planner.solvers.flight_limits import acceleration_constraints, set_flight_limits, speed_constraints
+from planner.solvers.trajectory import CANON_BACKEND, LENGTH_UNIT
 
-LENGTH_UNIT = 100.0  # m per scaled unit, as in the trajectory step
 #: Fraction of the limits kept as margin, so that solver inaccuracy never yields a violation.
 MARGIN = 1e-4
 
@@ -42,7 +43,7 @@ class FlyableProjection:
         set_flight_limits(sc, p, alpha, L, 1 - MARGIN)
         try:
             # iterative refinement off: ~40 % faster here, and the answer is checked by the caller
-            self.problem.solve(solver=cp.CLARABEL, warm_start=False, canon_backend="COO",
+            self.problem.solve(solver=cp.CLARABEL, warm_start=False, canon_backend=CANON_BACKEND,
                                iterative_refinement_enable=False)
         except cp.error.SolverError:
             return Projection(None, 0.0)
@@ -61,17 +62,15 @@ class Projection:
     solver_time: float
 
 
-_PROJECTIONS: dict[str, FlyableProjection] = {}  # per process, one scenario at a time
+@lru_cache(maxsize=1)  # per process, one scenario at a time
+def _projection(scenario: Scenario) -> FlyableProjection:
+    return FlyableProjection(scenario)
 
 
 def project_flyable(scenario: Scenario, target, alpha: float) -> Projection:
     """The trajectory nearest ``target`` that meets V_max and a_max at ``alpha`` (see
     :func:`flyable_trajectory`), with the solver time it took."""
-    key = scenario.model_dump_json()
-    if key not in _PROJECTIONS:
-        _PROJECTIONS.clear()
-        _PROJECTIONS[key] = FlyableProjection(scenario)
-    return _PROJECTIONS[key](target, alpha)
+    return _projection(scenario)(target, alpha)
 
 
 def flyable_trajectory(scenario: Scenario, target, alpha: float) -> np.ndarray | None:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 import multiprocessing
 
 from planner import model
@@ -109,15 +110,9 @@ def joined(first: AOResult, rest: AOResult) -> AOResult:
 
 
 # ---------------------------------------------------------------------- running jobs
-_SOLVERS: dict[tuple[str, bool], TrajectorySCA] = {}  # per process: compiled trajectory steps
-
-
+@lru_cache(maxsize=1)  # per process, one scenario at a time: a compiled N = 100 step holds ~10 MB
 def _trajectory_solver(scenario: Scenario, joint_power: bool) -> TrajectorySCA:
-    key = (scenario.model_dump_json(), joint_power)
-    if key not in _SOLVERS:
-        _SOLVERS.clear()  # one scenario at a time: a compiled N = 100 step holds ~10 MB
-        _SOLVERS[key] = TrajectorySCA(scenario, joint_power=joint_power)
-    return _SOLVERS[key]
+    return TrajectorySCA(scenario, joint_power=joint_power)
 
 
 def advance(scenario: Scenario, job: StartJob, settings: AOSettings) -> StartJob:
