@@ -65,8 +65,7 @@ def set_flight_limits(scenario: Scenario, params: dict, alpha: float, length_uni
     """The limits' values at phase split ``alpha``, in units of ``length_unit`` m, each kept
     below its bound by the factor ``keep`` (a margin against solver inaccuracy)."""
     sc = scenario
-    delta = model.segment_durations(alpha, sc.T, sc.N1, sc.N2)
-    d1, d2 = float(delta[0]), float(delta[-1])
+    d1, d2 = (float(d) for d in model.slot_durations(alpha, sc.T, sc.N1, sc.N2))
     params["seg_max1"].value = d1 * sc.V_max / length_unit * keep
     params["seg_max2"].value = d2 * sc.V_max / length_unit * keep
     if "turn_budget1" in params:

@@ -242,8 +242,8 @@ class TrajectorySCA:
 
     def _per_phase(self, name: str, per_segment):
         """Σ_n c_k(n) x[n] with the coefficient ``name``1 on phase 1's segments, ``name``2 on phase 2's."""
-        N1 = self.scenario.N1
-        return self.params[f"{name}1"] * cp.sum(per_segment[:N1]) + self.params[f"{name}2"] * cp.sum(per_segment[N1:])
+        N1, p = self.scenario.N1, self.params
+        return p[f"{name}1"] * cp.sum(per_segment[:N1]) + p[f"{name}2"] * cp.sum(per_segment[N1:])
 
     # ------------------------------------------------------------------ parameters
     def _set_parameters(self, design: Design, phi: float) -> None:
@@ -252,7 +252,6 @@ class TrajectorySCA:
         N1 = sc.N1
         q = np.asarray(design.waypoints, dtype=float) / L
         dq = np.diff(q, axis=0)
-        delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
         set_flight_limits(sc, p, design.alpha, L, 1 - MARGIN)
 
         gain_sw = model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)
@@ -293,12 +292,14 @@ class TrajectorySCA:
         drag = 0.5 * sc.d0 * sc.rho * sc.s * sc.A
         p["dq_lin"].value = dq
         p["dq_lin_sq"].value = np.sum(dq**2, axis=1)
-        for k, d in ((1, float(delta[0])), (2, float(delta[-1]))):
+        durations = model.slot_durations(design.alpha, sc.T, sc.N1, sc.N2)  # (δ1, δ2)
+        for k, d in enumerate((float(d) for d in durations), 1):
             p[f"e_blade{k}"].value = weight * 3 * sc.P0 * L**2 / (sc.U_tip**2 * d) / ENERGY_UNIT
             p[f"e_parasite{k}"].value = weight * drag * L**3 / d**2 / ENERGY_UNIT
             p[f"e_induced{k}"].value = weight * (d**2 * sc.P1 * sc.v0 / L if self.energy_model == "paper"
                                                  else d * sc.P1) / ENERGY_UNIT
         if self.energy_model != "paper":
+            delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
             speeds = np.linalg.norm(dq, axis=1) * L / delta
             y_l = model.induced_power_exact(speeds, 1.0, sc.v0)
             scale = (L / (delta * sc.v0)) ** 2
