@@ -167,8 +167,8 @@ def frozen_heap():
     The bridge streams setpoints and reads telemetry on the vehicle's clock. A full collection
     of a large heap — a process that has planned or run tests holds ~10^5 objects, ~0.1 s a
     pass — stalls it, and at 20x real time that is 2 s of flight without setpoints. Garbage is
-    collected once before (outside the flight), objects made during the block are still
-    collected, and everything returns to the collector afterwards.
+    collected once before the block, objects made during it are still collected, and
+    everything returns to the collector afterwards.
     """
     gc.collect()
     gc.freeze()
@@ -200,7 +200,8 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
         raise FlightError(f"plan cannot be flown: {err}") from None
     key = load_key(settings.signing_key) if settings.signing_key is not None else None
     shaped, feasibility = _feasibility(plan, profile, settings)
-    with tempfile.TemporaryDirectory(prefix="linksim-flight-") as tmp:
+    # the heap is collected and frozen before the mock autopilot starts its clock
+    with frozen_heap(), tempfile.TemporaryDirectory(prefix="linksim-flight-") as tmp:
         workdir = Path(tmp)
         proc = log = None
         if settings.autopilot is None:
@@ -218,10 +219,9 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
                 raise BridgeError(f"the mock autopilot exited with code {proc.poll()}")
 
         try:
-            with frozen_heap():
-                record, telemetry, signed = _fly_over_mavlink(
-                    url, key, plan, profile, frame, settings, shaped, check,
-                    workdir / "autopilot.log" if proc is not None else None)
+            record, telemetry, signed = _fly_over_mavlink(
+                url, key, plan, profile, frame, settings, shaped, check,
+                workdir / "autopilot.log" if proc is not None else None)
         finally:
             if proc is not None:
                 proc.stop()
