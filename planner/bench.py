@@ -13,7 +13,6 @@ import json
 import os
 import platform
 import resource
-import subprocess
 import sys
 import tempfile
 import time
@@ -24,6 +23,7 @@ import numpy as np
 
 from planner.design import evaluate
 from planner.plan import software_versions
+from planner.quality import run_in_checkout
 from planner.scenario import DEFAULT
 from planner.cli import available_cores
 from planner.solvers.schemes import solve, straight_start
@@ -40,14 +40,11 @@ def _children_cpu_s() -> float:
 def _command_once(extra: tuple[str, ...] = (), checkout: Path | None = None) -> dict:
     """``python -m planner solve`` on the defaults as a user runs it: wall, CPU and Clarabel time.
     ``checkout``: run that checkout's planner (e.g. the previous release) with this interpreter."""
-    env, cwd = None, None
-    if checkout is not None:
-        env, cwd = {**os.environ, "PYTHONPATH": str(checkout)}, checkout
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "plan.json"
         cpu0, t0 = _children_cpu_s(), time.perf_counter()
-        subprocess.run([sys.executable, "-m", "planner", "solve", *extra, "-o", str(out)], check=True,
-                       capture_output=True, text=True, timeout=600, env=env, cwd=cwd)
+        run_in_checkout([sys.executable, "-m", "planner", "solve", *extra, "-o", str(out)], checkout,
+                        check=True)
         wall, cpu = time.perf_counter() - t0, _children_cpu_s() - cpu0
         doc = json.loads(out.read_text())
     s = doc["solver"]

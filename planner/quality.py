@@ -59,10 +59,15 @@ def _winner(plan) -> str:
     return next((s["start"] for s in plan.starts if s["used"]), "")
 
 
+def run_in_checkout(command: list[str], checkout: Path | None, **kwargs) -> subprocess.CompletedProcess:
+    """Run ``command`` (this interpreter) against ``checkout``'s planner, e.g. the previous
+    release (None: this one), capturing its output; at most 10 minutes."""
+    env, cwd = (None, None) if checkout is None else ({**os.environ, "PYTHONPATH": str(checkout)}, checkout)
+    return subprocess.run(command, env=env, cwd=cwd, capture_output=True, text=True, timeout=600, **kwargs)
+
+
 def _baseline(checkout: Path, changes: dict) -> dict:
-    env = {**os.environ, "PYTHONPATH": str(checkout)}
-    run = subprocess.run([sys.executable, "-c", _BASELINE_SCRIPT, json.dumps(changes)], cwd=checkout,
-                         env=env, capture_output=True, text=True, timeout=600)
+    run = run_in_checkout([sys.executable, "-c", _BASELINE_SCRIPT, json.dumps(changes)], checkout)
     if run.returncode != 0:
         return {"cse": None, "start": f"failed: {run.stderr.strip().splitlines()[-1:]}"}
     return json.loads(run.stdout.strip().splitlines()[-1])
