@@ -26,10 +26,10 @@ from planner.io import find_non_finite, finite_or_none, key_path, read_file_byte
 from planner.scenario import Scenario, ScenarioError, scenario_from_mapping
 
 PLAN_FORMAT = "covert-relay-plan"
-PLAN_VERSION = "1.1"
+PLAN_VERSION = "1.2"
 #: Versions this software reads: 1.0 files carry no content hash (see :func:`check_integrity`)
 #: and lack the covertness design keys (their defaults apply).
-READABLE_VERSIONS = ("1.0", PLAN_VERSION)
+READABLE_VERSIONS = ("1.0", "1.1", PLAN_VERSION)
 #: The message an edited plan is refused with.
 EDITED = "plan edited after it was solved"
 #: Shortest HMAC key accepted (bytes): an HMAC-SHA256 key is meant to hold >= 128 bits.

@@ -26,7 +26,7 @@ DB_ALIASES = {"sigma2_dB": "sigma2", "beta0_dB": "beta0", "psi_dB": "psi"}
 
 
 #: Smallest value of the keys bounded below (error radii m, slot counts).
-MINIMUM = {"r_W": 0, "r_E": 0, "N1": 1, "N2": 1}
+MINIMUM = {"r_W": 0, "r_E": 0, "r_R": 0, "N1": 1, "N2": 1}
 
 
 class ScenarioError(ValueError):
@@ -47,6 +47,9 @@ class Scenario(BaseModel):
     q_E: Point = (350.0, 200.0)  # estimated eavesdropper position  q̂_E
     r_W: float = 15.0
     r_E: float = 15.0
+    # relay position error (m): the flown relay is anywhere within r_R of its planned waypoint in
+    # every slot (its own tracking and navigation error); 0 = the paper (docs/model.md §13)
+    r_R: float = 0.0
     H: float = 75.0
     # radio
     sigma2: float = 1e-12  # W  (-120 dBW)
@@ -71,6 +74,9 @@ class Scenario(BaseModel):
     # paper as published. 5 m/s² is PX4's default MPC_ACC_HOR_MAX: without it the paper's
     # plans ask for ~40 m/s² turns that no multicopter (nor our mock autopilot) can fly.
     a_max: float | None = 5.0
+    # mean wind (m/s, plan frame: x east, y north): propulsion power is taken at the air speed
+    # |v - wind| (docs/model.md §14); (0, 0) = still air, the paper
+    wind: Point = (0.0, 0.0)
     T: float = 100.0  # s
     N1: int = 50
     N2: int = 50
@@ -148,6 +154,11 @@ class Scenario(BaseModel):
             raise ValueError(
                 f"r_W: warden error radius {self.r_W:g} m must be smaller than |q_S - q_W| = "
                 f"{d_sw:g} m (the robust S->W gain would be unbounded)")
+        wind_speed = math.hypot(*self.wind)
+        if wind_speed >= self.V_max:
+            raise ValueError(
+                f"wind: wind speed {wind_speed:g} m/s must be below V_max = {self.V_max:g} m/s "
+                f"(the relay could not hold a waypoint against it)")
         straight = math.dist(self.q_I, self.q_F)
         if straight > self.T * self.V_max * (1 - 1e-9):
             raise ValueError(

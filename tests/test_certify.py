@@ -143,7 +143,7 @@ def test_every_scheme_designs_against_the_ratio(scheme):
 
 def test_plan_records_claim_and_design_and_reads_version_1_0(outage_plan_doc, tmp_path):
     doc = outage_plan_doc
-    assert doc["version"] == "1.1"
+    assert doc["version"] == "1.2"
     cov = doc["covertness"]
     assert cov["claim"] == {"eps": 0.01, "criterion": "outage", "outage_max": 0.05}
     assert cov["design"]["covert_margin"] == 0.05

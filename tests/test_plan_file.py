@@ -22,7 +22,7 @@ def test_schema_round_trip(small_prop_plan, tmp_path):
     doc = json.loads(path.read_text())
     jsonschema.Draft202012Validator.check_schema(plan_schema())
     jsonschema.validate(doc, plan_schema())
-    assert doc["format"] == "covert-relay-plan" and doc["version"] == "1.1"
+    assert doc["format"] == "covert-relay-plan" and doc["version"] == "1.2"
     loaded = load_plan(path)
     again = plan_to_dict(loaded)
     for key in ("scheme", "scenario", "alpha", "waypoints", "P_S", "P_R", "metrics", "trace", "solver", "starts"):
