@@ -56,3 +56,39 @@ def straight_plan(overrides=("N1=10", "N2=10")):
               "solver_time": 0.0, "wall_time": 0.0, "iterations": 0, "retries": 0,
               "notes": ["fixed straight constant-speed design, powers by the closed form"]}
     return Plan(scheme="ben2", scenario=scenario, design=design, solver=solver)
+
+
+def drive_vehicle(profile, shaped=None, *, accel=5.0, v_max=50.0, wind_ne=(0.0, 0.0), gust=0.0, seed=0,
+                  setpoint_period=0.1):
+    """The mock's vehicle model (no MAVLink) following the offboard reference as the bridge
+    streams it: position + velocity setpoints half a period ahead, held for ``setpoint_period``
+    s, from q[0] at v_1 and altitude H; ``accel``, ``v_max`` (m/s², m/s) are the vehicle's limits,
+    ``wind_ne`` (m/s) and ``gust`` (m/s, 1-σ per axis) its air. ``shaped``: a ShapedReference (None: the plan's
+    piecewise-linear path). Returns the horizontal error at each slot instant t_n (N,), m."""
+    from linksim.mavlink.vehicle import Environment, Setpoint, Vehicle, VehicleLimits
+
+    vehicle = Vehicle(VehicleLimits(v_max=v_max, a_max=accel),
+                      Environment(wind_north=wind_ne[0], wind_east=wind_ne[1], gust_std=gust), seed=seed)
+    vehicle.armed, vehicle.landed = True, False
+    p0, v0 = reference_state(profile, np.array([0.0]))
+    vehicle.east, vehicle.north, vehicle.down = p0[0, 0], p0[0, 1], -profile.altitude
+    vehicle.ve, vehicle.vn = v0[0, 0], v0[0, 1]
+
+    def reference(tau):
+        if shaped is not None and 0.0 <= tau <= profile.T:
+            return shaped.state(tau)
+        pos, vel = reference_state(profile, np.array([min(tau, profile.T)]))
+        return pos[0, :2], vel[0, :2]
+
+    hold = max(int(round(setpoint_period / vehicle.dt)), 1)
+    steps = int(round(profile.T / vehicle.dt))
+    east_north = np.empty((steps + 1, 2))
+    sp = None
+    for k in range(steps + 1):
+        if k % hold == 0:
+            pos, vel = reference(k * vehicle.dt + setpoint_period / 2)
+            sp = Setpoint("track", pos[1], pos[0], -profile.altitude, vel[1], vel[0], 0.0)
+        east_north[k] = vehicle.east, vehicle.north
+        vehicle.step(sp)
+    index = np.round(profile.arrival_times[1:] / vehicle.dt).astype(int)
+    return np.linalg.norm(east_north[index] - profile.waypoints[1:], axis=1)

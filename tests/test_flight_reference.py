@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from flight_fixtures import straight_plan
+from flight_fixtures import drive_vehicle, straight_plan
 
 from linksim.flight.mission_builder import flight_profile
 from linksim.flight.reference import shape_reference
@@ -41,3 +41,20 @@ def test_turning_plan_is_shaped_within_the_limits(sharp_turn_plan):
     # a tighter limit can only move the reference further from the plan's points
     looser = shape_reference(profile, accel_limit=2 * limit, speed_limit=small_prop_plan.scenario.V_max)
     assert 0 < looser.max_deviation_m <= ref.max_deviation_m + 1e-6
+
+
+def test_a_plan_within_the_limit_is_still_shaped_and_then_tracked(small_prop_plan):
+    """Waypoint accelerations within the limit average each velocity jump over two slots; the
+    piecewise-linear path still jumps at one instant, so it is shaped (to a smooth path through
+    the same points) and the mock's vehicle follows that within a metre; streamed unshaped, the
+    vehicle starts every turn late and loses the path (negative control)."""
+    profile = flight_profile(small_prop_plan)
+    need = waypoint_accelerations(profile.waypoints, profile.durations)
+    limit = 4.0  # the bridge's default: 0.8 of a 5 m/s² vehicle
+    assert 1.0 < need.max() < limit
+    ref = shape_reference(profile, accel_limit=limit, speed_limit=small_prop_plan.scenario.V_max)
+    assert ref.status == "optimal" and ref.max_deviation_m < 0.05
+    h = ref.t[1] - ref.t[0]
+    assert np.max(np.linalg.norm(np.diff(ref.position, 2, axis=0), axis=1)) / h**2 <= limit * (1 + 1e-5)
+    assert drive_vehicle(profile, ref).max() < 1.0
+    assert drive_vehicle(profile, None).max() > 20.0

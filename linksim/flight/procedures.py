@@ -14,7 +14,7 @@ mission that differs is not flown), arm, fly, land, wait for the disarm.
 - ``offboard``: NAV_TAKEOFF to H as a command, then SET_POSITION_TARGET_GLOBAL_INT setpoints
   (position + velocity feed-forward) at ``setpoint_hz`` of the vehicle's clock along a
   reference: transit to the run-up point at ``transit_speed``, a hold, the run-up, the plan's
-  slots — the plan's own path where it is dynamically feasible, otherwise the closest feasible
+  slots — the plan's own path where it has no velocity jump (straight at constant speed), otherwise the closest feasible
   reference of :func:`~linksim.flight.reference.shape_reference` — and a hold at q_F until the
   vehicle rests there; then NAV_LAND.
   Each setpoint targets the reference half a period ahead (the vehicle holds it until the next

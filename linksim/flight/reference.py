@@ -14,10 +14,15 @@ as drawn, whatever the bridge does.
 the schedule that respects |acceleration| <= a_max and |speed| <= V_max and passes as close as
 possible to every slot point q[n] at its time t_n (it minimizes the largest distance, then the
 mean square). It is a second-order cone program solved with Clarabel through cvxpy, written in
-deviations from the plan's piecewise-linear path (metres, O(1)) so it is well scaled. A plan
-that is dynamically feasible is returned unchanged (deviation 0); otherwise the deviation is the
-least any vehicle with that limit can achieve, and the flight checks still compare the flown
-path with the *plan's* points.
+deviations from the plan's piecewise-linear path (metres, O(1)) so it is well scaled. Only a
+path without any velocity jump (a straight constant-speed plan) is returned unchanged
+(deviation 0). A plan within a_max in the planner's sense is *not* such a path: its waypoint
+acceleration is the jump averaged over two slots, while the piecewise-linear path changes
+velocity at one instant. Streamed unshaped, the vehicle starts each turn late and, where the
+turns need most of its acceleration, never catches up (measured on the mock: the default
+scenario solved with a_max = 4, flown at 5 m/s² in calm air, 66.6 m off at slot 76 unshaped,
+1.1 m shaped). Otherwise the deviation is the least any vehicle with that limit can achieve, and
+the flight checks still compare the flown path with the *plan's* points.
 """
 
 from __future__ import annotations
@@ -28,6 +33,11 @@ import numpy as np
 
 from linksim.flight.mission_builder import FlightProfile, reference_state
 from planner.model import waypoint_accelerations
+
+
+#: Waypoint accelerations (m/s²) at or below this are no velocity jump: the piecewise-linear
+#: path itself is flyable (a straight constant-speed plan, up to rounding).
+NO_JUMP_MPS2 = 1e-9
 
 
 @dataclass(frozen=True)
@@ -74,7 +84,7 @@ def shape_reference(profile: FlightProfile, accel_limit: float, speed_limit: flo
     base, _ = reference_state(profile, grid)
     base = base[:, :2]
     required = waypoint_accelerations(profile.waypoints, profile.durations)
-    if required.size == 0 or required.max() <= accel_limit:
+    if required.size == 0 or required.max() <= NO_JUMP_MPS2:
         return ShapedReference(grid, base, accel_limit, 0.0, "feasible as planned")
 
     D = cp.Variable((K + 1, 2))  # deviation from the piecewise-linear path, m
