@@ -58,3 +58,21 @@ def test_a_plan_within_the_limit_is_still_shaped_and_then_tracked(small_prop_pla
     assert np.max(np.linalg.norm(np.diff(ref.position, 2, axis=0), axis=1)) / h**2 <= limit * (1 + 1e-5)
     assert drive_vehicle(profile, ref).max() < 1.0
     assert drive_vehicle(profile, None).max() > 20.0
+
+
+def test_every_shaped_reference_keeps_its_limits(small_prop_plan):
+    """Whatever the solver reports (Clarabel calls some of these solutions inaccurate), the
+    reference streamed either meets the limits or is the plan's path with the status saying
+    why; the plan's path itself breaks them (negative control of the check)."""
+    from linksim.flight.mission_builder import reference_state
+    from linksim.flight.reference import within_limits
+
+    profile = flight_profile(small_prop_plan)
+    V_max = small_prop_plan.scenario.V_max
+    for limit in (2.5, 3.0, 3.5):
+        ref = shape_reference(profile, accel_limit=limit, speed_limit=V_max)
+        assert ref.status == "optimal", (limit, ref.status)
+        assert within_limits(ref.position, ref.t[1] - ref.t[0], limit, V_max)
+        assert drive_vehicle(profile, ref, accel=limit / 0.8).max() <= ref.max_deviation_m + 1.0
+    base, _ = reference_state(profile, ref.t)
+    assert not within_limits(base[:, :2], ref.t[1] - ref.t[0], 3.5, V_max)

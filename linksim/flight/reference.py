@@ -27,6 +27,7 @@ the flight checks still compare the flown path with the *plan's* points.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,11 @@ import numpy as np
 from linksim.flight.mission_builder import FlightProfile, reference_state
 from planner.model import waypoint_accelerations
 
+
+#: Relative excess over the limits that a solution reported as inaccurate may have and still be
+#: used (Clarabel stops short of its tolerances on some well-posed shapings, e.g. the small Prop
+#: plan at 3 m/s², whose answer meets the limits to 1e-6).
+LIMIT_RTOL = 1e-3
 
 #: Waypoint accelerations (m/s²) at or below this are no velocity jump: the piecewise-linear
 #: path itself is flyable (a straight constant-speed plan, up to rounding).
@@ -104,13 +110,26 @@ def shape_reference(profile: FlightProfile, accel_limit: float, speed_limit: flo
     ]
     problem = cp.Problem(cp.Minimize(s + 0.1 * cp.sum_squares(miss) / len(target)), constraints)
     try:
-        problem.solve(solver=cp.CLARABEL)
+        with warnings.catch_warnings():  # an inaccurate solution is judged on its limits below
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            problem.solve(solver=cp.CLARABEL)
     except cp.error.SolverError:
         return ShapedReference(grid, base, accel_limit, _max_miss(grid, base, profile), "solver error")
-    if problem.status != cp.OPTIMAL or D.value is None:
+    if D.value is None or problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         return ShapedReference(grid, base, accel_limit, _max_miss(grid, base, profile), str(problem.status))
     position = base + D.value
+    if not within_limits(position, h, accel_limit, speed_limit):
+        return ShapedReference(grid, base, accel_limit, _max_miss(grid, base, profile),
+                               f"{problem.status}, limits not met")
     return ShapedReference(grid, position, accel_limit, _max_miss(grid, position, profile), "optimal")
+
+
+def within_limits(position, h: float, accel_limit: float, speed_limit: float, rtol: float = LIMIT_RTOL) -> bool:
+    """Whether a path sampled every ``h`` s (``position`` (K+1, 2), m) keeps its finite-difference
+    acceleration within ``accel_limit`` (m/s²) and speed within ``speed_limit`` (m/s), up to ``rtol``."""
+    acc = np.linalg.norm(np.diff(position, 2, axis=0), axis=1) / h**2
+    vel = np.linalg.norm(np.diff(position, axis=0), axis=1) / h
+    return bool(acc.max() <= accel_limit * (1 + rtol) and vel.max() <= speed_limit * (1 + rtol))
 
 
 def _max_miss(grid, position, profile) -> float:
