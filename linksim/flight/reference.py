@@ -56,6 +56,11 @@ class ShapedReference:
     max_deviation_m: float  # largest distance to q[n] at t_n
     status: str  # solver status, or "feasible as planned"
 
+    @property
+    def peak_accel(self) -> float:
+        """The largest acceleration the reference asks for (finite differences on its grid), m/s²."""
+        return peak_accel(self.position, self.t[1] - self.t[0])
+
     def state(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """Position (2,) and velocity (2,) at schedule time ``tau`` in [0, T]."""
         k = int(np.clip(np.searchsorted(self.t, tau, side="right") - 1, 0, len(self.t) - 2))
@@ -127,9 +132,13 @@ def shape_reference(profile: FlightProfile, accel_limit: float, speed_limit: flo
 def within_limits(position, h: float, accel_limit: float, speed_limit: float, rtol: float = LIMIT_RTOL) -> bool:
     """Whether a path sampled every ``h`` s (``position`` (K+1, 2), m) keeps its finite-difference
     acceleration within ``accel_limit`` (m/s²) and speed within ``speed_limit`` (m/s), up to ``rtol``."""
-    acc = np.linalg.norm(np.diff(position, 2, axis=0), axis=1) / h**2
-    vel = np.linalg.norm(np.diff(position, axis=0), axis=1) / h
-    return bool(acc.max() <= accel_limit * (1 + rtol) and vel.max() <= speed_limit * (1 + rtol))
+    speed = np.max(np.linalg.norm(np.diff(position, axis=0), axis=1)) / h
+    return bool(peak_accel(position, h) <= accel_limit * (1 + rtol) and speed <= speed_limit * (1 + rtol))
+
+
+def peak_accel(position, h: float) -> float:
+    """The largest finite-difference acceleration of a path sampled every ``h`` s, m/s²."""
+    return float(np.max(np.linalg.norm(np.diff(position, 2, axis=0), axis=1), initial=0.0) / h**2)
 
 
 def _max_miss(grid, position, profile) -> float:

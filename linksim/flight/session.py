@@ -102,7 +102,8 @@ def _feasibility(plan, profile, settings: FlightSettings):
         "waypoints_over_limit": int(np.sum(accel > settings.vehicle_accel_mps2)),
         "reference": None if shaped is None else {
             "accel_limit_mps2": shaped.accel_limit, "max_deviation_m": shaped.max_deviation_m,
-            "status": shaped.status},
+            "status": shaped.status, "peak_accel_mps2": shaped.peak_accel,
+            "reserve_mps2": settings.vehicle_accel_mps2 - shaped.peak_accel},
     }
     return shaped, feasibility
 
