@@ -188,6 +188,46 @@ def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, sharp_tu
     assert _checks(doc)["covertness"]["verdict"] == "PASS"  # phase 1 is a straight line
 
 
+def _energy_in_wind(plan, wind_east_north) -> float:
+    """The exact-model energy of the plan's segments flown at their planned ground velocity in a
+    mean wind (x east, y north, m/s): the power of the air speed |v - w|, J."""
+    from linksim.flight.mission_builder import flight_profile
+    from planner.design import propulsion_constants
+    from planner.model import propulsion_power
+
+    profile = flight_profile(plan)
+    air = profile.segment_directions() * profile.speeds[:, None] - np.asarray(wind_east_north)
+    power = propulsion_power(np.linalg.norm(air, axis=1), "exact", **propulsion_constants(plan.scenario))
+    return float(np.sum(power * profile.durations))
+
+
+@pytest.mark.timeout(300)
+def test_cli_wind_and_gusts_reach_our_mock(tmp_path):
+    """--wind N,E --gust S start our mock in that air: it reports it, and the battery draws the
+    power of the air speed (10 m/s of wind from the east against a 7 m/s eastward plan: +14 %
+    over the plan's still-air energy, so the energy check FAILs, exit 1)."""
+    from planner.plan import write_plan
+
+    plan = straight_plan()
+    write_plan(plan, tmp_path / "plan.json")
+    speedup = scaled_speedup(OFFBOARD_SPEEDUP, MIN_SPEEDUP)
+    run = _cli(["fly", "plan.json", "--wind", "0,-10", "--gust", "0.5", "--speedup", f"{speedup:g}",
+                "--seed", "4", "-o", "flight.json"], tmp_path, timeout=280)
+    assert run.returncode == 1, (run.stdout, run.stderr)
+    doc = json.loads((tmp_path / "flight.json").read_text())
+    validate_flight_document(doc)
+    env = doc["vehicle"]["environment"]
+    assert (env["wind_north"], env["wind_east"], env["gust_std"]) == (0.0, -10.0, 0.5)
+    assert (doc["settings"]["wind_north_mps"], doc["settings"]["wind_east_mps"], doc["settings"]["gust_mps"]) \
+        == (0.0, -10.0, 0.5)
+    energy = _checks(doc)["energy"]
+    assert energy["verdict"] == "FAIL" and energy["value"] > 1.1 * energy["reference"]
+    # what the air speed costs, to a percent (measured: 0.05 % at 8 m/s)
+    assert energy["value"] == pytest.approx(_energy_in_wind(plan, (-10.0, 0.0)), rel=0.01)
+    # a mean wind does not move a vehicle that holds its ground velocity; gusts of 0.5 m/s little
+    assert _checks(doc)["tracking"]["verdict"] == "PASS"
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["fly", "absent.json"], "no such plan file"),
     (["fly", "bad.json"], "not valid JSON"),
@@ -197,6 +237,14 @@ def test_cli_flies_an_infeasible_plan_and_reports_the_failure(tmp_path, sharp_tu
     (["fly", "plan.json", "--tolerance", "nonsense=1"], "unknown name"),
     (["fly", "plan.json", "--tolerance", "position_m=-1"], "position_m"),
     (["fly", "plan.json", "--speedup", "0"], "speedup"),
+    (["fly", "plan.json", "--wind", "6"], "--wind '6'"),
+    (["fly", "plan.json", "--wind", "6,x"], "--wind '6,x'"),
+    (["fly", "plan.json", "--wind", "nan,2"], "wind_north_mps must be a finite number"),
+    (["fly", "plan.json", "--wind", "30,2"], "above 30 m/s"),
+    (["fly", "plan.json", "--gust", "-1"], "gust_mps"),
+    (["fly", "plan.json", "--gust", "inf"], "gust_mps"),
+    (["fly", "plan.json", "--wind", "6,2", "--autopilot", "udpin:127.0.0.1:14540"], "external simulator"),
+    (["fly", "plan.json", "--gust", "3", "--autopilot", "udpin:127.0.0.1:14540"], "external simulator"),
     (["export-qgc", "absent.json", "-o", "x.plan"], "no such plan file"),
     (["import-qgc", "bad.json"], "not a QGroundControl plan"),
 ])

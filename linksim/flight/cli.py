@@ -63,6 +63,12 @@ def register(subparsers) -> None:
     fly.add_argument("--gps-noise", metavar="H[,V]",
                      help="GPS noise 1-sigma in m, horizontal[,vertical] (default 0.5,0.8): given to our "
                           "mock and to the Kalman filter")
+    fly.add_argument("--wind", metavar="N,E",
+                     help="mean wind of our mock towards north,east in m/s (default 0,0; the plan frame's "
+                          "x is east, y north); not with --autopilot, whose wind is its simulator's setting")
+    fly.add_argument("--gust", type=float, default=0.0, metavar="M/S",
+                     help="turbulence of our mock, 1-sigma per horizontal axis in m/s (default 0; "
+                          "not with --autopilot)")
     fly.add_argument("--tolerance", action="append", default=[], metavar="NAME=VALUE",
                      help="override a verification tolerance, e.g. --tolerance position_m=3 "
                           "(repeatable; names: " + ", ".join(_tolerance_names()) + ")")
@@ -141,6 +147,17 @@ def _tolerances(items):
     return build_settings(FlightTolerances, values)
 
 
+def _wind(text: str) -> tuple[float, float]:
+    """``--wind N,E`` as (north, east) m/s (ValueError with one line)."""
+    try:
+        parts = [float(p) for p in text.split(",")]
+    except ValueError:
+        raise ValueError(f"--wind '{text}': expected N,E in m/s") from None
+    if len(parts) != 2:
+        raise ValueError(f"--wind '{text}': expected N,E in m/s")
+    return parts[0], parts[1]
+
+
 def _settings(args):
     from linksim.flight.settings import FlightSettings
 
@@ -154,6 +171,10 @@ def _settings(args):
         if len(parts) not in (1, 2):
             raise ValueError(f"--gps-noise '{args.gps_noise}': expected H or H,V in m")
         noise = (parts[0], parts[-1])
+    wind = _wind(args.wind) if args.wind else (0.0, 0.0)
+    if args.autopilot and (args.wind or args.gust):
+        raise ValueError("--wind/--gust set our own mock's air; with --autopilot the wind and gusts are "
+                         "the external simulator's setting")
     for name in ("signing_key",):
         path = getattr(args, name)
         if path is not None and not Path(path).is_file():
@@ -162,6 +183,7 @@ def _settings(args):
         autopilot=args.autopilot, flavor=args.flavor, mode=args.mode, speedup=_speedup(args),
         seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,
         gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], vehicle_accel_mps2=args.vehicle_accel,
+        wind_north_mps=wind[0], wind_east_mps=wind[1], gust_mps=args.gust,
         tolerances=_tolerances(args.tolerance), connect_timeout_s=args.connect_timeout,
         tlog=args.tlog, rrd=args.rrd))
 

@@ -60,14 +60,16 @@ def validate_flight_document(doc: dict) -> None:
 
 
 def _own_mock(scenario, frame: PlanFrame, settings: FlightSettings, workdir: Path):
-    """Start our mock autopilot with home at q_I, the plan's V_max/H/propulsion and the GPS noise."""
+    """Start our mock autopilot with home at q_I, the plan's V_max/H/propulsion, the GPS noise,
+    wind and gusts."""
     from linksim.flight.mock_vehicle import mock_arguments
     from linksim.mavlink.launch import launch_autopilot
 
     lat, lon, _ = frame.to_geodetic(np.asarray(scenario.q_I, dtype=float), 0.0)
     args = [*mock_arguments(scenario), "--accel", str(settings.vehicle_accel_mps2),
             "--origin", f"{float(lat):.9f},{float(lon):.9f},{frame.origin.alt_m}",
-            "--gps-noise", f"{settings.gps_noise_h_m},{settings.gps_noise_v_m}", *settings.mock_args]
+            "--gps-noise", f"{settings.gps_noise_h_m},{settings.gps_noise_v_m}", *settings.mock_air_arguments(),
+            *settings.mock_args]
     log = open(workdir / "autopilot.log", "w")
     try:
         proc = launch_autopilot(("udpin:127.0.0.1:0",), flavor=settings.flavor, speedup=settings.speedup,
@@ -229,7 +231,8 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
             if log is not None:
                 log.close()
     doc = _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
-                           wall_start, plan_hash(plan_doc), feasibility)
+                           wall_start, plan_hash(plan_doc), feasibility,
+                           mock_air=None if proc is None else proc.ready.get("environment"))
     doc["plan"]["integrity"] = integrity
     return doc
 
@@ -283,7 +286,9 @@ def _estimated_track(record: FlightRecord, telemetry, frame, settings: FlightSet
 
 
 def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
-                     wall_start, digest, feasibility) -> dict:
+                     wall_start, digest, feasibility, mock_air=None) -> dict:
+    """The flight document; ``mock_air`` is the wind and turbulence our own mock reported in its
+    ready line (None: an external autopilot, whose air the bridge does not know)."""
     from linksim.flight.recording import write_flight_recording
 
     t, xyz, track = _estimated_track(record, telemetry, frame, settings)
@@ -309,7 +314,7 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
         "settings": settings.as_dict() | {"frame": frame.as_dict()},
         "vehicle": {"autopilot": url, "own_mock": settings.autopilot is None, "flavor": record.flavor,
                     "system_id": record.system_id, "signed": bool(signed),
-                    "home": [float(v) for v in record.home]},
+                    "home": [float(v) for v in record.home], "environment": mock_air},
         "mission": {"mode": record.mode, "items": len(record.layout.items), "upload_s": record.upload_s,
                     "download_s": record.download_s, "verified": not record.differences,
                     "differences": list(record.differences)},

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -17,6 +18,11 @@ FLAVORS = ("px4", "ardupilot")
 
 
 #: Settings that must be finite and > 0, and those that must be finite and >= 0.
+#: Bounds of the own mock's air: a mean wind above this (m/s, about a gale) or turbulence above
+#: MAX_GUST_MPS (1-σ per axis) is no multicopter flight, more likely a typo.
+MAX_WIND_MPS = 30.0
+MAX_GUST_MPS = 10.0
+
 POSITIVE = ("speedup", "accel_std", "telemetry_hz", "setpoint_hz", "runup_accel",
             "vehicle_accel_mps2", "reference_accel_fraction", "transit_speed",
             "acceptance_radius_m", "connect_timeout_s", "command_timeout_s",
@@ -67,7 +73,12 @@ class FlightSettings(BaseModel):
       waiting for the vehicle, for one command or transfer step, and for a whole upload or
       download (``mission_item_timeout_s``: re-request a downloaded item after this long);
       ``flight_timeout_s``: a bound on the simulated flight time from arming to landed.
-    - ``mock_args``: extra command-line arguments for the own mock (e.g. wind).
+    - ``wind_north_mps``, ``wind_east_mps``: the own mock's mean wind (m/s, towards north and
+      east, the mock's ``--wind N,E``; the plan frame's x is east, y north), at most
+      :data:`MAX_WIND_MPS`; ``gust_mps``: its turbulence, 1-σ per horizontal axis (m/s,
+      ``--gust``), 0 to :data:`MAX_GUST_MPS`. An external autopilot's air is its simulator's
+      setting: with ``autopilot`` they must stay 0.
+    - ``mock_args``: extra command-line arguments for the own mock.
 
     Build it from a mapping (a TOML table) with :meth:`from_mapping`: ``origin`` may be
     ``[lat, lon, alt]``, ``tolerances`` a table, paths strings.
@@ -107,6 +118,9 @@ class FlightSettings(BaseModel):
     mission_timeout_s: float = 60.0
     mission_item_timeout_s: float = 0.25
     flight_timeout_s: float = 1200.0
+    wind_north_mps: float = 0.0
+    wind_east_mps: float = 0.0
+    gust_mps: float = 0.0
     mock_args: tuple[str, ...] = ()
 
     @field_validator("signing_key", "tlog", "rrd", mode="before")
@@ -146,7 +160,35 @@ class FlightSettings(BaseModel):
         require_finite({name: getattr(self, name) for name in NON_NEGATIVE}, 0.0)
         if not self.runup_margin >= 1:
             raise ValueError(f"runup_margin must be >= 1, got {self.runup_margin!r}")
+        self._air_in_range()
         return self
+
+    def _air_in_range(self) -> None:
+        """The own mock's wind and gusts: finite, bounded, and only for the own mock."""
+        for name in ("wind_north_mps", "wind_east_mps"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be a finite number, got {getattr(self, name)!r}")
+        require_finite({"gust_mps": self.gust_mps}, 0.0)
+        speed = math.hypot(self.wind_north_mps, self.wind_east_mps)
+        if speed > MAX_WIND_MPS:
+            raise ValueError(f"wind_north_mps, wind_east_mps: a mean wind of {speed:g} m/s is above "
+                             f"{MAX_WIND_MPS:g} m/s")
+        if self.gust_mps > MAX_GUST_MPS:
+            raise ValueError(f"gust_mps must be at most {MAX_GUST_MPS:g} m/s, got {self.gust_mps!r}")
+        if self.autopilot is not None and self.has_air:
+            raise ValueError("wind_north_mps, wind_east_mps, gust_mps: the air of an external autopilot "
+                             "(autopilot) is its simulator's setting, not the bridge's")
+
+    @property
+    def has_air(self) -> bool:
+        """Whether the own mock flies in wind or turbulence."""
+        return bool(self.wind_north_mps or self.wind_east_mps or self.gust_mps)
+
+    def mock_air_arguments(self) -> list[str]:
+        """The own mock's ``--wind N,E --gust S`` arguments (empty in calm air)."""
+        if not self.has_air:
+            return []
+        return ["--wind", f"{self.wind_north_mps!r},{self.wind_east_mps!r}", "--gust", repr(self.gust_mps)]
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> "FlightSettings":

@@ -157,8 +157,11 @@ def run(args) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    env = settings.environment
     print(json.dumps({"event": "ready", "pid": os.getpid(), "flavor": settings.flavor,
-                      "speedup": settings.speedup, "links": [i.to_dict() for i in ap.links]}), flush=True)
+                      "speedup": settings.speedup, "links": [i.to_dict() for i in ap.links],
+                      "environment": {"wind_north": env.wind_north, "wind_east": env.wind_east,
+                                      "gust_std": env.gust_std, "gust_tau": env.gust_tau}}), flush=True)
     try:
         ap.run(stop)
     finally:
