@@ -42,10 +42,12 @@ def battery_counter(plan, profile, times, t_clock=1000.0, scale=1.0):
     return scale * energy
 
 
-def straight_plan(overrides=("N1=10", "N2=10")):
+def straight_plan(overrides=("N1=10", "N2=10", "covert_margin=0.02")):
     """A dynamically feasible plan: the straight line q_I -> q_F at α = 1/2 (so δ1 = δ2 and the
     speed is constant), powers by the planner's closed form. Not optimized (the scheme label is
-    the nearest one, ben2); it is what a vehicle with any acceleration limit can fly exactly."""
+    the nearest one, ben2); it is what a vehicle with any acceleration limit can fly exactly.
+    Designed 2 % inside its covert cap: its flights are judged at zero covert tolerance, and
+    at the cap itself the decimetres of a GPS-noisy track already cost ~0.2 % of ε."""
     from planner.plan import Plan
     from planner.scenario import build_scenario
     from planner.solvers.schemes import straight_start

@@ -42,8 +42,12 @@ def _by_id(result):
     return {c["id"]: c for c in result["checks"]}
 
 
-def test_faithful_flight_passes_everything(small_prop_plan):
-    result = _fly(small_prop_plan)
+def test_faithful_flight_passes_everything_but_zero_tolerance_covertness(small_prop_plan):
+    """A flight along the plan's path, seen through GPS noise, passes every check with a covert
+    tolerance of 5 %; at the default zero tolerance the r_R = 0 plan, at its covert cap, FAILs
+    covertness by what the estimate's decimetres cost (its claim has no slack)."""
+    assert FlightTolerances().covert_rtol == 0.0
+    result = _fly(small_prop_plan, covert_rtol=0.05)
     checks = _by_id(result)
     assert set(checks) == {"tracking", "timing", "schedule", "speed", "endpoint", "energy",
                            "covertness", "secrecy", "rate_avg"}
@@ -54,6 +58,56 @@ def test_faithful_flight_passes_everything(small_prop_plan):
     assert result["overall"] == PASS
     assert len(result["slots"]) == small_prop_plan.scenario.N
     assert abs(checks["energy"]["value"] / checks["energy"]["reference"] - 1) < 0.01
+    strict = _by_id(_fly(small_prop_plan))
+    assert strict["covertness"]["verdict"] == FAIL and 1.0 < strict["covertness"]["value"] < 1.05
+    assert "worst slot" in strict["covertness"]["message"]
+    assert 1 <= strict["covertness"]["worst_slot"] <= small_prop_plan.scenario.N1
+    assert all(strict[cid]["verdict"] == PASS for cid in strict if cid != "covertness")
+
+
+def _with_relay_error(plan, r_R):
+    """The same design, its scenario declaring a relay error radius ``r_R`` (m)."""
+    from dataclasses import replace
+
+    return replace(plan, scenario=plan.scenario.replace(r_R=r_R))
+
+
+def test_tracking_is_judged_against_the_plans_relay_error_radius(small_prop_plan):
+    """A plan with r_R > 0 is tracked against r_R, whatever position_m says; per-slot rows carry
+    the flown error against it; an 8 m offset is outside r_R = 5 in every slot and FAILs with the
+    slots named, inside r_R = 10 it PASSes (negative control)."""
+    def offset(pos, t):
+        return np.tile([0.0, 8.0, 0.0], (len(t), 1))  # 8 m north everywhere
+    N = small_prop_plan.scenario.N
+    tight = _with_relay_error(small_prop_plan, 5.0)
+    result = _fly(tight, offset, position_m=50.0)
+    tracking = _by_id(result)["tracking"]
+    assert tracking["verdict"] == FAIL and tracking["tolerance"] == 5.0
+    assert tracking["tolerance_source"] == "r_R" and tracking["slots_outside"] == list(range(1, N + 1))
+    assert "r_R = 5 m" in tracking["message"] and f"slot(s) outside r_R: 1, 2, 3" in tracking["message"]
+    assert 1 <= tracking["worst_slot"] <= N
+    rows = result["slots"]
+    assert all(r["position_tolerance_m"] == 5.0 and r["position_margin_m"] < 0 for r in rows)
+    assert rows[0]["position_margin_m"] == pytest.approx(5.0 - rows[0]["position_error_m"])
+    assert result["flown"]["r_R_m"] == 5.0 and result["flown"]["position_tolerance_source"] == "r_R"
+    assert result["flown"]["slots_outside_position_tolerance"] == list(range(1, N + 1))
+    wide = _by_id(_fly(_with_relay_error(small_prop_plan, 10.0), offset, position_m=1.0))["tracking"]
+    assert wide["verdict"] == PASS and wide["tolerance"] == 10.0 and wide["slots_outside"] == []
+    # r_R = 0: position_m is the tolerance
+    plain = _by_id(_fly(small_prop_plan, offset, position_m=9.0))["tracking"]
+    assert plain["verdict"] == PASS and plain["tolerance_source"] == "position_m"
+
+
+def test_a_single_slot_outside_r_R_is_named(small_prop_plan):
+    profile, _, _, _ = synthetic_flight(small_prop_plan, t_clock=T0)
+    k = 7  # slot 7's instant: a 6 m excursion there only
+    t_k = profile.arrival_times[k]
+
+    def bump(pos, t):
+        return np.column_stack([np.zeros(len(t)), 6.0 * np.exp(-0.5 * ((t - t_k) / 0.4) ** 2), np.zeros(len(t))])
+    tracking = _by_id(_fly(_with_relay_error(small_prop_plan, 3.0), bump, accel_std=50.0))["tracking"]
+    assert tracking["verdict"] == FAIL and tracking["worst_slot"] == k and tracking["slots_outside"] == [k]
+    assert f"1 slot(s) outside r_R: {k};" in tracking["message"]
 
 
 def _phase1_mask(plan, t):

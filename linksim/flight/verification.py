@@ -12,8 +12,12 @@ t0 + t_n; its altitude is the flown altitude there (not the plan's H).
 
 **Checks** (``requirement`` names follow docs/interfaces.md):
 
-- ``tracking``: horizontal distance |p(t0+t_n) - q[n]| <= ``position_m`` and altitude error
-  |z - H| <= ``altitude_m`` in every slot.
+- ``tracking``: horizontal distance |p(t0+t_n) - q[n]| within the horizontal tolerance and
+  altitude error |z - H| <= ``altitude_m`` in every slot. The horizontal tolerance is the plan's
+  own relay error radius r_R when its scenario has r_R > 0 — its covert and secrecy claims hold
+  for the relay anywhere within r_R of each waypoint, so a flight outside that disk is outside
+  what the plan claims, and the check names the slots — and ``position_m`` for a plan with
+  r_R = 0 (the paper's model, which claims nothing about the relay's own error).
 - ``timing``: how late the relay is at each slot instant, the along-track error
   -(p_n - q[n]) · u_n over the planned speed v_n (u_n = segment n's direction; a closest-approach
   time is ambiguous because optimized paths revisit points), |lag| <= ``timing_s`` in every
@@ -33,9 +37,10 @@ t0 + t_n; its altitude is the flown altitude there (not the plan's H).
 - ``covertness``: the robust covert constraint ``P2b`` re-evaluated at the flown positions and
   altitudes with the planner's model: the effective tolerance
   ε_flown(n) = P_S(n) |h̄_SW^sec|² / (P̂ |h_RW^sec(p_n)|²) = 1 - DEP_lower(n) must stay
-  <= ε (1 + ``covert_rtol``) in every phase-1 slot. Moving the relay away from the warden weakens
-  the jamming it receives, so a plan with P_S at its covert cap has no slack: the tolerance is
-  what a few metres of tracking error may cost (documented in README, default 5 % of ε).
+  <= ε (1 + ``covert_rtol``) in every phase-1 slot, by default at zero tolerance (ε itself).
+  Moving the relay away from the warden weakens the jamming it receives, so a plan with P_S at
+  its covert cap and r_R = 0 has no slack against its own tracking error and fails here; a plan
+  solved with r_R > 0 has that slack for any flown position within r_R.
 - ``secrecy``: the phase-2 secrecy rate ((1-α)/N2) Σ [R2^sec(n)]^+ re-evaluated at the flown
   positions must be >= the planned value (1 - ``secrecy_rtol``).
 - ``rate_avg``: R̄ re-evaluated at the flown positions (``Averatelowerbound``, both phases)
@@ -43,13 +48,17 @@ t0 + t_n; its altitude is the flown altitude there (not the plan's H).
 
 The covertness, secrecy and rate checks use :mod:`planner.model` — the planner's own bound
 functions — on purpose: the question is whether the flown path still satisfies the planner's
-constraints, not whether the model is right (that is the Monte-Carlo verifier's question).
+constraints, not whether the model is right (that is the Monte-Carlo verifier's question). At
+the flown positions the relay's position is measured, so the bounds take no relay error disk
+there (:func:`flown_gains`); the planned values they are compared with are the plan's own, with
+its r_R.
 Margins are positive when a check passes, in ``margin_unit`` when the entry has one (relative
 margins of energy and rates) and otherwise in ``unit``, the unit of ``value``.
 """
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,14 +79,14 @@ class FlightTolerances(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
 
-    position_m: float = 5.0
+    position_m: float = 5.0  # horizontal tracking tolerance of a plan with r_R = 0; else r_R
     altitude_m: float = 2.0
     timing_s: float = 0.5
     speed_rtol: float = 0.05
     endpoint_m: float = 5.0
     energy_rtol: float = 0.05
     energy_model: str = "exact"
-    covert_rtol: float = 0.05
+    covert_rtol: float = 0.0  # a covert claim holds at ε, not near it
     secrecy_rtol: float = 0.02
 
     @model_validator(mode="after")
@@ -107,6 +116,37 @@ def along_track_lag(positions_xy, waypoints, directions, speeds, min_speed: floa
     speeds = np.asarray(speeds, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(speeds >= min_speed, -along / speeds, np.nan)
+
+
+@dataclass(frozen=True)
+class HorizontalTolerance:
+    """How far (m) the flown relay may be from q[n] horizontally, and why."""
+
+    limit_m: float
+    relay_error_radius: bool  # True: the plan's r_R; False: the tolerance position_m
+
+    def describe(self) -> str:
+        return (f"the plan's relay error radius r_R = {self.limit_m:g} m" if self.relay_error_radius
+                else f"tolerance {self.limit_m:g} m")
+
+
+def horizontal_tolerance(scenario, tolerances: FlightTolerances) -> HorizontalTolerance:
+    """The plan's r_R when its scenario has r_R > 0, else ``position_m`` (module docstring)."""
+    r_R = float(scenario.r_R)
+    if r_R > 0:
+        return HorizontalTolerance(r_R, True)
+    return HorizontalTolerance(tolerances.position_m, False)
+
+
+#: The flown relay's position is measured: no relay error disk around it. Planners before the
+#: relay error radius existed take no such argument and add no disk.
+_MEASURED_RELAY = {"relay_error": 0.0} if "relay_error" in inspect.signature(slot_gains).parameters else {}
+
+
+def flown_gains(scenario, flown_xy, altitudes):
+    """The planner's robust gains at flown slot positions ``flown_xy`` (N+1, 2) m and altitudes
+    (N,) m, with the warden's and eavesdropper's disks but none around the (measured) relay."""
+    return slot_gains(scenario, flown_xy, altitudes, **_MEASURED_RELAY)
 
 
 def energy_between(times, energy_J, t_start: float, t_end: float) -> float | None:
@@ -154,6 +194,7 @@ class FlownPath:
     flown_speed: np.ndarray  # (N,) m/s
     planned: Evaluation
     flown: SlotBounds
+    horizontal: HorizontalTolerance
 
 
 def measure_flown_path(plan, profile, track, t0: float, tolerances: FlightTolerances) -> FlownPath:
@@ -170,23 +211,37 @@ def measure_flown_path(plan, profile, track, t0: float, tolerances: FlightTolera
                                      profile.speeds),
         flown_speed=model.segment_speeds(flown_xy, design.alpha, sc.T, sc.N1, sc.N2),
         planned=plan.evaluation(),
-        flown=slot_bounds(sc, design, slot_gains(sc, flown_xy, slots.positions[:, 2])),
+        flown=slot_bounds(sc, design, flown_gains(sc, flown_xy, slots.positions[:, 2])),
+        horizontal=horizontal_tolerance(sc, tolerances),
     )
 
 
+def _slot_list(slots: np.ndarray, shown: int = 8) -> str:
+    """Slot numbers (1-based, from 0-based indices) as a short list: "12, 13, 40 and 5 more"."""
+    names = ", ".join(str(int(k) + 1) for k in slots[:shown])
+    return names + (f" and {len(slots) - shown} more" if len(slots) > shown else "")
+
+
 def tracking_check(f: FlownPath) -> CheckEntry:
-    """Horizontal and altitude errors at every slot instant within ``position_m``, ``altitude_m``."""
-    tol, horiz_err, alt_err = f.tolerances, f.horizontal_error, f.altitude_error
+    """Horizontal errors at every slot instant within the horizontal tolerance (the plan's r_R,
+    or ``position_m`` when r_R = 0), altitude errors within ``altitude_m``; a failure names the
+    slots outside."""
+    tol, horiz, horiz_err, alt_err = f.tolerances, f.horizontal, f.horizontal_error, f.altitude_error
+    limit = horiz.limit_m
     k_h, k_a = int(np.argmax(horiz_err)), int(np.argmax(alt_err))
-    margin = min(tol.position_m - horiz_err[k_h], tol.altitude_m - alt_err[k_a])
-    ok = horiz_err[k_h] <= tol.position_m and alt_err[k_a] <= tol.altitude_m
-    worst = k_h + 1 if tol.position_m - horiz_err[k_h] <= tol.altitude_m - alt_err[k_a] else k_a + 1
+    margin = min(limit - horiz_err[k_h], tol.altitude_m - alt_err[k_a])
+    outside = np.flatnonzero(horiz_err > limit)
+    ok = len(outside) == 0 and alt_err[k_a] <= tol.altitude_m
+    worst = k_h + 1 if limit - horiz_err[k_h] <= tol.altitude_m - alt_err[k_a] else k_a + 1
+    where = (f"; {len(outside)} slot(s) outside {'r_R' if horiz.relay_error_radius else 'it'}: "
+             f"{_slot_list(outside)}" if len(outside) else "")
     return CheckEntry(
         "tracking", "tracking", PASS if ok else FAIL, worst, margin,
-        f"largest horizontal error {horiz_err[k_h]:.2f} m (slot {k_h + 1}, tolerance "
-        f"{tol.position_m:g} m), largest altitude error {alt_err[k_a]:.2f} m (slot {k_a + 1}, "
-        f"tolerance {tol.altitude_m:g} m)",
-        {"value": float(horiz_err[k_h]), "tolerance": tol.position_m, "unit": "m"})
+        f"largest horizontal error {horiz_err[k_h]:.2f} m (slot {k_h + 1}, {horiz.describe()}){where}; "
+        f"largest altitude error {alt_err[k_a]:.2f} m (slot {k_a + 1}, tolerance {tol.altitude_m:g} m)",
+        {"value": float(horiz_err[k_h]), "tolerance": limit, "unit": "m",
+         "tolerance_source": "r_R" if horiz.relay_error_radius else "position_m",
+         "slots_outside": [int(k) + 1 for k in outside]})
 
 
 def timing_check(f: FlownPath) -> CheckEntry:
@@ -342,6 +397,8 @@ def slot_rows(f: FlownPath, slot_command_times) -> list[dict]:
             "planned_xy": [float(v) for v in f.profile.waypoints[i + 1]],
             "flown_xyz": [float(v) for v in f.slots.positions[i]],
             "position_error_m": float(f.horizontal_error[i]), "altitude_error_m": float(f.altitude_error[i]),
+            "position_tolerance_m": f.horizontal.limit_m,
+            "position_margin_m": f.horizontal.limit_m - float(f.horizontal_error[i]),
             "timing_error_s": None if not np.isfinite(f.timing_error[i]) else float(f.timing_error[i]),
             "slot_start_error_s": None if start_err is None or not np.isfinite(start_err[i]) else float(start_err[i]),
             "planned_speed": float(f.profile.speeds[i]), "flown_speed": float(f.flown_speed[i]),
@@ -371,6 +428,10 @@ def flown_summary(f: FlownPath, E_flown: float | None, E_ref: float) -> dict:
         "cse": (rate / E_flown) if E_flown else None, "cse_planned": planned.cse,
         "max_position_error_m": float(horiz_err.max()), "rms_position_error_m":
             float(np.sqrt(np.mean(horiz_err**2))),
+        "r_R_m": float(f.plan.scenario.r_R),
+        "position_tolerance_m": f.horizontal.limit_m,
+        "position_tolerance_source": "r_R" if f.horizontal.relay_error_radius else "position_m",
+        "slots_outside_position_tolerance": [int(k) + 1 for k in np.flatnonzero(horiz_err > f.horizontal.limit_m)],
         "max_timing_error_s": float(np.nanmax(np.abs(timing_err))) if np.any(np.isfinite(timing_err)) else None,
         "start_xyz": [float(v) for v in f.slots.start], "end_xyz": [float(v) for v in f.slots.end],
     }
