@@ -231,6 +231,28 @@ def test_cli_wind_and_gusts_reach_our_mock(tmp_path):
     assert _checks(doc)["tracking"]["verdict"] == "PASS"
 
 
+@pytest.mark.timeout(300)
+def test_a_flight_in_gusts_outside_the_plans_r_R_fails_tracking_with_the_slots_named():
+    """The straight plan declaring a relay error radius of 1 m, flown in gusts of 3 m/s (the
+    mock's turbulence moves it metres off its path): outside r_R, so tracking FAILs and names
+    the slots; position_m (left at 5 m, or widened) does not excuse it."""
+    from dataclasses import replace
+
+    plan = straight_plan()
+    plan = replace(plan, scenario=plan.scenario.replace(r_R=1.0))
+    settings = FlightSettings(speedup=scaled_speedup(OFFBOARD_SPEEDUP, MIN_SPEEDUP), seed=5, gust_mps=3.0,
+                              tolerances={"position_m": 50.0})
+    doc = fly_plan(plan_to_dict(plan), settings)
+    validate_flight_document(doc)
+    tracking = _checks(doc)["tracking"]
+    assert tracking["verdict"] == "FAIL" and tracking["tolerance"] == 1.0 and tracking["tolerance_source"] == "r_R"
+    outside = tracking["slots_outside"]
+    assert outside and tracking["worst_slot"] in outside
+    assert f"outside r_R: {outside[0]}" in tracking["message"]
+    assert [r["slot"] for r in doc["slots"] if r["position_margin_m"] < 0] == outside
+    assert doc["vehicle"]["environment"]["gust_std"] == 3.0
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["fly", "absent.json"], "no such plan file"),
     (["fly", "bad.json"], "not valid JSON"),
