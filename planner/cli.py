@@ -137,6 +137,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="choose covert_margin so that `python -m linksim check --trials TRIALS "
                             "--confidence CONFIDENCE` (default 0.99) is expected to decide PASS; the "
                             "plan records how (see README, certification margin)")
+    solve.add_argument("--flight-ready", action="store_true",
+                       help="plan for flight: --certify for a 1,000,000-trial check (unless --certify "
+                            "is given), the relay position error r_R (the scenario's, else 5 m) and the "
+                            "scenario's wind (see README, flight-ready plans)")
     solve.add_argument("-o", "--output", default="plan.json", metavar="PLAN.json",
                        help="plan file to write (default plan.json)")
     solve.add_argument("--sign-key", metavar="FILE",
@@ -185,12 +189,19 @@ def _cmd_solve(args) -> int:
     sign_key = read_sign_key(args.sign_key) if args.sign_key else None
     ensure_writable(args.output, "plan file")
     certification = None
-    if args.certify is not None:
+    certify = args.certify
+    if args.flight_ready:
+        from planner.flight_ready import FLIGHT_READY_TRIALS, flight_ready_scenario
+
+        scenario = flight_ready_scenario(scenario)
+        certify = certify if certify is not None else str(FLIGHT_READY_TRIALS)
+    if certify is not None:
         from planner.certify import certification_margin, parse_certify
 
+        option = "--certify" if args.certify is not None else "--flight-ready"
         if scenario.covert_margin != 0:
-            raise ScenarioError("--certify: chooses covert_margin itself; do not set covert_margin too")
-        margin, certification = certification_margin(scenario, *parse_certify(args.certify))
+            raise ScenarioError(f"{option}: chooses covert_margin itself; do not set covert_margin too")
+        margin, certification = certification_margin(scenario, *parse_certify(certify))
         scenario = scenario.replace(covert_margin=margin)
     kw = {"power_method": args.power, "max_iterations": args.max_iterations,
           "ben1_alpha": args.ben1_alpha, "workers": args.workers or available_cores()}
@@ -216,6 +227,10 @@ def _cmd_solve(args) -> int:
           f"E = {ev.energy:.1f} J ({plan.scenario.energy_model})  α = {plan.alpha:.4f}  T = {plan.scenario.T:g} s")
     print(f"  {s['iterations']} AO iterations, {s['wall_time']:.2f} s wall, {s['solver_time']:.2f} s in "
           f"Clarabel, {s['retries']} retries -> {path}")
+    if plan.scenario.r_R > 0 or any(plan.scenario.wind):
+        wind = plan.scenario.wind
+        print(f"  flight: relay position error r_R = {plan.scenario.r_R:g} m, wind = ({wind[0]:g}, {wind[1]:g}) m/s "
+              f"(plan frame x east, y north); exact-model energy {ev.energy_exact:.1f} J")
     if certification is not None:
         print(f"  certified for {certification['trials']:,} trials at confidence "
               f"{certification['confidence']:g}: covert_margin = {plan.scenario.covert_margin:.4g} "

@@ -52,28 +52,32 @@ class Design:
 class Gains:
     """Per-slot channel gains of a trajectory (docs/model.md §2); phase-1 arrays have N1 entries."""
 
-    SR: np.ndarray  # |h_SR(n)|², n <= N1
+    SR: np.ndarray  # |h_SR(n)|², n <= N1 (the relay at its farthest within r_R)
     RW_robust: np.ndarray  # |h_RW^sec(n)|², n <= N1
-    RD: np.ndarray  # |h_RD(n)|², n > N1
+    RD: np.ndarray  # |h_RD(n)|², n > N1 (the relay at its farthest within r_R)
     RE_robust: np.ndarray  # |ĥ_RE(n)|², n > N1
     SW_robust: float  # |h̄_SW^sec|²
 
 
-def slot_gains(scenario: Scenario, waypoints, altitudes=None) -> Gains:
+def slot_gains(scenario: Scenario, waypoints, altitudes=None, relay_error=None) -> Gains:
     """The robust gains the planner uses, at slot positions q[1..N] of ``waypoints`` q[0..N] (m).
 
     ``altitudes`` (N,) gives the relay's altitude per slot, m (a flown path); None: H everywhere.
+    ``relay_error`` is the radius r_R of the relay's own position disk around each waypoint, m
+    (docs/model.md §13); None: the scenario's r_R. Pass 0 for positions that are known, e.g.
+    a flown path's measured positions.
     """
     q = np.asarray(waypoints, dtype=float)
     sc = scenario
     N1 = sc.N1
+    r_R = sc.r_R if relay_error is None else float(relay_error)
     h = np.full(sc.N, sc.H) if altitudes is None else np.asarray(altitudes, dtype=float)
     q1, q2, h1, h2 = q[1:N1 + 1], q[N1 + 1:], h[:N1], h[N1:]
     return Gains(
-        SR=model.air_to_ground_gain(q1, sc.q_S, h1, sc.beta0),
-        RW_robust=model.robust_relay_warden_gain(q1, sc.q_W, sc.r_W, h1, sc.beta0),
-        RD=model.air_to_ground_gain(q2, sc.q_D, h2, sc.beta0),
-        RE_robust=model.robust_relay_eavesdropper_gain(q2, sc.q_E, sc.r_E, h2, sc.beta0),
+        SR=model.robust_air_to_ground_gain(q1, sc.q_S, r_R, h1, sc.beta0),
+        RW_robust=model.robust_relay_warden_gain(q1, sc.q_W, sc.r_W, h1, sc.beta0, r_R),
+        RD=model.robust_air_to_ground_gain(q2, sc.q_D, r_R, h2, sc.beta0),
+        RE_robust=model.robust_relay_eavesdropper_gain(q2, sc.q_E, sc.r_E, h2, sc.beta0, r_R),
         SW_robust=float(model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)),
     )
 
@@ -118,9 +122,10 @@ def propulsion_constants(scenario: Scenario) -> dict[str, float]:
 
 
 def design_energy(scenario: Scenario, waypoints, alpha, energy_model: str) -> float:
-    """E_sum of a trajectory flown with phase split α under ``energy_model``, J."""
+    """E_sum of a trajectory flown with phase split α under ``energy_model``, J, with the power
+    taken at each segment's air speed in the scenario's wind (docs/model.md §14)."""
     sc = scenario
-    speeds = model.segment_speeds(waypoints, alpha, sc.T, sc.N1, sc.N2)
+    speeds = model.segment_air_speeds(waypoints, alpha, sc.T, sc.N1, sc.N2, sc.wind)
     durations = model.segment_durations(alpha, sc.T, sc.N1, sc.N2)
     return model.propulsion_energy(speeds, durations, energy_model, **propulsion_constants(sc))
 

@@ -18,7 +18,8 @@ def test_defaults_are_model_md_table():
     assert set(SCENARIO_KEYS) == set(
         "q_I q_F q_S q_D q_W q_E r_W r_E H sigma2 P_S_max P_R_max P_J_max V_max a_max N1 N2 beta0 eta eps "
         "xi B psi T jam_in_rate energy_model P0 P1 U_tip v0 d0 rho s A "
-        "covert_margin covert_criterion outage_max".split())
+        "covert_margin covert_criterion outage_max r_R wind".split())
+    assert (sc.r_R, sc.wind) == (0, (0, 0))
     assert (sc.covert_margin, sc.covert_criterion, sc.outage_max, sc.covert_ratio) == (0, "mean", None, 0.01)
 
 

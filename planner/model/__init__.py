@@ -6,6 +6,8 @@ docstring gives the paper's equation label (docs/model.md names equations by lab
 
 from planner.model.channels import (
     air_to_ground_gain,
+    farthest_squared_distance,
+    robust_air_to_ground_gain,
     ground_to_ground_mean_gain,
     robust_relay_eavesdropper_gain,
     robust_relay_warden_gain,
@@ -29,6 +31,7 @@ from planner.model.energy import (
     propulsion_power_slope,
 )
 from planner.model.geometry import (
+    segment_air_speeds,
     segment_durations,
     segment_lengths,
     segment_speeds,

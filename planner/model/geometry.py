@@ -38,6 +38,18 @@ def segment_velocities(waypoints, alpha, T, N1, N2):
     return np.diff(waypoints, axis=0) / segment_durations(alpha, T, N1, N2)[:, None]
 
 
+def segment_air_speeds(waypoints, alpha, T, N1, N2, wind=(0.0, 0.0)):
+    """Air speed |v_R(n) - w| of each segment in the mean wind w (plan frame), shape (N,), m/s.
+
+    Propulsion power follows the air speed (docs/model.md §14); the speed limit V_max bounds the
+    ground speed :func:`segment_speeds`. In still air this is :func:`segment_speeds`, bit for bit.
+    """
+    wind = np.asarray(wind, dtype=float)
+    if not np.any(wind):
+        return segment_speeds(waypoints, alpha, T, N1, N2)
+    return np.linalg.norm(segment_velocities(waypoints, alpha, T, N1, N2) - wind, axis=1)
+
+
 def transition_accelerations(waypoints, alpha, T, N1, N2):
     """Acceleration implied at each interior waypoint q[1..N-1], shape (N-1,), m/s².
 

@@ -37,6 +37,11 @@ class AlphaProblem:
     propulsion: dict
     segments: np.ndarray | None = None  # (N, 2) segment vectors q[n] - q[n-1], m
     a_max: float | None = None  # acceleration limit, m/s² (None: unlimited, the paper)
+    wind: tuple[float, float] = (0.0, 0.0)  # mean wind, plan frame, m/s (needs ``segments``)
+
+    @property
+    def _windy(self) -> bool:
+        return bool(np.any(self.wind))
 
     @property
     def beta1(self) -> float:
@@ -49,13 +54,22 @@ class AlphaProblem:
         return self.N2 * float(self.lengths[self.N1:].max()) / (self.T * self.V_max)
 
     def _phase_speeds(self, alpha):
-        """Speeds (..., Nk) of each phase's segments and the slot durations (...) at ``alpha``."""
+        """Air speeds (..., Nk) of each phase's segments and the slot durations (...) at ``alpha``."""
         d1, d2 = model.slot_durations(alpha, self.T, self.N1, self.N2)
         d1, d2 = np.asarray(d1)[..., None], np.asarray(d2)[..., None]
-        return (self.lengths[:self.N1] / d1, d1[..., 0]), (self.lengths[self.N1:] / d2, d2[..., 0])
+        if not self._windy:
+            return (self.lengths[:self.N1] / d1, d1[..., 0]), (self.lengths[self.N1:] / d2, d2[..., 0])
+        air1, air2 = self._air_velocities(d1, d2)
+        return (np.linalg.norm(air1, axis=-1), d1[..., 0]), (np.linalg.norm(air2, axis=-1), d2[..., 0])
+
+    def _air_velocities(self, d1, d2):
+        """Air velocities v_R(n) - w (..., Nk, 2) of each phase at slot durations d1, d2 (..., 1)."""
+        wind = np.asarray(self.wind, dtype=float)
+        return (self.segments[:self.N1] / d1[..., None] - wind,
+                self.segments[self.N1:] / d2[..., None] - wind)
 
     def energy(self, alpha):
-        """E_sum(α), J (``energyconsumption``); vectorized over an array of α."""
+        """E_sum(α), J (``energyconsumption``, power at air speed); vectorized over an array of α."""
         (v1, d1), (v2, d2) = self._phase_speeds(alpha)
         power = model.propulsion_power
         out = (d1 * power(v1, self.energy_model, **self.propulsion).sum(axis=-1)
@@ -63,15 +77,26 @@ class AlphaProblem:
         return float(out) if np.ndim(out) == 0 else out
 
     def energy_slope(self, alpha):
-        """dE_sum/dα, J: Σ (T/Nk)(±)[P(v) - v P'(v)] over the two phases; vectorized over α."""
+        """dE_sum/dα, J: Σ (T/Nk)(±)[P(v_a) - P'(v_a) (v_a · v)/|v_a|] over the two phases, with
+        v the ground and v_a = v - w the air velocity (in still air P(v) - v P'(v));
+        vectorized over α."""
         (v1, _), (v2, _) = self._phase_speeds(alpha)
+        if self._windy:
+            # d/dδ [δ P(|q/δ - w|)] = P(v_a) - P'(v_a) (v_a · q/δ) / |v_a|
+            d1, d2 = (np.asarray(d)[..., None] for d in model.slot_durations(alpha, self.T, self.N1, self.N2))
+            air1, air2 = self._air_velocities(d1, d2)
+            wind = np.asarray(self.wind, dtype=float)
+            lever1 = np.sum(air1 * (air1 + wind), axis=-1) / v1
+            lever2 = np.sum(air2 * (air2 + wind), axis=-1) / v2
+        else:
+            lever1, lever2 = v1, v2
 
-        def per_length(v):
+        def per_length(v, lever):
             p = model.propulsion_power(v, self.energy_model, **self.propulsion)
             dp = model.propulsion_power_slope(v, self.energy_model, **self.propulsion)
-            return (p - v * dp).sum(axis=-1)
+            return (p - lever * dp).sum(axis=-1)
 
-        out = self.T / self.N1 * per_length(v1) - self.T / self.N2 * per_length(v2)
+        out = self.T / self.N1 * per_length(v1, lever1) - self.T / self.N2 * per_length(v2, lever2)
         return float(out) if np.ndim(out) == 0 else out
 
     @cached_property
@@ -134,7 +159,7 @@ def alpha_problem(scenario: Scenario, design: Design, phi: float) -> AlphaProble
         lengths=model.segment_lengths(design.waypoints), N1=scenario.N1, N2=scenario.N2,
         T=scenario.T, V_max=scenario.V_max, energy_model=scenario.energy_model,
         propulsion=propulsion_constants(scenario), segments=np.diff(design.waypoints, axis=0),
-        a_max=scenario.a_max)
+        a_max=scenario.a_max, wind=tuple(scenario.wind))
 
 
 def pdsa(problem: AlphaProblem) -> float:

@@ -110,7 +110,10 @@ class TrajectorySCA:
         self.q_S, self.q_D = sc.point("q_S") / L, sc.point("q_D") / L
         self.q_W, self.q_E = sc.point("q_W") / L, sc.point("q_E") / L
         self.H2 = (sc.H / L) ** 2
-        self.r_W, self.r_E = sc.r_W / L, sc.r_E / L
+        # the relay's own error disk r_R widens the warden's and the eavesdropper's (docs/model.md §13)
+        self.r_W, self.r_E = (sc.r_W + sc.r_R) / L, (sc.r_E + sc.r_R) / L
+        self.r_R = sc.r_R / L
+        self.windy = bool(np.any(sc.wind))
 
         inner = cp.Variable((N - 1, 2), name="q")
         q = cp.vstack([self.q_I[None, :], inner, self.q_F[None, :]])
@@ -132,9 +135,11 @@ class TrajectorySCA:
             # φ-weighted energy coefficients, one per phase (every segment of phase k lasts δk)
             **{f"{name}{k}": _param(nonneg=True) for name in ("e_blade", "e_induced", "e_parasite")
                for k in (1, 2)},
-            "dq_lin": _param((N, 2)),  # q^(l)[n] - q^(l)[n-1]
+            "dq_lin": _param((N, 2)),  # air displacement q^(l)[n] - q^(l)[n-1] - w δ_n
             "dq_lin_sq": _param(N),
         }
+        if self.windy:
+            p["wind_shift"] = _param((N, 2))  # w δ_n: the air's displacement over segment n
         # segment lengths |dq[n]| <= length[n]: one cone shared by the speed limit, the blade and
         # the parasite power (all only push length down, so it equals |dq[n]| wherever it
         # matters); the blade term length² is then a plain quadratic, where |dq|² would cost cvxpy
@@ -143,8 +148,8 @@ class TrajectorySCA:
         ratio_constraints: list = []  # the minorant's, filled by _phase2_rate
         rate2 = self._phase2_rate(kappa, varpi, ratio_constraints)
         cons = [cp.SOC(length, dq, axis=1)] + speed_constraints(sc, dq, p, length) + [  # P1f, P1g
-            _squared_norm_at_most(q1 - self.q_S[None, :], nu - self.H2),  # P3.3.2f
-            _squared_norm_at_most(q2 - self.q_D[None, :], kappa - self.H2),  # P3.3.2g
+            *self._farthest_distance_at_most(q1 - self.q_S[None, :], nu - self.H2),  # P3.3.2f
+            *self._farthest_distance_at_most(q2 - self.q_D[None, :], kappa - self.H2),  # P3.3.2g
             varpi <= cp.sum(cp.multiply(p["F_slope"], q2), axis=1) + p["F_const"] + self.H2,  # P3.3.3e
             # P3.3.3d: R2^{sec,2} - D(n) - E(n)
             t2 <= rate2,
@@ -157,6 +162,14 @@ class TrajectorySCA:
         energy = self._energy(dq, length, cons)
         self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
         self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
+
+    def _farthest_distance_at_most(self, rows, bound) -> list:
+        """(|rows[n]| + r_R)² <= bound[n]: the squared distance to the farthest point of the
+        relay's error disk (docs/model.md §13); |rows[n]|² <= bound[n] when r_R = 0."""
+        if not self.r_R:
+            return [_squared_norm_at_most(rows, bound)]
+        reach = cp.Variable(rows.shape[0], nonneg=True)  # an upper bound on |rows[n]|
+        return [cp.SOC(reach, rows, axis=1), _squared_norm_at_most(reach + self.r_R, bound)]
 
     def _phase2_rate(self, kappa, varpi, cons: list):
         """P3.3.3d's surrogate of Σ R2^sec (nat/s/Hz): the convex logs by their tangents; the
@@ -222,9 +235,16 @@ class TrajectorySCA:
         """φ-weighted E_sum in the step's units; appends the induced-power slack's constraint."""
         p = self.params
         N = self.scenario.N
+        if self.windy:
+            # power at air speed |dq - w δ| / δ; the ground length keeps the speed limit
+            # (V_max bounds the ground speed), the air length carries the blade and parasite terms
+            length = cp.Variable(N, name="air_length", nonneg=True)
+            cons.append(cp.SOC(length, dq - p["wind_shift"], axis=1))
         energy = (self._per_phase("e_blade", cp.square(length))
                   + self._per_phase("e_parasite", cp.power(length, 3)))
-        linear_sq = 2 * cp.sum(cp.multiply(p["dq_lin"], dq), axis=1) - p["dq_lin_sq"]  # B(n)
+        # B(n): the tangent of the air displacement's |a|² at a^(l), written in dq (the wind's
+        # shift folded into dq_lin_sq)
+        linear_sq = 2 * cp.sum(cp.multiply(p["dq_lin"], dq), axis=1) - p["dq_lin_sq"]
         if self.energy_model == "paper":
             lam = cp.Variable(N, name="lambda", nonneg=True)
             cons.append(_squared_norm_at_most(lam, linear_sq))  # P3.3.3b: λ² <= B(n)
@@ -256,7 +276,7 @@ class TrajectorySCA:
 
         gain_sw = model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)
         P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
-        nu_l = np.sum((q[1:N1 + 1] - self.q_S) ** 2, axis=1) + self.H2
+        nu_l = model.farthest_squared_distance(q[1:N1 + 1], self.q_S, self.r_R) + self.H2
         if self.joint_power:
             self._set_joint_phase1(q, nu_l, gain_sw, P_J_bar)
         else:
@@ -265,7 +285,7 @@ class TrajectorySCA:
         P_R = np.asarray(design.P_R, dtype=float)
         g2 = P_R * sc.beta0 / (sc.sigma2 * L**2)
         q2 = q[N1 + 1:]
-        kappa_l = np.sum((q2 - self.q_D) ** 2, axis=1) + self.H2
+        kappa_l = model.farthest_squared_distance(q2, self.q_D, self.r_R) + self.H2
         rel_e = q2 - self.q_E
         dist_e = np.linalg.norm(rel_e, axis=1)
         excess = np.maximum(dist_e - self.r_E, 0.0)
@@ -290,9 +310,17 @@ class TrajectorySCA:
         # energy coefficients, weighted by φ in the objective's units (nat/s/Hz per kJ)
         weight = phi * np.log(2.0) / sc.B * ENERGY_UNIT
         drag = 0.5 * sc.d0 * sc.rho * sc.s * sc.A
-        p["dq_lin"].value = dq
-        p["dq_lin_sq"].value = np.sum(dq**2, axis=1)
         durations = model.slot_durations(design.alpha, sc.T, sc.N1, sc.N2)  # (δ1, δ2)
+        air = dq  # air displacement over each segment at q^(l), scaled
+        shift_sq = 0.0
+        if self.windy:
+            delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
+            shift = np.asarray(sc.wind, dtype=float)[None, :] * delta[:, None] / L
+            p["wind_shift"].value = shift
+            air = dq - shift
+            shift_sq = 2 * np.sum(air * shift, axis=1)  # 2 a^(l)·(w δ): B(n) in dq
+        p["dq_lin"].value = air
+        p["dq_lin_sq"].value = np.sum(air**2, axis=1) + shift_sq
         for k, d in enumerate((float(d) for d in durations), 1):
             p[f"e_blade{k}"].value = weight * 3 * sc.P0 * L**2 / (sc.U_tip**2 * d) / ENERGY_UNIT
             p[f"e_parasite{k}"].value = weight * drag * L**3 / d**2 / ENERGY_UNIT
@@ -300,12 +328,12 @@ class TrajectorySCA:
                                                  else d * sc.P1) / ENERGY_UNIT
         if self.energy_model != "paper":
             delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
-            speeds = np.linalg.norm(dq, axis=1) * L / delta
+            speeds = np.linalg.norm(air, axis=1) * L / delta  # air speeds
             y_l = model.induced_power_exact(speeds, 1.0, sc.v0)
             scale = (L / (delta * sc.v0)) ** 2
             p["y_lin"].value = y_l
-            p["y_dq"].value = 2 * scale[:, None] * dq
-            p["y_const"].value = -y_l**2 - scale * np.sum(dq**2, axis=1)
+            p["y_dq"].value = 2 * scale[:, None] * air
+            p["y_const"].value = -y_l**2 - scale * (np.sum(air**2, axis=1) + shift_sq)
 
     def _set_joint_phase1(self, q, nu_l, gain_sw, P_J_bar) -> None:
         """Tangent plane of R1 = log(1 + γ/(u ν)) at the current trajectory (joint power step)."""
