@@ -17,7 +17,8 @@ from typing import Any, Callable, Sequence
 from planner.plan import SCHEMES
 from planner.scenario import ScenarioError, build_scenario
 from verify import figures
-from verify.campaign_file import CampaignError, PlannerSettings, RunSpec, config_hash
+from verify.campaign_file import CampaignError
+from verify.planner_sweep import solve_sweep, sweep_specs
 from planner.io import write_json_atomic, write_text_atomic
 from verify.paper.figures import csv_text
 
@@ -35,18 +36,6 @@ def certainty_points(margins: Sequence[float] = MARGINS,
     points: list[dict[str, Any]] = [{"covert_margin": float(m)} for m in margins]
     points += [{"covert_criterion": "outage", "outage_max": float(d)} for d in outage_levels]
     return points
-
-
-def _specs(base: dict[str, Any], points: list[dict[str, Any]], schemes: Sequence[str]) -> list[dict]:
-    planner = PlannerSettings().as_dict()
-    specs = []
-    for changes in points:
-        for scheme in schemes:
-            scenario = {**base, **changes}
-            run_id = config_hash({"certainty": True, "scenario": scenario, "scheme": scheme, "planner": planner})
-            specs.append(RunSpec(run_id=run_id, index=len(specs), point=dict(changes), scenario=scenario,
-                                 scheme=scheme, seed=0, planner=planner).as_dict())
-    return specs
 
 
 def certainty_figure(rows: list[dict], certified_margin: float | None,
@@ -139,12 +128,8 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
                        outage_levels: Sequence[float] = OUTAGE_LEVELS, schemes: Sequence[str] = SCHEMES,
                        command_line: str | None = None) -> dict:
     """Solve every point, write the figure, its data and a README into ``output``; returns the summary."""
-    from tqdm import tqdm
-
     from planner.certify import certification_margin
-    from verify.executors import make_executor
     from verify.provenance import git_commit, machine, package_versions
-    from verify.campaign_runner import execute_specs
 
     try:
         base_scenario = build_scenario(None, overrides)
@@ -152,16 +137,10 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
     except ScenarioError as err:
         raise CampaignError(str(err)) from None
     base = base_scenario.to_dict()
-    specs = _specs(base, certainty_points(margins, outage_levels), schemes)
+    specs = sweep_specs("certainty", base, [(c, c) for c in certainty_points(margins, outage_levels)], schemes)
     echo(f"certainty: {len(specs)} solves")
-    records: list[dict] = []
     t0 = time.perf_counter()
-    bar = tqdm(total=len(specs), unit="solve", desc="certainty", disable=not progress, dynamic_ncols=True)
-    try:
-        with make_executor(executor, workers, scheduler) as pool:
-            execute_specs(specs, pool, on_result=records.append, bar=bar)
-    finally:
-        bar.close()
+    records = solve_sweep(specs, "certainty", workers, executor, scheduler, progress)
     wall = time.perf_counter() - t0
     rows = sorted((_row(r) for r in records),
                   key=lambda r: (SCHEMES.index(r["scheme"]), r["criterion"], r["covert_margin"],

@@ -1,4 +1,4 @@
-"""Command line of verify: ``python -m verify campaign|report|paper|certainty|default-campaign``.
+"""Command line of verify: ``python -m verify campaign|report|paper|certainty|flight-price|default-campaign``.
 
 I/O and argument handling only; the work is in :mod:`verify.campaign_runner`, :mod:`verify.report` and
 :mod:`verify.paper`. Exit codes: 0 done, 1 some run failed to execute (or, with ``--strict``,
@@ -89,6 +89,14 @@ def build_parser() -> argparse.ArgumentParser:
     cert.add_argument("-o", "--output", default="reports/certainty", metavar="DIR",
                       help="output directory (default reports/certainty)")
     _solve_pool_args(cert, "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
+
+    price = sub.add_parser("flight-price", help="φ against the relay position error r_R and the wind",
+                           description="Solve Prop, Ben1 and Ben2 for r_R = 0 ... 10 m (still air) and for "
+                                       "a head and a cross wind of 3 ... 9 m/s, and write the figure, its "
+                                       "data and a README (the price of flight-readiness).")
+    price.add_argument("-o", "--output", default="reports/flight", metavar="DIR",
+                       help="output directory (default reports/flight)")
+    _solve_pool_args(price, "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
 
     sub.add_parser("default-campaign", help="print the embedded default campaign file",
                    description="Print the embedded default campaign (a starting point for your own).")
@@ -206,6 +214,20 @@ def _cmd_certainty(args) -> int:
     return EXIT_FAILED if result["failures"] else EXIT_OK
 
 
+def _cmd_flight_price(args) -> int:
+    from verify.flight_price import price_of_flight_readiness
+
+    result = price_of_flight_readiness(Path(args.output), workers=args.workers, executor=args.executor,
+                                       scheduler=args.scheduler, overrides=args.overrides,
+                                       progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
+                                       command_line=args.command_line.replace(" --no-progress", ""))
+    rises = sum(len(r) for r in result["relay_error_rises"].values())
+    print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
+          f"{result['wall_s']:.0f} s; φ rises with r_R at {rises} step(s) (theory: none)")
+    print(f"figure and data: {Path(args.output) / 'README.md'}")
+    return EXIT_FAILED if result["failures"] else EXIT_OK
+
+
 def _cmd_default_campaign(args) -> int:
     sys.stdout.write(default_campaign_text())
     return EXIT_OK
@@ -216,7 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     args.command_line = shlex.join(["python", "-m", "verify", *argv])
     handlers = {"campaign": _cmd_campaign, "report": _cmd_report, "paper": _cmd_paper,
-                "certainty": _cmd_certainty, "default-campaign": _cmd_default_campaign}
+                "certainty": _cmd_certainty, "flight-price": _cmd_flight_price,
+                "default-campaign": _cmd_default_campaign}
     try:
         return handlers[args.command](args)
     except (CampaignError, StoreError, ExecutorError, FileError, PlanError) as err:

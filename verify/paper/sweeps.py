@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
-from verify.campaign_file import PlannerSettings, RunSpec, config_hash
+from verify.planner_sweep import solve_sweep, sweep_specs
 
 SCHEMES = ("prop", "ben1", "ben2")
 #: The paper's model has no acceleration limit: reproduce it as published (``--set a_max=5``
@@ -75,15 +75,8 @@ def paper_points(base: dict[str, Any], sweeps: Sequence[Sweep] = SWEEPS,
 
 def run_specs(base: dict[str, Any], points: dict[str, dict[str, float]]) -> list[dict]:
     """One planner-only campaign run per point and scheme."""
-    planner = PlannerSettings().as_dict()
-    specs = []
-    for name, changes in points.items():
-        for scheme in SCHEMES:
-            scenario = {**base, **changes}
-            run_id = config_hash({"paper": True, "scenario": scenario, "scheme": scheme, "planner": planner})
-            specs.append(RunSpec(run_id=run_id, index=len(specs), point={"point": name, **changes},
-                                 scenario=scenario, scheme=scheme, seed=0, planner=planner).as_dict())
-    return specs
+    return sweep_specs("paper", base, [({"point": name, **changes}, changes) for name, changes in points.items()],
+                       SCHEMES)
 
 
 def rec_point(rec: dict) -> str:
@@ -94,20 +87,8 @@ def rec_point(rec: dict) -> str:
 def solve_points(specs: list[dict], workers: int | None, executor: str, scheduler: str | None,
                  progress: bool) -> dict[tuple[str, str], dict]:
     """Solve every run through the campaign executor; records keyed by (point name, scheme)."""
-    from tqdm import tqdm
-
-    from verify.executors import make_executor
-    from verify.campaign_runner import execute_specs
-
-    results: dict[tuple[str, str], dict] = {}
-    bar = tqdm(total=len(specs), unit="solve", desc="paper", disable=not progress, dynamic_ncols=True)
-    try:
-        with make_executor(executor, workers, scheduler) as pool:
-            execute_specs(specs, pool, on_result=lambda rec: results.__setitem__((rec_point(rec), rec["scheme"]), rec),
-                          bar=bar)
-    finally:
-        bar.close()
-    return results
+    records = solve_sweep(specs, "paper", workers, executor, scheduler, progress)
+    return {(rec_point(rec), rec["scheme"]): rec for rec in records}
 
 
 class Results:

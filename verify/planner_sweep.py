@@ -1,0 +1,47 @@
+"""Planner-only sweeps: one campaign run per scenario point and scheme, solved on an executor.
+
+The paper reproduction, the price of certainty and the price of flight-readiness each solve a
+list of scenario points with the three schemes through the campaign's executor and run function
+(:func:`verify.campaign_runner.execute_specs`), without checks or flights.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from verify.campaign_file import PlannerSettings, RunSpec, config_hash
+
+
+def sweep_specs(tag: str, base: dict[str, Any], points: Sequence[tuple[dict[str, Any], dict[str, Any]]],
+                schemes: Sequence[str]) -> list[dict]:
+    """One planner-only run per (point, scenario changes) and scheme, points outermost.
+
+    ``tag`` names the sweep in each run's identity, so that two sweeps never share a run id.
+    """
+    planner = PlannerSettings().as_dict()
+    specs = []
+    for point, changes in points:
+        for scheme in schemes:
+            scenario = {**base, **changes}
+            run_id = config_hash({tag: True, "scenario": scenario, "scheme": scheme, "planner": planner})
+            specs.append(RunSpec(run_id=run_id, index=len(specs), point=dict(point), scenario=scenario,
+                                 scheme=scheme, seed=0, planner=planner).as_dict())
+    return specs
+
+
+def solve_sweep(specs: list[dict], desc: str, workers: int | None = None, executor: str = "local",
+                scheduler: str | None = None, progress: bool = True) -> list[dict]:
+    """Solve every run through the campaign executor; the records in completion order."""
+    from tqdm import tqdm
+
+    from verify.campaign_runner import execute_specs
+    from verify.executors import make_executor
+
+    records: list[dict] = []
+    bar = tqdm(total=len(specs), unit="solve", desc=desc, disable=not progress, dynamic_ncols=True)
+    try:
+        with make_executor(executor, workers, scheduler) as pool:
+            execute_specs(specs, pool, on_result=records.append, bar=bar)
+    finally:
+        bar.close()
+    return records
