@@ -27,9 +27,9 @@ A campaign file is TOML::
     confidence = 0.99
 
     [flight]              # optional mock flight (linksim.flight) of the runs of these schemes
-    schemes = ["prop"]
+    schemes = ["prop"]    # (an empty list: only the variants that ask for a flight are flown)
 
-    [[variants]]          # optional extra runs of some schemes at every point, not flown
+    [[variants]]          # optional extra runs of some schemes at every point
     name = "certified"
     schemes = ["prop"]
     certify = true        # choose covert_margin (planner --certify) at [montecarlo]'s trials/confidence
@@ -37,6 +37,12 @@ A campaign file is TOML::
     name = "outage"
     schemes = ["prop"]
     scenario = {covert_criterion = "outage", outage_max = 0.05}
+    [[variants]]
+    name = "flight-ready-wind"
+    schemes = ["prop"]
+    certify = true
+    scenario = {r_R = 5.0, wind = [2.0, 6.0]}
+    flight = {wind = [6.0, 2.0], gust = 3.0}  # flown: [flight]'s settings with these changes
 
 Runs are the product (grid points x zipped rows) x schemes x seeds, then the same points x each
 variant's schemes x seeds. Problems a file can have on
@@ -71,7 +77,7 @@ RUN_FORMAT_VERSION = "1"
 
 TOP_LEVEL_KEYS = ("name", "description", "schemes", "seeds", "scenario", "planner", "sweep",
                   "montecarlo", "flight", "variants")
-VARIANT_KEYS = ("name", "schemes", "scenario", "certify")
+VARIANT_KEYS = ("name", "schemes", "scenario", "certify", "flight")
 POWER_METHODS = ("closed-form", "sca")
 SWEEP_KINDS = ("grid", "zip")
 #: Keys of ``[montecarlo]`` that verify itself understands; the rest go to linksim's settings.
@@ -155,16 +161,20 @@ class RunSpec:
 
 @dataclass(frozen=True)
 class Variant:
-    """Extra runs of a campaign: some schemes with scenario changes and/or a certified margin."""
+    """Extra runs of a campaign: some schemes with scenario changes, a certified margin and/or a flight."""
 
     name: str
     schemes: tuple[str, ...]
     scenario: dict[str, Any]
     certify: dict[str, Any] | None  # {"trials", "confidence"} of the check the margin is chosen for
+    flight: dict[str, Any] | None = None  # the [flight] settings its runs are flown with; None: not flown
 
     def as_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "schemes": list(self.schemes), "scenario": self.scenario,
-                "certify": self.certify}
+        out = {"name": self.name, "schemes": list(self.schemes), "scenario": self.scenario,
+               "certify": self.certify}
+        if self.flight is not None:  # variants without a flight keep their campaign's hash
+            out["flight"] = self.flight
+        return out
 
 
 @dataclass(frozen=True)
@@ -222,9 +232,9 @@ class Campaign:
         """Every run: points x schemes x seeds (raises :class:`CampaignError` on duplicates)."""
         specs: list[RunSpec] = []
         seen: dict[str, str] = {}
-        groups = [(None, self.schemes, {}, None)] + [(v.name, v.schemes, v.scenario, v.certify)
-                                                     for v in self.variants]
-        for variant, schemes, changes, certify in groups:
+        groups = [(None, self.schemes, {}, None, None)] + [(v.name, v.schemes, v.scenario, v.certify, v.flight)
+                                                           for v in self.variants]
+        for variant, schemes, changes, certify, variant_flight in groups:
             for point in self.points():
                 scenario = {**self.base_scenario, **point, **changes}
                 try:  # identify a run by what it means: resolved keys, dB spellings and int/float alike
@@ -232,7 +242,8 @@ class Campaign:
                 except ScenarioError:  # an inconsistent combination: identified by what was written
                     resolved = {"unresolved": scenario}
                 for scheme in schemes:
-                    flight = self.flight if scheme in self.flight_schemes and variant is None else None
+                    flight = (variant_flight if variant is not None else
+                              self.flight if scheme in self.flight_schemes else None)
                     for seed in self.seeds:
                         identity = {"scenario": resolved, "scheme": scheme, "seed": seed,
                                     "planner": self.planner.as_dict(), "montecarlo": self.montecarlo,
@@ -444,7 +455,10 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
     _expect(source, "[flight]", table, dict, "a table")
     if not _enabled(source, "[flight]", table):
         return None, ()
-    flown = _parse_schemes(source, "[flight] schemes", table["schemes"]) if "schemes" in table else schemes
+    if table.get("schemes") == []:  # only the variants that ask for a flight are flown
+        flown: tuple[str, ...] = ()
+    else:
+        flown = _parse_schemes(source, "[flight] schemes", table["schemes"]) if "schemes" in table else schemes
     for scheme in flown:
         if scheme not in schemes:
             raise CampaignError(f"{source}: [flight] schemes: {scheme!r} is not among the campaign's "
@@ -459,8 +473,28 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
     return settings, flown
 
 
+def _parse_variant_flight(source: str, where: str, table: Mapping[str, Any],
+                          flight: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """The [flight] settings a variant's runs are flown with: the campaign's, changed by its own."""
+    if "flight" not in table:
+        return None
+    changes = _expect(source, f"{where} flight", table["flight"], dict, "a table of [flight] settings")
+    if flight is None:
+        raise CampaignError(f"{source}: {where} flight: needs the campaign's [flight] table (enabled)")
+    for key in FLIGHT_KEYS:
+        if key in changes:
+            raise CampaignError(f"{source}: {where} flight: '{key}' is not a flight setting here "
+                                f"(the variant's own schemes are flown)")
+    settings = {**flight, **changes}
+    problem = linksim_steps.flight_settings_problem(settings)
+    if problem:
+        raise CampaignError(f"{source}: {where} flight: {problem}")
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.items()}
+
+
 def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: tuple[str, ...],
-                    montecarlo: Mapping[str, Any] | None) -> tuple[Variant, ...]:
+                    montecarlo: Mapping[str, Any] | None,
+                    flight: Mapping[str, Any] | None = None) -> tuple[Variant, ...]:
     _expect(source, "[[variants]]", value, list, "an array of tables ([[variants]])")
     out: list[Variant] = []
     for i, table in enumerate(value):
@@ -497,7 +531,7 @@ def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: t
                        "looks": len(look_schedule(budget, bool(montecarlo.get("sequential", False))))}
         out.append(Variant(name=name, schemes=chosen,
                            scenario={k: (list(v) if isinstance(v, tuple) else v) for k, v in changes.items()},
-                           certify=certify))
+                           certify=certify, flight=_parse_variant_flight(source, where, table, flight)))
     return tuple(out)
 
 
@@ -524,7 +558,7 @@ def parse_campaign(data: Mapping[str, Any], source: str, text: str = "",
     grid, zipped = _parse_sweep(source, data.get("sweep", {}), base)
     montecarlo = _parse_montecarlo(source, data["montecarlo"]) if "montecarlo" in data else None
     flight, flown = _parse_flight(source, data["flight"], schemes) if "flight" in data else (None, ())
-    variants = (_parse_variants(source, data["variants"], base, schemes, montecarlo)
+    variants = (_parse_variants(source, data["variants"], base, schemes, montecarlo, flight)
                 if "variants" in data else ())
     campaign = Campaign(name=name, description=description, source=source, text=text,
                         base_scenario=base, grid=grid, zipped=zipped, schemes=schemes, seeds=seeds,
