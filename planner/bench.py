@@ -30,6 +30,8 @@ from planner.solvers.schemes import solve, straight_start
 from planner.solvers.trajectory import DPP_MAX_SLOTS, TrajectorySCA
 
 RESULTS_DIR = Path("benchmarks") / "results"
+#: The flight-ready solve timed beside the default: relay position error and wind.
+FLIGHT_RUN = ("--flight-ready", "--set", "wind=2,6")
 
 
 def _children_cpu_s() -> float:
@@ -96,12 +98,17 @@ def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
     """
     warnings.filterwarnings("ignore", message="Solution may be inaccurate")
     load_before = os.getloadavg()
-    default_runs, baseline_runs = [], []
+    default_runs, baseline_runs, flight_runs = [], [], []
     for k in range(repeats):
         default_runs.append(_command_once())
         echo(f"python -m planner solve, run {k + 1}: {default_runs[-1]['wall_s']:.2f} s wall, "
              f"{default_runs[-1]['cpu_s']:.2f} s CPU, {default_runs[-1]['solver_share']:.0%} of it in Clarabel, "
              f"{default_runs[-1]['iterations']} iterations, φ {default_runs[-1]['cse']:.3f}")
+        # the relay position error and the wind (their own cones and parameters), alternately with
+        # the default so that both see the same machine
+        flight_runs.append(_command_once(FLIGHT_RUN))
+        echo(f"  with {' '.join(FLIGHT_RUN)}: {flight_runs[-1]['wall_s']:.2f} s wall, "
+             f"{flight_runs[-1]['iterations']} iterations, φ {flight_runs[-1]['cse']:.3f}")
         if baseline is not None:
             baseline_runs.append(_command_once(checkout=baseline))
             echo(f"  the previous release, run {k + 1}: {baseline_runs[-1]['wall_s']:.2f} s wall, "
@@ -137,6 +144,12 @@ def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
         "previous_release": None if baseline is None else {
             "checkout": baseline_label or str(baseline), "runs": baseline_runs,
             "wall_s_median": float(np.median([r["wall_s"] for r in baseline_runs])),
+        },
+        "flight_ready": {
+            "arguments": list(FLIGHT_RUN), "runs": flight_runs,
+            "wall_s_median": float(np.median([r["wall_s"] for r in flight_runs])),
+            "ratio_to_default": float(np.median([r["wall_s"] for r in flight_runs]) / np.median(walls)),
+            "target_ratio": 1.5,
         },
         "default_prop_unlimited_acceleration": {
             "runs": unlimited,
@@ -196,6 +209,14 @@ def markdown_summary(results: dict) -> str:
                      f"the same machine: {walls} s, median {previous['wall_s_median']:.2f} s, φ "
                      f"{previous['runs'][0]['cse']:.3f}; this release takes "
                      f"{d['wall_s_median'] / previous['wall_s_median']:.0%} of its time.")
+    f = results.get("flight_ready")
+    if f:
+        flight_walls = ", ".join(f"{r['wall_s']:.2f}" for r in f["runs"])
+        lines.append(f"The flight-ready solve (`python -m planner solve {' '.join(f['arguments'])}`: certified, "
+                     f"r_R = 5 m, wind (2, 6) m/s), run alternately with these runs: "
+                     f"{flight_walls} s, median {f['wall_s_median']:.2f} s, "
+                     f"{f['ratio_to_default']:.2f}x the default's (target <= {f['target_ratio']:g}x), "
+                     f"{f['runs'][0]['iterations']} AO iterations, φ {f['runs'][0]['cse']:.3f}.")
     lines += [f"The same command without the acceleration limit (`--set a_max=none`, the paper as published): "
               f"median wall {u['wall_s_median']:.2f} s, {u['solver_share_median']:.0%} of its CPU and "
               f"{u['solver_share_ao_median']:.0%} of its AO CPU in Clarabel.", "",
