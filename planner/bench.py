@@ -188,8 +188,9 @@ def markdown_summary(results: dict) -> str:
         "Wall time from start to the plan written (imports and worker processes included); CPU is the "
         "command's and its workers' (the operating system's count); AO CPU is what the processes "
         "solving spent in the AO runs (each run's process time, summed: Python start-up and imports "
-        "excluded); the Clarabel shares are Clarabel's own solve time (its timer, over the "
-        "trajectory steps and the closest-flyable projections, setup not included) over each.", "",
+        "excluded); the Clarabel shares are the time inside Clarabel (its setup and its solve, over the "
+        "trajectory steps and the closest-flyable projections: the steps hand Clarabel the new numbers "
+        "directly, `planner/solvers/direct_clarabel.py`) over each.", "",
         "| run | wall (s) | CPU (s) | in Clarabel | AO CPU (s) | in Clarabel | workers | AO iterations | "
         "φ (bit/s/J) | start that won |",
         "|---|---|---|---|---|---|---|---|---|---|",

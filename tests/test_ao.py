@@ -123,3 +123,22 @@ def test_acceleration_limit_is_met_and_can_be_lifted(default_plans, small_scenar
     assert acc_free.max() > limited.scenario.a_max
     assert free.evaluation().cse >= limited.evaluation().cse * 0.98
     assert limited.violations() == [] and free.violations() == []
+
+
+def test_direct_clarabel_step_is_the_cvxpy_solve_to_the_last_digit(small_scenario):
+    """The trajectory step hands Clarabel the numbers directly; cvxpy's own solve of the same
+    compiled problem gives the same waypoints bit for bit (and refuses what cvxpy refuses)."""
+    from planner.solvers.direct_clarabel import assign_values
+    from planner.solvers.trajectory import RETRY_SETTINGS, TrajectorySCA
+
+    for sc in (small_scenario, small_scenario.replace(r_R=5.0, wind=(2.0, 6.0), energy_model="exact")):
+        sca = TrajectorySCA(sc, "dpp")
+        design = straight_start(sc)
+        step = sca.step(design, evaluate(sc, design).cse)
+        assign_values(sca.params, sca.values)
+        sca.problem.solve(solver="CLARABEL", warm_start=False, canon_backend="COO", **RETRY_SETTINGS[0])
+        cvxpy_inner = sca.variables["inner"].value * 100.0
+        assert np.array_equal(step.waypoints[1:-1], cvxpy_inner)
+        sca.values["g2"] = -sca.values["g2"]
+        with pytest.raises(ValueError, match="g2: must be nonnegative"):
+            sca.direct.solve(sca.values, {})

@@ -28,16 +28,16 @@ def test_joint_step_lower_bounds_the_phase1_rate_and_is_tight(small_scenario):
     sca = TrajectorySCA(sc, joint_power=True)
     design = straight_start(sc, 0.4)
     sca._set_parameters(design, evaluate(sc, design).cse)
-    p = sca.params
+    p = sca.values
     rng = np.random.default_rng(3)
     P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
     L = LENGTH_UNIT
 
     def surrogate_and_true(waypoints):
         q = np.asarray(waypoints)[1:sc.N1 + 1] / L
-        u = np.maximum((np.linalg.norm(q - sca.q_W, axis=1) + sca.r_W) ** 2 + sca.H2, p["u_min"].value)
+        u = np.maximum((np.linalg.norm(q - sca.q_W, axis=1) + sca.r_W) ** 2 + sca.H2, p["u_min"])
         nu = np.sum((q - sca.q_S) ** 2, axis=1) + sca.H2
-        bound = p["r1_u"].value @ u + p["r1_nu"].value @ nu + p["c1"].value
+        bound = p["r1_u"] @ u + p["r1_nu"] @ nu + p["c1"]
         P_S, _ = closed_form_powers(sc, waypoints)
         rate = model.phase1_rate_lower_bound(P_S, slot_gains(sc, waypoints).SR, P_J_bar, sc.psi, sc.sigma2, 1.0)
         return bound, float(np.sum(rate) * np.log(2.0))  # nat/s/Hz, as the step's t1
@@ -59,20 +59,20 @@ def test_phase2_minorant_lower_bounds_the_secrecy_rate_and_is_tight(small_scenar
     sca = TrajectorySCA(sc, joint_power=True)
     design = straight_start(sc, 0.4)
     sca._set_parameters(design, evaluate(sc, design).cse)
-    p = sca.params
+    p = sca.values
     L = LENGTH_UNIT
-    g2 = p["g2"].value
+    g2 = p["g2"]
 
     def surrogate_and_true(waypoints):
         q2 = np.asarray(waypoints)[sc.N1 + 1:] / L
         kappa = np.sum((q2 - sca.q_D) ** 2, axis=1) + sca.H2
-        varpi = np.sum(p["F_slope"].value * q2, axis=1) + p["F_const"].value + sca.H2
+        varpi = np.sum(p["F_slope"] * q2, axis=1) + p["F_const"] + sca.H2
         excess = np.maximum(np.linalg.norm(q2 - sca.q_E, axis=1) - sca.r_E, 0.0)
         true = np.sum(np.log1p(g2 / kappa) - np.log1p(g2 / (excess**2 + sca.H2)))
         if np.any(varpi <= 0):
             return None, true
-        bound = (-np.sum(p["z_kappa"].value / (kappa + g2)) - np.sum(p["z_varpi"].value / varpi)
-                 - p["w_kappa"].value @ kappa - p["w_varpi"].value @ varpi + p["c2"].value)
+        bound = (-np.sum(p["z_kappa"] / (kappa + g2)) - np.sum(p["z_varpi"] / varpi)
+                 - p["w_kappa"] @ kappa - p["w_varpi"] @ varpi + p["c2"])
         return bound, true
 
     bound, true = surrogate_and_true(design.waypoints)

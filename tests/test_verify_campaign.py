@@ -100,15 +100,37 @@ def test_embedded_default_campaign():
     campaign = load_campaign(None)
     assert campaign.schemes == ("prop", "ben1", "ben2")
     assert campaign.montecarlo["wardens"] == ["paper", "instantaneous"]
-    assert campaign.flight_schemes == ("prop",)
+    assert campaign.flight_schemes == ()  # the paper's plans are not flown, the flight-ready ones are
     runs = campaign.runs()
-    assert len(runs) == 5  # the three schemes, then the certified and the outage Prop variants
-    assert [r.flight is not None for r in runs] == [True, False, False, False, False]
+    assert len(runs) == 7  # the three schemes, the certified and outage Prop variants, two flight-ready
+    assert [r.flight is not None for r in runs] == [False] * 5 + [True, True]
     assert all(r.montecarlo is not None for r in runs)
     assert runs[0].scenario == {}  # the paper's default scenario
-    assert [r.label.split()[0] for r in runs[3:]] == ["prop[certified]", "prop[outage]"]
+    assert [r.label.split()[0] for r in runs[3:]] == ["prop[certified]", "prop[outage]", "prop[flight-ready]",
+                                                      "prop[flight-ready-wind]"]
     assert runs[3].certify == {"trials": 1_000_000, "confidence": 0.95, "looks": 1}
     assert runs[4].scenario == {"covert_criterion": "outage", "outage_max": 0.05}
+    assert runs[5].scenario == {"r_R": 5.0} and runs[5].certify == runs[3].certify
+    assert runs[6].scenario == {"r_R": 5.0, "wind": [2.0, 6.0]}
+    assert runs[5].flight == campaign.flight and runs[6].flight["mock_args"][:2] == ["--wind", "6,2"]
+
+
+def test_variant_flights_need_a_flight_table_and_valid_settings():
+    base = {"schemes": ["ben2"], "montecarlo": {"trials": 1000}}
+    with pytest.raises(CampaignError, match="needs the campaign's \\[flight\\] table"):
+        parse_campaign({**base, "variants": [{"name": "v", "flight": {}}]}, "c.toml")
+    with pytest.raises(CampaignError, match="flight"):
+        parse_campaign({**base, "flight": {"schemes": []},
+                        "variants": [{"name": "v", "flight": {"speedup": -1}}]}, "c.toml")
+    with pytest.raises(CampaignError, match="'schemes' is not a flight setting here"):
+        parse_campaign({**base, "flight": {"schemes": []},
+                        "variants": [{"name": "v", "flight": {"schemes": ["ben2"]}}]}, "c.toml")
+    campaign = parse_campaign({**base, "flight": {"schemes": [], "speedup": 5},
+                               "variants": [{"name": "v", "flight": {"mode": "mission"}}]}, "c.toml")
+    assert [r.flight for r in campaign.runs()] == [None, {"speedup": 5, "mode": "mission"}]
+    with pytest.raises(CampaignError, match="'seed' is not a flight setting here"):
+        parse_campaign({**base, "flight": {"schemes": []},
+                        "variants": [{"name": "v", "flight": {"seed": 3}}]}, "c.toml")
 
 
 def test_print_default_campaign_cli():

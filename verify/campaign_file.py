@@ -481,10 +481,10 @@ def _parse_variant_flight(source: str, where: str, table: Mapping[str, Any],
     changes = _expect(source, f"{where} flight", table["flight"], dict, "a table of [flight] settings")
     if flight is None:
         raise CampaignError(f"{source}: {where} flight: needs the campaign's [flight] table (enabled)")
-    for key in FLIGHT_KEYS:
+    for key in (*FLIGHT_KEYS, "seed"):
         if key in changes:
             raise CampaignError(f"{source}: {where} flight: '{key}' is not a flight setting here "
-                                f"(the variant's own schemes are flown)")
+                                f"(the variant's own schemes are flown, with the campaign's seeds)")
     settings = {**flight, **changes}
     problem = linksim_steps.flight_settings_problem(settings)
     if problem:

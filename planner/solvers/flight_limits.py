@@ -61,15 +61,16 @@ def acceleration_constraints(scenario: Scenario, dq, params: dict) -> list:
     return cons
 
 
-def set_flight_limits(scenario: Scenario, params: dict, alpha: float, length_unit: float, keep: float) -> None:
-    """The limits' values at phase split ``alpha``, in units of ``length_unit`` m, each kept
-    below its bound by the factor ``keep`` (a margin against solver inaccuracy)."""
+def set_flight_limits(scenario: Scenario, values: dict, alpha: float, length_unit: float, keep: float) -> None:
+    """The limits' parameter values at phase split ``alpha`` into ``values`` (by parameter name),
+    in units of ``length_unit`` m, each kept below its bound by the factor ``keep`` (a margin
+    against solver inaccuracy)."""
     sc = scenario
     d1, d2 = (float(d) for d in model.slot_durations(alpha, sc.T, sc.N1, sc.N2))
-    params["seg_max1"].value = d1 * sc.V_max / length_unit * keep
-    params["seg_max2"].value = d2 * sc.V_max / length_unit * keep
-    if "turn_budget1" in params:
+    values["seg_max1"] = d1 * sc.V_max / length_unit * keep
+    values["seg_max2"] = d2 * sc.V_max / length_unit * keep
+    if sc.a_max is not None and sc.N > 1:  # the parameters acceleration_constraints adds
         a = sc.a_max / length_unit * keep
-        params["turn_budget1"].value, params["turn_budget2"].value = a * d1**2, a * d2**2
-        params["delta1"].value, params["delta2"].value = d1, d2
-        params["switch_budget"].value = a * d1 * d2 * 0.5 * (d1 + d2)
+        values["turn_budget1"], values["turn_budget2"] = a * d1**2, a * d2**2
+        values["delta1"], values["delta2"] = d1, d2
+        values["switch_budget"] = a * d1 * d2 * 0.5 * (d1 + d2)

@@ -17,6 +17,7 @@ import cvxpy as cp
 import numpy as np
 
 from planner.scenario import Scenario
+from planner.solvers.direct_clarabel import DirectClarabel
 from planner.solvers.flight_limits import acceleration_constraints, set_flight_limits, speed_constraints
 from planner.solvers.trajectory import CANON_BACKEND, LENGTH_UNIT
 
@@ -33,30 +34,27 @@ class FlyableProjection:
         self.inner = cp.Variable((N - 1, 2))
         q = cp.vstack([sc.point("q_I")[None, :] / L, self.inner, sc.point("q_F")[None, :] / L])
         dq = q[1:] - q[:-1]
-        p = self.params = {"target": cp.Parameter((N - 1, 2))}
+        p = {"target": cp.Parameter((N - 1, 2))}
         cons = speed_constraints(sc, dq, p) + acceleration_constraints(sc, dq, p)
         self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.inner - p["target"])), cons)
+        self.direct = DirectClarabel(self.problem, p, {"inner": self.inner}, CANON_BACKEND)
 
     def __call__(self, target, alpha: float) -> "Projection":
-        sc, p, L = self.scenario, self.params, LENGTH_UNIT
-        p["target"].value = np.asarray(target, dtype=float)[1:-1] / L
-        set_flight_limits(sc, p, alpha, L, 1 - MARGIN)
-        try:
-            # iterative refinement off: ~40 % faster here, and the answer is checked by the caller
-            self.problem.solve(solver=cp.CLARABEL, warm_start=False, canon_backend=CANON_BACKEND,
-                               iterative_refinement_enable=False)
-        except cp.error.SolverError:
-            return Projection(None, 0.0)
-        stats = self.problem.solver_stats
-        seconds = float(stats.solve_time or 0.0) if stats is not None else 0.0
-        if self.problem.status != cp.OPTIMAL:
-            return Projection(None, seconds)
-        return Projection(np.vstack([sc.point("q_I"), self.inner.value * L, sc.point("q_F")]), seconds)
+        sc, L = self.scenario, LENGTH_UNIT
+        values = {"target": np.asarray(target, dtype=float)[1:-1] / L}
+        set_flight_limits(sc, values, alpha, L, 1 - MARGIN)
+        # iterative refinement off: ~40 % faster here, and the answer is checked by the caller
+        solution = self.direct.solve(values, {"iterative_refinement_enable": False})
+        if solution.status != cp.OPTIMAL:
+            return Projection(None, solution.clarabel_time)
+        inner = solution.values["inner"] * L
+        return Projection(np.vstack([sc.point("q_I"), inner, sc.point("q_F")]), solution.clarabel_time)
 
 
 @dataclass(frozen=True)
 class Projection:
-    """The closest flyable waypoints q[0..N] (m), None if none was found, and Clarabel's time (s)."""
+    """The closest flyable waypoints q[0..N] (m), None if none was found, and the time inside
+    Clarabel (its setup and solve, s)."""
 
     waypoints: np.ndarray | None
     solver_time: float

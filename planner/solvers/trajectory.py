@@ -10,8 +10,9 @@ kept exactly, as the second-order cone |q[n] - q̂_W| + r_W <= sqrt(ε β0 P̂ /
 
 Numerics (docs/model.md §9): distances in 100 m, every gain divided by the noise (or interference
 plus noise) before it reaches a log, rates in nat/s/Hz and energy in kJ so the objective is O(1).
-The problem is built once per scenario with cvxpy Parameters (DPP) and re-solved; Clarabel
-cannot be warm-started.
+The problem is built once per scenario with cvxpy Parameters (DPP) and re-solved by handing
+Clarabel the new numbers directly (:mod:`planner.solvers.direct_clarabel`); Clarabel cannot be
+warm-started.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import numpy as np
 from planner import model
 from planner.design import Design
 from planner.scenario import Scenario
+from planner.solvers.direct_clarabel import DirectClarabel, assign_values
 from planner.solvers.flight_limits import acceleration_constraints, set_flight_limits, speed_constraints
 
 LENGTH_UNIT = 100.0  # m per scaled length unit
@@ -162,6 +164,10 @@ class TrajectorySCA:
         energy = self._energy(dq, length, cons)
         self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
         self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
+        self.values: dict[str, object] = {}  # the parameters' values of the next solve, by name
+        # compiled once, solved by Clarabel directly (the same data as cvxpy's solve would give it)
+        self.direct = (DirectClarabel(self.problem, p, {"inner": inner}, CANON_BACKEND)
+                       if compile_mode == "dpp" else None)
 
     def _farthest_distance_at_most(self, rows, bound) -> list:
         """(|rows[n]| + r_R)² <= bound[n]: the squared distance to the farthest point of the
@@ -267,12 +273,13 @@ class TrajectorySCA:
 
     # ------------------------------------------------------------------ parameters
     def _set_parameters(self, design: Design, phi: float) -> None:
-        sc, p = self.scenario, self.params
+        """The parameters' values of the step from ``design`` at ``phi`` into :attr:`values`."""
+        sc, v = self.scenario, self.values
         L = LENGTH_UNIT
         N1 = sc.N1
         q = np.asarray(design.waypoints, dtype=float) / L
         dq = np.diff(q, axis=0)
-        set_flight_limits(sc, p, design.alpha, L, 1 - MARGIN)
+        set_flight_limits(sc, v, design.alpha, L, 1 - MARGIN)
 
         gain_sw = model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)
         P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
@@ -292,20 +299,20 @@ class TrajectorySCA:
         with np.errstate(invalid="ignore", divide="ignore"):
             slope = np.where((excess > 0)[:, None], 2 * excess[:, None] * rel_e / dist_e[:, None], 0.0)
         F_l = excess**2
-        p["F_slope"].value = slope
-        p["F_const"].value = F_l - np.sum(slope * q2, axis=1)
+        v["F_slope"] = slope
+        v["F_const"] = F_l - np.sum(slope * q2, axis=1)
         varpi_l = F_l + self.H2
-        p["g2"].value = g2
-        p["w_kappa"].value = 1.0 / kappa_l
-        p["w_varpi"].value = 1.0 / (varpi_l + g2)
+        v["g2"] = g2
+        v["w_kappa"] = 1.0 / kappa_l
+        v["w_varpi"] = 1.0 / (varpi_l + g2)
         constant = 1.0 - np.log(kappa_l) - np.log(varpi_l + g2) + varpi_l / (varpi_l + g2)
         if self.log_minorant:
-            p["z_kappa"].value = kappa_l + g2
-            p["z_varpi"].value = varpi_l
+            v["z_kappa"] = kappa_l + g2
+            v["z_varpi"] = varpi_l
             constant = constant + np.log(kappa_l + g2) + np.log(varpi_l) + 2.0
-        p["c2"].value = float(np.sum(constant))
-        p["phi1"].value = design.alpha / sc.N1
-        p["phi2"].value = (1 - design.alpha) / sc.N2
+        v["c2"] = float(np.sum(constant))
+        v["phi1"] = design.alpha / sc.N1
+        v["phi2"] = (1 - design.alpha) / sc.N2
 
         # energy coefficients, weighted by φ in the objective's units (nat/s/Hz per kJ)
         weight = phi * np.log(2.0) / sc.B * ENERGY_UNIT
@@ -316,28 +323,28 @@ class TrajectorySCA:
         if self.windy:
             delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
             shift = np.asarray(sc.wind, dtype=float)[None, :] * delta[:, None] / L
-            p["wind_shift"].value = shift
+            v["wind_shift"] = shift
             air = dq - shift
             shift_sq = 2 * np.sum(air * shift, axis=1)  # 2 a^(l)·(w δ): B(n) in dq
-        p["dq_lin"].value = air
-        p["dq_lin_sq"].value = np.sum(air**2, axis=1) + shift_sq
+        v["dq_lin"] = air
+        v["dq_lin_sq"] = np.sum(air**2, axis=1) + shift_sq
         for k, d in enumerate((float(d) for d in durations), 1):
-            p[f"e_blade{k}"].value = weight * 3 * sc.P0 * L**2 / (sc.U_tip**2 * d) / ENERGY_UNIT
-            p[f"e_parasite{k}"].value = weight * drag * L**3 / d**2 / ENERGY_UNIT
-            p[f"e_induced{k}"].value = weight * (d**2 * sc.P1 * sc.v0 / L if self.energy_model == "paper"
+            v[f"e_blade{k}"] = weight * 3 * sc.P0 * L**2 / (sc.U_tip**2 * d) / ENERGY_UNIT
+            v[f"e_parasite{k}"] = weight * drag * L**3 / d**2 / ENERGY_UNIT
+            v[f"e_induced{k}"] = weight * (d**2 * sc.P1 * sc.v0 / L if self.energy_model == "paper"
                                                  else d * sc.P1) / ENERGY_UNIT
         if self.energy_model != "paper":
             delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
             speeds = np.linalg.norm(air, axis=1) * L / delta  # air speeds
             y_l = model.induced_power_exact(speeds, 1.0, sc.v0)
             scale = (L / (delta * sc.v0)) ** 2
-            p["y_lin"].value = y_l
-            p["y_dq"].value = 2 * scale[:, None] * air
-            p["y_const"].value = -y_l**2 - scale * (np.sum(air**2, axis=1) + shift_sq)
+            v["y_lin"] = y_l
+            v["y_dq"] = 2 * scale[:, None] * air
+            v["y_const"] = -y_l**2 - scale * (np.sum(air**2, axis=1) + shift_sq)
 
     def _set_joint_phase1(self, q, nu_l, gain_sw, P_J_bar) -> None:
         """Tangent plane of R1 = log(1 + γ/(u ν)) at the current trajectory (joint power step)."""
-        sc, p, L = self.scenario, self.params, LENGTH_UNIT
+        sc, v, L = self.scenario, self.values, LENGTH_UNIT
         # P_S = K / u_m with u_m = β0 / |h_RW^sec|² in m²: K is the covert cap at unit gain ratio
         K = float(model.covert_power_cap(gain_sw, sc.beta0, sc.covert_ratio, sc.P_J_max))
         u_min = K / (sc.P_S_max * L**2)
@@ -346,25 +353,25 @@ class TrajectorySCA:
         gamma = K * sc.beta0 / ((P_J_bar * sc.psi + sc.sigma2) * L**4)
         x = u_l * nu_l
         rate_l = np.log1p(gamma / x)
-        p["u_min"].value = u_min
-        p["r1_u"].value = -gamma / (u_l * (x + gamma))
-        p["r1_nu"].value = -gamma / (nu_l * (x + gamma))
-        p["c1"].value = float(np.sum(rate_l + gamma / (x + gamma) * 2.0))
+        v["u_min"] = u_min
+        v["r1_u"] = -gamma / (u_l * (x + gamma))
+        v["r1_nu"] = -gamma / (nu_l * (x + gamma))
+        v["c1"] = float(np.sum(rate_l + gamma / (x + gamma) * 2.0))
 
     def _set_held_phase1(self, design: Design, nu_l, gain_sw, P_J_bar) -> None:
         """P_S held: the paper's covert cone and the linearization C(n) of ``P3.3.3c``."""
-        sc, p, L = self.scenario, self.params, LENGTH_UNIT
+        sc, v, L = self.scenario, self.values, LENGTH_UNIT
         P_S = np.asarray(design.P_S, dtype=float)
         with np.errstate(divide="ignore"):
             budget = np.where(P_S > 0, sc.covert_ratio * sc.beta0 * sc.P_J_max / (gain_sw * np.where(P_S > 0, P_S, 1.0)), np.inf)
         # (|q - q̂_W| + r_W)² + H² <= budget (m²)  ->  |q - q̂_W| <= sqrt(budget - H²) - r_W
         radius = np.sqrt(np.maximum(budget - sc.H**2, 0.0)) / L - self.r_W
         radius = np.where(np.isfinite(radius), radius * (1 - MARGIN) - COVERT_ABS_MARGIN, NO_COVERT_LIMIT)
-        p["covert_radius"].value = np.maximum(radius, 0.0)
+        v["covert_radius"] = np.maximum(radius, 0.0)
         g1 = P_S * sc.beta0 / ((P_J_bar * sc.psi + sc.sigma2) * L**2)
-        p["g1"].value = g1
-        p["w_nu"].value = 1.0 / nu_l
-        p["c1"].value = float(np.sum(1.0 - np.log(nu_l)))
+        v["g1"] = g1
+        v["w_nu"] = 1.0 / nu_l
+        v["c1"] = float(np.sum(1.0 - np.log(nu_l)))
 
     # ------------------------------------------------------------------ solve
     def step(self, design: Design, phi: float) -> TrajectoryStep:
@@ -374,32 +381,47 @@ class TrajectorySCA:
         build = time.perf_counter() - t0
         statuses: list[str] = []
         solver_time = 0.0
+        sc = self.scenario
+        if self.direct is None:
+            assign_values(self.params, self.values)
         for attempt, settings in enumerate(RETRY_SETTINGS):
-            settings = dict(settings)
-            solver = settings.pop("solver", cp.CLARABEL)
-            try:
-                with warnings.catch_warnings():
-                    # an inaccurate solution is still a candidate (below); no need to warn
-                    warnings.simplefilter("ignore", UserWarning)
-                    # warm_start=False: cvxpy otherwise re-uses the cached Clarabel object via
-                    # update(), which keeps the previous attempt's settings (a retry's looser
-                    # tolerances leak into later solves) and has failed where a fresh solver
-                    # succeeds on the same data; Clarabel cannot be warm-started anyway.
-                    self.problem.solve(solver=solver, ignore_dpp=self.compile_mode == "rebuild",
-                                       warm_start=False, canon_backend=CANON_BACKEND, **settings)
-                status = self.problem.status
-            except cp.error.SolverError:  # Clarabel's InsufficientProgress and the like
-                status = f"solver_error ({solver})"
-            stats = self.problem.solver_stats
-            if stats is not None and stats.solve_time:
-                solver_time += stats.solve_time
+            status, inner, seconds = (self._solve_direct(settings) if self.direct is not None
+                                      else self._solve_cvxpy(settings))
+            solver_time += seconds
             statuses.append(status)
             # Clarabel's reduced-accuracy answer ("almost solved") is a usable candidate: the AO
             # accepts a step only after checking its feasibility and φ exactly, and such answers
             # were measured equal to a stricter retry's to 1e-4 bit/s/J (retrying cost a solve)
             if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-                inner = self.variables["inner"].value * LENGTH_UNIT
-                sc = self.scenario
-                waypoints = np.vstack([sc.point("q_I"), inner, sc.point("q_F")])
+                waypoints = np.vstack([sc.point("q_I"), inner * LENGTH_UNIT, sc.point("q_F")])
                 return TrajectoryStep(waypoints, status, statuses, solver_time, build, attempt)
         return TrajectoryStep(None, statuses[-1], statuses, solver_time, build, len(RETRY_SETTINGS) - 1)
+
+    def _solve_direct(self, settings: dict) -> tuple[str, np.ndarray | None, float]:
+        """One attempt through :class:`DirectClarabel`: status, inner waypoints (scaled), the
+        time inside Clarabel (its setup and solve), s."""
+        solution = self.direct.solve(self.values, settings)
+        inner = solution.values["inner"] if solution.values is not None else None
+        return solution.status, inner, solution.clarabel_time
+
+    def _solve_cvxpy(self, settings: dict) -> tuple[str, np.ndarray | None, float]:
+        """One attempt through cvxpy's ``solve`` (re-canonicalized, above DPP_MAX_SLOTS)."""
+        settings = dict(settings)
+        solver = settings.pop("solver", cp.CLARABEL)
+        try:
+            with warnings.catch_warnings():
+                # an inaccurate solution is still a candidate; no need to warn
+                warnings.simplefilter("ignore", UserWarning)
+                # warm_start=False: cvxpy otherwise re-uses the cached Clarabel object via
+                # update(), which keeps the previous attempt's settings (a retry's looser
+                # tolerances leak into later solves) and has failed where a fresh solver
+                # succeeds on the same data; Clarabel cannot be warm-started anyway.
+                self.problem.solve(solver=solver, ignore_dpp=self.compile_mode == "rebuild",
+                                   warm_start=False, canon_backend=CANON_BACKEND, **settings)
+            status = self.problem.status
+        except cp.error.SolverError:  # Clarabel's InsufficientProgress and the like
+            status = f"solver_error ({solver})"
+        stats = self.problem.solver_stats
+        seconds = float(stats.solve_time) if stats is not None and stats.solve_time else 0.0
+        inner = self.variables["inner"].value
+        return status, inner, seconds

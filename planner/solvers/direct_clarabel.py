@@ -1,0 +1,97 @@
+"""A DPP-compiled cvxpy problem handed to Clarabel directly: new numbers in, the variables out.
+
+cvxpy compiles a DPP problem once into a map from its parameters to the cone program's data
+(A, b, q, P). Re-solving through ``Problem.solve`` then still validates every parameter value,
+runs the solving chain, builds the solver and unpacks every variable: about half the cost of a
+trajectory step at N = 100 besides Clarabel's own solve. This module keeps cvxpy's compile and
+its parameter-to-data map (:meth:`ParamConeProg.apply_parameters`, exactly as ``solve`` applies
+it) and does the rest itself: the same data, cones and settings reach Clarabel as through
+``solve``, so the answers are the same to the last digit, and only the variables asked for are
+read back from Clarabel's x.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+from cvxpy import settings as cvxpy_settings
+from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL, dims_to_solver_cones
+from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
+
+
+@dataclass(frozen=True)
+class DirectSolution:
+    """One Clarabel solve: cvxpy's name of its status, the requested variables (None unless the
+    status is ``optimal`` or ``optimal_inaccurate``), Clarabel's own solve timer and the time
+    spent inside Clarabel (its setup and its solve), s."""
+
+    status: str
+    values: dict[str, np.ndarray] | None
+    solve_time: float
+    clarabel_time: float
+
+
+def assign_values(params: dict[str, cp.Parameter], values: dict) -> None:
+    """Set each named Parameter's ``value`` (validated by cvxpy) for a solve through cvxpy."""
+    for name, param in params.items():
+        param.value = values[name]
+
+
+class DirectClarabel:
+    """``problem`` (DPP) compiled once; :meth:`solve` maps parameter values to Clarabel's data."""
+
+    def __init__(self, problem: cp.Problem, params: dict[str, cp.Parameter], variables: dict[str, cp.Variable],
+                 canon_backend: str | None = None):
+        data, _, _ = problem.get_problem_data(cp.CLARABEL, enforce_dpp=True, canon_backend=canon_backend)
+        self.program = data[cvxpy_settings.PARAM_PROB]
+        self.quadratic = cvxpy_settings.P in data
+        self.cones = dims_to_solver_cones(data[ConicSolver.DIMS])
+        self.params = params
+        self.nonneg = {name for name, param in params.items() if param.is_nonneg()}
+        missing = {param.id for param in problem.parameters()} - {param.id for param in params.values()}
+        if missing:
+            raise ValueError(f"DirectClarabel: {len(missing)} parameter(s) of the problem are not named")
+        self.columns = {name: (self.program.var_id_to_col[var.id], var.shape) for name, var in variables.items()}
+
+    def _data(self, values: dict):
+        """(P, q, A, b) at ``values``, as cvxpy's conic interface and Clarabel's build them."""
+        by_id = {}
+        for name, param in self.params.items():
+            value = np.asarray(values[name], dtype=float)
+            if value.shape != param.shape:
+                raise ValueError(f"parameter {name}: shape {value.shape}, expected {param.shape}")
+            if name in self.nonneg and np.any(value < 0):  # what cvxpy's value setter refuses
+                raise ValueError(f"parameter {name}: must be nonnegative")
+            by_id[param.id] = value
+        if self.quadratic:
+            P, q, _, A, b = self.program.apply_parameters(by_id, quad_obj=True)
+        else:
+            q, _, A, b = self.program.apply_parameters(by_id)
+            P = sp.csc_array((q.size, q.size))
+        return sp.triu(P).tocsc(), q, -A, b
+
+    def solve(self, values: dict, options: dict) -> DirectSolution:
+        """Solve at the parameter ``values`` (by name) with Clarabel ``options`` (setting names)."""
+        import clarabel
+
+        P, q, A, b = self._data(values)
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        for name, value in options.items():
+            setattr(settings, name, value)
+        t0 = time.perf_counter()
+        solution = clarabel.DefaultSolver(P, q, A, b, self.cones, settings).solve()
+        inside = time.perf_counter() - t0
+        status = CLARABEL.STATUS_MAP.get(str(solution.status), cp.SOLVER_ERROR)
+        if status == cp.SOLVER_ERROR:  # as the cvxpy path records a raised SolverError
+            status = f"solver_error ({cp.CLARABEL})"
+        values_out = None
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            x = np.asarray(solution.x)
+            values_out = {name: x[col:col + int(np.prod(shape))].reshape(shape, order="F")
+                          for name, (col, shape) in self.columns.items()}
+        return DirectSolution(status, values_out, float(solution.solve_time), inside)
