@@ -58,7 +58,6 @@ margins of energy and rates) and otherwise in ``unit``, the unit of ``value``.
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass
 
 import numpy as np
@@ -138,15 +137,11 @@ def horizontal_tolerance(scenario, tolerances: FlightTolerances) -> HorizontalTo
     return HorizontalTolerance(tolerances.position_m, False)
 
 
-#: The flown relay's position is measured: no relay error disk around it. Planners before the
-#: relay error radius existed take no such argument and add no disk.
-_MEASURED_RELAY = {"relay_error": 0.0} if "relay_error" in inspect.signature(slot_gains).parameters else {}
-
-
 def flown_gains(scenario, flown_xy, altitudes):
     """The planner's robust gains at flown slot positions ``flown_xy`` (N+1, 2) m and altitudes
-    (N,) m, with the warden's and eavesdropper's disks but none around the (measured) relay."""
-    return slot_gains(scenario, flown_xy, altitudes, **_MEASURED_RELAY)
+    (N,) m, with the warden's and eavesdropper's disks but none around the relay: its flown
+    position is measured (``relay_error`` 0, not the plan's r_R)."""
+    return slot_gains(scenario, flown_xy, altitudes, relay_error=0.0)
 
 
 def energy_between(times, energy_J, t_start: float, t_end: float) -> float | None:
