@@ -231,6 +231,32 @@ def test_cli_wind_and_gusts_reach_our_mock(tmp_path):
     assert _checks(doc)["tracking"]["verdict"] == "PASS"
 
 
+@pytest.mark.timeout(600)
+def test_a_plan_with_r_R_is_covert_as_flown_and_the_same_plan_without_it_is_not():
+    """The default scenario (N = 100) solved with r_R = 5 m, flown offboard on our mock in calm
+    air with the default GPS noise: every check PASSes at zero covert tolerance, the flown relay
+    well inside its 5 m disk. Solved with r_R = 0 and flown the same way (negative control), the
+    plan at its covert cap FAILs covertness and nothing else. Both at a_max = 4 m/s², which our
+    5 m/s² vehicle tracks within about a metre (at a_max = 5 the reference is shaped 4 m from
+    the plan's points, README)."""
+    from planner.scenario import build_scenario
+    from planner.solvers.schemes import solve
+
+    settings = FlightSettings(speedup=scaled_speedup(OFFBOARD_SPEEDUP, MIN_SPEEDUP), seed=3)
+    assert settings.tolerances.covert_rtol == 0.0
+    docs = {}
+    for r_R in (5.0, 0.0):
+        plan = solve(build_scenario(overrides=("a_max=4", f"r_R={r_R:g}")), "prop")
+        docs[r_R] = fly_plan(plan_to_dict(plan), settings)
+        validate_flight_document(docs[r_R])
+    robust, plain = _checks(docs[5.0]), _checks(docs[0.0])
+    assert docs[5.0]["overall"] == "PASS", [(c["id"], c["message"]) for c in robust.values() if c["verdict"] != "PASS"]
+    assert robust["tracking"]["tolerance_source"] == "r_R" and robust["tracking"]["value"] < 5.0
+    assert robust["covertness"]["value"] <= 1.0
+    assert plain["covertness"]["verdict"] == "FAIL" and plain["covertness"]["value"] > 1.0
+    assert [cid for cid, c in plain.items() if c["verdict"] != "PASS"] == ["covertness"]
+
+
 @pytest.mark.timeout(300)
 def test_a_flight_in_gusts_outside_the_plans_r_R_fails_tracking_with_the_slots_named():
     """The straight plan declaring a relay error radius of 1 m, flown in gusts of 3 m/s (the
