@@ -249,3 +249,21 @@ def test_helpers():
         FlightTolerances(energy_model="measured")
     with pytest.raises(ValueError, match="position_m"):
         FlightTolerances(position_m=-1.0)
+
+
+def test_flown_positions_take_no_relay_disk(small_scenario):
+    """The relay's flown position is measured: at the flown positions the bounds take the
+    warden's and eavesdropper's disks but not the relay's, so a plan solved with r_R = 3 m and
+    flown faithfully keeps the slack its disk bought; with the disk added around the flown
+    positions again the jamming bound is the planner's own, weaker one (negative control)."""
+    from planner.design import slot_gains
+    from planner.solvers.schemes import solve
+
+    from linksim.flight.verification import flown_gains
+
+    plan = solve(small_scenario.replace(r_R=3.0), "prop")
+    sc, q = plan.scenario, plan.design.waypoints
+    measured, robust = flown_gains(sc, q, None), slot_gains(sc, q)
+    assert np.all(measured.RW_robust > robust.RW_robust) and np.all(measured.SR > robust.SR)
+    covert = _by_id(_fly(plan))["covertness"]
+    assert covert["verdict"] == PASS and covert["value"] < 0.99
