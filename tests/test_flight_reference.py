@@ -76,3 +76,23 @@ def test_every_shaped_reference_keeps_its_limits(small_prop_plan):
         assert drive_vehicle(profile, ref, accel=limit / 0.8).max() <= ref.max_deviation_m + 1.0
     base, _ = reference_state(profile, ref.t)
     assert not within_limits(base[:, :2], ref.t[1] - ref.t[0], 3.5, V_max)
+
+
+def test_the_reference_keeps_within_the_plans_own_acceleration_budget(small_prop_plan):
+    """The reference may use 0.8 of the vehicle's acceleration but never more than the plan's
+    a_max: what the plan leaves of the vehicle's acceleration is the authority for gusts."""
+    from dataclasses import replace
+
+    from linksim.flight.reference import reference_accel_limit
+    from linksim.flight.session import _feasibility
+    from linksim.flight.settings import FlightSettings
+
+    assert reference_accel_limit(5.0, 0.8, None) == 4.0 and reference_accel_limit(5.0, 0.8, 5.0) == 4.0
+    assert reference_accel_limit(5.0, 0.8, 3.0) == 3.0
+    settings = FlightSettings()
+    for a_max, limit in ((None, 4.0), (5.0, 4.0), (3.0, 3.0)):
+        plan = replace(small_prop_plan, scenario=small_prop_plan.scenario.replace(a_max=a_max))
+        shaped, feasibility = _feasibility(plan, flight_profile(plan), settings)
+        assert shaped.accel_limit == limit and feasibility["reference"]["accel_limit_mps2"] == limit
+        assert shaped.peak_accel <= limit * (1 + 1e-5)
+        assert feasibility["reference"]["reserve_mps2"] == pytest.approx(5.0 - shaped.peak_accel)

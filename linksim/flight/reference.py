@@ -70,6 +70,17 @@ class ShapedReference:
         return self.position[k] + f * (self.position[k + 1] - self.position[k]), vel
 
 
+def reference_accel_limit(vehicle_accel: float, fraction: float, plan_accel: float | None) -> float:
+    """The acceleration (m/s²) the offboard reference may use: ``fraction`` of the vehicle's,
+    and never more than the plan's own a_max (None: unbounded). The plan's budget is binding
+    because what it leaves of the vehicle's acceleration is the authority for disturbances:
+    the flight-ready plan for a wind of (2, 6) m/s solved at a_max = 3 for a 5 m/s² vehicle,
+    its reference shaped to 4 m/s² (and peaking there), strayed 7-14 m in gusts of 3 m/s over 6
+    seeds; shaped to 3 m/s², 6-9 m (0.7 m further from the plan's points in calm air)."""
+    limit = fraction * vehicle_accel
+    return limit if plan_accel is None else min(limit, float(plan_accel))
+
+
 def _interpolation_matrix(grid: np.ndarray, times: np.ndarray):
     """Sparse (len(times), len(grid)) linear interpolation weights."""
     import scipy.sparse as sp

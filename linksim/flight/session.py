@@ -25,7 +25,7 @@ from linksim.flight.estimation import estimate_track
 from linksim.flight.procedures import FlightRecord, _GpsRecorder, fly_mission, fly_offboard, prepare
 from linksim.flight.geodesy import PlanFrame
 from linksim.flight.mission_builder import MAV_CMD_USER_1, MissionBuildError, flight_profile
-from linksim.flight.reference import shape_reference
+from linksim.flight.reference import reference_accel_limit, shape_reference
 from linksim.flight.settings import FlightSettings
 from linksim.flight.verification import verify_flight
 from planner.model import waypoint_accelerations
@@ -95,8 +95,9 @@ def _feasibility(plan, profile, settings: FlightSettings):
     accel = waypoint_accelerations(profile.waypoints, profile.durations)
     shaped = None
     if settings.mode == "offboard":
-        shaped = shape_reference(profile, settings.reference_accel_fraction * settings.vehicle_accel_mps2,
-                                 plan.scenario.V_max)
+        limit = reference_accel_limit(settings.vehicle_accel_mps2, settings.reference_accel_fraction,
+                                      plan.scenario.a_max)
+        shaped = shape_reference(profile, limit, plan.scenario.V_max)
     feasibility = {
         "vehicle_accel_mps2": settings.vehicle_accel_mps2,
         "max_required_accel_mps2": float(accel.max()) if accel.size else 0.0,

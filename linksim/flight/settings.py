@@ -63,8 +63,9 @@ class FlightSettings(BaseModel):
       ``offboard_settle_timeout_s`` of vehicle time) for the vehicle to rest over q_F and lands.
     - ``vehicle_accel_mps2``: the vehicle's horizontal acceleration limit (our mock is started
       with it; for another autopilot give its own, PX4's MPC_ACC_HOR_MAX is 5 by default). The
-      offboard reference is shaped to ``reference_accel_fraction`` of it
-      (:mod:`linksim.flight.reference`), leaving the rest to the vehicle's feedback.
+      offboard reference is shaped to ``reference_accel_fraction`` of it, and at most the
+      plan's own a_max (:func:`linksim.flight.reference.reference_accel_limit`), leaving the rest
+      to the vehicle's feedback.
     - ``runup_accel``, ``runup_margin``, ``transit_speed``, ``acceptance_radius_m``,
       ``runup_hold_s``: see :mod:`linksim.flight.mission_builder`.
     - ``tolerances``: :class:`linksim.flight.verification.FlightTolerances`.
