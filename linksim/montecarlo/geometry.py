@@ -3,7 +3,9 @@
 Random points can find a violation but cannot prove the worst case (docs/model.md §10), so the
 search evaluates a fixed polar grid of the disk's interior, a dense ring on its boundary, then
 refines the best candidates locally (interior in polar coordinates, boundary in angle) and keeps
-the best point seen. Positions in m.
+the best point seen. Where a second disk enters only through the distance to a point (the relay
+disk, for a given warden or eavesdropper position), its extreme points are exact:
+:func:`farthest_in_disk`, :func:`nearest_in_disk`. Positions in m.
 """
 
 from __future__ import annotations
@@ -23,6 +25,50 @@ def uniform_disk(center, radius, u_radius, u_angle):
     r = radius * np.sqrt(u_radius)
     theta = (2.0 * np.pi) * u_angle
     return center[0] + r * np.cos(theta), center[1] + r * np.sin(theta)
+
+
+def uniform_disk_into(center, radius, u_radius, u_angle, out, work):
+    """:func:`uniform_disk`'s points written into ``out`` (m, 2), for the draws of the inner loops.
+
+    The same rule, r = radius sqrt(u_radius), θ = 2π u_angle, with cos θ and sin θ in single
+    precision (``work``: a float32 buffer (2, m)): about three times cheaper than in double, and
+    the direction is off by at most ~1e-7 rad and ~1e-7 in length, i.e. the point by ~1e-7
+    radius (a micrometre at r = 5 m), far below any physical effect. ``u_radius`` is
+    overwritten. Returns ``out``.
+    """
+    rho = np.sqrt(u_radius, out=u_radius)
+    rho *= radius
+    theta, trig = work[0], work[1]
+    np.multiply(u_angle, 2.0 * np.pi, out=theta, casting="same_kind")
+    for axis, function in ((0, np.cos), (1, np.sin)):
+        column = out[:, axis]
+        np.multiply(function(theta, out=trig), rho, out=column)
+        column += center[axis]
+    return out
+
+
+def _unit_towards(origin, target):
+    """Unit vectors (..., 2) from ``origin`` to ``target``; (1, 0) where the two coincide (any
+    direction is then as good)."""
+    d = np.asarray(target, dtype=float) - np.asarray(origin, dtype=float)
+    norm = np.hypot(d[..., 0], d[..., 1])[..., None]
+    safe = np.where(norm > 0, norm, 1.0)
+    return np.where(norm > 0, d / safe, np.array([1.0, 0.0])), norm[..., 0]
+
+
+def farthest_in_disk(center, radius, points):
+    """The point(s) of the closed disk (``center`` (..., 2), ``radius``) farthest from ``points``
+    (..., 2), broadcast: center + radius · unit(center - point). Exactly ``center`` for radius 0."""
+    unit, _ = _unit_towards(points, center)
+    return np.asarray(center, dtype=float) + radius * unit
+
+
+def nearest_in_disk(center, radius, points):
+    """The point(s) of the closed disk (``center`` (..., 2), ``radius``) nearest ``points``
+    (..., 2), broadcast: the point itself when inside, else center + radius · unit(point - center).
+    Exactly ``center`` for radius 0."""
+    unit, norm = _unit_towards(center, points)
+    return np.asarray(center, dtype=float) + np.minimum(radius, norm)[..., None] * unit
 
 
 def search_points(center, radius, rings: int, angles: int, boundary: int) -> tuple[np.ndarray, np.ndarray]:

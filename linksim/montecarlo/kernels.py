@@ -12,10 +12,16 @@ Draw semantics (what each trial is):
   radiometer's Gamma statistic, or the noise level), one decision under H0 and one under H1.
 - warden, ``disk`` placement: the warden's true position is uniform in its error disk, one
   position per trial shared by all slots (the warden does not move during the flight).
+- the relay, in every campaign with disk placements (warden ``disk``, ``rate2``) and r_R > 0:
+  its true position uniform in the disk of radius r_R around the slot's waypoint, drawn per
+  trial and independently per slot (its own two variates of the slot's stream, so r_R = 0 draws
+  nothing and leaves every other number as it was); one draw serves every link of that slot and
+  trial. ``worst`` placements, ``outage-is`` and ``rate1`` put the relay at the searched worst
+  position instead.
 - ``outage-is``: the instantaneous warden's per-block covert outage at the worst position by
   importance sampling of the fading X.
 - ``rate1``: per slot and trial |h_RR|² ~ Exp(ψ) and P_J; the relay's rate both at the worst
-  jamming draw P_J = P̂ and at P_J ~ U[0, P̂].
+  jamming draw P_J = P̂ and at P_J ~ U[0, P̂], with the relay at its disk point farthest from S.
 - ``rate2``: the eavesdropper's true position uniform in its disk, one per trial shared by all
   phase-2 slots.
 """
@@ -26,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from linksim.montecarlo.geometry import uniform_disk
+from linksim.montecarlo.geometry import uniform_disk, uniform_disk_into
 from linksim.montecarlo.physics import (
     Radio, link_capacity, phase1_instantaneous_rate, relay_ground_gain, source_warden_mean_gain,
 )
@@ -36,7 +42,49 @@ from planner import model
 
 # variate indices of the per-variate generators
 _V_PJ, _V_EXTRA, _V_RADIUS, _V_ANGLE, _V_SI = 0, 1, 2, 3, 4
+_V_RELAY_RADIUS, _V_RELAY_ANGLE = 5, 6  # per-slot streams: the relay's true position (r_R > 0)
 _LN10_OVER_10 = np.log(10.0) / 10.0
+
+
+class _RelayDraws:
+    """The relay's true positions in one campaign block: uniform in the disk of radius r_R
+    around each slot's waypoint, one per trial and slot, from the slot's own two variates.
+
+    ``active`` is False for r_R = 0: then no generator exists and :meth:`draw` returns the
+    waypoint itself, so the campaign consumes no extra random numbers."""
+
+    def __init__(self, radio: Radio, centers: np.ndarray, seed: int, key: int, block: int, chunk: int):
+        self.radius, self.centers = radio.r_R, centers
+        self.active = radio.r_R > 0
+        if self.active:
+            slots = range(len(centers))
+            self.g_rad = [generator(seed, key, block, 1 + s, _V_RELAY_RADIUS) for s in slots]
+            self.g_ang = [generator(seed, key, block, 1 + s, _V_RELAY_ANGLE) for s in slots]
+            self.u1, self.u2, self.xy = np.empty(chunk), np.empty(chunk), np.empty((chunk, 2))
+            self.work = np.empty((2, chunk), dtype=np.float32)
+
+    def draw(self, s: int, m: int) -> np.ndarray:
+        """The relay in slot ``s`` for the next ``m`` trials: (m, 2), or the waypoint (2,), m."""
+        if not self.active:
+            return self.centers[s]
+        u1, u2 = self.u1[:m], self.u2[:m]
+        self.g_rad[s].random(out=u1)
+        self.g_ang[s].random(out=u2)
+        return uniform_disk_into(self.centers[s], self.radius, u1, u2, self.xy[:m], self.work[:, :m])
+
+    def witness(self, ground_xy: np.ndarray, relay_xy: np.ndarray) -> "_Witness | np.ndarray":
+        """What a drawn minimum records: the ground node's (x, y), and the relay's when it moves."""
+        return _Witness(ground_xy, relay_xy) if self.active else ground_xy
+
+
+class _Witness:
+    """Row i of several (m, k) arrays side by side, built only for the row a minimum asks for."""
+
+    def __init__(self, *parts: np.ndarray):
+        self.parts = parts
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        return np.concatenate([p[i] for p in self.parts])
 
 
 class _PhaseOneSlots:
@@ -58,7 +106,7 @@ class WardenCampaign(_PhaseOneSlots):
     model: WardenModel
     placement: str  # "worst" or "disk"
     trials: int
-    relay: np.ndarray  # (S, 2) relay positions, m
+    relay: np.ndarray  # (S, 2) m: the searched worst relay positions ("worst"), the waypoints ("disk")
     P_S: np.ndarray  # (S,) W
     radio: Radio
     position: np.ndarray | None = None  # (S, 2) warden position per slot ("worst")
@@ -139,6 +187,7 @@ class WardenCampaign(_PhaseOneSlots):
         g_ang = generator(seed, key, block, SHARED, _V_ANGLE)
         g_pj = [generator(seed, key, block, 1 + s, _V_PJ) for s in range(self.slots)]
         g_x = [generator(seed, key, block, 1 + s, _V_EXTRA) for s in range(self.slots)] if name == "instantaneous" else None
+        relay = _RelayDraws(r, self.relay, seed, key, block, chunk)
         xy_buf, u1, u2 = np.empty((chunk, 2)), np.empty(chunk), np.empty(chunk)
         T_buf, X_buf = np.empty(chunk), np.empty(chunk)
         fa = np.zeros(self.slots, dtype=np.int64)
@@ -153,7 +202,8 @@ class WardenCampaign(_PhaseOneSlots):
             xy[:, 0], xy[:, 1] = uniform_disk(center, r.r_W, u1[:m], u2[:m])
             mean_gain_SW = source_warden_mean_gain(r, xy)
             for s in range(self.slots):
-                a = relay_ground_gain(r, self.relay[s], xy)
+                q_relay = relay.draw(s, m)
+                a = relay_ground_gain(r, q_relay, xy)
                 b = self.P_S[s] * mean_gain_SW
                 jam_range = r.P_J_max * a
                 tau = infinite_sample_threshold(a, r.P_J_max, r.sigma2)
@@ -174,7 +224,7 @@ class WardenCampaign(_PhaseOneSlots):
                     T += b
                 md[s] += np.count_nonzero(T < tau)
                 # the worst drawn position: largest signal-to-jamming ratio λ = b / (P̂ a)
-                tally.minimum("neg_lambda", s, -(b / jam_range), start + c0, xy)
+                tally.minimum("neg_lambda", s, -(b / jam_range), start + c0, relay.witness(xy, q_relay))
         for s in range(self.slots):
             tally.count("false_alarms", s, fa[s])
             tally.count("misses", s, md[s])
@@ -300,16 +350,19 @@ class RelayRateCampaign(_SlotsWithAverage):
 
 @dataclass(frozen=True, eq=False)
 class SecrecyRateCampaign(_SlotsWithAverage):
-    """Phase-2 secrecy rate at eavesdropper positions uniform in its disk (one per trial).
+    """Phase-2 secrecy rate at eavesdropper positions uniform in its disk (one per trial) and,
+    with r_R > 0, relay positions uniform in its disk (per trial and slot; R->D and R->E both
+    from that position).
 
     Per slot: violations of the claim (rate below claim - tol), the smallest margin and its
-    position; per trial: the phase-2 average ((1-α)/N2)Σ[R2]^+ (last row).
+    position(s); per trial: the phase-2 average ((1-α)/N2)Σ[R2]^+ (last row; its witness is the
+    eavesdropper's position, the relay's part NaN: every slot has its own).
     """
 
     trials: int
-    relay: np.ndarray  # (S, 2)
+    relay: np.ndarray  # (S, 2) waypoints, m
     P_R: np.ndarray  # (S,)
-    capacity_D: np.ndarray  # (S,) B log2(1 + P_R |h_RD|²/σ²), bit/s
+    capacity_D: np.ndarray  # (S,) B log2(1 + P_R |h_RD|²/σ²) at the waypoints, bit/s
     claim: np.ndarray  # (S,) claimed R2_sec, bit/s
     tolerance: np.ndarray  # (S,) bit/s
     average_weight: float  # (1 - α)/N2
@@ -325,7 +378,9 @@ class SecrecyRateCampaign(_SlotsWithAverage):
         g_rad = generator(seed, key, block, SHARED, _V_RADIUS)
         g_ang = generator(seed, key, block, SHARED, _V_ANGLE)
         xy_buf, u1, u2, acc = np.empty((chunk, 2)), np.empty(chunk), np.empty(chunk), np.empty(chunk)
-        center = np.asarray(r.q_E)
+        center, q_D = np.asarray(r.q_E), np.asarray(r.q_D)
+        relay = _RelayDraws(r, self.relay, seed, key, block, chunk)
+        no_relay = np.full((chunk, 2), np.nan)
         for c0 in range(0, count, chunk):
             m = min(chunk, count - c0)
             xy, y = xy_buf[:m], acc[:m]
@@ -334,14 +389,17 @@ class SecrecyRateCampaign(_SlotsWithAverage):
             xy[:, 0], xy[:, 1] = uniform_disk(center, r.r_E, u1[:m], u2[:m])
             y[:] = 0.0
             for s in range(S):
-                gain_RE = relay_ground_gain(r, self.relay[s], xy)
-                rate = self.capacity_D[s] - link_capacity(self.P_R[s], gain_RE, r.sigma2, r.B)
+                q_relay = relay.draw(s, m)
+                capacity_D = (link_capacity(self.P_R[s], relay_ground_gain(r, q_relay, q_D), r.sigma2, r.B)
+                              if relay.active else self.capacity_D[s])
+                gain_RE = relay_ground_gain(r, q_relay, xy)
+                rate = capacity_D - link_capacity(self.P_R[s], gain_RE, r.sigma2, r.B)
                 margin = rate - self.claim[s]
                 tally.count("violations", s, np.count_nonzero(margin < -self.tolerance[s]))
-                tally.minimum("margin", s, margin, start + c0, xy)
+                tally.minimum("margin", s, margin, start + c0, relay.witness(xy, q_relay))
                 y += np.maximum(rate, 0.0)
             y *= self.average_weight
             margin = y - self.average_claim
             tally.count("violations", S, np.count_nonzero(margin < -self.average_tolerance))
-            tally.minimum("margin", S, margin, start + c0, xy)
+            tally.minimum("margin", S, margin, start + c0, relay.witness(xy, no_relay[:m]))
         return tally.compact()

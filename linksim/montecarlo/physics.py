@@ -33,17 +33,19 @@ class Radio:
     r_W: float
     q_E: tuple[float, float]  # estimated eavesdropper position q̂_E
     r_E: float
+    r_R: float = 0.0  # the relay's true position is within r_R of its waypoint in every slot
 
     @classmethod
     def of(cls, plan: Plan) -> "Radio":
         sc = plan.scenario
         return cls(sigma2=sc.sigma2, P_J_max=sc.P_J_max, beta0=sc.beta0, eta=sc.eta, H=sc.H,
                    eps=sc.eps, B=sc.B, psi=sc.psi, q_S=tuple(sc.q_S), q_D=tuple(sc.q_D),
-                   q_W=tuple(sc.q_W), r_W=sc.r_W, q_E=tuple(sc.q_E), r_E=sc.r_E)
+                   q_W=tuple(sc.q_W), r_W=sc.r_W, q_E=tuple(sc.q_E), r_E=sc.r_E, r_R=sc.r_R)
 
 
 def relay_positions(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
-    """Relay positions q[n] of the phase-1 slots (N1, 2) and of the phase-2 slots (N2, 2), m."""
+    """Planned relay positions q[n] of the phase-1 slots (N1, 2) and of the phase-2 slots (N2, 2),
+    m: the centres of the relay's error disks (radius ``Radio.r_R``)."""
     q = np.asarray(plan.waypoints, dtype=float)
     n1 = plan.scenario.N1
     return q[1:n1 + 1], q[n1 + 1:]
