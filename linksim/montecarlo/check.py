@@ -28,7 +28,7 @@ from linksim.montecarlo.kernels import (
     OutageImportanceCampaign, RelayRateCampaign, SecrecyRateCampaign, WardenCampaign,
 )
 from linksim.montecarlo.executor import run_campaigns, total_samples
-from linksim.montecarlo.geometry import maximize_over_disk
+from linksim.montecarlo.geometry import farthest_in_disk, maximize_over_disk, nearest_in_disk
 from linksim.montecarlo.physics import (
     Radio, link_capacity, phase1_instantaneous_rate, relay_ground_gain, relay_positions,
     secrecy_rate, source_warden_mean_gain,
@@ -138,10 +138,11 @@ def plan_trials(settings: CheckSettings, N1: int, N2: int) -> TrialPlan:
 # ================================================================================ worst cases
 @dataclass(frozen=True)
 class WardenWorstCase:
-    """Per phase-1 slot: the warden position in its disk maximizing λ = P_S|h̄_SW|²/(P̂|h_RW|²)
-    (minimizing DEP*), and the gains there."""
+    """Per phase-1 slot: the warden position in its disk and the relay position in its own disk
+    jointly maximizing λ = P_S|h̄_SW|²/(P̂|h_RW|²) (minimizing DEP*), and the gains there."""
 
-    position: np.ndarray  # (N1, 2) m
+    position: np.ndarray  # (N1, 2) m, the warden
+    relay: np.ndarray  # (N1, 2) m, the relay (the waypoint when r_R = 0)
     gain_RW: np.ndarray  # a
     mean_gain_SW: np.ndarray  # |h̄_SW|²
     lam: np.ndarray
@@ -149,57 +150,166 @@ class WardenWorstCase:
     evaluations: int
 
 
+def jamming_relay(radio: Radio, q1: np.ndarray, warden_xy):
+    """The relay position(s) in the disk of radius r_R around ``q1`` that jam a warden at
+    ``warden_xy`` least: the disk point farthest from it (the LoS gain falls with distance)."""
+    return farthest_in_disk(q1, radio.r_R, warden_xy)
+
+
 def search_warden(radio: Radio, q1: np.ndarray, P_S: np.ndarray, settings: CheckSettings) -> WardenWorstCase:
-    """Deterministic search of the warden's disk (interior grid, boundary, local refinement)."""
+    """Deterministic search of the warden's disk (interior grid, boundary, local refinement),
+    jointly with the relay's: for each candidate warden point the relay stands where it jams
+    that point least, so the maximum over the warden disk is the joint maximum over both."""
 
     def ratio(points):  # |h̄_SW|² / |h_RW|², independent of P_S so P_S = 0 slots stay defined
         mean_gain = source_warden_mean_gain(radio, points)
-        gain = relay_ground_gain(radio, q1[:, None, :], points[None, :, :])
+        relay = jamming_relay(radio, q1[:, None, :], points[None, :, :])
+        gain = relay_ground_gain(radio, relay, points[None, :, :])
         return mean_gain[None, :] / gain
 
     opt = maximize_over_disk(ratio, radio.q_W, radio.r_W, settings.search_rings,
                              settings.search_angles, settings.search_boundary)
-    a = relay_ground_gain(radio, q1, opt.position)
+    relay = jamming_relay(radio, q1, opt.position)
+    a = relay_ground_gain(radio, relay, opt.position)
     g = source_warden_mean_gain(radio, opt.position)
-    return WardenWorstCase(position=opt.position, gain_RW=a, mean_gain_SW=g,
+    return WardenWorstCase(position=opt.position, relay=relay, gain_RW=a, mean_gain_SW=g,
                            lam=model.detection_ratio(P_S, g, a, radio.P_J_max),
                            dep_star=model.detection_error_probability(P_S, g, a, radio.P_J_max),
                            evaluations=opt.evaluations)
 
 
+def source_relay_worst(radio: Radio, q1: np.ndarray):
+    """The relay position in each phase-1 slot's disk farthest from the source (weakest S->R link), m."""
+    return farthest_in_disk(q1, radio.r_R, np.asarray(radio.q_S))
+
+
 @dataclass(frozen=True)
 class EavesdropperWorstCase:
-    position: np.ndarray  # (N2, 2) m: the point of E's disk nearest the relay (max R->E gain)
+    position: np.ndarray  # (N2, 2) m: the eavesdropper at the smallest secrecy rate found
+    relay: np.ndarray  # (N2, 2) m: the relay there (the waypoint when r_R = 0)
     rate: np.ndarray  # (N2,) secrecy rate there, bit/s
     average_position: np.ndarray  # (2,) minimizer of the phase-2 average ((1-α)/N2)Σ[R2]^+
     average: float  # bit/s
     evaluations: int
 
 
+#: Relay candidates per slot on the arc of its disk between the point nearest the eavesdropper
+#: and the point farthest from D (where the smallest secrecy rate for a given eavesdropper lies).
+SECRECY_ARC_POINTS = 17
+
+
+def eavesdropped_relay(radio: Radio, q2: np.ndarray, eavesdropper_xy):
+    """The relay position(s) in the disk of radius r_R around ``q2`` nearest the eavesdropper at
+    ``eavesdropper_xy`` (largest R->E gain)."""
+    return nearest_in_disk(q2, radio.r_R, eavesdropper_xy)
+
+
+def nearest_eavesdropper(radio: Radio, relay_xy):
+    """The eavesdropper position(s) in its disk nearest the relay at ``relay_xy`` (largest R->E gain)."""
+    return nearest_in_disk(np.asarray(radio.q_E), radio.r_E, relay_xy)
+
+
+def secrecy_relay_candidates(radio: Radio, q2: np.ndarray, eavesdropper_xy) -> np.ndarray:
+    """Relay positions (..., K, 2) to minimize the secrecy rate over, for an eavesdropper at
+    ``eavesdropper_xy`` (q2 and it broadcast to (...)): the disk point nearest E, then K - 1
+    points of the disk boundary on the shorter arc from the direction of E to the direction away
+    from D (a relay both farther from D and nearer E has a smaller secrecy rate, so the minimum
+    lies there; a heuristic search, every candidate a physical position). One candidate, the
+    waypoint, when r_R = 0."""
+    q2 = np.asarray(q2, dtype=float)
+    nearest = eavesdropped_relay(radio, q2, eavesdropper_xy)
+    if radio.r_R <= 0:
+        return nearest[..., None, :]
+    to_e = np.asarray(eavesdropper_xy, dtype=float) - q2
+    away_d = q2 - np.asarray(radio.q_D)
+    a0 = np.arctan2(to_e[..., 1], to_e[..., 0])
+    turn = np.angle(np.exp(1j * (np.arctan2(away_d[..., 1], away_d[..., 0]) - a0)))  # in (-π, π]
+    phi = a0[..., None] + turn[..., None] * np.linspace(0.0, 1.0, SECRECY_ARC_POINTS - 1)
+    arc = q2[..., None, :] + radio.r_R * np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+    return np.concatenate([np.broadcast_to(nearest[..., None, :], arc.shape[:-2] + (1, 2)), arc], axis=-2)
+
+
+def worst_secrecy_rate(radio: Radio, P_R, q2: np.ndarray, eavesdropper_xy):
+    """(rates (...), relay positions (..., 2)): the smallest secrecy rate over the relay
+    candidates of :func:`secrecy_relay_candidates` for an eavesdropper at ``eavesdropper_xy``."""
+    relay = secrecy_relay_candidates(radio, q2, eavesdropper_xy)
+    e = np.asarray(eavesdropper_xy, dtype=float)[..., None, :]
+    rates = secrecy_rate(radio, np.asarray(P_R, dtype=float)[..., None], relay, e)
+    k = np.argmin(rates, axis=-1)
+    return (np.take_along_axis(rates, k[..., None], axis=-1)[..., 0],
+            np.take_along_axis(relay, k[..., None, None], axis=-2)[..., 0, :])
+
+
 def search_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: float,
                         settings: CheckSettings) -> EavesdropperWorstCase:
-    """Deterministic search of the eavesdropper's disk, per slot and for the phase-2 average
-    (one position for the whole flight: E does not move)."""
+    """Deterministic search of the eavesdropper's disk jointly with the relay's, per slot and for
+    the phase-2 average (one eavesdropper position for the whole flight: E does not move; the
+    relay's error is its own in every slot).
+
+    Per slot: the eavesdropper disk searched for the largest R->E gain with the relay at its
+    disk point nearest each candidate; with r_R > 0 also the relay's disk (as an offset from the
+    waypoint) for the smallest secrecy rate, with E at its disk point nearest each candidate
+    relay position; the smaller secrecy rate of the two is the worst case."""
     grid = (settings.search_rings, settings.search_angles, settings.search_boundary)
 
     def gain(points):
-        return relay_ground_gain(radio, q2[:, None, :], points[None, :, :])
+        relay = eavesdropped_relay(radio, q2[:, None, :], points[None, :, :])
+        return relay_ground_gain(radio, relay, points[None, :, :])
 
     per_slot = maximize_over_disk(gain, radio.q_E, radio.r_E, *grid)
-    def neg_average(points):  # the phase-2 term of R̄ for E at each point
-        rates = secrecy_rate(radio, P_R[:, None], q2[:, None, :], points[None, :, :])
+    position = per_slot.position
+    relay = eavesdropped_relay(radio, q2, position)
+    rate = secrecy_rate(radio, P_R, relay, position)
+    evaluations = per_slot.evaluations
+    if radio.r_R > 0:
+        def neg_secrecy(offsets):  # the relay at q2 + offset, E at its point nearest the relay
+            r = q2[:, None, :] + offsets[None, :, :]
+            return -secrecy_rate(radio, P_R[:, None], r, nearest_eavesdropper(radio, r))
+
+        joint = maximize_over_disk(neg_secrecy, (0.0, 0.0), radio.r_R, *grid)
+        evaluations += joint.evaluations
+        r_j = q2 + joint.position
+        e_j = nearest_eavesdropper(radio, r_j)
+        rate_j = secrecy_rate(radio, P_R, r_j, e_j)
+        better = rate_j < rate
+        position = np.where(better[:, None], e_j, position)
+        relay = np.where(better[:, None], r_j, relay)
+        rate = np.where(better, rate_j, rate)
+
+    def neg_average(points):  # the phase-2 term of R̄ for E at each point, each slot's relay at its worst
+        rates, _ = worst_secrecy_rate(radio, P_R[:, None], q2[:, None, :], points[None, :, :])
         return -model.phase2_average_rate(alpha, rates.T)[None, :]
 
     avg = maximize_over_disk(neg_average, radio.q_E, radio.r_E, *grid)
     return EavesdropperWorstCase(
-        position=per_slot.position, rate=secrecy_rate(radio, P_R, q2, per_slot.position),
+        position=position, relay=relay, rate=rate,
         average_position=avg.position[0], average=float(-avg.value[0]),
-        evaluations=per_slot.evaluations + avg.evaluations)
+        evaluations=evaluations + avg.evaluations)
+
+
+#: How the worst cases place the relay in its disk (the document's worst_case/relay).
+RELAY_SEARCH = ("jointly with each other disk: against the warden at its disk point farthest from each "
+                "candidate warden position (exact: the jamming gain falls with distance); for the R->E gain at "
+                "its point nearest each candidate eavesdropper position (exact); for the per-slot secrecy rate "
+                "also the relay disk searched as an offset from the waypoint with E at its point nearest the "
+                "relay; for the phase-2 average the smallest secrecy rate over the relay's point nearest E and "
+                f"{SECRECY_ARC_POINTS - 1} points of its boundary arc from the direction of E to the direction "
+                "away from D; for R1 at its point farthest from S; the waypoint itself when r_R = 0")
 
 
 # ================================================================================ helpers
 def _xy(p):
     return [float(p[0]), float(p[1])]
+
+
+#: What a bound adds when the relay has a position error (r_R > 0).
+_RELAY_DISK_CLAUSE = " and every relay position within r_R of its waypoint"
+
+
+def _drawn_relay(witness):
+    """The relay's (x, y) in a drawn minimum's witness (ground node, then relay), or None when
+    the relay was not drawn (r_R = 0: it stood at its waypoint)."""
+    return _xy(witness[2:4]) if len(witness) >= 4 and np.all(np.isfinite(witness[2:4])) else None
 
 
 def _summarize(verdicts, estimate, lower, upper, bound):
@@ -291,6 +401,7 @@ class CampaignSet:
     index: dict
     kinds: list  # per campaign: which trial count of a TrialPlan it runs ("warden", "rate_R1", "rate_R2")
     exact: dict  # model label -> exact DEP of that model at the worst position, per slot
+    relay_SR: np.ndarray  # (N1, 2) the relay at its disk point farthest from S, m
     gain_SR: np.ndarray
     tol2: np.ndarray
     tol_avg: float
@@ -311,16 +422,17 @@ def build_campaigns(ctx: "_Context", models: list[WardenModel], worst_w: WardenW
     n_w = ctx.trials.warden
     for wm in models:
         tau, exact[wm.label] = _thresholds(ctx, wm, worst_w)
-        add(("worst", wm.label), WardenCampaign(model=wm, placement="worst", trials=n_w, relay=ctx.q1,
+        add(("worst", wm.label), WardenCampaign(model=wm, placement="worst", trials=n_w, relay=worst_w.relay,
                                                 P_S=ctx.P_S, radio=r, position=worst_w.position,
                                                 threshold=tau))
         if wm.name in ("paper", "instantaneous"):
             add(("disk", wm.label), WardenCampaign(model=wm, placement="disk", trials=n_w, relay=ctx.q1,
                                                    P_S=ctx.P_S, radio=r))
         if wm.name == "instantaneous" and settings.importance_sampling:
-            add(("outage-is", wm.label), OutageImportanceCampaign(trials=n_w, relay=ctx.q1, P_S=ctx.P_S,
+            add(("outage-is", wm.label), OutageImportanceCampaign(trials=n_w, relay=worst_w.relay, P_S=ctx.P_S,
                                                                   radio=r, position=worst_w.position))
-    gain_SR = relay_ground_gain(r, ctx.q1, np.asarray(r.q_S))
+    relay_SR = source_relay_worst(r, ctx.q1)
+    gain_SR = relay_ground_gain(r, relay_SR, np.asarray(r.q_S))
     add(("rate1",), RelayRateCampaign(trials=ctx.trials.rate_R1, P_S=ctx.P_S, gain_SR=gain_SR,
                                       reference=ctx.R1_claim, average_weight=ctx.alpha / ctx.N1,
                                       claimed=ctx.semantics, radio=r))
@@ -332,7 +444,7 @@ def build_campaigns(ctx: "_Context", models: list[WardenModel], worst_w: WardenW
                                         average_weight=(1.0 - ctx.alpha) / ctx.N2,
                                         average_claim=ctx.rate_avg_claim, average_tolerance=tol_avg,
                                         radio=r))
-    return CampaignSet(campaigns=campaigns, index=index, kinds=kinds, exact=exact, gain_SR=gain_SR,
+    return CampaignSet(campaigns=campaigns, index=index, kinds=kinds, exact=exact, relay_SR=relay_SR, gain_SR=gain_SR,
                        tol2=tol2, tol_avg=tol_avg)
 
 
@@ -388,7 +500,7 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
         "version": CHECK_VERSION,
         "plan": {"hash": plan_hash(plan_doc), "integrity": ctx.integrity, "source": source,
                  "scheme": ctx.plan.scheme,
-                 "N1": ctx.N1, "N2": ctx.N2, "eps": ctx.eps,
+                 "N1": ctx.N1, "N2": ctx.N2, "eps": ctx.eps, "r_R": ctx.radio.r_R,
                  "covert_criterion": ctx.plan.scenario.covert_criterion, "outage_max": ctx.outage_max,
                  "jam_in_rate": ctx.plan.scenario.jam_in_rate, "rate_avg": ctx.rate_avg_claim},
         "seed": settings.seed,
@@ -438,7 +550,7 @@ def _checks(ctx, settings, models, worst_w, worst_e, cset, tallies) -> list[Chec
         if wm.name == "instantaneous" and ctx.outage_max is not None:
             checks.append(_outage_check(ctx, wm, worst_w, tally, cset.index))
     checks.append(_dep_claim_check(ctx, worst_w, tally("worst", "paper")))
-    r1_check, phase1_avg = _rate_R1_check(ctx, cset.gain_SR, tally("rate1"))
+    r1_check, phase1_avg = _rate_R1_check(ctx, cset.relay_SR, cset.gain_SR, tally("rate1"))
     checks.append(r1_check)
     checks.append(_rate_R2_check(ctx, worst_e, tally("rate2"), cset.tol2))
     checks.append(_rate_avg_check(ctx, worst_e, phase1_avg, tally("rate2"), cset.tol_avg))
@@ -450,14 +562,15 @@ def _worst_case_section(ctx: _Context, w: WardenWorstCase, e: EavesdropperWorstC
     bound = 1.0 - ctx.eps
     exact_cap = model.covert_power_cap(w.mean_gain_SW, w.gain_RW, ctx.eps, ctx.radio.P_J_max)
     warden_slots = [{
-        "slot": s + 1, "position": _xy(w.position[s]), "lambda": float(w.lam[s]),
+        "slot": s + 1, "position": _xy(w.position[s]), "relay_position": _xy(w.relay[s]), "lambda": float(w.lam[s]),
         "dep_star": float(w.dep_star[s]), "dep_claimed": float(ctx.dep_claim[s]),
         "exact_margin": float(w.dep_star[s] - bound), "robust_margin": float(ctx.dep_claim[s] - bound),
         "robust_slack": float(w.dep_star[s] - ctx.dep_claim[s]),
         "P_S": float(ctx.P_S[s]), "exact_cap": float(exact_cap[s]),
     } for s in range(ctx.N1)]
     eav_slots = [{
-        "slot": ctx.N1 + s + 1, "position": _xy(e.position[s]), "rate_min": float(e.rate[s]),
+        "slot": ctx.N1 + s + 1, "position": _xy(e.position[s]), "relay_position": _xy(e.relay[s]),
+        "rate_min": float(e.rate[s]),
         "claim": float(ctx.R2_claim[s]), "margin": float(e.rate[s] - ctx.R2_claim[s]),
     } for s in range(ctx.N2)]
     violated = [d["slot"] for d in warden_slots if d["exact_margin"] < 0]
@@ -465,6 +578,7 @@ def _worst_case_section(ctx: _Context, w: WardenWorstCase, e: EavesdropperWorstC
     return {
         "method": "polar grid of the disk interior, dense boundary ring, then bounded local "
                   "refinement (L-BFGS-B in polar coordinates, Brent along the boundary)",
+        "relay": {"radius": ctx.radio.r_R, "method": RELAY_SEARCH},
         "warden": {"objective": "maximize λ = P_S|h̄_SW|²/(P̂|h_RW|²), i.e. minimize the paper's DEP*",
                    "covert_violations": violated, "robust_bound_invalid": invalid,
                    "evaluations": w.evaluations, "slots": warden_slots},
@@ -498,7 +612,8 @@ def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally
             m = disk.minima["neg_lambda"]
             entry["disk"] = {"estimate": float(d_est), "lower": float(d_lo), "upper": float(d_hi),
                              "false_alarms": int(d_fa[s]), "misses": int(d_md[s]), "trials": n,
-                             "worst_drawn": {"position": _xy(m["witness"][s]), "lambda": float(-m["value"][s])}}
+                             "worst_drawn": {"position": _xy(m["witness"][s]), "lambda": float(-m["value"][s]),
+                                             "relay_position": _drawn_relay(m["witness"][s])}}
         if outage is not None:
             entry["outage"] = outage[s]
         slots.append(entry)
@@ -516,13 +631,17 @@ def _covertness_check(ctx, wm: WardenModel, worst: WardenWorstCase, exact, tally
         f"covertness.{wm.name}" + (f".n{wm.samples}" if wm.samples else ""), "covertness", verdict,
         worst_slot + 1, margin, msg,
         {"warden": wm.name, "warden_model": wm.as_dict(),
-         "bound": f"DEP >= 1 - eps = {bound:g} at the worst warden position of every phase-1 slot",
+         "bound": f"DEP >= 1 - eps = {bound:g} at the worst warden position of every phase-1 slot"
+                  + _RELAY_DISK_CLAUSE * (ctx.radio.r_R > 0),
          "confidence": ctx.settings.confidence, "reference": reference_kind, "slots": slots})
 
 
 def _covert_message(ctx, wm, verdict, slots, worst_slot, worst: WardenWorstCase) -> str:
     e = slots[worst_slot]
     where = f"slot {e['slot']}, warden at ({e['position'][0]:.2f}, {e['position'][1]:.2f}) m"
+    if ctx.radio.r_R > 0:
+        relay = worst.relay[worst_slot]
+        where += f" and relay at ({relay[0]:.2f}, {relay[1]:.2f}) m"
     if verdict == FAIL:
         n_fail = sum(1 for x in slots if x["verdict"] == FAIL)
         return (f"{wm.label}: DEP < 1 - ε in {n_fail} slot(s); worst {where}: DEP = {e['estimate']:.6f} "
@@ -557,7 +676,7 @@ def _outage_estimates(ctx, wm, worst: WardenWorstCase, tally, index) -> list[dic
     is_est = None
     if ("outage-is", wm.label) in index:
         ti = tally("outage-is", wm.label)
-        camp_c = OutageImportanceCampaign(trials=n, relay=ctx.q1, P_S=ctx.P_S, radio=ctx.radio,
+        camp_c = OutageImportanceCampaign(trials=n, relay=worst.relay, P_S=ctx.P_S, radio=ctx.radio,
                                           position=worst.position).log_scale()
         w1, w2 = ti.total("weight") / n, ti.total("weight_sq") / n
         is_est = (camp_c, w1, w2, ti.get_count("events"))
@@ -737,7 +856,7 @@ def _dep_claim_message(verdict, slots, w) -> str:
 
 
 # ================================================================================ rates
-def _rate_R1_check(ctx, gain_SR, t):
+def _rate_R1_check(ctx, relay_SR, gain_SR, t):
     S, n, r = ctx.N1, ctx.trials.rate_R1, ctx.radio
     alpha_slot = ctx.delta / S
     rate_max = phase1_instantaneous_rate(ctx.P_S, gain_SR, 0.0, 0.0, r.sigma2, r.B)
@@ -761,7 +880,7 @@ def _rate_R1_check(ctx, gain_SR, t):
                       "joint": "E over h_RR and P_J ~ U[0, P̂] (jam_in_rate = mean)"}
     slots = [{"slot": s + 1, "verdict": verdicts[s], "estimate": float(mean[s]), "lower": float(lo[s]),
               "upper": float(hi[s]), "bound": float(bound[s]), "margin": float(mean[s] - bound[s]),
-              "range": float(rate_max[s]),
+              "range": float(rate_max[s]), "relay_position": _xy(relay_SR[s]),
               other: {"estimate": float(est[other][0][s]), "lower": float(est[other][1][s]),
                       "upper": float(est[other][2][s])}} for s in range(S)]
     verdict, w, margin = _summarize(verdicts, mean, lo, hi, bound)
@@ -782,7 +901,8 @@ def _rate_R1_check(ctx, gain_SR, t):
     else:
         hw = math.inf
     check = CheckEntry("rate_R1", "rate_R1", verdict, w + 1, margin, f"{msg} [{semantics_text[ctx.semantics]}]",
-                       {"bound": "claims.R1_sec per phase-1 slot", "semantics": semantics_text[ctx.semantics],
+                       {"bound": "claims.R1_sec per phase-1 slot" + _RELAY_DISK_CLAUSE * (ctx.radio.r_R > 0),
+                        "semantics": semantics_text[ctx.semantics],
                         "confidence": ctx.settings.confidence, "slots": slots})
     return check, (avg_mean, max(avg_mean - hw, 0.0), min(avg_mean + hw, avg_range))
 
@@ -804,6 +924,8 @@ def _rate_R2_check(ctx, worst: EavesdropperWorstCase, t, tol):
         slots.append({"slot": ctx.N1 + s + 1, "verdict": verdicts[-1], "claim": float(ctx.R2_claim[s]),
                       "violations": int(viol[s]), "trials": n, "margin": margin,
                       "min_drawn_margin": float(m["value"][s]), "min_drawn_position": _xy(m["witness"][s]),
+                      "min_drawn_relay_position": _drawn_relay(m["witness"][s]),
+                      "search_relay_position": _xy(worst.relay[s]),
                       "search_rate": float(worst.rate[s]), "search_margin": float(search_margin[s]),
                       "search_position": _xy(worst.position[s]),
                       "violation_probability_upper": float(upper), "tolerance": float(tol[s])})
@@ -813,18 +935,21 @@ def _rate_R2_check(ctx, worst: EavesdropperWorstCase, t, tol):
     w = min(fails, key=lambda i: margins[i]) if fails else int(np.argmin(margins))
     e = slots[w]
     if verdict == FAIL:
-        witness = (e["min_drawn_position"] if e["min_drawn_margin"] <= e["search_margin"]
-                   else e["search_position"])
+        drawn = e["min_drawn_margin"] <= e["search_margin"]
+        witness = e["min_drawn_position"] if drawn else e["search_position"]
+        relay = e["min_drawn_relay_position"] if drawn else e["search_relay_position"]
+        at_relay = f" and the relay at ({relay[0]:.2f}, {relay[1]:.2f}) m" if ctx.radio.r_R > 0 else ""
         msg = (f"secrecy rate below the claim in {len(fails)} slot(s); worst slot {e['slot']}: "
                f"{e['margin']:.1f} bit/s below R2_sec = {e['claim']:.1f} with the eavesdropper at "
-               f"({witness[0]:.2f}, {witness[1]:.2f}) m; {e['violations']} of {n} drawn positions violate")
+               f"({witness[0]:.2f}, {witness[1]:.2f}) m{at_relay}; {e['violations']} of {n} drawn positions violate")
     else:
         rounding = f", float rounding within the {e['tolerance']:.2g} bit/s tolerance" if e["margin"] < 0 else ""
         msg = (f"R2 >= claim at all {n} drawn positions and at the searched worst position in all {S} "
                f"slots (smallest margin {e['margin']:.3g} bit/s at slot {e['slot']}{rounding}); violation "
                f"probability <= {e['violation_probability_upper']:.2g} per slot")
     return CheckEntry("rate_R2", "rate_R2", verdict, e["slot"], float(margins[w]), msg,
-                      {"bound": "claims.R2_sec per phase-2 slot, at every eavesdropper position in its disk",
+                      {"bound": "claims.R2_sec per phase-2 slot, at every eavesdropper position in its disk"
+                                + _RELAY_DISK_CLAUSE * (ctx.radio.r_R > 0),
                        "confidence": ctx.settings.confidence, "slots": slots})
 
 
