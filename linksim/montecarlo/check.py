@@ -190,6 +190,8 @@ class EavesdropperWorstCase:
     rate: np.ndarray  # (N2,) secrecy rate there, bit/s
     average_position: np.ndarray  # (2,) minimizer of the phase-2 average ((1-α)/N2)Σ[R2]^+
     average: float  # bit/s
+    average_rates: np.ndarray  # (N2,) each slot's secrecy rate there, bit/s
+    average_relay: np.ndarray  # (N2, 2) m: each slot's relay there
     evaluations: int
 
 
@@ -281,10 +283,23 @@ def search_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: fl
         return -model.phase2_average_rate(alpha, rates.T)[None, :]
 
     avg = maximize_over_disk(neg_average, radio.q_E, radio.r_E, *grid)
+    evaluations += avg.evaluations
+    e_avg, average = avg.position[0], float(-avg.value[0])
+    avg_rates, avg_relay = worst_secrecy_rate(radio, P_R, q2, np.broadcast_to(e_avg, q2.shape))
+    if radio.r_R > 0:  # at that eavesdropper position, each slot's relay disk searched in full
+        def neg_secrecy_at(offsets):
+            return -secrecy_rate(radio, P_R[:, None], q2[:, None, :] + offsets[None, :, :], e_avg)
+
+        refined = maximize_over_disk(neg_secrecy_at, (0.0, 0.0), radio.r_R, *grid)
+        evaluations += refined.evaluations
+        r_ref = q2 + refined.position
+        better = -refined.value < avg_rates
+        avg_rates = np.where(better, -refined.value, avg_rates)
+        avg_relay = np.where(better[:, None], r_ref, avg_relay)
+        average = min(average, float(model.phase2_average_rate(alpha, avg_rates)))
     return EavesdropperWorstCase(
-        position=position, relay=relay, rate=rate,
-        average_position=avg.position[0], average=float(-avg.value[0]),
-        evaluations=evaluations + avg.evaluations)
+        position=position, relay=relay, rate=rate, average_position=e_avg, average=average,
+        average_rates=avg_rates, average_relay=avg_relay, evaluations=evaluations)
 
 
 #: How the worst cases place the relay in its disk (the document's worst_case/relay).
@@ -294,7 +309,7 @@ RELAY_SEARCH = ("jointly with each other disk: against the warden at its disk po
                 "also the relay disk searched as an offset from the waypoint with E at its point nearest the "
                 "relay; for the phase-2 average the smallest secrecy rate over the relay's point nearest E and "
                 f"{SECRECY_ARC_POINTS - 1} points of its boundary arc from the direction of E to the direction "
-                "away from D; for R1 at its point farthest from S; the waypoint itself when r_R = 0")
+                "away from D, then at the eavesdropper position found each slot's relay disk searched in full; for R1 at its point farthest from S; the waypoint itself when r_R = 0")
 
 
 # ================================================================================ helpers
@@ -584,7 +599,8 @@ def _worst_case_section(ctx: _Context, w: WardenWorstCase, e: EavesdropperWorstC
                    "evaluations": w.evaluations, "slots": warden_slots},
         "eavesdropper": {"objective": "maximize |h_RE|² per slot; minimize the phase-2 average",
                          "evaluations": e.evaluations, "slots": eav_slots,
-                         "phase2_average": {"position": _xy(e.average_position), "value": e.average}},
+                         "phase2_average": {"position": _xy(e.average_position), "value": e.average,
+                                            "relay_positions": [_xy(p) for p in e.average_relay]}},
     }
 
 
