@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from planner import model
-from planner.design import Design, Gains, slot_bounds
+from planner.design import Design
 from planner.plan import Plan, plan_from_dict, plan_to_dict, seal_plan_document
 from planner.scenario import build_scenario
 from planner.solvers.schemes import solve
@@ -69,42 +69,6 @@ def r2_claims_without_triangle_correction(doc: dict) -> np.ndarray:
     g_RD = model.air_to_ground_gain(q2, sc.q_D, sc.H, sc.beta0)
     g_RE_nominal = model.air_to_ground_gain(q2, sc.q_E, sc.H, sc.beta0)
     return model.phase2_secrecy_rate_lower_bound(plan.design.P_R, g_RD, g_RE_nominal, sc.sigma2, sc.B)
-
-
-def relay_error_gains(plan: Plan, r_R: float) -> Gains:
-    """The planner's robust gains of ``plan``'s trajectory with every relay distance worsened by
-    a relay position error r_R, m: S->R and R->D at |q - q_X| + r_R, R->W at |q - q̂_W| + r_W + r_R,
-    R->E at max(|q - q̂_E| - r_E - r_R, 0) (each a disk bound of radius r around a point)."""
-    sc = plan.scenario
-    q = np.asarray(plan.waypoints, dtype=float)
-    q1, q2 = q[1:sc.N1 + 1], q[sc.N1 + 1:]
-    farthest = model.robust_relay_warden_gain  # β0 / ((|q - c| + r)² + H²)
-    return Gains(SR=farthest(q1, sc.q_S, r_R, sc.H, sc.beta0),
-                 RW_robust=farthest(q1, sc.q_W, sc.r_W + r_R, sc.H, sc.beta0),
-                 RD=farthest(q2, sc.q_D, r_R, sc.H, sc.beta0),
-                 RE_robust=model.robust_relay_eavesdropper_gain(q2, sc.q_E, sc.r_E + r_R, sc.H, sc.beta0),
-                 SW_robust=float(model.robust_source_warden_gain(sc.q_S, sc.q_W, sc.r_W, sc.beta0, sc.eta)))
-
-
-def designed_for_relay_error(doc: dict, r_R: float) -> dict:
-    """``doc``'s trajectory and α with the scenario's ``r_R`` set, the closed-form powers of
-    docs/model.md §8.5 and the claims (R1_sec, R2_sec, dep_lower, covert_cap, rate_avg) at the
-    robust gains of :func:`relay_error_gains`, sealed: a plan designed for the relay error.
-    φ and the energies are left as they were (the Monte Carlo does not check them)."""
-    plan = plan_from_dict(doc)
-    sc = plan.scenario
-    g = relay_error_gains(plan, r_R)
-    cap = model.covert_power_cap(g.SW_robust, g.RW_robust, sc.covert_ratio, sc.P_J_max)
-    design = Design(alpha=plan.design.alpha, waypoints=plan.design.waypoints,
-                    P_S=np.minimum(sc.P_S_max, cap), P_R=np.where(g.RD > g.RE_robust, sc.P_R_max, 0.0))
-    bounds = slot_bounds(sc, design, g)
-    out = copy.deepcopy(doc)
-    out["scenario"]["r_R"] = float(r_R)
-    out["P_S"], out["P_R"] = design.P_S.tolist(), design.P_R.tolist()
-    out["metrics"]["claims"] = {"R1_sec": bounds.R1.tolist(), "R2_sec": bounds.R2.tolist(),
-                                "dep_lower": bounds.dep_lower.tolist(), "covert_cap": bounds.covert_cap.tolist()}
-    out["metrics"]["rate_avg"] = float(bounds.rate_avg)
-    return seal_plan_document(out)
 
 
 def moved_from_warden(doc: dict, distance: float) -> dict:

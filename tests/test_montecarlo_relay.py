@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from montecarlo_fixtures import small_plan_doc  # noqa: F401  (session fixture)
-from montecarlo_fixtures import SMALL, designed_for_relay_error, moved_from_warden
+from montecarlo_fixtures import SMALL, moved_from_warden
 
 from planner import model
 from planner.certify import certification_margin
@@ -109,10 +109,9 @@ def ben1_doc():
 
 @pytest.fixture(scope="module")
 def relay_plan_doc():
-    """Ben1 designed for a relay error of R_R, with the margin ``--certify 1000000`` would choose."""
+    """Ben1 planned for a relay error of R_R, with the margin ``--certify 1000000`` would choose."""
     margin, _ = certification_margin(build_scenario(overrides=SMALL), 1_000_000)
-    doc = plan_to_dict(solve(build_scenario(overrides=SMALL + (f"covert_margin={margin}",)), "ben1"))
-    return designed_for_relay_error(doc, R_R)
+    return plan_to_dict(solve(build_scenario(overrides=SMALL + (f"covert_margin={margin}", f"r_R={R_R}")), "ben1"))
 
 
 @pytest.fixture(scope="module")
