@@ -23,7 +23,9 @@ from planner.solvers.schemes import solve
 from linksim.montecarlo import check_document_errors, check_plan, make_settings
 from linksim.montecarlo.check import search_eavesdropper, search_warden, source_relay_worst, worst_secrecy_rate
 from linksim.montecarlo.executor import run_campaigns
-from linksim.montecarlo.geometry import farthest_in_disk, nearest_in_disk, uniform_disk, uniform_disk_into
+from linksim.montecarlo.geometry import (
+    farthest_in_disk, maximize_over_disks, nearest_in_disk, search_points, uniform_disk, uniform_disk_into,
+)
 from linksim.montecarlo.kernels import WardenCampaign
 from linksim.montecarlo.physics import (
     Radio, link_capacity, relay_ground_gain, relay_positions, secrecy_rate, source_warden_mean_gain,
@@ -270,9 +272,10 @@ def test_disk_helpers_give_the_extreme_points():
     assert np.array_equal(nearest_in_disk(c, 0.0, p), np.broadcast_to(c, p.shape))
     # in-place draws: uniform_disk's rule to ~1e-7 of the radius
     rng = np.random.default_rng(3)
-    u1, u2 = rng.random(4096), rng.random(4096)
-    x, y = uniform_disk(c, 5.0, u1, u2)
-    out = uniform_disk_into(c, 5.0, u1.copy(), u2, np.empty((4096, 2)), np.empty((2, 4096), np.float32))
+    u1, u2 = rng.random(4096), rng.random(4096, dtype=np.float32)
+    x, y = uniform_disk(c, 5.0, u1, u2.astype(float))
+    out = uniform_disk_into(c, 5.0, u1.copy(), u2.copy(), np.empty((2, 4096)), np.empty(4096, np.float32))
+    assert out.shape == (4096, 2)
     assert np.max(np.hypot(out[:, 0] - x, out[:, 1] - y)) < 5.0 * 1e-6
     assert np.max(np.hypot(out[:, 0] - x, out[:, 1] - y)) > 0  # single-precision directions: not identical
 
@@ -334,3 +337,24 @@ def test_relay_draws_do_not_depend_on_chunks_or_workers(relay_plan_doc):
     other = check_plan(relay_plan_doc, make_settings(**{**base, "seed": 4}))
     other.pop("software")
     assert _differences(one, other)  # negative control: the seed does change the draws
+
+
+def test_maximize_over_disks_finds_boundary_and_interior_maxima_row_by_row():
+    """One disk per row: the nearest point of each disk to a target, on the boundary (target
+    outside) or inside (target inside); the grid alone is off by up to a grid step."""
+    centers = np.array([[0.0, 0.0], [100.0, -50.0], [3.0, 4.0]])
+    targets = np.array([[37.0, 11.0], [101.3, -48.9], [3.0, 4.0 + 1e-3]])
+
+    def closeness(points):
+        return -np.sum((points - targets[:, None, :]) ** 2, axis=-1)
+
+    opt = maximize_over_disks(closeness, centers, 5.0, rings=4, angles=16, boundary=36)
+    expected = nearest_in_disk(centers, 5.0, targets)
+    assert np.allclose(opt.position, expected, atol=1e-6, rtol=0)  # a maximum is flat: ~sqrt(eps) in position
+    assert np.allclose(opt.value, closeness(expected[:, None, :])[:, 0], rtol=1e-12, atol=1e-12)
+    assert np.all(_distance(opt.position, centers) <= 5.0 * (1 + 1e-12))
+    grid, _ = search_points((0.0, 0.0), 5.0, 4, 16, 36)
+    grid_best = closeness(centers[:, None, :] + grid[None]).max(axis=1)
+    assert np.all(opt.value >= grid_best) and np.any(grid_best < opt.value - 1e-3)  # refinement matters
+    # radius 0: the centres themselves
+    assert np.array_equal(maximize_over_disks(closeness, centers, 0.0).position, centers)

@@ -28,7 +28,7 @@ from linksim.montecarlo.kernels import (
     OutageImportanceCampaign, RelayRateCampaign, SecrecyRateCampaign, WardenCampaign,
 )
 from linksim.montecarlo.executor import run_campaigns, total_samples
-from linksim.montecarlo.geometry import farthest_in_disk, maximize_over_disk, nearest_in_disk
+from linksim.montecarlo.geometry import farthest_in_disk, maximize_over_disk, maximize_over_disks, nearest_in_disk
 from linksim.montecarlo.physics import (
     Radio, link_capacity, phase1_instantaneous_rate, relay_ground_gain, relay_positions,
     secrecy_rate, source_warden_mean_gain,
@@ -197,7 +197,7 @@ class EavesdropperWorstCase:
 
 #: Relay candidates per slot on the arc of its disk between the point nearest the eavesdropper
 #: and the point farthest from D (where the smallest secrecy rate for a given eavesdropper lies).
-SECRECY_ARC_POINTS = 17
+SECRECY_ARC_POINTS = 9
 
 
 def eavesdropped_relay(radio: Radio, q2: np.ndarray, eavesdropper_xy):
@@ -251,7 +251,8 @@ def search_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: fl
     Per slot: the eavesdropper disk searched for the largest R->E gain with the relay at its
     disk point nearest each candidate; with r_R > 0 also the relay's disk (as an offset from the
     waypoint) for the smallest secrecy rate, with E at its disk point nearest each candidate
-    relay position; the smaller secrecy rate of the two is the worst case."""
+    relay position (all slots at once, :func:`maximize_over_disks`); the smaller secrecy rate of
+    the two is the worst case."""
     grid = (settings.search_rings, settings.search_angles, settings.search_boundary)
 
     def gain(points):
@@ -264,13 +265,12 @@ def search_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: fl
     rate = secrecy_rate(radio, P_R, relay, position)
     evaluations = per_slot.evaluations
     if radio.r_R > 0:
-        def neg_secrecy(offsets):  # the relay at q2 + offset, E at its point nearest the relay
-            r = q2[:, None, :] + offsets[None, :, :]
-            return -secrecy_rate(radio, P_R[:, None], r, nearest_eavesdropper(radio, r))
+        def neg_secrecy(relay_xy):  # E at its point nearest each relay position
+            return -secrecy_rate(radio, P_R[:, None], relay_xy, nearest_eavesdropper(radio, relay_xy))
 
-        joint = maximize_over_disk(neg_secrecy, (0.0, 0.0), radio.r_R, *grid)
+        joint = maximize_over_disks(neg_secrecy, q2, radio.r_R, *grid)
         evaluations += joint.evaluations
-        r_j = q2 + joint.position
+        r_j = joint.position
         e_j = nearest_eavesdropper(radio, r_j)
         rate_j = secrecy_rate(radio, P_R, r_j, e_j)
         better = rate_j < rate
@@ -287,12 +287,12 @@ def search_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: fl
     e_avg, average = avg.position[0], float(-avg.value[0])
     avg_rates, avg_relay = worst_secrecy_rate(radio, P_R, q2, np.broadcast_to(e_avg, q2.shape))
     if radio.r_R > 0:  # at that eavesdropper position, each slot's relay disk searched in full
-        def neg_secrecy_at(offsets):
-            return -secrecy_rate(radio, P_R[:, None], q2[:, None, :] + offsets[None, :, :], e_avg)
+        def neg_secrecy_at(relay_xy):
+            return -secrecy_rate(radio, P_R[:, None], relay_xy, e_avg)
 
-        refined = maximize_over_disk(neg_secrecy_at, (0.0, 0.0), radio.r_R, *grid)
+        refined = maximize_over_disks(neg_secrecy_at, q2, radio.r_R, *grid)
         evaluations += refined.evaluations
-        r_ref = q2 + refined.position
+        r_ref = refined.position
         better = -refined.value < avg_rates
         avg_rates = np.where(better, -refined.value, avg_rates)
         avg_relay = np.where(better[:, None], r_ref, avg_relay)

@@ -28,23 +28,22 @@ def uniform_disk(center, radius, u_radius, u_angle):
 
 
 def uniform_disk_into(center, radius, u_radius, u_angle, out, work):
-    """:func:`uniform_disk`'s points written into ``out`` (m, 2), for the draws of the inner loops.
+    """:func:`uniform_disk`'s points for the draws of the inner loops, written into ``out``.
 
-    The same rule, r = radius sqrt(u_radius), θ = 2π u_angle, with cos θ and sin θ in single
-    precision (``work``: a float32 buffer (2, m)): about three times cheaper than in double, and
-    the direction is off by at most ~1e-7 rad and ~1e-7 in length, i.e. the point by ~1e-7
-    radius (a micrometre at r = 5 m), far below any physical effect. ``u_radius`` is
-    overwritten. Returns ``out``.
+    The same rule, r = radius sqrt(u_radius), θ = 2π u_angle, with the angle, its cosine and its
+    sine in single precision: ``u_angle`` and ``work`` are float32 (m,), ``u_radius`` float64
+    (m,), all three overwritten; ``out`` is a float64 (2, m) buffer, so each coordinate is
+    contiguous. About three times cheaper than in double; the direction is off by ~1e-7 rad and
+    ~1e-7 in length, the point by ~1e-7 radius (a micrometre at 5 m), far below any physical
+    effect. Returns the (m, 2) view ``out.T``, m.
     """
     rho = np.sqrt(u_radius, out=u_radius)
     rho *= radius
-    theta, trig = work[0], work[1]
-    np.multiply(u_angle, 2.0 * np.pi, out=theta, casting="same_kind")
+    theta = np.multiply(u_angle, np.float32(2.0 * np.pi), out=u_angle)
     for axis, function in ((0, np.cos), (1, np.sin)):
-        column = out[:, axis]
-        np.multiply(function(theta, out=trig), rho, out=column)
-        column += center[axis]
-    return out
+        row = np.multiply(function(theta, out=work), rho, out=out[axis])
+        row += center[axis]
+    return out.T
 
 
 def _unit_towards(origin, target):
@@ -150,3 +149,85 @@ def maximize_over_disk(objective: Callable[[np.ndarray], np.ndarray], center, ra
                 if v > val[s]:
                     val[s], pos[s] = v, p
     return DiskOptimum(position=pos, value=val, evaluations=evaluations)
+
+
+#: Golden-section and compass iterations of :func:`maximize_over_disks` (each one evaluation of all rows).
+_GOLDEN_ITERATIONS = 60
+_COMPASS_ITERATIONS = 200
+_COMPASS = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+
+
+def _into_disk(offsets, radius):
+    """Offsets (..., 2) pulled back onto the closed disk of ``radius`` around the origin."""
+    norm = np.hypot(offsets[..., 0], offsets[..., 1])[..., None]
+    return np.where(norm > radius, offsets * (radius / np.where(norm > 0, norm, 1.0)), offsets)
+
+
+def maximize_over_disks(objective: Callable[[np.ndarray], np.ndarray], centers, radius,
+                        rings: int = 24, angles: int = 96, boundary: int = 1440) -> DiskOptimum:
+    """Maximize row s of ``objective`` over the closed disk of ``radius`` around ``centers[s]``,
+    all S rows at once (one disk per row, e.g. the relay's disk around each waypoint).
+
+    ``objective(points (S, G, 2)) -> (S, G)``, points in m. The grid of :func:`search_points`
+    around every centre, then, vectorized over the rows, a golden-section search along the
+    boundary around each row's best boundary point and a compass search (steps halving on
+    failure) from each row's best grid point, every candidate inside the disk. The returned value
+    is never below the best grid value. Where :func:`maximize_over_disk` refines row by row with
+    scipy, this costs a few hundred evaluations of all rows together.
+    """
+    centers = np.asarray(centers, dtype=float)
+    rows = np.arange(len(centers))
+    offsets, on_boundary = search_points((0.0, 0.0), radius, rings, angles, boundary)
+
+    def at(off):  # (S, k, 2) offsets -> (S, k) values
+        return np.asarray(objective(centers[:, None, :] + off), dtype=float)
+
+    values = at(np.broadcast_to(offsets, (len(centers),) + offsets.shape))
+    best = np.argmax(values, axis=1)
+    pos, val = offsets[best].copy(), values[rows, best].copy()
+    evaluations = len(offsets)
+    if radius <= 0:
+        return DiskOptimum(position=centers.copy(), value=val, evaluations=evaluations)
+
+    # boundary: golden section in the angle, bracketing each row's best boundary grid point
+    b_idx = np.flatnonzero(on_boundary)
+    b_best = offsets[b_idx[np.argmax(values[:, b_idx], axis=1)]]
+    step = 2.0 * np.pi / len(b_idx)
+    phi = np.arctan2(b_best[:, 1], b_best[:, 0])
+    lo, hi = phi - step, phi + step
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+
+    def on_circle(angle):
+        return (radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1))[:, None, :]
+
+    c, d = hi - g * (hi - lo), lo + g * (hi - lo)
+    fc, fd = at(on_circle(c))[:, 0], at(on_circle(d))[:, 0]
+    for _ in range(_GOLDEN_ITERATIONS):
+        left = fc > fd  # the maximum lies in [lo, d]
+        hi, lo = np.where(left, d, hi), np.where(left, lo, c)
+        new = np.where(left, hi - g * (hi - lo), lo + g * (hi - lo))
+        f_new = at(on_circle(new))[:, 0]
+        c, d, fc, fd = (np.where(left, new, d), np.where(left, c, new),
+                        np.where(left, f_new, fd), np.where(left, fc, f_new))
+    evaluations += 2 + _GOLDEN_ITERATIONS
+    b_off = on_circle(np.where(fc > fd, c, d))[:, 0, :]
+    b_val = np.maximum(fc, fd)
+
+    # interior: compass search from the best grid point
+    h = np.full(len(centers), radius / (rings + 1))
+    cur_pos, cur_val = pos.copy(), val.copy()
+    for _ in range(_COMPASS_ITERATIONS):
+        trial = _into_disk(cur_pos[:, None, :] + h[:, None, None] * _COMPASS[None], radius)
+        v = at(trial)
+        k = np.argmax(v, axis=1)
+        better = v[rows, k] > cur_val
+        cur_pos = np.where(better[:, None], trial[rows, k], cur_pos)
+        cur_val = np.where(better, v[rows, k], cur_val)
+        h = np.where(better, h, 0.5 * h)
+        if np.all(h < 1e-12 * radius):
+            break
+    evaluations += 4 * (_ + 1)
+    for off_c, val_c in ((b_off, b_val), (cur_pos, cur_val)):
+        take = val_c > val
+        pos, val = np.where(take[:, None], off_c, pos), np.where(take, val_c, val)
+    return DiskOptimum(position=centers + pos, value=val, evaluations=evaluations)

@@ -60,17 +60,20 @@ class _RelayDraws:
             slots = range(len(centers))
             self.g_rad = [generator(seed, key, block, 1 + s, _V_RELAY_RADIUS) for s in slots]
             self.g_ang = [generator(seed, key, block, 1 + s, _V_RELAY_ANGLE) for s in slots]
-            self.u1, self.u2, self.xy = np.empty(chunk), np.empty(chunk), np.empty((chunk, 2))
-            self.work = np.empty((2, chunk), dtype=np.float32)
+            self.u_radius, self.xy = np.empty(chunk), np.empty((2, chunk))
+            self.u_angle, self.work = np.empty(chunk, dtype=np.float32), np.empty(chunk, dtype=np.float32)
 
     def draw(self, s: int, m: int) -> np.ndarray:
-        """The relay in slot ``s`` for the next ``m`` trials: (m, 2), or the waypoint (2,), m."""
+        """The relay in slot ``s`` for the next ``m`` trials: (m, 2), or the waypoint (2,), m.
+
+        The radius variate is a float64 uniform, the angle variate a float32 one (the direction
+        is single precision anyway, see :func:`uniform_disk_into`)."""
         if not self.active:
             return self.centers[s]
-        u1, u2 = self.u1[:m], self.u2[:m]
-        self.g_rad[s].random(out=u1)
-        self.g_ang[s].random(out=u2)
-        return uniform_disk_into(self.centers[s], self.radius, u1, u2, self.xy[:m], self.work[:, :m])
+        u_radius, u_angle = self.u_radius[:m], self.u_angle[:m]
+        self.g_rad[s].random(out=u_radius)
+        self.g_ang[s].random(out=u_angle, dtype=np.float32)
+        return uniform_disk_into(self.centers[s], self.radius, u_radius, u_angle, self.xy[:, :m], self.work[:m])
 
     def witness(self, ground_xy: np.ndarray, relay_xy: np.ndarray) -> "_Witness | np.ndarray":
         """What a drawn minimum records: the ground node's (x, y), and the relay's when it moves."""
