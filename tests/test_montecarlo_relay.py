@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import copy
 import json
+import os
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,6 +20,7 @@ from montecarlo_fixtures import SMALL, moved_from_warden
 
 from planner import model
 from planner.certify import certification_margin
+from planner.io import write_json_atomic
 from planner.plan import plan_from_dict, plan_hash, plan_to_dict
 from planner.scenario import build_scenario
 from planner.solvers.schemes import solve
@@ -165,6 +169,7 @@ def test_phase1_waypoints_moved_farther_from_the_warden_fail_covertness(relay_pl
     assert bad and out["worst_case"]["warden"]["covert_violations"]
     assert set(bad) <= set(out["worst_case"]["warden"]["covert_violations"])  # the search shows them too
     assert "and relay at (" in c["message"]
+    assert _check(out, "dep_claim")["verdict"] == "FAIL"  # its claimed dep_lower is wrong as well
     # negative control: the plan as designed passes the same check
     assert _check(relay_plan_check, "covertness.paper")["verdict"] == "PASS"
     assert relay_plan_check["worst_case"]["warden"]["covert_violations"] == []
@@ -358,3 +363,22 @@ def test_maximize_over_disks_finds_boundary_and_interior_maxima_row_by_row():
     assert np.all(opt.value >= grid_best) and np.any(grid_best < opt.value - 1e-3)  # refinement matters
     # radius 0: the centres themselves
     assert np.array_equal(maximize_over_disks(closeness, centers, 0.0).position, centers)
+
+
+def test_cli_fails_the_moved_copy_only_when_edits_are_allowed(relay_plan_doc, tmp_path):
+    """``python -m linksim check moved.json --allow-edited`` exits 1 (FAIL) naming covertness;
+    without --allow-edited the edited plan is bad input (exit 2)."""
+    write_json_atomic(moved_from_warden(relay_plan_doc, 2 * R_R), tmp_path / "moved.json")
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
+
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "linksim", "check", "moved.json", "--warden", "paper",
+                               "--trials", "1000000", *args], cwd=tmp_path, env=env, capture_output=True,
+                              text=True, timeout=300)
+
+    proc = run("--allow-edited")
+    assert proc.returncode == 1, proc.stderr
+    row = next(x for x in proc.stdout.splitlines() if x.startswith("covertness.paper"))
+    assert row.split()[1] == "FAIL", proc.stdout
+    refused = run()
+    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
