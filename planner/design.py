@@ -7,6 +7,7 @@ design through :func:`evaluate`, and every feasibility claim goes through :func:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 
 import numpy as np
 
@@ -176,63 +177,99 @@ def efficiency(scenario: Scenario, design: Design) -> float:
     return float(model.covert_secure_energy_efficiency(rate, energy))
 
 
-def violations(scenario: Scenario, design: Design, rtol: float = FEASIBILITY_RTOL) -> list[str]:
-    """Every constraint of ``P2`` the design breaks, one readable line each (empty = feasible).
+class Requirement(Enum):
+    """What a violated constraint of ``P2`` is about (the vocabulary of docs/interfaces.md, plus
+    ``acceleration``, ``power`` and ``design`` for a_max, the power bounds and a malformed design)."""
+
+    DESIGN = "design"
+    ENDPOINT = "endpoint"
+    SPEED = "speed"
+    ACCELERATION = "acceleration"
+    POWER = "power"
+    COVERTNESS = "covertness"
+    ENERGY = "energy"
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One broken constraint: its :class:`Requirement` and a readable line (``str()`` of it)."""
+
+    requirement: Requirement
+    message: str
+
+    def __str__(self) -> str:
+        return self.message
+
+
+#: The requirements of the flight limits (what the closest-flyable projection can restore).
+FLIGHT_LIMITS = frozenset({Requirement.SPEED, Requirement.ACCELERATION})
+
+
+def violations(scenario: Scenario, design: Design, rtol: float = FEASIBILITY_RTOL) -> list[Violation]:
+    """Every constraint of ``P2`` the design breaks, one :class:`Violation` each (empty = feasible).
 
     Checks shapes, 0 < α < 1 (``P1h``), endpoints (``P1e``), speed per phase (``P1f``, ``P1g``),
-    the acceleration limit ``a_max`` between segments (when set; not in the paper), power bounds (``P1c``, ``P1d``), the robust covert constraint per slot (``P2b``) and a finite
-    energy under the planning model.
+    the acceleration limit ``a_max`` between segments (when set; not in the paper), power bounds
+    (``P1c``, ``P1d``), the robust covert constraint per slot (``P2b``) and a finite energy under
+    the planning model.
     """
     sc = scenario
-    out: list[str] = []
+    out: list[Violation] = []
     shapes = {"waypoints": (design.waypoints.shape, (sc.N + 1, 2)),
               "P_S": (design.P_S.shape, (sc.N1,)), "P_R": (design.P_R.shape, (sc.N2,))}
     for name, (got, want) in shapes.items():
         if got != want:
-            out.append(f"{name}: shape {got}, expected {want}")
+            out.append(Violation(Requirement.DESIGN, f"{name}: shape {got}, expected {want}"))
     if out:
         return out
     arrays = {"waypoints": design.waypoints, "P_S": design.P_S, "P_R": design.P_R}
     for name, arr in arrays.items():
         if not np.all(np.isfinite(arr)):
-            out.append(f"{name}: contains non-finite values")
+            out.append(Violation(Requirement.DESIGN, f"{name}: contains non-finite values"))
     if not np.isfinite(design.alpha) or not 0 < design.alpha < 1:
-        out.append(f"alpha: {design.alpha!r} not in (0, 1)")
+        out.append(Violation(Requirement.DESIGN, f"alpha: {design.alpha!r} not in (0, 1)"))
     if out:
         return out
     for label, idx, target in (("q[0] = q_I", 0, sc.q_I), ("q[N] = q_F", -1, sc.q_F)):
         err = float(np.linalg.norm(design.waypoints[idx] - np.asarray(target)))
         if err > ENDPOINT_ATOL:
-            out.append(f"endpoint {label} missed by {err:.3g} m")
+            out.append(Violation(Requirement.ENDPOINT, f"endpoint {label} missed by {err:.3g} m"))
     speeds = model.segment_speeds(design.waypoints, design.alpha, sc.T, sc.N1, sc.N2)
     bad = np.flatnonzero(speeds > sc.V_max * (1 + rtol))
     for n in bad[:5]:
         phase = 1 if n < sc.N1 else 2
-        out.append(f"speed: segment {n + 1} (phase {phase}) at {speeds[n]:.6g} m/s > V_max = {sc.V_max:g}")
+        out.append(Violation(Requirement.SPEED, f"speed: segment {n + 1} (phase {phase}) at "
+                                                f"{speeds[n]:.6g} m/s > V_max = {sc.V_max:g}"))
     if len(bad) > 5:
-        out.append(f"speed: {len(bad) - 5} more segments too fast")
+        out.append(Violation(Requirement.SPEED, f"speed: {len(bad) - 5} more segments too fast"))
     if sc.a_max is not None and sc.N > 1:
         acc = model.transition_accelerations(design.waypoints, design.alpha, sc.T, sc.N1, sc.N2)
         over_acc = np.flatnonzero(acc > sc.a_max * (1 + rtol))
         for n in over_acc[:5]:
-            out.append(f"acceleration: waypoint {n + 1} needs {acc[n]:.6g} m/s² > a_max = {sc.a_max:g}")
+            out.append(Violation(Requirement.ACCELERATION, f"acceleration: waypoint {n + 1} needs "
+                                                           f"{acc[n]:.6g} m/s² > a_max = {sc.a_max:g}"))
         if len(over_acc) > 5:
-            out.append(f"acceleration: {len(over_acc) - 5} more waypoints too sharp")
+            out.append(Violation(Requirement.ACCELERATION,
+                                 f"acceleration: {len(over_acc) - 5} more waypoints too sharp"))
     for name, arr, cap in (("P_S", design.P_S, sc.P_S_max), ("P_R", design.P_R, sc.P_R_max)):
         low = np.flatnonzero(arr < 0)
         high = np.flatnonzero(arr > cap * (1 + rtol))
         if len(low):
-            out.append(f"{name}: negative in slot(s) {(low + 1).tolist()[:5]}")
+            out.append(Violation(Requirement.POWER, f"{name}: negative in slot(s) {(low + 1).tolist()[:5]}"))
         if len(high):
-            out.append(f"{name}: above its maximum {cap:g} W in slot(s) {(high + 1).tolist()[:5]}")
+            out.append(Violation(Requirement.POWER, f"{name}: above its maximum {cap:g} W in slot(s) "
+                                                    f"{(high + 1).tolist()[:5]}"))
     g = slot_gains(sc, design.waypoints)
     cap = model.covert_power_cap(g.SW_robust, g.RW_robust, sc.covert_ratio, sc.P_J_max)
     over = np.flatnonzero(design.P_S > cap * (1 + rtol))
     for n in over[:5]:
-        out.append(f"covert (P2b): slot {n + 1} P_S = {design.P_S[n]:.6g} W > robust cap {cap[n]:.6g} W")
+        out.append(Violation(Requirement.COVERTNESS, f"covert (P2b): slot {n + 1} P_S = {design.P_S[n]:.6g} W "
+                                                     f"> robust cap {cap[n]:.6g} W"))
     if len(over) > 5:
-        out.append(f"covert (P2b): {len(over) - 5} more slots over the cap")
+        out.append(Violation(Requirement.COVERTNESS,
+                             f"covert (P2b): {len(over) - 5} more slots over the cap"))
     energy = design_energy(sc, design.waypoints, design.alpha, sc.energy_model)
     if not np.isfinite(energy):
-        out.append(f"energy: infinite under the '{sc.energy_model}' model (a hovering segment)")
+        out.append(Violation(Requirement.ENERGY,
+                             f"energy: infinite under the '{sc.energy_model}' model (a hovering segment)"))
     return out

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from planner import model
-from planner.design import Design, design_energy, evaluate, slot_gains, violations
+from planner.design import Design, Requirement, design_energy, evaluate, slot_gains, violations
 from planner.scenario import DEFAULT, ScenarioError, build_scenario
 from planner.solvers.alpha import alpha_problem
 from planner.solvers.schemes import solve
@@ -97,7 +97,7 @@ def test_relay_error_lowers_every_claim_and_the_plan_keeps_them(small_prop_plan)
     assert np.array_equal(slot_gains(sc.replace(r_R=5.0), design.waypoints, relay_error=0.0).SR, calm.SR)
     # the r_R = 0 plan at its covert cap breaks the constraint once the relay may be 5 m off
     assert not violations(sc, design)
-    assert any(line.startswith("covert") for line in violations(sc.replace(r_R=5.0), design))
+    assert any(v.requirement is Requirement.COVERTNESS for v in violations(sc.replace(r_R=5.0), design))
     plan = solve(sc.replace(r_R=5.0), "prop")
     assert not violations(plan.scenario, plan.design)
     assert plan.evaluation().cse < small_prop_plan.evaluation().cse

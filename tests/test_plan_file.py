@@ -93,7 +93,7 @@ def test_constraints_rechecked_from_the_file_alone(plan_doc):
         doc = json.loads(json.dumps(plan_doc))
         tamper(doc)
         problems = plan_from_dict(doc, allow_edited=True).violations()
-        assert any(needle in p for p in problems), (needle, problems)
+        assert any(needle in str(p) for p in problems), (needle, problems)
     assert sc_N1 >= 2
 
 

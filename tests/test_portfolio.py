@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planner import model
-from planner.design import evaluate, slot_gains, violations
+from planner.design import Requirement, evaluate, slot_gains, violations
 from planner.solvers import ao, portfolio
 from planner.solvers.ao import AOSettings, run_ao
 from planner.solvers.flyable import flyable_trajectory
@@ -150,7 +150,7 @@ def test_retimed_alpha_step_moves_alpha_the_acceleration_limit_holds(small_scena
         assert target <= c.alpha < held.design.alpha
     # the plain α step cannot move α this far: the held trajectory's turns are at the limit
     moved = held.design.with_(alpha=candidates[0].alpha)
-    assert any(v.startswith("acceleration") for v in violations(sc, moved))
+    assert any(v.requirement is Requirement.ACCELERATION for v in violations(sc, moved))
     assert result.retimed_solves == len(ao.RETIME_FRACTIONS) or len(candidates) < len(ao.RETIME_FRACTIONS)
 
 

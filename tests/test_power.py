@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planner.design import Design, evaluate, slot_gains, violations
+from planner.design import FLIGHT_LIMITS, Design, evaluate, slot_gains, violations
 from planner.solvers import initial
 from planner.solvers.power import closed_form_powers, sca_powers
 
@@ -23,7 +23,7 @@ def test_closed_form_is_feasible_and_beats_random_feasible_powers(small_scenario
         alpha = 0.5
         best = Design(alpha, w, P_S, P_R)
         # a random wiggle may be too fast or too sharp to fly; powers must still be feasible
-        assert not [v for v in violations(sc, best) if not v.startswith(("speed", "acceleration"))]
+        assert not [v for v in violations(sc, best) if v.requirement not in FLIGHT_LIMITS]
         top = evaluate(sc, best).rate_avg
         for _ in range(20):
             trial = best.with_(P_S=P_S * rng.uniform(0, 1, P_S.shape),

@@ -10,7 +10,7 @@ from planner.plan import plan_from_dict, plan_to_dict
 from planner.scenario import DEFAULT
 from planner.solvers.schemes import solve
 from verify import linksim_steps as steps
-from verify.plan_rechecks import plan_checks, requirement_of_violation
+from verify.plan_rechecks import plan_checks
 from verify.verdicts import parse_row_key, row_key, row_label, run_verdicts, worst
 
 
@@ -25,7 +25,7 @@ def _by_req(doc):
 
 def test_feasible_plan_passes_every_planner_check(plan_doc):
     checks = _by_req(plan_doc)
-    assert set(checks) == {"speed", "endpoint", "covertness", "power", "energy", "plan_integrity"}
+    assert set(checks) == {"speed", "acceleration", "endpoint", "covertness", "power", "energy", "plan_integrity"}
     assert all(c["verdict"] == "PASS" for c in checks.values()), checks
     assert checks["speed"]["margin"] > 0 and checks["speed"]["unit"] == "m/s"
     assert checks["covertness"]["warden"] == "robust bound (P2b)"
@@ -57,12 +57,15 @@ def test_covert_power_and_endpoint_violations(plan_doc):
     assert checks["endpoint"]["verdict"] == "FAIL" and checks["endpoint"]["margin"] < 0
 
 
-def test_violation_lines_map_to_requirements():
-    assert requirement_of_violation("speed: segment 3 (phase 1) at 60 m/s > V_max = 50") == "speed"
-    assert requirement_of_violation("covert (P2b): slot 2 P_S = 1 W > robust cap 0.1 W") == "covertness"
-    assert requirement_of_violation("endpoint q[0] = q_I missed by 1 m") == "endpoint"
-    assert requirement_of_violation("P_R: above its maximum 1 W in slot(s) [6]") == "power"
-    assert requirement_of_violation("something new") == "design"
+def test_an_acceleration_violation_fails_its_own_check_not_the_integrity(plan_doc):
+    doc = copy.deepcopy(plan_doc)
+    doc["scenario"]["a_max"] = 1e-3  # the straight plan's turns now break the limit
+    checks = _by_req(doc)
+    assert checks["acceleration"]["verdict"] == "FAIL" and checks["acceleration"]["margin"] < 0
+    assert checks["acceleration"]["unit"] == "m/s²"
+    assert all("acceleration" not in line for line in checks["plan_integrity"]["message"].split("; "))
+    doc["scenario"]["a_max"] = None
+    assert "acceleration" not in _by_req(doc)  # no limit, no check
 
 
 def test_verdict_rows_and_worst():

@@ -1,4 +1,4 @@
-"""The plan's own re-checks as verdicts: ``Plan.violations()`` mapped to requirements.
+"""The plan's own re-checks as verdicts: ``Plan.violations()`` grouped by their requirement.
 
 These are the planner-side checks of a run: they re-evaluate the design under the planner's
 robust model (so they show the plan is what it claims to be, not that the physics agrees --
@@ -13,31 +13,12 @@ import math
 
 import numpy as np
 
-from planner.design import ENDPOINT_ATOL
+from planner import model
+from planner.design import ENDPOINT_ATOL, Requirement
 from planner.plan import Plan, check_integrity, claim_mismatches
 from planner.verdicts import FAIL, PASS, CheckEntry, check_dicts
 
-#: ``Plan.violations()`` line prefix -> requirement (docs/interfaces.md vocabulary, plus
-#: ``power`` and ``design`` for the power bounds and the well-formedness of the design).
-VIOLATION_REQUIREMENTS = (
-    ("speed:", "speed"),
-    ("endpoint", "endpoint"),
-    ("covert", "covertness"),
-    ("energy:", "energy"),
-    ("P_S:", "power"),
-    ("P_R:", "power"),
-    ("alpha:", "design"),
-    ("waypoints:", "design"),
-)
 PLANNER_WARDEN = "robust bound (P2b)"
-
-
-def requirement_of_violation(line: str) -> str:
-    """The requirement a ``Plan.violations()`` line belongs to."""
-    for prefix, requirement in VIOLATION_REQUIREMENTS:
-        if line.startswith(prefix):
-            return requirement
-    return "design"
 
 
 def _check(requirement: str, lines: list[str], ok_message: str, worst_slot, margin, unit: str,
@@ -47,11 +28,12 @@ def _check(requirement: str, lines: list[str], ok_message: str, worst_slot, marg
 
 
 def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
-    """Planner-side verdicts of a plan: speed, endpoint, covertness (P2b), power, energy, integrity."""
+    """Planner-side verdicts of a plan: speed, acceleration, endpoint, covertness (P2b), power,
+    energy, integrity (a malformed design counts against the integrity)."""
     sc, d = plan.scenario, plan.design
     by_req: dict[str, list[str]] = {}
-    for line in plan.violations():
-        by_req.setdefault(requirement_of_violation(line), []).append(line)
+    for violation in plan.violations():
+        by_req.setdefault(violation.requirement.value, []).append(violation.message)
     ev = plan.evaluation()
     out: list[CheckEntry] = []
 
@@ -60,6 +42,13 @@ def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
     out.append(_check("speed", by_req.get("speed", []),
                       f"max segment speed {speeds[k]:.4g} m/s <= V_max = {sc.V_max:g} m/s (segment {k + 1})",
                       k + 1, sc.V_max - speeds[k], "m/s"))
+
+    if sc.a_max is not None and sc.N > 1:
+        acc = model.transition_accelerations(d.waypoints, d.alpha, sc.T, sc.N1, sc.N2)
+        k = int(np.argmax(acc))
+        out.append(_check(Requirement.ACCELERATION.value, by_req.get(Requirement.ACCELERATION.value, []),
+                          f"max transition acceleration {acc[k]:.4g} m/s² <= a_max = {sc.a_max:g} m/s² "
+                          f"(waypoint {k + 1})", k + 1, sc.a_max - acc[k], "m/s²"))
 
     misses = [float(np.linalg.norm(d.waypoints[0] - sc.point("q_I"))),
               float(np.linalg.norm(d.waypoints[-1] - sc.point("q_F")))]

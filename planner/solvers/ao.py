@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import time
 
-from planner.design import Design, efficiency, violations
+from planner.design import FLIGHT_LIMITS, Design, efficiency, violations
 from planner.scenario import Scenario
 from planner.solvers import alpha as alpha_step
 from planner.solvers.flyable import project_flyable
@@ -49,6 +49,7 @@ class AOResult:
     history: list[Design] = field(default_factory=list)
     retimed_solves: int = 0  # trajectory solves spent by the re-timed α step
     cpu_time: float = 0.0  # s of CPU of the process that ran the AO (solver included)
+    stopped_on_failures: bool = False  # ended by repeated trajectory-solve failures
 
 
 #: Fractions of the way from the current α toward PDSA's α tried by the re-timed α step.
@@ -110,7 +111,7 @@ def _extrapolate(scenario: Scenario, before: Design, after: Design, phi: float, 
 def _only_flight_limits(scenario: Scenario, design: Design) -> bool:
     """Whether every violation of ``design`` is of the speed or acceleration limit."""
     found = violations(scenario, design)
-    return bool(found) and all(v.startswith(("speed", "acceleration")) for v in found)
+    return bool(found) and all(v.requirement in FLIGHT_LIMITS for v in found)
 
 
 def _retimed(scenario: Scenario, design: Design, wanted_alpha: float, phi: float,
@@ -226,6 +227,7 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
         result.trace.append({"iteration": iteration, "cse": phi, "alpha": design.alpha, "start": label})
         failures = failures + 1 if trajectory_failed else 0
         if failures >= 2:
+            result.stopped_on_failures = True
             result.notes.append(f"iteration {iteration}: stopped after {failures} failed trajectory "
                                 "solves in a row; the plan is the last feasible iterate")
             break

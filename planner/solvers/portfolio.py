@@ -123,7 +123,7 @@ def advance(scenario: Scenario, job: StartJob, settings: AOSettings) -> StartJob
         design = job.design if result is None else result.design
         run = run_ao(scenario, design, replace(settings, optimize_alpha=not hold), traj, label=job.label)
         result = run if result is None else joined(result, run)
-        if any("stopped after" in n for n in run.notes):  # repeated solver failures: give up
+        if run.stopped_on_failures:  # repeated solver failures: give up
             break
     return replace(job, result=result)
 
