@@ -217,6 +217,7 @@ def maximize_over_disks(objective: Callable[[np.ndarray], np.ndarray], centers, 
     h = np.full(len(centers), radius / (rings + 1))
     cur_pos, cur_val = pos.copy(), val.copy()
     for _ in range(_COMPASS_ITERATIONS):
+        evaluations += len(_COMPASS)
         trial = _into_disk(cur_pos[:, None, :] + h[:, None, None] * _COMPASS[None], radius)
         v = at(trial)
         k = np.argmax(v, axis=1)
@@ -226,7 +227,6 @@ def maximize_over_disks(objective: Callable[[np.ndarray], np.ndarray], centers, 
         h = np.where(better, h, 0.5 * h)
         if np.all(h < 1e-12 * radius):
             break
-    evaluations += 4 * (_ + 1)
     for off_c, val_c in ((b_off, b_val), (cur_pos, cur_val)):
         take = val_c > val
         pos, val = np.where(take[:, None], off_c, pos), np.where(take, val_c, val)
