@@ -155,6 +155,12 @@ def test_plan_designed_for_the_relay_error_passes_every_check(relay_plan_doc, re
     drawn = [s["min_drawn_relay_position"] for s in _check(out, "rate_R2")["slots"]]
     assert np.all(_distance(drawn, q2) <= R_R * (1 + 1e-6))
     assert "every relay position within r_R" in _check(out, "covertness.paper")["bound"]
+    # no drawn (warden, relay) pair beats the joint worst case; drawn pairs come within 1 % of it
+    for cid in ("covertness.paper", "covertness.instantaneous"):
+        c = _check(out, cid)
+        assert "WARNING" not in c["message"]
+        for slot, w in zip(c["slots"], ww):
+            assert w["lambda"] * 0.99 < slot["disk"]["worst_drawn"]["lambda"] <= w["lambda"] * (1 + 1e-9)
 
 
 def test_phase1_waypoints_moved_farther_from_the_warden_fail_covertness(relay_plan_doc, relay_plan_check):
