@@ -126,3 +126,43 @@ def test_mavsdk_ardupilot_mission_raw_with_home_at_seq0():
         assert math.hypot(snap.north, snap.east) < 2.0  # RTL brought it home
         assert [e.detail["mode"] for e in ap.events("mode")][:2] == ["AUTO", "RTL"]
     assert ap.error is None
+
+
+@pytest.mark.timeout(90)
+def test_mavsdk_geofence_plugin_round_trip_on_px4():
+    """MAVSDK's Geofence plugin uploads an inclusion polygon and an exclusion circle, downloads
+    them unchanged and clears them; MissionRaw's rally upload is accepted (PX4 safe points)."""
+    from mavsdk.asyncio.plugins.geofence import GeofenceAsync
+    from mavsdk.plugins.geofence import Circle, FenceType, GeofenceData, Point, Polygon
+
+    square = [global_from_ned(n, e, PX4_SITL_HOME) for n, e in ((50, -50), (50, 50), (-50, 50), (-50, -50))]
+    centre = global_from_ned(10.0, 20.0, PX4_SITL_HOME)
+
+    async def session(url):
+        m, system = await _first_autopilot(url)
+        try:
+            fence = GeofenceAsync(system)
+            data = GeofenceData(
+                polygons=[Polygon([Point(lat, lon) for lat, lon in square], FenceType.INCLUSION)],
+                circles=[Circle(Point(*centre), 8.0, FenceType.EXCLUSION)])
+            await fence.upload_geofence(data)
+            back = await fence.download_geofence()
+            assert len(back.polygons) == 1 and len(back.circles) == 1
+            assert back.polygons[0].fence_type == FenceType.INCLUSION
+            assert [(deg_e7(p.latitude_deg), deg_e7(p.longitude_deg)) for p in back.polygons[0].points] == \
+                [(deg_e7(lat), deg_e7(lon)) for lat, lon in square]
+            circle = back.circles[0]
+            assert circle.fence_type == FenceType.EXCLUSION and circle.radius == pytest.approx(8.0)
+            assert (deg_e7(circle.point.latitude_deg), deg_e7(circle.point.longitude_deg)) == \
+                (deg_e7(centre[0]), deg_e7(centre[1]))
+            rally = RawItem(0, 3, 5100, 0, 1, 0, 0, 0, 0, deg_e7(centre[0]), deg_e7(centre[1]), 20.0, 2)
+            await MissionRawAsync(system).upload_rally_points([rally])
+            await fence.clear_geofence()
+            cleared = await fence.download_geofence()
+            assert not cleared.polygons and not cleared.circles
+        finally:
+            m.destroy()
+
+    with launch_autopilot(["udpin:127.0.0.1:0"], flavor="px4", speedup=5.0) as proc:
+        asyncio.run(session(proc.client_url(0, "mavsdk")))
+        assert proc.poll() is None

@@ -201,15 +201,18 @@ def test_mission_errors_are_acknowledged_and_keep_the_old_mission(flavor):
         for bad, code in cases:
             assert gs.upload(mission_for(flavor, [waypoint(5, 0, 10), bad])) == code
         assert len(gs.download()) == len(good)  # old mission intact
-        # fence and rally are refused (not enforced by the mock), and report no items
+        # a fence is stored apart from the mission: the mission is still the old one
         fence = [dict(frame=0, command=M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, param1=100.0,
                       x=deg_e7(PX4_SITL_HOME.lat), y=deg_e7(PX4_SITL_HOME.lon), z=0.0)]
-        assert gs.upload(fence, mission_type=M.MAV_MISSION_TYPE_FENCE) == M.MAV_MISSION_UNSUPPORTED
-        assert gs.download(mission_type=M.MAV_MISSION_TYPE_FENCE) == []
+        assert gs.upload(fence, mission_type=M.MAV_MISSION_TYPE_FENCE) == M.MAV_MISSION_ACCEPTED
+        assert len(gs.download(mission_type=M.MAV_MISSION_TYPE_FENCE)) == 1
+        assert len(gs.download()) == len(good)
+        # a mission-only clear keeps the fence
         gs.send(M.MAVLink_mission_clear_all_message(1, 1, 0))
         assert gs.wait("MISSION_ACK", 2).type == M.MAV_MISSION_ACCEPTED
         assert len(gs.download()) == (1 if flavor == "ardupilot" else 0)
         assert ap.snapshot().mission_state == 1  # NO_MISSION
+        assert len(gs.download(mission_type=M.MAV_MISSION_TYPE_FENCE)) == 1
 
 
 def test_vehicle_rerequests_missing_items_then_cancels():

@@ -7,7 +7,8 @@ every ``time_boot_ms`` / ``time_usec`` the mock sends is simulated time since bo
 judge a real link run on the *wall* clock: HEARTBEAT (1 Hz), the ground-station heartbeat
 timeout, the offboard setpoint timeout and the mission-protocol re-requests. The hold before
 the link-loss RTL is simulated time (it is a flight decision). The failsafes themselves:
-:mod:`.failsafe` (ground link) and :mod:`.offboard` (setpoint stream).
+:mod:`.failsafe` (ground link), :mod:`.offboard` (setpoint stream) and :mod:`.geofence`
+(fence breaches, checked on the simulated clock; rally points for RTL).
 
 Records for the bridge and tests: :meth:`MockAutopilot.executed_commands` (immediate mission
 items with their simulated time), :meth:`MockAutopilot.events`, :meth:`MockAutopilot.snapshot`,
@@ -35,6 +36,7 @@ import numpy as np
 
 from linksim.mavlink.command import CommandHandler
 from linksim.mavlink.failsafe import FailsafeParameters, GcsLinkFailsafe
+from linksim.mavlink.geofence import FenceParameters, FenceService
 from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.geo import PX4_SITL_HOME, Origin, global_from_ned
 from linksim.mavlink.links import Link, LinkError, LinkInfo
@@ -217,17 +219,22 @@ class MockAutopilot:
         self.failsafe_params = FailsafeParameters(
             s.gcs_timeout, s.offboard_timeout, s.failsafe_hold,
             2 if self.flavor is Flavor.PX4 else 1)  # PX4 NAV_DLL_ACT 2 = RTL; ArduPilot FS_GCS_ENABLE 1 = RTL
+        self.fence_params = FenceParameters.defaults(self.flavor)
         self.params = ParameterServer(self.flavor, {
             "nav": nav_params, "vehicle": self.vehicle, "failsafe": self.failsafe_params,
-            "fixed": FixedParameters(s.system_id, 10015, s.speedup)},
+            "fence": self.fence_params, "fixed": FixedParameters(s.system_id, 10015, s.speedup)},
             on_set=lambda name, value: self.record("param_set", name=name, value=value))
         self.telemetry = TelemetryBuilder(self)
         self.commands = CommandHandler(self)
+        self.fences = FenceService(self.flavor, self.origin, self.fence_params, self.vehicle, self.nav,
+                                   self.modes, record=self.record, broadcast=self._broadcast,
+                                   now_ms=lambda: int(self.vehicle.t * 1000))
+        self.nav.rtl_destination = self.fences.rtl_destination
         self.mission = MissionProtocol(
             self.store, system=self.system, component=self.component, settings=s.mission,
             home_item=self._home_item, on_replaced=self.nav.mission_replaced,
             on_set_current=self.nav.set_current, current_message=self.telemetry.mission_current,
-            log=self.record)
+            log=self.record, kinds=self.fences.mission_kinds())
         self.verifier = SignatureVerifier(s.signing_key) if s.signing_key is not None else None
         self.links: list[LinkInfo] = []
         self._links: list[Link] = []
@@ -381,6 +388,7 @@ class MockAutopilot:
             if v.t + 1e-9 >= self._next_stream_due:
                 self._emit_streams()
             self.gcs_failsafe.check_escalation()
+            self.fences.check()
             if n % 128 == 0 and time.monotonic() > budget_end:
                 break
         v.settle_energy()
@@ -437,7 +445,8 @@ class MockAutopilot:
         level = logging.WARNING if _severity(kind) <= M.MAV_SEVERITY_WARNING else logging.INFO
         if kind not in ("command",):
             log.log(level, "t=%.3f %s %s", ev.sim_time, kind, detail)
-        if kind.startswith("failsafe") or kind in ("mission_complete", "auto_disarm", "gcs_link_regained"):
+        if kind.startswith("failsafe") or kind in ("mission_complete", "auto_disarm", "gcs_link_regained",
+                                                   "geofence_cleared"):
             self.statustext(_severity(kind), kind.replace("_", " "))
 
     def _on_reject(self, link: Link, kind: str, msg) -> None:

@@ -14,9 +14,12 @@ Protocol (https://mavlink.io/en/services/mission.html), vehicle side:
   ``MISSION_REQUEST``) is answered with ``MISSION_ITEM_INT`` (or ``MISSION_ITEM``); the client
   drives retries.
 - ``MISSION_CLEAR_ALL`` -> ``MISSION_ACK``; ``MISSION_SET_CURRENT`` -> ``MISSION_CURRENT``.
-- ``mission_type``: MISSION is stored and flown. FENCE and RALLY uploads are refused with
-  ``MAV_MISSION_UNSUPPORTED`` (the mock does not enforce geofences, and accepting one it would
-  not enforce would be a lie); their download reports 0 items and their clear is accepted.
+- ``mission_type``: MISSION is stored and flown; FENCE and RALLY (when the autopilot registers
+  them, :class:`MissionKind`) are stored separately and go through the same upload, download
+  and clear, each item validated as it arrives and the whole list once complete (a polygon
+  with fewer vertices than its count is refused); a type the autopilot does not register is
+  refused with ``MAV_MISSION_UNSUPPORTED`` (download: 0 items; clear: accepted).
+  ``MISSION_CLEAR_ALL`` with ``MAV_MISSION_TYPE_ALL`` clears every type.
 - ArduPilot flavour: seq 0 is home. It is stored but never flown; a download returns the
   current home there (frame GLOBAL, altitude AMSL), as ArduPilot does.
 
@@ -93,7 +96,7 @@ def mission_checksum(items: list[MissionItem]) -> int:
 
 
 class MissionStore:
-    """The stored mission (mission_type MISSION). Fence and rally are not stored (see module doc)."""
+    """One stored item list (a mission, a fence or the rally points)."""
 
     def __init__(self):
         self.items: list[MissionItem] = []
@@ -108,6 +111,22 @@ class MissionStore:
 
     def __len__(self) -> int:
         return len(self.items)
+
+
+@dataclass(frozen=True)
+class MissionKind:
+    """One stored ``mission_type`` besides MISSION: where it is stored, how an item and the
+    whole list are validated, and who is told when it changes.
+
+    ``validate(item)`` returns the MAV_MISSION_RESULT for one item; ``validate_all(items)``
+    the result for the complete list; ``on_replaced()`` runs after an accepted upload or a clear.
+    """
+
+    name: str
+    store: MissionStore
+    validate: Callable[[MissionItem], int]
+    validate_all: Callable[[list], int] = lambda items: mavlink.MAV_MISSION_ACCEPTED
+    on_replaced: Callable[[], None] = lambda: None
 
 
 @dataclass
@@ -127,6 +146,7 @@ class _Upload:
     partner: Partner
     count: int
     items: list
+    mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION
     use_int: bool = True
     last_request: float = 0.0
     retries: int = 0
@@ -160,8 +180,13 @@ class MissionProtocol:
                  on_replaced: Callable[[], None] = lambda: None,
                  on_set_current: Callable[[int], bool] = lambda seq: False,
                  current_message: Callable[[], object] | None = None,
-                 log: Callable[..., None] = lambda kind, **detail: None):
+                 log: Callable[..., None] = lambda kind, **detail: None,
+                 kinds: dict[int, MissionKind] | None = None):
         self.store = store
+        self.kinds: dict[int, MissionKind] = {
+            mavlink.MAV_MISSION_TYPE_MISSION: MissionKind("mission", store, validate_item,
+                                                          on_replaced=lambda: self.on_replaced()),
+            **(kinds or {})}
         self.system, self.component = system, component
         self.settings = settings
         self.home_item = home_item
@@ -184,16 +209,20 @@ class MissionProtocol:
 
     def _request(self, up: _Upload, seq: int, now: float) -> None:
         cls = mavlink.MAVLink_mission_request_int_message if up.use_int else mavlink.MAVLink_mission_request_message
-        self._send(up.partner, cls(up.partner.system, up.partner.component, seq,
-                                   mavlink.MAV_MISSION_TYPE_MISSION))
+        self._send(up.partner, cls(up.partner.system, up.partner.component, seq, up.mission_type))
         up.last_request = now
 
     @property
     def busy(self) -> bool:
         return self._upload is not None
 
-    def stored_items_for_download(self) -> list[MissionItem]:
-        items = list(self.store.items)
+    def stored_items_for_download(self, mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION) -> list[MissionItem]:
+        kind = self.kinds.get(mission_type)
+        if kind is None:
+            return []
+        items = list(kind.store.items)
+        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
+            return items
         home = self.home_item()
         if home is not None:
             if items:
@@ -221,8 +250,9 @@ class MissionProtocol:
         if up.retries >= self.settings.max_retries:
             self._upload = None
             self.uploads_cancelled += 1
-            self._ack(up.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED, mavlink.MAV_MISSION_TYPE_MISSION)
-            self.log("mission_upload_timeout", expected_seq=len(up.items), count=up.count)
+            self._ack(up.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
+            self.log("mission_upload_timeout", expected_seq=len(up.items), count=up.count,
+                     mission_type=up.mission_type)
             return
         up.retries += 1
         self._request(up, len(up.items), now)
@@ -231,7 +261,8 @@ class MissionProtocol:
     def _on_mission_count(self, msg, partner: Partner, now: float) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
         count = int(msg.count)
-        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
+        kind = self.kinds.get(mission_type)
+        if kind is None:
             result = mavlink.MAV_MISSION_UNSUPPORTED if count > 0 else mavlink.MAV_MISSION_ACCEPTED
             self._ack(partner, result, mission_type)
             self.log("mission_type_refused", mission_type=mission_type, count=count)
@@ -246,13 +277,13 @@ class MissionProtocol:
             return
         if count == 0:
             self._upload = None
-            self.store.clear()
+            kind.store.clear()
             self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)
-            self.log("mission_cleared", by="count0")
-            self.on_replaced()
+            self.log(f"{kind.name}_cleared", by="count0")
+            kind.on_replaced()
             return
         # A (repeated) count restarts the transfer: our first request may have been lost.
-        self._upload = _Upload(partner, count, [])
+        self._upload = _Upload(partner, count, [], mission_type)
         self._request(self._upload, 0, now)
 
     def _on_mission_item_int(self, msg, partner: Partner, now: float) -> None:
@@ -269,41 +300,52 @@ class MissionProtocol:
                     and item.seq == done[1] - 1 and now - done[2] <= self.settings.repeat_ack_window:
                 self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, item.mission_type)  # our ACK was lost
             return
-        if item.mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
+        if item.mission_type != up.mission_type:
             self._upload = None
             self._ack(partner, mavlink.MAV_MISSION_INVALID, item.mission_type)
             return
+        kind = self.kinds[up.mission_type]
         expected = len(up.items)
         up.use_int = use_int
         if item.seq != expected:
             if item.seq > expected or item.seq >= up.count:
                 self._request(up, expected, now)  # a gap: ask again for the one we need
             return  # a duplicate of one we have: ignore
-        result = validate_item(item)
-        if result != mavlink.MAV_MISSION_ACCEPTED and not (self.home_item() is not None and item.seq == 0):
-            self._upload = None
-            self.uploads_cancelled += 1
-            self._ack(partner, result, mavlink.MAV_MISSION_TYPE_MISSION)
-            self.log("mission_item_rejected", seq=item.seq, command=item.command, frame=item.frame,
-                     result=int(result))
+        result = kind.validate(item)
+        home_seq0 = up.mission_type == mavlink.MAV_MISSION_TYPE_MISSION and self.home_item() is not None \
+            and item.seq == 0
+        if result != mavlink.MAV_MISSION_ACCEPTED and not home_seq0:
+            self._refuse(up, partner, item, result)
             return
         up.items.append(item)
         up.retries = 0
         if len(up.items) < up.count:
             self._request(up, len(up.items), now)
             return
+        result = kind.validate_all(up.items)
+        if result != mavlink.MAV_MISSION_ACCEPTED:
+            self._refuse(up, partner, item, result)
+            return
         self._upload = None
-        self.store.replace(up.items)
+        kind.store.replace(up.items)
         self._last_done = (partner, up.count, now)
         self.uploads_completed += 1
-        self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_TYPE_MISSION)
-        self.log("mission_uploaded", count=up.count, checksum=mission_checksum(self.store.items))
-        self.on_replaced()
+        self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, up.mission_type)
+        self.log(f"{kind.name}_uploaded", count=up.count, checksum=mission_checksum(kind.store.items))
+        kind.on_replaced()
+
+    def _refuse(self, up: _Upload, partner: Partner, item: MissionItem, result: int) -> None:
+        """End an upload with the vehicle's error for ``item`` (the stored list is kept)."""
+        self._upload = None
+        self.uploads_cancelled += 1
+        self._ack(partner, result, up.mission_type)
+        self.log(f"{self.kinds[up.mission_type].name}_item_rejected", seq=item.seq, command=item.command,
+                 frame=item.frame, result=int(result))
 
     # ------------------------------------------------------------------ download
     def _on_mission_request_list(self, msg, partner: Partner, now: float) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
-        count = len(self.stored_items_for_download()) if mission_type == mavlink.MAV_MISSION_TYPE_MISSION else 0
+        count = len(self.stored_items_for_download(mission_type))
         self._send(partner, mavlink.MAVLink_mission_count_message(
             partner.system, partner.component, count, mission_type))
 
@@ -315,7 +357,7 @@ class MissionProtocol:
 
     def _answer_request(self, msg, partner: Partner, use_int: bool) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
-        items = self.stored_items_for_download() if mission_type == mavlink.MAV_MISSION_TYPE_MISSION else []
+        items = self.stored_items_for_download(mission_type)
         seq = int(msg.seq)
         if not 0 <= seq < len(items):
             self._ack(partner, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
@@ -335,11 +377,13 @@ class MissionProtocol:
     # ------------------------------------------------------------------ clear / current
     def _on_mission_clear_all(self, msg, partner: Partner, now: float) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
-        if mission_type in (mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_ALL):
+        cleared = self.kinds.items() if mission_type == mavlink.MAV_MISSION_TYPE_ALL \
+            else [(t, k) for t, k in self.kinds.items() if t == mission_type]
+        for _, kind in cleared:
             self._upload = None
-            self.store.clear()
-            self.log("mission_cleared", by="clear_all")
-            self.on_replaced()
+            kind.store.clear()
+            self.log(f"{kind.name}_cleared", by="clear_all")
+            kind.on_replaced()
         self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)
 
     def _on_mission_set_current(self, msg, partner: Partner, now: float) -> None:

@@ -17,7 +17,8 @@ Runs entirely on simulated time (it is called once per physics step). Behaviour 
   Every completed item, immediate ones included, is reported by ``on_reached`` (MAVSDK decides
   "finished" from the last reached item); after the last one the mission is COMPLETE and the
   vehicle holds there (or lands/returns if the last item says so).
-- RTL: climb to the RTL altitude, fly home at cruise speed, descend, land.
+- RTL: climb to the RTL altitude, fly at cruise speed to the destination ``rtl_destination``
+  chooses when RTL starts (home, or a rally point: :mod:`.geofence`), descend, land.
 - LAND: descend where it is (descent rate, then land_speed near the ground) and land.
 - GUIDED: track the last streamed setpoint (``set_guided``); none yet: hold.
 
@@ -102,6 +103,9 @@ class Navigator:
         self._mission_takeoff = False
         self._takeoff_point: tuple | None = None
         self.executed: list[ExecutedCommand] = []
+        #: (north, east) -> (north, east, rally index or None): where RTL goes; default home
+        self.rtl_destination: Callable[[float, float], tuple] = lambda n, e: (*self.home[:2], None)
+        self._rtl_target = (0.0, 0.0)
 
     # ------------------------------------------------------------------ mission bookkeeping
     @property
@@ -194,6 +198,14 @@ class Navigator:
             self.switch(Behaviour.HOLD, "reposition")
             self._hold_point = point
             self._hold_speed = speed
+
+    def stop_here(self, reason: str, mode: Mode | None = None) -> None:
+        """Hold (in ``mode``, a holding mode; default the flavour's hold) where braking from here
+        ends, even if already holding: a failsafe's hold must not keep flying to an earlier
+        reposition target."""
+        self.set_mode(mode or self.modes.for_behaviour(Behaviour.HOLD), reason)
+        self._hold_point = None
+        self._hold_speed = None
 
     def set_guided(self, sp: Setpoint) -> None:
         self._guided = sp
@@ -306,9 +318,12 @@ class Navigator:
         v, p = self.vehicle, self.params
         if v.landed:
             return Setpoint()
-        hn, he, _ = self.home
         if self._phase is None:
+            n, e, rally = self.rtl_destination(v.north, v.east)
+            self._rtl_target = (n, e)
+            self.on_event("rtl_destination", north=n, east=e, rally_point=rally)
             self._phase = ("climb", min(v.down, -p.rtl_alt))
+        hn, he = self._rtl_target
         stage, alt_d = self._phase
         if stage == "climb":
             if abs(v.down - alt_d) < p.alt_acceptance:

@@ -30,8 +30,9 @@ INT32 = mavlink.MAV_PARAM_TYPE_INT32
 class ParamSpec:
     """One parameter: its wire name and type, the live setting it maps to and its scale.
 
-    ``owner`` names the live object (``nav``, ``limits``, ``failsafe``, ``fixed``) and ``field``
-    its attribute; the wire value is ``setting / scale``. ``writable`` False: read-only.
+    ``owner`` names the live object (``nav``, ``limits``, ``failsafe``, ``fence``, ``fixed``) and
+    ``field`` its attribute; the wire value is ``setting / scale``. ``writable`` False: read-only;
+    ``allowed``: the only values a set accepts (None: any in range).
     """
 
     name: str
@@ -42,6 +43,7 @@ class ParamSpec:
     minimum: float = -math.inf
     maximum: float = math.inf
     writable: bool = True
+    allowed: tuple | None = None
 
 
 def _px4_specs() -> list[ParamSpec]:
@@ -60,6 +62,8 @@ def _px4_specs() -> list[ParamSpec]:
         ParamSpec("COM_DL_LOSS_T", REAL32, "failsafe", "gcs_timeout", minimum=0.1, maximum=300),
         ParamSpec("COM_OF_LOSS_T", REAL32, "failsafe", "offboard_timeout", minimum=0.05, maximum=60),
         ParamSpec("NAV_DLL_ACT", INT32, "failsafe", "gcs_action_code", writable=False),
+        # 4 (flight termination) stays behind PX4's circuit breaker
+        ParamSpec("GF_ACTION", INT32, "fence", "action_code", allowed=(0, 1, 2, 3, 5)),
         ParamSpec("MAV_SYS_ID", INT32, "fixed", "system_id", writable=False),
         ParamSpec("SYS_AUTOSTART", INT32, "fixed", "autostart", writable=False),
     ]
@@ -79,6 +83,13 @@ def _ardupilot_specs() -> list[ParamSpec]:
         ParamSpec("FS_GCS_ENABLE", INT32, "failsafe", "gcs_action_code", writable=False),
         ParamSpec("FS_GCS_TIMEOUT", REAL32, "failsafe", "gcs_timeout", minimum=0.1, maximum=300),
         ParamSpec("GUID_TIMEOUT", REAL32, "failsafe", "offboard_timeout", minimum=0.05, maximum=60),
+        ParamSpec("FENCE_ENABLE", INT32, "fence", "enable", minimum=0, maximum=1),
+        ParamSpec("FENCE_ACTION", INT32, "fence", "action_code", minimum=0, maximum=5),
+        ParamSpec("FENCE_TYPE", INT32, "fence", "fence_type", minimum=0, maximum=15),
+        ParamSpec("FENCE_RADIUS", REAL32, "fence", "radius_m", minimum=30, maximum=10000),
+        ParamSpec("FENCE_ALT_MAX", REAL32, "fence", "alt_max_m", minimum=10, maximum=1000),
+        ParamSpec("RALLY_INCL_HOME", INT32, "fence", "rally_include_home", minimum=0, maximum=1),
+        ParamSpec("RALLY_LIMIT_KM", REAL32, "fence", "rally_limit_km", minimum=0, maximum=100),
         ParamSpec("SYSID_THISMAV", INT32, "fixed", "system_id", writable=False),
         ParamSpec("SIM_SPEEDUP", REAL32, "fixed", "speedup", writable=False),
     ]
@@ -132,7 +143,8 @@ class ParameterServer:
         """Set from a wire value; False (unchanged) if read-only, not finite or out of range."""
         spec = self.specs[self._index[name]]
         if not spec.writable or not math.isfinite(wire_value) \
-                or not spec.minimum <= wire_value <= spec.maximum:
+                or not spec.minimum <= wire_value <= spec.maximum \
+                or (spec.allowed is not None and wire_value not in spec.allowed):
             return False
         value = wire_value * spec.scale
         if spec.owner == "limits":
