@@ -4,6 +4,7 @@ parameters that enable and act on a breach with each firmware's defaults, the br
 (hold, RTL, land, and nothing while ArduPilot's fence is disabled) and RTL to the nearest
 rally point. MAVSDK's Geofence plugin against the PX4 flavour is in test_mavlink_mavsdk.py."""
 
+import json
 import math
 import struct
 import time
@@ -22,9 +23,9 @@ ALT = 10.0
 
 
 @contextmanager
-def vehicle_and_gcs(flavor, speedup=25.0):
+def vehicle_and_gcs(flavor, speedup=25.0, **settings):
     ap = MockAutopilot(AutopilotSettings(flavor=flavor, urls=("udpin:127.0.0.1:0",), speedup=speedup,
-                                         takeoff_alt=ALT)).start()
+                                         takeoff_alt=ALT, **settings)).start()
     gs = GroundStation(ap.links[0].client_url())
     try:
         gs.wait_heartbeat()
@@ -175,8 +176,9 @@ def test_a_breach_triggers_the_configured_action(flavor, params, mode, action):
             assert math.hypot(snap.north, snap.east) < 2.0
 
 
-def test_ardupilot_breach_rtl_lands_at_the_nearest_rally_point():
-    with vehicle_and_gcs("ardupilot") as (ap, gs):
+def test_ardupilot_breach_rtl_lands_at_the_nearest_rally_point(tmp_path):
+    events = tmp_path / "events.jsonl"
+    with vehicle_and_gcs("ardupilot", events_path=str(events)) as (ap, gs):
         assert gs.upload(polygon(BOX), mission_type=FENCE) == M.MAV_MISSION_ACCEPTED
         assert gs.upload([rally(30.0, 20.0), rally(-30.0, -30.0)], mission_type=RALLY) == M.MAV_MISSION_ACCEPTED
         assert param(gs, "ardupilot", "FENCE_ENABLE", 1) == 1  # FENCE_ACTION 1: RTL
@@ -186,6 +188,9 @@ def test_ardupilot_breach_rtl_lands_at_the_nearest_rally_point():
         snap = ap.wait_until(lambda s: s.landed and not s.armed, 30)
         assert math.hypot(snap.north - 30.0, snap.east - 20.0) < 2.0  # the rally point, not home
         assert ap.events("rtl_destination")[-1].detail["rally_point"] == 0
+    logged = [json.loads(line) for line in events.read_text().splitlines()]
+    breach = [e for e in logged if e["kind"] == "failsafe_geofence_breach"]
+    assert len(breach) == 1 and breach[0]["action"] == "rtl"  # in the events file too
 
 
 @pytest.mark.parametrize("include_home, lands_at", [(1, (0.0, 0.0)), (0, (-50.0, 0.0))])

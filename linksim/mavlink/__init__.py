@@ -11,6 +11,7 @@ multicopter, no MAVLink), :mod:`.navigator` (modes and mission execution), :mod:
 (mission protocol), :mod:`.command` (COMMAND_LONG/INT), :mod:`.telemetry` (streams and rates),
 :mod:`.params` (parameter protocol), :mod:`.signing` (MAVLink 2 signing), :mod:`.links`,
 :mod:`.offboard` (streamed setpoints and their timeout), :mod:`.failsafe` (ground-link loss),
+:mod:`.geofence` (stored fences and rally points, breach actions, RTL destination),
 :mod:`.power` (the power model passed in, and the sampled default),
 :mod:`.autopilot` (the process: scheduler, dispatch), :mod:`.launch` (subprocess helper),
 :mod:`.cli` (``python -m linksim autopilot``). What the mock shares with the ground station

@@ -147,6 +147,8 @@ class ParameterServer:
                 or (spec.allowed is not None and wire_value not in spec.allowed):
             return False
         value = wire_value * spec.scale
+        if spec.type == INT32:
+            value = int(value)  # integer settings stay integers (bitmasks, enums)
         if spec.owner == "limits":
             vehicle = self.owners["vehicle"]
             vehicle.limits = dataclasses.replace(vehicle.limits, **{spec.field: value})
