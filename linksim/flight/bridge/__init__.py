@@ -10,6 +10,7 @@ comes from :mod:`linksim.mavproto`. One module per service, as MAVSDK's plugins:
 - :mod:`.telemetry` — what the vehicle reports (:class:`Telemetry`), message intervals, home;
 - :mod:`.mission` — mission upload and download;
 - :mod:`.action` — arm, disarm, mode changes;
+- :mod:`.params` — parameter writes, confirmed by PARAM_VALUE;
 - :mod:`.offboard` — streamed position setpoints.
 
 :class:`MavlinkBridge` is all of them on one link.
@@ -20,14 +21,15 @@ from linksim.flight.bridge.connection import (AUTOPILOT_COMPONENT_ID, GCS_COMPON
                                               BridgeError, Connection, TlogWriter)
 from linksim.flight.bridge.mission import MissionService
 from linksim.flight.bridge.offboard import POSITION_TYPE_MASK, OffboardService
+from linksim.flight.bridge.params import ParamService
 from linksim.flight.bridge.telemetry import Telemetry, TelemetryService
 
 
-class MavlinkBridge(ActionService, MissionService, OffboardService, TelemetryService):
+class MavlinkBridge(ActionService, MissionService, OffboardService, ParamService, TelemetryService):
     """A MAVLink 2 ground-station link to one vehicle: the services of this package on one
     :class:`~.connection.Connection` (see the module docstrings)."""
 
 
 __all__ = ["AUTOPILOT_COMPONENT_ID", "GCS_COMPONENT_ID", "GCS_SYSTEM_ID", "POSITION_TYPE_MASK",
            "ActionService", "BridgeError", "Connection", "MavlinkBridge", "MissionService",
-           "OffboardService", "Telemetry", "TelemetryService", "TlogWriter"]
+           "OffboardService", "ParamService", "Telemetry", "TelemetryService", "TlogWriter"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from linksim.flight.bridge.connection import Connection
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.modes import Behaviour, Flavor, do_set_mode_params
+from linksim.mavproto.modes import Behaviour, Flavor, ModeTable, do_set_mode_params
 
 #: The bridge's mode requests and what the vehicle is to do in each.
 BEHAVIOURS = {"mission": Behaviour.MISSION, "offboard": Behaviour.GUIDED,
@@ -23,6 +23,14 @@ class ActionService(Connection):
         params = do_set_mode_params(flavor, BEHAVIOURS[behaviour])
         self.command_ok(mavlink.MAV_CMD_DO_SET_MODE, *params, what=f"enter {behaviour} mode",
                         **retry)
+
+    @property
+    def behaviour(self) -> Behaviour | None:
+        """What the vehicle's current mode (HEARTBEAT) does; None for a mode of neither table."""
+        if self.flavor not in ("px4", "ardupilot"):
+            return None
+        mode = ModeTable(Flavor(self.flavor)).from_custom_mode(self.custom_mode)
+        return None if mode is None else mode.behaviour
 
     def arm(self, arm: bool = True) -> None:
         self.command_ok(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0,

@@ -30,6 +30,7 @@ class Telemetry:
     landed_state: list = field(default_factory=list)  # (t, landed_state)
     commands_sent: list = field(default_factory=list)  # (t, command, params, result)
     acks: list = field(default_factory=list)  # (t, command, result) every COMMAND_ACK
+    fence_breaches: list = field(default_factory=list)  # (t, breach_count, breach_type) new FENCE_STATUS breaches
     counts: dict = field(default_factory=dict)  # message type -> count
 
     def positions(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -87,6 +88,10 @@ class TelemetryService(Connection):
                          msg.altitude / 1000.0)
         elif mtype == "COMMAND_ACK":
             tel.acks.append((t, msg.command, msg.result))
+        elif mtype == "FENCE_STATUS":
+            last = tel.fence_breaches[-1][1] if tel.fence_breaches else 0
+            if msg.breach_status and msg.breach_count > last:
+                tel.fence_breaches.append((t, int(msg.breach_count), int(msg.breach_type)))
 
     def set_message_interval(self, msg_id: int, rate_hz: float) -> None:
         self.command_ok(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate_hz,
