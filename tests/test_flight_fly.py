@@ -106,9 +106,11 @@ def test_tlog_opens_with_mavlogdump_and_rrd_with_rerun(tmp_path, straight_doc):
                           capture_output=True, text=True, timeout=60, env=env)
     assert dump.returncode == 0, dump.stderr
     lines = dump.stdout.splitlines()
-    # every item went up and came back down: twice the mission
-    assert sum(": MISSION_ITEM_INT {" in ln for ln in lines) == 2 * doc["mission"]["items"]
-    assert sum(": MISSION_ACK {" in ln for ln in lines) == 2  # vehicle's upload ack, our download ack
+    # every item went up and came back down: twice the mission, and twice the operating-area fence
+    items = [ln for ln in lines if ": MISSION_ITEM_INT {" in ln]
+    assert sum("mission_type : 0" in ln for ln in items) == 2 * doc["mission"]["items"]
+    assert sum("mission_type : 1" in ln for ln in items) == 2 * doc["geofence"]["items"]
+    assert sum(": MISSION_ACK {" in ln for ln in lines) == 4  # upload and download acks, mission and fence
     assert sum(": GPS_RAW_INT {" in ln for ln in lines) >= doc["telemetry"]["position_samples"]
     assert any(": COMMAND_LONG {" in ln and "command : 400" in ln for ln in lines)  # arm
     # rerun's own loaders: the CLI's verifier and the Python reader

@@ -19,7 +19,8 @@ SOURCE_LABELS = {"planner": "plan re-check", "montecarlo": "Monte Carlo", "fligh
 
 #: Report order of requirements; anything else follows alphabetically.
 REQUIREMENT_ORDER = ("covertness", "covert_outage", "dep_claim", "rate_R1", "rate_R2", "rate_avg", "secrecy",
-                     "speed", "endpoint", "power", "energy", "tracking", "timing", "plan_integrity", "design")
+                     "speed", "endpoint", "power", "energy", "tracking", "timing", "geofence", "plan_integrity",
+                     "design")
 REQUIREMENT_LABELS = {
     "covertness": "covertness DEP >= 1-ε",
     "covert_outage": "per-block covert outage <= δ",
@@ -34,6 +35,7 @@ REQUIREMENT_LABELS = {
     "energy": "energy",
     "tracking": "flight tracking",
     "timing": "flight timing",
+    "geofence": "inside the operating-area fence",
     "plan_integrity": "plan integrity (claims = design)",
     "design": "design well-formed",
 }

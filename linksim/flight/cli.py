@@ -1,4 +1,5 @@
-"""Command line of the flight bridge: ``python -m linksim fly | export-qgc | import-qgc``.
+"""Command line of the flight bridge: ``python -m linksim fly | export-qgc | export-waypoints |
+import-qgc``.
 
 Argument handling and output only; the work is in :mod:`linksim.flight.session`.
 
@@ -31,6 +32,26 @@ def _frame_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--projection", choices=("px4", "wgs84"), default="px4",
                    help="plan metres <-> lat/lon: PX4's local projection (default; the vehicle's own "
                         "metres) or the exact WGS-84 tangent plane")
+
+
+def _fence_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--fence-margin", type=float, default=None, metavar="M",
+                   help="margin of the operating-area fence around the convex hull of the plan's waypoints "
+                        "and run-up point, m (default 20)")
+    p.add_argument("--fence-polygon", metavar="LAT,LON;LAT,LON;...",
+                   help="use this polygon (at least 3 vertices, degrees) as the operating-area fence instead")
+    p.add_argument("--no-fence", action="store_true", help="no operating-area fence")
+
+
+def _fence_settings(args) -> dict:
+    """The FlightSettings keys the fence options set (raises OperatingAreaError for a bad polygon)."""
+    from linksim.flight.operating_area import DEFAULT_MARGIN_M, parse_fence_polygon
+
+    out = {"geofence": not args.no_fence,
+           "fence_margin_m": DEFAULT_MARGIN_M if args.fence_margin is None else args.fence_margin}
+    if args.fence_polygon is not None:
+        out["fence_polygon"] = parse_fence_polygon(args.fence_polygon)
+    return out
 
 
 def register(subparsers) -> None:
@@ -72,6 +93,7 @@ def register(subparsers) -> None:
     fly.add_argument("--rrd", metavar="FILE", help="write a rerun recording of the flight")
     fly.add_argument("-o", "--output", default="flight.json", metavar="FLIGHT.json",
                      help="flight document to write (default flight.json)")
+    _fence_args(fly)
     integrity_args(fly)
     fly.set_defaults(run=run_fly)
 
@@ -83,8 +105,23 @@ def register(subparsers) -> None:
     exp.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4",
                      help="firmwareType written into the file (default px4)")
     _frame_args(exp)
+    _fence_args(exp)
     integrity_args(exp)
     exp.set_defaults(run=run_export_qgc)
+
+    wpl = subparsers.add_parser(
+        "export-waypoints", help="export a plan as a Mission Planner / MAVProxy .waypoints file",
+        description="Write the timed mission of a plan as a QGC WPL 110 text file (home at seq 0, as "
+                    "ArduPilot stores it; the items the flight uploads), and its operating-area fence "
+                    "as a companion QGC WPL 110 fence file.")
+    wpl.add_argument("plan", metavar="PLAN.json")
+    wpl.add_argument("-o", "--output", required=True, metavar="MISSION.waypoints")
+    wpl.add_argument("--fence-output", metavar="FENCE.waypoints",
+                     help="the fence file (default: MISSION.fence.waypoints beside the mission file)")
+    _frame_args(wpl)
+    _fence_args(wpl)
+    integrity_args(wpl)
+    wpl.set_defaults(run=run_export_waypoints)
 
     imp = subparsers.add_parser("import-qgc", help="read a QGroundControl .plan file back into a schedule",
                                 description="Decode a .plan file written by export-qgc: waypoints, "
@@ -163,7 +200,7 @@ def _settings(args):
         seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,
         gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], vehicle_accel_mps2=args.vehicle_accel,
         tolerances=_tolerances(args.tolerance), connect_timeout_s=args.connect_timeout,
-        tlog=args.tlog, rrd=args.rrd))
+        tlog=args.tlog, rrd=args.rrd, **_fence_settings(args)))
 
 
 def print_summary(doc: dict, out=sys.stdout) -> None:
@@ -216,7 +253,7 @@ def run_fly(args) -> int:
         _outputs_writable(((args.output, "flight document"), (args.tlog, "telemetry log"),
                            (args.rrd, "rerun recording")))
     except (PlanError, OriginError, FlightSettingsError, FileError, ValueError) as err:
-        return _err("fly", str(err))
+        return _err("fly", str(err))  # OperatingAreaError is a ValueError
     try:
         from linksim.mavproto.keys import SigningKeyError, load_key
 
@@ -241,23 +278,76 @@ def run_fly(args) -> int:
     return {"PASS": EXIT_OK, "FAIL": EXIT_FAILED}.get(flight["overall"], EXIT_INCONCLUSIVE)
 
 
-def run_export_qgc(args) -> int:
+def _export_mission(args, *, home_item: bool):
+    """(plan, frame, the mission the flight uploads, the operating area or None) for an export;
+    raises the one-line errors the export commands report."""
+    from linksim.flight.mission_builder import flight_profile
+    from linksim.flight.operating_area import operating_area
+    from linksim.flight.procedures import flight_mission
+    from linksim.flight.settings import FlightSettings
+
+    from planner.plan import load_plan, read_sign_key
+
+    sign_key = read_sign_key(args.sign_key) if args.sign_key else None
+    plan = load_plan(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
+    frame = _frame(args)
+    settings = FlightSettings.from_mapping(dict(origin=frame.origin, projection=frame.projection,
+                                                **_fence_settings(args)))
+    profile = flight_profile(plan, settings.runup_accel, settings.runup_margin)
+    layout = flight_mission(profile, frame, settings, home_item=home_item)
+    area = operating_area(profile, frame, settings.fence_margin_m, settings.fence_polygon) \
+        if settings.geofence else None
+    return plan, frame, layout, area
+
+
+def _export_errors():
     from linksim.flight.geodesy import OriginError
-    from linksim.flight.mission_builder import MissionBuildError, build_mission, flight_profile
-    from linksim.flight.qgc import write_qgc_plan
+    from linksim.flight.mission_builder import MissionBuildError
+    from linksim.flight.operating_area import OperatingAreaError
+    from linksim.flight.settings import FlightSettingsError
 
     from planner.io import FileError
-    from planner.plan import PlanError, load_plan, read_sign_key
+    from planner.plan import PlanError
+
+    return PlanError, OriginError, MissionBuildError, FileError, OperatingAreaError, FlightSettingsError
+
+
+def run_export_qgc(args) -> int:
+    from linksim.flight.qgc import write_qgc_plan
 
     try:
-        sign_key = read_sign_key(args.sign_key) if args.sign_key else None
-        plan = load_plan(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
-        frame = _frame(args)
-        layout = build_mission(flight_profile(plan), frame, home_item=False)
-        write_qgc_plan(args.output, layout.items, plan.scenario.q_I, frame, flavor=args.flavor)
-    except (PlanError, OriginError, MissionBuildError, FileError) as err:
+        plan, frame, layout, area = _export_mission(args, home_item=False)
+        write_qgc_plan(args.output, layout.items, plan.scenario.q_I, frame, flavor=args.flavor,
+                       geofence=None if area is None else area.geofence)
+    except _export_errors() as err:
         return _err("export-qgc", str(err))
-    print(f"export-qgc: {len(layout.items)} mission items ({plan.scenario.N} slots) -> {args.output}")
+    fence = "" if area is None else f", operating-area fence of {len(area.vertices_xy)} vertices"
+    print(f"export-qgc: {len(layout.items)} mission items ({plan.scenario.N} slots){fence} -> {args.output}")
+    return EXIT_OK
+
+
+def run_export_waypoints(args) -> int:
+    from linksim.flight.waypoints import fence_companion_path, write_waypoints
+    from linksim.mavproto.fence import fence_items
+
+    from planner.io import ensure_writable
+
+    fence_path = None
+    try:
+        plan, frame, layout, area = _export_mission(args, home_item=True)
+        ensure_writable(args.output, "waypoint file")
+        if area is not None:
+            fence_path = args.fence_output or fence_companion_path(args.output)
+            ensure_writable(fence_path, "fence file")
+        write_waypoints(args.output, layout.items)
+        if area is not None:
+            write_waypoints(fence_path, fence_items(area.geofence), home_at_seq0=False)
+    except _export_errors() as err:
+        return _err("export-waypoints", str(err))
+    print(f"export-waypoints: {len(layout.items)} mission items, home at seq 0 ({plan.scenario.N} slots) "
+          f"-> {args.output}")
+    if fence_path is not None:
+        print(f"  operating-area fence, {len(area.vertices_xy)} vertices -> {fence_path}")
     return EXIT_OK
 
 

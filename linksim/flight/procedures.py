@@ -21,6 +21,15 @@ mission that differs is not flown), arm, fly, land, wait for the disarm.
   one). The schedule clock t0 is the bridge's: the instant its reference passes q_I. At each
   slot start the bridge sends the USER_1 (and at a phase start USER_2) layout as COMMAND_LONG.
 
+**Operating-area fence** (``settings.geofence``, default on): after the mission, the inclusion
+polygon of :mod:`linksim.flight.operating_area` is uploaded with ``mission_type`` FENCE and
+verified by download; on ArduPilot the bridge sets ``FENCE_TYPE`` 4 (the uploaded zones only:
+the default 300 m circle around home would cut plans that reach farther) and ``FENCE_ENABLE``
+1, leaving ``FENCE_ACTION`` as the vehicle has it; PX4 checks an uploaded fence by itself
+(``GF_ACTION``). When the vehicle reports a breach (FENCE_STATUS) the bridge stops flying the
+plan and lets the vehicle's own action happen; a vehicle still holding (or in OFFBOARD/GUIDED,
+or its mission) ``BREACH_GRACE_S`` of its time later is told to land.
+
 The vehicle's position record for the Kalman filter is GPS_RAW_INT (the raw, noisy fixes: a
 ground station's independent view, not the autopilot's own estimate), deduplicated by fix time,
 or GLOBAL_POSITION_INT when ``position_source`` says so.
@@ -45,7 +54,14 @@ from linksim.flight.mission_builder import (
     reference_state,
     slot_command_params,
 )
+from linksim.flight.operating_area import OperatingArea, operating_area
 from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.fence import MISSION_TYPE_FENCE, fence_items
+from linksim.mavproto.modes import Behaviour
+
+#: Vehicle seconds the bridge leaves a vehicle after a fence breach before it asks a vehicle that
+#: is merely holding (or still flying the plan) to land.
+BREACH_GRACE_S = 3.0
 
 @dataclass
 class FlightRecord:
@@ -69,6 +85,8 @@ class FlightRecord:
     sim_end: float = 0.0
     clock_rate: float = 1.0
     landing: tuple | None = None  # (lat, lon, rel alt) after touchdown
+    fence: "FenceUpload | None" = None  # the operating-area fence as uploaded
+    fence_breaches: list = field(default_factory=list)  # (t, count, breach_type) FENCE_STATUS reports
 
 
 class _GpsRecorder:
@@ -121,6 +139,13 @@ def _home_distance(frame, home, q_I) -> float:
     return float(np.linalg.norm(xy - np.asarray(q_I, dtype=float)))
 
 
+def flight_mission(profile, frame, settings, *, home_item: bool) -> MissionLayout:
+    """The timed mission a flight with ``settings`` uploads (``home_item``: ArduPilot's seq-0
+    home); the file exports write the same items."""
+    return build_mission(profile, frame, home_item=home_item, transit_speed=settings.transit_speed,
+                         runup_hold_s=settings.runup_hold_s, acceptance_radius_m=settings.acceptance_radius_m)
+
+
 def prepare(bridge: MavlinkBridge, profile, frame, settings, q_I) -> tuple:
     """Connect, set rates, read home, build + upload + verify the mission.
 
@@ -142,13 +167,64 @@ def prepare(bridge: MavlinkBridge, profile, frame, settings, q_I) -> tuple:
     if dist > settings.tolerances.endpoint_m:
         raise BridgeError(f"the vehicle's home is {dist:.1f} m from the plan's q_I: pass --origin so "
                           f"that q_I lies at the vehicle's home")
-    layout = build_mission(profile, frame, home_item=bridge.flavor == "ardupilot",
-                           transit_speed=settings.transit_speed, runup_hold_s=settings.runup_hold_s,
-                           acceptance_radius_m=settings.acceptance_radius_m)
+    layout = flight_mission(profile, frame, settings, home_item=bridge.flavor == "ardupilot")
     upload_s = bridge.upload_mission(layout.items)
     received, download_s = bridge.download_mission()
     differences = compare_missions(layout.items, received, skip_seq=(0,) if layout.home_item else ())
     return layout, upload_s, download_s, differences, home
+
+
+@dataclass
+class FenceUpload:
+    """The operating-area fence as uploaded: the area, its items, how long the upload took, how
+    the downloaded fence differs (empty: verified) and the parameters the bridge set."""
+
+    area: OperatingArea
+    items: list
+    upload_s: float
+    differences: list
+    params: dict
+
+
+def prepare_fence(bridge: MavlinkBridge, profile, frame, settings) -> FenceUpload | None:
+    """Upload, verify and (ArduPilot) enable the operating-area fence; None when disabled."""
+    if not settings.geofence:
+        return None
+    area = operating_area(profile, frame, settings.fence_margin_m, settings.fence_polygon)
+    items = fence_items(area.geofence)
+    upload_s = bridge.upload_mission(items, mission_type=MISSION_TYPE_FENCE)
+    received, _ = bridge.download_mission(mission_type=MISSION_TYPE_FENCE)
+    differences = compare_missions(items, received)
+    params = {}
+    if bridge.flavor == "ardupilot" and not differences:
+        params = {"FENCE_TYPE": bridge.set_param("FENCE_TYPE", 4), "FENCE_ENABLE": bridge.set_param("FENCE_ENABLE", 1)}
+    return FenceUpload(area, items, upload_s, differences, params)
+
+
+class _BreachResponse:
+    """Called in the bridge's waiting loops: once the vehicle has reported a fence breach and
+    had ``BREACH_GRACE_S`` to act, a vehicle that is not returning or landing is told to land."""
+
+    def __init__(self, bridge: MavlinkBridge, check=None):
+        self.bridge, self.check = bridge, check
+        self.landing_commanded = False
+
+    @property
+    def breached(self) -> bool:
+        return bool(self.bridge.telemetry.fence_breaches)
+
+    def __call__(self) -> None:
+        if self.check is not None:
+            self.check()
+        bridge = self.bridge
+        if self.landing_commanded or not self.breached or not bridge.armed:
+            return
+        if bridge.now() - bridge.telemetry.fence_breaches[0][0] < BREACH_GRACE_S:
+            return
+        if bridge.behaviour not in (Behaviour.RTL, Behaviour.LAND) \
+                and bridge.landed != mavlink.MAV_LANDED_STATE_ON_GROUND:
+            self.landing_commanded = True
+            bridge.set_mode("land")
 
 
 def _wait_landed_and_disarmed(bridge: MavlinkBridge, settings, sim_deadline: float, wall_deadline: float,
@@ -173,13 +249,14 @@ def fly_mission(bridge: MavlinkBridge, layout: MissionLayout, settings, check=No
     """Arm and fly the uploaded mission to the end; returns timing facts of the flight."""
     executed = _ExecutedRecorder()
     bridge.add_listener(executed)
+    response = _BreachResponse(bridge, check)
     try:
         start = bridge.now()
         bridge.arm(True)
         bridge.set_mode("mission")
         sim_deadline, wall_deadline = _deadlines(bridge, settings)
         q0_seq = layout.waypoint_seq[0]
-        _wait_landed_and_disarmed(bridge, settings, sim_deadline, wall_deadline, "the mission", check)
+        _wait_landed_and_disarmed(bridge, settings, sim_deadline, wall_deadline, "the mission", response)
         # q_I reached: MIS_REACH (vehicle time), else MISSION_ITEM_REACHED (time of reception),
         # else the execution of the phase-1 USER_2 item right after it (any one may be lost)
         hints = [executed.reached.get(q0_seq)]
@@ -188,7 +265,7 @@ def fly_mission(bridge: MavlinkBridge, layout: MissionLayout, settings, check=No
         reached = [t for t in hints if t is not None]
         if not reached:
             raise BridgeError(f"the vehicle never reported reaching q_I (mission item {q0_seq})")
-        if bridge.mission_state is not None and bridge.mission_state not in (0, 5):
+        if bridge.mission_state is not None and bridge.mission_state not in (0, 5) and not response.breached:
             raise BridgeError(f"the vehicle landed with the mission in state {bridge.mission_state}, "
                               f"not COMPLETE")
     finally:
@@ -206,7 +283,7 @@ def fly_mission(bridge: MavlinkBridge, layout: MissionLayout, settings, check=No
                          "reported_by": "MIS_EXEC" if seq in by_seq else
                          ("MISSION_ITEM_REACHED" if seq in reached_at else None)})
     commands.sort(key=lambda c: c["seq"])
-    return {"t0_hint": reached[0], "start": start, "commands": commands}
+    return {"t0_hint": reached[0], "start": start, "commands": commands, "breached": response.breached}
 
 
 @dataclass
@@ -342,7 +419,7 @@ def _stream_schedule(bridge: MavlinkBridge, profile, stream: _SetpointStream, en
         bridge.pump(max_messages=32)
         if check is not None:
             check()
-        if now >= end:
+        if now >= end or bridge.telemetry.fence_breaches:  # a breach: the vehicle's failsafe flies now
             return commands
         if now > sim_deadline or time.monotonic() > wall_deadline:
             raise BridgeError("the offboard flight did not finish in time")
@@ -391,12 +468,14 @@ def fly_offboard(bridge: MavlinkBridge, profile, frame, settings, home, check=No
     stream.restart()
     end = timeline.t0 + profile.T + settings.offboard_final_hold_s
     commands = _stream_schedule(bridge, profile, stream, end, deadlines, check)
-    _settle_over(bridge, frame, profile.waypoints[-1], stream, settings, check)
-    bridge.command_ok(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan,
-                      what="land")
-    _wait_landed_and_disarmed(bridge, settings, *deadlines, "the landing", check)
+    response = _BreachResponse(bridge, check)
+    if not response.breached:
+        _settle_over(bridge, frame, profile.waypoints[-1], stream, settings, check)
+        bridge.command_ok(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan,
+                          what="land")
+    _wait_landed_and_disarmed(bridge, settings, *deadlines, "the landing", response)
     return {"t0": timeline.t0, "start": start, "commands": commands,
-            "acks": ack_summary(bridge, (MAV_CMD_USER_1, MAV_CMD_USER_2))}
+            "acks": ack_summary(bridge, (MAV_CMD_USER_1, MAV_CMD_USER_2)), "breached": response.breached}
 
 
 def ack_summary(bridge: MavlinkBridge, commands) -> dict:

@@ -7,7 +7,11 @@ The file is QGroundControl's JSON plan format (``fileType`` "Plan", ``version`` 
 QGroundControl does). Positional items (frame 3, GLOBAL_RELATIVE_ALT) store latitude and
 longitude in degrees in params 5 and 6 and the height above home in param 7; the USER_1 /
 USER_2 items carrying the phase switch and the powers keep their layout (frame 2, MISSION).
-``plannedHomePosition`` is q_I at the origin's ground altitude (AMSL, m).
+``plannedHomePosition`` is q_I at the origin's ground altitude (AMSL, m). ``geoFence`` holds
+the flight's operating area (:mod:`linksim.flight.operating_area`) as QGroundControl writes a
+fence: ``polygons`` of ``{"inclusion", "polygon": [[lat, lon], ...], "version": 1}`` and
+``circles`` of ``{"inclusion", "circle": {"center": [lat, lon], "radius"}, "version": 1}``;
+``rallyPoints`` its ``points`` as ``[lat, lon, alt]``.
 
 A ``.plan`` file has no place for the plan's local frame: :func:`read_qgc_plan` returns the
 items, and decoding them into plan coordinates needs the same ``--origin`` (and projection)
@@ -25,6 +29,7 @@ import numpy as np
 from planner.io import read_json_file
 from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
 from linksim.flight.mission_builder import MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT
+from linksim.mavproto.fence import Geofence
 from linksim.mavproto.mission import GLOBAL_FRAMES, MissionItem
 
 #: MAV_AUTOPILOT values QGroundControl writes as ``firmwareType``.
@@ -61,17 +66,29 @@ def _item_to_json(item: MissionItem, jump_id: int) -> dict[str, Any]:
     return out
 
 
+def geofence_json(fence: Geofence | None) -> dict[str, Any]:
+    """A fence as the ``.plan``'s ``geoFence`` object (empty lists for no fence)."""
+    fence = fence or Geofence()
+    return {"circles": [{"circle": {"center": [float(c.center[0]), float(c.center[1])], "radius": float(c.radius_m)},
+                         "inclusion": bool(c.inclusion), "version": 1} for c in fence.circles],
+            "polygons": [{"inclusion": bool(p.inclusion), "polygon": [[float(a), float(b)] for a, b in p.vertices],
+                          "version": 1} for p in fence.polygons],
+            "version": 2}
+
+
 def qgc_plan_document(items, home_xy, frame: PlanFrame, *, flavor: str = "px4",
-                      cruise_speed: float = 15.0, hover_speed: float = 5.0) -> dict[str, Any]:
+                      cruise_speed: float = 15.0, hover_speed: float = 5.0,
+                      geofence: Geofence | None = None, rally_points=()) -> dict[str, Any]:
     """The ``.plan`` JSON document of mission ``items`` (a home item at seq 0 is left out:
-    QGroundControl keeps home in ``plannedHomePosition``)."""
+    QGroundControl keeps home in ``plannedHomePosition``), with ``geofence`` and
+    ``rally_points`` (:class:`~linksim.mavproto.fence.RallyPoint`) if given."""
     if flavor not in FIRMWARE_TYPES:
         raise QGCPlanError(f"flavor must be one of {sorted(FIRMWARE_TYPES)}, got {flavor!r}")
     lat, lon, _ = frame.to_geodetic(np.asarray(home_xy, dtype=float), 0.0)
     mission_items = [it for it in items if not (it.seq == 0 and it.frame == MAV_FRAME_GLOBAL)]
     return {
         "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "geoFence": geofence_json(geofence),
         "groundStation": "QGroundControl",
         "mission": {
             "cruiseSpeed": float(cruise_speed),
@@ -83,7 +100,8 @@ def qgc_plan_document(items, home_xy, frame: PlanFrame, *, flavor: str = "px4",
             "vehicleType": MAV_TYPE_QUADROTOR,
             "version": 2,
         },
-        "rallyPoints": {"points": [], "version": 2},
+        "rallyPoints": {"points": [[float(r.lat), float(r.lon), float(r.alt)] for r in rally_points],
+                        "version": 2},
         "version": 1,
     }
 

@@ -22,13 +22,16 @@ import numpy as np
 
 from linksim.flight.bridge import BridgeError, MavlinkBridge
 from linksim.flight.estimation import estimate_track
-from linksim.flight.procedures import FlightRecord, _GpsRecorder, fly_mission, fly_offboard, prepare
+from linksim.flight.operating_area import phase_clearances
+from linksim.flight.procedures import (FlightRecord, _GpsRecorder, fly_mission, fly_offboard, prepare,
+                                       prepare_fence)
 from linksim.flight.geodesy import PlanFrame
 from linksim.flight.mission_builder import MAV_CMD_USER_1, MissionBuildError, flight_profile
 from linksim.flight.reference import shape_reference
 from linksim.flight.settings import FlightSettings
-from linksim.flight.verification import verify_flight
+from linksim.flight.verification import geofence_check, overall_verdict, verify_flight
 from planner.model import waypoint_accelerations
+from planner.verdicts import check_dicts
 from planner.plan import software_versions
 
 #: The distributions a flight document's provenance names.
@@ -113,6 +116,10 @@ def _fly_procedure(bridge: MavlinkBridge, plan, profile, frame, settings: Flight
     if differences:
         raise BridgeError(f"the downloaded mission differs from the uploaded one "
                           f"({len(differences)} item(s)), e.g. {differences[0]}")
+    fence = prepare_fence(bridge, profile, frame, settings)
+    if fence is not None and fence.differences:
+        raise BridgeError(f"the downloaded fence differs from the uploaded one "
+                          f"({len(fence.differences)} item(s)), e.g. {fence.differences[0]}")
     sim_start = bridge.now()
     if settings.mode == "mission":
         facts = fly_mission(bridge, layout, settings, check)
@@ -123,7 +130,7 @@ def _fly_procedure(bridge: MavlinkBridge, plan, profile, frame, settings: Flight
     # a last look at where it came to rest
     bridge.pump(wait_s=0.05)
     return {"layout": layout, "upload_s": upload_s, "download_s": download_s, "differences": differences,
-            "home": home, "sim_start": sim_start, "facts": facts, "t0": t0, "t0_source": t0_source,
+            "home": home, "fence": fence, "sim_start": sim_start, "facts": facts, "t0": t0, "t0_source": t0_source,
             "t0_hint": t0_hint}
 
 
@@ -139,7 +146,8 @@ def _flight_record(bridge: MavlinkBridge, gps: _GpsRecorder, flown: dict, mode: 
         t0=flown["t0"], t0_source=flown["t0_source"], t0_hint=flown["t0_hint"], slot_commands=facts["commands"],
         command_acks=facts.get("acks", {}),
         gps=list(gps.fixes), sim_start=flown["sim_start"], sim_end=bridge.now(),
-        clock_rate=bridge.clock_rate, landing=landing)
+        clock_rate=bridge.clock_rate, landing=landing, fence=flown["fence"],
+        fence_breaches=list(tel.fence_breaches))
 
 
 def _fly_over_mavlink(url: str, key, plan, profile, frame, settings: FlightSettings, shaped, check,
@@ -297,6 +305,8 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
                            landing_position=landing,
                            slot_command_times=_slot_command_times(record, profile) if record.slot_commands else None,
                            tolerances=settings.tolerances)
+    geofence, geofence_entry = _geofence(record, track, t, t0, profile)
+    checks = result["checks"] + check_dicts([geofence_entry])
     commands = [dict(c, schedule_time=float(c["vehicle_time"] - t0)) if c.get("vehicle_time") is not None
                 else dict(c) for c in record.slot_commands]
     sim_s = float(record.sim_end - record.sim_start)
@@ -324,8 +334,9 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
         "feasibility": feasibility,
         "slots": result["slots"],
         "flown": result["flown"],
-        "checks": result["checks"],
-        "overall": result["overall"],
+        "checks": checks,
+        "overall": overall_verdict(checks),
+        "geofence": geofence,
         "timing": {"wall_s": wall_s, "sim_s": sim_s,
                    "speedup_achieved": sim_s / wall_s if wall_s > 0 else None},
         "files": {"tlog": None if settings.tlog is None else str(settings.tlog),
@@ -338,6 +349,20 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
     doc = json.loads(json.dumps(doc, allow_nan=False, default=_json_default))
     validate_flight_document(doc)
     return doc
+
+
+def _geofence(record: FlightRecord, track, times, t0: float, profile) -> tuple[dict | None, object]:
+    """The document's ``geofence`` block and the geofence check of one flight."""
+    breaches = [{"vehicle_time": float(t), "schedule_time": float(t - t0), "count": count, "breach_type": kind}
+                for t, count, kind in record.fence_breaches]
+    if record.fence is None:
+        return None, geofence_check(None, breaches)
+    pos, _ = track.at(np.asarray(times, dtype=float))
+    clearances = phase_clearances(record.fence.area, times, pos[:, :2], t0, profile)
+    doc = dict(record.fence.area.as_dict(), items=len(record.fence.items), upload_s=record.fence.upload_s,
+               verified=not record.fence.differences, vehicle_params=record.fence.params,
+               breaches=breaches, clearance_m=clearances)
+    return doc, geofence_check(clearances, breaches)
 
 
 def _json_default(obj):

@@ -20,7 +20,7 @@ FLAVORS = ("px4", "ardupilot")
 POSITIVE = ("speedup", "accel_std", "telemetry_hz", "setpoint_hz", "runup_accel",
             "vehicle_accel_mps2", "reference_accel_fraction", "transit_speed",
             "acceptance_radius_m", "connect_timeout_s", "command_timeout_s",
-            "mission_timeout_s", "mission_item_timeout_s", "flight_timeout_s")
+            "mission_timeout_s", "mission_item_timeout_s", "flight_timeout_s", "fence_margin_m")
 NON_NEGATIVE = ("gps_noise_h_m", "gps_noise_v_m", "runup_hold_s", "offboard_final_hold_s",
                 "offboard_settle_timeout_s")
 
@@ -68,6 +68,10 @@ class FlightSettings(BaseModel):
       download (``mission_item_timeout_s``: re-request a downloaded item after this long);
       ``flight_timeout_s``: a bound on the simulated flight time from arming to landed.
     - ``mock_args``: extra command-line arguments for the own mock (e.g. wind).
+    - ``geofence``: upload the operating area as an inclusion fence with the mission (and
+      enable it on ArduPilot); ``fence_margin_m``: the margin of the derived area around the
+      plan's convex hull; ``fence_polygon``: (lat, lon) vertices of a given area instead
+      (:mod:`linksim.flight.operating_area`).
 
     Build it from a mapping (a TOML table) with :meth:`from_mapping`: ``origin`` may be
     ``[lat, lon, alt]``, ``tolerances`` a table, paths strings.
@@ -108,6 +112,16 @@ class FlightSettings(BaseModel):
     mission_item_timeout_s: float = 0.25
     flight_timeout_s: float = 1200.0
     mock_args: tuple[str, ...] = ()
+    geofence: bool = True
+    fence_margin_m: float = 20.0
+    fence_polygon: tuple[tuple[float, float], ...] | None = None
+
+    @field_validator("fence_polygon", mode="before")
+    @classmethod
+    def _polygon(cls, value):
+        if isinstance(value, (list, tuple)):
+            return tuple(tuple(float(c) for c in v) if isinstance(v, (list, tuple)) else v for v in value)
+        return value
 
     @field_validator("signing_key", "tlog", "rrd", mode="before")
     @classmethod
@@ -144,6 +158,10 @@ class FlightSettings(BaseModel):
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         require_finite({name: getattr(self, name) for name in POSITIVE}, 0.0, inclusive=False)
         require_finite({name: getattr(self, name) for name in NON_NEGATIVE}, 0.0)
+        if self.fence_polygon is not None and (len(self.fence_polygon) < 3 or any(
+                len(v) != 2 or not all(isinstance(c, float) and abs(c) < 1e300 for c in v)
+                for v in self.fence_polygon)):
+            raise ValueError("fence_polygon must be at least 3 finite [lat, lon] vertices")
         if not self.runup_margin >= 1:
             raise ValueError(f"runup_margin must be >= 1, got {self.runup_margin!r}")
         return self
@@ -161,4 +179,5 @@ class FlightSettings(BaseModel):
         for name in ("signing_key", "tlog", "rrd"):
             out[name] = None if getattr(self, name) is None else str(getattr(self, name))
         out["mock_args"] = list(self.mock_args)
+        out["fence_polygon"] = None if self.fence_polygon is None else [list(v) for v in self.fence_polygon]
         return out

@@ -40,6 +40,10 @@ t0 + t_n; its altitude is the flown altitude there (not the plan's H).
   positions must be >= the planned value (1 - ``secrecy_rtol``).
 - ``rate_avg``: R̄ re-evaluated at the flown positions (``Averatelowerbound``, both phases)
   must be >= the planned R̄ (1 - ``secrecy_rtol``).
+- ``geofence``: no breach of the operating-area fence reported by the vehicle, and the smallest
+  distance of the estimated track to the fence positive in every part of the flight
+  (:func:`geofence_check`; judged over the whole flight, so it is decided even when a breach
+  ended the flight before the schedule did).
 
 The covertness, secrecy and rate checks use :mod:`planner.model` — the planner's own bound
 functions — on purpose: the question is whether the flown path still satisfies the planner's
@@ -62,7 +66,7 @@ from planner.validation import require_finite
 from planner.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dicts, combine
 
 __all__ = ["FAIL", "INCONCLUSIVE", "PASS", "FlightTolerances", "along_track_lag", "energy_between",
-           "overall_verdict", "verify_flight"]
+           "geofence_check", "overall_verdict", "verify_flight"]
 
 
 class FlightTolerances(BaseModel):
@@ -415,3 +419,26 @@ def verify_flight(plan, profile, track, t0: float, *, battery_times=None, batter
     checks = check_dicts(entries)
     return {"slots": slot_rows(f, slot_command_times), "checks": checks,
             "overall": combine(e.verdict for e in entries), "flown": flown_summary(f, E_flown, E_ref)}
+
+
+def geofence_check(clearances: dict | None, breaches: list) -> CheckEntry:
+    """The flight stayed inside its operating-area fence: the vehicle reported no breach and the
+    estimated track's smallest distance to the fence (per part of the flight, ``clearances``
+    from :func:`linksim.flight.operating_area.phase_clearances`) is positive. ``clearances``
+    None: no fence was uploaded (INCONCLUSIVE)."""
+    if clearances is None:
+        return CheckEntry("geofence", "geofence", INCONCLUSIVE, None, None,
+                          "no operating-area fence was uploaded")
+    known = {k: v for k, v in clearances.items() if v is not None}
+    if not known:
+        return CheckEntry("geofence", "geofence", INCONCLUSIVE, None, None, "no position telemetry")
+    worst = min(known, key=known.get)
+    margin = known[worst]
+    parts = ", ".join(f"{k} {v:.1f} m" for k, v in known.items())
+    reported = (f"the vehicle reported {len(breaches)} breach(es), the first at t = {breaches[0]['vehicle_time']:.2f} s"
+                if breaches else "the vehicle reported no breach")
+    verdict = FAIL if breaches or margin < 0 else PASS
+    return CheckEntry("geofence", "geofence", verdict, None, margin,
+                      f"smallest distance inside the fence: {parts} (worst: {worst}); {reported}",
+                      {"value": float(margin), "tolerance": 0.0, "unit": "m", "phases": dict(clearances),
+                       "breaches": len(breaches)})
