@@ -49,6 +49,16 @@ def test_the_flight_uploads_its_operating_area_and_stays_inside(straight_doc, fl
     assert doc["overall"] == "PASS", [(c["id"], c["message"]) for c in doc["checks"] if c["verdict"] != "PASS"]
 
 
+@pytest.mark.timeout(300)
+def test_without_a_fence_there_is_no_geofence_check(straight_doc):
+    settings = FlightSettings(mode="mission", flavor="ardupilot", seed=1, geofence=False,
+                              speedup=scaled_speedup(MISSION_SPEEDUP, MIN_SPEEDUP))
+    doc = fly_plan(straight_doc, settings)
+    validate_flight_document(doc)
+    assert doc["geofence"] is None and "geofence" not in {c["id"] for c in doc["checks"]}
+    assert doc["overall"] == "PASS"
+
+
 def _fence_across_the_path(plan_doc, x_cut: float):
     """A rectangle holding take-off, run-up and the first part of the straight path, ending at
     x = ``x_cut`` (plan metres): the path leaves it during the schedule."""

@@ -15,7 +15,8 @@ import linksim.mavlink  # noqa: F401  (MAVLink 2 before pymavlink.mavutil is imp
 from linksim.cli import main
 from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
 from linksim.flight.mission_builder import flight_profile
-from linksim.flight.operating_area import DEFAULT_MARGIN_M, convex_hull, grow, operating_area
+from linksim.flight.operating_area import (DEFAULT_MARGIN_M, automatic_margin, convex_hull, flight_operating_area,
+                                           grow, operating_area)
 from linksim.flight.procedures import flight_mission
 from linksim.flight.settings import FlightSettings
 from linksim.mavproto.fence import (INCLUSION_ALL, INCLUSION_ANY, FenceCircle, FencePolygon, Geofence,
@@ -86,12 +87,13 @@ def test_companion_fence_file_loads_in_mavwp_and_contains_the_whole_flight(tmp_p
     assert all(it.mission_type == 1 for it in items)
     fence = geofence_from_items(items)
     profile = flight_profile(small_prop_plan)
-    area = operating_area(profile, FRAME)
+    area = flight_operating_area(profile, FRAME, FlightSettings())
+    assert area.margin_m == pytest.approx(max(DEFAULT_MARGIN_M, profile.speeds.max() ** 2 / 10 + 5))
     assert _differences(fence_items(area.geofence), items) == []
     inside = area.local().clearance(np.vstack([profile.waypoints, profile.runup_start]))
-    assert inside.min() >= DEFAULT_MARGIN_M - 0.01  # every planned point at least the margin inside
+    assert inside.min() >= area.margin_m - 0.01  # every planned point at least the margin inside
     local = fence.local(lambda lat, lon: tuple(FRAME.to_plan(lat, lon, 0.0)[..., :2].T))
-    q_far = profile.waypoints.max(axis=0) + 3 * DEFAULT_MARGIN_M
+    q_far = profile.waypoints.max(axis=0) + 3 * area.margin_m
     assert local.clearance([q_far])[0] < 0  # negative control: a point beyond the margin is out
 
 
@@ -137,6 +139,15 @@ def test_grown_hull_keeps_every_point_within_the_margin_inside():
         assert polygon_signed_distance(points, grown).min() >= 20.0 - 1e-9
         assert polygon_signed_distance(points, grown).min() <= 20.0 / math.cos(math.radians(15)) + 1e-9
     assert len(convex_hull([[0, 0], [1, 0], [2, 0], [1, 1]])) == 3  # collinear (1, 0) dropped
+
+
+def test_automatic_margin_is_the_stopping_distance_plus_tracking_at_least_20_m(small_prop_plan):
+    profile = flight_profile(small_prop_plan)
+    v = profile.speeds.max()
+    assert automatic_margin(profile, 5.0) == pytest.approx(max(20.0, v * v / 10.0 + 5.0))
+    assert automatic_margin(profile, 0.5) == pytest.approx(v * v / 1.0 + 5.0)  # a sluggish vehicle
+    slow = replace(profile, speeds=np.full_like(profile.speeds, 3.0))
+    assert automatic_margin(slow, 5.0) == DEFAULT_MARGIN_M
 
 
 def test_signed_distances_and_how_inclusion_zones_combine():

@@ -37,7 +37,8 @@ def _frame_args(p: argparse.ArgumentParser) -> None:
 def _fence_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fence-margin", type=float, default=None, metavar="M",
                    help="margin of the operating-area fence around the convex hull of the plan's waypoints "
-                        "and run-up point, m (default 20)")
+                        "and run-up point, m (default: the vehicle's stopping distance from the plan's "
+                        "fastest segment plus 5 m, at least 20)")
     p.add_argument("--fence-polygon", metavar="LAT,LON;LAT,LON;...",
                    help="use this polygon (at least 3 vertices, degrees) as the operating-area fence instead")
     p.add_argument("--no-fence", action="store_true", help="no operating-area fence")
@@ -45,10 +46,9 @@ def _fence_args(p: argparse.ArgumentParser) -> None:
 
 def _fence_settings(args) -> dict:
     """The FlightSettings keys the fence options set (raises OperatingAreaError for a bad polygon)."""
-    from linksim.flight.operating_area import DEFAULT_MARGIN_M, parse_fence_polygon
+    from linksim.flight.operating_area import parse_fence_polygon
 
-    out = {"geofence": not args.no_fence,
-           "fence_margin_m": DEFAULT_MARGIN_M if args.fence_margin is None else args.fence_margin}
+    out = {"geofence": not args.no_fence, "fence_margin_m": args.fence_margin}
     if args.fence_polygon is not None:
         out["fence_polygon"] = parse_fence_polygon(args.fence_polygon)
     return out
@@ -282,7 +282,7 @@ def _export_mission(args, *, home_item: bool):
     """(plan, frame, the mission the flight uploads, the operating area or None) for an export;
     raises the one-line errors the export commands report."""
     from linksim.flight.mission_builder import flight_profile
-    from linksim.flight.operating_area import operating_area
+    from linksim.flight.operating_area import flight_operating_area
     from linksim.flight.procedures import flight_mission
     from linksim.flight.settings import FlightSettings
 
@@ -295,8 +295,7 @@ def _export_mission(args, *, home_item: bool):
                                                 **_fence_settings(args)))
     profile = flight_profile(plan, settings.runup_accel, settings.runup_margin)
     layout = flight_mission(profile, frame, settings, home_item=home_item)
-    area = operating_area(profile, frame, settings.fence_margin_m, settings.fence_polygon) \
-        if settings.geofence else None
+    area = flight_operating_area(profile, frame, settings) if settings.geofence else None
     return plan, frame, layout, area
 
 

@@ -2,9 +2,14 @@
 
 **Derived** (default): the convex hull of every point the flight is planned through — the
 plan's waypoints q[0..N] (take-off over q_I, landing at q_F) and the run-up point p_r, where
-the vehicle backs off before the schedule — grown outwards by ``margin_m``
-(:data:`DEFAULT_MARGIN_M` = 20 m: four times the tracking tolerance, room for the offboard
-reference's rounding of sharp turns and for a vehicle braking after a breach is detected).
+the vehicle backs off before the schedule — grown outwards by ``margin_m``. By default
+(:func:`automatic_margin`) that is the distance the vehicle needs to stop from the plan's
+fastest segment at its acceleration limit, v_max² / (2 a), plus 5 m (the tracking tolerance),
+and at least :data:`DEFAULT_MARGIN_M` = 20 m: the plan's model ends at q_F still moving at
+v_N and turns instantly, so a vehicle overshoots q_F and the outer side of turns by up to its
+stopping distance (measured: the Prop plan of N1 = N2 = 10 in mission mode, 17.2 m/s on its
+first segment, overshot a 20 m margin by 8 m near q_F after the schedule on ArduPilot and
+breached).
 The grown hull has arcs around its corners; they are drawn as polygon vertices at most 30°
 apart on a circle slightly larger than ``margin_m`` (radius ``margin_m / cos(15°)``), so every
 point within ``margin_m`` of the hull is inside the polygon (the polygon is at most 3.5 % wider).
@@ -104,6 +109,15 @@ def grow(hull, margin_m: float) -> np.ndarray:
     return np.array(out)
 
 
+def automatic_margin(profile, accel_mps2: float) -> float:
+    """The default fence margin (m): stopping distance from the fastest planned segment at
+    ``accel_mps2``, plus 5 m, at least :data:`DEFAULT_MARGIN_M`."""
+    if not (math.isfinite(accel_mps2) and accel_mps2 > 0):
+        raise OperatingAreaError(f"vehicle acceleration must be > 0 m/s², got {accel_mps2!r}")
+    v = float(np.max(profile.speeds)) if len(profile.speeds) else 0.0
+    return max(DEFAULT_MARGIN_M, v * v / (2.0 * accel_mps2) + 5.0)
+
+
 def operating_area(profile, frame: PlanFrame, margin_m: float = DEFAULT_MARGIN_M,
                    polygon=None) -> OperatingArea:
     """The operating area of a :class:`~linksim.flight.mission_builder.FlightProfile`: the grown
@@ -144,6 +158,15 @@ def _signed_area(xy) -> float:
 
 #: The parts of a flight the geofence check reports separately.
 PHASES = ("approach", "phase1", "phase2", "return")
+
+
+def flight_operating_area(profile, frame: PlanFrame, settings) -> OperatingArea:
+    """The operating area a flight with ``settings`` (FlightSettings) uses: the given polygon,
+    or the hull grown by ``fence_margin_m`` (None: :func:`automatic_margin` at the vehicle's
+    acceleration)."""
+    margin = settings.fence_margin_m if settings.fence_margin_m is not None \
+        else automatic_margin(profile, settings.vehicle_accel_mps2)
+    return operating_area(profile, frame, margin, settings.fence_polygon)
 
 
 def phase_clearances(area: OperatingArea, times, positions_xy, t0: float, profile) -> dict[str, float | None]:

@@ -22,7 +22,7 @@ mission that differs is not flown), arm, fly, land, wait for the disarm.
   slot start the bridge sends the USER_1 (and at a phase start USER_2) layout as COMMAND_LONG.
 
 **Operating-area fence** (``settings.geofence``, default on): after the mission, the inclusion
-polygon of :mod:`linksim.flight.operating_area` is uploaded with ``mission_type`` FENCE and
+polygon of :func:`linksim.flight.operating_area.flight_operating_area` is uploaded with ``mission_type`` FENCE and
 verified by download; on ArduPilot the bridge sets ``FENCE_TYPE`` 4 (the uploaded zones only:
 the default 300 m circle around home would cut plans that reach farther) and ``FENCE_ENABLE``
 1, leaving ``FENCE_ACTION`` as the vehicle has it; PX4 checks an uploaded fence by itself
@@ -54,7 +54,7 @@ from linksim.flight.mission_builder import (
     reference_state,
     slot_command_params,
 )
-from linksim.flight.operating_area import OperatingArea, operating_area
+from linksim.flight.operating_area import OperatingArea, flight_operating_area
 from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.fence import MISSION_TYPE_FENCE, fence_items
 from linksim.mavproto.modes import Behaviour
@@ -190,7 +190,7 @@ def prepare_fence(bridge: MavlinkBridge, profile, frame, settings) -> FenceUploa
     """Upload, verify and (ArduPilot) enable the operating-area fence; None when disabled."""
     if not settings.geofence:
         return None
-    area = operating_area(profile, frame, settings.fence_margin_m, settings.fence_polygon)
+    area = flight_operating_area(profile, frame, settings)
     items = fence_items(area.geofence)
     upload_s = bridge.upload_mission(items, mission_type=MISSION_TYPE_FENCE)
     received, _ = bridge.download_mission(mission_type=MISSION_TYPE_FENCE)

@@ -305,8 +305,8 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
                            landing_position=landing,
                            slot_command_times=_slot_command_times(record, profile) if record.slot_commands else None,
                            tolerances=settings.tolerances)
-    geofence, geofence_entry = _geofence(record, track, t, t0, profile)
-    checks = result["checks"] + check_dicts([geofence_entry])
+    geofence, geofence_entries = _geofence(record, track, t, t0, profile)
+    checks = result["checks"] + check_dicts(geofence_entries)
     commands = [dict(c, schedule_time=float(c["vehicle_time"] - t0)) if c.get("vehicle_time") is not None
                 else dict(c) for c in record.slot_commands]
     sim_s = float(record.sim_end - record.sim_start)
@@ -351,18 +351,18 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
     return doc
 
 
-def _geofence(record: FlightRecord, track, times, t0: float, profile) -> tuple[dict | None, object]:
-    """The document's ``geofence`` block and the geofence check of one flight."""
+def _geofence(record: FlightRecord, track, times, t0: float, profile) -> tuple[dict | None, list]:
+    """The document's ``geofence`` block and the geofence check of one flight (none without a fence)."""
     breaches = [{"vehicle_time": float(t), "schedule_time": float(t - t0), "count": count, "breach_type": kind}
                 for t, count, kind in record.fence_breaches]
     if record.fence is None:
-        return None, geofence_check(None, breaches)
+        return None, []
     pos, _ = track.at(np.asarray(times, dtype=float))
     clearances = phase_clearances(record.fence.area, times, pos[:, :2], t0, profile)
     doc = dict(record.fence.area.as_dict(), items=len(record.fence.items), upload_s=record.fence.upload_s,
                verified=not record.fence.differences, vehicle_params=record.fence.params,
                breaches=breaches, clearance_m=clearances)
-    return doc, geofence_check(clearances, breaches)
+    return doc, [geofence_check(clearances, breaches)]
 
 
 def _json_default(obj):

@@ -20,7 +20,7 @@ FLAVORS = ("px4", "ardupilot")
 POSITIVE = ("speedup", "accel_std", "telemetry_hz", "setpoint_hz", "runup_accel",
             "vehicle_accel_mps2", "reference_accel_fraction", "transit_speed",
             "acceptance_radius_m", "connect_timeout_s", "command_timeout_s",
-            "mission_timeout_s", "mission_item_timeout_s", "flight_timeout_s", "fence_margin_m")
+            "mission_timeout_s", "mission_item_timeout_s", "flight_timeout_s")
 NON_NEGATIVE = ("gps_noise_h_m", "gps_noise_v_m", "runup_hold_s", "offboard_final_hold_s",
                 "offboard_settle_timeout_s")
 
@@ -70,7 +70,8 @@ class FlightSettings(BaseModel):
     - ``mock_args``: extra command-line arguments for the own mock (e.g. wind).
     - ``geofence``: upload the operating area as an inclusion fence with the mission (and
       enable it on ArduPilot); ``fence_margin_m``: the margin of the derived area around the
-      plan's convex hull; ``fence_polygon``: (lat, lon) vertices of a given area instead
+      plan's convex hull (None: :func:`linksim.flight.operating_area.automatic_margin`, from
+      the vehicle's stopping distance); ``fence_polygon``: (lat, lon) vertices of a given area instead
       (:mod:`linksim.flight.operating_area`).
 
     Build it from a mapping (a TOML table) with :meth:`from_mapping`: ``origin`` may be
@@ -113,7 +114,7 @@ class FlightSettings(BaseModel):
     flight_timeout_s: float = 1200.0
     mock_args: tuple[str, ...] = ()
     geofence: bool = True
-    fence_margin_m: float = 20.0
+    fence_margin_m: float | None = None
     fence_polygon: tuple[tuple[float, float], ...] | None = None
 
     @field_validator("fence_polygon", mode="before")
@@ -158,6 +159,8 @@ class FlightSettings(BaseModel):
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         require_finite({name: getattr(self, name) for name in POSITIVE}, 0.0, inclusive=False)
         require_finite({name: getattr(self, name) for name in NON_NEGATIVE}, 0.0)
+        if self.fence_margin_m is not None:
+            require_finite({"fence_margin_m": self.fence_margin_m}, 0.0, inclusive=False)
         if self.fence_polygon is not None and (len(self.fence_polygon) < 3 or any(
                 len(v) != 2 or not all(isinstance(c, float) and abs(c) < 1e300 for c in v)
                 for v in self.fence_polygon)):

@@ -43,7 +43,7 @@ t0 + t_n; its altitude is the flown altitude there (not the plan's H).
 - ``geofence``: no breach of the operating-area fence reported by the vehicle, and the smallest
   distance of the estimated track to the fence positive in every part of the flight
   (:func:`geofence_check`; judged over the whole flight, so it is decided even when a breach
-  ended the flight before the schedule did).
+  ended the flight before the schedule did). A flight without a fence has no such check.
 
 The covertness, secrecy and rate checks use :mod:`planner.model` — the planner's own bound
 functions — on purpose: the question is whether the flown path still satisfies the planner's
@@ -421,14 +421,10 @@ def verify_flight(plan, profile, track, t0: float, *, battery_times=None, batter
             "overall": combine(e.verdict for e in entries), "flown": flown_summary(f, E_flown, E_ref)}
 
 
-def geofence_check(clearances: dict | None, breaches: list) -> CheckEntry:
+def geofence_check(clearances: dict, breaches: list) -> CheckEntry:
     """The flight stayed inside its operating-area fence: the vehicle reported no breach and the
     estimated track's smallest distance to the fence (per part of the flight, ``clearances``
-    from :func:`linksim.flight.operating_area.phase_clearances`) is positive. ``clearances``
-    None: no fence was uploaded (INCONCLUSIVE)."""
-    if clearances is None:
-        return CheckEntry("geofence", "geofence", INCONCLUSIVE, None, None,
-                          "no operating-area fence was uploaded")
+    from :func:`linksim.flight.operating_area.phase_clearances`) is positive."""
     known = {k: v for k, v in clearances.items() if v is not None}
     if not known:
         return CheckEntry("geofence", "geofence", INCONCLUSIVE, None, None, "no position telemetry")
