@@ -158,6 +158,7 @@ def test_a_breach_triggers_the_configured_action(flavor, params, mode, action):
         if action is None:
             ap.wait_until(lambda s: abs(s.north - 100.0) < 1.0, 20)
             assert not ap.events("failsafe_geofence_breach")
+            assert not gs.wait("SYS_STATUS", 5).onboard_control_sensors_enabled & M.MAV_SYS_STATUS_GEOFENCE
             return
         event = wait_event(ap, "failsafe_geofence_breach", 15)
         assert ap.wait_until(lambda s: s.mode == mode, 2)
@@ -165,6 +166,10 @@ def test_a_breach_triggers_the_configured_action(flavor, params, mode, action):
         status = gs.wait("FENCE_STATUS", 3, lambda m: m.breach_status == 1)
         assert status.breach_count == 1 and status.breach_type == M.FENCE_BREACH_BOUNDARY
         gs.wait("STATUSTEXT", 3, lambda m: "geofence breach" in m.text)
+        fence_bit = M.MAV_SYS_STATUS_GEOFENCE
+        assert gs.wait("SYS_STATUS", 5).onboard_control_sensors_enabled & fence_bit
+        if action in ("hold", "land"):  # it stays outside: SYS_STATUS shows the fence unhealthy
+            gs.wait("SYS_STATUS", 5, lambda m: not m.onboard_control_sensors_health & fence_bit)
         if action == "hold":
             snap = ap.wait_until(lambda s: math.hypot(s.vn, s.ve) < 0.2, 10)
             assert 40.0 < snap.north < 70.0  # stopped past the fence (braking), not at the target

@@ -22,7 +22,8 @@ stores them as MAV_MISSION_TYPE_RALLY too).
 **Checked** at ``CHECK_RATE_HZ`` of simulated time while armed and in the air. A breach (the
 vehicle outside by any amount) is latched until the vehicle is back inside; each new one is an
 event ``failsafe_geofence_breach`` (a log line, a STATUSTEXT and a line of the events file),
-a FENCE_STATUS message to every link, and the action's mode change. Returning inside records
+a FENCE_STATUS message to every link, and the action's mode change; SYS_STATUS shows the
+geofence "sensor" enabled while checked and unhealthy while breached (:mod:`.telemetry`). Returning inside records
 ``geofence_cleared`` and another FENCE_STATUS.
 
 **RTL destination** (:meth:`FenceService.rtl_destination`): PX4 (``RTL_TYPE`` 0, its default)
@@ -143,8 +144,7 @@ class FenceService:
 
     def _rally_replaced(self) -> None:
         self.rally = fz.rally_points_from_items(self.rally_store.items)
-        self._rally_ned = [self._to_local(np.array([p.lat]), np.array([p.lon])) for p in self.rally]
-        self._rally_ned = [(float(n[0]), float(e[0])) for n, e in self._rally_ned]
+        self._rally_ned = [tuple(map(float, self._to_local(p.lat, p.lon))) for p in self.rally]
         self.record("rally_stored", points=len(self.rally))
 
     # ------------------------------------------------------------------ breach watch

@@ -165,8 +165,13 @@ class TelemetryBuilder:
         c = core.link_counters()
         received = max(1, c["received"])
         dropped = c["dropped"]
+        # the geofence as a "sensor": present, enabled while it is checked, unhealthy while breached
+        fence = core.fences
+        present = _SENSORS | M.MAV_SYS_STATUS_GEOFENCE
+        enabled = _SENSORS | (M.MAV_SYS_STATUS_GEOFENCE if fence.active else 0)
+        health = _SENSORS | (0 if fence.breached else M.MAV_SYS_STATUS_GEOFENCE)
         return M.MAVLink_sys_status_message(
-            _SENSORS, _SENSORS, _SENSORS, int(min(1000, core.loop_load * 1000)),
+            present, enabled, health, int(min(1000, core.loop_load * 1000)),
             int(v.battery_voltage * 1000), int(min(32767, v.battery_current * 100)),
             int(round(100 * v.battery.remaining(v.energy_j))),
             int(min(10000, 10000 * dropped / received)), min(UINT16_MAX, dropped),
