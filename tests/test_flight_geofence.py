@@ -59,11 +59,12 @@ def test_without_a_fence_there_is_no_geofence_check(straight_doc):
     assert doc["overall"] == "PASS"
 
 
-def _fence_across_the_path(plan_doc, x_cut: float):
-    """A rectangle holding take-off, run-up and the first part of the straight path, ending at
-    x = ``x_cut`` (plan metres): the path leaves it during the schedule."""
+def _fence_across_the_path(plan_doc, x_cut: float, west: float = -150.0):
+    """A rectangle from ``west`` m behind q_I to x = ``x_cut`` (plan metres), 60 m either side of
+    the straight path: with the defaults it holds take-off, run-up and the first part of the
+    schedule, and the path leaves it during the schedule."""
     q_I = np.asarray(plan_doc["scenario"]["q_I"], dtype=float)
-    corners = q_I + np.array([[-150.0, -60.0], [x_cut - q_I[0], -60.0], [x_cut - q_I[0], 60.0], [-150.0, 60.0]])
+    corners = q_I + np.array([[west, -60.0], [x_cut - q_I[0], -60.0], [x_cut - q_I[0], 60.0], [west, 60.0]])
     lat, lon, _ = FRAME.to_geodetic(corners, 0.0)
     return [[float(a), float(b)] for a, b in zip(lat, lon)]
 
@@ -105,3 +106,18 @@ def test_a_fence_across_the_path_is_breached_and_the_action_happens(tmp_path, st
     assert any("failsafe geofence breach" in line for line in doc["telemetry"]["statustext"])
     seen = _modes_after_breach(tmp_path / "f.tlog", flavor)
     assert seen[:len(actions)] == actions, seen
+
+
+@pytest.mark.timeout(300)
+def test_a_breach_before_the_schedule_still_gives_a_failed_flight_document(tmp_path, straight_doc):
+    """The fence's west edge between q_I and the run-up point: PX4 holds on the way to the
+    run-up, the bridge lands it; no slot is flown, and the geofence check still FAILs."""
+    settings = FlightSettings(mode="mission", flavor="px4", seed=3, tlog=tmp_path / "f.tlog",
+                              speedup=scaled_speedup(MISSION_SPEEDUP, MIN_SPEEDUP),
+                              fence_polygon=_fence_across_the_path(straight_doc, 300.0, west=-5.0))
+    doc = fly_plan(straight_doc, settings)
+    validate_flight_document(doc)
+    assert doc["geofence"]["breaches"][0]["schedule_time"] < 0
+    assert _check(doc)["verdict"] == "FAIL" and doc["overall"] == "FAIL"
+    assert {c["verdict"] for c in doc["checks"] if c["id"] != "geofence"} == {"INCONCLUSIVE"}
+    assert _modes_after_breach(tmp_path / "f.tlog", "px4")[:2] == ["AUTO_LOITER", "AUTO_LAND"]

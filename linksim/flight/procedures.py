@@ -263,6 +263,10 @@ def fly_mission(bridge: MavlinkBridge, layout: MissionLayout, settings, check=No
         hints += [t for t, seq in bridge.telemetry.reached if seq == q0_seq][:1]
         hints.append(executed.executed.get(layout.phase_seq[0]))
         reached = [t for t in hints if t is not None]
+        if not reached and response.breached:
+            # a breach stopped the flight before q_I: no schedule was flown (every slot check
+            # finds no telemetry over it), and the geofence check still has the whole flight
+            reached = [bridge.now()]
         if not reached:
             raise BridgeError(f"the vehicle never reported reaching q_I (mission item {q0_seq})")
         if bridge.mission_state is not None and bridge.mission_state not in (0, 5) and not response.breached:
