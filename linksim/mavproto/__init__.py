@@ -5,7 +5,8 @@ both need to speak MAVLink to each other, and nothing either side does with it.
 - :mod:`.geo` — the local frame's :class:`~.geo.Origin`, PX4's local projection (NED <-> lat/lon)
   and the degE7 integer encoding;
 - :mod:`.modes` — each flavour's HEARTBEAT custom-mode encodings (PX4, ArduCopter);
-- :mod:`.mission` — :class:`~.mission.MissionItem` and the frame and command sets.
+- :mod:`.mission` — :class:`~.mission.MissionItem` and the frame and command sets;
+- :mod:`.fence` — fence and rally items (``mission_type`` FENCE / RALLY) and their geometry.
 
 This package imports neither side, nor :mod:`planner`. :mod:`.geo` needs no pymavlink; the
 other modules import :mod:`.dialect` first, so they are safe to import before anything else.
