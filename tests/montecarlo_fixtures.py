@@ -69,3 +69,15 @@ def r2_claims_without_triangle_correction(doc: dict) -> np.ndarray:
     g_RD = model.air_to_ground_gain(q2, sc.q_D, sc.H, sc.beta0)
     g_RE_nominal = model.air_to_ground_gain(q2, sc.q_E, sc.H, sc.beta0)
     return model.phase2_secrecy_rate_lower_bound(plan.design.P_R, g_RD, g_RE_nominal, sc.sigma2, sc.B)
+
+
+def moved_from_warden(doc: dict, distance: float) -> dict:
+    """A copy of ``doc`` whose phase-1 waypoints are moved ``distance`` m farther from q̂_W
+    (weaker jamming at the warden), nothing else changed: an edited plan."""
+    out = copy.deepcopy(doc)
+    n1 = out["scenario"]["N1"]
+    q = np.asarray(out["waypoints"], dtype=float)
+    away = q[1:n1 + 1] - np.asarray(out["scenario"]["q_W"], dtype=float)
+    q[1:n1 + 1] += distance * away / np.hypot(away[:, 0], away[:, 1])[:, None]
+    out["waypoints"] = q.tolist()
+    return out
