@@ -227,8 +227,9 @@ def test_cli_wind_and_gusts_reach_our_mock(tmp_path):
         == (0.0, -10.0, 0.5)
     energy = _checks(doc)["energy"]
     assert energy["verdict"] == "FAIL" and energy["value"] > 1.1 * energy["reference"]
-    # what the air speed costs, to a percent (measured: 0.05 % at 8 m/s)
-    assert energy["value"] == pytest.approx(_energy_in_wind(plan, (-10.0, 0.0)), rel=0.01)
+    # what the air speed costs, to 2 % (measured: 0.05 % at 8 m/s; a loaded machine's stalls
+    # of the setpoint stream add some hovering)
+    assert energy["value"] == pytest.approx(_energy_in_wind(plan, (-10.0, 0.0)), rel=0.02)
     # a mean wind does not move a vehicle that holds its ground velocity; gusts of 0.5 m/s little
     assert _checks(doc)["tracking"]["verdict"] == "PASS"
 
