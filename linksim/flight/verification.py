@@ -128,6 +128,11 @@ class HorizontalTolerance:
     limit_m: float
     relay_error_radius: bool  # True: the plan's r_R; False: the tolerance position_m
 
+    @property
+    def source(self) -> str:
+        """``"r_R"`` or ``"position_m"``: which setting the limit is."""
+        return "r_R" if self.relay_error_radius else "position_m"
+
     def describe(self) -> str:
         return (f"the plan's relay error radius r_R = {self.limit_m:g} m" if self.relay_error_radius
                 else f"tolerance {self.limit_m:g} m")
@@ -232,14 +237,14 @@ def tracking_check(f: FlownPath) -> CheckEntry:
     outside = np.flatnonzero(horiz_err > limit)
     ok = len(outside) == 0 and alt_err[k_a] <= tol.altitude_m
     worst = k_h + 1 if limit - horiz_err[k_h] <= tol.altitude_m - alt_err[k_a] else k_a + 1
-    where = (f"; {len(outside)} slot(s) outside {'r_R' if horiz.relay_error_radius else 'it'}: "
+    where = (f"; {len(outside)} slot(s) outside {'r_R' if horiz.relay_error_radius else 'the tolerance'}: "
              f"{_slot_list(outside)}" if len(outside) else "")
     return CheckEntry(
         "tracking", "tracking", PASS if ok else FAIL, worst, margin,
         f"largest horizontal error {horiz_err[k_h]:.2f} m (slot {k_h + 1}, {horiz.describe()}){where}; "
         f"largest altitude error {alt_err[k_a]:.2f} m (slot {k_a + 1}, tolerance {tol.altitude_m:g} m)",
         {"value": float(horiz_err[k_h]), "tolerance": limit, "unit": "m",
-         "tolerance_source": "r_R" if horiz.relay_error_radius else "position_m",
+         "tolerance_source": horiz.source,
          "slots_outside": [int(k) + 1 for k in outside]})
 
 
@@ -429,7 +434,7 @@ def flown_summary(f: FlownPath, E_flown: float | None, E_ref: float) -> dict:
             float(np.sqrt(np.mean(horiz_err**2))),
         "r_R_m": float(f.plan.scenario.r_R),
         "position_tolerance_m": f.horizontal.limit_m,
-        "position_tolerance_source": "r_R" if f.horizontal.relay_error_radius else "position_m",
+        "position_tolerance_source": f.horizontal.source,
         "slots_outside_position_tolerance": [int(k) + 1 for k in np.flatnonzero(horiz_err > f.horizontal.limit_m)],
         "max_timing_error_s": float(np.nanmax(np.abs(timing_err))) if np.any(np.isfinite(timing_err)) else None,
         "start_xyz": [float(v) for v in f.slots.start], "end_xyz": [float(v) for v in f.slots.end],
