@@ -374,3 +374,26 @@ def test_frozen_heap_keeps_old_objects_out_of_collections_and_hands_them_back():
         del cycle
         assert gc.collect() >= 1
     assert gc.get_freeze_count() == 0
+
+
+@pytest.mark.parametrize("values, fragment", [
+    ({"wind_north_mps": 25.0, "wind_east_mps": 20.0}, "above 30 m/s"),
+    ({"wind_east_mps": float("inf")}, "wind_east_mps must be a finite number"),
+    ({"gust_mps": -0.5}, "gust_mps"),
+    ({"gust_mps": 12.0}, "at most 10 m/s"),
+    ({"gust_mps": 3.0, "autopilot": "udpin:127.0.0.1:14540"}, "simulator's setting"),
+    ({"wind_north_mps": 6.0, "autopilot": "udpin:127.0.0.1:14540"}, "simulator's setting"),
+])
+def test_air_settings_are_validated_in_one_line(values, fragment):
+    from linksim.flight.settings import FlightSettings as Settings, FlightSettingsError
+
+    with pytest.raises(FlightSettingsError, match=fragment) as err:
+        Settings.from_mapping(values)
+    assert "\n" not in str(err.value)
+
+
+def test_air_settings_become_the_mocks_arguments():
+    assert FlightSettings().mock_air_arguments() == []
+    air = FlightSettings.from_mapping({"wind_north_mps": 6, "wind_east_mps": 2, "gust_mps": 3})
+    assert air.mock_air_arguments() == ["--wind", "6.0,2.0", "--gust", "3.0"]
+    assert FlightSettings(autopilot="udpin:127.0.0.1:14540").mock_air_arguments() == []
