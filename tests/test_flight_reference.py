@@ -96,3 +96,20 @@ def test_the_reference_keeps_within_the_plans_own_acceleration_budget(small_prop
         assert shaped.accel_limit == limit and feasibility["reference"]["accel_limit_mps2"] == limit
         assert shaped.peak_accel <= limit * (1 + 1e-5)
         assert feasibility["reference"]["reserve_mps2"] == pytest.approx(5.0 - shaped.peak_accel)
+
+
+def test_gusts_need_an_acceleration_reserve(small_prop_plan):
+    """The mock's vehicle (5 m/s²) in gusts of 3 m/s (τ = 3 s), 8 seeds: following a reference
+    that peaks at 3 m/s² (2 m/s² left) it stays within metres of the plan in every seed; at
+    4 m/s² (1 m/s² left) it falls behind on the turns and some seeds lose the path for good
+    (the README's trackability numbers; a mean wind alone changes nothing)."""
+    profile = flight_profile(small_prop_plan)
+    V_max = small_prop_plan.scenario.V_max
+    reserve2 = shape_reference(profile, accel_limit=3.0, speed_limit=V_max)
+    reserve1 = shape_reference(profile, accel_limit=4.0, speed_limit=V_max)
+    wide = [drive_vehicle(profile, reserve2, gust=3.0, seed=s).max() for s in range(8)]
+    tight = [drive_vehicle(profile, reserve1, gust=3.0, seed=s).max() for s in range(8)]
+    assert max(wide) < reserve2.max_deviation_m + 8.0
+    assert sum(e > 50.0 for e in tight) >= 2
+    calm = drive_vehicle(profile, reserve1)
+    np.testing.assert_array_equal(drive_vehicle(profile, reserve1, wind_ne=(6.0, 2.0)), calm)
