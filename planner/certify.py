@@ -121,6 +121,18 @@ def certification_margin(scenario: Scenario, trials: int, confidence: float = DE
     return margin, record
 
 
+def certified_scenario(scenario: Scenario, trials: int, confidence: float = DEFAULT_CONFIDENCE,
+                       looks: int = 1, option: str = "--certify") -> tuple[Scenario, dict]:
+    """``scenario`` with the certification margin for that check, and the record of how it was
+    chosen (the plan's ``covertness.certify``); the one way both ``planner solve`` and a
+    campaign run certify. ``option`` names the setting in the error of a scenario that sets a
+    margin itself."""
+    if scenario.covert_margin != 0:
+        raise ScenarioError(f"{option}: chooses covert_margin itself; do not set covert_margin too")
+    margin, record = certification_margin(scenario, trials, confidence, looks=looks)
+    return scenario.replace(covert_margin=margin), record
+
+
 def parse_certify(text: str) -> tuple[int, float]:
     """``TRIALS[,CONFIDENCE]`` of ``--certify`` (raises :class:`ScenarioError` naming the option)."""
     parts = [p.strip() for p in text.split(",")]

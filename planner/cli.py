@@ -139,8 +139,11 @@ def build_parser() -> argparse.ArgumentParser:
                             "plan records how (see README, certification margin)")
     solve.add_argument("--flight-ready", action="store_true",
                        help="plan for flight: --certify for a 1,000,000-trial check (unless --certify "
-                            "is given), the relay position error r_R (the scenario's, else 5 m) and the "
-                            "scenario's wind (see README, flight-ready plans)")
+                            "is given), the relay position error r_R (the scenario's, else 5 m; 10 m with "
+                            "--gust), a_max 1 m/s² below the vehicle's (2 with --gust) and the scenario's "
+                            "wind (see README, flight-ready plans)")
+    solve.add_argument("--gust", type=float, metavar="S",
+                       help="with --flight-ready: the gusts (1-sigma, m/s, up to 3) the flight will meet")
     solve.add_argument("-o", "--output", default="plan.json", metavar="PLAN.json",
                        help="plan file to write (default plan.json)")
     solve.add_argument("--sign-key", metavar="FILE",
@@ -190,19 +193,18 @@ def _cmd_solve(args) -> int:
     ensure_writable(args.output, "plan file")
     certification = None
     certify = args.certify
+    if args.gust is not None and not args.flight_ready:
+        raise ScenarioError("--gust: only with --flight-ready (the gusts the plan is made ready for)")
     if args.flight_ready:
         from planner.flight_ready import FLIGHT_READY_TRIALS, flight_ready_scenario
 
-        scenario = flight_ready_scenario(scenario)
+        scenario = flight_ready_scenario(scenario, args.gust or 0.0)
         certify = certify if certify is not None else str(FLIGHT_READY_TRIALS)
     if certify is not None:
-        from planner.certify import certification_margin, parse_certify
+        from planner.certify import certified_scenario, parse_certify
 
         option = "--certify" if args.certify is not None else "--flight-ready"
-        if scenario.covert_margin != 0:
-            raise ScenarioError(f"{option}: chooses covert_margin itself; do not set covert_margin too")
-        margin, certification = certification_margin(scenario, *parse_certify(certify))
-        scenario = scenario.replace(covert_margin=margin)
+        scenario, certification = certified_scenario(scenario, *parse_certify(certify), option=option)
     kw = {"power_method": args.power, "max_iterations": args.max_iterations,
           "ben1_alpha": args.ben1_alpha, "workers": args.workers or available_cores()}
     if args.all_starts:
@@ -228,9 +230,10 @@ def _cmd_solve(args) -> int:
     print(f"  {s['iterations']} AO iterations, {s['wall_time']:.2f} s wall, {s['solver_time']:.2f} s in "
           f"Clarabel, {s['retries']} retries -> {path}")
     if plan.scenario.r_R > 0 or any(plan.scenario.wind):
-        wind = plan.scenario.wind
-        print(f"  flight: relay position error r_R = {plan.scenario.r_R:g} m, wind = ({wind[0]:g}, {wind[1]:g}) m/s "
-              f"(plan frame x east, y north); exact-model energy {ev.energy_exact:.1f} J")
+        sc = plan.scenario
+        a_max = "none" if sc.a_max is None else f"{sc.a_max:g} m/s²"
+        print(f"  flight: relay position error r_R = {sc.r_R:g} m, a_max = {a_max}, wind = ({sc.wind[0]:g}, "
+              f"{sc.wind[1]:g}) m/s (plan frame x east, y north); exact-model energy {ev.energy_exact:.1f} J")
     if certification is not None:
         print(f"  certified for {certification['trials']:,} trials at confidence "
               f"{certification['confidence']:g}: covert_margin = {plan.scenario.covert_margin:.4g} "

@@ -157,15 +157,32 @@ def test_flight_ready_recipe(tmp_path, capsys):
     from planner.cli import main
     from planner.plan import load_plan
 
+    small = ["--set", "N1=10", "--set", "N2=10"]
     out = tmp_path / "plan.json"
-    assert main(["solve", "--flight-ready", "--set", "N1=10", "--set", "N2=10", "--set", "wind=2,6",
-                 "-o", str(out)]) == 0
+    assert main(["solve", "--flight-ready", *small, "--set", "wind=2,6", "-o", str(out)]) == 0
     plan = load_plan(out)
-    assert plan.scenario.r_R == 5.0 and plan.scenario.wind == (2.0, 6.0)
+    assert (plan.scenario.r_R, plan.scenario.a_max, plan.scenario.wind) == (5.0, 4.0, (2.0, 6.0))
     assert plan.certification["trials"] == 1_000_000 and plan.scenario.covert_margin > 0
-    assert "relay position error r_R = 5 m" in capsys.readouterr().out
+    assert "relay position error r_R = 5 m, a_max = 4 m/s²" in capsys.readouterr().out
     out2 = tmp_path / "plan2.json"
-    assert main(["solve", "--flight-ready", "--set", "N1=10", "--set", "N2=10", "--set", "r_R=8",
-                 "--certify", "100000", "-o", str(out2)]) == 0
+    assert main(["solve", "--flight-ready", "--gust", "3", *small, "--set", "r_R=8", "--certify", "100000",
+                 "-o", str(out2)]) == 0
     plan2 = load_plan(out2)
-    assert plan2.scenario.r_R == 8.0 and plan2.certification["trials"] == 100_000
+    assert (plan2.scenario.r_R, plan2.scenario.a_max) == (8.0, 3.0)  # its own r_R; 2 m/s² reserve
+    assert plan2.certification["trials"] == 100_000
+    capsys.readouterr()
+    for argv, message in ((["--flight-ready", "--gust", "5"], "measured for gusts up to 3"),
+                          (["--gust", "1"], "only with --flight-ready"),
+                          (["--flight-ready", "--set", "covert_margin=0.1"], "--flight-ready: chooses covert_margin"),
+                          (["--flight-ready", "--set", "a_max=1"], "leaves nothing")):
+        assert main(["solve", *argv, *small, "-o", str(tmp_path / "bad.json")]) == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "bad.json").exists()
+
+
+def test_flight_recipes():
+    from planner.flight_ready import flight_ready_scenario, flight_recipe
+
+    assert flight_recipe(0.0).relay_error == 5.0 and flight_recipe(2.5).relay_error == 10.0
+    unlimited = flight_ready_scenario(DEFAULT.replace(a_max=None), 3.0)
+    assert (unlimited.a_max, unlimited.r_R) == (3.0, 10.0)  # PX4's 5 m/s² taken as the vehicle's

@@ -110,9 +110,24 @@ def test_embedded_default_campaign():
                                                       "prop[flight-ready-wind]"]
     assert runs[3].certify == {"trials": 1_000_000, "confidence": 0.95, "looks": 1}
     assert runs[4].scenario == {"covert_criterion": "outage", "outage_max": 0.05}
-    assert runs[5].scenario == {"r_R": 5.0} and runs[5].certify == runs[3].certify
-    assert runs[6].scenario == {"r_R": 5.0, "wind": [2.0, 6.0]}
-    assert runs[5].flight == campaign.flight and runs[6].flight["mock_args"][:2] == ["--wind", "6,2"]
+    assert runs[5].scenario == {} and runs[5].certify == runs[3].certify
+    assert (runs[5].flight_ready, runs[6].flight_ready) == ({"gust": 0.0}, {"gust": 3.0})
+    assert runs[6].scenario == {"wind": [2.0, 6.0]} and runs[6].certify == runs[3].certify
+    assert runs[5].flight == campaign.flight
+    assert (runs[6].flight["wind_north_mps"], runs[6].flight["wind_east_mps"], runs[6].flight["gust_mps"]) == (6, 2, 3)
+
+
+def test_flight_ready_variants_are_certified_and_bounded():
+    base = {"schemes": ["ben2"], "montecarlo": {"trials": 1000}}
+    campaign = parse_campaign({**base, "variants": [{"name": "v", "flight_ready": {"gust": 2.0}}]}, "c.toml")
+    run = campaign.runs()[1]
+    assert run.flight_ready == {"gust": 2.0} and run.certify["trials"] == 1000
+    for bad, match in (({"gust": 9.0}, "measured for gusts up to 3"), ({"gust": "x"}, "must be a number"),
+                       ({"wind": 1}, "unknown key"), ("yes", "true or a table")):
+        with pytest.raises(CampaignError, match=match):
+            parse_campaign({**base, "variants": [{"name": "v", "flight_ready": bad}]}, "c.toml")
+    with pytest.raises(CampaignError, match="is certified"):
+        parse_campaign({**base, "variants": [{"name": "v", "flight_ready": True, "certify": False}]}, "c.toml")
 
 
 def test_variant_flights_need_a_flight_table_and_valid_settings():

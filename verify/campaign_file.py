@@ -77,7 +77,7 @@ RUN_FORMAT_VERSION = "1"
 
 TOP_LEVEL_KEYS = ("name", "description", "schemes", "seeds", "scenario", "planner", "sweep",
                   "montecarlo", "flight", "variants")
-VARIANT_KEYS = ("name", "schemes", "scenario", "certify", "flight")
+VARIANT_KEYS = ("name", "schemes", "scenario", "certify", "flight_ready", "flight")
 POWER_METHODS = ("closed-form", "sca")
 SWEEP_KINDS = ("grid", "zip")
 #: Keys of ``[montecarlo]`` that verify itself understands; the rest go to linksim's settings.
@@ -138,6 +138,7 @@ class RunSpec:
     flight: dict[str, Any] | None = None
     variant: str | None = None  # name of the campaign variant this run belongs to (None: the main product)
     certify: dict[str, Any] | None = None  # {"trials", "confidence"}: choose covert_margin for that check
+    flight_ready: dict[str, Any] | None = None  # {"gust"}: planner solve --flight-ready's scenario changes
     # a feasible design (alpha, waypoints, P_S, P_R) added to the planner's starts, e.g. the
     # neighbouring sweep point's plan
     warm_start: dict[str, Any] | None = None
@@ -153,7 +154,7 @@ class RunSpec:
         out = {"run_id": self.run_id, "index": self.index, "point": self.point,
                "scenario": self.scenario, "scheme": self.scheme, "seed": self.seed,
                "planner": self.planner, "montecarlo": self.montecarlo, "flight": self.flight,
-               "variant": self.variant, "certify": self.certify}
+               "variant": self.variant, "certify": self.certify, "flight_ready": self.flight_ready}
         if self.warm_start is not None:
             out["warm_start"] = self.warm_start
         return out
@@ -168,12 +169,14 @@ class Variant:
     scenario: dict[str, Any]
     certify: dict[str, Any] | None  # {"trials", "confidence"} of the check the margin is chosen for
     flight: dict[str, Any] | None = None  # the [flight] settings its runs are flown with; None: not flown
+    flight_ready: dict[str, Any] | None = None  # {"gust"}: planned as planner solve --flight-ready
 
     def as_dict(self) -> dict[str, Any]:
         out = {"name": self.name, "schemes": list(self.schemes), "scenario": self.scenario,
                "certify": self.certify}
-        if self.flight is not None:  # variants without a flight keep their campaign's hash
-            out["flight"] = self.flight
+        for key in ("flight", "flight_ready"):  # variants without them keep their campaign's hash
+            if getattr(self, key) is not None:
+                out[key] = getattr(self, key)
         return out
 
 
@@ -232,9 +235,9 @@ class Campaign:
         """Every run: points x schemes x seeds (raises :class:`CampaignError` on duplicates)."""
         specs: list[RunSpec] = []
         seen: dict[str, str] = {}
-        groups = [(None, self.schemes, {}, None, None)] + [(v.name, v.schemes, v.scenario, v.certify, v.flight)
-                                                           for v in self.variants]
-        for variant, schemes, changes, certify, variant_flight in groups:
+        groups = [(None, self.schemes, {}, None, None, None)] + [
+            (v.name, v.schemes, v.scenario, v.certify, v.flight, v.flight_ready) for v in self.variants]
+        for variant, schemes, changes, certify, variant_flight, flight_ready in groups:
             for point in self.points():
                 scenario = {**self.base_scenario, **point, **changes}
                 try:  # identify a run by what it means: resolved keys, dB spellings and int/float alike
@@ -250,11 +253,13 @@ class Campaign:
                                     "flight": flight, "format": RUN_FORMAT_VERSION}
                         if certify is not None:  # runs without a certified margin keep their ids
                             identity["certify"] = certify
+                        if flight_ready is not None:
+                            identity["flight_ready"] = flight_ready
                         run_id = config_hash(identity)
                         spec = RunSpec(run_id=run_id, index=len(specs), point=dict(point), scenario=scenario,
                                        scheme=scheme, seed=seed, planner=self.planner.as_dict(),
                                        montecarlo=self.montecarlo, flight=flight, variant=variant,
-                                       certify=certify)
+                                       certify=certify, flight_ready=flight_ready)
                         if run_id in seen:
                             raise CampaignError(f"{self.source}: [sweep]: runs '{seen[run_id]}' and "
                                                 f"'{spec.label}' are the same configuration (duplicate values)")
@@ -473,6 +478,29 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
     return settings, flown
 
 
+def _parse_flight_ready(source: str, where: str, table: Mapping[str, Any]) -> dict[str, Any] | None:
+    """A variant's ``flight_ready``: true (calm air) or a table {gust = S}; None when absent or false."""
+    if "flight_ready" not in table:
+        return None
+    value = table["flight_ready"]
+    if value is False:
+        return None
+    if value is True:
+        value = {}
+    _expect(source, f"{where} flight_ready", value, dict, "true or a table such as {gust = 3.0}")
+    _unknown(source, f"{where} flight_ready", value, ("gust",))
+    gust = value.get("gust", 0.0)
+    if isinstance(gust, bool) or not isinstance(gust, (int, float)):
+        raise CampaignError(f"{source}: {where} flight_ready gust: must be a number of m/s, got {gust!r}")
+    from planner.flight_ready import flight_recipe
+
+    try:
+        flight_recipe(float(gust))
+    except ScenarioError as err:
+        raise CampaignError(f"{source}: {where} flight_ready {str(err).removeprefix('--')}") from None
+    return {"gust": float(gust)}
+
+
 def _parse_variant_flight(source: str, where: str, table: Mapping[str, Any],
                           flight: Mapping[str, Any] | None) -> dict[str, Any] | None:
     """The [flight] settings a variant's runs are flown with: the campaign's, changed by its own."""
@@ -515,7 +543,12 @@ def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: t
         except ScenarioError as err:
             raise CampaignError(str(err)) from None
         certify = None
-        if _expect(source, f"{where} certify", table.get("certify", False), bool, "true or false"):
+        flight_ready = _parse_flight_ready(source, where, table)
+        if flight_ready is not None and table.get("certify") is False:
+            raise CampaignError(f"{source}: {where} certify: a flight_ready variant is certified "
+                                f"(planner solve --flight-ready); remove certify = false")
+        if (_expect(source, f"{where} certify", table.get("certify", False), bool, "true or false")
+                or flight_ready is not None):
             if montecarlo is None:
                 raise CampaignError(f"{source}: {where} certify: needs a [montecarlo] table (the check "
                                     f"the margin is chosen for)")
@@ -531,7 +564,8 @@ def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: t
                        "looks": len(look_schedule(budget, bool(montecarlo.get("sequential", False))))}
         out.append(Variant(name=name, schemes=chosen,
                            scenario={k: (list(v) if isinstance(v, tuple) else v) for k, v in changes.items()},
-                           certify=certify, flight=_parse_variant_flight(source, where, table, flight)))
+                           certify=certify, flight=_parse_variant_flight(source, where, table, flight),
+                           flight_ready=flight_ready))
     return tuple(out)
 
 

@@ -64,13 +64,17 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
             warnings.simplefilter("always")
             scenario = scenario_from_mapping(spec.scenario, "")
             certification = None
-            if spec.certify is not None:  # a certified run: the margin its own check can decide
-                from planner.certify import certification_margin
+            if spec.flight_ready is not None:  # planner solve --flight-ready, as a campaign run
+                from planner.flight_ready import flight_ready_scenario
 
-                margin, certification = certification_margin(scenario, spec.certify["trials"],
+                scenario = flight_ready_scenario(scenario, spec.flight_ready["gust"])
+            if spec.certify is not None:  # a certified run: the margin its own check can decide
+                from planner.certify import certified_scenario
+
+                scenario, certification = certified_scenario(scenario, spec.certify["trials"],
                                                              spec.certify["confidence"],
-                                                             looks=spec.certify.get("looks", 1))
-                scenario = scenario.replace(covert_margin=margin)
+                                                             looks=spec.certify.get("looks", 1),
+                                                             option="certify")
             record["scenario"] = scenario.to_dict()
 
             step = "solve"

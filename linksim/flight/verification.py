@@ -21,7 +21,9 @@ t0 + t_n; its altitude is the flown altitude there (not the plan's H).
 - ``timing``: how late the relay is at each slot instant, the along-track error
   -(p_n - q[n]) · u_n over the planned speed v_n (u_n = segment n's direction; a closest-approach
   time is ambiguous because optimized paths revisit points), |lag| <= ``timing_s`` in every
-  slot. Cross-track errors are the tracking check's.
+  slot. Cross-track errors are the tracking check's. For a plan with r_R > 0 only the
+  along-track error beyond r_R counts: the plan holds anywhere in that disk at the slot instant,
+  and at a slow slot (1.85 m/s) 0.5 s is 0.9 m, less than a gust moves the relay.
 - ``schedule`` (requirement ``timing``): when each slot's USER_1 item took effect on the
   vehicle (mission mode: as the vehicle reports it; offboard: when the bridge sent it) minus
   the slot's planned start t0 + t_{n-1}, |error| <= ``timing_s``; slots never reported make
@@ -111,11 +113,20 @@ def overall_verdict(checks) -> str:
     return combine(c["verdict"] for c in checks)
 
 
-def along_track_lag(positions_xy, waypoints, directions, speeds, min_speed: float = 0.5) -> np.ndarray:
+def along_track_lag(positions_xy, waypoints, directions, speeds, min_speed: float = 0.5,
+                    dead_band_m: float = 0.0) -> np.ndarray:
     """How late (s, positive) the relay is at each slot instant: the along-track error
     -(p_n - q[n]) · u_n divided by the planned speed v_n; NaN where v_n < ``min_speed`` m/s
-    (a near-hover segment has no meaningful along-track time)."""
+    (a near-hover segment has no meaningful along-track time).
+
+    ``dead_band_m``: along-track errors up to this many metres count as on time, and larger ones
+    by their excess only. A plan designed for a relay position error r_R keeps every guarantee
+    anywhere within r_R of q[n] at the slot instant, so an offset inside that disk is not
+    lateness (the tracking check bounds it); beyond it, the lag is the time to reach the disk.
+    """
     along = np.einsum("ij,ij->i", np.asarray(positions_xy) - np.asarray(waypoints), directions)
+    if dead_band_m > 0:
+        along = np.sign(along) * np.maximum(np.abs(along) - dead_band_m, 0.0)
     speeds = np.asarray(speeds, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(speeds >= min_speed, -along / speeds, np.nan)
@@ -212,7 +223,7 @@ def measure_flown_path(plan, profile, track, t0: float, tolerances: FlightTolera
         horizontal_error=np.linalg.norm(slots.positions[:, :2] - q[1:], axis=1),
         altitude_error=np.abs(slots.positions[:, 2] - profile.altitude),
         timing_error=along_track_lag(slots.positions[:, :2], q[1:], profile.segment_directions(),
-                                     profile.speeds),
+                                     profile.speeds, dead_band_m=float(sc.r_R)),
         flown_speed=model.segment_speeds(flown_xy, design.alpha, sc.T, sc.N1, sc.N2),
         planned=plan.evaluation(),
         flown=slot_bounds(sc, design, flown_gains(sc, flown_xy, slots.positions[:, 2])),
@@ -249,7 +260,8 @@ def tracking_check(f: FlownPath) -> CheckEntry:
 
 
 def timing_check(f: FlownPath) -> CheckEntry:
-    """Along-track lag at every slot instant within ``timing_s``."""
+    """Along-track lag at every slot instant within ``timing_s`` (beyond the plan's r_R, when it
+    has one: :func:`along_track_lag`)."""
     tol, timing_err = f.tolerances, f.timing_error
     timed = np.flatnonzero(np.isfinite(timing_err))
     if len(timed) == 0:
@@ -260,7 +272,8 @@ def timing_check(f: FlownPath) -> CheckEntry:
         "timing", "timing", PASS if abs(timing_err[k]) <= tol.timing_s else FAIL, k + 1,
         tol.timing_s - abs(timing_err[k]),
         f"largest along-track timing error {timing_err[k]:+.3f} s at slot {k + 1} "
-        f"(positive = late; tolerance {tol.timing_s:g} s)",
+        f"(positive = late{f'; beyond r_R = {f.plan.scenario.r_R:g} m' if f.plan.scenario.r_R > 0 else ''}; "
+        f"tolerance {tol.timing_s:g} s)",
         {"value": float(timing_err[k]), "tolerance": tol.timing_s, "unit": "s"})
 
 
