@@ -267,3 +267,18 @@ def test_flown_positions_take_no_relay_disk(small_scenario):
     assert np.all(measured.RW_robust > robust.RW_robust) and np.all(measured.SR > robust.SR)
     covert = _by_id(_fly(plan))["covertness"]
     assert covert["verdict"] == PASS and covert["value"] < 0.99
+
+
+def test_timing_counts_only_the_along_track_error_beyond_the_relay_disk():
+    """A plan with r_R holds anywhere within r_R of q[n]: an along-track offset inside that disk
+    is on time, a larger one late by its excess only; without a dead band every metre counts."""
+    waypoints = np.array([[10.0, 0.0], [20.0, 0.0], [30.0, 0.0]])
+    directions = np.array([[1.0, 0.0]] * 3)
+    speeds = np.array([2.0, 2.0, 0.1])
+    flown = waypoints + np.array([[-4.0, 0.0], [-7.0, 3.0], [-7.0, 0.0]])  # behind by 4, 7 and 7 m
+    lag = along_track_lag(flown, waypoints, directions, speeds, dead_band_m=5.0)
+    assert lag[0] == 0.0 and lag[1] == pytest.approx(1.0) and np.isnan(lag[2])
+    plain = along_track_lag(flown, waypoints, directions, speeds)
+    assert plain[0] == pytest.approx(2.0) and plain[1] == pytest.approx(3.5)
+    ahead = along_track_lag(waypoints + [[8.0, 0.0]] * 3, waypoints, directions, speeds, dead_band_m=5.0)
+    assert ahead[0] == pytest.approx(-1.5)
