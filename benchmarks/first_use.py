@@ -1,4 +1,5 @@
-"""Benchmark of the first-use commands on the default plan: ``linksim check`` and ``linksim fly``.
+"""Benchmark of the first-use commands on the flight-ready default plan (``planner solve
+--flight-ready``): ``linksim check`` and ``linksim fly``.
 
 Measures, each command in a fresh process exactly as a user types it:
 - ``python -m linksim check plan.json --warden paper --trials 1000000`` on one and two workers:
@@ -80,8 +81,8 @@ def fly_runs(plan: Path, work: Path, flights: int) -> list[dict]:
 
 def _markdown(result: dict) -> str:
     m = result["machine"]
-    lines = ["# First-use benchmark: `linksim check` and `linksim fly` on the default plan", "",
-             f"default prop plan (N1 = N2 = 50); {m['platform']}, {m['cpus']} CPUs, load average at the start "
+    lines = ["# First-use benchmark: `linksim check` and `linksim fly` on the flight-ready default plan", "",
+             f"flight-ready default prop plan (`planner solve --flight-ready`, N1 = N2 = 50); {m['platform']}, {m['cpus']} CPUs, load average at the start "
              f"{m['load_start']:.2f} (the machine's cores are shared with other jobs: wall times include "
              f"waiting for a core, CPU time does not).", "",
              f"## `python -m linksim check plan.json --warden paper --trials 1000000` (target >= "
@@ -114,14 +115,12 @@ def main() -> int:
     parser.add_argument("--flights", type=int, default=3, help="flights at the default speed-up (default 3)")
     parser.add_argument("-o", "--output", default=str(ROOT / "benchmarks" / "results"))
     args = parser.parse_args()
-    from planner.plan import write_plan
-    from planner.scenario import DEFAULT
-    from planner.solvers.schemes import solve
-
     machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "load_start": os.getloadavg()[0]}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        plan = write_plan(solve(DEFAULT, "prop"), work / "plan.json")
+        plan = work / "plan.json"  # solved as a user solves a plan for flight
+        subprocess.run([sys.executable, "-m", "planner", "solve", "--flight-ready", "-o", str(plan)],
+                       cwd=ROOT, check=True, capture_output=True, timeout=600)
         result = {"machine": machine, "check": check_runs(plan, work), "fly": fly_runs(plan, work, args.flights)}
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
