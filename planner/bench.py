@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.design import evaluate
+from planner.io import write_text_atomic
 from planner.plan import software_versions
 from planner.quality import run_in_checkout
 from planner.scenario import DEFAULT
@@ -153,9 +154,8 @@ def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
     echo(f"exponents: wall ~ N^{results['exponents']['wall_vs_N']:.2f}, per iteration ~ "
          f"N^{results['exponents']['per_iteration_vs_N']:.2f}")
     if results_dir is not None:
-        results_dir.mkdir(parents=True, exist_ok=True)
-        (results_dir / "planner.json").write_text(json.dumps(results, indent=1) + "\n")
-        (results_dir / "planner.md").write_text(markdown_summary(results))
+        write_text_atomic(results_dir / "planner.json", json.dumps(results, indent=1) + "\n")
+        write_text_atomic(results_dir / "planner.md", markdown_summary(results))
         echo(f"wrote {results_dir / 'planner.json'} and {results_dir / 'planner.md'}")
     return results
 

@@ -183,7 +183,7 @@ def _cmd_solve(args) -> int:
 
     scenario = _resolve_scenario(args)
     sign_key = read_sign_key(args.sign_key) if args.sign_key else None
-    ensure_writable(args.output, "plan file")
+    ensure_writable(args.output, "plan file", inputs={"scenario file": args.scenario, "signing key": args.sign_key})
     certification = None
     if args.certify is not None:
         from planner.certify import certification_margin, parse_certify

@@ -1,20 +1,37 @@
-"""File I/O shared by every package: strict JSON reading, JSON-safe values, atomic writes.
+"""File I/O shared by every package: safe reading, strict JSON and TOML, JSON-safe values, safe writes.
 
 It sits in the bottom layer (the planner) so that linksim and verify use it without the data
-flow turning back. Reading is strict: JSON has no NaN or Infinity, so the tokens Python's
-reader accepts by default (and numbers too large for a float) are refused with the key named.
-Writing is atomic: a temporary file in the target's directory, fsync, rename — a reader never
-sees a partial file, and a failed write leaves neither a partial nor a temporary file.
+flow turning back; every file a command reads or writes goes through it.
+
+Reading: only regular files are read (a FIFO, device or socket is refused at once, without
+waiting for a writer), at most :data:`MAX_INPUT_BYTES` of each kind of file. JSON is strict: it
+has no NaN or Infinity, so the tokens Python's reader accepts by default and numbers too large
+for a float are refused with the key named, and so is a key given twice in one object. TOML
+integers must fit 64 bits (as the TOML specification asks); a document nested too deeply is
+one line too.
+
+Writing (:func:`output_target` says what a path may be): a regular file or a new path is
+written atomically — a temporary file in the target's directory, fsync, rename — so a reader
+never sees a partial file, and a failed write leaves neither a partial nor a temporary file; a
+character device (``/dev/null``, ``/dev/stdout``) is written into directly, as ``cp`` does, never
+replaced; a symbolic link is followed and its target written (atomically, the link stays); a
+directory, a FIFO, a socket, a block device, a path ending in ``/`` and a name longer than the
+file system allows are refused with one line, before any work. An output that is also an input
+of the same command is refused too (:func:`ensure_writable`).
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import stat
+import sys
 import tempfile
+import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -28,14 +45,49 @@ def key_path(where) -> str:
     return "/".join(str(k) for k in where) or "(top level)"
 
 
+#: Decimal digits beyond which an integer cannot be a float (10^309 > the largest double).
+_FLOAT_DIGITS = 309
+
+
+def _parse_int(text: str) -> int | float:
+    """A JSON integer; one too large for a float becomes infinity, which the finiteness check
+    then refuses with its key named (and Python's 4300-digit conversion limit is never hit)."""
+    if len(text.lstrip("-")) > _FLOAT_DIGITS:
+        return -math.inf if text.startswith("-") else math.inf
+    value = int(text)
+    return value if abs(value) <= sys.float_info.max else math.copysign(math.inf, value)
+
+
+class _Duplicated(dict):
+    """A decoded JSON object in which the key :attr:`duplicate` was given more than once."""
+
+    duplicate: str = ""
+
+
+def _object(pairs: list[tuple[str, Any]]) -> dict:
+    doc = dict(pairs)
+    if len(doc) == len(pairs):
+        return doc
+    seen: set[str] = set()
+    marked = _Duplicated(doc)
+    marked.duplicate = next(k for k, _ in pairs if k in seen or seen.add(k))
+    return marked
+
+
 def loads_strict(text: str, source: str, error: type[Exception] = FileError) -> Any:
-    """Parse JSON text, refusing NaN, Infinity and out-of-range numbers with the key named."""
+    """Parse JSON text, refusing NaN, Infinity, out-of-range numbers and duplicate keys with the
+    key named."""
     try:
-        doc = json.loads(text)  # NaN, Infinity and 1e999 arrive as non-finite floats: found below
+        # NaN, Infinity, 1e999 and 10^400 arrive as non-finite floats: found below
+        doc = json.loads(text, object_pairs_hook=_object, parse_int=_parse_int)
     except json.JSONDecodeError as err:
         raise error(f"{source}: not valid JSON ({err.msg} at line {err.lineno})") from None
     except RecursionError:
         raise error(f"{source}: not valid JSON (nested too deeply)") from None
+    where = find_duplicate_key(doc)
+    if where is not None:
+        raise error(f"{source}: '{key_path(where)}' is given more than once in one object: every key "
+                    f"must be unique") from None
     where = find_non_finite(doc)
     if where is not None:
         value = doc
@@ -46,17 +98,107 @@ def loads_strict(text: str, source: str, error: type[Exception] = FileError) -> 
     return doc
 
 
-def read_file_bytes(path: str | Path, error: type[Exception] = FileError, what: str = "file") -> bytes:
-    """The bytes of a file; any problem raises ``error`` with one line naming the file."""
-    path = Path(path)
+def find_duplicate_key(obj: Any, where: tuple = ()) -> tuple | None:
+    """The key path of the first key given twice in one object of a decoded document, or None."""
+    if isinstance(obj, _Duplicated):
+        return (*where, obj.duplicate)
+    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) else ()
+    for key, value in items:
+        found = find_duplicate_key(value, (*where, key)) if isinstance(value, (dict, list)) else None
+        if found is not None:
+            return found
+    return None
+
+
+#: TOML integers are 64-bit signed (the TOML specification: larger ones must be refused).
+TOML_INT_RANGE = (-(1 << 63), (1 << 63) - 1)
+
+
+def loads_toml(text: str, source: str, error: type[Exception] = FileError) -> dict[str, Any]:
+    """Parse TOML text; invalid TOML, integers beyond 64 bits and a document nested too deeply
+    each raise ``error`` with one line naming ``source`` (and the key)."""
     try:
-        return path.read_bytes()
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise error(f"{source}: not valid TOML ({err})") from None
+    except RecursionError:
+        raise error(f"{source}: not valid TOML (nested too deeply)") from None
+    except ValueError:  # an integer of more than 4300 digits (Python's conversion limit)
+        raise error(f"{source}: not valid TOML (an integer of thousands of digits; TOML integers "
+                    f"are 64-bit)") from None
+    where = _find_big_int(data)
+    if where is not None:
+        raise error(f"{source}: key '{'.'.join(str(k) for k in where)}': integer out of range "
+                    f"(TOML integers are 64-bit)") from None
+    return data
+
+
+def _find_big_int(obj: Any, where: tuple = ()) -> tuple | None:
+    if isinstance(obj, int) and not isinstance(obj, bool):
+        return None if TOML_INT_RANGE[0] <= obj <= TOML_INT_RANGE[1] else where
+    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) else ()
+    for key, value in items:
+        found = _find_big_int(value, (*where, key))
+        if found is not None:
+            return found
+    return None
+
+
+#: Largest input file of each kind, bytes; a larger one is refused before it is read. A plan
+#: at the largest scenario (N1 = N2 = 1000) is a few MB.
+MAX_INPUT_BYTES = {"plan file": 32 << 20, "scenario file": 1 << 20, "campaign file": 1 << 20,
+                   "key file": 1 << 16, "signing key": 1 << 16}
+#: The cap of any other kind of input file (QGroundControl plans, schedules, ...), bytes.
+DEFAULT_MAX_INPUT_BYTES = 32 << 20
+
+
+def file_kind(mode: int) -> str:
+    """What a file of this ``st_mode`` is, for messages."""
+    for test, name in ((stat.S_ISREG, "regular file"), (stat.S_ISDIR, "directory"),
+                       (stat.S_ISFIFO, "named pipe (FIFO)"), (stat.S_ISCHR, "character device"),
+                       (stat.S_ISBLK, "block device"), (stat.S_ISSOCK, "socket"), (stat.S_ISLNK, "symbolic link")):
+        if test(mode):
+            return name
+    return "special file"
+
+
+def read_file_bytes(path: str | Path, error: type[Exception] = FileError, what: str = "file",
+                    max_bytes: int | None = None) -> bytes:
+    """The bytes of a regular file of at most ``max_bytes`` (default: the cap of its kind in
+    :data:`MAX_INPUT_BYTES`); any problem raises ``error`` with one line naming the file. A FIFO,
+    device or socket is refused at once (opened without blocking, never read)."""
+    path = Path(path)
+    limit = max_bytes or MAX_INPUT_BYTES.get(what, DEFAULT_MAX_INPUT_BYTES)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0) | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
         raise error(f"{path}: no such {what}") from None
     except IsADirectoryError:
         raise error(f"{path}: is a directory, not a {what}") from None
     except OSError as err:
         raise error(f"{path}: cannot read the {what} ({err.strerror or err})") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise error(f"{path}: is a directory, not a {what}")
+        if not stat.S_ISREG(info.st_mode):
+            raise error(f"{path}: is a {file_kind(info.st_mode)}; a {what} must be a regular file")
+        if info.st_size > limit:
+            raise error(f"{path}: larger than the {limit:,} bytes a {what} may have")
+        chunks, size = [], 0
+        while size <= limit:  # st_size may be 0 (/proc) or grow while it is read: count what arrives
+            chunk = os.read(fd, min(1 << 20, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+        if size > limit:
+            raise error(f"{path}: larger than the {limit:,} bytes a {what} may have")
+        return b"".join(chunks)
+    except OSError as err:
+        raise error(f"{path}: cannot read the {what} ({err.strerror or err})") from None
+    finally:
+        os.close(fd)
 
 
 def read_text_file(path: str | Path, error: type[Exception] = FileError, what: str = "file") -> str:
@@ -99,27 +241,118 @@ def json_safe(value: Any) -> Any:
     return value
 
 
+#: Characters :func:`tempfile.mkstemp` adds to the prefix and suffix (its random part).
+_RANDOM_CHARS = 8
+#: What an atomic write puts around the target's name: ``.NAME.XXXXXXXX.tmp``.
+_TEMP_EXTRA = len(".") + len(".") + _RANDOM_CHARS + len(".tmp")
+
+
+def _name_max(directory: Path) -> int:
+    try:
+        return os.pathconf(directory, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 255
+
+
+def temporary_stem(name: str, name_max: int = 255) -> str:
+    """The part of ``name`` a temporary file next to it carries (``.STEM.XXXXXXXX.tmp``): the
+    whole name, or for a name within a few bytes of the file system's limit the name shortened so
+    that the temporary name is no longer than the target's (a valid name always works)."""
+    raw = os.fsencode(name)
+    if len(raw) + _TEMP_EXTRA <= name_max:
+        return name
+    return os.fsdecode(raw[:max(1, len(raw) - _TEMP_EXTRA)])
+
+
 def _existing_ancestor(path: Path) -> Path:
     parent = path.parent
-    while not parent.exists() and parent != parent.parent:
+    while not os.path.lexists(parent) and parent != parent.parent:
         parent = parent.parent
     return parent
 
 
-def ensure_writable(path: str | Path, what: str = "output") -> Path:
+def output_target(path: str | Path, what: str = "output") -> tuple[Path, str]:
+    """Where an output named ``path`` is written and how: ``(target, "file")`` for a regular file
+    or a new path (written atomically; ``target`` is a symbolic link's resolved target) or
+    ``(target, "device")`` for a character device (written into directly). Raises
+    :class:`FileError` (one line) for a path that must not be written: a directory, a FIFO, a
+    socket, a block device, a path ending in ``/``, a name longer than the file system allows,
+    or a parent that is not a directory."""
+    text = os.fspath(path)
+    if not text:
+        raise FileError(f"the {what}: an empty path")
+    if text.endswith(("/", os.sep)):
+        raise FileError(f"{text}: ends with '/', a directory, cannot write the {what} there")
+    path = Path(text)
+    try:
+        target = Path(os.path.realpath(path)) if os.path.islink(path) else path
+        info = os.stat(target)
+    except FileNotFoundError:
+        info = None
+    except NotADirectoryError:
+        raise FileError(f"{path}: {_non_directory_parent(target)} is not a directory, cannot write the {what}") \
+            from None
+    except OSError as err:
+        if err.errno == errno.ENAMETOOLONG:
+            raise FileError(f"{path}: the file name is longer than the file system allows") from None
+        raise FileError(f"{path}: cannot write the {what} ({err.strerror or err})") from None
+    if info is not None:
+        if stat.S_ISDIR(info.st_mode):
+            raise FileError(f"{path}: is a directory, cannot write the {what} there")
+        if stat.S_ISCHR(info.st_mode):
+            return target, "device"
+        if not stat.S_ISREG(info.st_mode):
+            raise FileError(f"{path}: is a {file_kind(info.st_mode)}, not a regular file; cannot write "
+                            f"the {what} there")
+        return target, "file"
+    ancestor = _existing_ancestor(target)
+    if not ancestor.is_dir():
+        raise FileError(f"{path}: {ancestor} is not a directory, cannot write the {what}")
+    if len(os.fsencode(target.name)) > _name_max(ancestor):
+        raise FileError(f"{path}: the file name is longer than the file system allows "
+                        f"({len(os.fsencode(target.name))} bytes, at most {_name_max(ancestor)})")
+    return target, "file"
+
+
+def _non_directory_parent(path: Path) -> Path:
+    for parent in reversed(path.parents):
+        if os.path.lexists(parent) and not parent.is_dir():
+            return parent
+    return path.parent
+
+
+def _same_file(a: str | Path, b: str | Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+def ensure_writable(path: str | Path, what: str = "output",
+                    inputs: Mapping[str, str | Path | None] | None = None) -> Path:
     """Check that ``path`` can be written (before long work starts); raises :class:`FileError`.
 
-    Probes by creating and removing a temporary file where the real one will go (or in the
-    nearest existing directory above it): permissions alone say nothing for root or /proc.
+    The path must be something :func:`output_target` accepts and must not be any of
+    ``inputs`` (what each input is -> its path; None entries are skipped) of the same command:
+    writing it would destroy what the command reads. Probes by creating and removing a
+    temporary file where the real one will go (or in the nearest existing directory above it):
+    permissions alone say nothing for root or /proc. A character device is only checked for
+    write permission.
     """
+    target, kind = output_target(path, what)
     path = Path(path)
-    if path.is_dir():
-        raise FileError(f"{path}: is a directory, cannot write the {what} there")
-    probe_dir = path.parent if path.parent.is_dir() else _existing_ancestor(path)
-    if not probe_dir.is_dir():
-        raise FileError(f"{path}: {probe_dir} is not a directory, cannot write the {what}")
+    for name, source in (inputs or {}).items():
+        if source is not None and _same_file(path, source):
+            raise FileError(f"{path}: is also the {name} of this command; writing the {what} there "
+                            f"would destroy it (choose another output)")
+    if kind == "device":
+        if not os.access(target, os.W_OK):
+            raise FileError(f"{path}: cannot write the {what} (permission denied)")
+        return path
+    probe_dir = target.parent if target.parent.is_dir() else _existing_ancestor(target)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=probe_dir)
+        fd, tmp = tempfile.mkstemp(prefix=f".{temporary_stem(target.name, _name_max(probe_dir))}.",
+                                   suffix=".tmp", dir=probe_dir)
     except OSError as err:
         raise FileError(f"{path}: cannot write the {what} ({err.strerror or err})") from None
     os.close(fd)
@@ -155,24 +388,46 @@ def find_non_finite(obj: Any, where: tuple = ()) -> tuple | None:
     return None
 
 
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically with the usual file mode; raises :class:`FileError`
-    (one line) when the file cannot be written."""
-    path = Path(path)
+def _write_device(target: Path, shown: Path, data: bytes) -> Path:
+    """Write ``data`` into a character device (``/dev/null`` discards it, ``/dev/full`` is full)."""
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        fd = os.open(target, os.O_WRONLY | getattr(os, "O_NOCTTY", 0) | getattr(os, "O_CLOEXEC", 0))
+    except OSError as err:
+        raise FileError(f"{shown}: cannot write ({err.strerror or err})") from None
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+    except OSError as err:
+        raise FileError(f"{shown}: cannot write ({err.strerror or err})") from None
+    finally:
+        os.close(fd)
+    return shown
+
+
+def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output") -> Path:
+    """Write ``data`` to ``path`` as :func:`output_target` says (atomically for a file, directly
+    into a character device, refused otherwise) with the usual file mode; raises
+    :class:`FileError` (one line) when the file cannot be written."""
+    target, kind = output_target(path, what)
+    path = Path(path)
+    if kind == "device":
+        return _write_device(target, path, data)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{temporary_stem(target.name, _name_max(target.parent))}.",
+                                   suffix=".tmp", dir=target.parent)
     except OSError as err:
         raise FileError(f"{path}: cannot write ({err.strerror or err})") from None
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
-        os.replace(tmp, path)
+        os.replace(tmp, target)
     except OSError as err:
         Path(tmp).unlink(missing_ok=True)
         raise FileError(f"{path}: cannot write ({err.strerror or err})") from None
@@ -182,12 +437,71 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return path
 
 
-def write_json_atomic(doc: Any, path: str | Path) -> Path:
+def write_text_atomic(path: str | Path, text: str, what: str = "output") -> Path:
+    """Write ``text`` (UTF-8) to ``path`` as :func:`write_bytes_atomic` does."""
+    return write_bytes_atomic(path, text.encode("utf-8"), what)
+
+
+def write_json_atomic(doc: Any, path: str | Path, what: str = "output") -> Path:
     """``doc`` as indented JSON, written atomically; NaN/Infinity raise ValueError before any write."""
-    return write_text_atomic(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    return write_text_atomic(path, json.dumps(doc, indent=1, allow_nan=False) + "\n", what)
+
+
+class AtomicOutput:
+    """An output written through a file path by someone else's writer (a recording library, a
+    stream kept open while a flight lasts): they write :attr:`temporary`, and :meth:`commit`
+    moves it into place as :func:`write_bytes_atomic` would (copied into a character device);
+    :meth:`discard` removes it. As a context manager: commit on success, discard on an error.
+    The path is checked at construction (:func:`output_target`)."""
+
+    def __init__(self, path: str | Path, what: str = "output"):
+        self.target, self.kind = output_target(path, what)
+        self.path, self.what = Path(path), what
+        directory = self.target.parent if self.kind == "file" else None
+        try:
+            if directory is not None:
+                directory.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{temporary_stem(self.target.name, _name_max(directory or Path(tempfile.gettempdir())))}.",
+                                       suffix=".tmp", dir=directory)
+        except OSError as err:
+            raise FileError(f"{self.path}: cannot write the {what} ({err.strerror or err})") from None
+        os.close(fd)
+        self.temporary = Path(tmp)
+
+    def commit(self) -> Path:
+        """Move the written temporary file into place; raises :class:`FileError`."""
+        try:
+            if self.kind == "device":
+                _write_device(self.target, self.path, read_file_bytes(self.temporary, FileError, self.what,
+                                                                       max_bytes=1 << 40))
+                self.temporary.unlink(missing_ok=True)
+                return self.path
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(self.temporary, 0o666 & ~umask)
+            os.replace(self.temporary, self.target)
+        except OSError as err:
+            self.discard()
+            raise FileError(f"{self.path}: cannot write ({err.strerror or err})") from None
+        except BaseException:
+            self.discard()
+            raise
+        return self.path
+
+    def discard(self) -> None:
+        self.temporary.unlink(missing_ok=True)
+
+    def __enter__(self) -> "AtomicOutput":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.discard()
 
 
 def remove_stale_temporaries(directory: str | Path, name: str) -> None:
     """Remove temporary files an interrupted atomic write of ``directory/name`` left behind."""
-    for tmp in Path(directory).glob(f".{name}.*.tmp"):
+    for tmp in Path(directory).glob(f".{temporary_stem(name, _name_max(Path(directory)))}.*.tmp"):
         tmp.unlink(missing_ok=True)

@@ -21,6 +21,7 @@ import sys
 import time
 from pathlib import Path
 
+from planner.io import write_text_atomic
 from planner.plan import software_versions
 from planner.scenario import DEFAULT
 from planner.cli import available_cores
@@ -121,9 +122,8 @@ def run_quality(workers: int | None = None, baseline: Path | None = None, echo=p
                            "load_average_at_end": os.getloadavg(), "cpu_count": os.cpu_count(),
                            "baseline_checkout": (baseline_label or str(baseline)) if baseline else None, "rows": rows}
                 if results_dir is not None:  # after every point: a long run keeps what it measured
-                    results_dir.mkdir(parents=True, exist_ok=True)
-                    (results_dir / "planner-quality.json").write_text(json.dumps(results, indent=1) + "\n")
-                    (results_dir / "planner-quality.md").write_text(quality_markdown(results))
+                    write_text_atomic(results_dir / "planner-quality.json", json.dumps(results, indent=1) + "\n")
+                    write_text_atomic(results_dir / "planner-quality.md", quality_markdown(results))
     if results_dir is not None:
         echo(f"wrote {results_dir / 'planner-quality.md'}")
     return results

@@ -8,7 +8,6 @@ input only and resolved to the linear key.
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Any, Literal, Mapping, Sequence
 
@@ -16,7 +15,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
 from planner.model.covertness import design_covert_ratio
-from planner.io import read_text_file
+from planner.io import loads_toml, read_text_file
 from planner.validation import minimum_validator, open_unit_interval
 
 Point = tuple[float, float]
@@ -274,11 +273,7 @@ def parse_override(text: str) -> tuple[str, Any]:
 def load_scenario_file(path: str | Path) -> dict[str, Any]:
     """Read a scenario TOML file into a plain mapping (not yet validated)."""
     path = Path(path)
-    text = read_text_file(path, ScenarioError, "scenario file")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{path}: not valid TOML ({err})") from None
+    data = loads_toml(read_text_file(path, ScenarioError, "scenario file"), str(path), ScenarioError)
     if "scenario" in data and isinstance(data["scenario"], dict) and len(data) == 1:
         data = data["scenario"]
     for key, value in data.items():

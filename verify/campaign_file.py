@@ -53,14 +53,13 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
-from planner.io import read_text_file
+from planner.io import loads_toml, read_text_file
 from planner.plan import SCHEMES
 from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
 from planner.validation import build_settings
@@ -81,6 +80,8 @@ FLIGHT_KEYS = ("enabled", "schemes")
 
 #: Most runs a campaign may ask for unless the user raises the limit (``--max-runs``).
 MAX_RUNS = 10_000
+#: Longest campaign name, bytes (the output directory adds "-YYYYmmdd-HHMMSS" to it).
+MAX_NAME_BYTES = 200
 
 
 class CampaignError(ValueError):
@@ -501,6 +502,17 @@ def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: t
     return tuple(out)
 
 
+def _campaign_name(source: str, value: Any) -> str:
+    """The campaign's name: it names the default output directory ``verify-runs/<name>-<time>``,
+    so it must be one plain path component (it never leads out of ``verify-runs/``)."""
+    name = _expect(source, "name", value, str, "a string")
+    if (not name.strip() or name in (".", "..") or "/" in name or "\\" in name or "\0" in name
+            or len(name.encode()) > MAX_NAME_BYTES):
+        raise CampaignError(f"{source}: name: {name[:80]!r} must be a plain name of 1 to {MAX_NAME_BYTES} "
+                            f"bytes without '/', '\\' or NUL (it names the output directory)")
+    return name
+
+
 def parse_campaign(data: Mapping[str, Any], source: str, text: str = "",
                    max_runs: int = MAX_RUNS) -> Campaign:
     """Validate a decoded campaign mapping (raises :class:`CampaignError`).
@@ -509,7 +521,7 @@ def parse_campaign(data: Mapping[str, Any], source: str, text: str = "",
     run is listed (a mistyped grid can ask for millions).
     """
     _unknown(source, "(top level)", data, TOP_LEVEL_KEYS)
-    name = _expect(source, "name", data.get("name", Path(source).stem), str, "a string")
+    name = _campaign_name(source, data.get("name", Path(source).stem))
     description = _expect(source, "description", data.get("description", ""), str, "a string")
     base = data.get("scenario", {})
     _expect(source, "[scenario]", base, dict, "a table of scenario keys")
@@ -553,11 +565,7 @@ def load_campaign(path: str | Path | None = None, max_runs: int = MAX_RUNS) -> C
 
 def campaign_from_text(text: str, source: str, max_runs: int = MAX_RUNS) -> Campaign:
     """Parse and validate campaign TOML text (``source`` names it in errors)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise CampaignError(f"{source}: not valid TOML ({err})") from None
-    return parse_campaign(data, source, text, max_runs)
+    return parse_campaign(loads_toml(text, source, CampaignError), source, text, max_runs)
 
 
 def default_campaign_text() -> str:

@@ -18,7 +18,7 @@ from planner.plan import SCHEMES
 from planner.scenario import ScenarioError, build_scenario
 from verify import figures
 from verify.campaign_file import CampaignError, PlannerSettings, RunSpec, config_hash
-from planner.io import write_json_atomic, write_text_atomic
+from planner.io import write_bytes_atomic, write_json_atomic, write_text_atomic
 from verify.paper.figures import csv_text
 
 #: Certification margins m of the left panel (mean criterion).
@@ -168,7 +168,7 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
                                  -(r["outage_max"] or 0.0)))
     output.mkdir(parents=True, exist_ok=True)
     (output / "data").mkdir(exist_ok=True)
-    (output / "certainty.png").write_bytes(figures.to_png(certainty_figure(rows, certified, outage_levels), dpi=120))
+    write_bytes_atomic(output / "certainty.png", figures.to_png(certainty_figure(rows, certified, outage_levels), dpi=120))
     write_text_atomic(output / "data" / "certainty.csv",
                       csv_text([{k: ("" if r[k] is None else r[k]) for k in CSV_COLUMNS} for r in rows]))
     summary = {

@@ -196,6 +196,8 @@ def _cmd_paper(args) -> int:
 def _cmd_certainty(args) -> int:
     from verify.certainty import price_of_certainty
 
+    _check_local_workers(args)
+    ensure_writable_directory(args.output, "price-of-certainty report")
     result = price_of_certainty(Path(args.output), workers=args.workers, executor=args.executor,
                                 scheduler=args.scheduler, overrides=args.overrides,
                                 progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),

@@ -191,13 +191,16 @@ def print_summary(doc: dict, out=sys.stdout) -> None:
         print("  wrote " + ", ".join(files), file=out)
 
 
-def _outputs_writable(outputs) -> None:
-    """Raise FileError unless every given output path can be written (checked before flying)."""
+def _outputs_writable(outputs, inputs) -> None:
+    """Raise FileError unless every given output path can be written and is none of the inputs
+    nor another output (checked before flying)."""
     from planner.io import ensure_writable
 
+    others = dict(inputs)
     for path, what in outputs:
         if path is not None:
-            ensure_writable(path, what)
+            ensure_writable(path, what, inputs=others)
+            others[what] = path
 
 
 def run_fly(args) -> int:
@@ -214,7 +217,9 @@ def run_fly(args) -> int:
         doc = read_plan_document(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
         settings = _settings(args)
         _outputs_writable(((args.output, "flight document"), (args.tlog, "telemetry log"),
-                           (args.rrd, "rerun recording")))
+                           (args.rrd, "rerun recording")),
+                          {"plan file": args.plan, "signing key": args.sign_key,
+                           "MAVLink signing key": args.signing_key})
     except (PlanError, OriginError, FlightSettingsError, FileError, ValueError) as err:
         return _err("fly", str(err))
     try:
@@ -246,10 +251,12 @@ def run_export_qgc(args) -> int:
     from linksim.flight.mission_builder import MissionBuildError, build_mission, flight_profile
     from linksim.flight.qgc import write_qgc_plan
 
-    from planner.io import FileError
+    from planner.io import FileError, ensure_writable
     from planner.plan import PlanError, load_plan, read_sign_key
 
     try:
+        ensure_writable(args.output, "QGroundControl plan", inputs={"plan file": args.plan,
+                                                                   "signing key": args.sign_key})
         sign_key = read_sign_key(args.sign_key) if args.sign_key else None
         plan = load_plan(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
         frame = _frame(args)
@@ -273,7 +280,7 @@ def run_import_qgc(args) -> int:
         items, home = read_qgc_plan(args.plan_file)
         sched = schedule_from_mission(items, frame)
         if args.output:
-            ensure_writable(args.output, "schedule")
+            ensure_writable(args.output, "schedule", inputs={"QGroundControl plan": args.plan_file})
     except (QGCPlanError, OriginError, MissionBuildError, FileError) as err:
         return _err("import-qgc", str(err))
     d1, d2 = sched.slot_lengths

@@ -126,11 +126,10 @@ def write_flight_recording(path, plan, profile, *, track=None, measurements=None
     import rerun as rr
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
+    out = AtomicOutput(path, "rerun recording")
     rid = recording_id or str(uuid.uuid4())
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid, send_properties=False)
-    rec.save(tmp)
+    rec.save(out.temporary)
     try:
         _log_scene(rec, rr, plan, profile)
         _log_flown(rec, rr, track, measurements, t0)
@@ -141,7 +140,9 @@ def write_flight_recording(path, plan, profile, *, track=None, measurements=None
             rec.log("checks", rr.TextDocument(_checks_markdown(checks), media_type="text/markdown"),
                     static=True)
         rec.flush()
-    finally:
+    except BaseException:
         rec.disconnect()
-    tmp.replace(path)
-    return path
+        out.discard()
+        raise
+    rec.disconnect()
+    return out.commit()

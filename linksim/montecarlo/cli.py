@@ -112,7 +112,7 @@ def run(args) -> int:
             progress=not args.quiet)
         sign_key = read_sign_key(args.sign_key) if args.sign_key else None
         doc = read_plan_document(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
-        ensure_writable(args.output, "check document")
+        ensure_writable(args.output, "check document", inputs={"plan file": args.plan, "signing key": args.sign_key})
         start = time.perf_counter()
         result = check_plan(doc, settings, source=str(args.plan), allow_edited=args.allow_edited,
                             sign_key=sign_key)

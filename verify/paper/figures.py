@@ -13,7 +13,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from planner.io import write_text_atomic
+from planner.io import write_bytes_atomic, write_text_atomic
 from verify import figures
 from verify.figures import SCHEME_COLORS, SCHEME_LABELS
 from verify.paper.sweeps import SCHEMES, Results, Sweep
@@ -189,7 +189,7 @@ class FigureWriter:
         (output / "data").mkdir(parents=True, exist_ok=True)
 
     def figure(self, fig, name: str) -> None:
-        (self.output / name).write_bytes(figures.to_png(fig, dpi=120))
+        write_bytes_atomic(self.output / name, figures.to_png(fig, dpi=120))
         self.names.append(name)
 
     def data(self, name: str, rows: list[dict]) -> None:

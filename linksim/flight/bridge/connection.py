@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 from linksim.mavproto.dialect import mavlink, mavutil
+from planner.io import AtomicOutput
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -46,12 +47,15 @@ def result_name(enum: str, value: int):
 
 
 class TlogWriter:
-    """A ``.tlog`` of both directions: uint64 big-endian wall-clock µs + the MAVLink frame."""
+    """A ``.tlog`` of both directions: uint64 big-endian wall-clock µs + the MAVLink frame.
+
+    Written to a temporary file next to it and moved into place when closed
+    (:class:`planner.io.AtomicOutput`), so a reader never sees a partial log."""
 
     def __init__(self, path):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = open(self.path, "wb")
+        self._out = AtomicOutput(self.path, "telemetry log")
+        self._fh = open(self._out.temporary, "wb")
 
     def write(self, msg) -> None:
         if self._fh is None:
@@ -65,6 +69,7 @@ class TlogWriter:
         if self._fh is not None:
             self._fh.close()
             self._fh = None
+            self._out.commit()
 
 
 def open_connection(url: str):
