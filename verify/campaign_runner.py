@@ -21,7 +21,8 @@ from planner.plan import seal_plan_document, sign_key_id
 from verify.campaign_file import Campaign
 from verify.executors import Executor, ExecutorError, LocalExecutor, make_executor
 from verify.provenance import git_commit, machine, package_versions
-from verify.store import LOCK_NAME, CampaignStore, DirectoryLock, StoreError
+from verify.store import (LOCK_NAME, MARKER_NAME, CampaignStore, DirectoryLock, StoreError,
+                          check_campaign_directory)
 from verify.worker_tasks import execute_run
 
 #: Seconds between checks for finished runs (also how quickly Ctrl-C is noticed).
@@ -116,6 +117,7 @@ def run_campaign(campaign: Campaign, options: RunnerOptions,
     """
     out = Path(options.output_dir)
     created = not out.exists()
+    check_campaign_directory(out)
     try:
         with DirectoryLock(_campaign_directory(out)):
             return _run_locked(campaign, options, echo)
@@ -145,6 +147,8 @@ def _run_locked(campaign: Campaign, options: RunnerOptions, echo: Callable[[str]
         try:
             if not resumed:
                 store.initialize(campaign, runs)
+                write_text_atomic(Path(options.output_dir) / MARKER_NAME,
+                                  "a covert-relay campaign directory (verify campaign)\n")
                 write_text_atomic(Path(options.output_dir) / "campaign.toml", campaign.text)
             session = store.start_session(options.command_line, options.executor, options.workers, resumed,
                                           session_provenance(campaign, options))

@@ -267,6 +267,22 @@ class CampaignStore:
 
 
 LOCK_NAME = "campaign.lock"
+#: The file that marks a directory as a campaign's: a directory holding anything else is
+#: used only if it has this marker (or a store of a campaign written before markers existed).
+MARKER_NAME = ".covert-relay-campaign"
+
+
+def check_campaign_directory(directory: str | Path) -> None:
+    """Raise :class:`StoreError` unless ``directory`` is missing, empty (but for the lock) or
+    already a campaign's (its marker or store): a campaign never writes over a user's files."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        return
+    names = sorted(p.name for p in directory.iterdir() if p.name != LOCK_NAME)
+    if names and MARKER_NAME not in names and STORE_NAME not in names:
+        shown = ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+        raise StoreError(f"{directory}: not empty and not a campaign directory (holds {shown}); give -o "
+                         f"an empty or new directory")
 
 
 class DirectoryLock:
