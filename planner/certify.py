@@ -32,6 +32,8 @@ from planner.scenario import Scenario, ScenarioError
 
 #: Standard deviations of the count on the unfavourable side of its expectation (safety factor).
 SAFETY_SIGMAS = 3.0
+#: Most trials a check may be certified for (a check of more would run for days).
+MAX_CERTIFY_TRIALS = 10**12
 #: Confidence of the check when ``--certify`` gives only the trial count (linksim's default).
 DEFAULT_CONFIDENCE = 0.99
 
@@ -76,8 +78,8 @@ def certification_margin(scenario: Scenario, trials: int, confidence: float = DE
     The DEP 1 - λ_max at the design ratio must give a predicted lower end >= 1 - ε; for the
     outage criterion the outage e^{-ε/λ_max} must also give a predicted upper end <= δ.
     """
-    if trials < 1:
-        raise ScenarioError(f"--certify: trials must be >= 1, got {trials}")
+    if not 1 <= trials <= MAX_CERTIFY_TRIALS:
+        raise ScenarioError(f"--certify: trials must lie in 1..{MAX_CERTIFY_TRIALS:,}, got {trials}")
     if not 0 < confidence < 1:
         raise ScenarioError(f"--certify: confidence must lie in (0, 1), got {confidence}")
     sc = scenario
@@ -126,12 +128,15 @@ def parse_certify(text: str) -> tuple[int, float]:
     parts = [p.strip() for p in text.split(",")]
     if len(parts) > 2 or not parts[0]:
         raise ScenarioError(f"--certify: expected TRIALS[,CONFIDENCE], got {text!r}")
+    if parts[0].isdigit() and len(parts[0]) > len(str(MAX_CERTIFY_TRIALS)):
+        raise ScenarioError(f"--certify: trials must lie in 1..{MAX_CERTIFY_TRIALS:,}, got an integer of "
+                            f"{len(parts[0])} digits")
     try:
         trials = int(parts[0])
     except ValueError:
-        raise ScenarioError(f"--certify: trials must be an integer, got {parts[0]!r}") from None
-    if trials < 1:
-        raise ScenarioError(f"--certify: trials must be >= 1, got {trials}")
+        raise ScenarioError(f"--certify: trials must be an integer, got {parts[0][:40]!r}") from None
+    if not 1 <= trials <= MAX_CERTIFY_TRIALS:
+        raise ScenarioError(f"--certify: trials must lie in 1..{MAX_CERTIFY_TRIALS:,}, got {trials}")
     confidence = DEFAULT_CONFIDENCE
     if len(parts) == 2:
         try:

@@ -12,6 +12,7 @@ import os
 import sys
 from pathlib import Path
 
+from planner.processes import available_cores, too_many_workers
 from planner.io import FileError, ensure_writable, ensure_writable_directory
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, read_plan_document,
                           read_sign_key, write_plan)
@@ -32,14 +33,6 @@ def positive_int(text: str) -> int:
     return value
 
 
-def available_cores() -> int:
-    """The cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
 def worker_count(text: str) -> int:
     """argparse type: a number of local worker processes, 1 up to the cores (at least 2 allowed).
 
@@ -51,14 +44,6 @@ def worker_count(text: str) -> int:
     if problem:
         raise argparse.ArgumentTypeError(problem)
     return value
-
-
-def too_many_workers(value: int) -> str | None:
-    """Why ``value`` local worker processes are too many for this machine, or None."""
-    limit = max(2, available_cores())
-    if value > limit:
-        return f"{value} is more than this machine's {available_cores()} core(s) (at most {limit})"
-    return None
 
 
 class OneLineArgumentParser(argparse.ArgumentParser):

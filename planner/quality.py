@@ -24,7 +24,7 @@ from pathlib import Path
 from planner.io import write_text_atomic
 from planner.plan import software_versions
 from planner.scenario import DEFAULT
-from planner.cli import available_cores
+from planner.processes import available_cores
 from planner.solvers.portfolio import HOLD_ALPHAS
 from planner.solvers.schemes import BEN1_ALPHA, solve
 

@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, mo
 
 from planner.model.covertness import design_covert_ratio
 from planner.io import loads_toml, read_text_file
-from planner.validation import minimum_validator, open_unit_interval
+from planner.validation import maximum_validator, minimum_validator, open_unit_interval
 
 Point = tuple[float, float]
 
@@ -24,8 +24,24 @@ Point = tuple[float, float]
 DB_ALIASES = {"sigma2_dB": "sigma2", "beta0_dB": "beta0", "psi_dB": "psi"}
 
 
-#: Smallest value of the keys bounded below (error radii m, slot counts).
-MINIMUM = {"r_W": 0, "r_E": 0, "r_R": 0, "N1": 1, "N2": 1}
+#: Smallest value of the keys bounded below (error radii m, slot counts; noise, gains and powers
+#: within the range the solver is validated for).
+MINIMUM = {"r_W": 0, "r_E": 0, "r_R": 0, "N1": 1, "N2": 1, "sigma2": 1e-30, "beta0": 1e-30, "psi": 1e-30,
+           "P_S_max": 1e-6, "P_R_max": 1e-6, "P_J_max": 1e-6, "a_max": 1e-2}
+
+#: Largest value of each key the solver is validated for (SI units; a value beyond is refused at
+#: validation, naming the key, rather than failing inside a solve): slot counts, a flight period of
+#: about a day, a path-loss exponent of 10, dB quantities within ±300 dB, ...
+MAXIMUM = {"N1": 1000, "N2": 1000, "T": 1e5, "H": 1e4, "V_max": 1e3, "a_max": 1e3, "eta": 10.0,
+           "B": 1e12, "sigma2": 1e30, "beta0": 1e30, "psi": 1e30, "P_S_max": 1e4, "P_R_max": 1e4,
+           "P_J_max": 1e4, "r_W": 1e4, "r_E": 1e4, "r_R": 1e4, "xi": 1e6, "P0": 1e4, "P1": 1e4,
+           "U_tip": 1e3, "v0": 100.0, "d0": 10.0, "rho": 10.0, "s": 1.0, "A": 100.0}
+
+#: Largest |coordinate| of a node position, m.
+COORDINATE_MAX = 1e6
+
+#: Range of a value given in dB (``sigma2_dB``, ...): 10^(±30) in linear terms.
+DB_RANGE = 300.0
 
 
 class ScenarioError(ValueError):
@@ -119,6 +135,15 @@ class Scenario(BaseModel):
 
     _at_least = field_validator(*MINIMUM)(minimum_validator(MINIMUM))
 
+    _at_most = field_validator(*MAXIMUM)(maximum_validator(MAXIMUM))
+
+    @field_validator("q_I", "q_F", "q_S", "q_D", "q_W", "q_E")
+    @classmethod
+    def _within_reach(cls, value: Point) -> Point:
+        if any(abs(c) > COORDINATE_MAX for c in value):
+            raise ValueError(f"coordinates must lie within ±{COORDINATE_MAX:g} m, got {list(value)}")
+        return value
+
     _open_unit = field_validator("eps", "outage_max")(open_unit_interval)
 
     @field_validator("covert_margin")
@@ -159,6 +184,10 @@ class Scenario(BaseModel):
                 f"wind: wind speed {wind_speed:g} m/s must be below V_max = {self.V_max:g} m/s "
                 f"(the relay could not hold a waypoint against it)")
         straight = math.dist(self.q_I, self.q_F)
+        if straight == 0:
+            raise ValueError("q_F: the final position must differ from the initial one q_I "
+                             f"({list(self.q_I)}): a relay that never moves hovers, whose energy the "
+                             "paper's model makes infinite")
         if straight > self.T * self.V_max * (1 - 1e-9):
             raise ValueError(
                 f"T: the flight q_I -> q_F ({straight:g} m) cannot be flown within T = {self.T:g} s "
@@ -226,6 +255,9 @@ def _resolve_db(values: Mapping[str, Any], source: str) -> dict[str, Any]:
             if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not math.isfinite(raw):
                 raise ScenarioError(f"{source}: key '{db_key}': must be a finite number in dB, "
                                     f"got {raw!r}")
+            if abs(raw) > DB_RANGE:
+                raise ScenarioError(f"{source}: key '{db_key}': must lie in [-{DB_RANGE:g}, {DB_RANGE:g}] dB, "
+                                    f"got {raw:g}")
             out[lin_key] = 10.0 ** (raw / 10.0)
     return out
 
@@ -246,6 +278,10 @@ def scenario_from_mapping(values: Mapping[str, Any], source: str = "scenario") -
         raise ScenarioError(f"{source}: {err}") from None
 
 
+#: Most digits of an integer given with ``--set`` (64-bit integers have at most 19).
+INT_DIGITS = 18
+
+
 def parse_override(text: str) -> tuple[str, Any]:
     """Parse one ``--set key=value``; ``q_W=350,450`` gives a point, numbers stay numbers."""
     if "=" not in text:
@@ -258,6 +294,10 @@ def parse_override(text: str) -> tuple[str, Any]:
 
     def scalar(token: str) -> Any:
         token = token.strip()
+        digits = len(token.lstrip("+-"))
+        if token.lstrip("+-").isdigit() and digits > INT_DIGITS:
+            raise ScenarioError(f"--set '{key}': an integer of {digits} digits is out of range "
+                                f"(at most {INT_DIGITS} digits)")
         for kind in (int, float):
             try:
                 return kind(token)

@@ -53,16 +53,29 @@ def build_settings(cls: type[Settings], values: Mapping[str, Any],
 
 
 def minimum_validator(minimums: Mapping[str, float]):
-    """A pydantic field validator: each field named in ``minimums`` must be >= its minimum
-    (use as ``field_validator(*minimums)(minimum_validator(minimums))``)."""
+    """A pydantic field validator: each field named in ``minimums`` is unset (None) or >= its
+    minimum (use as ``field_validator(*minimums)(minimum_validator(minimums))``)."""
 
     def at_least(cls, value, info):
         minimum = minimums[info.field_name]
-        if value < minimum:
+        if value is not None and value < minimum:
             raise ValueError(f"must be >= {minimum}, got {value!r}")
         return value
 
     return at_least
+
+
+def maximum_validator(maximums: Mapping[str, float]):
+    """A pydantic field validator: each field named in ``maximums`` is unset (None) or <= its
+    maximum (use as ``field_validator(*maximums)(maximum_validator(maximums))``)."""
+
+    def at_most(cls, value, info):
+        maximum = maximums[info.field_name]
+        if value is not None and value > maximum:
+            raise ValueError(f"must be <= {maximum:g}, got {value:g}")
+        return value
+
+    return at_most
 
 
 def open_unit_interval(cls, value):

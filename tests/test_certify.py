@@ -71,7 +71,7 @@ def test_bad_covertness_keys_are_rejected_in_one_line_naming_the_key(values, nee
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["--certify", "0"], "--certify: trials must be >= 1, got 0"),
+    (["--certify", "0"], "--certify: trials must lie in 1..1,000,000,000,000, got 0"),
     (["--certify", "1000,1.5"], "--certify: confidence must lie in (0, 1)"),
     (["--certify", "many"], "--certify: trials must be an integer"),
     (["--certify", "1000", "--set", "covert_margin=0.1"], "--certify: chooses covert_margin itself"),

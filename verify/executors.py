@@ -7,10 +7,9 @@ keeps at most :attr:`Executor.slots` runs in flight, waits for any to finish and
 from __future__ import annotations
 
 import concurrent.futures as cf
-import multiprocessing
-import os
 from typing import Any, Callable, Iterable
 
+from planner.processes import available_cores, worker_pool
 from verify.worker_tasks import SINGLE_THREAD_ENV, init_local_worker, single_thread_environment
 
 EXECUTORS = ("local", "dask")
@@ -56,8 +55,8 @@ class Executor:
 
 
 def default_workers() -> int:
-    """All cores of this machine (the runs are single-threaded)."""
-    return max(1, os.cpu_count() or 1)
+    """All cores this process may run on (the runs are single-threaded)."""
+    return available_cores()
 
 
 class LocalExecutor(Executor):
@@ -71,8 +70,10 @@ class LocalExecutor(Executor):
         self._start()
 
     def _start(self) -> None:
-        self.pool = cf.ProcessPoolExecutor(max_workers=self.slots, mp_context=multiprocessing.get_context("spawn"),
-                                           initializer=init_local_worker)
+        try:
+            self.pool = worker_pool(self.slots, "spawn", initializer=init_local_worker)
+        except ValueError as err:
+            raise ExecutorError(f"--workers: {err}") from None
 
     def restart(self) -> None:
         """Replace a broken pool (a worker died) with a fresh one."""

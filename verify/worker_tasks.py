@@ -7,9 +7,6 @@ remote Dask worker can unpickle them by name.
 from __future__ import annotations
 
 import os
-import signal
-
-from linksim.montecarlo.executor import die_with_parent
 
 #: Every worker runs one numerical task per core: no nested BLAS/OpenMP threading.
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -22,11 +19,9 @@ def single_thread_environment() -> None:
 
 
 def init_local_worker() -> None:
-    """Initializer of the local process pool's workers."""
+    """Initializer of the local process pool's workers (which die with their parent and leave
+    Ctrl-C to it: :func:`planner.processes.worker_pool`)."""
     single_thread_environment()
-    die_with_parent()
-    # The parent owns Ctrl-C: it records what finished and stops the pool.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def execute_run(spec: dict) -> dict:

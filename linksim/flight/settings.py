@@ -9,6 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from linksim.flight.geodesy import DEFAULT_ORIGIN, PROJECTIONS, GeodeticOrigin
 from linksim.flight.verification import FlightTolerances
+from linksim.mavproto.urls import MAX_SPEEDUP, url_problem
 from planner.validation import build_settings, require_finite
 
 MODES = ("mission", "offboard")
@@ -140,6 +141,10 @@ class FlightSettings(BaseModel):
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         if self.autopilot is not None and not str(self.autopilot).strip():
             raise ValueError("autopilot: empty connection string")
+        if self.autopilot is not None and url_problem(self.autopilot):
+            raise ValueError(f"autopilot: {url_problem(self.autopilot)}")
+        if self.speedup > MAX_SPEEDUP:
+            raise ValueError(f"speedup: our mock runs at most {MAX_SPEEDUP:g} times real time, got {self.speedup:g}")
         if self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         require_finite({name: getattr(self, name) for name in POSITIVE}, 0.0, inclusive=False)

@@ -40,6 +40,7 @@ from linksim.mavproto.geo import PX4_SITL_HOME, Origin, global_from_ned
 from linksim.mavlink.links import Link, LinkError, LinkInfo
 from linksim.mavlink.mission import MissionItem, MissionProtocol, MissionStore, TransferSettings, home_mission_item
 from linksim.mavproto.modes import Flavor, Mode, ModeTable
+from linksim.mavproto.urls import MAX_SPEEDUP
 from linksim.mavlink.navigator import ExecutedCommand, NavParameters, Navigator
 from linksim.mavlink.offboard import SETPOINT_MESSAGES, OffboardInput
 from linksim.mavlink.params import ParameterServer
@@ -99,8 +100,8 @@ class AutopilotSettings:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 _bad(name, value, "must be a positive number")
-        if self.speedup > 10000:
-            _bad("speedup", self.speedup, "must be at most 10000")
+        if self.speedup > MAX_SPEEDUP:
+            _bad("speedup", self.speedup, f"must be at most {MAX_SPEEDUP:g}")
         for name in ("failsafe_hold", "land_disarm_delay"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):

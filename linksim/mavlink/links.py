@@ -15,11 +15,10 @@ import socket
 from dataclasses import dataclass, field
 
 from linksim.mavproto.dialect import mavlink, mavutil
+from linksim.mavproto.urls import url_problem
 from linksim.mavlink.signing import (UNSIGNED_ALLOWED_MSG_IDS, SignatureVerifier, SigningCounters,
                                      is_signed, signing_timestamp)
 
-#: Connection-string prefixes the mock accepts (anything else must be a serial device path).
-KNOWN_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
 MAX_DATAGRAMS_PER_POLL = 256
 
 
@@ -71,18 +70,9 @@ class LinkInfo:
 
 def check_url(url: str) -> None:
     """Raise LinkError unless ``url`` looks like a pymavlink connection string."""
-    if not isinstance(url, str) or not url:
-        raise LinkError(f"connection string {url!r}: empty")
-    if url.startswith(KNOWN_PREFIXES):
-        rest = url.split(":", 1)[1]
-        host, sep, port = rest.rpartition(":")
-        if not sep or not port.isdigit() or not 0 <= int(port) <= 65535:
-            raise LinkError(f"connection string '{url}': expected PREFIX:HOST:PORT with a port 0-65535")
-        return
-    if url.startswith(("/", "COM")):
-        return
-    raise LinkError(f"connection string '{url}': unknown form; expected udpin:HOST:PORT, "
-                    "udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or a serial device path")
+    problem = url_problem(url)
+    if problem:
+        raise LinkError(problem)
 
 
 def _reset_parser(parser) -> None:

@@ -65,6 +65,14 @@ class VehicleLimits:
         _check_non_negative("land_slow_alt", self.land_slow_alt)
 
 
+#: Strongest mean wind the vehicle is simulated in, m/s (about twice a hurricane's threshold).
+MAX_WIND = 70.0
+#: Largest turbulence std per axis, m/s.
+MAX_GUST_STD = 30.0
+#: Largest GPS noise std, m.
+MAX_GPS_NOISE = 1000.0
+
+
 @dataclass(frozen=True)
 class Environment:
     """Wind and sensor noise. All zero by default: a calm day and a perfect GPS."""
@@ -82,8 +90,14 @@ class Environment:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number, got {value!r}")
+        if math.hypot(self.wind_north, self.wind_east) > MAX_WIND:
+            raise ValueError(f"wind: at most {MAX_WIND:g} m/s, got {math.hypot(self.wind_north, self.wind_east):g}")
         for name in ("gust_std", "gps_noise_h", "gps_noise_v"):
             _check_non_negative(name, getattr(self, name))
+        for name, limit in (("gust_std", MAX_GUST_STD), ("gps_noise_h", MAX_GPS_NOISE), ("gps_noise_v", MAX_GPS_NOISE)):
+            if getattr(self, name) > limit:
+                raise ValueError(f"{name} must be at most {limit:g} m{'/s' if name == 'gust_std' else ''}, "
+                                 f"got {getattr(self, name):g}")
         _check_positive("gust_tau", self.gust_tau)
         _check_positive("gps_rate", self.gps_rate)
 

@@ -6,47 +6,16 @@ order-free), so the result is the same for any number of workers.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-import signal
 import sys
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 
+from planner.processes import worker_pool
 from linksim.montecarlo.streams import STREAM_BLOCK, Tally, block_ranges
-
-
-def die_with_parent(parent_pid: int | None = None) -> None:
-    """Have the kernel kill this worker process when the process that started it dies (Linux).
-
-    Pool workers otherwise outlive a parent killed by SIGTERM or SIGKILL, simulating for no
-    one. ``parent_pid``: exit at once if that parent is already gone (it died before the
-    request took effect).
-    """
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            PR_SET_PDEATHSIG = 1
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-        except (OSError, AttributeError):
-            pass
-    if parent_pid is not None and os.getppid() != parent_pid:
-        os._exit(1)
-
-
-def _init_worker(parent_pid: int) -> None:
-    die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent owns Ctrl-C and stops the pool
 
 
 def _run_task(campaign, seed: int, block: int, start: int, count: int, chunk: int) -> Tally:
     return campaign.run_block(seed, block, start, count, chunk)
-
-
-def _pool_context():
-    # fork starts workers in milliseconds with everything imported; elsewhere spawn
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("fork" if "fork" in methods and sys.platform == "linux" else "spawn")
 
 
 def total_samples(campaigns) -> int:
@@ -93,8 +62,8 @@ def _merge(into: Tally, part: Tally) -> Tally:
 def _run_parallel(campaigns, tasks, tallies, seed, chunk, workers, bar):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     pending = list(reversed(tasks))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(), initializer=_init_worker,
-                             initargs=(os.getpid(),)) as pool:
+    # workers die with this process and ignore Ctrl-C (planner.processes)
+    with worker_pool(workers, "fork") as pool:
         running = {}
         try:
             while pending or running:

@@ -7,11 +7,11 @@ the result (see :mod:`linksim.montecarlo.streams`).
 
 from __future__ import annotations
 
-import os
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
+from planner.processes import available_cores, too_many_workers
 from planner.validation import minimum_validator, open_unit_interval
 
 #: Warden models of docs/model.md §10, in the order they are reported.
@@ -27,6 +27,9 @@ MIN_CHUNK = 1 << 10
 MAX_CHUNK = 1 << 16
 
 
+#: Largest noise uncertainty ±ρ of the noise-uncertainty warden, dB (10^(ρ/10) stays finite).
+MAX_RHO_DB = 100.0
+
 #: Smallest value of each integer setting.
 INTEGER_MINIMUM = {"seed": 0, "search_rings": 1, "search_angles": 1, "search_boundary": 1, "workers": 1,
                    "max_trials": 1}
@@ -38,11 +41,7 @@ class SettingsError(ValueError):
 
 def default_workers() -> int:
     """Worker processes by default: the cores this process may use, at most 2."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        cores = os.cpu_count() or 1
-    return max(1, min(2, cores))
+    return max(1, min(2, available_cores()))
 
 
 class CheckSettings(BaseModel):
@@ -92,6 +91,14 @@ class CheckSettings(BaseModel):
             raise ValueError(f"must be >= 1, got {value}")
         return value
 
+    @field_validator("workers")
+    @classmethod
+    def _workers(cls, value):
+        problem = too_many_workers(value) if value is not None else None
+        if problem:
+            raise ValueError(problem)
+        return value
+
     @field_validator("halfwidth")
     @classmethod
     def _halfwidth(cls, value):
@@ -117,6 +124,13 @@ class CheckSettings(BaseModel):
             raise ValueError(f"must be > 0, got {value}")
         return value
 
+    @field_validator("rho_dB")
+    @classmethod
+    def _rho_range(cls, value):
+        if value > MAX_RHO_DB:
+            raise ValueError(f"must be <= {MAX_RHO_DB:g} dB, got {value:g}")
+        return value
+
     _at_least = field_validator(*INTEGER_MINIMUM)(minimum_validator(INTEGER_MINIMUM))
 
     @field_validator("chunk_size")
@@ -130,6 +144,9 @@ class CheckSettings(BaseModel):
     def _trials_or_halfwidth(self):
         if self.trials is not None and self.halfwidth is not None:
             raise ValueError("trials: give either trials or halfwidth, not both")
+        if self.trials is not None and self.trials > self.max_trials:
+            raise ValueError(f"trials: {self.trials:,} is more than max_trials = {self.max_trials:,} "
+                             f"(as for a halfwidth; raise max_trials if that is meant)")
         return self
 
     def statistical(self) -> dict:
@@ -155,4 +172,7 @@ def make_settings(**values) -> CheckSettings:
             key = "wardens"
         if msg.startswith(f"{key}:"):
             raise SettingsError(msg) from None
+        named = msg.split(":", 1)[0]
+        if not first.get("loc") and named in CheckSettings.model_fields:  # a cross check names its setting
+            key, msg = named, msg.split(":", 1)[1].strip()
         raise SettingsError(f"setting '{key}': {msg}") from None

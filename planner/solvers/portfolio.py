@@ -22,13 +22,12 @@ depend on which process ran it, so the plan is identical for any number of worke
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
-import multiprocessing
 
 from planner import model
 from planner.design import Design, propulsion_constants, violations
+from planner.processes import worker_pool
 from planner.scenario import Scenario
 from planner.solvers import initial
 from planner.solvers.ao import AOResult, AOSettings, run_ao
@@ -134,7 +133,8 @@ def _advance_task(args):
 
 class _Runner:
     """Runs rounds of jobs in this process or in one pool of worker processes kept for all rounds
-    (each worker compiles its trajectory step once). Held jobs, the longest, are handed out
+    (each worker compiles its trajectory step once; workers die with this process,
+    :mod:`planner.processes`). Held jobs, the longest, are handed out
     first, so a round's last job starts early; results come back in the jobs' order, so nothing
     depends on the scheduling."""
 
@@ -144,8 +144,7 @@ class _Runner:
 
     def __enter__(self):
         if self.workers > 1:
-            self.pool = ProcessPoolExecutor(max_workers=self.workers,
-                                            mp_context=multiprocessing.get_context("fork"))
+            self.pool = worker_pool(self.workers, "fork")
         return self
 
     def __exit__(self, *exc):
