@@ -269,7 +269,7 @@ class CampaignStore:
 LOCK_NAME = "campaign.lock"
 #: The file that marks a directory as a campaign's: a directory holding anything else is
 #: used only if it has this marker (or a store of a campaign written before markers existed).
-MARKER_NAME = ".covert-relay-campaign"
+MARKER_NAME = "covert-relay-campaign"
 
 
 def check_campaign_directory(directory: str | Path) -> None:
