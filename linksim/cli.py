@@ -7,13 +7,12 @@ An area module exposes ``register(subparsers)``, which adds its sub-commands wit
 from __future__ import annotations
 
 import argparse
-import sys
 
 from linksim.flight import cli as flight_cli
 from linksim.flight import mock_vehicle
 from linksim.mavlink import cli as mavlink_cli
 from linksim.montecarlo import cli as montecarlo_cli
-from planner.cli import command_parser
+from planner.cli import command_parser, stopped
 
 #: The areas' command-line modules, in the order their commands are listed.
 AREAS = (montecarlo_cli, mavlink_cli, flight_cli)
@@ -35,6 +34,5 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.run(args) or 0)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as err:
+        return stopped(err)

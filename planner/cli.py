@@ -9,10 +9,12 @@ import argparse
 import dataclasses
 import json
 import os
+import signal
 import sys
 from pathlib import Path
+from typing import Callable
 
-from planner.processes import available_cores, too_many_workers
+from planner.processes import available_cores, quiet_numerics, too_many_workers
 from planner.io import FileError, ensure_writable, ensure_writable_directory
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, read_plan_document,
                           read_sign_key, write_plan)
@@ -20,6 +22,44 @@ from planner.scenario import SCENARIO_KEYS, ScenarioError, build_scenario
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
+EXIT_INTERRUPTED = 130  # 128 + SIGINT
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a Unix tool killed by a closed pipe returns
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived. Raised in the main thread, so a command unwinds exactly as for Ctrl-C:
+    worker pools stopped, temporary files removed, its own mock autopilot stopped."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+def stopped(err: KeyboardInterrupt, note: str = "") -> int:
+    """Print how a command was stopped (one line) and return its exit code: 130 for Ctrl-C,
+    143 for SIGTERM."""
+    terminated = isinstance(err, Terminated)
+    print(f"{'terminated (SIGTERM)' if terminated else 'interrupted'}{note}", file=sys.stderr)
+    return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+
+
+def run_command(main: Callable[[], int]) -> int:
+    """Run a package's ``main`` as every command line of the project runs (``__main__``): SIGTERM
+    unwinds like Ctrl-C (:class:`Terminated`), numpy's RuntimeWarnings are not shown
+    (:func:`planner.processes.quiet_numerics`), and a closed stdout (``| head -1``) ends the
+    command quietly with 141, as Unix tools end."""
+    signal.signal(signal.SIGTERM, _raise_terminated)
+    quiet_numerics()
+    try:
+        code = main()
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        # the reader is gone: nothing more can be shown; keep the interpreter's final flush quiet
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 def positive_int(text: str) -> int:
@@ -274,6 +314,5 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, PlanError, FileError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as err:
+        return stopped(err)

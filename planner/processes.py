@@ -8,7 +8,8 @@ autopilot with :func:`die_with_parent` as well:
 - a worker dies with the process that started it: it asks the kernel for SIGKILL when its
   parent dies (``PR_SET_PDEATHSIG`` on Linux), so a parent stopped by SIGTERM or SIGKILL leaves
   no worker computing for no one;
-- a worker ignores SIGINT: the parent owns Ctrl-C and stops the pool;
+- a worker ignores SIGINT: the parent owns Ctrl-C and stops the pool (:func:`stop_pool`), and
+  takes SIGTERM with the default action;
 - a local pool has at most as many workers as the cores this process may run on (at least 2
   allowed, :func:`too_many_workers`): more only slow a CPU-bound job down, and a typo such as
   10000 would fork thousands of processes.
@@ -23,6 +24,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable
 
@@ -66,9 +68,34 @@ def die_with_parent(parent_pid: int | None = None, sig: int = signal.SIGKILL) ->
         os._exit(1)
 
 
+def quiet_numerics() -> None:
+    """Do not show numpy's RuntimeWarnings (overflow, invalid value, divide by zero): every
+    result is checked for finiteness where it matters, and at extreme inputs they would flood
+    the terminal with hundreds of lines. Commands and pool workers call it; library users keep
+    their own warning filters."""
+    warnings.filterwarnings("ignore", category=RuntimeWarning)
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now (an error or Ctrl-C/SIGTERM in the parent): cancel what is queued and
+    terminate its workers (processes this pool started), killing those that do not stop."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=5)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(timeout=5)
+
+
 def _init_worker(parent_pid: int, initializer: Callable | None, initargs: tuple) -> None:
     die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent owns Ctrl-C and stops the pool
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker must not inherit the parent's handler
+    quiet_numerics()
     if initializer is not None:
         initializer(*initargs)
 

@@ -13,7 +13,7 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from planner.cli import command_parser, positive_int
+from planner.cli import command_parser, positive_int, stopped
 from planner.processes import too_many_workers
 from planner.io import FileError, ensure_writable_directory
 from planner.plan import PlanError, read_sign_key
@@ -225,6 +225,6 @@ def main(argv: list[str] | None = None) -> int:
     except (CampaignError, StoreError, ExecutorError, FileError, PlanError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("interrupted; finished runs are stored — continue with --resume -o DIR", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as err:
+        note = "; finished runs are stored — continue with --resume -o DIR" if args.command == "campaign" else ""
+        return stopped(err, note)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 from typing import Any, Callable, Iterable
 
-from planner.processes import available_cores, worker_pool
+from planner.processes import available_cores, stop_pool, worker_pool
 from verify.worker_tasks import SINGLE_THREAD_ENV, init_local_worker, single_thread_environment
 
 EXECUTORS = ("local", "dask")
@@ -91,17 +91,8 @@ class LocalExecutor(Executor):
         self.pool.shutdown(wait=True, cancel_futures=True)
 
     def abort(self) -> None:
-        # The pool has no public way to stop running tasks: terminate its workers (processes this
-        # executor started) by PID; their runs stay 'running' in the store and --resume redoes them.
-        processes = list(getattr(self.pool, "_processes", {}).values())
-        self.pool.shutdown(wait=False, cancel_futures=True)
-        for proc in processes:
-            if proc.is_alive():
-                proc.terminate()
-        for proc in processes:
-            proc.join(timeout=5)
-            if proc.is_alive():
-                proc.kill()
+        # the runs in flight stay 'running' in the store and --resume redoes them
+        stop_pool(self.pool)
 
 
 class DaskExecutor(Executor):

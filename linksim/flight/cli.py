@@ -68,6 +68,9 @@ def register(subparsers) -> None:
                           "(repeatable; names: " + ", ".join(_tolerance_names()) + ")")
     fly.add_argument("--connect-timeout", type=float, default=15.0, metavar="S",
                      help="wall seconds to wait for the autopilot's HEARTBEAT (default 15)")
+    fly.add_argument("--link-timeout", type=float, default=10.0, metavar="S",
+                     help="once connected, wall seconds without the vehicle's HEARTBEAT after which the "
+                          "link counts as lost and the flight stops (default 10, PX4's COM_DL_LOSS_T)")
     fly.add_argument("--tlog", metavar="FILE", help="record the MAVLink traffic as a .tlog")
     fly.add_argument("--rrd", metavar="FILE", help="write a rerun recording of the flight")
     fly.add_argument("-o", "--output", default="flight.json", metavar="FLIGHT.json",
@@ -163,6 +166,7 @@ def _settings(args):
         seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,
         gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], vehicle_accel_mps2=args.vehicle_accel,
         tolerances=_tolerances(args.tolerance), connect_timeout_s=args.connect_timeout,
+        link_timeout_s=args.link_timeout,
         tlog=args.tlog, rrd=args.rrd))
 
 

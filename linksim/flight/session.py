@@ -10,8 +10,11 @@ autopilot started as a subprocess when no URL is given) -> :mod:`linksim.flight.
 from __future__ import annotations
 
 import contextlib
+import functools
 import gc
 import json
+import os
+import signal
 import tempfile
 import time
 from functools import lru_cache
@@ -30,6 +33,7 @@ from linksim.flight.settings import FlightSettings
 from linksim.flight.verification import verify_flight
 from planner.model import waypoint_accelerations
 from planner.plan import software_versions
+from planner.processes import die_with_parent
 
 #: The distributions a flight document's provenance names.
 FLIGHT_DISTRIBUTIONS = ("covert-relay", "numpy", "pymavlink", "filterpy", "rerun-sdk")
@@ -70,13 +74,23 @@ def _own_mock(scenario, frame: PlanFrame, settings: FlightSettings, workdir: Pat
             "--gps-noise", f"{settings.gps_noise_h_m},{settings.gps_noise_v_m}", *settings.mock_args]
     log = open(workdir / "autopilot.log", "w")
     try:
+        # the mock gets SIGTERM (and stops cleanly) when this process dies, however it dies
         proc = launch_autopilot(("udpin:127.0.0.1:0",), flavor=settings.flavor, speedup=settings.speedup,
                                 seed=settings.seed, signing_key_file=settings.signing_key,
-                                extra_args=args, stderr=log)
+                                extra_args=args, stderr=log,
+                                preexec_fn=functools.partial(die_with_parent, os.getpid(), signal.SIGTERM))
     except Exception:
         log.close()
         raise
     return proc, log
+
+
+def _mock_exit(code: int, log: Path) -> str:
+    """One line: how our own mock ended mid-flight, and the tail of its log."""
+    how = (f"was killed by {signal.Signals(-code).name}" if code < 0 and -code in signal.valid_signals()
+           else f"exited with code {code}")
+    tail = _log_tail(log)
+    return f"the mock autopilot {how}" + (f" ({tail})" if tail else "")
 
 
 def _log_tail(path: Path, lines: int = 3) -> str:
@@ -149,7 +163,8 @@ def _fly_over_mavlink(url: str, key, plan, profile, frame, settings: FlightSetti
     with MavlinkBridge(url, signing_key=key, tlog=settings.tlog,
                        command_timeout_s=settings.command_timeout_s,
                        mission_timeout_s=settings.mission_timeout_s,
-                       item_timeout_s=settings.mission_item_timeout_s) as bridge:
+                       item_timeout_s=settings.mission_item_timeout_s,
+                       link_timeout_s=settings.link_timeout_s) as bridge:
         gps = _GpsRecorder()
         bridge.add_listener(gps)
         try:
@@ -216,7 +231,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
 
         def check():
             if proc is not None and proc.poll() is not None:
-                raise BridgeError(f"the mock autopilot exited with code {proc.poll()}")
+                raise BridgeError(_mock_exit(proc.poll(), workdir / "autopilot.log"))
 
         try:
             record, telemetry, signed = _fly_over_mavlink(

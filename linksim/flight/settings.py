@@ -20,7 +20,7 @@ FLAVORS = ("px4", "ardupilot")
 #: Settings that must be finite and > 0, and those that must be finite and >= 0.
 POSITIVE = ("speedup", "accel_std", "telemetry_hz", "setpoint_hz", "runup_accel",
             "vehicle_accel_mps2", "reference_accel_fraction", "transit_speed",
-            "acceptance_radius_m", "connect_timeout_s", "command_timeout_s",
+            "acceptance_radius_m", "connect_timeout_s", "link_timeout_s", "command_timeout_s",
             "mission_timeout_s", "mission_item_timeout_s", "flight_timeout_s")
 NON_NEGATIVE = ("gps_noise_h_m", "gps_noise_v_m", "runup_hold_s", "offboard_final_hold_s",
                 "offboard_settle_timeout_s")
@@ -67,7 +67,9 @@ class FlightSettings(BaseModel):
     - ``connect_timeout_s``, ``command_timeout_s``, ``mission_timeout_s``: wall-clock bounds on
       waiting for the vehicle, for one command or transfer step, and for a whole upload or
       download (``mission_item_timeout_s``: re-request a downloaded item after this long);
-      ``flight_timeout_s``: a bound on the simulated flight time from arming to landed.
+      ``flight_timeout_s``: a bound on the simulated flight time from arming to landed;
+      ``link_timeout_s``: once connected, the link counts as lost (the flight stops, saying so)
+      when no HEARTBEAT of the vehicle arrived for this long (wall, PX4's COM_DL_LOSS_T).
     - ``mock_args``: extra command-line arguments for the own mock (e.g. wind).
 
     Build it from a mapping (a TOML table) with :meth:`from_mapping`: ``origin`` may be
@@ -104,6 +106,7 @@ class FlightSettings(BaseModel):
     tlog: Path | None = None
     rrd: Path | None = None
     connect_timeout_s: float = 15.0
+    link_timeout_s: float = 10.0
     command_timeout_s: float = 5.0
     mission_timeout_s: float = 60.0
     mission_item_timeout_s: float = 0.25

@@ -37,7 +37,7 @@ from linksim.mavlink.command import CommandHandler
 from linksim.mavlink.failsafe import FailsafeParameters, GcsLinkFailsafe
 from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.geo import PX4_SITL_HOME, Origin, global_from_ned
-from linksim.mavlink.links import Link, LinkError, LinkInfo
+from linksim.mavlink.links import PEER_TIMEOUT_S, Link, LinkError, LinkInfo
 from linksim.mavlink.mission import MissionItem, MissionProtocol, MissionStore, TransferSettings, home_mission_item
 from linksim.mavproto.modes import Flavor, Mode, ModeTable
 from linksim.mavproto.urls import MAX_SPEEDUP
@@ -86,6 +86,7 @@ class AutopilotSettings:
     gcs_timeout: float = 5.0  # s (wall) without a GCS heartbeat before the link-loss failsafe
     failsafe_hold: float = 5.0  # s (sim) of HOLD before the link-loss RTL
     offboard_timeout: float = 1.0  # s (wall) without a setpoint before the offboard failsafe
+    peer_timeout: float = PEER_TIMEOUT_S  # s (wall) of silence after which a udpin peer is forgotten
     mission: TransferSettings = TransferSettings()
     physics_dt: float = 0.02  # s (sim)
     events_path: str | None = None  # JSON-lines event log
@@ -96,7 +97,7 @@ class AutopilotSettings:
         object.__setattr__(self, "urls", tuple(self.urls))
         object.__setattr__(self, "unsigned_urls", tuple(self.unsigned_urls))
         for name in ("speedup", "physics_dt", "cruise_speed", "takeoff_alt", "gcs_timeout",
-                     "offboard_timeout", "acceptance_radius"):
+                     "offboard_timeout", "acceptance_radius", "peer_timeout"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 _bad(name, value, "must be a positive number")
@@ -282,7 +283,8 @@ class MockAutopilot:
 
     def _add_link(self, url: str, allow_unsigned: bool) -> None:
         link = Link(url, len(self._links) + 1, system=self.system, component=self.component,
-                    key=self.settings.signing_key, allow_unsigned=allow_unsigned, verifier=self.verifier)
+                    key=self.settings.signing_key, allow_unsigned=allow_unsigned, verifier=self.verifier,
+                    peer_timeout=self.settings.peer_timeout)
         link.on_reject = self._on_reject
         self._links.append(link)
         self._streams[id(link)] = StreamSchedule()

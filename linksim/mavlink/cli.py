@@ -58,6 +58,9 @@ def register(subparsers, vehicle_source=None) -> None:
                    help="simulated seconds of HOLD before the link-loss RTL (default 5)")
     p.add_argument("--offboard-timeout", type=float, default=1.0, metavar="S",
                    help="wall seconds without a setpoint before the offboard failsafe (default 1)")
+    p.add_argument("--peer-timeout", type=float, metavar="S",
+                   help="wall seconds of silence after which a udpin client is forgotten and gets no "
+                        "more telemetry until it sends again (default 30, links.PEER_TIMEOUT_S)")
     p.add_argument("--mission-timeout", type=float, default=0.5, metavar="S",
                    help="wall seconds before re-requesting a mission item (default 0.5)")
     p.add_argument("--mission-retries", type=int, default=5, metavar="N",
@@ -108,6 +111,8 @@ def settings_from_args(args):
         offboard_timeout=args.offboard_timeout,
         mission=TransferSettings(request_timeout=args.mission_timeout, max_retries=args.mission_retries),
         events_path=args.events)
+    if args.peer_timeout is not None:
+        values["peer_timeout"] = args.peer_timeout
     settings = _with_vehicle(AutopilotSettings(**values), **vehicle)  # the scenario's, then ours
     settings = _with_vehicle(settings, v_max=args.v_max, takeoff_alt=args.takeoff_alt)
     if args.cruise_speed is not None:

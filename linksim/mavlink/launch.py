@@ -109,14 +109,16 @@ def autopilot_command(urls=(), *, flavor: str = "px4", speedup: float = 1.0, see
 def launch_autopilot(urls=("udpin:127.0.0.1:0",), *, flavor: str = "px4", speedup: float = 1.0,
                      seed: int = 0, signing_key_file: str | Path | None = None, unsigned_urls=(),
                      extra_args=(), timeout: float = 60.0, python: str | None = None,
-                     env: dict | None = None, stderr=None) -> AutopilotProcess:
+                     env: dict | None = None, stderr=None, preexec_fn=None) -> AutopilotProcess:
     """Start the mock autopilot as a subprocess and return once it reported ready.
 
     ``urls`` default to one ``udpin`` link on an ephemeral loopback port (read the port from
     ``.links``). Raises :class:`AutopilotLaunchError` (after killing the process) if it exits or
     is not ready within ``timeout`` s; the message includes its exit code. The default is
     generous because it only bounds a start-up: on a starved machine importing numpy and
-    pymavlink alone can take tens of seconds.
+    pymavlink alone can take tens of seconds. ``preexec_fn`` runs in the child before it starts
+    (the flight bridge passes :func:`planner.processes.die_with_parent`, so its own mock dies with
+    it; this package imports nothing from the planner).
     """
     argv = autopilot_command(urls, flavor=flavor, speedup=speedup, seed=seed,
                              signing_key_file=signing_key_file, unsigned_urls=unsigned_urls,
@@ -126,7 +128,7 @@ def launch_autopilot(urls=("udpin:127.0.0.1:0",), *, flavor: str = "px4", speedu
         [str(_REPO_ROOT)] + [p for p in run_env.get("PYTHONPATH", "").split(os.pathsep) if p])
     run_env["MAVLINK20"] = "1"
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=stderr, stdin=subprocess.DEVNULL,
-                            env=run_env, text=True, bufsize=1)
+                            env=run_env, text=True, bufsize=1, preexec_fn=preexec_fn)
     deadline = time.monotonic() + timeout
     sel = selectors.DefaultSelector()
     sel.register(proc.stdout, selectors.EVENT_READ)

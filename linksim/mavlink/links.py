@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import errno
 import socket
+import time
 from dataclasses import dataclass, field
 
 from linksim.mavproto.dialect import mavlink, mavutil
@@ -20,6 +21,9 @@ from linksim.mavlink.signing import (UNSIGNED_ALLOWED_MSG_IDS, SignatureVerifier
                                      is_signed, signing_timestamp)
 
 MAX_DATAGRAMS_PER_POLL = 256
+#: Wall seconds after which a ``udpin`` peer that sent nothing valid is forgotten: telemetry to
+#: it stops (a client that went away costs nothing) until it sends a valid frame again.
+PEER_TIMEOUT_S = 30.0
 
 
 class LinkError(ValueError):
@@ -75,6 +79,27 @@ def check_url(url: str) -> None:
         raise LinkError(problem)
 
 
+def _refuse_bound_udp_port(url: str) -> None:
+    """Raise LinkError if the ``udpin``/``udp`` port of ``url`` is already bound by another
+    socket. pymavlink binds with SO_REUSEADDR, with which Linux lets a second autopilot bind the
+    same UDP port and silently take its traffic; a probe bound without it fails instead."""
+    if not url.startswith(("udpin:", "udp:")):
+        return
+    host, _, port = url.split(":", 1)[1].rpartition(":")
+    if int(port) == 0:
+        return
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.bind((host, int(port)))
+    except OSError as err:
+        if err.errno == errno.EADDRINUSE:
+            raise LinkError(f"connection string '{url}': UDP port {port} is already in use (another "
+                            f"autopilot or program is bound to it); choose another port") from None
+        raise LinkError(f"connection string '{url}': cannot open ({err.strerror or err})") from None
+    finally:
+        probe.close()
+
+
 def _reset_parser(parser) -> None:
     parser.buf = bytearray()
     parser.buf_index = 0
@@ -87,9 +112,13 @@ class Link:
 
     def __init__(self, url: str, index: int, *, system: int, component: int,
                  key: bytes | None = None, allow_unsigned: bool = False,
-                 verifier: SignatureVerifier | None = None):
+                 verifier: SignatureVerifier | None = None, peer_timeout: float = PEER_TIMEOUT_S):
         check_url(url)
+        _refuse_bound_udp_port(url)
         self.url, self.index = url, index
+        self.peer_timeout = peer_timeout
+        self._peer_seen: dict = {}  # udpin peer -> monotonic time of its last valid frame
+        self._next_expiry = 0.0
         self.system, self.component = system, component
         self.key = key
         self.signing_required = key is not None and not allow_unsigned
@@ -149,7 +178,22 @@ class Link:
             self.mav.signing.timestamp = max(self.mav.signing.timestamp, signing_timestamp())
 
     # ------------------------------------------------------------------ I/O
+    def forget_silent_peers(self, now: float | None = None) -> list:
+        """Drop the ``udpin`` peers silent for longer than :attr:`peer_timeout`; returns them."""
+        now = time.monotonic() if now is None else now
+        gone = [addr for addr, seen in self._peer_seen.items() if now - seen > self.peer_timeout]
+        for addr in gone:
+            del self._peer_seen[addr]
+            self.conn.clients.discard(addr)
+            self.conn.clients_last_alive.pop(addr, None)
+        return gone
+
     def send(self, msg) -> None:
+        if self._peer_seen:
+            now = time.monotonic()
+            if now >= self._next_expiry:  # at most once a second
+                self._next_expiry = now + 1.0
+                self.forget_silent_peers(now)
         if self._udp and self.conn.udp_server and not self.conn.clients:
             return  # nobody to send to yet: skip the packing
         try:
@@ -187,6 +231,7 @@ class Link:
                         self.new_peer = True
                     self.conn.clients.add(addr)
                     self.conn.clients_last_alive[addr] = 0.0
+                    self._peer_seen[addr] = time.monotonic()
             out.extend(accepted)
         return out
 

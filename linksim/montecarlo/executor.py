@@ -10,7 +10,7 @@ import os
 import sys
 from concurrent.futures import FIRST_COMPLETED, wait
 
-from planner.processes import worker_pool
+from planner.processes import stop_pool, worker_pool
 from linksim.montecarlo.streams import STREAM_BLOCK, Tally, block_ranges
 
 
@@ -78,9 +78,7 @@ def _run_parallel(campaigns, tasks, tallies, seed, chunk, workers, bar):
                     tallies[i] = _merge(tallies[i], fut.result())
                     bar.update(count * campaigns[i].slots)
         except BaseException:
-            for fut in running:
-                fut.cancel()
-            pool.shutdown(wait=False, cancel_futures=True)
+            stop_pool(pool)
             raise
 
 

@@ -27,7 +27,7 @@ from functools import lru_cache
 
 from planner import model
 from planner.design import Design, propulsion_constants, violations
-from planner.processes import worker_pool
+from planner.processes import stop_pool, worker_pool
 from planner.scenario import Scenario
 from planner.solvers import initial
 from planner.solvers.ao import AOResult, AOSettings, run_ao
@@ -147,9 +147,12 @@ class _Runner:
             self.pool = worker_pool(self.workers, "fork")
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, exc_type, exc, tb):
         if self.pool is not None:
-            self.pool.shutdown(cancel_futures=True)
+            if exc_type is None:
+                self.pool.shutdown(cancel_futures=True)
+            else:  # an error, Ctrl-C or SIGTERM: do not wait for the running starts
+                stop_pool(self.pool)
 
     def map(self, tasks: list[tuple]) -> list[StartJob]:
         if self.pool is None or len(tasks) <= 1:

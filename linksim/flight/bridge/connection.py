@@ -65,11 +65,16 @@ class TlogWriter:
             usec = int(time.time() * 1e6) & ~3
             self._fh.write(struct.pack(">Q", usec) + bytes(buf))
 
-    def close(self) -> None:
+    def close(self, keep: bool = True) -> None:
+        """Close the log; move it into place (``keep``) or remove it (a flight not completed
+        leaves no partial output)."""
         if self._fh is not None:
             self._fh.close()
             self._fh = None
-            self._out.commit()
+            if keep:
+                self._out.commit()
+            else:
+                self._out.discard()
 
 
 def open_connection(url: str):
@@ -91,14 +96,21 @@ def open_connection(url: str):
     return conn
 
 
+#: Wall seconds without the vehicle's HEARTBEAT after which the link counts as lost (PX4's
+#: COM_DL_LOSS_T default; the vehicle sends one per second).
+LINK_TIMEOUT_S = 10.0
+
+
 class Connection:
     """The link to one vehicle: its clock, the message loop and the command protocol."""
 
     def __init__(self, url: str, *, signing_key: bytes | None = None, tlog=None,
                  command_timeout_s: float = 5.0, mission_timeout_s: float = 60.0,
-                 item_timeout_s: float = 0.25):
+                 item_timeout_s: float = 0.25, link_timeout_s: float = LINK_TIMEOUT_S):
         self.url = url
         self.conn = open_connection(url)
+        self.link_timeout_s = link_timeout_s
+        self._vehicle_heartbeat_wall: float | None = None  # monotonic time of the target's last HEARTBEAT
         self.command_timeout_s = command_timeout_s
         self.mission_timeout_s = mission_timeout_s
         self.item_timeout_s = item_timeout_s
@@ -128,18 +140,18 @@ class Connection:
     def _log_sent(self, msg, *args, **kwargs) -> None:
         self.tlog.write(msg)
 
-    def close(self) -> None:
+    def close(self, keep_tlog: bool = True) -> None:
         try:
             self.conn.close()
         finally:
             if self.tlog:
-                self.tlog.close()
+                self.tlog.close(keep_tlog)
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        self.close(keep_tlog=exc_type is None)
 
     @property
     def port(self) -> int | None:
@@ -195,14 +207,28 @@ class Connection:
         n = 0
         if wait_s > 0:
             self.conn.select(wait_s)
+        drained = False
         while max_messages is None or n < max_messages:
             msg = self.conn.recv_msg()
             if msg is None:
+                drained = True
                 break
             n += 1
             self._handle(msg)
+        if drained:  # judged only on an empty queue: a heartbeat still queued is not lost
+            self._check_link()
         self.heartbeat_tick()
         return n
+
+    def _check_link(self) -> None:
+        """Raise :class:`BridgeError` once the vehicle's HEARTBEAT is missing for longer than
+        :attr:`link_timeout_s` (the vehicle died, or the link did)."""
+        if self._vehicle_heartbeat_wall is None:
+            return
+        silent = time.monotonic() - self._vehicle_heartbeat_wall
+        if silent > self.link_timeout_s:
+            raise BridgeError(f"lost the autopilot's HEARTBEAT on {self.url!r}: none for {silent:.1f} s "
+                              f"(link timeout {self.link_timeout_s:g} s)")
 
     def _handle(self, msg) -> None:
         mtype = msg.get_type()
@@ -239,6 +265,7 @@ class Connection:
                 self.conn.target_system = src
                 self.conn.target_component = AUTOPILOT_COMPONENT_ID
             if src == self.target_system:
+                self._vehicle_heartbeat_wall = time.monotonic()
                 self.autopilot_type, self.vehicle_type = msg.autopilot, msg.type
                 self.base_mode, self.custom_mode = msg.base_mode, msg.custom_mode
 
