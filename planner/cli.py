@@ -18,7 +18,7 @@ from planner.processes import available_cores, quiet_numerics, too_many_workers
 from planner.io import FileError, ensure_writable, ensure_writable_directory
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, read_plan_document,
                           read_sign_key, write_plan)
-from planner.scenario import SCENARIO_KEYS, ScenarioError, build_scenario
+from planner.scenario import MAXIMUM, SCENARIO_KEYS, ScenarioError, build_scenario
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
@@ -202,10 +202,25 @@ def _resolve_scenario(args):
     return build_scenario(args.scenario, args.overrides, **changes)
 
 
+def _check_period_options(args) -> None:
+    """``--T-range`` and ``--T-points`` mean something only with ``--optimize-T``, and the range
+    must lie within the flight periods a scenario may have."""
+    for option, value, default in (("--T-range", args.T_range, None), ("--T-points", args.T_points, 8)):
+        if value != default and not args.optimize_T:
+            raise ScenarioError(f"{option}: only used with --optimize-T (add it, or drop {option})")
+    if args.T_range is not None:
+        lo, hi = args.T_range
+        if not 0 < lo < hi <= MAXIMUM["T"]:
+            raise ScenarioError(f"--T-range: expected 0 < LO < HI <= {MAXIMUM['T']:g} s, got {lo:g} {hi:g}")
+    if not 2 <= args.T_points <= 100:
+        raise ScenarioError(f"--T-points: expected 2..100 grid points, got {args.T_points}")
+
+
 def _cmd_solve(args) -> int:
     from planner.solvers.flight_period import optimize_flight_period
     from planner.solvers.schemes import InfeasibleScenario, solve
 
+    _check_period_options(args)
     scenario = _resolve_scenario(args)
     sign_key = read_sign_key(args.sign_key) if args.sign_key else None
     ensure_writable(args.output, "plan file", inputs={"scenario file": args.scenario, "signing key": args.sign_key})

@@ -23,7 +23,7 @@ import numpy as np
 
 from planner.design import Design, evaluate, violations
 from planner.io import find_non_finite, finite_or_none, key_path, read_file_bytes, read_json_file, write_json_atomic
-from planner.scenario import Scenario, ScenarioError, scenario_from_mapping
+from planner.scenario import MAXIMUM, Scenario, ScenarioError, scenario_from_mapping
 
 PLAN_FORMAT = "covert-relay-plan"
 PLAN_VERSION = "1.2"
@@ -151,6 +151,16 @@ def _validate_document(doc: Any, source: str) -> None:
         raise PlanError(f"{source}: schema violation at '{where}': {err.message}{more}")
 
 
+def _refuse_oversized(doc: dict, source: str) -> None:
+    """Refuse arrays longer than any valid scenario allows before the (slow) schema validation."""
+    most = {"waypoints": MAXIMUM["N1"] + MAXIMUM["N2"] + 1, "P_S": MAXIMUM["N1"], "P_R": MAXIMUM["N2"]}
+    for key, limit in most.items():
+        value = doc.get(key)
+        if isinstance(value, list) and len(value) > limit:
+            raise PlanError(f"{source}: '{key}' has {len(value):,} entries; a plan has at most {limit:,} "
+                            f"(N1, N2 <= {MAXIMUM['N1']:,})")
+
+
 def plan_from_dict(doc: Any, source: str = "plan", *, allow_edited: bool = False,
                    sign_key: bytes | None = None) -> Plan:
     """Validate a plan document and rebuild the :class:`Plan` (raises :class:`PlanError`).
@@ -165,6 +175,7 @@ def plan_from_dict(doc: Any, source: str = "plan", *, allow_edited: bool = False
     if doc.get("version") not in READABLE_VERSIONS:
         raise PlanError(f"{source}: plan version {doc.get('version')!r} is not supported "
                         f"(this software reads {', '.join(map(repr, READABLE_VERSIONS))})")
+    _refuse_oversized(doc, source)
     _validate_document(doc, source)
     where = find_non_finite({key: doc[key] for key in PLAN_HASH_KEYS if key in doc})
     if where is not None:  # JSON Schema's "number" admits NaN and infinities from Python

@@ -73,6 +73,18 @@ CREATE TABLE IF NOT EXISTS sessions (
 """
 
 
+def _schema_columns() -> dict[str, set[str]]:
+    """Table -> column names, as :data:`SCHEMA` creates them."""
+    mem = sqlite3.connect(":memory:")
+    try:
+        mem.executescript(SCHEMA)
+        tables = [r[0] for r in mem.execute("SELECT name FROM sqlite_master WHERE type = 'table' "
+                                            "AND name NOT LIKE 'sqlite_%'")]
+        return {t: {r[1] for r in mem.execute(f"PRAGMA table_info({t})")} for t in tables}
+    finally:
+        mem.close()
+
+
 class StoreError(ValueError):
     """The output directory's store cannot be used as asked; ``str(err)`` is one line."""
 
@@ -119,6 +131,12 @@ class CampaignStore:
         if must_exist and store.meta().get("format") != STORE_FORMAT:
             store.close()
             raise StoreError(f"{path}: not a covert-relay campaign store")
+        if must_exist:
+            try:
+                store.check_tables()
+            except StoreError:
+                store.close()
+                raise
         return store
 
     def close(self) -> None:
@@ -240,8 +258,33 @@ class CampaignStore:
                 out = dict(row)
                 for col in JSON_COLUMNS:
                     if out.get(col) is not None:
-                        out[col] = json.loads(out[col])
+                        where = f"run {out.get('run_id')!r} column '{col}'"
+                        out[col] = self._decode(out[col], where)
+                        kind = list if col == "warnings" else dict
+                        if not isinstance(out[col], kind):
+                            raise StoreError(f"{self.path}: {where} holds a {type(out[col]).__name__}, not a "
+                                             f"JSON {'array' if kind is list else 'object'}: the store is corrupt")
                 yield out
+
+    def _decode(self, text: Any, where: str) -> Any:
+        try:
+            return json.loads(text)
+        except (TypeError, ValueError, RecursionError):
+            raise StoreError(f"{self.path}: {where} is not valid JSON: the store is corrupt") from None
+
+    def check_tables(self) -> None:
+        """Raise :class:`StoreError` unless every table of :data:`SCHEMA` is there with every
+        column (a store someone edited, or truncated, is refused with one line)."""
+        expected = _schema_columns()
+        for table, columns in expected.items():
+            with closing(self.conn.execute(f"PRAGMA table_info({table})")) as cur:
+                have = {row[1] for row in cur}
+            if not have:
+                raise StoreError(f"{self.path}: table '{table}' is missing: not a usable campaign store")
+            missing = sorted(columns - have)
+            if missing:
+                raise StoreError(f"{self.path}: table '{table}' lacks column '{missing[0]}': not a usable "
+                                 f"campaign store")
 
     # ------------------------------------------------------------------ sessions
     def start_session(self, command: str, executor: str, workers: int | None, resumed: bool,
@@ -261,7 +304,7 @@ class CampaignStore:
             out = []
             for row in cur:
                 d = dict(row)
-                d["provenance"] = json.loads(d["provenance"])
+                d["provenance"] = self._decode(d["provenance"], f"session {d.get('id')} provenance")
                 out.append(d)
             return out
 

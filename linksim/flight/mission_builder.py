@@ -78,6 +78,9 @@ from linksim.mavproto.mission import USER_COMMANDS, MissionItem
 
 # The MAVLink ids used here (common.xml): the commands from the shared command set.
 MAV_CMD_USER_1, MAV_CMD_USER_2 = USER_COMMANDS[:2]  # "relay slot", "phase switch"
+#: Every command a mission of :func:`build_mission` holds (what :func:`schedule_from_mission` decodes).
+RELAY_MISSION_COMMANDS = (MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_WAYPOINT, MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_USER_1,
+                          MAV_CMD_USER_2, MAV_CMD_NAV_LAND)
 MAV_FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL
 MAV_FRAME_MISSION = mavlink.MAV_FRAME_MISSION
 MAV_FRAME_GLOBAL_RELATIVE_ALT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
@@ -381,6 +384,13 @@ def schedule_from_mission(items, frame: PlanFrame) -> MissionSchedule:
 
     items = sorted(items, key=lambda it: it.seq)
     cmds = [it.command for it in items]
+    for it in items:  # an item this decoder would skip is refused, never ignored
+        if it.command not in RELAY_MISSION_COMMANDS:
+            known = mavlink.enums["MAV_CMD"].get(it.command)
+            name = f" ({known.name})" if known is not None else " (unknown to MAVLink)"
+            raise MissionBuildError(f"item {it.seq}: command {it.command}{name} is not one a covert-relay "
+                                    f"mission holds (NAV_TAKEOFF, NAV_WAYPOINT, DO_CHANGE_SPEED, USER_1, "
+                                    f"USER_2, NAV_LAND)")
     if MAV_CMD_USER_2 not in cmds:
         raise MissionBuildError("mission has no MAV_CMD_USER_2 phase item: not a covert-relay mission")
 
