@@ -1,7 +1,10 @@
 """Reliability of every command line: bad input, tampered plans, orphaned workers, locked stores.
 
-The bad-input table runs each command as a user would (a subprocess) and asserts the exit code,
-exactly one line on stderr naming the file, key or URL, and that nothing was left behind.
+The bad-input tables run each command as a user would (a subprocess) and assert the exit code,
+exactly one line on stderr naming the file, key or URL, and that nothing was left behind; the
+hostile-input table also bounds each case in time (a FIFO or /dev/zero must not hang a command).
+Every case is a negative control: the command misbehaved on it before the behaviour it guards
+(a traceback, a hang, a replaced file, an ignored value).
 """
 
 from __future__ import annotations
@@ -58,12 +61,55 @@ def inputs(plan_doc, tmp_path_factory) -> Path:
     (d / "corrupt").mkdir()
     (d / "corrupt" / "campaign.sqlite").write_text("not a database")
     (d / "a_dir").mkdir()
+    _hostile_inputs(d, plan_doc)
     assert _run("linksim", "export-qgc", str(d / "plan.json"), "-o", str(d / "good.plan"), cwd=d).returncode == 0
     qgc = json.loads((d / "good.plan").read_text())
     qgc["mission"]["plannedHomePosition"][0] = 999.0
     (d / "lat999.plan").write_text(json.dumps(qgc))
     (d / "nan.plan").write_text(_with_token(qgc, ("mission", "plannedHomePosition", 0), "NaN"))
+    (d / "bigint.plan").write_text(_with_token(qgc, ("mission", "plannedHomePosition", 0), "9" * 5000))
+    qgc = json.loads((d / "good.plan").read_text())
+    qgc["mission"]["items"][3]["command"] = 31337
+    (d / "unknown_command.plan").write_text(json.dumps(qgc))
     return d
+
+
+def _hostile_inputs(d: Path, plan_doc: dict) -> None:
+    """The files of the hostile-input table (see HOSTILE_INPUTS)."""
+    os.mkfifo(d / "fifo")
+    (d / "regfile").write_text("a regular file, not a directory\n")
+    (d / "s.toml").write_text("eps = 0.01\nN1 = 4\nN2 = 4\n")
+    (d / "bigint.toml").write_text(f"N1 = {'9' * 5000}\n")
+    (d / "int65.toml").write_text("N1 = 99999999999999999999\n")
+    (d / "deep.toml").write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    text = json.dumps(plan_doc)
+    (d / "dup_plan.json").write_text(text.replace('"alpha": ', '"alpha": 0.5, "alpha": ', 1))
+    (d / "bigint_plan.json").write_text(_with_token(plan_doc, ("P_S", 0), "9" * 5000))
+    huge = json.loads(text)
+    huge["waypoints"] = [[0, 0]] * 1_000_001
+    (d / "huge_plan.json").write_text(json.dumps(huge, separators=(",", ":")))
+    (d / "evil.toml").write_text(ONE_RUN_CAMPAIGN.replace('name = "one"', 'name = "../../etc/x"'))
+    (d / "absolute.toml").write_text(ONE_RUN_CAMPAIGN.replace('name = "one"', 'name = "/tmp/x"'))
+    (d / "mc64.toml").write_text(ONE_RUN_CAMPAIGN + "\n[montecarlo]\ntrials = 1000\nworkers = 64\n")
+    (d / "user_dir").mkdir()
+    (d / "user_dir" / "report.md").write_text("the user's own report\n")
+    _store_without(d / "no_runs_table", "DROP TABLE runs")
+    _store_without(d / "corrupt_row", "UPDATE runs SET metrics = '[1, 2'")
+
+
+def _store_without(directory: Path, statement: str) -> None:
+    """A campaign store of ONE_RUN_CAMPAIGN (runs listed, none run) damaged by ``statement``."""
+    import sqlite3
+
+    from verify.store import CampaignStore
+
+    campaign = campaign_from_text(ONE_RUN_CAMPAIGN, "one.toml")
+    with CampaignStore.open_dir(directory) as store:
+        store.initialize(campaign, campaign.runs())
+    conn = sqlite3.connect(directory / "campaign.sqlite")
+    conn.execute(statement)
+    conn.commit()
+    conn.close()
 
 
 def _with_token(doc: dict, where: tuple, token: str) -> str:
@@ -140,6 +186,100 @@ def test_bad_input_is_one_line_and_leaves_nothing(inputs, tmp_path, command, cod
     assert sorted(p.name for p in inputs.rglob("*")) == before
 
 
+SOLVE = "planner solve --set N1=4 --set N2=4 --scheme ben2"
+LONG_NAME = "x" * 256
+
+#: (command line, exit code, what stderr must name): each case once crashed, hung, replaced or
+#: wrote the wrong file, or ignored the value; now one line, and nothing changed.
+HOSTILE_INPUTS = [
+    # outputs: never replace a special file, never write over an input, never a wrong name
+    (f"{SOLVE} -o {{in}}/fifo", 2, "fifo: is a named pipe (FIFO), not a regular file"),
+    (f"{SOLVE} -o {{in}}/new_dir/", 2, "ends with '/'"),
+    (f"{SOLVE} -o {{in}}/regfile/x.json", 2, "regfile is not a directory"),
+    (f"{SOLVE} -o {LONG_NAME}", 2, "the file name is longer than the file system allows"),
+    ("planner solve {in}/s.toml -o {in}/s.toml", 2, "s.toml: is also the scenario file of this command"),
+    ("linksim check {in}/plan.json --trials 2000 -o {in}/plan.json", 2, "plan.json: is also the plan file"),
+    ("linksim check {in}/plan.json --trials 2000 -o /dev/full", 2, "/dev/full: cannot write (No space left"),
+    ("linksim fly {in}/plan.json -o f.json --tlog f.json", 2, "f.json: is also the flight document"),
+    ("linksim export-qgc {in}/plan.json -o {in}/regfile/x.plan", 2, "regfile is not a directory"),
+    ("linksim export-qgc {in}/plan.json -o {in}/plan.json", 2, "is also the plan file"),
+    ("linksim import-qgc {in}/good.plan -o {in}/good.plan", 2, "is also the QGroundControl plan"),
+    ("verify campaign {in}/evil.toml", 2, "name: '../../etc/x' must be a plain name"),
+    ("verify campaign {in}/absolute.toml", 2, "name: '/tmp/x' must be a plain name"),
+    ("verify campaign {in}/one.toml -o {in}/user_dir", 2, "user_dir: not empty and not a campaign directory"),
+    ("verify certainty -o /proc/x", 2, "/proc/x: cannot write the price-of-certainty report"),
+    # inputs: regular files only (no hang), strict JSON and TOML, capped sizes
+    ("planner check {in}/fifo", 2, "fifo: is a named pipe (FIFO); a plan file must be a regular file"),
+    ("linksim check {in}/fifo", 2, "fifo: is a named pipe (FIFO)"),
+    ("planner scenario {in}/fifo", 2, "fifo: is a named pipe (FIFO); a scenario file must be"),
+    ("planner check {in}/plan.json --sign-key {in}/fifo", 2, "a key file must be a regular file"),
+    ("planner check /dev/zero", 2, "/dev/zero: is a character device; a plan file must be a regular file"),
+    ("linksim check /dev/zero --sign-key /dev/zero", 2, "/dev/zero: is a character device"),
+    ("planner check {in}/dup_plan.json", 2, "'alpha' is given more than once in one object"),
+    ("linksim check {in}/dup_plan.json", 2, "'alpha' is given more than once"),
+    ("planner check {in}/bigint_plan.json", 2, "'P_S/0' is infinite (Infinity, or a number too large"),
+    ("linksim check {in}/bigint_plan.json", 2, "'P_S/0' is infinite"),
+    ("linksim export-qgc {in}/bigint_plan.json -o x.plan", 2, "'P_S/0' is infinite"),
+    ("linksim import-qgc {in}/bigint.plan", 2, "'mission/plannedHomePosition/0' is infinite"),
+    ("planner check {in}/huge_plan.json", 2, "'waypoints' has 1,000,001 entries; a plan has at most 2,001"),
+    ("planner scenario {in}/bigint.toml", 2, "bigint.toml: not valid TOML (an integer of thousands of digits"),
+    ("planner scenario {in}/int65.toml", 2, "key 'N1': integer out of range (TOML integers are 64-bit)"),
+    ("planner scenario {in}/deep.toml", 2, "deep.toml: not valid TOML (nested too deeply)"),
+    ("verify campaign {in}/deep.toml", 2, "deep.toml: not valid TOML (nested too deeply)"),
+    # validation matches the solver: refused before any solve, the key named
+    (f"{SOLVE} --set sigma2_dB=4000", 2, "key 'sigma2_dB': must lie in [-300, 300] dB, got 4000"),
+    (f"{SOLVE} --set sigma2_dB=1e10", 2, "key 'sigma2_dB': must lie in [-300, 300] dB"),
+    (f"{SOLVE} --set T=1e308", 2, "key 'T': must be <= 100000"),
+    (f"{SOLVE} --set q_F=0,350", 2, "q_F: the final position must differ from the initial one"),
+    (f"{SOLVE} --set eta=1000", 2, "key 'eta': must be <= 10"),
+    (f"{SOLVE} --set U_tip=1e300", 2, "key 'U_tip': must be <= 1000"),
+    (f"{SOLVE} --set a_max=1e-300", 2, "key 'a_max': must be >= 0.01"),
+    (f"{SOLVE} --set q_W=1e300,0", 2, "key 'q_W': coordinates must lie within"),
+    ("planner solve --set N1=100000", 2, "key 'N1': must be <= 1000, got 100000"),
+    (f"planner solve --set N1={'9' * 5000}", 2, "--set 'N1': an integer of 5000 digits is out of range"),
+    ("planner solve --certify 99999999999999999999999", 2, "--certify: trials must lie in 1..1,000,000,000,000"),
+    ("planner solve --T-range 50 100", 2, "--T-range: only used with --optimize-T"),
+    ("linksim check {in}/plan.json --trials 99999999999999999999", 2, "setting 'trials': 99,999,999,999,999,999,999 "
+     "is more than max_trials"),
+    ("linksim check {in}/plan.json --rho-dB 1e308", 2, "setting 'rho_dB': must be <= 100 dB"),
+    ("verify campaign {in}/mc64.toml -o out", 2, "[montecarlo] workers: 64 is more than this machine's"),
+    ("verify certainty --workers 64", 2, "--workers: 64 is more than this machine's"),
+    ("linksim autopilot --wind 1e308,1e308", 2, "wind: at most 70 m/s"),
+    ("linksim autopilot --gust 1e9", 2, "gust_std must be at most 30 m/s"),
+    ("linksim fly {in}/plan.json --speedup 1e9", 2, "speedup: our mock runs at most 10000 times real time"),
+    ("linksim import-qgc {in}/unknown_command.plan", 2, "item 3: command 31337 (unknown to MAVLink) is not one"),
+    ("verify report {in}/no_runs_table", 2, "table 'runs' is missing: not a usable campaign store"),
+    ("verify report {in}/corrupt_row", 2, "column 'metrics' is not valid JSON: the store is corrupt"),
+]
+
+
+@pytest.mark.parametrize("command, code, needle", HOSTILE_INPUTS, ids=[c[0][:60] for c in HOSTILE_INPUTS])
+def test_hostile_input_is_one_line_bounded_and_changes_nothing(inputs, tmp_path, command, code, needle):
+    package, *args = command.format(**{"in": inputs}).split()
+    before = _snapshot(inputs)
+    start = time.monotonic()
+    proc = _run(package, *args, cwd=tmp_path, timeout=30)  # a hang fails here
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == code, proc.stderr
+    assert len(lines) == 1, proc.stderr
+    assert needle in lines[0], lines[0]
+    assert "Traceback" not in proc.stderr
+    assert time.monotonic() - start < 30
+    assert list(tmp_path.iterdir()) == []  # no output, no store, no temporary file
+    assert _snapshot(inputs) == before  # nothing replaced, written or left behind among the inputs
+
+
+def _snapshot(directory: Path) -> dict:
+    """Kind, size and modification time of every file below ``directory`` (directories: kind
+    only; SQLite touches a store's directory when it opens and closes its journal)."""
+    out = {}
+    for p in directory.rglob("*"):
+        info = p.lstat()
+        out[p.relative_to(directory)] = (info.st_mode,) if p.is_dir() else (info.st_mode, info.st_size,
+                                                                             info.st_mtime_ns)
+    return out
+
+
 def test_a_good_command_passes_the_same_harness(inputs, tmp_path):
     # positive control of the table: the same harness sees a success and its output
     proc = _run("planner", "check", str(inputs / "plan.json"), cwd=tmp_path)
@@ -158,6 +298,14 @@ def test_strict_reader_names_the_non_finite_key(tmp_path):
     (tmp_path / "bin.json").write_bytes(b"\xff\x00")
     with pytest.raises(FileError, match="not UTF-8"):
         read_json_file(tmp_path / "bin.json")
+    with pytest.raises(FileError, match=r"'a/1/k' is given more than once"):
+        loads_strict('{"a": [0, {"k": 1, "k": 2}]}', "x.json")
+    with pytest.raises(FileError, match=r"'n' is infinite"):
+        loads_strict('{"n": -' + "9" * 400 + "}", "x.json")
+    assert loads_strict('{"n": ' + "9" * 300 + "}", "x.json")["n"] == int("9" * 300)  # fits a float
+    (tmp_path / "big.json").write_text("[" + "0," * 600_000 + "0]")
+    with pytest.raises(FileError, match="larger than the 1,048,576 bytes a scenario file may have"):
+        read_json_file(tmp_path / "big.json", what="scenario file")
 
 
 def test_plan_loader_refuses_non_finite_numbers_from_python(plan_doc):
@@ -179,6 +327,46 @@ def test_json_safe_and_writability_probe(tmp_path):
     with pytest.raises(FileError, match="cannot write"):
         write_json_atomic({"a": 1}, "/proc/x.json")
     assert list(tmp_path.iterdir()) == []
+
+
+def _device_copy(path: Path, major: int, minor: int) -> Path | None:
+    """A character device node like /dev/null (1, 3) or /dev/full (1, 7), where we may make one."""
+    import stat
+
+    try:
+        os.mknod(path, stat.S_IFCHR | 0o666, os.makedev(major, minor))
+    except (PermissionError, OSError):
+        return None
+    return path
+
+
+def test_devices_are_written_into_never_replaced(tmp_path):
+    import stat
+
+    null, full = _device_copy(tmp_path / "null", 1, 3), _device_copy(tmp_path / "full", 1, 7)
+    if null is None or full is None:
+        pytest.skip("cannot create device nodes here (not root)")
+    ok = _run("planner", *SOLVE.split()[1:], "-o", str(null), cwd=tmp_path, timeout=60)
+    assert ok.returncode == 0, ok.stderr
+    assert stat.S_ISCHR(null.lstat().st_mode)  # the node is still a device, not a plan file
+    bad = _run("planner", *SOLVE.split()[1:], "-o", str(full), cwd=tmp_path, timeout=60)
+    assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
+        f"error: {full}: cannot write (No space left on device)"]
+    assert stat.S_ISCHR(full.lstat().st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["full", "null"]
+
+
+def test_symlinks_are_followed_and_long_names_work(tmp_path):
+    target = tmp_path / "target.json"
+    target.write_text("{}\n")
+    (tmp_path / "link.json").symlink_to(target)
+    write_json_atomic({"a": 1}, tmp_path / "link.json")
+    assert (tmp_path / "link.json").is_symlink() and json.loads(target.read_text()) == {"a": 1}
+    name = "y" * 250 + ".json"  # 255 bytes: the most a name may have; its temporary fits too
+    proc = _run("planner", *SOLVE.split()[1:], "-o", name, cwd=tmp_path, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.json", "target.json", name]
+    assert read_json_file(tmp_path / name)["format"] == "covert-relay-plan"
 
 
 # ------------------------------------------------------------------ tamper evidence
@@ -277,29 +465,156 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
-def test_check_workers_die_with_their_parent(inputs, tmp_path, sig):
-    proc = subprocess.Popen([PYTHON, "-m", "linksim", "check", str(inputs / "plan.json"), "--workers", "2",
-                             "--trials", "50000000", "-q"], cwd=tmp_path, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 60
-        workers = []
-        while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
-            time.sleep(0.2)
-            workers = _children(proc.pid)
-        assert len(workers) >= 2, "the check never started its two workers"
-        os.kill(proc.pid, sig)
+def _start_with_children(argv: list[str], count: int, cwd: Path, timeout: float = 60) -> tuple:
+    """Start a command line and wait until it has ``count`` child processes; (process, children)."""
+    proc = subprocess.Popen([PYTHON, "-m", *argv], cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + timeout
+    children: list[int] = []
+    while len(children) < count and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        children = _children(proc.pid)
+    if len(children) < count:
+        proc.kill()
         proc.wait(timeout=10)
-        time.sleep(2.0)
-        assert [w for w in workers if _alive(w)] == []
+        pytest.fail(f"{' '.join(argv[:2])} never started {count} child process(es): {proc.stderr.read()}")
+    return proc, children
+
+
+def _stop_and_reap(proc: subprocess.Popen, sig: int, children: list[int]) -> tuple[int, str]:
+    """Send ``sig``, wait for the command (bounded); (exit code, stderr). Kills what survives."""
+    try:
+        os.kill(proc.pid, sig)
+        _, err = proc.communicate(timeout=20)
+        deadline = time.monotonic() + 5
+        while any(_alive(c) for c in children) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        return proc.returncode, err
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=10)
-        for w in _children(proc.pid):
-            os.kill(w, signal.SIGKILL)
+        for c in children:
+            if _alive(c):
+                os.kill(c, signal.SIGKILL)
+
+
+#: Commands with a worker pool (or their own mock): what to start and how many children to await.
+POOLED = {
+    "linksim check": (["linksim", "check", "{plan}", "--workers", "2", "--trials", "50000000", "-q"], 2),
+    "planner solve": (["planner", "solve", "--workers", "2", "-o", "p.json"], 2),
+    "linksim fly": (["linksim", "fly", "{plan}", "-o", "f.json", "--tlog", "f.tlog"], 1),
+}
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
+@pytest.mark.parametrize("command", POOLED)
+def test_workers_and_mocks_die_with_their_parent(inputs, tmp_path, command, sig):
+    argv, count = POOLED[command]
+    proc, children = _start_with_children([a.format(plan=inputs / "plan.json") for a in argv], count, tmp_path)
+    code, err = _stop_and_reap(proc, sig, children)
+    assert [c for c in children if _alive(c)] == []  # no worker, no mock left on its port
+    if sig == signal.SIGTERM:  # unwound like Ctrl-C: one line, its own exit code, no output
+        assert code == 143 and err.strip().splitlines() == ["terminated (SIGTERM)"], err
+        assert list(tmp_path.iterdir()) == []
+
+
+def test_sigterm_to_a_campaign_leaves_no_worker_and_no_warning(tmp_path):
+    (tmp_path / "t.toml").write_text('name = "t"\nschemes = ["prop"]\n[scenario]\nN1 = 8\nN2 = 8\n'
+                                     '[sweep.grid]\nT = [60, 80, 100, 120]\n')
+    proc, children = _start_with_children(["verify", "campaign", "t.toml", "-o", "out", "--workers", "2",
+                                           "--no-progress"], 3, tmp_path)
+    code, err = _stop_and_reap(proc, signal.SIGTERM, children)
+    assert code == 143, err
+    assert "leaked" not in err and "Traceback" not in err and "Warning" not in err, err
+    assert err.strip().splitlines()[-1].startswith("terminated (SIGTERM); finished runs are stored")
+    assert [c for c in children if _alive(c)] == []
+
+
+def test_a_closed_stdout_ends_quietly(tmp_path):
+    for argv in (["planner", "scenario"], ["verify", "default-campaign"]):
+        proc = subprocess.Popen([PYTHON, "-m", *argv], cwd=tmp_path, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        proc.stdout.close()  # `| head -1` that has already gone
+        err = proc.stderr.read()
+        assert proc.wait(timeout=30) == 141 and err == "", (argv, err)
+
+
+def test_numpy_warnings_do_not_reach_the_terminal(tmp_path):
+    code = ("import numpy as np; from planner.cli import run_command; "
+            "raise SystemExit(run_command(lambda: int(np.isinf(np.ones(3) * 1e308 * 10).all() - 1)))")
+    proc = subprocess.run([PYTHON, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    loud = subprocess.run([PYTHON, "-c", "import numpy as np; np.ones(3) * 1e308 * 10"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=60)
+    assert "RuntimeWarning" in loud.stderr  # the negative control: numpy does warn
+
+
+def test_a_bound_udp_port_is_refused_to_a_second_autopilot(tmp_path):
+    from linksim.mavlink.launch import launch_autopilot
+
+    with launch_autopilot(["udpin:127.0.0.1:0"]) as first:
+        port = first.ports[0]
+        second = _run("linksim", "autopilot", "--url", f"udpin:127.0.0.1:{port}", cwd=tmp_path, timeout=30)
+        assert first.poll() is None
+    assert second.returncode == 2, second.stderr
+    assert second.stderr.strip().splitlines() == [
+        f"autopilot: connection string 'udpin:127.0.0.1:{port}': UDP port {port} is already in use (another "
+        f"autopilot or program is bound to it); choose another port"]
+
+
+def test_the_mock_forgets_silent_udp_peers():
+    from pymavlink import mavutil
+
+    from linksim.mavlink import AutopilotSettings, MockAutopilot
+
+    with MockAutopilot(AutopilotSettings(urls=("udpin:127.0.0.1:0",), peer_timeout=0.5)) as ap:
+        client = mavutil.mavlink_connection(ap.links[0].client_url(), source_system=255, source_component=190)
+        try:
+            client.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            assert client.recv_match(type="HEARTBEAT", blocking=True, timeout=10) is not None  # it was a peer
+            deadline = time.monotonic() + 10
+            while ap._links[0].conn.clients and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert not ap._links[0].conn.clients  # silent for 0.5 s: forgotten, no more telemetry to it
+            while client.recv_msg() is not None:  # drain what was sent before
+                pass
+            time.sleep(1.5)
+            assert client.recv_match(blocking=False) is None
+        finally:
+            client.close()
+
+
+def test_fly_notices_a_lost_heartbeat_at_once(inputs, tmp_path):
+    from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
+    from linksim.mavlink.launch import launch_autopilot
+
+    lat, lon, _ = PlanFrame(DEFAULT_ORIGIN).to_geodetic(json.loads((inputs / "plan.json").read_text())
+                                                        ["scenario"]["q_I"], 0.0)
+    events = tmp_path / "events.jsonl"
+    with launch_autopilot(["udpin:127.0.0.1:0"], extra_args=["--origin", f"{float(lat):.9f},{float(lon):.9f},488",
+                                                             "--events", str(events)]) as mock:
+        fly = subprocess.Popen([PYTHON, "-m", "linksim", "fly", str(inputs / "plan.json"), "--autopilot",
+                                mock.client_url(0), "--link-timeout", "2", "--tlog", "f.tlog", "-o", "f.json"],
+                               cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 60
+            while '"armed"' not in (events.read_text() if events.exists() else "") and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert fly.poll() is None, fly.stderr.read()
+            os.kill(mock.pid, signal.SIGKILL)  # the vehicle dies mid-flight
+            killed = time.monotonic()
+            _, err = fly.communicate(timeout=30)
+        finally:
+            if fly.poll() is None:
+                fly.kill()
+                fly.wait(timeout=10)
+    assert time.monotonic() - killed < 2 + 5  # the link's timeout, plus a loaded machine's slack
+    assert fly.returncode == 3, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "lost the autopilot's HEARTBEAT" in lines[0] and "link timeout 2 s" in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["events.jsonl"]  # no partial .tlog, no document
 
 
 def test_second_campaign_writer_is_refused_with_the_holders_pid(inputs, tmp_path):
