@@ -213,6 +213,8 @@ HOSTILE_INPUTS = [
     ("linksim check {in}/fifo", 2, "fifo: is a named pipe (FIFO)"),
     ("planner scenario {in}/fifo", 2, "fifo: is a named pipe (FIFO); a scenario file must be"),
     ("planner check {in}/plan.json --sign-key {in}/fifo", 2, "a key file must be a regular file"),
+    ("linksim autopilot --signing-key {in}/fifo", 2, "fifo: not a regular file; a signing key file must be one"),
+    ("linksim fly {in}/plan.json --signing-key /dev/zero", 2, "/dev/zero: not a regular file"),
     ("planner check /dev/zero", 2, "/dev/zero: is a character device; a plan file must be a regular file"),
     ("linksim check /dev/zero --sign-key /dev/zero", 2, "/dev/zero: is a character device"),
     ("planner check {in}/dup_plan.json", 2, "'alpha' is given more than once in one object"),
@@ -457,6 +459,13 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def _has_socket(pid: int) -> bool:
+    try:
+        return any(os.readlink(fd).startswith("socket:") for fd in Path(f"/proc/{pid}/fd").iterdir())
+    except OSError:
+        return False
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -518,6 +527,21 @@ def test_workers_and_mocks_die_with_their_parent(inputs, tmp_path, command, sig)
     if sig == signal.SIGTERM:  # unwound like Ctrl-C: one line, its own exit code, no output
         assert code == 143 and err.strip().splitlines() == ["terminated (SIGTERM)"], err
         assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_fly_says_how_its_own_mock_died_and_leaves_nothing(inputs, tmp_path):
+    argv, count = POOLED["linksim fly"]
+    proc, (mock,) = _start_with_children([a.format(plan=inputs / "plan.json") for a in argv], count, tmp_path)
+    deadline = time.monotonic() + 60
+    while not _has_socket(mock) and time.monotonic() < deadline:  # the mock has opened its link
+        time.sleep(0.1)
+    time.sleep(1.0)
+    os.kill(mock, signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 3, err
+    assert err.strip().splitlines() == [err.strip()] and "the mock autopilot was killed by SIGKILL" in err, err
+    assert list(tmp_path.iterdir()) == []  # neither a document nor a partial .tlog
 
 
 def test_sigterm_to_a_campaign_leaves_no_worker_and_no_warning(tmp_path):

@@ -157,10 +157,8 @@ def _settings(args):
         if len(parts) not in (1, 2):
             raise ValueError(f"--gps-noise '{args.gps_noise}': expected H or H,V in m")
         noise = (parts[0], parts[-1])
-    for name in ("signing_key",):
-        path = getattr(args, name)
-        if path is not None and not Path(path).is_file():
-            raise ValueError(f"--signing-key {path}: no such file")
+    if args.signing_key is not None and not Path(args.signing_key).exists():
+        raise ValueError(f"--signing-key {args.signing_key}: no such file")
     return FlightSettings.from_mapping(dict(
         autopilot=args.autopilot, flavor=args.flavor, mode=args.mode, speedup=_speedup(args),
         seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,

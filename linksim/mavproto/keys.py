@@ -4,7 +4,12 @@ on the vehicle) and pymavlink's ``setup_signing`` (the bridge)."""
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
+
+#: A key file holds at most 64 hex digits and whitespace; more is not a key.
+MAX_KEY_FILE_BYTES = 4096
 
 
 class SigningKeyError(ValueError):
@@ -16,7 +21,16 @@ def load_key(path: str | Path) -> bytes:
     around them allowed)."""
     path = Path(path)
     try:
-        data = path.read_bytes()
+        # as planner.io reads every input (this package imports nothing of ours): a regular file
+        # only, opened without blocking, so a FIFO or a device is refused instead of waited on
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        try:
+            mode = os.fstat(fd).st_mode
+            if not stat.S_ISREG(mode):
+                raise SigningKeyError(f"{path}: not a regular file; a signing key file must be one")
+            data = os.read(fd, MAX_KEY_FILE_BYTES + 1)
+        finally:
+            os.close(fd)
     except FileNotFoundError:
         raise SigningKeyError(f"{path}: no such signing key file") from None
     except OSError as err:
