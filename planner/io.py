@@ -264,6 +264,20 @@ def temporary_stem(name: str, name_max: int = 255) -> str:
     return os.fsdecode(raw[:max(1, len(raw) - _TEMP_EXTRA)])
 
 
+def _temporary_file(directory: Path | None, name: str) -> tuple[int, str]:
+    """A new temporary file (fd, path) named after ``name`` in ``directory`` (None: the system's
+    temporary directory); raises OSError."""
+    where = directory or Path(tempfile.gettempdir())
+    return tempfile.mkstemp(prefix=f".{temporary_stem(name, _name_max(where))}.", suffix=".tmp", dir=where)
+
+
+def _give_usual_mode(path: str | Path) -> None:
+    """mkstemp creates 0600; give the file the mode a new file gets under the umask."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+
+
 def _existing_ancestor(path: Path) -> Path:
     parent = path.parent
     while not os.path.lexists(parent) and parent != parent.parent:
@@ -351,8 +365,7 @@ def ensure_writable(path: str | Path, what: str = "output",
         return path
     probe_dir = target.parent if target.parent.is_dir() else _existing_ancestor(target)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{temporary_stem(target.name, _name_max(probe_dir))}.",
-                                   suffix=".tmp", dir=probe_dir)
+        fd, tmp = _temporary_file(probe_dir, target.name)
     except OSError as err:
         raise FileError(f"{path}: cannot write the {what} ({err.strerror or err})") from None
     os.close(fd)
@@ -415,8 +428,7 @@ def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output") -> P
         return _write_device(target, path, data)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{temporary_stem(target.name, _name_max(target.parent))}.",
-                                   suffix=".tmp", dir=target.parent)
+        fd, tmp = _temporary_file(target.parent, target.name)
     except OSError as err:
         raise FileError(f"{path}: cannot write ({err.strerror or err})") from None
     try:
@@ -424,9 +436,7 @@ def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output") -> P
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
+        _give_usual_mode(tmp)
         os.replace(tmp, target)
     except OSError as err:
         Path(tmp).unlink(missing_ok=True)
@@ -461,8 +471,7 @@ class AtomicOutput:
         try:
             if directory is not None:
                 directory.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{temporary_stem(self.target.name, _name_max(directory or Path(tempfile.gettempdir())))}.",
-                                       suffix=".tmp", dir=directory)
+            fd, tmp = _temporary_file(directory, self.target.name)
         except OSError as err:
             raise FileError(f"{self.path}: cannot write the {what} ({err.strerror or err})") from None
         os.close(fd)
@@ -476,9 +485,7 @@ class AtomicOutput:
                                                                        max_bytes=1 << 40))
                 self.temporary.unlink(missing_ok=True)
                 return self.path
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(self.temporary, 0o666 & ~umask)
+            _give_usual_mode(self.temporary)
             os.replace(self.temporary, self.target)
         except OSError as err:
             self.discard()
