@@ -298,9 +298,11 @@ def output_target(path: str | Path, what: str = "output") -> tuple[Path, str]:
     if text.endswith(("/", os.sep)):
         raise FileError(f"{text}: ends with '/', a directory, cannot write the {what} there")
     path = Path(text)
+    # a symbolic link is judged by what it finally points to (os.stat follows it) and, when that
+    # is a file, written there; a device or pipe behind it (/dev/stdout) is judged as itself
+    target = Path(os.path.realpath(path)) if os.path.islink(path) else path
     try:
-        target = Path(os.path.realpath(path)) if os.path.islink(path) else path
-        info = os.stat(target)
+        info = os.stat(path)
     except FileNotFoundError:
         info = None
     except NotADirectoryError:
@@ -314,7 +316,7 @@ def output_target(path: str | Path, what: str = "output") -> tuple[Path, str]:
         if stat.S_ISDIR(info.st_mode):
             raise FileError(f"{path}: is a directory, cannot write the {what} there")
         if stat.S_ISCHR(info.st_mode):
-            return target, "device"
+            return path, "device"
         if not stat.S_ISREG(info.st_mode):
             raise FileError(f"{path}: is a {file_kind(info.st_mode)}, not a regular file; cannot write "
                             f"the {what} there")
