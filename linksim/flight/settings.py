@@ -9,7 +9,8 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from linksim.flight.geodesy import DEFAULT_ORIGIN, PROJECTIONS, GeodeticOrigin
 from linksim.flight.verification import FlightTolerances
-from linksim.mavproto.urls import MAX_SPEEDUP, url_problem
+from linksim.mavproto.limits import MAX_ACCEL, MAX_GPS_NOISE, MAX_SPEEDUP
+from linksim.mavproto.urls import url_problem
 from planner.validation import build_settings, require_finite
 
 MODES = ("mission", "offboard")
@@ -148,6 +149,10 @@ class FlightSettings(BaseModel):
             raise ValueError(f"autopilot: {url_problem(self.autopilot)}")
         if self.speedup > MAX_SPEEDUP:
             raise ValueError(f"speedup: our mock runs at most {MAX_SPEEDUP:g} times real time, got {self.speedup:g}")
+        for name, limit in (("gps_noise_h_m", MAX_GPS_NOISE), ("gps_noise_v_m", MAX_GPS_NOISE),
+                            ("vehicle_accel_mps2", MAX_ACCEL)):
+            if getattr(self, name) > limit:
+                raise ValueError(f"{name}: at most {limit:g} (what our mock simulates), got {getattr(self, name):g}")
         if self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         require_finite({name: getattr(self, name) for name in POSITIVE}, 0.0, inclusive=False)

@@ -40,7 +40,7 @@ from linksim.mavproto.geo import PX4_SITL_HOME, Origin, global_from_ned
 from linksim.mavlink.links import PEER_TIMEOUT_S, Link, LinkError, LinkInfo
 from linksim.mavlink.mission import MissionItem, MissionProtocol, MissionStore, TransferSettings, home_mission_item
 from linksim.mavproto.modes import Flavor, Mode, ModeTable
-from linksim.mavproto.urls import MAX_SPEEDUP
+from linksim.mavproto.limits import MAX_ALTITUDE, MAX_SPEEDUP
 from linksim.mavlink.navigator import ExecutedCommand, NavParameters, Navigator
 from linksim.mavlink.offboard import SETPOINT_MESSAGES, OffboardInput
 from linksim.mavlink.params import ParameterServer
@@ -103,6 +103,9 @@ class AutopilotSettings:
                 _bad(name, value, "must be a positive number")
         if self.speedup > MAX_SPEEDUP:
             _bad("speedup", self.speedup, f"must be at most {MAX_SPEEDUP:g}")
+        for name in ("takeoff_alt", "rtl_alt"):
+            if getattr(self, name) is not None and getattr(self, name) > MAX_ALTITUDE:
+                _bad(name, getattr(self, name), f"must be at most {MAX_ALTITUDE:g} m")
         for name in ("failsafe_hold", "land_disarm_delay"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
@@ -271,7 +274,11 @@ class MockAutopilot:
         self.links = [link.info() for link in self._links]
         if s.events_path:
             try:
-                self._events_file = open(Path(s.events_path), "a", encoding="utf-8")
+                path = Path(s.events_path)
+                if path.exists() and not path.is_file():  # a FIFO would block, a device fail later
+                    self.close()
+                    raise ValueError(f"events file '{s.events_path}': not a regular file")
+                self._events_file = open(path, "a", encoding="utf-8")
             except OSError as err:
                 self.close()
                 raise ValueError(f"events file '{s.events_path}': cannot open ({err.strerror})") from None
@@ -435,8 +442,13 @@ class MockAutopilot:
         with self._lock:
             self._events.append(ev)
             if self._events_file is not None:
-                self._events_file.write(json.dumps(ev.to_dict(), default=_json_default) + "\n")
-                self._events_file.flush()
+                try:
+                    self._events_file.write(json.dumps(ev.to_dict(), default=_json_default) + "\n")
+                    self._events_file.flush()
+                except OSError as err:  # the disk filled up: keep flying, stop logging, say so once
+                    log.warning("events file '%s': cannot write (%s); events are no longer logged",
+                                self.settings.events_path, err.strerror or err)
+                    self._events_file = None
         level = logging.WARNING if _severity(kind) <= M.MAV_SEVERITY_WARNING else logging.INFO
         if kind not in ("command",):
             log.log(level, "t=%.3f %s %s", ev.sim_time, kind, detail)

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from linksim.mavlink.power import DEFAULT_POWER, PowerModel
+from linksim.mavproto.limits import MAX_ACCEL, MAX_GPS_NOISE, MAX_GUST_STD, MAX_SPEED, MAX_WIND
 
 GRAVITY = 9.80665  # m/s²
 
@@ -62,15 +63,10 @@ class VehicleLimits:
         for name in ("v_max", "a_max", "climb_rate", "descent_rate", "land_speed", "a_z_max",
                      "position_gain", "altitude_gain"):
             _check_positive(name, getattr(self, name))
+        for name, limit in (("v_max", MAX_SPEED), ("a_max", MAX_ACCEL)):
+            if getattr(self, name) > limit:
+                raise ValueError(f"{name} must be at most {limit:g}, got {getattr(self, name):g}")
         _check_non_negative("land_slow_alt", self.land_slow_alt)
-
-
-#: Strongest mean wind the vehicle is simulated in, m/s (about twice a hurricane's threshold).
-MAX_WIND = 70.0
-#: Largest turbulence std per axis, m/s.
-MAX_GUST_STD = 30.0
-#: Largest GPS noise std, m.
-MAX_GPS_NOISE = 1000.0
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Connection strings both ends of the link accept, and the simulated-clock limit of our mock.
+"""Connection strings both ends of the link accept.
 
 A pymavlink connection string is ``PREFIX:HOST:PORT`` (``udpin``, ``udpout``, ``udp``,
 ``udpbcast``, ``tcp``, ``tcpin``) or a serial device path; anything else pymavlink would take
@@ -10,9 +10,6 @@ from __future__ import annotations
 
 #: Connection-string prefixes (anything else must be a serial device path).
 KNOWN_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
-
-#: Fastest simulated clock our mock runs (K times real time).
-MAX_SPEEDUP = 10000.0
 
 
 def url_problem(url) -> str | None:

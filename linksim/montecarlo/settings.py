@@ -27,6 +27,11 @@ MIN_CHUNK = 1 << 10
 MAX_CHUNK = 1 << 16
 
 
+#: Smallest halfwidth (even 10^-6 needs about 10^12 trials, far above max_trials).
+MIN_HALFWIDTH = 1e-6
+#: Most radiometer samples per decision of the finite warden (beyond, it is the paper warden).
+MAX_FINITE_SAMPLES = 10**9
+
 #: Largest noise uncertainty ±ρ of the noise-uncertainty warden, dB (10^(ρ/10) stays finite).
 MAX_RHO_DB = 100.0
 
@@ -102,8 +107,8 @@ class CheckSettings(BaseModel):
     @field_validator("halfwidth")
     @classmethod
     def _halfwidth(cls, value):
-        if value is not None and not 0 < value < 0.5:
-            raise ValueError(f"must lie in (0, 0.5), got {value}")
+        if value is not None and not MIN_HALFWIDTH <= value < 0.5:
+            raise ValueError(f"must lie in [{MIN_HALFWIDTH:g}, 0.5), got {value}")
         return value
 
     _open_unit = field_validator("confidence", "outage_max")(open_unit_interval)
@@ -115,6 +120,8 @@ class CheckSettings(BaseModel):
             raise ValueError("at least one sample count is needed")
         if any(n < 1 for n in value):
             raise ValueError(f"sample counts must be >= 1, got {list(value)}")
+        if any(n > MAX_FINITE_SAMPLES for n in value):
+            raise ValueError(f"sample counts must be <= {MAX_FINITE_SAMPLES:g}, got {max(value)}")
         return tuple(sorted(set(value)))
 
     @field_validator("rho_dB", "rate_rtol")
