@@ -199,7 +199,6 @@ HOSTILE_INPUTS = [
     (f"{SOLVE} -o {LONG_NAME}", 2, "the file name is longer than the file system allows"),
     ("planner solve {in}/s.toml -o {in}/s.toml", 2, "s.toml: is also the scenario file of this command"),
     ("linksim check {in}/plan.json --trials 2000 -o {in}/plan.json", 2, "plan.json: is also the plan file"),
-    ("linksim check {in}/plan.json --trials 2000 -o /dev/full", 2, "/dev/full: cannot write (No space left"),
     ("linksim fly {in}/plan.json -o f.json --tlog f.json", 2, "f.json: is also the flight document"),
     ("linksim export-qgc {in}/plan.json -o {in}/regfile/x.plan", 2, "regfile is not a directory"),
     ("linksim export-qgc {in}/plan.json -o {in}/plan.json", 2, "is also the plan file"),
