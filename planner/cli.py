@@ -9,16 +9,57 @@ import argparse
 import dataclasses
 import json
 import os
+import signal
 import sys
 from pathlib import Path
+from typing import Callable
 
+from planner.processes import available_cores, quiet_numerics, too_many_workers
 from planner.io import FileError, ensure_writable, ensure_writable_directory
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, read_plan_document,
                           read_sign_key, write_plan)
-from planner.scenario import SCENARIO_KEYS, ScenarioError, build_scenario
+from planner.scenario import MAXIMUM, SCENARIO_KEYS, ScenarioError, build_scenario
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
+EXIT_INTERRUPTED = 130  # 128 + SIGINT
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a Unix tool killed by a closed pipe returns
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived. Raised in the main thread, so a command unwinds exactly as for Ctrl-C:
+    worker pools stopped, temporary files removed, its own mock autopilot stopped."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+def stopped(err: KeyboardInterrupt, note: str = "") -> int:
+    """Print how a command was stopped (one line) and return its exit code: 130 for Ctrl-C,
+    143 for SIGTERM."""
+    terminated = isinstance(err, Terminated)
+    print(f"{'terminated (SIGTERM)' if terminated else 'interrupted'}{note}", file=sys.stderr)
+    return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+
+
+def run_command(main: Callable[[], int]) -> int:
+    """Run a package's ``main`` as every command line of the project runs (``__main__``): SIGTERM
+    unwinds like Ctrl-C (:class:`Terminated`), numpy's RuntimeWarnings are not shown
+    (:func:`planner.processes.quiet_numerics`), and a closed stdout (``| head -1``) ends the
+    command quietly with 141, as Unix tools end."""
+    signal.signal(signal.SIGTERM, _raise_terminated)
+    quiet_numerics()
+    try:
+        code = main()
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        # the reader is gone: nothing more can be shown; keep the interpreter's final flush quiet
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 def positive_int(text: str) -> int:
@@ -32,14 +73,6 @@ def positive_int(text: str) -> int:
     return value
 
 
-def available_cores() -> int:
-    """The cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
 def worker_count(text: str) -> int:
     """argparse type: a number of local worker processes, 1 up to the cores (at least 2 allowed).
 
@@ -51,14 +84,6 @@ def worker_count(text: str) -> int:
     if problem:
         raise argparse.ArgumentTypeError(problem)
     return value
-
-
-def too_many_workers(value: int) -> str | None:
-    """Why ``value`` local worker processes are too many for this machine, or None."""
-    limit = max(2, available_cores())
-    if value > limit:
-        return f"{value} is more than this machine's {available_cores()} core(s) (at most {limit})"
-    return None
 
 
 class OneLineArgumentParser(argparse.ArgumentParser):
@@ -184,13 +209,28 @@ def _resolve_scenario(args):
     return build_scenario(args.scenario, args.overrides, **changes)
 
 
+def _check_period_options(args) -> None:
+    """``--T-range`` and ``--T-points`` mean something only with ``--optimize-T``, and the range
+    must lie within the flight periods a scenario may have."""
+    for option, value, default in (("--T-range", args.T_range, None), ("--T-points", args.T_points, 8)):
+        if value != default and not args.optimize_T:
+            raise ScenarioError(f"{option}: only used with --optimize-T (add it, or drop {option})")
+    if args.T_range is not None:
+        lo, hi = args.T_range
+        if not 0 < lo < hi <= MAXIMUM["T"]:
+            raise ScenarioError(f"--T-range: expected 0 < LO < HI <= {MAXIMUM['T']:g} s, got {lo:g} {hi:g}")
+    if not 2 <= args.T_points <= 100:
+        raise ScenarioError(f"--T-points: expected 2..100 grid points, got {args.T_points}")
+
+
 def _cmd_solve(args) -> int:
     from planner.solvers.flight_period import optimize_flight_period
     from planner.solvers.schemes import InfeasibleScenario, solve
 
+    _check_period_options(args)
     scenario = _resolve_scenario(args)
     sign_key = read_sign_key(args.sign_key) if args.sign_key else None
-    ensure_writable(args.output, "plan file")
+    ensure_writable(args.output, "plan file", inputs={"scenario file": args.scenario, "signing key": args.sign_key})
     certification = None
     certify = args.certify
     if args.gust is not None and not args.flight_ready:
@@ -307,6 +347,5 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, PlanError, FileError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as err:
+        return stopped(err)

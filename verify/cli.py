@@ -13,7 +13,8 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from planner.cli import command_parser, positive_int, too_many_workers
+from planner.cli import command_parser, positive_int, stopped
+from planner.processes import too_many_workers
 from planner.io import FileError, ensure_writable_directory
 from planner.plan import PlanError, read_sign_key
 from verify.campaign_file import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
@@ -204,6 +205,8 @@ def _cmd_paper(args) -> int:
 def _cmd_certainty(args) -> int:
     from verify.certainty import price_of_certainty
 
+    _check_local_workers(args)
+    ensure_writable_directory(args.output, "price-of-certainty report")
     result = price_of_certainty(Path(args.output), workers=args.workers, executor=args.executor,
                                 scheduler=args.scheduler, overrides=args.overrides,
                                 progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
@@ -245,6 +248,6 @@ def main(argv: list[str] | None = None) -> int:
     except (CampaignError, StoreError, ExecutorError, FileError, PlanError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("interrupted; finished runs are stored — continue with --resume -o DIR", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as err:
+        note = "; finished runs are stored — continue with --resume -o DIR" if args.command == "campaign" else ""
+        return stopped(err, note)

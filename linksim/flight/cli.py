@@ -95,6 +95,9 @@ def register(subparsers) -> None:
                           "(repeatable; names: " + ", ".join(_tolerance_names()) + ")")
     fly.add_argument("--connect-timeout", type=float, default=15.0, metavar="S",
                      help="wall seconds to wait for the autopilot's HEARTBEAT (default 15)")
+    fly.add_argument("--link-timeout", type=float, default=10.0, metavar="S",
+                     help="once connected, wall seconds without the vehicle's HEARTBEAT after which the "
+                          "link counts as lost and the flight stops (default 10, PX4's COM_DL_LOSS_T)")
     fly.add_argument("--tlog", metavar="FILE", help="record the MAVLink traffic as a .tlog")
     fly.add_argument("--rrd", metavar="FILE", help="write a rerun recording of the flight")
     fly.add_argument("-o", "--output", default="flight.json", metavar="FLIGHT.json",
@@ -212,16 +215,15 @@ def _settings(args):
     if args.autopilot and (args.wind or args.gust):
         raise ValueError("--wind/--gust set our own mock's air; with --autopilot the wind and gusts are "
                          "the external simulator's setting")
-    for name in ("signing_key",):
-        path = getattr(args, name)
-        if path is not None and not Path(path).is_file():
-            raise ValueError(f"--signing-key {path}: no such file")
+    if args.signing_key is not None and not Path(args.signing_key).exists():
+        raise ValueError(f"--signing-key {args.signing_key}: no such file")
     return FlightSettings.from_mapping(dict(
         autopilot=args.autopilot, flavor=args.flavor, mode=args.mode, speedup=_speedup(args),
         seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,
         gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], vehicle_accel_mps2=args.vehicle_accel,
         wind_north_mps=wind[0], wind_east_mps=wind[1], gust_mps=args.gust,
         tolerances=_tolerances(args.tolerance), connect_timeout_s=args.connect_timeout,
+        link_timeout_s=args.link_timeout,
         tlog=args.tlog, rrd=args.rrd, **_fence_settings(args)))
 
 
@@ -250,13 +252,16 @@ def print_summary(doc: dict, out=sys.stdout) -> None:
         print("  wrote " + ", ".join(files), file=out)
 
 
-def _outputs_writable(outputs) -> None:
-    """Raise FileError unless every given output path can be written (checked before flying)."""
+def _outputs_writable(outputs, inputs) -> None:
+    """Raise FileError unless every given output path can be written and is none of the inputs
+    nor another output (checked before flying)."""
     from planner.io import ensure_writable
 
+    others = dict(inputs)
     for path, what in outputs:
         if path is not None:
-            ensure_writable(path, what)
+            ensure_writable(path, what, inputs=others)
+            others[what] = path
 
 
 def run_fly(args) -> int:
@@ -273,7 +278,9 @@ def run_fly(args) -> int:
         doc = read_plan_document(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
         settings = _settings(args)
         _outputs_writable(((args.output, "flight document"), (args.tlog, "telemetry log"),
-                           (args.rrd, "rerun recording")))
+                           (args.rrd, "rerun recording")),
+                          {"plan file": args.plan, "signing key": args.sign_key,
+                           "MAVLink signing key": args.signing_key})
     except (PlanError, OriginError, FlightSettingsError, FileError, ValueError) as err:
         return _err("fly", str(err))  # OperatingAreaError is a ValueError
     try:
@@ -300,16 +307,19 @@ def run_fly(args) -> int:
     return {"PASS": EXIT_OK, "FAIL": EXIT_FAILED}.get(flight["overall"], EXIT_INCONCLUSIVE)
 
 
-def _export_mission(args, *, home_item: bool):
-    """(plan, frame, the mission the flight uploads, the operating area or None) for an export;
-    raises the one-line errors the export commands report."""
+def _export_mission(args, *, home_item: bool, output: str, what: str):
+    """(plan, frame, the mission the flight uploads, the operating area or None) for an export
+    written to ``output`` (checked first: writable, and none of the command's inputs); raises the
+    one-line errors the export commands report."""
     from linksim.flight.mission_builder import flight_profile
     from linksim.flight.operating_area import flight_operating_area
     from linksim.flight.procedures import flight_mission
     from linksim.flight.settings import FlightSettings
 
+    from planner.io import ensure_writable
     from planner.plan import load_plan, read_sign_key
 
+    ensure_writable(output, what, inputs=_export_inputs(args))
     sign_key = read_sign_key(args.sign_key) if args.sign_key else None
     plan = load_plan(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
     frame = _frame(args)
@@ -319,6 +329,11 @@ def _export_mission(args, *, home_item: bool):
     layout = flight_mission(profile, frame, settings, home_item=home_item)
     area = flight_operating_area(profile, frame, settings) if settings.geofence else None
     return plan, frame, layout, area
+
+
+def _export_inputs(args) -> dict:
+    """The files an export reads, which no output of it may be."""
+    return {"plan file": args.plan, "signing key": args.sign_key}
 
 
 def _export_errors():
@@ -337,7 +352,8 @@ def run_export_qgc(args) -> int:
     from linksim.flight.qgc import write_qgc_plan
 
     try:
-        plan, frame, layout, area = _export_mission(args, home_item=False)
+        plan, frame, layout, area = _export_mission(args, home_item=False, output=args.output,
+                                                    what="QGroundControl plan")
         write_qgc_plan(args.output, layout.items, plan.scenario.q_I, frame, flavor=args.flavor,
                        geofence=None if area is None else area.geofence)
     except _export_errors() as err:
@@ -355,11 +371,11 @@ def run_export_waypoints(args) -> int:
 
     fence_path = None
     try:
-        plan, frame, layout, area = _export_mission(args, home_item=True)
-        ensure_writable(args.output, "waypoint file")
+        plan, frame, layout, area = _export_mission(args, home_item=True, output=args.output,
+                                                    what="waypoint file")
         if area is not None:
             fence_path = args.fence_output or fence_companion_path(args.output)
-            ensure_writable(fence_path, "fence file")
+            ensure_writable(fence_path, "fence file", inputs={**_export_inputs(args), "waypoint file": args.output})
         write_waypoints(args.output, layout.items)
         if area is not None:
             write_waypoints(fence_path, fence_items(area.geofence), home_at_seq0=False)
@@ -384,7 +400,7 @@ def run_import_qgc(args) -> int:
         items, home = read_qgc_plan(args.plan_file)
         sched = schedule_from_mission(items, frame)
         if args.output:
-            ensure_writable(args.output, "schedule")
+            ensure_writable(args.output, "schedule", inputs={"QGroundControl plan": args.plan_file})
     except (QGCPlanError, OriginError, MissionBuildError, FileError) as err:
         return _err("import-qgc", str(err))
     d1, d2 = sched.slot_lengths

@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.io import AtomicOutput
+
 APPLICATION_ID = "covert-relay-flight"
 _COLORS = {"S": (40, 160, 40), "D": (40, 90, 220), "W": (220, 40, 40), "E": (230, 140, 20),
            "q_I": (120, 120, 120), "q_F": (60, 60, 60)}
@@ -126,11 +128,10 @@ def write_flight_recording(path, plan, profile, *, track=None, measurements=None
     import rerun as rr
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
+    out = AtomicOutput(path, "rerun recording")
     rid = recording_id or str(uuid.uuid4())
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid, send_properties=False)
-    rec.save(tmp)
+    rec.save(out.temporary)
     try:
         _log_scene(rec, rr, plan, profile)
         _log_flown(rec, rr, track, measurements, t0)
@@ -141,7 +142,9 @@ def write_flight_recording(path, plan, profile, *, track=None, measurements=None
             rec.log("checks", rr.TextDocument(_checks_markdown(checks), media_type="text/markdown"),
                     static=True)
         rec.flush()
-    finally:
+    except BaseException:
         rec.disconnect()
-    tmp.replace(path)
-    return path
+        out.discard()
+        raise
+    rec.disconnect()
+    return out.commit()

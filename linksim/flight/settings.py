@@ -10,6 +10,8 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from linksim.flight.geodesy import DEFAULT_ORIGIN, PROJECTIONS, GeodeticOrigin
 from linksim.flight.verification import FlightTolerances
+from linksim.mavproto.limits import MAX_ACCEL, MAX_GPS_NOISE, MAX_SPEEDUP
+from linksim.mavproto.urls import url_problem
 from planner.validation import build_settings, require_finite
 
 MODES = ("mission", "offboard")
@@ -25,7 +27,7 @@ MAX_GUST_MPS = 10.0
 
 POSITIVE = ("speedup", "accel_std", "telemetry_hz", "setpoint_hz", "runup_accel",
             "vehicle_accel_mps2", "reference_accel_fraction", "transit_speed",
-            "acceptance_radius_m", "connect_timeout_s", "command_timeout_s",
+            "acceptance_radius_m", "connect_timeout_s", "link_timeout_s", "command_timeout_s",
             "mission_timeout_s", "mission_item_timeout_s", "flight_timeout_s")
 NON_NEGATIVE = ("gps_noise_h_m", "gps_noise_v_m", "runup_hold_s", "offboard_final_hold_s",
                 "offboard_settle_timeout_s")
@@ -73,7 +75,9 @@ class FlightSettings(BaseModel):
     - ``connect_timeout_s``, ``command_timeout_s``, ``mission_timeout_s``: wall-clock bounds on
       waiting for the vehicle, for one command or transfer step, and for a whole upload or
       download (``mission_item_timeout_s``: re-request a downloaded item after this long);
-      ``flight_timeout_s``: a bound on the simulated flight time from arming to landed.
+      ``flight_timeout_s``: a bound on the simulated flight time from arming to landed;
+      ``link_timeout_s``: once connected, the link counts as lost (the flight stops, saying so)
+      when no HEARTBEAT of the vehicle arrived for this long (wall, PX4's COM_DL_LOSS_T).
     - ``wind_north_mps``, ``wind_east_mps``: the own mock's mean wind (m/s, towards north and
       east, the mock's ``--wind N,E``; the plan frame's x is east, y north), at most
       :data:`MAX_WIND_MPS`; ``gust_mps``: its turbulence, 1-σ per horizontal axis (m/s,
@@ -120,6 +124,7 @@ class FlightSettings(BaseModel):
     tlog: Path | None = None
     rrd: Path | None = None
     connect_timeout_s: float = 15.0
+    link_timeout_s: float = 10.0
     command_timeout_s: float = 5.0
     mission_timeout_s: float = 60.0
     mission_item_timeout_s: float = 0.25
@@ -170,6 +175,14 @@ class FlightSettings(BaseModel):
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         if self.autopilot is not None and not str(self.autopilot).strip():
             raise ValueError("autopilot: empty connection string")
+        if self.autopilot is not None and url_problem(self.autopilot):
+            raise ValueError(f"autopilot: {url_problem(self.autopilot)}")
+        if self.speedup > MAX_SPEEDUP:
+            raise ValueError(f"speedup: our mock runs at most {MAX_SPEEDUP:g} times real time, got {self.speedup:g}")
+        for name, limit in (("gps_noise_h_m", MAX_GPS_NOISE), ("gps_noise_v_m", MAX_GPS_NOISE),
+                            ("vehicle_accel_mps2", MAX_ACCEL)):
+            if getattr(self, name) > limit:
+                raise ValueError(f"{name}: at most {limit:g} (what our mock simulates), got {getattr(self, name):g}")
         if self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         require_finite({name: getattr(self, name) for name in POSITIVE}, 0.0, inclusive=False)

@@ -39,9 +39,10 @@ from linksim.mavlink.failsafe import FailsafeParameters, GcsLinkFailsafe
 from linksim.mavlink.geofence import FenceParameters, FenceService
 from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.geo import PX4_SITL_HOME, Origin, global_from_ned
-from linksim.mavlink.links import Link, LinkError, LinkInfo
+from linksim.mavlink.links import PEER_TIMEOUT_S, Link, LinkError, LinkInfo
 from linksim.mavlink.mission import MissionItem, MissionProtocol, MissionStore, TransferSettings, home_mission_item
 from linksim.mavproto.modes import Flavor, Mode, ModeTable
+from linksim.mavproto.limits import MAX_ALTITUDE, MAX_SPEEDUP
 from linksim.mavlink.navigator import ExecutedCommand, NavParameters, Navigator
 from linksim.mavlink.offboard import SETPOINT_MESSAGES, OffboardInput
 from linksim.mavlink.params import ParameterServer
@@ -87,6 +88,7 @@ class AutopilotSettings:
     gcs_timeout: float = 5.0  # s (wall) without a GCS heartbeat before the link-loss failsafe
     failsafe_hold: float = 5.0  # s (sim) of HOLD before the link-loss RTL
     offboard_timeout: float = 1.0  # s (wall) without a setpoint before the offboard failsafe
+    peer_timeout: float = PEER_TIMEOUT_S  # s (wall) of silence after which a udpin peer is forgotten
     mission: TransferSettings = TransferSettings()
     physics_dt: float = 0.02  # s (sim)
     events_path: str | None = None  # JSON-lines event log
@@ -97,12 +99,15 @@ class AutopilotSettings:
         object.__setattr__(self, "urls", tuple(self.urls))
         object.__setattr__(self, "unsigned_urls", tuple(self.unsigned_urls))
         for name in ("speedup", "physics_dt", "cruise_speed", "takeoff_alt", "gcs_timeout",
-                     "offboard_timeout", "acceptance_radius"):
+                     "offboard_timeout", "acceptance_radius", "peer_timeout"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 _bad(name, value, "must be a positive number")
-        if self.speedup > 10000:
-            _bad("speedup", self.speedup, "must be at most 10000")
+        if self.speedup > MAX_SPEEDUP:
+            _bad("speedup", self.speedup, f"must be at most {MAX_SPEEDUP:g}")
+        for name in ("takeoff_alt", "rtl_alt"):
+            if getattr(self, name) is not None and getattr(self, name) > MAX_ALTITUDE:
+                _bad(name, getattr(self, name), f"must be at most {MAX_ALTITUDE:g} m")
         for name in ("failsafe_hold", "land_disarm_delay"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
@@ -276,7 +281,11 @@ class MockAutopilot:
         self.links = [link.info() for link in self._links]
         if s.events_path:
             try:
-                self._events_file = open(Path(s.events_path), "a", encoding="utf-8")
+                path = Path(s.events_path)
+                if path.exists() and not path.is_file():  # a FIFO would block, a device fail later
+                    self.close()
+                    raise ValueError(f"events file '{s.events_path}': not a regular file")
+                self._events_file = open(path, "a", encoding="utf-8")
             except OSError as err:
                 self.close()
                 raise ValueError(f"events file '{s.events_path}': cannot open ({err.strerror})") from None
@@ -288,7 +297,8 @@ class MockAutopilot:
 
     def _add_link(self, url: str, allow_unsigned: bool) -> None:
         link = Link(url, len(self._links) + 1, system=self.system, component=self.component,
-                    key=self.settings.signing_key, allow_unsigned=allow_unsigned, verifier=self.verifier)
+                    key=self.settings.signing_key, allow_unsigned=allow_unsigned, verifier=self.verifier,
+                    peer_timeout=self.settings.peer_timeout)
         link.on_reject = self._on_reject
         self._links.append(link)
         self._streams[id(link)] = StreamSchedule()
@@ -440,8 +450,13 @@ class MockAutopilot:
         with self._lock:
             self._events.append(ev)
             if self._events_file is not None:
-                self._events_file.write(json.dumps(ev.to_dict(), default=_json_default) + "\n")
-                self._events_file.flush()
+                try:
+                    self._events_file.write(json.dumps(ev.to_dict(), default=_json_default) + "\n")
+                    self._events_file.flush()
+                except OSError as err:  # the disk filled up: keep flying, stop logging, say so once
+                    log.warning("events file '%s': cannot write (%s); events are no longer logged",
+                                self.settings.events_path, err.strerror or err)
+                    self._events_file = None
         level = logging.WARNING if _severity(kind) <= M.MAV_SEVERITY_WARNING else logging.INFO
         if kind not in ("command",):
             log.log(level, "t=%.3f %s %s", ev.sim_time, kind, detail)

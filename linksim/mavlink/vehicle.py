@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from linksim.mavlink.power import DEFAULT_POWER, PowerModel
+from linksim.mavproto.limits import MAX_ACCEL, MAX_GPS_NOISE, MAX_GUST_STD, MAX_SPEED, MAX_WIND
 
 GRAVITY = 9.80665  # m/s²
 
@@ -62,6 +63,9 @@ class VehicleLimits:
         for name in ("v_max", "a_max", "climb_rate", "descent_rate", "land_speed", "a_z_max",
                      "position_gain", "altitude_gain"):
             _check_positive(name, getattr(self, name))
+        for name, limit in (("v_max", MAX_SPEED), ("a_max", MAX_ACCEL)):
+            if getattr(self, name) > limit:
+                raise ValueError(f"{name} must be at most {limit:g}, got {getattr(self, name):g}")
         _check_non_negative("land_slow_alt", self.land_slow_alt)
 
 
@@ -82,8 +86,14 @@ class Environment:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number, got {value!r}")
+        if math.hypot(self.wind_north, self.wind_east) > MAX_WIND:
+            raise ValueError(f"wind: at most {MAX_WIND:g} m/s, got {math.hypot(self.wind_north, self.wind_east):g}")
         for name in ("gust_std", "gps_noise_h", "gps_noise_v"):
             _check_non_negative(name, getattr(self, name))
+        for name, limit in (("gust_std", MAX_GUST_STD), ("gps_noise_h", MAX_GPS_NOISE), ("gps_noise_v", MAX_GPS_NOISE)):
+            if getattr(self, name) > limit:
+                raise ValueError(f"{name} must be at most {limit:g} m{'/s' if name == 'gust_std' else ''}, "
+                                 f"got {getattr(self, name):g}")
         _check_positive("gust_tau", self.gust_tau)
         _check_positive("gps_rate", self.gps_rate)
 
