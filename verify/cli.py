@@ -220,6 +220,7 @@ def _cmd_certainty(args) -> int:
 def _cmd_flight_price(args) -> int:
     from verify.flight_price import price_of_flight_readiness
 
+    ensure_writable_directory(args.output, "price-of-flight-readiness report")
     result = price_of_flight_readiness(Path(args.output), workers=args.workers, executor=args.executor,
                                        scheduler=args.scheduler, overrides=args.overrides,
                                        progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),

@@ -22,7 +22,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from planner.design import Design, evaluate
-from planner.io import write_json_atomic, write_text_atomic
+from planner.io import write_bytes_atomic, write_json_atomic, write_text_atomic
 from planner.plan import SCHEMES
 from planner.scenario import ScenarioError, build_scenario, scenario_from_mapping
 from verify import figures
@@ -185,7 +185,7 @@ def price_of_flight_readiness(output: Path, workers: int | None = None, executor
     _still_air_in_wind(rows, records)
     output.mkdir(parents=True, exist_ok=True)
     (output / "data").mkdir(exist_ok=True)
-    (output / "flight.png").write_bytes(figures.to_png(flight_figure(rows), dpi=120))
+    write_bytes_atomic(output / "flight.png", figures.to_png(flight_figure(rows), dpi=120))
     write_text_atomic(output / "data" / "flight.csv",
                       csv_text([{k: ("" if r[k] is None else r[k]) for k in CSV_COLUMNS} for r in rows]))
     summary = {
