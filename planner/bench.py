@@ -88,6 +88,21 @@ def _slope(ns, values) -> float:
     return float(np.polyfit(np.log(ns), np.log(values), 1)[0])
 
 
+def _scaling_rows(sizes, echo) -> list[dict]:
+    """The default prop solve at each N (one process, after import) and single steps' costs."""
+    scaling = []
+    for n in sizes:
+        sc = DEFAULT.replace(N1=n // 2, N2=n - n // 2)
+        row = {"N": n, **_prop_once(sc), "step": _step_costs(sc)}
+        row["compile_mode"] = "dpp" if n <= DPP_MAX_SLOTS else "rebuild"
+        scaling.append(row)
+        echo(f"N = {n}: {row['wall_s']:.2f} s wall, {row['iterations']} iterations, "
+             f"{row['per_iteration_s'] * 1e3:.1f} ms/iteration ({row['compile_mode']}); one step: "
+             f"dpp first {row['step']['dpp']['first_s']:.2f} s then {row['step']['dpp']['repeat_s']:.3f} s, "
+             f"rebuild {row['step']['rebuild']['repeat_s']:.3f} s")
+    return scaling
+
+
 def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
                   results_dir: Path | None = RESULTS_DIR, baseline: Path | None = None,
                   baseline_label: str | None = None) -> dict:
@@ -117,16 +132,7 @@ def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
     unlimited = [_command_once(("--set", "a_max=none")) for _ in range(repeats)]
     echo(f"default prop without the acceleration limit (the paper as published): "
          f"{np.median([r['wall_s'] for r in unlimited]):.2f} s median wall")
-    scaling = []
-    for n in sizes:
-        sc = DEFAULT.replace(N1=n // 2, N2=n - n // 2)
-        row = {"N": n, **_prop_once(sc), "step": _step_costs(sc)}
-        row["compile_mode"] = "dpp" if n <= DPP_MAX_SLOTS else "rebuild"
-        scaling.append(row)
-        echo(f"N = {n}: {row['wall_s']:.2f} s wall, {row['iterations']} iterations, "
-             f"{row['per_iteration_s'] * 1e3:.1f} ms/iteration ({row['compile_mode']}); one step: "
-             f"dpp first {row['step']['dpp']['first_s']:.2f} s then {row['step']['dpp']['repeat_s']:.3f} s, "
-             f"rebuild {row['step']['rebuild']['repeat_s']:.3f} s")
+    scaling = _scaling_rows(sizes, echo)
     ns = [r["N"] for r in scaling]
     walls = [r["wall_s"] for r in default_runs]
     results = {
