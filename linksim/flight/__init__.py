@@ -22,17 +22,32 @@ Python API::
     doc["overall"], doc["checks"]
 """
 
-from linksim.flight.geodesy import DEFAULT_ORIGIN, GeodeticOrigin, PlanFrame
-from linksim.flight.settings import FlightSettings, FlightSettingsError
-from linksim.flight.verification import FlightTolerances
+import importlib as _importlib
+
+#: Where each public name lives; loaded on first use (PEP 562), so that importing one module of
+#: the package, e.g. its command line, does not load the bridge, the geodesy and the checks.
+_HOMES = {
+    **dict.fromkeys(("DEFAULT_ORIGIN", "GeodeticOrigin", "PlanFrame"), "linksim.flight.geodesy"),
+    **dict.fromkeys(("FlightSettings", "FlightSettingsError"), "linksim.flight.settings"),
+    "FlightTolerances": "linksim.flight.verification",
+}
 
 
-def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings()) -> dict:
-    """Fly a plan document and return its ``covert-relay-flight`` 1.0 document
-    (see :func:`linksim.flight.session.fly_plan`)."""
+def __getattr__(name: str):
+    if name in _HOMES:
+        value = getattr(_importlib.import_module(_HOMES[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def fly_plan(plan_doc: dict, settings=None) -> dict:
+    """Fly a plan document with :class:`FlightSettings` ``settings`` (None: the defaults) and
+    return its ``covert-relay-flight`` 1.0 document (see :func:`linksim.flight.session.fly_plan`)."""
     from linksim.flight.session import fly_plan as _fly_plan
+    from linksim.flight.settings import FlightSettings
 
-    return _fly_plan(plan_doc, settings)
+    return _fly_plan(plan_doc, FlightSettings() if settings is None else settings)
 
 
 __all__ = ["DEFAULT_ORIGIN", "FlightSettings", "FlightSettingsError", "FlightTolerances",
