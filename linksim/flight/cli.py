@@ -55,6 +55,12 @@ def _fence_settings(args) -> dict:
 
 
 def register(subparsers) -> None:
+    """Add ``fly``, ``export-qgc``, ``export-waypoints`` and ``import-qgc``."""
+    _register_fly(subparsers)
+    _register_exports(subparsers)
+
+
+def _register_fly(subparsers) -> None:
     fly = plan_command(
         subparsers, "fly", "fly a plan over MAVLink and verify the flight",
         "Upload a plan as a timed MAVLink mission (or stream it as setpoints), verify the "
@@ -106,6 +112,8 @@ def register(subparsers) -> None:
     integrity_args(fly)
     fly.set_defaults(run=run_fly)
 
+
+def _register_exports(subparsers) -> None:
     exp = subparsers.add_parser("export-qgc", help="export a plan as a QGroundControl .plan file",
                                 description="Write the timed mission of a plan as a QGroundControl "
                                             "plan file (JSON).")
