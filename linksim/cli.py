@@ -1,29 +1,36 @@
 """``python -m linksim COMMAND``: each area registers its own sub-commands.
 
 An area module exposes ``register(subparsers)``, which adds its sub-commands with
-``set_defaults(run=callable)``; ``run(args)`` returns the exit code.
+``set_defaults(run=callable)``; ``run(args)`` returns the exit code. Only the area of the
+command given is imported (all of them for the overview), so that ``linksim check`` loads no
+MAVLink stack and ``linksim autopilot`` no Monte-Carlo verifier.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import sys
 
-from linksim.flight import cli as flight_cli
-from linksim.flight import mock_vehicle
-from linksim.mavlink import cli as mavlink_cli
-from linksim.montecarlo import cli as montecarlo_cli
 from planner.cli import command_parser, stopped
 
 #: The areas' command-line modules, in the order their commands are listed.
-AREAS = (montecarlo_cli, mavlink_cli, flight_cli)
+AREAS = ("linksim.montecarlo.cli", "linksim.mavlink.cli", "linksim.flight.cli")
+#: Each command's area.
+COMMANDS = {"check": AREAS[0], "autopilot": AREAS[1],
+            **dict.fromkeys(("fly", "export-qgc", "export-waypoints", "import-qgc"), AREAS[2])}
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of ``command``'s area, or of every area when ``command`` is not one of them."""
     parser, sub = command_parser(
         "python -m linksim", "Verify a covert-relay plan by Monte Carlo, run a MAVLink mock autopilot, "
                              "or fly a plan over MAVLink.")
-    for area in AREAS:
-        if area is mavlink_cli:  # the mock's vehicle from a planner scenario: the client's side
+    for name in ([COMMANDS[command]] if command in COMMANDS else AREAS):
+        area = importlib.import_module(name)
+        if name == "linksim.mavlink.cli":  # the mock's vehicle from a planner scenario: the client's side
+            from linksim.flight import mock_vehicle
+
             area.register(sub, vehicle_source=mock_vehicle)
         else:
             area.register(sub)
@@ -31,7 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
         return int(args.run(args) or 0)
     except KeyboardInterrupt as err:

@@ -116,8 +116,13 @@ def test_battery_energy_is_the_planner_propulsion_power_integral():
 def test_default_power_curve_is_the_planner_power_sampled():
     """The mock's default power (a sampled curve: linksim.mavlink has no power formula) is the
     planner's exact model at the paper's constants, to 1e-9 between the samples."""
-    assert DEFAULT_POWER == PowerCurve.from_dict(power_curve(Propulsion())), \
-        "default_power_curve.json is stale: rewrite it as linksim/mavlink/power.py says"
+    fresh = PowerCurve.from_dict(power_curve(Propulsion()))
+    # equal samples, to the last bits numpy's pow differs in between versions (18 of 1001 samples
+    # 1e-12 apart): a stale file, from another model or constant, is off by far more
+    assert DEFAULT_POWER.name == fresh.name and DEFAULT_POWER.speeds == fresh.speeds
+    for column in ("power_w", "slope"):
+        assert np.allclose(getattr(DEFAULT_POWER, column), getattr(fresh, column), rtol=1e-14, atol=0), \
+            "default_power_curve.json is stale: rewrite it as linksim/mavlink/power.py says"
     speeds = np.linspace(0.0, 100.0, 100_001)
     exact = Propulsion().power(speeds)
     assert np.max(np.abs(DEFAULT_POWER.power(speeds) / exact - 1.0)) < 1e-9

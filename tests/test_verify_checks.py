@@ -59,7 +59,7 @@ def test_covert_power_and_endpoint_violations(plan_doc):
 
 def test_an_acceleration_violation_fails_its_own_check_not_the_integrity(plan_doc):
     doc = copy.deepcopy(plan_doc)
-    doc["scenario"]["a_max"] = 1e-3  # the straight plan's turns now break the limit
+    doc["scenario"]["a_max"] = 0.01  # the straight plan's turns now break the limit
     checks = _by_req(doc)
     assert checks["acceleration"]["verdict"] == "FAIL" and checks["acceleration"]["margin"] < 0
     assert checks["acceleration"]["unit"] == "m/s²"

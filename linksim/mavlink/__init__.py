@@ -58,33 +58,17 @@ import os as _os
 
 _os.environ.setdefault("MAVLINK20", "1")
 
-import importlib as _importlib
-
-#: Where each public name lives; loaded on first use (PEP 562), so that importing one module of
-#: the package, e.g. its command line, does not load the whole mock and pymavlink.
-_HOMES = {
-    "mavlink": "linksim.mavproto.dialect", "mavutil": "linksim.mavproto.dialect",
-    **dict.fromkeys(("PX4_SITL_URLS", "AutopilotSettings", "Event", "MockAutopilot", "VehicleSnapshot"),
-                    "linksim.mavlink.autopilot"),
-    **dict.fromkeys(("PX4_SITL_HOME", "Origin", "deg_e7", "global_from_ned", "ned_from_global"),
-                    "linksim.mavproto.geo"),
-    **dict.fromkeys(("AutopilotLaunchError", "AutopilotProcess", "launch_autopilot"), "linksim.mavlink.launch"),
-    **dict.fromkeys(("LinkError", "LinkInfo"), "linksim.mavlink.links"),
-    **dict.fromkeys(("MissionItem", "TransferSettings"), "linksim.mavlink.mission"),
-    "ExecutedCommand": "linksim.mavlink.navigator",
-    **dict.fromkeys(("SigningCounters", "SigningKeyError", "load_key", "write_key"), "linksim.mavlink.signing"),
-    **dict.fromkeys(("DEFAULT_POWER", "PowerCurve", "PowerModel"), "linksim.mavlink.power"),
-    **dict.fromkeys(("Battery", "Environment", "VehicleLimits"), "linksim.mavlink.vehicle"),
-}
-
-
-def __getattr__(name: str):
-    if name in _HOMES:
-        value = getattr(_importlib.import_module(_HOMES[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
+from linksim.mavproto.dialect import mavlink, mavutil  # noqa: E402
+from linksim.mavlink.autopilot import (  # noqa: E402
+    PX4_SITL_URLS, AutopilotSettings, Event, MockAutopilot, VehicleSnapshot)
+from linksim.mavproto.geo import PX4_SITL_HOME, Origin, deg_e7, global_from_ned, ned_from_global  # noqa: E402
+from linksim.mavlink.launch import AutopilotLaunchError, AutopilotProcess, launch_autopilot  # noqa: E402
+from linksim.mavlink.links import LinkError, LinkInfo  # noqa: E402
+from linksim.mavlink.mission import MissionItem, TransferSettings  # noqa: E402
+from linksim.mavlink.navigator import ExecutedCommand  # noqa: E402
+from linksim.mavlink.signing import SigningCounters, SigningKeyError, load_key, write_key  # noqa: E402
+from linksim.mavlink.power import DEFAULT_POWER, PowerCurve, PowerModel  # noqa: E402
+from linksim.mavlink.vehicle import Battery, Environment, VehicleLimits  # noqa: E402
 
 __all__ = [
     "DEFAULT_POWER", "AutopilotLaunchError", "AutopilotProcess", "AutopilotSettings", "Battery",
