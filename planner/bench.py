@@ -70,16 +70,19 @@ def _prop_once(scenario) -> dict:
 
 
 def _step_costs(scenario, steps: int = 3) -> dict:
+    """Single trajectory steps under both compile modes: the first one with the compile (the
+    DPP map is built when the step is constructed), then the median of the repeats, s."""
     design = straight_start(scenario)
     phi = evaluate(scenario, design).cse
     out = {}
     for mode in ("dpp", "rebuild"):
+        t0 = time.perf_counter()
         sca = TrajectorySCA(scenario, mode)
         times = []
         for _ in range(steps):
-            t0 = time.perf_counter()
             sca.step(design, phi)
             times.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
         out[mode] = {"first_s": times[0], "repeat_s": float(np.median(times[1:]))}
     return out
 
@@ -220,7 +223,7 @@ def markdown_summary(results: dict) -> str:
     if f:
         flight_walls = ", ".join(f"{r['wall_s']:.2f}" for r in f["runs"])
         lines.append(f"The flight-ready solve (`python -m planner solve {' '.join(f['arguments'])}`: certified, "
-                     f"r_R = 5 m, wind (2, 6) m/s), run alternately with these runs: "
+                     f"r_R = 5 m, a_max = 4 m/s², wind (2, 6) m/s), run alternately with these runs: "
                      f"{flight_walls} s, median {f['wall_s_median']:.2f} s, "
                      f"{f['ratio_to_default']:.2f}x the default's (target <= {f['target_ratio']:g}x), "
                      f"{f['runs'][0]['iterations']} AO iterations, φ {f['runs'][0]['cse']:.3f}.")
@@ -228,7 +231,7 @@ def markdown_summary(results: dict) -> str:
               f"median wall {u['wall_s_median']:.2f} s, {u['solver_share_median']:.0%} of its CPU and "
               f"{u['solver_share_ao_median']:.0%} of its AO CPU in Clarabel.", "",
               "## Cost over N = N1 + N2", "",
-              "| N | mode | wall (s) | iterations | ms / iteration | DPP first step (s) | DPP re-solve (s) | rebuild step (s) |",
+              "| N | mode | wall (s) | iterations | ms / iteration | DPP compile and first step (s) | DPP re-solve (s) | rebuild step (s) |",
               "|---|---|---|---|---|---|---|---|"]
     for r in results["scaling"]:
         lines.append(f"| {r['N']} | {r['compile_mode']} | {r['wall_s']:.2f} | {r['iterations']} | "
