@@ -121,7 +121,7 @@ def command_parser(prog: str, description: str):
 
 
 def plan_command(subparsers, name: str, help: str, description: str,
-                 plan_help: str = "plan file (covert-relay-plan 1.0 or 1.1)") -> argparse.ArgumentParser:
+                 plan_help: str = "plan file (covert-relay-plan 1.0, 1.1 or 1.2)") -> argparse.ArgumentParser:
     """A sub-command whose first argument is a plan file."""
     command = subparsers.add_parser(name, help=help, description=description)
     command.add_argument("plan", metavar="PLAN.json", help=plan_help)
