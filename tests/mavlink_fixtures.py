@@ -14,6 +14,7 @@ import select
 import socket
 import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import linksim.mavlink  # noqa: F401  (sets MAVLINK20 before mavutil is imported)
@@ -262,6 +263,26 @@ class GroundStation:
             items.append(msg)
         self.send(M.MAVLink_mission_ack_message(1, 1, M.MAV_MISSION_ACCEPTED, mission_type))
         return items
+
+
+@contextmanager
+def vehicle_and_gcs(flavor: str = "px4", speedup: float = 20.0, **settings):
+    """An in-process mock autopilot on a free 127.0.0.1 port and a pymavlink ground station that
+    has heard its heartbeat; both stopped afterwards, and the mock must have raised nothing."""
+    from linksim.mavlink import AutopilotSettings, MockAutopilot
+
+    settings.setdefault("takeoff_alt", 10.0)
+    ap = MockAutopilot(AutopilotSettings(flavor=flavor, urls=("udpin:127.0.0.1:0",), speedup=speedup,
+                                         **settings)).start()
+    gs = GroundStation(ap.links[0].client_url())
+    try:
+        gs.wait_heartbeat()
+        yield ap, gs
+    finally:
+        gs.close()
+        ap.stop()
+    assert ap.error is None
+    assert not ap.events("handler_error"), ap.events("handler_error")
 
 
 def waypoint(north: float, east: float, alt: float, *, frame: int = 3, hold: float = 0.0,

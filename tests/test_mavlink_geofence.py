@@ -8,33 +8,17 @@ import json
 import math
 import struct
 import time
-from contextlib import contextmanager
 
 import pytest
 
-from linksim.mavlink import AutopilotSettings, MockAutopilot, mavlink
+from linksim.mavlink import mavlink
 from linksim.mavproto.geo import PX4_SITL_HOME, deg_e7, global_from_ned
-from tests.mavlink_fixtures import GroundStation
+from tests.mavlink_fixtures import GroundStation, vehicle_and_gcs
 
 M = mavlink
 FENCE, RALLY = M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY
 BOX = [(40.0, -40.0), (40.0, 40.0), (-40.0, 40.0), (-40.0, -40.0)]  # north, east (m): the inclusion square
 ALT = 10.0
-
-
-@contextmanager
-def vehicle_and_gcs(flavor, speedup=25.0, **settings):
-    ap = MockAutopilot(AutopilotSettings(flavor=flavor, urls=("udpin:127.0.0.1:0",), speedup=speedup,
-                                         takeoff_alt=ALT, **settings)).start()
-    gs = GroundStation(ap.links[0].client_url())
-    try:
-        gs.wait_heartbeat()
-        yield ap, gs
-    finally:
-        gs.close()
-        ap.stop()
-    assert ap.error is None
-    assert not ap.events("handler_error"), ap.events("handler_error")
 
 
 def at(north, east):

@@ -6,32 +6,15 @@ MAV_CMD_USER_n and DO_CHANGE_SPEED items. Both flavours where they differ."""
 import math
 import struct
 import time
-from contextlib import contextmanager
 
 import pytest
 
-from linksim.mavlink import AutopilotSettings, MockAutopilot, TransferSettings, mavlink
+from linksim.mavlink import TransferSettings, mavlink
 from linksim.mavproto.geo import PX4_SITL_HOME, deg_e7, global_from_ned
-from tests.mavlink_fixtures import GroundStation, home_item, speed_item, user_item, waypoint
+from tests.mavlink_fixtures import GroundStation, home_item, speed_item, user_item, vehicle_and_gcs, waypoint
 
 M = mavlink
 FLAVORS = ("px4", "ardupilot")
-
-
-@contextmanager
-def vehicle_and_gcs(flavor="px4", speedup=20.0, **settings):
-    settings.setdefault("takeoff_alt", 10.0)
-    ap = MockAutopilot(AutopilotSettings(flavor=flavor, urls=("udpin:127.0.0.1:0",), speedup=speedup,
-                                         **settings)).start()
-    gs = GroundStation(ap.links[0].client_url())
-    try:
-        gs.wait_heartbeat()
-        yield ap, gs
-    finally:
-        gs.close()
-        ap.stop()
-    assert ap.error is None
-    assert not ap.events("handler_error"), ap.events("handler_error")
 
 
 def mission_for(flavor, items):

@@ -18,7 +18,7 @@ from planner.plan import SCHEMES
 from planner.scenario import ScenarioError, build_scenario
 from verify import figures
 from verify.campaign_file import CampaignError
-from verify.planner_sweep import solve_sweep, sweep_specs
+from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs
 from planner.io import write_bytes_atomic, write_json_atomic, write_text_atomic
 from verify.paper.figures import csv_text
 
@@ -90,10 +90,7 @@ def _readme(summary: dict) -> str:
     rows = summary["rows"]
     base = {r["scheme"]: r["cse"] for r in rows if r["criterion"] == "mean" and r["covert_margin"] == 0.0}
     lines = ["# The price of certainty", "",
-             f"Regenerate: `{summary['command_line']}` ({summary['solves']} solves, {summary['wall_s']:.0f} s on "
-             f"{summary['machine'].get('cpu_count')} cores). Scenario: the default one"
-             f"{' with ' + ', '.join(summary['overrides']) if summary['overrides'] else ''}; every plan claims "
-             f"DEP ≥ 1 − ε = {1 - summary['eps']:g}.", "",
+             f"{regenerate_line(summary)}; every plan claims DEP ≥ 1 − ε = {1 - summary['eps']:g}.", "",
              "![φ against the margin and against δ](certainty.png)", "",
              f"`--certify {CERTIFY_CHECK[0]},{CERTIFY_CHECK[1]}` picks m = {summary['certified_margin']:.4f} "
              "for this scenario (the dashed line)."]

@@ -28,7 +28,7 @@ from planner.scenario import ScenarioError, build_scenario, scenario_from_mappin
 from verify import figures
 from verify.campaign_file import CampaignError
 from verify.paper.figures import csv_text
-from verify.planner_sweep import solve_sweep, sweep_specs
+from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs
 
 #: Relay position errors r_R of the left panel, m (still air).
 RELAY_ERRORS = (0.0, 1.0, 2.0, 5.0, 10.0)
@@ -131,10 +131,7 @@ def _readme(summary: dict) -> str:
     rows = summary["rows"]
     still = {r["scheme"]: r["cse"] for r in rows if r["axis"] == "r_R" and r["value"] == 0.0}
     lines = ["# The price of flight-readiness", "",
-             f"Regenerate: `{summary['command_line']}` ({summary['solves']} solves, {summary['wall_s']:.0f} s on "
-             f"{summary['machine'].get('cpu_count')} cores). Scenario: the default one"
-             f"{' with ' + ', '.join(summary['overrides']) if summary['overrides'] else ''} "
-             "(docs/model.md §13 for r_R, §14 for the wind).", "",
+             f"{regenerate_line(summary)} (docs/model.md §13 for r_R, §14 for the wind).", "",
              "![φ against r_R and against the wind speed](flight.png)", "",
              "A relay that may be anywhere within r_R of its waypoint gets every bound at the worst point of "
              "that disk, so φ cannot rise with r_R (a plan for a larger r_R is feasible for a smaller one). "

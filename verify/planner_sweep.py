@@ -45,3 +45,12 @@ def solve_sweep(specs: list[dict], desc: str, workers: int | None = None, execut
     finally:
         bar.close()
     return records
+
+
+def regenerate_line(summary: dict) -> str:
+    """The first line of a sweep's README: how to regenerate it, what it cost, on which scenario
+    (the caller adds what the sweep is about)."""
+    overrides = summary["overrides"]
+    return (f"Regenerate: `{summary['command_line']}` ({summary['solves']} solves, {summary['wall_s']:.0f} s on "
+            f"{summary['machine'].get('cpu_count')} cores). Scenario: the default one"
+            f"{' with ' + ', '.join(overrides) if overrides else ''}")
