@@ -148,6 +148,10 @@ def test_automatic_margin_is_the_stopping_distance_plus_tracking_at_least_20_m(s
     assert automatic_margin(profile, 0.5) == pytest.approx(v * v / 1.0 + 5.0)  # a sluggish vehicle
     slow = replace(profile, speeds=np.full_like(profile.speeds, 3.0))
     assert automatic_margin(slow, 5.0) == DEFAULT_MARGIN_M
+    # a flight-ready plan for gusts: tracked within its r_R, braking at its own (lower) a_max
+    gusty = replace(profile, relay_error=10.0, a_max=3.0)
+    assert automatic_margin(gusty, 5.0) == pytest.approx(max(20.0, v * v / 6.0 + 10.0))
+    assert automatic_margin(replace(profile, relay_error=2.0), 5.0) == automatic_margin(profile, 5.0)
 
 
 def test_signed_distances_and_how_inclusion_zones_combine():

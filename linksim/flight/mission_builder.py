@@ -118,6 +118,8 @@ class FlightProfile:
     runup_start: np.ndarray  # (2,) p_r, m
     runup_length: float  # L = |q[0] - p_r|, m
     runup_accel: float  # constant acceleration of the reference run-up, m/s²
+    relay_error: float = 0.0  # r_R of the plan, m: how far from q[n] its guarantees still hold
+    a_max: float | None = None  # the plan's acceleration limit, m/s² (None: unlimited)
 
     @property
     def N(self) -> int:
@@ -170,7 +172,7 @@ def flight_profile(plan, runup_accel: float = 3.0, runup_margin: float = 1.5) ->
         speeds=speeds, N1=sc.N1, N2=sc.N2, alpha=float(design.alpha), T=float(sc.T),
         P_S=np.asarray(design.P_S, dtype=float), P_R=np.asarray(design.P_R, dtype=float),
         P_J_max=float(sc.P_J_max), runup_start=runup_start, runup_length=float(runup_length),
-        runup_accel=float(reference_accel))
+        runup_accel=float(reference_accel), relay_error=float(sc.r_R), a_max=sc.a_max)
 
 
 def reference_state(profile: FlightProfile, t) -> tuple[np.ndarray, np.ndarray]:

@@ -31,6 +31,8 @@ from linksim.flight.geodesy import PlanFrame
 from linksim.mavproto.fence import FencePolygon, Geofence, LocalFence
 
 DEFAULT_MARGIN_M = 20.0
+#: Tracking error allowed for in the automatic margin when the plan's r_R is smaller, m.
+TRACKING_ALLOWANCE_M = 5.0
 _ARC_STEP = math.radians(30.0)
 
 
@@ -111,11 +113,16 @@ def grow(hull, margin_m: float) -> np.ndarray:
 
 def automatic_margin(profile, accel_mps2: float) -> float:
     """The default fence margin (m): stopping distance from the fastest planned segment at
-    ``accel_mps2``, plus 5 m, at least :data:`DEFAULT_MARGIN_M`."""
+    ``accel_mps2`` (or the plan's a_max if lower: a plan for a gusty flight keeps a reserve and
+    its reference brakes at that), plus the tracking allowance (5 m, or the plan's r_R if larger:
+    a plan for a gusty flight is tracked only within r_R), at least :data:`DEFAULT_MARGIN_M`."""
     if not (math.isfinite(accel_mps2) and accel_mps2 > 0):
         raise OperatingAreaError(f"vehicle acceleration must be > 0 m/s², got {accel_mps2!r}")
+    if profile.a_max is not None:
+        accel_mps2 = min(accel_mps2, profile.a_max)
     v = float(np.max(profile.speeds)) if len(profile.speeds) else 0.0
-    return max(DEFAULT_MARGIN_M, v * v / (2.0 * accel_mps2) + 5.0)
+    tracking = max(TRACKING_ALLOWANCE_M, profile.relay_error)
+    return max(DEFAULT_MARGIN_M, v * v / (2.0 * accel_mps2) + tracking)
 
 
 def operating_area(profile, frame: PlanFrame, margin_m: float = DEFAULT_MARGIN_M,
