@@ -193,3 +193,19 @@ def test_ardupilot_rtl_takes_home_when_closer_unless_rally_incl_home_is_off(incl
         assert gs.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH) == M.MAV_RESULT_ACCEPTED
         snap = ap.wait_until(lambda s: s.landed and not s.armed, 30)
         assert math.hypot(snap.north - lands_at[0], snap.east - lands_at[1]) < 2.0
+
+
+def test_a_breach_while_landing_keeps_the_landing():
+    """A fence that the vehicle is outside of while it lands does not turn the landing into a
+    hold (the default action): the breach is logged, the vehicle lands. Before it lands, the same
+    breach holds it (test_a_breach_triggers_the_configured_action, the control)."""
+    with vehicle_and_gcs("px4") as (ap, gs):
+        take_off(ap, gs, "px4")
+        go_to(gs, 100.0, 0.0)
+        ap.wait_until(lambda s: abs(s.north - 100.0) < 1.0, 20)
+        assert gs.command(M.MAV_CMD_NAV_LAND, *([math.nan] * 7)) == M.MAV_RESULT_ACCEPTED
+        ap.wait_until(lambda s: s.mode == "AUTO_LAND", 3)
+        assert gs.upload(polygon(BOX), mission_type=FENCE) == M.MAV_MISSION_ACCEPTED  # (100, 0) is outside
+        wait_event(ap, "geofence_breach_while_landing", 10)
+        snap = ap.wait_until(lambda s: s.landed, 30)
+        assert abs(snap.north - 100.0) < 2.0 and not ap.events("failsafe_geofence_breach")

@@ -203,15 +203,16 @@ class FenceService:
         if action is BreachAction.NONE:
             return
         self.broadcast(self.fence_status(state.breach_type))
-        self.record("failsafe_geofence_breach", action=action.value, outside_m=round(-state.clearance_m, 3),
-                    breach_type=int(state.breach_type), count=self.breach_count, mode=self.nav.mode.name)
-        if action is BreachAction.REPORT:
-            return
-        if self.nav.mode.behaviour is Behaviour.LAND:
+        if action is not BreachAction.REPORT and self.nav.mode.behaviour is Behaviour.LAND:
             # a landing is not turned into a hold or a return (ArduCopter changes no mode on a
             # breach while landing): a vehicle set down at the fence edge in gusts would
             # otherwise be stopped again at every re-entry and never land
-            self.record("geofence_breach_while_landing", outside_m=round(-state.clearance_m, 3))
+            self.record("geofence_breach_while_landing", outside_m=round(-state.clearance_m, 3),
+                        breach_type=int(state.breach_type), count=self.breach_count)
+            return
+        self.record("failsafe_geofence_breach", action=action.value, outside_m=round(-state.clearance_m, 3),
+                    breach_type=int(state.breach_type), count=self.breach_count, mode=self.nav.mode.name)
+        if action is BreachAction.REPORT:
             return
         if action is BreachAction.HOLD:
             brake = self.modes.modes["BRAKE"] if self.flavor is Flavor.ARDUPILOT else None
