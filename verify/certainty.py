@@ -128,6 +128,8 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
     from planner.certify import certification_margin
     from verify.provenance import git_commit, machine, package_versions
 
+    source = git_commit()  # before anything is written: the outputs would count as local changes
+
     try:
         base_scenario = build_scenario(None, overrides)
         certified, _ = certification_margin(base_scenario, *CERTIFY_CHECK)
@@ -154,7 +156,7 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
         "outage_levels": list(outage_levels), "certify_check": list(CERTIFY_CHECK),
         "certified_margin": certified, "solves": len(specs), "wall_s": wall, "rows": rows,
         "failures": [r for r in rows if r["status"] != "done"],
-        "versions": package_versions(), "git": git_commit(), "machine": machine(),
+        "versions": package_versions(), "git": source, "machine": machine(),
     }
     write_json_atomic(summary, output / "certainty.json")
     write_text_atomic(output / "README.md", _readme(summary))

@@ -166,6 +166,8 @@ def price_of_flight_readiness(output: Path, workers: int | None = None, executor
     """Solve every point, write the figure, its data and a README into ``output``; returns the summary."""
     from verify.provenance import git_commit, machine, package_versions
 
+    source = git_commit()  # before anything is written: the outputs would count as local changes
+
     try:
         base_scenario = build_scenario(None, overrides)
     except ScenarioError as err:
@@ -194,7 +196,7 @@ def price_of_flight_readiness(output: Path, workers: int | None = None, executor
         "solves": len(specs), "wall_s": wall, "rows": rows,
         "relay_error_rises": _monotone_in_relay_error(rows, base["xi"]),
         "failures": [r for r in rows if r["status"] != "done"],
-        "versions": package_versions(), "git": git_commit(), "machine": machine(),
+        "versions": package_versions(), "git": source, "machine": machine(),
     }
     write_json_atomic(summary, output / "flight.json")
     write_text_atomic(output / "README.md", _readme(summary))

@@ -58,6 +58,8 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
     """Solve every point of Figs. 2-8, write figures, data and claims into ``output``; returns the summary."""
     from verify.provenance import git_commit, machine, package_versions
 
+    source = git_commit()  # before anything is written: the outputs would count as local changes
+
     base = _base_scenario(overrides)
     points = paper_points(base, sweeps, convergence_T)
     specs = run_specs(base, points)
@@ -81,7 +83,7 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
         "convergence_T": list(convergence_T), "solves": len(specs), "warm_started": warmed, "wall_s": wall,
         "workers": workers, "executor": executor, "claims": claims, "consistency": consistency,
         "failures": failures,
-        "figures": figure_files, "provenance": {"versions": package_versions(), "git": git_commit(),
+        "figures": figure_files, "provenance": {"versions": package_versions(), "git": source,
                                                 "machine": machine()},
         "results": [_solve_summary(r) for r in sorted(records.values(), key=lambda r: (rec_point(r), r["scheme"]))],
     }
