@@ -26,12 +26,11 @@ from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 @dataclass(frozen=True)
 class DirectSolution:
     """One Clarabel solve: cvxpy's name of its status, the requested variables (None unless the
-    status is ``optimal`` or ``optimal_inaccurate``), Clarabel's own solve timer and the time
-    spent inside Clarabel (its setup and its solve), s."""
+    status is ``optimal`` or ``optimal_inaccurate``) and the time spent inside Clarabel (its
+    setup and its solve), s."""
 
     status: str
     values: dict[str, np.ndarray] | None
-    solve_time: float
     clarabel_time: float
 
 
@@ -94,4 +93,4 @@ class DirectClarabel:
             x = np.asarray(solution.x)
             values_out = {name: x[col:col + int(np.prod(shape))].reshape(shape, order="F")
                           for name, (col, shape) in self.columns.items()}
-        return DirectSolution(status, values_out, float(solution.solve_time), inside)
+        return DirectSolution(status, values_out, inside)
