@@ -31,7 +31,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from linksim.mavlink import AutopilotSettings, MockAutopilot, launch_autopilot, mavlink  # noqa: E402
+from linksim.mock_autopilot import AutopilotSettings, MockAutopilot, launch_autopilot, mavlink  # noqa: E402
 from planner import model  # noqa: E402
 from planner.scenario import build_scenario  # noqa: E402
 from planner.solvers.schemes import solve  # noqa: E402
@@ -158,7 +158,7 @@ def free_running_rate(items, sim_seconds: float = 140.0) -> dict:
         time.sleep(0.05)
         ap._links[0].receive()  # registers the peer, so telemetry is encoded and sent
         assert ap._links[0].conn.clients
-        from linksim.mavlink.mission import MissionItem
+        from linksim.mock_autopilot.mission import MissionItem
         ap.store.replace([MissionItem(i, it["frame"], it["command"], 0, 1, it.get("param1", 0.0),
                                       it.get("param2", 0.0), it.get("param3", 0.0), it.get("param4", 0.0),
                                       it["x"], it["y"], it["z"]) for i, it in enumerate(items)])

@@ -15,7 +15,7 @@ import sys
 from planner.cli import command_parser, stopped
 
 #: The areas' command-line modules, in the order their commands are listed.
-AREAS = ("linksim.montecarlo.cli", "linksim.mavlink.cli", "linksim.flight.cli")
+AREAS = ("linksim.montecarlo.cli", "linksim.mock_autopilot.cli", "linksim.flight.cli")
 #: Each command's area.
 COMMANDS = {"check": AREAS[0], "autopilot": AREAS[1],
             **dict.fromkeys(("fly", "export-qgc", "export-waypoints", "import-qgc"), AREAS[2])}
@@ -28,7 +28,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                              "or fly a plan over MAVLink.")
     for name in ([COMMANDS[command]] if command in COMMANDS else AREAS):
         area = importlib.import_module(name)
-        if name == "linksim.mavlink.cli":  # the mock's vehicle from a planner scenario: the client's side
+        if name == "linksim.mock_autopilot.cli":  # the mock's vehicle from a planner scenario: the client's side
             from linksim.flight import mock_vehicle
 
             area.register(sub, vehicle_source=mock_vehicle)

@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from planner.design import evaluate
-from planner.io import write_text_atomic
+from foundation.io import write_text_atomic
 from planner.plan import software_versions
 from planner.quality import run_in_checkout
 from planner.scenario import DEFAULT
-from planner.processes import available_cores
+from foundation.processes import available_cores
 from planner.solvers.schemes import solve, straight_start
 from planner.solvers.trajectory import DPP_MAX_SLOTS, TrajectorySCA
 

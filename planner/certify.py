@@ -8,7 +8,7 @@ chosen so that the check at a given trial budget and confidence is expected to d
 The prediction models the check of ``python -m linksim check`` (fixed trials, not sequential):
 per slot the error allowed is (1 - confidence)/N1 (Bonferroni over slots), DEP is estimated from
 the warden's misses and false alarms with the two-sided Clopper–Pearson intervals of
-:func:`linksim.montecarlo.stats.sum_of_probabilities_interval`, and the per-block outage of the
+:func:`foundation.stats.sum_of_probabilities_interval`, and the per-block outage of the
 instantaneous warden from its outage count with a Clopper–Pearson interval. The count is taken
 :data:`SAFETY_SIGMAS` standard deviations on the unfavourable side of its expectation, which is
 the stated safety factor: a slot exactly at the design point then comes out PASS with
@@ -26,7 +26,7 @@ import math
 import numpy as np
 from scipy import optimize
 
-from linksim.montecarlo import stats
+from foundation import stats
 from planner.model.covertness import design_covert_ratio
 from planner.scenario import Scenario, ScenarioError
 

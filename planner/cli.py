@@ -14,8 +14,8 @@ import sys
 from pathlib import Path
 from typing import Callable
 
-from planner.processes import available_cores, quiet_numerics, too_many_workers
-from planner.io import FileError, ensure_writable, ensure_writable_directory
+from foundation.processes import available_cores, quiet_numerics, too_many_workers
+from foundation.io import FileError, ensure_writable, ensure_writable_directory
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, read_plan_document,
                           read_sign_key, write_plan)
 from planner.scenario import MAXIMUM, SCENARIO_KEYS, ScenarioError, build_scenario
@@ -47,7 +47,7 @@ def stopped(err: KeyboardInterrupt, note: str = "") -> int:
 def run_command(main: Callable[[], int]) -> int:
     """Run a package's ``main`` as every command line of the project runs (``__main__``): SIGTERM
     unwinds like Ctrl-C (:class:`Terminated`), numpy's RuntimeWarnings are not shown
-    (:func:`planner.processes.quiet_numerics`), and a closed stdout (``| head -1``) ends the
+    (:func:`foundation.processes.quiet_numerics`), and a closed stdout (``| head -1``) ends the
     command quietly with 141, as Unix tools end."""
     signal.signal(signal.SIGTERM, _raise_terminated)
     quiet_numerics()

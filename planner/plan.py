@@ -22,7 +22,7 @@ import jsonschema
 import numpy as np
 
 from planner.design import Design, evaluate, violations
-from planner.io import find_non_finite, finite_or_none, key_path, read_file_bytes, read_json_file, write_json_atomic
+from foundation.io import find_non_finite, finite_or_none, key_path, read_file_bytes, read_json_file, write_json_atomic
 from planner.scenario import MAXIMUM, Scenario, ScenarioError, scenario_from_mapping
 
 PLAN_FORMAT = "covert-relay-plan"

@@ -21,10 +21,10 @@ import sys
 import time
 from pathlib import Path
 
-from planner.io import write_text_atomic
+from foundation.io import write_text_atomic
 from planner.plan import software_versions
 from planner.scenario import DEFAULT
-from planner.processes import available_cores
+from foundation.processes import available_cores
 from planner.solvers.portfolio import HOLD_ALPHAS
 from planner.solvers.schemes import BEN1_ALPHA, solve
 

@@ -67,7 +67,7 @@ def drive_vehicle(profile, shaped=None, *, accel=5.0, v_max=50.0, wind_ne=(0.0, 
     s, from q[0] at v_1 and altitude H; ``accel``, ``v_max`` (m/s², m/s) are the vehicle's limits,
     ``wind_ne`` (m/s) and ``gust`` (m/s, 1-σ per axis) its air. ``shaped``: a ShapedReference (None: the plan's
     piecewise-linear path). Returns the horizontal error at each slot instant t_n (N,), m."""
-    from linksim.mavlink.vehicle import Environment, Setpoint, Vehicle, VehicleLimits
+    from linksim.mock_autopilot.vehicle import Environment, Setpoint, Vehicle, VehicleLimits
 
     vehicle = Vehicle(VehicleLimits(v_max=v_max, a_max=accel),
                       Environment(wind_north=wind_ne[0], wind_east=wind_ne[1], gust_std=gust), seed=seed)

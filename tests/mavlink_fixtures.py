@@ -17,8 +17,8 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-import linksim.mavlink  # noqa: F401  (sets MAVLINK20 before mavutil is imported)
-from linksim.mavlink import deg_e7, global_from_ned, mavlink, mavutil
+import linksim.mock_autopilot  # noqa: F401  (sets MAVLINK20 before mavutil is imported)
+from linksim.mock_autopilot import deg_e7, global_from_ned, mavlink, mavutil
 from linksim.mavproto.geo import PX4_SITL_HOME
 
 M = mavlink
@@ -269,7 +269,7 @@ class GroundStation:
 def vehicle_and_gcs(flavor: str = "px4", speedup: float = 20.0, **settings):
     """An in-process mock autopilot on a free 127.0.0.1 port and a pymavlink ground station that
     has heard its heartbeat; both stopped afterwards, and the mock must have raised nothing."""
-    from linksim.mavlink import AutopilotSettings, MockAutopilot
+    from linksim.mock_autopilot import AutopilotSettings, MockAutopilot
 
     settings.setdefault("takeoff_alt", 10.0)
     ap = MockAutopilot(AutopilotSettings(flavor=flavor, urls=("udpin:127.0.0.1:0",), speedup=speedup,

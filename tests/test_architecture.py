@@ -36,20 +36,20 @@ def _within(name: str, package: str) -> bool:
     return name == package or name.startswith(package + ".")
 
 
-@pytest.mark.parametrize("package", ["linksim.mavlink", "linksim.mavproto"])
+@pytest.mark.parametrize("package", ["linksim.mock_autopilot", "linksim.mavproto"])
 def test_the_mock_and_the_protocol_import_nothing_from_planner(package):
     assert _offending(package, lambda name: _within(name, "planner")) == []
 
 
 def test_the_protocol_module_imports_neither_side():
-    sides = ("linksim.mavlink", "linksim.flight")
+    sides = ("linksim.mock_autopilot", "linksim.flight")
     assert _offending("linksim.mavproto", lambda name: any(_within(name, s) for s in sides)) == []
 
 
 def test_the_bridge_imports_no_server_module_but_the_launcher():
-    allowed = {"linksim.mavlink.launch"}
+    allowed = {"linksim.mock_autopilot.launch"}
     assert _offending("linksim.flight",
-                      lambda name: _within(name, "linksim.mavlink") and name not in allowed) == []
+                      lambda name: _within(name, "linksim.mock_autopilot") and name not in allowed) == []
 
 
 def test_montecarlo_imports_nothing_from_flight():

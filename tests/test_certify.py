@@ -24,7 +24,7 @@ from planner.solvers.schemes import solve
 from linksim.montecarlo import check_plan, make_settings
 from linksim.montecarlo.check import outage_method
 from linksim.montecarlo.settings import SettingsError
-from linksim.montecarlo.stats import clopper_pearson
+from foundation.stats import clopper_pearson
 from linksim.montecarlo.wardens import block_detection_error, instantaneous_outage
 
 SMALL = ("N1=10", "N2=10")

@@ -10,7 +10,7 @@ import pytest
 from flight_fixtures import straight_plan
 from mavlink_fixtures import scaled_speedup
 
-import linksim.mavlink  # noqa: F401  (MAVLink 2 before pymavlink.mavutil is imported)
+import linksim.mock_autopilot  # noqa: F401  (MAVLink 2 before pymavlink.mavutil is imported)
 from linksim.flight import FlightSettings, fly_plan
 from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
 from linksim.flight.session import validate_flight_document

@@ -11,7 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import linksim.mavlink  # noqa: F401  (MAVLink 2 before pymavlink.mavutil is imported)
+import linksim.mock_autopilot  # noqa: F401  (MAVLink 2 before pymavlink.mavutil is imported)
 from linksim.cli import main
 from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
 from linksim.flight.mission_builder import flight_profile

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from linksim.mavlink import AutopilotSettings, MockAutopilot, TransferSettings, mavlink
+from linksim.mock_autopilot import AutopilotSettings, MockAutopilot, TransferSettings, mavlink
 from tests.mavlink_fixtures import (FaultModel, FaultyRelay, GroundStation, home_item, load_factor,
                                    set_mavsdk_timeout, speed_item, user_item, waypoint)
 

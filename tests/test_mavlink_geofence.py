@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from linksim.mavlink import mavlink
+from linksim.mock_autopilot import mavlink
 from linksim.mavproto.geo import PX4_SITL_HOME, deg_e7, global_from_ned
 from tests.mavlink_fixtures import GroundStation, vehicle_and_gcs
 

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from linksim.mavlink import AutopilotSettings, MockAutopilot, launch_autopilot
+from linksim.mock_autopilot import AutopilotSettings, MockAutopilot, launch_autopilot
 from linksim.mavproto.geo import PX4_SITL_HOME, deg_e7, global_from_ned, ned_from_global
 from tests.mavlink_fixtures import set_mavsdk_timeout
 

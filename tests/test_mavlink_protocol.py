@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from linksim.mavlink import TransferSettings, mavlink
+from linksim.mock_autopilot import TransferSettings, mavlink
 from linksim.mavproto.geo import PX4_SITL_HOME, deg_e7, global_from_ned
 from tests.mavlink_fixtures import GroundStation, home_item, speed_item, user_item, vehicle_and_gcs, waypoint
 

@@ -8,7 +8,7 @@ import os
 
 import pytest
 
-from linksim.mavlink import (AutopilotSettings, MockAutopilot, SigningKeyError, load_key, mavlink,
+from linksim.mock_autopilot import (AutopilotSettings, MockAutopilot, SigningKeyError, load_key, mavlink,
                              write_key)
 from tests.mavlink_fixtures import GroundStation, waypoint
 

@@ -6,14 +6,14 @@ import math
 import numpy as np
 import pytest
 
-from linksim.mavlink import mission as ms
+from linksim.mock_autopilot import mission as ms
 from linksim.mavproto.geo import PX4_SITL_HOME, Origin, deg_e7, global_from_ned, ned_from_global
 from linksim.mavproto.geo import parse_home as parse_origin  # the mock's --origin: ALT required
 from linksim.mavproto.modes import Behaviour, Flavor, ModeTable, px4_custom_mode
-from linksim.mavlink.navigator import COMPLETE, NavParameters, Navigator
+from linksim.mock_autopilot.navigator import COMPLETE, NavParameters, Navigator
 from linksim.flight.mock_vehicle import Propulsion, power_curve
-from linksim.mavlink.power import DEFAULT_POWER, PowerCurve
-from linksim.mavlink.vehicle import Environment, Setpoint, Vehicle, VehicleLimits
+from linksim.mock_autopilot.power import DEFAULT_POWER, PowerCurve
+from linksim.mock_autopilot.vehicle import Environment, Setpoint, Vehicle, VehicleLimits
 from planner.design import propulsion_constants
 from planner.model import propulsion_power
 from planner.scenario import DEFAULT
@@ -114,7 +114,7 @@ def test_battery_energy_is_the_planner_propulsion_power_integral():
 
 
 def test_default_power_curve_is_the_planner_power_sampled():
-    """The mock's default power (a sampled curve: linksim.mavlink has no power formula) is the
+    """The mock's default power (a sampled curve: linksim.mock_autopilot has no power formula) is the
     planner's exact model at the paper's constants, to 1e-9 between the samples."""
     fresh = PowerCurve.from_dict(power_curve(Propulsion()))
     # equal samples, to the last bits numpy's pow differs in between versions (18 of 1001 samples
@@ -122,7 +122,7 @@ def test_default_power_curve_is_the_planner_power_sampled():
     assert DEFAULT_POWER.name == fresh.name and DEFAULT_POWER.speeds == fresh.speeds
     for column in ("power_w", "slope"):
         assert np.allclose(getattr(DEFAULT_POWER, column), getattr(fresh, column), rtol=1e-14, atol=0), \
-            "default_power_curve.json is stale: rewrite it as linksim/mavlink/power.py says"
+            "default_power_curve.json is stale: rewrite it as linksim/mock_autopilot/power.py says"
     speeds = np.linspace(0.0, 100.0, 100_001)
     exact = Propulsion().power(speeds)
     assert np.max(np.abs(DEFAULT_POWER.power(speeds) / exact - 1.0)) < 1e-9

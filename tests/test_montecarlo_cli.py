@@ -12,7 +12,7 @@ import pytest
 
 from montecarlo_fixtures import small_plan_doc  # noqa: F401  (session fixture)
 
-from planner.io import write_json_atomic
+from foundation.io import write_json_atomic
 from planner.plan import write_plan
 from planner.scenario import DEFAULT
 from planner.solvers.schemes import solve

@@ -20,7 +20,7 @@ from montecarlo_fixtures import SMALL, moved_from_warden
 
 from planner import model
 from planner.certify import certification_margin
-from planner.io import write_json_atomic
+from foundation.io import write_json_atomic
 from planner.plan import plan_from_dict, plan_hash, plan_to_dict
 from planner.scenario import build_scenario
 from planner.solvers.schemes import solve
@@ -34,7 +34,7 @@ from linksim.montecarlo.kernels import WardenCampaign
 from linksim.montecarlo.physics import (
     Radio, link_capacity, relay_ground_gain, relay_positions, secrecy_rate, source_warden_mean_gain,
 )
-from linksim.montecarlo.stats import sum_of_probabilities_interval
+from foundation.stats import sum_of_probabilities_interval
 from linksim.montecarlo.wardens import WardenModel
 
 PIN = Path(__file__).resolve().parent / "data" / "check_small_ben2_r_R0.json"

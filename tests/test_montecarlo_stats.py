@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from linksim.montecarlo import stats
-from planner.verdicts import combine
+from foundation import stats
+from foundation.verdicts import combine
 
 
 def test_clopper_pearson_matches_scipy_exact_interval():

@@ -18,7 +18,7 @@ from linksim.montecarlo.kernels import WardenCampaign
 from linksim.montecarlo.check import search_eavesdropper, search_warden
 from linksim.montecarlo.executor import run_campaigns
 from linksim.montecarlo.physics import Radio, relay_ground_gain, relay_positions, source_warden_mean_gain
-from linksim.montecarlo.stats import sum_of_probabilities_interval
+from foundation.stats import sum_of_probabilities_interval
 from linksim.montecarlo.wardens import (
     WardenModel, finite_sample_errors, finite_sample_optimum, instantaneous_mean_dep,
     noise_uncertainty_optimum,

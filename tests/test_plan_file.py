@@ -6,7 +6,7 @@ import jsonschema
 import numpy as np
 import pytest
 
-from planner.io import write_json_atomic
+from foundation.io import write_json_atomic
 from planner.plan import (PlanError, claim_mismatches, load_plan, plan_from_dict, plan_schema,
                           plan_to_dict, read_plan_document, write_plan)
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from linksim.montecarlo import check_plan, make_settings
-from planner.io import FileError, ensure_writable, json_safe, loads_strict, read_json_file, write_json_atomic
+from foundation.io import FileError, ensure_writable, json_safe, loads_strict, read_json_file, write_json_atomic
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, plan_to_dict,
                           read_plan_document, seal_plan_document)
 from planner.scenario import build_scenario
@@ -582,7 +582,7 @@ def test_numpy_warnings_do_not_reach_the_terminal(tmp_path):
 
 
 def test_a_bound_udp_port_is_refused_to_a_second_autopilot(tmp_path):
-    from linksim.mavlink.launch import launch_autopilot
+    from linksim.mock_autopilot.launch import launch_autopilot
 
     with launch_autopilot(["udpin:127.0.0.1:0"]) as first:
         port = first.ports[0]
@@ -597,7 +597,7 @@ def test_a_bound_udp_port_is_refused_to_a_second_autopilot(tmp_path):
 def test_the_mock_forgets_silent_udp_peers():
     from pymavlink import mavutil
 
-    from linksim.mavlink import AutopilotSettings, MockAutopilot
+    from linksim.mock_autopilot import AutopilotSettings, MockAutopilot
 
     with MockAutopilot(AutopilotSettings(urls=("udpin:127.0.0.1:0",), peer_timeout=0.5)) as ap:
         client = mavutil.mavlink_connection(ap.links[0].client_url(), source_system=255, source_component=190)
@@ -618,7 +618,7 @@ def test_the_mock_forgets_silent_udp_peers():
 
 def test_fly_notices_a_lost_heartbeat_at_once(inputs, tmp_path):
     from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
-    from linksim.mavlink.launch import launch_autopilot
+    from linksim.mock_autopilot.launch import launch_autopilot
 
     lat, lon, _ = PlanFrame(DEFAULT_ORIGIN).to_geodetic(json.loads((inputs / "plan.json").read_text())
                                                         ["scenario"]["q_I"], 0.0)

@@ -65,10 +65,10 @@ from typing import Any, Mapping
 
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
-from planner.io import loads_toml, read_text_file
+from foundation.io import loads_toml, read_text_file
 from planner.plan import SCHEMES
 from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
-from planner.validation import build_settings
+from foundation.validation import build_settings
 from verify import linksim_steps
 
 #: Format of the run records and of the config hash; bump when either changes meaning.

@@ -16,7 +16,7 @@ from typing import Callable
 
 from tqdm import tqdm
 
-from planner.io import write_text_atomic
+from foundation.io import write_text_atomic
 from planner.plan import seal_plan_document, sign_key_id
 from verify.campaign_file import Campaign
 from verify.executors import Executor, ExecutorError, LocalExecutor, make_executor

@@ -19,7 +19,7 @@ from planner.scenario import ScenarioError, build_scenario
 from verify import figures
 from verify.campaign_file import CampaignError
 from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs
-from planner.io import write_bytes_atomic, write_json_atomic, write_text_atomic
+from foundation.io import write_bytes_atomic, write_json_atomic, write_text_atomic
 from verify.paper.figures import csv_text
 
 #: Certification margins m of the left panel (mean criterion).

@@ -14,8 +14,8 @@ from datetime import datetime
 from pathlib import Path
 
 from planner.cli import command_parser, positive_int, stopped
-from planner.processes import too_many_workers
-from planner.io import FileError, ensure_writable_directory
+from foundation.processes import too_many_workers
+from foundation.io import FileError, ensure_writable_directory
 from planner.plan import PlanError, read_sign_key
 from verify.campaign_file import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError

@@ -9,7 +9,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 from typing import Any, Callable, Iterable
 
-from planner.processes import available_cores, stop_pool, worker_pool
+from foundation.processes import available_cores, stop_pool, worker_pool
 from verify.worker_tasks import SINGLE_THREAD_ENV, init_local_worker, single_thread_environment
 
 EXECUTORS = ("local", "dask")

@@ -22,7 +22,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from planner.design import Design, evaluate
-from planner.io import write_bytes_atomic, write_json_atomic, write_text_atomic
+from foundation.io import write_bytes_atomic, write_json_atomic, write_text_atomic
 from planner.plan import SCHEMES
 from planner.scenario import ScenarioError, build_scenario, scenario_from_mapping
 from verify import figures

@@ -12,8 +12,8 @@ from typing import Any, Mapping
 
 from linksim.flight import FlightSettings, fly_plan
 from linksim.montecarlo import CheckSettings, check_plan
-from planner.validation import build_settings
-from planner.verdicts import Verdict
+from foundation.validation import build_settings
+from foundation.verdicts import Verdict
 
 VERDICTS = tuple(v.value for v in Verdict)
 CHECK_KEYS = ("id", "requirement", "verdict", "worst_slot", "margin", "message")

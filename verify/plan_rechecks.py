@@ -16,7 +16,7 @@ import numpy as np
 from planner import model
 from planner.design import ENDPOINT_ATOL, Requirement
 from planner.plan import Plan, check_integrity, claim_mismatches
-from planner.verdicts import FAIL, PASS, CheckEntry, check_dicts
+from foundation.verdicts import FAIL, PASS, CheckEntry, check_dicts
 
 PLANNER_WARDEN = "robust bound (P2b)"
 

@@ -16,7 +16,7 @@ import traceback
 import warnings
 from typing import Any
 
-from planner.io import json_safe
+from foundation.io import json_safe
 from planner.plan import plan_hash, plan_to_dict
 from planner.scenario import ScenarioError, scenario_from_mapping
 from verify import linksim_steps

@@ -22,7 +22,7 @@ import jinja2
 import jsonschema
 
 from verify import figures
-from planner.io import remove_stale_temporaries, write_json_atomic, write_text_atomic
+from foundation.io import remove_stale_temporaries, write_json_atomic, write_text_atomic
 from verify.store import CampaignStore
 from verify.verdicts import VERDICT_ORDER, parse_row_key, row_label, row_sort_key, run_checks
 

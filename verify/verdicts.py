@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Iterable
 
-from planner.verdicts import SEVERITY, combine
+from foundation.verdicts import SEVERITY, combine
 
 #: Verdicts from the most to the least severe, as the report orders them.
 VERDICT_ORDER = {str(v): i for i, v in enumerate(SEVERITY)}

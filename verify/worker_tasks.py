@@ -20,7 +20,7 @@ def single_thread_environment() -> None:
 
 def init_local_worker() -> None:
     """Initializer of the local process pool's workers (which die with their parent and leave
-    Ctrl-C to it: :func:`planner.processes.worker_pool`)."""
+    Ctrl-C to it: :func:`foundation.processes.worker_pool`)."""
     single_thread_environment()
 
 

@@ -175,7 +175,7 @@ def _frame(args):
 
 def _tolerances(items):
     from linksim.flight.verification import FlightTolerances
-    from planner.validation import build_settings
+    from foundation.validation import build_settings
 
     values = {}
     names = _tolerance_names()
@@ -263,7 +263,7 @@ def print_summary(doc: dict, out=sys.stdout) -> None:
 def _outputs_writable(outputs, inputs) -> None:
     """Raise FileError unless every given output path can be written and is none of the inputs
     nor another output (checked before flying)."""
-    from planner.io import ensure_writable
+    from foundation.io import ensure_writable
 
     others = dict(inputs)
     for path, what in outputs:
@@ -278,7 +278,7 @@ def run_fly(args) -> int:
     from linksim.flight.geodesy import OriginError
     from linksim.flight.settings import FlightSettingsError
 
-    from planner.io import FileError, write_json_atomic
+    from foundation.io import FileError, write_json_atomic
     from planner.plan import PlanError, read_plan_document, read_sign_key
 
     try:
@@ -292,7 +292,7 @@ def run_fly(args) -> int:
     except (PlanError, OriginError, FlightSettingsError, FileError, ValueError) as err:
         return _err("fly", str(err))  # OperatingAreaError is a ValueError
     try:
-        from linksim.mavproto.keys import SigningKeyError, load_key
+        from foundation.keys import SigningKeyError, load_key
 
         if settings.signing_key is not None:
             load_key(settings.signing_key)
@@ -324,7 +324,7 @@ def _export_mission(args, *, home_item: bool, output: str, what: str):
     from linksim.flight.procedures import flight_mission
     from linksim.flight.settings import FlightSettings
 
-    from planner.io import ensure_writable
+    from foundation.io import ensure_writable
     from planner.plan import load_plan, read_sign_key
 
     ensure_writable(output, what, inputs=_export_inputs(args))
@@ -350,7 +350,7 @@ def _export_errors():
     from linksim.flight.operating_area import OperatingAreaError
     from linksim.flight.settings import FlightSettingsError
 
-    from planner.io import FileError
+    from foundation.io import FileError
     from planner.plan import PlanError
 
     return PlanError, OriginError, MissionBuildError, FileError, OperatingAreaError, FlightSettingsError
@@ -375,7 +375,7 @@ def run_export_waypoints(args) -> int:
     from linksim.flight.waypoints import fence_companion_path, write_waypoints
     from linksim.mavproto.fence import fence_items
 
-    from planner.io import ensure_writable
+    from foundation.io import ensure_writable
 
     fence_path = None
     try:
@@ -401,7 +401,7 @@ def run_import_qgc(args) -> int:
     from linksim.flight.mission_builder import MissionBuildError, schedule_from_mission
     from linksim.flight.qgc import QGCPlanError, read_qgc_plan
 
-    from planner.io import FileError, ensure_writable, json_safe, write_json_atomic
+    from foundation.io import FileError, ensure_writable, json_safe, write_json_atomic
 
     try:
         frame = _frame(args)

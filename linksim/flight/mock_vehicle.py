@@ -1,14 +1,14 @@
 """The plan's vehicle as our mock autopilot takes it: V_max, the altitude H and the planner's
 propulsion power.
 
-:mod:`linksim.mavlink` has no power formula and imports nothing from :mod:`planner`; this module
+:mod:`linksim.mock_autopilot` has no power formula and imports nothing from :mod:`planner`; this module
 is where the two meet. :class:`Propulsion` is the planner's :func:`planner.model.propulsion_power`
 as the vehicle's power model; :func:`mock_arguments` writes a scenario as the mock's command
 line (``--v-max``, ``--takeoff-alt``, ``--propulsion MODEL,P0=...``), and
 :func:`add_arguments` / :func:`vehicle_values` are the ``linksim autopilot`` options that read
 those (and ``--scenario`` / ``--plan``) back into the planner's function, so the mock process
 evaluates the formula where it lives. :func:`power_curve` samples the power for
-:data:`linksim.mavlink.power.DEFAULT_POWER`, the mock's default when it is given nothing.
+:data:`linksim.mock_autopilot.power.DEFAULT_POWER`, the mock's default when it is given nothing.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ class Propulsion:
 
 def power_curve(propulsion: Propulsion, step: float = 0.1, top: float = 100.0) -> dict:
     """Samples of the power and its slope every ``step`` m/s from 0 to ``top`` (the form of
-    :class:`linksim.mavlink.power.PowerCurve`)."""
+    :class:`linksim.mock_autopilot.power.PowerCurve`)."""
     v = np.arange(0.0, top + step / 2, step)
     power = propulsion_power(v, propulsion.model, **propulsion.constants)
     slope = propulsion_power_slope(v, propulsion.model, **propulsion.constants)

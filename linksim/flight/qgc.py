@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.io import read_json_file
+from foundation.io import read_json_file
 from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
 from linksim.flight.mission_builder import MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT
 from linksim.mavproto.fence import Geofence
@@ -108,7 +108,7 @@ def qgc_plan_document(items, home_xy, frame: PlanFrame, *, flavor: str = "px4",
 
 def write_qgc_plan(path, items, home_xy, frame: PlanFrame, **kwargs) -> Path:
     """Write a ``.plan`` file atomically; returns the path."""
-    from planner.io import write_json_atomic
+    from foundation.io import write_json_atomic
 
     return write_json_atomic(qgc_plan_document(items, home_xy, frame, **kwargs), path)
 

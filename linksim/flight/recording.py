@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.io import AtomicOutput
+from foundation.io import AtomicOutput
 
 APPLICATION_ID = "covert-relay-flight"
 _COLORS = {"S": (40, 160, 40), "D": (40, 90, 220), "W": (220, 40, 40), "E": (230, 140, 20),

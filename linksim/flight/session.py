@@ -34,9 +34,9 @@ from linksim.flight.reference import reference_accel_limit, shape_reference
 from linksim.flight.settings import FlightSettings
 from linksim.flight.verification import geofence_check, overall_verdict, verify_flight
 from planner.model import waypoint_accelerations
-from planner.verdicts import check_dicts
+from foundation.verdicts import check_dicts
 from planner.plan import software_versions
-from planner.processes import die_with_parent
+from foundation.processes import die_with_parent
 
 #: The distributions a flight document's provenance names.
 FLIGHT_DISTRIBUTIONS = ("covert-relay", "numpy", "pymavlink", "filterpy", "rerun-sdk")
@@ -70,7 +70,7 @@ def _own_mock(scenario, frame: PlanFrame, settings: FlightSettings, workdir: Pat
     """Start our mock autopilot with home at q_I, the plan's V_max/H/propulsion, the GPS noise,
     wind and gusts."""
     from linksim.flight.mock_vehicle import mock_arguments
-    from linksim.mavlink.launch import launch_autopilot
+    from linksim.mock_autopilot.launch import launch_autopilot
 
     lat, lon, _ = frame.to_geodetic(np.asarray(scenario.q_I, dtype=float), 0.0)
     args = [*mock_arguments(scenario), "--accel", str(settings.vehicle_accel_mps2),
@@ -213,7 +213,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
     the document's ``plan/integrity`` then says so), :class:`FlightError` when the flight
     cannot be completed (no vehicle, a refused command, a mission that did not verify).
     """
-    from linksim.mavproto.keys import load_key
+    from foundation.keys import load_key
 
     from planner.plan import check_integrity, plan_from_dict, plan_hash
 

@@ -12,7 +12,7 @@ from linksim.flight.geodesy import DEFAULT_ORIGIN, PROJECTIONS, GeodeticOrigin
 from linksim.flight.verification import FlightTolerances
 from linksim.mavproto.limits import MAX_ACCEL, MAX_GPS_NOISE, MAX_SPEEDUP
 from linksim.mavproto.urls import url_problem
-from planner.validation import build_settings, require_finite
+from foundation.validation import build_settings, require_finite
 
 MODES = ("mission", "offboard")
 POSITION_SOURCES = ("GPS_RAW_INT", "GLOBAL_POSITION_INT")
@@ -42,7 +42,7 @@ class FlightSettings(BaseModel):
 
     - ``autopilot``: a pymavlink connection string of a running autopilot (e.g.
       ``udpin:127.0.0.1:14540``, the port PX4 SITL sends to); None starts our own mock
-      autopilot (:mod:`linksim.mavlink`) as a subprocess, stopped by PID when the flight ends.
+      autopilot (:mod:`linksim.mock_autopilot`) as a subprocess, stopped by PID when the flight ends.
     - ``flavor``: the own mock's firmware flavour (ignored with ``autopilot``: the vehicle's
       HEARTBEAT says what it is).
     - ``mode``: ``mission`` (upload a timed mission and let the vehicle fly it) or ``offboard``
@@ -51,7 +51,7 @@ class FlightSettings(BaseModel):
       autopilot it is measured, not set.
     - ``seed``: the own mock's random seed (GPS noise, turbulence).
     - ``signing_key``: a file with the 32-byte MAVLink 2 signing key (32 raw bytes or 64 hex
-      digits, :func:`linksim.mavproto.keys.load_key`); the bridge signs everything it sends and the
+      digits, :func:`foundation.keys.load_key`); the bridge signs everything it sends and the
       own mock is started with the same key (its link then rejects unsigned messages).
     - ``origin``, ``projection``: the plan frame (:class:`linksim.flight.geodesy.PlanFrame`).
     - ``gps_noise_h_m``, ``gps_noise_v_m``: position telemetry noise 1-σ (m); the own mock is

@@ -71,9 +71,9 @@ from pydantic import BaseModel, ConfigDict, model_validator
 
 from planner import model
 from planner.design import Evaluation, SlotBounds, design_energy, slot_bounds, slot_gains
-from planner.io import finite_or_none
-from planner.validation import require_finite
-from planner.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dicts, combine
+from foundation.io import finite_or_none
+from foundation.validation import require_finite
+from foundation.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dicts, combine
 
 __all__ = ["FAIL", "INCONCLUSIVE", "PASS", "FlightTolerances", "along_track_lag", "energy_between",
            "geofence_check", "overall_verdict", "verify_flight"]

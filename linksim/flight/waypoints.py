@@ -26,7 +26,7 @@ import math
 from pathlib import Path
 
 from linksim.mavproto.mission import GLOBAL_FRAMES, MissionItem
-from planner.io import write_text_atomic
+from foundation.io import write_text_atomic
 
 HEADER = "QGC WPL 110"
 

@@ -1,4 +1,4 @@
-"""What the ground station (:mod:`linksim.flight`) and the mock autopilot (:mod:`linksim.mavlink`)
+"""What the ground station (:mod:`linksim.flight`) and the mock autopilot (:mod:`linksim.mock_autopilot`)
 both need to speak MAVLink to each other, and nothing either side does with it.
 
 - :mod:`.dialect` — the one import of :mod:`pymavlink.mavutil`, with MAVLink 2 forced on;

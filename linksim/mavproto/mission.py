@@ -2,7 +2,7 @@
 
 One :class:`MissionItem` serves the ground station (which builds, uploads and downloads them,
 :mod:`linksim.flight`) and the mock autopilot (which receives, validates, stores and flies
-them, :mod:`linksim.mavlink.mission`). ``x, y`` keep the form they travelled in: integers
+them, :mod:`linksim.mock_autopilot.mission`). ``x, y`` keep the form they travelled in: integers
 (degE7 for global frames, metres x 1e4 for local ones) when ``int_form``, else the floats of the
 older ``MISSION_ITEM`` (degrees or metres).
 """

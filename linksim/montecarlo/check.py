@@ -21,9 +21,9 @@ import numpy as np
 from scipy.special import ndtri
 
 from planner import model
-from planner.io import finite_or_none
+from foundation.io import finite_or_none
 from planner.plan import check_integrity, plan_from_dict, plan_hash, software_versions
-from linksim.montecarlo import stats
+from foundation import stats
 from linksim.montecarlo.kernels import (
     OutageImportanceCampaign, RelayRateCampaign, SecrecyRateCampaign, WardenCampaign,
 )
@@ -39,7 +39,7 @@ from linksim.montecarlo.wardens import (
     WardenModel, finite_sample_optimum, infinite_sample_threshold, instantaneous_mean_dep,
     instantaneous_outage, noise_uncertainty_optimum,
 )
-from planner.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dicts, combine
+from foundation.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dicts, combine
 
 CHECK_FORMAT = "covert-relay-check"
 CHECK_VERSION = "1.0"

@@ -7,7 +7,7 @@ import sys
 import time
 
 from planner.cli import integrity_args, plan_command, positive_int, worker_count
-from planner.io import FileError, ensure_writable, write_json_atomic
+from foundation.io import FileError, ensure_writable, write_json_atomic
 from planner.plan import PlanError, read_plan_document, read_sign_key
 
 EXIT_PASS = 0

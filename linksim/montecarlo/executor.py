@@ -10,7 +10,7 @@ import os
 import sys
 from concurrent.futures import FIRST_COMPLETED, wait
 
-from planner.processes import stop_pool, worker_pool
+from foundation.processes import stop_pool, worker_pool
 from linksim.montecarlo.streams import STREAM_BLOCK, Tally, block_ranges
 
 
@@ -62,7 +62,7 @@ def _merge(into: Tally, part: Tally) -> Tally:
 def _run_parallel(campaigns, tasks, tallies, seed, chunk, workers, bar):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     pending = list(reversed(tasks))
-    # workers die with this process and ignore Ctrl-C (planner.processes)
+    # workers die with this process and ignore Ctrl-C (foundation.processes)
     with worker_pool(workers, "fork") as pool:
         running = {}
         try:

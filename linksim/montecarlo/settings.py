@@ -11,8 +11,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
-from planner.processes import available_cores, too_many_workers
-from planner.validation import minimum_validator, open_unit_interval
+from foundation.processes import available_cores, too_many_workers
+from foundation.validation import minimum_validator, open_unit_interval
 
 #: Warden models of docs/model.md §10, in the order they are reported.
 WARDEN_MODELS = ("paper", "instantaneous", "finite", "noise-uncertainty")

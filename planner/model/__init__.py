@@ -30,7 +30,7 @@ from planner.model.energy import (
     propulsion_power_paper,
     propulsion_power_slope,
 )
-from planner.model.geometry import (
+from planner.model.kinematics import (
     segment_air_speeds,
     segment_durations,
     segment_lengths,

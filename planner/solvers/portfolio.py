@@ -27,7 +27,7 @@ from functools import lru_cache
 
 from planner import model
 from planner.design import Design, propulsion_constants, violations
-from planner.processes import stop_pool, worker_pool
+from foundation.processes import stop_pool, worker_pool
 from planner.scenario import Scenario
 from planner.solvers import initial
 from planner.solvers.ao import AOResult, AOSettings, run_ao
@@ -134,7 +134,7 @@ def _advance_task(args):
 class _Runner:
     """Runs rounds of jobs in this process or in one pool of worker processes kept for all rounds
     (each worker compiles its trajectory step once; workers die with this process,
-    :mod:`planner.processes`). Held jobs, the longest, are handed out
+    :mod:`foundation.processes`). Held jobs, the longest, are handed out
     first, so a round's last job starts early; results come back in the jobs' order, so nothing
     depends on the scheduling."""
 

@@ -13,7 +13,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from planner.io import write_bytes_atomic, write_text_atomic
+from foundation.io import write_bytes_atomic, write_text_atomic
 from verify import figures
 from verify.figures import SCHEME_COLORS, SCHEME_LABELS
 from verify.paper.sweeps import SCHEMES, Results, Sweep

@@ -12,7 +12,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from planner.io import write_json_atomic, write_text_atomic
+from foundation.io import write_json_atomic, write_text_atomic
 from planner.model import average_rate_lower_bound
 from planner.scenario import ScenarioError, build_scenario
 from verify.paper.claims import consistency_checks, evaluate_claims

@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 from linksim.mavproto.dialect import mavlink, mavutil
-from planner.io import AtomicOutput
+from foundation.io import AtomicOutput
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -50,7 +50,7 @@ class TlogWriter:
     """A ``.tlog`` of both directions: uint64 big-endian wall-clock µs + the MAVLink frame.
 
     Written to a temporary file next to it and moved into place when closed
-    (:class:`planner.io.AtomicOutput`), so a reader never sees a partial log."""
+    (:class:`foundation.io.AtomicOutput`), so a reader never sees a partial log."""
 
     def __init__(self, path):
         self.path = Path(path)

@@ -34,25 +34,25 @@ from typing import Callable
 
 import numpy as np
 
-from linksim.mavlink.command import CommandHandler
-from linksim.mavlink.failsafe import FailsafeParameters, GcsLinkFailsafe
-from linksim.mavlink.geofence import FenceParameters, FenceService
+from linksim.mock_autopilot.command import CommandHandler
+from linksim.mock_autopilot.failsafe import FailsafeParameters, GcsLinkFailsafe
+from linksim.mock_autopilot.geofence import FenceParameters, FenceService
 from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.geo import PX4_SITL_HOME, Origin, global_from_ned
-from linksim.mavlink.links import PEER_TIMEOUT_S, Link, LinkError, LinkInfo
-from linksim.mavlink.mission import MissionItem, MissionProtocol, MissionStore, TransferSettings, home_mission_item
+from linksim.mock_autopilot.links import PEER_TIMEOUT_S, Link, LinkError, LinkInfo
+from linksim.mock_autopilot.mission import MissionItem, MissionProtocol, MissionStore, TransferSettings, home_mission_item
 from linksim.mavproto.modes import Flavor, Mode, ModeTable
 from linksim.mavproto.limits import MAX_ALTITUDE, MAX_SPEEDUP
-from linksim.mavlink.navigator import ExecutedCommand, NavParameters, Navigator
-from linksim.mavlink.offboard import SETPOINT_MESSAGES, OffboardInput
-from linksim.mavlink.params import ParameterServer
-from linksim.mavlink.signing import SignatureVerifier, SigningCounters
-from linksim.mavlink.telemetry import StreamSchedule, TelemetryBuilder
-from linksim.mavlink.power import DEFAULT_POWER, PowerModel
-from linksim.mavlink.vehicle import Battery, Environment, NedState, Vehicle, VehicleLimits
+from linksim.mock_autopilot.navigator import ExecutedCommand, NavParameters, Navigator
+from linksim.mock_autopilot.offboard import SETPOINT_MESSAGES, OffboardInput
+from linksim.mock_autopilot.params import ParameterServer
+from linksim.mock_autopilot.signing import SignatureVerifier, SigningCounters
+from linksim.mock_autopilot.telemetry import StreamSchedule, TelemetryBuilder
+from linksim.mock_autopilot.power import DEFAULT_POWER, PowerModel
+from linksim.mock_autopilot.vehicle import Battery, Environment, NedState, Vehicle, VehicleLimits
 
 M = mavlink
-log = logging.getLogger("linksim.mavlink")
+log = logging.getLogger("linksim.mock_autopilot")
 
 #: Where PX4 SITL sends: the offboard API port (MAVSDK, MAVROS) and the ground-station port.
 PX4_SITL_URLS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
@@ -156,7 +156,7 @@ class Event:
 @dataclass(frozen=True, kw_only=True)
 class VehicleSnapshot(NedState):
     """A consistent copy of the vehicle state (SI units; NED position and ground velocity from
-    the origin, as :class:`~linksim.mavlink.vehicle.NedState`)."""
+    the origin, as :class:`~linksim.mock_autopilot.vehicle.NedState`)."""
 
     sim_time: float
     armed: bool
@@ -519,7 +519,7 @@ class MockAutopilot:
 
     @property
     def failsafe_active(self) -> str | None:
-        """The ground-link failsafe's state (:class:`~linksim.mavlink.failsafe.GcsLinkFailsafe`)."""
+        """The ground-link failsafe's state (:class:`~linksim.mock_autopilot.failsafe.GcsLinkFailsafe`)."""
         return self.gcs_failsafe.active
 
     # ================================================================== incoming

@@ -86,11 +86,11 @@ def settings_from_args(args):
     """AutopilotSettings from parsed arguments (raises ValueError with a one-line message)."""
     from dataclasses import replace
 
-    from linksim.mavlink.autopilot import AutopilotSettings
+    from linksim.mock_autopilot.autopilot import AutopilotSettings
     from linksim.mavproto.geo import PX4_SITL_HOME, parse_home
-    from linksim.mavlink.mission import TransferSettings
-    from linksim.mavlink.signing import load_key
-    from linksim.mavlink.vehicle import Environment, VehicleLimits
+    from linksim.mock_autopilot.mission import TransferSettings
+    from linksim.mock_autopilot.signing import load_key
+    from linksim.mock_autopilot.vehicle import Environment, VehicleLimits
 
     source = getattr(args, "vehicle_source", None)
     vehicle = source.vehicle_values(args) if source is not None else {}
@@ -138,7 +138,7 @@ def _with_vehicle(settings, v_max=None, takeoff_alt=None, propulsion=None):
 def run(args) -> int:
     import logging
 
-    from linksim.mavlink.autopilot import MockAutopilot
+    from linksim.mock_autopilot.autopilot import MockAutopilot
 
     try:
         settings = settings_from_args(args)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 from linksim.mavproto.dialect import mavlink, mavutil
 from linksim.mavproto.urls import url_problem
-from linksim.mavlink.signing import (UNSIGNED_ALLOWED_MSG_IDS, SignatureVerifier, SigningCounters,
+from linksim.mock_autopilot.signing import (UNSIGNED_ALLOWED_MSG_IDS, SignatureVerifier, SigningCounters,
                                      is_signed, signing_timestamp)
 
 MAX_DATAGRAMS_PER_POLL = 256

@@ -1,5 +1,5 @@
 """The navigator: turns the flight mode, the mission and streamed setpoints into one
-:class:`~linksim.mavlink.vehicle.Setpoint` per physics step, and reports mission progress.
+:class:`~linksim.mock_autopilot.vehicle.Setpoint` per physics step, and reports mission progress.
 
 Runs entirely on simulated time (it is called once per physics step). Behaviour per mode
 (:class:`~linksim.mavproto.modes.Behaviour`):
@@ -31,11 +31,11 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from linksim.mavlink import mission as ms
+from linksim.mock_autopilot import mission as ms
 from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.geo import Origin, ned_from_global
 from linksim.mavproto.modes import Behaviour, Mode, ModeTable
-from linksim.mavlink.vehicle import Setpoint, Vehicle
+from linksim.mock_autopilot.vehicle import Setpoint, Vehicle
 
 # MISSION_STATE values (MAVLink common)
 NO_MISSION, NOT_STARTED, ACTIVE, PAUSED, COMPLETE = 1, 2, 3, 4, 5

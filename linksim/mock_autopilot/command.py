@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.geo import ned_from_global
-from linksim.mavlink.mission import GLOBAL_FRAMES, GLOBAL_FRAMES_AMSL
+from linksim.mock_autopilot.mission import GLOBAL_FRAMES, GLOBAL_FRAMES_AMSL
 from linksim.mavproto.modes import Behaviour
 
 M = mavlink

@@ -117,7 +117,7 @@ class ParameterServer:
     """Answers the parameter protocol from live objects.
 
     ``owners`` maps owner names to objects; ``limits`` is handled specially because
-    :class:`~linksim.mavlink.vehicle.VehicleLimits` is frozen: a set replaces it on
+    :class:`~linksim.mock_autopilot.vehicle.VehicleLimits` is frozen: a set replaces it on
     ``owners["vehicle"]``.
     """
 

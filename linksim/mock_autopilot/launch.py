@@ -23,7 +23,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from linksim.mavlink.links import LinkInfo
+from linksim.mock_autopilot.links import LinkInfo
 
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -117,7 +117,7 @@ def launch_autopilot(urls=("udpin:127.0.0.1:0",), *, flavor: str = "px4", speedu
     is not ready within ``timeout`` s; the message includes its exit code. The default is
     generous because it only bounds a start-up: on a starved machine importing numpy and
     pymavlink alone can take tens of seconds. ``preexec_fn`` runs in the child before it starts
-    (the flight bridge passes :func:`planner.processes.die_with_parent`, so its own mock dies with
+    (the flight bridge passes :func:`foundation.processes.die_with_parent`, so its own mock dies with
     it; this package imports nothing from the planner).
     """
     argv = autopilot_command(urls, flavor=flavor, speedup=speedup, seed=seed,

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any, Iterable, Mapping
 
-from planner.io import finite_or_none
+from foundation.io import finite_or_none
 
 
 class Verdict(StrEnum):

@@ -6,7 +6,7 @@ timeout's parameters.
   ``hold_time`` s of simulated time later, if no one changed the mode meanwhile, to RTL. A GCS
   heartbeat ends the failsafe state (the mode stays, as in PX4). The timeout judges a real link,
   so it runs on the wall clock; the hold before RTL is a flight decision, on simulated time.
-- offboard/guided setpoint stream lost: :mod:`linksim.mavlink.offboard` (its timeout is
+- offboard/guided setpoint stream lost: :mod:`linksim.mock_autopilot.offboard` (its timeout is
   ``offboard_timeout`` here, as the firmware's parameter).
 
 Each failsafe is logged as an event (which also becomes a log line and a STATUSTEXT).

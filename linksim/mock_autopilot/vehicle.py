@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from linksim.mavlink.power import DEFAULT_POWER, PowerModel
+from linksim.mock_autopilot.power import DEFAULT_POWER, PowerModel
 from linksim.mavproto.limits import MAX_ACCEL, MAX_GPS_NOISE, MAX_GUST_STD, MAX_SPEED, MAX_WIND
 
 GRAVITY = 9.80665  # m/s²

@@ -29,7 +29,7 @@ import time
 from dataclasses import dataclass, field
 
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.keys import SigningKeyError, load_key, write_key  # noqa: F401  (re-exported)
+from foundation.keys import SigningKeyError, load_key, write_key  # noqa: F401  (re-exported)
 
 #: 2015-01-01T00:00:00Z as a Unix time (the signing epoch).
 SIGNING_EPOCH_UNIX = 1420070400

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from scipy import special  # not scipy.stats: its import alone costs about a second per check
 
-from planner.verdicts import FAIL, INCONCLUSIVE, PASS
+from foundation.verdicts import FAIL, INCONCLUSIVE, PASS
 
 
 def clopper_pearson(successes, trials, alpha):

@@ -1,7 +1,7 @@
 """The vehicle's propulsion power as the mock receives it: any ``power(airspeed) -> W``.
 
 The mock has no power formula of its own. The formula's one home is
-:func:`planner.model.propulsion_power` (docs/model.md §5), and :mod:`linksim.mavlink` imports
+:func:`planner.model.propulsion_power` (docs/model.md §5), and :mod:`linksim.mock_autopilot` imports
 nothing from :mod:`planner`, so the power model is passed in: in-process as any object with a
 vectorized ``power(airspeed)`` method (:class:`PowerModel`), and to the mock process by its
 command line, which the ``linksim autopilot`` entry point turns into the planner's function
@@ -16,7 +16,7 @@ the planner); beyond the last sample it continues along the last slope. Should t
 power model change, rewrite the file from it::
 
     python -c "import json; from linksim.flight.mock_vehicle import Propulsion, power_curve; \
-    open('linksim/mavlink/default_power_curve.json', 'w').write(json.dumps(power_curve(Propulsion())))"
+    open('linksim/mock_autopilot/default_power_curve.json', 'w').write(json.dumps(power_curve(Propulsion())))"
 """
 
 from __future__ import annotations

@@ -41,7 +41,7 @@ from typing import Callable
 
 import numpy as np
 
-from linksim.mavlink.mission import MissionKind, MissionStore
+from linksim.mock_autopilot.mission import MissionKind, MissionStore
 from linksim.mavproto import fence as fz
 from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.geo import Origin, ned_from_global
@@ -101,7 +101,7 @@ class Breach:
 class FenceService:
     """The stored fence and rally points of one mock, the breach watch and the RTL destination.
 
-    ``nav`` is the :class:`~linksim.mavlink.navigator.Navigator`, ``vehicle`` its vehicle,
+    ``nav`` is the :class:`~linksim.mock_autopilot.navigator.Navigator`, ``vehicle`` its vehicle,
     ``record(kind, **detail)`` the autopilot's event log, ``broadcast(msg)`` sends to every
     link and ``now_ms()`` gives the simulated ``time_boot_ms``.
     """

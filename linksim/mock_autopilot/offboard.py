@@ -17,7 +17,7 @@ import time
 from linksim.mavproto.dialect import mavlink as M
 from linksim.mavproto.geo import from_degE7, ned_from_global
 from linksim.mavproto.modes import Behaviour, Flavor
-from linksim.mavlink.vehicle import Setpoint
+from linksim.mock_autopilot.vehicle import Setpoint
 
 MAX_SETPOINT_DISTANCE = 1e6  # m from the origin: farther setpoints are refused as nonsense
 MAX_SETPOINT_SPEED = 1e3  # m/s

@@ -1,5 +1,5 @@
 """MAVLink 2 signing key files, read by both ends of a signed link (the mock autopilot and the
-bridge load the same file). The signing itself: :mod:`linksim.mavlink.signing` (verification
+bridge load the same file). The signing itself: :mod:`linksim.mock_autopilot.signing` (verification
 on the vehicle) and pymavlink's ``setup_signing`` (the bridge)."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ def load_key(path: str | Path) -> bytes:
     around them allowed)."""
     path = Path(path)
     try:
-        # as planner.io reads every input (this package imports nothing of ours): a regular file
+        # as foundation.io reads every input (this package imports nothing of ours): a regular file
         # only, opened without blocking, so a FIFO or a device is refused instead of waited on
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
         try:

@@ -2,7 +2,7 @@
 (MAVSDK 4.x, pymavlink ground stations, QGroundControl) accept unchanged.
 
 MAVLink 2 only. pymavlink chooses its wire protocol when :mod:`pymavlink.mavutil` is first
-imported, so importing this package sets ``MAVLINK20=1`` first. Import ``linksim.mavlink``
+imported, so importing this package sets ``MAVLINK20=1`` first. Import ``linksim.mock_autopilot``
 before anything that imports mavutil (or export MAVLINK20=1); otherwise importing it raises
 ImportError.
 
@@ -22,7 +22,7 @@ Stable Python API (for tests and the bridge):
 
 In-process::
 
-    from linksim.mavlink import MockAutopilot, AutopilotSettings, VehicleLimits
+    from linksim.mock_autopilot import MockAutopilot, AutopilotSettings, VehicleLimits
     from linksim.flight.mock_vehicle import Propulsion   # the planner's power, passed in
     sc = plan.scenario
     settings = AutopilotSettings(flavor="px4", urls=("udpin:127.0.0.1:0",), speedup=20, seed=1,
@@ -39,7 +39,7 @@ In-process::
 
 Subprocess::
 
-    from linksim.mavlink import launch_autopilot
+    from linksim.mock_autopilot import launch_autopilot
     with launch_autopilot(["udpin:127.0.0.1:0"], flavor="px4", speedup=20, seed=1,
                           extra_args=["--plan", "plan.json", "--events", "ev.jsonl"]) as proc:
         proc.pid, proc.ports, proc.client_url(0, "mavsdk")
@@ -59,16 +59,16 @@ import os as _os
 _os.environ.setdefault("MAVLINK20", "1")
 
 from linksim.mavproto.dialect import mavlink, mavutil  # noqa: E402
-from linksim.mavlink.autopilot import (  # noqa: E402
+from linksim.mock_autopilot.autopilot import (  # noqa: E402
     PX4_SITL_URLS, AutopilotSettings, Event, MockAutopilot, VehicleSnapshot)
 from linksim.mavproto.geo import PX4_SITL_HOME, Origin, deg_e7, global_from_ned, ned_from_global  # noqa: E402
-from linksim.mavlink.launch import AutopilotLaunchError, AutopilotProcess, launch_autopilot  # noqa: E402
-from linksim.mavlink.links import LinkError, LinkInfo  # noqa: E402
-from linksim.mavlink.mission import MissionItem, TransferSettings  # noqa: E402
-from linksim.mavlink.navigator import ExecutedCommand  # noqa: E402
-from linksim.mavlink.signing import SigningCounters, SigningKeyError, load_key, write_key  # noqa: E402
-from linksim.mavlink.power import DEFAULT_POWER, PowerCurve, PowerModel  # noqa: E402
-from linksim.mavlink.vehicle import Battery, Environment, VehicleLimits  # noqa: E402
+from linksim.mock_autopilot.launch import AutopilotLaunchError, AutopilotProcess, launch_autopilot  # noqa: E402
+from linksim.mock_autopilot.links import LinkError, LinkInfo  # noqa: E402
+from linksim.mock_autopilot.mission import MissionItem, TransferSettings  # noqa: E402
+from linksim.mock_autopilot.navigator import ExecutedCommand  # noqa: E402
+from linksim.mock_autopilot.signing import SigningCounters, SigningKeyError, load_key, write_key  # noqa: E402
+from linksim.mock_autopilot.power import DEFAULT_POWER, PowerCurve, PowerModel  # noqa: E402
+from linksim.mock_autopilot.vehicle import Battery, Environment, VehicleLimits  # noqa: E402
 
 __all__ = [
     "DEFAULT_POWER", "AutopilotLaunchError", "AutopilotProcess", "AutopilotSettings", "Battery",
