@@ -10,7 +10,7 @@ Measures, each command in a fresh process exactly as a user types it:
   speed-up, and at half and 1.5 times it for comparison: verdict and wall time; target PASS in
   <= 30 s wall.
 
-Usage: ``python benchmarks/first_use.py [--flights K] [-o benchmarks/results]``.
+Usage, from the repository root: ``python -m benchmarks.first_use [--flights K] [-o benchmarks/results]``.
 Writes ``first_use.json`` and ``first_use.md`` in the output directory.
 """
 
@@ -27,8 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
 
 CHECK_TARGET_PER_CORE = 10e6
 FLY_TARGET_S = 30.0
@@ -113,7 +113,7 @@ def _markdown(result: dict) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--flights", type=int, default=3, help="flights at the default speed-up (default 3)")
-    parser.add_argument("-o", "--output", default=str(ROOT / "benchmarks" / "results"))
+    parser.add_argument("-o", "--output", default=str(RESULTS))
     args = parser.parse_args()
     machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "load_start": os.getloadavg()[0]}
     with tempfile.TemporaryDirectory() as tmp:

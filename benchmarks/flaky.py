@@ -1,8 +1,8 @@
 """Stress harness: the end-to-end MAVLink and flight tests run N times while CPU hogs keep every
 core busy; pass counts per test.
 
-    PYTHONPATH=. python benchmarks/flaky.py                    # 20 runs, writes benchmarks/results/flaky.{json,md}
-    PYTHONPATH=. python benchmarks/flaky.py --runs 3 --workers 2 tests/test_mavlink_faults.py
+    python -m benchmarks.flaky                    # 20 runs, writes benchmarks/results/flaky.{json,md}
+    python -m benchmarks.flaky --runs 3 --workers 2 tests/test_mavlink_faults.py
 
 Each run is one ``python -m pytest`` process over the selection (default: :data:`DEFAULT_TESTS`
 minus the tests that start no vehicle, :data:`DEFAULT_DESELECT`), its outcomes read from a JUnit
@@ -33,7 +33,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = Path(__file__).resolve().parent / "results"
+RESULTS = ROOT / "benchmarks" / "results"
 
 #: The end-to-end tests: a mock autopilot (in-process or a subprocess) and a real client.
 DEFAULT_TESTS = ("tests/test_mavlink_faults.py", "tests/test_mavlink_mavsdk.py", "tests/test_flight_fly.py",

@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from linksim.mock_autopilot import AutopilotSettings, MockAutopilot, launch_autopilot, mavlink  # noqa: E402
 from planner import model  # noqa: E402
 from planner.scenario import build_scenario  # noqa: E402
-from planner.solvers.schemes import solve  # noqa: E402
+from planner.solve import solve_plan  # noqa: E402
 from tests.mavlink_fixtures import GroundStation, speed_item, user_item, waypoint  # noqa: E402
 
 M = mavlink
@@ -48,7 +48,7 @@ def waypoint_mission(n: int) -> list:
 
 def plan_mission():
     """The Ben2 plan of the default scenario as a timed mission (plan x -> east, y -> north)."""
-    plan = solve(build_scenario(), "ben2")
+    plan = solve_plan(build_scenario(), "ben2")
     sc, d = plan.scenario, plan.design
     q = d.waypoints - d.waypoints[0]  # fly from the origin
     speeds = model.segment_speeds(d.waypoints, d.alpha, sc.T, sc.N1, sc.N2)

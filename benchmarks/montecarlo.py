@@ -33,9 +33,9 @@ TARGET_PER_CORE = 10e6
 def _default_plan(path: Path) -> dict:
     from planner.plan import plan_to_dict, write_plan
     from planner.scenario import DEFAULT
-    from planner.solvers.schemes import solve
+    from planner.solve import solve_plan
 
-    plan = solve(DEFAULT, "prop")
+    plan = solve_plan(DEFAULT, "prop")
     write_plan(plan, path)
     return plan_to_dict(plan)
 

@@ -8,7 +8,7 @@ Each runs as a subprocess (its pool workers are its children); peak RSS is the l
 single process (``ru_maxrss`` of the waited-for children). Writes
 ``benchmarks/results/verify_timings.json`` and ``.md``.
 
-    python benchmarks/verify_timings.py [--paper-output reports/paper] [--skip-paper]
+    python -m benchmarks.verify_timings [--paper-output reports/paper] [--skip-paper]
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benchmarks" / "results"
 
 

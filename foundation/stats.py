@@ -14,6 +14,10 @@ from scipy import special  # not scipy.stats: its import alone costs about a sec
 
 from foundation.verdicts import FAIL, INCONCLUSIVE, PASS
 
+#: Confidence of a check when none is given: of ``linksim check``, of a campaign's checks and of
+#: the check a certified plan is designed for.
+DEFAULT_CONFIDENCE = 0.99
+
 
 def clopper_pearson(successes, trials, alpha):
     """Exact two-sided Clopper–Pearson interval (lower, upper) of a binomial proportion.

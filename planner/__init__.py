@@ -5,8 +5,12 @@ Layers, each importing only the ones above it:
 - :mod:`planner.scenario` — the validated scenario (inputs);
 - :mod:`planner.model` — one vectorized function per physical quantity;
 - :mod:`planner.design` — a design's exact evaluation and feasibility;
-- :mod:`planner.solvers` — PDSA, powers, trajectory SCA, the AO, schemes, optimal T;
-- :mod:`planner.plan` — the versioned plan file; :mod:`planner.cli` — the command line.
+- :mod:`planner.solvers` — PDSA, powers, trajectory SCA, the AO, schemes, optimal T (typed
+  solutions, no plans);
+- :mod:`planner.plan` — the versioned plan file, built from a solution;
+- :mod:`planner.certify`, :mod:`planner.flight_ready`, :mod:`planner.solve` — the certification
+  margin, the flight-ready recipe and ``certified_solve``, the one way a plan is solved;
+- :mod:`planner.cli` — the command line.
 """
 
 __version__ = "0.1.0"

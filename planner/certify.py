@@ -34,8 +34,6 @@ from planner.scenario import Scenario, ScenarioError
 SAFETY_SIGMAS = 3.0
 #: Most trials a check may be certified for (a check of more would run for days).
 MAX_CERTIFY_TRIALS = 10**12
-#: Confidence of the check when ``--certify`` gives only the trial count (linksim's default).
-DEFAULT_CONFIDENCE = 0.99
 
 
 def predicted_dep_lower(dep, trials: int, alpha: float, safety: float = SAFETY_SIGMAS):
@@ -67,7 +65,7 @@ def _smallest_margin(decides, what: str) -> float:
     return float(optimize.brentq(decides, 0.0, top, xtol=1e-12))
 
 
-def certification_margin(scenario: Scenario, trials: int, confidence: float = DEFAULT_CONFIDENCE,
+def certification_margin(scenario: Scenario, trials: int, confidence: float = stats.DEFAULT_CONFIDENCE,
                          safety: float = SAFETY_SIGMAS, looks: int = 1) -> tuple[float, dict]:
     """The smallest covert_margin for which a check of ``trials`` per slot at ``confidence`` is
     expected to decide PASS, and the record of how it was chosen (for the plan file).
@@ -123,7 +121,7 @@ def certification_margin(scenario: Scenario, trials: int, confidence: float = DE
     return margin, record
 
 
-def certified_scenario(scenario: Scenario, trials: int, confidence: float = DEFAULT_CONFIDENCE,
+def certified_scenario(scenario: Scenario, trials: int, confidence: float = stats.DEFAULT_CONFIDENCE,
                        looks: int = 1, option: str = "--certify") -> tuple[Scenario, dict]:
     """``scenario`` with the certification margin for that check, and the record of how it was
     chosen (the plan's ``covertness.certify``); the one way both ``planner solve`` and a
@@ -149,7 +147,7 @@ def parse_certify(text: str) -> tuple[int, float]:
         raise ScenarioError(f"--certify: trials must be an integer, got {parts[0][:40]!r}") from None
     if not 1 <= trials <= MAX_CERTIFY_TRIALS:
         raise ScenarioError(f"--certify: trials must lie in 1..{MAX_CERTIFY_TRIALS:,}, got {trials}")
-    confidence = DEFAULT_CONFIDENCE
+    confidence = stats.DEFAULT_CONFIDENCE
     if len(parts) == 2:
         try:
             confidence = float(parts[1])

@@ -1,4 +1,4 @@
-"""Command line of the planner: ``python -m planner solve|check|scenario|bench``.
+"""Command line of the planner: ``python -m planner solve|check|scenario``.
 
 I/O and argument handling only; the work is in :mod:`planner.solvers`.
 """
@@ -6,19 +6,20 @@ I/O and argument handling only; the work is in :mod:`planner.solvers`.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import signal
 import sys
-from pathlib import Path
 from typing import Callable
 
 from foundation.processes import available_cores, quiet_numerics, too_many_workers
-from foundation.io import FileError, ensure_writable, ensure_writable_directory
+from foundation.io import FileError, ensure_writable
+from foundation.stats import DEFAULT_CONFIDENCE
+from planner.model import scenario_covert_ratio
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, read_plan_document,
                           read_sign_key, write_plan)
 from planner.scenario import MAXIMUM, SCENARIO_KEYS, ScenarioError, build_scenario
+from planner.solvers.options import POWER_METHODS, SolveOptions
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
@@ -139,12 +140,12 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--scheme", choices=("prop", "ben1", "ben2"), default="prop",
                        help="prop: optimize α, powers and trajectory (multi-start); ben1: α fixed; "
                             "ben2: straight trajectory fixed (default: prop)")
-    solve.add_argument("--power", choices=("closed-form", "sca"), default="closed-form",
+    solve.add_argument("--power", choices=POWER_METHODS, default=SolveOptions.power_method,
                        help="power sub-problem: the exact closed form (default) or the paper's SCA P2.2.2")
-    solve.add_argument("--ben1-alpha", type=float, default=0.5, metavar="A",
+    solve.add_argument("--ben1-alpha", type=float, default=SolveOptions.ben1_alpha, metavar="A",
                        help="the fixed α of ben1 (default 0.5)")
-    solve.add_argument("--max-iterations", type=positive_int, default=60, metavar="K",
-                       help="AO iteration cap per start (default 60)")
+    solve.add_argument("--max-iterations", type=positive_int, default=SolveOptions.max_iterations, metavar="K",
+                       help=f"AO iteration cap per start (default {SolveOptions.max_iterations})")
     solve.add_argument("--workers", type=worker_count, metavar="K",
                        help="processes running Prop's starts (default: all cores; the plan is the "
                             "same for any number)")
@@ -160,7 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="with --optimize-T: grid points before refinement (default 8)")
     solve.add_argument("--certify", metavar="TRIALS[,CONFIDENCE]",
                        help="choose covert_margin so that `python -m linksim check --trials TRIALS "
-                            "--confidence CONFIDENCE` (default 0.99) is expected to decide PASS; the "
+                            f"--confidence CONFIDENCE` (default {DEFAULT_CONFIDENCE:g}) is expected to decide PASS; the "
                             "plan records how (see README, certification margin)")
     solve.add_argument("--flight-ready", action="store_true",
                        help="plan for flight: --certify for a 1,000,000-trial check (unless --certify "
@@ -185,22 +186,6 @@ def build_parser() -> argparse.ArgumentParser:
                           description="Print the scenario that a solve would use, resolved, as TOML.")
     _scenario_args(show)
 
-    bench = sub.add_parser("bench", help="benchmark the default prop solve and its scaling in N",
-                           description="Measure the default prop solve and its cost over N = N1 + N2.")
-    bench.add_argument("--sizes", type=int, nargs="+", default=[100, 200, 400], metavar="N")
-    bench.add_argument("--repeats", type=positive_int, default=3, metavar="K")
-    bench.add_argument("--results-dir", default="benchmarks/results", metavar="DIR",
-                       help="where planner.json and planner.md are written (default benchmarks/results)")
-    bench.add_argument("--quality", action="store_true",
-                       help="instead: the quality table (Prop over T, ε, P̂, r with and without a_max; "
-                            "the start that won, Ben1 over the α grid) -> planner-quality.{json,md}")
-    bench.add_argument("--baseline", metavar="DIR",
-                       help="a checkout of the previous release, run in the same benchmark (alternately "
-                            "with this one's solves; with --quality: at every point)")
-    bench.add_argument("--baseline-label", metavar="TEXT",
-                       help="how the reports name the --baseline checkout (default: its path)")
-    bench.add_argument("--workers", type=worker_count, metavar="K",
-                       help="processes for Prop's starts (default: all cores)")
     return parser
 
 
@@ -223,45 +208,46 @@ def _check_period_options(args) -> None:
         raise ScenarioError(f"--T-points: expected 2..100 grid points, got {args.T_points}")
 
 
+def _certify_request(args):
+    """What ``--certify`` and ``--flight-ready`` ask: the check to certify for (a flight-ready plan
+    is certified for :data:`planner.flight_ready.FLIGHT_READY_TRIALS` unless ``--certify`` says
+    otherwise) and the option its errors name."""
+    from planner.certify import parse_certify
+    from planner.flight_ready import FLIGHT_READY_TRIALS
+    from planner.solve import Certify
+
+    if args.certify is not None:
+        return Certify(*parse_certify(args.certify)), "--certify"
+    if args.flight_ready:
+        return Certify(FLIGHT_READY_TRIALS, DEFAULT_CONFIDENCE), "--flight-ready"
+    return None, "--certify"
+
+
 def _cmd_solve(args) -> int:
-    from planner.solvers.flight_period import optimize_flight_period
-    from planner.solvers.schemes import InfeasibleScenario, solve
+    from planner.solve import certified_solve
+    from planner.solvers.flight_period import PeriodSearch
+    from planner.solvers.schemes import InfeasibleScenario
 
     _check_period_options(args)
     scenario = _resolve_scenario(args)
     sign_key = read_sign_key(args.sign_key) if args.sign_key else None
     ensure_writable(args.output, "plan file", inputs={"scenario file": args.scenario, "signing key": args.sign_key})
-    certification = None
-    certify = args.certify
     if args.gust is not None and not args.flight_ready:
         raise ScenarioError("--gust: only with --flight-ready (the gusts the plan is made ready for)")
-    if args.flight_ready:
-        from planner.flight_ready import FLIGHT_READY_TRIALS, flight_ready_scenario
-
-        scenario = flight_ready_scenario(scenario, args.gust or 0.0)
-        certify = certify if certify is not None else str(FLIGHT_READY_TRIALS)
-    if certify is not None:
-        from planner.certify import certified_scenario, parse_certify
-
-        option = "--certify" if args.certify is not None else "--flight-ready"
-        scenario, certification = certified_scenario(scenario, *parse_certify(certify), option=option)
-    kw = {"power_method": args.power, "max_iterations": args.max_iterations,
-          "ben1_alpha": args.ben1_alpha, "workers": args.workers or available_cores()}
+    certify, option = _certify_request(args)
     if args.all_starts:
         print("note: --all-starts is no longer needed (every start runs to convergence); ignored",
               file=sys.stderr)
     if not 0 < args.ben1_alpha < 1:
         raise ScenarioError(f"--ben1-alpha: must lie in (0, 1), got {args.ben1_alpha}")
+    options = SolveOptions(power_method=args.power, max_iterations=args.max_iterations, ben1_alpha=args.ben1_alpha,
+                           workers=args.workers or available_cores())
+    period = PeriodSearch(tuple(args.T_range) if args.T_range else None, args.T_points) if args.optimize_T else None
     try:
-        if args.optimize_T:
-            plan = optimize_flight_period(scenario, args.scheme, T_range=args.T_range,
-                                          n_grid=args.T_points, **kw)
-        else:
-            plan = solve(scenario, args.scheme, **kw)
+        plan = certified_solve(scenario, args.scheme, options, certify=certify, period=period, option=option,
+                               flight_ready_gust=(args.gust or 0.0) if args.flight_ready else None)
     except InfeasibleScenario as err:
         raise ScenarioError(str(err)) from None
-    if certification is not None:
-        plan = dataclasses.replace(plan, certification=certification)
     path = write_plan(plan, args.output, sign_key=sign_key)
     ev = plan.evaluation()
     s = plan.solver
@@ -274,10 +260,11 @@ def _cmd_solve(args) -> int:
         a_max = "none" if sc.a_max is None else f"{sc.a_max:g} m/s²"
         print(f"  flight: relay position error r_R = {sc.r_R:g} m, a_max = {a_max}, wind = ({sc.wind[0]:g}, "
               f"{sc.wind[1]:g}) m/s (plan frame x east, y north); exact-model energy {ev.energy_exact:.1f} J")
+    certification = plan.certification
     if certification is not None:
         print(f"  certified for {certification['trials']:,} trials at confidence "
               f"{certification['confidence']:g}: covert_margin = {plan.scenario.covert_margin:.4g} "
-              f"(designed against λ_max = {plan.scenario.covert_ratio:.6g}, claims ε = {plan.scenario.eps:g})")
+              f"(designed against λ_max = {scenario_covert_ratio(plan.scenario):.6g}, claims ε = {plan.scenario.eps:g})")
     for note in s.get("notes", [])[:5]:
         print(f"  note: {note}")
     return 0
@@ -318,30 +305,9 @@ def _cmd_scenario(args) -> int:
     return 0
 
 
-def _cmd_bench(args) -> int:
-    from planner.bench import run_benchmark
-
-    baseline = Path(args.baseline) if args.baseline else None
-    if baseline is not None and not (baseline / "planner" / "__init__.py").is_file():
-        raise ScenarioError(f"--baseline: {baseline} is not a checkout of this project")
-    ensure_writable_directory(args.results_dir, "benchmark results")
-    if args.quality:
-        from planner.quality import run_quality
-
-        run_quality(workers=args.workers, baseline=baseline, echo=print, results_dir=Path(args.results_dir),
-                    baseline_label=args.baseline_label)
-        return 0
-
-    if any(n < 2 for n in args.sizes):
-        raise ScenarioError("bench: every size N must be >= 2")
-    run_benchmark(sizes=args.sizes, repeats=args.repeats, echo=print, results_dir=Path(args.results_dir),
-                  baseline=baseline, baseline_label=args.baseline_label)
-    return 0
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    handlers = {"solve": _cmd_solve, "check": _cmd_check, "scenario": _cmd_scenario, "bench": _cmd_bench}
+    handlers = {"solve": _cmd_solve, "check": _cmd_check, "scenario": _cmd_scenario}
     try:
         return handlers[args.command](args)
     except (ScenarioError, PlanError, FileError) as err:

@@ -111,7 +111,7 @@ def slot_bounds(scenario: Scenario, design: Design, gains: Gains) -> SlotBounds:
         R1=R1, R2=R2,
         detection_ratio=model.detection_ratio(design.P_S, gains.SW_robust, gains.RW_robust, sc.P_J_max),
         dep_lower=model.detection_error_probability(design.P_S, gains.SW_robust, gains.RW_robust, sc.P_J_max),
-        covert_cap=model.covert_power_cap(gains.SW_robust, gains.RW_robust, sc.covert_ratio, sc.P_J_max),
+        covert_cap=model.covert_power_cap(gains.SW_robust, gains.RW_robust, model.scenario_covert_ratio(sc), sc.P_J_max),
         phase1_rate=float(model.phase1_average_rate(design.alpha, R1)),
         phase2_rate=float(model.phase2_average_rate(design.alpha, R2)),
     )
@@ -205,52 +205,55 @@ class Violation:
 FLIGHT_LIMITS = frozenset({Requirement.SPEED, Requirement.ACCELERATION})
 
 
-def violations(scenario: Scenario, design: Design, rtol: float = FEASIBILITY_RTOL) -> list[Violation]:
-    """Every constraint of ``P2`` the design breaks, one :class:`Violation` each (empty = feasible).
-
-    Checks shapes, 0 < α < 1 (``P1h``), endpoints (``P1e``), speed per phase (``P1f``, ``P1g``),
-    the acceleration limit ``a_max`` between segments (when set; not in the paper), power bounds
-    (``P1c``, ``P1d``), the robust covert constraint per slot (``P2b``) and a finite energy under
-    the planning model.
-    """
+def _malformed(scenario: Scenario, design: Design) -> list[Violation]:
+    """Wrong shapes, then non-finite values and α outside (0, 1) (``P1h``)."""
     sc = scenario
-    out: list[Violation] = []
     shapes = {"waypoints": (design.waypoints.shape, (sc.N + 1, 2)),
               "P_S": (design.P_S.shape, (sc.N1,)), "P_R": (design.P_R.shape, (sc.N2,))}
-    for name, (got, want) in shapes.items():
-        if got != want:
-            out.append(Violation(Requirement.DESIGN, f"{name}: shape {got}, expected {want}"))
+    out = [Violation(Requirement.DESIGN, f"{name}: shape {got}, expected {want}")
+           for name, (got, want) in shapes.items() if got != want]
     if out:
         return out
     arrays = {"waypoints": design.waypoints, "P_S": design.P_S, "P_R": design.P_R}
-    for name, arr in arrays.items():
-        if not np.all(np.isfinite(arr)):
-            out.append(Violation(Requirement.DESIGN, f"{name}: contains non-finite values"))
+    out = [Violation(Requirement.DESIGN, f"{name}: contains non-finite values")
+           for name, arr in arrays.items() if not np.all(np.isfinite(arr))]
     if not np.isfinite(design.alpha) or not 0 < design.alpha < 1:
         out.append(Violation(Requirement.DESIGN, f"alpha: {design.alpha!r} not in (0, 1)"))
-    if out:
-        return out
+    return out
+
+
+def _first_five(requirement: Requirement, bad, line, more: str) -> list[Violation]:
+    """A violation for each of the first five indices in ``bad`` (``line(n)``), then one line
+    ``more`` (formatted with the count of the rest) if there are more."""
+    out = [Violation(requirement, line(n)) for n in bad[:5]]
+    if len(bad) > 5:
+        out.append(Violation(requirement, more.format(len(bad) - 5)))
+    return out
+
+
+def _flight_limit_violations(sc: Scenario, design: Design, rtol: float) -> list[Violation]:
+    """Endpoints (``P1e``), speed per phase (``P1f``, ``P1g``) and ``a_max`` between segments."""
+    out = []
     for label, idx, target in (("q[0] = q_I", 0, sc.q_I), ("q[N] = q_F", -1, sc.q_F)):
         err = float(np.linalg.norm(design.waypoints[idx] - np.asarray(target)))
         if err > ENDPOINT_ATOL:
             out.append(Violation(Requirement.ENDPOINT, f"endpoint {label} missed by {err:.3g} m"))
     speeds = model.segment_speeds(design.waypoints, design.alpha, sc.T, sc.N1, sc.N2)
-    bad = np.flatnonzero(speeds > sc.V_max * (1 + rtol))
-    for n in bad[:5]:
-        phase = 1 if n < sc.N1 else 2
-        out.append(Violation(Requirement.SPEED, f"speed: segment {n + 1} (phase {phase}) at "
-                                                f"{speeds[n]:.6g} m/s > V_max = {sc.V_max:g}"))
-    if len(bad) > 5:
-        out.append(Violation(Requirement.SPEED, f"speed: {len(bad) - 5} more segments too fast"))
+    out += _first_five(Requirement.SPEED, np.flatnonzero(speeds > sc.V_max * (1 + rtol)),
+                       lambda n: (f"speed: segment {n + 1} (phase {1 if n < sc.N1 else 2}) at "
+                                  f"{speeds[n]:.6g} m/s > V_max = {sc.V_max:g}"),
+                       "speed: {} more segments too fast")
     if sc.a_max is not None and sc.N > 1:
         acc = model.transition_accelerations(design.waypoints, design.alpha, sc.T, sc.N1, sc.N2)
-        over_acc = np.flatnonzero(acc > sc.a_max * (1 + rtol))
-        for n in over_acc[:5]:
-            out.append(Violation(Requirement.ACCELERATION, f"acceleration: waypoint {n + 1} needs "
-                                                           f"{acc[n]:.6g} m/s² > a_max = {sc.a_max:g}"))
-        if len(over_acc) > 5:
-            out.append(Violation(Requirement.ACCELERATION,
-                                 f"acceleration: {len(over_acc) - 5} more waypoints too sharp"))
+        out += _first_five(Requirement.ACCELERATION, np.flatnonzero(acc > sc.a_max * (1 + rtol)),
+                           lambda n: f"acceleration: waypoint {n + 1} needs {acc[n]:.6g} m/s² > a_max = {sc.a_max:g}",
+                           "acceleration: {} more waypoints too sharp")
+    return out
+
+
+def _power_violations(sc: Scenario, design: Design, rtol: float) -> list[Violation]:
+    """Power bounds (``P1c``, ``P1d``) and the robust covert constraint per slot (``P2b``)."""
+    out = []
     for name, arr, cap in (("P_S", design.P_S, sc.P_S_max), ("P_R", design.P_R, sc.P_R_max)):
         low = np.flatnonzero(arr < 0)
         high = np.flatnonzero(arr > cap * (1 + rtol))
@@ -260,16 +263,27 @@ def violations(scenario: Scenario, design: Design, rtol: float = FEASIBILITY_RTO
             out.append(Violation(Requirement.POWER, f"{name}: above its maximum {cap:g} W in slot(s) "
                                                     f"{(high + 1).tolist()[:5]}"))
     g = slot_gains(sc, design.waypoints)
-    cap = model.covert_power_cap(g.SW_robust, g.RW_robust, sc.covert_ratio, sc.P_J_max)
-    over = np.flatnonzero(design.P_S > cap * (1 + rtol))
-    for n in over[:5]:
-        out.append(Violation(Requirement.COVERTNESS, f"covert (P2b): slot {n + 1} P_S = {design.P_S[n]:.6g} W "
-                                                     f"> robust cap {cap[n]:.6g} W"))
-    if len(over) > 5:
-        out.append(Violation(Requirement.COVERTNESS,
-                             f"covert (P2b): {len(over) - 5} more slots over the cap"))
-    energy = design_energy(sc, design.waypoints, design.alpha, sc.energy_model)
+    cap = model.covert_power_cap(g.SW_robust, g.RW_robust, model.scenario_covert_ratio(sc), sc.P_J_max)
+    out += _first_five(Requirement.COVERTNESS, np.flatnonzero(design.P_S > cap * (1 + rtol)),
+                       lambda n: f"covert (P2b): slot {n + 1} P_S = {design.P_S[n]:.6g} W > robust cap {cap[n]:.6g} W",
+                       "covert (P2b): {} more slots over the cap")
+    return out
+
+
+def violations(scenario: Scenario, design: Design, rtol: float = FEASIBILITY_RTOL) -> list[Violation]:
+    """Every constraint of ``P2`` the design breaks, one :class:`Violation` each (empty = feasible).
+
+    Checks shapes, 0 < α < 1 (``P1h``), endpoints (``P1e``), speed per phase (``P1f``, ``P1g``),
+    the acceleration limit ``a_max`` between segments (when set; not in the paper), power bounds
+    (``P1c``, ``P1d``), the robust covert constraint per slot (``P2b``) and a finite energy under
+    the planning model.
+    """
+    out = _malformed(scenario, design)
+    if out:
+        return out
+    out = _flight_limit_violations(scenario, design, rtol) + _power_violations(scenario, design, rtol)
+    energy = design_energy(scenario, design.waypoints, design.alpha, scenario.energy_model)
     if not np.isfinite(energy):
         out.append(Violation(Requirement.ENERGY,
-                             f"energy: infinite under the '{sc.energy_model}' model (a hovering segment)"))
+                             f"energy: infinite under the '{scenario.energy_model}' model (a hovering segment)"))
     return out

@@ -12,18 +12,23 @@ import hmac
 import json
 import math
 import platform
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import jsonschema
 import numpy as np
 
 from planner.design import Design, evaluate, violations
+from planner.model import scenario_covert_ratio
 from foundation.io import find_non_finite, finite_or_none, key_path, read_file_bytes, read_json_file, write_json_atomic
 from planner.scenario import MAXIMUM, Scenario, ScenarioError, scenario_from_mapping
+
+if TYPE_CHECKING:  # the solvers' results are read, not built, here (no cvxpy import)
+    from planner.solvers.flight_period import PeriodSolution
+    from planner.solvers.schemes import SchemeSolution
 
 PLAN_FORMAT = "covert-relay-plan"
 PLAN_VERSION = "1.2"
@@ -35,7 +40,6 @@ EDITED = "plan edited after it was solved"
 #: Shortest HMAC key accepted (bytes): an HMAC-SHA256 key is meant to hold >= 128 bits.
 MIN_SIGN_KEY_BYTES = 16
 SCHEMA_PATH = Path(__file__).with_name("schemas") / "plan.schema.json"
-SCHEMES = ("prop", "ben1", "ben2")
 
 
 class PlanError(ValueError):
@@ -77,6 +81,54 @@ class Plan:
     def violations(self) -> list[str]:
         """Constraints the plan breaks, re-checked from the design alone."""
         return violations(self.scenario, self.design)
+
+
+#: The solver a plan's ``solver`` block names.
+SOLVER_NAME = "CLARABEL via cvxpy (DPP)"
+
+
+def solver_block(solution: "SchemeSolution") -> dict:
+    """The ``solver`` block of a plan file: the solver, every run's statuses, times (s),
+    iterations and notes summed over the runs, the options that mattered."""
+    results = [r for _, r in solution.runs]
+    block = {
+        "name": SOLVER_NAME,
+        "statuses": [s for r in results for s in r.statuses],
+        "solver_time": sum(r.solver_time for r in results),
+        "cpu_time": sum(r.cpu_time for r in results),  # the AO's processes, summed
+        "wall_time": solution.wall_time,
+        "iterations": sum(r.iterations for r in results),
+        "retries": sum(r.retries for r in results),
+        "retimed_solves": sum(r.retimed_solves for r in results),
+        "power_method": solution.options.power_method,
+        "notes": [n for r in results for n in r.notes],
+        "workers": solution.options.workers,
+    }
+    if not solution.best.converged:
+        block["notes"].append(f"stopped at the iteration cap ({solution.options.max_iterations}) before the "
+                              f"gain in φ fell to ξ̂ = {solution.scenario.xi:g}")
+    return block
+
+
+def plan_from_solution(solution: "SchemeSolution") -> Plan:
+    """The plan of a scheme's solution: its best design and trace, the solver block and, for
+    Prop or a scheme run from more than one start, every start's outcome."""
+    best, runs = solution.best, solution.runs
+    chosen = best.trace[0]["start"]
+    starts = tuple({"start": label, "cse": r.cse, "alpha": r.design.alpha, "iterations": r.iterations,
+                    "converged": r.converged, "used": label == chosen} for label, r in runs)
+    return Plan(scheme=solution.scheme, scenario=solution.scenario, design=best.design, trace=tuple(best.trace),
+                solver=solver_block(solution),
+                starts=starts if solution.scheme == "prop" or len(runs) > 1 else ())
+
+
+def plan_from_period_solution(period: "PeriodSolution") -> Plan:
+    """The plan of the best flight period, with the φ(T) curve and a note on the search."""
+    plan = plan_from_solution(period.best)
+    lo, hi = period.T_range
+    notes = list(plan.solver.get("notes", [])) + [
+        f"--optimize-T: {period.solves} solves over T in [{lo:g}, {hi:g}] s, best T = {plan.scenario.T:.4g} s"]
+    return replace(plan, T_curve=period.curve, solver={**plan.solver, "notes": notes})
 
 
 #: The distributions a plan's provenance names (other documents pass their own).
@@ -130,7 +182,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
     sc = plan.scenario
     doc["covertness"] = {
         "claim": {"eps": sc.eps, "criterion": sc.covert_criterion, "outage_max": sc.outage_max},
-        "design": {"covert_margin": sc.covert_margin, "ratio_max": sc.covert_ratio},
+        "design": {"covert_margin": sc.covert_margin, "ratio_max": scenario_covert_ratio(sc)},
         "certify": None if plan.certification is None else dict(plan.certification),
     }
     if plan.starts:

@@ -14,7 +14,6 @@ from typing import Any, Literal, Mapping, Sequence
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
-from planner.model.covertness import design_covert_ratio
 from foundation.io import loads_toml, read_text_file
 from foundation.validation import maximum_validator, minimum_validator, open_unit_interval
 
@@ -199,12 +198,6 @@ class Scenario(BaseModel):
     def N(self) -> int:
         """Number of slots N = N1 + N2 (docs/model.md §1)."""
         return self.N1 + self.N2
-
-    @property
-    def covert_ratio(self) -> float:
-        """λ_max the plan is designed against (:func:`planner.model.design_covert_ratio`)."""
-        return float(design_covert_ratio(self.eps, self.covert_margin, self.covert_criterion,
-                                         self.outage_max))
 
     def point(self, name: str) -> np.ndarray:
         """A node position as a float array of shape (2,), in m."""

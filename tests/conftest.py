@@ -7,7 +7,7 @@ import warnings
 import pytest
 
 from planner.scenario import DEFAULT, build_scenario
-from planner.solvers.schemes import solve
+from planner.solve import solve_plan
 
 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 
@@ -25,7 +25,7 @@ def default_scenario():
 @pytest.fixture(scope="session")
 def default_plans():
     """The three schemes on the paper's default scenario, solved once."""
-    return {scheme: solve(DEFAULT, scheme) for scheme in ("prop", "ben1", "ben2")}
+    return {scheme: solve_plan(DEFAULT, scheme) for scheme in ("prop", "ben1", "ben2")}
 
 
 @pytest.fixture(scope="session")
@@ -35,7 +35,7 @@ def small_scenario():
 
 @pytest.fixture(scope="session")
 def small_prop_plan(small_scenario):
-    return solve(small_scenario, "prop")
+    return solve_plan(small_scenario, "prop")
 
 
 @pytest.fixture(scope="session")
@@ -43,4 +43,4 @@ def sharp_turn_plan(small_scenario):
     """Ben1 on the small scenario without the acceleration limit: phase 1 is a straight line and
     phase 2 zig-zags near D with turns of ~3.5 m/s², more than a 3 m/s² vehicle can fly
     (:data:`SLOW_VEHICLE_ACCEL`): the flight tests' unflyable plan."""
-    return solve(small_scenario.replace(a_max=None), "ben1")
+    return solve_plan(small_scenario.replace(a_max=None), "ben1")

@@ -18,7 +18,7 @@ from planner import model
 from planner.design import Design
 from planner.plan import Plan, plan_from_dict, plan_to_dict, seal_plan_document
 from planner.scenario import build_scenario
-from planner.solvers.schemes import solve
+from planner.solve import solve_plan
 
 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 
@@ -28,13 +28,13 @@ SMALL = ("N1=10", "N2=10")
 @pytest.fixture(scope="session")
 def small_plan_doc() -> dict:
     """The ben2 plan of the N1 = N2 = 10 scenario (covert power cap binding in every slot)."""
-    return plan_to_dict(solve(build_scenario(overrides=SMALL), "ben2"))
+    return plan_to_dict(solve_plan(build_scenario(overrides=SMALL), "ben2"))
 
 
 @pytest.fixture(scope="session")
 def small_mean_plan_doc() -> dict:
     """The same scenario planned with jam_in_rate = mean (R1 claimed on average over P_J)."""
-    return plan_to_dict(solve(build_scenario(overrides=SMALL + ("jam_in_rate=mean",)), "ben2"))
+    return plan_to_dict(solve_plan(build_scenario(overrides=SMALL + ("jam_in_rate=mean",)), "ben2"))
 
 
 def with_design(doc: dict, **changes) -> dict:

@@ -7,7 +7,9 @@ from planner.design import evaluate, violations
 from planner.scenario import build_scenario
 from planner.solvers import trajectory
 from planner.solvers.ao import AOSettings, run_ao
-from planner.solvers.schemes import solve, straight_start
+from planner.solvers.options import SolveOptions
+from planner.solve import solve_plan
+from planner.solvers.schemes import straight_start
 
 
 def test_default_plans_are_feasible_monotone_and_ordered(default_plans):
@@ -47,7 +49,7 @@ def test_every_accepted_iterate_is_feasible(small_scenario):
 ])
 def test_prop_never_below_the_benchmarks_on_perturbed_scenarios(overrides):
     sc = build_scenario(overrides=("N1=12", "N2=12") + overrides)
-    plans = {s: solve(sc, s) for s in ("prop", "ben1", "ben2")}
+    plans = {s: solve_plan(sc, s) for s in ("prop", "ben1", "ben2")}
     phi = {s: p.evaluation().cse for s, p in plans.items()}
     assert phi["prop"] >= phi["ben1"] - 1e-12
     assert phi["prop"] >= phi["ben2"] - 1e-12
@@ -57,7 +59,7 @@ def test_prop_never_below_the_benchmarks_on_perturbed_scenarios(overrides):
 
 def test_exact_energy_model_plans_and_reports_both_energies(small_scenario):
     sc = small_scenario.replace(energy_model="exact")
-    plan = solve(sc, "ben1")
+    plan = solve_plan(sc, "ben1")
     ev = plan.evaluation()
     assert ev.energy == ev.energy_exact
     assert ev.energy_exact <= ev.energy_paper
@@ -69,7 +71,7 @@ def test_failed_solves_keep_the_last_feasible_iterate(small_scenario, monkeypatc
     monkeypatch.setattr(trajectory, "RETRY_SETTINGS", ({"max_iter": 1}, {"max_iter": 1, "equilibrate_enable": False}))
     sc = small_scenario
     start = straight_start(sc, 0.5)
-    res = run_ao(sc, start, AOSettings(optimize_alpha=False, max_iterations=3))
+    res = run_ao(sc, start, AOSettings(optimize_alpha=False, options=SolveOptions(max_iterations=3)))
     assert res.design.waypoints.tolist() == start.waypoints.tolist()
     assert any("trajectory solve failed" in n for n in res.notes)
     assert res.retries >= 1
@@ -102,8 +104,8 @@ def test_every_compiled_problem_is_dpp(small_scenario, changes, joint_power):
 
 
 def test_sca_power_option_runs_the_paper_ao(small_scenario):
-    closed = solve(small_scenario, "ben1")
-    sca = solve(small_scenario, "ben1", power_method="sca")
+    closed = solve_plan(small_scenario, "ben1")
+    sca = solve_plan(small_scenario, "ben1", SolveOptions(power_method="sca"))
     assert sca.solver["power_method"] == "sca"
     assert sca.violations() == []
     assert sca.evaluation().cse == pytest.approx(closed.evaluation().cse, rel=1e-3)
@@ -116,10 +118,10 @@ def test_acceleration_limit_is_met_and_can_be_lifted(default_plans, small_scenar
     acc = model.transition_accelerations(plan.waypoints, plan.alpha, sc.T, sc.N1, sc.N2)
     assert acc.max() <= sc.a_max * (1 + 1e-9)
     # without the limit (the paper as published) the optimum turns harder than a slow vehicle can
-    free = solve(small_scenario.replace(a_max=None), "prop")
+    free = solve_plan(small_scenario.replace(a_max=None), "prop")
     acc_free = model.transition_accelerations(free.waypoints, free.alpha, free.scenario.T, free.scenario.N1,
                                               free.scenario.N2)
-    limited = solve(small_scenario.replace(a_max=1.5), "prop")
+    limited = solve_plan(small_scenario.replace(a_max=1.5), "prop")
     assert acc_free.max() > limited.scenario.a_max
     assert free.evaluation().cse >= limited.evaluation().cse * 0.98
     assert limited.violations() == [] and free.violations() == []

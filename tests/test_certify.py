@@ -20,7 +20,7 @@ from planner.certify import (certification_margin, parse_certify, predicted_dep_
 from planner.cli import main as planner_main
 from planner.plan import PlanError, load_plan, plan_from_dict, plan_to_dict
 from planner.scenario import ScenarioError, build_scenario, scenario_from_mapping
-from planner.solvers.schemes import solve
+from planner.solve import solve_plan
 from linksim.montecarlo import check_plan, make_settings
 from linksim.montecarlo.check import outage_method
 from linksim.montecarlo.settings import SettingsError
@@ -46,12 +46,12 @@ def _worst_slot(check_doc) -> int:
 
 @pytest.fixture(scope="module")
 def mean_plan_doc():
-    return plan_to_dict(solve(build_scenario(overrides=SMALL), "ben2"))
+    return plan_to_dict(solve_plan(build_scenario(overrides=SMALL), "ben2"))
 
 
 @pytest.fixture(scope="module")
 def outage_plan_doc():
-    return plan_to_dict(solve(build_scenario(overrides=SMALL + OUTAGE + ("covert_margin=0.05",)), "ben2"))
+    return plan_to_dict(solve_plan(build_scenario(overrides=SMALL + OUTAGE + ("covert_margin=0.05",)), "ben2"))
 
 
 # ---------------------------------------------------------------------------- scenario keys
@@ -98,7 +98,7 @@ def test_design_ratio_of_each_criterion():
     # the mean constraint the plan claims still holds where the outage cap is looser (δ > 1/e)
     assert model.design_covert_ratio(0.01, 0.1, "outage", 0.5) == pytest.approx(0.009)
     sc = build_scenario(overrides=OUTAGE + ("covert_margin=0.1",))
-    assert sc.covert_ratio == pytest.approx(0.009 / np.log(20.0))
+    assert model.scenario_covert_ratio(sc) == pytest.approx(0.009 / np.log(20.0))
 
 
 @pytest.mark.parametrize("delta", [0.5, 0.2, 0.05, 0.01])
@@ -132,13 +132,13 @@ def test_every_scheme_designs_against_the_ratio(scheme):
     base = build_scenario(overrides=SMALL)
     for sc in (base.replace(covert_margin=0.2),
                base.replace(covert_criterion="outage", outage_max=0.01)):
-        plan = solve(sc, scheme)
+        plan = solve_plan(sc, scheme)
         assert not plan.violations()
         ev = plan.evaluation()
         ratio = 1.0 - ev.dep_lower  # robust λ per slot
-        assert np.all(ratio <= sc.covert_ratio * (1 + 1e-9))
-        assert np.max(ratio) == pytest.approx(sc.covert_ratio, rel=1e-6)  # the cap binds somewhere
-        assert sc.covert_ratio < sc.eps
+        assert np.all(ratio <= model.scenario_covert_ratio(sc) * (1 + 1e-9))
+        assert np.max(ratio) == pytest.approx(model.scenario_covert_ratio(sc), rel=1e-6)  # the cap binds somewhere
+        assert model.scenario_covert_ratio(sc) < sc.eps
 
 
 def test_plan_records_claim_and_design_and_reads_version_1_0(outage_plan_doc, tmp_path):
@@ -248,7 +248,7 @@ def test_outage_plan_with_source_power_raised_20_percent_in_one_slot_fails(outag
 
 
 def test_small_outage_is_decided_by_importance_sampling():
-    doc = plan_to_dict(solve(build_scenario(overrides=SMALL + (
+    doc = plan_to_dict(solve_plan(build_scenario(overrides=SMALL + (
         "covert_criterion=outage", "outage_max=1e-6", "covert_margin=0.1")), "ben2"))
     settings = make_settings(trials=20_000)
     assert outage_method(settings, 20_000, 1e-6) == "importance_sampling"

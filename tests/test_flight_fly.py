@@ -243,13 +243,13 @@ def test_a_plan_with_r_R_is_covert_as_flown_and_the_same_plan_without_it_is_not(
     5 m/s² vehicle tracks within about a metre (at a_max = 5 the reference is shaped 4 m from
     the plan's points, README)."""
     from planner.scenario import build_scenario
-    from planner.solvers.schemes import solve
+    from planner.solve import solve_plan
 
     settings = FlightSettings(speedup=scaled_speedup(OFFBOARD_SPEEDUP, MIN_SPEEDUP), seed=3)
     assert settings.tolerances.covert_rtol == 0.0
     docs = {}
     for r_R in (5.0, 0.0):
-        plan = solve(build_scenario(overrides=("a_max=4", f"r_R={r_R:g}")), "prop")
+        plan = solve_plan(build_scenario(overrides=("a_max=4", f"r_R={r_R:g}")), "prop")
         docs[r_R] = fly_plan(plan_to_dict(plan), settings)
         validate_flight_document(docs[r_R])
     robust, plain = _checks(docs[5.0]), _checks(docs[0.0])

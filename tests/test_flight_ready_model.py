@@ -12,7 +12,7 @@ from planner import model
 from planner.design import Design, Requirement, design_energy, evaluate, slot_gains, violations
 from planner.scenario import DEFAULT, ScenarioError, build_scenario
 from planner.solvers.alpha import alpha_problem
-from planner.solvers.schemes import solve
+from planner.solve import solve_plan
 
 PINS = json.loads((Path(__file__).parent / "data" / "design_pins.json").read_text())
 
@@ -30,7 +30,7 @@ def test_still_air_without_relay_error_is_the_previous_planner_to_the_last_digit
     pin = PINS[name]
     scenario = DEFAULT.replace(**pin["changes"])
     assert scenario.r_R == 0 and scenario.wind == (0.0, 0.0)
-    _assert_pinned(solve(scenario, pin["scheme"]), pin)
+    _assert_pinned(solve_plan(scenario, pin["scheme"]), pin)
 
 
 def test_default_prop_plan_is_pinned(default_plans):
@@ -98,7 +98,7 @@ def test_relay_error_lowers_every_claim_and_the_plan_keeps_them(small_prop_plan)
     # the r_R = 0 plan at its covert cap breaks the constraint once the relay may be 5 m off
     assert not violations(sc, design)
     assert any(v.requirement is Requirement.COVERTNESS for v in violations(sc.replace(r_R=5.0), design))
-    plan = solve(sc.replace(r_R=5.0), "prop")
+    plan = solve_plan(sc.replace(r_R=5.0), "prop")
     assert not violations(plan.scenario, plan.design)
     assert plan.evaluation().cse < small_prop_plan.evaluation().cse
 
@@ -146,7 +146,7 @@ def test_alpha_energy_slope_in_wind_matches_finite_differences(small_prop_plan, 
 def test_wind_aware_plan_spends_less_in_its_wind_than_the_still_air_plan(small_prop_plan):
     """A plan that knows the wind beats the still-air plan flown in that wind (its φ there)."""
     windy = small_prop_plan.scenario.replace(wind=(-6.0, 0.0))  # a headwind on the q_I -> q_F transit
-    aware = solve(windy, "prop")
+    aware = solve_plan(windy, "prop")
     assert not violations(windy, aware.design)
     unaware = evaluate(windy, small_prop_plan.design)
     assert aware.evaluation().cse > unaware.cse

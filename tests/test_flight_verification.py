@@ -257,11 +257,11 @@ def test_flown_positions_take_no_relay_disk(small_scenario):
     flown faithfully keeps the slack its disk bought; with the disk added around the flown
     positions again the jamming bound is the planner's own, weaker one (negative control)."""
     from planner.design import slot_gains
-    from planner.solvers.schemes import solve
+    from planner.solve import solve_plan
 
     from linksim.flight.verification import flown_gains
 
-    plan = solve(small_scenario.replace(r_R=3.0), "prop")
+    plan = solve_plan(small_scenario.replace(r_R=3.0), "prop")
     sc, q = plan.scenario, plan.design.waypoints
     measured, robust = flown_gains(sc, q, None), slot_gains(sc, q)
     assert np.all(measured.RW_robust > robust.RW_robust) and np.all(measured.SR > robust.SR)

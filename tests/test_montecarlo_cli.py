@@ -15,7 +15,7 @@ from montecarlo_fixtures import small_plan_doc  # noqa: F401  (session fixture)
 from foundation.io import write_json_atomic
 from planner.plan import write_plan
 from planner.scenario import DEFAULT
-from planner.solvers.schemes import solve
+from planner.solve import solve_plan
 from linksim.montecarlo import check_document_errors
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -102,7 +102,7 @@ def test_cli_bad_settings_are_one_error_line(small_plan_file, tmp_path, args, ne
 def test_cli_on_the_default_prop_plan_at_default_settings(tmp_path):
     """Acceptance: the default prop plan, default settings, prints its verdicts; the JSON validates.
     (Its wall time is measured by benchmarks/montecarlo.py, not asserted here.)"""
-    write_plan(solve(DEFAULT, "prop"), tmp_path / "plan.json")
+    write_plan(solve_plan(DEFAULT, "prop"), tmp_path / "plan.json")
     proc = _cli("plan.json", cwd=tmp_path, timeout=200)
     doc = json.loads((tmp_path / "check.json").read_text())
     assert check_document_errors(doc) == []

@@ -23,7 +23,7 @@ from planner.certify import certification_margin
 from foundation.io import write_json_atomic
 from planner.plan import plan_from_dict, plan_hash, plan_to_dict
 from planner.scenario import build_scenario
-from planner.solvers.schemes import solve
+from planner.solve import solve_plan
 from linksim.montecarlo import check_document_errors, check_plan, make_settings
 from linksim.montecarlo.check import search_eavesdropper, search_warden, source_relay_worst, worst_secrecy_rate
 from linksim.montecarlo.executor import run_campaigns
@@ -110,14 +110,14 @@ def _check(doc, check_id):
 def ben1_doc():
     """Ben1 of the small scenario, r_R = 0: its last phase-1 slots are within 2 % of the covert
     bound at the true worst warden position."""
-    return plan_to_dict(solve(build_scenario(overrides=SMALL), "ben1"))
+    return plan_to_dict(solve_plan(build_scenario(overrides=SMALL), "ben1"))
 
 
 @pytest.fixture(scope="module")
 def relay_plan_doc():
     """Ben1 planned for a relay error of R_R, with the margin ``--certify 1000000`` would choose."""
     margin, _ = certification_margin(build_scenario(overrides=SMALL), 1_000_000)
-    return plan_to_dict(solve(build_scenario(overrides=SMALL + (f"covert_margin={margin}", f"r_R={R_R}")), "ben1"))
+    return plan_to_dict(solve_plan(build_scenario(overrides=SMALL + (f"covert_margin={margin}", f"r_R={R_R}")), "ben1"))
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,6 @@
 """The planner's command line: main job, help, bad input, optimal T."""
 
+import importlib
 import json
 import os
 import subprocess
@@ -67,7 +68,19 @@ def test_help_describes_every_option():
     solve = run_cli("solve", "--help").stdout
     for option in ("--scheme", "--set", "--energy", "--optimize-T", "--T-range", "--power", "-o"):
         assert option in solve
-    assert "bench" in top.stdout and "--sizes" in run_cli("bench", "--help").stdout
+
+
+@pytest.mark.parametrize("benchmark", ["planner_speed", "planner_quality"])
+def test_the_planner_benchmarks_refuse_bad_outputs_in_one_line(benchmark, tmp_path, capsys):
+    """The benchmarks live in ``benchmarks/`` (``python -m benchmarks.NAME``), not in the planner."""
+    main_of = importlib.import_module(f"benchmarks.{benchmark}").main
+    for argv, needle in ((["--results-dir", "/proc/x"], "/proc/x: cannot write"),
+                         (["--baseline", str(tmp_path)], "is not a checkout of this project")):
+        with pytest.raises(SystemExit) as stop:
+            main_of(argv)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert stop.value.code == 2 and len(err) == 1 and needle in err[0], err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_optimize_T_returns_the_best_of_its_curve(tmp_path):

@@ -11,9 +11,11 @@ from planner import model
 from planner.design import Requirement, evaluate, slot_gains, violations
 from planner.solvers import ao, portfolio
 from planner.solvers.ao import AOSettings, run_ao
+from planner.solvers.options import SolveOptions
 from planner.solvers.flyable import flyable_trajectory
 from planner.solvers.power import closed_form_powers
-from planner.solvers.schemes import solve, straight_start
+from planner.solve import solve_plan
+from planner.solvers.schemes import straight_start
 from planner.solvers.trajectory import LENGTH_UNIT, TrajectorySCA
 
 
@@ -94,7 +96,8 @@ def test_extrapolation_is_made_flyable_where_it_overshoots_the_acceleration_limi
     """Under a tight a_max the over-relaxed steps overshoot the limit; made flyable, some of them
     raise φ, and every candidate offered that way meets every constraint."""
     sc = small_scenario.replace(a_max=3.0)
-    run = run_ao(sc, straight_start(sc, 0.4), AOSettings(optimize_alpha=False, max_iterations=12, keep_history=True))
+    run = run_ao(sc, straight_start(sc, 0.4), AOSettings(optimize_alpha=False, options=SolveOptions(max_iterations=12),
+                                                   keep_history=True))
     made_flyable, improving = 0, 0
     for before, after in zip(run.history, run.history[1:]):
         phi = evaluate(sc, after).cse
@@ -140,7 +143,7 @@ def test_joint_step_lets_phase1_leave_the_warden_where_the_paper_step_cannot(sma
 
 def test_retimed_alpha_step_moves_alpha_the_acceleration_limit_holds(small_scenario):
     sc = small_scenario.replace(a_max=2.0)
-    held = run_ao(sc, straight_start(sc, 0.5), AOSettings(optimize_alpha=False, max_iterations=15))
+    held = run_ao(sc, straight_start(sc, 0.5), AOSettings(optimize_alpha=False, options=SolveOptions(max_iterations=15)))
     result = ao.AOResult(design=held.design, cse=held.cse, trace=[])
     target = 0.3
     candidates = list(ao._retimed(sc, held.design, target, held.cse, TrajectorySCA(sc), result))
@@ -193,26 +196,26 @@ def test_characteristic_speeds_of_the_exact_model(default_scenario):
 
 
 def test_prop_is_identical_for_any_number_of_workers(small_scenario):
-    one = solve(small_scenario, "prop", workers=1)
-    two = solve(small_scenario, "prop", workers=2)
+    one = solve_plan(small_scenario, "prop", SolveOptions(workers=1))
+    two = solve_plan(small_scenario, "prop", SolveOptions(workers=2))
     np.testing.assert_array_equal(one.waypoints, two.waypoints)
     assert one.alpha == two.alpha
     assert [s["start"] for s in one.starts] == [s["start"] for s in two.starts]
 
 
 def test_prop_is_not_below_ben1_at_any_held_alpha_nor_below_a_warm_start(small_scenario):
-    prop = solve(small_scenario, "prop").evaluation().cse
+    prop = solve_plan(small_scenario, "prop").evaluation().cse
     for alpha in sorted(set(portfolio.HOLD_ALPHAS) | {0.5}):
-        assert prop >= solve(small_scenario, "ben1", ben1_alpha=alpha).evaluation().cse * (1 - 1e-9), alpha
+        assert prop >= solve_plan(small_scenario, "ben1", SolveOptions(ben1_alpha=alpha)).evaluation().cse * (1 - 1e-9), alpha
     # a caller's better design, given as a warm start, is never lost
-    better = solve(small_scenario, "prop", max_iterations=60)
-    warmed = solve(small_scenario.replace(eps=0.02), "prop", warm_start=better.design)
+    better = solve_plan(small_scenario, "prop", SolveOptions(max_iterations=60))
+    warmed = solve_plan(small_scenario.replace(eps=0.02), "prop", warm_start=better.design)
     assert warmed.evaluation().cse >= evaluate(small_scenario.replace(eps=0.02), better.design).cse
     assert "warm" in [s["start"] for s in warmed.starts]
 
 
 def test_every_start_runs_to_convergence_and_the_best_is_kept(small_scenario):
-    plan = solve(small_scenario, "prop")
+    plan = solve_plan(small_scenario, "prop")
     starts = [s for s in plan.starts if s["start"] != "ben2"]
     assert all(s["converged"] for s in starts)
     # the grafts are those of the best converged starts
@@ -246,4 +249,4 @@ PINS = [
 
 @pytest.mark.parametrize("changes, floor", PINS)
 def test_regression_pins(small_scenario, changes, floor):
-    assert solve(small_scenario.replace(**changes), "prop").evaluation().cse >= floor
+    assert solve_plan(small_scenario.replace(**changes), "prop").evaluation().cse >= floor

@@ -24,7 +24,7 @@ from foundation.io import FileError, ensure_writable, json_safe, loads_strict, r
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, plan_to_dict,
                           read_plan_document, seal_plan_document)
 from planner.scenario import build_scenario
-from planner.solvers.schemes import solve
+from planner.solve import solve_plan
 from verify.campaign_file import CampaignError, campaign_from_text
 from verify.store import DirectoryLock, StoreError
 from tests.mavlink_fixtures import load_factor
@@ -42,7 +42,7 @@ HUGE_CAMPAIGN = 'name = "huge"\n[sweep.grid]\n' + "".join(
 
 @pytest.fixture(scope="module")
 def plan_doc() -> dict:
-    return plan_to_dict(solve(build_scenario(overrides=("N1=6", "N2=6")), "ben2"))
+    return plan_to_dict(solve_plan(build_scenario(overrides=("N1=6", "N2=6")), "ben2"))
 
 
 @pytest.fixture(scope="module")
@@ -166,8 +166,6 @@ BAD_INPUTS = [
      "tcp://127.0.0.1:9"),
     ("verify report {in}/corrupt", 2, "campaign.sqlite: not a usable campaign store"),
     ("verify paper -o /proc/x", 2, "/proc/x: cannot write"),
-    ("planner bench --results-dir /proc/x", 2, "/proc/x: cannot write"),
-    ("planner bench --baseline {in}/a_dir", 2, "a_dir is not a checkout of this project"),
     ("verify campaign --bogus", 2, "--bogus"),
     ("verify campaign {in}/one.toml -o out --workers 10000", 2, "--workers: 10000 is more than"),
 ]

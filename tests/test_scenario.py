@@ -4,6 +4,8 @@ import math
 
 import pytest
 
+from planner.model import scenario_covert_ratio
+
 from planner.scenario import (DEFAULT, SCENARIO_KEYS, Scenario, ScenarioError, build_scenario,
                               parse_override, scenario_from_mapping)
 
@@ -20,7 +22,7 @@ def test_defaults_are_model_md_table():
         "xi B psi T jam_in_rate energy_model P0 P1 U_tip v0 d0 rho s A "
         "covert_margin covert_criterion outage_max r_R wind".split())
     assert (sc.r_R, sc.wind) == (0, (0, 0))
-    assert (sc.covert_margin, sc.covert_criterion, sc.outage_max, sc.covert_ratio) == (0, "mean", None, 0.01)
+    assert (sc.covert_margin, sc.covert_criterion, sc.outage_max, scenario_covert_ratio(sc)) == (0, "mean", None, 0.01)
 
 
 def test_acceleration_limit_can_be_lifted():

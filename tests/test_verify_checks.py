@@ -8,7 +8,7 @@ import pytest
 
 from planner.plan import plan_from_dict, plan_to_dict
 from planner.scenario import DEFAULT
-from planner.solvers.schemes import solve
+from planner.solve import solve_plan
 from verify import linksim_steps as steps
 from verify.plan_rechecks import plan_checks
 from verify.verdicts import parse_row_key, row_key, row_label, run_verdicts, worst
@@ -16,7 +16,7 @@ from verify.verdicts import parse_row_key, row_key, row_label, run_verdicts, wor
 
 @pytest.fixture(scope="module")
 def plan_doc():
-    return plan_to_dict(solve(DEFAULT.replace(N1=6, N2=6), "ben2"))
+    return plan_to_dict(solve_plan(DEFAULT.replace(N1=6, N2=6), "ben2"))
 
 
 def _by_req(doc):

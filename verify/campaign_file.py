@@ -66,7 +66,8 @@ from typing import Any, Mapping
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
 from foundation.io import loads_toml, read_text_file
-from planner.plan import SCHEMES
+from foundation.stats import DEFAULT_CONFIDENCE
+from planner.solvers.options import SCHEMES
 from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
 from foundation.validation import build_settings
 from verify import linksim_steps
@@ -561,7 +562,7 @@ def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: t
 
             trials = int(montecarlo.get("trials", DEFAULT_TRIALS))
             budget = TrialPlan(warden=trials, rate_R1=trials, rate_R2=trials, rule="budget")
-            certify = {"trials": trials, "confidence": float(montecarlo.get("confidence", 0.99)),
+            certify = {"trials": trials, "confidence": float(montecarlo.get("confidence", DEFAULT_CONFIDENCE)),
                        "looks": len(look_schedule(budget, bool(montecarlo.get("sequential", False))))}
         out.append(Variant(name=name, schemes=chosen,
                            scenario={k: (list(v) if isinstance(v, tuple) else v) for k, v in changes.items()},

@@ -14,7 +14,8 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from planner.plan import SCHEMES
+from foundation.stats import DEFAULT_CONFIDENCE
+from planner.solvers.options import SCHEMES
 from planner.scenario import ScenarioError, build_scenario
 from verify import figures
 from verify.campaign_file import CampaignError
@@ -27,7 +28,7 @@ MARGINS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)
 #: Outage levels δ of the right panel (outage criterion, no margin).
 OUTAGE_LEVELS = (0.5, 0.2, 0.1, 0.05, 0.01)
 #: The check the marked --certify margin is chosen for: trials per slot, confidence.
-CERTIFY_CHECK = (1_000_000, 0.99)
+CERTIFY_CHECK = (1_000_000, DEFAULT_CONFIDENCE)
 
 
 def certainty_points(margins: Sequence[float] = MARGINS,

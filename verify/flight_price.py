@@ -23,7 +23,7 @@ import numpy as np
 
 from planner.design import Design, evaluate
 from foundation.io import write_bytes_atomic, write_json_atomic, write_text_atomic
-from planner.plan import SCHEMES
+from planner.solvers.options import SCHEMES
 from planner.scenario import ScenarioError, build_scenario, scenario_from_mapping
 from verify import figures
 from verify.campaign_file import CampaignError

@@ -61,7 +61,7 @@ def plan_checks(plan: Plan, plan_doc: dict) -> list[dict]:
     out.append(_check("covertness", by_req.get("covertness", []),
                       f"robust DEP lower bound >= 1 - ε = {1 - sc.eps:g} in all {sc.N1} phase-1 slots "
                       f"(lowest {ev.dep_lower[n]:.6g} in slot {n + 1}"
-                      + (f"; designed for >= 1 - λ_max = {1 - sc.covert_ratio:.6g})" if sc.covert_ratio < sc.eps
+                      + (f"; designed for >= 1 - λ_max = {1 - model.scenario_covert_ratio(sc):.6g})" if model.scenario_covert_ratio(sc) < sc.eps
                          else ")"),
                       n + 1, dep_margin[n], "probability", warden=PLANNER_WARDEN))
 

@@ -8,7 +8,6 @@ campaign record the failure and go on.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import platform
 import time
@@ -19,6 +18,8 @@ from typing import Any
 from foundation.io import json_safe
 from planner.plan import plan_hash, plan_to_dict
 from planner.scenario import ScenarioError, scenario_from_mapping
+from planner.solve import Certify, certified_problem
+from planner.solvers.options import SolveOptions
 from verify import linksim_steps
 from verify.campaign_file import RUN_FORMAT_VERSION, RunSpec
 from verify.plan_rechecks import plan_checks
@@ -62,33 +63,21 @@ def run_point(spec: RunSpec | dict) -> dict[str, Any]:
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            scenario = scenario_from_mapping(spec.scenario, "")
-            certification = None
-            if spec.flight_ready is not None:  # planner solve --flight-ready, as a campaign run
-                from planner.flight_ready import flight_ready_scenario
-
-                scenario = flight_ready_scenario(scenario, spec.flight_ready["gust"])
-            if spec.certify is not None:  # a certified run: the margin its own check can decide
-                from planner.certify import certified_scenario
-
-                scenario, certification = certified_scenario(scenario, spec.certify["trials"],
-                                                             spec.certify["confidence"],
-                                                             looks=spec.certify.get("looks", 1),
-                                                             option="certify")
-            record["scenario"] = scenario.to_dict()
+            # planner solve --flight-ready and --certify, as a campaign run
+            problem = certified_problem(scenario_from_mapping(spec.scenario, ""),
+                                        None if spec.certify is None else Certify(**spec.certify),
+                                        None if spec.flight_ready is None else spec.flight_ready["gust"],
+                                        option="certify")
+            record["scenario"] = problem.scenario.to_dict()
 
             step = "solve"
-            from planner.solvers.schemes import solve  # heavy import (cvxpy) only where runs execute
-
             t0 = time.perf_counter()
             warm = None
             if spec.warm_start is not None:
                 from planner.design import Design
 
                 warm = Design(**{k: spec.warm_start[k] for k in ("alpha", "waypoints", "P_S", "P_R")})
-            plan = solve(scenario, spec.scheme, warm_start=warm, **spec.planner)
-            if certification is not None:
-                plan = dataclasses.replace(plan, certification=certification)
+            plan = problem.solve(spec.scheme, SolveOptions(**spec.planner), warm_start=warm)
             doc = plan_to_dict(plan)
             record["timings"]["solve_s"] = time.perf_counter() - t0
             record["plan"], record["plan_hash"] = doc, plan_hash(doc)

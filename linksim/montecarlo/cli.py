@@ -8,6 +8,7 @@ import time
 
 from planner.cli import integrity_args, plan_command, positive_int, worker_count
 from foundation.io import FileError, ensure_writable, write_json_atomic
+from foundation.stats import DEFAULT_CONFIDENCE
 from planner.plan import PlanError, read_plan_document, read_sign_key
 
 EXIT_PASS = 0
@@ -56,8 +57,8 @@ def register(subparsers) -> None:
                    help="sequential test: look at 65536, 131072, ... trials up to the budget "
                         "(--trials or --halfwidth) and stop as soon as no check is INCONCLUSIVE; "
                         "the error is split over the looks")
-    p.add_argument("--confidence", type=_float, default=0.99, metavar="C",
-                   help="confidence of every check, jointly over its slots (default 0.99)")
+    p.add_argument("--confidence", type=_float, default=DEFAULT_CONFIDENCE, metavar="C",
+                   help=f"confidence of every check, jointly over its slots (default {DEFAULT_CONFIDENCE:g})")
     p.add_argument("--seed", type=int, default=1, metavar="S", help="random seed (default 1)")
     p.add_argument("--workers", type=worker_count, default=default_workers(), metavar="K",
                    help="worker processes (default: available cores, at most 2; at most the cores); "

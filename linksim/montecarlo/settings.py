@@ -12,6 +12,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
 from foundation.processes import available_cores, too_many_workers
+from foundation.stats import DEFAULT_CONFIDENCE
 from foundation.validation import minimum_validator, open_unit_interval
 
 #: Warden models of docs/model.md §10, in the order they are reported.
@@ -63,7 +64,7 @@ class CheckSettings(BaseModel):
     halfwidth: float | None = None  # plan the trials so probabilities are within ±halfwidth
     max_trials: int = 200_000_000  # refuse a halfwidth that needs more trials than this
     sequential: bool = False  # look at 65536 x 2^k trials and stop once nothing is INCONCLUSIVE
-    confidence: float = 0.99
+    confidence: float = DEFAULT_CONFIDENCE
     seed: int = 1
     finite_samples: tuple[int, ...] = (1, 10, 100)  # radiometer samples n of the finite warden
     rho_dB: float = 2.0  # noise uncertainty: warden noise power log-uniform within ±rho_dB

@@ -18,6 +18,7 @@ from planner.model.covertness import (
     design_covert_ratio,
     detection_error_probability,
     detection_ratio,
+    scenario_covert_ratio,
 )
 from planner.model.efficiency import bits_per_joule, covert_secure_energy_efficiency
 from planner.model.energy import (

@@ -53,3 +53,10 @@ def design_covert_ratio(eps, covert_margin=0.0, criterion="mean", outage_max=Non
             raise ValueError(f"outage_max: must lie in (0, 1) for the outage criterion, got {outage_max!r}")
         return base * min(1.0, 1.0 / np.log(1.0 / outage_max))
     raise ValueError(f"covert_criterion: unknown criterion {criterion!r} (known: mean, outage)")
+
+
+def scenario_covert_ratio(scenario) -> float:
+    """λ_max a plan of ``scenario`` is designed against: :func:`design_covert_ratio` of its ε,
+    covert_margin, covert_criterion and outage_max (dimensionless)."""
+    return float(design_covert_ratio(scenario.eps, scenario.covert_margin, scenario.covert_criterion,
+                                     scenario.outage_max))

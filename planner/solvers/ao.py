@@ -16,22 +16,20 @@ from planner.design import FLIGHT_LIMITS, Design, efficiency, violations
 from planner.scenario import Scenario
 from planner.solvers import alpha as alpha_step
 from planner.solvers.flyable import project_flyable
+from planner.solvers.options import SolveOptions
 from planner.solvers.power import closed_form_powers, sca_powers
 from planner.solvers.trajectory import TrajectorySCA
 
 
 @dataclass(frozen=True)
 class AOSettings:
-    """What the AO optimizes and how."""
+    """What the AO optimizes, and how (``options``: the power step, the trajectory step's P_S
+    and the iteration cap)."""
 
     optimize_alpha: bool = True
     optimize_trajectory: bool = True
-    power_method: str = "closed-form"  # or "sca"
-    # trajectory step: P_S moves with the trajectory (joint) or is held at the power step's
-    # value, with the paper's covert cone (joint_power=False, ``P2.3.3`` as published)
-    joint_power: bool = True
+    options: SolveOptions = SolveOptions()
     extrapolate: bool = True  # over-relax accepted trajectory steps (see _extrapolate)
-    max_iterations: int = 60
     keep_history: bool = False  # keep every accepted design (for audits and tests)
 
 
@@ -158,6 +156,41 @@ def _alpha_step(scenario: Scenario, current, settings: AOSettings, trajectory_so
                 break
 
 
+def _power_step(scenario: Scenario, design: Design, power_method: str, result: "AOResult", accept) -> None:
+    """The power step: the closed form, or the paper's SCA ``P2.2.2``."""
+    if power_method == "sca":
+        sca = sca_powers(scenario, design)
+        result.solver_time += sca.solver_time
+        accept(design.with_(P_S=sca.P_S, P_R=sca.P_R), "power (SCA)")
+    else:
+        P_S, P_R = closed_form_powers(scenario, design.waypoints)
+        accept(design.with_(P_S=P_S, P_R=P_R), "power")
+
+
+def _trajectory_step(scenario: Scenario, current, extrapolate: bool, trajectory_solver: TrajectorySCA,
+                     result: "AOResult", accept) -> bool:
+    """The trajectory step (SCA ``P2.3.3``) and, once accepted, its extrapolation; whether the
+    solve failed. ``current()`` gives the (design, φ) now."""
+    design, phi = current()
+    step = trajectory_solver.step(design, phi)
+    result.statuses.extend(step.statuses)
+    result.solver_time += step.solver_time
+    result.retries += step.retries
+    if step.waypoints is None:
+        result.notes.append(f"iteration {result.iterations}: trajectory solve failed "
+                            f"({', '.join(step.statuses)}); kept the last feasible iterate")
+        return True
+    candidate = _with_trajectory(scenario, design, step.waypoints, trajectory_solver.joint_power)
+    problems = violations(scenario, candidate)
+    if problems:
+        result.notes.append(f"iteration {result.iterations}: trajectory step infeasible "
+                            f"({problems[0]}); rejected")
+    elif accept(candidate, "trajectory", feasible=True) and extrapolate:
+        after, phi = current()
+        _extrapolate(scenario, design, after, phi, trajectory_solver.joint_power, accept, result)
+    return False
+
+
 def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
            trajectory_solver: TrajectorySCA | None = None, label: str = "") -> AOResult:
     """Algorithm 2 from a feasible ``start``; returns the best feasible iterate."""
@@ -166,7 +199,7 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
     if problems:
         raise ValueError(f"initial design '{label}' is infeasible: {problems[0]}")
     if settings.optimize_trajectory and trajectory_solver is None:
-        trajectory_solver = TrajectorySCA(scenario, joint_power=settings.joint_power)
+        trajectory_solver = TrajectorySCA(scenario, joint_power=settings.options.joint_power)
     design = start
     phi = efficiency(scenario, design)
     result = AOResult(design=design, cse=phi, trace=[{"iteration": 0, "cse": phi, "alpha": design.alpha,
@@ -191,39 +224,16 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
         return False
 
     failures = 0  # consecutive failed trajectory solves
-    for iteration in range(1, settings.max_iterations + 1):
+    for iteration in range(1, settings.options.max_iterations + 1):
         result.iterations = iteration
         phi_before = phi
         trajectory_failed = False
         if settings.optimize_alpha:
             _alpha_step(scenario, lambda: (design, phi), settings, trajectory_solver, result, accept)
-        if settings.power_method == "sca":
-            sca = sca_powers(scenario, design)
-            result.solver_time += sca.solver_time
-            accept(design.with_(P_S=sca.P_S, P_R=sca.P_R), "power (SCA)")
-        else:
-            P_S, P_R = closed_form_powers(scenario, design.waypoints)
-            accept(design.with_(P_S=P_S, P_R=P_R), "power")
+        _power_step(scenario, design, settings.options.power_method, result, accept)
         if settings.optimize_trajectory:
-            step = trajectory_solver.step(design, phi)
-            result.statuses.extend(step.statuses)
-            result.solver_time += step.solver_time
-            result.retries += step.retries
-            if step.waypoints is None:
-                trajectory_failed = True
-                result.notes.append(f"iteration {iteration}: trajectory solve failed "
-                                    f"({', '.join(step.statuses)}); kept the last feasible iterate")
-            else:
-                candidate = _with_trajectory(scenario, design, step.waypoints, trajectory_solver.joint_power)
-                problems = violations(scenario, candidate)
-                if problems:
-                    result.notes.append(f"iteration {iteration}: trajectory step infeasible "
-                                        f"({problems[0]}); rejected")
-                else:
-                    before = design
-                    if accept(candidate, "trajectory", feasible=True) and settings.extrapolate:
-                        _extrapolate(scenario, before, design, phi, trajectory_solver.joint_power, accept,
-                                     result)
+            trajectory_failed = _trajectory_step(scenario, lambda: (design, phi), settings.extrapolate,
+                                                 trajectory_solver, result, accept)
         result.trace.append({"iteration": iteration, "cse": phi, "alpha": design.alpha, "start": label})
         failures = failures + 1 if trajectory_failed else 0
         if failures >= 2:

@@ -116,7 +116,7 @@ def _trajectory_solver(scenario: Scenario, joint_power: bool) -> TrajectorySCA:
 
 def advance(scenario: Scenario, job: StartJob, settings: AOSettings) -> StartJob:
     """Run ``job``'s AO to convergence (or the iteration cap): a held α first, then released."""
-    traj = _trajectory_solver(scenario, settings.joint_power)
+    traj = _trajectory_solver(scenario, settings.options.joint_power)
     result = None
     for hold in ((True, False) if job.hold else (False,)):
         design = job.design if result is None else result.design

@@ -346,7 +346,7 @@ class TrajectorySCA:
         """Tangent plane of R1 = log(1 + γ/(u ν)) at the current trajectory (joint power step)."""
         sc, v, L = self.scenario, self.values, LENGTH_UNIT
         # P_S = K / u_m with u_m = β0 / |h_RW^sec|² in m²: K is the covert cap at unit gain ratio
-        K = float(model.covert_power_cap(gain_sw, sc.beta0, sc.covert_ratio, sc.P_J_max))
+        K = float(model.covert_power_cap(gain_sw, sc.beta0, model.scenario_covert_ratio(sc), sc.P_J_max))
         u_min = K / (sc.P_S_max * L**2)
         d_w = np.linalg.norm(q[1:sc.N1 + 1] - self.q_W, axis=1)
         u_l = np.maximum((d_w + self.r_W) ** 2 + self.H2, u_min)
@@ -363,7 +363,8 @@ class TrajectorySCA:
         sc, v, L = self.scenario, self.values, LENGTH_UNIT
         P_S = np.asarray(design.P_S, dtype=float)
         with np.errstate(divide="ignore"):
-            budget = np.where(P_S > 0, sc.covert_ratio * sc.beta0 * sc.P_J_max / (gain_sw * np.where(P_S > 0, P_S, 1.0)), np.inf)
+            budget = np.where(P_S > 0, model.scenario_covert_ratio(sc) * sc.beta0 * sc.P_J_max
+                              / (gain_sw * np.where(P_S > 0, P_S, 1.0)), np.inf)
         # (|q - q̂_W| + r_W)² + H² <= budget (m²)  ->  |q - q̂_W| <= sqrt(budget - H²) - r_W
         radius = np.sqrt(np.maximum(budget - sc.H**2, 0.0)) / L - self.r_W
         radius = np.where(np.isfinite(radius), radius * (1 - MARGIN) - COVERT_ABS_MARGIN, NO_COVERT_LIMIT)

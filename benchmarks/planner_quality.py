@@ -9,11 +9,13 @@ with and without the acceleration limit, it measures in one run:
 - optionally the previous release (``baseline``: a checkout of it, solved in a subprocess with
   the same interpreter) — "today's value".
 
-Written to ``benchmarks/results/planner-quality.{json,md}`` by ``python -m planner bench --quality``.
+Written to ``benchmarks/results/planner-quality.{json,md}`` by ``python -m benchmarks.planner_quality``
+(from the repository root).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import subprocess
@@ -21,12 +23,16 @@ import sys
 import time
 from pathlib import Path
 
-from foundation.io import write_text_atomic
+from foundation.io import FileError, ensure_writable_directory, write_text_atomic
+from foundation.processes import available_cores
+from planner.cli import OneLineArgumentParser, worker_count
 from planner.plan import software_versions
 from planner.scenario import DEFAULT
-from foundation.processes import available_cores
+from planner.solve import solve_plan
+from planner.solvers.options import SolveOptions
 from planner.solvers.portfolio import HOLD_ALPHAS
-from planner.solvers.schemes import BEN1_ALPHA, solve
+
+RESULTS_DIR = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
 
 #: The grid: each axis varied alone around the default scenario.
 AXES: dict[str, tuple] = {
@@ -78,12 +84,12 @@ def measure_point(changes: dict, workers: int, baseline: Path | None = None) -> 
     """Every measurement of one point (see the module docstring)."""
     scenario = DEFAULT.replace(**changes)
     t0 = time.perf_counter()
-    prop = solve(scenario, "prop", workers=workers)
+    prop = solve_plan(scenario, "prop", SolveOptions(workers=workers))
     wall = time.perf_counter() - t0
     ben1 = {}
-    for alpha in sorted(set(HOLD_ALPHAS) | {BEN1_ALPHA}):
+    for alpha in sorted(set(HOLD_ALPHAS) | {SolveOptions.ben1_alpha}):
         try:
-            ben1[f"{alpha:g}"] = solve(scenario, "ben1", ben1_alpha=alpha).evaluation().cse
+            ben1[f"{alpha:g}"] = solve_plan(scenario, "ben1", SolveOptions(ben1_alpha=alpha)).evaluation().cse
         except ValueError:  # the straight line cannot be flown at this α
             ben1[f"{alpha:g}"] = None
     row = {
@@ -100,7 +106,7 @@ def measure_point(changes: dict, workers: int, baseline: Path | None = None) -> 
 
 
 def run_quality(workers: int | None = None, baseline: Path | None = None, echo=print,
-                results_dir: Path | None = Path("benchmarks") / "results",
+                results_dir: Path | None = RESULTS_DIR,
                 baseline_label: str | None = None) -> dict:
     """Measure the whole table; writes planner-quality.json and .md into ``results_dir``
     (``baseline_label`` names the ``baseline`` checkout there; default: its path)."""
@@ -143,7 +149,7 @@ def quality_markdown(results: dict) -> str:
              "α grid. "
              f"{results['workers']} worker processes; {results['cpu_count']} cores; the machine was "
              f"shared (load average {results['load_average_at_end'][0]:.1f} at the end), so wall times "
-             "are upper bounds. Regenerate: `python -m planner bench --quality [--baseline DIR]`.", "",
+             "are upper bounds. Regenerate: `python -m benchmarks.planner_quality [--baseline DIR]`.", "",
              "| a_max | point | today | new | start that won | best Ben1 (α) | Prop ≥ Ben1 | "
              "AO iterations | wall (s) |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -170,3 +176,42 @@ def quality_markdown(results: dict) -> str:
         if None in v and 5.0 in v:
             lines.append(f"| {T:g} | {v[None]:.2f} | {v[5.0]:.2f} | {100 * (1 - v[5.0] / v[None]):.1f} % |")
     return "\n".join(lines) + "\n"
+
+
+def baseline_args(parser: argparse.ArgumentParser) -> None:
+    """``--baseline`` and ``--baseline-label``: the previous release measured in the same run."""
+    parser.add_argument("--baseline", metavar="DIR", type=Path,
+                        help="a checkout of the previous release, run in the same benchmark (alternately "
+                             "with this one's solves, or at every point of the quality table)")
+    parser.add_argument("--baseline-label", metavar="TEXT",
+                        help="how the reports name the --baseline checkout (default: its path)")
+    parser.add_argument("--results-dir", default=RESULTS_DIR, type=Path, metavar="DIR",
+                        help=f"where the results are written (default {RESULTS_DIR})")
+
+
+def checked_outputs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse (one line, exit 2) a ``--baseline`` that is no checkout of this project and a
+    results directory that cannot be written."""
+    if args.baseline is not None and not (args.baseline / "planner" / "__init__.py").is_file():
+        parser.error(f"--baseline: {args.baseline} is not a checkout of this project")
+    try:
+        ensure_writable_directory(args.results_dir, "benchmark results")
+    except FileError as err:
+        parser.error(str(err))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = OneLineArgumentParser(prog="python -m benchmarks.planner_quality",
+                                   description=__doc__.splitlines()[0])
+    baseline_args(parser)
+    parser.add_argument("--workers", type=worker_count, metavar="K",
+                        help="processes for Prop's starts (default: all cores)")
+    args = parser.parse_args(argv)
+    checked_outputs(parser, args)
+    run_quality(workers=args.workers, baseline=args.baseline, echo=print, results_dir=args.results_dir,
+                baseline_label=args.baseline_label)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,5 +1,8 @@
 """Benchmark of the planner: the default ``prop`` solve and its cost over N.
 
+Run from the repository root: ``python -m benchmarks.planner_speed [--repeats K] [--baseline DIR]``;
+writes ``planner.json`` and ``planner.md`` into ``benchmarks/results``.
+
 The default solve is timed as the whole command ``python -m planner solve`` (imports, worker
 processes and the plan write included), with the CPU time of the command and its workers and
 the share of it spent inside Clarabel. The cost over N is measured after import, one process.
@@ -21,16 +24,18 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.design import evaluate
+from benchmarks.planner_quality import RESULTS_DIR, baseline_args, checked_outputs, run_in_checkout
 from foundation.io import write_text_atomic
-from planner.plan import software_versions
-from planner.quality import run_in_checkout
-from planner.scenario import DEFAULT
 from foundation.processes import available_cores
-from planner.solvers.schemes import solve, straight_start
+from planner.cli import OneLineArgumentParser, positive_int
+from planner.design import evaluate
+from planner.plan import software_versions
+from planner.scenario import DEFAULT
+from planner.solve import solve_plan
+from planner.solvers.options import SolveOptions
+from planner.solvers.schemes import straight_start
 from planner.solvers.trajectory import DPP_MAX_SLOTS, TrajectorySCA
 
-RESULTS_DIR = Path("benchmarks") / "results"
 #: The flight-ready solve timed beside the default: relay position error and wind.
 FLIGHT_RUN = ("--flight-ready", "--set", "wind=2,6")
 
@@ -61,7 +66,7 @@ def _command_once(extra: tuple[str, ...] = (), checkout: Path | None = None) -> 
 
 def _prop_once(scenario) -> dict:
     t0 = time.perf_counter()
-    plan = solve(scenario, "prop", workers=available_cores())
+    plan = solve_plan(scenario, "prop", SolveOptions(workers=available_cores()))
     wall = time.perf_counter() - t0
     s = plan.solver
     return {"wall_s": wall, "solver_s": s["solver_time"], "iterations": s["iterations"],
@@ -188,7 +193,7 @@ def markdown_summary(results: dict) -> str:
         "# Planner benchmark", "",
         f"Machine: {results['machine']['cpu_count']} cores, {results['machine']['platform']}; "
         f"cvxpy {results['software']['cvxpy']}, clarabel {results['software']['clarabel']}.",
-        "Regenerate with `python -m planner bench [--repeats K] [--baseline DIR --baseline-label TEXT]`. "
+        "Regenerate with `python -m benchmarks.planner_speed [--repeats K] [--baseline DIR --baseline-label TEXT]`. "
         "The quality of the plans (φ point by point, "
         "which start won) is in `planner-quality.md`.", "",
         f"Load average before the runs: {', '.join(f'{x:.1f}' for x in d.get('load_average_before', ()))} "
@@ -243,3 +248,22 @@ def markdown_summary(results: dict) -> str:
               f"DPP is used up to N = {results['dpp_max_slots']}: above that its one-off compile "
               "(~N²) costs more than re-canonicalizing every solve.", ""]
     return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = OneLineArgumentParser(prog="python -m benchmarks.planner_speed",
+                                   description="Measure the default prop solve and its cost over N = N1 + N2.")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[100, 200, 400], metavar="N")
+    parser.add_argument("--repeats", type=positive_int, default=3, metavar="K")
+    baseline_args(parser)
+    args = parser.parse_args(argv)
+    checked_outputs(parser, args)
+    if any(n < 2 for n in args.sizes):
+        parser.error("--sizes: every size N must be >= 2")
+    run_benchmark(sizes=args.sizes, repeats=args.repeats, echo=print, results_dir=args.results_dir,
+                  baseline=args.baseline, baseline_label=args.baseline_label)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Benchmarks of covert-relay, run from the repository root as ``python -m benchmarks.NAME``."""
