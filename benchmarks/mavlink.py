@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from linksim.mock_autopilot import AutopilotSettings, MockAutopilot, launch_autopilot, mavlink  # noqa: E402
 from planner import model  # noqa: E402
 from planner.scenario import build_scenario  # noqa: E402
-from planner.solve import solve_plan  # noqa: E402
+from planner.plan import solve_plan  # noqa: E402
 from tests.mavlink_fixtures import GroundStation, speed_item, user_item, waypoint  # noqa: E402
 
 M = mavlink

@@ -33,7 +33,7 @@ TARGET_PER_CORE = 10e6
 def _default_plan(path: Path) -> dict:
     from planner.plan import plan_to_dict, write_plan
     from planner.scenario import DEFAULT
-    from planner.solve import solve_plan
+    from planner.plan import solve_plan
 
     plan = solve_plan(DEFAULT, "prop")
     write_plan(plan, path)

@@ -28,7 +28,7 @@ from foundation.processes import available_cores
 from planner.cli import OneLineArgumentParser, worker_count
 from planner.plan import software_versions
 from planner.scenario import DEFAULT
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 from planner.solvers.options import SolveOptions
 from planner.solvers.portfolio import HOLD_ALPHAS
 

@@ -31,7 +31,7 @@ from planner.cli import OneLineArgumentParser, positive_int
 from planner.design import evaluate
 from planner.plan import software_versions
 from planner.scenario import DEFAULT
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 from planner.solvers.options import SolveOptions
 from planner.solvers.schemes import straight_start
 from planner.solvers.trajectory import DPP_MAX_SLOTS, TrajectorySCA

@@ -7,9 +7,9 @@ Layers, each importing only the ones above it:
 - :mod:`planner.design` — a design's exact evaluation and feasibility;
 - :mod:`planner.solvers` — PDSA, powers, trajectory SCA, the AO, schemes, optimal T (typed
   solutions, no plans);
-- :mod:`planner.plan` — the versioned plan file, built from a solution;
-- :mod:`planner.certify`, :mod:`planner.flight_ready`, :mod:`planner.solve` — the certification
-  margin, the flight-ready recipe and ``certified_solve``, the one way a plan is solved;
+- :mod:`planner.plan` — the versioned plan file, built from a solution (``solve_plan``);
+- :mod:`planner.certify`, :mod:`planner.flight_ready` — the certification margin and
+  ``certified_solve`` (flight-ready, certify, then solve), the flight-ready recipe;
 - :mod:`planner.cli` — the command line.
 """
 

@@ -17,18 +17,27 @@ probability about 99.9 %.
 The DEP (outage) at the worst position is at least (at most) its robust bound, with equality
 where the worst positions for the S->W and the relay->W gains coincide; the margin is computed
 from the robust bound, so the prediction holds in every slot whatever the trajectory.
+
+:func:`certified_solve` is the one way a plan is solved with a certification (``planner solve
+--certify/--flight-ready`` and a campaign run): the scenario made flight-ready and certified, then
+solved (:func:`planner.plan.solve_plan`).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import optimize
 
 from foundation import stats
+from planner.design import Design
+from planner.flight_ready import flight_ready_scenario
 from planner.model.covertness import design_covert_ratio
+from planner.plan import Plan, solve_plan
 from planner.scenario import Scenario, ScenarioError
+from planner.solvers.options import SolveOptions
 
 #: Standard deviations of the count on the unfavourable side of its expectation (safety factor).
 SAFETY_SIGMAS = 3.0
@@ -156,3 +165,51 @@ def parse_certify(text: str) -> tuple[int, float]:
         if not 0 < confidence < 1:
             raise ScenarioError(f"--certify: confidence must lie in (0, 1), got {confidence}")
     return trials, confidence
+
+
+# ------------------------------------------------------------------ certify, then solve
+@dataclass(frozen=True)
+class Certify:
+    """A certification request: a Monte-Carlo check of ``trials`` per slot at ``confidence``,
+    sequential with ``looks`` looks (:func:`planner.certify.certification_margin`)."""
+
+    trials: int
+    confidence: float
+    looks: int = 1
+
+
+@dataclass(frozen=True)
+class CertifiedProblem:
+    """A scenario made flight-ready and certified, and the record of how its covert_margin was
+    chosen (None: not certified), ready to solve."""
+
+    scenario: Scenario
+    certification: dict | None = None
+
+    def solve(self, scheme: str = "prop", options: SolveOptions = SolveOptions(),
+              warm_start: Design | None = None, period=None) -> Plan:
+        """The plan (:func:`solve_plan`), carrying the certification record."""
+        plan = solve_plan(self.scenario, scheme, options, warm_start, period)
+        return plan if self.certification is None else replace(plan, certification=self.certification)
+
+
+def certified_problem(scenario: Scenario, certify: Certify | None = None, flight_ready_gust: float | None = None,
+                      option: str = "--certify") -> CertifiedProblem:
+    """``scenario`` made flight-ready for gusts of ``flight_ready_gust`` m/s (None: as it is),
+    then certified for ``certify`` (None: not certified). ``option`` names the certification
+    setting in its errors."""
+    if flight_ready_gust is not None:
+        scenario = flight_ready_scenario(scenario, flight_ready_gust)
+    if certify is None:
+        return CertifiedProblem(scenario)
+    scenario, record = certified_scenario(scenario, certify.trials, certify.confidence, looks=certify.looks,
+                                          option=option)
+    return CertifiedProblem(scenario, record)
+
+
+def certified_solve(scenario: Scenario, scheme: str = "prop", options: SolveOptions = SolveOptions(), *,
+                    certify: Certify | None = None, flight_ready_gust: float | None = None,
+                    warm_start: Design | None = None, period=None, option: str = "--certify") -> Plan:
+    """Certify, then solve: :func:`certified_problem`, then its :meth:`CertifiedProblem.solve`."""
+    problem = certified_problem(scenario, certify, flight_ready_gust, option)
+    return problem.solve(scheme, options, warm_start, period)

@@ -214,7 +214,7 @@ def _certify_request(args):
     otherwise) and the option its errors name."""
     from planner.certify import parse_certify
     from planner.flight_ready import FLIGHT_READY_TRIALS
-    from planner.solve import Certify
+    from planner.certify import Certify
 
     if args.certify is not None:
         return Certify(*parse_certify(args.certify)), "--certify"
@@ -224,7 +224,7 @@ def _certify_request(args):
 
 
 def _cmd_solve(args) -> int:
-    from planner.solve import certified_solve
+    from planner.certify import certified_solve
     from planner.solvers.flight_period import PeriodSearch
     from planner.solvers.schemes import InfeasibleScenario
 

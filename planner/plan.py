@@ -27,7 +27,8 @@ from foundation.io import find_non_finite, finite_or_none, key_path, read_file_b
 from planner.scenario import MAXIMUM, Scenario, ScenarioError, scenario_from_mapping
 
 if TYPE_CHECKING:  # the solvers' results are read, not built, here (no cvxpy import)
-    from planner.solvers.flight_period import PeriodSolution
+    from planner.solvers.flight_period import PeriodSearch, PeriodSolution
+    from planner.solvers.options import SolveOptions
     from planner.solvers.schemes import SchemeSolution
 
 PLAN_FORMAT = "covert-relay-plan"
@@ -129,6 +130,23 @@ def plan_from_period_solution(period: "PeriodSolution") -> Plan:
     notes = list(plan.solver.get("notes", [])) + [
         f"--optimize-T: {period.solves} solves over T in [{lo:g}, {hi:g}] s, best T = {plan.scenario.T:.4g} s"]
     return replace(plan, T_curve=period.curve, solver={**plan.solver, "notes": notes})
+
+
+def solve_plan(scenario: Scenario, scheme: str = "prop", options: "SolveOptions | None" = None,
+               warm_start: Design | None = None, period: "PeriodSearch | None" = None) -> Plan:
+    """The plan of ``scheme`` on ``scenario`` (``options``: :class:`SolveOptions`' defaults if
+    None); with ``period``, the best over the flight period T. The solvers are imported here, where
+    a solve runs (cvxpy is a heavy import for the readers of plan files)."""
+    from planner.solvers.options import SolveOptions
+
+    options = SolveOptions() if options is None else options
+    if period is not None:
+        from planner.solvers.flight_period import optimize_flight_period
+
+        return plan_from_period_solution(optimize_flight_period(scenario, scheme, period, options))
+    from planner.solvers.schemes import solve
+
+    return plan_from_solution(solve(scenario, scheme, options, warm_start))
 
 
 #: The distributions a plan's provenance names (other documents pass their own).

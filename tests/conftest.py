@@ -7,7 +7,7 @@ import warnings
 import pytest
 
 from planner.scenario import DEFAULT, build_scenario
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 
 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 

@@ -18,7 +18,7 @@ from planner import model
 from planner.design import Design
 from planner.plan import Plan, plan_from_dict, plan_to_dict, seal_plan_document
 from planner.scenario import build_scenario
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 
 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 

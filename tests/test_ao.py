@@ -8,7 +8,7 @@ from planner.scenario import build_scenario
 from planner.solvers import trajectory
 from planner.solvers.ao import AOSettings, run_ao
 from planner.solvers.options import SolveOptions
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 from planner.solvers.schemes import straight_start
 
 

@@ -2,8 +2,8 @@
 source with :mod:`ast` (every import counts, also one inside a function).
 
 The layer rule is a table: for every package, the packages it may import. Inside the planner the
-modules are ordered (scenario -> model -> design -> solvers -> plan -> certify/flight_ready/solve
--> cli); a module may import only from its own layer or below.
+modules are ordered (scenario -> model -> design -> solvers -> plan -> certify/flight_ready ->
+cli); a module may import only from its own layer or below.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ SINGLE_MODULES = {"linksim.flight": {"linksim.mock_autopilot.launch"}}
 #: The planner's layers, lowest first (the package ``planner`` itself is the lowest); a module is
 #: in the layer of its longest listed prefix.
 PLANNER_LAYERS = (("planner.scenario",), ("planner.model",), ("planner.design",),
-                  ("planner.solvers",), ("planner.plan",), ("planner.certify", "planner.flight_ready", "planner.solve"),
+                  ("planner.solvers",), ("planner.plan",), ("planner.certify", "planner.flight_ready"),
                   ("planner.cli", "planner.__main__"))
 
 

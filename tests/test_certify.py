@@ -20,7 +20,7 @@ from planner.certify import (certification_margin, parse_certify, predicted_dep_
 from planner.cli import main as planner_main
 from planner.plan import PlanError, load_plan, plan_from_dict, plan_to_dict
 from planner.scenario import ScenarioError, build_scenario, scenario_from_mapping
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 from linksim.montecarlo import check_plan, make_settings
 from linksim.montecarlo.check import outage_method
 from linksim.montecarlo.settings import SettingsError

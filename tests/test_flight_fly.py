@@ -243,7 +243,7 @@ def test_a_plan_with_r_R_is_covert_as_flown_and_the_same_plan_without_it_is_not(
     5 m/s² vehicle tracks within about a metre (at a_max = 5 the reference is shaped 4 m from
     the plan's points, README)."""
     from planner.scenario import build_scenario
-    from planner.solve import solve_plan
+    from planner.plan import solve_plan
 
     settings = FlightSettings(speedup=scaled_speedup(OFFBOARD_SPEEDUP, MIN_SPEEDUP), seed=3)
     assert settings.tolerances.covert_rtol == 0.0

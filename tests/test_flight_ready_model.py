@@ -12,7 +12,7 @@ from planner import model
 from planner.design import Design, Requirement, design_energy, evaluate, slot_gains, violations
 from planner.scenario import DEFAULT, ScenarioError, build_scenario
 from planner.solvers.alpha import alpha_problem
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 
 PINS = json.loads((Path(__file__).parent / "data" / "design_pins.json").read_text())
 

@@ -257,7 +257,7 @@ def test_flown_positions_take_no_relay_disk(small_scenario):
     flown faithfully keeps the slack its disk bought; with the disk added around the flown
     positions again the jamming bound is the planner's own, weaker one (negative control)."""
     from planner.design import slot_gains
-    from planner.solve import solve_plan
+    from planner.plan import solve_plan
 
     from linksim.flight.verification import flown_gains
 

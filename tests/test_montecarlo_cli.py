@@ -15,7 +15,7 @@ from montecarlo_fixtures import small_plan_doc  # noqa: F401  (session fixture)
 from foundation.io import write_json_atomic
 from planner.plan import write_plan
 from planner.scenario import DEFAULT
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 from linksim.montecarlo import check_document_errors
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -23,7 +23,7 @@ from planner.certify import certification_margin
 from foundation.io import write_json_atomic
 from planner.plan import plan_from_dict, plan_hash, plan_to_dict
 from planner.scenario import build_scenario
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 from linksim.montecarlo import check_document_errors, check_plan, make_settings
 from linksim.montecarlo.check import search_eavesdropper, search_warden, source_relay_worst, worst_secrecy_rate
 from linksim.montecarlo.executor import run_campaigns

@@ -14,7 +14,7 @@ from planner.solvers.ao import AOSettings, run_ao
 from planner.solvers.options import SolveOptions
 from planner.solvers.flyable import flyable_trajectory
 from planner.solvers.power import closed_form_powers
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 from planner.solvers.schemes import straight_start
 from planner.solvers.trajectory import LENGTH_UNIT, TrajectorySCA
 

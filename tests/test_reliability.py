@@ -24,7 +24,7 @@ from foundation.io import FileError, ensure_writable, json_safe, loads_strict, r
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, plan_to_dict,
                           read_plan_document, seal_plan_document)
 from planner.scenario import build_scenario
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 from verify.campaign_file import CampaignError, campaign_from_text
 from verify.store import DirectoryLock, StoreError
 from tests.mavlink_fixtures import load_factor

@@ -8,7 +8,7 @@ import pytest
 
 from planner.plan import plan_from_dict, plan_to_dict
 from planner.scenario import DEFAULT
-from planner.solve import solve_plan
+from planner.plan import solve_plan
 from verify import linksim_steps as steps
 from verify.plan_rechecks import plan_checks
 from verify.verdicts import parse_row_key, row_key, row_label, run_verdicts, worst

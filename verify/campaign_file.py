@@ -96,7 +96,7 @@ class CampaignError(ValueError):
 
 
 class PlannerSettings(BaseModel):
-    """How every point of a campaign is solved (``planner.solvers.schemes.solve`` arguments)."""
+    """How every point of a campaign is solved (:class:`planner.solvers.options.SolveOptions` fields)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
 

@@ -18,7 +18,7 @@ from typing import Any
 from foundation.io import json_safe
 from planner.plan import plan_hash, plan_to_dict
 from planner.scenario import ScenarioError, scenario_from_mapping
-from planner.solve import Certify, certified_problem
+from planner.certify import Certify, certified_problem
 from planner.solvers.options import SolveOptions
 from verify import linksim_steps
 from verify.campaign_file import RUN_FORMAT_VERSION, RunSpec

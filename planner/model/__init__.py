@@ -7,6 +7,7 @@ docstring gives the paper's equation label (docs/model.md names equations by lab
 from planner.model.channels import (
     air_to_ground_gain,
     farthest_squared_distance,
+    nearest_distance,
     robust_air_to_ground_gain,
     ground_to_ground_mean_gain,
     robust_relay_eavesdropper_gain,
@@ -25,6 +26,7 @@ from planner.model.energy import (
     induced_power_exact,
     maximum_range_speed,
     minimum_power_speed,
+    parasite_drag_coefficient,
     propulsion_energy,
     propulsion_power,
     propulsion_power_exact,

@@ -35,6 +35,13 @@ def farthest_squared_distance(q_relay, q_node, r_R):
     return d * d
 
 
+def nearest_distance(q_relay, q_node, r_node, r_R=0.0):
+    """Horizontal distance from ``q_relay`` to the nearest point of the disk of radius r_node
+    around ``q_node``, the relay anywhere within r_R of ``q_relay``: max(|q_R - q_X| - r_node - r_R, 0),
+    in the units of the positions (docs/model.md §2, §13; the worst case of an eavesdropper)."""
+    return np.maximum(_horizontal_distance(q_relay, q_node) - r_node - r_R, 0.0)
+
+
 def air_to_ground_gain(q_relay, q_node, H, beta0):
     """LoS air-to-ground gain |h_XR(n)|² = β0 / (|q_R(n) - q_X|² + H²) (``phase1abR``, ``phase2abR``).
 
@@ -87,5 +94,5 @@ def robust_relay_eavesdropper_gain(q_relay, q_E_hat, r_E, H, beta0, r_R=0.0):
     the bound is wrong when the relay is within r_E of q̂_E. The relay's own error disk of radius
     r_R (docs/model.md §13) brings it closer to the eavesdropper by up to r_R.
     """
-    d = np.maximum(_horizontal_distance(q_relay, q_E_hat) - r_E - r_R, 0.0)
+    d = nearest_distance(q_relay, q_E_hat, r_E, r_R)
     return beta0 / (d**2 + H**2)

@@ -6,8 +6,13 @@ from __future__ import annotations
 import numpy as np
 
 
+def parasite_drag_coefficient(d0, rho, s, A):
+    """½ d0 ρ s A, the parasite power's coefficient of v³, W per (m/s)³ (``propulsionpower``)."""
+    return 0.5 * d0 * rho * s * A
+
+
 def _blade_and_parasite(v, P0, U_tip, d0, rho, s, A):
-    return P0 * (1.0 + 3.0 * v**2 / U_tip**2) + 0.5 * d0 * rho * s * A * v**3
+    return P0 * (1.0 + 3.0 * v**2 / U_tip**2) + parasite_drag_coefficient(d0, rho, s, A) * v**3
 
 
 def induced_power_exact(v, P1, v0):

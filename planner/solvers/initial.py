@@ -128,7 +128,7 @@ def orbit_path(scenario: Scenario, alpha: float, orbit_speed: float, transit_spe
         phase1 = resample_polyline([q_I, 0.5 * (sc.point("q_S") + sc.point("q_W"))], sc.N1)
     phase1 = np.asarray(phase1, dtype=float)
     hub = phase1[-1]
-    delta2 = (1 - alpha) * sc.T / sc.N2
+    delta2 = float(model.slot_durations(alpha, sc.T, sc.N1, sc.N2)[1])
     radius = orbit_speed**2 / sc.a_max if sc.a_max is not None else 0.5 * orbit_speed * delta2
     entry_dir = (hub - q_D) / max(np.linalg.norm(hub - q_D), 1e-9)
     entry = q_D + radius * entry_dir

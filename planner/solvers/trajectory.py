@@ -105,7 +105,6 @@ class TrajectorySCA:
         self.compile_mode = compile_mode
         self.scenario = sc = scenario
         self.energy_model = sc.energy_model
-        N, N1, N2 = sc.N, sc.N1, sc.N2
         L = LENGTH_UNIT
         self.q_I = sc.point("q_I") / L
         self.q_F = sc.point("q_F") / L
@@ -116,7 +115,16 @@ class TrajectorySCA:
         self.r_W, self.r_E = (sc.r_W + sc.r_R) / L, (sc.r_E + sc.r_R) / L
         self.r_R = sc.r_R / L
         self.windy = bool(np.any(sc.wind))
+        self.values: dict[str, object] = {}  # the parameters' values of the next solve, by name
+        self._build_problem()
+        # compiled once, solved by Clarabel directly (the same data as cvxpy's solve would give it)
+        self.direct = (DirectClarabel(self.problem, self.params, {"inner": self.variables["inner"]}, CANON_BACKEND)
+                       if compile_mode == "dpp" else None)
 
+    def _build_problem(self) -> None:
+        """The parametrized ``P2.3.3``: :attr:`problem`, :attr:`params` and :attr:`variables`."""
+        sc = self.scenario
+        N, N1, N2 = sc.N, sc.N1, sc.N2
         inner = cp.Variable((N - 1, 2), name="q")
         q = cp.vstack([self.q_I[None, :], inner, self.q_F[None, :]])
         dq = q[1:] - q[:-1]
@@ -164,10 +172,6 @@ class TrajectorySCA:
         energy = self._energy(dq, length, cons)
         self.problem = cp.Problem(cp.Maximize(omega - energy), cons)
         self.variables = {"inner": inner, "nu": nu, "kappa": kappa, "varpi": varpi}
-        self.values: dict[str, object] = {}  # the parameters' values of the next solve, by name
-        # compiled once, solved by Clarabel directly (the same data as cvxpy's solve would give it)
-        self.direct = (DirectClarabel(self.problem, p, {"inner": inner}, CANON_BACKEND)
-                       if compile_mode == "dpp" else None)
 
     def _farthest_distance_at_most(self, rows, bound) -> list:
         """(|rows[n]| + r_R)² <= bound[n]: the squared distance to the farthest point of the
@@ -289,13 +293,19 @@ class TrajectorySCA:
         else:
             self._set_held_phase1(design, nu_l, gain_sw, P_J_bar)
 
+        self._set_phase2(design, q[N1 + 1:])
+        self._set_energy(design, dq, phi)
+
+    def _set_phase2(self, design: Design, q2) -> None:
+        """Phase 2's rate surrogate (``P3.3.3d``, ``P3.3.3e``) at the current waypoints ``q2``
+        (scaled): F(n), the squared nearest distance to the eavesdropper's disk, and its gradient."""
+        sc, v, L = self.scenario, self.values, LENGTH_UNIT
         P_R = np.asarray(design.P_R, dtype=float)
         g2 = P_R * sc.beta0 / (sc.sigma2 * L**2)
-        q2 = q[N1 + 1:]
         kappa_l = model.farthest_squared_distance(q2, self.q_D, self.r_R) + self.H2
         rel_e = q2 - self.q_E
         dist_e = np.linalg.norm(rel_e, axis=1)
-        excess = np.maximum(dist_e - self.r_E, 0.0)
+        excess = model.nearest_distance(q2, self.q_E, self.r_E)  # self.r_E already holds r_R
         with np.errstate(invalid="ignore", divide="ignore"):
             slope = np.where((excess > 0)[:, None], 2 * excess[:, None] * rel_e / dist_e[:, None], 0.0)
         F_l = excess**2
@@ -314,9 +324,16 @@ class TrajectorySCA:
         v["phi1"] = design.alpha / sc.N1
         v["phi2"] = (1 - design.alpha) / sc.N2
 
-        # energy coefficients, weighted by φ in the objective's units (nat/s/Hz per kJ)
+    def _set_energy(self, design: Design, dq, phi: float) -> None:
+        """The φ-weighted energy coefficients (nat/s/Hz per kJ) at the segments ``dq`` (scaled).
+
+        Each coefficient is a term of the propulsion power (:func:`planner.model.propulsion_power_paper`
+        and :func:`planner.model.propulsion_power_exact`) times the segment's duration, written in
+        the convex program's variables (the segment length, its air displacement, the induced
+        slack) rather than in the speed: cvxpy needs each term as a constant times an atom."""
+        sc, v, L = self.scenario, self.values, LENGTH_UNIT
         weight = phi * np.log(2.0) / sc.B * ENERGY_UNIT
-        drag = 0.5 * sc.d0 * sc.rho * sc.s * sc.A
+        drag = model.parasite_drag_coefficient(sc.d0, sc.rho, sc.s, sc.A)
         durations = model.slot_durations(design.alpha, sc.T, sc.N1, sc.N2)  # (δ1, δ2)
         air = dq  # air displacement over each segment at q^(l), scaled
         shift_sq = 0.0
