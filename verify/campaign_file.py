@@ -67,7 +67,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
 from foundation.io import loads_toml, read_text_file
 from foundation.stats import DEFAULT_CONFIDENCE
-from planner.solvers.options import SCHEMES
+from planner.solvers.options import POWER_METHODS, SCHEMES, SolveOptions
 from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
 from foundation.validation import build_settings
 from verify import linksim_steps
@@ -78,7 +78,6 @@ RUN_FORMAT_VERSION = "1"
 TOP_LEVEL_KEYS = ("name", "description", "schemes", "seeds", "scenario", "planner", "sweep",
                   "montecarlo", "flight", "variants")
 VARIANT_KEYS = ("name", "schemes", "scenario", "certify", "flight_ready", "flight")
-POWER_METHODS = ("closed-form", "sca")
 SWEEP_KINDS = ("grid", "zip")
 #: Keys of ``[montecarlo]`` that verify itself understands; the rest go to linksim's settings.
 MONTECARLO_KEYS = ("enabled", "wardens", "trials", "halfwidth", "confidence")
@@ -100,9 +99,9 @@ class PlannerSettings(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
 
-    power_method: str = "closed-form"
-    max_iterations: int = 60
-    ben1_alpha: float = 0.5
+    power_method: str = SolveOptions.power_method
+    max_iterations: int = SolveOptions.max_iterations
+    ben1_alpha: float = SolveOptions.ben1_alpha
 
     @model_validator(mode="after")
     def _in_range(self) -> "PlannerSettings":
