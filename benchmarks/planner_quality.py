@@ -20,6 +20,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -43,18 +44,6 @@ AXES: dict[str, tuple] = {
 }
 A_MAX = (None, 5.0)
 
-_BASELINE_SCRIPT = """
-import json, sys, warnings
-warnings.filterwarnings("ignore")
-from planner.scenario import DEFAULT
-from planner.solvers.schemes import solve
-changes = json.loads(sys.argv[1])
-plan = solve(DEFAULT.replace(**changes), "prop")
-print(json.dumps({"cse": plan.evaluation().cse,
-                  "start": next((s["start"] for s in plan.starts if s.get("used")), "")}))
-"""
-
-
 def point_changes(axis: str, value, a_max) -> dict:
     """Scenario changes of one table point."""
     changes = {"r_W": value, "r_E": value} if axis == "r_W=r_E" else {axis: value}
@@ -74,10 +63,18 @@ def run_in_checkout(command: list[str], checkout: Path | None, **kwargs) -> subp
 
 
 def _baseline(checkout: Path, changes: dict) -> dict:
-    run = run_in_checkout([sys.executable, "-c", _BASELINE_SCRIPT, json.dumps(changes)], checkout)
-    if run.returncode != 0:
-        return {"cse": None, "start": f"failed: {run.stderr.strip().splitlines()[-1:]}"}
-    return json.loads(run.stdout.strip().splitlines()[-1])
+    """Prop of ``checkout`` at the point, through its command line (``python -m planner solve``,
+    the interface every release keeps): φ and the start that won."""
+    sets = [arg for key, value in changes.items()
+            for arg in ("--set", f"{key}={'none' if value is None else repr(value)}")]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "plan.json"
+        run = run_in_checkout([sys.executable, "-m", "planner", "solve", *sets, "-o", str(out)], checkout)
+        if run.returncode != 0:
+            return {"cse": None, "start": f"failed: {run.stderr.strip().splitlines()[-1:]}"}
+        doc = json.loads(out.read_text())
+    return {"cse": doc["metrics"]["cse"],
+            "start": next((s["start"] for s in doc.get("starts", []) if s.get("used")), "")}
 
 
 def measure_point(changes: dict, workers: int, baseline: Path | None = None) -> dict:
