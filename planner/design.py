@@ -83,6 +83,13 @@ def slot_gains(scenario: Scenario, waypoints, altitudes=None, relay_error=None) 
     )
 
 
+def robust_covert_cap(scenario: Scenario, gains: Gains) -> np.ndarray:
+    """The largest P_S(n) the robust covert constraint ``P2b`` allows at ``gains``, W, against the
+    scenario's design ratio λ_max (:func:`planner.model.scenario_covert_ratio`)."""
+    return model.covert_power_cap(gains.SW_robust, gains.RW_robust, model.scenario_covert_ratio(scenario),
+                                  scenario.P_J_max)
+
+
 @dataclass(frozen=True)
 class SlotBounds:
     """The planner's per-slot bounds of a design's powers at given gains."""
@@ -111,7 +118,7 @@ def slot_bounds(scenario: Scenario, design: Design, gains: Gains) -> SlotBounds:
         R1=R1, R2=R2,
         detection_ratio=model.detection_ratio(design.P_S, gains.SW_robust, gains.RW_robust, sc.P_J_max),
         dep_lower=model.detection_error_probability(design.P_S, gains.SW_robust, gains.RW_robust, sc.P_J_max),
-        covert_cap=model.covert_power_cap(gains.SW_robust, gains.RW_robust, model.scenario_covert_ratio(sc), sc.P_J_max),
+        covert_cap=robust_covert_cap(sc, gains),
         phase1_rate=float(model.phase1_average_rate(design.alpha, R1)),
         phase2_rate=float(model.phase2_average_rate(design.alpha, R2)),
     )
@@ -262,8 +269,7 @@ def _power_violations(sc: Scenario, design: Design, rtol: float) -> list[Violati
         if len(high):
             out.append(Violation(Requirement.POWER, f"{name}: above its maximum {cap:g} W in slot(s) "
                                                     f"{(high + 1).tolist()[:5]}"))
-    g = slot_gains(sc, design.waypoints)
-    cap = model.covert_power_cap(g.SW_robust, g.RW_robust, model.scenario_covert_ratio(sc), sc.P_J_max)
+    cap = robust_covert_cap(sc, slot_gains(sc, design.waypoints))
     out += _first_five(Requirement.COVERTNESS, np.flatnonzero(design.P_S > cap * (1 + rtol)),
                        lambda n: f"covert (P2b): slot {n + 1} P_S = {design.P_S[n]:.6g} W > robust cap {cap[n]:.6g} W",
                        "covert (P2b): {} more slots over the cap")

@@ -13,7 +13,7 @@ import cvxpy as cp
 import numpy as np
 
 from planner import model
-from planner.design import Design, slot_gains
+from planner.design import Design, robust_covert_cap, slot_gains
 from planner.scenario import Scenario
 
 #: Weight of the mean per-slot rates added to ω2 in the SCA objective. Every rate rises with its
@@ -26,7 +26,7 @@ def closed_form_powers(scenario: Scenario, waypoints) -> tuple[np.ndarray, np.nd
     """Optimal (P_S, P_R) of ``P2.2.1`` for a trajectory, W (docs/model.md §8.5)."""
     sc = scenario
     g = slot_gains(sc, waypoints)
-    cap = model.covert_power_cap(g.SW_robust, g.RW_robust, model.scenario_covert_ratio(sc), sc.P_J_max)
+    cap = robust_covert_cap(sc, g)
     P_S = np.minimum(sc.P_S_max, cap)
     P_R = np.where(g.RD > g.RE_robust, sc.P_R_max, 0.0)
     return P_S, P_R
@@ -68,7 +68,7 @@ def sca_powers(scenario: Scenario, design: Design, max_iterations: int = 30,
     P_J_bar = model.jamming_power_in_rate(sc.P_J_max, sc.jam_in_rate)
     snr1 = g.SR / (P_J_bar * sc.psi + sc.sigma2)
     snr_d, snr_e = g.RD / sc.sigma2, g.RE_robust / sc.sigma2
-    cap = np.minimum(sc.P_S_max, model.covert_power_cap(g.SW_robust, g.RW_robust, model.scenario_covert_ratio(sc), sc.P_J_max))
+    cap = np.minimum(sc.P_S_max, robust_covert_cap(sc, g))
     phi1, phi2 = design.alpha / sc.N1, (1 - design.alpha) / sc.N2
 
     P_S = cp.Variable(sc.N1, nonneg=True)
