@@ -18,9 +18,10 @@ The DEP (outage) at the worst position is at least (at most) its robust bound, w
 where the worst positions for the S->W and the relay->W gains coincide; the margin is computed
 from the robust bound, so the prediction holds in every slot whatever the trajectory.
 
-:func:`certified_solve` is the one way a plan is solved with a certification (``planner solve
---certify/--flight-ready`` and a campaign run): the scenario made flight-ready and certified, then
-solved (:func:`planner.plan.solve_plan`).
+:func:`certified_solve` is the one way a plan is solved with a certification: the scenario made
+flight-ready and certified (:func:`certified_problem`), then solved (:meth:`CertifiedProblem.solve`,
+which carries the record into the plan). ``planner solve`` calls it; a campaign run calls its two
+halves, so that it records the certified scenario (and a failure's step) before the solve.
 """
 
 from __future__ import annotations

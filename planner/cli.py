@@ -19,7 +19,7 @@ from planner.model import scenario_covert_ratio
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, read_plan_document,
                           read_sign_key, write_plan)
 from planner.scenario import MAXIMUM, SCENARIO_KEYS, ScenarioError, build_scenario
-from planner.solvers.options import POWER_METHODS, SolveOptions
+from planner.solvers.options import POWER_METHODS, SCHEMES, SolveOptions
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
@@ -137,13 +137,13 @@ def build_parser() -> argparse.ArgumentParser:
     solve = sub.add_parser("solve", help="solve a scenario and write a plan file",
                            description="Solve a scenario with one scheme and write a versioned plan file.")
     _scenario_args(solve)
-    solve.add_argument("--scheme", choices=("prop", "ben1", "ben2"), default="prop",
+    solve.add_argument("--scheme", choices=SCHEMES, default="prop",
                        help="prop: optimize α, powers and trajectory (multi-start); ben1: α fixed; "
                             "ben2: straight trajectory fixed (default: prop)")
     solve.add_argument("--power", choices=POWER_METHODS, default=SolveOptions.power_method,
                        help="power sub-problem: the exact closed form (default) or the paper's SCA P2.2.2")
     solve.add_argument("--ben1-alpha", type=float, default=SolveOptions.ben1_alpha, metavar="A",
-                       help="the fixed α of ben1 (default 0.5)")
+                       help=f"the fixed α of ben1 (default {SolveOptions.ben1_alpha:g})")
     solve.add_argument("--max-iterations", type=positive_int, default=SolveOptions.max_iterations, metavar="K",
                        help=f"AO iteration cap per start (default {SolveOptions.max_iterations})")
     solve.add_argument("--workers", type=worker_count, metavar="K",
@@ -161,8 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="with --optimize-T: grid points before refinement (default 8)")
     solve.add_argument("--certify", metavar="TRIALS[,CONFIDENCE]",
                        help="choose covert_margin so that `python -m linksim check --trials TRIALS "
-                            f"--confidence CONFIDENCE` (default {DEFAULT_CONFIDENCE:g}) is expected to decide PASS; the "
-                            "plan records how (see README, certification margin)")
+                            f"--confidence CONFIDENCE` (default {DEFAULT_CONFIDENCE:g}) is expected to decide "
+                            "PASS; the plan records how (see README, certification margin)")
     solve.add_argument("--flight-ready", action="store_true",
                        help="plan for flight: --certify for a 1,000,000-trial check (unless --certify "
                             "is given), the relay position error r_R (the scenario's, else 5 m; 10 m with "
@@ -212,9 +212,8 @@ def _certify_request(args):
     """What ``--certify`` and ``--flight-ready`` ask: the check to certify for (a flight-ready plan
     is certified for :data:`planner.flight_ready.FLIGHT_READY_TRIALS` unless ``--certify`` says
     otherwise) and the option its errors name."""
-    from planner.certify import parse_certify
+    from planner.certify import Certify, parse_certify
     from planner.flight_ready import FLIGHT_READY_TRIALS
-    from planner.certify import Certify
 
     if args.certify is not None:
         return Certify(*parse_certify(args.certify)), "--certify"

@@ -20,7 +20,6 @@ from planner.solvers.options import SCHEMES, SolveOptions
 from planner.solvers.trajectory import TrajectorySCA
 
 
-
 class InfeasibleScenario(ValueError):
     """No feasible starting design exists for the requested scheme."""
 
