@@ -25,7 +25,8 @@ from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_fro
                           read_plan_document, seal_plan_document)
 from planner.scenario import build_scenario
 from planner.solvers.schemes import solve
-from verify.campaign_file import CampaignError, campaign_from_text
+from verify.campaign.model import CampaignError
+from verify.campaign.parsing import campaign_from_text
 from verify.store import DirectoryLock, StoreError
 from tests.mavlink_fixtures import load_factor
 

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import subprocess
+
 import pytest
 
-from verify.campaign_file import CampaignError, load_campaign, parse_campaign
+from verify.campaign.model import CampaignError
+from verify.campaign.parsing import load_campaign, parse_campaign
+from verify.runs.steps import check_step_settings
 
-from verify_fixtures import TINY_CAMPAIGN, run_cli, write_campaign
+from verify_fixtures import PYTHON, REPO, TINY_CAMPAIGN, run_cli, write_campaign
 
 BAD_FILES = [
     ('schemes = ["prop", "foo"]', "unknown scheme 'foo'"),
@@ -134,9 +138,9 @@ def test_variant_flights_need_a_flight_table_and_valid_settings():
     base = {"schemes": ["ben2"], "montecarlo": {"trials": 1000}}
     with pytest.raises(CampaignError, match="needs the campaign's \\[flight\\] table"):
         parse_campaign({**base, "variants": [{"name": "v", "flight": {}}]}, "c.toml")
-    with pytest.raises(CampaignError, match="flight"):
-        parse_campaign({**base, "flight": {"schemes": []},
-                        "variants": [{"name": "v", "flight": {"speedup": -1}}]}, "c.toml")
+    with pytest.raises(CampaignError, match="^c.toml: \\[\\[variants\\]\\] 'v' flight: speedup must be"):
+        check_step_settings(parse_campaign({**base, "flight": {"schemes": []},
+                                            "variants": [{"name": "v", "flight": {"speedup": -1}}]}, "c.toml"))
     with pytest.raises(CampaignError, match="'schemes' is not a flight setting here"):
         parse_campaign({**base, "flight": {"schemes": []},
                         "variants": [{"name": "v", "flight": {"schemes": ["ben2"]}}]}, "c.toml")
@@ -152,3 +156,20 @@ def test_print_default_campaign_cli():
     res = run_cli("default-campaign", timeout=60)
     assert res.returncode == 0
     assert 'schemes = ["prop", "ben1", "ben2"]' in res.stdout
+
+
+#: What reading a campaign file must not load: the check and flight code and the MAVLink stack.
+RUN_ONLY_MODULES = ("linksim.flight", "linksim.montecarlo", "pymavlink", "mavsdk")
+
+
+@pytest.mark.parametrize("also_import, expected", [
+    ("", []),
+    ("import linksim.montecarlo", ["linksim.montecarlo"]),  # negative control: the probe sees an import
+    ("import linksim.flight", ["linksim.flight"]),
+])
+def test_reading_the_default_campaign_loads_no_check_or_flight_code(also_import, expected):
+    probe = (f"import sys\nfrom verify.campaign.parsing import load_campaign\nload_campaign(None)\n{also_import}\n"
+             f"print(' '.join(m for m in {RUN_ONLY_MODULES!r} if m in sys.modules))")
+    result = subprocess.run([PYTHON, "-c", probe], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == expected

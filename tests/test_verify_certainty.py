@@ -7,9 +7,10 @@ import json
 
 import pytest
 
-from verify.campaign_file import CampaignError, load_campaign
+from verify.campaign.model import CampaignError
+from verify.campaign.parsing import load_campaign
 from verify.certainty import price_of_certainty
-from verify.campaign_runner import RunnerOptions, run_campaign
+from verify.runs.runner import RunnerOptions, run_campaign
 
 from verify_fixtures import run_cli, store_rows, write_campaign
 

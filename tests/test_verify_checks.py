@@ -9,9 +9,9 @@ import pytest
 from planner.plan import plan_from_dict, plan_to_dict
 from planner.scenario import DEFAULT
 from planner.solvers.schemes import solve
-from verify import linksim_steps as steps
+from verify.runs import steps
 from verify.plan_rechecks import plan_checks
-from verify.verdicts import parse_row_key, row_key, row_label, run_verdicts, worst
+from verify.report_rows import parse_row_key, row_key, row_label, run_verdicts, worst
 
 
 @pytest.fixture(scope="module")

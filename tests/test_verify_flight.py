@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from verify.campaign_file import load_campaign
-from verify.campaign_runner import RunnerOptions, run_campaign
+from verify.campaign.parsing import load_campaign
+from verify.runs.runner import RunnerOptions, run_campaign
 
 from mavlink_fixtures import scaled_speedup
 from verify_fixtures import campaign_error, small_campaign, store_rows, write_campaign

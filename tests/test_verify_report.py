@@ -16,12 +16,12 @@ import matplotlib.image as mpimg
 import pytest
 
 from planner.plan import plan_from_dict
-from verify.campaign_file import load_campaign
+from verify.campaign.parsing import load_campaign
 from verify.plan_rechecks import plan_checks
 from verify.report import build_report, report_schema, write_report
-from verify.campaign_runner import RunnerOptions, run_campaign
+from verify.runs.runner import RunnerOptions, run_campaign
 from verify.store import CampaignStore
-from verify.verdicts import run_verdicts, worst
+from verify.report_rows import run_verdicts, worst
 
 from verify_fixtures import TINY_CAMPAIGN, run_cli, write_campaign
 

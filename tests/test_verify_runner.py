@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from verify.campaign_file import load_campaign
-from verify.campaign_runner import RunnerOptions, run_campaign
+from verify.campaign.parsing import load_campaign
+from verify.runs.runner import RunnerOptions, run_campaign
 from verify.store import CampaignStore, StoreError
 
 from verify_fixtures import (PYTHON, REPO, TINY_CAMPAIGN, VALID_CAMPAIGN, comparable, run_cli, store_rows,

@@ -39,11 +39,14 @@ def write_campaign(directory: Path, text: str, name: str = "campaign.toml") -> P
 
 
 def campaign_error(directory: Path, text: str) -> str:
-    """The one-line CampaignError that loading the campaign ``text`` raises (fails if none)."""
-    from verify.campaign_file import CampaignError, load_campaign
+    """The one-line CampaignError that the campaign ``text`` raises before anything runs: when
+    it is read, or when its check and flight settings are checked (fails if none)."""
+    from verify.campaign.model import CampaignError
+    from verify.campaign.parsing import load_campaign
+    from verify.runs.steps import check_step_settings
 
     with pytest.raises(CampaignError) as err:
-        load_campaign(write_campaign(directory, text))
+        check_step_settings(load_campaign(write_campaign(directory, text)))
     return str(err.value)
 
 

@@ -16,8 +16,8 @@ from typing import Any, Callable, Sequence
 
 from planner.plan import SCHEMES
 from planner.scenario import ScenarioError, build_scenario
-from verify import figures
-from verify.campaign_file import CampaignError
+from verify import plan_figures
+from verify.campaign.model import CampaignError
 from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs
 from foundation.io import write_bytes_atomic, write_json_atomic, write_text_atomic
 from verify.paper.figures import csv_text
@@ -41,9 +41,9 @@ def certainty_points(margins: Sequence[float] = MARGINS,
 def certainty_figure(rows: list[dict], certified_margin: float | None,
                      outage_levels: Sequence[float] = OUTAGE_LEVELS):
     """φ against the margin (left) and against δ (right, log axis) per scheme."""
-    fig, (ax_m, ax_d) = figures.new_figure(10.0, 4.2, ncols=2)
+    fig, (ax_m, ax_d) = plan_figures.new_figure(10.0, 4.2, ncols=2)
     for scheme in SCHEMES:
-        style = {"color": figures.SCHEME_COLORS[scheme], "marker": "o", "label": figures.SCHEME_LABELS[scheme]}
+        style = {"color": plan_figures.SCHEME_COLORS[scheme], "marker": "o", "label": plan_figures.SCHEME_LABELS[scheme]}
         mean = sorted((r["covert_margin"], r["cse"]) for r in rows
                       if r["scheme"] == scheme and r["criterion"] == "mean" and r["cse"] is not None)
         outage = sorted((r["outage_max"], r["cse"]) for r in rows
@@ -107,14 +107,14 @@ def _readme(summary: dict) -> str:
                        f"rises at {len(rises)} of {len(curve) - 1} steps (largest +"
                        f"{100 * max(curve[i] / curve[i - 1] - 1 for i in rises):.2f} %)")
             if len(curve) > 1:
-                lines.append(f"- {figures.SCHEME_LABELS[scheme]}, φ as {label} tightens: {verdict}")
+                lines.append(f"- {plan_figures.SCHEME_LABELS[scheme]}, φ as {label} tightens: {verdict}")
     lines += ["", "| scheme | criterion | m | δ | φ (bit/s/J) | φ vs m = 0 |", "|---|---|---:|---:|---:|---:|"]
     for r in rows:
         rel = (f"{100 * (r['cse'] / base[r['scheme']] - 1):+.2f} %"
                if r["cse"] is not None and base.get(r["scheme"]) else "—")
         cse = f"{r['cse']:.4f}" if r["cse"] is not None else f"failed: {r['error']}"
         delta = "—" if r["outage_max"] is None else f"{r['outage_max']:g}"
-        lines.append(f"| {figures.SCHEME_LABELS[r['scheme']]} | {r['criterion']} | {r['covert_margin']:g} | "
+        lines.append(f"| {plan_figures.SCHEME_LABELS[r['scheme']]} | {r['criterion']} | {r['covert_margin']:g} | "
                      f"{delta} | {cse} | {rel} |")
     return "\n".join(lines) + "\n"
 
@@ -146,7 +146,7 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
                                  -(r["outage_max"] or 0.0)))
     output.mkdir(parents=True, exist_ok=True)
     (output / "data").mkdir(exist_ok=True)
-    write_bytes_atomic(output / "certainty.png", figures.to_png(certainty_figure(rows, certified, outage_levels), dpi=120))
+    write_bytes_atomic(output / "certainty.png", plan_figures.to_png(certainty_figure(rows, certified, outage_levels), dpi=120))
     write_text_atomic(output / "data" / "certainty.csv",
                       csv_text([{k: ("" if r[k] is None else r[k]) for k in CSV_COLUMNS} for r in rows]))
     summary = {

@@ -1,6 +1,6 @@
 """Command line of verify: ``python -m verify campaign|report|paper|certainty|flight-price|default-campaign``.
 
-I/O and argument handling only; the work is in :mod:`verify.campaign_runner`, :mod:`verify.report` and
+I/O and argument handling only; the work is in :mod:`verify.runs`, :mod:`verify.report` and
 :mod:`verify.paper`. Exit codes: 0 done, 1 some run failed to execute (or, with ``--strict``,
 some verdict is not PASS), 2 bad input, 130 interrupted.
 """
@@ -17,8 +17,9 @@ from planner.cli import command_parser, positive_int, stopped
 from foundation.processes import too_many_workers
 from foundation.io import FileError, ensure_writable_directory
 from planner.plan import PlanError, read_sign_key
-from verify.campaign_file import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
-from verify.executors import EXECUTORS, ExecutorError
+from verify.campaign.model import MAX_RUNS, CampaignError
+from verify.campaign.parsing import default_campaign_text, load_campaign
+from verify.runs.workers import EXECUTORS, ExecutorError
 from verify.store import StoreError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -105,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_campaign(args) -> int:
-    from verify.campaign_runner import RunnerOptions, run_campaign
+    from verify.runs.runner import RunnerOptions, run_campaign
 
     if args.retry_failed and not args.resume:
         raise CampaignError("--retry-failed: only meaningful with --resume")
@@ -134,9 +135,16 @@ def _cmd_campaign(args) -> int:
         overall = _overall_line(outcome.report["json"])
         print(f"verdicts: {overall}")
         print(f"report: {doc_path}")
-    if c["failed"] or c["pending"] or c["running"]:
+    return campaign_exit_code(c, outcome.report["json"] if outcome.report else None, args.strict)
+
+
+def campaign_exit_code(counts: dict, report_json: Path | None, strict: bool) -> int:
+    """The ``campaign`` command's exit code: 1 if a run failed to execute or is unfinished, or,
+    with ``strict``, if the report (``report_json``, when written) has a verdict that is not
+    PASS; else 0."""
+    if counts["failed"] or counts["pending"] or counts["running"]:
         return EXIT_FAILED
-    if args.strict and outcome.report and not _all_pass(outcome.report["json"]):
+    if strict and report_json is not None and not _all_pass(report_json):
         return EXIT_FAILED
     return EXIT_OK
 
@@ -150,7 +158,7 @@ def _check_local_workers(args) -> None:
 
 def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
     """The campaign a store was created from (``--resume -o DIR`` without a campaign file)."""
-    from verify.campaign_file import campaign_from_text
+    from verify.campaign.parsing import campaign_from_text
     from verify.store import CampaignStore
 
     with CampaignStore.open_dir(directory, must_exist=True) as store:

@@ -25,8 +25,8 @@ from planner.design import Design, evaluate
 from foundation.io import write_bytes_atomic, write_json_atomic, write_text_atomic
 from planner.plan import SCHEMES
 from planner.scenario import ScenarioError, build_scenario, scenario_from_mapping
-from verify import figures
-from verify.campaign_file import CampaignError
+from verify import plan_figures
+from verify.campaign.model import CampaignError
 from verify.paper.figures import csv_text
 from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs
 
@@ -93,10 +93,10 @@ def _monotone_in_relay_error(rows: list[dict], xi: float) -> dict[str, list[floa
 
 def flight_figure(rows: list[dict]):
     """φ against r_R (left) and against the wind speed (right, head solid, cross dashed)."""
-    fig, (ax_r, ax_w) = figures.new_figure(10.0, 4.2, ncols=2)
+    fig, (ax_r, ax_w) = plan_figures.new_figure(10.0, 4.2, ncols=2)
     still = {r["scheme"]: r["cse"] for r in rows if r["axis"] == "r_R" and r["value"] == 0.0}
     for scheme in SCHEMES:
-        color, label = figures.SCHEME_COLORS[scheme], figures.SCHEME_LABELS[scheme]
+        color, label = plan_figures.SCHEME_COLORS[scheme], plan_figures.SCHEME_LABELS[scheme]
         curve = sorted((r["value"], r["cse"]) for r in rows
                        if r["scheme"] == scheme and r["axis"] == "r_R" and r["cse"] is not None)
         if curve:
@@ -139,7 +139,7 @@ def _readme(summary: dict) -> str:
              "optimum at the smaller r_R:", ""]
     for scheme, rises in summary["relay_error_rises"].items():
         verdict = "never rises" if not rises else f"rises at {len(rises)} step(s), by up to {max(rises):.4f} bit/s/J"
-        lines.append(f"- {figures.SCHEME_LABELS[scheme]}, φ as r_R grows: {verdict}")
+        lines.append(f"- {plan_figures.SCHEME_LABELS[scheme]}, φ as r_R grows: {verdict}")
     lines += ["", "The wind has no such order: the power follows the air speed, and a wind can make the same "
               "ground path cheaper to fly. *Still-air plan* is the r_R = 0, still-air plan of the scheme "
               "evaluated in that wind (its trajectory, powers and α kept): the gap to the wind-aware plan is "
@@ -151,7 +151,7 @@ def _readme(summary: dict) -> str:
         cse = f"{r['cse']:.4f}" if r["cse"] is not None else f"failed: {r['error']}"
         unit = "m" if r["axis"] == "r_R" else "m/s"
         aware = r["still_air_plan_cse"]
-        lines.append(f"| {figures.SCHEME_LABELS[r['scheme']]} | {r['axis']} | {r['value']:g} {unit} | {cse} | "
+        lines.append(f"| {plan_figures.SCHEME_LABELS[r['scheme']]} | {r['axis']} | {r['value']:g} {unit} | {cse} | "
                      f"{_pct(r['cse'], still.get(r['scheme']))} | "
                      f"{'—' if aware is None else f'{aware:.4f}'} | {_pct(r['cse'], aware)} |")
     return "\n".join(lines) + "\n"
@@ -184,7 +184,7 @@ def price_of_flight_readiness(output: Path, workers: int | None = None, executor
     _still_air_in_wind(rows, records)
     output.mkdir(parents=True, exist_ok=True)
     (output / "data").mkdir(exist_ok=True)
-    write_bytes_atomic(output / "flight.png", figures.to_png(flight_figure(rows), dpi=120))
+    write_bytes_atomic(output / "flight.png", plan_figures.to_png(flight_figure(rows), dpi=120))
     write_text_atomic(output / "data" / "flight.csv",
                       csv_text([{k: ("" if r[k] is None else r[k]) for k in CSV_COLUMNS} for r in rows]))
     summary = {

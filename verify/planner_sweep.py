@@ -2,14 +2,15 @@
 
 The paper reproduction, the price of certainty and the price of flight-readiness each solve a
 list of scenario points with the three schemes through the campaign's executor and run function
-(:func:`verify.campaign_runner.execute_specs`), without checks or flights.
+(:func:`verify.runs.runner.execute_specs`), without checks or flights.
 """
 
 from __future__ import annotations
 
 from typing import Any, Sequence
 
-from verify.campaign_file import PlannerSettings, RunSpec, config_hash
+from verify.campaign.identity import config_hash
+from verify.campaign.model import PlannerSettings, RunSpec
 
 
 def sweep_specs(tag: str, base: dict[str, Any], points: Sequence[tuple[dict[str, Any], dict[str, Any]]],
@@ -34,8 +35,8 @@ def solve_sweep(specs: list[dict], desc: str, workers: int | None = None, execut
     """Solve every run through the campaign executor; the records in completion order."""
     from tqdm import tqdm
 
-    from verify.campaign_runner import execute_specs
-    from verify.executors import make_executor
+    from verify.runs.runner import execute_specs
+    from verify.runs.workers import make_executor
 
     records: list[dict] = []
     bar = tqdm(total=len(specs), unit="solve", desc=desc, disable=not progress, dynamic_ncols=True)

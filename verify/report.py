@@ -21,10 +21,10 @@ from typing import Any
 import jinja2
 import jsonschema
 
-from verify import figures
+from verify import plan_figures
 from foundation.io import remove_stale_temporaries, write_json_atomic, write_text_atomic
 from verify.store import CampaignStore
-from verify.verdicts import VERDICT_ORDER, parse_row_key, row_label, row_sort_key, run_checks
+from verify.report_rows import VERDICT_ORDER, parse_row_key, row_label, row_sort_key, run_checks
 
 REPORT_FORMAT = "covert-relay-report"
 REPORT_VERSION = "1.0"
@@ -212,10 +212,10 @@ def _run_detail(row: dict) -> dict:
     plan = row["plan"]
     checks = [{"source": key.split(":", 1)[0], **c} for key, c in run_checks(row)]
     figs = {
-        "trajectory": figures.to_data_uri(figures.trajectory_figure(plan, _flown_track(row.get("flight")))),
-        "power": figures.to_data_uri(figures.power_figure(plan)),
-        "convergence": figures.to_data_uri(figures.convergence_figure(plan)),
-        "dep_margin": figures.to_data_uri(figures.dep_margin_figure(plan, _empirical_dep(row.get("montecarlo")))),
+        "trajectory": plan_figures.to_data_uri(plan_figures.trajectory_figure(plan, _flown_track(row.get("flight")))),
+        "power": plan_figures.to_data_uri(plan_figures.power_figure(plan)),
+        "convergence": plan_figures.to_data_uri(plan_figures.convergence_figure(plan)),
+        "dep_margin": plan_figures.to_data_uri(plan_figures.dep_margin_figure(plan, _empirical_dep(row.get("montecarlo")))),
     }
     return {"run_id": row["run_id"], "label": row["label"], "overall": row["overall"], "metrics": row["metrics"],
             "checks": sorted(checks, key=lambda c: (VERDICT_ORDER[c["verdict"]], c.get("id", ""))),

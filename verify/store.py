@@ -17,7 +17,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
-from verify.campaign_file import Campaign, RunSpec
+from verify.campaign.model import Campaign, RunSpec
 
 STORE_NAME = "campaign.sqlite"
 STORE_FORMAT = "covert-relay-campaign-store 1"
@@ -32,7 +32,7 @@ CREATE TABLE IF NOT EXISTS meta (
     value TEXT NOT NULL
 );
 CREATE TABLE IF NOT EXISTS runs (
-    run_id         TEXT PRIMARY KEY,          -- config hash (verify.campaign_file.RunSpec.run_id)
+    run_id         TEXT PRIMARY KEY,          -- config hash (verify.campaign.model.RunSpec.run_id)
     idx            INTEGER NOT NULL UNIQUE,   -- position in the campaign's run order
     label          TEXT NOT NULL,
     scheme         TEXT NOT NULL,

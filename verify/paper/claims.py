@@ -15,7 +15,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from verify.figures import SCHEME_LABELS
+from verify.plan_figures import SCHEME_LABELS
 from verify.paper.sweeps import CONVERGENCE_T, SCHEMES, SWEEPS, Results, Sweep
 
 #: Relative tolerance below which a change in φ counts as flat (solver accuracy, local optima).

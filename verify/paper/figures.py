@@ -1,6 +1,6 @@
 """The paper's figures (Figs. 2-8) drawn from solved results, and the PNG and CSV files behind them.
 
-Drawing primitives (scene, slot times, scheme colours, PNG encoding) are :mod:`verify.figures`'s,
+Drawing primitives (scene, slot times, scheme colours, PNG encoding) are :mod:`verify.plan_figures`'s,
 shared with the compliance report.
 """
 
@@ -14,8 +14,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from foundation.io import write_bytes_atomic, write_text_atomic
-from verify import figures
-from verify.figures import SCHEME_COLORS, SCHEME_LABELS
+from verify import plan_figures
+from verify.plan_figures import SCHEME_COLORS, SCHEME_LABELS
 from verify.paper.sweeps import SCHEMES, Results, Sweep
 
 LINESTYLES = {"prop": "-", "ben1": "--", "ben2": ":"}
@@ -25,13 +25,13 @@ PHI_LABEL = "φ (bit/s/J)"
 
 
 def _T_colors(Ts: Sequence[float]) -> dict[float, Any]:
-    cmap = figures.plt.get_cmap("viridis")
+    cmap = plan_figures.plt.get_cmap("viridis")
     return {T: cmap(0.85 * i / max(len(Ts) - 1, 1)) for i, T in enumerate(Ts)}  # no pale yellow end
 
 
 def fig_convergence(results: Results, convergence_T: Sequence[float]):
     """Fig. 2: φ per AO iteration for every T and scheme."""
-    fig, ax = figures.new_figure(7.4, 4.4)
+    fig, ax = plan_figures.new_figure(7.4, 4.4)
     colors = _T_colors(convergence_T)
     for T in convergence_T:
         for scheme in SCHEMES:
@@ -43,7 +43,7 @@ def fig_convergence(results: Results, convergence_T: Sequence[float]):
                     markersize=2.5, color=colors[T], label=f"{SCHEME_LABELS[scheme]}, T = {T:g} s")
     ax.set_xlabel("AO iteration")
     ax.set_ylabel(PHI_LABEL)
-    ax.xaxis.set_major_locator(figures.MaxNLocator(integer=True))
+    ax.xaxis.set_major_locator(plan_figures.MaxNLocator(integer=True))
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncol=1, loc="center left", bbox_to_anchor=(1.02, 0.5))
     ax.set_title("Fig. 2: φ per AO iteration (Prop: the start it kept)")
@@ -52,17 +52,17 @@ def fig_convergence(results: Results, convergence_T: Sequence[float]):
 
 def fig_trajectories_and_power(entries: list[tuple[str, dict, Any, str]], title: str):
     """(a) trajectories and (b) P_S against time, one line per (label, plan doc, color, linestyle)."""
-    fig, (ax_a, ax_b) = figures.plt.subplots(1, 2, figsize=(12.5, 4.8), constrained_layout=True,
+    fig, (ax_a, ax_b) = plan_figures.plt.subplots(1, 2, figsize=(12.5, 4.8), constrained_layout=True,
                                              gridspec_kw={"width_ratios": [1.25, 1]})
     if entries:
-        figures.draw_scene(ax_a, entries[0][1]["scenario"])
+        plan_figures.draw_scene(ax_a, entries[0][1]["scenario"])
     for label, doc, color, style in entries:
         q = np.asarray(doc["waypoints"])
         N1 = int(doc["scenario"]["N1"])
         ax_a.plot(q[:, 0], q[:, 1], style, color=color, linewidth=1.4,
                   label=f"{label} (α = {doc['alpha']:.3f})")
         ax_a.plot(q[N1, 0], q[N1, 1], "o", color=color, markersize=5)
-        t = figures.slot_times(doc)
+        t = plan_figures.slot_times(doc)
         ax_b.plot(t[:N1], doc["P_S"], style, color=color, linewidth=1.4, label=label)
     ax_a.set_title("(a) trajectory of R (dot: end of phase 1)")
     ax_a.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
@@ -78,13 +78,13 @@ def fig_trajectories_and_power(entries: list[tuple[str, dict, Any, str]], title:
 
 def fig_scheme_powers(results: Results):
     """Fig. 4 (c): P_R per scheme against time at the default scenario."""
-    fig, ax = figures.new_figure(7.0, 3.8)
+    fig, ax = plan_figures.new_figure(7.0, 3.8)
     for scheme in SCHEMES:
         rec = results.done({}, scheme)
         if rec is None:
             continue
         doc = rec["plan"]
-        t = figures.slot_times(doc)
+        t = plan_figures.slot_times(doc)
         N1 = int(doc["scenario"]["N1"])
         ax.plot(t[N1:], doc["P_R"], LINESTYLES[scheme], color=SCHEME_COLORS[scheme],
                 label=f"P_R, {SCHEME_LABELS[scheme]}")
@@ -106,7 +106,7 @@ def _plot_schemes(ax, results: Results, sweep: Sweep, metric=None) -> None:
 
 def fig_sweep(results: Results, sweep: Sweep):
     """Figs. 5, 7, 8: φ against the swept quantity."""
-    fig, ax = figures.new_figure(7.2, 4.0)
+    fig, ax = plan_figures.new_figure(7.2, 4.0)
     _plot_schemes(ax, results, sweep)
     if sweep.log_x:
         ax.set_xscale("log")
@@ -120,7 +120,7 @@ def fig_sweep(results: Results, sweep: Sweep):
 
 def fig_T_with_alpha(results: Results, sweep: Sweep):
     """Fig. 6: φ and α against T."""
-    fig, (ax, ax2) = figures.plt.subplots(2, 1, figsize=(6.4, 6.0), constrained_layout=True, sharex=True)
+    fig, (ax, ax2) = plan_figures.plt.subplots(2, 1, figsize=(6.4, 6.0), constrained_layout=True, sharex=True)
     _plot_schemes(ax, results, sweep)
     _plot_schemes(ax2, results, sweep, lambda rec: rec["metrics"]["alpha"])
     ax.set_ylabel(PHI_LABEL)
@@ -151,7 +151,7 @@ def trajectory_rows(entries: list[tuple[str, dict]]) -> list[dict]:
     """Waypoints, times and powers of each (label, plan document)."""
     rows = []
     for label, doc in entries:
-        t = np.concatenate([[0.0], figures.slot_times(doc)])
+        t = np.concatenate([[0.0], plan_figures.slot_times(doc)])
         N1 = int(doc["scenario"]["N1"])
         for n, (x, y) in enumerate(doc["waypoints"]):
             rows.append({"curve": label, "n": n, "t_s": float(t[n]), "x_m": float(x), "y_m": float(y),
@@ -189,7 +189,7 @@ class FigureWriter:
         (output / "data").mkdir(parents=True, exist_ok=True)
 
     def figure(self, fig, name: str) -> None:
-        write_bytes_atomic(self.output / name, figures.to_png(fig, dpi=120))
+        write_bytes_atomic(self.output / name, plan_figures.to_png(fig, dpi=120))
         self.names.append(name)
 
     def data(self, name: str, rows: list[dict]) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from verify.figures import SCHEME_LABELS
+from verify.plan_figures import SCHEME_LABELS
 
 
 def _claims_markdown(claims: list[dict]) -> str:

@@ -46,7 +46,7 @@ def _base_scenario(overrides: Sequence[str]) -> dict:
     try:
         return build_scenario(None, (*PAPER_OVERRIDES, *overrides)).to_dict()
     except ScenarioError as err:
-        from verify.campaign_file import CampaignError
+        from verify.campaign.model import CampaignError
 
         raise CampaignError(str(err)) from None
 

@@ -14,7 +14,7 @@ from typing import Callable, Sequence
 
 from verify.paper.claims import RELAXATIONS
 from verify.paper.sweeps import Results, Sweep, point_name
-from verify.point_run import run_point
+from verify.runs.point import run_point
 
 #: Schemes whose solve takes a warm start (Ben2's straight line admits no other trajectory).
 WARM_SCHEMES = ("prop", "ben1")

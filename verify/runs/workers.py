@@ -1,18 +1,43 @@
-"""Executors: where campaign runs execute -- a local process pool or a Dask cluster.
+"""Where campaign runs execute -- a local process pool or a Dask cluster -- and the task they run.
 
-Both expose the same small interface (:class:`Executor`), so the runner has one code path: it
-keeps at most :attr:`Executor.slots` runs in flight, waits for any to finish and stores it.
+Both executors expose the same small interface (:class:`Executor`), so the runner has one code
+path: it keeps at most :attr:`Executor.slots` runs in flight, waits for any to finish and
+stores it. The task, :func:`execute_run`, lives in this importable module (not ``__main__``) so
+that both a spawned process pool and a remote Dask worker can unpickle it by name.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import os
 from typing import Any, Callable, Iterable
 
 from foundation.processes import available_cores, stop_pool, worker_pool
-from verify.worker_tasks import SINGLE_THREAD_ENV, init_local_worker, single_thread_environment
 
 EXECUTORS = ("local", "dask")
+
+
+#: Every worker runs one numerical task per core: no nested BLAS/OpenMP threading.
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def single_thread_environment() -> None:
+    """Set the one-thread BLAS/OpenMP variables (inherited by processes started afterwards)."""
+    for key, value in SINGLE_THREAD_ENV.items():
+        os.environ[key] = value
+
+
+def init_local_worker() -> None:
+    """Initializer of the local process pool's workers (which die with their parent and leave
+    Ctrl-C to it: :func:`foundation.processes.worker_pool`)."""
+    single_thread_environment()
+
+
+def execute_run(spec: dict) -> dict:
+    """Run one campaign point (:func:`verify.runs.point.run_point`) and return its record."""
+    from verify.runs.point import run_point
+
+    return run_point(spec)
 
 
 class ExecutorError(RuntimeError):

@@ -1,4 +1,4 @@
-"""Campaign files: a base scenario, sweeps, schemes, checks, flights and seeds, validated up front.
+"""Parsing campaign files: TOML to a :class:`~verify.campaign.model.Campaign`, with one-line errors.
 
 A campaign file is TOML::
 
@@ -47,7 +47,9 @@ A campaign file is TOML::
 Runs are the product (grid points x zipped rows) x schemes x seeds, then the same points x each
 variant's schemes x seeds. Problems a file can have on
 its own -- unknown keys, wrong types, a value out of its range, unequal zipped lists -- stop the
-campaign before anything runs, with one line naming the file and the key. A *combination* of
+campaign before anything runs, with one line naming the file and the key. Reading a file needs
+neither the Monte-Carlo nor the flight package: their settings tables are checked against
+their settings classes when the campaign is about to run (:func:`verify.runs.steps.check_step_settings`). A *combination* of
 valid values that makes a scenario inconsistent (e.g. a warden radius swept past the S-W
 distance) is not known until the point is built: that run is recorded as failed with the
 scenario's one-line error and the others proceed.
@@ -55,242 +57,26 @@ scenario's one-line error and the others proceed.
 
 from __future__ import annotations
 
-import hashlib
-import itertools
 import json
-import math
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+from pydantic import ValidationError
 
 from foundation.io import loads_toml, read_text_file
+from foundation.validation import build_settings
 from planner.plan import SCHEMES
 from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
-from foundation.validation import build_settings
-from verify import linksim_steps
-
-#: Format of the run records and of the config hash; bump when either changes meaning.
-RUN_FORMAT_VERSION = "1"
+from verify.campaign.model import MAX_RUNS, Campaign, CampaignError, PlannerSettings, Variant
 
 TOP_LEVEL_KEYS = ("name", "description", "schemes", "seeds", "scenario", "planner", "sweep",
                   "montecarlo", "flight", "variants")
 VARIANT_KEYS = ("name", "schemes", "scenario", "certify", "flight_ready", "flight")
-POWER_METHODS = ("closed-form", "sca")
 SWEEP_KINDS = ("grid", "zip")
-#: Keys of ``[montecarlo]`` that verify itself understands; the rest go to linksim's settings.
-MONTECARLO_KEYS = ("enabled", "wardens", "trials", "halfwidth", "confidence")
+#: Keys of ``[flight]`` that verify itself understands; the rest are the flight's settings.
 FLIGHT_KEYS = ("enabled", "schemes")
-
-
-#: Most runs a campaign may ask for unless the user raises the limit (``--max-runs``).
-MAX_RUNS = 10_000
 #: Longest campaign name, bytes (the output directory adds "-YYYYmmdd-HHMMSS" to it).
 MAX_NAME_BYTES = 200
-
-
-class CampaignError(ValueError):
-    """A campaign file is invalid. ``str(err)`` is one line naming the file and the key."""
-
-
-class PlannerSettings(BaseModel):
-    """How every point of a campaign is solved (``planner.solvers.schemes.solve`` arguments)."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
-
-    power_method: str = "closed-form"
-    max_iterations: int = 60
-    ben1_alpha: float = 0.5
-
-    @model_validator(mode="after")
-    def _in_range(self) -> "PlannerSettings":
-        problem = None
-        if self.power_method not in POWER_METHODS:
-            problem = f"power_method: must be one of {', '.join(POWER_METHODS)}, got {self.power_method!r}"
-        elif self.max_iterations < 1:
-            problem = f"max_iterations: must be >= 1, got {self.max_iterations}"
-        elif not 0 < self.ben1_alpha < 1:
-            problem = f"ben1_alpha: must lie in (0, 1), got {self.ben1_alpha!r}"
-        if problem:
-            raise ValueError(problem)
-        return self
-
-    def as_dict(self) -> dict[str, Any]:
-        return self.model_dump()
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One run of a campaign: a scenario point, a scheme and a seed, with what to check.
-
-    ``scenario`` is the raw mapping (base scenario plus this point's swept values); it is
-    validated by the run itself, so an inconsistent combination becomes a recorded failure.
-    """
-
-    run_id: str  # config hash: SHA-256 of the canonical JSON of everything that defines the run
-    index: int
-    point: dict[str, Any]  # the swept keys and their values at this point
-    scenario: dict[str, Any]
-    scheme: str
-    seed: int
-    planner: dict[str, Any]
-    montecarlo: dict[str, Any] | None = None
-    flight: dict[str, Any] | None = None
-    variant: str | None = None  # name of the campaign variant this run belongs to (None: the main product)
-    certify: dict[str, Any] | None = None  # {"trials", "confidence"}: choose covert_margin for that check
-    flight_ready: dict[str, Any] | None = None  # {"gust"}: planner solve --flight-ready's scenario changes
-    # a feasible design (alpha, waypoints, P_S, P_R) added to the planner's starts, e.g. the
-    # neighbouring sweep point's plan
-    warm_start: dict[str, Any] | None = None
-
-    @property
-    def label(self) -> str:
-        """Short human-readable name: scheme (and variant), swept values and seed."""
-        head = self.scheme if self.variant is None else f"{self.scheme}[{self.variant}]"
-        parts = [head] + [f"{k}={_fmt(v)}" for k, v in self.point.items()] + [f"seed={self.seed}"]
-        return " ".join(parts)
-
-    def as_dict(self) -> dict[str, Any]:
-        out = {"run_id": self.run_id, "index": self.index, "point": self.point,
-               "scenario": self.scenario, "scheme": self.scheme, "seed": self.seed,
-               "planner": self.planner, "montecarlo": self.montecarlo, "flight": self.flight,
-               "variant": self.variant, "certify": self.certify, "flight_ready": self.flight_ready}
-        if self.warm_start is not None:
-            out["warm_start"] = self.warm_start
-        return out
-
-
-@dataclass(frozen=True)
-class Variant:
-    """Extra runs of a campaign: some schemes with scenario changes, a certified margin and/or a flight."""
-
-    name: str
-    schemes: tuple[str, ...]
-    scenario: dict[str, Any]
-    certify: dict[str, Any] | None  # {"trials", "confidence"} of the check the margin is chosen for
-    flight: dict[str, Any] | None = None  # the [flight] settings its runs are flown with; None: not flown
-    flight_ready: dict[str, Any] | None = None  # {"gust"}: planned as planner solve --flight-ready
-
-    def as_dict(self) -> dict[str, Any]:
-        out = {"name": self.name, "schemes": list(self.schemes), "scenario": self.scenario,
-               "certify": self.certify}
-        for key in ("flight", "flight_ready"):  # variants without them keep their campaign's hash
-            if getattr(self, key) is not None:
-                out[key] = getattr(self, key)
-        return out
-
-
-@dataclass(frozen=True)
-class Campaign:
-    """A validated campaign: everything needed to enumerate and run its points."""
-
-    name: str
-    description: str
-    source: str  # file path or "<embedded default>"
-    text: str  # the campaign file as written (for provenance)
-    base_scenario: dict[str, Any]
-    grid: dict[str, list]
-    zipped: dict[str, list]
-    schemes: tuple[str, ...]
-    seeds: tuple[int, ...]
-    planner: PlannerSettings
-    montecarlo: dict[str, Any] | None
-    flight: dict[str, Any] | None
-    flight_schemes: tuple[str, ...] = field(default=())
-    variants: tuple[Variant, ...] = field(default=())
-
-    @property
-    def campaign_hash(self) -> str:
-        """SHA-256 of the campaign's meaning (not its formatting): what ``--resume`` must match."""
-        identity = {"base": self.base_scenario, "grid": self.grid, "zip": self.zipped,
-                    "schemes": self.schemes, "seeds": self.seeds, "planner": self.planner.as_dict(),
-                    "montecarlo": self.montecarlo, "flight": self.flight,
-                    "flight_schemes": self.flight_schemes, "format": RUN_FORMAT_VERSION}
-        if self.variants:  # campaigns without variants keep their hash
-            identity["variants"] = [v.as_dict() for v in self.variants]
-        return config_hash(identity)
-
-    @property
-    def run_count(self) -> int:
-        """How many runs the campaign asks for (points x (schemes + each variant's schemes) x
-        seeds), without listing them."""
-        n_points = math.prod(len(values) for values in self.grid.values())
-        if self.zipped:
-            n_points *= len(next(iter(self.zipped.values())))
-        schemes = len(self.schemes) + sum(len(v.schemes) for v in self.variants)
-        return n_points * schemes * len(self.seeds)
-
-    def points(self) -> list[dict[str, Any]]:
-        """The swept values of every scenario point, grid product x zipped rows, in file order."""
-        grid_axes = [[(key, v) for v in values] for key, values in self.grid.items()]
-        zip_rows = ([list(zip(self.zipped, row)) for row in zip(*self.zipped.values())]
-                    if self.zipped else [[]])
-        out = []
-        for combo in itertools.product(*grid_axes):
-            for row in zip_rows:
-                out.append(dict(list(combo) + row))
-        return out
-
-    def runs(self) -> list[RunSpec]:
-        """Every run: points x schemes x seeds (raises :class:`CampaignError` on duplicates)."""
-        specs: list[RunSpec] = []
-        seen: dict[str, str] = {}
-        groups = [(None, self.schemes, {}, None, None, None)] + [
-            (v.name, v.schemes, v.scenario, v.certify, v.flight, v.flight_ready) for v in self.variants]
-        for variant, schemes, changes, certify, variant_flight, flight_ready in groups:
-            for point in self.points():
-                scenario = {**self.base_scenario, **point, **changes}
-                try:  # identify a run by what it means: resolved keys, dB spellings and int/float alike
-                    resolved: Any = scenario_from_mapping(scenario, "").to_dict()
-                except ScenarioError:  # an inconsistent combination: identified by what was written
-                    resolved = {"unresolved": scenario}
-                for scheme in schemes:
-                    flight = (variant_flight if variant is not None else
-                              self.flight if scheme in self.flight_schemes else None)
-                    for seed in self.seeds:
-                        identity = {"scenario": resolved, "scheme": scheme, "seed": seed,
-                                    "planner": self.planner.as_dict(), "montecarlo": self.montecarlo,
-                                    "flight": flight, "format": RUN_FORMAT_VERSION}
-                        if certify is not None:  # runs without a certified margin keep their ids
-                            identity["certify"] = certify
-                        if flight_ready is not None:
-                            identity["flight_ready"] = flight_ready
-                        run_id = config_hash(identity)
-                        spec = RunSpec(run_id=run_id, index=len(specs), point=dict(point), scenario=scenario,
-                                       scheme=scheme, seed=seed, planner=self.planner.as_dict(),
-                                       montecarlo=self.montecarlo, flight=flight, variant=variant,
-                                       certify=certify, flight_ready=flight_ready)
-                        if run_id in seen:
-                            raise CampaignError(f"{self.source}: [sweep]: runs '{seen[run_id]}' and "
-                                                f"'{spec.label}' are the same configuration (duplicate values)")
-                        seen[run_id] = spec.label
-                        specs.append(spec)
-        return specs
-
-
-# ---------------------------------------------------------------------------------- helpers
-
-def _fmt(value: Any) -> str:
-    if isinstance(value, (list, tuple)):
-        return "(" + ",".join(_fmt(v) for v in value) + ")"
-    if isinstance(value, float):
-        return f"{value:g}"
-    return str(value)
-
-
-def _canonical(value: Any) -> Any:
-    """JSON-ready copy with tuples as lists and ints that are whole floats left as written."""
-    if isinstance(value, Mapping):
-        return {str(k): _canonical(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_canonical(v) for v in value]
-    return value
-
-
-def config_hash(obj: Any) -> str:
-    text = json.dumps(_canonical(obj), sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _kind(value: Any) -> str:
@@ -451,9 +237,6 @@ def _parse_montecarlo(source: str, table: Any) -> dict[str, Any] | None:
             value = _expect(source, f"[montecarlo] {key}", settings[key], (int, float), "a number")
             if not lo < value < hi:
                 raise CampaignError(f"{source}: [montecarlo] {key}: must lie in ({lo:g}, {hi:g}), got {value!r}")
-    problem = linksim_steps.montecarlo_settings_problem(settings)
-    if problem:
-        raise CampaignError(f"{source}: [montecarlo] {problem}")
     return settings
 
 
@@ -473,9 +256,6 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
     if "seed" in settings:
         raise CampaignError(f"{source}: [flight] seed: each run's seed comes from the campaign's "
                             f"top-level 'seeds' list; remove it here")
-    problem = linksim_steps.flight_settings_problem(settings)
-    if problem:
-        raise CampaignError(f"{source}: [flight] {problem}")
     return settings, flown
 
 
@@ -515,10 +295,34 @@ def _parse_variant_flight(source: str, where: str, table: Mapping[str, Any],
             raise CampaignError(f"{source}: {where} flight: '{key}' is not a flight setting here "
                                 f"(the variant's own schemes are flown, with the campaign's seeds)")
     settings = {**flight, **changes}
-    problem = linksim_steps.flight_settings_problem(settings)
-    if problem:
-        raise CampaignError(f"{source}: {where} flight: {problem}")
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.items()}
+
+
+def _certified(source: str, where: str, table: Mapping[str, Any], montecarlo: Mapping[str, Any] | None,
+               flight_ready: dict[str, Any] | None) -> bool:
+    """Whether a variant's margin is certified for the campaign's check (a flight_ready one always is)."""
+    if flight_ready is not None and table.get("certify") is False:
+        raise CampaignError(f"{source}: {where} certify: a flight_ready variant is certified "
+                            f"(planner solve --flight-ready); remove certify = false")
+    if not (_expect(source, f"{where} certify", table.get("certify", False), bool, "true or false")
+            or flight_ready is not None):
+        return False
+    if montecarlo is None:
+        raise CampaignError(f"{source}: {where} certify: needs a [montecarlo] table (the check "
+                            f"the margin is chosen for)")
+    if "halfwidth" in montecarlo:
+        raise CampaignError(f"{source}: {where} certify: give [montecarlo] trials, not halfwidth "
+                            f"(the margin is chosen for a trial budget)")
+    return True
+
+
+def _variant_name(source: str, where: str, table: Mapping[str, Any], taken: list[Variant]) -> str:
+    if "name" not in table:
+        raise CampaignError(f"{source}: {where}: missing key 'name'")
+    name = _expect(source, f"{where} name", table["name"], str, "a string")
+    if not name or any(v.name == name for v in taken):
+        raise CampaignError(f"{source}: {where} name: {name!r} is empty or used twice")
+    return name
 
 
 def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: tuple[str, ...],
@@ -530,11 +334,7 @@ def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: t
         where = f"[[variants]] #{i + 1}"
         _expect(source, where, table, dict, "a table")
         _unknown(source, where, table, VARIANT_KEYS)
-        if "name" not in table:
-            raise CampaignError(f"{source}: {where}: missing key 'name'")
-        name = _expect(source, f"{where} name", table["name"], str, "a string")
-        if not name or any(v.name == name for v in out):
-            raise CampaignError(f"{source}: {where} name: {name!r} is empty or used twice")
+        name = _variant_name(source, where, table, out)
         where = f"[[variants]] '{name}'"
         chosen = _parse_schemes(source, f"{where} schemes", table["schemes"]) if "schemes" in table else schemes
         changes = table.get("scenario", {})
@@ -543,26 +343,8 @@ def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: t
             scenario_from_mapping({**base, **changes}, f"{source}: {where} scenario")
         except ScenarioError as err:
             raise CampaignError(str(err)) from None
-        certify = None
         flight_ready = _parse_flight_ready(source, where, table)
-        if flight_ready is not None and table.get("certify") is False:
-            raise CampaignError(f"{source}: {where} certify: a flight_ready variant is certified "
-                                f"(planner solve --flight-ready); remove certify = false")
-        if (_expect(source, f"{where} certify", table.get("certify", False), bool, "true or false")
-                or flight_ready is not None):
-            if montecarlo is None:
-                raise CampaignError(f"{source}: {where} certify: needs a [montecarlo] table (the check "
-                                    f"the margin is chosen for)")
-            if "halfwidth" in montecarlo:
-                raise CampaignError(f"{source}: {where} certify: give [montecarlo] trials, not halfwidth "
-                                    f"(the margin is chosen for a trial budget)")
-            from linksim.montecarlo.check import TrialPlan, look_schedule
-            from linksim.montecarlo.settings import DEFAULT_TRIALS
-
-            trials = int(montecarlo.get("trials", DEFAULT_TRIALS))
-            budget = TrialPlan(warden=trials, rate_R1=trials, rate_R2=trials, rule="budget")
-            certify = {"trials": trials, "confidence": float(montecarlo.get("confidence", 0.99)),
-                       "looks": len(look_schedule(budget, bool(montecarlo.get("sequential", False))))}
+        certify = _certified(source, where, table, montecarlo, flight_ready)
         out.append(Variant(name=name, schemes=chosen,
                            scenario={k: (list(v) if isinstance(v, tuple) else v) for k, v in changes.items()},
                            certify=certify, flight=_parse_variant_flight(source, where, table, flight),
@@ -613,7 +395,7 @@ def parse_campaign(data: Mapping[str, Any], source: str, text: str = "",
     if campaign.run_count > max_runs:
         raise CampaignError(f"{source}: the campaign asks for {campaign.run_count:,} runs, more than the "
                             f"limit of {max_runs:,} (raise it with --max-runs if that is meant)")
-    campaign.runs()  # duplicates are a file error
+    campaign.check_distinct()  # duplicates are a file error
     return campaign
 
 
@@ -637,5 +419,5 @@ def campaign_from_text(text: str, source: str, max_runs: int = MAX_RUNS) -> Camp
 
 
 def default_campaign_text() -> str:
-    """The embedded default campaign (``verify/campaigns/default.toml``)."""
-    return (Path(__file__).parent / "campaigns" / "default.toml").read_text()
+    """The embedded default campaign (``verify/campaign/default.toml``)."""
+    return (Path(__file__).parent / "default.toml").read_text()

@@ -1,4 +1,4 @@
-"""The campaign runner: enumerate runs, execute them, store each one as it finishes.
+"""Running a campaign: enumerate its runs, execute them, store each one as it finishes.
 
 The parent process owns the store. It keeps at most ``executor.slots`` runs in flight (marked
 ``running`` in the store before they are submitted) so that a kill repeats at most those on
@@ -18,12 +18,12 @@ from tqdm import tqdm
 
 from foundation.io import write_text_atomic
 from planner.plan import seal_plan_document, sign_key_id
-from verify.campaign_file import Campaign
-from verify.executors import Executor, ExecutorError, LocalExecutor, make_executor
+from verify.campaign.model import Campaign
 from verify.provenance import git_commit, machine, package_versions
+from verify.runs.steps import check_step_settings
+from verify.runs.workers import Executor, ExecutorError, LocalExecutor, execute_run, make_executor
 from verify.store import (LOCK_NAME, MARKER_NAME, CampaignStore, DirectoryLock, StoreError,
                           check_campaign_directory)
-from verify.worker_tasks import execute_run
 
 #: Seconds between checks for finished runs (also how quickly Ctrl-C is noticed).
 POLL_S = 0.5
@@ -113,8 +113,10 @@ def run_campaign(campaign: Campaign, options: RunnerOptions,
 
     The directory is locked for the whole run (a second writer is refused, naming the holder's
     PID). If nothing could be stored (the executor did not start), a directory this call
-    created is removed again.
+    created is removed again. The check and flight settings are checked before anything else
+    (:func:`verify.runs.steps.check_step_settings`).
     """
+    check_step_settings(campaign)
     out = Path(options.output_dir)
     created = not out.exists()
     check_campaign_directory(out)

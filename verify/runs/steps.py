@@ -2,8 +2,8 @@
 
 ``linksim.montecarlo.check_plan(plan_doc, settings) -> dict`` and
 ``linksim.flight.fly_plan(plan_doc, settings) -> dict`` (``docs/interfaces.md``). A campaign's
-``[montecarlo]`` and ``[flight]`` tables are their settings classes' keys; they are validated
-when the campaign is read, and each run adds its seed.
+``[montecarlo]`` and ``[flight]`` tables are their settings classes' keys; they are checked
+before a campaign runs (:func:`check_step_settings`), and each run adds its seed.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from linksim.flight import FlightSettings, fly_plan
 from linksim.montecarlo import CheckSettings, check_plan
 from foundation.validation import build_settings
 from foundation.verdicts import Verdict
+from verify.campaign.model import Campaign, CampaignError
 
 VERDICTS = tuple(v.value for v in Verdict)
 CHECK_KEYS = ("id", "requirement", "verdict", "worst_slot", "margin", "message")
@@ -50,6 +51,19 @@ def montecarlo_settings_problem(settings: Mapping[str, Any]) -> str | None:
 def flight_settings_problem(settings: Mapping[str, Any]) -> str | None:
     """One line describing what is wrong with ``[flight]`` settings, or None."""
     return _problem(flight_settings, settings)
+
+
+def check_step_settings(campaign: Campaign) -> None:
+    """Raise :class:`CampaignError` (one line naming the file and the table) if the campaign's
+    ``[montecarlo]``, ``[flight]`` or a variant's ``flight`` settings are not valid settings of
+    the Monte-Carlo check and the flight."""
+    tables = [("[montecarlo]", campaign.montecarlo, montecarlo_settings_problem),
+              ("[flight]", campaign.flight, flight_settings_problem)]
+    tables += [(f"[[variants]] '{v.name}' flight:", v.flight, flight_settings_problem) for v in campaign.variants]
+    for where, settings, problem_of in tables:
+        problem = problem_of(settings) if settings is not None else None
+        if problem:
+            raise CampaignError(f"{campaign.source}: {where} {problem}")
 
 
 def _run_step(what: str, build, produce, producer: str, plan_doc: dict, settings: Mapping[str, Any],
