@@ -99,8 +99,11 @@ def test_result_documents_are_checked_against_the_contract():
 def test_step_settings_are_linksims_own_classes_and_bad_ones_give_one_line():
     assert steps.montecarlo_settings({"trials": 100}, seed=7).seed == 7
     assert steps.flight_settings({"origin": [47.0, 8.0, 400.0]}, seed=3).origin.lat_deg == 47.0
-    assert steps.flight_settings_problem({"tolerances": {"position_m": 9.0}}) is None
-    assert steps.flight_settings_problem({"origin": [95.0, 8.0]}).startswith("origin: latitude 95")
-    assert steps.montecarlo_settings_problem({"trials": "many"}) == "trials: Input should be a valid integer, unable to parse string as an integer"
+    assert steps.flight_settings({"tolerances": {"position_m": 9.0}}).tolerances.position_m == 9.0
+    with pytest.raises(ValueError, match="^origin: latitude 95"):
+        steps.flight_settings({"origin": [95.0, 8.0]})
+    with pytest.raises(ValueError) as err:
+        steps.montecarlo_settings({"trials": "many"})
+    assert str(err.value) == "trials: Input should be a valid integer, unable to parse string as an integer"
     with pytest.raises(ValueError, match="^\\[flight\\] settings: speedup must be a finite number > 0"):
         steps.run_flight({}, {"speedup": 0}, seed=1)

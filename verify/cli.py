@@ -8,6 +8,7 @@ some verdict is not PASS), 2 bad input, 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from datetime import datetime
@@ -144,8 +145,10 @@ def campaign_exit_code(counts: dict, report_json: Path | None, strict: bool) -> 
     PASS; else 0."""
     if counts["failed"] or counts["pending"] or counts["running"]:
         return EXIT_FAILED
-    if strict and report_json is not None and not _all_pass(report_json):
-        return EXIT_FAILED
+    if strict and report_json is not None:
+        rows = json.loads(Path(report_json).read_text())["verdict_table"]
+        if any(row["FAIL"] or row["INCONCLUSIVE"] for row in rows):
+            return EXIT_FAILED
     return EXIT_OK
 
 
@@ -167,18 +170,9 @@ def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
 
 
 def _overall_line(json_path: Path) -> str:
-    import json
-
     doc = json.loads(Path(json_path).read_text())
     o = doc["overall"]
     return f"{o['PASS']} run(s) PASS, {o['FAIL']} FAIL, {o['INCONCLUSIVE']} INCONCLUSIVE"
-
-
-def _all_pass(json_path: Path) -> bool:
-    import json
-
-    doc = json.loads(Path(json_path).read_text())
-    return all(r["FAIL"] == 0 and r["INCONCLUSIVE"] == 0 for r in doc["verdict_table"])
 
 
 def _cmd_report(args) -> int:

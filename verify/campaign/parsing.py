@@ -1,58 +1,14 @@
 """Parsing campaign files: TOML to a :class:`~verify.campaign.model.Campaign`, with one-line errors.
 
-A campaign file is TOML::
-
-    name = "eps-sweep"
-    schemes = ["prop", "ben2"]
-    seeds = [1, 2]
-
-    [scenario]            # base scenario: any planner scenario key (defaults: the paper's Table 2)
-    N1 = 20
-    N2 = 20
-
-    [planner]             # how each point is solved
-    power_method = "closed-form"
-    max_iterations = 60
-
-    [sweep.grid]          # Cartesian product over these keys
-    eps = [0.005, 0.01]
-
-    [sweep.zip]           # these lists advance together (equal lengths)
-    r_W = [5, 15]
-    r_E = [5, 15]
-
-    [montecarlo]          # optional Monte-Carlo check of every run (linksim.montecarlo)
-    wardens = ["paper", "instantaneous"]
-    trials = 20000        # or halfwidth = 0.002: plan the trials for this interval half-width
-    confidence = 0.99
-
-    [flight]              # optional mock flight (linksim.flight) of the runs of these schemes
-    schemes = ["prop"]    # (an empty list: only the variants that ask for a flight are flown)
-
-    [[variants]]          # optional extra runs of some schemes at every point
-    name = "certified"
-    schemes = ["prop"]
-    certify = true        # choose covert_margin (planner --certify) at [montecarlo]'s trials/confidence
-    [[variants]]
-    name = "outage"
-    schemes = ["prop"]
-    scenario = {covert_criterion = "outage", outage_max = 0.05}
-    [[variants]]
-    name = "flight-ready-wind"
-    schemes = ["prop"]
-    certify = true
-    scenario = {r_R = 5.0, wind = [2.0, 6.0]}
-    flight = {wind = [6.0, 2.0], gust = 3.0}  # flown: [flight]'s settings with these changes
-
-Runs are the product (grid points x zipped rows) x schemes x seeds, then the same points x each
-variant's schemes x seeds. Problems a file can have on
-its own -- unknown keys, wrong types, a value out of its range, unequal zipped lists -- stop the
-campaign before anything runs, with one line naming the file and the key. Reading a file needs
-neither the Monte-Carlo nor the flight package: their settings tables are checked against
-their settings classes when the campaign is about to run (:func:`verify.runs.steps.check_step_settings`). A *combination* of
-valid values that makes a scenario inconsistent (e.g. a warden radius swept past the S-W
-distance) is not known until the point is built: that run is recorded as failed with the
-scenario's one-line error and the others proceed.
+The keys are README.md's "Campaign file"; ``verify/campaign/default.toml`` is a commented
+example (``python -m verify default-campaign``). Problems a file can have on its own -- unknown
+keys, wrong types, a value out of its range, unequal zipped lists -- stop the campaign before
+anything runs, with one line naming the file and the key. Reading a file needs neither the
+Monte-Carlo nor the flight package: their settings tables are checked against their settings
+classes when the campaign is about to run (:func:`verify.runs.steps.check_step_settings`). A
+*combination* of valid values that makes a scenario inconsistent (e.g. a warden radius swept
+past the S-W distance) is not known until the point is built: that run is recorded as failed
+with the scenario's one-line error and the others proceed.
 """
 
 from __future__ import annotations

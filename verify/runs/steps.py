@@ -35,35 +35,18 @@ def flight_settings(settings: Mapping[str, Any], seed: int = 0) -> FlightSetting
     return build_settings(FlightSettings, _with_seed(settings, seed))
 
 
-def _problem(build, settings: Mapping[str, Any]) -> str | None:
-    try:
-        build(settings)
-    except ValueError as err:
-        return str(err)
-    return None
-
-
-def montecarlo_settings_problem(settings: Mapping[str, Any]) -> str | None:
-    """One line describing what is wrong with ``[montecarlo]`` settings, or None."""
-    return _problem(montecarlo_settings, settings)
-
-
-def flight_settings_problem(settings: Mapping[str, Any]) -> str | None:
-    """One line describing what is wrong with ``[flight]`` settings, or None."""
-    return _problem(flight_settings, settings)
-
-
 def check_step_settings(campaign: Campaign) -> None:
     """Raise :class:`CampaignError` (one line naming the file and the table) if the campaign's
     ``[montecarlo]``, ``[flight]`` or a variant's ``flight`` settings are not valid settings of
     the Monte-Carlo check and the flight."""
-    tables = [("[montecarlo]", campaign.montecarlo, montecarlo_settings_problem),
-              ("[flight]", campaign.flight, flight_settings_problem)]
-    tables += [(f"[[variants]] '{v.name}' flight:", v.flight, flight_settings_problem) for v in campaign.variants]
-    for where, settings, problem_of in tables:
-        problem = problem_of(settings) if settings is not None else None
-        if problem:
-            raise CampaignError(f"{campaign.source}: {where} {problem}")
+    tables = [("[montecarlo]", campaign.montecarlo, montecarlo_settings), ("[flight]", campaign.flight, flight_settings)]
+    tables += [(f"[[variants]] '{v.name}' flight:", v.flight, flight_settings) for v in campaign.variants]
+    for where, settings, build in tables:
+        try:
+            if settings is not None:
+                build(settings)
+        except ValueError as err:
+            raise CampaignError(f"{campaign.source}: {where} {err}") from None
 
 
 def _run_step(what: str, build, produce, producer: str, plan_doc: dict, settings: Mapping[str, Any],

@@ -66,9 +66,6 @@ class Executor:
         """Stop now (Ctrl-C): cancel what is queued and stop what is running."""
         self.close()
 
-    def describe(self) -> dict:
-        return {"executor": self.name, "slots": self.slots}
-
     def __enter__(self):
         return self
 
@@ -79,18 +76,13 @@ class Executor:
             self.close()
 
 
-def default_workers() -> int:
-    """All cores this process may run on (the runs are single-threaded)."""
-    return available_cores()
-
-
 class LocalExecutor(Executor):
     """A ``concurrent.futures`` process pool on this machine (spawned, single-threaded workers)."""
 
     name = "local"
 
     def __init__(self, workers: int | None = None):
-        self.slots = workers or default_workers()
+        self.slots = workers or available_cores()  # the runs are single-threaded
         single_thread_environment()
         self._start()
 
@@ -132,12 +124,11 @@ class DaskExecutor(Executor):
         except ImportError as err:  # pragma: no cover - dask is a declared dependency
             raise ExecutorError(f"--executor dask needs dask[distributed] ({err})") from None
         self.cluster = None
-        self.scheduler = scheduler
         try:
             if scheduler:
                 self.client = Client(scheduler, timeout="10s")
             else:
-                n = workers or default_workers()
+                n = workers or available_cores()
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", dashboard_address=None,
                                             env=dict(SINGLE_THREAD_ENV))
@@ -166,11 +157,6 @@ class DaskExecutor(Executor):
         except TimeoutError:
             return set(), set(futures)
         return set(done), set(not_done)
-
-    def describe(self) -> dict:
-        return {"executor": self.name, "slots": self.slots,
-                "scheduler": self.scheduler or "LocalCluster on 127.0.0.1",
-                "workers": len(self.client.nthreads())}
 
     def close(self) -> None:
         self.client.close()
