@@ -18,9 +18,7 @@ from planner.plan import SCHEMES
 from planner.scenario import ScenarioError, build_scenario
 from verify import plan_figures
 from verify.campaign.model import CampaignError
-from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs
-from foundation.io import write_bytes_atomic, write_json_atomic, write_text_atomic
-from verify.paper.figures import csv_text
+from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs, write_sweep_report
 
 #: Certification margins m of the left panel (mean criterion).
 MARGINS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)
@@ -43,7 +41,8 @@ def certainty_figure(rows: list[dict], certified_margin: float | None,
     """φ against the margin (left) and against δ (right, log axis) per scheme."""
     fig, (ax_m, ax_d) = plan_figures.new_figure(10.0, 4.2, ncols=2)
     for scheme in SCHEMES:
-        style = {"color": plan_figures.SCHEME_COLORS[scheme], "marker": "o", "label": plan_figures.SCHEME_LABELS[scheme]}
+        style = {"color": plan_figures.SCHEME_COLORS[scheme], "marker": "o",
+                 "label": plan_figures.SCHEME_LABELS[scheme]}
         mean = sorted((r["covert_margin"], r["cse"]) for r in rows
                       if r["scheme"] == scheme and r["criterion"] == "mean" and r["cse"] is not None)
         outage = sorted((r["outage_max"], r["cse"]) for r in rows
@@ -144,11 +143,6 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
     rows = sorted((_row(r) for r in records),
                   key=lambda r: (SCHEMES.index(r["scheme"]), r["criterion"], r["covert_margin"],
                                  -(r["outage_max"] or 0.0)))
-    output.mkdir(parents=True, exist_ok=True)
-    (output / "data").mkdir(exist_ok=True)
-    write_bytes_atomic(output / "certainty.png", plan_figures.to_png(certainty_figure(rows, certified, outage_levels), dpi=120))
-    write_text_atomic(output / "data" / "certainty.csv",
-                      csv_text([{k: ("" if r[k] is None else r[k]) for k in CSV_COLUMNS} for r in rows]))
     summary = {
         "format": "covert-relay-certainty", "version": "1.0",
         "command_line": command_line or "python -m verify certainty -o reports/certainty",
@@ -158,6 +152,6 @@ def price_of_certainty(output: Path, workers: int | None = None, executor: str =
         "failures": [r for r in rows if r["status"] != "done"],
         "versions": package_versions(), "git": source, "machine": machine(),
     }
-    write_json_atomic(summary, output / "certainty.json")
-    write_text_atomic(output / "README.md", _readme(summary))
+    write_sweep_report(output, "certainty", certainty_figure(rows, certified, outage_levels), rows, CSV_COLUMNS,
+                       summary, _readme(summary))
     return summary

@@ -35,11 +35,8 @@ def _solve_pool_args(p: argparse.ArgumentParser, set_help: str) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser, sub = command_parser(
-        "python -m verify", "Run verification campaigns of covert-relay plans, write compliance reports, "
-                            "and reproduce the paper's figures.")
-
+def _campaign_command(sub) -> None:
+    """The ``campaign`` command's arguments."""
     camp = sub.add_parser("campaign", help="plan, check and fly every point of a campaign; write its report",
                           description="Run a campaign (a TOML file; omitted: the embedded default campaign) "
                                       "into an output directory holding its SQLite store and report.")
@@ -67,6 +64,14 @@ def build_parser() -> argparse.ArgumentParser:
                            "`verify report --sign-key` and the verifiers can prove the plans' origin")
     camp.add_argument("--max-runs", type=positive_int, default=MAX_RUNS, metavar="N",
                       help=f"refuse a campaign that asks for more than N runs (default {MAX_RUNS:,})")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser, sub = command_parser(
+        "python -m verify", "Run verification campaigns of covert-relay plans, write compliance reports, "
+                            "and reproduce the paper's figures.")
+
+    _campaign_command(sub)
 
     rep = sub.add_parser("report", help="write the compliance report of a campaign directory",
                          description="Write report.html (self-contained), report.json and report.md "
@@ -187,16 +192,21 @@ def _cmd_report(args) -> int:
     return EXIT_OK
 
 
+def _solved_sweeps(args, what: str, solve_and_write) -> dict:
+    """Run a sweep command (``paper``, ``certainty``, ``flight-price``) into ``-o DIR`` on the
+    executor its options name; returns its summary."""
+    _check_local_workers(args)
+    ensure_writable_directory(args.output, what)
+    return solve_and_write(Path(args.output), workers=args.workers, executor=args.executor,
+                           scheduler=args.scheduler, overrides=args.overrides, progress=not args.no_progress,
+                           echo=lambda s: print(s, file=sys.stderr),
+                           command_line=args.command_line.replace(" --no-progress", ""))
+
+
 def _cmd_paper(args) -> int:
     from verify.paper import reproduce_paper
 
-    _check_local_workers(args)
-    ensure_writable_directory(args.output, "paper reproduction")
-
-    result = reproduce_paper(Path(args.output), workers=args.workers, executor=args.executor,
-                             scheduler=args.scheduler, overrides=args.overrides,
-                             progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
-                             command_line=args.command_line.replace(" --no-progress", ""))
+    result = _solved_sweeps(args, "paper reproduction", reproduce_paper)
     reproduced = sum(c["status"] == "reproduced" for c in result["claims"])
     print(f"{reproduced} of {len(result['claims'])} claims reproduced; {result['solves']} solves in "
           f"{result['wall_s']:.0f} s")
@@ -207,12 +217,7 @@ def _cmd_paper(args) -> int:
 def _cmd_certainty(args) -> int:
     from verify.certainty import price_of_certainty
 
-    _check_local_workers(args)
-    ensure_writable_directory(args.output, "price-of-certainty report")
-    result = price_of_certainty(Path(args.output), workers=args.workers, executor=args.executor,
-                                scheduler=args.scheduler, overrides=args.overrides,
-                                progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
-                                command_line=args.command_line.replace(" --no-progress", ""))
+    result = _solved_sweeps(args, "price-of-certainty report", price_of_certainty)
     print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
           f"{result['wall_s']:.0f} s; --certify margin for 10^6 trials at 0.99: {result['certified_margin']:.4f}")
     print(f"figure and data: {Path(args.output) / 'README.md'}")
@@ -222,11 +227,7 @@ def _cmd_certainty(args) -> int:
 def _cmd_flight_price(args) -> int:
     from verify.flight_price import price_of_flight_readiness
 
-    ensure_writable_directory(args.output, "price-of-flight-readiness report")
-    result = price_of_flight_readiness(Path(args.output), workers=args.workers, executor=args.executor,
-                                       scheduler=args.scheduler, overrides=args.overrides,
-                                       progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
-                                       command_line=args.command_line.replace(" --no-progress", ""))
+    result = _solved_sweeps(args, "price-of-flight-readiness report", price_of_flight_readiness)
     rises = sum(len(r) for r in result["relay_error_rises"].values())
     print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
           f"{result['wall_s']:.0f} s; φ rises with r_R at {rises} step(s) (theory: none)")

@@ -22,13 +22,11 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from planner.design import Design, evaluate
-from foundation.io import write_bytes_atomic, write_json_atomic, write_text_atomic
 from planner.plan import SCHEMES
 from planner.scenario import ScenarioError, build_scenario, scenario_from_mapping
 from verify import plan_figures
 from verify.campaign.model import CampaignError
-from verify.paper.figures import csv_text
-from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs
+from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs, write_sweep_report
 
 #: Relay position errors r_R of the left panel, m (still air).
 RELAY_ERRORS = (0.0, 1.0, 2.0, 5.0, 10.0)
@@ -182,11 +180,6 @@ def price_of_flight_readiness(output: Path, workers: int | None = None, executor
     records.sort(key=lambda r: (SCHEMES.index(r["scheme"]), order[r["point"]["axis"]], r["point"]["value"]))
     rows = [_row(r) for r in records]
     _still_air_in_wind(rows, records)
-    output.mkdir(parents=True, exist_ok=True)
-    (output / "data").mkdir(exist_ok=True)
-    write_bytes_atomic(output / "flight.png", plan_figures.to_png(flight_figure(rows), dpi=120))
-    write_text_atomic(output / "data" / "flight.csv",
-                      csv_text([{k: ("" if r[k] is None else r[k]) for k in CSV_COLUMNS} for r in rows]))
     summary = {
         "format": "covert-relay-flight-price", "version": "1.0",
         "command_line": command_line or "python -m verify flight-price -o reports/flight",
@@ -198,6 +191,5 @@ def price_of_flight_readiness(output: Path, workers: int | None = None, executor
         "failures": [r for r in rows if r["status"] != "done"],
         "versions": package_versions(), "git": source, "machine": machine(),
     }
-    write_json_atomic(summary, output / "flight.json")
-    write_text_atomic(output / "README.md", _readme(summary))
+    write_sweep_report(output, "flight", flight_figure(rows), rows, CSV_COLUMNS, summary, _readme(summary))
     return summary

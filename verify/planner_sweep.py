@@ -7,7 +7,10 @@ list of scenario points with the three schemes through the campaign's executor a
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, Sequence
+
+from foundation.io import write_bytes_atomic, write_json_atomic, write_text_atomic
 
 from verify.campaign.identity import config_hash
 from verify.campaign.model import PlannerSettings, RunSpec
@@ -55,3 +58,18 @@ def regenerate_line(summary: dict) -> str:
     return (f"Regenerate: `{summary['command_line']}` ({summary['solves']} solves, {summary['wall_s']:.0f} s on "
             f"{summary['machine'].get('cpu_count')} cores). Scenario: the default one"
             f"{' with ' + ', '.join(overrides) if overrides else ''}")
+
+
+def write_sweep_report(output: Path, name: str, figure, rows: list[dict], columns: Sequence[str], summary: dict,
+                       readme: str) -> None:
+    """Write a sweep's ``name.png`` (``figure``), its data ``data/name.csv`` (``columns`` of
+    ``rows``, None as empty), ``name.json`` (``summary``) and ``README.md`` into ``output``."""
+    from verify.paper.figures import csv_text
+    from verify.plan_figures import to_png
+
+    (output / "data").mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(output / f"{name}.png", to_png(figure, dpi=120))
+    write_text_atomic(output / "data" / f"{name}.csv",
+                      csv_text([{k: ("" if r[k] is None else r[k]) for k in columns} for r in rows]))
+    write_json_atomic(summary, output / f"{name}.json")
+    write_text_atomic(output / "README.md", readme)

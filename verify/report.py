@@ -85,27 +85,18 @@ def _cse_relative_to_main_runs(runs: list[dict]) -> None:
         r["cse_relative"] = r["metrics"]["cse"] / base["metrics"]["cse"] - 1.0 if ok else None
 
 
-def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
-    """The report document of a campaign directory, and the store rows it was built from."""
-    directory = Path(directory)
-    with CampaignStore.open_dir(directory, must_exist=True) as store:
-        meta = store.meta()
-        rows = list(store.rows())
-        sessions = store.sessions()
-        counts = store.counts()
-
+def _verdict_tables(rows: list[dict]) -> tuple[list[dict], list[dict]]:
+    """Per report row: how many runs PASS, FAIL, are INCONCLUSIVE or not checked, and the run
+    with the smallest margin (the worst case)."""
     table: dict[str, dict] = {}
     worst_cases: dict[str, dict] = {}
     for row in rows:
-        verdicts = row["verdicts"] or {}
-        for key, verdict in verdicts.items():
-            entry = table.setdefault(key, {"PASS": 0, "FAIL": 0, "INCONCLUSIVE": 0})
-            entry[verdict] += 1
+        for key, verdict in (row["verdicts"] or {}).items():
+            table.setdefault(key, {"PASS": 0, "FAIL": 0, "INCONCLUSIVE": 0})[verdict] += 1
         for key, check in run_checks(row):
             best = worst_cases.get(key)
             if best is None or _margin_rank(check) < _margin_rank(best["check"]):
                 worst_cases[key] = {"check": check, "row": row}
-
     verdict_table = []
     for key in sorted(table, key=row_sort_key):
         source, req, warden = parse_row_key(key)
@@ -121,15 +112,42 @@ def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
                            "margin": check.get("margin"),
                            "unit": check.get("margin_unit", check.get("unit")),
                            "check_id": check.get("id"), "message": check.get("message", "")})
+    return verdict_table, worst_list
+
+
+def _provenance(meta: dict, sessions: list[dict], rows: list[dict]) -> dict:
+    """The sessions that ran the campaign, its file, seeds, versions, git commit and machine."""
+    last = sessions[-1]["provenance"] if sessions else {}
+    return {
+        "sessions": [{"started_at": s["started_at"], "finished_at": s["finished_at"],
+                      "command_line": s["command"], "executor": s["executor"], "workers": s["workers"],
+                      "resumed": bool(s["resumed"])} for s in sessions],
+        "campaign_text": meta.get("campaign_text", ""),
+        "seeds": sorted({r["seed"] for r in rows}),
+        "versions": last.get("versions", {}),
+        "run_versions": [json.loads(v) for v in
+                         sorted({json.dumps(r["versions"], sort_keys=True) for r in rows if r["versions"]})],
+        "git": last.get("git", {}),
+        "machine": last.get("machine", {}),
+    }
+
+
+def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
+    """The report document of a campaign directory, and the store rows it was built from."""
+    directory = Path(directory)
+    with CampaignStore.open_dir(directory, must_exist=True) as store:
+        meta = store.meta()
+        rows = list(store.rows())
+        sessions = store.sessions()
+        counts = store.counts()
+    verdict_table, worst_list = _verdict_tables(rows)
     overall_counts = {"PASS": 0, "FAIL": 0, "INCONCLUSIVE": 0, "failed_runs": counts["failed"],
                       "unfinished_runs": counts["pending"] + counts["running"]}
     for row in rows:
         if row["status"] == "done" and row["overall"]:
             overall_counts[row["overall"]] += 1
-
     runs = [_run_summary(r) for r in rows]
     _cse_relative_to_main_runs(runs)
-    last = sessions[-1]["provenance"] if sessions else {}
     doc = {
         "format": REPORT_FORMAT, "version": REPORT_VERSION,
         "generated_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -143,19 +161,8 @@ def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
         "failures": [{"run_id": r["run_id"], "label": r["label"], "failed_step": r["failed_step"],
                       "error": r["error"]} for r in rows if r["status"] == "failed"],
         "runs": runs,
-        "provenance": {
-            "sessions": [{"started_at": s["started_at"], "finished_at": s["finished_at"],
-                          "command_line": s["command"], "executor": s["executor"], "workers": s["workers"],
-                          "resumed": bool(s["resumed"])} for s in sessions],
-            "campaign_text": meta.get("campaign_text", ""),
-            "seeds": sorted({r["seed"] for r in rows}),
-            "versions": last.get("versions", {}),
-            "run_versions": sorted({json.dumps(r["versions"], sort_keys=True) for r in rows if r["versions"]}),
-            "git": last.get("git", {}),
-            "machine": last.get("machine", {}),
-        },
+        "provenance": _provenance(meta, sessions, rows),
     }
-    doc["provenance"]["run_versions"] = [json.loads(v) for v in doc["provenance"]["run_versions"]]
     jsonschema.validate(doc, report_schema())
     return doc, rows
 
@@ -215,7 +222,8 @@ def _run_detail(row: dict) -> dict:
         "trajectory": plan_figures.to_data_uri(plan_figures.trajectory_figure(plan, _flown_track(row.get("flight")))),
         "power": plan_figures.to_data_uri(plan_figures.power_figure(plan)),
         "convergence": plan_figures.to_data_uri(plan_figures.convergence_figure(plan)),
-        "dep_margin": plan_figures.to_data_uri(plan_figures.dep_margin_figure(plan, _empirical_dep(row.get("montecarlo")))),
+        "dep_margin": plan_figures.to_data_uri(
+            plan_figures.dep_margin_figure(plan, _empirical_dep(row.get("montecarlo")))),
     }
     return {"run_id": row["run_id"], "label": row["label"], "overall": row["overall"], "metrics": row["metrics"],
             "checks": sorted(checks, key=lambda c: (VERDICT_ORDER[c["verdict"]], c.get("id", ""))),

@@ -39,7 +39,8 @@ def check_step_settings(campaign: Campaign) -> None:
     """Raise :class:`CampaignError` (one line naming the file and the table) if the campaign's
     ``[montecarlo]``, ``[flight]`` or a variant's ``flight`` settings are not valid settings of
     the Monte-Carlo check and the flight."""
-    tables = [("[montecarlo]", campaign.montecarlo, montecarlo_settings), ("[flight]", campaign.flight, flight_settings)]
+    tables = [("[montecarlo]", campaign.montecarlo, montecarlo_settings),
+              ("[flight]", campaign.flight, flight_settings)]
     tables += [(f"[[variants]] '{v.name}' flight:", v.flight, flight_settings) for v in campaign.variants]
     for where, settings, build in tables:
         try:
