@@ -44,6 +44,10 @@ def test_montecarlo_checks_in_every_run_and_reproducible(tmp_path):
 
 @pytest.mark.parametrize("table, expected", [
     ('wardens = ["psychic"]', "[montecarlo] wardens"),
+    ('wardens = "paper"', "[montecarlo] wardens: Input should be a valid tuple"),
+    ("trials = -1", "[montecarlo] trials: must be >= 1"),
+    ("confidence = 1.5", "[montecarlo] confidence: must lie in (0, 1)"),
+    ("halfwidth = 0", "[montecarlo] halfwidth: must lie in [1e-06, 0.5)"),
     ("foo = 1", "[montecarlo] unknown key 'foo'"),
     ("trials = 10\nhalfwidth = 0.01", "give either trials or halfwidth"),
     ("seed = 3", "top-level 'seeds' list"),

@@ -72,14 +72,18 @@ def campaign_hash(campaign: "Campaign") -> str:
 def certify_budget(montecarlo: Mapping[str, Any]) -> dict[str, Any]:
     """The check a certified variant's margin is chosen for: ``{"trials", "confidence", "looks"}``.
 
-    ``[montecarlo]``'s trial budget (``linksim.montecarlo``'s default when it gives none), its
-    confidence and the number of looks of its (sequential) test. Imported here, where a run's
-    identity is first needed, so that reading a campaign file loads no Monte-Carlo code.
+    ``[montecarlo]``'s trial budget (the check's default when it gives none), its confidence
+    and the number of looks of its (sequential) test, as ``linksim.montecarlo`` has them.
+    Imported here, where a run's identity is first needed, so that reading a campaign file
+    loads no Monte-Carlo code.
     """
+    from foundation.validation import build_settings
+    from linksim.montecarlo import CheckSettings
     from linksim.montecarlo.check import TrialPlan, look_schedule
     from linksim.montecarlo.settings import DEFAULT_TRIALS
 
-    trials = int(montecarlo.get("trials", DEFAULT_TRIALS))
+    settings = build_settings(CheckSettings, montecarlo)
+    trials = settings.trials or DEFAULT_TRIALS
     budget = TrialPlan(warden=trials, rate_R1=trials, rate_R2=trials, rule="budget")
-    return {"trials": trials, "confidence": float(montecarlo.get("confidence", 0.99)),
-            "looks": len(look_schedule(budget, bool(montecarlo.get("sequential", False))))}
+    return {"trials": trials, "confidence": settings.confidence,
+            "looks": len(look_schedule(budget, settings.sequential))}

@@ -180,20 +180,7 @@ def _parse_montecarlo(source: str, table: Any) -> dict[str, Any] | None:
     if "seed" in settings:
         raise CampaignError(f"{source}: [montecarlo] seed: each run's seed comes from the campaign's "
                             f"top-level 'seeds' list; remove it here")
-    if "wardens" in settings:
-        wardens = _expect(source, "[montecarlo] wardens", settings["wardens"], list, "a list of warden models")
-        if not wardens or not all(isinstance(w, str) and w for w in wardens):
-            raise CampaignError(f"{source}: [montecarlo] wardens: expected a non-empty list of model names")
-    if "trials" in settings:
-        trials = _expect(source, "[montecarlo] trials", settings["trials"], int, "an integer")
-        if trials < 1:
-            raise CampaignError(f"{source}: [montecarlo] trials: must be >= 1, got {trials}")
-    for key, lo, hi in (("halfwidth", 0.0, 1.0), ("confidence", 0.0, 1.0)):
-        if key in settings:
-            value = _expect(source, f"[montecarlo] {key}", settings[key], (int, float), "a number")
-            if not lo < value < hi:
-                raise CampaignError(f"{source}: [montecarlo] {key}: must lie in ({lo:g}, {hi:g}), got {value!r}")
-    return settings
+    return settings  # its keys are the Monte-Carlo check's: verify.runs.steps.check_step_settings
 
 
 def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[dict | None, tuple]:
