@@ -180,9 +180,9 @@ class Campaign:
         seen: dict[str, str] = {}
         for variant in (None, *self.variants):  # the main product first
             for point in self.points():
-                scenario = {**self.base_scenario, **point, **(variant.scenario if variant else {})}
+                scenario = {**self.base_scenario, **point, **(variant.scenario if variant is not None else {})}
                 resolved = identity.scenario_identity(scenario)
-                for scheme, seed in itertools.product(variant.schemes if variant else self.schemes, self.seeds):
+                for scheme, seed in itertools.product(self.schemes if variant is None else variant.schemes, self.seeds):
                     spec = self._spec(len(specs), variant, point, scenario, resolved, scheme, seed,
                                       certify_budget)
                     if spec.run_id in seen:
