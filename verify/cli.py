@@ -1,6 +1,6 @@
 """Command line of verify: ``python -m verify campaign|report|paper|certainty|flight-price|default-campaign``.
 
-I/O and argument handling only; the work is in :mod:`verify.campaign_runner`, :mod:`verify.report` and
+I/O and argument handling only; the work is in :mod:`verify.runs`, :mod:`verify.report` and
 :mod:`verify.paper`. Exit codes: 0 done, 1 some run failed to execute (or, with ``--strict``,
 some verdict is not PASS), 2 bad input, 130 interrupted.
 """
@@ -8,6 +8,7 @@ some verdict is not PASS), 2 bad input, 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from datetime import datetime
@@ -17,8 +18,9 @@ from planner.cli import command_parser, positive_int, stopped
 from foundation.processes import too_many_workers
 from foundation.io import FileError, ensure_writable_directory
 from planner.plan import PlanError, read_sign_key
-from verify.campaign_file import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
-from verify.executors import EXECUTORS, ExecutorError
+from verify.campaign.model import MAX_RUNS, CampaignError
+from verify.campaign.parsing import default_campaign_text, load_campaign
+from verify.runs.workers import EXECUTORS, ExecutorError
 from verify.store import StoreError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -33,11 +35,8 @@ def _solve_pool_args(p: argparse.ArgumentParser, set_help: str) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser, sub = command_parser(
-        "python -m verify", "Run verification campaigns of covert-relay plans, write compliance reports, "
-                            "and reproduce the paper's figures.")
-
+def _campaign_command(sub) -> None:
+    """The ``campaign`` command's arguments."""
     camp = sub.add_parser("campaign", help="plan, check and fly every point of a campaign; write its report",
                           description="Run a campaign (a TOML file; omitted: the embedded default campaign) "
                                       "into an output directory holding its SQLite store and report.")
@@ -65,6 +64,14 @@ def build_parser() -> argparse.ArgumentParser:
                            "`verify report --sign-key` and the verifiers can prove the plans' origin")
     camp.add_argument("--max-runs", type=positive_int, default=MAX_RUNS, metavar="N",
                       help=f"refuse a campaign that asks for more than N runs (default {MAX_RUNS:,})")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser, sub = command_parser(
+        "python -m verify", "Run verification campaigns of covert-relay plans, write compliance reports, "
+                            "and reproduce the paper's figures.")
+
+    _campaign_command(sub)
 
     rep = sub.add_parser("report", help="write the compliance report of a campaign directory",
                          description="Write report.html (self-contained), report.json and report.md "
@@ -105,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_campaign(args) -> int:
-    from verify.campaign_runner import RunnerOptions, run_campaign
+    from verify.runs.runner import RunnerOptions, run_campaign
 
     if args.retry_failed and not args.resume:
         raise CampaignError("--retry-failed: only meaningful with --resume")
@@ -134,10 +141,19 @@ def _cmd_campaign(args) -> int:
         overall = _overall_line(outcome.report["json"])
         print(f"verdicts: {overall}")
         print(f"report: {doc_path}")
-    if c["failed"] or c["pending"] or c["running"]:
+    return campaign_exit_code(c, outcome.report["json"] if outcome.report else None, args.strict)
+
+
+def campaign_exit_code(counts: dict, report_json: Path | None, strict: bool) -> int:
+    """The ``campaign`` command's exit code: 1 if a run failed to execute or is unfinished, or,
+    with ``strict``, if the report (``report_json``, when written) has a verdict that is not
+    PASS; else 0."""
+    if counts["failed"] or counts["pending"] or counts["running"]:
         return EXIT_FAILED
-    if args.strict and outcome.report and not _all_pass(outcome.report["json"]):
-        return EXIT_FAILED
+    if strict and report_json is not None:
+        rows = json.loads(Path(report_json).read_text())["verdict_table"]
+        if any(row["FAIL"] or row["INCONCLUSIVE"] for row in rows):
+            return EXIT_FAILED
     return EXIT_OK
 
 
@@ -150,7 +166,7 @@ def _check_local_workers(args) -> None:
 
 def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
     """The campaign a store was created from (``--resume -o DIR`` without a campaign file)."""
-    from verify.campaign_file import campaign_from_text
+    from verify.campaign.parsing import campaign_from_text
     from verify.store import CampaignStore
 
     with CampaignStore.open_dir(directory, must_exist=True) as store:
@@ -159,18 +175,9 @@ def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
 
 
 def _overall_line(json_path: Path) -> str:
-    import json
-
     doc = json.loads(Path(json_path).read_text())
     o = doc["overall"]
     return f"{o['PASS']} run(s) PASS, {o['FAIL']} FAIL, {o['INCONCLUSIVE']} INCONCLUSIVE"
-
-
-def _all_pass(json_path: Path) -> bool:
-    import json
-
-    doc = json.loads(Path(json_path).read_text())
-    return all(r["FAIL"] == 0 and r["INCONCLUSIVE"] == 0 for r in doc["verdict_table"])
 
 
 def _cmd_report(args) -> int:
@@ -185,16 +192,21 @@ def _cmd_report(args) -> int:
     return EXIT_OK
 
 
+def _solved_sweeps(args, what: str, solve_and_write) -> dict:
+    """Run a sweep command (``paper``, ``certainty``, ``flight-price``) into ``-o DIR`` on the
+    executor its options name; returns its summary."""
+    _check_local_workers(args)
+    ensure_writable_directory(args.output, what)
+    return solve_and_write(Path(args.output), workers=args.workers, executor=args.executor,
+                           scheduler=args.scheduler, overrides=args.overrides, progress=not args.no_progress,
+                           echo=lambda s: print(s, file=sys.stderr),
+                           command_line=args.command_line.replace(" --no-progress", ""))
+
+
 def _cmd_paper(args) -> int:
     from verify.paper import reproduce_paper
 
-    _check_local_workers(args)
-    ensure_writable_directory(args.output, "paper reproduction")
-
-    result = reproduce_paper(Path(args.output), workers=args.workers, executor=args.executor,
-                             scheduler=args.scheduler, overrides=args.overrides,
-                             progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
-                             command_line=args.command_line.replace(" --no-progress", ""))
+    result = _solved_sweeps(args, "paper reproduction", reproduce_paper)
     reproduced = sum(c["status"] == "reproduced" for c in result["claims"])
     print(f"{reproduced} of {len(result['claims'])} claims reproduced; {result['solves']} solves in "
           f"{result['wall_s']:.0f} s")
@@ -205,12 +217,7 @@ def _cmd_paper(args) -> int:
 def _cmd_certainty(args) -> int:
     from verify.certainty import price_of_certainty
 
-    _check_local_workers(args)
-    ensure_writable_directory(args.output, "price-of-certainty report")
-    result = price_of_certainty(Path(args.output), workers=args.workers, executor=args.executor,
-                                scheduler=args.scheduler, overrides=args.overrides,
-                                progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
-                                command_line=args.command_line.replace(" --no-progress", ""))
+    result = _solved_sweeps(args, "price-of-certainty report", price_of_certainty)
     print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
           f"{result['wall_s']:.0f} s; --certify margin for 10^6 trials at 0.99: {result['certified_margin']:.4f}")
     print(f"figure and data: {Path(args.output) / 'README.md'}")
@@ -220,11 +227,7 @@ def _cmd_certainty(args) -> int:
 def _cmd_flight_price(args) -> int:
     from verify.flight_price import price_of_flight_readiness
 
-    ensure_writable_directory(args.output, "price-of-flight-readiness report")
-    result = price_of_flight_readiness(Path(args.output), workers=args.workers, executor=args.executor,
-                                       scheduler=args.scheduler, overrides=args.overrides,
-                                       progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
-                                       command_line=args.command_line.replace(" --no-progress", ""))
+    result = _solved_sweeps(args, "price-of-flight-readiness report", price_of_flight_readiness)
     rises = sum(len(r) for r in result["relay_error_rises"].values())
     print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
           f"{result['wall_s']:.0f} s; φ rises with r_R at {rises} step(s) (theory: none)")

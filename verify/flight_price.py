@@ -22,13 +22,11 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from planner.design import Design, evaluate
-from foundation.io import write_bytes_atomic, write_json_atomic, write_text_atomic
 from planner.solvers.options import SCHEMES
 from planner.scenario import ScenarioError, build_scenario, scenario_from_mapping
-from verify import figures
-from verify.campaign_file import CampaignError
-from verify.paper.figures import csv_text
-from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs
+from verify import plan_figures
+from verify.campaign.model import CampaignError
+from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs, write_sweep_report
 
 #: Relay position errors r_R of the left panel, m (still air).
 RELAY_ERRORS = (0.0, 1.0, 2.0, 5.0, 10.0)
@@ -93,10 +91,10 @@ def _monotone_in_relay_error(rows: list[dict], xi: float) -> dict[str, list[floa
 
 def flight_figure(rows: list[dict]):
     """φ against r_R (left) and against the wind speed (right, head solid, cross dashed)."""
-    fig, (ax_r, ax_w) = figures.new_figure(10.0, 4.2, ncols=2)
+    fig, (ax_r, ax_w) = plan_figures.new_figure(10.0, 4.2, ncols=2)
     still = {r["scheme"]: r["cse"] for r in rows if r["axis"] == "r_R" and r["value"] == 0.0}
     for scheme in SCHEMES:
-        color, label = figures.SCHEME_COLORS[scheme], figures.SCHEME_LABELS[scheme]
+        color, label = plan_figures.SCHEME_COLORS[scheme], plan_figures.SCHEME_LABELS[scheme]
         curve = sorted((r["value"], r["cse"]) for r in rows
                        if r["scheme"] == scheme and r["axis"] == "r_R" and r["cse"] is not None)
         if curve:
@@ -139,7 +137,7 @@ def _readme(summary: dict) -> str:
              "optimum at the smaller r_R:", ""]
     for scheme, rises in summary["relay_error_rises"].items():
         verdict = "never rises" if not rises else f"rises at {len(rises)} step(s), by up to {max(rises):.4f} bit/s/J"
-        lines.append(f"- {figures.SCHEME_LABELS[scheme]}, φ as r_R grows: {verdict}")
+        lines.append(f"- {plan_figures.SCHEME_LABELS[scheme]}, φ as r_R grows: {verdict}")
     lines += ["", "The wind has no such order: the power follows the air speed, and a wind can make the same "
               "ground path cheaper to fly. *Still-air plan* is the r_R = 0, still-air plan of the scheme "
               "evaluated in that wind (its trajectory, powers and α kept): the gap to the wind-aware plan is "
@@ -151,7 +149,7 @@ def _readme(summary: dict) -> str:
         cse = f"{r['cse']:.4f}" if r["cse"] is not None else f"failed: {r['error']}"
         unit = "m" if r["axis"] == "r_R" else "m/s"
         aware = r["still_air_plan_cse"]
-        lines.append(f"| {figures.SCHEME_LABELS[r['scheme']]} | {r['axis']} | {r['value']:g} {unit} | {cse} | "
+        lines.append(f"| {plan_figures.SCHEME_LABELS[r['scheme']]} | {r['axis']} | {r['value']:g} {unit} | {cse} | "
                      f"{_pct(r['cse'], still.get(r['scheme']))} | "
                      f"{'—' if aware is None else f'{aware:.4f}'} | {_pct(r['cse'], aware)} |")
     return "\n".join(lines) + "\n"
@@ -182,11 +180,6 @@ def price_of_flight_readiness(output: Path, workers: int | None = None, executor
     records.sort(key=lambda r: (SCHEMES.index(r["scheme"]), order[r["point"]["axis"]], r["point"]["value"]))
     rows = [_row(r) for r in records]
     _still_air_in_wind(rows, records)
-    output.mkdir(parents=True, exist_ok=True)
-    (output / "data").mkdir(exist_ok=True)
-    write_bytes_atomic(output / "flight.png", figures.to_png(flight_figure(rows), dpi=120))
-    write_text_atomic(output / "data" / "flight.csv",
-                      csv_text([{k: ("" if r[k] is None else r[k]) for k in CSV_COLUMNS} for r in rows]))
     summary = {
         "format": "covert-relay-flight-price", "version": "1.0",
         "command_line": command_line or "python -m verify flight-price -o reports/flight",
@@ -198,6 +191,5 @@ def price_of_flight_readiness(output: Path, workers: int | None = None, executor
         "failures": [r for r in rows if r["status"] != "done"],
         "versions": package_versions(), "git": source, "machine": machine(),
     }
-    write_json_atomic(summary, output / "flight.json")
-    write_text_atomic(output / "README.md", _readme(summary))
+    write_sweep_report(output, "flight", flight_figure(rows), rows, CSV_COLUMNS, summary, _readme(summary))
     return summary

@@ -1,18 +1,43 @@
-"""Executors: where campaign runs execute -- a local process pool or a Dask cluster.
+"""Where campaign runs execute -- a local process pool or a Dask cluster -- and the task they run.
 
-Both expose the same small interface (:class:`Executor`), so the runner has one code path: it
-keeps at most :attr:`Executor.slots` runs in flight, waits for any to finish and stores it.
+Both executors expose the same small interface (:class:`Executor`), so the runner has one code
+path: it keeps at most :attr:`Executor.slots` runs in flight, waits for any to finish and
+stores it. The task, :func:`execute_run`, lives in this importable module (not ``__main__``) so
+that both a spawned process pool and a remote Dask worker can unpickle it by name.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import os
 from typing import Any, Callable, Iterable
 
 from foundation.processes import available_cores, stop_pool, worker_pool
-from verify.worker_tasks import SINGLE_THREAD_ENV, init_local_worker, single_thread_environment
 
 EXECUTORS = ("local", "dask")
+
+
+#: Every worker runs one numerical task per core: no nested BLAS/OpenMP threading.
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def single_thread_environment() -> None:
+    """Set the one-thread BLAS/OpenMP variables (inherited by processes started afterwards)."""
+    for key, value in SINGLE_THREAD_ENV.items():
+        os.environ[key] = value
+
+
+def init_local_worker() -> None:
+    """Initializer of the local process pool's workers (which die with their parent and leave
+    Ctrl-C to it: :func:`foundation.processes.worker_pool`)."""
+    single_thread_environment()
+
+
+def execute_run(spec: dict) -> dict:
+    """Run one campaign point (:func:`verify.runs.point.run_point`) and return its record."""
+    from verify.runs.point import run_point
+
+    return run_point(spec)
 
 
 class ExecutorError(RuntimeError):
@@ -41,9 +66,6 @@ class Executor:
         """Stop now (Ctrl-C): cancel what is queued and stop what is running."""
         self.close()
 
-    def describe(self) -> dict:
-        return {"executor": self.name, "slots": self.slots}
-
     def __enter__(self):
         return self
 
@@ -54,18 +76,13 @@ class Executor:
             self.close()
 
 
-def default_workers() -> int:
-    """All cores this process may run on (the runs are single-threaded)."""
-    return available_cores()
-
-
 class LocalExecutor(Executor):
     """A ``concurrent.futures`` process pool on this machine (spawned, single-threaded workers)."""
 
     name = "local"
 
     def __init__(self, workers: int | None = None):
-        self.slots = workers or default_workers()
+        self.slots = workers or available_cores()  # the runs are single-threaded
         single_thread_environment()
         self._start()
 
@@ -107,12 +124,11 @@ class DaskExecutor(Executor):
         except ImportError as err:  # pragma: no cover - dask is a declared dependency
             raise ExecutorError(f"--executor dask needs dask[distributed] ({err})") from None
         self.cluster = None
-        self.scheduler = scheduler
         try:
             if scheduler:
                 self.client = Client(scheduler, timeout="10s")
             else:
-                n = workers or default_workers()
+                n = workers or available_cores()
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", dashboard_address=None,
                                             env=dict(SINGLE_THREAD_ENV))
@@ -141,11 +157,6 @@ class DaskExecutor(Executor):
         except TimeoutError:
             return set(), set(futures)
         return set(done), set(not_done)
-
-    def describe(self) -> dict:
-        return {"executor": self.name, "slots": self.slots,
-                "scheduler": self.scheduler or "LocalCluster on 127.0.0.1",
-                "workers": len(self.client.nthreads())}
 
     def close(self) -> None:
         self.client.close()

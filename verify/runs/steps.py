@@ -2,8 +2,8 @@
 
 ``linksim.montecarlo.check_plan(plan_doc, settings) -> dict`` and
 ``linksim.flight.fly_plan(plan_doc, settings) -> dict`` (``docs/interfaces.md``). A campaign's
-``[montecarlo]`` and ``[flight]`` tables are their settings classes' keys; they are validated
-when the campaign is read, and each run adds its seed.
+``[montecarlo]`` and ``[flight]`` tables are their settings classes' keys; they are checked
+before a campaign runs (:func:`check_step_settings`), and each run adds its seed.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from linksim.flight import FlightSettings, fly_plan
 from linksim.montecarlo import CheckSettings, check_plan
 from foundation.validation import build_settings
 from foundation.verdicts import Verdict
+from verify.campaign.model import Campaign, CampaignError
 
 VERDICTS = tuple(v.value for v in Verdict)
 CHECK_KEYS = ("id", "requirement", "verdict", "worst_slot", "margin", "message")
@@ -34,22 +35,19 @@ def flight_settings(settings: Mapping[str, Any], seed: int = 0) -> FlightSetting
     return build_settings(FlightSettings, _with_seed(settings, seed))
 
 
-def _problem(build, settings: Mapping[str, Any]) -> str | None:
-    try:
-        build(settings)
-    except ValueError as err:
-        return str(err)
-    return None
-
-
-def montecarlo_settings_problem(settings: Mapping[str, Any]) -> str | None:
-    """One line describing what is wrong with ``[montecarlo]`` settings, or None."""
-    return _problem(montecarlo_settings, settings)
-
-
-def flight_settings_problem(settings: Mapping[str, Any]) -> str | None:
-    """One line describing what is wrong with ``[flight]`` settings, or None."""
-    return _problem(flight_settings, settings)
+def check_step_settings(campaign: Campaign) -> None:
+    """Raise :class:`CampaignError` (one line naming the file and the table) if the campaign's
+    ``[montecarlo]``, ``[flight]`` or a variant's ``flight`` settings are not valid settings of
+    the Monte-Carlo check and the flight."""
+    tables = [("[montecarlo]", campaign.montecarlo, montecarlo_settings),
+              ("[flight]", campaign.flight, flight_settings)]
+    tables += [(f"[[variants]] '{v.name}' flight:", v.flight, flight_settings) for v in campaign.variants]
+    for where, settings, build in tables:
+        try:
+            if settings is not None:
+                build(settings)
+        except ValueError as err:
+            raise CampaignError(f"{campaign.source}: {where} {err}") from None
 
 
 def _run_step(what: str, build, produce, producer: str, plan_doc: dict, settings: Mapping[str, Any],
