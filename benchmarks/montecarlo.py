@@ -43,14 +43,14 @@ def _default_plan(path: Path) -> dict:
 def campaign_throughput(doc: dict, trials: int, workers: int) -> list[dict]:
     """Samples/s of each paper and instantaneous warden campaign (trials x N1 samples each)."""
     from linksim.montecarlo import make_settings
-    from linksim.montecarlo.check import build_campaigns, prepare
-    from linksim.montecarlo.executor import run_campaigns
+    from linksim.montecarlo.check import build_jobs, prepare
+    from linksim.montecarlo.trial_workers import run_jobs
     from linksim.montecarlo.wardens import WardenModel
 
     settings = make_settings(trials=trials, wardens=("paper", "instantaneous"), workers=workers,
                              importance_sampling=False)
     ctx, worst_w, _ = prepare(doc, settings, "default prop plan")
-    cset = build_campaigns(ctx, [WardenModel("paper"), WardenModel("instantaneous")], worst_w)
+    cset = build_jobs(ctx, [WardenModel("paper"), WardenModel("instantaneous")], worst_w)
     rows = []
     for key, i in cset.index.items():
         if key[0] not in ("worst", "disk"):
@@ -58,7 +58,7 @@ def campaign_throughput(doc: dict, trials: int, workers: int) -> list[dict]:
         campaign = cset.campaigns[i]
         samples = campaign.trials * campaign.slots
         t0, start = os.times(), time.perf_counter()
-        run_campaigns([campaign], seed=1, chunk=settings.chunk_size, workers=workers)
+        run_jobs([campaign], seed=1, chunk=settings.chunk_size, workers=workers)
         wall, t1 = time.perf_counter() - start, os.times()
         # CPU seconds of this process and its workers: per-core speed even on a busy machine
         cpu = (t1.user - t0.user) + (t1.system - t0.system) + (t1.children_user - t0.children_user) \

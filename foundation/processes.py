@@ -1,7 +1,7 @@
 """The one policy for worker processes, shared by every pool of the project.
 
 Prop's start portfolio (:mod:`planner.solvers.portfolio`), the Monte-Carlo executor
-(:mod:`linksim.montecarlo.executor`) and the campaign executors (:mod:`verify.executors`) all
+(:mod:`linksim.montecarlo.trial_workers`) and the campaign executors (:mod:`verify.executors`) all
 start their workers with :func:`worker_pool`, and the flight bridge starts its own mock
 autopilot with :func:`die_with_parent` as well:
 

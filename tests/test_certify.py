@@ -23,7 +23,7 @@ from planner.scenario import ScenarioError, build_scenario, scenario_from_mappin
 from planner.solvers.schemes import solve
 from linksim.montecarlo import check_plan, make_settings
 from linksim.montecarlo.check import outage_method
-from linksim.montecarlo.settings import SettingsError
+from linksim.montecarlo.check_settings import SettingsError
 from foundation.stats import clopper_pearson
 from linksim.montecarlo.wardens import block_detection_error, instantaneous_outage
 

@@ -26,11 +26,11 @@ from planner.scenario import build_scenario
 from planner.solvers.schemes import solve
 from linksim.montecarlo import check_document_errors, check_plan, make_settings
 from linksim.montecarlo.check import search_eavesdropper, search_warden, source_relay_worst, worst_secrecy_rate
-from linksim.montecarlo.executor import run_campaigns
-from linksim.montecarlo.geometry import (
+from linksim.montecarlo.trial_workers import run_jobs
+from linksim.montecarlo.disks import (
     farthest_in_disk, maximize_over_disks, nearest_in_disk, search_points, uniform_disk, uniform_disk_into,
 )
-from linksim.montecarlo.kernels import WardenCampaign
+from linksim.montecarlo.kernels import WardenJob
 from linksim.montecarlo.physics import (
     Radio, link_capacity, relay_ground_gain, relay_positions, secrecy_rate, source_warden_mean_gain,
 )
@@ -39,9 +39,9 @@ from linksim.montecarlo.wardens import WardenModel
 
 PIN = Path(__file__).resolve().parent / "data" / "check_small_ben2_r_R0.json"
 
-#: The check whose document (without ``software``) is pinned in PIN: every campaign kind
+#: The check whose document (without ``software``) is pinned in PIN: every simulation job kind
 #: (worst and disk placements, importance sampling, finite and noise-uncertain wardens, both
-#: rate campaigns), two seeding blocks.
+#: rate jobs), two seeding blocks.
 PIN_SETTINGS = dict(trials=70_000, seed=5, wardens=("paper", "instantaneous", "finite", "noise-uncertainty"),
                     finite_samples=(1, 10), outage_max=0.05)
 
@@ -292,7 +292,7 @@ def test_disk_helpers_give_the_extreme_points():
 
 
 # ---------------------------------------------------------------------------- the draws
-def test_disk_campaign_draws_the_relay_uniformly_in_its_disk(relay_plan_doc):
+def test_disk_job_draws_the_relay_uniformly_in_its_disk(relay_plan_doc):
     """The paper warden's disk-averaged DEP with the relay drawn too: the mean over a relay
     uniform in a disk of radius r of |R - w|² is |q - w|² + r²/2, so the exact average is a
     quadrature over the warden disk alone; with a large r it is told apart from r = 0."""
@@ -300,9 +300,9 @@ def test_disk_campaign_draws_the_relay_uniformly_in_its_disk(relay_plan_doc):
     radio = replace(Radio.of(plan), r_R=120.0)
     q1, _ = relay_positions(plan)
     P_S, trials = plan.design.P_S, 1_000_000
-    campaign = WardenCampaign(model=WardenModel("paper"), placement="disk", trials=trials, relay=q1, P_S=P_S,
+    job = WardenJob(model=WardenModel("paper"), placement="disk", trials=trials, relay=q1, P_S=P_S,
                               radio=radio)
-    t = run_campaigns([campaign], seed=2, chunk=8192)[0]
+    t = run_jobs([job], seed=2, chunk=8192)[0]
     fa, md = t.get_count("false_alarms"), t.get_count("misses")
     x, w = np.polynomial.legendre.leggauss(48)
     rho = 0.5 * radio.r_W * (x + 1)

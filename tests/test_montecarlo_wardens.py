@@ -14,9 +14,9 @@ from montecarlo_fixtures import with_design
 from planner import model
 from planner.plan import plan_from_dict
 from linksim.montecarlo import check_plan, make_settings
-from linksim.montecarlo.kernels import WardenCampaign
+from linksim.montecarlo.kernels import WardenJob
 from linksim.montecarlo.check import search_eavesdropper, search_warden
-from linksim.montecarlo.executor import run_campaigns
+from linksim.montecarlo.trial_workers import run_jobs
 from linksim.montecarlo.physics import Radio, relay_ground_gain, relay_positions, source_warden_mean_gain
 from foundation.stats import sum_of_probabilities_interval
 from linksim.montecarlo.wardens import (
@@ -112,8 +112,8 @@ def test_rare_covert_outage_by_importance_sampling(small_plan_doc):
 
 
 # ---------------------------------------------------------------------------- finite warden
-def _single_slot_campaign(small_plan_doc, wm, lam, trials, sigma2=None, threshold=None):
-    """A one-slot worst-position campaign with P_S set so that λ = b/(P̂a) takes ``lam``."""
+def _single_slot_job(small_plan_doc, wm, lam, trials, sigma2=None, threshold=None):
+    """A one-slot worst-position simulation job with P_S set so that λ = b/(P̂a) takes ``lam``."""
     plan = plan_from_dict(small_plan_doc)
     radio = Radio.of(plan)
     if sigma2 is not None:
@@ -123,7 +123,7 @@ def _single_slot_campaign(small_plan_doc, wm, lam, trials, sigma2=None, threshol
     a = float(relay_ground_gain(radio, q1[0], worst.position[0]))
     g = float(source_warden_mean_gain(radio, worst.position[0]))
     P_S = lam * radio.P_J_max * a / g
-    return radio, a, P_S * g, WardenCampaign(model=wm, placement="worst", trials=trials, relay=q1[:1],
+    return radio, a, P_S * g, WardenJob(model=wm, placement="worst", trials=trials, relay=q1[:1],
                                              P_S=np.array([P_S]), radio=radio, position=worst.position,
                                              threshold=np.array([threshold]))
 
@@ -161,10 +161,10 @@ def test_finite_warden_dep_decreases_toward_dep_star(small_plan_doc):
     ns = (1, 3, 10, 1000)
     estimates, exact = [], []
     for n in ns:
-        radio, a, b, _ = _single_slot_campaign(small_plan_doc, WardenModel("finite", samples=n), lam, trials, threshold=0.0)
+        radio, a, b, _ = _single_slot_job(small_plan_doc, WardenModel("finite", samples=n), lam, trials, threshold=0.0)
         tau, dep = finite_sample_optimum(n, a, b, radio.P_J_max, radio.sigma2)
-        *_, camp = _single_slot_campaign(small_plan_doc, WardenModel("finite", samples=n), lam, trials, threshold=tau)
-        t = run_campaigns([camp], seed=3, chunk=8192)[0]
+        *_, job = _single_slot_job(small_plan_doc, WardenModel("finite", samples=n), lam, trials, threshold=tau)
+        t = run_jobs([job], seed=3, chunk=8192)[0]
         fa, md = int(t.get_count("false_alarms")[0]), int(t.get_count("misses")[0])
         lo, hi = sum_of_probabilities_interval(fa, md, trials, 0.01)
         assert lo <= dep <= hi, (n, dep, lo, hi)
@@ -205,12 +205,12 @@ def test_noise_uncertainty_helps_only_when_it_rivals_the_jamming_range(small_pla
         assert slot["reference"] == pytest.approx(ref["reference"], abs=1e-9)
         assert slot["lower"] <= slot["reference"] <= slot["upper"]
     lam, trials, rho = 0.3, 400_000, 3.0
-    radio, a, b, _ = _single_slot_campaign(small_plan_doc, WardenModel("noise-uncertainty", rho_dB=rho), lam, trials)
+    radio, a, b, _ = _single_slot_job(small_plan_doc, WardenModel("noise-uncertainty", rho_dB=rho), lam, trials)
     sigma2 = radio.P_J_max * a  # noise as strong as the whole jamming range
     tau, dep = noise_uncertainty_optimum(rho, a, b, radio.P_J_max, sigma2)
-    *_, camp = _single_slot_campaign(small_plan_doc, WardenModel("noise-uncertainty", rho_dB=rho), lam, trials,
+    *_, job = _single_slot_job(small_plan_doc, WardenModel("noise-uncertainty", rho_dB=rho), lam, trials,
                                      sigma2=sigma2, threshold=tau)
-    t = run_campaigns([camp], seed=8, chunk=8192)[0]
+    t = run_jobs([job], seed=8, chunk=8192)[0]
     fa, md = int(t.get_count("false_alarms")[0]), int(t.get_count("misses")[0])
     lo, hi = sum_of_probabilities_interval(fa, md, trials, 0.01)
     assert lo <= dep <= hi

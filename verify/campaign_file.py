@@ -557,7 +557,7 @@ def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: t
                 raise CampaignError(f"{source}: {where} certify: give [montecarlo] trials, not halfwidth "
                                     f"(the margin is chosen for a trial budget)")
             from linksim.montecarlo.check import TrialPlan, look_schedule
-            from linksim.montecarlo.settings import DEFAULT_TRIALS
+            from linksim.montecarlo.check_settings import DEFAULT_TRIALS
 
             trials = int(montecarlo.get("trials", DEFAULT_TRIALS))
             budget = TrialPlan(warden=trials, rate_R1=trials, rate_R2=trials, rule="budget")

@@ -25,15 +25,15 @@ from foundation.io import finite_or_none
 from planner.plan import check_integrity, plan_from_dict, plan_hash, software_versions
 from foundation import stats
 from linksim.montecarlo.kernels import (
-    OutageImportanceCampaign, RelayRateCampaign, SecrecyRateCampaign, WardenCampaign,
+    OutageImportanceJob, RelayRateJob, SecrecyRateJob, WardenJob,
 )
-from linksim.montecarlo.executor import run_campaigns, total_samples
-from linksim.montecarlo.geometry import farthest_in_disk, maximize_over_disk, maximize_over_disks, nearest_in_disk
+from linksim.montecarlo.trial_workers import run_jobs, total_samples
+from linksim.montecarlo.disks import farthest_in_disk, maximize_over_disk, maximize_over_disks, nearest_in_disk
 from linksim.montecarlo.physics import (
     Radio, link_capacity, phase1_instantaneous_rate, relay_ground_gain, relay_positions,
     secrecy_rate, source_warden_mean_gain,
 )
-from linksim.montecarlo.settings import DEFAULT_TRIALS, CheckSettings, SettingsError
+from linksim.montecarlo.check_settings import DEFAULT_TRIALS, CheckSettings, SettingsError
 from linksim.montecarlo.streams import STREAM_BLOCK, Tally
 from linksim.montecarlo.wardens import (
     WardenModel, finite_sample_optimum, infinite_sample_threshold, instantaneous_mean_dep,
@@ -409,7 +409,7 @@ def _thresholds(ctx: _Context, wm: WardenModel, worst: WardenWorstCase):
 
 
 @dataclass(frozen=True)
-class CampaignSet:
+class SimulationJobs:
     """The campaigns of one check, keyed like ("worst", model label), ("rate1",), ..."""
 
     campaigns: list
@@ -422,7 +422,7 @@ class CampaignSet:
     tol_avg: float
 
 
-def build_campaigns(ctx: "_Context", models: list[WardenModel], worst_w: WardenWorstCase) -> CampaignSet:
+def build_jobs(ctx: "_Context", models: list[WardenModel], worst_w: WardenWorstCase) -> SimulationJobs:
     """Every campaign a check runs: per warden model the worst-position campaign (plus the
     disk campaign for paper and instantaneous, and importance sampling of the outage), the
     relay-rate and the secrecy-rate campaigns."""
@@ -437,29 +437,29 @@ def build_campaigns(ctx: "_Context", models: list[WardenModel], worst_w: WardenW
     n_w = ctx.trials.warden
     for wm in models:
         tau, exact[wm.label] = _thresholds(ctx, wm, worst_w)
-        add(("worst", wm.label), WardenCampaign(model=wm, placement="worst", trials=n_w, relay=worst_w.relay,
+        add(("worst", wm.label), WardenJob(model=wm, placement="worst", trials=n_w, relay=worst_w.relay,
                                                 P_S=ctx.P_S, radio=r, position=worst_w.position,
                                                 threshold=tau))
         if wm.name in ("paper", "instantaneous"):
-            add(("disk", wm.label), WardenCampaign(model=wm, placement="disk", trials=n_w, relay=ctx.q1,
+            add(("disk", wm.label), WardenJob(model=wm, placement="disk", trials=n_w, relay=ctx.q1,
                                                    P_S=ctx.P_S, radio=r))
         if wm.name == "instantaneous" and settings.importance_sampling:
-            add(("outage-is", wm.label), OutageImportanceCampaign(trials=n_w, relay=worst_w.relay, P_S=ctx.P_S,
+            add(("outage-is", wm.label), OutageImportanceJob(trials=n_w, relay=worst_w.relay, P_S=ctx.P_S,
                                                                   radio=r, position=worst_w.position))
     relay_SR = source_relay_worst(r, ctx.q1)
     gain_SR = relay_ground_gain(r, relay_SR, np.asarray(r.q_S))
-    add(("rate1",), RelayRateCampaign(trials=ctx.trials.rate_R1, P_S=ctx.P_S, gain_SR=gain_SR,
+    add(("rate1",), RelayRateJob(trials=ctx.trials.rate_R1, P_S=ctx.P_S, gain_SR=gain_SR,
                                       reference=ctx.R1_claim, average_weight=ctx.alpha / ctx.N1,
                                       claimed=ctx.semantics, radio=r))
     capacity_D = link_capacity(ctx.P_R, relay_ground_gain(r, ctx.q2, np.asarray(r.q_D)), r.sigma2, r.B)
     tol2 = settings.rate_rtol * np.maximum(np.maximum(np.abs(ctx.R2_claim), capacity_D), 1.0)
     tol_avg = settings.rate_rtol * max(abs(ctx.rate_avg_claim), 1.0)
-    add(("rate2",), SecrecyRateCampaign(trials=ctx.trials.rate_R2, relay=ctx.q2, P_R=ctx.P_R,
+    add(("rate2",), SecrecyRateJob(trials=ctx.trials.rate_R2, relay=ctx.q2, P_R=ctx.P_R,
                                         capacity_D=capacity_D, claim=ctx.R2_claim, tolerance=tol2,
                                         average_weight=(1.0 - ctx.alpha) / ctx.N2,
                                         average_claim=ctx.rate_avg_claim, average_tolerance=tol_avg,
                                         radio=r))
-    return CampaignSet(campaigns=campaigns, index=index, kinds=kinds, exact=exact, relay_SR=relay_SR, gain_SR=gain_SR,
+    return SimulationJobs(campaigns=campaigns, index=index, kinds=kinds, exact=exact, relay_SR=relay_SR, gain_SR=gain_SR,
                        tol2=tol2, tol_avg=tol_avg)
 
 
@@ -479,7 +479,7 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
 
     Raises :class:`planner.plan.PlanError` for an invalid or edited plan (unless
     ``allow_edited``; the document's ``plan/integrity`` then says so) and
-    :class:`linksim.montecarlo.settings.SettingsError` for impossible settings.
+    :class:`linksim.montecarlo.check_settings.SettingsError` for impossible settings.
     """
     settings = settings or CheckSettings()
     ctx, worst_w, worst_e = prepare(plan_doc, settings, source, allow_edited=allow_edited, sign_key=sign_key)
@@ -489,7 +489,7 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
         models = [WardenModel("paper")] + models  # the dep_claim check needs the paper warden
     if ctx.outage_max is not None and not any(m.name == "instantaneous" for m in models):
         models = models + [WardenModel("instantaneous")]  # the outage requirement is about it
-    cset = build_campaigns(ctx, models, worst_w)
+    cset = build_jobs(ctx, models, worst_w)
     campaigns = cset.campaigns
 
     looks = look_schedule(ctx.trials, settings.sequential)
@@ -498,7 +498,7 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
     done = [0] * len(campaigns)
     for look in looks:
         stage = [replace(c, trials=look.of_kind(kind)) for c, kind in zip(campaigns, cset.kinds)]
-        parts = run_campaigns(stage, settings.seed, settings.chunk_size, settings.workers,
+        parts = run_jobs(stage, settings.seed, settings.chunk_size, settings.workers,
                               settings.progress, first_trials=done)
         for i, part in enumerate(parts):
             tallies[i].merge(part)
@@ -692,7 +692,7 @@ def _outage_estimates(ctx, wm, worst: WardenWorstCase, tally, index) -> list[dic
     is_est = None
     if ("outage-is", wm.label) in index:
         ti = tally("outage-is", wm.label)
-        camp_c = OutageImportanceCampaign(trials=n, relay=worst.relay, P_S=ctx.P_S, radio=ctx.radio,
+        camp_c = OutageImportanceJob(trials=n, relay=worst.relay, P_S=ctx.P_S, radio=ctx.radio,
                                           position=worst.position).log_scale()
         w1, w2 = ti.total("weight") / n, ti.total("weight_sq") / n
         is_est = (camp_c, w1, w2, ti.get_count("events"))

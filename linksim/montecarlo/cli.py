@@ -33,7 +33,7 @@ def _int_list(text: str) -> tuple[int, ...]:
 
 def register(subparsers) -> None:
     """Add the ``check`` sub-command (called by :mod:`linksim.cli`)."""
-    from linksim.montecarlo.settings import DEFAULT_TRIALS, WARDEN_MODELS, default_workers
+    from linksim.montecarlo.check_settings import DEFAULT_TRIALS, WARDEN_MODELS, default_workers
 
     p = plan_command(
         subparsers, "check", "verify a plan's covertness and rate claims by Monte Carlo",
@@ -48,7 +48,7 @@ def register(subparsers) -> None:
                         f"comma-separated; default paper)")
     n = p.add_mutually_exclusive_group()
     n.add_argument("--trials", type=positive_int, metavar="N",
-                   help=f"trials per slot and campaign (default {DEFAULT_TRIALS:,})")
+                   help=f"trials per slot and simulation job (default {DEFAULT_TRIALS:,})")
     n.add_argument("--halfwidth", type=_float, metavar="H",
                    help="plan the trials so every DEP is within ±H (Okamoto) and R2 violations are "
                         "shown below H (zero-failure bound)")
@@ -83,7 +83,7 @@ def register(subparsers) -> None:
 
 
 def _wardens(values) -> tuple[str, ...]:
-    from linksim.montecarlo.settings import WARDEN_MODELS, SettingsError
+    from linksim.montecarlo.check_settings import WARDEN_MODELS, SettingsError
 
     if not values:
         return ("paper",)
@@ -99,7 +99,7 @@ def _wardens(values) -> tuple[str, ...]:
 def run(args) -> int:
     """Run a check from parsed arguments; returns the exit code."""
     from linksim.montecarlo import check_plan, make_settings
-    from linksim.montecarlo.settings import SettingsError
+    from linksim.montecarlo.check_settings import SettingsError
     from linksim.montecarlo.summary import summary_lines
 
     try:

@@ -1,7 +1,7 @@
-"""Simulation kernels (the Monte Carlo's campaigns): what is drawn per trial and what each slot
+"""Simulation jobs (the kernels): what is drawn per trial and what each slot
 accumulates.
 
-A campaign runs ``trials`` independent trials in every slot of one phase. Its work is cut in
+A job runs ``trials`` independent trials in every slot of one phase. Its work is cut in
 seeding blocks (:mod:`linksim.montecarlo.streams`); :meth:`run_block` simulates one block in
 chunks of ``chunk`` trials and returns a :class:`Tally`. Kernels reuse chunk-sized buffers so
 memory does not grow with the trial count.
@@ -12,7 +12,7 @@ Draw semantics (what each trial is):
   radiometer's Gamma statistic, or the noise level), one decision under H0 and one under H1.
 - warden, ``disk`` placement: the warden's true position is uniform in its error disk, one
   position per trial shared by all slots (the warden does not move during the flight).
-- the relay, in every campaign with disk placements (warden ``disk``, ``rate2``) and r_R > 0:
+- the relay, in every job with disk placements (warden ``disk``, ``rate2``) and r_R > 0:
   its true position uniform in the disk of radius r_R around the slot's waypoint, drawn per
   trial and independently per slot (its own two variates of the slot's stream, so r_R = 0 draws
   nothing and leaves every other number as it was); one draw serves every link of that slot and
@@ -32,11 +32,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from linksim.montecarlo.geometry import uniform_disk, uniform_disk_into
+from linksim.montecarlo.disks import uniform_disk, uniform_disk_into
 from linksim.montecarlo.physics import (
     Radio, link_capacity, phase1_instantaneous_rate, relay_ground_gain, source_warden_mean_gain,
 )
-from linksim.montecarlo.streams import SHARED, Tally, campaign_key, generator
+from linksim.montecarlo.streams import SHARED, Tally, job_key, generator
 from linksim.montecarlo.wardens import WardenModel, block_detection_error, infinite_sample_threshold
 from planner import model
 
@@ -47,11 +47,11 @@ _LN10_OVER_10 = np.log(10.0) / 10.0
 
 
 class _RelayDraws:
-    """The relay's true positions in one campaign block: uniform in the disk of radius r_R
+    """The relay's true positions in one seeding block of a job: uniform in the disk of radius r_R
     around each slot's waypoint, one per trial and slot, from the slot's own two variates.
 
     ``active`` is False for r_R = 0: then no generator exists and :meth:`draw` returns the
-    waypoint itself, so the campaign consumes no extra random numbers."""
+    waypoint itself, so the job consumes no extra random numbers."""
 
     def __init__(self, radio: Radio, centers: np.ndarray, seed: int, key: int, block: int, chunk: int):
         self.radius, self.centers = radio.r_R, centers
@@ -103,7 +103,7 @@ class _PhaseOneSlots:
 
 
 @dataclass(frozen=True, eq=False)
-class WardenCampaign(_PhaseOneSlots):
+class WardenJob(_PhaseOneSlots):
     """Radiometer decisions of one warden model in every phase-1 slot."""
 
     model: WardenModel
@@ -126,7 +126,7 @@ class WardenCampaign(_PhaseOneSlots):
 
     # -- fixed position per slot -------------------------------------------------------------
     def _worst(self, seed, block, start, count, chunk) -> Tally:
-        r, key, name = self.radio, campaign_key(self.name), self.model.name
+        r, key, name = self.radio, job_key(self.name), self.model.name
         tally = Tally(self.slots)
         t0 = np.empty(chunk)
         extra = np.empty(chunk)
@@ -182,7 +182,7 @@ class WardenCampaign(_PhaseOneSlots):
 
     # -- warden position uniform in its disk -------------------------------------------------
     def _disk(self, seed, block, start, count, chunk) -> Tally:
-        r, key, name = self.radio, campaign_key(self.name), self.model.name
+        r, key, name = self.radio, job_key(self.name), self.model.name
         if name not in ("paper", "instantaneous"):
             raise ValueError(f"the disk placement is simulated for paper and instantaneous, not {name}")
         tally = Tally(self.slots)
@@ -237,7 +237,7 @@ class WardenCampaign(_PhaseOneSlots):
 
 
 @dataclass(frozen=True, eq=False)
-class OutageImportanceCampaign(_PhaseOneSlots):
+class OutageImportanceJob(_PhaseOneSlots):
     """Per-block covert outage of the instantaneous warden at the worst position, by importance
     sampling: X ~ Exp(θ) with θ = min(1, λ/ε) instead of Exp(1), weight e^{-(1-θ)X}/θ.
 
@@ -261,7 +261,7 @@ class OutageImportanceCampaign(_PhaseOneSlots):
         return np.where(lam > 0, r.eps / np.where(lam > 0, lam, 1.0), np.inf)
 
     def run_block(self, seed, block, start, count, chunk) -> Tally:
-        r, key = self.radio, campaign_key(self.name)
+        r, key = self.radio, job_key(self.name)
         tally = Tally(self.slots)
         X = np.empty(chunk)
         c_all = self.log_scale()
@@ -301,11 +301,11 @@ class _SlotsWithAverage:
 
     def _block_start(self):
         """The radio, this kernel's stream key, the slot count and an empty tally."""
-        return self.radio, campaign_key(self.name), self.slots, Tally(self.rows)
+        return self.radio, job_key(self.name), self.slots, Tally(self.rows)
 
 
 @dataclass(frozen=True, eq=False)
-class RelayRateCampaign(_SlotsWithAverage):
+class RelayRateJob(_SlotsWithAverage):
     """The relay's phase-1 rate over |h_RR|² ~ Exp(ψ) and the jamming power, per slot.
 
     Accumulates, per slot, sums of (R - ref) and (R - ref)² at the worst jamming draw
@@ -352,7 +352,7 @@ class RelayRateCampaign(_SlotsWithAverage):
 
 
 @dataclass(frozen=True, eq=False)
-class SecrecyRateCampaign(_SlotsWithAverage):
+class SecrecyRateJob(_SlotsWithAverage):
     """Phase-2 secrecy rate at eavesdropper positions uniform in its disk (one per trial) and,
     with r_R > 0, relay positions uniform in its disk (per trial and slot; R->D and R->E both
     from that position).

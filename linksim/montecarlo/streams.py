@@ -2,7 +2,7 @@
 
 Why the result does not depend on workers or chunk size:
 
-- Trials are grouped in seeding blocks of ``STREAM_BLOCK`` trials. Every (campaign, block,
+- Trials are grouped in seeding blocks of ``STREAM_BLOCK`` trials. Every (job, block,
   stream, variate) has its own PCG64 generator from ``SeedSequence(seed, spawn_key=...)``, so a
   block's draws are the same whichever process runs it, and since each variate has its own
   generator, drawing a block in chunks of any size gives the same numbers.
@@ -29,13 +29,13 @@ SUM_BLOCK = 1 << 10
 SHARED = 0
 
 
-def campaign_key(name: str) -> int:
-    """A stable 32-bit integer for a campaign name (adding campaigns never shifts the others)."""
+def job_key(name: str) -> int:
+    """A stable 32-bit integer for a job name (adding jobs never shifts the others)."""
     return int.from_bytes(hashlib.sha256(name.encode()).digest()[:4], "big")
 
 
 def generator(seed: int, key: int, block: int, stream: int, variate: int) -> np.random.Generator:
-    """The PCG64 generator of one variate in one stream of one seeding block of a campaign.
+    """The PCG64 generator of one variate in one stream of one seeding block of a job.
 
     ``stream`` is :data:`SHARED` for per-trial draws, 1 + slot index for per-slot draws.
     """
@@ -44,7 +44,7 @@ def generator(seed: int, key: int, block: int, stream: int, variate: int) -> np.
 
 
 def block_ranges(trials: int) -> list[tuple[int, int]]:
-    """(first trial, trial count) of each seeding block of a campaign."""
+    """(first trial, trial count) of each seeding block of a job."""
     return [(start, min(STREAM_BLOCK, trials - start)) for start in range(0, trials, STREAM_BLOCK)]
 
 
@@ -78,7 +78,7 @@ def exact_add(partials: list[float], x: float) -> None:
 
 @dataclass
 class Tally:
-    """Per-slot accumulators of a campaign: integer counts, float sums, minima with witnesses.
+    """Per-slot accumulators of a job: integer counts, float sums, minima with witnesses.
 
     ``slots`` rows. Within a block, sums collect sub-block partial sums (``pending``);
     :meth:`compact` closes the block: its correctly rounded sum joins the exact accumulator

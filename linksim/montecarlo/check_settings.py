@@ -17,7 +17,7 @@ from foundation.validation import minimum_validator, open_unit_interval
 #: Warden models of docs/model.md §10, in the order they are reported.
 WARDEN_MODELS = ("paper", "instantaneous", "finite", "noise-uncertainty")
 
-#: Trials per slot and campaign when neither ``trials`` nor ``halfwidth`` is given. With the
+#: Trials per slot and simulation job when neither ``trials`` nor ``halfwidth`` is given. With the
 #: default plan (N1 = N2 = 50) and the paper warden this is about 2 x 10^8 simulated samples,
 #: a few seconds on two cores.
 DEFAULT_TRIALS = 1_000_000
@@ -59,7 +59,7 @@ class CheckSettings(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     wardens: tuple[Literal["paper", "instantaneous", "finite", "noise-uncertainty"], ...] = ("paper",)
-    trials: int | None = None  # trials per slot and campaign; None: DEFAULT_TRIALS or from halfwidth
+    trials: int | None = None  # trials per slot and simulation job; None: DEFAULT_TRIALS or from halfwidth
     halfwidth: float | None = None  # plan the trials so probabilities are within ±halfwidth
     max_trials: int = 200_000_000  # refuse a halfwidth that needs more trials than this
     sequential: bool = False  # look at 65536 x 2^k trials and stop once nothing is INCONCLUSIVE

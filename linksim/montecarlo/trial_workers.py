@@ -1,6 +1,6 @@
-"""Run campaigns block by block, in this process or in worker processes.
+"""Run jobs block by block, in this process or in worker processes.
 
-Each task is one seeding block of one campaign; tallies are merged as tasks finish (merging is
+Each task is one seeding block of one job; tallies are merged as tasks finish (merging is
 order-free), so the result is the same for any number of workers.
 """
 
@@ -14,42 +14,42 @@ from foundation.processes import stop_pool, worker_pool
 from linksim.montecarlo.streams import STREAM_BLOCK, Tally, block_ranges
 
 
-def _run_task(campaign, seed: int, block: int, start: int, count: int, chunk: int) -> Tally:
-    return campaign.run_block(seed, block, start, count, chunk)
+def _run_task(job, seed: int, block: int, start: int, count: int, chunk: int) -> Tally:
+    return job.run_block(seed, block, start, count, chunk)
 
 
-def total_samples(campaigns) -> int:
-    """Trials x slots over all campaigns (what the progress bar and the benchmark count)."""
-    return sum(c.trials * c.slots for c in campaigns)
+def total_samples(jobs) -> int:
+    """Trials x slots over all jobs (what the progress bar and the benchmark count)."""
+    return sum(c.trials * c.slots for c in jobs)
 
 
-def run_campaigns(campaigns, seed: int, chunk: int, workers: int = 1, progress: bool = False,
+def run_jobs(jobs, seed: int, chunk: int, workers: int = 1, progress: bool = False,
                   first_trials=None) -> list[Tally]:
-    """Simulate every campaign; returns one merged :class:`Tally` per campaign, in order.
+    """Simulate every job; returns one merged :class:`Tally` per job, in order.
 
-    ``first_trials[i]`` (a multiple of STREAM_BLOCK) skips the blocks of campaign i that an
+    ``first_trials[i]`` (a multiple of STREAM_BLOCK) skips the blocks of job i that an
     earlier call already simulated: the blocks are the same whatever the total, so a longer run
     extends a shorter one (the sequential test relies on this).
     """
-    first_trials = first_trials or [0] * len(campaigns)
-    for c, first in zip(campaigns, first_trials):
+    first_trials = first_trials or [0] * len(jobs)
+    for c, first in zip(jobs, first_trials):
         if first % STREAM_BLOCK and first < c.trials:
             raise ValueError(f"{c.name}: can only continue from a whole seeding block, not trial {first}")
     tasks = [(i, b, start, count)
-             for i, c in enumerate(campaigns)
+             for i, c in enumerate(jobs)
              for b, (start, count) in enumerate(block_ranges(c.trials))
              if start >= first_trials[i]]
-    # interleave campaigns so the progress bar moves evenly
+    # interleave jobs so the progress bar moves evenly
     tasks.sort(key=lambda t: (t[1], t[0]))
-    tallies = [Tally(c.rows) for c in campaigns]
-    bar = _progress_bar(sum(t[3] * campaigns[t[0]].slots for t in tasks), progress)
+    tallies = [Tally(c.rows) for c in jobs]
+    bar = _progress_bar(sum(t[3] * jobs[t[0]].slots for t in tasks), progress)
     try:
         if workers <= 1 or len(tasks) <= 1:
             for i, b, start, count in tasks:
-                tallies[i] = _merge(tallies[i], _run_task(campaigns[i], seed, b, start, count, chunk))
-                bar.update(count * campaigns[i].slots)
+                tallies[i] = _merge(tallies[i], _run_task(jobs[i], seed, b, start, count, chunk))
+                bar.update(count * jobs[i].slots)
         else:
-            _run_parallel(campaigns, tasks, tallies, seed, chunk, workers, bar)
+            _run_parallel(jobs, tasks, tallies, seed, chunk, workers, bar)
     finally:
         bar.close()
     return tallies
@@ -59,7 +59,7 @@ def _merge(into: Tally, part: Tally) -> Tally:
     return into.merge(part)
 
 
-def _run_parallel(campaigns, tasks, tallies, seed, chunk, workers, bar):
+def _run_parallel(jobs, tasks, tallies, seed, chunk, workers, bar):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     pending = list(reversed(tasks))
     # workers die with this process and ignore Ctrl-C (foundation.processes)
@@ -70,13 +70,13 @@ def _run_parallel(campaigns, tasks, tallies, seed, chunk, workers, bar):
                 # keep a bounded queue: memory stays flat however many blocks there are
                 while pending and len(running) < 2 * workers:
                     i, b, start, count = pending.pop()
-                    fut = pool.submit(_run_task, campaigns[i], seed, b, start, count, chunk)
+                    fut = pool.submit(_run_task, jobs[i], seed, b, start, count, chunk)
                     running[fut] = (i, count)
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
                 for fut in done:
                     i, count = running.pop(fut)
                     tallies[i] = _merge(tallies[i], fut.result())
-                    bar.update(count * campaigns[i].slots)
+                    bar.update(count * jobs[i].slots)
         except BaseException:
             stop_pool(pool)
             raise
