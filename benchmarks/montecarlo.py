@@ -1,7 +1,7 @@
 """Benchmark of the Monte-Carlo verifier.
 
 Measures, on the default prop plan (N1 = N2 = 50):
-- samples per second per core of the ``paper`` and ``instantaneous`` warden campaigns at 10^6
+- samples per second per core of the ``paper`` and ``instantaneous`` warden simulation jobs at 10^6
   trials per slot over all N1 slots (both placements: the searched worst position and warden
   positions uniform in the disk), on one worker and on two;
 - peak resident memory of a full check at two trial counts (each in a fresh process), to show
@@ -40,31 +40,28 @@ def _default_plan(path: Path) -> dict:
     return plan_to_dict(plan)
 
 
-def campaign_throughput(doc: dict, trials: int, workers: int) -> list[dict]:
-    """Samples/s of each paper and instantaneous warden campaign (trials x N1 samples each)."""
-    from linksim.montecarlo import make_settings
-    from linksim.montecarlo.check import build_jobs, prepare
+def job_throughput(doc: dict, trials: int, workers: int) -> list[dict]:
+    """Samples/s of each paper and instantaneous warden simulation job (trials x N1 samples each),
+    the jobs as :func:`linksim.montecarlo.prepare_check` builds them for a check."""
+    from linksim.montecarlo import make_settings, prepare_check
     from linksim.montecarlo.trial_workers import run_jobs
-    from linksim.montecarlo.wardens import WardenModel
 
     settings = make_settings(trials=trials, wardens=("paper", "instantaneous"), workers=workers,
                              importance_sampling=False)
-    ctx, worst_w, _ = prepare(doc, settings, "default prop plan")
-    cset = build_jobs(ctx, [WardenModel("paper"), WardenModel("instantaneous")], worst_w)
+    jobs = prepare_check(doc, settings, "default prop plan").jobs
     rows = []
-    for key, i in cset.index.items():
+    for key, job in zip(jobs.keys, jobs.jobs):
         if key[0] not in ("worst", "disk"):
             continue
-        campaign = cset.campaigns[i]
-        samples = campaign.trials * campaign.slots
+        samples = job.trials * job.slots
         t0, start = os.times(), time.perf_counter()
-        run_jobs([campaign], seed=1, chunk=settings.chunk_size, workers=workers)
+        run_jobs([job], seed=1, chunk=settings.chunk_size, workers=workers)
         wall, t1 = time.perf_counter() - start, os.times()
         # CPU seconds of this process and its workers: per-core speed even on a busy machine
         cpu = (t1.user - t0.user) + (t1.system - t0.system) + (t1.children_user - t0.children_user) \
             + (t1.children_system - t0.children_system)
-        rows.append({"warden": key[1], "placement": key[0], "trials_per_slot": campaign.trials,
-                     "slots": campaign.slots, "samples": samples, "workers": workers,
+        rows.append({"warden": key[1], "placement": key[0], "trials_per_slot": job.trials,
+                     "slots": job.slots, "samples": samples, "workers": workers,
                      "wall_s": wall, "cpu_s": cpu, "samples_per_s": samples / wall,
                      "samples_per_s_per_core": samples / wall / workers,
                      "samples_per_cpu_s": samples / cpu})
@@ -123,7 +120,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         plan_path = Path(tmp) / "plan.json"
         doc = _default_plan(plan_path)
-        throughput = campaign_throughput(doc, args.trials, 1) + campaign_throughput(doc, args.trials, 2)
+        throughput = job_throughput(doc, args.trials, 1) + job_throughput(doc, args.trials, 2)
         memory = [peak_rss(plan_path, n) for n in args.rss_trials]
         cli = default_cli_wall(plan_path, Path(tmp))
 
@@ -167,7 +164,7 @@ def markdown(r: dict) -> str:
                      f"{t['wall_s']:.2f} | {t['cpu_s']:.2f} | {t['samples_per_s'] / 1e6:.1f} | "
                      f"{t['samples_per_s_per_core'] / 1e6:.1f} | {t['samples_per_cpu_s'] / 1e6:.1f} |")
     verdict = "meets" if r["meets_target"] else "MISSES"
-    lines += ["", f"Slowest campaign on one worker: {r['min_samples_per_s_per_core_one_worker'] / 1e6:.1f} M "
+    lines += ["", f"Slowest simulation job on one worker: {r['min_samples_per_s_per_core_one_worker'] / 1e6:.1f} M "
                   f"samples/s per core: {verdict} the target.", "",
               "## Memory (full check, paper + instantaneous, one worker, fresh process)", "",
               "| trials per slot | samples | wall (s) | peak RSS (MiB) |", "|---|---|---|---|"]

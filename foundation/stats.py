@@ -40,6 +40,13 @@ def sum_of_probabilities_interval(k1, k2, trials, alpha):
     return lo1 + lo2, np.minimum(1.0, hi1 + hi2)
 
 
+def sum_of_probabilities_estimate(k1, k2, trials, alpha):
+    """(estimate, lower, upper) of p1 + p2 from two binomial counts: (k1 + k2)/trials and
+    :func:`sum_of_probabilities_interval` (e.g. a DEP = P_FA + P_MD from its two counts)."""
+    lower, upper = sum_of_probabilities_interval(k1, k2, trials, alpha)
+    return (k1 + k2) / trials, lower, upper
+
+
 def empirical_bernstein_halfwidth(variance, trials, value_range, alpha):
     """Half-width of the two-sided empirical-Bernstein interval of a bounded mean.
 
@@ -51,6 +58,17 @@ def empirical_bernstein_halfwidth(variance, trials, value_range, alpha):
     n = np.asarray(trials, dtype=float)
     log_term = math.log(4.0 / alpha)
     return np.sqrt(2.0 * np.asarray(variance) * log_term / n) + 7.0 * np.asarray(value_range) * log_term / (3.0 * (n - 1.0))
+
+
+def bernstein_halfwidth_from_moments(mean, mean_square, trials, value_range, alpha):
+    """:func:`empirical_bernstein_halfwidth` from the first two sample moments (1/n)Σx and
+    (1/n)Σx² (of the samples or of any shift of them: the variance does not change), with the
+    unbiased variance n/(n-1) x (mean_square - mean²); infinite for one trial, which says
+    nothing beyond the range."""
+    if trials <= 1:
+        return np.full(np.shape(mean), np.inf)
+    variance = np.maximum(mean_square - mean * mean, 0.0) * trials / (trials - 1)
+    return empirical_bernstein_halfwidth(variance, trials, value_range, alpha)
 
 
 def okamoto_trials(halfwidth, alpha):

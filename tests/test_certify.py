@@ -22,7 +22,7 @@ from planner.plan import PlanError, load_plan, plan_from_dict, plan_to_dict
 from planner.scenario import ScenarioError, build_scenario, scenario_from_mapping
 from planner.solvers.schemes import solve
 from linksim.montecarlo import check_plan, make_settings
-from linksim.montecarlo.check import outage_method
+from linksim.montecarlo.covertness import outage_method
 from linksim.montecarlo.check_settings import SettingsError
 from foundation.stats import clopper_pearson
 from linksim.montecarlo.wardens import block_detection_error, instantaneous_outage

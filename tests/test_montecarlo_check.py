@@ -14,7 +14,8 @@ from montecarlo_fixtures import r2_claims_without_triangle_correction, with_clai
 from planner import model
 from planner.plan import plan_from_dict, plan_hash
 from linksim.montecarlo import check_document_errors, check_plan, make_settings
-from linksim.montecarlo.check import dep_claim_verdicts, search_eavesdropper, search_warden
+from linksim.montecarlo.dep_claim import dep_claim_verdicts
+from linksim.montecarlo.worst_case import search_eavesdropper, search_warden
 from linksim.montecarlo.physics import Radio, relay_ground_gain, relay_positions, secrecy_rate
 
 

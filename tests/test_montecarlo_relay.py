@@ -25,7 +25,7 @@ from planner.plan import plan_from_dict, plan_hash, plan_to_dict
 from planner.scenario import build_scenario
 from planner.solvers.schemes import solve
 from linksim.montecarlo import check_document_errors, check_plan, make_settings
-from linksim.montecarlo.check import search_eavesdropper, search_warden, source_relay_worst, worst_secrecy_rate
+from linksim.montecarlo.worst_case import search_eavesdropper, search_warden, source_relay_worst, worst_secrecy_rate
 from linksim.montecarlo.trial_workers import run_jobs
 from linksim.montecarlo.disks import (
     farthest_in_disk, maximize_over_disks, nearest_in_disk, search_points, uniform_disk, uniform_disk_into,

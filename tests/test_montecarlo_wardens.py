@@ -15,7 +15,7 @@ from planner import model
 from planner.plan import plan_from_dict
 from linksim.montecarlo import check_plan, make_settings
 from linksim.montecarlo.kernels import WardenJob
-from linksim.montecarlo.check import search_eavesdropper, search_warden
+from linksim.montecarlo.worst_case import search_eavesdropper, search_warden
 from linksim.montecarlo.trial_workers import run_jobs
 from linksim.montecarlo.physics import Radio, relay_ground_gain, relay_positions, source_warden_mean_gain
 from foundation.stats import sum_of_probabilities_interval

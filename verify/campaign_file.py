@@ -556,7 +556,7 @@ def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: t
             if "halfwidth" in montecarlo:
                 raise CampaignError(f"{source}: {where} certify: give [montecarlo] trials, not halfwidth "
                                     f"(the margin is chosen for a trial budget)")
-            from linksim.montecarlo.check import TrialPlan, look_schedule
+            from linksim.montecarlo.trials import TrialPlan, look_schedule
             from linksim.montecarlo.check_settings import DEFAULT_TRIALS
 
             trials = int(montecarlo.get("trials", DEFAULT_TRIALS))

@@ -6,11 +6,12 @@ self-interference, S->W fading, radiometer noise), searches the error disks for 
 and returns a ``covert-relay-check`` 1.0 document with a verdict per check and per plan.
 """
 
-from linksim.montecarlo.check import (
-    CHECK_FORMAT, CHECK_VERSION, check_document_errors, check_plan, check_schema, plan_trials, warden_models,
-)
+from linksim.montecarlo.check import check_plan
 from linksim.montecarlo.check_settings import WARDEN_MODELS, CheckSettings, SettingsError, make_settings
+from linksim.montecarlo.document import CHECK_FORMAT, CHECK_VERSION, check_document_errors, check_schema
+from linksim.montecarlo.jobs import prepare_check, warden_models
+from linksim.montecarlo.trials import plan_trials
 
 __all__ = ["CHECK_FORMAT", "CHECK_VERSION", "WARDEN_MODELS", "CheckSettings", "SettingsError",
            "check_document_errors", "check_plan", "check_schema", "make_settings", "plan_trials",
-           "warden_models"]
+           "prepare_check", "warden_models"]

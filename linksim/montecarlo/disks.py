@@ -163,6 +163,48 @@ def _into_disk(offsets, radius):
     return np.where(norm > radius, offsets * (radius / np.where(norm > 0, norm, 1.0)), offsets)
 
 
+def _golden_along_boundary(at, radius, phi, step):
+    """(offsets (S, 2), values (S,)): golden-section search of ``at`` in the angle along the
+    boundary circle, bracketing each row's angle ``phi`` by ±``step`` (2 + _GOLDEN_ITERATIONS
+    evaluations of all rows)."""
+    lo, hi = phi - step, phi + step
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+
+    def on_circle(angle):
+        return (radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1))[:, None, :]
+
+    c, d = hi - g * (hi - lo), lo + g * (hi - lo)
+    fc, fd = at(on_circle(c))[:, 0], at(on_circle(d))[:, 0]
+    for _ in range(_GOLDEN_ITERATIONS):
+        left = fc > fd  # the maximum lies in [lo, d]
+        hi, lo = np.where(left, d, hi), np.where(left, lo, c)
+        new = np.where(left, hi - g * (hi - lo), lo + g * (hi - lo))
+        f_new = at(on_circle(new))[:, 0]
+        c, d, fc, fd = (np.where(left, new, d), np.where(left, c, new),
+                        np.where(left, f_new, fd), np.where(left, fc, f_new))
+    return on_circle(np.where(fc > fd, c, d))[:, 0, :], np.maximum(fc, fd)
+
+
+def _compass_search(at, radius, pos, val, first_step):
+    """(offsets (S, 2), values (S,), evaluations): compass search of ``at`` from each row's
+    ``pos`` (value ``val``), steps halving on failure, every candidate inside the disk."""
+    rows = np.arange(len(pos))
+    h = np.full(len(pos), first_step)
+    cur_pos, cur_val, evaluations = pos.copy(), val.copy(), 0
+    for _ in range(_COMPASS_ITERATIONS):
+        evaluations += len(_COMPASS)
+        trial = _into_disk(cur_pos[:, None, :] + h[:, None, None] * _COMPASS[None], radius)
+        v = at(trial)
+        k = np.argmax(v, axis=1)
+        better = v[rows, k] > cur_val
+        cur_pos = np.where(better[:, None], trial[rows, k], cur_pos)
+        cur_val = np.where(better, v[rows, k], cur_val)
+        h = np.where(better, h, 0.5 * h)
+        if np.all(h < 1e-12 * radius):
+            break
+    return cur_pos, cur_val, evaluations
+
+
 def maximize_over_disks(objective: Callable[[np.ndarray], np.ndarray], centers, radius,
                         rings: int = 24, angles: int = 96, boundary: int = 1440) -> DiskOptimum:
     """Maximize row s of ``objective`` over the closed disk of ``radius`` around ``centers[s]``,
@@ -189,44 +231,11 @@ def maximize_over_disks(objective: Callable[[np.ndarray], np.ndarray], centers, 
     if radius <= 0:
         return DiskOptimum(position=centers.copy(), value=val, evaluations=evaluations)
 
-    # boundary: golden section in the angle, bracketing each row's best boundary grid point
     b_idx = np.flatnonzero(on_boundary)
     b_best = offsets[b_idx[np.argmax(values[:, b_idx], axis=1)]]
-    step = 2.0 * np.pi / len(b_idx)
-    phi = np.arctan2(b_best[:, 1], b_best[:, 0])
-    lo, hi = phi - step, phi + step
-    g = (np.sqrt(5.0) - 1.0) / 2.0
-
-    def on_circle(angle):
-        return (radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1))[:, None, :]
-
-    c, d = hi - g * (hi - lo), lo + g * (hi - lo)
-    fc, fd = at(on_circle(c))[:, 0], at(on_circle(d))[:, 0]
-    for _ in range(_GOLDEN_ITERATIONS):
-        left = fc > fd  # the maximum lies in [lo, d]
-        hi, lo = np.where(left, d, hi), np.where(left, lo, c)
-        new = np.where(left, hi - g * (hi - lo), lo + g * (hi - lo))
-        f_new = at(on_circle(new))[:, 0]
-        c, d, fc, fd = (np.where(left, new, d), np.where(left, c, new),
-                        np.where(left, f_new, fd), np.where(left, fc, f_new))
-    evaluations += 2 + _GOLDEN_ITERATIONS
-    b_off = on_circle(np.where(fc > fd, c, d))[:, 0, :]
-    b_val = np.maximum(fc, fd)
-
-    # interior: compass search from the best grid point
-    h = np.full(len(centers), radius / (rings + 1))
-    cur_pos, cur_val = pos.copy(), val.copy()
-    for _ in range(_COMPASS_ITERATIONS):
-        evaluations += len(_COMPASS)
-        trial = _into_disk(cur_pos[:, None, :] + h[:, None, None] * _COMPASS[None], radius)
-        v = at(trial)
-        k = np.argmax(v, axis=1)
-        better = v[rows, k] > cur_val
-        cur_pos = np.where(better[:, None], trial[rows, k], cur_pos)
-        cur_val = np.where(better, v[rows, k], cur_val)
-        h = np.where(better, h, 0.5 * h)
-        if np.all(h < 1e-12 * radius):
-            break
+    b_off, b_val = _golden_along_boundary(at, radius, np.arctan2(b_best[:, 1], b_best[:, 0]), 2.0 * np.pi / len(b_idx))
+    cur_pos, cur_val, n_compass = _compass_search(at, radius, pos, val, radius / (rings + 1))
+    evaluations += 2 + _GOLDEN_ITERATIONS + n_compass
     for off_c, val_c in ((b_off, b_val), (cur_pos, cur_val)):
         take = val_c > val
         pos, val = np.where(take[:, None], off_c, pos), np.where(take, val_c, val)

@@ -236,6 +236,12 @@ class WardenJob(_PhaseOneSlots):
         return tally.compact()
 
 
+def outage_log_scale(lam, eps):
+    """c = ε/λ per slot, the exponent of the outage probability e^{-c} (inf where λ = 0: no
+    outage is possible)."""
+    return np.where(lam > 0, eps / np.where(lam > 0, lam, 1.0), np.inf)
+
+
 @dataclass(frozen=True, eq=False)
 class OutageImportanceJob(_PhaseOneSlots):
     """Per-block covert outage of the instantaneous warden at the worst position, by importance
@@ -258,7 +264,7 @@ class OutageImportanceJob(_PhaseOneSlots):
         r = self.radio
         a = relay_ground_gain(r, self.relay, self.position)
         lam = model.detection_ratio(self.P_S, source_warden_mean_gain(r, self.position), a, r.P_J_max)
-        return np.where(lam > 0, r.eps / np.where(lam > 0, lam, 1.0), np.inf)
+        return outage_log_scale(lam, r.eps)
 
     def run_block(self, seed, block, start, count, chunk) -> Tally:
         r, key = self.radio, job_key(self.name)
