@@ -44,6 +44,15 @@ class SettingsError(ValueError):
     """A check setting is invalid; ``str(err)`` is one line naming the setting."""
 
 
+class _CombinationError(ValueError):
+    """Settings that do not go together, naming the one to change; ``str(err)`` is
+    ``"setting: message"`` (what a one-line report of the whole model shows)."""
+
+    def __init__(self, setting: str, message: str):
+        super().__init__(f"{setting}: {message}")
+        self.setting, self.message = setting, message
+
+
 def default_workers() -> int:
     """Worker processes by default: the cores this process may use, at most 2."""
     return max(1, min(2, available_cores()))
@@ -150,10 +159,10 @@ class CheckSettings(BaseModel):
     @model_validator(mode="after")
     def _trials_or_halfwidth(self):
         if self.trials is not None and self.halfwidth is not None:
-            raise ValueError("trials: give either trials or halfwidth, not both")
+            raise _CombinationError("trials", "give either trials or halfwidth, not both")
         if self.trials is not None and self.trials > self.max_trials:
-            raise ValueError(f"trials: {self.trials:,} is more than max_trials = {self.max_trials:,} "
-                             f"(as for a halfwidth; raise max_trials if that is meant)")
+            raise _CombinationError("trials", f"{self.trials:,} is more than max_trials = {self.max_trials:,} "
+                                              f"(as for a halfwidth; raise max_trials if that is meant)")
         return self
 
     def statistical(self) -> dict:
@@ -170,16 +179,12 @@ def make_settings(**values) -> CheckSettings:
         return CheckSettings.model_validate(values)
     except ValidationError as err:
         first = err.errors()[0]
-        key = ".".join(str(p) for p in first.get("loc", ())) or "settings"
-        msg = first.get("msg", "invalid").removeprefix("Value error, ")
-        if first.get("type") == "extra_forbidden":
+        cause = first.get("ctx", {}).get("error")  # what a validator raised, if one did
+        key, msg = ".".join(str(p) for p in first.get("loc", ())), str(cause or first.get("msg", "invalid"))
+        if isinstance(cause, _CombinationError):
+            key, msg = cause.setting, cause.message
+        elif first.get("type") == "extra_forbidden":
             msg = f"unknown setting (known: {', '.join(CheckSettings.model_fields)})"
         elif first.get("type") == "literal_error":
-            msg = f"unknown warden model {first.get('input')!r} (known: {', '.join(WARDEN_MODELS)})"
-            key = "wardens"
-        if msg.startswith(f"{key}:"):
-            raise SettingsError(msg) from None
-        named = msg.split(":", 1)[0]
-        if not first.get("loc") and named in CheckSettings.model_fields:  # a cross check names its setting
-            key, msg = named, msg.split(":", 1)[1].strip()
-        raise SettingsError(f"setting '{key}': {msg}") from None
+            key, msg = "wardens", f"unknown warden model {first.get('input')!r} (known: {', '.join(WARDEN_MODELS)})"
+        raise SettingsError(f"setting '{key or 'settings'}': {msg}") from None
