@@ -9,9 +9,7 @@ and returns a ``covert-relay-check`` 1.0 document with a verdict per check and p
 from linksim.montecarlo.check import check_plan
 from linksim.montecarlo.check_settings import WARDEN_MODELS, CheckSettings, SettingsError, make_settings
 from linksim.montecarlo.document import CHECK_FORMAT, CHECK_VERSION, check_document_errors, check_schema
-from linksim.montecarlo.jobs import prepare_check, warden_models
-from linksim.montecarlo.trials import plan_trials
+from linksim.montecarlo.jobs import prepare_check
 
 __all__ = ["CHECK_FORMAT", "CHECK_VERSION", "WARDEN_MODELS", "CheckSettings", "SettingsError",
-           "check_document_errors", "check_plan", "check_schema", "make_settings", "plan_trials",
-           "prepare_check", "warden_models"]
+           "check_document_errors", "check_plan", "check_schema", "make_settings", "prepare_check"]

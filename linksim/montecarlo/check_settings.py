@@ -36,7 +36,7 @@ MAX_FINITE_SAMPLES = 10**9
 MAX_RHO_DB = 100.0
 
 #: Smallest value of each integer setting.
-INTEGER_MINIMUM = {"seed": 0, "search_rings": 1, "search_angles": 1, "search_boundary": 1, "workers": 1,
+INTEGER_MINIMUM = {"trials": 1, "seed": 0, "search_rings": 1, "search_angles": 1, "search_boundary": 1, "workers": 1,
                    "max_trials": 1}
 
 
@@ -97,13 +97,6 @@ class CheckSettings(BaseModel):
         if len(set(value)) != len(value):
             raise ValueError(f"repeated warden model in {list(value)}")
         return tuple(m for m in WARDEN_MODELS if m in value)
-
-    @field_validator("trials")
-    @classmethod
-    def _trials(cls, value):
-        if value is not None and value < 1:
-            raise ValueError(f"must be >= 1, got {value}")
-        return value
 
     @field_validator("workers")
     @classmethod

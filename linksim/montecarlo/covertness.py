@@ -25,18 +25,6 @@ from linksim.montecarlo.worst_case import WardenWorstCase
 #: Below this many naive outage events the importance-sampling estimate is the one reported.
 RARE_EVENT_COUNT = 100
 
-#: What each covertness check compares its estimate with, per warden model (but finite).
-REFERENCE_KIND = {"paper": "the paper's DEP* at the worst position",
-                  "instantaneous": "1 - λ(1 - e^{-1/λ}) (docs/model.md §10)",
-                  "noise-uncertainty": "exact noise-averaged error at the warden's optimal threshold"}
-
-
-def reference_kind(wm: WardenModel) -> str:
-    """What the covertness check of ``wm`` reports as its exact reference."""
-    if wm.name == "finite":
-        return f"exact {wm.samples}-sample error curve at its optimal threshold"
-    return REFERENCE_KIND[wm.name]
-
 
 class OutageMethod(StrEnum):
     """How the outage requirement is decided (the document's ``method``)."""
@@ -114,6 +102,10 @@ def covertness_check(inputs: CheckInputs, look: Look, wm: WardenModel, worst: Wa
             entry["outage"] = outage[s].row
         slots.append(entry)
     verdict, worst_slot, margin = summarize(verdicts, est, lo, hi, bound)
+    reference = {"paper": "the paper's DEP* at the worst position",
+                 "instantaneous": "1 - λ(1 - e^{-1/λ}) (docs/model.md §10)",
+                 "finite": f"exact {wm.samples}-sample error curve at its optimal threshold",
+                 "noise-uncertainty": "exact noise-averaged error at the warden's optimal threshold"}[wm.name]
     msg = _covert_message(inputs, look, wm, verdict, slots, worst_slot, worst)
     if outage is not None:
         k = max(range(S), key=lambda i: outage[i].row["estimate"])
@@ -125,7 +117,7 @@ def covertness_check(inputs: CheckInputs, look: Look, wm: WardenModel, worst: Wa
         {"warden": wm.name, "warden_model": wm.as_dict(),
          "bound": f"DEP >= 1 - eps = {bound:g} at the worst warden position of every phase-1 slot"
                   + RELAY_DISK_CLAUSE * (inputs.radio.r_R > 0),
-         "confidence": inputs.settings.confidence, "reference": reference_kind(wm),
+         "confidence": inputs.settings.confidence, "reference": reference,
          "slots": slots})
 
 

@@ -21,6 +21,9 @@ class CheckInputs:
     source: str  # where the plan document came from (a path), as the check document names it
     settings: CheckSettings
     radio: Radio
+    N1: int
+    N2: int
+    eps: float
     q1: np.ndarray  # (N1, 2) phase-1 waypoints, m
     q2: np.ndarray  # (N2, 2) phase-2 waypoints, m
     P_S: np.ndarray  # (N1,) W
@@ -34,18 +37,6 @@ class CheckInputs:
     # setting, else what the plan claims (outage criterion), else none
     outage_max: float | None
     semantics: str  # R1 claimed at the worst jamming draw ("worst", jam_in_rate = peak) or on average ("joint")
-
-    @property
-    def N1(self) -> int:
-        return self.plan.scenario.N1
-
-    @property
-    def N2(self) -> int:
-        return self.plan.scenario.N2
-
-    @property
-    def eps(self) -> float:
-        return self.plan.scenario.eps
 
     @property
     def delta_check(self) -> float:
@@ -62,7 +53,8 @@ def check_inputs(plan_doc: dict, settings: CheckSettings, source: str, *, allow_
     sc, claims = plan.scenario, plan_doc["metrics"]["claims"]
     q1, q2 = relay_positions(plan)
     return CheckInputs(
-        plan=plan, integrity=integrity, source=source, settings=settings, radio=Radio.of(plan), q1=q1, q2=q2,
+        plan=plan, integrity=integrity, source=source, settings=settings, radio=Radio.of(plan), N1=sc.N1, N2=sc.N2,
+        eps=sc.eps, q1=q1, q2=q2,
         P_S=np.asarray(plan.design.P_S, dtype=float), P_R=np.asarray(plan.design.P_R, dtype=float),
         alpha=float(plan.design.alpha), R1_claim=np.asarray(claims["R1_sec"], dtype=float),
         R2_claim=np.asarray(claims["R2_sec"], dtype=float), dep_claim=np.asarray(claims["dep_lower"], dtype=float),

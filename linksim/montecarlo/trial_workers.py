@@ -46,17 +46,13 @@ def run_jobs(jobs, seed: int, chunk: int, workers: int = 1, progress: bool = Fal
     try:
         if workers <= 1 or len(tasks) <= 1:
             for i, b, start, count in tasks:
-                tallies[i] = _merge(tallies[i], _run_task(jobs[i], seed, b, start, count, chunk))
+                tallies[i].merge(_run_task(jobs[i], seed, b, start, count, chunk))
                 bar.update(count * jobs[i].slots)
         else:
             _run_parallel(jobs, tasks, tallies, seed, chunk, workers, bar)
     finally:
         bar.close()
     return tallies
-
-
-def _merge(into: Tally, part: Tally) -> Tally:
-    return into.merge(part)
 
 
 def _run_parallel(jobs, tasks, tallies, seed, chunk, workers, bar):
@@ -75,7 +71,7 @@ def _run_parallel(jobs, tasks, tallies, seed, chunk, workers, bar):
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
                 for fut in done:
                     i, count = running.pop(fut)
-                    tallies[i] = _merge(tallies[i], fut.result())
+                    tallies[i].merge(fut.result())
                     bar.update(count * jobs[i].slots)
         except BaseException:
             stop_pool(pool)
