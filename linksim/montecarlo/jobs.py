@@ -159,8 +159,8 @@ class PreparedCheck:
 def prepare_check(plan_doc: dict, settings: CheckSettings, source: str = "plan", *, allow_edited: bool = False,
                   sign_key: bytes | None = None) -> PreparedCheck:
     """The first step of :func:`linksim.montecarlo.check.check_plan`: read the plan, plan the
-    trials, search both worst cases and build the simulation jobs (what the Monte-Carlo
-    benchmark times the jobs of). ``allow_edited`` and ``sign_key`` as
+    trials, search both worst cases and build the simulation jobs (public, so that a check's jobs
+    can be run and timed alone). ``allow_edited`` and ``sign_key`` as
     :func:`planner.plan.check_integrity` takes them."""
     inputs = check_inputs(plan_doc, settings, source, allow_edited=allow_edited, sign_key=sign_key)
     trials = plan_trials(settings, inputs.N1, inputs.N2)

@@ -67,6 +67,9 @@ def source_relay_worst(radio: Radio, q1: np.ndarray):
 
 @dataclass(frozen=True)
 class EavesdropperWorstCase:
+    """Per phase-2 slot: the eavesdropper and relay positions with the smallest secrecy rate
+    found, and for the whole flight the eavesdropper position minimizing the phase-2 average."""
+
     position: np.ndarray  # (N2, 2) m: the eavesdropper at the smallest secrecy rate found
     relay: np.ndarray  # (N2, 2) m: the relay there (the waypoint when r_R = 0)
     rate: np.ndarray  # (N2,) secrecy rate there, bit/s
