@@ -46,7 +46,7 @@ def test_check_command_imports_no_mavlink_flight_plotting_or_cluster(small_plan_
     plan = write_json_atomic(small_plan_doc, tmp_path / "plan.json")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.run([sys.executable, "-c", _RUN, preload, json.dumps(UNUSED), str(plan), "--trials", "1000",
-                           "--workers", "1", "-q", "-o", str(tmp_path / "check.json")],
+                           "-q", "-o", str(tmp_path / "check.json")],
                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout.strip().splitlines()[-1])
