@@ -34,9 +34,9 @@ def evaluate_checks(prepared: PreparedCheck, look: Look, tallies: dict) -> list[
         if wm.name == "instantaneous" and inputs.outage_max is not None:
             checks.append(outage_check(inputs, look, wm, worst_w, tallies))
     checks.append(dep_claim_check(inputs, look, worst_w, tallies))
-    checks.append(rate_R1_check(inputs, look, jobs.relay_SR, jobs.gain_SR, tallies))
+    checks.append(rate_R1_check(inputs, look, jobs.relay_SR, jobs.rate_max_R1, tallies))
     checks.append(rate_R2_check(inputs, look, worst_e, tallies, jobs.tol2))
-    checks.append(rate_avg_check(inputs, look, worst_e, phase1_average(inputs, look, jobs.gain_SR, tallies),
+    checks.append(rate_avg_check(inputs, look, worst_e, phase1_average(inputs, look, jobs.rate_max_R1, tallies),
                                  tallies, jobs.tol_avg))
     return checks
 

@@ -56,13 +56,10 @@ class SlotOutage:
     importance: ImportanceOutcome | None
 
 
-def _where(inputs: CheckInputs, worst: WardenWorstCase, e: dict, s: int) -> str:
-    """The worst slot and its warden (and relay) position, as the messages name them."""
+def _where(e: dict, relay=None) -> str:
+    """A slot row's slot and warden position (and ``relay``'s), as the messages name them."""
     where = f"slot {e['slot']}, warden at ({e['position'][0]:.2f}, {e['position'][1]:.2f}) m"
-    if inputs.radio.r_R > 0:
-        relay = worst.relay[s]
-        where += f" and relay at ({relay[0]:.2f}, {relay[1]:.2f}) m"
-    return where
+    return where if relay is None else where + f" and relay at ({relay[0]:.2f}, {relay[1]:.2f}) m"
 
 
 def _disk_row(disk, s: int, n: int, alpha_slot: float) -> dict:
@@ -123,7 +120,7 @@ def covertness_check(inputs: CheckInputs, look: Look, wm: WardenModel, worst: Wa
 
 def _covert_message(inputs: CheckInputs, look: Look, wm, verdict, slots, worst_slot, worst: WardenWorstCase) -> str:
     e = slots[worst_slot]
-    where = _where(inputs, worst, e, worst_slot)
+    where = _where(e, worst.relay[worst_slot] if inputs.radio.r_R > 0 else None)
     if verdict == FAIL:
         n_fail = sum(1 for x in slots if x["verdict"] == FAIL)
         return (f"{wm.label}: DEP < 1 - ε in {n_fail} slot(s); worst {where}: DEP = {e['estimate']:.6f} "
@@ -246,7 +243,7 @@ def outage_check(inputs: CheckInputs, look: Look, wm: WardenModel, worst: Warden
 
 def _outage_message(inputs: CheckInputs, verdict, slots, w) -> str:
     e, delta = slots[w], inputs.outage_max
-    where = f"slot {e['slot']}, warden at ({e['position'][0]:.2f}, {e['position'][1]:.2f}) m"
+    where = _where(e)
     if verdict == FAIL:
         n_fail = sum(1 for x in slots if x["verdict"] == FAIL)
         return (f"per-block covert outage above δ = {delta:g} in {n_fail} slot(s); worst {where}: "

@@ -16,7 +16,7 @@ import numpy as np
 from linksim.montecarlo.check_settings import CheckSettings
 from linksim.montecarlo.inputs import CheckInputs, check_inputs
 from linksim.montecarlo.kernels import OutageImportanceJob, RelayRateJob, SecrecyRateJob, WardenJob
-from linksim.montecarlo.physics import link_capacity, relay_ground_gain
+from linksim.montecarlo.physics import link_capacity, phase1_instantaneous_rate, relay_ground_gain
 from linksim.montecarlo.streams import Tally
 from linksim.montecarlo.trial_workers import run_jobs
 from linksim.montecarlo.trials import TrialPlan, plan_trials
@@ -75,7 +75,7 @@ class SimulationJobs:
     kinds: tuple  # per job: which trial count of a TrialPlan it runs ("warden", "rate_R1", "rate_R2")
     exact: dict  # model label -> exact DEP of that model at the worst position, per slot
     relay_SR: np.ndarray  # (N1, 2) the relay at its disk point farthest from S, m
-    gain_SR: np.ndarray  # (N1,) |h_SR|² there
+    rate_max_R1: np.ndarray  # (N1,) the relay's phase-1 rate there without jamming or self-interference, bit/s
     tol2: np.ndarray  # (N2,) tolerance of the R2 comparisons, bit/s
     tol_avg: float  # tolerance of the R̄ comparison, bit/s
 
@@ -121,8 +121,9 @@ def build_jobs(inputs: CheckInputs, models: list[WardenModel], worst_w: WardenWo
                                       average_weight=(1.0 - inputs.alpha) / inputs.N2,
                                       average_claim=inputs.rate_avg_claim, average_tolerance=tol_avg, radio=r)
     kinds = tuple({"rate1": "rate_R1", "rate2": "rate_R2"}.get(key[0], "warden") for key in jobs)
-    return SimulationJobs(jobs=tuple(jobs.values()), keys=tuple(jobs), kinds=kinds, exact=exact,
-                          relay_SR=relay_SR, gain_SR=gain_SR, tol2=tol2, tol_avg=tol_avg)
+    return SimulationJobs(jobs=tuple(jobs.values()), keys=tuple(jobs), kinds=kinds, exact=exact, relay_SR=relay_SR,
+                          rate_max_R1=phase1_instantaneous_rate(inputs.P_S, gain_SR, 0.0, 0.0, r.sigma2, r.B),
+                          tol2=tol2, tol_avg=tol_avg)
 
 
 def simulate_looks(jobs: SimulationJobs, looks: list[TrialPlan],

@@ -11,7 +11,6 @@ from planner import model
 from foundation import stats
 from foundation.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, combine
 from linksim.montecarlo.inputs import CheckInputs
-from linksim.montecarlo.physics import phase1_instantaneous_rate
 from linksim.montecarlo.slot_rows import RELAY_DISK_CLAUSE, drawn_relay, summarize, xy
 from linksim.montecarlo.trials import Look
 from linksim.montecarlo.worst_case import EavesdropperWorstCase
@@ -41,11 +40,11 @@ def _rate_interval(t, label: str, claim, rate_max, trials: int, alpha: float) ->
     return Interval(mean, np.maximum(mean - hw, 0.0), np.minimum(mean + hw, rate_max))
 
 
-def rate_R1_check(inputs: CheckInputs, look: Look, relay_SR, gain_SR, tallies: dict) -> CheckEntry:
+def rate_R1_check(inputs: CheckInputs, look: Look, relay_SR, rate_max, tallies: dict) -> CheckEntry:
     """Ergodic R1 >= claims.R1_sec in every phase-1 slot with the relay at its disk point
-    farthest from S (``relay_SR``, where |h_SR|² = ``gain_SR``), at the plan's semantics."""
+    farthest from S (``relay_SR``, where the rate lies in [0, ``rate_max``]), at the plan's
+    semantics."""
     S, n, r, t = inputs.N1, look.trials.rate_R1, inputs.radio, tallies[("rate1",)]
-    rate_max = phase1_instantaneous_rate(inputs.P_S, gain_SR, 0.0, 0.0, r.sigma2, r.B)
     est = {label: _rate_interval(t, label, inputs.R1_claim, rate_max, n, look.delta / S) for label in R1_SEMANTICS}
     claimed = est[inputs.semantics]
     mean, lo, hi, bound = claimed.estimate, claimed.lower, claimed.upper, inputs.R1_claim
@@ -70,11 +69,11 @@ def rate_R1_check(inputs: CheckInputs, look: Look, relay_SR, gain_SR, tallies: d
                        "semantics": semantics, "confidence": inputs.settings.confidence, "slots": slots})
 
 
-def phase1_average(inputs: CheckInputs, look: Look, gain_SR, tallies: dict) -> Interval:
+def phase1_average(inputs: CheckInputs, look: Look, rate_max, tallies: dict) -> Interval:
     """The phase-1 term (α/N1)Σ R of R̄ per trial, at the plan's semantics, within its own
-    empirical-Bernstein interval at the check's full error (the rate_avg check's phase 1)."""
-    S, n, r, t = inputs.N1, look.trials.rate_R1, inputs.radio, tallies[("rate1",)]
-    rate_max = phase1_instantaneous_rate(inputs.P_S, gain_SR, 0.0, 0.0, r.sigma2, r.B)
+    empirical-Bernstein interval at the check's full error (the rate_avg check's phase 1;
+    ``rate_max`` as for :func:`rate_R1_check`)."""
+    S, n, t = inputs.N1, look.trials.rate_R1, tallies[("rate1",)]
     d, d2 = t.total("average_sum")[S] / n, t.total("average_sq")[S] / n
     avg_range = float(model.phase1_average_rate(inputs.alpha, rate_max))
     avg_mean = float(model.phase1_average_rate(inputs.alpha, inputs.R1_claim)) + d
