@@ -1,4 +1,4 @@
-"""The simulation jobs of a check: which are built from the plan and its worst cases, and
+"""The simulation jobs of a check: building them from the plan and its worst cases, and
 running them look by look.
 
 Each job (:mod:`linksim.montecarlo.kernels`) simulates one kind of trial in every slot of a
