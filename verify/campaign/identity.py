@@ -79,8 +79,8 @@ def certify_budget(montecarlo: Mapping[str, Any]) -> dict[str, Any]:
     """
     from foundation.validation import build_settings
     from linksim.montecarlo import CheckSettings
-    from linksim.montecarlo.check import TrialPlan, look_schedule
-    from linksim.montecarlo.settings import DEFAULT_TRIALS
+    from linksim.montecarlo.trials import TrialPlan, look_schedule
+    from linksim.montecarlo.check_settings import DEFAULT_TRIALS
 
     settings = build_settings(CheckSettings, montecarlo)
     trials = settings.trials or DEFAULT_TRIALS

@@ -18,7 +18,7 @@ from foundation.validation import minimum_validator, open_unit_interval
 #: Warden models of docs/model.md §10, in the order they are reported.
 WARDEN_MODELS = ("paper", "instantaneous", "finite", "noise-uncertainty")
 
-#: Trials per slot and campaign when neither ``trials`` nor ``halfwidth`` is given. With the
+#: Trials per slot and simulation job when neither ``trials`` nor ``halfwidth`` is given. With the
 #: default plan (N1 = N2 = 50) and the paper warden this is about 2 x 10^8 simulated samples,
 #: a few seconds on two cores.
 DEFAULT_TRIALS = 1_000_000
@@ -37,12 +37,21 @@ MAX_FINITE_SAMPLES = 10**9
 MAX_RHO_DB = 100.0
 
 #: Smallest value of each integer setting.
-INTEGER_MINIMUM = {"seed": 0, "search_rings": 1, "search_angles": 1, "search_boundary": 1, "workers": 1,
+INTEGER_MINIMUM = {"trials": 1, "seed": 0, "search_rings": 1, "search_angles": 1, "search_boundary": 1, "workers": 1,
                    "max_trials": 1}
 
 
 class SettingsError(ValueError):
     """A check setting is invalid; ``str(err)`` is one line naming the setting."""
+
+
+class _CombinationError(ValueError):
+    """Settings that do not go together, naming the one to change; ``str(err)`` is
+    ``"setting: message"`` (what a one-line report of the whole model shows)."""
+
+    def __init__(self, setting: str, message: str):
+        super().__init__(f"{setting}: {message}")
+        self.setting, self.message = setting, message
 
 
 def default_workers() -> int:
@@ -60,7 +69,7 @@ class CheckSettings(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     wardens: tuple[Literal["paper", "instantaneous", "finite", "noise-uncertainty"], ...] = ("paper",)
-    trials: int | None = None  # trials per slot and campaign; None: DEFAULT_TRIALS or from halfwidth
+    trials: int | None = None  # trials per slot and simulation job; None: DEFAULT_TRIALS or from halfwidth
     halfwidth: float | None = None  # plan the trials so probabilities are within ±halfwidth
     max_trials: int = 200_000_000  # refuse a halfwidth that needs more trials than this
     sequential: bool = False  # look at 65536 x 2^k trials and stop once nothing is INCONCLUSIVE
@@ -89,13 +98,6 @@ class CheckSettings(BaseModel):
         if len(set(value)) != len(value):
             raise ValueError(f"repeated warden model in {list(value)}")
         return tuple(m for m in WARDEN_MODELS if m in value)
-
-    @field_validator("trials")
-    @classmethod
-    def _trials(cls, value):
-        if value is not None and value < 1:
-            raise ValueError(f"must be >= 1, got {value}")
-        return value
 
     @field_validator("workers")
     @classmethod
@@ -151,10 +153,10 @@ class CheckSettings(BaseModel):
     @model_validator(mode="after")
     def _trials_or_halfwidth(self):
         if self.trials is not None and self.halfwidth is not None:
-            raise ValueError("trials: give either trials or halfwidth, not both")
+            raise _CombinationError("trials", "give either trials or halfwidth, not both")
         if self.trials is not None and self.trials > self.max_trials:
-            raise ValueError(f"trials: {self.trials:,} is more than max_trials = {self.max_trials:,} "
-                             f"(as for a halfwidth; raise max_trials if that is meant)")
+            raise _CombinationError("trials", f"{self.trials:,} is more than max_trials = {self.max_trials:,} "
+                                              f"(as for a halfwidth; raise max_trials if that is meant)")
         return self
 
     def statistical(self) -> dict:
@@ -171,16 +173,12 @@ def make_settings(**values) -> CheckSettings:
         return CheckSettings.model_validate(values)
     except ValidationError as err:
         first = err.errors()[0]
-        key = ".".join(str(p) for p in first.get("loc", ())) or "settings"
-        msg = first.get("msg", "invalid").removeprefix("Value error, ")
-        if first.get("type") == "extra_forbidden":
+        cause = first.get("ctx", {}).get("error")  # what a validator raised, if one did
+        key, msg = ".".join(str(p) for p in first.get("loc", ())), str(cause or first.get("msg", "invalid"))
+        if isinstance(cause, _CombinationError):
+            key, msg = cause.setting, cause.message
+        elif first.get("type") == "extra_forbidden":
             msg = f"unknown setting (known: {', '.join(CheckSettings.model_fields)})"
         elif first.get("type") == "literal_error":
-            msg = f"unknown warden model {first.get('input')!r} (known: {', '.join(WARDEN_MODELS)})"
-            key = "wardens"
-        if msg.startswith(f"{key}:"):
-            raise SettingsError(msg) from None
-        named = msg.split(":", 1)[0]
-        if not first.get("loc") and named in CheckSettings.model_fields:  # a cross check names its setting
-            key, msg = named, msg.split(":", 1)[1].strip()
-        raise SettingsError(f"setting '{key}': {msg}") from None
+            key, msg = "wardens", f"unknown warden model {first.get('input')!r} (known: {', '.join(WARDEN_MODELS)})"
+        raise SettingsError(f"setting '{key or 'settings'}': {msg}") from None
