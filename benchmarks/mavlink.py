@@ -31,7 +31,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from linksim.mock_autopilot import AutopilotSettings, MockAutopilot, launch_autopilot, mavlink  # noqa: E402
+from linksim.mavproto.dialect import mavlink  # noqa: E402
+from linksim.mock_autopilot.autopilot import MockAutopilot  # noqa: E402
+from linksim.mock_autopilot.launch import launch_autopilot  # noqa: E402
+from linksim.mock_autopilot.settings import AutopilotSettings  # noqa: E402
 from planner import model  # noqa: E402
 from planner.scenario import build_scenario  # noqa: E402
 from planner.solvers.schemes import solve  # noqa: E402
@@ -75,7 +78,7 @@ def upload_pymavlink(items, speedup) -> list:
                 t0 = time.perf_counter()
                 assert gs.upload(items, timeout=30) == M.MAV_MISSION_ACCEPTED
                 times.append(time.perf_counter() - t0)
-            assert len(ap.mission_items()) == len(items)
+            assert len(ap.probe.mission_items()) == len(items)
         finally:
             gs.close()
     return times
@@ -106,7 +109,7 @@ def upload_mavsdk(items, speedup) -> list:
 
     with start(speedup) as ap:
         asyncio.run(session(ap.links[1].client_url("mavsdk")))
-        assert len(ap.mission_items()) == len(items)
+        assert len(ap.probe.mission_items()) == len(items)
     return times
 
 
@@ -156,14 +159,14 @@ def free_running_rate(items, sim_seconds: float = 140.0) -> dict:
         hello = M.MAVLink(None, srcSystem=255, srcComponent=190)
         peer.sendto(bytes(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(hello)), ("127.0.0.1", ap.links[0].port))
         time.sleep(0.05)
-        ap._links[0].receive()  # registers the peer, so telemetry is encoded and sent
-        assert ap._links[0].conn.clients
-        from linksim.mock_autopilot.mission import MissionItem
+        ap.open_links[0].receive()  # registers the peer, so telemetry is encoded and sent
+        assert ap.open_links[0].conn.clients
+        from linksim.mavproto.mission_items import MissionItem
         ap.store.replace([MissionItem(i, it["frame"], it["command"], 0, 1, it.get("param1", 0.0),
                                       it.get("param2", 0.0), it.get("param3", 0.0), it.get("param4", 0.0),
                                       it["x"], it["y"], it["z"]) for i, it in enumerate(items)])
         ap.nav.mission_replaced()
-        ap.set_armed(True, "benchmark")
+        ap.commands.set_armed(True, "benchmark")
         ap.nav.switch(ap.nav.mode.behaviour.MISSION, "benchmark")
         v = ap.vehicle
         t0 = time.perf_counter()
@@ -171,8 +174,8 @@ def free_running_rate(items, sim_seconds: float = 140.0) -> dict:
         while v.t < sim_seconds and ap.nav.mission_state != 5:
             v.step(ap.nav.update())
             steps += 1
-            if v.t + 1e-9 >= ap._next_stream_due:
-                ap._emit_streams()  # encodes and sends to a peerless socket
+            if v.t + 1e-9 >= ap.streams.next_due:
+                ap.streams.emit_due(v.t, ap.open_links, ap.telemetry.build)  # encodes and sends to a peerless socket
         v.settle_energy()
         wall = time.perf_counter() - t0
         return {"sim_s": round(v.t, 2), "wall_s": round(wall, 3), "steps": steps,

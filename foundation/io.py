@@ -514,3 +514,29 @@ def remove_stale_temporaries(directory: str | Path, name: str) -> None:
     """Remove temporary files an interrupted atomic write of ``directory/name`` left behind."""
     for tmp in Path(directory).glob(f".{temporary_stem(name, _name_max(Path(directory)))}.*.tmp"):
         tmp.unlink(missing_ok=True)
+
+
+class LineAppender:
+    """An append-only text file written one line at a time, each line flushed at once (an event
+    log another process may follow while it grows). Only a regular file or a new path is
+    opened; a FIFO would block and a device fail later.
+
+    Opening raises :class:`FileError` with one line naming ``what`` and ``path``;
+    :meth:`write_line` raises :class:`OSError` (a full disk), which the caller decides about.
+    """
+
+    def __init__(self, path: str | Path, what: str = "log file"):
+        if Path(path).exists() and not Path(path).is_file():
+            raise FileError(f"{what} '{path}': not a regular file")
+        try:
+            self._handle = open(path, "a", encoding="utf-8")
+        except OSError as err:
+            raise FileError(f"{what} '{path}': cannot open ({err.strerror})") from None
+
+    def write_line(self, text: str) -> None:
+        """Append ``text`` and a newline, and flush."""
+        self._handle.write(text + "\n")
+        self._handle.flush()
+
+    def close(self) -> None:
+        self._handle.close()

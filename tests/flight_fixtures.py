@@ -7,7 +7,7 @@ import numpy as np
 from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
 from linksim.flight.mission_builder import flight_profile, reference_state
 
-#: Both projections are tested; the default one needs linksim.mavproto.geo.
+#: Both projections are tested; the default one needs linksim.mavproto.local_frame.
 WGS84 = PlanFrame(DEFAULT_ORIGIN, "wgs84")
 
 

@@ -18,8 +18,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 import linksim.mock_autopilot  # noqa: F401  (sets MAVLINK20 before mavutil is imported)
-from linksim.mock_autopilot import deg_e7, global_from_ned, mavlink, mavutil
-from linksim.mavproto.geo import PX4_SITL_HOME
+from linksim.mavproto.dialect import mavlink, mavutil
+from linksim.mavproto.local_frame import PX4_SITL_HOME, deg_e7, global_from_ned
 
 M = mavlink
 
@@ -269,7 +269,8 @@ class GroundStation:
 def vehicle_and_gcs(flavor: str = "px4", speedup: float = 20.0, **settings):
     """An in-process mock autopilot on a free 127.0.0.1 port and a pymavlink ground station that
     has heard its heartbeat; both stopped afterwards, and the mock must have raised nothing."""
-    from linksim.mock_autopilot import AutopilotSettings, MockAutopilot
+    from linksim.mock_autopilot.autopilot import MockAutopilot
+    from linksim.mock_autopilot.settings import AutopilotSettings
 
     settings.setdefault("takeoff_alt", 10.0)
     ap = MockAutopilot(AutopilotSettings(flavor=flavor, urls=("udpin:127.0.0.1:0",), speedup=speedup,
@@ -282,7 +283,7 @@ def vehicle_and_gcs(flavor: str = "px4", speedup: float = 20.0, **settings):
         gs.close()
         ap.stop()
     assert ap.error is None
-    assert not ap.events("handler_error"), ap.events("handler_error")
+    assert not ap.probe.events("handler_error"), ap.probe.events("handler_error")
 
 
 def waypoint(north: float, east: float, alt: float, *, frame: int = 3, hold: float = 0.0,

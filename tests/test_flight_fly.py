@@ -133,7 +133,7 @@ def test_tlog_opens_with_mavlogdump_and_rrd_with_rerun(tmp_path, straight_doc):
 
 def test_wrong_key_unsigned_and_absent_vehicles_fail_cleanly(tmp_path, straight_doc):
     from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
-    from linksim.mock_autopilot import launch_autopilot
+    from linksim.mock_autopilot.launch import launch_autopilot
 
     key = tmp_path / "vehicle.key"
     key.write_bytes(bytes(range(32)))
@@ -155,7 +155,7 @@ def test_wrong_key_unsigned_and_absent_vehicles_fail_cleanly(tmp_path, straight_
 
 
 def test_external_vehicle_must_have_its_home_at_q_I(tmp_path, straight_doc):
-    from linksim.mock_autopilot import launch_autopilot
+    from linksim.mock_autopilot.launch import launch_autopilot
 
     with launch_autopilot(speedup=SPEEDUP, stderr=subprocess.DEVNULL) as proc:  # home at the default origin
         settings = FlightSettings(autopilot=proc.client_url(0), connect_timeout_s=5.0)
@@ -332,7 +332,7 @@ def test_mission_flight_through_a_lossy_link(tmp_path, straight_doc):
     from mavlink_fixtures import FaultModel, FaultyRelay
 
     from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
-    from linksim.mock_autopilot import launch_autopilot
+    from linksim.mock_autopilot.launch import launch_autopilot
 
     lat, lon, _ = PlanFrame(DEFAULT_ORIGIN).to_geodetic(np.asarray(straight_doc["scenario"]["q_I"]))
     plan_file = tmp_path / "plan.json"

@@ -21,7 +21,7 @@ from linksim.flight.procedures import flight_mission
 from linksim.flight.settings import FlightSettings
 from linksim.mavproto.fence import (INCLUSION_ALL, INCLUSION_ANY, FenceCircle, FencePolygon, Geofence,
                                     LocalFence, fence_items, geofence_from_items, polygon_signed_distance)
-from linksim.mavproto.mission import GLOBAL_FRAMES, MissionItem
+from linksim.mavproto.mission_items import GLOBAL_FRAMES, MissionItem
 from planner.plan import write_plan
 from pymavlink import mavwp
 

@@ -11,7 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from linksim.mock_autopilot import PX4_SITL_URLS, AutopilotSettings, launch_autopilot, mavlink
+from linksim.mavproto.dialect import mavlink
+from linksim.mock_autopilot.launch import launch_autopilot
+from linksim.mock_autopilot.settings import PX4_SITL_URLS, AutopilotSettings
 from tests.mavlink_fixtures import GroundStation
 
 M = mavlink
@@ -99,7 +101,7 @@ def test_importing_after_a_mavlink1_mavutil_is_refused_clearly():
     and refuses (ImportError naming the fix) if mavutil was already loaded for MAVLink 1."""
     env = {k: v for k, v in os.environ.items() if k != "MAVLINK20"}
     env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
-    ok = subprocess.run([sys.executable, "-c", "import linksim.mock_autopilot as m; print(m.mavlink.WIRE_PROTOCOL_VERSION)"],
+    ok = subprocess.run([sys.executable, "-c", "import linksim.mock_autopilot; from pymavlink import mavutil; print(mavutil.mavlink.WIRE_PROTOCOL_VERSION)"],
                         capture_output=True, text=True, timeout=60, env=env)
     assert ok.returncode == 0 and ok.stdout.strip() == "2.0"
     bad = subprocess.run([sys.executable, "-c", "from pymavlink import mavutil; import linksim.mock_autopilot"],

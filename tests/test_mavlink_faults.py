@@ -10,7 +10,10 @@ import time
 
 import pytest
 
-from linksim.mock_autopilot import AutopilotSettings, MockAutopilot, TransferSettings, mavlink
+from linksim.mavproto.dialect import mavlink
+from linksim.mock_autopilot.autopilot import MockAutopilot
+from linksim.mock_autopilot.mission_server import TransferSettings
+from linksim.mock_autopilot.settings import AutopilotSettings
 from tests.mavlink_fixtures import (FaultModel, FaultyRelay, GroundStation, home_item, load_factor,
                                    set_mavsdk_timeout, speed_item, user_item, waypoint)
 
@@ -48,12 +51,12 @@ def test_thirty_percent_loss_both_ways_still_uploads_and_flies(flavor):
         assert gs.arm(timeout=10, retries=20) == M.MAV_RESULT_ACCEPTED
         mode = "AUTO_MISSION" if flavor == "px4" else "AUTO"
         assert gs.set_mode(flavor, mode, timeout=10, retries=20) == M.MAV_RESULT_ACCEPTED
-        snap = ap.wait_until(lambda s: s.mission_state == 5, 30)  # COMPLETE
+        snap = ap.probe.wait_until(lambda s: s.mission_state == 5, 30)  # COMPLETE
         assert math.hypot(snap.north - 80.0, snap.east - 0.0) < 3.0
         # the client sees it too, despite the loss (MISSION_CURRENT is streamed)
         gs.wait("MISSION_CURRENT", 10, lambda m: m.mission_state == 5)
-        assert [c.seq for c in ap.executed_commands()] == [first + 1] + [first + 2 * k + 2 for k in range(8)]
-        assert not ap.events("failsafe_gcs_link_lost")  # 30 % loss is not a lost link
+        assert [c.seq for c in ap.probe.executed_commands()] == [first + 1] + [first + 2 * k + 2 for k in range(8)]
+        assert not ap.probe.events("failsafe_gcs_link_lost")  # 30 % loss is not a lost link
     finally:
         gs.close()
         relay.close()
@@ -80,7 +83,7 @@ def test_duplicated_reordered_corrupted_datagrams_and_garbage_never_crash_it():
         items = mission("px4", n_legs=6)
         assert gs.upload(items, timeout=60, item_timeout=0.1) == M.MAV_MISSION_ACCEPTED
         # corrupted items never get in: what is stored is exactly what was sent
-        stored = ap.mission_items()
+        stored = ap.probe.mission_items()
         assert [(it.command, it.x_int(), it.y_int(), it.param1) for it in stored] == \
             [(i["command"], i["x"], i["y"], pytest.approx(i.get("param1", 0.0))) for i in items]
         # random bytes, truncated and oversized frames, MAVLink 1, valid frames with random fields
@@ -130,11 +133,11 @@ def test_duplicated_reordered_corrupted_datagrams_and_garbage_never_crash_it():
                 gs.send(M.MAVLink_ping_message(99, 77, 0, 0))
         else:
             pytest.fail("the mock stopped answering")
-        snap = ap.snapshot()
+        snap = ap.probe.snapshot()
         assert all(math.isfinite(x) for x in (snap.north, snap.east, snap.down, snap.vn, snap.energy_j))
-        stats = ap.link_stats()[0]
+        stats = ap.probe.link_stats()[0]
         assert stats["bad_data"] > 30 and stats["mavlink1"] >= 1
-        assert not ap.events("handler_error"), ap.events("handler_error")[:3]
+        assert not ap.probe.events("handler_error"), ap.probe.events("handler_error")[:3]
     finally:
         junk.close()
         gs.close()
@@ -160,27 +163,27 @@ def test_ground_link_loss_holds_then_returns(flavor):
         items = ([home_item()] if flavor == "ardupilot" else []) + [waypoint(0, 0, 10), waypoint(300, 0, 10)]
         assert gs.upload(items) == 0 and gs.arm() == 0
         assert gs.set_mode(flavor, "AUTO_MISSION" if flavor == "px4" else "AUTO") == 0
-        ap.wait_until(lambda s: s.north > 20.0, 10)
+        ap.probe.wait_until(lambda s: s.north > 20.0, 10)
         # control: with heartbeats flowing for longer than the timeout, nothing happens
         gs.drain(1.5 * gcs_timeout)
-        assert not ap.events("failsafe_gcs_link_lost")
+        assert not ap.probe.events("failsafe_gcs_link_lost")
         gs.pause_heartbeat()
         t_lost = time.monotonic()
         gs.wait("HEARTBEAT", 3 * slow, lambda m: m.get_srcComponent() == 1 and m.custom_mode == hold)
         held_after = time.monotonic() - t_lost
         # gcs_timeout is wall time, counted from the last heartbeat (up to 0.25 s before the pause)
         assert gcs_timeout - 0.3 < held_after < gcs_timeout + 1.5 * slow
-        assert ap.events("failsafe_gcs_link_lost")[0].detail["silent_for"] >= round(gcs_timeout, 3) - 1e-3  # never early
+        assert ap.probe.events("failsafe_gcs_link_lost")[0].detail["silent_for"] >= round(gcs_timeout, 3) - 1e-3  # never early
         gs.wait("HEARTBEAT", 3 * slow, lambda m: m.get_srcComponent() == 1 and m.custom_mode == rtl)
         texts = [m.text for _, m in gs.log if m.get_type() == "STATUSTEXT"]
         assert any("failsafe gcs link lost" in t for t in texts)
-        lost, to_rtl = ap.events("failsafe_gcs_link_lost")[0], ap.events("failsafe_gcs_rtl")[0]
+        lost, to_rtl = ap.probe.events("failsafe_gcs_link_lost")[0], ap.probe.events("failsafe_gcs_rtl")[0]
         assert to_rtl.sim_time - lost.sim_time == pytest.approx(3.0, abs=0.1)  # failsafe_hold, sim time
-        snap = ap.wait_until(lambda s: s.landed, 30)
+        snap = ap.probe.wait_until(lambda s: s.landed, 30)
         assert math.hypot(snap.north, snap.east) < 2.0  # home
         gs.resume_heartbeat()
         gs.drain(0.3)
-        assert ap.events("gcs_link_regained")
+        assert ap.probe.events("gcs_link_regained")
     finally:
         gs.close()
         ap.stop()
@@ -207,7 +210,7 @@ async def mavsdk_mission(ap, relay, tries: int) -> bool:
     from mavsdk.asyncio.plugins.mission import MissionAsync
     from mavsdk.plugins.mission import MissionItem, MissionPlan
 
-    from linksim.mavproto.geo import PX4_SITL_HOME, global_from_ned
+    from linksim.mavproto.local_frame import PX4_SITL_HOME, global_from_ned
 
     async def retried(op):
         for k in range(tries):
@@ -235,8 +238,8 @@ async def mavsdk_mission(ap, relay, tries: int) -> bool:
         await retried(action.arm)
         await retried(mission.start_mission)
         # the flight is simulated: wait on the vehicle's clock (60 s is 3x the mission)
-        sim_end = ap.snapshot().sim_time + 60.0
-        while ap.snapshot().sim_time < sim_end:
+        sim_end = ap.probe.snapshot().sim_time + 60.0
+        while ap.probe.snapshot().sim_time < sim_end:
             if await mission.is_mission_finished():
                 return True
             await asyncio.sleep(0.1)
@@ -252,11 +255,11 @@ def test_mavsdk_through_thirty_percent_loss_uploads_and_finishes():
     ap, relay = lossy_px4(re_requests=50)
     try:
         assert asyncio.run(mavsdk_mission(ap, relay, tries=5))
-        assert len(ap.mission_items()) == 20  # MAVSDK sends a waypoint and a DO_CHANGE_SPEED per item
+        assert len(ap.probe.mission_items()) == 20  # MAVSDK sends a waypoint and a DO_CHANGE_SPEED per item
     finally:
         relay.close()
         ap.stop()
-    assert ap.error is None and ap.snapshot().mission_state == 5
+    assert ap.error is None and ap.probe.snapshot().mission_state == 5
     assert relay.down.dropped > 0.25 * (relay.down.dropped + relay.down.forwarded)
 
 
@@ -270,7 +273,7 @@ def test_mavsdk_upload_through_loss_fails_without_the_vehicles_re_requests():
     try:
         with pytest.raises(MissionError, match="upload_mission"):
             asyncio.run(mavsdk_mission(ap, relay, tries=2))
-        assert ap.mission_items() == [] and ap.mission.uploads_cancelled >= 1
+        assert ap.probe.mission_items() == [] and ap.mission.uploads_cancelled >= 1
     finally:
         relay.close()
         ap.stop()
@@ -291,7 +294,7 @@ def test_pymavlink_upload_through_loss_fails_without_the_vehicles_re_requests():
         except TimeoutError:
             result = None  # the vehicle's MISSION_ACK(CANCELLED) was lost as well
         assert result in (M.MAV_MISSION_OPERATION_CANCELLED, None)
-        assert ap.mission_items() == [] and ap.mission.uploads_cancelled >= 1
+        assert ap.probe.mission_items() == [] and ap.mission.uploads_cancelled >= 1
     finally:
         gs.close()
         relay.close()

@@ -11,8 +11,8 @@ import time
 
 import pytest
 
-from linksim.mock_autopilot import mavlink
-from linksim.mavproto.geo import PX4_SITL_HOME, deg_e7, global_from_ned
+from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.local_frame import PX4_SITL_HOME, deg_e7, global_from_ned
 from tests.mavlink_fixtures import GroundStation, vehicle_and_gcs
 
 M = mavlink
@@ -62,16 +62,16 @@ def take_off(ap, gs, flavor):
         assert gs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, ALT) == M.MAV_RESULT_ACCEPTED
     else:
         assert gs.command(M.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7)) == M.MAV_RESULT_ACCEPTED
-    ap.wait_until(lambda s: abs(-s.down - ALT) < 0.5, 10)
+    ap.probe.wait_until(lambda s: abs(-s.down - ALT) < 0.5, 10)
 
 
 def wait_event(ap, kind, timeout):
     """The first event of ``kind`` (bounded wall-clock wait)."""
     deadline = time.monotonic() + timeout
-    while not ap.events(kind):
+    while not ap.probe.events(kind):
         assert time.monotonic() < deadline, f"no {kind} event within {timeout} s"
         time.sleep(0.01)
-    return ap.events(kind)[0]
+    return ap.probe.events(kind)[0]
 
 
 def go_to(gs, north, east, speed=10.0):
@@ -121,7 +121,7 @@ def test_px4_stores_rally_points_as_safe_points_and_holds_by_default():
         assert param(gs, "px4", "GF_ACTION") == 2  # hold
         assert param(gs, "px4", "GF_ACTION", 4) == 2  # termination stays behind the circuit breaker
         assert param(gs, "px4", "GF_ACTION", 5) == 5
-        assert not ap.events("mission_type_refused")
+        assert not ap.probe.events("mission_type_refused")
 
 
 # ---------------------------------------------------------------- breaches
@@ -140,12 +140,12 @@ def test_a_breach_triggers_the_configured_action(flavor, params, mode, action):
         take_off(ap, gs, flavor)
         go_to(gs, 100.0, 0.0)
         if action is None:
-            ap.wait_until(lambda s: abs(s.north - 100.0) < 1.0, 20)
-            assert not ap.events("failsafe_geofence_breach")
+            ap.probe.wait_until(lambda s: abs(s.north - 100.0) < 1.0, 20)
+            assert not ap.probe.events("failsafe_geofence_breach")
             assert not gs.wait("SYS_STATUS", 5).onboard_control_sensors_enabled & M.MAV_SYS_STATUS_GEOFENCE
             return
         event = wait_event(ap, "failsafe_geofence_breach", 15)
-        assert ap.wait_until(lambda s: s.mode == mode, 2)
+        assert ap.probe.wait_until(lambda s: s.mode == mode, 2)
         assert event.detail["action"] == action and 0 < event.detail["outside_m"] < 3.0
         status = gs.wait("FENCE_STATUS", 3, lambda m: m.breach_status == 1)
         assert status.breach_count == 1 and status.breach_type == M.FENCE_BREACH_BOUNDARY
@@ -155,13 +155,13 @@ def test_a_breach_triggers_the_configured_action(flavor, params, mode, action):
         if action in ("hold", "land"):  # it stays outside: SYS_STATUS shows the fence unhealthy
             gs.wait("SYS_STATUS", 5, lambda m: not m.onboard_control_sensors_health & fence_bit)
         if action == "hold":
-            snap = ap.wait_until(lambda s: math.hypot(s.vn, s.ve) < 0.2, 10)
+            snap = ap.probe.wait_until(lambda s: math.hypot(s.vn, s.ve) < 0.2, 10)
             assert 40.0 < snap.north < 70.0  # stopped past the fence (braking), not at the target
         elif action == "land":
-            snap = ap.wait_until(lambda s: s.landed, 20)
+            snap = ap.probe.wait_until(lambda s: s.landed, 20)
             assert 40.0 < snap.north < 55.0
         else:
-            snap = ap.wait_until(lambda s: s.landed, 30)
+            snap = ap.probe.wait_until(lambda s: s.landed, 30)
             assert math.hypot(snap.north, snap.east) < 2.0
 
 
@@ -174,9 +174,9 @@ def test_ardupilot_breach_rtl_lands_at_the_nearest_rally_point(tmp_path):
         take_off(ap, gs, "ardupilot")
         go_to(gs, 70.0, 0.0)
         gs.wait("HEARTBEAT", 15, lambda m: m.custom_mode == 6)  # RTL
-        snap = ap.wait_until(lambda s: s.landed and not s.armed, 30)
+        snap = ap.probe.wait_until(lambda s: s.landed and not s.armed, 30)
         assert math.hypot(snap.north - 30.0, snap.east - 20.0) < 2.0  # the rally point, not home
-        assert ap.events("rtl_destination")[-1].detail["rally_point"] == 0
+        assert ap.probe.events("rtl_destination")[-1].detail["rally_point"] == 0
     logged = [json.loads(line) for line in events.read_text().splitlines()]
     breach = [e for e in logged if e["kind"] == "failsafe_geofence_breach"]
     assert len(breach) == 1 and breach[0]["action"] == "rtl"  # in the events file too
@@ -189,9 +189,9 @@ def test_ardupilot_rtl_takes_home_when_closer_unless_rally_incl_home_is_off(incl
         assert param(gs, "ardupilot", "RALLY_INCL_HOME", include_home) == include_home
         take_off(ap, gs, "ardupilot")
         go_to(gs, 20.0, 0.0)
-        ap.wait_until(lambda s: abs(s.north - 20.0) < 0.5 and abs(s.vn) < 0.3, 10)
+        ap.probe.wait_until(lambda s: abs(s.north - 20.0) < 0.5 and abs(s.vn) < 0.3, 10)
         assert gs.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH) == M.MAV_RESULT_ACCEPTED
-        snap = ap.wait_until(lambda s: s.landed and not s.armed, 30)
+        snap = ap.probe.wait_until(lambda s: s.landed and not s.armed, 30)
         assert math.hypot(snap.north - lands_at[0], snap.east - lands_at[1]) < 2.0
 
 
@@ -202,10 +202,10 @@ def test_a_breach_while_landing_keeps_the_landing():
     with vehicle_and_gcs("px4") as (ap, gs):
         take_off(ap, gs, "px4")
         go_to(gs, 100.0, 0.0)
-        ap.wait_until(lambda s: abs(s.north - 100.0) < 1.0, 20)
+        ap.probe.wait_until(lambda s: abs(s.north - 100.0) < 1.0, 20)
         assert gs.command(M.MAV_CMD_NAV_LAND, *([math.nan] * 7)) == M.MAV_RESULT_ACCEPTED
-        ap.wait_until(lambda s: s.mode == "AUTO_LAND", 3)
+        ap.probe.wait_until(lambda s: s.mode == "AUTO_LAND", 3)
         assert gs.upload(polygon(BOX), mission_type=FENCE) == M.MAV_MISSION_ACCEPTED  # (100, 0) is outside
         wait_event(ap, "geofence_breach_while_landing", 10)
-        snap = ap.wait_until(lambda s: s.landed, 30)
-        assert abs(snap.north - 100.0) < 2.0 and not ap.events("failsafe_geofence_breach")
+        snap = ap.probe.wait_until(lambda s: s.landed, 30)
+        assert abs(snap.north - 100.0) < 2.0 and not ap.probe.events("failsafe_geofence_breach")

@@ -8,8 +8,10 @@ import math
 
 import pytest
 
-from linksim.mock_autopilot import AutopilotSettings, MockAutopilot, launch_autopilot
-from linksim.mavproto.geo import PX4_SITL_HOME, deg_e7, global_from_ned, ned_from_global
+from linksim.mock_autopilot.autopilot import MockAutopilot
+from linksim.mock_autopilot.launch import launch_autopilot
+from linksim.mock_autopilot.settings import AutopilotSettings
+from linksim.mavproto.local_frame import PX4_SITL_HOME, deg_e7, global_from_ned, ned_from_global
 from tests.mavlink_fixtures import set_mavsdk_timeout
 
 mavsdk = pytest.importorskip("mavsdk")
@@ -115,16 +117,16 @@ def test_mavsdk_ardupilot_mission_raw_with_home_at_seq0():
             north, east = ned_from_global(pos.latitude_deg, pos.longitude_deg, PX4_SITL_HOME)
             assert math.hypot(north - LEGS[-1][0], east - LEGS[-1][1]) < 3.0
             await action.return_to_launch()
-            await asyncio.to_thread(ap.wait_until, lambda s: s.landed and not s.armed, 30)
+            await asyncio.to_thread(ap.probe.wait_until, lambda s: s.landed and not s.armed, 30)
         finally:
             m.destroy()
 
     with MockAutopilot(AutopilotSettings(flavor="ardupilot", urls=("udpin:127.0.0.1:0",), speedup=15.0,
                                          takeoff_alt=ALT)) as ap:
         asyncio.run(session(ap.links[0].client_url("mavsdk"), ap))
-        snap = ap.snapshot()
+        snap = ap.probe.snapshot()
         assert math.hypot(snap.north, snap.east) < 2.0  # RTL brought it home
-        assert [e.detail["mode"] for e in ap.events("mode")][:2] == ["AUTO", "RTL"]
+        assert [e.detail["mode"] for e in ap.probe.events("mode")][:2] == ["AUTO", "RTL"]
     assert ap.error is None
 
 

@@ -9,8 +9,9 @@ import time
 
 import pytest
 
-from linksim.mock_autopilot import TransferSettings, mavlink
-from linksim.mavproto.geo import PX4_SITL_HOME, deg_e7, global_from_ned
+from linksim.mavproto.dialect import mavlink
+from linksim.mock_autopilot.mission_server import TransferSettings
+from linksim.mavproto.local_frame import PX4_SITL_HOME, deg_e7, global_from_ned
 from tests.mavlink_fixtures import GroundStation, home_item, speed_item, user_item, vehicle_and_gcs, waypoint
 
 M = mavlink
@@ -161,12 +162,12 @@ def test_mission_upload_download_both_forms_and_all_frames(flavor):
         assert (local.frame, local.x, local.y) == (1, pytest.approx(20.0), pytest.approx(5.0))
         # an upload answered with the float MISSION_ITEM: the vehicle then asks with MISSION_REQUEST
         assert gs.upload(items, use_int=False) == M.MAV_MISSION_ACCEPTED
-        stored = ap.mission_items()
+        stored = ap.probe.mission_items()
         assert [it.int_form for it in stored[first:first + 2]] == [False, False]
         # float32 degrees keep ~0.4 m at this latitude: why MISSION_ITEM_INT exists
         assert abs(stored[first].x_int() - items[first]["x"]) <= 50
         assert stored[first + 6].x_float() == pytest.approx(20.0)
-        assert ap.snapshot().mission_count == len(items) - first
+        assert ap.probe.snapshot().mission_count == len(items) - first
 
 
 @pytest.mark.parametrize("flavor", FLAVORS)
@@ -194,7 +195,7 @@ def test_mission_errors_are_acknowledged_and_keep_the_old_mission(flavor):
         gs.send(M.MAVLink_mission_clear_all_message(1, 1, 0))
         assert gs.wait("MISSION_ACK", 2).type == M.MAV_MISSION_ACCEPTED
         assert len(gs.download()) == (1 if flavor == "ardupilot" else 0)
-        assert ap.snapshot().mission_state == 1  # NO_MISSION
+        assert ap.probe.snapshot().mission_state == 1  # NO_MISSION
         assert len(gs.download(mission_type=M.MAV_MISSION_TYPE_FENCE)) == 1
 
 
@@ -216,7 +217,7 @@ def test_vehicle_rerequests_missing_items_then_cancels():
         assert [seq for _, seq in requests] == [0, 0, 0, 0]  # first request + 3 re-requests
         assert all(b - a >= 0.09 for (a, _), (b, _) in zip(requests, requests[1:]))
         assert ack is not None and ack.type == M.MAV_MISSION_OPERATION_CANCELLED
-        assert ap.events("mission_upload_timeout")
+        assert ap.probe.events("mission_upload_timeout")
         # a gap: item 1 before item 0 is ignored and item 0 asked for again
         gs.send(M.MAVLink_mission_count_message(1, 1, 2, 0))
         assert gs.wait("MISSION_REQUEST_INT", 1).seq == 0
@@ -239,7 +240,7 @@ def test_set_current_answers_with_mission_current():
         assert gs.wait("MISSION_CURRENT", 2).seq == 2
         assert gs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 1) == M.MAV_RESULT_ACCEPTED
         assert gs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 7) == M.MAV_RESULT_DENIED
-        assert ap.snapshot().mission_current == 1
+        assert ap.probe.snapshot().mission_current == 1
 
 
 # ---------------------------------------------------------------- flight
@@ -265,7 +266,7 @@ def test_mission_flight_records_user_items_and_applies_speed(flavor):
         exec_seqs = [m.value for _, m in gs.log if m.get_type() == "NAMED_VALUE_INT" and m.name == "MIS_EXEC"]
         expected = [first + i for i in (1, 2, 4, 5)]
         assert exec_seqs == expected
-        executed = ap.executed_commands()
+        executed = ap.probe.executed_commands()
         assert [c.seq for c in executed] == expected
         assert executed[1].command == M.MAV_CMD_USER_1 and executed[1].params[0] == 0.75
         assert executed[1].params[6] == 9.0
@@ -283,7 +284,7 @@ def test_mission_flight_records_user_items_and_applies_speed(flavor):
             return max(math.hypot(m.vx, m.vy) / 100 for m in gs.track if t0 <= m.time_boot_ms <= t1)
         assert top_speed(nv[first], nv[first + 3]) == pytest.approx(6.0, abs=0.05)
         assert top_speed(nv[first + 3], nv[first + 6]) == pytest.approx(12.0, abs=0.05)
-        assert ap.snapshot().energy_j > 0
+        assert ap.probe.snapshot().energy_j > 0
 
 
 @pytest.mark.parametrize("flavor", FLAVORS)
@@ -299,20 +300,20 @@ def test_takeoff_land_rtl_and_disarm_rules(flavor):
         else:
             assert gs.command(M.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7)) == M.MAV_RESULT_ACCEPTED
             target = 10.0  # MIS_TAKEOFF_ALT
-        ap.wait_until(lambda s: abs(-s.down - target) < 0.5, 10)
+        ap.probe.wait_until(lambda s: abs(-s.down - target) < 0.5, 10)
         assert gs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_DENIED  # in the air
         assert gs.set_mode(flavor, "MANUAL" if flavor == "px4" else "ACRO") == M.MAV_RESULT_DENIED
         # reposition 30 m north at 15 m/s, then return home and land
         lat, lon = global_from_ned(30.0, 0.0, PX4_SITL_HOME)
         assert gs.command(M.MAV_CMD_DO_REPOSITION, 15.0, 1, 0, math.nan, deg_e7(lat), deg_e7(lon), target,
                           int_frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) == M.MAV_RESULT_ACCEPTED
-        ap.wait_until(lambda s: abs(s.north - 30.0) < 0.5 and abs(s.vn) < 0.3, 10)
+        ap.probe.wait_until(lambda s: abs(s.north - 30.0) < 0.5 and abs(s.vn) < 0.3, 10)
         assert gs.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH) == M.MAV_RESULT_ACCEPTED
         rtl = (4 << 16) | (5 << 24) if flavor == "px4" else 6
         gs.wait("HEARTBEAT", 2, lambda m: m.custom_mode == rtl)
-        snap = ap.wait_until(lambda s: s.landed and not s.armed, 20)
+        snap = ap.probe.wait_until(lambda s: s.landed and not s.armed, 20)
         assert math.hypot(snap.north, snap.east) < 2.0
-        assert ap.events("auto_disarm")
+        assert ap.probe.events("auto_disarm")
         assert gs.arm() == M.MAV_RESULT_DENIED  # arming refused in RTL
 
 
@@ -332,41 +333,41 @@ def test_px4_offboard_needs_a_stream_and_falls_back_to_hold():
         while time.monotonic() < stop + 1.0:
             stream(20.0, 10.0, -8.0)
             time.sleep(0.05)
-            if abs(ap.snapshot().north - 20.0) < 0.3:
+            if abs(ap.probe.snapshot().north - 20.0) < 0.3:
                 break
-        snap = ap.snapshot()
+        snap = ap.probe.snapshot()
         assert snap.mode == "OFFBOARD" and abs(snap.north - 20.0) < 0.5 and abs(snap.east - 10.0) < 0.5
         # stop streaming: after COM_OF_LOSS_T (1 s wall) PX4 leaves OFFBOARD for HOLD
         gs.wait("HEARTBEAT", 3, lambda m: m.custom_mode == (4 << 16) | (3 << 24))
-        assert ap.events("failsafe_offboard_timeout")
-        assert ap.snapshot().mode == "AUTO_LOITER"
+        assert ap.probe.events("failsafe_offboard_timeout")
+        assert ap.probe.snapshot().mode == "AUTO_LOITER"
 
 
 def test_ardupilot_guided_global_setpoint():
     with vehicle_and_gcs("ardupilot", speedup=20.0) as (ap, gs):
         assert gs.arm() == 0 and gs.set_mode("ardupilot", "GUIDED") == 0
         assert gs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10.0) == 0
-        ap.wait_until(lambda s: -s.down > 9.0, 10)
+        ap.probe.wait_until(lambda s: -s.down > 9.0, 10)
         lat, lon = global_from_ned(-25.0, 15.0, PX4_SITL_HOME)
         for _ in range(60):
             gs.send(M.MAVLink_set_position_target_global_int_message(
                 0, 1, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0b110111111000, deg_e7(lat), deg_e7(lon),
                 12.0, 0, 0, 0, 0, 0, 0, 0, 0))
             time.sleep(0.05)
-            snap = ap.snapshot()
+            snap = ap.probe.snapshot()
             if abs(snap.north + 25.0) < 0.5 and abs(snap.east - 15.0) < 0.5:
                 break
         assert abs(snap.north + 25.0) < 0.5 and abs(snap.east - 15.0) < 0.5 and abs(-snap.down - 12.0) < 0.5
         # without a stream, GUIDED holds (and stays GUIDED)
         gs.drain(1.5)
-        assert ap.snapshot().mode == "GUIDED"
+        assert ap.probe.snapshot().mode == "GUIDED"
 
 
 def test_telemetry_matches_the_vehicle():
     with vehicle_and_gcs("px4", speedup=20.0) as (ap, gs):
         assert gs.arm() == 0
         assert gs.command(M.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7)) == 0
-        ap.wait_until(lambda s: -s.down > 5.0, 10)
+        ap.probe.wait_until(lambda s: -s.down > 5.0, 10)
         gp = gs.wait("GLOBAL_POSITION_INT", 2)
         ext = gs.wait("EXTENDED_SYS_STATE", 2)
         assert ext.landed_state in (M.MAV_LANDED_STATE_IN_AIR, M.MAV_LANDED_STATE_TAKEOFF)

@@ -8,8 +8,10 @@ import os
 
 import pytest
 
-from linksim.mock_autopilot import (AutopilotSettings, MockAutopilot, SigningKeyError, load_key, mavlink,
-                             write_key)
+from foundation.keys import SigningKeyError, load_key, write_key
+from linksim.mavproto.dialect import mavlink
+from linksim.mock_autopilot.autopilot import MockAutopilot
+from linksim.mock_autopilot.settings import AutopilotSettings
 from tests.mavlink_fixtures import GroundStation, waypoint
 
 M = mavlink
@@ -42,21 +44,21 @@ def test_forged_wrong_key_and_replayed_commands_are_rejected_while_signed_client
         assert gs.upload([waypoint(0, 0, 10), waypoint(40, 0, 10), waypoint(40, 40, 10)]) == 0
         assert gs.arm() == M.MAV_RESULT_ACCEPTED
         assert gs.set_mode("px4", "AUTO_MISSION") == M.MAV_RESULT_ACCEPTED
-        ap.wait_until(lambda s: not s.landed, 5)
+        ap.probe.wait_until(lambda s: not s.landed, 5)
 
         # 1. forged unsigned force-disarm: dropped, no ACK, counted
-        before = ap.signing_counters(1)
+        before = ap.probe.signing_counters(1)
         forger.send(M.MAVLink_command_long_message(1, 1, 400, 0, 0, FORCE, 0, 0, 0, 0, 0))
         assert no_ack(forger, 400)
-        assert ap.snapshot().armed
-        after = ap.signing_counters(1)
+        assert ap.probe.snapshot().armed
+        after = ap.probe.signing_counters(1)
         assert after.rejected_unsigned == before.rejected_unsigned + 1
 
         # 2. the same disarm signed with a wrong key
         wrong.send(M.MAVLink_command_long_message(1, 1, 400, 0, 0, FORCE, 0, 0, 0, 0, 0))
         assert no_ack(wrong, 400)
-        assert ap.snapshot().armed
-        assert ap.signing_counters(1).rejected_bad_signature == before.rejected_bad_signature + 1
+        assert ap.probe.snapshot().armed
+        assert ap.probe.signing_counters(1).rejected_bad_signature == before.rejected_bad_signature + 1
 
         # 3. replay: a signed speed change is accepted once; the same frame again is not
         frame = gs.send_and_capture(
@@ -68,13 +70,13 @@ def test_forged_wrong_key_and_replayed_commands_are_rejected_while_signed_client
         gs.write_raw(frame)  # and through the original socket
         assert no_ack(gs, M.MAV_CMD_DO_CHANGE_SPEED)
         assert ap.nav.params.cruise_speed == 12.0
-        counters = ap.signing_counters(1)
+        counters = ap.probe.signing_counters(1)
         assert counters.rejected_replayed == before.rejected_replayed + 2
 
         # the signed client keeps flying normally: the mission completes
-        done = ap.wait_until(lambda s: s.mission_state == 5, 20)
+        done = ap.probe.wait_until(lambda s: s.mission_state == 5, 20)
         assert abs(done.north - 40) < 3 and abs(done.east - 40) < 3
-        assert ap.events("rejected_unsigned") and ap.events("rejected_bad_signature") and ap.events("rejected_replayed")
+        assert ap.probe.events("rejected_unsigned") and ap.probe.events("rejected_bad_signature") and ap.probe.events("rejected_replayed")
         # the counters are visible over MAVLink too (SYS_STATUS errors_count1..3)
         st = gs.wait("SYS_STATUS", 3)
         assert (st.errors_count1, st.errors_count2, st.errors_count3) == (
@@ -82,7 +84,7 @@ def test_forged_wrong_key_and_replayed_commands_are_rejected_while_signed_client
         assert counters.accepted_signed > 5  # the signed client's own traffic got through
         # a signed disarm in the air is accepted when forced: the rejections were about signing
         assert gs.command(400, 0, FORCE) == M.MAV_RESULT_ACCEPTED
-        assert not ap.snapshot().armed
+        assert not ap.probe.snapshot().armed
     finally:
         for c in (gs, forger, wrong):
             c.close()
@@ -100,8 +102,8 @@ def test_without_a_key_the_forged_disarm_works():
         assert gs.arm() == 0
         forger.send(M.MAVLink_command_long_message(1, 1, 400, 0, 0, FORCE, 0, 0, 0, 0, 0))
         assert forger.wait("COMMAND_ACK", 2, lambda m: m.command == 400).result == 0
-        assert not ap.snapshot().armed
-        assert ap.signing_counters().rejected == 0
+        assert not ap.probe.snapshot().armed
+        assert ap.probe.signing_counters().rejected == 0
     finally:
         gs.close()
         forger.close()
@@ -137,8 +139,8 @@ def test_unsigned_link_keeps_mavsdk_usable():
 
     try:
         asyncio.run(session())
-        assert ap.signing_counters(2).accepted_unsigned > 0 and ap.signing_counters(2).rejected == 0
-        assert [e.kind for e in ap.events() if e.kind in ("armed", "disarmed")] == ["armed", "disarmed"]
+        assert ap.probe.signing_counters(2).accepted_unsigned > 0 and ap.probe.signing_counters(2).rejected == 0
+        assert [e.kind for e in ap.probe.events() if e.kind in ("armed", "disarmed")] == ["armed", "disarmed"]
         # the same unsigned client on the signed link is ignored
         plain = GroundStation(ap.links[0].client_url(), system=250)
         try:
@@ -146,7 +148,7 @@ def test_unsigned_link_keeps_mavsdk_usable():
                 plain.command(400, 1, timeout=1.0, retries=1)
         finally:
             plain.close()
-        assert ap.signing_counters(1).rejected_unsigned > 0
+        assert ap.probe.signing_counters(1).rejected_unsigned > 0
     finally:
         ap.stop()
 

@@ -6,9 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from linksim.mock_autopilot import mission as ms
-from linksim.mavproto.geo import PX4_SITL_HOME, Origin, deg_e7, global_from_ned, ned_from_global
-from linksim.mavproto.geo import parse_home as parse_origin  # the mock's --origin: ALT required
+from linksim.mavproto import mission_items as ms
+from linksim.mock_autopilot.mission_server import MissionStore
+from linksim.mavproto.local_frame import PX4_SITL_HOME, Origin, deg_e7, global_from_ned, ned_from_global
+from linksim.mavproto.local_frame import parse_home as parse_origin  # the mock's --origin: ALT required
 from linksim.mavproto.modes import Behaviour, Flavor, ModeTable, px4_custom_mode
 from linksim.mock_autopilot.navigator import COMPLETE, NavParameters, Navigator
 from linksim.flight.mock_vehicle import Propulsion, power_curve
@@ -184,7 +185,7 @@ def test_navigator_flies_a_timed_mission_and_records_immediate_items():
     """Legs flown at DO_CHANGE_SPEED speeds take length / speed (up to the acceleration
     transients), and USER items are recorded with the simulated time they executed at."""
     v = Vehicle(VehicleLimits(v_max=20.0, a_max=8.0), seed=0)
-    store = ms.MissionStore()
+    store = MissionStore()
     store.replace([
         local_wp(0, 0.0, 0.0, 20.0),
         item(1, ms.DO_CHANGE_SPEED, p=(1.0, 5.0, -1.0, 0.0)),

@@ -597,7 +597,8 @@ def test_a_bound_udp_port_is_refused_to_a_second_autopilot(tmp_path):
 def test_the_mock_forgets_silent_udp_peers():
     from pymavlink import mavutil
 
-    from linksim.mock_autopilot import AutopilotSettings, MockAutopilot
+    from linksim.mock_autopilot.autopilot import MockAutopilot
+    from linksim.mock_autopilot.settings import AutopilotSettings
 
     with MockAutopilot(AutopilotSettings(urls=("udpin:127.0.0.1:0",), peer_timeout=0.5)) as ap:
         client = mavutil.mavlink_connection(ap.links[0].client_url(), source_system=255, source_component=190)
@@ -605,9 +606,9 @@ def test_the_mock_forgets_silent_udp_peers():
             client.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             assert client.recv_match(type="HEARTBEAT", blocking=True, timeout=10) is not None  # it was a peer
             deadline = time.monotonic() + 10
-            while ap._links[0].conn.clients and time.monotonic() < deadline:
+            while ap.open_links[0].conn.clients and time.monotonic() < deadline:
                 time.sleep(0.1)
-            assert not ap._links[0].conn.clients  # silent for 0.5 s: forgotten, no more telemetry to it
+            assert not ap.open_links[0].conn.clients  # silent for 0.5 s: forgotten, no more telemetry to it
             while client.recv_msg() is not None:  # drain what was sent before
                 pass
             time.sleep(1.5)

@@ -12,7 +12,7 @@ into ENU, and back with Bowring's iteration). Both are exact inverses of themsel
 below a millimetre at the kilometre scale of a plan (tested by round trip), so no error of ours
 enters the flight checks. The origin, PX4's projection and MAVLink's 1e-7 degree
 integers (:func:`to_degE7`) are shared with the mock autopilot and live in
-:mod:`linksim.mavproto.geo`; they are re-exported here.
+:mod:`linksim.mavproto.local_frame`; they are re-exported here.
 
 MAVLink's LOCAL_NED frame has x north, y east, z down; :func:`enu_to_ned` swaps the axes.
 """
@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from linksim.mavproto.geo import (PX4_SITL_HOME, Origin, OriginError, from_degE7, global_from_ned,
-                                  ned_from_global, parse_origin, to_degE7)
+from linksim.mavproto.local_frame import (PX4_SITL_HOME, Origin, OriginError, from_degE7, global_from_ned,
+                                          ned_from_global, parse_origin, to_degE7)
 
 __all__ = ["DEFAULT_ORIGIN", "PROJECTIONS", "GeodeticOrigin", "Origin", "OriginError", "PlanFrame",
            "ecef_to_geodetic", "enu_to_geodetic", "enu_to_ned", "from_degE7", "geodetic_to_ecef",
@@ -39,7 +39,7 @@ WGS84_B = WGS84_A * (1.0 - WGS84_F)
 WGS84_EP2 = WGS84_E2 / (1.0 - WGS84_E2)
 
 
-#: The flight side's name for the shared :class:`~linksim.mavproto.geo.Origin`.
+#: The flight side's name for the shared :class:`~linksim.mavproto.local_frame.Origin`.
 GeodeticOrigin = Origin
 #: PX4 SITL's default home (Zurich); a plan has no geodetic position of its own.
 DEFAULT_ORIGIN = PX4_SITL_HOME
@@ -113,7 +113,7 @@ class PlanFrame:
     """The plan's local frame on the Earth: an origin and how metres map to latitude/longitude.
 
     ``px4`` (default): the azimuthal equidistant projection on a sphere of radius 6 371 000 m
-    that PX4 uses for its local frame (and so does our mock; :mod:`linksim.mavproto.geo`). A
+    that PX4 uses for its local frame (and so does our mock; :mod:`linksim.mavproto.local_frame`). A
     vehicle then measures the plan's metres as its own metres, so a segment flown at the
     plan's speed takes the plan's time. True WGS-84 distances differ from these by up to
     ~0.3 % (the sphere is not the ellipsoid).

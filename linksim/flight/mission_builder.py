@@ -70,11 +70,11 @@ import numpy as np
 
 from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.mission import DO_CHANGE_SPEED as MAV_CMD_DO_CHANGE_SPEED
-from linksim.mavproto.mission import NAV_LAND as MAV_CMD_NAV_LAND
-from linksim.mavproto.mission import NAV_TAKEOFF as MAV_CMD_NAV_TAKEOFF
-from linksim.mavproto.mission import NAV_WAYPOINT as MAV_CMD_NAV_WAYPOINT
-from linksim.mavproto.mission import USER_COMMANDS, MissionItem
+from linksim.mavproto.mission_items import DO_CHANGE_SPEED as MAV_CMD_DO_CHANGE_SPEED
+from linksim.mavproto.mission_items import NAV_LAND as MAV_CMD_NAV_LAND
+from linksim.mavproto.mission_items import NAV_TAKEOFF as MAV_CMD_NAV_TAKEOFF
+from linksim.mavproto.mission_items import NAV_WAYPOINT as MAV_CMD_NAV_WAYPOINT
+from linksim.mavproto.mission_items import USER_COMMANDS, MissionItem
 
 # The MAVLink ids used here (common.xml): the commands from the shared command set.
 MAV_CMD_USER_1, MAV_CMD_USER_2 = USER_COMMANDS[:2]  # "relay slot", "phase switch"

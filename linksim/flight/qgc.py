@@ -30,7 +30,7 @@ from foundation.io import read_json_file
 from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
 from linksim.flight.mission_builder import MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT
 from linksim.mavproto.fence import Geofence
-from linksim.mavproto.mission import GLOBAL_FRAMES, MissionItem
+from linksim.mavproto.mission_items import GLOBAL_FRAMES, MissionItem
 
 #: MAV_AUTOPILOT values QGroundControl writes as ``firmwareType``.
 FIRMWARE_TYPES = {"px4": 12, "ardupilot": 3}

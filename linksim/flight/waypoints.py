@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from linksim.mavproto.mission import GLOBAL_FRAMES, MissionItem
+from linksim.mavproto.mission_items import GLOBAL_FRAMES, MissionItem
 from foundation.io import write_text_atomic
 
 HEADER = "QGC WPL 110"

@@ -33,8 +33,8 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.geo import deg_e7
-from linksim.mavproto.mission import GLOBAL_FRAMES, MissionItem
+from linksim.mavproto.local_frame import deg_e7
+from linksim.mavproto.mission_items import GLOBAL_FRAMES, MissionItem
 
 POLYGON_INCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
 POLYGON_EXCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION

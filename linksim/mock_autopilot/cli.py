@@ -86,10 +86,10 @@ def settings_from_args(args):
     """AutopilotSettings from parsed arguments (raises ValueError with a one-line message)."""
     from dataclasses import replace
 
-    from linksim.mock_autopilot.autopilot import AutopilotSettings
-    from linksim.mavproto.geo import PX4_SITL_HOME, parse_home
-    from linksim.mock_autopilot.mission import TransferSettings
-    from linksim.mock_autopilot.signing import load_key
+    from foundation.keys import load_key
+    from linksim.mavproto.local_frame import PX4_SITL_HOME, parse_home
+    from linksim.mock_autopilot.mission_server import TransferSettings
+    from linksim.mock_autopilot.settings import AutopilotSettings
     from linksim.mock_autopilot.vehicle import Environment, VehicleLimits
 
     source = getattr(args, "vehicle_source", None)
@@ -171,10 +171,10 @@ def run(args) -> int:
         ap.run(stop)
     finally:
         ap.close()
-    snap = ap.snapshot()
+    snap = ap.probe.snapshot()
     print(json.dumps({"event": "stopped", "signal": received[0] if received else None,
                       "sim_time": round(snap.sim_time, 3), "armed": snap.armed,
-                      "executed_commands": len(ap.executed_commands()),
+                      "executed_commands": len(ap.probe.executed_commands()),
                       "max_sim_lag": round(ap.max_sim_lag, 4), "loop_load_mean": round(ap.loop_load_mean, 3),
-                      "signing": ap.signing_counters().to_dict()}), flush=True)
+                      "signing": ap.probe.signing_counters().to_dict()}), flush=True)
     return 0

@@ -6,7 +6,7 @@ timeout's parameters.
   ``hold_time`` s of simulated time later, if no one changed the mode meanwhile, to RTL. A GCS
   heartbeat ends the failsafe state (the mode stays, as in PX4). The timeout judges a real link,
   so it runs on the wall clock; the hold before RTL is a flight decision, on simulated time.
-- offboard/guided setpoint stream lost: :mod:`linksim.mock_autopilot.offboard` (its timeout is
+- offboard/guided setpoint stream lost: :mod:`linksim.mock_autopilot.offboard_setpoints` (its timeout is
   ``offboard_timeout`` here, as the firmware's parameter).
 
 Each failsafe is logged as an event (which also becomes a log line and a STATUSTEXT).
@@ -16,7 +16,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.modes import Behaviour
+from linksim.mock_autopilot.routing import Route
 
 
 @dataclass
@@ -40,13 +42,18 @@ class GcsLinkFailsafe:
         self.active: str | None = None
         self.hold_started: float | None = None
 
-    def gcs_heartbeat(self, now: float, link, msg) -> None:
-        """A ground station's HEARTBEAT arrived (wall time ``now``)."""
+    def routes(self) -> dict[int, Route]:
+        return {mavlink.MAVLINK_MSG_ID_HEARTBEAT: Route(self.heartbeat, to_component=False)}
+
+    def heartbeat(self, msg, link, now: float) -> None:
+        """A HEARTBEAT arrived (wall time ``now``); only a ground station's counts."""
+        if msg.type != mavlink.MAV_TYPE_GCS:
+            return
         self.last_gcs_heartbeat = now
         if not self.gcs_seen:
             self.gcs_seen = True
             self.record("gcs_seen", link=link.index, src=[msg.get_srcSystem(), msg.get_srcComponent()])
-        if self.active is not None and self.active.startswith("gcs"):
+        if self.active is not None:
             self.active = None
             self.record("gcs_link_regained", link=link.index)
 

@@ -1,7 +1,7 @@
 """The mock's geofence and rally points: what each flavour stores, when a breach counts, what
 the vehicle does about it, and where RTL goes.
 
-**Stored** through the mission protocol (:mod:`.mission`, ``mission_type`` FENCE and RALLY;
+**Stored** through the mission protocol (:mod:`.mission_server`, ``mission_type`` FENCE and RALLY;
 items and geometry in :mod:`linksim.mavproto.fence`): polygon and circle zones, inclusion and
 exclusion, and rally ("safe") points, on both flavours (PX4 calls rally points safe points and
 stores them as MAV_MISSION_TYPE_RALLY too).
@@ -23,7 +23,7 @@ stores them as MAV_MISSION_TYPE_RALLY too).
 vehicle outside by any amount) is latched until the vehicle is back inside; each new one is an
 event ``failsafe_geofence_breach`` (a log line, a STATUSTEXT and a line of the events file),
 a FENCE_STATUS message to every link, and the action's mode change; SYS_STATUS shows the
-geofence "sensor" enabled while checked and unhealthy while breached (:mod:`.telemetry`). Returning inside records
+geofence "sensor" enabled while checked and unhealthy while breached (:mod:`.telemetry_streams`). Returning inside records
 ``geofence_cleared`` and another FENCE_STATUS.
 
 **RTL destination** (:meth:`FenceService.rtl_destination`): PX4 (``RTL_TYPE`` 0, its default)
@@ -41,10 +41,10 @@ from typing import Callable
 
 import numpy as np
 
-from linksim.mock_autopilot.mission import MissionKind, MissionStore
+from linksim.mock_autopilot.mission_server import MissionKind, MissionStore
 from linksim.mavproto import fence as fz
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.geo import Origin, ned_from_global
+from linksim.mavproto.local_frame import Origin, ned_from_global
 from linksim.mavproto.modes import Behaviour, Flavor, ModeTable
 
 CHECK_RATE_HZ = 10.0  # breach checks per simulated second

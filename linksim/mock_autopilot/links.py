@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from linksim.mavproto.dialect import mavlink, mavutil
 from linksim.mavproto.urls import url_problem
 from linksim.mock_autopilot.signing import (UNSIGNED_ALLOWED_MSG_IDS, SignatureVerifier, SigningCounters,
-                                     is_signed, signing_timestamp)
+                                            Verdict, is_signed, signing_timestamp)
 
 MAX_DATAGRAMS_PER_POLL = 256
 #: Wall seconds after which a ``udpin`` peer that sent nothing valid is forgotten: telemetry to
@@ -107,6 +107,21 @@ def _reset_parser(parser) -> None:
     parser.have_prefix_error = False
 
 
+def link_totals(links) -> dict:
+    """Frames received and dropped over all ``links``, and the drops by cause (SYS_STATUS)."""
+    total = {"received": 0, "dropped": 0, "bad_data": 0, "rejected_unsigned": 0,
+             "rejected_bad_signature": 0, "rejected_replayed": 0}
+    for link in links:
+        st, sg = link.stats, link.stats.signing
+        total["received"] += st.messages + st.bad_data + st.mavlink1 + sg.rejected
+        total["dropped"] += st.bad_data + st.mavlink1 + sg.rejected
+        total["bad_data"] += st.bad_data
+        total["rejected_unsigned"] += sg.rejected_unsigned
+        total["rejected_bad_signature"] += sg.rejected_bad_signature
+        total["rejected_replayed"] += sg.rejected_replayed
+    return total
+
+
 class Link:
     """One open connection of the vehicle."""
 
@@ -124,7 +139,7 @@ class Link:
         self.signing_required = key is not None and not allow_unsigned
         self.verifier = verifier
         self.stats = LinkStats()
-        self.on_reject = None  # callable(link, kind, msg) set by the autopilot
+        self.on_reject = None  # callable(link, verdict, total, msg) set by the autopilot
         self.new_peer = False  # set when a udpin peer first sends a valid frame
         try:
             self.conn = mavutil.mavlink_connection(url, source_system=system, source_component=component,
@@ -244,8 +259,7 @@ class Link:
             return []
         accepted = []
         for msg in msgs:
-            kind = msg.get_type()
-            if kind == "BAD_DATA":
+            if isinstance(msg, mavlink.MAVLink_bad_data):
                 self.stats.bad_data += 1
                 continue
             if isinstance(msg, mavlink.MAVLink_unknown):
@@ -258,35 +272,30 @@ class Link:
             if msg.get_srcSystem() == self.system and msg.get_srcComponent() == self.component:
                 continue  # our own frame echoed back
             verdict = self._check_signature(msg, bytes(buf))
-            if verdict is not None:
+            if verdict is not Verdict.ACCEPTED:
+                total = self.stats.signing.count_rejection(verdict)
                 if self.on_reject is not None:
-                    self.on_reject(self, verdict, msg)
+                    self.on_reject(self, verdict, total, msg)
                 continue
             self.stats.messages += 1
             accepted.append(msg)
         return accepted
 
-    def _check_signature(self, msg, buf: bytes) -> str | None:
-        """None if accepted, else the rejection kind (unsigned, bad_signature, replayed)."""
+    def _check_signature(self, msg, buf: bytes) -> Verdict:
+        """The signing policy's verdict on one frame (acceptances are counted here)."""
         c = self.stats.signing
         if is_signed(msg):
             if self.verifier is None:
                 c.accepted_unsigned += 1  # no key: the signature cannot be checked
-                return None
+                return Verdict.ACCEPTED
             verdict = self.verifier.verify(buf, msg.get_srcSystem(), msg.get_srcComponent())
-            if verdict == "ok":
+            if verdict is Verdict.ACCEPTED:
                 c.accepted_signed += 1
-                return None
-            if verdict == "replayed":
-                c.rejected_replayed += 1
-            else:
-                c.rejected_bad_signature += 1
             return verdict
         if self.signing_required and msg.get_msgId() not in UNSIGNED_ALLOWED_MSG_IDS:
-            c.rejected_unsigned += 1
-            return "unsigned"
+            return Verdict.UNSIGNED
         c.accepted_unsigned += 1
-        return None
+        return Verdict.ACCEPTED
 
     def close(self) -> None:
         try:

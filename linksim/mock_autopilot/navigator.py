@@ -31,10 +31,11 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from linksim.mock_autopilot import mission as ms
+from linksim.mavproto import mission_items as mi
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.geo import Origin, ned_from_global
+from linksim.mavproto.local_frame import Origin, ned_from_global
 from linksim.mavproto.modes import Behaviour, Mode, ModeTable
+from linksim.mock_autopilot.mission_server import MissionStore
 from linksim.mock_autopilot.vehicle import Setpoint, Vehicle
 
 # MISSION_STATE values (MAVLink common)
@@ -73,7 +74,7 @@ class ExecutedCommand:
 class Navigator:
     """Owned by the autopilot loop; not thread-safe."""
 
-    def __init__(self, vehicle: Vehicle, modes: ModeTable, store: ms.MissionStore, origin: Origin,
+    def __init__(self, vehicle: Vehicle, modes: ModeTable, store: MissionStore, origin: Origin,
                  params: NavParameters, *,
                  home_seq0: bool = False,
                  on_mode: Callable[[Mode, str], None] = lambda mode, reason: None,
@@ -385,10 +386,10 @@ class Navigator:
             self.on_current(self.current)
         self._hold_point = None
 
-    def _execute(self, item: ms.MissionItem) -> None:
+    def _execute(self, item: mi.MissionItem) -> None:
         v, p = self.vehicle, self.params
         detail: dict = {}
-        if item.command == ms.DO_CHANGE_SPEED:
+        if item.command == mi.DO_CHANGE_SPEED:
             kind, speed = int(item.param1) if math.isfinite(item.param1) else 1, item.param2
             if speed == -2:
                 detail["reset"] = True
@@ -413,55 +414,55 @@ class Navigator:
         self.executed.append(cmd)
         self.on_executed(cmd)
 
-    def target_of(self, item: ms.MissionItem) -> tuple[float | None, float | None, float | None]:
+    def target_of(self, item: mi.MissionItem) -> tuple[float | None, float | None, float | None]:
         """NED target of a positioned item; None where the item keeps the current value."""
         north = east = down = None
-        if item.frame in ms.GLOBAL_FRAMES:
+        if item.frame in mi.GLOBAL_FRAMES:
             lat, lon = item.x_float(), item.y_float()
             if math.isfinite(lat) and math.isfinite(lon) and not (item.x_int() == 0 and item.y_int() == 0):
                 north, east = ned_from_global(lat, lon, self.origin)
             if math.isfinite(item.z):
-                down = -(item.z - self.origin.alt) if item.frame in ms.GLOBAL_FRAMES_AMSL else -item.z
-        elif item.frame in ms.LOCAL_FRAMES:
+                down = -(item.z - self.origin.alt) if item.frame in mi.GLOBAL_FRAMES_AMSL else -item.z
+        elif item.frame in mi.LOCAL_FRAMES:
             north, east = item.x_float(), item.y_float()
             if math.isfinite(item.z):
                 down = item.z
-        elif item.frame == mavlink.MAV_FRAME_MISSION and math.isfinite(item.z) and item.command == ms.NAV_TAKEOFF:
+        elif item.frame == mavlink.MAV_FRAME_MISSION and math.isfinite(item.z) and item.command == mi.NAV_TAKEOFF:
             down = -item.z
         return north, east, down
 
-    def _start_nav(self, item: ms.MissionItem) -> None:
+    def _start_nav(self, item: mi.MissionItem) -> None:
         v = self.vehicle
         self._item_started = True
         self._leg_start = (v.north, v.east)
         self._hold_until = None
         self._last_nav = not any(it.is_nav for it in self.store.items[self.current + 1:])
         n, e, d = self.target_of(item)
-        if item.command == ms.NAV_TAKEOFF:
+        if item.command == mi.NAV_TAKEOFF:
             d = d if d is not None and d < -0.5 else -self.params.takeoff_alt
             self._target = (v.north, v.east, d)
-        elif item.command == ms.NAV_RETURN_TO_LAUNCH:
+        elif item.command == mi.NAV_RETURN_TO_LAUNCH:
             self._target = None
-        elif item.command == ms.NAV_DELAY:
+        elif item.command == mi.NAV_DELAY:
             self._target = (v.north, v.east, v.down)
             self._hold_until = v.t + item.param1
         else:
             self._target = (v.north if n is None else n, v.east if e is None else e,
                             v.down if d is None else d)
         # Started on the ground: climb first (PX4's mission takeoff), then fly the leg.
-        self._mission_takeoff = v.landed and item.command not in (ms.NAV_TAKEOFF, ms.NAV_LAND,
-                                                                  ms.NAV_RETURN_TO_LAUNCH)
+        self._mission_takeoff = v.landed and item.command not in (mi.NAV_TAKEOFF, mi.NAV_LAND,
+                                                                  mi.NAV_RETURN_TO_LAUNCH)
         if self._mission_takeoff and self._target is not None:
             alt_d = self._target[2] if self._target[2] < -0.5 else -self.params.takeoff_alt
             self._target = (self._target[0], self._target[1], alt_d)
             self._takeoff_point = (v.north, v.east, alt_d)
 
-    def _nav_setpoint(self, item: ms.MissionItem) -> Setpoint | None:
+    def _nav_setpoint(self, item: mi.MissionItem) -> Setpoint | None:
         """The setpoint towards a navigation item, or None if the item completed this step."""
         v, p = self.vehicle, self.params
         climb = p.mission_climb_rate
         cmd = item.command
-        if cmd == ms.NAV_RETURN_TO_LAUNCH:
+        if cmd == mi.NAV_RETURN_TO_LAUNCH:
             # Completing the mission by returning: no MISSION_ITEM_REACHED for this item
             # (MAVSDK counts an RTL tail as never reached).
             self.current = len(self.store) - 1
@@ -476,12 +477,12 @@ class Navigator:
                 return Setpoint("goto", n0, e0, d0, speed=0.0, climb_rate=climb)
             self._mission_takeoff = False
             self._leg_start = (v.north, v.east)
-        if cmd == ms.NAV_TAKEOFF:
+        if cmd == mi.NAV_TAKEOFF:
             if abs(v.down - td) < p.alt_acceptance:
                 self._advance()
                 return None
             return Setpoint("goto", tn, te, td, speed=0.0, climb_rate=climb)
-        if cmd == ms.NAV_LAND:
+        if cmd == mi.NAV_LAND:
             dist = math.hypot(tn - v.north, te - v.east)
             if dist > p.acceptance_radius and not v.landed:
                 return Setpoint("goto", tn, te, v.down, speed=p.cruise_speed, stop=True)
@@ -489,30 +490,30 @@ class Navigator:
                 self._advance()
                 return None
             return self._descent(tn, te)
-        if cmd == ms.NAV_DELAY:
+        if cmd == mi.NAV_DELAY:
             if v.t >= self._hold_until:
                 self._advance()
                 return None
             return Setpoint("goto", tn, te, td, speed=v.limits.v_max, stop=True)
         return self._waypoint_setpoint(item)
 
-    def _waypoint_setpoint(self, item: ms.MissionItem) -> Setpoint | None:
+    def _waypoint_setpoint(self, item: mi.MissionItem) -> Setpoint | None:
         """NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LOITER_UNLIM: fly to the target, hold, complete."""
         v, p = self.vehicle, self.params
         climb, descent = p.mission_climb_rate, p.mission_descent_rate
         cmd = item.command
         tn, te, td = self._target
-        hold = item.param1 if cmd in (ms.NAV_WAYPOINT, ms.NAV_LOITER_TIME) and math.isfinite(item.param1) else 0.0
-        stop = cmd != ms.NAV_WAYPOINT or hold > 0 or self._last_nav
+        hold = item.param1 if cmd in (mi.NAV_WAYPOINT, mi.NAV_LOITER_TIME) and math.isfinite(item.param1) else 0.0
+        stop = cmd != mi.NAV_WAYPOINT or hold > 0 or self._last_nav
         if self._hold_until is None:
-            radius = item.param2 if cmd == ms.NAV_WAYPOINT and math.isfinite(item.param2) and item.param2 > 0 \
+            radius = item.param2 if cmd == mi.NAV_WAYPOINT and math.isfinite(item.param2) and item.param2 > 0 \
                 else p.acceptance_radius
             dn, de = tn - v.north, te - v.east
             close = math.hypot(dn, de) <= radius
             ln, le = tn - self._leg_start[0], te - self._leg_start[1]
             passed = not stop and (ln * dn + le * de) <= 0.0 and (ln or le)
             if (close or passed) and abs(v.down - td) < p.alt_acceptance:
-                if cmd == ms.NAV_LOITER_UNLIM:
+                if cmd == mi.NAV_LOITER_UNLIM:
                     self._hold_until = math.inf
                 elif hold > 0:
                     self._hold_until = v.t + hold

@@ -23,13 +23,13 @@ timestamp is only advanced by a frame whose signature verified.
 
 from __future__ import annotations
 
+import enum
 import hashlib
 import struct
 import time
 from dataclasses import dataclass, field
 
 from linksim.mavproto.dialect import mavlink
-from foundation.keys import SigningKeyError, load_key, write_key  # noqa: F401  (re-exported)
 
 #: 2015-01-01T00:00:00Z as a Unix time (the signing epoch).
 SIGNING_EPOCH_UNIX = 1420070400
@@ -49,6 +49,16 @@ def frame_signature(key: bytes, frame_without_signature: bytes) -> bytes:
     return hashlib.sha256(key + frame_without_signature).digest()[:6]
 
 
+class Verdict(enum.Enum):
+    """What the signing policy decided about one frame; a rejection's value names its counter
+    and its event (``rejected_<value>``)."""
+
+    ACCEPTED = "ok"
+    UNSIGNED = "unsigned"
+    BAD_SIGNATURE = "bad_signature"
+    REPLAYED = "replayed"
+
+
 @dataclass
 class SigningCounters:
     """How many frames each verdict applied to (on one link, or summed)."""
@@ -62,6 +72,17 @@ class SigningCounters:
     @property
     def rejected(self) -> int:
         return self.rejected_unsigned + self.rejected_bad_signature + self.rejected_replayed
+
+    def count_rejection(self, verdict: Verdict) -> int:
+        """Count one frame rejected with ``verdict``; returns that verdict's total."""
+        if verdict is Verdict.UNSIGNED:
+            self.rejected_unsigned += 1
+            return self.rejected_unsigned
+        if verdict is Verdict.REPLAYED:
+            self.rejected_replayed += 1
+            return self.rejected_replayed
+        self.rejected_bad_signature += 1
+        return self.rejected_bad_signature
 
     def add(self, other: "SigningCounters") -> "SigningCounters":
         return SigningCounters(**{k: getattr(self, k) + getattr(other, k) for k in self.__dataclass_fields__})
@@ -80,26 +101,26 @@ class SignatureVerifier:
     timestamp: int = field(default_factory=signing_timestamp)  # the vehicle's own timestamp
     streams: dict = field(default_factory=dict)  # (link_id, system, component) -> timestamp
 
-    def verify(self, frame: bytes, system: int, component: int) -> str:
-        """``"ok"``, ``"bad_signature"`` or ``"replayed"`` for a signed frame."""
+    def verify(self, frame: bytes, system: int, component: int) -> Verdict:
+        """ACCEPTED, BAD_SIGNATURE or REPLAYED for a signed frame."""
         if len(frame) < SIGNATURE_BLOCK + 12:
-            return "bad_signature"
+            return Verdict.BAD_SIGNATURE
         link_id = frame[-13]
         low, high = struct.unpack("<IH", frame[-12:-6])
         ts = low | (high << 32)
         if frame_signature(self.key, bytes(frame[:-6])) != bytes(frame[-6:]):
-            return "bad_signature"
+            return Verdict.BAD_SIGNATURE
         self.timestamp = max(self.timestamp, signing_timestamp())
         stream = (link_id, system, component)
         last = self.streams.get(stream)
         if last is not None:
             if ts <= last:
-                return "replayed"
+                return Verdict.REPLAYED
         elif ts + NEW_STREAM_MAX_AGE < self.timestamp:
-            return "replayed"
+            return Verdict.REPLAYED
         self.streams[stream] = ts
         self.timestamp = max(self.timestamp, ts)
-        return "ok"
+        return Verdict.ACCEPTED
 
 
 def is_signed(msg) -> bool:

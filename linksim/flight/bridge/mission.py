@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, replace
 
 from linksim.flight.bridge.connection import AUTOPILOT_COMPONENT_ID, BridgeError, Connection, result_name
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.mission import MissionItem
+from linksim.mavproto.mission_items import MissionItem
 
 
 def _of_type(msg, mission_type: int) -> bool:

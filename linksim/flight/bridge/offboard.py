@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from linksim.flight.bridge.connection import AUTOPILOT_COMPONENT_ID, Connection
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.geo import deg_e7
+from linksim.mavproto.local_frame import deg_e7
 
 #: Position and velocity are set; acceleration, yaw and yaw rate ignored.
 POSITION_TYPE_MASK = (mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE

@@ -9,7 +9,7 @@ import numpy as np
 
 from linksim.flight.bridge.connection import Connection
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.geo import from_degE7
+from linksim.mavproto.local_frame import from_degE7
 
 
 @dataclass

@@ -2,7 +2,7 @@
 
 One :class:`MissionItem` serves the ground station (which builds, uploads and downloads them,
 :mod:`linksim.flight`) and the mock autopilot (which receives, validates, stores and flies
-them, :mod:`linksim.mock_autopilot.mission`). ``x, y`` keep the form they travelled in: integers
+them, :mod:`linksim.mock_autopilot.mission_server`). ``x, y`` keep the form they travelled in: integers
 (degE7 for global frames, metres x 1e4 for local ones) when ``int_form``, else the floats of the
 older ``MISSION_ITEM`` (degrees or metres).
 """
@@ -67,7 +67,7 @@ class MissionItem:
     @classmethod
     def from_message(cls, msg) -> "MissionItem":
         """From a MISSION_ITEM_INT or MISSION_ITEM message."""
-        is_int = msg.get_type() == "MISSION_ITEM_INT"
+        is_int = msg.get_msgId() == mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT
         return cls(int(msg.seq), int(msg.frame), int(msg.command), int(msg.current),
                    int(msg.autocontinue), float(msg.param1), float(msg.param2), float(msg.param3),
                    float(msg.param4), msg.x, msg.y, float(msg.z),

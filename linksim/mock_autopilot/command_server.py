@@ -32,11 +32,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable
 
+from foundation.io import finite_or_none
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.geo import ned_from_global
-from linksim.mock_autopilot.mission import GLOBAL_FRAMES, GLOBAL_FRAMES_AMSL
-from linksim.mavproto.modes import Behaviour
+from linksim.mavproto.limits import MAX_ALTITUDE
+from linksim.mavproto.local_frame import Origin, ned_from_global
+from linksim.mavproto.mission_items import GLOBAL_FRAMES, GLOBAL_FRAMES_AMSL
+from linksim.mavproto.modes import Behaviour, Flavor, Mode, ModeTable
+from linksim.mock_autopilot.routing import Route
+
+if TYPE_CHECKING:
+    from linksim.mock_autopilot.failsafe import GcsLinkFailsafe
+    from linksim.mock_autopilot.navigator import Navigator
+    from linksim.mock_autopilot.offboard_setpoints import OffboardInput
+    from linksim.mock_autopilot.telemetry_streams import StreamTable, TelemetryBuilder
+    from linksim.mock_autopilot.vehicle import Vehicle
 
 M = mavlink
 ACCEPTED, DENIED, UNSUPPORTED, TEMPORARILY_REJECTED, FAILED = (
@@ -58,7 +69,7 @@ class CommandRequest:
     @classmethod
     def from_message(cls, msg) -> "CommandRequest":
         sender = (msg.get_srcSystem(), msg.get_srcComponent())
-        if msg.get_type() == "COMMAND_LONG":
+        if msg.get_msgId() == M.MAVLINK_MSG_ID_COMMAND_LONG:
             p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
             return cls(int(msg.command), tuple(float(x) for x in p), None, sender)
         frame = int(msg.frame)
@@ -80,14 +91,31 @@ def _as_int(x: float, low: int, high: int) -> int | None:
     return int(x)
 
 
-MAX_ALTITUDE = 10_000.0  # m: targets above this are refused as nonsense
+@dataclass(frozen=True)
+class CommandContext:
+    """What commands act on and read: the vehicle, its navigator and modes, the origin, the
+    telemetry (replies) and the per-link streams, the failsafes a mode command ends or needs,
+    the event log's ``record``, ``broadcast(msg)`` to every link, and the configured cruise
+    speed (DO_CHANGE_SPEED -2 restores it), m/s."""
+
+    vehicle: Vehicle
+    nav: Navigator
+    modes: ModeTable
+    origin: Origin
+    telemetry: TelemetryBuilder
+    streams: StreamTable
+    gcs_failsafe: GcsLinkFailsafe
+    offboard: OffboardInput
+    record: Callable[..., None]
+    broadcast: Callable[[object], None]
+    default_cruise_speed: float
 
 
 class CommandHandler:
-    """Executes commands on the autopilot ``core`` (a MockAutopilot)."""
+    """Executes commands (:class:`CommandContext`); targets above MAX_ALTITUDE m are refused."""
 
-    def __init__(self, core):
-        self.core = core
+    def __init__(self, context: CommandContext):
+        self.ctx = context
         c = M
         self._table = {
             c.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
@@ -107,8 +135,14 @@ class CommandHandler:
             c.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_message_interval,
         }
 
+    def routes(self) -> dict[int, Route]:
+        """COMMAND_LONG and COMMAND_INT (to our component), and the legacy SET_MODE."""
+        return {M.MAVLINK_MSG_ID_COMMAND_LONG: Route(self.handle),
+                M.MAVLINK_MSG_ID_COMMAND_INT: Route(self.handle),
+                M.MAVLINK_MSG_ID_SET_MODE: Route(self.handle_set_mode, to_component=False)}
+
     # ------------------------------------------------------------------ entry points
-    def handle(self, msg, link) -> None:
+    def handle(self, msg, link, now: float) -> None:
         """COMMAND_LONG or COMMAND_INT addressed to us."""
         req = CommandRequest.from_message(msg)
         handler = self._table.get(req.command)
@@ -119,41 +153,58 @@ class CommandHandler:
             out = handler(req, link)
             result, follow_up = out if isinstance(out, tuple) else (out, None)
         link.send(M.MAVLink_command_ack_message(req.command, result, 0, 0, req.sender[0], req.sender[1]))
-        self.core.record("command", command=req.command, result=int(result),
-                         params=[p if _finite(p) else None for p in req.p], link=link.index)
+        self.ctx.record("command", command=req.command, result=int(result),
+                         params=[finite_or_none(p) for p in req.p], link=link.index)
         if follow_up is not None:  # e.g. the message a REQUEST_MESSAGE asked for, after the ACK
             for m in follow_up if isinstance(follow_up, list) else [follow_up]:
                 link.send(m)
 
-    def handle_set_mode(self, msg, link) -> None:
+    def handle_set_mode(self, msg, link, now: float) -> None:
         """The legacy SET_MODE message (acknowledged as COMMAND_ACK for command id 11)."""
-        core = self.core
+        ctx = self.ctx
         mode = None
         if msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            mode = core.modes.from_custom_mode(msg.custom_mode)
+            mode = ctx.modes.from_custom_mode(msg.custom_mode)
         result = self._enter_mode(mode) if mode is not None else DENIED
         link.send(M.MAVLink_command_ack_message(M.MAVLINK_MSG_ID_SET_MODE, result, 0, 0,
                                                 msg.get_srcSystem(), msg.get_srcComponent()))
 
-    # ------------------------------------------------------------------ helpers
+    # ------------------------------------------------------------------ state changes
+    def set_armed(self, armed: bool, reason: str) -> None:
+        """Arm or disarm; clients hear the new state (and, on arming, the home position) at once."""
+        ctx = self.ctx
+        ctx.vehicle.armed = armed
+        ctx.nav.armed_changed()
+        ctx.record("armed" if armed else "disarmed", reason=reason)
+        if armed:
+            ctx.broadcast(ctx.telemetry.home_position())
+        ctx.broadcast(ctx.telemetry.heartbeat())
+
+    def _user_mode_change(self, mode: Mode) -> None:
+        """A mode change by command: it also ends a pending link-loss escalation."""
+        ctx = self.ctx
+        ctx.gcs_failsafe.mode_commanded()
+        ctx.nav.set_mode(mode, "command")
+        ctx.offboard.mode_commanded(mode.behaviour)
+
     def _enter_mode(self, mode) -> int:
-        core, nav = self.core, self.core.nav
+        ctx, nav = self.ctx, self.ctx.nav
         b = mode.behaviour
         if b is Behaviour.MISSION and nav.mission_count == 0:
-            core.record("mode_refused", mode=mode.name, reason="no mission")
+            ctx.record("mode_refused", mode=mode.name, reason="no mission")
             return DENIED
-        if b is Behaviour.GUIDED and core.flavor.value == "px4" and not core.setpoint_stream_alive():
-            core.record("mode_refused", mode=mode.name, reason="no offboard setpoint stream")
+        if b is Behaviour.GUIDED and ctx.modes.flavor is Flavor.PX4 and not ctx.offboard.stream_alive():
+            ctx.record("mode_refused", mode=mode.name, reason="no offboard setpoint stream")
             return TEMPORARILY_REJECTED
-        if b is Behaviour.TAKEOFF and not core.vehicle.armed:
-            core.record("mode_refused", mode=mode.name, reason="not armed")
+        if b is Behaviour.TAKEOFF and not ctx.vehicle.armed:
+            ctx.record("mode_refused", mode=mode.name, reason="not armed")
             return DENIED
-        core.user_mode_change(mode)
+        self._user_mode_change(mode)
         return ACCEPTED
 
     # ------------------------------------------------------------------ commands
     def _arm_disarm(self, req: CommandRequest, link) -> int:
-        core, v, nav = self.core, self.core.vehicle, self.core.nav
+        ctx, v, nav = self.ctx, self.ctx.vehicle, self.ctx.nav
         if req.p[0] >= 0.5:
             if v.armed:
                 return ACCEPTED
@@ -161,89 +212,89 @@ class CommandHandler:
                 return DENIED
             if v.battery.remaining(v.energy_j) <= 0.0:
                 return DENIED
-            core.set_armed(True, "command")
+            self.set_armed(True, "command")
             return ACCEPTED
         if not v.armed:
             return ACCEPTED
         if not v.landed and req.p[1] != FORCE_MAGIC:
             return DENIED
-        core.set_armed(False, "command" if v.landed else "forced in air")
+        self.set_armed(False, "command" if v.landed else "forced in air")
         return ACCEPTED
 
     def _takeoff(self, req: CommandRequest, link) -> int:
-        core, v = self.core, self.core.vehicle
+        ctx, v = self.ctx, self.ctx.vehicle
         if not v.armed:
             return DENIED
         p7 = req.p[6]
-        if core.flavor.value == "px4":
+        if ctx.modes.flavor is Flavor.PX4:
             if _finite(p7) and req.frame not in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-                altitude = p7 - core.origin.alt  # PX4: AMSL
+                altitude = p7 - ctx.origin.alt  # PX4: AMSL
             elif _finite(p7):
                 altitude = p7
             else:
-                altitude = core.nav.params.takeoff_alt
+                altitude = ctx.nav.params.takeoff_alt
         else:
-            if core.nav.mode.behaviour is not Behaviour.GUIDED:
+            if ctx.nav.mode.behaviour is not Behaviour.GUIDED:
                 return DENIED
-            altitude = p7 if _finite(p7) and p7 > 0 else core.nav.params.takeoff_alt
+            altitude = p7 if _finite(p7) and p7 > 0 else ctx.nav.params.takeoff_alt
         if not 0.0 < altitude <= MAX_ALTITUDE:
             return DENIED
-        core.nav.takeoff(altitude)
-        core.record("takeoff", altitude=altitude)
+        ctx.nav.takeoff(altitude)
+        ctx.record("takeoff", altitude=altitude)
         return ACCEPTED
 
     def _land(self, req, link) -> int:
-        return self._enter_mode(self.core.modes.for_behaviour(Behaviour.LAND))
+        return self._enter_mode(self.ctx.modes.for_behaviour(Behaviour.LAND))
 
     def _rtl(self, req, link) -> int:
-        return self._enter_mode(self.core.modes.for_behaviour(Behaviour.RTL))
+        return self._enter_mode(self.ctx.modes.for_behaviour(Behaviour.RTL))
 
     def _set_mode(self, req: CommandRequest, link) -> int:
-        mode = self.core.modes.from_do_set_mode(req.p[0], req.p[1], req.p[2])
+        mode = self.ctx.modes.from_do_set_mode(req.p[0], req.p[1], req.p[2])
         if mode is None:
-            self.core.record("mode_refused", request=list(req.p[:3]), reason="not a mode of the mock")
+            self.ctx.record("mode_refused", request=list(req.p[:3]), reason="not a mode of the mock")
             return DENIED
         return self._enter_mode(mode)
 
     def _mission_start(self, req: CommandRequest, link) -> int:
-        nav = self.core.nav
+        nav = self.ctx.nav
         if nav.mission_count == 0:
             return DENIED
         first = _as_int(req.p[0], 1, len(nav.store) - 1)
         if first is not None and first >= nav.first_seq:
             nav.set_current(first)
-        return self._enter_mode(self.core.modes.for_behaviour(Behaviour.MISSION))
+        return self._enter_mode(self.ctx.modes.for_behaviour(Behaviour.MISSION))
 
     def _set_mission_current(self, req: CommandRequest, link):
-        nav = self.core.nav
+        nav = self.ctx.nav
         seq = _as_int(req.p[0], 0, 65535)
         if seq is None or not nav.set_current(seq):
             return DENIED
-        return ACCEPTED, self.core.telemetry.mission_current()
+        return ACCEPTED, self.ctx.telemetry.mission_current()
 
     def _pause_continue(self, req: CommandRequest, link) -> int:
         if req.p[0] == 0:
-            return self._enter_mode(self.core.modes.for_behaviour(Behaviour.HOLD))
+            return self._enter_mode(self.ctx.modes.for_behaviour(Behaviour.HOLD))
         if req.p[0] == 1:
-            return self._enter_mode(self.core.modes.for_behaviour(Behaviour.MISSION))
+            return self._enter_mode(self.ctx.modes.for_behaviour(Behaviour.MISSION))
         return DENIED
 
     def _change_speed(self, req: CommandRequest, link) -> int:
-        core = self.core
+        ctx = self.ctx
         kind, speed = req.p[0], req.p[1]
         if not _finite(speed) or (speed < 0 and speed not in (-1.0, -2.0)):
             return DENIED
         if speed == -1.0:
             return ACCEPTED
         if speed == -2.0:
-            core.nav.params.cruise_speed = core.settings.cruise_speed
+            ctx.nav.params.cruise_speed = ctx.default_cruise_speed
             return ACCEPTED
         if kind in (0.0, 1.0) or not _finite(kind):
-            core.nav.params.cruise_speed = min(speed, core.vehicle.limits.v_max)
+            ctx.nav.params.cruise_speed = min(speed, ctx.vehicle.limits.v_max)
         elif kind == 2.0:
-            core.nav.params.mission_climb_rate = speed or None
+            ctx.nav.params.mission_climb_rate = speed or None
         elif kind == 3.0:
-            core.nav.params.mission_descent_rate = speed or None
+            ctx.nav.params.mission_descent_rate = speed or None
         else:
             return DENIED
         return ACCEPTED
@@ -251,22 +302,22 @@ class CommandHandler:
     def _target_ned(self, req: CommandRequest):
         """NED target of a positioned command (p5 lat, p6 lon, p7 alt); None where NaN.
         Raises ValueError for coordinates out of range."""
-        core = self.core
+        ctx = self.ctx
         lat, lon, alt = req.p[4], req.p[5], req.p[6]
         if (_finite(lat) and abs(lat) > 90) or (_finite(lon) and abs(lon) > 180) \
                 or (_finite(alt) and abs(alt) > MAX_ALTITUDE) or math.isinf(lat) or math.isinf(lon):
             raise ValueError("position out of range")
         north = east = down = None
         if _finite(lat) and _finite(lon) and not (lat == 0 and lon == 0):
-            north, east = ned_from_global(lat, lon, core.origin)
+            north, east = ned_from_global(lat, lon, ctx.origin)
         if _finite(alt):
             relative = req.frame is not None and req.frame in GLOBAL_FRAMES and req.frame not in GLOBAL_FRAMES_AMSL
-            down = -alt if relative else -(alt - core.origin.alt)
+            down = -alt if relative else -(alt - ctx.origin.alt)
         return north, east, down
 
     def _reposition(self, req: CommandRequest, link) -> int:
-        core = self.core
-        if not core.vehicle.armed:
+        ctx = self.ctx
+        if not ctx.vehicle.armed:
             return DENIED
         if req.frame is not None and req.frame not in GLOBAL_FRAMES:
             return UNSUPPORTED
@@ -276,14 +327,14 @@ class CommandHandler:
             return DENIED
         speed = req.p[0] if _finite(req.p[0]) and req.p[0] > 0 else None
         if speed is not None:
-            speed = min(speed, core.vehicle.limits.v_max)
-        core.nav.reposition(north, east, down, speed)
+            speed = min(speed, ctx.vehicle.limits.v_max)
+        ctx.nav.reposition(north, east, down, speed)
         return ACCEPTED
 
     def _set_home(self, req: CommandRequest, link):
-        core, v = self.core, self.core.vehicle
+        ctx, v = self.ctx, self.ctx.vehicle
         if req.p[0] == 1:
-            core.nav.home = (v.north, v.east, v.down if not v.landed else 0.0)
+            ctx.nav.home = (v.north, v.east, v.down if not v.landed else 0.0)
         else:
             try:
                 north, east, down = self._target_ned(req)
@@ -291,15 +342,15 @@ class CommandHandler:
                 return DENIED
             if north is None:
                 return DENIED
-            core.nav.home = (north, east, down if down is not None else 0.0)
-        core.record("home_set", home=list(core.nav.home))
-        return ACCEPTED, core.telemetry.home_position()
+            ctx.nav.home = (north, east, down if down is not None else 0.0)
+        ctx.record("home_set", home=list(ctx.nav.home))
+        return ACCEPTED, ctx.telemetry.home_position()
 
     def _request_message(self, req: CommandRequest, link):
         msg_id = _as_int(req.p[0], 0, 2**24 - 1)
         if msg_id is None:
             return DENIED
-        tel = self.core.telemetry
+        tel = self.ctx.telemetry
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT or not tel.can_build(msg_id):
             return UNSUPPORTED
         return ACCEPTED, tel.build(msg_id)
@@ -307,7 +358,7 @@ class CommandHandler:
     def _request_capabilities(self, req: CommandRequest, link):
         if req.p[0] != 1:
             return ACCEPTED  # param1 = 0: "do not send" per the spec
-        return ACCEPTED, self.core.telemetry.autopilot_version()
+        return ACCEPTED, self.ctx.telemetry.autopilot_version()
 
     def _set_message_interval(self, req: CommandRequest, link) -> int:
         msg_id, interval = _as_int(req.p[0], 0, 2**24 - 1), req.p[1]
@@ -315,10 +366,10 @@ class CommandHandler:
             return DENIED
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             return DENIED  # heartbeat runs on the wall clock at 1 Hz
-        ok = self.core.streams_of(link).set_interval_us(msg_id, interval, self.core.vehicle.t)
+        ok = self.ctx.streams.of(link).set_interval_us(msg_id, interval, self.ctx.vehicle.t)
         if not ok:
             return UNSUPPORTED
-        self.core.streams_changed()
+        self.ctx.streams.changed()
         return ACCEPTED
 
     def _get_message_interval(self, req: CommandRequest, link):
@@ -328,5 +379,5 @@ class CommandHandler:
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             interval = 1_000_000
         else:
-            interval = self.core.streams_of(link).interval_us(msg_id)
+            interval = self.ctx.streams.of(link).interval_us(msg_id)
         return ACCEPTED, M.MAVLink_message_interval_message(msg_id, interval)

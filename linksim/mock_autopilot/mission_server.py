@@ -34,12 +34,11 @@ from dataclasses import dataclass, replace
 from typing import Callable
 
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.geo import Origin, deg_e7
-from linksim.mavproto.mission import (  # noqa: F401  (the frame and command sets, re-exported)
-    DO_CHANGE_SPEED, DO_COMMANDS, GLOBAL_FRAMES, GLOBAL_FRAMES_AMSL, GLOBAL_FRAMES_RELATIVE,
-    LOCAL_FRAMES, NAV_COMMANDS, NAV_DELAY, NAV_LAND, NAV_LOITER_TIME, NAV_LOITER_UNLIM,
-    NAV_RETURN_TO_LAUNCH, NAV_TAKEOFF, NAV_WAYPOINT, POSITION_FRAMES, POSITIONED_COMMANDS,
-    USER_COMMANDS, MissionItem)
+from linksim.mavproto.local_frame import Origin, deg_e7
+from linksim.mock_autopilot.routing import Route
+from linksim.mavproto.mission_items import (DO_CHANGE_SPEED, DO_COMMANDS, GLOBAL_FRAMES, NAV_COMMANDS, NAV_DELAY,
+                                            NAV_LOITER_TIME, NAV_WAYPOINT, POSITION_FRAMES,
+                                            POSITIONED_COMMANDS, MissionItem)
 
 #: What the mock accepts in a mission.
 SUPPORTED_FRAMES = POSITION_FRAMES + (mavlink.MAV_FRAME_MISSION,)
@@ -232,15 +231,19 @@ class MissionProtocol:
         return items
 
     # ------------------------------------------------------------------ dispatch
-    def handle(self, msg, link, now: float) -> bool:
-        """Handle one mission-protocol message; returns False if it is not one."""
-        kind = msg.get_type()
-        handler = getattr(self, "_on_" + kind.lower(), None)
-        if handler is None:
-            return False
-        partner = Partner(link, msg.get_srcSystem(), msg.get_srcComponent())
-        handler(msg, partner, now)
-        return True
+    def routes(self) -> dict[int, Route]:
+        """The mission-protocol messages; each handler is told who the transfer is with."""
+        m = mavlink
+        handlers = {m.MAVLINK_MSG_ID_MISSION_COUNT: self._on_mission_count,
+                    m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self._on_mission_item_int,
+                    m.MAVLINK_MSG_ID_MISSION_ITEM: self._on_mission_item,
+                    m.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self._on_mission_request_list,
+                    m.MAVLINK_MSG_ID_MISSION_REQUEST_INT: self._on_mission_request_int,
+                    m.MAVLINK_MSG_ID_MISSION_REQUEST: self._on_mission_request,
+                    m.MAVLINK_MSG_ID_MISSION_ACK: self._on_mission_ack,
+                    m.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self._on_mission_clear_all,
+                    m.MAVLINK_MSG_ID_MISSION_SET_CURRENT: self._on_mission_set_current}
+        return {msg_id: Route(_with_partner(handler)) for msg_id, handler in handlers.items()}
 
     def poll(self, now: float) -> None:
         """Re-request or give up on a stalled upload (call often)."""
@@ -392,6 +395,11 @@ class MissionProtocol:
             self.log("mission_set_current_refused", seq=int(msg.seq))
         if self.current_message is not None:
             self._send(partner, self.current_message())
+
+
+def _with_partner(handler: Callable) -> Callable:
+    """A route handler (msg, link, now) calling ``handler(msg, partner, now)``."""
+    return lambda msg, link, now: handler(msg, Partner(link, msg.get_srcSystem(), msg.get_srcComponent()), now)
 
 
 def home_mission_item(origin: Origin, home_lat: float, home_lon: float) -> MissionItem:

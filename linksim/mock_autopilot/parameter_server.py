@@ -21,6 +21,7 @@ from typing import Callable
 
 from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.modes import Flavor
+from linksim.mock_autopilot.routing import Route
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
@@ -167,30 +168,30 @@ class ParameterServer:
         return mavlink.MAVLink_param_value_message(spec.name.encode(), value, spec.type,
                                                    len(self.specs), index)
 
-    def handle(self, msg, link) -> bool:
-        """Handle one parameter-protocol message; False if it is not one."""
-        kind = msg.get_type()
-        if kind == "PARAM_REQUEST_LIST":
-            for i in range(len(self.specs)):
-                link.send(self._value_message(i))
-            return True
-        if kind == "PARAM_REQUEST_READ":
-            index = int(msg.param_index)
-            if index < 0:
-                index = self._index.get(_param_name(msg.param_id), -1)
-            if 0 <= index < len(self.specs):
-                link.send(self._value_message(index))
-            return True
-        if kind == "PARAM_SET":
-            name = _param_name(msg.param_id)
-            index = self._index.get(name)
-            if index is None:
-                return True  # unknown: no answer, as firmware does
-            spec = self.specs[index]
-            self.set(name, decode_value(float(msg.param_value), spec.type, self.flavor))
+    def routes(self) -> dict[int, Route]:
+        return {mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: Route(self._on_request_list),
+                mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ: Route(self._on_request_read),
+                mavlink.MAVLINK_MSG_ID_PARAM_SET: Route(self._on_set)}
+
+    def _on_request_list(self, msg, link, now: float) -> None:
+        for i in range(len(self.specs)):
+            link.send(self._value_message(i))
+
+    def _on_request_read(self, msg, link, now: float) -> None:
+        index = int(msg.param_index)
+        if index < 0:
+            index = self._index.get(_param_name(msg.param_id), -1)
+        if 0 <= index < len(self.specs):
             link.send(self._value_message(index))
-            return True
-        return False
+
+    def _on_set(self, msg, link, now: float) -> None:
+        name = _param_name(msg.param_id)
+        index = self._index.get(name)
+        if index is None:
+            return  # unknown: no answer, as firmware does
+        spec = self.specs[index]
+        self.set(name, decode_value(float(msg.param_value), spec.type, self.flavor))
+        link.send(self._value_message(index))
 
 
 def _param_name(raw) -> str:

@@ -31,9 +31,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Callable
 
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.geo import deg_e7, global_from_ned
+from linksim.mavproto.local_frame import Origin, deg_e7, global_from_ned
+from linksim.mavproto.modes import Behaviour, Flavor, ModeTable
+
+if TYPE_CHECKING:
+    from linksim.mock_autopilot.failsafe import GcsLinkFailsafe
+    from linksim.mock_autopilot.geofence import FenceService
+    from linksim.mock_autopilot.navigator import Navigator
+    from linksim.mock_autopilot.vehicle import Vehicle
 
 M = mavlink
 UINT16_MAX = 65535
@@ -111,11 +119,57 @@ class StreamSchedule:
         return min(times) if times else math.inf
 
 
-class TelemetryBuilder:
-    """Builds messages from the autopilot's state (``core`` is a MockAutopilot)."""
+class StreamTable:
+    """The stream schedules of every link, and the simulated time the next stream is due."""
 
-    def __init__(self, core):
-        self.core = core
+    def __init__(self):
+        self._schedules: dict[int, StreamSchedule] = {}
+        self.next_due = 0.0
+
+    def add(self, link) -> None:
+        self._schedules[id(link)] = StreamSchedule()
+
+    def of(self, link) -> StreamSchedule:
+        return self._schedules[id(link)]
+
+    def changed(self) -> None:
+        """Recompute :attr:`next_due` after a rate change."""
+        self.next_due = min((s.next_due() for s in self._schedules.values()), default=math.inf)
+
+    def emit_due(self, now: float, links, build: Callable[[int], object]) -> None:
+        """Send every stream due at simulated time ``now``; each message is built once."""
+        built: dict = {}
+        for link in links:
+            for msg_id in self._schedules[id(link)].pop_due(now):
+                msg = built.get(msg_id)
+                if msg is None:
+                    msg = built[msg_id] = build(msg_id)
+                link.send(msg)
+        self.changed()
+
+
+@dataclass(frozen=True)
+class TelemetrySources:
+    """What the telemetry reads: the vehicle and its navigator, the flavour's modes, the origin,
+    the geofence and the ground-link failsafe (their states), the links' counters and the
+    loop's busy fraction (callables), and the vehicle's unique id."""
+
+    vehicle: Vehicle
+    nav: Navigator
+    modes: ModeTable
+    origin: Origin
+    fence: FenceService
+    gcs_failsafe: GcsLinkFailsafe
+    link_counters: Callable[[], dict]
+    loop_load: Callable[[], float]
+    uid: int
+
+
+class TelemetryBuilder:
+    """Builds messages from the vehicle's state (:class:`TelemetrySources`)."""
+
+    def __init__(self, sources: TelemetrySources):
+        self.src = sources
         self._builders = {
             M.MAVLINK_MSG_ID_SYS_STATUS: self.sys_status,
             M.MAVLINK_MSG_ID_GPS_RAW_INT: self.gps_raw_int,
@@ -140,38 +194,38 @@ class TelemetryBuilder:
     # ------------------------------------------------------------------ helpers
     @property
     def _ms(self) -> int:
-        return int(self.core.vehicle.t * 1000.0) & 0xFFFFFFFF
+        return int(self.src.vehicle.t * 1000.0) & 0xFFFFFFFF
 
     def _global(self, north: float, east: float):
-        return global_from_ned(north, east, self.core.origin)
+        return global_from_ned(north, east, self.src.origin)
 
     # ------------------------------------------------------------------ messages
     def heartbeat(self):
-        core = self.core
-        mode = core.nav.mode
-        if core.failsafe_active:
+        src = self.src
+        mode = src.nav.mode
+        if src.gcs_failsafe.active:
             status = M.MAV_STATE_CRITICAL
-        elif core.vehicle.armed:
+        elif src.vehicle.armed:
             status = M.MAV_STATE_ACTIVE
         else:
             status = M.MAV_STATE_STANDBY
         return M.MAVLink_heartbeat_message(
-            M.MAV_TYPE_QUADROTOR, core.flavor.autopilot,
-            core.modes.base_mode(mode, core.vehicle.armed), mode.custom_mode, status, 3)
+            M.MAV_TYPE_QUADROTOR, src.modes.flavor.autopilot,
+            src.modes.base_mode(mode, src.vehicle.armed), mode.custom_mode, status, 3)
 
     def sys_status(self):
-        core, v = self.core, self.core.vehicle
+        src, v = self.src, self.src.vehicle
         v.settle_energy()
-        c = core.link_counters()
+        c = src.link_counters()
         received = max(1, c["received"])
         dropped = c["dropped"]
         # the geofence as a "sensor": present, enabled while it is checked, unhealthy while breached
-        fence = core.fences
+        fence = src.fence
         present = _SENSORS | M.MAV_SYS_STATUS_GEOFENCE
         enabled = _SENSORS | (M.MAV_SYS_STATUS_GEOFENCE if fence.active else 0)
         health = _SENSORS | (0 if fence.breached else M.MAV_SYS_STATUS_GEOFENCE)
         return M.MAVLink_sys_status_message(
-            present, enabled, health, int(min(1000, core.loop_load * 1000)),
+            present, enabled, health, int(min(1000, src.loop_load() * 1000)),
             int(v.battery_voltage * 1000), int(min(32767, v.battery_current * 100)),
             int(round(100 * v.battery.remaining(v.energy_j))),
             int(min(10000, 10000 * dropped / received)), min(UINT16_MAX, dropped),
@@ -179,10 +233,10 @@ class TelemetryBuilder:
             min(UINT16_MAX, c["rejected_replayed"]), min(UINT16_MAX, c["bad_data"]))
 
     def gps_raw_int(self):
-        core, v = self.core, self.core.vehicle
+        src, v = self.src, self.src.vehicle
         fix, env = v.gps, v.env
         lat, lon = self._global(fix.north, fix.east)
-        alt_mm = int(round((core.origin.alt - fix.down) * 1000))
+        alt_mm = int(round((src.origin.alt - fix.down) * 1000))
         vel = math.hypot(fix.vn, fix.ve)
         cog = int(round(math.degrees(math.atan2(fix.ve, fix.vn)) * 100)) % 36000 if vel > 0.1 else UINT16_MAX
         return M.MAVLink_gps_raw_int_message(
@@ -191,32 +245,32 @@ class TelemetryBuilder:
             int(max(env.gps_noise_h, 0.01) * 1000), int(max(env.gps_noise_v, 0.01) * 1000), 100, 0, 0)
 
     def attitude(self):
-        v = self.core.vehicle
+        v = self.src.vehicle
         return M.MAVLink_attitude_message(self._ms, v.roll, v.pitch, v.yaw, v.roll_rate,
                                           v.pitch_rate, v.yaw_rate)
 
     def local_position_ned(self):
-        v = self.core.vehicle
+        v = self.src.vehicle
         return M.MAVLink_local_position_ned_message(self._ms, v.north, v.east, v.down,
                                                     v.ground_vn, v.ground_ve, v.vd)
 
     def global_position_int(self):
-        core, v = self.core, self.core.vehicle
+        src, v = self.src, self.src.vehicle
         lat, lon = self._global(v.north, v.east)
         hdg = int(round(math.degrees(v.yaw) * 100)) % 36000
         return M.MAVLink_global_position_int_message(
-            self._ms, deg_e7(lat), deg_e7(lon), int(round((core.origin.alt - v.down) * 1000)),
+            self._ms, deg_e7(lat), deg_e7(lon), int(round((src.origin.alt - v.down) * 1000)),
             int(round(-v.down * 1000)), int(round(v.ground_vn * 100)), int(round(v.ground_ve * 100)),
             int(round(v.vd * 100)), hdg)
 
     def mission_current(self):
-        nav = self.core.nav
-        in_mission = nav.mode.behaviour.value == "mission"
+        nav = self.src.nav
+        in_mission = nav.mode.behaviour is Behaviour.MISSION
         return M.MAVLink_mission_current_message(nav.current, nav.mission_count, nav.mission_state,
                                                  1 if in_mission else 2)
 
     def battery_status(self):
-        v = self.core.vehicle
+        v = self.src.vehicle
         v.settle_energy()
         b = v.battery
         cell_mv = int(v.battery_voltage / b.cells * 1000)
@@ -228,10 +282,10 @@ class TelemetryBuilder:
             M.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0)
 
     def extended_sys_state(self):
-        core, v = self.core, self.core.vehicle
+        src, v = self.src, self.src.vehicle
         if v.landed:
             landed = M.MAV_LANDED_STATE_ON_GROUND
-        elif v.vd > 0.3 and core.nav.mode.behaviour.value in ("land", "rtl"):
+        elif v.vd > 0.3 and src.nav.mode.behaviour in (Behaviour.LAND, Behaviour.RTL):
             landed = M.MAV_LANDED_STATE_LANDING
         elif v.vd < -0.3 and -v.down < 2.0:
             landed = M.MAV_LANDED_STATE_TAKEOFF
@@ -240,35 +294,35 @@ class TelemetryBuilder:
         return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)
 
     def home_position(self):
-        core = self.core
-        hn, he, hd = core.nav.home
+        src = self.src
+        hn, he, hd = src.nav.home
         lat, lon = self._global(hn, he)
         return M.MAVLink_home_position_message(
-            deg_e7(lat), deg_e7(lon), int(round((core.origin.alt - hd) * 1000)), hn, he, hd,
-            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(core.vehicle.t * 1e6))
+            deg_e7(lat), deg_e7(lon), int(round((src.origin.alt - hd) * 1000)), hn, he, hd,
+            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(src.vehicle.t * 1e6))
 
     def vfr_hud(self):
-        core, v = self.core, self.core.vehicle
+        src, v = self.src, self.src.vehicle
         heading = int(round(math.degrees(v.yaw))) % 360
         throttle = 0 if v.landed else 50
         return M.MAVLink_vfr_hud_message(v.airspeed, v.ground_speed, heading, throttle,
-                                         core.origin.alt - v.down, -v.vd)
+                                         src.origin.alt - v.down, -v.vd)
 
     def autopilot_version(self):
-        core = self.core
+        src = self.src
         caps = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
                 | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
-        if core.flavor.value == "px4":
+        if src.modes.flavor is Flavor.PX4:
             caps |= M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
             version = (1 << 24) | (15 << 16) | (0 << 8) | 255  # 1.15.0 official
         else:
             caps |= M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
             version = (4 << 24) | (5 << 16) | (0 << 8) | 255  # 4.5.0 official
         return M.MAVLink_autopilot_version_message(
-            caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, core.uid, [0] * 18)
+            caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, src.uid, [0] * 18)
 
     def mission_item_reached(self, seq: int):
         return M.MAVLink_mission_item_reached_message(seq)

@@ -15,8 +15,9 @@ import math
 import time
 
 from linksim.mavproto.dialect import mavlink as M
-from linksim.mavproto.geo import from_degE7, ned_from_global
+from linksim.mavproto.local_frame import from_degE7, ned_from_global
 from linksim.mavproto.modes import Behaviour, Flavor
+from linksim.mock_autopilot.routing import Route
 from linksim.mock_autopilot.vehicle import Setpoint
 
 MAX_SETPOINT_DISTANCE = 1e6  # m from the origin: farther setpoints are refused as nonsense
@@ -25,7 +26,6 @@ LOCAL_FRAMES = (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED)
 GLOBAL_FRAMES = (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                  M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, M.MAV_FRAME_GLOBAL,
                  M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT)
-SETPOINT_MESSAGES = ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT")
 
 
 class _Refused(Exception):
@@ -71,7 +71,7 @@ def setpoint_from_message(msg, vehicle, origin) -> Setpoint:
     mask = int(msg.type_mask)
     use_pos_xy, use_pos_z = not (mask & 0b011), not (mask & 0b100)
     use_vel_xy, use_vel_z = not (mask & 0b011000), not (mask & 0b100000)
-    if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+    if msg.get_msgId() == M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED:
         north, east, down = _local_position(msg, vehicle, use_pos_xy, use_pos_z)
     else:
         north, east, down = _global_position(msg, origin, use_pos_xy, use_pos_z)
@@ -95,7 +95,12 @@ class OffboardInput:
         self.setpoint: Setpoint | None = None
         self.setpoint_wall: float | None = None
 
-    def handle(self, msg, now: float) -> None:
+    def routes(self) -> dict[int, Route]:
+        """The setpoint messages (taken whatever their target component, as PX4 does)."""
+        return {msg_id: Route(self.handle, to_component=False) for msg_id in (
+            M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, M.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT)}
+
+    def handle(self, msg, link, now: float) -> None:
         """A SET_POSITION_TARGET_* message at wall time ``now``."""
         try:
             sp = setpoint_from_message(msg, self.vehicle, self.origin)
