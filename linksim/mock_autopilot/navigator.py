@@ -7,16 +7,13 @@ Runs entirely on simulated time (it is called once per physics step). Behaviour 
 - HOLD: brake to the stopping point and hold it (or a DO_REPOSITION target); on the ground:
   stay.
 - TAKEOFF: climb vertically to the takeoff altitude, then hold (PX4 switches to AUTO_LOITER).
-- MISSION: fly the mission from the current item. Navigation items: NAV_WAYPOINT (hold time
-  param1 s, acceptance radius param2 m or NAV_ACC_RAD; a fly-through waypoint also counts as
-  reached once the vehicle has passed the plane through it normal to the leg), NAV_TAKEOFF,
-  NAV_LAND, NAV_LOITER_TIME, NAV_LOITER_UNLIM, NAV_DELAY, NAV_RETURN_TO_LAUNCH (switches to
-  RTL). Immediate items (DO_CHANGE_SPEED, MAV_CMD_USER_1..5) execute the instant the mission
-  reaches them and are *recorded* with their simulated time (``on_executed``). Started on the
-  ground, the vehicle first climbs to the first waypoint's altitude (PX4's mission takeoff).
-  Every completed item, immediate ones included, is reported by ``on_reached`` (MAVSDK decides
-  "finished" from the last reached item); after the last one the mission is COMPLETE and the
-  vehicle holds there (or lands/returns if the last item says so).
+- MISSION: fly the mission from the current item, each navigation item as a
+  :class:`~.mission_legs.MissionLeg` (NAV_RETURN_TO_LAUNCH switches to RTL). Immediate items
+  (DO_CHANGE_SPEED, MAV_CMD_USER_1..5) execute the instant the mission reaches them and are
+  *recorded* with their simulated time (``on_executed``). Every completed item, immediate ones
+  included, is reported by ``on_reached`` (MAVSDK decides "finished" from the last reached
+  item); after the last one the mission is COMPLETE and the vehicle holds there (or
+  lands/returns if the last item says so).
 - RTL: climb to the RTL altitude, fly at cruise speed to the destination ``rtl_destination``
   chooses when RTL starts (home, or a rally point: :mod:`.geofence`), descend, land.
 - LAND: descend where it is (descent rate, then land_speed near the ground) and land.
@@ -33,8 +30,9 @@ from typing import Callable
 
 from linksim.mavproto import mission_items as mi
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.local_frame import Origin, ned_from_global
-from linksim.mavproto.modes import Behaviour, Mode, ModeTable
+from linksim.mavproto.local_frame import Origin
+from linksim.mavproto.modes import Behaviour, Flavor, Mode, ModeTable
+from linksim.mock_autopilot.mission_legs import MissionLeg, descent_setpoint
 from linksim.mock_autopilot.mission_server import MissionStore
 from linksim.mock_autopilot.vehicle import Setpoint, Vehicle
 
@@ -90,19 +88,13 @@ class Navigator:
         self.home = (0.0, 0.0, 0.0)  # NED of home (set at arming)
         self.mission_state = NO_MISSION
         self.current = self.first_seq
-        self._item_started = False
-        self._leg_start = (0.0, 0.0)
-        self._hold_until: float | None = None
+        self._leg: MissionLeg | None = None  # the navigation item being flown
         self._phase = None  # per-behaviour sub-state
         self._hold_point: tuple | None = None
         self._hold_speed: float | None = None
         self._guided: Setpoint | None = None
         self._landed_since: float | None = None
         self._was_airborne = False  # auto-disarm only after a flight, not after arming on the ground
-        self._target: tuple | None = None
-        self._last_nav = False
-        self._mission_takeoff = False
-        self._takeoff_point: tuple | None = None
         self.executed: list[ExecutedCommand] = []
         #: (north, east) -> (north, east, rally index or None): where RTL goes; default home
         self.rtl_destination: Callable[[float, float], tuple] = lambda n, e: (*self.home[:2], None)
@@ -121,8 +113,7 @@ class Navigator:
     def mission_replaced(self) -> None:
         """A new mission was stored (upload or clear)."""
         self.current = self.first_seq
-        self._item_started = False
-        self._hold_until = None
+        self._leg = None
         if self.mission_count == 0:
             self.mission_state = NO_MISSION
         elif self.mode.behaviour is Behaviour.MISSION and self.vehicle.armed:
@@ -136,8 +127,7 @@ class Navigator:
         if not self.first_seq <= seq < len(self.store):
             return False
         self.current = seq
-        self._item_started = False
-        self._hold_until = None
+        self._leg = None
         if self.mission_state == COMPLETE:
             self.mission_state = ACTIVE if self.mode.behaviour is Behaviour.MISSION else PAUSED
         self.on_current(seq)
@@ -159,7 +149,7 @@ class Navigator:
             if self.mission_state == COMPLETE:
                 self.current = self.first_seq  # a finished mission restarts from the beginning
                 self.on_current(self.current)
-            self._item_started = False
+            self._leg = None
             if self.mission_count and self.vehicle.armed:
                 self.mission_state = ACTIVE
         elif previous.behaviour is Behaviour.MISSION and self.mission_state == ACTIVE:
@@ -181,7 +171,7 @@ class Navigator:
                     self.current = self.first_seq
                     self.on_current(self.current)
                 self.mission_state = ACTIVE
-                self._item_started = False
+                self._leg = None
         elif self.mission_state == ACTIVE:
             self.mission_state = PAUSED
 
@@ -191,7 +181,7 @@ class Navigator:
         v = self.vehicle
         point = (v.north if north is None else north, v.east if east is None else east,
                  v.down if down is None else down)
-        if self.modes.flavor.value == "ardupilot":
+        if self.modes.flavor is Flavor.ARDUPILOT:
             self.switch(Behaviour.GUIDED, "reposition")
             self._guided = Setpoint("goto", point[0], point[1], point[2],
                                     speed=speed or self.params.cruise_speed)
@@ -215,7 +205,7 @@ class Navigator:
         """The setpoint stream stopped: PX4 leaves OFFBOARD for HOLD; ArduCopter stops in GUIDED."""
         if self.mode.behaviour is not Behaviour.GUIDED:
             return
-        if self.modes.flavor.value == "px4":
+        if self.modes.flavor is Flavor.PX4:
             self.switch(Behaviour.HOLD, "offboard setpoint timeout")
         else:
             self._guided = None  # hold where it is
@@ -285,7 +275,7 @@ class Navigator:
             self._phase = (v.north, v.east, -self.params.takeoff_alt)
         n, e, d = self._phase
         if abs(v.down - d) < self.params.alt_acceptance:
-            if self.modes.flavor.value == "px4":
+            if self.modes.flavor is Flavor.PX4:
                 self.switch(Behaviour.HOLD, "takeoff complete")
             else:
                 self._guided = Setpoint("goto", n, e, d, speed=v.limits.v_max)
@@ -294,7 +284,7 @@ class Navigator:
 
     def takeoff(self, altitude: float) -> None:
         """Start a takeoff to ``altitude`` m above home (NAV_TAKEOFF command)."""
-        if self.modes.flavor.value == "px4":
+        if self.modes.flavor is Flavor.PX4:
             self.switch(Behaviour.TAKEOFF, "takeoff command")
             self._phase = (self.vehicle.north, self.vehicle.east, -altitude)
         else:  # ArduCopter: NAV_TAKEOFF in GUIDED climbs and then holds in GUIDED
@@ -302,18 +292,13 @@ class Navigator:
             self._guided = Setpoint("goto", v.north, v.east, -altitude, speed=v.limits.v_max)
 
     # -- land / rtl ----------------------------------------------------------------
-    def _descent(self, n: float, e: float) -> Setpoint:
-        v, lim = self.vehicle, self.vehicle.limits
-        rate = lim.land_speed if -v.down <= lim.land_slow_alt else lim.descent_rate
-        return Setpoint("goto", n, e, None, vd=rate, speed=self.params.cruise_speed, stop=True)
-
     def _land_setpoint(self) -> Setpoint:
         v = self.vehicle
         if v.landed:
             return Setpoint()
         if self._phase is None:
             self._phase = (v.north, v.east)
-        return self._descent(*self._phase)
+        return descent_setpoint(v, *self._phase, self.params.cruise_speed)
 
     def _rtl_setpoint(self) -> Setpoint:
         v, p = self.vehicle, self.params
@@ -334,7 +319,7 @@ class Navigator:
             if math.hypot(v.north - hn, v.east - he) < p.acceptance_radius and math.hypot(v.vn, v.ve) < 0.5:
                 self._phase = ("land", alt_d)
             return Setpoint("goto", hn, he, alt_d, speed=p.cruise_speed, stop=True)
-        return self._descent(hn, he)
+        return descent_setpoint(v, hn, he, p.cruise_speed)
 
     # -- mission -------------------------------------------------------------------
     def _mission_setpoint(self) -> Setpoint:
@@ -355,11 +340,15 @@ class Navigator:
                 self._execute(item)
                 self._advance()
                 continue
-            if not self._item_started:
-                self._start_nav(item)
-            sp = self._nav_setpoint(item)
+            if self._leg is None:
+                last_nav = not any(it.is_nav for it in self.store.items[self.current + 1:])
+                self._leg = MissionLeg.start(item, self.vehicle, self.origin, self.params.takeoff_alt, last_nav)
+            if item.command == mi.NAV_RETURN_TO_LAUNCH:
+                return self._return_ending_mission()
+            sp = self._leg.setpoint(self.vehicle, self.params)
             if sp is not None:
                 return sp
+            self._advance()
         if self.mode.behaviour is Behaviour.RTL:
             return self._rtl_setpoint()
         return self._hold_setpoint()
@@ -367,8 +356,7 @@ class Navigator:
     def _advance(self) -> None:
         reached = self.current
         self.current += 1
-        self._item_started = False
-        self._hold_until = None
+        self._leg = None
         if self.current < len(self.store):
             self.on_reached(reached)
             self.on_current(self.current)
@@ -377,6 +365,15 @@ class Navigator:
             # to the last "reached" already sees the mission finished.
             self._finish_mission()
             self.on_reached(reached)
+
+    def _return_ending_mission(self) -> Setpoint:
+        """A NAV_RETURN_TO_LAUNCH item: the mission is complete, without MISSION_ITEM_REACHED for
+        it (MAVSDK counts an RTL tail as never reached), and the vehicle returns."""
+        self.current = len(self.store) - 1
+        self.mission_state = COMPLETE
+        self.on_event("mission_complete", items=self.mission_count, ending="rtl")
+        self.switch(Behaviour.RTL, "mission RTL item")
+        return self._rtl_setpoint()
 
     def _finish_mission(self) -> None:
         self.current = len(self.store) - 1
@@ -414,117 +411,6 @@ class Navigator:
         self.executed.append(cmd)
         self.on_executed(cmd)
 
-    def target_of(self, item: mi.MissionItem) -> tuple[float | None, float | None, float | None]:
-        """NED target of a positioned item; None where the item keeps the current value."""
-        north = east = down = None
-        if item.frame in mi.GLOBAL_FRAMES:
-            lat, lon = item.x_float(), item.y_float()
-            if math.isfinite(lat) and math.isfinite(lon) and not (item.x_int() == 0 and item.y_int() == 0):
-                north, east = ned_from_global(lat, lon, self.origin)
-            if math.isfinite(item.z):
-                down = -(item.z - self.origin.alt) if item.frame in mi.GLOBAL_FRAMES_AMSL else -item.z
-        elif item.frame in mi.LOCAL_FRAMES:
-            north, east = item.x_float(), item.y_float()
-            if math.isfinite(item.z):
-                down = item.z
-        elif item.frame == mavlink.MAV_FRAME_MISSION and math.isfinite(item.z) and item.command == mi.NAV_TAKEOFF:
-            down = -item.z
-        return north, east, down
-
-    def _start_nav(self, item: mi.MissionItem) -> None:
-        v = self.vehicle
-        self._item_started = True
-        self._leg_start = (v.north, v.east)
-        self._hold_until = None
-        self._last_nav = not any(it.is_nav for it in self.store.items[self.current + 1:])
-        n, e, d = self.target_of(item)
-        if item.command == mi.NAV_TAKEOFF:
-            d = d if d is not None and d < -0.5 else -self.params.takeoff_alt
-            self._target = (v.north, v.east, d)
-        elif item.command == mi.NAV_RETURN_TO_LAUNCH:
-            self._target = None
-        elif item.command == mi.NAV_DELAY:
-            self._target = (v.north, v.east, v.down)
-            self._hold_until = v.t + item.param1
-        else:
-            self._target = (v.north if n is None else n, v.east if e is None else e,
-                            v.down if d is None else d)
-        # Started on the ground: climb first (PX4's mission takeoff), then fly the leg.
-        self._mission_takeoff = v.landed and item.command not in (mi.NAV_TAKEOFF, mi.NAV_LAND,
-                                                                  mi.NAV_RETURN_TO_LAUNCH)
-        if self._mission_takeoff and self._target is not None:
-            alt_d = self._target[2] if self._target[2] < -0.5 else -self.params.takeoff_alt
-            self._target = (self._target[0], self._target[1], alt_d)
-            self._takeoff_point = (v.north, v.east, alt_d)
-
-    def _nav_setpoint(self, item: mi.MissionItem) -> Setpoint | None:
-        """The setpoint towards a navigation item, or None if the item completed this step."""
-        v, p = self.vehicle, self.params
-        climb = p.mission_climb_rate
-        cmd = item.command
-        if cmd == mi.NAV_RETURN_TO_LAUNCH:
-            # Completing the mission by returning: no MISSION_ITEM_REACHED for this item
-            # (MAVSDK counts an RTL tail as never reached).
-            self.current = len(self.store) - 1
-            self.mission_state = COMPLETE
-            self.on_event("mission_complete", items=self.mission_count, ending="rtl")
-            self.switch(Behaviour.RTL, "mission RTL item")
-            return self._rtl_setpoint()
-        tn, te, td = self._target
-        if self._mission_takeoff:
-            if abs(v.down - self._takeoff_point[2]) >= p.alt_acceptance:
-                n0, e0, d0 = self._takeoff_point
-                return Setpoint("goto", n0, e0, d0, speed=0.0, climb_rate=climb)
-            self._mission_takeoff = False
-            self._leg_start = (v.north, v.east)
-        if cmd == mi.NAV_TAKEOFF:
-            if abs(v.down - td) < p.alt_acceptance:
-                self._advance()
-                return None
-            return Setpoint("goto", tn, te, td, speed=0.0, climb_rate=climb)
-        if cmd == mi.NAV_LAND:
-            dist = math.hypot(tn - v.north, te - v.east)
-            if dist > p.acceptance_radius and not v.landed:
-                return Setpoint("goto", tn, te, v.down, speed=p.cruise_speed, stop=True)
-            if v.landed:
-                self._advance()
-                return None
-            return self._descent(tn, te)
-        if cmd == mi.NAV_DELAY:
-            if v.t >= self._hold_until:
-                self._advance()
-                return None
-            return Setpoint("goto", tn, te, td, speed=v.limits.v_max, stop=True)
-        return self._waypoint_setpoint(item)
-
-    def _waypoint_setpoint(self, item: mi.MissionItem) -> Setpoint | None:
-        """NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LOITER_UNLIM: fly to the target, hold, complete."""
-        v, p = self.vehicle, self.params
-        climb, descent = p.mission_climb_rate, p.mission_descent_rate
-        cmd = item.command
-        tn, te, td = self._target
-        hold = item.param1 if cmd in (mi.NAV_WAYPOINT, mi.NAV_LOITER_TIME) and math.isfinite(item.param1) else 0.0
-        stop = cmd != mi.NAV_WAYPOINT or hold > 0 or self._last_nav
-        if self._hold_until is None:
-            radius = item.param2 if cmd == mi.NAV_WAYPOINT and math.isfinite(item.param2) and item.param2 > 0 \
-                else p.acceptance_radius
-            dn, de = tn - v.north, te - v.east
-            close = math.hypot(dn, de) <= radius
-            ln, le = tn - self._leg_start[0], te - self._leg_start[1]
-            passed = not stop and (ln * dn + le * de) <= 0.0 and (ln or le)
-            if (close or passed) and abs(v.down - td) < p.alt_acceptance:
-                if cmd == mi.NAV_LOITER_UNLIM:
-                    self._hold_until = math.inf
-                elif hold > 0:
-                    self._hold_until = v.t + hold
-                else:
-                    self._advance()
-                    return None
-        elif v.t >= self._hold_until:
-            self._advance()
-            return None
-        return Setpoint("goto", tn, te, td, speed=p.cruise_speed, stop=stop,
-                        climb_rate=climb, descent_rate=descent)
 
 
 def _climbs(sp: Setpoint) -> bool:
