@@ -93,3 +93,11 @@ def require_finite(values: Mapping[str, float], minimum: float = 0.0, inclusive:
     for name, value in values.items():
         if not math.isfinite(value) or value < minimum or (not inclusive and value == minimum):
             raise ValueError(f"{prefix}{name} must be a finite number {relation} {minimum:g}, got {value!r}")
+
+
+def sign_problem(value: Any, allow_zero: bool = False) -> str | None:
+    """``"must be a positive number"`` (``"must be a non-negative number"`` with ``allow_zero``)
+    if ``value`` is not a finite int or float > 0 (>= 0); None if it is."""
+    if isinstance(value, (int, float)) and math.isfinite(value) and (value >= 0 if allow_zero else value > 0):
+        return None
+    return "must be a non-negative number" if allow_zero else "must be a positive number"

@@ -72,12 +72,17 @@ class FixedParameters:
 class MockAutopilot:
     """A SITL-style mock autopilot.
 
-    Use in-process (tests, the bridge)::
+    Use in-process (tests)::
 
-        with MockAutopilot(AutopilotSettings(urls=("udpin:127.0.0.1:0",), speedup=20)) as ap:
-            url = ap.links[0].client_url()      # "udpout:127.0.0.1:PORT" for pymavlink
+        settings = AutopilotSettings(flavor="px4", urls=("udpin:127.0.0.1:0",), speedup=20, seed=1,
+                                     limits=VehicleLimits(v_max=sc.V_max), takeoff_alt=sc.H,
+                                     propulsion=Propulsion.from_scenario(sc))  # linksim.flight.mock_vehicle
+        with MockAutopilot(settings) as ap:
+            url = ap.links[0].client_url()          # "udpout:127.0.0.1:PORT" (pymavlink)
+            url = ap.links[0].client_url("mavsdk")  # "udpout://127.0.0.1:PORT" (MAVSDK)
             ...
-            ap.probe.snapshot(), ap.probe.executed_commands(), ap.probe.events()
+            ap.probe.snapshot(), ap.probe.executed_commands(), ap.probe.events("mode")
+            ap.probe.wait_until(lambda s: s.landed and not s.armed, timeout=10)
 
     or blocking in the current thread with :meth:`run` (the CLI does that). ``start`` opens
     every link before returning (so ports are known) and raises :class:`LinkError` if one

@@ -80,13 +80,9 @@ class CommandRequest:
         return cls(int(msg.command), tuple(float(v) for v in p), frame, sender)
 
 
-def _finite(x: float) -> bool:
-    return x == x and math.isfinite(x)
-
-
 def _as_int(x: float, low: int, high: int) -> int | None:
     """``x`` as an integer in [low, high], or None (NaN, infinite, fractional junk far out)."""
-    if not _finite(x) or not low <= x <= high:
+    if not math.isfinite(x) or not low <= x <= high:
         return None
     return int(x)
 
@@ -227,16 +223,16 @@ class CommandHandler:
             return DENIED
         p7 = req.p[6]
         if ctx.modes.flavor is Flavor.PX4:
-            if _finite(p7) and req.frame not in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            if math.isfinite(p7) and req.frame not in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
                 altitude = p7 - ctx.origin.alt  # PX4: AMSL
-            elif _finite(p7):
+            elif math.isfinite(p7):
                 altitude = p7
             else:
                 altitude = ctx.nav.params.takeoff_alt
         else:
             if ctx.nav.mode.behaviour is not Behaviour.GUIDED:
                 return DENIED
-            altitude = p7 if _finite(p7) and p7 > 0 else ctx.nav.params.takeoff_alt
+            altitude = p7 if math.isfinite(p7) and p7 > 0 else ctx.nav.params.takeoff_alt
         if not 0.0 < altitude <= MAX_ALTITUDE:
             return DENIED
         ctx.nav.takeoff(altitude)
@@ -282,14 +278,14 @@ class CommandHandler:
     def _change_speed(self, req: CommandRequest, link) -> int:
         ctx = self.ctx
         kind, speed = req.p[0], req.p[1]
-        if not _finite(speed) or (speed < 0 and speed not in (-1.0, -2.0)):
+        if not math.isfinite(speed) or (speed < 0 and speed not in (-1.0, -2.0)):
             return DENIED
         if speed == -1.0:
             return ACCEPTED
         if speed == -2.0:
             ctx.nav.params.cruise_speed = ctx.default_cruise_speed
             return ACCEPTED
-        if kind in (0.0, 1.0) or not _finite(kind):
+        if kind in (0.0, 1.0) or not math.isfinite(kind):
             ctx.nav.params.cruise_speed = min(speed, ctx.vehicle.limits.v_max)
         elif kind == 2.0:
             ctx.nav.params.mission_climb_rate = speed or None
@@ -304,13 +300,13 @@ class CommandHandler:
         Raises ValueError for coordinates out of range."""
         ctx = self.ctx
         lat, lon, alt = req.p[4], req.p[5], req.p[6]
-        if (_finite(lat) and abs(lat) > 90) or (_finite(lon) and abs(lon) > 180) \
-                or (_finite(alt) and abs(alt) > MAX_ALTITUDE) or math.isinf(lat) or math.isinf(lon):
+        if (math.isfinite(lat) and abs(lat) > 90) or (math.isfinite(lon) and abs(lon) > 180) \
+                or (math.isfinite(alt) and abs(alt) > MAX_ALTITUDE) or math.isinf(lat) or math.isinf(lon):
             raise ValueError("position out of range")
         north = east = down = None
-        if _finite(lat) and _finite(lon) and not (lat == 0 and lon == 0):
+        if math.isfinite(lat) and math.isfinite(lon) and not (lat == 0 and lon == 0):
             north, east = ned_from_global(lat, lon, ctx.origin)
-        if _finite(alt):
+        if math.isfinite(alt):
             relative = req.frame is not None and req.frame in GLOBAL_FRAMES and req.frame not in GLOBAL_FRAMES_AMSL
             down = -alt if relative else -(alt - ctx.origin.alt)
         return north, east, down
@@ -325,7 +321,7 @@ class CommandHandler:
             north, east, down = self._target_ned(req)
         except ValueError:
             return DENIED
-        speed = req.p[0] if _finite(req.p[0]) and req.p[0] > 0 else None
+        speed = req.p[0] if math.isfinite(req.p[0]) and req.p[0] > 0 else None
         if speed is not None:
             speed = min(speed, ctx.vehicle.limits.v_max)
         ctx.nav.reposition(north, east, down, speed)
@@ -362,7 +358,7 @@ class CommandHandler:
 
     def _set_message_interval(self, req: CommandRequest, link) -> int:
         msg_id, interval = _as_int(req.p[0], 0, 2**24 - 1), req.p[1]
-        if msg_id is None or not _finite(interval) or interval > 2**31 - 1:
+        if msg_id is None or not math.isfinite(interval) or interval > 2**31 - 1:
             return DENIED
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             return DENIED  # heartbeat runs on the wall clock at 1 Hz

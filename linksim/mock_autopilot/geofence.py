@@ -131,7 +131,7 @@ class FenceService:
         return ned_from_global(lat, lon, self.origin)
 
     def mission_kinds(self) -> dict[int, MissionKind]:
-        """The FENCE and RALLY mission types this mock stores (:class:`~.mission.MissionKind`)."""
+        """The FENCE and RALLY mission types this mock stores (:class:`~.mission_server.MissionKind`)."""
         return {fz.MISSION_TYPE_FENCE: MissionKind("fence", self.fence_store, fz.fence_item_result,
                                                    _list_result(fz.geofence_from_items), self._fence_replaced),
                 fz.MISSION_TYPE_RALLY: MissionKind("rally", self.rally_store, fz.rally_item_result,

@@ -31,14 +31,15 @@ from __future__ import annotations
 import math
 import zlib
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import Callable
 
 from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.local_frame import Origin, deg_e7
-from linksim.mock_autopilot.routing import Route
 from linksim.mavproto.mission_items import (DO_CHANGE_SPEED, DO_COMMANDS, GLOBAL_FRAMES, NAV_COMMANDS, NAV_DELAY,
                                             NAV_LOITER_TIME, NAV_WAYPOINT, POSITION_FRAMES,
                                             POSITIONED_COMMANDS, MissionItem)
+from linksim.mock_autopilot.routing import Route
 
 #: What the mock accepts in a mission.
 SUPPORTED_FRAMES = POSITION_FRAMES + (mavlink.MAV_FRAME_MISSION,)
@@ -235,11 +236,11 @@ class MissionProtocol:
         """The mission-protocol messages; each handler is told who the transfer is with."""
         m = mavlink
         handlers = {m.MAVLINK_MSG_ID_MISSION_COUNT: self._on_mission_count,
-                    m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self._on_mission_item_int,
+                    m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self._on_mission_item,
                     m.MAVLINK_MSG_ID_MISSION_ITEM: self._on_mission_item,
                     m.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self._on_mission_request_list,
-                    m.MAVLINK_MSG_ID_MISSION_REQUEST_INT: self._on_mission_request_int,
-                    m.MAVLINK_MSG_ID_MISSION_REQUEST: self._on_mission_request,
+                    m.MAVLINK_MSG_ID_MISSION_REQUEST_INT: partial(self._on_mission_request, use_int=True),
+                    m.MAVLINK_MSG_ID_MISSION_REQUEST: partial(self._on_mission_request, use_int=False),
                     m.MAVLINK_MSG_ID_MISSION_ACK: self._on_mission_ack,
                     m.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self._on_mission_clear_all,
                     m.MAVLINK_MSG_ID_MISSION_SET_CURRENT: self._on_mission_set_current}
@@ -289,13 +290,9 @@ class MissionProtocol:
         self._upload = _Upload(partner, count, [], mission_type)
         self._request(self._upload, 0, now)
 
-    def _on_mission_item_int(self, msg, partner: Partner, now: float) -> None:
-        self._on_item(MissionItem.from_message(msg), partner, now, use_int=True)
-
     def _on_mission_item(self, msg, partner: Partner, now: float) -> None:
-        self._on_item(MissionItem.from_message(msg), partner, now, use_int=False)
-
-    def _on_item(self, item: MissionItem, partner: Partner, now: float, use_int: bool) -> None:
+        """MISSION_ITEM_INT or the float MISSION_ITEM (then the next request is the float one)."""
+        item = MissionItem.from_message(msg)
         up = self._upload
         if up is None or not up.partner.same(partner.link, partner.system, partner.component):
             done = self._last_done
@@ -309,7 +306,7 @@ class MissionProtocol:
             return
         kind = self.kinds[up.mission_type]
         expected = len(up.items)
-        up.use_int = use_int
+        up.use_int = item.int_form
         if item.seq != expected:
             if item.seq > expected or item.seq >= up.count:
                 self._request(up, expected, now)  # a gap: ask again for the one we need
@@ -352,13 +349,7 @@ class MissionProtocol:
         self._send(partner, mavlink.MAVLink_mission_count_message(
             partner.system, partner.component, count, mission_type))
 
-    def _on_mission_request_int(self, msg, partner: Partner, now: float) -> None:
-        self._answer_request(msg, partner, use_int=True)
-
-    def _on_mission_request(self, msg, partner: Partner, now: float) -> None:
-        self._answer_request(msg, partner, use_int=False)
-
-    def _answer_request(self, msg, partner: Partner, use_int: bool) -> None:
+    def _on_mission_request(self, msg, partner: Partner, now: float, use_int: bool) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
         items = self.stored_items_for_download(mission_type)
         seq = int(msg.seq)

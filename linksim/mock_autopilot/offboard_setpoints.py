@@ -22,10 +22,10 @@ from linksim.mock_autopilot.vehicle import Setpoint
 
 MAX_SETPOINT_DISTANCE = 1e6  # m from the origin: farther setpoints are refused as nonsense
 MAX_SETPOINT_SPEED = 1e3  # m/s
-LOCAL_FRAMES = (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED)
-GLOBAL_FRAMES = (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                 M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, M.MAV_FRAME_GLOBAL,
-                 M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT)
+LOCAL_SETPOINT_FRAMES = (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED)
+GLOBAL_SETPOINT_FRAMES = (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                          M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, M.MAV_FRAME_GLOBAL,
+                          M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT)
 
 
 class _Refused(Exception):
@@ -38,7 +38,7 @@ class _Refused(Exception):
 
 def _local_position(msg, v, use_xy: bool, use_z: bool):
     frame = int(msg.coordinate_frame)
-    if frame not in LOCAL_FRAMES:
+    if frame not in LOCAL_SETPOINT_FRAMES:
         raise _Refused(f"frame {frame} not supported")
     offset = frame == M.MAV_FRAME_LOCAL_OFFSET_NED
     north = east = down = None
@@ -51,7 +51,7 @@ def _local_position(msg, v, use_xy: bool, use_z: bool):
 
 def _global_position(msg, origin, use_xy: bool, use_z: bool):
     frame = int(msg.coordinate_frame)
-    if frame not in GLOBAL_FRAMES:
+    if frame not in GLOBAL_SETPOINT_FRAMES:
         raise _Refused(f"frame {frame} not supported")
     north = east = down = None
     if use_xy:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from foundation.validation import sign_problem
 from linksim.mavproto.limits import MAX_ALTITUDE, MAX_SPEEDUP
 from linksim.mavproto.local_frame import PX4_SITL_HOME, Origin
 from linksim.mavproto.modes import Flavor
@@ -78,31 +79,26 @@ class AutopilotSettings:
 
     def _check_numbers(self) -> None:
         """The numeric bounds, in the order their messages take precedence."""
-        for name in POSITIVE:
-            if not _finite_number(getattr(self, name), strictly_positive=True):
-                _bad(name, getattr(self, name), "must be a positive number")
+        self._check_signs(POSITIVE, allow_zero=False)
         for name, bound, unit in AT_MOST:
             value = getattr(self, name)
             if value is not None and value > bound:
                 _bad(name, value, f"must be at most {bound:g}{unit}")
-        for name in NON_NEGATIVE:
-            if not _finite_number(getattr(self, name), strictly_positive=False):
-                _bad(name, getattr(self, name), "must be a non-negative number")
+        self._check_signs(NON_NEGATIVE, allow_zero=True)
         if self.rtl_alt is not None and not (math.isfinite(self.rtl_alt) and self.rtl_alt > 0):
             _bad("rtl_alt", self.rtl_alt, "must be a positive number")
+
+    def _check_signs(self, names: tuple, allow_zero: bool) -> None:
+        for name in names:
+            problem = sign_problem(getattr(self, name), allow_zero)
+            if problem is not None:
+                _bad(name, getattr(self, name), problem)
 
     @property
     def all_urls(self) -> tuple:
         if not self.urls and not self.unsigned_urls:
             return PX4_SITL_URLS
         return self.urls + self.unsigned_urls
-
-
-def _finite_number(value, strictly_positive: bool) -> bool:
-    """Whether ``value`` is a finite int or float, > 0 (or >= 0)."""
-    if not (isinstance(value, (int, float)) and math.isfinite(value)):
-        return False
-    return value > 0 if strictly_positive else value >= 0
 
 
 def _bad(name, value, why):

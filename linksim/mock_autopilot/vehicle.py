@@ -29,20 +29,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from foundation.validation import sign_problem
 from linksim.mock_autopilot.power import DEFAULT_POWER, PowerModel
 from linksim.mavproto.limits import MAX_ACCEL, MAX_GPS_NOISE, MAX_GUST_STD, MAX_SPEED, MAX_WIND
 
 GRAVITY = 9.80665  # m/s²
 
 
-def _check_positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-
-
-def _check_non_negative(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+def _check_sign(name: str, value: float, allow_zero: bool = False) -> None:
+    """Raise ValueError unless ``value`` is a finite number > 0 (>= 0 with ``allow_zero``)."""
+    problem = sign_problem(value, allow_zero)
+    if problem is not None:
+        raise ValueError(f"{name} {problem}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -62,11 +60,11 @@ class VehicleLimits:
     def __post_init__(self):
         for name in ("v_max", "a_max", "climb_rate", "descent_rate", "land_speed", "a_z_max",
                      "position_gain", "altitude_gain"):
-            _check_positive(name, getattr(self, name))
+            _check_sign(name, getattr(self, name))
         for name, limit in (("v_max", MAX_SPEED), ("a_max", MAX_ACCEL)):
             if getattr(self, name) > limit:
                 raise ValueError(f"{name} must be at most {limit:g}, got {getattr(self, name):g}")
-        _check_non_negative("land_slow_alt", self.land_slow_alt)
+        _check_sign("land_slow_alt", self.land_slow_alt, allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -89,13 +87,13 @@ class Environment:
         if math.hypot(self.wind_north, self.wind_east) > MAX_WIND:
             raise ValueError(f"wind: at most {MAX_WIND:g} m/s, got {math.hypot(self.wind_north, self.wind_east):g}")
         for name in ("gust_std", "gps_noise_h", "gps_noise_v"):
-            _check_non_negative(name, getattr(self, name))
+            _check_sign(name, getattr(self, name), allow_zero=True)
         for name, limit in (("gust_std", MAX_GUST_STD), ("gps_noise_h", MAX_GPS_NOISE), ("gps_noise_v", MAX_GPS_NOISE)):
             if getattr(self, name) > limit:
                 raise ValueError(f"{name} must be at most {limit:g} m{'/s' if name == 'gust_std' else ''}, "
                                  f"got {getattr(self, name):g}")
-        _check_positive("gust_tau", self.gust_tau)
-        _check_positive("gps_rate", self.gps_rate)
+        _check_sign("gust_tau", self.gust_tau)
+        _check_sign("gps_rate", self.gps_rate)
 
 
 @dataclass(frozen=True)
@@ -108,7 +106,7 @@ class Battery:
     cell_empty_v: float = 3.5
 
     def __post_init__(self):
-        _check_positive("capacity_wh", self.capacity_wh)
+        _check_sign("capacity_wh", self.capacity_wh)
         if not (isinstance(self.cells, int) and self.cells >= 1):
             raise ValueError(f"cells must be an integer >= 1, got {self.cells!r}")
         if not self.cell_full_v > self.cell_empty_v > 0:
@@ -176,7 +174,7 @@ class Vehicle:
     def __init__(self, limits: VehicleLimits = VehicleLimits(), environment: Environment = Environment(),
                  propulsion: PowerModel = DEFAULT_POWER, battery: Battery = Battery(), *,
                  seed: int = 0, dt: float = 0.02):
-        _check_positive("dt", dt)
+        _check_sign("dt", dt)
         self.limits, self.env, self.propulsion, self.battery = limits, environment, propulsion, battery
         self.dt = float(dt)
         self.steps = 0
