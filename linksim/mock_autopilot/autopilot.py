@@ -38,7 +38,7 @@ from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.local_frame import global_from_ned
 from linksim.mavproto.mission_items import MissionItem
 from linksim.mavproto.modes import Flavor, Mode, ModeTable
-from linksim.mock_autopilot.command_server import CommandContext, CommandHandler
+from linksim.mock_autopilot.command_server import CommandHandler
 from linksim.mock_autopilot.event_log import EventLog
 from linksim.mock_autopilot.failsafe import FailsafeParameters, GcsLinkFailsafe
 from linksim.mock_autopilot.geofence import FenceParameters, FenceService
@@ -51,7 +51,7 @@ from linksim.mock_autopilot.probe import AutopilotProbe
 from linksim.mock_autopilot.routing import MessageRouter, Route
 from linksim.mock_autopilot.settings import AutopilotSettings
 from linksim.mock_autopilot.signing import SignatureVerifier, Verdict
-from linksim.mock_autopilot.telemetry_streams import StreamTable, TelemetryBuilder, TelemetrySources
+from linksim.mock_autopilot.telemetry_streams import StreamTable, TelemetryBuilder
 from linksim.mock_autopilot.vehicle import Vehicle
 
 M = mavlink
@@ -158,14 +158,14 @@ class MockAutopilot:
             "nav": self.nav_params, "vehicle": self.vehicle, "failsafe": self.failsafe_params,
             "fence": self.fence_params, "fixed": FixedParameters(s.system_id, 10015, s.speedup)},
             on_set=lambda name, value: self.record("param_set", name=name, value=value))
-        self.telemetry = TelemetryBuilder(TelemetrySources(
+        self.telemetry = TelemetryBuilder(
             self.vehicle, self.nav, self.modes, self.origin, self.fences, self.gcs_failsafe,
             link_counters=lambda: link_totals(self.open_links), loop_load=lambda: self.loop_load,
-            uid=self.uid))
-        self.commands = CommandHandler(CommandContext(
+            uid=self.uid)
+        self.commands = CommandHandler(
             self.vehicle, self.nav, self.modes, self.origin, self.telemetry, self.streams,
             self.gcs_failsafe, self.offboard, record=self.record, broadcast=self._broadcast,
-            default_cruise_speed=s.cruise_speed))
+            default_cruise_speed=s.cruise_speed)
         self.mission = MissionProtocol(
             self.store, system=self.system, component=self.component, settings=s.mission,
             home_item=self._home_item, on_replaced=self.nav.mission_replaced,

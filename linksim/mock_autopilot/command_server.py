@@ -87,12 +87,13 @@ def _as_int(x: float, low: int, high: int) -> int | None:
     return int(x)
 
 
-@dataclass(frozen=True)
-class CommandContext:
-    """What commands act on and read: the vehicle, its navigator and modes, the origin, the
-    telemetry (replies) and the per-link streams, the failsafes a mode command ends or needs,
-    the event log's ``record``, ``broadcast(msg)`` to every link, and the configured cruise
-    speed (DO_CHANGE_SPEED -2 restores it), m/s."""
+@dataclass(eq=False)
+class CommandHandler:
+    """Executes commands on what they act on and read: the vehicle, its navigator and modes,
+    the origin, the telemetry (replies) and the per-link streams, the failsafes a mode command
+    ends or needs, the event log's ``record``, ``broadcast(msg)`` to every link, and the
+    configured cruise speed (DO_CHANGE_SPEED -2 restores it), m/s. Targets above
+    MAX_ALTITUDE m are refused."""
 
     vehicle: Vehicle
     nav: Navigator
@@ -106,12 +107,7 @@ class CommandContext:
     broadcast: Callable[[object], None]
     default_cruise_speed: float
 
-
-class CommandHandler:
-    """Executes commands (:class:`CommandContext`); targets above MAX_ALTITUDE m are refused."""
-
-    def __init__(self, context: CommandContext):
-        self.ctx = context
+    def __post_init__(self):
         c = M
         self._table = {
             c.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
@@ -149,18 +145,17 @@ class CommandHandler:
             out = handler(req, link)
             result, follow_up = out if isinstance(out, tuple) else (out, None)
         link.send(M.MAVLink_command_ack_message(req.command, result, 0, 0, req.sender[0], req.sender[1]))
-        self.ctx.record("command", command=req.command, result=int(result),
-                         params=[finite_or_none(p) for p in req.p], link=link.index)
+        self.record("command", command=req.command, result=int(result),
+                    params=[finite_or_none(p) for p in req.p], link=link.index)
         if follow_up is not None:  # e.g. the message a REQUEST_MESSAGE asked for, after the ACK
             for m in follow_up if isinstance(follow_up, list) else [follow_up]:
                 link.send(m)
 
     def handle_set_mode(self, msg, link, now: float) -> None:
         """The legacy SET_MODE message (acknowledged as COMMAND_ACK for command id 11)."""
-        ctx = self.ctx
         mode = None
         if msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            mode = ctx.modes.from_custom_mode(msg.custom_mode)
+            mode = self.modes.from_custom_mode(msg.custom_mode)
         result = self._enter_mode(mode) if mode is not None else DENIED
         link.send(M.MAVLink_command_ack_message(M.MAVLINK_MSG_ID_SET_MODE, result, 0, 0,
                                                 msg.get_srcSystem(), msg.get_srcComponent()))
@@ -168,39 +163,37 @@ class CommandHandler:
     # ------------------------------------------------------------------ state changes
     def set_armed(self, armed: bool, reason: str) -> None:
         """Arm or disarm; clients hear the new state (and, on arming, the home position) at once."""
-        ctx = self.ctx
-        ctx.vehicle.armed = armed
-        ctx.nav.armed_changed()
-        ctx.record("armed" if armed else "disarmed", reason=reason)
+        self.vehicle.armed = armed
+        self.nav.armed_changed()
+        self.record("armed" if armed else "disarmed", reason=reason)
         if armed:
-            ctx.broadcast(ctx.telemetry.home_position())
-        ctx.broadcast(ctx.telemetry.heartbeat())
+            self.broadcast(self.telemetry.home_position())
+        self.broadcast(self.telemetry.heartbeat())
 
     def _user_mode_change(self, mode: Mode) -> None:
         """A mode change by command: it also ends a pending link-loss escalation."""
-        ctx = self.ctx
-        ctx.gcs_failsafe.mode_commanded()
-        ctx.nav.set_mode(mode, "command")
-        ctx.offboard.mode_commanded(mode.behaviour)
+        self.gcs_failsafe.mode_commanded()
+        self.nav.set_mode(mode, "command")
+        self.offboard.mode_commanded(mode.behaviour)
 
     def _enter_mode(self, mode) -> int:
-        ctx, nav = self.ctx, self.ctx.nav
+        nav = self.nav
         b = mode.behaviour
         if b is Behaviour.MISSION and nav.mission_count == 0:
-            ctx.record("mode_refused", mode=mode.name, reason="no mission")
+            self.record("mode_refused", mode=mode.name, reason="no mission")
             return DENIED
-        if b is Behaviour.GUIDED and ctx.modes.flavor is Flavor.PX4 and not ctx.offboard.stream_alive():
-            ctx.record("mode_refused", mode=mode.name, reason="no offboard setpoint stream")
+        if b is Behaviour.GUIDED and self.modes.flavor is Flavor.PX4 and not self.offboard.stream_alive():
+            self.record("mode_refused", mode=mode.name, reason="no offboard setpoint stream")
             return TEMPORARILY_REJECTED
-        if b is Behaviour.TAKEOFF and not ctx.vehicle.armed:
-            ctx.record("mode_refused", mode=mode.name, reason="not armed")
+        if b is Behaviour.TAKEOFF and not self.vehicle.armed:
+            self.record("mode_refused", mode=mode.name, reason="not armed")
             return DENIED
         self._user_mode_change(mode)
         return ACCEPTED
 
     # ------------------------------------------------------------------ commands
     def _arm_disarm(self, req: CommandRequest, link) -> int:
-        ctx, v, nav = self.ctx, self.ctx.vehicle, self.ctx.nav
+        v, nav = self.vehicle, self.nav
         if req.p[0] >= 0.5:
             if v.armed:
                 return ACCEPTED
@@ -218,79 +211,78 @@ class CommandHandler:
         return ACCEPTED
 
     def _takeoff(self, req: CommandRequest, link) -> int:
-        ctx, v = self.ctx, self.ctx.vehicle
+        v = self.vehicle
         if not v.armed:
             return DENIED
         p7 = req.p[6]
-        if ctx.modes.flavor is Flavor.PX4:
+        if self.modes.flavor is Flavor.PX4:
             if math.isfinite(p7) and req.frame not in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-                altitude = p7 - ctx.origin.alt  # PX4: AMSL
+                altitude = p7 - self.origin.alt  # PX4: AMSL
             elif math.isfinite(p7):
                 altitude = p7
             else:
-                altitude = ctx.nav.params.takeoff_alt
+                altitude = self.nav.params.takeoff_alt
         else:
-            if ctx.nav.mode.behaviour is not Behaviour.GUIDED:
+            if self.nav.mode.behaviour is not Behaviour.GUIDED:
                 return DENIED
-            altitude = p7 if math.isfinite(p7) and p7 > 0 else ctx.nav.params.takeoff_alt
+            altitude = p7 if math.isfinite(p7) and p7 > 0 else self.nav.params.takeoff_alt
         if not 0.0 < altitude <= MAX_ALTITUDE:
             return DENIED
-        ctx.nav.takeoff(altitude)
-        ctx.record("takeoff", altitude=altitude)
+        self.nav.takeoff(altitude)
+        self.record("takeoff", altitude=altitude)
         return ACCEPTED
 
     def _land(self, req, link) -> int:
-        return self._enter_mode(self.ctx.modes.for_behaviour(Behaviour.LAND))
+        return self._enter_mode(self.modes.for_behaviour(Behaviour.LAND))
 
     def _rtl(self, req, link) -> int:
-        return self._enter_mode(self.ctx.modes.for_behaviour(Behaviour.RTL))
+        return self._enter_mode(self.modes.for_behaviour(Behaviour.RTL))
 
     def _set_mode(self, req: CommandRequest, link) -> int:
-        mode = self.ctx.modes.from_do_set_mode(req.p[0], req.p[1], req.p[2])
+        mode = self.modes.from_do_set_mode(req.p[0], req.p[1], req.p[2])
         if mode is None:
-            self.ctx.record("mode_refused", request=list(req.p[:3]), reason="not a mode of the mock")
+            self.record("mode_refused", request=list(req.p[:3]), reason="not a mode of the mock")
             return DENIED
         return self._enter_mode(mode)
 
     def _mission_start(self, req: CommandRequest, link) -> int:
-        nav = self.ctx.nav
+        nav = self.nav
         if nav.mission_count == 0:
             return DENIED
         first = _as_int(req.p[0], 1, len(nav.store) - 1)
         if first is not None and first >= nav.first_seq:
             nav.set_current(first)
-        return self._enter_mode(self.ctx.modes.for_behaviour(Behaviour.MISSION))
+        return self._enter_mode(self.modes.for_behaviour(Behaviour.MISSION))
 
     def _set_mission_current(self, req: CommandRequest, link):
-        nav = self.ctx.nav
+        nav = self.nav
         seq = _as_int(req.p[0], 0, 65535)
         if seq is None or not nav.set_current(seq):
             return DENIED
-        return ACCEPTED, self.ctx.telemetry.mission_current()
+        return ACCEPTED, self.telemetry.mission_current()
 
     def _pause_continue(self, req: CommandRequest, link) -> int:
         if req.p[0] == 0:
-            return self._enter_mode(self.ctx.modes.for_behaviour(Behaviour.HOLD))
+            return self._enter_mode(self.modes.for_behaviour(Behaviour.HOLD))
         if req.p[0] == 1:
-            return self._enter_mode(self.ctx.modes.for_behaviour(Behaviour.MISSION))
+            return self._enter_mode(self.modes.for_behaviour(Behaviour.MISSION))
         return DENIED
 
     def _change_speed(self, req: CommandRequest, link) -> int:
-        ctx = self.ctx
         kind, speed = req.p[0], req.p[1]
         if not math.isfinite(speed) or (speed < 0 and speed not in (-1.0, -2.0)):
             return DENIED
         if speed == -1.0:
             return ACCEPTED
         if speed == -2.0:
-            ctx.nav.params.cruise_speed = ctx.default_cruise_speed
+            self.nav.params.cruise_speed = self.default_cruise_speed
             return ACCEPTED
         if kind in (0.0, 1.0) or not math.isfinite(kind):
-            ctx.nav.params.cruise_speed = min(speed, ctx.vehicle.limits.v_max)
+            self.nav.params.cruise_speed = min(speed, self.vehicle.limits.v_max)
         elif kind == 2.0:
-            ctx.nav.params.mission_climb_rate = speed or None
+            self.nav.params.mission_climb_rate = speed or None
         elif kind == 3.0:
-            ctx.nav.params.mission_descent_rate = speed or None
+            self.nav.params.mission_descent_rate = speed or None
         else:
             return DENIED
         return ACCEPTED
@@ -298,22 +290,20 @@ class CommandHandler:
     def _target_ned(self, req: CommandRequest):
         """NED target of a positioned command (p5 lat, p6 lon, p7 alt); None where NaN.
         Raises ValueError for coordinates out of range."""
-        ctx = self.ctx
         lat, lon, alt = req.p[4], req.p[5], req.p[6]
         if (math.isfinite(lat) and abs(lat) > 90) or (math.isfinite(lon) and abs(lon) > 180) \
                 or (math.isfinite(alt) and abs(alt) > MAX_ALTITUDE) or math.isinf(lat) or math.isinf(lon):
             raise ValueError("position out of range")
         north = east = down = None
         if math.isfinite(lat) and math.isfinite(lon) and not (lat == 0 and lon == 0):
-            north, east = ned_from_global(lat, lon, ctx.origin)
+            north, east = ned_from_global(lat, lon, self.origin)
         if math.isfinite(alt):
             relative = req.frame is not None and req.frame in GLOBAL_FRAMES and req.frame not in GLOBAL_FRAMES_AMSL
-            down = -alt if relative else -(alt - ctx.origin.alt)
+            down = -alt if relative else -(alt - self.origin.alt)
         return north, east, down
 
     def _reposition(self, req: CommandRequest, link) -> int:
-        ctx = self.ctx
-        if not ctx.vehicle.armed:
+        if not self.vehicle.armed:
             return DENIED
         if req.frame is not None and req.frame not in GLOBAL_FRAMES:
             return UNSUPPORTED
@@ -323,14 +313,14 @@ class CommandHandler:
             return DENIED
         speed = req.p[0] if math.isfinite(req.p[0]) and req.p[0] > 0 else None
         if speed is not None:
-            speed = min(speed, ctx.vehicle.limits.v_max)
-        ctx.nav.reposition(north, east, down, speed)
+            speed = min(speed, self.vehicle.limits.v_max)
+        self.nav.reposition(north, east, down, speed)
         return ACCEPTED
 
     def _set_home(self, req: CommandRequest, link):
-        ctx, v = self.ctx, self.ctx.vehicle
+        v = self.vehicle
         if req.p[0] == 1:
-            ctx.nav.home = (v.north, v.east, v.down if not v.landed else 0.0)
+            self.nav.home = (v.north, v.east, v.down if not v.landed else 0.0)
         else:
             try:
                 north, east, down = self._target_ned(req)
@@ -338,15 +328,15 @@ class CommandHandler:
                 return DENIED
             if north is None:
                 return DENIED
-            ctx.nav.home = (north, east, down if down is not None else 0.0)
-        ctx.record("home_set", home=list(ctx.nav.home))
-        return ACCEPTED, ctx.telemetry.home_position()
+            self.nav.home = (north, east, down if down is not None else 0.0)
+        self.record("home_set", home=list(self.nav.home))
+        return ACCEPTED, self.telemetry.home_position()
 
     def _request_message(self, req: CommandRequest, link):
         msg_id = _as_int(req.p[0], 0, 2**24 - 1)
         if msg_id is None:
             return DENIED
-        tel = self.ctx.telemetry
+        tel = self.telemetry
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT or not tel.can_build(msg_id):
             return UNSUPPORTED
         return ACCEPTED, tel.build(msg_id)
@@ -354,7 +344,7 @@ class CommandHandler:
     def _request_capabilities(self, req: CommandRequest, link):
         if req.p[0] != 1:
             return ACCEPTED  # param1 = 0: "do not send" per the spec
-        return ACCEPTED, self.ctx.telemetry.autopilot_version()
+        return ACCEPTED, self.telemetry.autopilot_version()
 
     def _set_message_interval(self, req: CommandRequest, link) -> int:
         msg_id, interval = _as_int(req.p[0], 0, 2**24 - 1), req.p[1]
@@ -362,10 +352,10 @@ class CommandHandler:
             return DENIED
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             return DENIED  # heartbeat runs on the wall clock at 1 Hz
-        ok = self.ctx.streams.of(link).set_interval_us(msg_id, interval, self.ctx.vehicle.t)
+        ok = self.streams.of(link).set_interval_us(msg_id, interval, self.vehicle.t)
         if not ok:
             return UNSUPPORTED
-        self.ctx.streams.changed()
+        self.streams.changed()
         return ACCEPTED
 
     def _get_message_interval(self, req: CommandRequest, link):
@@ -375,5 +365,5 @@ class CommandHandler:
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             interval = 1_000_000
         else:
-            interval = self.ctx.streams.of(link).interval_us(msg_id)
+            interval = self.streams.of(link).interval_us(msg_id)
         return ACCEPTED, M.MAVLink_message_interval_message(msg_id, interval)

@@ -129,16 +129,14 @@ class MissionKind:
     on_replaced: Callable[[], None] = lambda: None
 
 
-@dataclass
+@dataclass(frozen=True)
 class Partner:
-    """Who a transfer is with: the link and the client's system and component ids."""
+    """Who a transfer is with: the link (equal only to itself) and the client's system and
+    component ids."""
 
     link: object
     system: int
     component: int
-
-    def same(self, link, system: int, component: int) -> bool:
-        return self.link is link and self.system == system and self.component == component
 
 
 @dataclass
@@ -272,7 +270,7 @@ class MissionProtocol:
             self.log("mission_type_refused", mission_type=mission_type, count=count)
             return
         up = self._upload
-        if up is not None and not up.partner.same(partner.link, partner.system, partner.component):
+        if up is not None and up.partner != partner:
             self._ack(partner, mavlink.MAV_MISSION_DENIED, mission_type)  # busy with another client
             return
         if count > MAX_ITEMS:
@@ -294,9 +292,9 @@ class MissionProtocol:
         """MISSION_ITEM_INT or the float MISSION_ITEM (then the next request is the float one)."""
         item = MissionItem.from_message(msg)
         up = self._upload
-        if up is None or not up.partner.same(partner.link, partner.system, partner.component):
+        if up is None or up.partner != partner:
             done = self._last_done
-            if done is not None and done[0].same(partner.link, partner.system, partner.component) \
+            if done is not None and done[0] == partner \
                     and item.seq == done[1] - 1 and now - done[2] <= self.settings.repeat_ack_window:
                 self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, item.mission_type)  # our ACK was lost
             return
@@ -362,7 +360,7 @@ class MissionProtocol:
 
     def _on_mission_ack(self, msg, partner: Partner, now: float) -> None:
         up = self._upload
-        if up is not None and up.partner.same(partner.link, partner.system, partner.component) \
+        if up is not None and up.partner == partner \
                 and int(msg.type) != mavlink.MAV_MISSION_ACCEPTED:
             self._upload = None  # the client cancelled its upload
             self.uploads_cancelled += 1

@@ -148,11 +148,11 @@ class StreamTable:
         self.changed()
 
 
-@dataclass(frozen=True)
-class TelemetrySources:
-    """What the telemetry reads: the vehicle and its navigator, the flavour's modes, the origin,
-    the geofence and the ground-link failsafe (their states), the links' counters and the
-    loop's busy fraction (callables), and the vehicle's unique id."""
+@dataclass(eq=False)
+class TelemetryBuilder:
+    """Builds messages from what the telemetry reads: the vehicle and its navigator, the
+    flavour's modes, the origin, the geofence and the ground-link failsafe (their states), the
+    links' counters and the loop's busy fraction (callables), and the vehicle's unique id."""
 
     vehicle: Vehicle
     nav: Navigator
@@ -164,12 +164,7 @@ class TelemetrySources:
     loop_load: Callable[[], float]
     uid: int
 
-
-class TelemetryBuilder:
-    """Builds messages from the vehicle's state (:class:`TelemetrySources`)."""
-
-    def __init__(self, sources: TelemetrySources):
-        self.src = sources
+    def __post_init__(self):
         self._builders = {
             M.MAVLINK_MSG_ID_SYS_STATUS: self.sys_status,
             M.MAVLINK_MSG_ID_GPS_RAW_INT: self.gps_raw_int,
@@ -194,38 +189,37 @@ class TelemetryBuilder:
     # ------------------------------------------------------------------ helpers
     @property
     def _ms(self) -> int:
-        return int(self.src.vehicle.t * 1000.0) & 0xFFFFFFFF
+        return int(self.vehicle.t * 1000.0) & 0xFFFFFFFF
 
     def _global(self, north: float, east: float):
-        return global_from_ned(north, east, self.src.origin)
+        return global_from_ned(north, east, self.origin)
 
     # ------------------------------------------------------------------ messages
     def heartbeat(self):
-        src = self.src
-        mode = src.nav.mode
-        if src.gcs_failsafe.active:
+        mode = self.nav.mode
+        if self.gcs_failsafe.active:
             status = M.MAV_STATE_CRITICAL
-        elif src.vehicle.armed:
+        elif self.vehicle.armed:
             status = M.MAV_STATE_ACTIVE
         else:
             status = M.MAV_STATE_STANDBY
         return M.MAVLink_heartbeat_message(
-            M.MAV_TYPE_QUADROTOR, src.modes.flavor.autopilot,
-            src.modes.base_mode(mode, src.vehicle.armed), mode.custom_mode, status, 3)
+            M.MAV_TYPE_QUADROTOR, self.modes.flavor.autopilot,
+            self.modes.base_mode(mode, self.vehicle.armed), mode.custom_mode, status, 3)
 
     def sys_status(self):
-        src, v = self.src, self.src.vehicle
+        v = self.vehicle
         v.settle_energy()
-        c = src.link_counters()
+        c = self.link_counters()
         received = max(1, c["received"])
         dropped = c["dropped"]
         # the geofence as a "sensor": present, enabled while it is checked, unhealthy while breached
-        fence = src.fence
+        fence = self.fence
         present = _SENSORS | M.MAV_SYS_STATUS_GEOFENCE
         enabled = _SENSORS | (M.MAV_SYS_STATUS_GEOFENCE if fence.active else 0)
         health = _SENSORS | (0 if fence.breached else M.MAV_SYS_STATUS_GEOFENCE)
         return M.MAVLink_sys_status_message(
-            present, enabled, health, int(min(1000, src.loop_load() * 1000)),
+            present, enabled, health, int(min(1000, self.loop_load() * 1000)),
             int(v.battery_voltage * 1000), int(min(32767, v.battery_current * 100)),
             int(round(100 * v.battery.remaining(v.energy_j))),
             int(min(10000, 10000 * dropped / received)), min(UINT16_MAX, dropped),
@@ -233,10 +227,10 @@ class TelemetryBuilder:
             min(UINT16_MAX, c["rejected_replayed"]), min(UINT16_MAX, c["bad_data"]))
 
     def gps_raw_int(self):
-        src, v = self.src, self.src.vehicle
+        v = self.vehicle
         fix, env = v.gps, v.env
         lat, lon = self._global(fix.north, fix.east)
-        alt_mm = int(round((src.origin.alt - fix.down) * 1000))
+        alt_mm = int(round((self.origin.alt - fix.down) * 1000))
         vel = math.hypot(fix.vn, fix.ve)
         cog = int(round(math.degrees(math.atan2(fix.ve, fix.vn)) * 100)) % 36000 if vel > 0.1 else UINT16_MAX
         return M.MAVLink_gps_raw_int_message(
@@ -245,32 +239,32 @@ class TelemetryBuilder:
             int(max(env.gps_noise_h, 0.01) * 1000), int(max(env.gps_noise_v, 0.01) * 1000), 100, 0, 0)
 
     def attitude(self):
-        v = self.src.vehicle
+        v = self.vehicle
         return M.MAVLink_attitude_message(self._ms, v.roll, v.pitch, v.yaw, v.roll_rate,
                                           v.pitch_rate, v.yaw_rate)
 
     def local_position_ned(self):
-        v = self.src.vehicle
+        v = self.vehicle
         return M.MAVLink_local_position_ned_message(self._ms, v.north, v.east, v.down,
                                                     v.ground_vn, v.ground_ve, v.vd)
 
     def global_position_int(self):
-        src, v = self.src, self.src.vehicle
+        v = self.vehicle
         lat, lon = self._global(v.north, v.east)
         hdg = int(round(math.degrees(v.yaw) * 100)) % 36000
         return M.MAVLink_global_position_int_message(
-            self._ms, deg_e7(lat), deg_e7(lon), int(round((src.origin.alt - v.down) * 1000)),
+            self._ms, deg_e7(lat), deg_e7(lon), int(round((self.origin.alt - v.down) * 1000)),
             int(round(-v.down * 1000)), int(round(v.ground_vn * 100)), int(round(v.ground_ve * 100)),
             int(round(v.vd * 100)), hdg)
 
     def mission_current(self):
-        nav = self.src.nav
+        nav = self.nav
         in_mission = nav.mode.behaviour is Behaviour.MISSION
         return M.MAVLink_mission_current_message(nav.current, nav.mission_count, nav.mission_state,
                                                  1 if in_mission else 2)
 
     def battery_status(self):
-        v = self.src.vehicle
+        v = self.vehicle
         v.settle_energy()
         b = v.battery
         cell_mv = int(v.battery_voltage / b.cells * 1000)
@@ -282,10 +276,10 @@ class TelemetryBuilder:
             M.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0)
 
     def extended_sys_state(self):
-        src, v = self.src, self.src.vehicle
+        v = self.vehicle
         if v.landed:
             landed = M.MAV_LANDED_STATE_ON_GROUND
-        elif v.vd > 0.3 and src.nav.mode.behaviour in (Behaviour.LAND, Behaviour.RTL):
+        elif v.vd > 0.3 and self.nav.mode.behaviour in (Behaviour.LAND, Behaviour.RTL):
             landed = M.MAV_LANDED_STATE_LANDING
         elif v.vd < -0.3 and -v.down < 2.0:
             landed = M.MAV_LANDED_STATE_TAKEOFF
@@ -294,35 +288,33 @@ class TelemetryBuilder:
         return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)
 
     def home_position(self):
-        src = self.src
-        hn, he, hd = src.nav.home
+        hn, he, hd = self.nav.home
         lat, lon = self._global(hn, he)
         return M.MAVLink_home_position_message(
-            deg_e7(lat), deg_e7(lon), int(round((src.origin.alt - hd) * 1000)), hn, he, hd,
-            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(src.vehicle.t * 1e6))
+            deg_e7(lat), deg_e7(lon), int(round((self.origin.alt - hd) * 1000)), hn, he, hd,
+            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(self.vehicle.t * 1e6))
 
     def vfr_hud(self):
-        src, v = self.src, self.src.vehicle
+        v = self.vehicle
         heading = int(round(math.degrees(v.yaw))) % 360
         throttle = 0 if v.landed else 50
         return M.MAVLink_vfr_hud_message(v.airspeed, v.ground_speed, heading, throttle,
-                                         src.origin.alt - v.down, -v.vd)
+                                         self.origin.alt - v.down, -v.vd)
 
     def autopilot_version(self):
-        src = self.src
         caps = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
                 | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
-        if src.modes.flavor is Flavor.PX4:
+        if self.modes.flavor is Flavor.PX4:
             caps |= M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
             version = (1 << 24) | (15 << 16) | (0 << 8) | 255  # 1.15.0 official
         else:
             caps |= M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
             version = (4 << 24) | (5 << 16) | (0 << 8) | 255  # 4.5.0 official
         return M.MAVLink_autopilot_version_message(
-            caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, src.uid, [0] * 18)
+            caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.uid, [0] * 18)
 
     def mission_item_reached(self, seq: int):
         return M.MAVLink_mission_item_reached_message(seq)
