@@ -31,15 +31,15 @@ from __future__ import annotations
 import math
 import zlib
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import Callable
 
 from linksim.mavproto.dialect import mavlink
-from linksim.mavproto.geo import Origin, deg_e7
-from linksim.mavproto.mission import (  # noqa: F401  (the frame and command sets, re-exported)
-    DO_CHANGE_SPEED, DO_COMMANDS, GLOBAL_FRAMES, GLOBAL_FRAMES_AMSL, GLOBAL_FRAMES_RELATIVE,
-    LOCAL_FRAMES, NAV_COMMANDS, NAV_DELAY, NAV_LAND, NAV_LOITER_TIME, NAV_LOITER_UNLIM,
-    NAV_RETURN_TO_LAUNCH, NAV_TAKEOFF, NAV_WAYPOINT, POSITION_FRAMES, POSITIONED_COMMANDS,
-    USER_COMMANDS, MissionItem)
+from linksim.mavproto.local_frame import Origin, deg_e7
+from linksim.mavproto.mission_items import (DO_CHANGE_SPEED, DO_COMMANDS, GLOBAL_FRAMES, NAV_COMMANDS, NAV_DELAY,
+                                            NAV_LOITER_TIME, NAV_WAYPOINT, POSITION_FRAMES,
+                                            POSITIONED_COMMANDS, MissionItem)
+from linksim.mock_autopilot.routing import Route
 
 #: What the mock accepts in a mission.
 SUPPORTED_FRAMES = POSITION_FRAMES + (mavlink.MAV_FRAME_MISSION,)
@@ -129,16 +129,14 @@ class MissionKind:
     on_replaced: Callable[[], None] = lambda: None
 
 
-@dataclass
+@dataclass(frozen=True)
 class Partner:
-    """Who a transfer is with: the link and the client's system and component ids."""
+    """Who a transfer is with: the link (equal only to itself) and the client's system and
+    component ids."""
 
     link: object
     system: int
     component: int
-
-    def same(self, link, system: int, component: int) -> bool:
-        return self.link is link and self.system == system and self.component == component
 
 
 @dataclass
@@ -232,15 +230,19 @@ class MissionProtocol:
         return items
 
     # ------------------------------------------------------------------ dispatch
-    def handle(self, msg, link, now: float) -> bool:
-        """Handle one mission-protocol message; returns False if it is not one."""
-        kind = msg.get_type()
-        handler = getattr(self, "_on_" + kind.lower(), None)
-        if handler is None:
-            return False
-        partner = Partner(link, msg.get_srcSystem(), msg.get_srcComponent())
-        handler(msg, partner, now)
-        return True
+    def routes(self) -> dict[int, Route]:
+        """The mission-protocol messages; each handler is told who the transfer is with."""
+        m = mavlink
+        handlers = {m.MAVLINK_MSG_ID_MISSION_COUNT: self._on_mission_count,
+                    m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self._on_mission_item,
+                    m.MAVLINK_MSG_ID_MISSION_ITEM: self._on_mission_item,
+                    m.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self._on_mission_request_list,
+                    m.MAVLINK_MSG_ID_MISSION_REQUEST_INT: partial(self._on_mission_request, use_int=True),
+                    m.MAVLINK_MSG_ID_MISSION_REQUEST: partial(self._on_mission_request, use_int=False),
+                    m.MAVLINK_MSG_ID_MISSION_ACK: self._on_mission_ack,
+                    m.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self._on_mission_clear_all,
+                    m.MAVLINK_MSG_ID_MISSION_SET_CURRENT: self._on_mission_set_current}
+        return {msg_id: Route(_with_partner(handler)) for msg_id, handler in handlers.items()}
 
     def poll(self, now: float) -> None:
         """Re-request or give up on a stalled upload (call often)."""
@@ -268,7 +270,7 @@ class MissionProtocol:
             self.log("mission_type_refused", mission_type=mission_type, count=count)
             return
         up = self._upload
-        if up is not None and not up.partner.same(partner.link, partner.system, partner.component):
+        if up is not None and up.partner != partner:
             self._ack(partner, mavlink.MAV_MISSION_DENIED, mission_type)  # busy with another client
             return
         if count > MAX_ITEMS:
@@ -286,17 +288,13 @@ class MissionProtocol:
         self._upload = _Upload(partner, count, [], mission_type)
         self._request(self._upload, 0, now)
 
-    def _on_mission_item_int(self, msg, partner: Partner, now: float) -> None:
-        self._on_item(MissionItem.from_message(msg), partner, now, use_int=True)
-
     def _on_mission_item(self, msg, partner: Partner, now: float) -> None:
-        self._on_item(MissionItem.from_message(msg), partner, now, use_int=False)
-
-    def _on_item(self, item: MissionItem, partner: Partner, now: float, use_int: bool) -> None:
+        """MISSION_ITEM_INT or the float MISSION_ITEM (then the next request is the float one)."""
+        item = MissionItem.from_message(msg)
         up = self._upload
-        if up is None or not up.partner.same(partner.link, partner.system, partner.component):
+        if up is None or up.partner != partner:
             done = self._last_done
-            if done is not None and done[0].same(partner.link, partner.system, partner.component) \
+            if done is not None and done[0] == partner \
                     and item.seq == done[1] - 1 and now - done[2] <= self.settings.repeat_ack_window:
                 self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, item.mission_type)  # our ACK was lost
             return
@@ -306,7 +304,7 @@ class MissionProtocol:
             return
         kind = self.kinds[up.mission_type]
         expected = len(up.items)
-        up.use_int = use_int
+        up.use_int = item.int_form
         if item.seq != expected:
             if item.seq > expected or item.seq >= up.count:
                 self._request(up, expected, now)  # a gap: ask again for the one we need
@@ -349,13 +347,7 @@ class MissionProtocol:
         self._send(partner, mavlink.MAVLink_mission_count_message(
             partner.system, partner.component, count, mission_type))
 
-    def _on_mission_request_int(self, msg, partner: Partner, now: float) -> None:
-        self._answer_request(msg, partner, use_int=True)
-
-    def _on_mission_request(self, msg, partner: Partner, now: float) -> None:
-        self._answer_request(msg, partner, use_int=False)
-
-    def _answer_request(self, msg, partner: Partner, use_int: bool) -> None:
+    def _on_mission_request(self, msg, partner: Partner, now: float, use_int: bool) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
         items = self.stored_items_for_download(mission_type)
         seq = int(msg.seq)
@@ -368,7 +360,7 @@ class MissionProtocol:
 
     def _on_mission_ack(self, msg, partner: Partner, now: float) -> None:
         up = self._upload
-        if up is not None and up.partner.same(partner.link, partner.system, partner.component) \
+        if up is not None and up.partner == partner \
                 and int(msg.type) != mavlink.MAV_MISSION_ACCEPTED:
             self._upload = None  # the client cancelled its upload
             self.uploads_cancelled += 1
@@ -392,6 +384,11 @@ class MissionProtocol:
             self.log("mission_set_current_refused", seq=int(msg.seq))
         if self.current_message is not None:
             self._send(partner, self.current_message())
+
+
+def _with_partner(handler: Callable) -> Callable:
+    """A route handler (msg, link, now) calling ``handler(msg, partner, now)``."""
+    return lambda msg, link, now: handler(msg, Partner(link, msg.get_srcSystem(), msg.get_srcComponent()), now)
 
 
 def home_mission_item(origin: Origin, home_lat: float, home_lon: float) -> MissionItem:
