@@ -13,16 +13,15 @@ import json
 import math
 import platform
 from dataclasses import dataclass, field
-from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-import jsonschema
 import numpy as np
 
 from planner.design import Design, evaluate, violations
 from foundation.io import find_non_finite, finite_or_none, key_path, read_file_bytes, read_json_file, write_json_atomic
+from foundation.schemas import Schema
 from planner.scenario import MAXIMUM, Scenario, ScenarioError, scenario_from_mapping
 
 PLAN_FORMAT = "covert-relay-plan"
@@ -34,18 +33,12 @@ READABLE_VERSIONS = ("1.0", "1.1", PLAN_VERSION)
 EDITED = "plan edited after it was solved"
 #: Shortest HMAC key accepted (bytes): an HMAC-SHA256 key is meant to hold >= 128 bits.
 MIN_SIGN_KEY_BYTES = 16
-SCHEMA_PATH = Path(__file__).with_name("schemas") / "plan.schema.json"
+PLAN_SCHEMA = Schema("planner", "plan")
 SCHEMES = ("prop", "ben1", "ben2")
 
 
 class PlanError(ValueError):
     """A plan file is unreadable, malformed or inconsistent; ``str(err)`` is one line."""
-
-
-@lru_cache(maxsize=1)
-def plan_schema() -> dict:
-    """The committed JSON Schema of the plan file."""
-    return json.loads(SCHEMA_PATH.read_text())
 
 
 @dataclass(frozen=True)
@@ -113,7 +106,7 @@ def metrics_dict(scenario: Scenario, design: Design) -> dict[str, Any]:
 
 
 def plan_to_dict(plan: Plan) -> dict[str, Any]:
-    """The JSON document of a plan (validates against :func:`plan_schema`)."""
+    """The JSON document of a plan (validates against :data:`PLAN_SCHEMA`)."""
     doc: dict[str, Any] = {
         "format": PLAN_FORMAT,
         "version": PLAN_VERSION,
@@ -141,16 +134,6 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
     return seal_plan_document(doc)
 
 
-def _validate_document(doc: Any, source: str) -> None:
-    validator = jsonschema.Draft202012Validator(plan_schema())
-    errors = sorted(validator.iter_errors(doc), key=lambda e: list(e.absolute_path))
-    if errors:
-        err = errors[0]
-        where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
-        more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
-        raise PlanError(f"{source}: schema violation at '{where}': {err.message}{more}")
-
-
 def _refuse_oversized(doc: dict, source: str) -> None:
     """Refuse arrays longer than any valid scenario allows before the (slow) schema validation."""
     most = {"waypoints": MAXIMUM["N1"] + MAXIMUM["N2"] + 1, "P_S": MAXIMUM["N1"], "P_R": MAXIMUM["N2"]}
@@ -176,7 +159,7 @@ def plan_from_dict(doc: Any, source: str = "plan", *, allow_edited: bool = False
         raise PlanError(f"{source}: plan version {doc.get('version')!r} is not supported "
                         f"(this software reads {', '.join(map(repr, READABLE_VERSIONS))})")
     _refuse_oversized(doc, source)
-    _validate_document(doc, source)
+    PLAN_SCHEMA.validate(doc, source, PlanError)
     where = find_non_finite({key: doc[key] for key in PLAN_HASH_KEYS if key in doc})
     if where is not None:  # JSON Schema's "number" admits NaN and infinities from Python
         raise PlanError(f"{source}: '{key_path(where)}' is not a finite number")
@@ -336,5 +319,5 @@ def write_plan(plan: Plan, path: str | Path, sign_key: bytes | None = None) -> P
     doc = plan_to_dict(plan)
     if sign_key is not None:
         doc = seal_plan_document(doc, sign_key)
-    _validate_document(doc, str(path))
+    PLAN_SCHEMA.validate(doc, str(path), PlanError)
     return write_json_atomic(doc, path)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from foundation.io import write_json_atomic
-from planner.plan import (PlanError, claim_mismatches, load_plan, plan_from_dict, plan_schema,
+from planner.plan import (PLAN_SCHEMA, PlanError, claim_mismatches, load_plan, plan_from_dict,
                           plan_to_dict, read_plan_document, write_plan)
 
 
@@ -20,8 +20,8 @@ def plan_doc(small_prop_plan, tmp_path):
 def test_schema_round_trip(small_prop_plan, tmp_path):
     path = write_plan(small_prop_plan, tmp_path / "sub" / "plan.json")
     doc = json.loads(path.read_text())
-    jsonschema.Draft202012Validator.check_schema(plan_schema())
-    jsonschema.validate(doc, plan_schema())
+    jsonschema.Draft202012Validator.check_schema(PLAN_SCHEMA.document())
+    jsonschema.validate(doc, PLAN_SCHEMA.document())
     assert doc["format"] == "covert-relay-plan" and doc["version"] == "1.2"
     loaded = load_plan(path)
     again = plan_to_dict(loaded)

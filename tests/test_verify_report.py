@@ -18,7 +18,7 @@ import pytest
 from planner.plan import plan_from_dict
 from verify.campaign_file import load_campaign
 from verify.plan_rechecks import plan_checks
-from verify.report import build_report, report_schema, write_report
+from verify.report import REPORT_SCHEMA, build_report, write_report
 from verify.campaign_runner import RunnerOptions, run_campaign
 from verify.store import CampaignStore
 from verify.verdicts import run_verdicts, worst
@@ -112,7 +112,7 @@ def campaign_dir(tmp_path_factory):
 
 def test_report_files_and_schema(campaign_dir):
     doc = json.loads((campaign_dir / "report.json").read_text())
-    jsonschema.validate(doc, report_schema())
+    jsonschema.validate(doc, REPORT_SCHEMA.document())
     assert doc["status_counts"] == {"pending": 0, "running": 0, "done": 2, "failed": 2}
     assert doc["overall"]["PASS"] == 2 and doc["overall"]["failed_runs"] == 2
     rows = {r["row"]: r for r in doc["verdict_table"]}
@@ -129,7 +129,7 @@ def test_report_files_and_schema(campaign_dir):
     bad = copy.deepcopy(doc)
     bad["verdict_table"][0]["PASS"] = "two"
     with pytest.raises(jsonschema.ValidationError):
-        jsonschema.validate(bad, report_schema())
+        jsonschema.validate(bad, REPORT_SCHEMA.document())
 
 
 def test_html_images_decode_and_verdict_table_matches_json(campaign_dir):

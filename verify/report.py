@@ -14,27 +14,22 @@ from __future__ import annotations
 import json
 import math
 from datetime import datetime, timezone
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import jinja2
-import jsonschema
 
 from verify import figures
 from foundation.io import remove_stale_temporaries, write_json_atomic, write_text_atomic
+from foundation.schemas import Schema
 from verify.store import CampaignStore
 from verify.verdicts import VERDICT_ORDER, parse_row_key, row_label, row_sort_key, run_checks
 
 REPORT_FORMAT = "covert-relay-report"
 REPORT_VERSION = "1.0"
+REPORT_SCHEMA = Schema("verify", "report")
 #: Runs shown with figures; beyond this, the worst runs (FAIL first) are shown.
 DEFAULT_DETAIL_LIMIT = 24
-
-
-@lru_cache(maxsize=1)
-def report_schema() -> dict:
-    return json.loads((Path(__file__).parent / "schemas" / "report.schema.json").read_text())
 
 
 def _margin_rank(check: dict) -> tuple:
@@ -156,7 +151,7 @@ def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
         },
     }
     doc["provenance"]["run_versions"] = [json.loads(v) for v in doc["provenance"]["run_versions"]]
-    jsonschema.validate(doc, report_schema())
+    REPORT_SCHEMA.validate(doc, "report document", RuntimeError)  # a violation is a bug here
     return doc, rows
 
 

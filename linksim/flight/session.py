@@ -17,10 +17,8 @@ import os
 import signal
 import tempfile
 import time
-from functools import lru_cache
 from pathlib import Path
 
-import jsonschema
 import numpy as np
 
 from linksim.flight.bridge import BridgeError, MavlinkBridge
@@ -34,6 +32,7 @@ from linksim.flight.reference import reference_accel_limit, shape_reference
 from linksim.flight.settings import FlightSettings
 from linksim.flight.verification import geofence_check, overall_verdict, verify_flight
 from planner.model import waypoint_accelerations
+from foundation.schemas import Schema
 from foundation.verdicts import check_dicts
 from planner.plan import software_versions
 from foundation.processes import die_with_parent
@@ -43,27 +42,16 @@ FLIGHT_DISTRIBUTIONS = ("covert-relay", "numpy", "pymavlink", "filterpy", "rerun
 
 FLIGHT_FORMAT = "covert-relay-flight"
 FLIGHT_VERSION = "1.0"
-SCHEMA_PATH = Path(__file__).resolve().parents[1] / "schemas" / "flight.schema.json"
+FLIGHT_SCHEMA = Schema("linksim", "flight")
 
 
 class FlightError(RuntimeError):
     """A flight could not be flown to the end; ``str(err)`` is one line."""
 
 
-@lru_cache(maxsize=1)
-def flight_schema() -> dict:
-    """The committed JSON Schema of the flight document."""
-    return json.loads(SCHEMA_PATH.read_text())
-
-
 def validate_flight_document(doc: dict) -> None:
     """Raise ``ValueError`` (one line) if ``doc`` does not follow the flight schema."""
-    validator = jsonschema.Draft202012Validator(flight_schema())
-    errors = sorted(validator.iter_errors(doc), key=lambda e: list(e.absolute_path))
-    if errors:
-        err = errors[0]
-        where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
-        raise ValueError(f"flight document: schema violation at '{where}': {err.message}")
+    FLIGHT_SCHEMA.validate(doc, "flight document")
 
 
 def _own_mock(scenario, frame: PlanFrame, settings: FlightSettings, workdir: Path):

@@ -7,10 +7,10 @@ and returns a ``covert-relay-check`` 1.0 document with a verdict per check and p
 """
 
 from linksim.montecarlo.check import (
-    CHECK_FORMAT, CHECK_VERSION, check_document_errors, check_plan, check_schema, plan_trials, warden_models,
+    CHECK_FORMAT, CHECK_VERSION, CHECK_SCHEMA, check_document_errors, check_plan, plan_trials, warden_models,
 )
 from linksim.montecarlo.settings import WARDEN_MODELS, CheckSettings, SettingsError, make_settings
 
-__all__ = ["CHECK_FORMAT", "CHECK_VERSION", "WARDEN_MODELS", "CheckSettings", "SettingsError",
-           "check_document_errors", "check_plan", "check_schema", "make_settings", "plan_trials",
+__all__ = ["CHECK_FORMAT", "CHECK_SCHEMA", "CHECK_VERSION", "WARDEN_MODELS", "CheckSettings", "SettingsError",
+           "check_document_errors", "check_plan", "make_settings", "plan_trials",
            "warden_models"]

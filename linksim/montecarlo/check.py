@@ -11,17 +11,15 @@ position, the closed forms of docs/model.md §10) do, and are labelled as such.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, replace
-from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 from scipy.special import ndtri
 
 from planner import model
 from foundation.io import finite_or_none
+from foundation.schemas import Schema
 from planner.plan import check_integrity, plan_from_dict, plan_hash, software_versions
 from foundation import stats
 from linksim.montecarlo.kernels import (
@@ -43,7 +41,7 @@ from foundation.verdicts import FAIL, INCONCLUSIVE, PASS, CheckEntry, check_dict
 
 CHECK_FORMAT = "covert-relay-check"
 CHECK_VERSION = "1.0"
-CHECK_SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schemas" / "check.schema.json"
+CHECK_SCHEMA = Schema("linksim", "check")
 
 #: Below this many naive outage events the importance-sampling estimate is the one reported.
 RARE_EVENT_COUNT = 100
@@ -59,19 +57,9 @@ DEP_RESOLUTION = 0.5
 BY_SIMULATION, BY_SEARCH, UNDECIDED = "simulation", "worst-case search", "undecided"
 
 
-@lru_cache(maxsize=1)
-def check_schema() -> dict:
-    """The committed JSON Schema of the check document."""
-    return json.loads(CHECK_SCHEMA_PATH.read_text())
-
-
 def check_document_errors(doc) -> list[str]:
     """Schema violations of a check document, one line each (empty: valid)."""
-    import jsonschema
-
-    validator = jsonschema.Draft202012Validator(check_schema())
-    return [f"{'/'.join(str(p) for p in e.absolute_path) or '(top level)'}: {e.message}"
-            for e in sorted(validator.iter_errors(doc), key=lambda e: list(e.absolute_path))]
+    return CHECK_SCHEMA.violations(doc)
 
 
 # ================================================================================ trial planning
@@ -545,9 +533,8 @@ def check_plan(plan_doc: dict, settings: CheckSettings | None = None, source: st
         "checks": check_dicts(checks),
         "overall": combine(c.verdict for c in checks),
     }
-    problems = check_document_errors(doc)
-    if problems:  # a bug here, never the user's input: refuse to hand out an invalid document
-        raise RuntimeError(f"check document violates its schema: {problems[0]}")
+    # a violation is a bug here, never the user's input: refuse to hand out an invalid document
+    CHECK_SCHEMA.validate(doc, "check document", RuntimeError)
     return doc
 
 

@@ -1,0 +1,56 @@
+"""The committed JSON Schemas of the documents the project writes and reads (docs/interfaces.md):
+each is loaded once from its package's ``schemas/`` directory and checked with JSON Schema
+draft 2020-12."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from typing import Any
+
+import jsonschema
+
+from foundation.io import key_path
+
+
+@dataclass(frozen=True)
+class Schema:
+    """The schema ``PACKAGE/schemas/NAME.schema.json`` (the package owning the document names it:
+    ``Schema("planner", "plan")``)."""
+
+    package: str
+    name: str
+
+    def document(self) -> dict:
+        """The schema itself (loaded once)."""
+        return _load(self)
+
+    def violations(self, doc: Any) -> list[str]:
+        """Every violation of ``doc``, one line each (``where: message``, in document order);
+        empty: valid."""
+        return [f"{key_path(err.absolute_path)}: {err.message}" for err in _errors(self, doc)]
+
+    def validate(self, doc: Any, source: str, error: type[Exception] = ValueError) -> None:
+        """Raise ``error`` with one line naming ``source`` and the field of the first violation
+        (and how many more there are) unless ``doc`` follows the schema."""
+        errors = _errors(self, doc)
+        if errors:
+            more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+            raise error(f"{source}: schema violation at '{key_path(errors[0].absolute_path)}': "
+                        f"{errors[0].message}{more}")
+
+
+@lru_cache(maxsize=None)
+def _load(schema: Schema) -> dict:
+    return json.loads(resources.files(schema.package).joinpath("schemas", f"{schema.name}.schema.json").read_text())
+
+
+@lru_cache(maxsize=None)
+def _validator(schema: Schema) -> jsonschema.Draft202012Validator:
+    return jsonschema.Draft202012Validator(_load(schema))
+
+
+def _errors(schema: Schema, doc: Any) -> list[jsonschema.ValidationError]:
+    return sorted(_validator(schema).iter_errors(doc), key=lambda e: list(e.absolute_path))
