@@ -12,7 +12,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import gc
-import json
 import os
 import signal
 import tempfile
@@ -32,6 +31,7 @@ from linksim.flight.reference import reference_accel_limit, shape_reference
 from linksim.flight.settings import FlightSettings
 from linksim.flight.verification import geofence_check, overall_verdict, verify_flight
 from planner.model import waypoint_accelerations
+from foundation.io import json_safe
 from foundation.schemas import Schema
 from foundation.verdicts import check_dicts
 from planner.plan import software_versions
@@ -356,7 +356,7 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
     if settings.rrd is not None:
         write_flight_recording(settings.rrd, plan, profile, track=track, measurements=xyz, t0=t0,
                                slots=result["slots"], checks=result["checks"])
-    doc = json.loads(json.dumps(doc, allow_nan=False, default=_json_default))
+    doc = json_safe(doc)
     validate_flight_document(doc)
     return doc
 
@@ -373,13 +373,3 @@ def _geofence(record: FlightRecord, track, times, t0: float, profile) -> tuple[d
                verified=not record.fence.differences, vehicle_params=record.fence.params,
                breaches=breaches, clearance_m=clearances)
     return doc, [geofence_check(clearances, breaches)]
-
-
-def _json_default(obj):
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
