@@ -147,7 +147,7 @@ def _find_big_int(obj: Any, where: tuple = ()) -> tuple | None:
 #: Largest input file of each kind, bytes; a larger one is refused before it is read. A plan
 #: at the largest scenario (N1 = N2 = 1000) is a few MB.
 MAX_INPUT_BYTES = {"plan file": 32 << 20, "scenario file": 1 << 20, "campaign file": 1 << 20,
-                   "key file": 1 << 16, "signing key": 1 << 16}
+                   "key file": 1 << 16, "signing key file": 1 << 12}
 #: The cap of any other kind of input file (QGroundControl plans, schedules, ...), bytes.
 DEFAULT_MAX_INPUT_BYTES = 32 << 20
 
@@ -420,10 +420,10 @@ def _write_device(target: Path, shown: Path, data: bytes) -> Path:
     return shown
 
 
-def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output") -> Path:
+def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output", mode: int | None = None) -> Path:
     """Write ``data`` to ``path`` as :func:`output_target` says (atomically for a file, directly
-    into a character device, refused otherwise) with the usual file mode; raises
-    :class:`FileError` (one line) when the file cannot be written."""
+    into a character device, refused otherwise) with the usual file mode (or ``mode``, set before
+    the file appears); raises :class:`FileError` (one line) when the file cannot be written."""
     target, kind = output_target(path, what)
     path = Path(path)
     if kind == "device":
@@ -438,7 +438,10 @@ def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output") -> P
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
-        _give_usual_mode(tmp)
+        if mode is None:
+            _give_usual_mode(tmp)
+        else:
+            os.chmod(tmp, mode)
         os.replace(tmp, target)
     except OSError as err:
         Path(tmp).unlink(missing_ok=True)
@@ -449,9 +452,9 @@ def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output") -> P
     return path
 
 
-def write_text_atomic(path: str | Path, text: str, what: str = "output") -> Path:
+def write_text_atomic(path: str | Path, text: str, what: str = "output", mode: int | None = None) -> Path:
     """Write ``text`` (UTF-8) to ``path`` as :func:`write_bytes_atomic` does."""
-    return write_bytes_atomic(path, text.encode("utf-8"), what)
+    return write_bytes_atomic(path, text.encode("utf-8"), what, mode)
 
 
 def write_json_atomic(doc: Any, path: str | Path, what: str = "output") -> Path:

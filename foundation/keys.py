@@ -1,57 +1,77 @@
-"""MAVLink 2 signing key files, read by both ends of a signed link (the mock autopilot and the
-bridge load the same file). The signing itself: :mod:`linksim.mock_autopilot.signing` (verification
-on the vehicle) and pymavlink's ``setup_signing`` (the bridge)."""
+"""Key files: one reader for the plan's HMAC key (``--sign-key``) and the MAVLink 2 signing key
+(``--signing-key``), README "Key files".
+
+The key file to make is 32 random bytes written as 64 hex digits and a newline
+(:func:`write_key`); both consumers take it. Each consumer's own rule:
+
+- MAVLink signing (:data:`MAVLINK_SIGNING`) needs exactly 32 bytes: a file of 32 raw bytes, or 64
+  hex digits (whitespace around them allowed), decoded. Both ends of a signed link (the mock
+  autopilot and the bridge) read the same file.
+- The plan's HMAC-SHA256 (:data:`PLAN_SIGNING`) takes the file's bytes as they are, at least 16
+  (an HMAC key is meant to hold >= 128 bits): a hex file's text is the key, not the bytes it
+  spells, so every key file signs and verifies plans exactly as it always did.
+
+The signing itself: :mod:`planner.plan` (plans), :mod:`linksim.mock_autopilot.signing`
+(verification on the vehicle) and pymavlink's ``setup_signing`` (the bridge).
+"""
 
 from __future__ import annotations
 
-import os
-import stat
+from dataclasses import dataclass
 from pathlib import Path
 
-#: A key file holds at most 64 hex digits and whitespace; more is not a key.
-MAX_KEY_FILE_BYTES = 4096
+from foundation.io import FileError, read_file_bytes, write_text_atomic
+
+#: Length of a MAVLink 2 signing key, bytes.
+MAVLINK_KEY_BYTES = 32
 
 
-class SigningKeyError(ValueError):
-    """A signing key file is unreadable or malformed (one-line message naming the file)."""
+class KeyFileError(FileError):
+    """A key file is unreadable or malformed (one-line message naming the file)."""
 
 
-def load_key(path: str | Path) -> bytes:
-    """Read a 32-byte signing key: a file of exactly 32 raw bytes, or 64 hex digits (whitespace
-    around them allowed)."""
-    path = Path(path)
-    try:
-        # as foundation.io reads every input (this package imports nothing of ours): a regular file
-        # only, opened without blocking, so a FIFO or a device is refused instead of waited on
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
-        try:
-            mode = os.fstat(fd).st_mode
-            if not stat.S_ISREG(mode):
-                raise SigningKeyError(f"{path}: not a regular file; a signing key file must be one")
-            data = os.read(fd, MAX_KEY_FILE_BYTES + 1)
-        finally:
-            os.close(fd)
-    except FileNotFoundError:
-        raise SigningKeyError(f"{path}: no such signing key file") from None
-    except OSError as err:
-        raise SigningKeyError(f"{path}: cannot read signing key ({err.strerror})") from None
-    if len(data) == 32:
+@dataclass(frozen=True)
+class KeyUse:
+    """What a consumer takes from a key file: ``what`` names the file in messages (and its size
+    cap, :data:`foundation.io.MAX_INPUT_BYTES`); ``exact_bytes`` set: a key of exactly that
+    length, given raw or as hex digits; else the raw bytes, at least ``min_bytes``."""
+
+    what: str
+    min_bytes: int
+    exact_bytes: int | None = None
+
+
+PLAN_SIGNING = KeyUse("key file", min_bytes=16)
+MAVLINK_SIGNING = KeyUse("signing key file", min_bytes=MAVLINK_KEY_BYTES, exact_bytes=MAVLINK_KEY_BYTES)
+
+
+def read_key_file(path: str | Path | None, use: KeyUse) -> bytes | None:
+    """The key ``use`` takes from the file at ``path`` (None for no path); raises
+    :class:`KeyFileError` with one line naming the file."""
+    if path is None:
+        return None
+    data = read_file_bytes(path, KeyFileError, use.what)
+    if use.exact_bytes is None:
+        if len(data) < use.min_bytes:
+            raise KeyFileError(f"{path}: a signing key must hold at least {use.min_bytes} bytes, "
+                               f"this file has {len(data)}")
+        return data
+    if len(data) == use.exact_bytes:
         return data
     text = data.strip()
-    if len(text) == 64:
+    if len(text) == 2 * use.exact_bytes:
         try:
-            return bytes.fromhex(text.decode("ascii"))
+            key = bytes.fromhex(text.decode("ascii"))
         except (UnicodeDecodeError, ValueError):
-            pass
-    raise SigningKeyError(
-        f"{path}: a signing key must be 32 raw bytes or 64 hex digits, got {len(data)} bytes")
+            key = b""
+        if len(key) == use.exact_bytes:  # fromhex skips blanks between digits: count what they spell
+            return key
+    raise KeyFileError(f"{path}: a signing key must be {use.exact_bytes} raw bytes or "
+                       f"{2 * use.exact_bytes} hex digits, got {len(data)} bytes")
 
 
 def write_key(path: str | Path, key: bytes) -> Path:
     """Write ``key`` (32 bytes) as 64 hex digits and a newline, readable by the owner only."""
-    if len(key) != 32:
-        raise ValueError(f"a signing key is 32 bytes, got {len(key)}")
-    path = Path(path)
-    path.write_text(key.hex() + "\n")
-    path.chmod(0o600)
-    return path
+    if len(key) != MAVLINK_KEY_BYTES:
+        raise ValueError(f"a signing key is {MAVLINK_KEY_BYTES} bytes, got {len(key)}")
+    return write_text_atomic(path, key.hex() + "\n", "signing key file", mode=0o600)

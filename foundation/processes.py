@@ -14,8 +14,8 @@ autopilot with :func:`die_with_parent` as well:
   allowed, :func:`too_many_workers`): more only slow a CPU-bound job down, and a typo such as
   10000 would fork thousands of processes.
 
-It sits in the planner, the bottom layer, so that linksim and verify use it without the data
-flow turning back.
+It sits in the bottom layer (:mod:`foundation`), so that every package uses it without the
+data flow turning back.
 """
 
 from __future__ import annotations
@@ -24,7 +24,6 @@ import multiprocessing
 import os
 import signal
 import sys
-import warnings
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable
 
@@ -68,14 +67,6 @@ def die_with_parent(parent_pid: int | None = None, sig: int = signal.SIGKILL) ->
         os._exit(1)
 
 
-def quiet_numerics() -> None:
-    """Do not show numpy's RuntimeWarnings (overflow, invalid value, divide by zero): every
-    result is checked for finiteness where it matters, and at extreme inputs they would flood
-    the terminal with hundreds of lines. Commands and pool workers call it; library users keep
-    their own warning filters."""
-    warnings.filterwarnings("ignore", category=RuntimeWarning)
-
-
 def stop_pool(pool: ProcessPoolExecutor) -> None:
     """Stop a pool now (an error or Ctrl-C/SIGTERM in the parent): cancel what is queued and
     terminate its workers (processes this pool started), killing those that do not stop."""
@@ -92,6 +83,8 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
 
 
 def _init_worker(parent_pid: int, initializer: Callable | None, initargs: tuple) -> None:
+    from foundation.cli import quiet_numerics  # here: foundation.cli builds on this module
+
     die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent owns Ctrl-C and stops the pool
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker must not inherit the parent's handler

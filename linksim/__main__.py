@@ -1,4 +1,4 @@
-from planner.cli import run_command
+from foundation.cli import run_command
 from linksim.cli import main
 
 raise SystemExit(run_command(main))

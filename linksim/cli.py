@@ -12,7 +12,7 @@ import argparse
 import importlib
 import sys
 
-from planner.cli import command_parser, stopped
+from foundation.cli import command_parser, stopped
 
 #: The areas' command-line modules, in the order their commands are listed.
 AREAS = ("linksim.montecarlo.cli", "linksim.mock_autopilot.cli", "linksim.flight.cli")

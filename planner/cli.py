@@ -8,101 +8,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
-import signal
 import sys
 from pathlib import Path
-from typing import Callable
 
-from foundation.processes import available_cores, quiet_numerics, too_many_workers
+from foundation.cli import ExitCode, bad_input, command_parser, integrity_args, positive_int, stopped, worker_count
 from foundation.io import FileError, ensure_writable, ensure_writable_directory
-from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, read_plan_document,
-                          read_sign_key, write_plan)
+from foundation.keys import PLAN_SIGNING, read_key_file
+from foundation.processes import available_cores
+from planner.plan import PlanError, check_integrity, claim_mismatches, plan_from_dict, read_plan_document, write_plan
 from planner.scenario import MAXIMUM, SCENARIO_KEYS, ScenarioError, build_scenario
-
-EXIT_BAD_INPUT = 2
-EXIT_FAILED = 1
-EXIT_INTERRUPTED = 130  # 128 + SIGINT
-EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a Unix tool killed by a closed pipe returns
-EXIT_TERMINATED = 143  # 128 + SIGTERM
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM arrived. Raised in the main thread, so a command unwinds exactly as for Ctrl-C:
-    worker pools stopped, temporary files removed, its own mock autopilot stopped."""
-
-
-def _raise_terminated(signum, frame):
-    raise Terminated()
-
-
-def stopped(err: KeyboardInterrupt, note: str = "") -> int:
-    """Print how a command was stopped (one line) and return its exit code: 130 for Ctrl-C,
-    143 for SIGTERM."""
-    terminated = isinstance(err, Terminated)
-    print(f"{'terminated (SIGTERM)' if terminated else 'interrupted'}{note}", file=sys.stderr)
-    return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
-
-
-def run_command(main: Callable[[], int]) -> int:
-    """Run a package's ``main`` as every command line of the project runs (``__main__``): SIGTERM
-    unwinds like Ctrl-C (:class:`Terminated`), numpy's RuntimeWarnings are not shown
-    (:func:`foundation.processes.quiet_numerics`), and a closed stdout (``| head -1``) ends the
-    command quietly with 141, as Unix tools end."""
-    signal.signal(signal.SIGTERM, _raise_terminated)
-    quiet_numerics()
-    try:
-        code = main()
-        sys.stdout.flush()
-        return code
-    except BrokenPipeError:
-        # the reader is gone: nothing more can be shown; keep the interpreter's final flush quiet
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return EXIT_BROKEN_PIPE
-
-
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1 (shared by every command line of the project)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
-
-def worker_count(text: str) -> int:
-    """argparse type: a number of local worker processes, 1 up to the cores (at least 2 allowed).
-
-    More processes than cores only slow a CPU-bound job down, and a typo such as 10000 would
-    fork thousands of processes.
-    """
-    value = positive_int(text)
-    problem = too_many_workers(value)
-    if problem:
-        raise argparse.ArgumentTypeError(problem)
-    return value
-
-
-class OneLineArgumentParser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line on stderr and exit code 2 (shared by every
-    command line of the project; sub-command parsers inherit it)."""
-
-    def error(self, message: str):
-        print(f"error: {self.prog}: {message} (see {self.prog} --help)", file=sys.stderr)
-        raise SystemExit(EXIT_BAD_INPUT)
-
-
-def integrity_args(p: argparse.ArgumentParser) -> None:
-    """``--allow-edited`` and ``--sign-key``: how a verifier treats the plan's integrity block."""
-    p.add_argument("--allow-edited", action="store_true",
-                   help="check a plan edited after it was solved (or a 1.0 plan without a content hash) "
-                        "instead of refusing it; the result says so")
-    p.add_argument("--sign-key", metavar="FILE",
-                   help="verify the plan's HMAC signature with this key file (refused if it does not match)")
-
 
 def _scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
@@ -112,20 +26,6 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
                         "(repeatable; SI units, linear unless the key ends in _dB)")
     p.add_argument("--energy", choices=("paper", "exact"),
                    help="propulsion model the plan is optimized under (overrides energy_model)")
-
-
-def command_parser(prog: str, description: str):
-    """A ``python -m PACKAGE COMMAND`` parser and its sub-command registry (every command line)."""
-    parser = OneLineArgumentParser(prog=prog, description=description)
-    return parser, parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-
-def plan_command(subparsers, name: str, help: str, description: str,
-                 plan_help: str = "plan file (covert-relay-plan 1.0, 1.1 or 1.2)") -> argparse.ArgumentParser:
-    """A sub-command whose first argument is a plan file."""
-    command = subparsers.add_parser(name, help=help, description=description)
-    command.add_argument("plan", metavar="PLAN.json", help=plan_help)
-    return command
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -229,7 +129,7 @@ def _cmd_solve(args) -> int:
 
     _check_period_options(args)
     scenario = _resolve_scenario(args)
-    sign_key = read_sign_key(args.sign_key) if args.sign_key else None
+    sign_key = read_key_file(args.sign_key, PLAN_SIGNING)
     ensure_writable(args.output, "plan file", inputs={"scenario file": args.scenario, "signing key": args.sign_key})
     certification = None
     certify = args.certify
@@ -284,7 +184,7 @@ def _cmd_solve(args) -> int:
 
 
 def _cmd_check(args) -> int:
-    sign_key = read_sign_key(args.sign_key) if args.sign_key else None
+    sign_key = read_key_file(args.sign_key, PLAN_SIGNING)
     doc = read_plan_document(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
     plan = plan_from_dict(doc, args.plan, allow_edited=True)  # integrity judged just above
     integrity = check_integrity(doc, args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
@@ -295,7 +195,7 @@ def _cmd_check(args) -> int:
     if problems:
         for line in problems:
             print(f"FAIL {line}")
-        return EXIT_FAILED
+        return ExitCode.FAILURE
     ev = plan.evaluation()
     print(f"PASS {args.plan}: {plan.scheme}, φ = {ev.cse:.4f} bit/s/J, all constraints hold "
           f"and every claim matches the design ({integrity})")
@@ -345,7 +245,6 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return handlers[args.command](args)
     except (ScenarioError, PlanError, FileError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return bad_input(err)
     except KeyboardInterrupt as err:
         return stopped(err)

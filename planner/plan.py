@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from planner.design import Design, evaluate, violations
-from foundation.io import find_non_finite, finite_or_none, key_path, read_file_bytes, read_json_file, write_json_atomic
+from foundation.io import find_non_finite, finite_or_none, key_path, read_json_file, write_json_atomic
 from foundation.schemas import Schema
 from planner.scenario import MAXIMUM, Scenario, ScenarioError, scenario_from_mapping
 
@@ -31,8 +31,6 @@ PLAN_VERSION = "1.2"
 READABLE_VERSIONS = ("1.0", "1.1", PLAN_VERSION)
 #: The message an edited plan is refused with.
 EDITED = "plan edited after it was solved"
-#: Shortest HMAC key accepted (bytes): an HMAC-SHA256 key is meant to hold >= 128 bits.
-MIN_SIGN_KEY_BYTES = 16
 PLAN_SCHEMA = Schema("planner", "plan")
 SCHEMES = ("prop", "ben1", "ben2")
 
@@ -221,15 +219,6 @@ def _canonical_content(doc: dict) -> bytes:
 def sign_key_id(key: bytes) -> str:
     """A short public name of an HMAC key (first 16 hex digits of its SHA-256)."""
     return hashlib.sha256(key).hexdigest()[:16]
-
-
-def read_sign_key(path: str | Path) -> bytes:
-    """The HMAC key in a file (its raw bytes, at least 16); raises :class:`PlanError`."""
-    key = read_file_bytes(path, PlanError, "key file")
-    if len(key) < MIN_SIGN_KEY_BYTES:
-        raise PlanError(f"{path}: a signing key must hold at least {MIN_SIGN_KEY_BYTES} bytes, "
-                        f"this file has {len(key)}")
-    return key
 
 
 def plan_signature(doc: dict, key: bytes) -> str:

@@ -66,3 +66,13 @@ def test_no_function_is_longer_than_80_lines():
                     if lines > MAX_FUNCTION_LINES:
                         long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({lines} lines)")
     assert long == []
+
+
+def test_foundation_imports_nothing_of_ours():
+    ours = ("planner", "linksim", "verify")
+    assert _offending("foundation", lambda name: any(_within(name, p) for p in ours)) == []
+
+
+@pytest.mark.parametrize("package", ["linksim", "verify", "foundation"])
+def test_only_the_planner_imports_its_command_line(package):
+    assert _offending(package, lambda name: _within(name, "planner.cli")) == []

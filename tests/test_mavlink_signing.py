@@ -8,8 +8,8 @@ import os
 
 import pytest
 
-from linksim.mock_autopilot import (AutopilotSettings, MockAutopilot, SigningKeyError, load_key, mavlink,
-                             write_key)
+from foundation.keys import MAVLINK_SIGNING, KeyFileError, read_key_file, write_key
+from linksim.mock_autopilot import AutopilotSettings, MockAutopilot, mavlink
 from tests.mavlink_fixtures import GroundStation, waypoint
 
 M = mavlink
@@ -153,15 +153,15 @@ def test_unsigned_link_keeps_mavsdk_usable():
 
 def test_key_files(tmp_path):
     hex_file = write_key(tmp_path / "k.hex", KEY)
-    assert load_key(hex_file) == KEY and (os.stat(hex_file).st_mode & 0o777) == 0o600
+    assert read_key_file(hex_file, MAVLINK_SIGNING) == KEY and (os.stat(hex_file).st_mode & 0o777) == 0o600
     raw = tmp_path / "k.bin"
     raw.write_bytes(KEY)
-    assert load_key(raw) == KEY
+    assert read_key_file(raw, MAVLINK_SIGNING) == KEY
     bad = tmp_path / "bad"
     bad.write_text("abc\n")
-    with pytest.raises(SigningKeyError, match="32 raw bytes or 64 hex digits"):
-        load_key(bad)
-    with pytest.raises(SigningKeyError, match="no such signing key file"):
-        load_key(tmp_path / "missing")
+    with pytest.raises(KeyFileError, match="32 raw bytes or 64 hex digits"):
+        read_key_file(bad, MAVLINK_SIGNING)
+    with pytest.raises(KeyFileError, match="no such signing key file"):
+        read_key_file(tmp_path / "missing", MAVLINK_SIGNING)
     with pytest.raises(ValueError, match="signing_key"):
         AutopilotSettings(signing_key=b"short")

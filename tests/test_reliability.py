@@ -212,8 +212,9 @@ HOSTILE_INPUTS = [
     ("linksim check {in}/fifo", 2, "fifo: is a named pipe (FIFO)"),
     ("planner scenario {in}/fifo", 2, "fifo: is a named pipe (FIFO); a scenario file must be"),
     ("planner check {in}/plan.json --sign-key {in}/fifo", 2, "a key file must be a regular file"),
-    ("linksim autopilot --signing-key {in}/fifo", 2, "fifo: not a regular file; a signing key file must be one"),
-    ("linksim fly {in}/plan.json --signing-key /dev/zero", 2, "/dev/zero: not a regular file"),
+    ("linksim autopilot --signing-key {in}/fifo", 2, "fifo: is a named pipe (FIFO); a signing key file must be a "
+                                                   "regular file"),
+    ("linksim fly {in}/plan.json --signing-key /dev/zero", 2, "/dev/zero: is a character device; a signing key file"),
     ("planner check /dev/zero", 2, "/dev/zero: is a character device; a plan file must be a regular file"),
     ("linksim check /dev/zero --sign-key /dev/zero", 2, "/dev/zero: is a character device"),
     ("planner check {in}/dup_plan.json", 2, "'alpha' is given more than once in one object"),

@@ -13,15 +13,14 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from planner.cli import command_parser, positive_int, stopped
-from foundation.processes import too_many_workers
+from foundation.cli import ExitCode, bad_input, command_parser, positive_int, stopped
 from foundation.io import FileError, ensure_writable_directory
-from planner.plan import PlanError, read_sign_key
+from foundation.keys import PLAN_SIGNING, read_key_file
+from foundation.processes import too_many_workers
+from planner.plan import PlanError
 from verify.campaign_file import MAX_RUNS, CampaignError, default_campaign_text, load_campaign
 from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
-
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _solve_pool_args(p: argparse.ArgumentParser, set_help: str) -> None:
@@ -124,7 +123,7 @@ def _cmd_campaign(args) -> int:
                             scheduler=args.scheduler, resume=args.resume, retry_failed=args.retry_failed,
                             progress=not args.no_progress, report=not args.no_report,
                             command_line=args.command_line,
-                            sign_key=read_sign_key(args.sign_key) if args.sign_key else None)
+                            sign_key=read_key_file(args.sign_key, PLAN_SIGNING))
     outcome = run_campaign(campaign, options, echo=lambda s: print(s, file=sys.stderr))
     c = outcome.counts
     print(f"{c['done']} done, {c['failed']} failed to execute, {c['pending'] + c['running']} unfinished "
@@ -135,10 +134,10 @@ def _cmd_campaign(args) -> int:
         print(f"verdicts: {overall}")
         print(f"report: {doc_path}")
     if c["failed"] or c["pending"] or c["running"]:
-        return EXIT_FAILED
+        return ExitCode.FAILURE
     if args.strict and outcome.report and not _all_pass(outcome.report["json"]):
-        return EXIT_FAILED
-    return EXIT_OK
+        return ExitCode.FAILURE
+    return ExitCode.SUCCESS
 
 
 def _check_local_workers(args) -> None:
@@ -177,12 +176,12 @@ def _cmd_report(args) -> int:
     from verify.report import verify_plan_signatures, write_report
 
     if args.sign_key:
-        count = verify_plan_signatures(args.directory, read_sign_key(args.sign_key))
+        count = verify_plan_signatures(args.directory, read_key_file(args.sign_key, PLAN_SIGNING))
         print(f"plans: {count} stored plan(s) signed with the given key")
     paths = write_report(args.directory, detail_limit=args.detail_limit)
     print(f"verdicts: {_overall_line(paths['json'])}")
     print(f"report: {paths['html']} (also {paths['json'].name}, {paths['md'].name})")
-    return EXIT_OK
+    return ExitCode.SUCCESS
 
 
 def _cmd_paper(args) -> int:
@@ -199,7 +198,7 @@ def _cmd_paper(args) -> int:
     print(f"{reproduced} of {len(result['claims'])} claims reproduced; {result['solves']} solves in "
           f"{result['wall_s']:.0f} s")
     print(f"figures and claims: {Path(args.output) / 'README.md'}")
-    return EXIT_OK
+    return ExitCode.SUCCESS
 
 
 def _cmd_certainty(args) -> int:
@@ -214,7 +213,7 @@ def _cmd_certainty(args) -> int:
     print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
           f"{result['wall_s']:.0f} s; --certify margin for 10^6 trials at 0.99: {result['certified_margin']:.4f}")
     print(f"figure and data: {Path(args.output) / 'README.md'}")
-    return EXIT_FAILED if result["failures"] else EXIT_OK
+    return ExitCode.FAILURE if result["failures"] else ExitCode.SUCCESS
 
 
 def _cmd_flight_price(args) -> int:
@@ -229,12 +228,12 @@ def _cmd_flight_price(args) -> int:
     print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
           f"{result['wall_s']:.0f} s; φ rises with r_R at {rises} step(s) (theory: none)")
     print(f"figure and data: {Path(args.output) / 'README.md'}")
-    return EXIT_FAILED if result["failures"] else EXIT_OK
+    return ExitCode.FAILURE if result["failures"] else ExitCode.SUCCESS
 
 
 def _cmd_default_campaign(args) -> int:
     sys.stdout.write(default_campaign_text())
-    return EXIT_OK
+    return ExitCode.SUCCESS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -247,8 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return handlers[args.command](args)
     except (CampaignError, StoreError, ExecutorError, FileError, PlanError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return bad_input(err)
     except KeyboardInterrupt as err:
         note = "; finished runs are stored — continue with --resume -o DIR" if args.command == "campaign" else ""
         return stopped(err, note)

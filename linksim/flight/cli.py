@@ -15,9 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from planner.cli import integrity_args, plan_command
-
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INCONCLUSIVE = 0, 1, 2, 3
+from foundation.cli import ExitCode, bad_input, integrity_args, plan_command, verdict_exit_code
 #: Simulated-clock rate of our own mock unless --speedup says otherwise: the default plan then
 #: flies in about 15 s wall and offboard setpoints keep the slot clock on 2 busy cores (every
 #: flight measured at 20x passed; at a load of 6, 30x missed the clock in one flight of two, 10x
@@ -161,11 +159,6 @@ def _tolerance_names() -> list[str]:
     return list(FlightTolerances.model_fields)
 
 
-def _err(command: str, message: str) -> int:
-    print(f"{command}: {message}", file=sys.stderr)
-    return EXIT_BAD_INPUT
-
-
 def _frame(args):
     from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame, parse_origin
 
@@ -279,10 +272,11 @@ def run_fly(args) -> int:
     from linksim.flight.settings import FlightSettingsError
 
     from foundation.io import FileError, write_json_atomic
-    from planner.plan import PlanError, read_plan_document, read_sign_key
+    from foundation.keys import MAVLINK_SIGNING, PLAN_SIGNING, read_key_file
+    from planner.plan import PlanError, read_plan_document
 
     try:
-        sign_key = read_sign_key(args.sign_key) if args.sign_key else None
+        sign_key = read_key_file(args.sign_key, PLAN_SIGNING)
         doc = read_plan_document(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
         settings = _settings(args)
         _outputs_writable(((args.output, "flight document"), (args.tlog, "telemetry log"),
@@ -290,29 +284,26 @@ def run_fly(args) -> int:
                           {"plan file": args.plan, "signing key": args.sign_key,
                            "MAVLink signing key": args.signing_key})
     except (PlanError, OriginError, FlightSettingsError, FileError, ValueError) as err:
-        return _err("fly", str(err))  # OperatingAreaError is a ValueError
+        return bad_input(err, "fly")  # OperatingAreaError is a ValueError
     try:
-        from foundation.keys import SigningKeyError, load_key
-
-        if settings.signing_key is not None:
-            load_key(settings.signing_key)
-    except SigningKeyError as err:
-        return _err("fly", str(err))
+        read_key_file(settings.signing_key, MAVLINK_SIGNING)
+    except FileError as err:
+        return bad_input(err, "fly")
     try:
         flight = fly_plan(doc, settings, allow_edited=args.allow_edited, sign_key=sign_key)
     except (FlightError, BridgeError) as err:
         print(f"fly: flight not completed: {' '.join(str(err).split())}", file=sys.stderr)
-        return EXIT_INCONCLUSIVE
+        return ExitCode.INCONCLUSIVE
     try:
         write_json_atomic(flight, args.output)
     except FileError as err:
-        return _err("fly", str(err))
+        return bad_input(err, "fly")
     if flight["plan"]["integrity"] in ("edited", "unsealed"):
         print(f"note: {args.plan} is {flight['plan']['integrity']} (flown with --allow-edited); the "
               f"flight document says so")
     print_summary(flight)
     print(f"  -> {args.output}")
-    return {"PASS": EXIT_OK, "FAIL": EXIT_FAILED}.get(flight["overall"], EXIT_INCONCLUSIVE)
+    return verdict_exit_code(flight["overall"])
 
 
 def _export_mission(args, *, home_item: bool, output: str, what: str):
@@ -325,11 +316,11 @@ def _export_mission(args, *, home_item: bool, output: str, what: str):
     from linksim.flight.settings import FlightSettings
 
     from foundation.io import ensure_writable
-    from planner.plan import load_plan, read_sign_key
+    from foundation.keys import PLAN_SIGNING, read_key_file
+    from planner.plan import load_plan
 
     ensure_writable(output, what, inputs=_export_inputs(args))
-    sign_key = read_sign_key(args.sign_key) if args.sign_key else None
-    plan = load_plan(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
+    plan = load_plan(args.plan, allow_edited=args.allow_edited, sign_key=read_key_file(args.sign_key, PLAN_SIGNING))
     frame = _frame(args)
     settings = FlightSettings.from_mapping(dict(origin=frame.origin, projection=frame.projection,
                                                 **_fence_settings(args)))
@@ -365,10 +356,10 @@ def run_export_qgc(args) -> int:
         write_qgc_plan(args.output, layout.items, plan.scenario.q_I, frame, flavor=args.flavor,
                        geofence=None if area is None else area.geofence)
     except _export_errors() as err:
-        return _err("export-qgc", str(err))
+        return bad_input(err, "export-qgc")
     fence = "" if area is None else f", operating-area fence of {len(area.vertices_xy)} vertices"
     print(f"export-qgc: {len(layout.items)} mission items ({plan.scenario.N} slots){fence} -> {args.output}")
-    return EXIT_OK
+    return ExitCode.SUCCESS
 
 
 def run_export_waypoints(args) -> int:
@@ -388,12 +379,12 @@ def run_export_waypoints(args) -> int:
         if area is not None:
             write_waypoints(fence_path, fence_items(area.geofence), home_at_seq0=False)
     except _export_errors() as err:
-        return _err("export-waypoints", str(err))
+        return bad_input(err, "export-waypoints")
     print(f"export-waypoints: {len(layout.items)} mission items, home at seq 0 ({plan.scenario.N} slots) "
           f"-> {args.output}")
     if fence_path is not None:
         print(f"  operating-area fence, {len(area.vertices_xy)} vertices -> {fence_path}")
-    return EXIT_OK
+    return ExitCode.SUCCESS
 
 
 def run_import_qgc(args) -> int:
@@ -410,7 +401,7 @@ def run_import_qgc(args) -> int:
         if args.output:
             ensure_writable(args.output, "schedule", inputs={"QGroundControl plan": args.plan_file})
     except (QGCPlanError, OriginError, MissionBuildError, FileError) as err:
-        return _err("import-qgc", str(err))
+        return bad_input(err, "import-qgc")
     d1, d2 = sched.slot_lengths
     print(f"import-qgc: {len(items)} items, N1 = {sched.N1}, N2 = {sched.N2}, alpha = {sched.alpha:.6g}, "
           f"delta1 = {d1:.4g} s, delta2 = {d2:.4g} s, altitude {sched.altitude:g} m, "
@@ -425,6 +416,6 @@ def run_import_qgc(args) -> int:
         try:
             write_json_atomic(json_safe(doc), args.output)
         except FileError as err:
-            return _err("import-qgc", str(err))
+            return bad_input(err, "import-qgc")
         print(f"  -> {args.output}")
-    return EXIT_OK
+    return ExitCode.SUCCESS

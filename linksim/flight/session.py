@@ -201,7 +201,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
     the document's ``plan/integrity`` then says so), :class:`FlightError` when the flight
     cannot be completed (no vehicle, a refused command, a mission that did not verify).
     """
-    from foundation.keys import load_key
+    from foundation.keys import MAVLINK_SIGNING, read_key_file
 
     from planner.plan import check_integrity, plan_from_dict, plan_hash
 
@@ -213,7 +213,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
         profile = flight_profile(plan, settings.runup_accel, settings.runup_margin)
     except MissionBuildError as err:
         raise FlightError(f"plan cannot be flown: {err}") from None
-    key = load_key(settings.signing_key) if settings.signing_key is not None else None
+    key = read_key_file(settings.signing_key, MAVLINK_SIGNING)
     shaped, feasibility = _feasibility(plan, profile, settings)
     # the heap is collected and frozen before the mock autopilot starts its clock
     with frozen_heap(), tempfile.TemporaryDirectory(prefix="linksim-flight-") as tmp:

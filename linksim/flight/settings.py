@@ -51,7 +51,7 @@ class FlightSettings(BaseModel):
       autopilot it is measured, not set.
     - ``seed``: the own mock's random seed (GPS noise, turbulence).
     - ``signing_key``: a file with the 32-byte MAVLink 2 signing key (32 raw bytes or 64 hex
-      digits, :func:`foundation.keys.load_key`); the bridge signs everything it sends and the
+      digits, :func:`foundation.keys.read_key_file`); the bridge signs everything it sends and the
       own mock is started with the same key (its link then rejects unsigned messages).
     - ``origin``, ``projection``: the plan frame (:class:`linksim.flight.geodesy.PlanFrame`).
     - ``gps_noise_h_m``, ``gps_noise_v_m``: position telemetry noise 1-σ (m); the own mock is

@@ -66,7 +66,7 @@ from linksim.mock_autopilot.launch import AutopilotLaunchError, AutopilotProcess
 from linksim.mock_autopilot.links import LinkError, LinkInfo  # noqa: E402
 from linksim.mock_autopilot.mission import MissionItem, TransferSettings  # noqa: E402
 from linksim.mock_autopilot.navigator import ExecutedCommand  # noqa: E402
-from linksim.mock_autopilot.signing import SigningCounters, SigningKeyError, load_key, write_key  # noqa: E402
+from linksim.mock_autopilot.signing import SigningCounters  # noqa: E402
 from linksim.mock_autopilot.power import DEFAULT_POWER, PowerCurve, PowerModel  # noqa: E402
 from linksim.mock_autopilot.vehicle import Battery, Environment, VehicleLimits  # noqa: E402
 
@@ -74,7 +74,6 @@ __all__ = [
     "DEFAULT_POWER", "AutopilotLaunchError", "AutopilotProcess", "AutopilotSettings", "Battery",
     "Environment", "Event", "ExecutedCommand", "LinkError", "LinkInfo", "MissionItem", "MockAutopilot",
     "Origin", "PX4_SITL_HOME", "PX4_SITL_URLS", "PowerCurve", "PowerModel", "SigningCounters",
-    "SigningKeyError", "TransferSettings", "VehicleLimits", "VehicleSnapshot", "deg_e7",
-    "global_from_ned", "launch_autopilot", "load_key", "mavlink", "mavutil", "ned_from_global",
-    "write_key",
+    "TransferSettings", "VehicleLimits", "VehicleSnapshot", "deg_e7",
+    "global_from_ned", "launch_autopilot", "mavlink", "mavutil", "ned_from_global",
 ]

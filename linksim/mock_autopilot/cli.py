@@ -11,7 +11,7 @@ import signal
 import sys
 import threading
 
-EXIT_BAD_INPUT = 2
+from foundation.cli import bad_input
 
 
 def register(subparsers, vehicle_source=None) -> None:
@@ -89,7 +89,7 @@ def settings_from_args(args):
     from linksim.mock_autopilot.autopilot import AutopilotSettings
     from linksim.mavproto.geo import PX4_SITL_HOME, parse_home
     from linksim.mock_autopilot.mission import TransferSettings
-    from linksim.mock_autopilot.signing import load_key
+    from foundation.keys import MAVLINK_SIGNING, read_key_file
     from linksim.mock_autopilot.vehicle import Environment, VehicleLimits
 
     source = getattr(args, "vehicle_source", None)
@@ -105,7 +105,7 @@ def settings_from_args(args):
         flavor=args.flavor, urls=tuple(args.url), unsigned_urls=tuple(args.unsigned_url),
         speedup=args.speedup, seed=args.seed,
         origin=parse_home(args.origin) if args.origin else PX4_SITL_HOME,
-        signing_key=load_key(args.signing_key) if args.signing_key else None,
+        signing_key=read_key_file(args.signing_key, MAVLINK_SIGNING),
         system_id=args.system_id, environment=env, limits=limits,
         gcs_timeout=args.gcs_timeout, failsafe_hold=args.failsafe_hold,
         offboard_timeout=args.offboard_timeout,
@@ -142,17 +142,15 @@ def run(args) -> int:
 
     try:
         settings = settings_from_args(args)
-    except (ValueError, OSError) as err:  # ScenarioError, PlanError, SigningKeyError are ValueErrors
-        print(f"autopilot: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    except (ValueError, OSError) as err:  # ScenarioError, PlanError, KeyFileError are ValueErrors
+        return bad_input(err, "autopilot")
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s", stream=sys.stderr)
     ap = MockAutopilot(settings)
     try:
         ap.open()
     except ValueError as err:  # LinkError, or the events file
-        print(f"autopilot: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return bad_input(err, "autopilot")
     stop = threading.Event()
     received: list = []
 

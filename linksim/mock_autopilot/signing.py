@@ -1,4 +1,5 @@
-"""MAVLink 2 message signing: key files, verification of incoming frames, and counters.
+"""MAVLink 2 message signing: verification of incoming frames, and counters (key files:
+:mod:`foundation.keys`).
 
 Spec: https://mavlink.io/en/guide/message_signing.html. A signed frame ends with
 ``link_id (1) | timestamp (6, units of 10 µs since 2015-01-01 UTC) | signature (6)`` where the
@@ -29,7 +30,6 @@ import time
 from dataclasses import dataclass, field
 
 from linksim.mavproto.dialect import mavlink
-from foundation.keys import SigningKeyError, load_key, write_key  # noqa: F401  (re-exported)
 
 #: 2015-01-01T00:00:00Z as a Unix time (the signing epoch).
 SIGNING_EPOCH_UNIX = 1420070400

@@ -3,18 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 
-from planner.cli import integrity_args, plan_command, positive_int, worker_count
+from foundation.cli import bad_input, integrity_args, plan_command, positive_int, verdict_exit_code, worker_count
 from foundation.io import FileError, ensure_writable, write_json_atomic
-from planner.plan import PlanError, read_plan_document, read_sign_key
-
-EXIT_PASS = 0
-EXIT_FAIL = 1
-EXIT_BAD_INPUT = 2
-EXIT_INCONCLUSIVE = 3
-EXIT_CODES = {"PASS": EXIT_PASS, "FAIL": EXIT_FAIL, "INCONCLUSIVE": EXIT_INCONCLUSIVE}
+from foundation.keys import PLAN_SIGNING, read_key_file
+from planner.plan import PlanError, read_plan_document
 
 
 def _float(text: str) -> float:
@@ -110,7 +104,7 @@ def run(args) -> int:
             importance_sampling=not args.no_importance_sampling, sequential=args.sequential,
             outage_max=args.outage_max,
             progress=not args.quiet)
-        sign_key = read_sign_key(args.sign_key) if args.sign_key else None
+        sign_key = read_key_file(args.sign_key, PLAN_SIGNING)
         doc = read_plan_document(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
         ensure_writable(args.output, "check document", inputs={"plan file": args.plan, "signing key": args.sign_key})
         start = time.perf_counter()
@@ -119,8 +113,7 @@ def run(args) -> int:
         wall = time.perf_counter() - start
         write_json_atomic(result, args.output)
     except (PlanError, SettingsError, FileError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return bad_input(err)
     if result["plan"]["integrity"] in ("edited", "unsealed"):
         print(f"note: {args.plan} is {result['plan']['integrity']} (checked with --allow-edited); the "
               f"check document says so")
@@ -129,4 +122,4 @@ def run(args) -> int:
     else:
         print("\n".join(summary_lines(result, wall)))
         print(f"written {args.output}")
-    return EXIT_CODES[result["overall"]]
+    return verdict_exit_code(result["overall"])
