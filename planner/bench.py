@@ -139,7 +139,7 @@ def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
     ns = [r["N"] for r in scaling]
     walls = [r["wall_s"] for r in default_runs]
     results = {
-        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
+        "machine": {"cpu_count": available_cores(), "platform": platform.platform(),
                     "processor": platform.processor(), "threads": os.environ.get("OMP_NUM_THREADS", "unset")},
         "software": software_versions(),
         "default_prop": {

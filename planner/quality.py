@@ -119,7 +119,7 @@ def run_quality(workers: int | None = None, baseline: Path | None = None, echo=p
                 echo(f"a_max={a_max} {axis}={value:g}: prop {row['prop']:.3f} ({row['winner']}), "
                      f"baseline {row.get('baseline')}, {row['wall_s']:.1f} s")
                 results = {"software": software_versions(), "workers": workers,
-                           "load_average_at_end": os.getloadavg(), "cpu_count": os.cpu_count(),
+                           "load_average_at_end": os.getloadavg(), "cpu_count": available_cores(),
                            "baseline_checkout": (baseline_label or str(baseline)) if baseline else None, "rows": rows}
                 if results_dir is not None:  # after every point: a long run keeps what it measured
                     write_text_atomic(results_dir / "planner-quality.json", json.dumps(results, indent=1) + "\n")

@@ -54,18 +54,13 @@ class Executor:
             self.close()
 
 
-def default_workers() -> int:
-    """All cores this process may run on (the runs are single-threaded)."""
-    return available_cores()
-
-
 class LocalExecutor(Executor):
     """A ``concurrent.futures`` process pool on this machine (spawned, single-threaded workers)."""
 
     name = "local"
 
     def __init__(self, workers: int | None = None):
-        self.slots = workers or default_workers()
+        self.slots = workers or available_cores()  # the runs are single-threaded
         single_thread_environment()
         self._start()
 
@@ -112,7 +107,7 @@ class DaskExecutor(Executor):
             if scheduler:
                 self.client = Client(scheduler, timeout="10s")
             else:
-                n = workers or default_workers()
+                n = workers or available_cores()  # the runs are single-threaded
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", dashboard_address=None,
                                             env=dict(SINGLE_THREAD_ENV))

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
 import platform
 import subprocess
 import sys
 from functools import lru_cache
 from pathlib import Path
 
+from foundation.processes import available_cores
 from planner.plan import software_versions
 
 #: Distributions whose versions go into every run record and report.
@@ -44,7 +44,7 @@ def git_commit(root: Path = REPO_ROOT) -> dict[str, object]:
 
 
 def machine() -> dict[str, object]:
-    """Host, OS, CPU count and memory of this machine."""
+    """Host, OS, the cores this process may run on and memory of this machine."""
     mem = None
     try:
         for line in Path("/proc/meminfo").read_text().splitlines():
@@ -55,5 +55,5 @@ def machine() -> dict[str, object]:
         pass
     return {"hostname": platform.node(), "platform": platform.platform(),
             "machine": platform.machine(), "processor": platform.processor() or None,
-            "cpu_count": os.cpu_count(), "memory_GiB": mem,
+            "cpu_count": available_cores(), "memory_GiB": mem,
             "python": sys.version.split()[0], "executable": sys.executable}
