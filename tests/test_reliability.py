@@ -573,7 +573,7 @@ def test_a_closed_stdout_ends_quietly(tmp_path):
 
 
 def test_numpy_warnings_do_not_reach_the_terminal(tmp_path):
-    code = ("import numpy as np; from planner.cli import run_command; "
+    code = ("import numpy as np; from foundation.cli import run_command; "
             "raise SystemExit(run_command(lambda: int(np.isinf(np.ones(3) * 1e308 * 10).all() - 1)))")
     proc = subprocess.run([PYTHON, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
