@@ -1,14 +1,12 @@
-"""File I/O shared by every package: safe reading, strict JSON and TOML, JSON-safe values, safe writes.
+"""File I/O shared by every package: safe reading, JSON-safe values, safe writes.
 
-It sits in the bottom layer (the planner) so that linksim and verify use it without the data
+It sits in the bottom layer (:mod:`foundation`) so that every package uses it without the data
 flow turning back; every file a command reads or writes goes through it.
 
 Reading: only regular files are read (a FIFO, device or socket is refused at once, without
-waiting for a writer), at most :data:`MAX_INPUT_BYTES` of each kind of file. JSON is strict: it
-has no NaN or Infinity, so the tokens Python's reader accepts by default and numbers too large
-for a float are refused with the key named, and so is a key given twice in one object. TOML
-integers must fit 64 bits (as the TOML specification asks); a document nested too deeply is
-one line too.
+waiting for a writer), at most :data:`MAX_INPUT_BYTES` of each kind of file; JSON files are
+parsed strictly (:mod:`foundation.strict_parsing`: no NaN, Infinity, numbers too large for a
+float or duplicate keys).
 
 Writing (:func:`output_target` says what a path may be): a regular file or a new path is
 written atomically — a temporary file in the target's directory, fsync, rename — so a reader
@@ -27,121 +25,17 @@ import json
 import math
 import os
 import stat
-import sys
 import tempfile
-import tomllib
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
+from foundation.strict_parsing import loads_strict
+
 
 class FileError(ValueError):
     """A file cannot be read or written as asked; ``str(err)`` is one line naming the file."""
-
-
-def key_path(where) -> str:
-    """A JSON location as ``a/b/3`` (``(top level)`` for the root)."""
-    return "/".join(str(k) for k in where) or "(top level)"
-
-
-#: Decimal digits beyond which an integer cannot be a float (10^309 > the largest double).
-_FLOAT_DIGITS = 309
-
-
-def _parse_int(text: str) -> int | float:
-    """A JSON integer; one too large for a float becomes infinity, which the finiteness check
-    then refuses with its key named (and Python's 4300-digit conversion limit is never hit)."""
-    if len(text.lstrip("-")) > _FLOAT_DIGITS:
-        return -math.inf if text.startswith("-") else math.inf
-    value = int(text)
-    return value if abs(value) <= sys.float_info.max else math.copysign(math.inf, value)
-
-
-class _Duplicated(dict):
-    """A decoded JSON object in which the key :attr:`duplicate` was given more than once."""
-
-    duplicate: str = ""
-
-
-def _object(pairs: list[tuple[str, Any]]) -> dict:
-    doc = dict(pairs)
-    if len(doc) == len(pairs):
-        return doc
-    seen: set[str] = set()
-    marked = _Duplicated(doc)
-    marked.duplicate = next(k for k, _ in pairs if k in seen or seen.add(k))
-    return marked
-
-
-def loads_strict(text: str, source: str, error: type[Exception] = FileError) -> Any:
-    """Parse JSON text, refusing NaN, Infinity, out-of-range numbers and duplicate keys with the
-    key named."""
-    try:
-        # NaN, Infinity, 1e999 and 10^400 arrive as non-finite floats: found below
-        doc = json.loads(text, object_pairs_hook=_object, parse_int=_parse_int)
-    except json.JSONDecodeError as err:
-        raise error(f"{source}: not valid JSON ({err.msg} at line {err.lineno})") from None
-    except RecursionError:
-        raise error(f"{source}: not valid JSON (nested too deeply)") from None
-    where = find_duplicate_key(doc)
-    if where is not None:
-        raise error(f"{source}: '{key_path(where)}' is given more than once in one object: every key "
-                    f"must be unique") from None
-    where = find_non_finite(doc)
-    if where is not None:
-        value = doc
-        for key in where:
-            value = value[key]
-        what = "NaN" if math.isnan(value) else "infinite (Infinity, or a number too large for a float)"
-        raise error(f"{source}: '{key_path(where)}' is {what}: only finite numbers are allowed") from None
-    return doc
-
-
-def find_duplicate_key(obj: Any, where: tuple = ()) -> tuple | None:
-    """The key path of the first key given twice in one object of a decoded document, or None."""
-    if isinstance(obj, _Duplicated):
-        return (*where, obj.duplicate)
-    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) else ()
-    for key, value in items:
-        found = find_duplicate_key(value, (*where, key)) if isinstance(value, (dict, list)) else None
-        if found is not None:
-            return found
-    return None
-
-
-#: TOML integers are 64-bit signed (the TOML specification: larger ones must be refused).
-TOML_INT_RANGE = (-(1 << 63), (1 << 63) - 1)
-
-
-def loads_toml(text: str, source: str, error: type[Exception] = FileError) -> dict[str, Any]:
-    """Parse TOML text; invalid TOML, integers beyond 64 bits and a document nested too deeply
-    each raise ``error`` with one line naming ``source`` (and the key)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise error(f"{source}: not valid TOML ({err})") from None
-    except RecursionError:
-        raise error(f"{source}: not valid TOML (nested too deeply)") from None
-    except ValueError:  # an integer of more than 4300 digits (Python's conversion limit)
-        raise error(f"{source}: not valid TOML (an integer of thousands of digits; TOML integers "
-                    f"are 64-bit)") from None
-    where = _find_big_int(data)
-    if where is not None:
-        raise error(f"{source}: key '{'.'.join(str(k) for k in where)}': integer out of range "
-                    f"(TOML integers are 64-bit)") from None
-    return data
-
-
-def _find_big_int(obj: Any, where: tuple = ()) -> tuple | None:
-    if isinstance(obj, int) and not isinstance(obj, bool):
-        return None if TOML_INT_RANGE[0] <= obj <= TOML_INT_RANGE[1] else where
-    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) else ()
-    for key, value in items:
-        found = _find_big_int(value, (*where, key))
-        if found is not None:
-            return found
-    return None
 
 
 #: Largest input file of each kind, bytes; a larger one is refused before it is read. A plan
@@ -389,18 +283,6 @@ def ensure_writable_directory(path: str | Path, what: str = "outputs") -> Path:
     except OSError as err:
         raise FileError(f"{path}: cannot write the {what} ({err.strerror or err})") from None
     return path
-
-
-def find_non_finite(obj: Any, where: tuple = ()) -> tuple | None:
-    """The key path of the first NaN or infinite float in a decoded document, or None."""
-    if isinstance(obj, float):
-        return None if math.isfinite(obj) else where
-    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, (list, tuple)) else ()
-    for key, value in items:
-        found = find_non_finite(value, (*where, key))
-        if found is not None:
-            return found
-    return None
 
 
 def _write_device(target: Path, shown: Path, data: bytes) -> Path:

@@ -12,7 +12,7 @@ from typing import Any
 
 import jsonschema
 
-from foundation.io import key_path
+from foundation.strict_parsing import key_path
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,9 @@ from typing import Any
 import numpy as np
 
 from planner.design import Design, evaluate, violations
-from foundation.io import find_non_finite, finite_or_none, key_path, read_json_file, write_json_atomic
+from foundation.io import finite_or_none, read_json_file, write_json_atomic
 from foundation.schemas import Schema
+from foundation.strict_parsing import find_non_finite, key_path
 from planner.scenario import MAXIMUM, Scenario, ScenarioError, scenario_from_mapping
 
 PLAN_FORMAT = "covert-relay-plan"

@@ -15,7 +15,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
 from planner.model.covertness import design_covert_ratio
-from foundation.io import loads_toml, read_text_file
+from foundation.io import read_text_file
+from foundation.strict_parsing import loads_toml
 from foundation.validation import maximum_validator, minimum_validator, open_unit_interval
 
 Point = tuple[float, float]

@@ -20,7 +20,8 @@ from pathlib import Path
 import pytest
 
 from linksim.montecarlo import check_plan, make_settings
-from foundation.io import FileError, ensure_writable, json_safe, loads_strict, read_json_file, write_json_atomic
+from foundation.io import FileError, ensure_writable, json_safe, read_json_file, write_json_atomic
+from foundation.strict_parsing import loads_strict
 from planner.plan import (PlanError, check_integrity, claim_mismatches, plan_from_dict, plan_to_dict,
                           read_plan_document, seal_plan_document)
 from planner.scenario import build_scenario
@@ -297,19 +298,19 @@ def test_a_good_command_passes_the_same_harness(inputs, tmp_path):
 
 # ------------------------------------------------------------------ strict JSON and the I/O module
 def test_strict_reader_names_the_non_finite_key(tmp_path):
-    with pytest.raises(FileError, match=r"'a/b/1' is infinite"):
+    with pytest.raises(ValueError, match=r"'a/b/1' is infinite"):
         loads_strict('{"a": {"b": [1, -Infinity]}}', "x.json")
-    with pytest.raises(FileError, match=r"'\(top level\)' is NaN"):
+    with pytest.raises(ValueError, match=r"'\(top level\)' is NaN"):
         loads_strict("NaN", "x.json")
     assert loads_strict('{"a": [1.5, 2]}', "x.json") == {"a": [1.5, 2]}
-    with pytest.raises(FileError, match=r"'x' is infinite"):
+    with pytest.raises(ValueError, match=r"'x' is infinite"):
         loads_strict('{"x": 1e999}', "x.json")
     (tmp_path / "bin.json").write_bytes(b"\xff\x00")
     with pytest.raises(FileError, match="not UTF-8"):
         read_json_file(tmp_path / "bin.json")
-    with pytest.raises(FileError, match=r"'a/1/k' is given more than once"):
+    with pytest.raises(ValueError, match=r"'a/1/k' is given more than once"):
         loads_strict('{"a": [0, {"k": 1, "k": 2}]}', "x.json")
-    with pytest.raises(FileError, match=r"'n' is infinite"):
+    with pytest.raises(ValueError, match=r"'n' is infinite"):
         loads_strict('{"n": -' + "9" * 400 + "}", "x.json")
     assert loads_strict('{"n": ' + "9" * 300 + "}", "x.json")["n"] == int("9" * 300)  # fits a float
     (tmp_path / "big.json").write_text("[" + "0," * 600_000 + "0]")

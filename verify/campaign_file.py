@@ -65,7 +65,8 @@ from typing import Any, Mapping
 
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
-from foundation.io import loads_toml, read_text_file
+from foundation.io import read_text_file
+from foundation.strict_parsing import loads_toml
 from planner.plan import SCHEMES
 from planner.scenario import DB_ALIASES, SCENARIO_KEYS, Scenario, ScenarioError, scenario_from_mapping
 from foundation.validation import build_settings
