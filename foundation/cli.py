@@ -20,22 +20,15 @@ from foundation.verdicts import Verdict
 
 
 class ExitCode(IntEnum):
-    """The exit codes of every command (README's table; docs/interfaces.md)."""
+    """The exit codes of every command (README, "Bad input, files and exit codes")."""
 
-    #: PASS, or the work done.
-    SUCCESS = 0
-    #: FAIL, or some of the work could not be done.
-    FAILURE = 1
-    #: Bad input: an argument, a file, a setting (one line on stderr says which).
-    BAD_INPUT = 2
-    #: INCONCLUSIVE, or a flight that could not be completed (no verdict is possible).
-    INCONCLUSIVE = 3
-    #: Ctrl-C: 128 + SIGINT.
-    INTERRUPTED = 130
-    #: A closed stdout: 128 + SIGPIPE, what a Unix tool killed by a closed pipe returns.
-    BROKEN_PIPE = 141
-    #: SIGTERM: 128 + SIGTERM.
-    TERMINATED = 143
+    SUCCESS = 0  # PASS, or the work done
+    FAILURE = 1  # FAIL, or some of the work could not be done
+    BAD_INPUT = 2  # an argument, a file, a setting: one line on stderr says which
+    INCONCLUSIVE = 3  # INCONCLUSIVE, or a flight that could not be completed (no verdict possible)
+    INTERRUPTED = 130  # Ctrl-C: 128 + SIGINT
+    BROKEN_PIPE = 141  # a closed stdout: 128 + SIGPIPE, as a Unix tool killed by a closed pipe
+    TERMINATED = 143  # 128 + SIGTERM
 
 
 def verdict_exit_code(verdict: str) -> ExitCode:

@@ -1,18 +1,10 @@
-"""Key files: one reader for the plan's HMAC key (``--sign-key``) and the MAVLink 2 signing key
-(``--signing-key``), README "Key files".
+"""Key files: one reader for the plan's HMAC key (``--sign-key``, :data:`PLAN_SIGNING`) and the
+MAVLink 2 signing key (``--signing-key``, :data:`MAVLINK_SIGNING`); README, "Key files".
 
-The key file to make is 32 random bytes written as 64 hex digits and a newline
-(:func:`write_key`); both consumers take it. Each consumer's own rule:
-
-- MAVLink signing (:data:`MAVLINK_SIGNING`) needs exactly 32 bytes: a file of 32 raw bytes, or 64
-  hex digits (whitespace around them allowed), decoded. Both ends of a signed link (the mock
-  autopilot and the bridge) read the same file.
-- The plan's HMAC-SHA256 (:data:`PLAN_SIGNING`) takes the file's bytes as they are, at least 16
-  (an HMAC key is meant to hold >= 128 bits): a hex file's text is the key, not the bytes it
-  spells, so every key file signs and verifies plans exactly as it always did.
-
-The signing itself: :mod:`planner.plan` (plans), :mod:`linksim.mock_autopilot.signing`
-(verification on the vehicle) and pymavlink's ``setup_signing`` (the bridge).
+The file to make is 32 random bytes as 64 hex digits and a newline (:func:`write_key`): both
+consumers take it. MAVLink needs exactly 32 bytes (raw, or 64 hex digits decoded); the plan's
+HMAC takes the file's bytes as they are, at least 16, so every key file signs and verifies plans
+exactly as it always did (a hex file's text is the HMAC key, not the bytes it spells).
 """
 
 from __future__ import annotations

@@ -188,31 +188,23 @@ def _tolerances(items):
     return build_settings(FlightTolerances, values)
 
 
-def _wind(text: str) -> tuple[float, float]:
-    """``--wind N,E`` as (north, east) m/s (ValueError with one line)."""
+def _numbers(text: str, option: str, counts: tuple[int, ...], expected: str) -> tuple[float, ...]:
+    """``OPTION A,B,...`` as numbers, as many as one of ``counts`` (else ValueError with one line)."""
     try:
-        parts = [float(p) for p in text.split(",")]
+        values = tuple(float(part) for part in text.split(","))
     except ValueError:
-        raise ValueError(f"--wind '{text}': expected N,E in m/s") from None
-    if len(parts) != 2:
-        raise ValueError(f"--wind '{text}': expected N,E in m/s")
-    return parts[0], parts[1]
+        values = ()
+    if len(values) not in counts:
+        raise ValueError(f"{option} '{text}': expected {expected}")
+    return values
 
 
 def _settings(args):
     from linksim.flight.settings import FlightSettings
 
     frame = _frame(args)
-    noise = (0.5, 0.8)
-    if args.gps_noise:
-        try:
-            parts = [float(p) for p in args.gps_noise.split(",")]
-        except ValueError:
-            raise ValueError(f"--gps-noise '{args.gps_noise}': expected H or H,V in m") from None
-        if len(parts) not in (1, 2):
-            raise ValueError(f"--gps-noise '{args.gps_noise}': expected H or H,V in m")
-        noise = (parts[0], parts[-1])
-    wind = _wind(args.wind) if args.wind else (0.0, 0.0)
+    noise = _numbers(args.gps_noise, "--gps-noise", (1, 2), "H or H,V in m") if args.gps_noise else (0.5, 0.8)
+    wind = _numbers(args.wind, "--wind", (2,), "N,E in m/s") if args.wind else (0.0, 0.0)  # north, east m/s
     if args.autopilot and (args.wind or args.gust):
         raise ValueError("--wind/--gust set our own mock's air; with --autopilot the wind and gusts are "
                          "the external simulator's setting")
@@ -221,7 +213,7 @@ def _settings(args):
     return FlightSettings.from_mapping(dict(
         autopilot=args.autopilot, flavor=args.flavor, mode=args.mode, speedup=_speedup(args),
         seed=args.seed, signing_key=args.signing_key, origin=frame.origin, projection=frame.projection,
-        gps_noise_h_m=noise[0], gps_noise_v_m=noise[1], vehicle_accel_mps2=args.vehicle_accel,
+        gps_noise_h_m=noise[0], gps_noise_v_m=noise[-1], vehicle_accel_mps2=args.vehicle_accel,
         wind_north_mps=wind[0], wind_east_mps=wind[1], gust_mps=args.gust,
         tolerances=_tolerances(args.tolerance), connect_timeout_s=args.connect_timeout,
         link_timeout_s=args.link_timeout,
