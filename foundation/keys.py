@@ -38,9 +38,9 @@ MAVLINK_SIGNING = KeyUse("signing key file", min_bytes=MAVLINK_KEY_BYTES, exact_
 
 
 def read_key_file(path: str | Path | None, use: KeyUse) -> bytes | None:
-    """The key ``use`` takes from the file at ``path`` (None for no path); raises
-    :class:`KeyFileError` with one line naming the file."""
-    if path is None:
+    """The key ``use`` takes from the file at ``path`` (None for no path, or an empty one, as a
+    command line leaves an option); raises :class:`KeyFileError` with one line naming the file."""
+    if not path:
         return None
     data = read_file_bytes(path, KeyFileError, use.what)
     if use.exact_bytes is None:

@@ -64,4 +64,4 @@ def test_plan_key_too_short_and_files_refused(tmp_path):
     big.write_bytes(b"0" * 4097)
     with pytest.raises(KeyFileError, match="larger than the 4,096 bytes a signing key file may have"):
         read_key_file(big, MAVLINK_SIGNING)
-    assert read_key_file(None, PLAN_SIGNING) is None
+    assert read_key_file(None, PLAN_SIGNING) is None and read_key_file("", MAVLINK_SIGNING) is None
