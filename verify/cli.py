@@ -23,8 +23,11 @@ from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
 
 
-def _solve_pool_args(p: argparse.ArgumentParser, set_help: str) -> None:
-    """Options of the commands that solve many scenario points on an executor (paper, certainty)."""
+def _sweep_command(subparsers, name: str, help: str, description: str, output: str, set_help: str) -> None:
+    """A command that solves many scenario points on an executor and writes its report into
+    ``-o DIR`` (default ``output``): paper, certainty, flight-price."""
+    p = subparsers.add_parser(name, help=help, description=description)
+    p.add_argument("-o", "--output", default=output, metavar="DIR", help=f"output directory (default {output})")
     p.add_argument("--workers", type=positive_int, metavar="K", help="parallel solves (default: all cores)")
     p.add_argument("--executor", choices=EXECUTORS, default="local")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT")
@@ -32,14 +35,12 @@ def _solve_pool_args(p: argparse.ArgumentParser, set_help: str) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser, sub = command_parser(
-        "python -m verify", "Run verification campaigns of covert-relay plans, write compliance reports, "
-                            "and reproduce the paper's figures.")
-
-    camp = sub.add_parser("campaign", help="plan, check and fly every point of a campaign; write its report",
-                          description="Run a campaign (a TOML file; omitted: the embedded default campaign) "
-                                      "into an output directory holding its SQLite store and report.")
+def _campaign_command(subparsers) -> None:
+    """``campaign``: plan, check and fly every point of a campaign."""
+    camp = subparsers.add_parser(
+        "campaign", help="plan, check and fly every point of a campaign; write its report",
+        description="Run a campaign (a TOML file; omitted: the embedded default campaign) into an output "
+                    "directory holding its SQLite store and report.")
     camp.add_argument("campaign", nargs="?", metavar="CAMPAIGN.toml",
                       help="campaign file; omitted: the embedded default (see `python -m verify default-campaign`), "
                            "or with --resume the campaign stored in DIR")
@@ -65,6 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--max-runs", type=positive_int, default=MAX_RUNS, metavar="N",
                       help=f"refuse a campaign that asks for more than N runs (default {MAX_RUNS:,})")
 
+
+def build_parser() -> argparse.ArgumentParser:
+    parser, sub = command_parser(
+        "python -m verify", "Run verification campaigns of covert-relay plans, write compliance reports, "
+                            "and reproduce the paper's figures.")
+    _campaign_command(sub)
     rep = sub.add_parser("report", help="write the compliance report of a campaign directory",
                          description="Write report.html (self-contained), report.json and report.md "
                                      "from a campaign directory's store.")
@@ -74,29 +81,21 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--detail-limit", type=positive_int, default=24, metavar="K",
                      help="runs shown with figures (default 24; beyond that the worst ones)")
 
-    paper = sub.add_parser("paper", help="regenerate the paper's Figs. 2-8 and its claims table",
-                           description="Solve the paper's sweeps with Prop, Ben1 and Ben2 and write the "
-                                       "figures, the data behind them and the table of the paper's claims.")
-    paper.add_argument("-o", "--output", default="reports/paper", metavar="DIR",
-                       help="output directory (default reports/paper)")
-    _solve_pool_args(paper, "change the base scenario of every figure (e.g. --set N1=20 --set N2=20 for a "
-                            "quick, coarser reproduction)")
+    _sweep_command(sub, "paper", "regenerate the paper's Figs. 2-8 and its claims table",
+                   "Solve the paper's sweeps with Prop, Ben1 and Ben2 and write the figures, the data behind "
+                   "them and the table of the paper's claims.", "reports/paper",
+                   "change the base scenario of every figure (e.g. --set N1=20 --set N2=20 for a quick, "
+                   "coarser reproduction)")
 
-    cert = sub.add_parser("certainty", help="φ against the certification margin and the outage level δ",
-                          description="Solve Prop, Ben1 and Ben2 for a grid of covert_margin values and "
-                                      "for the outage criterion at δ = 0.5 ... 0.01, and write the figure, "
-                                      "its data and a README (the price of certainty).")
-    cert.add_argument("-o", "--output", default="reports/certainty", metavar="DIR",
-                      help="output directory (default reports/certainty)")
-    _solve_pool_args(cert, "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
+    _sweep_command(sub, "certainty", "φ against the certification margin and the outage level δ",
+                   "Solve Prop, Ben1 and Ben2 for a grid of covert_margin values and for the outage criterion "
+                   "at δ = 0.5 ... 0.01, and write the figure, its data and a README (the price of certainty).",
+                   "reports/certainty", "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
 
-    price = sub.add_parser("flight-price", help="φ against the relay position error r_R and the wind",
-                           description="Solve Prop, Ben1 and Ben2 for r_R = 0 ... 10 m (still air) and for "
-                                       "a head and a cross wind of 3 ... 9 m/s, and write the figure, its "
-                                       "data and a README (the price of flight-readiness).")
-    price.add_argument("-o", "--output", default="reports/flight", metavar="DIR",
-                       help="output directory (default reports/flight)")
-    _solve_pool_args(price, "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
+    _sweep_command(sub, "flight-price", "φ against the relay position error r_R and the wind",
+                   "Solve Prop, Ben1 and Ben2 for r_R = 0 ... 10 m (still air) and for a head and a cross wind "
+                   "of 3 ... 9 m/s, and write the figure, its data and a README (the price of flight-readiness).",
+                   "reports/flight", "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
 
     sub.add_parser("default-campaign", help="print the embedded default campaign file",
                    description="Print the embedded default campaign (a starting point for your own).")
@@ -184,16 +183,19 @@ def _cmd_report(args) -> int:
     return ExitCode.SUCCESS
 
 
+def _run_sweep(args, run, what: str) -> dict:
+    """Run a sweep command's ``run`` into ``-o DIR`` (checked writable first) on its executor."""
+    ensure_writable_directory(args.output, what)
+    return run(Path(args.output), workers=args.workers, executor=args.executor, scheduler=args.scheduler,
+               overrides=args.overrides, progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
+               command_line=args.command_line.replace(" --no-progress", ""))
+
+
 def _cmd_paper(args) -> int:
     from verify.paper import reproduce_paper
 
     _check_local_workers(args)
-    ensure_writable_directory(args.output, "paper reproduction")
-
-    result = reproduce_paper(Path(args.output), workers=args.workers, executor=args.executor,
-                             scheduler=args.scheduler, overrides=args.overrides,
-                             progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
-                             command_line=args.command_line.replace(" --no-progress", ""))
+    result = _run_sweep(args, reproduce_paper, "paper reproduction")
     reproduced = sum(c["status"] == "reproduced" for c in result["claims"])
     print(f"{reproduced} of {len(result['claims'])} claims reproduced; {result['solves']} solves in "
           f"{result['wall_s']:.0f} s")
@@ -205,11 +207,7 @@ def _cmd_certainty(args) -> int:
     from verify.certainty import price_of_certainty
 
     _check_local_workers(args)
-    ensure_writable_directory(args.output, "price-of-certainty report")
-    result = price_of_certainty(Path(args.output), workers=args.workers, executor=args.executor,
-                                scheduler=args.scheduler, overrides=args.overrides,
-                                progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
-                                command_line=args.command_line.replace(" --no-progress", ""))
+    result = _run_sweep(args, price_of_certainty, "price-of-certainty report")
     print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
           f"{result['wall_s']:.0f} s; --certify margin for 10^6 trials at 0.99: {result['certified_margin']:.4f}")
     print(f"figure and data: {Path(args.output) / 'README.md'}")
@@ -219,11 +217,7 @@ def _cmd_certainty(args) -> int:
 def _cmd_flight_price(args) -> int:
     from verify.flight_price import price_of_flight_readiness
 
-    ensure_writable_directory(args.output, "price-of-flight-readiness report")
-    result = price_of_flight_readiness(Path(args.output), workers=args.workers, executor=args.executor,
-                                       scheduler=args.scheduler, overrides=args.overrides,
-                                       progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
-                                       command_line=args.command_line.replace(" --no-progress", ""))
+    result = _run_sweep(args, price_of_flight_readiness, "price-of-flight-readiness report")
     rises = sum(len(r) for r in result["relay_error_rises"].values())
     print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
           f"{result['wall_s']:.0f} s; φ rises with r_R at {rises} step(s) (theory: none)")
