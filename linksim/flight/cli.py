@@ -275,12 +275,9 @@ def run_fly(args) -> int:
                            (args.rrd, "rerun recording")),
                           {"plan file": args.plan, "signing key": args.sign_key,
                            "MAVLink signing key": args.signing_key})
+        read_key_file(settings.signing_key, MAVLINK_SIGNING)  # refused here, before the mock starts
     except (PlanError, OriginError, FlightSettingsError, FileError, ValueError) as err:
         return bad_input(err, "fly")  # OperatingAreaError is a ValueError
-    try:
-        read_key_file(settings.signing_key, MAVLINK_SIGNING)
-    except FileError as err:
-        return bad_input(err, "fly")
     try:
         flight = fly_plan(doc, settings, allow_edited=args.allow_edited, sign_key=sign_key)
     except (FlightError, BridgeError) as err:
