@@ -25,16 +25,16 @@ class KeyFileError(FileError):
 @dataclass(frozen=True)
 class KeyUse:
     """What a consumer takes from a key file: ``what`` names the file in messages (and its size
-    cap, :data:`foundation.io.MAX_INPUT_BYTES`); ``exact_bytes`` set: a key of exactly that
-    length, given raw or as hex digits; else the raw bytes, at least ``min_bytes``."""
+    cap, :data:`foundation.io.MAX_INPUT_BYTES`); ``exact``: a key of exactly ``size`` bytes, raw
+    or as ``2 * size`` hex digits; else the file's raw bytes, at least ``size``."""
 
     what: str
-    min_bytes: int
-    exact_bytes: int | None = None
+    size: int
+    exact: bool
 
 
-PLAN_SIGNING = KeyUse("key file", min_bytes=16)
-MAVLINK_SIGNING = KeyUse("signing key file", min_bytes=MAVLINK_KEY_BYTES, exact_bytes=MAVLINK_KEY_BYTES)
+PLAN_SIGNING = KeyUse("key file", 16, exact=False)
+MAVLINK_SIGNING = KeyUse("signing key file", MAVLINK_KEY_BYTES, exact=True)
 
 
 def read_key_file(path: str | Path | None, use: KeyUse) -> bytes | None:
@@ -43,23 +43,25 @@ def read_key_file(path: str | Path | None, use: KeyUse) -> bytes | None:
     if not path:
         return None
     data = read_file_bytes(path, KeyFileError, use.what)
-    if use.exact_bytes is None:
-        if len(data) < use.min_bytes:
-            raise KeyFileError(f"{path}: a signing key must hold at least {use.min_bytes} bytes, "
-                               f"this file has {len(data)}")
+    if use.exact:
+        return _exact_key(path, data, use.size)
+    if len(data) < use.size:
+        raise KeyFileError(f"{path}: a signing key must hold at least {use.size} bytes, this file has {len(data)}")
+    return data
+
+
+def _exact_key(path, data: bytes, size: int) -> bytes:
+    """``data`` as a key of ``size`` bytes: the bytes themselves, or the hex digits they hold."""
+    if len(data) == size:
         return data
-    if len(data) == use.exact_bytes:
-        return data
-    text = data.strip()
-    if len(text) == 2 * use.exact_bytes:
-        try:
-            key = bytes.fromhex(text.decode("ascii"))
-        except (UnicodeDecodeError, ValueError):
-            key = b""
-        if len(key) == use.exact_bytes:  # fromhex skips blanks between digits: count what they spell
-            return key
-    raise KeyFileError(f"{path}: a signing key must be {use.exact_bytes} raw bytes or "
-                       f"{2 * use.exact_bytes} hex digits, got {len(data)} bytes")
+    try:
+        key = bytes.fromhex(data.strip().decode("ascii")) if len(data.strip()) == 2 * size else b""
+    except (UnicodeDecodeError, ValueError):
+        key = b""
+    if len(key) != size:  # fromhex also skips blanks between digits: count what they spell
+        raise KeyFileError(f"{path}: a signing key must be {size} raw bytes or {2 * size} hex digits, "
+                           f"got {len(data)} bytes")
+    return key
 
 
 def write_key(path: str | Path, key: bytes) -> Path:

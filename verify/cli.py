@@ -23,6 +23,10 @@ from verify.executors import EXECUTORS, ExecutorError
 from verify.store import StoreError
 
 
+#: ``--set`` of the sweeps over the base scenario.
+_QUICK_SOLVES = "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)"
+
+
 def _sweep_command(subparsers, name: str, help: str, description: str, output: str, set_help: str) -> None:
     """A command that solves many scenario points on an executor and writes its report into
     ``-o DIR`` (default ``output``): paper, certainty, flight-price."""
@@ -90,12 +94,12 @@ def build_parser() -> argparse.ArgumentParser:
     _sweep_command(sub, "certainty", "φ against the certification margin and the outage level δ",
                    "Solve Prop, Ben1 and Ben2 for a grid of covert_margin values and for the outage criterion "
                    "at δ = 0.5 ... 0.01, and write the figure, its data and a README (the price of certainty).",
-                   "reports/certainty", "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
+                   "reports/certainty", _QUICK_SOLVES)
 
     _sweep_command(sub, "flight-price", "φ against the relay position error r_R and the wind",
                    "Solve Prop, Ben1 and Ben2 for r_R = 0 ... 10 m (still air) and for a head and a cross wind "
                    "of 3 ... 9 m/s, and write the figure, its data and a README (the price of flight-readiness).",
-                   "reports/flight", "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
+                   "reports/flight", _QUICK_SOLVES)
 
     sub.add_parser("default-campaign", help="print the embedded default campaign file",
                    description="Print the embedded default campaign (a starting point for your own).")
