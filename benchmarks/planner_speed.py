@@ -27,7 +27,7 @@ import numpy as np
 from benchmarks.planner_quality import RESULTS_DIR, baseline_args, checked_outputs, run_in_checkout
 from foundation.io import write_text_atomic
 from foundation.processes import available_cores
-from planner.cli import OneLineArgumentParser, positive_int
+from foundation.cli import OneLineArgumentParser, positive_int
 from planner.design import evaluate
 from planner.plan import software_versions
 from planner.scenario import DEFAULT
@@ -144,7 +144,7 @@ def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
     ns = [r["N"] for r in scaling]
     walls = [r["wall_s"] for r in default_runs]
     results = {
-        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
+        "machine": {"cpu_count": available_cores(), "platform": platform.platform(),
                     "processor": platform.processor(), "threads": os.environ.get("OMP_NUM_THREADS", "unset")},
         "software": software_versions(),
         "default_prop": {

@@ -13,17 +13,18 @@ import json
 import math
 import platform
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
+
 from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import jsonschema
 import numpy as np
 
 from planner.design import Design, evaluate, violations
 from planner.model import scenario_covert_ratio
-from foundation.io import find_non_finite, finite_or_none, key_path, read_file_bytes, read_json_file, write_json_atomic
+from foundation.io import finite_or_none, read_json_file, write_json_atomic
+from foundation.schemas import Schema
+from foundation.strict_parsing import find_non_finite, key_path
 from planner.scenario import MAXIMUM, Scenario, ScenarioError, scenario_from_mapping
 
 if TYPE_CHECKING:  # the solvers' results are read, not built, here (no cvxpy import)
@@ -38,19 +39,11 @@ PLAN_VERSION = "1.2"
 READABLE_VERSIONS = ("1.0", "1.1", PLAN_VERSION)
 #: The message an edited plan is refused with.
 EDITED = "plan edited after it was solved"
-#: Shortest HMAC key accepted (bytes): an HMAC-SHA256 key is meant to hold >= 128 bits.
-MIN_SIGN_KEY_BYTES = 16
-SCHEMA_PATH = Path(__file__).with_name("schemas") / "plan.schema.json"
+PLAN_SCHEMA = Schema("planner", "plan")
 
 
 class PlanError(ValueError):
     """A plan file is unreadable, malformed or inconsistent; ``str(err)`` is one line."""
-
-
-@lru_cache(maxsize=1)
-def plan_schema() -> dict:
-    """The committed JSON Schema of the plan file."""
-    return json.loads(SCHEMA_PATH.read_text())
 
 
 @dataclass(frozen=True)
@@ -183,7 +176,7 @@ def metrics_dict(scenario: Scenario, design: Design) -> dict[str, Any]:
 
 
 def plan_to_dict(plan: Plan) -> dict[str, Any]:
-    """The JSON document of a plan (validates against :func:`plan_schema`)."""
+    """The JSON document of a plan (validates against :data:`PLAN_SCHEMA`)."""
     doc: dict[str, Any] = {
         "format": PLAN_FORMAT,
         "version": PLAN_VERSION,
@@ -211,16 +204,6 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
     return seal_plan_document(doc)
 
 
-def _validate_document(doc: Any, source: str) -> None:
-    validator = jsonschema.Draft202012Validator(plan_schema())
-    errors = sorted(validator.iter_errors(doc), key=lambda e: list(e.absolute_path))
-    if errors:
-        err = errors[0]
-        where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
-        more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
-        raise PlanError(f"{source}: schema violation at '{where}': {err.message}{more}")
-
-
 def _refuse_oversized(doc: dict, source: str) -> None:
     """Refuse arrays longer than any valid scenario allows before the (slow) schema validation."""
     most = {"waypoints": MAXIMUM["N1"] + MAXIMUM["N2"] + 1, "P_S": MAXIMUM["N1"], "P_R": MAXIMUM["N2"]}
@@ -246,7 +229,7 @@ def plan_from_dict(doc: Any, source: str = "plan", *, allow_edited: bool = False
         raise PlanError(f"{source}: plan version {doc.get('version')!r} is not supported "
                         f"(this software reads {', '.join(map(repr, READABLE_VERSIONS))})")
     _refuse_oversized(doc, source)
-    _validate_document(doc, source)
+    PLAN_SCHEMA.validate(doc, source, PlanError)
     where = find_non_finite({key: doc[key] for key in PLAN_HASH_KEYS if key in doc})
     if where is not None:  # JSON Schema's "number" admits NaN and infinities from Python
         raise PlanError(f"{source}: '{key_path(where)}' is not a finite number")
@@ -308,15 +291,6 @@ def _canonical_content(doc: dict) -> bytes:
 def sign_key_id(key: bytes) -> str:
     """A short public name of an HMAC key (first 16 hex digits of its SHA-256)."""
     return hashlib.sha256(key).hexdigest()[:16]
-
-
-def read_sign_key(path: str | Path) -> bytes:
-    """The HMAC key in a file (its raw bytes, at least 16); raises :class:`PlanError`."""
-    key = read_file_bytes(path, PlanError, "key file")
-    if len(key) < MIN_SIGN_KEY_BYTES:
-        raise PlanError(f"{path}: a signing key must hold at least {MIN_SIGN_KEY_BYTES} bytes, "
-                        f"this file has {len(key)}")
-    return key
 
 
 def plan_signature(doc: dict, key: bytes) -> str:
@@ -406,5 +380,5 @@ def write_plan(plan: Plan, path: str | Path, sign_key: bytes | None = None) -> P
     doc = plan_to_dict(plan)
     if sign_key is not None:
         doc = seal_plan_document(doc, sign_key)
-    _validate_document(doc, str(path))
+    PLAN_SCHEMA.validate(doc, str(path), PlanError)
     return write_json_atomic(doc, path)

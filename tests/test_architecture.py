@@ -37,6 +37,9 @@ ALLOWED = {
 }
 #: Single modules a package may import from a package it may not import otherwise.
 SINGLE_MODULES = {"linksim.flight": {"linksim.mock_autopilot.launch"}}
+#: Modules only their own package may import (the command-line helpers every package shares
+#: live in foundation.cli).
+PRIVATE_MODULES = ("planner.cli",)
 #: The planner's layers, lowest first (the package ``planner`` itself is the lowest); a module is
 #: in the layer of its longest listed prefix.
 PLANNER_LAYERS = (("planner.scenario",), ("planner.model",), ("planner.design",),
@@ -107,6 +110,8 @@ def layer_violations(imports: dict[str, set[str]]) -> list[str]:
             other = package_of(name)
             if other != own and other not in ALLOWED[own] and name not in SINGLE_MODULES.get(own, ()):
                 out.append(f"{module} ({own}) imports {name} ({other})")
+            elif other != own and any(_within(name, private) for private in PRIVATE_MODULES):
+                out.append(f"{module} ({own}) imports {name}, private to {other}")
             elif own == other == "planner" and planner_layer(name) > planner_layer(module):
                 out.append(f"{module} imports {name}, a layer above it")
     return out
@@ -127,6 +132,7 @@ def test_every_package_imports_only_its_layer_or_below():
     ("linksim.flight.session", "linksim.mock_autopilot.vehicle"),  # only the launcher is allowed
     ("linksim.montecarlo.check", "linksim.flight.session"),
     ("linksim.montecarlo.check", "verify.report"),
+    ("linksim.montecarlo.cli", "planner.cli"),  # command-line helpers come from foundation.cli
 ])
 def test_the_checker_reports_a_planted_back_import(module, imported):
     assert layer_violations({module: {imported}}) != []

@@ -8,26 +8,31 @@ some verdict is not PASS), 2 bad input, 130 interrupted.
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 from datetime import datetime
 from pathlib import Path
 
-from planner.cli import command_parser, positive_int, stopped
-from foundation.processes import too_many_workers
+from foundation.cli import ExitCode, bad_input, command_parser, positive_int, stopped
 from foundation.io import FileError, ensure_writable_directory
-from planner.plan import PlanError, read_sign_key
+from foundation.keys import PLAN_SIGNING, read_key_file
+from foundation.processes import too_many_workers
+from planner.plan import PlanError
 from verify.campaign.model import MAX_RUNS, CampaignError
 from verify.campaign.parsing import default_campaign_text, load_campaign
 from verify.runs.workers import EXECUTORS, ExecutorError
 from verify.store import StoreError
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+#: ``--set`` of the sweeps over the base scenario.
+_QUICK_SOLVES = "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)"
 
 
-def _solve_pool_args(p: argparse.ArgumentParser, set_help: str) -> None:
-    """Options of the commands that solve many scenario points on an executor (paper, certainty)."""
+def _sweep_command(subparsers, name: str, help: str, description: str, output: str, set_help: str) -> None:
+    """A command that solves many scenario points on an executor and writes its report into
+    ``-o DIR`` (default ``output``): paper, certainty, flight-price."""
+    p = subparsers.add_parser(name, help=help, description=description)
+    p.add_argument("-o", "--output", default=output, metavar="DIR", help=f"output directory (default {output})")
     p.add_argument("--workers", type=positive_int, metavar="K", help="parallel solves (default: all cores)")
     p.add_argument("--executor", choices=EXECUTORS, default="local")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT")
@@ -35,11 +40,12 @@ def _solve_pool_args(p: argparse.ArgumentParser, set_help: str) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _campaign_command(sub) -> None:
-    """The ``campaign`` command's arguments."""
-    camp = sub.add_parser("campaign", help="plan, check and fly every point of a campaign; write its report",
-                          description="Run a campaign (a TOML file; omitted: the embedded default campaign) "
-                                      "into an output directory holding its SQLite store and report.")
+def _campaign_command(subparsers) -> None:
+    """``campaign``: plan, check and fly every point of a campaign."""
+    camp = subparsers.add_parser(
+        "campaign", help="plan, check and fly every point of a campaign; write its report",
+        description="Run a campaign (a TOML file; omitted: the embedded default campaign) into an output "
+                    "directory holding its SQLite store and report.")
     camp.add_argument("campaign", nargs="?", metavar="CAMPAIGN.toml",
                       help="campaign file; omitted: the embedded default (see `python -m verify default-campaign`), "
                            "or with --resume the campaign stored in DIR")
@@ -70,9 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser, sub = command_parser(
         "python -m verify", "Run verification campaigns of covert-relay plans, write compliance reports, "
                             "and reproduce the paper's figures.")
-
     _campaign_command(sub)
-
     rep = sub.add_parser("report", help="write the compliance report of a campaign directory",
                          description="Write report.html (self-contained), report.json and report.md "
                                      "from a campaign directory's store.")
@@ -82,29 +86,21 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--detail-limit", type=positive_int, default=24, metavar="K",
                      help="runs shown with figures (default 24; beyond that the worst ones)")
 
-    paper = sub.add_parser("paper", help="regenerate the paper's Figs. 2-8 and its claims table",
-                           description="Solve the paper's sweeps with Prop, Ben1 and Ben2 and write the "
-                                       "figures, the data behind them and the table of the paper's claims.")
-    paper.add_argument("-o", "--output", default="reports/paper", metavar="DIR",
-                       help="output directory (default reports/paper)")
-    _solve_pool_args(paper, "change the base scenario of every figure (e.g. --set N1=20 --set N2=20 for a "
-                            "quick, coarser reproduction)")
+    _sweep_command(sub, "paper", "regenerate the paper's Figs. 2-8 and its claims table",
+                   "Solve the paper's sweeps with Prop, Ben1 and Ben2 and write the figures, the data behind "
+                   "them and the table of the paper's claims.", "reports/paper",
+                   "change the base scenario of every figure (e.g. --set N1=20 --set N2=20 for a quick, "
+                   "coarser reproduction)")
 
-    cert = sub.add_parser("certainty", help="φ against the certification margin and the outage level δ",
-                          description="Solve Prop, Ben1 and Ben2 for a grid of covert_margin values and "
-                                      "for the outage criterion at δ = 0.5 ... 0.01, and write the figure, "
-                                      "its data and a README (the price of certainty).")
-    cert.add_argument("-o", "--output", default="reports/certainty", metavar="DIR",
-                      help="output directory (default reports/certainty)")
-    _solve_pool_args(cert, "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
+    _sweep_command(sub, "certainty", "φ against the certification margin and the outage level δ",
+                   "Solve Prop, Ben1 and Ben2 for a grid of covert_margin values and for the outage criterion "
+                   "at δ = 0.5 ... 0.01, and write the figure, its data and a README (the price of certainty).",
+                   "reports/certainty", _QUICK_SOLVES)
 
-    price = sub.add_parser("flight-price", help="φ against the relay position error r_R and the wind",
-                           description="Solve Prop, Ben1 and Ben2 for r_R = 0 ... 10 m (still air) and for "
-                                       "a head and a cross wind of 3 ... 9 m/s, and write the figure, its "
-                                       "data and a README (the price of flight-readiness).")
-    price.add_argument("-o", "--output", default="reports/flight", metavar="DIR",
-                       help="output directory (default reports/flight)")
-    _solve_pool_args(price, "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)")
+    _sweep_command(sub, "flight-price", "φ against the relay position error r_R and the wind",
+                   "Solve Prop, Ben1 and Ben2 for r_R = 0 ... 10 m (still air) and for a head and a cross wind "
+                   "of 3 ... 9 m/s, and write the figure, its data and a README (the price of flight-readiness).",
+                   "reports/flight", _QUICK_SOLVES)
 
     sub.add_parser("default-campaign", help="print the embedded default campaign file",
                    description="Print the embedded default campaign (a starting point for your own).")
@@ -131,7 +127,7 @@ def _cmd_campaign(args) -> int:
                             scheduler=args.scheduler, resume=args.resume, retry_failed=args.retry_failed,
                             progress=not args.no_progress, report=not args.no_report,
                             command_line=args.command_line,
-                            sign_key=read_sign_key(args.sign_key) if args.sign_key else None)
+                            sign_key=read_key_file(args.sign_key, PLAN_SIGNING))
     outcome = run_campaign(campaign, options, echo=lambda s: print(s, file=sys.stderr))
     c = outcome.counts
     print(f"{c['done']} done, {c['failed']} failed to execute, {c['pending'] + c['running']} unfinished "
@@ -144,17 +140,15 @@ def _cmd_campaign(args) -> int:
     return campaign_exit_code(c, outcome.report["json"] if outcome.report else None, args.strict)
 
 
-def campaign_exit_code(counts: dict, report_json: Path | None, strict: bool) -> int:
-    """The ``campaign`` command's exit code: 1 if a run failed to execute or is unfinished, or,
-    with ``strict``, if the report (``report_json``, when written) has a verdict that is not
-    PASS; else 0."""
+def campaign_exit_code(counts: dict, report_json: Path | None, strict: bool) -> ExitCode:
+    """The ``campaign`` command's exit code: FAILURE if a run failed to execute or is unfinished,
+    or, with ``strict``, if the report (``report_json``, when written) has a verdict that is not
+    PASS; else SUCCESS."""
     if counts["failed"] or counts["pending"] or counts["running"]:
-        return EXIT_FAILED
-    if strict and report_json is not None:
-        rows = json.loads(Path(report_json).read_text())["verdict_table"]
-        if any(row["FAIL"] or row["INCONCLUSIVE"] for row in rows):
-            return EXIT_FAILED
-    return EXIT_OK
+        return ExitCode.FAILURE
+    if strict and report_json is not None and not _all_pass(report_json):
+        return ExitCode.FAILURE
+    return ExitCode.SUCCESS
 
 
 def _check_local_workers(args) -> None:
@@ -175,69 +169,77 @@ def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
 
 
 def _overall_line(json_path: Path) -> str:
+    import json
+
     doc = json.loads(Path(json_path).read_text())
     o = doc["overall"]
     return f"{o['PASS']} run(s) PASS, {o['FAIL']} FAIL, {o['INCONCLUSIVE']} INCONCLUSIVE"
+
+
+def _all_pass(json_path: Path) -> bool:
+    import json
+
+    doc = json.loads(Path(json_path).read_text())
+    return all(r["FAIL"] == 0 and r["INCONCLUSIVE"] == 0 for r in doc["verdict_table"])
 
 
 def _cmd_report(args) -> int:
     from verify.report import verify_plan_signatures, write_report
 
     if args.sign_key:
-        count = verify_plan_signatures(args.directory, read_sign_key(args.sign_key))
+        count = verify_plan_signatures(args.directory, read_key_file(args.sign_key, PLAN_SIGNING))
         print(f"plans: {count} stored plan(s) signed with the given key")
     paths = write_report(args.directory, detail_limit=args.detail_limit)
     print(f"verdicts: {_overall_line(paths['json'])}")
     print(f"report: {paths['html']} (also {paths['json'].name}, {paths['md'].name})")
-    return EXIT_OK
+    return ExitCode.SUCCESS
 
 
-def _solved_sweeps(args, what: str, solve_and_write) -> dict:
-    """Run a sweep command (``paper``, ``certainty``, ``flight-price``) into ``-o DIR`` on the
-    executor its options name; returns its summary."""
+def _run_sweep(args, run, what: str) -> dict:
+    """Run a sweep command's ``run`` into ``-o DIR`` (workers and the directory checked first) on
+    its executor."""
     _check_local_workers(args)
     ensure_writable_directory(args.output, what)
-    return solve_and_write(Path(args.output), workers=args.workers, executor=args.executor,
-                           scheduler=args.scheduler, overrides=args.overrides, progress=not args.no_progress,
-                           echo=lambda s: print(s, file=sys.stderr),
-                           command_line=args.command_line.replace(" --no-progress", ""))
+    return run(Path(args.output), workers=args.workers, executor=args.executor, scheduler=args.scheduler,
+               overrides=args.overrides, progress=not args.no_progress, echo=lambda s: print(s, file=sys.stderr),
+               command_line=args.command_line.replace(" --no-progress", ""))
 
 
 def _cmd_paper(args) -> int:
     from verify.paper import reproduce_paper
 
-    result = _solved_sweeps(args, "paper reproduction", reproduce_paper)
+    result = _run_sweep(args, reproduce_paper, "paper reproduction")
     reproduced = sum(c["status"] == "reproduced" for c in result["claims"])
     print(f"{reproduced} of {len(result['claims'])} claims reproduced; {result['solves']} solves in "
           f"{result['wall_s']:.0f} s")
     print(f"figures and claims: {Path(args.output) / 'README.md'}")
-    return EXIT_OK
+    return ExitCode.SUCCESS
 
 
 def _cmd_certainty(args) -> int:
     from verify.certainty import price_of_certainty
 
-    result = _solved_sweeps(args, "price-of-certainty report", price_of_certainty)
+    result = _run_sweep(args, price_of_certainty, "price-of-certainty report")
     print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
           f"{result['wall_s']:.0f} s; --certify margin for 10^6 trials at 0.99: {result['certified_margin']:.4f}")
     print(f"figure and data: {Path(args.output) / 'README.md'}")
-    return EXIT_FAILED if result["failures"] else EXIT_OK
+    return ExitCode.FAILURE if result["failures"] else ExitCode.SUCCESS
 
 
 def _cmd_flight_price(args) -> int:
     from verify.flight_price import price_of_flight_readiness
 
-    result = _solved_sweeps(args, "price-of-flight-readiness report", price_of_flight_readiness)
+    result = _run_sweep(args, price_of_flight_readiness, "price-of-flight-readiness report")
     rises = sum(len(r) for r in result["relay_error_rises"].values())
     print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
           f"{result['wall_s']:.0f} s; φ rises with r_R at {rises} step(s) (theory: none)")
     print(f"figure and data: {Path(args.output) / 'README.md'}")
-    return EXIT_FAILED if result["failures"] else EXIT_OK
+    return ExitCode.FAILURE if result["failures"] else ExitCode.SUCCESS
 
 
 def _cmd_default_campaign(args) -> int:
     sys.stdout.write(default_campaign_text())
-    return EXIT_OK
+    return ExitCode.SUCCESS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -250,8 +252,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return handlers[args.command](args)
     except (CampaignError, StoreError, ExecutorError, FileError, PlanError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return bad_input(err)
     except KeyboardInterrupt as err:
         note = "; finished runs are stored — continue with --resume -o DIR" if args.command == "campaign" else ""
         return stopped(err, note)

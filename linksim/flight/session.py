@@ -12,15 +12,12 @@ from __future__ import annotations
 import contextlib
 import functools
 import gc
-import json
 import os
 import signal
 import tempfile
 import time
-from functools import lru_cache
 from pathlib import Path
 
-import jsonschema
 import numpy as np
 
 from linksim.flight.bridge import BridgeError, MavlinkBridge
@@ -34,6 +31,8 @@ from linksim.flight.reference import reference_accel_limit, shape_reference
 from linksim.flight.settings import FlightSettings
 from linksim.flight.verification import geofence_check, overall_verdict, verify_flight
 from planner.model import waypoint_accelerations
+from foundation.io import json_safe
+from foundation.schemas import Schema
 from foundation.verdicts import check_dicts
 from planner.plan import software_versions
 from foundation.processes import die_with_parent
@@ -43,27 +42,16 @@ FLIGHT_DISTRIBUTIONS = ("covert-relay", "numpy", "pymavlink", "filterpy", "rerun
 
 FLIGHT_FORMAT = "covert-relay-flight"
 FLIGHT_VERSION = "1.0"
-SCHEMA_PATH = Path(__file__).resolve().parents[1] / "schemas" / "flight.schema.json"
+FLIGHT_SCHEMA = Schema("linksim", "flight")
 
 
 class FlightError(RuntimeError):
     """A flight could not be flown to the end; ``str(err)`` is one line."""
 
 
-@lru_cache(maxsize=1)
-def flight_schema() -> dict:
-    """The committed JSON Schema of the flight document."""
-    return json.loads(SCHEMA_PATH.read_text())
-
-
 def validate_flight_document(doc: dict) -> None:
     """Raise ``ValueError`` (one line) if ``doc`` does not follow the flight schema."""
-    validator = jsonschema.Draft202012Validator(flight_schema())
-    errors = sorted(validator.iter_errors(doc), key=lambda e: list(e.absolute_path))
-    if errors:
-        err = errors[0]
-        where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
-        raise ValueError(f"flight document: schema violation at '{where}': {err.message}")
+    FLIGHT_SCHEMA.validate(doc, "flight document")
 
 
 def _own_mock(scenario, frame: PlanFrame, settings: FlightSettings, workdir: Path):
@@ -213,7 +201,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
     the document's ``plan/integrity`` then says so), :class:`FlightError` when the flight
     cannot be completed (no vehicle, a refused command, a mission that did not verify).
     """
-    from foundation.keys import load_key
+    from foundation.keys import MAVLINK_SIGNING, read_key_file
 
     from planner.plan import check_integrity, plan_from_dict, plan_hash
 
@@ -225,7 +213,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
         profile = flight_profile(plan, settings.runup_accel, settings.runup_margin)
     except MissionBuildError as err:
         raise FlightError(f"plan cannot be flown: {err}") from None
-    key = load_key(settings.signing_key) if settings.signing_key is not None else None
+    key = read_key_file(settings.signing_key, MAVLINK_SIGNING)
     shaped, feasibility = _feasibility(plan, profile, settings)
     # the heap is collected and frozen before the mock autopilot starts its clock
     with frozen_heap(), tempfile.TemporaryDirectory(prefix="linksim-flight-") as tmp:
@@ -368,7 +356,7 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
     if settings.rrd is not None:
         write_flight_recording(settings.rrd, plan, profile, track=track, measurements=xyz, t0=t0,
                                slots=result["slots"], checks=result["checks"])
-    doc = json.loads(json.dumps(doc, allow_nan=False, default=_json_default))
+    doc = json_safe(doc)
     validate_flight_document(doc)
     return doc
 
@@ -385,13 +373,3 @@ def _geofence(record: FlightRecord, track, times, t0: float, profile) -> tuple[d
                verified=not record.fence.differences, vehicle_params=record.fence.params,
                breaches=breaches, clearance_m=clearances)
     return doc, [geofence_check(clearances, breaches)]
-
-
-def _json_default(obj):
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")

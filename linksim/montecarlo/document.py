@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import json
-from functools import lru_cache
-from pathlib import Path
-
+from foundation.schemas import Schema
 from planner import model
 from planner.plan import plan_hash, software_versions
 from foundation.verdicts import CheckEntry, check_dicts, combine
@@ -18,7 +15,7 @@ from linksim.montecarlo.worst_case import RELAY_SEARCH
 
 CHECK_FORMAT = "covert-relay-check"
 CHECK_VERSION = "1.0"
-CHECK_SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schemas" / "check.schema.json"
+CHECK_SCHEMA = Schema("linksim", "check")
 
 #: How the statistics are made (the document's ``statistics``, less its per-check numbers).
 STATISTICS = {
@@ -35,19 +32,9 @@ RARE_EVENTS = ("covert outage of the instantaneous warden also by importance sam
                "(exponential tilt), reported with its relative error")
 
 
-@lru_cache(maxsize=1)
-def check_schema() -> dict:
-    """The committed JSON Schema of the check document."""
-    return json.loads(CHECK_SCHEMA_PATH.read_text())
-
-
 def check_document_errors(doc) -> list[str]:
     """Schema violations of a check document, one line each (empty: valid)."""
-    import jsonschema
-
-    validator = jsonschema.Draft202012Validator(check_schema())
-    return [f"{'/'.join(str(p) for p in e.absolute_path) or '(top level)'}: {e.message}"
-            for e in sorted(validator.iter_errors(doc), key=lambda e: list(e.absolute_path))]
+    return CHECK_SCHEMA.violations(doc)
 
 
 def worst_case_section(prepared: PreparedCheck) -> dict:
@@ -126,7 +113,5 @@ def check_document(plan_doc: dict, prepared: PreparedCheck, looks: list[TrialPla
         "checks": check_dicts(checks),
         "overall": combine(c.verdict for c in checks),
     }
-    problems = check_document_errors(doc)
-    if problems:
-        raise RuntimeError(f"check document violates its schema: {problems[0]}")
+    CHECK_SCHEMA.validate(doc, "check document", RuntimeError)
     return doc

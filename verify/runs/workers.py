@@ -128,7 +128,7 @@ class DaskExecutor(Executor):
             if scheduler:
                 self.client = Client(scheduler, timeout="10s")
             else:
-                n = workers or available_cores()
+                n = workers or available_cores()  # the runs are single-threaded
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", dashboard_address=None,
                                             env=dict(SINGLE_THREAD_ENV))
