@@ -29,9 +29,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     for name in ([COMMANDS[command]] if command in COMMANDS else AREAS):
         area = importlib.import_module(name)
         if name == "linksim.mock_autopilot.cli":  # the mock's vehicle from a planner scenario: the client's side
-            from linksim.flight import mock_vehicle
+            from linksim.flight import autopilot_vehicle
 
-            area.register(sub, vehicle_source=mock_vehicle)
+            area.register(sub, vehicle_source=autopilot_vehicle)
         else:
             area.register(sub)
     return parser

@@ -15,8 +15,8 @@ import pytest
 from flight_fixtures import straight_plan
 from mavlink_fixtures import scaled_speedup
 
-from linksim.flight import FlightSettings, fly_plan
-from linksim.flight.session import FlightError, validate_flight_document
+from linksim.flight.flight_settings import FlightSettings
+from linksim.flight.session import FlightError, fly_plan, validate_flight_document
 from linksim.flight.mission_builder import MAV_CMD_USER_1
 from planner.plan import plan_to_dict
 
@@ -385,7 +385,7 @@ def test_frozen_heap_keeps_old_objects_out_of_collections_and_hands_them_back():
     ({"wind_north_mps": 6.0, "autopilot": "udpin:127.0.0.1:14540"}, "simulator's setting"),
 ])
 def test_air_settings_are_validated_in_one_line(values, fragment):
-    from linksim.flight.settings import FlightSettings as Settings, FlightSettingsError
+    from linksim.flight.flight_settings import FlightSettings as Settings, FlightSettingsError
 
     with pytest.raises(FlightSettingsError, match=fragment) as err:
         Settings.from_mapping(values)

@@ -8,20 +8,14 @@ import pytest
 from linksim.flight.geodesy import (
     DEFAULT_ORIGIN,
     WGS84_A,
-    GeodeticOrigin,
-    OriginError,
     PlanFrame,
     ecef_to_geodetic,
-    enu_to_ned,
-    from_degE7,
     geodetic_to_ecef,
-    ned_to_enu,
-    parse_origin,
-    to_degE7,
 )
+from linksim.mavproto.geo import Origin, OriginError, from_degE7, parse_origin, to_degE7
 
-ORIGINS = [DEFAULT_ORIGIN, GeodeticOrigin(-33.9, 151.2, 20.0), GeodeticOrigin(64.1, -21.9, 0.0),
-           GeodeticOrigin(0.5, 179.99, 5.0)]
+ORIGINS = [DEFAULT_ORIGIN, Origin(-33.9, 151.2, 20.0), Origin(64.1, -21.9, 0.0),
+           Origin(0.5, 179.99, 5.0)]
 
 
 @pytest.mark.parametrize("projection", ["px4", "wgs84"])
@@ -87,12 +81,6 @@ def test_degE7_rounds_to_nearest():
     assert abs(from_degE7(473977425) - 47.3977425) < 1e-12
 
 
-def test_ned_enu_swap():
-    enu = np.array([[1.0, 2.0, 3.0]])
-    np.testing.assert_array_equal(enu_to_ned(enu), [[2.0, 1.0, -3.0]])
-    np.testing.assert_array_equal(ned_to_enu(enu_to_ned(enu)), enu)
-
-
 @pytest.mark.parametrize("text, fragment", [
     ("47.3", "expected LAT,LON"), ("a,b", "must be numbers"), ("91,8,0", "latitude"),
     ("47,200", "longitude"), ("47,8,1e6", "altitude"), ("1,2,3,4", "expected LAT,LON"),
@@ -105,6 +93,6 @@ def test_bad_origin_is_one_clear_line(text, fragment):
 
 
 def test_parse_origin_defaults_altitude_to_zero():
-    assert parse_origin("47.1, 8.2") == GeodeticOrigin(47.1, 8.2, 0.0)
+    assert parse_origin("47.1, 8.2") == Origin(47.1, 8.2, 0.0)
     with pytest.raises(OriginError, match="projection"):
         PlanFrame(DEFAULT_ORIGIN, "mercator")

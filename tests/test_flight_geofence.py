@@ -11,9 +11,9 @@ from flight_fixtures import straight_plan
 from mavlink_fixtures import scaled_speedup
 
 import linksim.mock_autopilot  # noqa: F401  (MAVLink 2 before pymavlink.mavutil is imported)
-from linksim.flight import FlightSettings, fly_plan
+from linksim.flight.flight_settings import FlightSettings
 from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
-from linksim.flight.session import validate_flight_document
+from linksim.flight.session import fly_plan, validate_flight_document
 from linksim.mavproto.modes import ARDUCOPTER_MODES, PX4_MODES
 from planner.plan import plan_to_dict
 from pymavlink import mavutil

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from flight_fixtures import WGS84
 
-from linksim.flight.geodesy import from_degE7
+from linksim.mavproto.geo import from_degE7
 from linksim.flight.mission_builder import (
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_LAND,
@@ -16,8 +16,6 @@ from linksim.flight.mission_builder import (
     MAV_CMD_NAV_WAYPOINT,
     MAV_CMD_USER_1,
     MAV_CMD_USER_2,
-    MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    MAV_FRAME_MISSION,
     MissionBuildError,
     as_transmitted,
     build_mission,
@@ -25,8 +23,9 @@ from linksim.flight.mission_builder import (
     float32,
     flight_profile,
     reference_state,
-    schedule_from_mission,
 )
+from linksim.flight.mission_schedule import schedule_from_mission
+from linksim.mavproto.dialect import mavlink
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +69,7 @@ def test_layout_order_and_frames(small_prop_plan, profile, layout):
     assert len(items) == 5 + 3 * sc.N + 2 + 1
     for seq in layout.waypoint_seq:
         it = items[seq]
-        assert it.command == MAV_CMD_NAV_WAYPOINT and it.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT
+        assert it.command == MAV_CMD_NAV_WAYPOINT and it.frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
         assert it.param1 == 0 and math.isnan(it.param4) and it.z == sc.H
     runup = items[layout.runup_seq]
     assert runup.param1 > 0  # the vehicle stops at the run-up point
@@ -84,7 +83,7 @@ def test_user_items_carry_phase_and_powers(small_prop_plan, profile, layout):
     items = layout.items
     for n, seq in enumerate(layout.slot_seq, start=1):
         it = items[seq]
-        assert it.command == MAV_CMD_USER_1 and it.frame == MAV_FRAME_MISSION
+        assert it.command == MAV_CMD_USER_1 and it.frame == mavlink.MAV_FRAME_MISSION
         assert it.param1 == n and (it.x, it.y) == (0, 0)
         assert items[seq + 2].seq == layout.waypoint_seq[n]  # USER_1, speed, waypoint q[n]
         if n <= sc.N1:

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from flight_fixtures import WGS84
 
-from linksim.flight.mission_builder import build_mission, flight_profile, schedule_from_mission
+from linksim.flight.mission_builder import build_mission, flight_profile
+from linksim.flight.mission_schedule import schedule_from_mission
 from linksim.flight.qgc import QGCPlanError, qgc_plan_document, read_qgc_plan, write_qgc_plan
 
 

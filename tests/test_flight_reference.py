@@ -85,7 +85,7 @@ def test_the_reference_keeps_within_the_plans_own_acceleration_budget(small_prop
 
     from linksim.flight.reference import reference_accel_limit
     from linksim.flight.session import _feasibility
-    from linksim.flight.settings import FlightSettings
+    from linksim.flight.flight_settings import FlightSettings
 
     assert reference_accel_limit(5.0, 0.8, None) == 4.0 and reference_accel_limit(5.0, 0.8, 5.0) == 4.0
     assert reference_accel_limit(5.0, 0.8, 3.0) == 3.0

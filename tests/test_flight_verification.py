@@ -8,16 +8,10 @@ import pytest
 from flight_fixtures import battery_counter, synthetic_flight
 
 from linksim.flight.estimation import estimate_track
-from linksim.flight.verification import (
-    FAIL,
-    INCONCLUSIVE,
-    PASS,
-    FlightTolerances,
-    along_track_lag,
-    energy_between,
-    overall_verdict,
-    verify_flight,
-)
+from linksim.flight.flight_settings import FlightTolerances
+from linksim.flight.flown_path import along_track_lag, energy_between
+from linksim.flight.verification import overall_verdict, verify_flight
+from foundation.verdicts import FAIL, INCONCLUSIVE, PASS
 
 T0 = 1000.0
 
@@ -259,7 +253,7 @@ def test_flown_positions_take_no_relay_disk(small_scenario):
     from planner.design import slot_gains
     from planner.solvers.schemes import solve
 
-    from linksim.flight.verification import flown_gains
+    from linksim.flight.flown_path import flown_gains
 
     plan = solve(small_scenario.replace(r_R=3.0), "prop")
     sc, q = plan.scenario, plan.design.waypoints

@@ -14,11 +14,10 @@ import pytest
 import linksim.mock_autopilot  # noqa: F401  (MAVLink 2 before pymavlink.mavutil is imported)
 from linksim.cli import main
 from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
-from linksim.flight.mission_builder import flight_profile
+from linksim.flight.mission_builder import flight_mission, flight_profile
 from linksim.flight.operating_area import (DEFAULT_MARGIN_M, automatic_margin, convex_hull, flight_operating_area,
                                            grow, operating_area)
-from linksim.flight.procedures import flight_mission
-from linksim.flight.settings import FlightSettings
+from linksim.flight.flight_settings import FlightSettings
 from linksim.mavproto.fence import (INCLUSION_ALL, INCLUSION_ANY, FenceCircle, FencePolygon, Geofence,
                                     LocalFence, fence_items, geofence_from_items, polygon_signed_distance)
 from linksim.mavproto.mission import GLOBAL_FRAMES, MissionItem

@@ -11,7 +11,7 @@ from linksim.mavproto.geo import PX4_SITL_HOME, Origin, deg_e7, global_from_ned,
 from linksim.mavproto.geo import parse_home as parse_origin  # the mock's --origin: ALT required
 from linksim.mavproto.modes import Behaviour, Flavor, ModeTable, px4_custom_mode
 from linksim.mock_autopilot.navigator import COMPLETE, NavParameters, Navigator
-from linksim.flight.mock_vehicle import Propulsion, power_curve
+from linksim.flight.autopilot_vehicle import Propulsion, power_curve
 from linksim.mock_autopilot.power import DEFAULT_POWER, PowerCurve
 from linksim.mock_autopilot.vehicle import Environment, Setpoint, Vehicle, VehicleLimits
 from planner.design import propulsion_constants

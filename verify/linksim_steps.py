@@ -1,7 +1,7 @@
 """The verification steps of a run that live in linksim: the Monte-Carlo check and the flight.
 
 ``linksim.montecarlo.check_plan(plan_doc, settings) -> dict`` and
-``linksim.flight.fly_plan(plan_doc, settings) -> dict`` (``docs/interfaces.md``). A campaign's
+``linksim.flight.session.fly_plan(plan_doc, settings) -> dict`` (``docs/interfaces.md``). A campaign's
 ``[montecarlo]`` and ``[flight]`` tables are their settings classes' keys; they are validated
 when the campaign is read, and each run adds its seed.
 """
@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from linksim.flight import FlightSettings, fly_plan
+from linksim.flight.flight_settings import FlightSettings
+from linksim.flight.session import fly_plan
 from linksim.montecarlo import CheckSettings, check_plan
 from foundation.validation import build_settings
 from foundation.verdicts import Verdict
@@ -72,8 +73,8 @@ def run_montecarlo(plan_doc: dict, settings: Mapping[str, Any], seed: int) -> di
 
 
 def run_flight(plan_doc: dict, settings: Mapping[str, Any], seed: int) -> dict:
-    """Mock flight of a plan document (``linksim.flight.fly_plan``)."""
-    return _run_step("flight", flight_settings, fly_plan, "linksim.flight.fly_plan", plan_doc, settings, seed)
+    """Mock flight of a plan document (``linksim.flight.session.fly_plan``)."""
+    return _run_step("flight", flight_settings, fly_plan, "linksim.flight.session.fly_plan", plan_doc, settings, seed)
 
 
 def result_problem(doc: Any) -> str | None:

@@ -156,7 +156,7 @@ def _speedup(args) -> float:
 
 
 def _tolerance_names() -> list[str]:
-    from linksim.flight.verification import FlightTolerances
+    from linksim.flight.flight_settings import FlightTolerances
 
     return list(FlightTolerances.model_fields)
 
@@ -167,14 +167,15 @@ def _err(command: str, message: str) -> int:
 
 
 def _frame(args):
-    from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame, parse_origin
+    from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
+    from linksim.mavproto.geo import parse_origin
 
     origin = parse_origin(args.origin) if args.origin else DEFAULT_ORIGIN
     return PlanFrame(origin, args.projection)
 
 
 def _tolerances(items):
-    from linksim.flight.verification import FlightTolerances
+    from linksim.flight.flight_settings import FlightTolerances
     from foundation.validation import build_settings
 
     values = {}
@@ -195,31 +196,26 @@ def _tolerances(items):
     return build_settings(FlightTolerances, values)
 
 
-def _wind(text: str) -> tuple[float, float]:
-    """``--wind N,E`` as (north, east) m/s (ValueError with one line)."""
+def _numbers(text: str, option: str, counts: tuple[int, ...], expected: str) -> list[float]:
+    """``option``'s comma-separated numbers, ``len`` in ``counts`` (ValueError with one line)."""
     try:
         parts = [float(p) for p in text.split(",")]
     except ValueError:
-        raise ValueError(f"--wind '{text}': expected N,E in m/s") from None
-    if len(parts) != 2:
-        raise ValueError(f"--wind '{text}': expected N,E in m/s")
-    return parts[0], parts[1]
+        raise ValueError(f"{option} '{text}': expected {expected}") from None
+    if len(parts) not in counts:
+        raise ValueError(f"{option} '{text}': expected {expected}")
+    return parts
 
 
 def _settings(args):
-    from linksim.flight.settings import FlightSettings
+    from linksim.flight.flight_settings import FlightSettings
 
     frame = _frame(args)
     noise = (0.5, 0.8)
     if args.gps_noise:
-        try:
-            parts = [float(p) for p in args.gps_noise.split(",")]
-        except ValueError:
-            raise ValueError(f"--gps-noise '{args.gps_noise}': expected H or H,V in m") from None
-        if len(parts) not in (1, 2):
-            raise ValueError(f"--gps-noise '{args.gps_noise}': expected H or H,V in m")
+        parts = _numbers(args.gps_noise, "--gps-noise", (1, 2), "H or H,V in m")
         noise = (parts[0], parts[-1])
-    wind = _wind(args.wind) if args.wind else (0.0, 0.0)
+    wind = _numbers(args.wind, "--wind", (2,), "N,E in m/s") if args.wind else (0.0, 0.0)
     if args.autopilot and (args.wind or args.gust):
         raise ValueError("--wind/--gust set our own mock's air; with --autopilot the wind and gusts are "
                          "the external simulator's setting")
@@ -273,10 +269,10 @@ def _outputs_writable(outputs, inputs) -> None:
 
 
 def run_fly(args) -> int:
-    from linksim.flight.bridge import BridgeError
+    from linksim.flight.bridge.connection import BridgeError
     from linksim.flight.session import FlightError, fly_plan
-    from linksim.flight.geodesy import OriginError
-    from linksim.flight.settings import FlightSettingsError
+    from linksim.mavproto.geo import OriginError
+    from linksim.flight.flight_settings import FlightSettingsError
 
     from foundation.io import FileError, write_json_atomic
     from planner.plan import PlanError, read_plan_document, read_sign_key
@@ -319,10 +315,9 @@ def _export_mission(args, *, home_item: bool, output: str, what: str):
     """(plan, frame, the mission the flight uploads, the operating area or None) for an export
     written to ``output`` (checked first: writable, and none of the command's inputs); raises the
     one-line errors the export commands report."""
-    from linksim.flight.mission_builder import flight_profile
+    from linksim.flight.mission_builder import flight_mission, flight_profile
     from linksim.flight.operating_area import flight_operating_area
-    from linksim.flight.procedures import flight_mission
-    from linksim.flight.settings import FlightSettings
+    from linksim.flight.flight_settings import FlightSettings
 
     from foundation.io import ensure_writable
     from planner.plan import load_plan, read_sign_key
@@ -345,10 +340,10 @@ def _export_inputs(args) -> dict:
 
 
 def _export_errors():
-    from linksim.flight.geodesy import OriginError
+    from linksim.mavproto.geo import OriginError
     from linksim.flight.mission_builder import MissionBuildError
     from linksim.flight.operating_area import OperatingAreaError
-    from linksim.flight.settings import FlightSettingsError
+    from linksim.flight.flight_settings import FlightSettingsError
 
     from foundation.io import FileError
     from planner.plan import PlanError
@@ -397,8 +392,9 @@ def run_export_waypoints(args) -> int:
 
 
 def run_import_qgc(args) -> int:
-    from linksim.flight.geodesy import OriginError
-    from linksim.flight.mission_builder import MissionBuildError, schedule_from_mission
+    from linksim.mavproto.geo import OriginError
+    from linksim.flight.mission_builder import MissionBuildError
+    from linksim.flight.mission_schedule import schedule_from_mission
     from linksim.flight.qgc import QGCPlanError, read_qgc_plan
 
     from foundation.io import FileError, ensure_writable, json_safe, write_json_atomic

@@ -10,11 +10,9 @@ PX4's own local projection (so the vehicle's metres are the plan's metres), or t
 WGS-84 east-north-up tangent plane (geodetic -> Earth-centred Earth-fixed (ECEF) -> rotation
 into ENU, and back with Bowring's iteration). Both are exact inverses of themselves to far
 below a millimetre at the kilometre scale of a plan (tested by round trip), so no error of ours
-enters the flight checks. The origin, PX4's projection and MAVLink's 1e-7 degree
-integers (:func:`to_degE7`) are shared with the mock autopilot and live in
-:mod:`linksim.mavproto.geo`; they are re-exported here.
-
-MAVLink's LOCAL_NED frame has x north, y east, z down; :func:`enu_to_ned` swaps the axes.
+enters the flight checks. The origin (:class:`~linksim.mavproto.geo.Origin`), PX4's projection
+and MAVLink's 1e-7 degree integers are shared with the mock autopilot and live in
+:mod:`linksim.mavproto.geo`.
 """
 
 from __future__ import annotations
@@ -23,12 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from linksim.mavproto.geo import (PX4_SITL_HOME, Origin, OriginError, from_degE7, global_from_ned,
-                                  ned_from_global, parse_origin, to_degE7)
-
-__all__ = ["DEFAULT_ORIGIN", "PROJECTIONS", "GeodeticOrigin", "Origin", "OriginError", "PlanFrame",
-           "ecef_to_geodetic", "enu_to_geodetic", "enu_to_ned", "from_degE7", "geodetic_to_ecef",
-           "geodetic_to_enu", "ned_to_enu", "parse_origin", "to_degE7"]
+from linksim.mavproto.geo import PX4_SITL_HOME, Origin, OriginError, global_from_ned, ned_from_global
 
 #: WGS-84 semi-major axis, m.
 WGS84_A = 6378137.0
@@ -39,9 +32,8 @@ WGS84_B = WGS84_A * (1.0 - WGS84_F)
 WGS84_EP2 = WGS84_E2 / (1.0 - WGS84_E2)
 
 
-#: The flight side's name for the shared :class:`~linksim.mavproto.geo.Origin`.
-GeodeticOrigin = Origin
-#: PX4 SITL's default home (Zurich); a plan has no geodetic position of its own.
+#: The plan frame's origin unless the user gives one: PX4 SITL's default home (Zurich); a plan
+#: has no geodetic position of its own.
 DEFAULT_ORIGIN = PX4_SITL_HOME
 
 
@@ -80,7 +72,7 @@ def ecef_to_geodetic(ecef):
     return np.degrees(lat), np.degrees(lon), alt
 
 
-def _enu_rotation(origin: GeodeticOrigin) -> np.ndarray:
+def _enu_rotation(origin: Origin) -> np.ndarray:
     """Rows are the east, north and up unit vectors at the origin, in ECEF."""
     lat, lon = np.radians(origin.lat_deg), np.radians(origin.lon_deg)
     sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
@@ -89,7 +81,7 @@ def _enu_rotation(origin: GeodeticOrigin) -> np.ndarray:
                      [cl * co, cl * so, sl]])
 
 
-def enu_to_geodetic(east, north, up, origin: GeodeticOrigin):
+def enu_to_geodetic(east, north, up, origin: Origin):
     """Local ENU metres around ``origin`` -> (lat_deg, lon_deg, alt_m above the ellipsoid)."""
     enu = np.stack(np.broadcast_arrays(np.asarray(east, dtype=float), np.asarray(north, dtype=float),
                                        np.asarray(up, dtype=float)), axis=-1)
@@ -98,7 +90,7 @@ def enu_to_geodetic(east, north, up, origin: GeodeticOrigin):
     return ecef_to_geodetic(ecef)
 
 
-def geodetic_to_enu(lat_deg, lon_deg, alt_m, origin: GeodeticOrigin):
+def geodetic_to_enu(lat_deg, lon_deg, alt_m, origin: Origin):
     """(lat_deg, lon_deg, alt_m above the ellipsoid) -> local ENU metres, shape (..., 3)."""
     ecef = geodetic_to_ecef(lat_deg, lon_deg, alt_m)
     ecef0 = geodetic_to_ecef(origin.lat_deg, origin.lon_deg, origin.alt_m)
@@ -123,7 +115,7 @@ class PlanFrame:
     ~0.3 %, which shows up as a timing drift of up to ~0.3 s over 100 s.
     """
 
-    origin: GeodeticOrigin = DEFAULT_ORIGIN
+    origin: Origin = DEFAULT_ORIGIN
     projection: str = "px4"
 
     def __post_init__(self):
@@ -170,15 +162,3 @@ class PlanFrame:
 
     def as_dict(self) -> dict:
         return {"origin": self.origin.as_list(), "projection": self.projection}
-
-
-def enu_to_ned(enu) -> np.ndarray:
-    """(east, north, up) -> MAVLink LOCAL_NED (north, east, down), shape (..., 3)."""
-    enu = np.asarray(enu, dtype=float)
-    return np.stack([enu[..., 1], enu[..., 0], -enu[..., 2]], axis=-1)
-
-
-def ned_to_enu(ned) -> np.ndarray:
-    """MAVLink LOCAL_NED (north, east, down) -> (east, north, up), shape (..., 3)."""
-    ned = np.asarray(ned, dtype=float)
-    return np.stack([ned[..., 1], ned[..., 0], -ned[..., 2]], axis=-1)

@@ -68,8 +68,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
+from linksim.flight.geodesy import PlanFrame
 from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.geo import to_degE7
 from linksim.mavproto.mission import DO_CHANGE_SPEED as MAV_CMD_DO_CHANGE_SPEED
 from linksim.mavproto.mission import NAV_LAND as MAV_CMD_NAV_LAND
 from linksim.mavproto.mission import NAV_TAKEOFF as MAV_CMD_NAV_TAKEOFF
@@ -78,12 +79,10 @@ from linksim.mavproto.mission import USER_COMMANDS, MissionItem
 
 # The MAVLink ids used here (common.xml): the commands from the shared command set.
 MAV_CMD_USER_1, MAV_CMD_USER_2 = USER_COMMANDS[:2]  # "relay slot", "phase switch"
-#: Every command a mission of :func:`build_mission` holds (what :func:`schedule_from_mission` decodes).
+#: Every command a mission of :func:`build_mission` holds (what
+#: :func:`linksim.flight.mission_schedule.schedule_from_mission` decodes).
 RELAY_MISSION_COMMANDS = (MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_WAYPOINT, MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_USER_1,
                           MAV_CMD_USER_2, MAV_CMD_NAV_LAND)
-MAV_FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL
-MAV_FRAME_MISSION = mavlink.MAV_FRAME_MISSION
-MAV_FRAME_GLOBAL_RELATIVE_ALT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
 SPEED_TYPE_GROUND = 1
 
 #: Relay phases as carried in USER_1 param2 and USER_2 param1.
@@ -129,10 +128,6 @@ class FlightProfile:
     def runup_duration(self) -> float:
         """Time of the reference run-up from rest at p_r to q[0] at v_1, s."""
         return 2.0 * self.runup_length / self.speeds[0] if self.speeds[0] > 0 else 0.0
-
-    def slot_phase(self) -> np.ndarray:
-        """Phase (1 or 2) of each slot n = 1..N, shape (N,)."""
-        return np.where(np.arange(1, self.N + 1) <= self.N1, PHASE_RECEIVE_AND_JAM, PHASE_FORWARD)
 
     def segment_directions(self) -> np.ndarray:
         """Unit vector of each segment, shape (N, 2); zero for a zero-length segment."""
@@ -275,36 +270,43 @@ def build_mission(profile: FlightProfile, frame: PlanFrame, *, home_item: bool =
         return int(to_degE7(lat)), int(to_degE7(lon))
 
     def speed(v):
-        add(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION, SPEED_TYPE_GROUND, v, -1.0, 0.0)
+        add(MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_MISSION, SPEED_TYPE_GROUND, v, -1.0, 0.0)
 
     if home_item:
         lat, lon = latlon(profile.waypoints[0])
-        add(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL, 0, 0, 0, 0, lat, lon, frame.origin.alt_m)
+        add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, 0, 0, 0, 0, lat, lon, frame.origin.alt_m)
     lat, lon = latlon(profile.waypoints[0])
-    takeoff = add(MAV_CMD_NAV_TAKEOFF, MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, lat, lon, H)
+    takeoff = add(MAV_CMD_NAV_TAKEOFF, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, lat, lon, H)
     speed(transit_speed)
     lat, lon = latlon(profile.runup_start)
-    runup = add(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL_RELATIVE_ALT, runup_hold_s,
+    runup = add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, runup_hold_s,
                 acceptance_radius_m, 0, nan, lat, lon, H)
     speed(profile.speeds[0])
     lat, lon = latlon(profile.waypoints[0])
-    waypoints = [add(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, acceptance_radius_m,
+    waypoints = [add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, acceptance_radius_m,
                      0, nan, lat, lon, H)]
     slots, phases = [], []
     for n in range(1, profile.N + 1):
         if n in (1, profile.N1 + 1):
-            phases.append(add(MAV_CMD_USER_2, MAV_FRAME_MISSION,
+            phases.append(add(MAV_CMD_USER_2, mavlink.MAV_FRAME_MISSION,
                               *phase_command_params(profile, 1 if n == 1 else 2)))
-        slots.append(add(MAV_CMD_USER_1, MAV_FRAME_MISSION, *slot_command_params(profile, n)))
+        slots.append(add(MAV_CMD_USER_1, mavlink.MAV_FRAME_MISSION, *slot_command_params(profile, n)))
         speed(profile.speeds[n - 1])
         lat, lon = latlon(profile.waypoints[n])
-        waypoints.append(add(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL_RELATIVE_ALT, 0,
+        waypoints.append(add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0,
                              acceptance_radius_m, 0, nan, lat, lon, H))
     lat, lon = latlon(profile.waypoints[-1])
-    land = add(MAV_CMD_NAV_LAND, MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, lat, lon, 0.0)
+    land = add(MAV_CMD_NAV_LAND, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, lat, lon, 0.0)
     return MissionLayout(items=tuple(items), takeoff_seq=takeoff, runup_seq=runup,
                          waypoint_seq=tuple(waypoints), slot_seq=tuple(slots),
                          phase_seq=(phases[0], phases[1]), land_seq=land, home_item=home_item)
+
+
+def flight_mission(profile, frame, settings, *, home_item: bool) -> MissionLayout:
+    """The timed mission a flight with ``settings`` uploads (``home_item``: ArduPilot's seq-0
+    home); the file exports write the same items."""
+    return build_mission(profile, frame, home_item=home_item, transit_speed=settings.transit_speed,
+                         runup_hold_s=settings.runup_hold_s, acceptance_radius_m=settings.acceptance_radius_m)
 
 
 def float32(value: float) -> float:
@@ -352,98 +354,3 @@ def compare_missions(sent, received, skip_seq: tuple[int, ...] = ()) -> list[str
         if diffs:
             out.append(f"item {a.seq} (command {a.command}): " + "; ".join(diffs))
     return out
-
-
-@dataclass(frozen=True)
-class MissionSchedule:
-    """What a mission carries back, decoded: the slot schedule a vehicle would fly.
-
-    Positions are plan coordinates (x east, y north, m) through the plan frame; everything else is
-    read from the USER_1 / USER_2 / DO_CHANGE_SPEED items (layout in the module docstring).
-    """
-
-    waypoints: np.ndarray  # (N+1, 2) q[0..N], m
-    altitude: float  # m above home
-    speeds: np.ndarray  # (N,) commanded ground speed of segment n, m/s
-    phases: np.ndarray  # (N,) 1 or 2
-    P_S: np.ndarray  # (N1,) W
-    P_R: np.ndarray  # (N2,) W
-    P_J_max: float  # W
-    alpha: float
-    slot_lengths: tuple[float, float]  # (δ1, δ2), s
-    N1: int
-    N2: int
-    runup_start: np.ndarray  # (2,) m
-
-    def segment_durations(self) -> np.ndarray:
-        """|q[n] - q[n-1]| / v_n: how long each segment takes at its commanded speed, s."""
-        lengths = np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1)
-        return lengths / self.speeds
-
-
-def schedule_from_mission(items, frame: PlanFrame) -> MissionSchedule:
-    """Decode a mission built by :func:`build_mission` (raises :class:`MissionBuildError`)."""
-
-    items = sorted(items, key=lambda it: it.seq)
-    cmds = [it.command for it in items]
-    for it in items:  # an item this decoder would skip is refused, never ignored
-        if it.command not in RELAY_MISSION_COMMANDS:
-            known = mavlink.enums["MAV_CMD"].get(it.command)
-            name = f" ({known.name})" if known is not None else " (unknown to MAVLink)"
-            raise MissionBuildError(f"item {it.seq}: command {it.command}{name} is not one a covert-relay "
-                                    f"mission holds (NAV_TAKEOFF, NAV_WAYPOINT, DO_CHANGE_SPEED, USER_1, "
-                                    f"USER_2, NAV_LAND)")
-    if MAV_CMD_USER_2 not in cmds:
-        raise MissionBuildError("mission has no MAV_CMD_USER_2 phase item: not a covert-relay mission")
-
-    def local(it):
-        return frame.to_plan(from_degE7(it.x), from_degE7(it.y), it.z)
-
-    first_phase = cmds.index(MAV_CMD_USER_2)
-    nav_before = [i for i in range(first_phase) if cmds[i] == MAV_CMD_NAV_WAYPOINT
-                  and items[i].frame == MAV_FRAME_GLOBAL_RELATIVE_ALT]
-    if len(nav_before) < 2:
-        raise MissionBuildError("mission lacks the run-up and q[0] waypoints before the first phase item")
-    q = [local(items[nav_before[-1]])[:2]]
-    altitude = float(items[nav_before[-1]].z)
-    runup = local(items[nav_before[-2]])[:2]
-    speeds, phases, P_S, P_R, P_J = [], [], [], [], 0.0
-    phase_items = []
-    current_speed = None
-    expected_slot = 1
-    for i in range(first_phase, len(items)):
-        it = items[i]
-        if it.command == MAV_CMD_USER_2:
-            phase_items.append(it)
-        elif it.command == MAV_CMD_USER_1:
-            if int(it.param1) != expected_slot:
-                raise MissionBuildError(f"item {it.seq}: USER_1 slot {int(it.param1)}, expected {expected_slot}")
-            phase = int(it.param2)
-            phases.append(phase)
-            if phase == PHASE_RECEIVE_AND_JAM:
-                P_S.append(it.param3)
-                P_J = it.z
-            elif phase == PHASE_FORWARD:
-                P_R.append(it.param4)
-            else:
-                raise MissionBuildError(f"item {it.seq}: USER_1 phase {phase}, expected 1 or 2")
-        elif it.command == MAV_CMD_DO_CHANGE_SPEED:
-            current_speed = it.param2
-        elif it.command == MAV_CMD_NAV_WAYPOINT:
-            if len(phases) != expected_slot or current_speed is None:
-                raise MissionBuildError(f"item {it.seq}: waypoint without its USER_1 / speed items")
-            q.append(local(it)[:2])
-            speeds.append(current_speed)
-            expected_slot += 1
-    if len(phase_items) != 2:
-        raise MissionBuildError(f"mission has {len(phase_items)} USER_2 phase items, expected 2")
-    N1, N2 = int(phase_items[0].param4), int(phase_items[1].param4)
-    if len(phases) != N1 + N2 or len(q) != N1 + N2 + 1:
-        raise MissionBuildError(f"mission has {len(phases)} slots and {len(q)} waypoints for "
-                                f"N1 = {N1}, N2 = {N2}")
-    return MissionSchedule(
-        waypoints=np.array(q), altitude=altitude, speeds=np.array(speeds, dtype=float),
-        phases=np.array(phases), P_S=np.array(P_S, dtype=float), P_R=np.array(P_R, dtype=float),
-        P_J_max=float(P_J), alpha=float(phase_items[0].z),
-        slot_lengths=(float(phase_items[0].param3), float(phase_items[1].param3)),
-        N1=N1, N2=N2, runup_start=np.asarray(runup))

@@ -163,10 +163,6 @@ def _signed_area(xy) -> float:
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
-#: The parts of a flight the geofence check reports separately.
-PHASES = ("approach", "phase1", "phase2", "return")
-
-
 def flight_operating_area(profile, frame: PlanFrame, settings) -> OperatingArea:
     """The operating area a flight with ``settings`` (FlightSettings) uses: the given polygon,
     or the hull grown by ``fence_margin_m`` (None: :func:`automatic_margin` at the vehicle's

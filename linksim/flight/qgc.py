@@ -27,9 +27,10 @@ from typing import Any
 import numpy as np
 
 from foundation.io import read_json_file
-from linksim.flight.geodesy import PlanFrame, from_degE7, to_degE7
-from linksim.flight.mission_builder import MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT
+from linksim.flight.geodesy import PlanFrame
+from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.fence import Geofence
+from linksim.mavproto.geo import from_degE7, to_degE7
 from linksim.mavproto.mission import GLOBAL_FRAMES, MissionItem
 
 #: MAV_AUTOPILOT values QGroundControl writes as ``firmwareType``.
@@ -60,7 +61,7 @@ def _item_to_json(item: MissionItem, jump_id: int) -> dict[str, Any]:
                    _param(item.param4), x, y, _param(item.z)],
         "type": "SimpleItem",
     }
-    if item.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT:
+    if item.frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT:
         out.update({"AMSLAltAboveTerrain": None, "Altitude": float(item.z),
                     "AltitudeMode": ALTITUDE_MODE_RELATIVE})
     return out
@@ -85,7 +86,7 @@ def qgc_plan_document(items, home_xy, frame: PlanFrame, *, flavor: str = "px4",
     if flavor not in FIRMWARE_TYPES:
         raise QGCPlanError(f"flavor must be one of {sorted(FIRMWARE_TYPES)}, got {flavor!r}")
     lat, lon, _ = frame.to_geodetic(np.asarray(home_xy, dtype=float), 0.0)
-    mission_items = [it for it in items if not (it.seq == 0 and it.frame == MAV_FRAME_GLOBAL)]
+    mission_items = [it for it in items if not (it.seq == 0 and it.frame == mavlink.MAV_FRAME_GLOBAL)]
     return {
         "fileType": "Plan",
         "geoFence": geofence_json(geofence),

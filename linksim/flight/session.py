@@ -23,16 +23,19 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 
-from linksim.flight.bridge import BridgeError, MavlinkBridge
+from linksim.flight.bridge import MavlinkBridge
+from linksim.flight.bridge.connection import BridgeError
 from linksim.flight.estimation import estimate_track
 from linksim.flight.operating_area import phase_clearances
-from linksim.flight.procedures import (FlightRecord, _GpsRecorder, fly_mission, fly_offboard, prepare,
-                                       prepare_fence)
+from linksim.flight.mission_procedure import fly_mission, is_execution_report
+from linksim.flight.offboard_procedure import fly_offboard
+from linksim.flight.procedures import FlightRecord, GpsRecorder, prepare, prepare_fence
 from linksim.flight.geodesy import PlanFrame
 from linksim.flight.mission_builder import MAV_CMD_USER_1, MissionBuildError, flight_profile
 from linksim.flight.reference import reference_accel_limit, shape_reference
-from linksim.flight.settings import FlightSettings
-from linksim.flight.verification import geofence_check, overall_verdict, verify_flight
+from linksim.flight.flight_settings import FlightSettings
+from linksim.flight.path_checks import geofence_check
+from linksim.flight.verification import overall_verdict, verify_flight
 from planner.model import waypoint_accelerations
 from foundation.verdicts import check_dicts
 from planner.plan import software_versions
@@ -69,7 +72,7 @@ def validate_flight_document(doc: dict) -> None:
 def _own_mock(scenario, frame: PlanFrame, settings: FlightSettings, workdir: Path):
     """Start our mock autopilot with home at q_I, the plan's V_max/H/propulsion, the GPS noise,
     wind and gusts."""
-    from linksim.flight.mock_vehicle import mock_arguments
+    from linksim.flight.autopilot_vehicle import mock_arguments
     from linksim.mock_autopilot.launch import launch_autopilot
 
     lat, lon, _ = frame.to_geodetic(np.asarray(scenario.q_I, dtype=float), 0.0)
@@ -128,8 +131,10 @@ def _feasibility(plan, profile, settings: FlightSettings):
     return shaped, feasibility
 
 
-def _fly_procedure(bridge: MavlinkBridge, plan, profile, frame, settings: FlightSettings, shaped, check) -> dict:
-    """Prepare (home, upload, verify by download) and fly in the configured mode; what happened."""
+def _fly_procedure(bridge: MavlinkBridge, gps: GpsRecorder, plan, profile, frame, settings: FlightSettings,
+                   shaped, check) -> FlightRecord:
+    """Prepare (home, upload, verify by download), fly in the configured mode, and record what
+    happened."""
     layout, upload_s, download_s, differences, home = prepare(bridge, profile, frame, settings, plan.scenario.q_I)
     if differences:
         raise BridgeError(f"the downloaded mission differs from the uploaded one "
@@ -140,32 +145,18 @@ def _fly_procedure(bridge: MavlinkBridge, plan, profile, frame, settings: Flight
                           f"({len(fence.differences)} item(s)), e.g. {fence.differences[0]}")
     sim_start = bridge.now()
     if settings.mode == "mission":
-        facts = fly_mission(bridge, layout, settings, check)
-        t0, t0_source, t0_hint = None, "passage of q_I on the estimated track", facts["t0_hint"]
+        flown = fly_mission(bridge, layout, settings, check)
     else:
-        facts = fly_offboard(bridge, profile, frame, settings, home, check, shaped)
-        t0, t0_source, t0_hint = facts["t0"], "the bridge's slot clock (offboard reference at q_I)", None
+        flown = fly_offboard(bridge, profile, frame, settings, home, check, shaped)
     # a last look at where it came to rest
     bridge.pump(wait_s=0.05)
-    return {"layout": layout, "upload_s": upload_s, "download_s": download_s, "differences": differences,
-            "home": home, "fence": fence, "sim_start": sim_start, "facts": facts, "t0": t0, "t0_source": t0_source,
-            "t0_hint": t0_hint}
-
-
-def _flight_record(bridge: MavlinkBridge, gps: _GpsRecorder, flown: dict, mode: str) -> FlightRecord:
     tel = bridge.telemetry
-    landing = None
-    if tel.position_t:
-        landing = (tel.position_lat[-1], tel.position_lon[-1], tel.position_rel_alt[-1])
-    facts = flown["facts"]
+    landing = (tel.position_lat[-1], tel.position_lon[-1], tel.position_rel_alt[-1]) if tel.position_t else None
     return FlightRecord(
-        flavor=bridge.flavor, system_id=int(bridge.target_system), home=flown["home"], layout=flown["layout"],
-        upload_s=flown["upload_s"], download_s=flown["download_s"], differences=flown["differences"], mode=mode,
-        t0=flown["t0"], t0_source=flown["t0_source"], t0_hint=flown["t0_hint"], slot_commands=facts["commands"],
-        command_acks=facts.get("acks", {}),
-        gps=list(gps.fixes), sim_start=flown["sim_start"], sim_end=bridge.now(),
-        clock_rate=bridge.clock_rate, landing=landing, fence=flown["fence"],
-        fence_breaches=list(tel.fence_breaches))
+        flavor=bridge.flavor, system_id=int(bridge.target_system), home=home, layout=layout, upload_s=upload_s,
+        download_s=download_s, differences=differences, mode=settings.mode, schedule=flown,
+        gps=list(gps.fixes), sim_start=sim_start, sim_end=bridge.now(), clock_rate=bridge.clock_rate,
+        landing=landing, fence=fence, fence_breaches=list(tel.fence_breaches))
 
 
 def _fly_over_mavlink(url: str, key, plan, profile, frame, settings: FlightSettings, shaped, check,
@@ -177,14 +168,14 @@ def _fly_over_mavlink(url: str, key, plan, profile, frame, settings: FlightSetti
                        mission_timeout_s=settings.mission_timeout_s,
                        item_timeout_s=settings.mission_item_timeout_s,
                        link_timeout_s=settings.link_timeout_s) as bridge:
-        gps = _GpsRecorder()
+        gps = GpsRecorder()
         bridge.add_listener(gps)
         try:
-            flown = _fly_procedure(bridge, plan, profile, frame, settings, shaped, check)
+            record = _fly_procedure(bridge, gps, plan, profile, frame, settings, shaped, check)
         except BridgeError as err:
             tail = f" (mock autopilot: {_log_tail(autopilot_log)})" if autopilot_log is not None else ""
             raise FlightError(f"{err}{tail}") from None
-        return _flight_record(bridge, gps, flown, settings.mode), bridge.telemetry, bridge.signed
+        return record, bridge.telemetry, bridge.signed
 
 
 @contextlib.contextmanager
@@ -290,10 +281,10 @@ def _schedule_start(track, profile, hint: float) -> float:
     return float(grid[k] + (grid[k + 1] - grid[k]) * (-a0) / (a1 - a0))
 
 
-def _slot_command_times(record: FlightRecord, profile) -> np.ndarray:
+def _slot_command_times(commands: list[dict], profile) -> np.ndarray:
     """Vehicle time at which each slot's USER_1 took effect (NaN: not reported), (N,)."""
     slot_times = np.full(profile.N, np.nan)
-    for c in record.slot_commands:
+    for c in commands:
         if c["command"] == MAV_CMD_USER_1 and c.get("vehicle_time") is not None:
             n = int(round(c["params"][0]))
             if 1 <= n <= profile.N and np.isnan(slot_times[n - 1]):
@@ -309,6 +300,24 @@ def _estimated_track(record: FlightRecord, telemetry, frame, settings: FlightSet
     return t, xyz, estimate_track(t, xyz, noise_h, noise_v, accel_std=settings.accel_std)
 
 
+def _verify_record(plan, profile, frame, settings: FlightSettings, record: FlightRecord, telemetry,
+                   track, t0: float) -> tuple[dict, int]:
+    """:func:`~linksim.flight.verification.verify_flight` of one flight record, and how many
+    battery samples it had."""
+    landing = None
+    if record.landing is not None:
+        landing = frame.to_plan(*record.landing)
+    commands = record.schedule.commands
+    battery_t = np.asarray(telemetry.battery_t, dtype=float)
+    battery_E = np.asarray(telemetry.battery_energy_J, dtype=float)
+    result = verify_flight(plan, profile, track, t0, battery_times=battery_t if len(battery_t) else None,
+                           battery_energy_J=battery_E if len(battery_E) else None,
+                           landing_position=landing,
+                           slot_command_times=_slot_command_times(commands, profile) if commands else None,
+                           tolerances=settings.tolerances)
+    return result, len(battery_t)
+
+
 def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
                      wall_start, digest, feasibility, mock_air=None) -> dict:
     """The flight document; ``mock_air`` is the wind and turbulence our own mock reported in its
@@ -316,21 +325,13 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
     from linksim.flight.recording import write_flight_recording
 
     t, xyz, track = _estimated_track(record, telemetry, frame, settings)
-    t0 = _schedule_start(track, profile, record.t0_hint) if record.t0 is None else record.t0
-    landing = None
-    if record.landing is not None:
-        landing = frame.to_plan(*record.landing)
-    battery_t = np.asarray(telemetry.battery_t, dtype=float)
-    battery_E = np.asarray(telemetry.battery_energy_J, dtype=float)
-    result = verify_flight(plan, profile, track, t0, battery_times=battery_t if len(battery_t) else None,
-                           battery_energy_J=battery_E if len(battery_E) else None,
-                           landing_position=landing,
-                           slot_command_times=_slot_command_times(record, profile) if record.slot_commands else None,
-                           tolerances=settings.tolerances)
+    flown = record.schedule
+    t0 = _schedule_start(track, profile, flown.t0_hint) if flown.t0 is None else flown.t0
+    result, battery_samples = _verify_record(plan, profile, frame, settings, record, telemetry, track, t0)
     geofence, geofence_entries = _geofence(record, track, t, t0, profile)
     checks = result["checks"] + check_dicts(geofence_entries)
     commands = [dict(c, schedule_time=float(c["vehicle_time"] - t0)) if c.get("vehicle_time") is not None
-                else dict(c) for c in record.slot_commands]
+                else dict(c) for c in flown.commands]
     sim_s = float(record.sim_end - record.sim_start)
     wall_s = time.monotonic() - wall_start
     doc = {
@@ -346,13 +347,13 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
                     "differences": list(record.differences)},
         "schedule": {"t0": float(t0), "T": profile.T,
                      "runup_start_xy": [float(v) for v in profile.runup_start],
-                     "runup_length_m": profile.runup_length, "source": record.t0_source,
-                     "slot_commands": commands, "command_acks": record.command_acks},
+                     "runup_length_m": profile.runup_length, "source": flown.t0_source,
+                     "slot_commands": commands, "command_acks": flown.acks},
         "telemetry": {"position_source": settings.position_source, "position_samples": int(len(t)),
-                      "battery_samples": int(len(battery_t)),
+                      "battery_samples": int(battery_samples),
                       "message_counts": dict(sorted(telemetry.counts.items())),
                       "statustext": [f"{ts:.2f} {text}" for ts, _, text in telemetry.statustext
-                                     if not str(text).startswith("MIS_EXEC")][:200]},
+                                     if not is_execution_report(text)][:200]},
         "feasibility": feasibility,
         "slots": result["slots"],
         "flown": result["flown"],

@@ -7,7 +7,7 @@ One header line ``QGC WPL 110``, then one line per item, tab-separated::
 (pymavlink's ``mavwp.MAVWPLoader`` reads it, as MAVProxy's ``wp load`` and Mission Planner do).
 A mission file holds ArduPilot's layout: home at seq 0 (frame 0, GLOBAL, altitude AMSL; the
 vehicle replaces it with its own home), marked ``current`` = 1 as Mission Planner writes it,
-then the items exactly as :func:`linksim.flight.procedures.flight_mission` uploads them.
+then the items exactly as :func:`linksim.flight.mission_builder.flight_mission` uploads them.
 
 Numbers are written so that reading them back gives the uploaded item bit for bit, not as
 ``mavwp``'s own ``save`` does (``%f``: six decimals, 0.1 m of latitude): latitude and

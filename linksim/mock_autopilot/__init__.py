@@ -23,7 +23,7 @@ Stable Python API (for tests and the bridge):
 In-process::
 
     from linksim.mock_autopilot import MockAutopilot, AutopilotSettings, VehicleLimits
-    from linksim.flight.mock_vehicle import Propulsion   # the planner's power, passed in
+    from linksim.flight.autopilot_vehicle import Propulsion   # the planner's power, passed in
     sc = plan.scenario
     settings = AutopilotSettings(flavor="px4", urls=("udpin:127.0.0.1:0",), speedup=20, seed=1,
                                  limits=VehicleLimits(v_max=sc.V_max), takeoff_alt=sc.H,

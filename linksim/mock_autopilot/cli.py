@@ -16,7 +16,7 @@ EXIT_BAD_INPUT = 2
 
 def register(subparsers, vehicle_source=None) -> None:
     """Add ``autopilot``. ``vehicle_source`` (a module with ``add_arguments(parser)`` and
-    ``vehicle_values(args)``, e.g. :mod:`linksim.flight.mock_vehicle`) adds the options that
+    ``vehicle_values(args)``, e.g. :mod:`linksim.flight.autopilot_vehicle`) adds the options that
     give the vehicle its V_max, altitude and power model from elsewhere (a planner scenario):
     this package has no power formula and imports nothing from the planner."""
     p = subparsers.add_parser(

@@ -5,7 +5,7 @@ The mock has no power formula of its own. The formula's one home is
 nothing from :mod:`planner`, so the power model is passed in: in-process as any object with a
 vectorized ``power(airspeed)`` method (:class:`PowerModel`), and to the mock process by its
 command line, which the ``linksim autopilot`` entry point turns into the planner's function
-(:mod:`linksim.flight.mock_vehicle`).
+(:mod:`linksim.flight.autopilot_vehicle`).
 
 When nothing is passed, the vehicle draws :data:`DEFAULT_POWER`: the planner's ``exact``
 rotary-wing power at the paper's default constants, *sampled* (power and slope every
@@ -15,7 +15,7 @@ spline, so that no second copy of the formula exists. Between samples the spline
 the planner); beyond the last sample it continues along the last slope. Should the planner's
 power model change, rewrite the file from it::
 
-    python -c "import json; from linksim.flight.mock_vehicle import Propulsion, power_curve; \
+    python -c "import json; from linksim.flight.autopilot_vehicle import Propulsion, power_curve; \
     open('linksim/mock_autopilot/default_power_curve.json', 'w').write(json.dumps(power_curve(Propulsion())))"
 """
 

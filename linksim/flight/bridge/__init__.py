@@ -17,19 +17,13 @@ comes from :mod:`linksim.mavproto`. One module per service, as MAVSDK's plugins:
 """
 
 from linksim.flight.bridge.action import ActionService
-from linksim.flight.bridge.connection import (AUTOPILOT_COMPONENT_ID, GCS_COMPONENT_ID, GCS_SYSTEM_ID,
-                                              BridgeError, Connection, TlogWriter)
 from linksim.flight.bridge.mission import MissionService
-from linksim.flight.bridge.offboard import POSITION_TYPE_MASK, OffboardService
+from linksim.flight.bridge.offboard import OffboardService
 from linksim.flight.bridge.params import ParamService
-from linksim.flight.bridge.telemetry import Telemetry, TelemetryService
+from linksim.flight.bridge.telemetry import TelemetryService
 
 
 class MavlinkBridge(ActionService, MissionService, OffboardService, ParamService, TelemetryService):
     """A MAVLink 2 ground-station link to one vehicle: the services of this package on one
     :class:`~.connection.Connection` (see the module docstrings)."""
 
-
-__all__ = ["AUTOPILOT_COMPONENT_ID", "GCS_COMPONENT_ID", "GCS_SYSTEM_ID", "POSITION_TYPE_MASK",
-           "ActionService", "BridgeError", "Connection", "MavlinkBridge", "MissionService",
-           "OffboardService", "ParamService", "Telemetry", "TelemetryService", "TlogWriter"]

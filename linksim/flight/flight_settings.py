@@ -1,4 +1,5 @@
-"""Settings of a flight: where the autopilot is, how to fly, what to record, what to tolerate."""
+"""Settings of a flight: where the autopilot is, how to fly, what to record, what to tolerate
+(:class:`FlightTolerances`, the limits of the checks in :mod:`linksim.flight.verification`)."""
 
 from __future__ import annotations
 
@@ -8,8 +9,8 @@ from typing import Any, Mapping
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from linksim.flight.geodesy import DEFAULT_ORIGIN, PROJECTIONS, GeodeticOrigin
-from linksim.flight.verification import FlightTolerances
+from linksim.flight.geodesy import DEFAULT_ORIGIN, PROJECTIONS
+from linksim.mavproto.geo import Origin
 from linksim.mavproto.limits import MAX_ACCEL, MAX_GPS_NOISE, MAX_SPEEDUP
 from linksim.mavproto.urls import url_problem
 from foundation.validation import build_settings, require_finite
@@ -18,13 +19,12 @@ MODES = ("mission", "offboard")
 POSITION_SOURCES = ("GPS_RAW_INT", "GLOBAL_POSITION_INT")
 FLAVORS = ("px4", "ardupilot")
 
-
-#: Settings that must be finite and > 0, and those that must be finite and >= 0.
 #: Bounds of the own mock's air: a mean wind above this (m/s, about a gale) or turbulence above
 #: MAX_GUST_MPS (1-σ per axis) is no multicopter flight, more likely a typo.
 MAX_WIND_MPS = 30.0
 MAX_GUST_MPS = 10.0
 
+#: Settings that must be finite and > 0, and those that must be finite and >= 0.
 POSITIVE = ("speedup", "accel_std", "telemetry_hz", "setpoint_hz", "runup_accel",
             "vehicle_accel_mps2", "reference_accel_fraction", "transit_speed",
             "acceptance_radius_m", "connect_timeout_s", "link_timeout_s", "command_timeout_s",
@@ -33,12 +33,37 @@ NON_NEGATIVE = ("gps_noise_h_m", "gps_noise_v_m", "runup_hold_s", "offboard_fina
                 "offboard_settle_timeout_s")
 
 
+class FlightTolerances(BaseModel):
+    """What the flown path may deviate from the plan before a check fails (units in the name)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+
+    position_m: float = 5.0  # horizontal tracking tolerance of a plan with r_R = 0; else r_R
+    altitude_m: float = 2.0
+    timing_s: float = 0.5
+    speed_rtol: float = 0.05
+    endpoint_m: float = 5.0
+    energy_rtol: float = 0.05
+    energy_model: str = "exact"
+    covert_rtol: float = 0.0  # a covert claim holds at ε, not near it
+    secrecy_rtol: float = 0.02
+
+    @model_validator(mode="after")
+    def _in_range(self) -> "FlightTolerances":
+        values = self.model_dump()
+        energy_model = values.pop("energy_model")
+        if energy_model not in ("paper", "exact"):
+            raise ValueError(f"tolerances: energy_model must be 'paper' or 'exact', got {energy_model!r}")
+        require_finite(values, 0.0, prefix="tolerances: ")
+        return self
+
+
 class FlightSettingsError(ValueError):
     """A flight setting is invalid; ``str(err)`` is one line naming it."""
 
 
 class FlightSettings(BaseModel):
-    """Everything :func:`linksim.flight.fly_plan` needs besides the plan.
+    """Everything :func:`linksim.flight.session.fly_plan` needs besides the plan.
 
     - ``autopilot``: a pymavlink connection string of a running autopilot (e.g.
       ``udpin:127.0.0.1:14540``, the port PX4 SITL sends to); None starts our own mock
@@ -70,7 +95,7 @@ class FlightSettings(BaseModel):
       to the vehicle's feedback.
     - ``runup_accel``, ``runup_margin``, ``transit_speed``, ``acceptance_radius_m``,
       ``runup_hold_s``: see :mod:`linksim.flight.mission_builder`.
-    - ``tolerances``: :class:`linksim.flight.verification.FlightTolerances`.
+    - ``tolerances``: :class:`FlightTolerances`.
     - ``tlog``, ``rrd``: output files (None: not written).
     - ``connect_timeout_s``, ``command_timeout_s``, ``mission_timeout_s``: wall-clock bounds on
       waiting for the vehicle, for one command or transfer step, and for a whole upload or
@@ -103,7 +128,7 @@ class FlightSettings(BaseModel):
     speedup: float = 1.0
     seed: int = 0
     signing_key: Path | None = None
-    origin: GeodeticOrigin = DEFAULT_ORIGIN
+    origin: Origin = DEFAULT_ORIGIN
     projection: str = "px4"
     gps_noise_h_m: float = 0.5
     gps_noise_v_m: float = 0.8
@@ -160,9 +185,9 @@ class FlightSettings(BaseModel):
         """``[lat, lon]``, ``[lat, lon, alt]`` or a table of ``lat_deg``, ``lon_deg``, ``alt_m``."""
         try:
             if isinstance(value, (list, tuple)):
-                return GeodeticOrigin(*value)
+                return Origin(*value)
             if isinstance(value, dict):
-                return GeodeticOrigin(**value)
+                return Origin(**value)
         except TypeError as err:
             raise ValueError(f"origin: {err}") from None
         return value
@@ -232,11 +257,6 @@ class FlightSettings(BaseModel):
 
     def as_dict(self) -> dict:
         """JSON-ready settings for the flight document (the signing key's path, never its bytes)."""
-        out = self.model_dump()
+        out = self.model_dump(mode="json")  # paths as strings, tuples as lists
         out["origin"] = self.origin.as_list()
-        out["tolerances"] = self.tolerances.as_dict()
-        for name in ("signing_key", "tlog", "rrd"):
-            out[name] = None if getattr(self, name) is None else str(getattr(self, name))
-        out["mock_args"] = list(self.mock_args)
-        out["fence_polygon"] = None if self.fence_polygon is None else [list(v) for v in self.fence_polygon]
         return out
