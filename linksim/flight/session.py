@@ -145,16 +145,16 @@ def _fly_procedure(bridge: MavlinkBridge, gps: GpsRecorder, plan, profile, frame
                           f"({len(fence.differences)} item(s)), e.g. {fence.differences[0]}")
     sim_start = bridge.now()
     if settings.mode == "mission":
-        flown = fly_mission(bridge, layout, settings, check)
+        schedule = fly_mission(bridge, layout, settings, check)
     else:
-        flown = fly_offboard(bridge, profile, frame, settings, home, check, shaped)
+        schedule = fly_offboard(bridge, profile, frame, settings, home, check, shaped)
     # a last look at where it came to rest
     bridge.pump(wait_s=0.05)
     tel = bridge.telemetry
     landing = (tel.position_lat[-1], tel.position_lon[-1], tel.position_rel_alt[-1]) if tel.position_t else None
     return FlightRecord(
         flavor=bridge.flavor, system_id=int(bridge.target_system), home=home, layout=layout, upload_s=upload_s,
-        download_s=download_s, differences=differences, mode=settings.mode, schedule=flown,
+        download_s=download_s, differences=differences, mode=settings.mode, schedule=schedule,
         gps=list(gps.fixes), sim_start=sim_start, sim_end=bridge.now(), clock_rate=bridge.clock_rate,
         landing=landing, fence=fence, fence_breaches=list(tel.fence_breaches))
 
@@ -325,13 +325,13 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
     from linksim.flight.recording import write_flight_recording
 
     t, xyz, track = _estimated_track(record, telemetry, frame, settings)
-    flown = record.schedule
-    t0 = _schedule_start(track, profile, flown.t0_hint) if flown.t0 is None else flown.t0
+    schedule = record.schedule
+    t0 = _schedule_start(track, profile, schedule.t0_hint) if schedule.t0 is None else schedule.t0
     result, battery_samples = _verify_record(plan, profile, frame, settings, record, telemetry, track, t0)
     geofence, geofence_entries = _geofence(record, track, t, t0, profile)
     checks = result["checks"] + check_dicts(geofence_entries)
     commands = [dict(c, schedule_time=float(c["vehicle_time"] - t0)) if c.get("vehicle_time") is not None
-                else dict(c) for c in flown.commands]
+                else dict(c) for c in schedule.commands]
     sim_s = float(record.sim_end - record.sim_start)
     wall_s = time.monotonic() - wall_start
     doc = {
@@ -347,8 +347,8 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
                     "differences": list(record.differences)},
         "schedule": {"t0": float(t0), "T": profile.T,
                      "runup_start_xy": [float(v) for v in profile.runup_start],
-                     "runup_length_m": profile.runup_length, "source": flown.t0_source,
-                     "slot_commands": commands, "command_acks": flown.acks},
+                     "runup_length_m": profile.runup_length, "source": schedule.t0_source,
+                     "slot_commands": commands, "command_acks": schedule.acks},
         "telemetry": {"position_source": settings.position_source, "position_samples": int(len(t)),
                       "battery_samples": int(battery_samples),
                       "message_counts": dict(sorted(telemetry.counts.items())),
