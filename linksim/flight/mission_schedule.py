@@ -4,7 +4,7 @@ docstring). An item the decoder would skip is refused, never ignored."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -54,51 +54,32 @@ def _refuse_foreign_items(items) -> None:
                                     f"USER_2, NAV_LAND)")
 
 
-@dataclass
-class _SlotReader:
-    """The schedule part of a mission (from the first USER_2 item on), read item by item."""
-
-    frame: PlanFrame
-    waypoints: list  # q[0] first
-    speeds: list = field(default_factory=list)
-    phases: list = field(default_factory=list)
-    P_S: list = field(default_factory=list)
-    P_R: list = field(default_factory=list)
-    P_J: float = 0.0
-    phase_items: list = field(default_factory=list)
-    current_speed: float | None = None
-
-    def read(self, it) -> None:
-        """Take one item: a phase switch, a slot, a speed change or the slot's end waypoint."""
-        if it.command == MAV_CMD_USER_2:
-            self.phase_items.append(it)
-        elif it.command == MAV_CMD_USER_1:
-            self._slot(it)
-        elif it.command == MAV_CMD_DO_CHANGE_SPEED:
-            self.current_speed = it.param2
-        elif it.command == MAV_CMD_NAV_WAYPOINT:
-            if len(self.phases) != len(self.speeds) + 1 or self.current_speed is None:
-                raise MissionBuildError(f"item {it.seq}: waypoint without its USER_1 / speed items")
-            self.waypoints.append(_plan_point(self.frame, it)[:2])
-            self.speeds.append(self.current_speed)
-
-    def _slot(self, it) -> None:
-        expected_slot = len(self.speeds) + 1
-        if int(it.param1) != expected_slot:
-            raise MissionBuildError(f"item {it.seq}: USER_1 slot {int(it.param1)}, expected {expected_slot}")
-        phase = int(it.param2)
-        self.phases.append(phase)
-        if phase == PHASE_RECEIVE_AND_JAM:
-            self.P_S.append(it.param3)
-            self.P_J = it.z
-        elif phase == PHASE_FORWARD:
-            self.P_R.append(it.param4)
-        else:
-            raise MissionBuildError(f"item {it.seq}: USER_1 phase {phase}, expected 1 or 2")
-
-
 def _plan_point(frame: PlanFrame, it) -> np.ndarray:
     return frame.to_plan(from_degE7(it.x), from_degE7(it.y), it.z)
+
+
+def _read_slots(items, frame: PlanFrame, q0) -> tuple[list, list, list, list]:
+    """The schedule part of a mission (from its first USER_2 item on), in seq order: the waypoints
+    q[0..N] (``q0`` first), the commanded speed of each segment, the USER_1 items in slot order
+    and the USER_2 items."""
+    q, speeds, slots, phase_items, speed = [q0], [], [], [], None
+    for it in items:
+        if it.command == MAV_CMD_USER_2:
+            phase_items.append(it)
+        elif it.command == MAV_CMD_USER_1:
+            if int(it.param1) != len(speeds) + 1:
+                raise MissionBuildError(f"item {it.seq}: USER_1 slot {int(it.param1)}, expected {len(speeds) + 1}")
+            if int(it.param2) not in (PHASE_RECEIVE_AND_JAM, PHASE_FORWARD):
+                raise MissionBuildError(f"item {it.seq}: USER_1 phase {int(it.param2)}, expected 1 or 2")
+            slots.append(it)
+        elif it.command == MAV_CMD_DO_CHANGE_SPEED:
+            speed = it.param2
+        elif it.command == MAV_CMD_NAV_WAYPOINT:
+            if len(slots) != len(speeds) + 1 or speed is None:
+                raise MissionBuildError(f"item {it.seq}: waypoint without its USER_1 / speed items")
+            q.append(_plan_point(frame, it)[:2])
+            speeds.append(speed)
+    return q, speeds, slots, phase_items
 
 
 def schedule_from_mission(items, frame: PlanFrame) -> MissionSchedule:
@@ -114,19 +95,18 @@ def schedule_from_mission(items, frame: PlanFrame) -> MissionSchedule:
                   and it.frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT]
     if len(nav_before) < 2:
         raise MissionBuildError("mission lacks the run-up and q[0] waypoints before the first phase item")
-    reader = _SlotReader(frame, [_plan_point(frame, nav_before[-1])[:2]])
-    for it in items[first_phase:]:
-        reader.read(it)
-    phase_items, q = reader.phase_items, reader.waypoints
+    q, speeds, slots, phase_items = _read_slots(items[first_phase:], frame, _plan_point(frame, nav_before[-1])[:2])
     if len(phase_items) != 2:
         raise MissionBuildError(f"mission has {len(phase_items)} USER_2 phase items, expected 2")
     N1, N2 = int(phase_items[0].param4), int(phase_items[1].param4)
-    if len(reader.phases) != N1 + N2 or len(q) != N1 + N2 + 1:
-        raise MissionBuildError(f"mission has {len(reader.phases)} slots and {len(q)} waypoints for "
+    if len(slots) != N1 + N2 or len(q) != N1 + N2 + 1:
+        raise MissionBuildError(f"mission has {len(slots)} slots and {len(q)} waypoints for "
                                 f"N1 = {N1}, N2 = {N2}")
+    jam = [it for it in slots if int(it.param2) == PHASE_RECEIVE_AND_JAM]
     return MissionSchedule(
-        waypoints=np.array(q), altitude=float(nav_before[-1].z), speeds=np.array(reader.speeds, dtype=float),
-        phases=np.array(reader.phases), P_S=np.array(reader.P_S, dtype=float),
-        P_R=np.array(reader.P_R, dtype=float), P_J_max=float(reader.P_J), alpha=float(phase_items[0].z),
+        waypoints=np.array(q), altitude=float(nav_before[-1].z), speeds=np.array(speeds, dtype=float),
+        phases=np.array([int(it.param2) for it in slots]), P_S=np.array([it.param3 for it in jam], dtype=float),
+        P_R=np.array([it.param4 for it in slots if int(it.param2) == PHASE_FORWARD], dtype=float),
+        P_J_max=float(jam[-1].z if jam else 0.0), alpha=float(phase_items[0].z),
         slot_lengths=(float(phase_items[0].param3), float(phase_items[1].param3)),
         N1=N1, N2=N2, runup_start=np.asarray(_plan_point(frame, nav_before[-2])[:2]))
