@@ -127,7 +127,7 @@ def test_every_package_imports_only_its_layer_or_below():
     ("planner.plan", "planner.cli"),
     ("foundation.io", "planner.scenario"),
     ("planner.design", "linksim.montecarlo.check"),
-    ("linksim.mavproto.mission", "linksim.flight.session"),
+    ("linksim.mavproto.mission_items", "linksim.flight.session"),
     ("linksim.mock_autopilot.vehicle", "planner.plan"),
     ("linksim.flight.session", "linksim.mock_autopilot.vehicle"),  # only the launcher is allowed
     ("linksim.montecarlo.check", "linksim.flight.session"),

@@ -154,20 +154,21 @@ def _speedup(args) -> float:
 
 
 def _tolerance_names() -> list[str]:
-    from linksim.flight.verification import FlightTolerances
+    from linksim.flight.flight_settings import FlightTolerances
 
     return list(FlightTolerances.model_fields)
 
 
 def _frame(args):
-    from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame, parse_origin
+    from linksim.flight.geodesy import DEFAULT_ORIGIN, PlanFrame
+    from linksim.mavproto.local_frame import parse_origin
 
     origin = parse_origin(args.origin) if args.origin else DEFAULT_ORIGIN
     return PlanFrame(origin, args.projection)
 
 
 def _tolerances(items):
-    from linksim.flight.verification import FlightTolerances
+    from linksim.flight.flight_settings import FlightTolerances
     from foundation.validation import build_settings
 
     values = {}
@@ -200,7 +201,7 @@ def _numbers(text: str, option: str, counts: tuple[int, ...], expected: str) -> 
 
 
 def _settings(args):
-    from linksim.flight.settings import FlightSettings
+    from linksim.flight.flight_settings import FlightSettings
 
     frame = _frame(args)
     noise = _numbers(args.gps_noise, "--gps-noise", (1, 2), "H or H,V in m") if args.gps_noise else (0.5, 0.8)
@@ -258,10 +259,10 @@ def _outputs_writable(outputs, inputs) -> None:
 
 
 def run_fly(args) -> int:
-    from linksim.flight.bridge import BridgeError
+    from linksim.flight.bridge.connection import BridgeError
     from linksim.flight.session import FlightError, fly_plan
-    from linksim.flight.geodesy import OriginError
-    from linksim.flight.settings import FlightSettingsError
+    from linksim.mavproto.local_frame import OriginError
+    from linksim.flight.flight_settings import FlightSettingsError
 
     from foundation.io import FileError, write_json_atomic
     from foundation.keys import MAVLINK_SIGNING, PLAN_SIGNING, read_key_file
@@ -299,10 +300,9 @@ def _export_mission(args, *, home_item: bool, output: str, what: str):
     """(plan, frame, the mission the flight uploads, the operating area or None) for an export
     written to ``output`` (checked first: writable, and none of the command's inputs); raises the
     one-line errors the export commands report."""
-    from linksim.flight.mission_builder import flight_profile
+    from linksim.flight.mission_builder import flight_mission, flight_profile
     from linksim.flight.operating_area import flight_operating_area
-    from linksim.flight.procedures import flight_mission
-    from linksim.flight.settings import FlightSettings
+    from linksim.flight.flight_settings import FlightSettings
 
     from foundation.io import ensure_writable
     from foundation.keys import PLAN_SIGNING, read_key_file
@@ -325,10 +325,10 @@ def _export_inputs(args) -> dict:
 
 
 def _export_errors():
-    from linksim.flight.geodesy import OriginError
+    from linksim.mavproto.local_frame import OriginError
     from linksim.flight.mission_builder import MissionBuildError
     from linksim.flight.operating_area import OperatingAreaError
-    from linksim.flight.settings import FlightSettingsError
+    from linksim.flight.flight_settings import FlightSettingsError
 
     from foundation.io import FileError
     from planner.plan import PlanError
@@ -377,8 +377,9 @@ def run_export_waypoints(args) -> int:
 
 
 def run_import_qgc(args) -> int:
-    from linksim.flight.geodesy import OriginError
-    from linksim.flight.mission_builder import MissionBuildError, schedule_from_mission
+    from linksim.mavproto.local_frame import OriginError
+    from linksim.flight.mission_builder import MissionBuildError
+    from linksim.flight.mission_schedule import schedule_from_mission
     from linksim.flight.qgc import QGCPlanError, read_qgc_plan
 
     from foundation.io import FileError, ensure_writable, json_safe, write_json_atomic

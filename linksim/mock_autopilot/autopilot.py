@@ -76,7 +76,7 @@ class MockAutopilot:
 
         settings = AutopilotSettings(flavor="px4", urls=("udpin:127.0.0.1:0",), speedup=20, seed=1,
                                      limits=VehicleLimits(v_max=sc.V_max), takeoff_alt=sc.H,
-                                     propulsion=Propulsion.from_scenario(sc))  # linksim.flight.mock_vehicle
+                                     propulsion=Propulsion.from_scenario(sc))  # linksim.flight.autopilot_vehicle
         with MockAutopilot(settings) as ap:
             url = ap.links[0].client_url()          # "udpout:127.0.0.1:PORT" (pymavlink)
             url = ap.links[0].client_url("mavsdk")  # "udpout://127.0.0.1:PORT" (MAVSDK)
