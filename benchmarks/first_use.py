@@ -27,8 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
+from benchmarks.common import RESULTS, ROOT, write_result
 
 CHECK_TARGET_PER_CORE = 10e6
 FLY_TARGET_S = 30.0
@@ -122,10 +121,7 @@ def main() -> int:
         subprocess.run([sys.executable, "-m", "planner", "solve", "--flight-ready", "-o", str(plan)],
                        cwd=ROOT, check=True, capture_output=True, timeout=600)
         result = {"machine": machine, "check": check_runs(plan, work), "fly": fly_runs(plan, work, args.flights)}
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "first_use.json").write_text(json.dumps(result, indent=1) + "\n")
-    (out / "first_use.md").write_text(_markdown(result))
+    write_result(Path(args.output), "first_use", result, _markdown(result))
     print(_markdown(result))
     return 0
 

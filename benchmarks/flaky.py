@@ -32,8 +32,7 @@ import xml.etree.ElementTree as ET
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results"
+from benchmarks.common import RESULTS, ROOT
 
 #: The end-to-end tests: a mock autopilot (in-process or a subprocess) and a real client.
 DEFAULT_TESTS = ("tests/test_mavlink_faults.py", "tests/test_mavlink_mavsdk.py", "tests/test_flight_fly.py",

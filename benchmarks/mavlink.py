@@ -1,7 +1,7 @@
 """Benchmark of the mock autopilot: mission upload time on loopback and the
 achievable speed-up of a 100 s flight.
 
-    PYTHONPATH=. python benchmarks/mavlink.py            # writes benchmarks/results/mavlink.{json,md}
+    python -m benchmarks.mavlink            # writes benchmarks/results/mavlink.{json,md}
 
 1. Upload: a 100-item mission (waypoints) and a 100-slot plan mission (301 items: a waypoint,
    then per slot DO_CHANGE_SPEED, MAV_CMD_USER_1, NAV_WAYPOINT) uploaded over loopback UDP by
@@ -26,22 +26,18 @@ import platform
 import statistics
 import sys
 import time
-from pathlib import Path
 
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from linksim.mavproto.dialect import mavlink  # noqa: E402
-from linksim.mock_autopilot.autopilot import MockAutopilot  # noqa: E402
-from linksim.mock_autopilot.launch import launch_autopilot  # noqa: E402
-from linksim.mock_autopilot.settings import AutopilotSettings  # noqa: E402
-from planner import model  # noqa: E402
-from planner.scenario import build_scenario  # noqa: E402
-from planner.plan import solve_plan  # noqa: E402
-from tests.mavlink_fixtures import GroundStation, speed_item, user_item, waypoint  # noqa: E402
+from benchmarks.common import RESULTS, write_result
+from linksim.mavproto.dialect import mavlink
+from linksim.mock_autopilot.autopilot import MockAutopilot
+from linksim.mock_autopilot.launch import launch_autopilot
+from linksim.mock_autopilot.settings import AutopilotSettings
+from planner import model
+from planner.scenario import build_scenario
+from planner.plan import solve_plan
+from tests.mavlink_fixtures import GroundStation, speed_item, user_item, waypoint
 
 M = mavlink
-RESULTS = Path(__file__).resolve().parent / "results"
 REPEATS = 5
 
 
@@ -186,7 +182,6 @@ def free_running_rate(items, sim_seconds: float = 140.0) -> dict:
 
 
 def main() -> int:
-    RESULTS.mkdir(exist_ok=True)
     plan, slot_items = plan_mission()
     hundred = waypoint_mission(100)
     out = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
@@ -213,8 +208,7 @@ def main() -> int:
     up100 = max(v["max_s"] for k, v in out["upload"].items() if k.startswith("100 waypoints"))
     out["targets"] = {"upload_100_items_max_s": up100, "upload_target_s": 1.0, "upload_met": up100 <= 1.0,
                       "achievable_speedup": achievable, "speedup_target": 50.0, "speedup_met": achievable >= 50.0}
-    (RESULTS / "mavlink.json").write_text(json.dumps(out, indent=2) + "\n")
-    (RESULTS / "mavlink.md").write_text(render(out))
+    write_result(RESULTS, "mavlink", out, render(out), indent=2)
     print(render(out))
     return 0
 

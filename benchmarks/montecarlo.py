@@ -8,7 +8,8 @@ Measures, on the default prop plan (N1 = N2 = 50):
   it is flat in the trial count;
 - the wall time of ``python -m linksim check`` at its default settings.
 
-Usage: ``PYTHONPATH=. python benchmarks/montecarlo.py [--trials N] [-o benchmarks/results]``.
+Usage: ``python -m benchmarks.montecarlo [--trials N] [-o DIR]`` (default DIR: the repository's
+``benchmarks/results``).
 Writes ``montecarlo.json`` and ``montecarlo.md`` in the output directory.
 """
 
@@ -24,8 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from benchmarks.common import RESULTS, ROOT, write_result
 
 TARGET_PER_CORE = 10e6
 
@@ -70,24 +70,23 @@ def job_throughput(doc: dict, trials: int, workers: int) -> list[dict]:
 
 _RSS_CHILD = r"""
 import json, sys, time
-sys.path.insert(0, sys.argv[1])
 from planner.plan import read_plan_document
 from linksim.montecarlo import check_plan, make_settings
-doc = read_plan_document(sys.argv[2])
-settings = make_settings(trials=int(sys.argv[3]), wardens=("paper", "instantaneous"), workers=1)
+doc = read_plan_document(sys.argv[1])
+settings = make_settings(trials=int(sys.argv[2]), wardens=("paper", "instantaneous"), workers=1)
 start = time.perf_counter()
 out = check_plan(doc, settings)
 wall = time.perf_counter() - start
 # VmHWM is this process's own peak (ru_maxrss would carry the parent's peak across exec)
 hwm = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM:"))
-print(json.dumps({"trials": int(sys.argv[3]), "samples": out["samples"], "wall_s": wall,
+print(json.dumps({"trials": int(sys.argv[2]), "samples": out["samples"], "wall_s": wall,
                   "peak_rss_MiB": hwm / 1024}))
 """
 
 
 def peak_rss(plan_path: Path, trials: int) -> dict:
     """Peak RSS of a full check (paper + instantaneous wardens, one worker) in a fresh process."""
-    out = subprocess.run([sys.executable, "-c", _RSS_CHILD, str(ROOT), str(plan_path), str(trials)],
+    out = subprocess.run([sys.executable, "-c", _RSS_CHILD, str(plan_path), str(trials)], cwd=ROOT,
                          check=True, capture_output=True, text=True, timeout=1800)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -108,10 +107,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=1_000_000)
     parser.add_argument("--rss-trials", type=int, nargs=2, default=[100_000, 4_000_000])
-    parser.add_argument("-o", "--output", default=str(ROOT / "benchmarks" / "results"))
+    parser.add_argument("-o", "--output", default=str(RESULTS))
     args = parser.parse_args(argv)
     out_dir = Path(args.output)
-    out_dir.mkdir(parents=True, exist_ok=True)
 
     import numpy as np
 
@@ -145,8 +143,7 @@ def main(argv=None) -> int:
                 "speed-up of two workers understates them; samples per CPU-second (this process "
                 "and its workers) is the per-core speed independent of that load.",
     }
-    (out_dir / "montecarlo.json").write_text(json.dumps(result, indent=1) + "\n")
-    (out_dir / "montecarlo.md").write_text(markdown(result))
+    write_result(out_dir, "montecarlo", result, markdown(result))
     print(markdown(result))
     return 0
 

@@ -24,6 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.common import RESULTS
 from foundation.io import FileError, ensure_writable_directory, write_text_atomic
 from foundation.processes import available_cores
 from foundation.cli import OneLineArgumentParser, worker_count
@@ -33,7 +34,6 @@ from planner.plan import solve_plan
 from planner.solvers.options import SolveOptions
 from planner.solvers.portfolio import HOLD_ALPHAS
 
-RESULTS_DIR = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
 
 #: The grid: each axis varied alone around the default scenario.
 AXES: dict[str, tuple] = {
@@ -103,7 +103,7 @@ def measure_point(changes: dict, workers: int, baseline: Path | None = None) -> 
 
 
 def run_quality(workers: int | None = None, baseline: Path | None = None, echo=print,
-                results_dir: Path | None = RESULTS_DIR,
+                results_dir: Path | None = RESULTS,
                 baseline_label: str | None = None) -> dict:
     """Measure the whole table; writes planner-quality.json and .md into ``results_dir``
     (``baseline_label`` names the ``baseline`` checkout there; default: its path)."""
@@ -182,8 +182,8 @@ def baseline_args(parser: argparse.ArgumentParser) -> None:
                              "with this one's solves, or at every point of the quality table)")
     parser.add_argument("--baseline-label", metavar="TEXT",
                         help="how the reports name the --baseline checkout (default: its path)")
-    parser.add_argument("--results-dir", default=RESULTS_DIR, type=Path, metavar="DIR",
-                        help=f"where the results are written (default {RESULTS_DIR})")
+    parser.add_argument("--results-dir", default=RESULTS, type=Path, metavar="DIR",
+                        help=f"where the results are written (default {RESULTS})")
 
 
 def checked_outputs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:

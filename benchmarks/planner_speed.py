@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.planner_quality import RESULTS_DIR, baseline_args, checked_outputs, run_in_checkout
+from benchmarks.common import RESULTS
+from benchmarks.planner_quality import baseline_args, checked_outputs, run_in_checkout
 from foundation.io import write_text_atomic
 from foundation.processes import available_cores
 from foundation.cli import OneLineArgumentParser, positive_int
@@ -112,7 +113,7 @@ def _scaling_rows(sizes, echo) -> list[dict]:
 
 
 def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
-                  results_dir: Path | None = RESULTS_DIR, baseline: Path | None = None,
+                  results_dir: Path | None = RESULTS, baseline: Path | None = None,
                   baseline_label: str | None = None) -> dict:
     """Run the benchmark; writes ``planner.json`` and ``planner.md`` into ``results_dir``.
 

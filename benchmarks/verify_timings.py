@@ -14,7 +14,6 @@ single process (``ru_maxrss`` of the waited-for children). Writes
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import resource
@@ -24,15 +23,14 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-RESULTS = REPO / "benchmarks" / "results"
+from benchmarks.common import RESULTS, ROOT, write_result
 
 
 def _timed(args: list[str], timeout: float) -> dict:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    res = subprocess.run([sys.executable, "-m", "verify", *args], cwd=REPO, env=env, capture_output=True,
+    res = subprocess.run([sys.executable, "-m", "verify", *args], cwd=ROOT, env=env, capture_output=True,
                          text=True, timeout=timeout)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -61,8 +59,6 @@ def main() -> int:
             out["paper"]["command"] = out["paper"]["command"].replace(tmp, "<tmpdir>")
             out["paper"]["target"] = "under 15 minutes (900 s) on 2 cores"
             out["paper"]["meets_target"] = out["paper"]["wall_s"] < 900
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "verify_timings.json").write_text(json.dumps(out, indent=1) + "\n")
     lines = ["# verify timings", "", f"{out['date']}, {out['machine']['cpu_count']} CPUs, "
              f"{out['machine']['platform']}", "", "| job | wall (s) | CPU (s) | peak RSS (MiB) | exit | target |",
              "|---|---:|---:|---:|---:|---|"]
@@ -71,7 +67,7 @@ def main() -> int:
             r = out[key]
             lines.append(f"| `{r['command']}` | {r['wall_s']} | {r['cpu_s']} | "
                          f"{r['peak_rss_MiB']} | {r['exit_code']} | {r['target']} |")
-    (RESULTS / "verify_timings.md").write_text("\n".join(lines) + "\n")
+    write_result(RESULTS, "verify_timings", out, "\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0 if all(out[k]["exit_code"] in (0,) for k in ("default_campaign", "paper") if k in out) else 1
 

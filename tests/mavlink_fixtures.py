@@ -1,7 +1,7 @@
 """Test helpers for the mock autopilot: a plain pymavlink ground station that follows the
 MAVLink mission and command protocols (with the client-side retries the spec asks for), a
 seeded lossy/faulty UDP relay, and mission builders. Imported by tests/test_mavlink_*.py and
-benchmarks/mavlink.py. Everything binds 127.0.0.1 ephemeral ports and bounds every wait.
+``python -m benchmarks.mavlink``. Everything binds 127.0.0.1 ephemeral ports and bounds every wait.
 """
 
 from __future__ import annotations

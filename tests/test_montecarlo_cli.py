@@ -101,7 +101,7 @@ def test_cli_bad_settings_are_one_error_line(small_plan_file, tmp_path, args, ne
 @pytest.mark.filterwarnings("ignore:Solution may be inaccurate")
 def test_cli_on_the_default_prop_plan_at_default_settings(tmp_path):
     """Acceptance: the default prop plan, default settings, prints its verdicts; the JSON validates.
-    (Its wall time is measured by benchmarks/montecarlo.py, not asserted here.)"""
+    (Its wall time is measured by ``python -m benchmarks.montecarlo``, not asserted here.)"""
     write_plan(solve_plan(DEFAULT, "prop"), tmp_path / "plan.json")
     proc = _cli("plan.json", cwd=tmp_path, timeout=200)
     doc = json.loads((tmp_path / "check.json").read_text())

@@ -1,0 +1,22 @@
+"""What the benchmarks share: where the repository and its committed results are, and how a
+benchmark writes its result (a JSON document and its Markdown rendering side by side)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from foundation.io import write_text_atomic
+
+#: The repository's root: results paths are anchored here, not at the working directory.
+ROOT = Path(__file__).resolve().parents[1]
+#: Where the committed benchmark results live.
+RESULTS = ROOT / "benchmarks" / "results"
+
+
+def write_result(directory: Path, stem: str, doc: dict, markdown: str, indent: int = 1) -> None:
+    """Write ``stem.json`` (``doc`` indented by ``indent``) and ``stem.md`` (``markdown``) into
+    ``directory``, made if missing."""
+    directory.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(directory / f"{stem}.json", json.dumps(doc, indent=indent) + "\n", "benchmark result")
+    write_text_atomic(directory / f"{stem}.md", markdown, "benchmark result")
