@@ -65,16 +65,15 @@ def test_bad_plans_give_one_clear_line(plan_doc, mutate, message):
     assert "\n" not in str(err.value)
 
 
-def test_unreadable_files(tmp_path):
-    with pytest.raises(PlanError, match="no such plan file"):
-        load_plan(tmp_path / "none.json")
-    bad = tmp_path / "bad.json"
-    bad.write_text("{not json")
-    with pytest.raises(PlanError, match="not valid JSON"):
-        read_plan_document(bad)
-    bad.write_text("[1, 2]")
-    with pytest.raises(PlanError, match="must be a JSON object"):
-        load_plan(bad)
+@pytest.mark.parametrize("reader", [load_plan, read_plan_document])
+@pytest.mark.parametrize("text, message", [(None, "no such plan file"), ("{not json", "not valid JSON"),
+                                           ("[1, 2]", "must be a JSON object")])
+def test_unreadable_files(tmp_path, reader, text, message):
+    path = tmp_path / "plan.json"
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(PlanError, match=message):
+        reader(path)
 
 
 def test_constraints_rechecked_from_the_file_alone(plan_doc):

@@ -177,14 +177,19 @@ BAD_INPUTS = [
 def test_bad_input_is_one_line_and_leaves_nothing(inputs, tmp_path, command, code, needle):
     package, *args = command.format(**{"in": inputs}).split()
     before = sorted(p.name for p in inputs.rglob("*"))
-    proc = _run(package, *args, cwd=tmp_path)
+    _assert_refused_in_one_line(_run(package, *args, cwd=tmp_path), code, needle, tmp_path)
+    assert sorted(p.name for p in inputs.rglob("*")) == before
+
+
+def _assert_refused_in_one_line(proc: subprocess.CompletedProcess, code: int, needle: str, cwd: Path) -> None:
+    """The command exited with ``code`` and one stderr line naming ``needle``, no traceback, and
+    wrote nothing in its working directory (no partial output, no store, no temporary file)."""
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == code, proc.stderr
     assert len(lines) == 1, proc.stderr
     assert needle in lines[0], lines[0]
     assert "Traceback" not in proc.stderr
-    assert list(tmp_path.iterdir()) == []  # no partial output, no store, no temporary file
-    assert sorted(p.name for p in inputs.rglob("*")) == before
+    assert list(cwd.iterdir()) == []
 
 
 SOLVE = "planner solve --set N1=4 --set N2=4 --scheme ben2"
@@ -269,12 +274,7 @@ def test_hostile_input_is_one_line_bounded_and_changes_nothing(inputs, tmp_path,
     before = _snapshot(inputs)
     bound = 10 * load_factor()  # 10 s on an idle machine, scaled by how starved this one is now
     proc = _run(package, *args, cwd=tmp_path, timeout=bound)  # a hang fails here
-    lines = proc.stderr.strip().splitlines()
-    assert proc.returncode == code, proc.stderr
-    assert len(lines) == 1, proc.stderr
-    assert needle in lines[0], lines[0]
-    assert "Traceback" not in proc.stderr
-    assert list(tmp_path.iterdir()) == []  # no output, no store, no temporary file
+    _assert_refused_in_one_line(proc, code, needle, tmp_path)
     assert _snapshot(inputs) == before  # nothing replaced, written or left behind among the inputs
 
 

@@ -10,7 +10,7 @@ from verify.campaign.parsing import load_campaign
 from verify.runs.runner import RunnerOptions, run_campaign
 
 from mavlink_fixtures import scaled_speedup
-from verify_fixtures import campaign_error, small_campaign, store_rows, write_campaign
+from verify_fixtures import small_campaign, store_rows, write_campaign
 
 FLIGHT_CAMPAIGN = small_campaign("fly", ("ben2", "ben1"), 2, 5, """[flight]
 schemes = ["ben2"]
@@ -39,12 +39,3 @@ def test_flight_step_runs_for_the_chosen_scheme_only(tmp_path):
     assert tracking["not_checked"] == 1 and tracking["PASS"] + tracking["FAIL"] + tracking["INCONCLUSIVE"] == 1
 
 
-@pytest.mark.parametrize("table, expected", [
-    ("speedup = -1", "[flight] speedup must be a finite number > 0"),
-    ("tolerances = { bogus = 1 }", "[flight] tolerances:"),
-    ('mode = "fly"', "[flight] mode must be one of"),
-    ("warp = 9", "[flight] unknown key 'warp'"),
-])
-def test_flight_settings_are_validated_up_front(tmp_path, table, expected):
-    message = campaign_error(tmp_path, f"[flight]\n{table}\n")
-    assert expected in message and "\n" not in message

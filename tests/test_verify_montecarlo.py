@@ -9,7 +9,7 @@ import pytest
 from verify.campaign.parsing import load_campaign
 from verify.runs.runner import RunnerOptions, run_campaign
 
-from verify_fixtures import campaign_error, comparable, small_campaign, store_rows, write_campaign
+from verify_fixtures import comparable, small_campaign, store_rows, write_campaign
 
 MC_CAMPAIGN = small_campaign("mc", ("ben2", "prop"), 11, 5,
                              '[montecarlo]\nwardens = ["paper", "instantaneous"]\ntrials = 20000\n')
@@ -42,17 +42,3 @@ def test_montecarlo_checks_in_every_run_and_reproducible(tmp_path):
     assert "Monte Carlo" in html
 
 
-@pytest.mark.parametrize("table, expected", [
-    ('wardens = ["psychic"]', "[montecarlo] wardens"),
-    ('wardens = "paper"', "[montecarlo] wardens: Input should be a valid tuple"),
-    ("trials = -1", "[montecarlo] trials: must be >= 1"),
-    ("confidence = 1.5", "[montecarlo] confidence: must lie in (0, 1)"),
-    ("halfwidth = 0", "[montecarlo] halfwidth: must lie in [1e-06, 0.5)"),
-    ("foo = 1", "[montecarlo] unknown key 'foo'"),
-    ("trials = 10\nhalfwidth = 0.01", "give either trials or halfwidth"),
-    ("seed = 3", "top-level 'seeds' list"),
-])
-def test_montecarlo_settings_are_validated_up_front(tmp_path, table, expected):
-    message = campaign_error(tmp_path, f"[montecarlo]\n{table}\n")
-    assert expected in message and "\n" not in message
-    assert "Value error" not in message

@@ -8,8 +8,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 from verify.store import JSON_COLUMNS
 
 REPO = Path(__file__).resolve().parent.parent
@@ -36,18 +34,6 @@ def write_campaign(directory: Path, text: str, name: str = "campaign.toml") -> P
     path = Path(directory) / name
     path.write_text(text)
     return path
-
-
-def campaign_error(directory: Path, text: str) -> str:
-    """The one-line CampaignError that the campaign ``text`` raises before anything runs: when
-    it is read, or when its check and flight settings are checked (fails if none)."""
-    from verify.campaign.model import CampaignError
-    from verify.campaign.parsing import load_campaign
-    from verify.runs.steps import check_step_settings
-
-    with pytest.raises(CampaignError) as err:
-        check_step_settings(load_campaign(write_campaign(directory, text)))
-    return str(err.value)
 
 
 def run_cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
