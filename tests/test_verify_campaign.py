@@ -45,25 +45,26 @@ def test_bad_campaign_file_gets_one_clear_line(tmp_path, text, expected):
     assert expected in message
 
 
-#: (section, setting, what the error names): the check and flight settings of a campaign are
+#: section: (setting, what the error names); the check and flight settings of a campaign are
 #: checked before anything runs, in one line that speaks of the setting, not of pydantic.
-BAD_SETTINGS = [
-    ("montecarlo", 'wardens = ["psychic"]', "[montecarlo] wardens"),
-    ("montecarlo", 'wardens = "paper"', "[montecarlo] wardens: Input should be a valid tuple"),
-    ("montecarlo", "trials = -1", "[montecarlo] trials: must be >= 1"),
-    ("montecarlo", "confidence = 1.5", "[montecarlo] confidence: must lie in (0, 1)"),
-    ("montecarlo", "halfwidth = 0", "[montecarlo] halfwidth: must lie in [1e-06, 0.5)"),
-    ("montecarlo", "foo = 1", "[montecarlo] unknown key 'foo'"),
-    ("montecarlo", "trials = 10\nhalfwidth = 0.01", "give either trials or halfwidth"),
-    ("montecarlo", "seed = 3", "top-level 'seeds' list"),
-    ("flight", "speedup = -1", "[flight] speedup must be a finite number > 0"),
-    ("flight", "tolerances = { bogus = 1 }", "[flight] tolerances:"),
-    ("flight", 'mode = "fly"', "[flight] mode must be one of"),
-    ("flight", "warp = 9", "[flight] unknown key 'warp'"),
-]
+BAD_SETTINGS = {
+    "montecarlo": [('wardens = ["psychic"]', "[montecarlo] wardens"),
+                   ('wardens = "paper"', "[montecarlo] wardens: Input should be a valid tuple"),
+                   ("trials = -1", "[montecarlo] trials: must be >= 1"),
+                   ("confidence = 1.5", "[montecarlo] confidence: must lie in (0, 1)"),
+                   ("halfwidth = 0", "[montecarlo] halfwidth: must lie in [1e-06, 0.5)"),
+                   ("foo = 1", "[montecarlo] unknown key 'foo'"),
+                   ("trials = 10\nhalfwidth = 0.01", "give either trials or halfwidth"),
+                   ("seed = 3", "top-level 'seeds' list")],
+    "flight": [("speedup = -1", "[flight] speedup must be a finite number > 0"),
+               ("tolerances = { bogus = 1 }", "[flight] tolerances:"),
+               ('mode = "fly"', "[flight] mode must be one of"),
+               ("warp = 9", "[flight] unknown key 'warp'")],
+}
 
 
-@pytest.mark.parametrize("section, table, expected", BAD_SETTINGS)
+@pytest.mark.parametrize("section, table, expected",
+                         [(section, *case) for section, cases in BAD_SETTINGS.items() for case in cases])
 def test_check_and_flight_settings_are_validated_up_front(tmp_path, section, table, expected):
     with pytest.raises(CampaignError) as err:
         check_step_settings(load_campaign(write_campaign(tmp_path, f"[{section}]\n{table}\n")))
