@@ -19,7 +19,7 @@ from planner.solvers.options import SCHEMES
 from planner.scenario import ScenarioError, build_scenario
 from verify import plan_figures
 from verify.campaign.model import CampaignError
-from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs, write_sweep_report
+from verify.planner_sweep import readme_head, solve_sweep, sweep_specs, write_sweep_report
 
 #: Certification margins m of the left panel (mean criterion).
 MARGINS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)
@@ -89,9 +89,9 @@ CSV_COLUMNS = ("scheme", "criterion", "covert_margin", "outage_max", "status", "
 def _readme(summary: dict) -> str:
     rows = summary["rows"]
     base = {r["scheme"]: r["cse"] for r in rows if r["criterion"] == "mean" and r["covert_margin"] == 0.0}
-    lines = ["# The price of certainty", "",
-             f"{regenerate_line(summary)}; every plan claims DEP ≥ 1 − ε = {1 - summary['eps']:g}.", "",
-             "![φ against the margin and against δ](certainty.png)", "",
+    lines = [*readme_head(summary, "The price of certainty",
+                          f"; every plan claims DEP ≥ 1 − ε = {1 - summary['eps']:g}.",
+                          ("φ against the margin and against δ", "certainty.png")),
              f"`--certify {CERTIFY_CHECK[0]},{CERTIFY_CHECK[1]}` picks m = {summary['certified_margin']:.4f} "
              "for this scenario (the dashed line)."]
     lines += ["", "Certainty can only cost φ: a plan designed for a larger margin or a smaller δ is feasible "

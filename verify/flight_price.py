@@ -26,7 +26,7 @@ from planner.solvers.options import SCHEMES
 from planner.scenario import ScenarioError, build_scenario, scenario_from_mapping
 from verify import plan_figures
 from verify.campaign.model import CampaignError
-from verify.planner_sweep import regenerate_line, solve_sweep, sweep_specs, write_sweep_report
+from verify.planner_sweep import readme_head, solve_sweep, sweep_specs, write_sweep_report
 
 #: Relay position errors r_R of the left panel, m (still air).
 RELAY_ERRORS = (0.0, 1.0, 2.0, 5.0, 10.0)
@@ -128,9 +128,9 @@ def _pct(value: float | None, ref: float | None) -> str:
 def _readme(summary: dict) -> str:
     rows = summary["rows"]
     still = {r["scheme"]: r["cse"] for r in rows if r["axis"] == "r_R" and r["value"] == 0.0}
-    lines = ["# The price of flight-readiness", "",
-             f"{regenerate_line(summary)} (docs/model.md §13 for r_R, §14 for the wind).", "",
-             "![φ against r_R and against the wind speed](flight.png)", "",
+    lines = [*readme_head(summary, "The price of flight-readiness",
+                          " (docs/model.md §13 for r_R, §14 for the wind).",
+                          ("φ against r_R and against the wind speed", "flight.png")),
              "A relay that may be anywhere within r_R of its waypoint gets every bound at the worst point of "
              "that disk, so φ cannot rise with r_R (a plan for a larger r_R is feasible for a smaller one). "
              f"Rises by more than the AO tolerance ξ̂ = {summary['xi']:g} bit/s/J would mean a worse local "

@@ -51,13 +51,16 @@ def solve_sweep(specs: list[dict], desc: str, workers: int | None = None, execut
     return records
 
 
-def regenerate_line(summary: dict) -> str:
-    """The first line of a sweep's README: how to regenerate it, what it cost, on which scenario
-    (the caller adds what the sweep is about)."""
+def readme_head(summary: dict, title: str, about: str, figure: str) -> list[str]:
+    """The first lines of a sweep's README: its ``title``, how to regenerate it, what it cost and on
+    which scenario (followed by ``about``, what the sweep is about), and its ``figure``
+    (``(alt text, file name)``); the caller adds the findings."""
     overrides = summary["overrides"]
-    return (f"Regenerate: `{summary['command_line']}` ({summary['solves']} solves, {summary['wall_s']:.0f} s on "
-            f"{summary['machine'].get('cpu_count')} cores). Scenario: the default one"
-            f"{' with ' + ', '.join(overrides) if overrides else ''}")
+    regenerate = (f"Regenerate: `{summary['command_line']}` ({summary['solves']} solves, {summary['wall_s']:.0f} s on "
+                  f"{summary['machine'].get('cpu_count')} cores). Scenario: the default one"
+                  f"{' with ' + ', '.join(overrides) if overrides else ''}")
+    alt, name = figure
+    return [f"# {title}", "", f"{regenerate}{about}", "", f"![{alt}]({name})", ""]
 
 
 def write_sweep_report(output: Path, name: str, figure, rows: list[dict], columns: Sequence[str], summary: dict,
