@@ -14,6 +14,7 @@ import select
 import socket
 import threading
 import time
+from collections import Counter
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -313,15 +314,6 @@ def home_item(origin=PX4_SITL_HOME) -> dict:
 
 
 @dataclass
-class RelayStats:
-    forwarded: int = 0
-    dropped: int = 0
-    duplicated: int = 0
-    corrupted: int = 0
-    reordered: int = 0
-
-
-@dataclass
 class FaultModel:
     """Per-datagram fault probabilities of one direction."""
 
@@ -361,7 +353,7 @@ class FaultyRelay:
         self.uplink, self.downlink = uplink, downlink
         self.seed = seed
         self._occurrences: dict = {}
-        self.up, self.down = RelayStats(), RelayStats()
+        self.up, self.down = Counter(), Counter()  # forwarded, dropped, duplicated, corrupted, reordered
         self._client = None
         self._held = {"up": None, "down": None}
         self._stop = threading.Event()
@@ -393,27 +385,27 @@ class FaultyRelay:
             return
         r = self._draws(data, direction)
         if r.random() < model.drop:
-            stats.dropped += 1
+            stats["dropped"] += 1
             return
         if r.random() < model.corrupt and data:
             buf = bytearray(data)
             for _ in range(1 + r.randrange(3)):
                 buf[r.randrange(len(buf))] ^= 1 << r.randrange(8)
             data = bytes(buf)
-            stats.corrupted += 1
+            stats["corrupted"] += 1
         if r.random() < model.reorder and self._held[direction] is None:
             self._held[direction] = data  # sent after the next datagram
-            stats.reordered += 1
+            stats["reordered"] += 1
             return
         copies = 2 if r.random() < model.duplicate else 1
-        stats.duplicated += copies - 1
+        stats["duplicated"] += copies - 1
         for _ in range(copies):
             sock.sendto(data, addr)
-            stats.forwarded += 1
+            stats["forwarded"] += 1
         held, self._held[direction] = self._held[direction], None
         if held is not None:
             sock.sendto(held, addr)
-            stats.forwarded += 1
+            stats["forwarded"] += 1
 
     def _run(self):
         while not self._stop.is_set():

@@ -345,7 +345,7 @@ def test_mission_flight_through_a_lossy_link(tmp_path, straight_doc):
         settings = FlightSettings(autopilot=relay.client_url, mode="mission", mission_item_timeout_s=0.1,
                                   command_timeout_s=10.0)
         doc = fly_plan(straight_doc, settings)
-        assert relay.up.dropped > 10 and relay.down.dropped > 100
+        assert relay.up["dropped"] > 10 and relay.down["dropped"] > 100
     checks = _checks(doc)
     assert doc["mission"]["verified"]
     for cid in ("tracking", "timing", "endpoint", "energy", "covertness", "secrecy", "rate_avg"):

@@ -65,9 +65,9 @@ def test_thirty_percent_loss_both_ways_still_uploads_and_flies(flavor):
     # the relay really lost about 30 % each way (seeded draws; the uplink carries only ~100
     # datagrams, hence the wider band there)
     up, down = relay.up, relay.down
-    assert up.dropped + up.forwarded > 50
-    assert 0.15 < up.dropped / (up.dropped + up.forwarded) < 0.45
-    assert 0.27 < down.dropped / (down.dropped + down.forwarded) < 0.33
+    assert up["dropped"] + up["forwarded"] > 50
+    assert 0.15 < up["dropped"] / (up["dropped"] + up["forwarded"]) < 0.45
+    assert 0.27 < down["dropped"] / (down["dropped"] + down["forwarded"]) < 0.33
 
 
 @pytest.mark.timeout(120)
@@ -144,7 +144,7 @@ def test_duplicated_reordered_corrupted_datagrams_and_garbage_never_crash_it():
         relay.close()
         ap.stop()
     assert ap.error is None
-    assert relay.up.corrupted > 0 and relay.up.duplicated > 0 and relay.up.reordered > 0
+    assert relay.up["corrupted"] > 0 and relay.up["duplicated"] > 0 and relay.up["reordered"] > 0
 
 
 @pytest.mark.timeout(60)
@@ -260,7 +260,7 @@ def test_mavsdk_through_thirty_percent_loss_uploads_and_finishes():
         relay.close()
         ap.stop()
     assert ap.error is None and ap.probe.snapshot().mission_state == 5
-    assert relay.down.dropped > 0.25 * (relay.down.dropped + relay.down.forwarded)
+    assert relay.down["dropped"] > 0.25 * (relay.down["dropped"] + relay.down["forwarded"])
 
 
 @pytest.mark.timeout(120)
