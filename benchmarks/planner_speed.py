@@ -188,6 +188,12 @@ def run_benchmark(sizes=(100, 200, 400), repeats: int = 3, echo=print,
     return results
 
 
+def _walls(measured: dict) -> str:
+    """The wall times of ``measured``'s runs and their median, s, as the summary states them."""
+    walls = ", ".join(f"{r['wall_s']:.2f}" for r in measured["runs"])
+    return f"{walls} s, median {measured['wall_s_median']:.2f} s"
+
+
 def markdown_summary(results: dict) -> str:
     d = results["default_prop"]
     lines = [
@@ -220,17 +226,15 @@ def markdown_summary(results: dict) -> str:
                   "the solver processes' AO CPU (target >= 50%)."]
     previous = results.get("previous_release")
     if previous:
-        walls = ", ".join(f"{r['wall_s']:.2f}" for r in previous["runs"])
         lines.append(f"The previous release ({previous['checkout']}), run alternately with these runs on "
-                     f"the same machine: {walls} s, median {previous['wall_s_median']:.2f} s, φ "
+                     f"the same machine: {_walls(previous)}, φ "
                      f"{previous['runs'][0]['cse']:.3f}; this release takes "
                      f"{d['wall_s_median'] / previous['wall_s_median']:.0%} of its time.")
     f = results.get("flight_ready")
     if f:
-        flight_walls = ", ".join(f"{r['wall_s']:.2f}" for r in f["runs"])
         lines.append(f"The flight-ready solve (`python -m planner solve {' '.join(f['arguments'])}`: certified, "
                      f"r_R = 5 m, a_max = 4 m/s², wind (2, 6) m/s), run alternately with these runs: "
-                     f"{flight_walls} s, median {f['wall_s_median']:.2f} s, "
+                     f"{_walls(f)}, "
                      f"{f['ratio_to_default']:.2f}x the default's (target <= {f['target_ratio']:g}x), "
                      f"{f['runs'][0]['iterations']} AO iterations, φ {f['runs'][0]['cse']:.3f}.")
     lines += [f"The same command without the acceleration limit (`--set a_max=none`, the paper as published): "
