@@ -7,8 +7,9 @@ import json
 import matplotlib.image as mpimg
 import pytest
 
-from verify.paper import (Sweep, consistency_checks, evaluate_claims, falls, paper_points, reproduce_paper,
-                          rises, rises_then_falls, rises_then_levels)
+from verify.paper import reproduce_paper
+from verify.paper.claims import consistency_checks, evaluate_claims, falls, rises, rises_then_falls, rises_then_levels
+from verify.paper.sweeps import Sweep, paper_points
 
 
 def test_trend_tests_accept_and_reject():

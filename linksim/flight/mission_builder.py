@@ -209,7 +209,6 @@ class MissionLayout:
     """A built mission and where its parts are, by seq."""
 
     items: tuple[MissionItem, ...]
-    takeoff_seq: int
     runup_seq: int
     waypoint_seq: tuple[int, ...]  # NAV_WAYPOINT of q[0..N]
     slot_seq: tuple[int, ...]  # USER_1 of slots 1..N
@@ -276,7 +275,7 @@ def build_mission(profile: FlightProfile, frame: PlanFrame, *, home_item: bool =
         lat, lon = latlon(profile.waypoints[0])
         add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, 0, 0, 0, 0, lat, lon, frame.origin.alt_m)
     lat, lon = latlon(profile.waypoints[0])
-    takeoff = add(MAV_CMD_NAV_TAKEOFF, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, lat, lon, H)
+    add(MAV_CMD_NAV_TAKEOFF, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, lat, lon, H)
     speed(transit_speed)
     lat, lon = latlon(profile.runup_start)
     runup = add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, runup_hold_s,
@@ -297,7 +296,7 @@ def build_mission(profile: FlightProfile, frame: PlanFrame, *, home_item: bool =
                              acceptance_radius_m, 0, nan, lat, lon, H))
     lat, lon = latlon(profile.waypoints[-1])
     land = add(MAV_CMD_NAV_LAND, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, lat, lon, 0.0)
-    return MissionLayout(items=tuple(items), takeoff_seq=takeoff, runup_seq=runup,
+    return MissionLayout(items=tuple(items), runup_seq=runup,
                          waypoint_seq=tuple(waypoints), slot_seq=tuple(slots),
                          phase_seq=(phases[0], phases[1]), land_seq=land, home_item=home_item)
 

@@ -34,7 +34,6 @@ class OffboardTimeline:
     start: float  # s, vehicle time the transit begins
     origin_xy: np.ndarray  # where the transit begins (plan coordinates)
     transit_s: float
-    hold_s: float
     t0: float  # s, vehicle time the reference passes q[0]
     shaped: object = None  # ShapedReference over [0, T], or None: the plan's own path
 
@@ -201,7 +200,7 @@ def fly_offboard(bridge: MavlinkBridge, profile, frame, settings, home, check=No
     transit_s = float(np.linalg.norm(profile.runup_start - here)) / settings.transit_speed
     lead = 1.0  # s of vehicle time for the mode switch before the reference starts moving
     start = bridge.now() + lead
-    timeline = OffboardTimeline(start=start, origin_xy=here, transit_s=transit_s, hold_s=settings.runup_hold_s,
+    timeline = OffboardTimeline(start=start, origin_xy=here, transit_s=transit_s,
                                 t0=start + transit_s + settings.runup_hold_s + profile.runup_duration,
                                 shaped=shaped)
     stream = _SetpointStream(bridge, profile, frame, timeline, 1.0 / settings.setpoint_hz)

@@ -232,12 +232,8 @@ class MockAutopilot:
     def __exit__(self, *exc) -> None:
         self.stop()
 
-    def request_stop(self) -> None:
-        """Ask a running loop to end (signal-safe)."""
-        self._stop.set()
-
     def run(self, stop_event: threading.Event | None = None) -> None:
-        """Run the loop in this thread until ``stop_event`` (or :meth:`request_stop`)."""
+        """Run the loop in this thread until ``stop_event`` is set."""
         self.open()
         if stop_event is not None:
             self._stop = stop_event

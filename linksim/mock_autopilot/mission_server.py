@@ -194,7 +194,6 @@ class MissionProtocol:
         self.log = log
         self._upload: _Upload | None = None
         self._last_done: tuple[Partner, int, float] | None = None  # partner, count, wall time
-        self.uploads_completed = 0
         self.uploads_cancelled = 0
 
     # ------------------------------------------------------------------ helpers
@@ -327,7 +326,6 @@ class MissionProtocol:
         self._upload = None
         kind.store.replace(up.items)
         self._last_done = (partner, up.count, now)
-        self.uploads_completed += 1
         self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, up.mission_type)
         self.log(f"{kind.name}_uploaded", count=up.count, checksum=mission_checksum(kind.store.items))
         kind.on_replaced()

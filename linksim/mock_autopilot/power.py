@@ -8,8 +8,8 @@ command line, which the ``linksim autopilot`` entry point turns into the planner
 (:mod:`linksim.flight.autopilot_vehicle`).
 
 When nothing is passed, the vehicle draws :data:`DEFAULT_POWER`: the planner's ``exact``
-rotary-wing power at the paper's default constants, *sampled* (power and slope every
-:data:`DEFAULT_STEP` m/s, ``default_power_curve.json``) and evaluated as a cubic Hermite
+rotary-wing power at the paper's default constants, *sampled* (power and slope at
+evenly spaced speeds, ``default_power_curve.json``) and evaluated as a cubic Hermite
 spline, so that no second copy of the formula exists. Between samples the spline is within
 1e-9 of the formula relative to it (``tests/test_mavlink_vehicle.py`` checks the file against
 the planner); beyond the last sample it continues along the last slope. Should the planner's
@@ -91,6 +91,4 @@ class PowerCurve:
 
 
 DEFAULT_POWER = PowerCurve.load(DEFAULT_CURVE_FILE)
-#: Sample spacing of the default curve, m/s.
-DEFAULT_STEP = DEFAULT_POWER.speeds[1] - DEFAULT_POWER.speeds[0]
 

@@ -33,12 +33,10 @@ class VehicleSnapshot(NedState):
     behaviour: str
     lat: float
     lon: float
-    alt_amsl: float
     energy_j: float
     mission_current: int
     mission_state: int
     mission_count: int
-    failsafe: str | None
     sim_lag: float  # s the simulated clock is behind its target (0 when keeping up)
 
 
@@ -58,9 +56,9 @@ class AutopilotProbe:
                 sim_time=v.t, armed=v.armed, landed=v.landed, mode=nav.mode.name,
                 custom_mode=nav.mode.custom_mode, behaviour=nav.mode.behaviour.value,
                 north=v.north, east=v.east, down=v.down, vn=v.ground_vn, ve=v.ground_ve, vd=v.vd,
-                lat=lat, lon=lon, alt_amsl=ap.origin.alt - v.down, energy_j=v.energy_j,
+                lat=lat, lon=lon, energy_j=v.energy_j,
                 mission_current=nav.current, mission_state=nav.mission_state,
-                mission_count=nav.mission_count, failsafe=ap.gcs_failsafe.active, sim_lag=ap.sim_lag)
+                mission_count=nav.mission_count, sim_lag=ap.sim_lag)
 
     def events(self, kind: str | None = None) -> list[Event]:
         """Recorded events (all, or of one kind)."""

@@ -7,9 +7,8 @@ and returns a ``covert-relay-check`` 1.0 document with a verdict per check and p
 """
 
 from linksim.montecarlo.check import check_plan
-from linksim.montecarlo.check_settings import WARDEN_MODELS, CheckSettings, SettingsError, make_settings
-from linksim.montecarlo.document import CHECK_FORMAT, CHECK_SCHEMA, CHECK_VERSION, check_document_errors
+from linksim.montecarlo.check_settings import CheckSettings, make_settings
+from linksim.montecarlo.document import check_document_errors
 from linksim.montecarlo.jobs import prepare_check
 
-__all__ = ["CHECK_FORMAT", "CHECK_SCHEMA", "CHECK_VERSION", "WARDEN_MODELS", "CheckSettings", "SettingsError",
-           "check_document_errors", "check_plan", "make_settings", "prepare_check"]
+__all__ = ["CheckSettings", "check_document_errors", "check_plan", "make_settings", "prepare_check"]

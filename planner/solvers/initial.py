@@ -38,15 +38,6 @@ def feasible_alpha_interval(scenario: Scenario, waypoints) -> tuple[float, float
     return float(beta1), float(1 - beta2)
 
 
-def feasible_alpha(scenario: Scenario, waypoints, preferred: float = 0.5) -> float | None:
-    """``preferred`` clipped into [β1, 1-β2] (strictly inside (0, 1)); None if the interval is empty."""
-    lo, hi = feasible_alpha_interval(scenario, waypoints)
-    lo, hi = max(lo, 1e-6), min(hi, 1 - 1e-6)
-    if lo > hi:
-        return None
-    return float(min(max(preferred, lo), hi))
-
-
 def straight_line(scenario: Scenario, split: float | None = None) -> np.ndarray:
     """q^I -> q^F in a straight line: N equal segments (the Ben2 trajectory, docs/model.md §7), or
     with phase 1 covering the fraction ``split`` of the line in N1 equal steps (then phase 2).

@@ -17,7 +17,6 @@ warm-started.
 
 from __future__ import annotations
 
-import time
 import warnings
 from dataclasses import dataclass
 
@@ -68,7 +67,6 @@ class TrajectoryStep:
     status: str
     statuses: list[str]
     solver_time: float
-    build_time: float
     retries: int
 
 
@@ -394,9 +392,7 @@ class TrajectorySCA:
     # ------------------------------------------------------------------ solve
     def step(self, design: Design, phi: float) -> TrajectoryStep:
         """One SCA step from ``design`` at Dinkelbach value ``phi``; retries other settings."""
-        t0 = time.perf_counter()
         self._set_parameters(design, phi)
-        build = time.perf_counter() - t0
         statuses: list[str] = []
         solver_time = 0.0
         sc = self.scenario
@@ -412,8 +408,8 @@ class TrajectorySCA:
             # were measured equal to a stricter retry's to 1e-4 bit/s/J (retrying cost a solve)
             if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
                 waypoints = np.vstack([sc.point("q_I"), inner * LENGTH_UNIT, sc.point("q_F")])
-                return TrajectoryStep(waypoints, status, statuses, solver_time, build, attempt)
-        return TrajectoryStep(None, statuses[-1], statuses, solver_time, build, len(RETRY_SETTINGS) - 1)
+                return TrajectoryStep(waypoints, status, statuses, solver_time, attempt)
+        return TrajectoryStep(None, statuses[-1], statuses, solver_time, len(RETRY_SETTINGS) - 1)
 
     def _solve_direct(self, settings: dict) -> tuple[str, np.ndarray | None, float]:
         """One attempt through :class:`DirectClarabel`: status, inner waypoints (scaled), the

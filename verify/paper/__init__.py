@@ -10,11 +10,7 @@
 - :mod:`.reproduce` — the whole chain.
 """
 
-from verify.paper.claims import (CLAIMS, consistency_checks, evaluate_claims, falls, rises, rises_then_falls,
-                                 rises_then_levels)
-from verify.paper.reproduce import rate_bottleneck, reproduce_paper
-from verify.paper.sweeps import CONVERGENCE_T, SCHEMES, SWEEPS, Sweep, paper_points, point_name
+from verify.paper.claims import evaluate_claims
+from verify.paper.reproduce import reproduce_paper
 
-__all__ = ["CLAIMS", "CONVERGENCE_T", "SCHEMES", "SWEEPS", "Sweep", "consistency_checks", "evaluate_claims",
-           "falls", "paper_points", "point_name", "rate_bottleneck", "reproduce_paper", "rises",
-           "rises_then_falls", "rises_then_levels"]
+__all__ = ["evaluate_claims", "reproduce_paper"]

@@ -124,7 +124,6 @@ class Connection:
             self.conn.setup_signing(signing_key, sign_outgoing=True, link_id=1)
         self.target_system: int | None = None
         self.autopilot_type: int | None = None
-        self.vehicle_type: int | None = None
         self.base_mode = 0
         self.custom_mode = 0
         self.vehicle_time = 0.0  # s, latest time_boot_ms received
@@ -266,7 +265,7 @@ class Connection:
                 self.conn.target_component = AUTOPILOT_COMPONENT_ID
             if src == self.target_system:
                 self._vehicle_heartbeat_wall = time.monotonic()
-                self.autopilot_type, self.vehicle_type = msg.autopilot, msg.type
+                self.autopilot_type = msg.autopilot
                 self.base_mode, self.custom_mode = msg.base_mode, msg.custom_mode
 
     def add_listener(self, listener) -> None:
