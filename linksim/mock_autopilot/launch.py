@@ -74,11 +74,8 @@ class AutopilotProcess:
         except (OSError, ValueError):
             rest = ""
         for line in (rest or "").splitlines():
-            try:
-                doc = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            if doc.get("event") == "stopped":
+            doc = _event(line, "stopped")
+            if doc is not None:
                 self.stopped = doc
         if self.process.stdout:
             self.process.stdout.close()
@@ -89,6 +86,15 @@ class AutopilotProcess:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+def _event(line: str, name: str) -> dict | None:
+    """The mock's JSON ``name`` event on its output ``line``, or None (other lines are skipped)."""
+    try:
+        doc = json.loads(line)
+    except json.JSONDecodeError:
+        return None
+    return doc if doc.get("event") == name else None
 
 
 def autopilot_command(urls=(), *, flavor: str = "px4", speedup: float = 1.0, seed: int = 0,
@@ -143,11 +149,8 @@ def launch_autopilot(urls=("udpin:127.0.0.1:0",), *, flavor: str = "px4", speedu
             if not line:
                 code = proc.wait(5)
                 raise AutopilotLaunchError(f"mock autopilot exited with code {code} before it was ready")
-            try:
-                doc = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            if doc.get("event") == "ready":
+            doc = _event(line, "ready")
+            if doc is not None:
                 links = [LinkInfo(d["url"], d["host"], d["port"], d["signing_required"]) for d in doc["links"]]
                 return AutopilotProcess(proc, links, doc)
     except BaseException:
