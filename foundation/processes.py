@@ -2,8 +2,9 @@
 
 Prop's start portfolio (:mod:`planner.solvers.portfolio`), the Monte-Carlo executor
 (:mod:`linksim.montecarlo.executor`) and the campaign executors (:mod:`verify.executors`) all
-start their workers with :func:`worker_pool`, and the flight bridge starts its own mock
-autopilot with :func:`die_with_parent` as well:
+start their workers with :func:`worker_pool`; the workers of a Dask ``LocalCluster`` take the
+same policy through this module as their preload (:func:`dask_worker_options`), and the flight
+bridge starts its own mock autopilot with :func:`die_with_parent` as well:
 
 - a worker dies with the process that started it: it asks the kernel for SIGKILL when its
   parent dies (``PR_SET_PDEATHSIG`` on Linux), so a parent stopped by SIGTERM or SIGKILL leaves
@@ -98,6 +99,30 @@ def _init_worker(parent_pid: int, initializer: Callable | None, initargs: tuple)
     quiet_numerics()
     if initializer is not None:
         initializer(*initargs)
+
+
+#: Environment variable telling a Dask worker the PID of the process that started its cluster.
+DASK_PARENT_ENV = "FOUNDATION_DASK_PARENT_PID"
+
+
+def dask_worker_options(env: dict[str, str] | None = None) -> dict:
+    """``LocalCluster`` keyword arguments that put its worker processes under this policy: this
+    module as their preload (Dask then calls :func:`dask_setup` in each) and the PID of this
+    process in their environment (with ``env`` added)."""
+    return {"preload": [__name__], "env": {**(env or {}), DASK_PARENT_ENV: str(os.getpid())}}
+
+
+def dask_setup(worker) -> None:
+    """Dask's preload hook, run in every worker process of a cluster started with
+    :func:`dask_worker_options`: the worker dies with the process that started the cluster (its
+    nannies live in that process), ignores SIGINT and shows no numpy warnings."""
+    parent = os.environ.get(DASK_PARENT_ENV)
+    die_with_parent(int(parent) if parent else None)
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: the parent's death still ends this worker
+        pass
+    quiet_numerics()
 
 
 def pool_context(start: str = "fork"):

@@ -7,9 +7,10 @@ keeps at most :attr:`Executor.slots` runs in flight, waits for any to finish and
 from __future__ import annotations
 
 import concurrent.futures as cf
+import logging
 from typing import Any, Callable, Iterable
 
-from foundation.processes import available_cores, stop_pool, worker_pool
+from foundation.processes import available_cores, dask_worker_options, stop_pool, worker_pool
 from verify.worker_tasks import SINGLE_THREAD_ENV, init_local_worker, single_thread_environment
 
 EXECUTORS = ("local", "dask")
@@ -115,7 +116,8 @@ class DaskExecutor(Executor):
                 n = workers or default_workers()
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", dashboard_address=None,
-                                            env=dict(SINGLE_THREAD_ENV))
+                                            silence_logs=logging.CRITICAL,  # our error path speaks
+                                            **dask_worker_options(SINGLE_THREAD_ENV))
                 self.client = Client(self.cluster)
         except Exception as err:  # OSError, TimeoutError, ValueError for a malformed address
             if self.cluster is not None:
