@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from functools import lru_cache
 from pathlib import Path
@@ -23,13 +24,48 @@ import jsonschema
 
 from verify import figures
 from foundation.io import remove_stale_temporaries, write_json_atomic, write_text_atomic
-from verify.store import CampaignStore
+from verify.store import STORE_NAME, CampaignStore, StoreError
 from verify.verdicts import VERDICT_ORDER, parse_row_key, row_label, row_sort_key, run_checks
 
 REPORT_FORMAT = "covert-relay-report"
 REPORT_VERSION = "1.0"
 #: Runs shown with figures; beyond this, the worst runs (FAIL first) are shown.
 DEFAULT_DETAIL_LIMIT = 24
+#: The numbers of a run's metrics record the report shows (None where the value was not finite).
+SHOWN_METRICS = ("cse", "rate_avg", "energy", "alpha", "iterations")
+#: What reading a stored field of the wrong shape raises (a key missing, a string for a dict, ...).
+_SHAPE_ERRORS = (KeyError, TypeError, AttributeError, IndexError, ValueError)
+
+
+def _row_problem(row: dict) -> str | None:
+    """What is wrong with the fields of a stored run that the report formats, or None."""
+    for key, verdict in (row["verdicts"] or {}).items():
+        if verdict not in VERDICT_ORDER:
+            return f"column 'verdicts' gives {str(verdict)[:40]!r} for {key[:60]!r}, not a verdict"
+    for key, check in run_checks(row):
+        if not isinstance(check, dict) or check.get("verdict") not in VERDICT_ORDER:
+            return f"check {key[:60]!r} has no verdict"
+    metrics = row["metrics"]
+    for key in SHOWN_METRICS if metrics is not None else ():
+        value = metrics.get(key, "missing")
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            return f"column 'metrics' lacks the number '{key}'"
+    return None
+
+
+@contextmanager
+def stored_run(store: Path, row: dict):
+    """Read a stored run's fields: a field of the wrong shape (valid JSON, but not what a campaign
+    writes) raises :class:`StoreError`, one line naming the store file and the run."""
+    where = f"{store}: run {str(row.get('run_id'))[:16]!r} ({str(row.get('label'))[:60]})"
+    try:
+        problem = _row_problem(row)
+        if problem is None:
+            yield
+            return
+    except _SHAPE_ERRORS as err:
+        problem = f"a field is missing or of the wrong type ({type(err).__name__}: {str(err)[:80]})"
+    raise StoreError(f"{where}: {problem}: the store is corrupt")
 
 
 @lru_cache(maxsize=1)
@@ -94,6 +130,9 @@ def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
         sessions = store.sessions()
         counts = store.counts()
 
+    for row in rows:
+        with stored_run(directory / STORE_NAME, row):
+            _run_summary(row)
     table: dict[str, dict] = {}
     worst_cases: dict[str, dict] = {}
     for row in rows:
@@ -324,7 +363,10 @@ def write_report(directory: str | Path, detail_limit: int = DEFAULT_DETAIL_LIMIT
     """Write ``report.html``, ``report.json`` and ``report.md`` into the campaign directory."""
     directory = Path(directory)
     doc, rows = build_report(directory)
-    details = [_run_detail(r) for r in _detail_rows(rows, detail_limit)]
+    details = []
+    for row in _detail_rows(rows, detail_limit):
+        with stored_run(directory / STORE_NAME, row):
+            details.append(_run_detail(row))
     doc["detail_runs"] = [d["run_id"] for d in details]
     paths = {"json": directory / "report.json", "html": directory / "report.html", "md": directory / "report.md"}
     for path in paths.values():  # left by a report write that was killed
