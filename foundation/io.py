@@ -271,11 +271,16 @@ def _temporary_file(directory: Path | None, name: str) -> tuple[int, str]:
     return tempfile.mkstemp(prefix=f".{temporary_stem(name, _name_max(where))}.", suffix=".tmp", dir=where)
 
 
-def _give_usual_mode(path: str | Path) -> None:
-    """mkstemp creates 0600; give the file the mode a new file gets under the umask."""
+def _usual_mode() -> int:
+    """The mode a new file gets under the umask."""
     umask = os.umask(0)
     os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
+    return 0o666 & ~umask
+
+
+def _give_usual_mode(path: str | Path, mode: int | None = None) -> None:
+    """mkstemp creates 0600; give the file ``mode`` (default: the mode a new file gets under the umask)."""
+    os.chmod(path, _usual_mode() if mode is None else mode)
 
 
 def _existing_ancestor(path: Path) -> Path:
@@ -420,10 +425,11 @@ def _write_device(target: Path, shown: Path, data: bytes) -> Path:
     return shown
 
 
-def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output") -> Path:
+def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output", mode: int | None = None) -> Path:
     """Write ``data`` to ``path`` as :func:`output_target` says (atomically for a file, directly
-    into a character device, refused otherwise) with the usual file mode; raises
-    :class:`FileError` (one line) when the file cannot be written."""
+    into a character device, refused otherwise) with the usual file mode, or ``mode`` (0o600 for
+    a secret: the file never exists with wider permissions); raises :class:`FileError` (one line)
+    when the file cannot be written."""
     target, kind = output_target(path, what)
     path = Path(path)
     if kind == "device":
@@ -438,7 +444,7 @@ def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output") -> P
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
-        _give_usual_mode(tmp)
+        _give_usual_mode(tmp, mode)
         os.replace(tmp, target)
     except OSError as err:
         Path(tmp).unlink(missing_ok=True)
@@ -508,6 +514,22 @@ class AtomicOutput:
             self.commit()
         else:
             self.discard()
+
+
+def open_stream(path: str | Path, what: str = "log", append: bool = False):
+    """A binary file object for a stream written as it goes (a child process's stderr, a log):
+    not atomic, since a reader wants what has been written so far. The path is judged as
+    :func:`output_target` judges an output (a FIFO or a directory is refused, a character device
+    is written into, a symbolic link's target is written); a regular file is truncated, or
+    appended to with ``append``. Raises :class:`FileError` (one line)."""
+    target, _ = output_target(path, what)
+    flags = os.O_WRONLY | os.O_CREAT | (os.O_APPEND if append else os.O_TRUNC) | getattr(os, "O_NOCTTY", 0) \
+        | getattr(os, "O_CLOEXEC", 0)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        return os.fdopen(os.open(target, flags, _usual_mode()), "ab" if append else "wb")
+    except OSError as err:
+        raise FileError(f"{path}: cannot write the {what} ({err.strerror or err})") from None
 
 
 def remove_stale_temporaries(directory: str | Path, name: str) -> None:

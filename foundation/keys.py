@@ -8,6 +8,8 @@ import os
 import stat
 from pathlib import Path
 
+from foundation.io import write_bytes_atomic
+
 #: A key file holds at most 64 hex digits and whitespace; more is not a key.
 MAX_KEY_FILE_BYTES = 4096
 
@@ -21,7 +23,7 @@ def load_key(path: str | Path) -> bytes:
     around them allowed)."""
     path = Path(path)
     try:
-        # as foundation.io reads every input (this package imports nothing of ours): a regular file
+        # as foundation.io reads every input, with the messages of a signing key: a regular file
         # only, opened without blocking, so a FIFO or a device is refused instead of waited on
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
         try:
@@ -48,10 +50,8 @@ def load_key(path: str | Path) -> bytes:
 
 
 def write_key(path: str | Path, key: bytes) -> Path:
-    """Write ``key`` (32 bytes) as 64 hex digits and a newline, readable by the owner only."""
+    """Write ``key`` (32 bytes) as 64 hex digits and a newline, atomically, readable by the owner
+    only (from the start: the temporary file is 0600 too); raises ``foundation.io.FileError``."""
     if len(key) != 32:
         raise ValueError(f"a signing key is 32 bytes, got {len(key)}")
-    path = Path(path)
-    path.write_text(key.hex() + "\n")
-    path.chmod(0o600)
-    return path
+    return write_bytes_atomic(path, (key.hex() + "\n").encode("ascii"), "signing key", mode=0o600)

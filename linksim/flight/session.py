@@ -36,6 +36,7 @@ from linksim.flight.verification import geofence_check, overall_verdict, verify_
 from planner.model import waypoint_accelerations
 from foundation.verdicts import check_dicts
 from planner.plan import software_versions
+from foundation.io import open_stream
 from foundation.processes import die_with_parent
 
 #: The distributions a flight document's provenance names.
@@ -77,7 +78,7 @@ def _own_mock(scenario, frame: PlanFrame, settings: FlightSettings, workdir: Pat
             "--origin", f"{float(lat):.9f},{float(lon):.9f},{frame.origin.alt_m}",
             "--gps-noise", f"{settings.gps_noise_h_m},{settings.gps_noise_v_m}", *settings.mock_air_arguments(),
             *settings.mock_args]
-    log = open(workdir / "autopilot.log", "w")
+    log = open_stream(workdir / "autopilot.log", "mock autopilot log")
     try:
         # the mock gets SIGTERM (and stops cleanly) when this process dies, however it dies
         proc = launch_autopilot(("udpin:127.0.0.1:0",), flavor=settings.flavor, speedup=settings.speedup,
