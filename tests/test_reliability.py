@@ -96,6 +96,8 @@ def _hostile_inputs(d: Path, plan_doc: dict) -> None:
     (d / "user_dir" / "report.md").write_text("the user's own report\n")
     _store_without(d / "no_runs_table", "DROP TABLE runs")
     _store_without(d / "corrupt_row", "UPDATE runs SET metrics = '[1, 2'")
+    _store_without(d / "metrics_without_cse", """UPDATE runs SET metrics = '{"rate_avg": 1.0}'""")
+    _store_without(d / "unknown_verdict", """UPDATE runs SET verdicts = '{"planner:speed": "MAYBE"}'""")
 
 
 def _store_without(directory: Path, statement: str) -> None:
@@ -259,6 +261,9 @@ HOSTILE_INPUTS = [
     ("linksim import-qgc {in}/unknown_command.plan", 2, "item 3: command 31337 (unknown to MAVLink) is not one"),
     ("verify report {in}/no_runs_table", 2, "table 'runs' is missing: not a usable campaign store"),
     ("verify report {in}/corrupt_row", 2, "column 'metrics' is not valid JSON: the store is corrupt"),
+    ("verify report {in}/metrics_without_cse", 2, "campaign.sqlite: run "),
+    ("verify report {in}/metrics_without_cse", 2, "column 'metrics' lacks the number 'cse': the store is corrupt"),
+    ("verify report {in}/unknown_verdict", 2, "column 'verdicts' gives 'MAYBE' for 'planner:speed', not a verdict"),
 ]
 
 
@@ -686,3 +691,71 @@ def test_signed_campaign_and_report_temporaries(tmp_path):
     assert "1 stored plan(s) signed with the given key" in rep.stdout
     assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
     assert {"report.html", "report.json", "report.md"} <= {p.name for p in out.iterdir()}
+
+
+def _spawned(pid: int) -> list[int]:
+    """The children of ``pid`` started by multiprocessing's spawn (pool or Dask workers)."""
+    out = []
+    for child in _children(pid):
+        try:
+            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                out.append(child)
+        except OSError:
+            pass
+    return out
+
+
+def _runs_in_flight(out: Path) -> bool:
+    import sqlite3
+
+    try:
+        with sqlite3.connect(f"file:{out / 'campaign.sqlite'}?mode=ro", uri=True, timeout=1) as conn:
+            return conn.execute("SELECT COUNT(*) FROM runs WHERE status = 'running'").fetchone()[0] > 0
+    except sqlite3.Error:
+        return False
+
+
+def _ignores_sigint(pid: int) -> bool:
+    status = Path(f"/proc/{pid}/status").read_text()
+    mask = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigIgn:")), 16)
+    return bool(mask & (1 << (signal.SIGINT - 1)))
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_dask_workers_follow_the_pool_policy(tmp_path):
+    (tmp_path / "t.toml").write_text('name = "t"\nschemes = ["prop"]\n[scenario]\nN1 = 8\nN2 = 8\n'
+                                     '[sweep.grid]\nT = [60, 80, 100, 120]\n')
+    proc = subprocess.Popen([PYTHON, "-m", "verify", "campaign", "t.toml", "-o", "out", "--workers", "2",
+                             "--executor", "dask", "--no-progress"], cwd=tmp_path, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and not _runs_in_flight(tmp_path / "out"):
+        time.sleep(0.5)  # runs are submitted once the cluster's workers have started
+    workers = _spawned(proc.pid)
+    if proc.poll() is not None or len(workers) < 2:
+        proc.kill()
+        pytest.fail(f"no Dask workers: {workers} {proc.communicate(timeout=20)[1]}")
+    assert all(_ignores_sigint(w) for w in workers)  # the parent owns Ctrl-C, as for a pool worker
+    _stop_and_reap(proc, signal.SIGKILL, workers)
+    assert [w for w in workers if _alive(w)] == []  # no worker computing for no one
+
+
+def test_key_files_and_log_streams_are_written_as_outputs(tmp_path):
+    from foundation.io import open_stream
+    from foundation.keys import load_key, write_key
+
+    os.mkfifo(tmp_path / "fifo")
+    with pytest.raises(FileError, match="is a named pipe"):  # it once blocked, waiting for a reader
+        write_key(tmp_path / "fifo", b"k" * 32)
+    with pytest.raises(FileError, match="is a named pipe"):
+        open_stream(tmp_path / "fifo", "mock autopilot log")
+    with pytest.raises(FileError, match="is a directory"):
+        open_stream(tmp_path, "mock autopilot log")
+    key = write_key(tmp_path / "k.hex", b"k" * 32)
+    assert load_key(key) == b"k" * 32 and key.stat().st_mode & 0o777 == 0o600
+    with open_stream(tmp_path / "log", "mock autopilot log") as log, open_stream(tmp_path / "log", append=True) as more:
+        log.write(b"first\n")
+        log.flush()
+        more.write(b"second\n")
+    assert (tmp_path / "log").read_text() == "first\nsecond\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo", "k.hex", "log"]  # no temporary left
