@@ -17,7 +17,9 @@ character device (``/dev/null``, ``/dev/stdout``) is written into directly, as `
 replaced; a symbolic link is followed and its target written (atomically, the link stays); a
 directory, a FIFO, a socket, a block device, a path ending in ``/`` and a name longer than the
 file system allows are refused with one line, before any work. An output that is also an input
-of the same command is refused too (:func:`ensure_writable`).
+of the same command is refused too (:func:`ensure_writable`). A stream written as it goes (a
+child process's log) is opened with :func:`open_stream`: its path judged the same way, the
+file not atomic.
 """
 
 from __future__ import annotations

@@ -68,6 +68,14 @@ def stored_run(store: Path, row: dict):
     raise StoreError(f"{where}: {problem}: the store is corrupt")
 
 
+def checked_run(store: Path, row: dict) -> dict:
+    """``row``, once the fields the report reads are found as a campaign writes them (else
+    :class:`StoreError`, see :func:`stored_run`)."""
+    with stored_run(store, row):
+        _run_summary(row)
+    return row
+
+
 @lru_cache(maxsize=1)
 def report_schema() -> dict:
     return json.loads((Path(__file__).parent / "schemas" / "report.schema.json").read_text())
@@ -126,13 +134,10 @@ def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
     directory = Path(directory)
     with CampaignStore.open_dir(directory, must_exist=True) as store:
         meta = store.meta()
-        rows = list(store.rows())
+        rows = [checked_run(store.path, row) for row in list(store.rows())]
         sessions = store.sessions()
         counts = store.counts()
 
-    for row in rows:
-        with stored_run(directory / STORE_NAME, row):
-            _run_summary(row)
     table: dict[str, dict] = {}
     worst_cases: dict[str, dict] = {}
     for row in rows:
@@ -365,7 +370,7 @@ def write_report(directory: str | Path, detail_limit: int = DEFAULT_DETAIL_LIMIT
     doc, rows = build_report(directory)
     details = []
     for row in _detail_rows(rows, detail_limit):
-        with stored_run(directory / STORE_NAME, row):
+        with stored_run(directory / STORE_NAME, row):  # the plan and the flight, as figures read them
             details.append(_run_detail(row))
     doc["detail_runs"] = [d["run_id"] for d in details]
     paths = {"json": directory / "report.json", "html": directory / "report.html", "md": directory / "report.md"}
