@@ -303,6 +303,8 @@ def run_fly(args) -> int:
     except (FlightError, BridgeError) as err:
         print(f"fly: flight not completed: {' '.join(str(err).split())}", file=sys.stderr)
         return EXIT_INCONCLUSIVE
+    except FileError as err:  # the telemetry log or recording could not be written (/dev/full)
+        return _err("fly", str(err))
     try:
         write_json_atomic(flight, args.output)
     except FileError as err:
@@ -375,18 +377,21 @@ def run_export_waypoints(args) -> int:
     from linksim.flight.waypoints import fence_companion_path, write_waypoints
     from linksim.mavproto.fence import fence_items
 
-    from foundation.io import ensure_writable
+    from foundation.io import ensure_writable, output_target
 
     fence_path = None
     try:
         plan, frame, layout, area = _export_mission(args, home_item=True, output=args.output,
                                                     what="waypoint file")
         if area is not None:
-            fence_path = args.fence_output or fence_companion_path(args.output)
+            fence_path = fence_companion_path(args.output) if args.fence_output is None else args.fence_output
             ensure_writable(fence_path, "fence file", inputs={**_export_inputs(args), "waypoint file": args.output})
-        write_waypoints(args.output, layout.items)
+        outputs = [(args.output, layout.items, True)]
         if area is not None:
-            write_waypoints(fence_path, fence_items(area.geofence), home_at_seq0=False)
+            outputs.append((fence_path, fence_items(area.geofence), False))
+        # a device (/dev/full) may refuse data as it is written: write into it before any file
+        for path, items, home in sorted(outputs, key=lambda out: output_target(out[0])[1] != "device"):
+            write_waypoints(path, items, home_at_seq0=home)
     except _export_errors() as err:
         return _err("export-waypoints", str(err))
     print(f"export-waypoints: {len(layout.items)} mission items, home at seq 0 ({plan.scenario.N} slots) "
@@ -407,7 +412,7 @@ def run_import_qgc(args) -> int:
         frame = _frame(args)
         items, home = read_qgc_plan(args.plan_file)
         sched = schedule_from_mission(items, frame)
-        if args.output:
+        if args.output is not None:
             ensure_writable(args.output, "schedule", inputs={"QGroundControl plan": args.plan_file})
     except (QGCPlanError, OriginError, MissionBuildError, FileError) as err:
         return _err("import-qgc", str(err))
@@ -415,7 +420,7 @@ def run_import_qgc(args) -> int:
     print(f"import-qgc: {len(items)} items, N1 = {sched.N1}, N2 = {sched.N2}, alpha = {sched.alpha:.6g}, "
           f"delta1 = {d1:.4g} s, delta2 = {d2:.4g} s, altitude {sched.altitude:g} m, "
           f"P_S {sched.P_S.min():.4g}..{sched.P_S.max():.4g} W, P_R {sched.P_R.min():.4g}..{sched.P_R.max():.4g} W")
-    if args.output:
+    if args.output is not None:
         doc = {"home": home, "alpha": sched.alpha, "N1": sched.N1, "N2": sched.N2,
                "slot_lengths": list(sched.slot_lengths), "altitude": sched.altitude,
                "waypoints": sched.waypoints.tolist(), "speeds": sched.speeds.tolist(),
