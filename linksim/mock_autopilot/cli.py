@@ -90,6 +90,12 @@ def settings_from_args(args):
     from linksim.mavproto.geo import PX4_SITL_HOME, parse_home
     from linksim.mock_autopilot.mission import TransferSettings
     from linksim.mock_autopilot.signing import load_key
+    from foundation.io import ensure_writable
+
+    if args.events is not None:  # never an input of this command: the log is appended to
+        ensure_writable(args.events, "event log", inputs={"plan file": getattr(args, "plan", None),
+                                                          "scenario file": getattr(args, "scenario", None),
+                                                          "signing key": args.signing_key})
     from linksim.mock_autopilot.vehicle import Environment, VehicleLimits
 
     source = getattr(args, "vehicle_source", None)
