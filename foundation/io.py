@@ -384,8 +384,13 @@ def ensure_writable(path: str | Path, what: str = "output",
 
 def ensure_writable_directory(path: str | Path, what: str = "outputs") -> Path:
     """Check that files can be written into directory ``path`` (created later if missing);
-    raises :class:`FileError`. Probes as :func:`ensure_writable` does and creates nothing."""
+    raises :class:`FileError`. Probes as :func:`ensure_writable` does and creates nothing; an
+    empty path and a name longer than the file system allows are refused too."""
+    if not os.fspath(path):
+        raise FileError(f"the {what}: an empty path")
     path = Path(path)
+    if len(os.fsencode(path.name)) > _name_max(_existing_ancestor(path)):
+        raise FileError(f"{path}: the directory name is longer than the file system allows")
     if path.exists() and not path.is_dir():
         raise FileError(f"{path}: exists and is not a directory, cannot write the {what} there")
     probe_dir = path if path.is_dir() else _existing_ancestor(path / "x")
@@ -420,6 +425,8 @@ def _write_device(target: Path, shown: Path, data: bytes) -> Path:
         view = memoryview(data)
         while view:
             view = view[os.write(fd, view):]
+    except BrokenPipeError:  # /dev/stdout of `| head -c1`: a closed pipe, ended quietly by the command line
+        raise
     except OSError as err:
         raise FileError(f"{shown}: cannot write ({err.strerror or err})") from None
     finally:

@@ -118,6 +118,8 @@ def _cmd_campaign(args) -> int:
         campaign = stored_campaign(Path(args.output), args.max_runs)
     else:
         campaign = load_campaign(args.campaign, args.max_runs)
+    if args.output is not None:
+        ensure_writable_directory(args.output, "campaign directory")
     output = Path(args.output) if args.output else (
         Path("verify-runs") / f"{campaign.name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}")
     options = RunnerOptions(output_dir=output, executor=args.executor, workers=args.workers,
