@@ -14,6 +14,7 @@ Written to ``benchmarks/results/planner-quality.{json,md}`` by ``python -m plann
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import subprocess
@@ -24,7 +25,7 @@ from pathlib import Path
 from foundation.io import write_text_atomic
 from planner.plan import software_versions
 from planner.scenario import DEFAULT
-from foundation.processes import available_cores
+from foundation.processes import available_cores, die_with_parent
 from planner.solvers.portfolio import HOLD_ALPHAS
 from planner.solvers.schemes import BEN1_ALPHA, solve
 
@@ -62,9 +63,11 @@ def _winner(plan) -> str:
 
 def run_in_checkout(command: list[str], checkout: Path | None, **kwargs) -> subprocess.CompletedProcess:
     """Run ``command`` (this interpreter) against ``checkout``'s planner, e.g. the previous
-    release (None: this one), capturing its output; at most 10 minutes."""
+    release (None: this one), capturing its output; at most 10 minutes. The command dies with
+    this process (a killed benchmark leaves no solve running)."""
     env, cwd = (None, None) if checkout is None else ({**os.environ, "PYTHONPATH": str(checkout)}, checkout)
-    return subprocess.run(command, env=env, cwd=cwd, capture_output=True, text=True, timeout=600, **kwargs)
+    return subprocess.run(command, env=env, cwd=cwd, capture_output=True, text=True, timeout=600,
+                          preexec_fn=functools.partial(die_with_parent, os.getpid()), **kwargs)
 
 
 def _baseline(checkout: Path, changes: dict) -> dict:
