@@ -425,8 +425,6 @@ def _write_device(target: Path, shown: Path, data: bytes) -> Path:
         view = memoryview(data)
         while view:
             view = view[os.write(fd, view):]
-    except BrokenPipeError:  # /dev/stdout of `| head -c1`: a closed pipe, ended quietly by the command line
-        raise
     except OSError as err:
         raise FileError(f"{shown}: cannot write ({err.strerror or err})") from None
     finally:
