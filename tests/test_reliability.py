@@ -207,6 +207,8 @@ HOSTILE_INPUTS = [
     ("linksim import-qgc {in}/good.plan -o {in}/good.plan", 2, "is also the QGroundControl plan"),
     ("verify campaign {in}/evil.toml", 2, "name: '../../etc/x' must be a plain name"),
     ("verify campaign {in}/absolute.toml", 2, "name: '/tmp/x' must be a plain name"),
+    (f"verify campaign {{in}}/one.toml -o {'d' * 300}", 2, "the directory name is longer than the file system"),
+    ("linksim autopilot --plan {in}/plan.json --events {in}/plan.json", 2, "plan.json: is also the plan file"),
     ("verify campaign {in}/one.toml -o {in}/user_dir", 2, "user_dir: not empty and not a campaign directory"),
     ("verify certainty -o /proc/x", 2, "/proc/x: cannot write the price-of-certainty report"),
     # inputs: regular files only (no hang), strict JSON and TOML, capped sizes
@@ -254,11 +256,15 @@ HOSTILE_INPUTS = [
     ("linksim fly {in}/plan.json --vehicle-accel 1e308", 2, "vehicle_accel_mps2: at most 1000"),
     ("linksim autopilot --v-max 1e308", 2, "v_max must be at most 1000"),
     ("linksim autopilot --takeoff-alt 1e308", 2, "'takeoff_alt' must be at most 10000 m"),
-    ("linksim autopilot --events {in}/fifo", 2, "fifo': not a regular file"),
+    ("linksim autopilot --events {in}/fifo", 2, "fifo: is a named pipe (FIFO), not a regular file; cannot write the "
+     "event log there"),
     ("linksim autopilot --wind 1e308,1e308", 2, "wind: at most 70 m/s"),
     ("linksim autopilot --gust 1e9", 2, "gust_std must be at most 30 m/s"),
     ("linksim fly {in}/plan.json --speedup 1e9", 2, "speedup: our mock runs at most 10000 times real time"),
     ("linksim import-qgc {in}/unknown_command.plan", 2, "item 3: command 31337 (unknown to MAVLink) is not one"),
+    ("linksim export-waypoints {in}/plan.json -o w.waypoints --fence-output /dev/full", 2,
+     "/dev/full: cannot write (No space left on device)"),  # and no mission file left without its fence
+    ("linksim fly {in}/plan.json -o f.json --tlog /dev/full", 2, "/dev/full: cannot write (No space left"),
     ("verify report {in}/no_runs_table", 2, "table 'runs' is missing: not a usable campaign store"),
     ("verify report {in}/corrupt_row", 2, "column 'metrics' is not valid JSON: the store is corrupt"),
     ("verify report {in}/metrics_without_cse", 2, "campaign.sqlite: run "),
@@ -291,6 +297,24 @@ def _snapshot(directory: Path) -> dict:
         out[p.relative_to(directory)] = (info.st_mode,) if p.is_dir() else (info.st_mode, info.st_size,
                                                                              info.st_mtime_ns)
     return out
+
+
+EMPTY_OUTPUTS = {
+    "import-qgc -o ''": (("linksim", "import-qgc", "{in}/good.plan", "-o", ""), "the schedule: an empty path"),
+    "export-waypoints --fence-output ''": (("linksim", "export-waypoints", "{in}/plan.json", "-o", "w.waypoints",
+                                            "--fence-output", ""), "the fence file: an empty path"),
+    "campaign -o ''": (("verify", "campaign", "{in}/one.toml", "-o", ""), "the campaign directory: an empty path"),
+}
+
+
+@pytest.mark.parametrize("name", EMPTY_OUTPUTS)
+def test_an_empty_output_path_is_refused_not_taken_as_absent(inputs, tmp_path, name):
+    argv, needle = EMPTY_OUTPUTS[name]
+    package, *args = (a.format(**{"in": inputs}) for a in argv)
+    proc = _run(package, *args, cwd=tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    assert list(tmp_path.iterdir()) == []  # not the default output, not the current directory
 
 
 def test_a_good_command_passes_the_same_harness(inputs, tmp_path):
@@ -538,6 +562,14 @@ def test_workers_and_mocks_die_with_their_parent(inputs, tmp_path, command, sig)
     if sig == signal.SIGTERM:  # unwound like Ctrl-C: one line, its own exit code, no output
         assert code == 143 and err.strip().splitlines() == ["terminated (SIGTERM)"], err
         assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_killed_bench_leaves_no_timed_solve(tmp_path):
+    proc, children = _start_with_children(["planner", "bench", "--sizes", "8", "--repeats", "1", "--results-dir",
+                                           "b"], 1, tmp_path)  # the timed `planner solve` subprocess
+    _stop_and_reap(proc, signal.SIGKILL, children)
+    assert [c for c in children if _alive(c)] == []
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
