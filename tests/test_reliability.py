@@ -151,6 +151,7 @@ BAD_INPUTS = [
     ("linksim fly {in}/plan.json -o /proc/x.json", 2, "/proc/x.json"),
     ("linksim fly {in}/plan.json -o {in}/a_dir", 2, "a_dir: is a directory"),
     ("linksim fly {in}/plan.json --tlog /proc/x.tlog", 2, "/proc/x.tlog"),
+    ("linksim fly {in}/plan.json -o f.json --tlog /dev/full", 2, "/dev/full: cannot write (No space left"),
     ("linksim fly {in}/plan.json --autopilot tcp:127.0.0.1:9 --connect-timeout 2", 3, "tcp:127.0.0.1:9"),
     ("linksim fly {in}/plan.json --autopilot foo:bar --connect-timeout 2", 2, "'foo:bar': unknown form"),
     ("linksim fly {in}/plan.json --autopilot notaurl", 2, "'notaurl': unknown form"),
@@ -264,7 +265,6 @@ HOSTILE_INPUTS = [
     ("linksim import-qgc {in}/unknown_command.plan", 2, "item 3: command 31337 (unknown to MAVLink) is not one"),
     ("linksim export-waypoints {in}/plan.json -o w.waypoints --fence-output /dev/full", 2,
      "/dev/full: cannot write (No space left on device)"),  # and no mission file left without its fence
-    ("linksim fly {in}/plan.json -o f.json --tlog /dev/full", 2, "/dev/full: cannot write (No space left"),
     ("verify report {in}/no_runs_table", 2, "table 'runs' is missing: not a usable campaign store"),
     ("verify report {in}/corrupt_row", 2, "column 'metrics' is not valid JSON: the store is corrupt"),
     ("verify report {in}/metrics_without_cse", 2, "campaign.sqlite: run "),
