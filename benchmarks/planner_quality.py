@@ -16,6 +16,7 @@ Written to ``benchmarks/results/planner-quality.{json,md}`` by ``python -m bench
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import subprocess
@@ -32,6 +33,7 @@ from planner.plan import software_versions
 from planner.scenario import DEFAULT
 from planner.plan import solve_plan
 from planner.solvers.options import SolveOptions
+from foundation.processes import die_with_parent
 from planner.solvers.portfolio import HOLD_ALPHAS
 
 
@@ -57,9 +59,11 @@ def _winner(plan) -> str:
 
 def run_in_checkout(command: list[str], checkout: Path | None, **kwargs) -> subprocess.CompletedProcess:
     """Run ``command`` (this interpreter) against ``checkout``'s planner, e.g. the previous
-    release (None: this one), capturing its output; at most 10 minutes."""
+    release (None: this one), capturing its output; at most 10 minutes. The command dies with
+    this process (a killed benchmark leaves no solve running)."""
     env, cwd = (None, None) if checkout is None else ({**os.environ, "PYTHONPATH": str(checkout)}, checkout)
-    return subprocess.run(command, env=env, cwd=cwd, capture_output=True, text=True, timeout=600, **kwargs)
+    return subprocess.run(command, env=env, cwd=cwd, capture_output=True, text=True, timeout=600,
+                          preexec_fn=functools.partial(die_with_parent, os.getpid()), **kwargs)
 
 
 def _baseline(checkout: Path, changes: dict) -> dict:

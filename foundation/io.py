@@ -15,7 +15,9 @@ character device (``/dev/null``, ``/dev/stdout``) is written into directly, as `
 replaced; a symbolic link is followed and its target written (atomically, the link stays); a
 directory, a FIFO, a socket, a block device, a path ending in ``/`` and a name longer than the
 file system allows are refused with one line, before any work. An output that is also an input
-of the same command is refused too (:func:`ensure_writable`).
+of the same command is refused too (:func:`ensure_writable`). A stream written as it goes (a
+child process's log) is opened with :func:`open_stream`: its path judged the same way, the
+file not atomic.
 """
 
 from __future__ import annotations
@@ -165,11 +167,16 @@ def _temporary_file(directory: Path | None, name: str) -> tuple[int, str]:
     return tempfile.mkstemp(prefix=f".{temporary_stem(name, _name_max(where))}.", suffix=".tmp", dir=where)
 
 
-def _give_usual_mode(path: str | Path) -> None:
-    """mkstemp creates 0600; give the file the mode a new file gets under the umask."""
+def _usual_mode() -> int:
+    """The mode a new file gets under the umask."""
     umask = os.umask(0)
     os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
+    return 0o666 & ~umask
+
+
+def _give_usual_mode(path: str | Path, mode: int | None = None) -> None:
+    """mkstemp creates 0600; give the file ``mode`` (default: the mode a new file gets under the umask)."""
+    os.chmod(path, _usual_mode() if mode is None else mode)
 
 
 def _existing_ancestor(path: Path) -> Path:
@@ -271,8 +278,13 @@ def ensure_writable(path: str | Path, what: str = "output",
 
 def ensure_writable_directory(path: str | Path, what: str = "outputs") -> Path:
     """Check that files can be written into directory ``path`` (created later if missing);
-    raises :class:`FileError`. Probes as :func:`ensure_writable` does and creates nothing."""
+    raises :class:`FileError`. Probes as :func:`ensure_writable` does and creates nothing; an
+    empty path and a name longer than the file system allows are refused too."""
+    if not os.fspath(path):
+        raise FileError(f"the {what}: an empty path")
     path = Path(path)
+    if len(os.fsencode(path.name)) > _name_max(_existing_ancestor(path)):
+        raise FileError(f"{path}: the directory name is longer than the file system allows")
     if path.exists() and not path.is_dir():
         raise FileError(f"{path}: exists and is not a directory, cannot write the {what} there")
     probe_dir = path if path.is_dir() else _existing_ancestor(path / "x")
@@ -320,10 +332,7 @@ def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output", mode
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
-        if mode is None:
-            _give_usual_mode(tmp)
-        else:
-            os.chmod(tmp, mode)
+        _give_usual_mode(tmp, mode)
         os.replace(tmp, target)
     except OSError as err:
         Path(tmp).unlink(missing_ok=True)
@@ -393,6 +402,22 @@ class AtomicOutput:
             self.commit()
         else:
             self.discard()
+
+
+def open_stream(path: str | Path, what: str = "log", append: bool = False):
+    """A binary file object for a stream written as it goes (a child process's stderr, a log):
+    not atomic, since a reader wants what has been written so far. The path is judged as
+    :func:`output_target` judges an output (a FIFO or a directory is refused, a character device
+    is written into, a symbolic link's target is written); a regular file is truncated, or
+    appended to with ``append``. Raises :class:`FileError` (one line)."""
+    target, _ = output_target(path, what)
+    flags = os.O_WRONLY | os.O_CREAT | (os.O_APPEND if append else os.O_TRUNC) | getattr(os, "O_NOCTTY", 0) \
+        | getattr(os, "O_CLOEXEC", 0)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        return os.fdopen(os.open(target, flags, _usual_mode()), "ab" if append else "wb")
+    except OSError as err:
+        raise FileError(f"{path}: cannot write the {what} ({err.strerror or err})") from None
 
 
 def remove_stale_temporaries(directory: str | Path, name: str) -> None:

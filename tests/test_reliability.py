@@ -98,6 +98,8 @@ def _hostile_inputs(d: Path, plan_doc: dict) -> None:
     (d / "user_dir" / "report.md").write_text("the user's own report\n")
     _store_without(d / "no_runs_table", "DROP TABLE runs")
     _store_without(d / "corrupt_row", "UPDATE runs SET metrics = '[1, 2'")
+    _store_without(d / "metrics_without_cse", """UPDATE runs SET metrics = '{"rate_avg": 1.0}'""")
+    _store_without(d / "unknown_verdict", """UPDATE runs SET verdicts = '{"planner:speed": "MAYBE"}'""")
 
 
 def _store_without(directory: Path, statement: str) -> None:
@@ -151,6 +153,7 @@ BAD_INPUTS = [
     ("linksim fly {in}/plan.json -o /proc/x.json", 2, "/proc/x.json"),
     ("linksim fly {in}/plan.json -o {in}/a_dir", 2, "a_dir: is a directory"),
     ("linksim fly {in}/plan.json --tlog /proc/x.tlog", 2, "/proc/x.tlog"),
+    ("linksim fly {in}/plan.json -o f.json --tlog /dev/full", 2, "/dev/full: cannot write (No space left"),
     ("linksim fly {in}/plan.json --autopilot tcp:127.0.0.1:9 --connect-timeout 2", 3, "tcp:127.0.0.1:9"),
     ("linksim fly {in}/plan.json --autopilot foo:bar --connect-timeout 2", 2, "'foo:bar': unknown form"),
     ("linksim fly {in}/plan.json --autopilot notaurl", 2, "'notaurl': unknown form"),
@@ -210,6 +213,8 @@ HOSTILE_INPUTS = [
     ("linksim import-qgc {in}/good.plan -o {in}/good.plan", 2, "is also the QGroundControl plan"),
     ("verify campaign {in}/evil.toml", 2, "name: '../../etc/x' must be a plain name"),
     ("verify campaign {in}/absolute.toml", 2, "name: '/tmp/x' must be a plain name"),
+    (f"verify campaign {{in}}/one.toml -o {'d' * 300}", 2, "the directory name is longer than the file system"),
+    ("linksim autopilot --plan {in}/plan.json --events {in}/plan.json", 2, "plan.json: is also the plan file"),
     ("verify campaign {in}/one.toml -o {in}/user_dir", 2, "user_dir: not empty and not a campaign directory"),
     ("verify certainty -o /proc/x", 2, "/proc/x: cannot write the price-of-certainty report"),
     # inputs: regular files only (no hang), strict JSON and TOML, capped sizes
@@ -258,13 +263,19 @@ HOSTILE_INPUTS = [
     ("linksim fly {in}/plan.json --vehicle-accel 1e308", 2, "vehicle_accel_mps2: at most 1000"),
     ("linksim autopilot --v-max 1e308", 2, "v_max must be at most 1000"),
     ("linksim autopilot --takeoff-alt 1e308", 2, "'takeoff_alt' must be at most 10000 m"),
-    ("linksim autopilot --events {in}/fifo", 2, "fifo': not a regular file"),
+    ("linksim autopilot --events {in}/fifo", 2, "fifo: is a named pipe (FIFO), not a regular file; cannot write the "
+     "event log there"),
     ("linksim autopilot --wind 1e308,1e308", 2, "wind: at most 70 m/s"),
     ("linksim autopilot --gust 1e9", 2, "gust_std must be at most 30 m/s"),
     ("linksim fly {in}/plan.json --speedup 1e9", 2, "speedup: our mock runs at most 10000 times real time"),
     ("linksim import-qgc {in}/unknown_command.plan", 2, "item 3: command 31337 (unknown to MAVLink) is not one"),
+    ("linksim export-waypoints {in}/plan.json -o w.waypoints --fence-output /dev/full", 2,
+     "/dev/full: cannot write (No space left on device)"),  # and no mission file left without its fence
     ("verify report {in}/no_runs_table", 2, "table 'runs' is missing: not a usable campaign store"),
     ("verify report {in}/corrupt_row", 2, "column 'metrics' is not valid JSON: the store is corrupt"),
+    ("verify report {in}/metrics_without_cse", 2, "campaign.sqlite: run "),
+    ("verify report {in}/metrics_without_cse", 2, "column 'metrics' lacks the number 'cse': the store is corrupt"),
+    ("verify report {in}/unknown_verdict", 2, "column 'verdicts' gives 'MAYBE' for 'planner:speed', not a verdict"),
 ]
 
 
@@ -287,6 +298,24 @@ def _snapshot(directory: Path) -> dict:
         out[p.relative_to(directory)] = (info.st_mode,) if p.is_dir() else (info.st_mode, info.st_size,
                                                                              info.st_mtime_ns)
     return out
+
+
+EMPTY_OUTPUTS = {
+    "import-qgc -o ''": (("linksim", "import-qgc", "{in}/good.plan", "-o", ""), "the schedule: an empty path"),
+    "export-waypoints --fence-output ''": (("linksim", "export-waypoints", "{in}/plan.json", "-o", "w.waypoints",
+                                            "--fence-output", ""), "the fence file: an empty path"),
+    "campaign -o ''": (("verify", "campaign", "{in}/one.toml", "-o", ""), "the campaign directory: an empty path"),
+}
+
+
+@pytest.mark.parametrize("name", EMPTY_OUTPUTS)
+def test_an_empty_output_path_is_refused_not_taken_as_absent(inputs, tmp_path, name):
+    argv, needle = EMPTY_OUTPUTS[name]
+    package, *args = (a.format(**{"in": inputs}) for a in argv)
+    proc = _run(package, *args, cwd=tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    assert list(tmp_path.iterdir()) == []  # not the default output, not the current directory
 
 
 def test_a_good_command_passes_the_same_harness(inputs, tmp_path):
@@ -537,6 +566,14 @@ def test_workers_and_mocks_die_with_their_parent(inputs, tmp_path, command, sig)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_killed_speed_benchmark_leaves_no_timed_solve(tmp_path):
+    proc, children = _start_with_children(["benchmarks.planner_speed", "--sizes", "8", "--repeats", "1",
+                                           "--results-dir", str(tmp_path / "b")], 1, REPO)  # its timed solve
+    _stop_and_reap(proc, signal.SIGKILL, children)
+    assert [c for c in children if _alive(c)] == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_fly_says_how_its_own_mock_died_and_leaves_nothing(inputs, tmp_path):
     argv, count = POOLED["linksim fly"]
     proc, (mock,) = _start_with_children([a.format(plan=inputs / "plan.json") for a in argv], count, tmp_path)
@@ -688,3 +725,71 @@ def test_signed_campaign_and_report_temporaries(tmp_path):
     assert "1 stored plan(s) signed with the given key" in rep.stdout
     assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
     assert {"report.html", "report.json", "report.md"} <= {p.name for p in out.iterdir()}
+
+
+def _spawned(pid: int) -> list[int]:
+    """The children of ``pid`` started by multiprocessing's spawn (pool or Dask workers)."""
+    out = []
+    for child in _children(pid):
+        try:
+            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                out.append(child)
+        except OSError:
+            pass
+    return out
+
+
+def _runs_in_flight(out: Path) -> bool:
+    import sqlite3
+
+    try:
+        with sqlite3.connect(f"file:{out / 'campaign.sqlite'}?mode=ro", uri=True, timeout=1) as conn:
+            return conn.execute("SELECT COUNT(*) FROM runs WHERE status = 'running'").fetchone()[0] > 0
+    except sqlite3.Error:
+        return False
+
+
+def _ignores_sigint(pid: int) -> bool:
+    status = Path(f"/proc/{pid}/status").read_text()
+    mask = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigIgn:")), 16)
+    return bool(mask & (1 << (signal.SIGINT - 1)))
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_dask_workers_follow_the_pool_policy(tmp_path):
+    (tmp_path / "t.toml").write_text('name = "t"\nschemes = ["prop"]\n[scenario]\nN1 = 8\nN2 = 8\n'
+                                     '[sweep.grid]\nT = [60, 80, 100, 120]\n')
+    proc = subprocess.Popen([PYTHON, "-m", "verify", "campaign", "t.toml", "-o", "out", "--workers", "2",
+                             "--executor", "dask", "--no-progress"], cwd=tmp_path, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and not _runs_in_flight(tmp_path / "out"):
+        time.sleep(0.5)  # runs are submitted once the cluster's workers have started
+    workers = _spawned(proc.pid)
+    if proc.poll() is not None or len(workers) < 2:
+        proc.kill()
+        pytest.fail(f"no Dask workers: {workers} {proc.communicate(timeout=20)[1]}")
+    assert all(_ignores_sigint(w) for w in workers)  # the parent owns Ctrl-C, as for a pool worker
+    _stop_and_reap(proc, signal.SIGKILL, workers)
+    assert [w for w in workers if _alive(w)] == []  # no worker computing for no one
+
+
+def test_key_files_and_log_streams_are_written_as_outputs(tmp_path):
+    from foundation.io import open_stream
+    from foundation.keys import MAVLINK_SIGNING, read_key_file, write_key
+
+    os.mkfifo(tmp_path / "fifo")
+    with pytest.raises(FileError, match="is a named pipe"):  # it once blocked, waiting for a reader
+        write_key(tmp_path / "fifo", b"k" * 32)
+    with pytest.raises(FileError, match="is a named pipe"):
+        open_stream(tmp_path / "fifo", "mock autopilot log")
+    with pytest.raises(FileError, match="is a directory"):
+        open_stream(tmp_path, "mock autopilot log")
+    key = write_key(tmp_path / "k.hex", b"k" * 32)
+    assert read_key_file(key, MAVLINK_SIGNING) == b"k" * 32 and key.stat().st_mode & 0o777 == 0o600
+    with open_stream(tmp_path / "log", "mock autopilot log") as log, open_stream(tmp_path / "log", append=True) as more:
+        log.write(b"first\n")
+        log.flush()
+        more.write(b"second\n")
+    assert (tmp_path / "log").read_text() == "first\nsecond\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo", "k.hex", "log"]  # no temporary left

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,7 @@ import jinja2
 from verify import plan_figures
 from foundation.io import remove_stale_temporaries, write_json_atomic, write_text_atomic
 from foundation.schemas import Schema
-from verify.store import CampaignStore
+from verify.store import STORE_NAME, CampaignStore, StoreError
 from verify.report_rows import VERDICT_ORDER, parse_row_key, row_label, row_sort_key, run_checks
 
 REPORT_FORMAT = "covert-relay-report"
@@ -30,6 +31,49 @@ REPORT_VERSION = "1.0"
 REPORT_SCHEMA = Schema("verify", "report")
 #: Runs shown with figures; beyond this, the worst runs (FAIL first) are shown.
 DEFAULT_DETAIL_LIMIT = 24
+#: The numbers of a run's metrics record the report shows (None where the value was not finite).
+SHOWN_METRICS = ("cse", "rate_avg", "energy", "alpha", "iterations")
+#: What reading a stored field of the wrong shape raises (a key missing, a string for a dict, ...).
+_SHAPE_ERRORS = (KeyError, TypeError, AttributeError, IndexError, ValueError)
+
+
+def _row_problem(row: dict) -> str | None:
+    """What is wrong with the fields of a stored run that the report formats, or None."""
+    for key, verdict in (row["verdicts"] or {}).items():
+        if verdict not in VERDICT_ORDER:
+            return f"column 'verdicts' gives {str(verdict)[:40]!r} for {key[:60]!r}, not a verdict"
+    for key, check in run_checks(row):
+        if not isinstance(check, dict) or check.get("verdict") not in VERDICT_ORDER:
+            return f"check {key[:60]!r} has no verdict"
+    metrics = row["metrics"]
+    for key in SHOWN_METRICS if metrics is not None else ():
+        value = metrics.get(key, "missing")
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            return f"column 'metrics' lacks the number '{key}'"
+    return None
+
+
+@contextmanager
+def stored_run(store: Path, row: dict):
+    """Read a stored run's fields: a field of the wrong shape (valid JSON, but not what a campaign
+    writes) raises :class:`StoreError`, one line naming the store file and the run."""
+    where = f"{store}: run {str(row.get('run_id'))[:16]!r} ({str(row.get('label'))[:60]})"
+    try:
+        problem = _row_problem(row)
+        if problem is None:
+            yield
+            return
+    except _SHAPE_ERRORS as err:
+        problem = f"a field is missing or of the wrong type ({type(err).__name__}: {str(err)[:80]})"
+    raise StoreError(f"{where}: {problem}: the store is corrupt")
+
+
+def checked_run(store: Path, row: dict) -> dict:
+    """``row``, once the fields the report reads are found as a campaign writes them (else
+    :class:`StoreError`, see :func:`stored_run`)."""
+    with stored_run(store, row):
+        _run_summary(row)
+    return row
 
 
 def _margin_rank(check: dict) -> tuple:
@@ -132,7 +176,7 @@ def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
     directory = Path(directory)
     with CampaignStore.open_dir(directory, must_exist=True) as store:
         meta = store.meta()
-        rows = list(store.rows())
+        rows = [checked_run(store.path, row) for row in list(store.rows())]
         sessions = store.sessions()
         counts = store.counts()
     verdict_table, worst_list = _verdict_tables(rows)
@@ -327,7 +371,10 @@ def write_report(directory: str | Path, detail_limit: int = DEFAULT_DETAIL_LIMIT
     """Write ``report.html``, ``report.json`` and ``report.md`` into the campaign directory."""
     directory = Path(directory)
     doc, rows = build_report(directory)
-    details = [_run_detail(r) for r in _detail_rows(rows, detail_limit)]
+    details = []
+    for row in _detail_rows(rows, detail_limit):
+        with stored_run(directory / STORE_NAME, row):  # the plan and the flight, as figures read them
+            details.append(_run_detail(row))
     doc["detail_runs"] = [d["run_id"] for d in details]
     paths = {"json": directory / "report.json", "html": directory / "report.html", "md": directory / "report.md"}
     for path in paths.values():  # left by a report write that was killed

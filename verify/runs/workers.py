@@ -9,10 +9,11 @@ that both a spawned process pool and a remote Dask worker can unpickle it by nam
 from __future__ import annotations
 
 import concurrent.futures as cf
+import logging
 import os
 from typing import Any, Callable, Iterable
 
-from foundation.processes import available_cores, stop_pool, worker_pool
+from foundation.processes import available_cores, dask_worker_options, stop_pool, worker_pool
 
 EXECUTORS = ("local", "dask")
 
@@ -131,7 +132,8 @@ class DaskExecutor(Executor):
                 n = workers or available_cores()  # the runs are single-threaded
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", dashboard_address=None,
-                                            env=dict(SINGLE_THREAD_ENV))
+                                            silence_logs=logging.CRITICAL,  # our error path speaks
+                                            **dask_worker_options(SINGLE_THREAD_ENV))
                 self.client = Client(self.cluster)
         except Exception as err:  # OSError, TimeoutError, ValueError for a malformed address
             if self.cluster is not None:
