@@ -259,10 +259,10 @@ def make_inputs(d: Path) -> None:
     """The inputs directory: good files and every kind of hostile one."""
     from planner.plan import plan_to_dict
     from planner.scenario import build_scenario
-    from planner.solvers.schemes import solve
+    from planner.plan import solve_plan
 
     d.mkdir(parents=True, exist_ok=True)
-    plan = plan_to_dict(solve(build_scenario(overrides=("N1=4", "N2=4")), "ben2"))
+    plan = plan_to_dict(solve_plan(build_scenario(overrides=("N1=4", "N2=4")), "ben2"))
     write_json_atomic(plan, d / "plan.json")
     (d / "scenario.toml").write_text("N1 = 4\nN2 = 4\n")
     (d / "one.toml").write_text('name = "one"\nschemes = ["ben2"]\nseeds = [1]\n\n[scenario]\nN1 = 6\nN2 = 6\n')

@@ -167,16 +167,13 @@ def _temporary_file(directory: Path | None, name: str) -> tuple[int, str]:
     return tempfile.mkstemp(prefix=f".{temporary_stem(name, _name_max(where))}.", suffix=".tmp", dir=where)
 
 
-def _usual_mode() -> int:
-    """The mode a new file gets under the umask."""
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
 def _give_usual_mode(path: str | Path, mode: int | None = None) -> None:
     """mkstemp creates 0600; give the file ``mode`` (default: the mode a new file gets under the umask)."""
-    os.chmod(path, _usual_mode() if mode is None else mode)
+    if mode is None:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
+    os.chmod(path, mode)
 
 
 def _existing_ancestor(path: Path) -> Path:
@@ -415,7 +412,7 @@ def open_stream(path: str | Path, what: str = "log", append: bool = False):
         | getattr(os, "O_CLOEXEC", 0)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        return os.fdopen(os.open(target, flags, _usual_mode()), "ab" if append else "wb")
+        return os.fdopen(os.open(target, flags, 0o666), "ab" if append else "wb")  # less the umask
     except OSError as err:
         raise FileError(f"{path}: cannot write the {what} ({err.strerror or err})") from None
 
