@@ -20,3 +20,15 @@ def write_result(directory: Path, stem: str, doc: dict, markdown: str, indent: i
     directory.mkdir(parents=True, exist_ok=True)
     write_text_atomic(directory / f"{stem}.json", json.dumps(doc, indent=indent) + "\n", "benchmark result")
     write_text_atomic(directory / f"{stem}.md", markdown, "benchmark result")
+
+
+def json_with_token(doc, where: tuple, token: str) -> str:
+    """``doc`` as JSON text with the value at ``where`` (a path of keys and indices) replaced by
+    a bare token no JSON writer would produce (NaN, 1e999, a 5000-digit integer): the hostile
+    inputs of the reliability tests and of :mod:`benchmarks.hostile_probe`."""
+    doc = json.loads(json.dumps(doc))
+    parent = doc
+    for key in where[:-1]:
+        parent = parent[key]
+    parent[where[-1]] = "@TOKEN@"
+    return json.dumps(doc).replace('"@TOKEN@"', token)

@@ -60,6 +60,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from benchmarks.common import json_with_token
 from foundation.io import write_json_atomic, write_text_atomic
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -293,15 +294,6 @@ def _text_variants(d: Path, name: str, text: str, cap: int) -> None:
         fh.truncate(cap + 1)
 
 
-def _with_token(doc, where, token: str) -> str:
-    doc = json.loads(json.dumps(doc))
-    parent = doc
-    for key in where[:-1]:
-        parent = parent[key]
-    parent[where[-1]] = "@TOKEN@"
-    return json.dumps(doc).replace('"@TOKEN@"', token)
-
-
 def _first_number(doc, where=()):
     if isinstance(doc, (int, float)) and not isinstance(doc, bool):
         return where
@@ -324,8 +316,8 @@ def _variants(d: Path, name: str, doc: dict, json_caps: int) -> None:
     (d / f"dup.{name}").write_text(text.replace(f'"{first_key}": ', f'"{first_key}": 1, "{first_key}": ', 1))
     (d / f"deep.{name}").write_text("[" * 100_000 + "]" * 100_000)
     where = _first_number(doc)
-    (d / f"nan.{name}").write_text(_with_token(doc, where, "NaN"))
-    (d / f"bigint.{name}").write_text(_with_token(doc, where, "9" * 5000))
+    (d / f"nan.{name}").write_text(json_with_token(doc, where, "NaN"))
+    (d / f"bigint.{name}").write_text(json_with_token(doc, where, "9" * 5000))
     (d / f"list.{name}").write_text("[1, 2, 3]")
     types = list(WRONG_TYPES.items())
     for index, path in enumerate(_field_paths(doc)):
@@ -336,7 +328,7 @@ def _variants(d: Path, name: str, doc: dict, json_caps: int) -> None:
         others = [t for t in types if type(json.loads(t[1])) is not type(value)]
         for tag, token in [others[index % len(others)]]:
             label = "~".join(str(p) for p in path)  # '~': nested (keys hold '_')
-            (d / f"type-{label}-{tag}.{name}").write_text(_with_token(doc, path, token))
+            (d / f"type-{label}-{tag}.{name}").write_text(json_with_token(doc, path, token))
 
 
 def _field_paths(doc: dict) -> list[tuple]:

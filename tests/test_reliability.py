@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from benchmarks.common import json_with_token
 from linksim.montecarlo import check_plan, make_settings
 from foundation.io import FileError, ensure_writable, json_safe, read_json_file, write_json_atomic
 from foundation.strict_parsing import loads_strict
@@ -52,8 +53,8 @@ def inputs(plan_doc, tmp_path_factory) -> Path:
     """Input files of the bad-input table: good ones and every kind of bad one."""
     d = tmp_path_factory.mktemp("inputs")
     write_json_atomic(plan_doc, d / "plan.json")
-    (d / "nan_plan.json").write_text(_with_token(plan_doc, ("P_S", 0), "NaN"))
-    (d / "inf_plan.json").write_text(_with_token(plan_doc, ("P_S", 0), "1e999"))
+    (d / "nan_plan.json").write_text(json_with_token(plan_doc, ("P_S", 0), "NaN"))
+    (d / "inf_plan.json").write_text(json_with_token(plan_doc, ("P_S", 0), "1e999"))
     edited = json.loads(json.dumps(plan_doc))
     edited["scenario"]["eps"] = 0.02
     write_json_atomic(edited, d / "edited_plan.json")
@@ -69,8 +70,8 @@ def inputs(plan_doc, tmp_path_factory) -> Path:
     qgc = json.loads((d / "good.plan").read_text())
     qgc["mission"]["plannedHomePosition"][0] = 999.0
     (d / "lat999.plan").write_text(json.dumps(qgc))
-    (d / "nan.plan").write_text(_with_token(qgc, ("mission", "plannedHomePosition", 0), "NaN"))
-    (d / "bigint.plan").write_text(_with_token(qgc, ("mission", "plannedHomePosition", 0), "9" * 5000))
+    (d / "nan.plan").write_text(json_with_token(qgc, ("mission", "plannedHomePosition", 0), "NaN"))
+    (d / "bigint.plan").write_text(json_with_token(qgc, ("mission", "plannedHomePosition", 0), "9" * 5000))
     qgc = json.loads((d / "good.plan").read_text())
     qgc["mission"]["items"][3]["command"] = 31337
     (d / "unknown_command.plan").write_text(json.dumps(qgc))
@@ -87,7 +88,7 @@ def _hostile_inputs(d: Path, plan_doc: dict) -> None:
     (d / "deep.toml").write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
     text = json.dumps(plan_doc)
     (d / "dup_plan.json").write_text(text.replace('"alpha": ', '"alpha": 0.5, "alpha": ', 1))
-    (d / "bigint_plan.json").write_text(_with_token(plan_doc, ("P_S", 0), "9" * 5000))
+    (d / "bigint_plan.json").write_text(json_with_token(plan_doc, ("P_S", 0), "9" * 5000))
     huge = json.loads(text)
     huge["waypoints"] = [[0, 0]] * 1_000_001
     (d / "huge_plan.json").write_text(json.dumps(huge, separators=(",", ":")))
@@ -115,16 +116,6 @@ def _store_without(directory: Path, statement: str) -> None:
     conn.execute(statement)
     conn.commit()
     conn.close()
-
-
-def _with_token(doc: dict, where: tuple, token: str) -> str:
-    """``doc`` as JSON text with the number at ``where`` replaced by a bare token (NaN, 1e999)."""
-    doc = json.loads(json.dumps(doc))
-    parent = doc
-    for key in where[:-1]:
-        parent = parent[key]
-    parent[where[-1]] = "@TOKEN@"
-    return json.dumps(doc).replace('"@TOKEN@"', token)
 
 
 def _run(package: str, *args: str, cwd: Path, timeout: float = 90) -> subprocess.CompletedProcess:
