@@ -17,6 +17,7 @@ from foundation.cli import ExitCode, bad_input, command_parser, positive_int, st
 from foundation.io import FileError, ensure_writable_directory
 from foundation.keys import PLAN_SIGNING, read_key_file
 from foundation.processes import too_many_workers
+from foundation.stats import DEFAULT_CONFIDENCE
 from planner.plan import PlanError
 from verify.campaign.model import MAX_RUNS, CampaignError
 from verify.campaign.parsing import default_campaign_text, load_campaign
@@ -223,7 +224,7 @@ def _cmd_certainty(args) -> int:
 
     result = _run_sweep(args, price_of_certainty, "price-of-certainty report")
     print(f"{result['solves'] - len(result['failures'])} of {result['solves']} solves done in "
-          f"{result['wall_s']:.0f} s; --certify margin for 10^6 trials at 0.99: {result['certified_margin']:.4f}")
+          f"{result['wall_s']:.0f} s; --certify margin for 10^6 trials at {DEFAULT_CONFIDENCE:g}: {result['certified_margin']:.4f}")
     print(f"figure and data: {Path(args.output) / 'README.md'}")
     return ExitCode.FAILURE if result["failures"] else ExitCode.SUCCESS
 
