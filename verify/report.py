@@ -68,12 +68,11 @@ def stored_run(store: Path, row: dict):
     raise StoreError(f"{where}: {problem}: the store is corrupt")
 
 
-def checked_run(store: Path, row: dict) -> dict:
-    """``row``, once the fields the report reads are found as a campaign writes them (else
-    :class:`StoreError`, see :func:`stored_run`)."""
+def checked_summary(store: Path, row: dict) -> dict:
+    """The report's summary of a stored run, whose fields are read as a campaign writes them
+    (else :class:`StoreError`, see :func:`stored_run`)."""
     with stored_run(store, row):
-        _run_summary(row)
-    return row
+        return _run_summary(row)
 
 
 def _margin_rank(check: dict) -> tuple:
@@ -176,7 +175,8 @@ def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
     directory = Path(directory)
     with CampaignStore.open_dir(directory, must_exist=True) as store:
         meta = store.meta()
-        rows = [checked_run(store.path, row) for row in list(store.rows())]
+        rows = list(store.rows())
+        runs = [checked_summary(store.path, row) for row in rows]  # refuses a corrupt row first
         sessions = store.sessions()
         counts = store.counts()
     verdict_table, worst_list = _verdict_tables(rows)
@@ -185,7 +185,6 @@ def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
     for row in rows:
         if row["status"] == "done" and row["overall"]:
             overall_counts[row["overall"]] += 1
-    runs = [_run_summary(r) for r in rows]
     _cse_relative_to_main_runs(runs)
     doc = {
         "format": REPORT_FORMAT, "version": REPORT_VERSION,
