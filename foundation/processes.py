@@ -83,13 +83,22 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
             proc.join(timeout=5)
 
 
-def _init_worker(parent_pid: int, initializer: Callable | None, initargs: tuple) -> None:
+def _enter_policy(parent_pid: int | None) -> None:
+    """What every worker does first: die with ``parent_pid``, leave Ctrl-C to the parent (which
+    stops the pool), show no numpy warnings."""
     from foundation.cli import quiet_numerics  # here: foundation.cli builds on this module
 
     die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent owns Ctrl-C and stops the pool
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker must not inherit the parent's handler
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread (a Dask preload may run elsewhere): death still ends it
+        pass
     quiet_numerics()
+
+
+def _init_worker(parent_pid: int, initializer: Callable | None, initargs: tuple) -> None:
+    _enter_policy(parent_pid)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker must not inherit the parent's handler
     if initializer is not None:
         initializer(*initargs)
 
@@ -109,15 +118,8 @@ def dask_setup(worker) -> None:
     """Dask's preload hook, run in every worker process of a cluster started with
     :func:`dask_worker_options`: the worker dies with the process that started the cluster (its
     nannies live in that process), ignores SIGINT and shows no numpy warnings."""
-    from foundation.cli import quiet_numerics  # here: foundation.cli builds on this module
-
     parent = os.environ.get(DASK_PARENT_ENV)
-    die_with_parent(int(parent) if parent else None)
-    try:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-    except ValueError:  # not the main thread: the parent's death still ends this worker
-        pass
-    quiet_numerics()
+    _enter_policy(int(parent) if parent else None)
 
 
 def pool_context(start: str = "fork"):
