@@ -8,6 +8,13 @@ its parameter-to-data map (:meth:`ParamConeProg.apply_parameters`, exactly as ``
 it) and does the rest itself: the same data, cones and settings reach Clarabel as through
 ``solve``, so the answers are the same to the last digit, and only the variables asked for are
 read back from Clarabel's x.
+
+The compile itself is cvxpy's, with one step replaced: ordering each cone's rows the way the
+solver wants them (t before x in a second-order cone). cvxpy does it by multiplying its
+parameter tensor, reshaped to (rows) x (variables x parameters) columns, by a permutation
+matrix, which costs ~N² at N slots (0.75 s at N = 200, 3.6 s at 400). The permutation only
+moves rows, so :class:`_ClarabelLinearCompile` moves the tensor's row indices instead, in
+~N; the tensor, and so every number Clarabel gets, is the same.
 """
 
 from __future__ import annotations
@@ -19,6 +26,8 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 from cvxpy import settings as cvxpy_settings
+from cvxpy.constraints import SOC, NonNeg, Zero
+from cvxpy.reductions.dcp2cone.cone_matrix_stuffing import ParamConeProg
 from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import CLARABEL, dims_to_solver_cones
 from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 
@@ -40,12 +49,61 @@ def assign_values(params: dict[str, cp.Parameter], values: dict) -> None:
         param.value = values[name]
 
 
+def cone_row_order(constraints) -> tuple[np.ndarray, np.ndarray] | None:
+    """Where each stacked constraint row goes in the solver's order, and its sign: a Zero's rows
+    negated, a NonNeg's kept, an SOC's (t; X column by column) interleaved as t[i], X[:, i]
+    (what cvxpy's ``ConicSolver.format_constraints`` builds as a permutation matrix); None when
+    another cone appears."""
+    order, signs, offset = [], [], 0
+    for constraint in constraints:
+        height = sum(arg.size for arg in constraint.args)
+        if type(constraint) in (Zero, NonNeg):
+            order.append(offset + np.arange(height))
+            signs.append(np.full(height, -1.0 if type(constraint) is Zero else 1.0))
+        elif type(constraint) is SOC:
+            cones = constraint.args[0].size
+            x_dim = constraint.args[1].shape[0] if constraint.args[1].shape else 1
+            starts = np.arange(cones) * (x_dim + 1)
+            order.append(offset + np.concatenate([starts, (starts[:, None] + 1 + np.arange(x_dim)).ravel()]))
+            signs.append(np.ones(height))
+        else:
+            return None
+        offset += height
+    return np.concatenate(order), np.concatenate(signs)
+
+
+class _ClarabelLinearCompile(CLARABEL):
+    """cvxpy's Clarabel interface with the cone-row ordering done on the tensor's indices."""
+
+    def name(self):
+        return "CLARABEL (rows ordered in linear time)"  # cvxpy refuses a custom solver's own name
+
+    @classmethod
+    def format_constraints(cls, problem, exp_cone_order):
+        found = cone_row_order(problem.constraints)
+        if found is None:
+            return super().format_constraints(problem, exp_cone_order)
+        order, signs = found
+        # the tensor's rows enumerate (constraint row, variable column + 1) in Fortran order
+        tensor = problem.A.tocoo()
+        rows = np.int64(order.size)
+        rest, row = np.divmod(tensor.row.astype(np.int64), rows)
+        moved = sp.coo_array((tensor.data * signs[row], (order[row] + rows * rest, tensor.col)),
+                             shape=tensor.shape)
+        return ParamConeProg(problem.q, problem.x, moved, problem.variables, problem.var_id_to_col,
+                             problem.constraints, problem.parameters, problem.param_id_to_col, P=problem.P,
+                             formatted=True, lower_bounds=problem.lower_bounds,
+                             upper_bounds=problem.upper_bounds, lb_tensor=problem.lb_tensor,
+                             ub_tensor=problem.ub_tensor, dir_cones=problem.dir_cones)
+
+
 class DirectClarabel:
     """``problem`` (DPP) compiled once; :meth:`solve` maps parameter values to Clarabel's data."""
 
     def __init__(self, problem: cp.Problem, params: dict[str, cp.Parameter], variables: dict[str, cp.Variable],
                  canon_backend: str | None = None):
-        data, _, _ = problem.get_problem_data(cp.CLARABEL, enforce_dpp=True, canon_backend=canon_backend)
+        data, _, _ = problem.get_problem_data(_ClarabelLinearCompile(), enforce_dpp=True,
+                                              canon_backend=canon_backend)
         self.program = data[cvxpy_settings.PARAM_PROB]
         self.quadratic = cvxpy_settings.P in data
         self.cones = dims_to_solver_cones(data[ConicSolver.DIMS])

@@ -36,8 +36,6 @@ ENERGY_UNIT = 1e3  # J per scaled energy unit
 #: infeasible trajectory.
 MARGIN = 1e-6
 COVERT_ABS_MARGIN = 1e-6
-#: Largest N for which ``auto`` compiles with DPP; above it a per-solve rebuild is cheaper.
-DPP_MAX_SLOTS = 300
 #: cvxpy's canonicalization backend: "COO" compiles this many-parameter DPP problem ~3-4x
 #: faster than the default (benchmarks/results/planner.md measures it).
 CANON_BACKEND = "COO"
@@ -87,19 +85,17 @@ def _squared_norm_at_most(rows, bound):
 class TrajectorySCA:
     """``P2.3.3`` for one scenario, compiled once and re-solved with new parameters."""
 
-    def __init__(self, scenario: Scenario, compile_mode: str = "auto", joint_power: bool = True):
-        if compile_mode not in ("auto", "dpp", "rebuild"):
-            raise ValueError(f"compile_mode must be auto, dpp or rebuild, got {compile_mode!r}")
+    def __init__(self, scenario: Scenario, compile_mode: str = "dpp", joint_power: bool = True):
+        if compile_mode not in ("dpp", "rebuild"):
+            raise ValueError(f"compile_mode must be dpp or rebuild, got {compile_mode!r}")
         # joint_power: P_S(n) follows the trajectory at its closed-form optimum
         # min(P_S,max, covert cap(q[n])) inside the step (see _joint_phase1); otherwise P_S is
         # held and the covert constraint is the paper's cone around q̂_W.
         self.joint_power = joint_power
         # the paper's step (held P_S) keeps P3.3.3d's exact logs; ours uses their minorant
         self.log_minorant = joint_power
-        # DPP compiles once (cost ~N²) and re-solves cheaply; "rebuild" canonicalizes the
-        # problem afresh each solve (cost ~N). benchmarks/planner.md measures the crossover.
-        if compile_mode == "auto":
-            compile_mode = "dpp" if scenario.N <= DPP_MAX_SLOTS else "rebuild"
+        # DPP compiles once and re-solves cheaply (both ~N); "rebuild" canonicalizes the problem
+        # afresh through cvxpy's solve each time: the reference path the tests compare against
         self.compile_mode = compile_mode
         self.scenario = sc = scenario
         self.energy_model = sc.energy_model
@@ -419,7 +415,7 @@ class TrajectorySCA:
         return solution.status, inner, solution.clarabel_time
 
     def _solve_cvxpy(self, settings: dict) -> tuple[str, np.ndarray | None, float]:
-        """One attempt through cvxpy's ``solve`` (re-canonicalized, above DPP_MAX_SLOTS)."""
+        """One attempt through cvxpy's ``solve``, re-canonicalized (the reference path)."""
         settings = dict(settings)
         solver = settings.pop("solver", cp.CLARABEL)
         try:
