@@ -35,8 +35,8 @@ from cvxpy.reductions.solvers.conic_solvers.conic_solver import ConicSolver
 @dataclass(frozen=True)
 class DirectSolution:
     """One Clarabel solve: cvxpy's name of its status, the requested variables (None unless the
-    status is ``optimal`` or ``optimal_inaccurate``) and the time spent inside Clarabel (its
-    setup and its solve), s."""
+    status is ``optimal`` or ``optimal_inaccurate``) and the CPU time spent inside Clarabel (its
+    setup and its solve, in this process: a busy machine's waiting is not counted), s."""
 
     status: str
     values: dict[str, np.ndarray] | None
@@ -140,9 +140,9 @@ class DirectClarabel:
         settings.verbose = False
         for name, value in options.items():
             setattr(settings, name, value)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         solution = clarabel.DefaultSolver(P, q, A, b, self.cones, settings).solve()
-        inside = time.perf_counter() - t0
+        inside = time.process_time() - t0
         status = CLARABEL.STATUS_MAP.get(str(solution.status), cp.SOLVER_ERROR)
         if status == cp.SOLVER_ERROR:  # as the cvxpy path records a raised SolverError
             status = f"solver_error ({cp.CLARABEL})"
