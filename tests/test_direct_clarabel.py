@@ -66,3 +66,32 @@ def test_other_cones_take_cvxpys_own_ordering():
     problem = cp.Problem(cp.Maximize(cp.sum(cp.log(x)) - a @ x - cp.sum_squares(x)), [cp.norm(x, 2) <= 4, x >= 0.1])
     assert cone_row_order(problem.get_problem_data(cp.CLARABEL)[0]["param_prob"].constraints) is None
     assert _differences(problem, _compiled(problem)) == 0
+
+
+def _data_differences(direct: DirectClarabel, seed: int = 1) -> int:
+    """How many of (P, q, A, b) the data map gives differently from cvxpy's ``apply_parameters``
+    followed by what cvxpy's Clarabel interface does to them (P's upper triangle, A negated)."""
+    rng = np.random.default_rng(seed)
+    found = 0
+    for _ in range(3):
+        values = {p.id: (-1.0 if p.is_nonpos() else 1.0) * rng.uniform(0.1, 2.0, p.shape)
+                  for p in direct.params.values()}
+        P, q, _, A, b = direct.program.apply_parameters(values, quad_obj=True)
+        for ours, theirs in zip(direct.data_map(values), (sp.triu(P).tocsc(), q, -A, b)):
+            if sp.issparse(ours):
+                found += not (np.array_equal(ours.indptr, theirs.indptr) and np.array_equal(ours.indices, theirs.indices)
+                              and np.array_equal(ours.data, theirs.data))
+            else:
+                found += not np.array_equal(ours, theirs)
+    return found
+
+
+@pytest.mark.parametrize("changes", [{}, {"r_R": 5.0, "wind": (2.0, 6.0), "energy_model": "exact"}])
+def test_the_data_map_gives_cvxpys_numbers(changes):
+    sc = DEFAULT.replace(N1=12, N2=10, **changes)
+    for direct in (TrajectorySCA(sc).direct, FlyableProjection(sc).direct):
+        assert _data_differences(direct) == 0
+    # negative control: the offsets b put on the wrong rows are seen
+    direct = TrajectorySCA(sc).direct
+    direct.data_map.b_rows = direct.data_map.b_rows[::-1].copy()
+    assert _data_differences(direct) > 0

@@ -113,6 +113,7 @@ class DirectClarabel:
         if missing:
             raise ValueError(f"DirectClarabel: {len(missing)} parameter(s) of the problem are not named")
         self.columns = {name: (self.program.var_id_to_col[var.id], var.shape) for name, var in variables.items()}
+        self.data_map = ConeDataMap(self.program, self.quadratic)
 
     def _data(self, values: dict):
         """(P, q, A, b) at ``values``, as cvxpy's conic interface and Clarabel's build them."""
@@ -124,12 +125,8 @@ class DirectClarabel:
             if name in self.nonneg and np.any(value < 0):  # what cvxpy's value setter refuses
                 raise ValueError(f"parameter {name}: must be nonnegative")
             by_id[param.id] = value
-        if self.quadratic:
-            P, q, _, A, b = self.program.apply_parameters(by_id, quad_obj=True)
-        else:
-            q, _, A, b = self.program.apply_parameters(by_id)
-            P = sp.csc_array((q.size, q.size))
-        return sp.triu(P).tocsc(), q, -A, b
+        return self.data_map(by_id)
+
 
     def solve(self, values: dict, options: dict) -> DirectSolution:
         """Solve at the parameter ``values`` (by name) with Clarabel ``options`` (setting names)."""
@@ -152,3 +149,54 @@ class DirectClarabel:
             values_out = {name: x[col:col + int(np.prod(shape))].reshape(shape, order="F")
                           for name, (col, shape) in self.columns.items()}
         return DirectSolution(status, values_out, inside)
+
+
+class ConeDataMap:
+    """A compiled program's parameter-to-data map applied with one sparse product per matrix.
+
+    :meth:`ParamConeProg.apply_parameters` computes the same products, then builds, slices and
+    converts scipy matrices with their checks (about 2 ms at N = 100, as much as a third of
+    Clarabel's own setup); Clarabel's interface then keeps P's upper triangle and negates A.
+    The sparsity patterns do not change between solves, so they are cut once here and each
+    solve only fills in the values: the same numbers in the same order.
+    """
+
+    def __init__(self, program, quadratic: bool):
+        self.size = program.total_param_size + 1
+        self.slots = [(pid, col, program.param_id_to_size.get(pid))
+                      for pid, col in program.param_id_to_col.items()]
+        self.q_tensor, self.n = program.q.tocsr(), program.x.size
+        program.reduced_A.cache()
+        self.A_tensor = program.reduced_A.reduced_mat
+        indices, indptr, (rows, _) = program.reduced_A.problem_data_index
+        self.A_end = indptr[-2]  # the last column holds b
+        self.A_pattern = (indices[:self.A_end], indptr[:-1], (rows, self.n))
+        self.b_rows, self.rows = indices[self.A_end:], rows
+        self.P_tensor = None
+        if quadratic:
+            program.reduced_P.cache()
+            self.P_tensor = program.reduced_P.reduced_mat
+            indices, indptr, _ = program.reduced_P.problem_data_index
+            columns = np.repeat(np.arange(indptr.size - 1), np.diff(indptr))
+            self.P_upper = indices <= columns
+            counts = np.bincount(columns[self.P_upper], minlength=self.n)
+            self.P_pattern = (indices[self.P_upper], np.concatenate([[0], np.cumsum(counts)]), (self.n, self.n))
+
+    def __call__(self, by_id: dict):
+        """(upper triangle of P, q, -A, b) at the parameter values ``by_id`` (by parameter id)."""
+        vec = np.zeros(self.size)
+        for pid, col, size in self.slots:
+            if size is None:  # cvxpy's constant offset
+                vec[col] = 1.0
+            else:
+                vec[col:col + size] = by_id[pid].flatten(order="F")
+        q = self.q_tensor @ vec
+        flat = self.A_tensor @ vec
+        A = sp.csc_array((-flat[:self.A_end], *self.A_pattern[:2]), shape=self.A_pattern[2])
+        b = np.zeros(self.rows)
+        b[self.b_rows] = flat[self.A_end:]
+        if self.P_tensor is None:
+            P = sp.csc_array((self.n, self.n))
+        else:
+            P = sp.csc_array(((self.P_tensor @ vec)[self.P_upper], *self.P_pattern[:2]), shape=self.P_pattern[2])
+        return P, q[:self.n], A, b
