@@ -47,53 +47,74 @@ class ParamSpec:
     allowed: tuple | None = None
 
 
-def _px4_specs() -> list[ParamSpec]:
-    return [
-        ParamSpec("MIS_TAKEOFF_ALT", REAL32, "nav", "takeoff_alt", minimum=0.5, maximum=1000),
-        ParamSpec("MPC_XY_CRUISE", REAL32, "nav", "cruise_speed", minimum=0.1, maximum=200),
-        ParamSpec("MPC_XY_VEL_MAX", REAL32, "limits", "v_max", minimum=0.1, maximum=200),
-        ParamSpec("MPC_ACC_HOR", REAL32, "limits", "a_max", minimum=0.1, maximum=50),
-        ParamSpec("MPC_Z_VEL_MAX_UP", REAL32, "limits", "climb_rate", minimum=0.1, maximum=50),
-        ParamSpec("MPC_Z_VEL_MAX_DN", REAL32, "limits", "descent_rate", minimum=0.1, maximum=50),
-        ParamSpec("MPC_LAND_SPEED", REAL32, "limits", "land_speed", minimum=0.1, maximum=10),
-        ParamSpec("NAV_ACC_RAD", REAL32, "nav", "acceptance_radius", minimum=0.05, maximum=200),
-        ParamSpec("NAV_MC_ALT_RAD", REAL32, "nav", "alt_acceptance", minimum=0.05, maximum=50),
-        ParamSpec("RTL_RETURN_ALT", REAL32, "nav", "rtl_alt", minimum=0.5, maximum=1000),
-        ParamSpec("COM_DISARM_LAND", REAL32, "nav", "land_disarm_delay", minimum=0.0, maximum=60),
-        ParamSpec("COM_DL_LOSS_T", REAL32, "failsafe", "gcs_timeout", minimum=0.1, maximum=300),
-        ParamSpec("COM_OF_LOSS_T", REAL32, "failsafe", "offboard_timeout", minimum=0.05, maximum=60),
-        ParamSpec("NAV_DLL_ACT", INT32, "failsafe", "gcs_action_code", writable=False),
-        # 4 (flight termination) stays behind PX4's circuit breaker
-        ParamSpec("GF_ACTION", INT32, "fence", "action_code", allowed=(0, 1, 2, 3, 5)),
-        ParamSpec("MAV_SYS_ID", INT32, "fixed", "system_id", writable=False),
-        ParamSpec("SYS_AUTOSTART", INT32, "fixed", "autostart", writable=False),
-    ]
+#: Each flavour's parameters, one a row: wire name, type, the live setting (owner.field), scale
+#: (wire value = setting / scale: ArduPilot's cm, cm/s, cm/s² are 0.01) and what a set accepts:
+#: ``MIN..MAX``, ``read-only``, or ``one-of:A,B,...``. PX4's GF_ACTION leaves out 4 (flight
+#: termination), which stays behind PX4's circuit breaker.
+_TABLES = {
+    Flavor.PX4: """
+    MIS_TAKEOFF_ALT   REAL32  nav.takeoff_alt            1  0.5..1000
+    MPC_XY_CRUISE     REAL32  nav.cruise_speed           1  0.1..200
+    MPC_XY_VEL_MAX    REAL32  limits.v_max               1  0.1..200
+    MPC_ACC_HOR       REAL32  limits.a_max               1  0.1..50
+    MPC_Z_VEL_MAX_UP  REAL32  limits.climb_rate          1  0.1..50
+    MPC_Z_VEL_MAX_DN  REAL32  limits.descent_rate        1  0.1..50
+    MPC_LAND_SPEED    REAL32  limits.land_speed          1  0.1..10
+    NAV_ACC_RAD       REAL32  nav.acceptance_radius      1  0.05..200
+    NAV_MC_ALT_RAD    REAL32  nav.alt_acceptance         1  0.05..50
+    RTL_RETURN_ALT    REAL32  nav.rtl_alt                1  0.5..1000
+    COM_DISARM_LAND   REAL32  nav.land_disarm_delay      1  0..60
+    COM_DL_LOSS_T     REAL32  failsafe.gcs_timeout       1  0.1..300
+    COM_OF_LOSS_T     REAL32  failsafe.offboard_timeout  1  0.05..60
+    NAV_DLL_ACT       INT32   failsafe.gcs_action_code   1  read-only
+    GF_ACTION         INT32   fence.action_code          1  one-of:0,1,2,3,5
+    MAV_SYS_ID        INT32   fixed.system_id            1  read-only
+    SYS_AUTOSTART     INT32   fixed.autostart            1  read-only
+    """,
+    Flavor.ARDUPILOT: """
+    PILOT_TKOFF_ALT   REAL32  nav.takeoff_alt            0.01  50..100000
+    WPNAV_SPEED       REAL32  nav.cruise_speed           0.01  10..20000
+    WPNAV_ACCEL       REAL32  limits.a_max               0.01  10..5000
+    WPNAV_SPEED_UP    REAL32  limits.climb_rate          0.01  10..5000
+    WPNAV_SPEED_DN    REAL32  limits.descent_rate        0.01  10..5000
+    LAND_SPEED        REAL32  limits.land_speed          0.01  10..1000
+    WPNAV_RADIUS      REAL32  nav.acceptance_radius      0.01  5..100000
+    RTL_ALT           REAL32  nav.rtl_alt                0.01  50..100000
+    DISARM_DELAY      REAL32  nav.land_disarm_delay      1     0..127
+    FS_GCS_ENABLE     INT32   failsafe.gcs_action_code   1     read-only
+    FS_GCS_TIMEOUT    REAL32  failsafe.gcs_timeout       1     0.1..300
+    GUID_TIMEOUT      REAL32  failsafe.offboard_timeout  1     0.05..60
+    FENCE_ENABLE      INT32   fence.enable               1     0..1
+    FENCE_ACTION      INT32   fence.action_code          1     0..5
+    FENCE_TYPE        INT32   fence.fence_type           1     0..15
+    FENCE_RADIUS      REAL32  fence.radius_m             1     30..10000
+    FENCE_ALT_MAX     REAL32  fence.alt_max_m            1     10..1000
+    RALLY_INCL_HOME   INT32   fence.rally_include_home   1     0..1
+    RALLY_LIMIT_KM    REAL32  fence.rally_limit_km       1     0..100
+    SYSID_THISMAV     INT32   fixed.system_id            1     read-only
+    SIM_SPEEDUP       REAL32  fixed.speedup              1     read-only
+    """,
+}
 
 
-def _ardupilot_specs() -> list[ParamSpec]:
-    return [
-        ParamSpec("PILOT_TKOFF_ALT", REAL32, "nav", "takeoff_alt", scale=0.01, minimum=50, maximum=100000),
-        ParamSpec("WPNAV_SPEED", REAL32, "nav", "cruise_speed", scale=0.01, minimum=10, maximum=20000),
-        ParamSpec("WPNAV_ACCEL", REAL32, "limits", "a_max", scale=0.01, minimum=10, maximum=5000),
-        ParamSpec("WPNAV_SPEED_UP", REAL32, "limits", "climb_rate", scale=0.01, minimum=10, maximum=5000),
-        ParamSpec("WPNAV_SPEED_DN", REAL32, "limits", "descent_rate", scale=0.01, minimum=10, maximum=5000),
-        ParamSpec("LAND_SPEED", REAL32, "limits", "land_speed", scale=0.01, minimum=10, maximum=1000),
-        ParamSpec("WPNAV_RADIUS", REAL32, "nav", "acceptance_radius", scale=0.01, minimum=5, maximum=100000),
-        ParamSpec("RTL_ALT", REAL32, "nav", "rtl_alt", scale=0.01, minimum=50, maximum=100000),
-        ParamSpec("DISARM_DELAY", REAL32, "nav", "land_disarm_delay", minimum=0, maximum=127),
-        ParamSpec("FS_GCS_ENABLE", INT32, "failsafe", "gcs_action_code", writable=False),
-        ParamSpec("FS_GCS_TIMEOUT", REAL32, "failsafe", "gcs_timeout", minimum=0.1, maximum=300),
-        ParamSpec("GUID_TIMEOUT", REAL32, "failsafe", "offboard_timeout", minimum=0.05, maximum=60),
-        ParamSpec("FENCE_ENABLE", INT32, "fence", "enable", minimum=0, maximum=1),
-        ParamSpec("FENCE_ACTION", INT32, "fence", "action_code", minimum=0, maximum=5),
-        ParamSpec("FENCE_TYPE", INT32, "fence", "fence_type", minimum=0, maximum=15),
-        ParamSpec("FENCE_RADIUS", REAL32, "fence", "radius_m", minimum=30, maximum=10000),
-        ParamSpec("FENCE_ALT_MAX", REAL32, "fence", "alt_max_m", minimum=10, maximum=1000),
-        ParamSpec("RALLY_INCL_HOME", INT32, "fence", "rally_include_home", minimum=0, maximum=1),
-        ParamSpec("RALLY_LIMIT_KM", REAL32, "fence", "rally_limit_km", minimum=0, maximum=100),
-        ParamSpec("SYSID_THISMAV", INT32, "fixed", "system_id", writable=False),
-        ParamSpec("SIM_SPEEDUP", REAL32, "fixed", "speedup", writable=False),
-    ]
+def parameter_specs(flavor: Flavor) -> list[ParamSpec]:
+    """The parameters of ``flavor``, in the order PARAM_REQUEST_LIST sends them (:data:`_TABLES`)."""
+    specs = []
+    for row in _TABLES[Flavor(flavor)].split("\n"):
+        if not row.strip():
+            continue
+        name, ptype, setting, scale, accepts = row.split()
+        owner, field = setting.split(".")
+        spec = ParamSpec(name, {"REAL32": REAL32, "INT32": INT32}[ptype], owner, field, float(scale))
+        if accepts == "read-only":
+            spec = dataclasses.replace(spec, writable=False)
+        elif accepts.startswith("one-of:"):
+            spec = dataclasses.replace(spec, allowed=tuple(int(v) for v in accepts[len("one-of:"):].split(",")))
+        else:
+            low, high = accepts.split("..")
+            spec = dataclasses.replace(spec, minimum=float(low), maximum=float(high))
+        specs.append(spec)
+    return specs
 
 
 def encode_value(value: float, ptype: int, flavor: Flavor) -> float:
@@ -124,7 +145,7 @@ class ParameterServer:
 
     def __init__(self, flavor: Flavor, owners: dict, *, on_set: Callable[[str, float], None] = lambda n, v: None):
         self.flavor = Flavor(flavor)
-        self.specs = _px4_specs() if self.flavor is Flavor.PX4 else _ardupilot_specs()
+        self.specs = parameter_specs(self.flavor)
         self._index = {spec.name: i for i, spec in enumerate(self.specs)}
         self.owners = owners
         self.on_set = on_set
