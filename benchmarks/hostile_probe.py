@@ -394,35 +394,41 @@ def _drop_first_key(text: str) -> str:
     return json.dumps(doc)
 
 
-#: Input arguments: (command key, argv with @ for the input, kind of file).
+#: Input arguments: (argv with @ for the input, kind of file); the command is its first two words.
 INPUT_SLOTS = [
-    ("planner check", "planner check @", "plan.json"),
-    ("planner check", "planner check --allow-edited @", "plan.json"),
-    ("linksim check", "linksim check @ --trials 2000 -q -o out.json", "plan.json"),
-    ("linksim check", "linksim check --allow-edited @ --trials 2000 -q -o out.json", "plan.json"),
-    ("linksim export-qgc", "linksim export-qgc --allow-edited @ -o out.plan", "plan.json"),
-    ("linksim export-waypoints", "linksim export-waypoints @ -o out.waypoints", "plan.json"),
-    ("linksim fly", "linksim fly @ -o out.json", "plan.json"),
-    ("linksim autopilot", "linksim autopilot --url udpin:127.0.0.1:0 --plan @", "plan.json"),
-    ("linksim import-qgc", "linksim import-qgc @ -o out.json", "good.plan"),
-    ("planner scenario", "planner scenario @", "scenario.toml"),
-    ("planner solve", "planner solve @ --scheme ben2 -o out.json", "scenario.toml"),
-    ("linksim autopilot", "linksim autopilot --url udpin:127.0.0.1:0 --scenario @", "scenario.toml"),
-    ("verify campaign", "verify campaign @ -o out --no-progress", "one.toml"),
-    ("planner check", "planner check {in}/plan.json --sign-key @", "key"),
-    ("linksim check", "linksim check {in}/plan.json --trials 2000 -q --sign-key @", "key"),
-    ("linksim fly", "linksim fly {in}/plan.json -o out.json --signing-key @", "key"),
-    ("linksim autopilot", "linksim autopilot --url udpin:127.0.0.1:0 --signing-key @", "key"),
-    ("verify campaign", "verify campaign {in}/one.toml -o out --no-progress --sign-key @", "key"),
-    ("verify report", "verify report @", "store"),
+    ("planner check @", "plan.json"),
+    ("planner check --allow-edited @", "plan.json"),
+    ("linksim check @ --trials 2000 -q -o out.json", "plan.json"),
+    ("linksim check --allow-edited @ --trials 2000 -q -o out.json", "plan.json"),
+    ("linksim export-qgc --allow-edited @ -o out.plan", "plan.json"),
+    ("linksim export-waypoints @ -o out.waypoints", "plan.json"),
+    ("linksim fly @ -o out.json", "plan.json"),
+    ("linksim autopilot --url udpin:127.0.0.1:0 --plan @", "plan.json"),
+    ("linksim import-qgc @ -o out.json", "good.plan"),
+    ("planner scenario @", "scenario.toml"),
+    ("planner solve @ --scheme ben2 -o out.json", "scenario.toml"),
+    ("linksim autopilot --url udpin:127.0.0.1:0 --scenario @", "scenario.toml"),
+    ("verify campaign @ -o out --no-progress", "one.toml"),
+    ("planner check {in}/plan.json --sign-key @", "key"),
+    ("linksim check {in}/plan.json --trials 2000 -q --sign-key @", "key"),
+    ("linksim fly {in}/plan.json -o out.json --signing-key @", "key"),
+    ("linksim autopilot --url udpin:127.0.0.1:0 --signing-key @", "key"),
+    ("verify campaign {in}/one.toml -o out --no-progress --sign-key @", "key"),
+    ("verify report @", "store"),
 ]
 GENERIC = ("missing", "a_dir", "fifo", "/dev/zero", "empty", "truncated", "binary", "huge")
+
+
+def _command(template: str) -> str:
+    """The command of an argv template: ``planner check``, ``linksim fly``, ..."""
+    return " ".join(template.split()[:2])
 
 
 def input_cases(d: Path) -> list[Case]:
     """Every hostile file for every input argument."""
     cases = []
-    for key, template, kind in INPUT_SLOTS:
+    for template, kind in INPUT_SLOTS:
+        key = _command(template)
         for path in _hostile_files(d, kind, template):
             name = Path(path).name
             prepare = ()
@@ -477,22 +483,23 @@ def _hostile_files(d: Path, kind: str, template: str) -> list[str]:
 
 
 # ------------------------------------------------------------------ hostile output paths
-#: Output arguments: (command key, argv with @ for the output, input the output must not equal).
+#: Output arguments: (argv with @ for the output, input the output must not equal); the command is
+#: its first two words.
 OUTPUT_SLOTS = [
-    ("planner solve", "planner solve in.toml --scheme ben2 -o @", "in.toml"),
-    ("linksim check", "linksim check in.json --trials 2000 -q -o @", "in.json"),
-    ("linksim export-qgc", "linksim export-qgc in.json -o @", "in.json"),
-    ("linksim export-waypoints", "linksim export-waypoints in.json -o @", "in.json"),
-    ("linksim export-waypoints", "linksim export-waypoints in.json -o w.waypoints --fence-output @", "in.json"),
-    ("linksim import-qgc", "linksim import-qgc in.plan -o @", "in.plan"),
-    ("linksim fly", "linksim fly in.json -o @", "in.json"),
-    ("linksim fly", "linksim fly in.json -o f.json --tlog @", "in.json"),
-    ("linksim fly", "linksim fly in.json -o f.json --rrd @", "in.json"),
-    ("linksim autopilot", "linksim autopilot --url udpin:127.0.0.1:0 --plan in.json --events @", "in.json"),
-    ("verify campaign", "verify campaign in.toml --no-progress -o @", "in.toml"),
-    ("verify paper", "verify paper --no-progress --set N1=4 --set N2=4 -o @", None),
-    ("verify certainty", "verify certainty --no-progress --set N1=4 --set N2=4 -o @", None),
-    ("verify flight-price", "verify flight-price --no-progress --set N1=4 --set N2=4 -o @", None),
+    ("planner solve in.toml --scheme ben2 -o @", "in.toml"),
+    ("linksim check in.json --trials 2000 -q -o @", "in.json"),
+    ("linksim export-qgc in.json -o @", "in.json"),
+    ("linksim export-waypoints in.json -o @", "in.json"),
+    ("linksim export-waypoints in.json -o w.waypoints --fence-output @", "in.json"),
+    ("linksim import-qgc in.plan -o @", "in.plan"),
+    ("linksim fly in.json -o @", "in.json"),
+    ("linksim fly in.json -o f.json --tlog @", "in.json"),
+    ("linksim fly in.json -o f.json --rrd @", "in.json"),
+    ("linksim autopilot --url udpin:127.0.0.1:0 --plan in.json --events @", "in.json"),
+    ("verify campaign in.toml --no-progress -o @", "in.toml"),
+    ("verify paper --no-progress --set N1=4 --set N2=4 -o @", None),
+    ("verify certainty --no-progress --set N1=4 --set N2=4 -o @", None),
+    ("verify flight-price --no-progress --set N1=4 --set N2=4 -o @", None),
 ]
 #: (output argument, what the case directory holds first, may the command succeed)
 OUTPUTS = [
@@ -505,7 +512,8 @@ OUTPUTS = [
 
 def output_cases(d: Path) -> list[Case]:
     cases = []
-    for key, template, source in OUTPUT_SLOTS:
+    for template, source in OUTPUT_SLOTS:
+        key = _command(template)
         is_dir = key.startswith("verify")
         prepare = _inputs_for(template)
         for value, made, may_succeed in OUTPUTS:

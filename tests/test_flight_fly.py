@@ -283,32 +283,32 @@ def test_a_flight_in_gusts_outside_the_plans_r_R_fails_tracking_with_the_slots_n
 
 
 @pytest.mark.parametrize("args, fragment", [
-    (["fly", "absent.json"], "no such plan file"),
-    (["fly", "bad.json"], "not valid JSON"),
-    (["fly", "plan.json", "--origin", "95,8"], "latitude"),
-    (["fly", "plan.json", "--signing-key", "absent.key"], "absent.key"),
-    (["fly", "plan.json", "--signing-key", "short.key"], "32 raw bytes"),
-    (["fly", "plan.json", "--tolerance", "nonsense=1"], "unknown name"),
-    (["fly", "plan.json", "--tolerance", "position_m=-1"], "position_m"),
-    (["fly", "plan.json", "--speedup", "0"], "speedup"),
-    (["fly", "plan.json", "--wind", "6"], "--wind '6'"),
-    (["fly", "plan.json", "--wind", "6,x"], "--wind '6,x'"),
-    (["fly", "plan.json", "--wind", "nan,2"], "wind_north_mps must be a finite number"),
-    (["fly", "plan.json", "--wind", "30,2"], "above 30 m/s"),
-    (["fly", "plan.json", "--gust", "-1"], "gust_mps"),
-    (["fly", "plan.json", "--gust", "inf"], "gust_mps"),
-    (["fly", "plan.json", "--wind", "6,2", "--autopilot", "udpin:127.0.0.1:14540"], "external simulator"),
-    (["fly", "plan.json", "--gust", "3", "--autopilot", "udpin:127.0.0.1:14540"], "external simulator"),
-    (["export-qgc", "absent.json", "-o", "x.plan"], "no such plan file"),
-    (["import-qgc", "bad.json"], "not a QGroundControl plan"),
+    ("fly absent.json", "no such plan file"),
+    ("fly bad.json", "not valid JSON"),
+    ("fly plan.json --origin 95,8", "latitude"),
+    ("fly plan.json --signing-key absent.key", "absent.key"),
+    ("fly plan.json --signing-key short.key", "32 raw bytes"),
+    ("fly plan.json --tolerance nonsense=1", "unknown name"),
+    ("fly plan.json --tolerance position_m=-1", "position_m"),
+    ("fly plan.json --speedup 0", "speedup"),
+    ("fly plan.json --wind 6", "--wind '6'"),
+    ("fly plan.json --wind 6,x", "--wind '6,x'"),
+    ("fly plan.json --wind nan,2", "wind_north_mps must be a finite number"),
+    ("fly plan.json --wind 30,2", "above 30 m/s"),
+    ("fly plan.json --gust -1", "gust_mps"),
+    ("fly plan.json --gust inf", "gust_mps"),
+    ("fly plan.json --wind 6,2 --autopilot udpin:127.0.0.1:14540", "external simulator"),
+    ("fly plan.json --gust 3 --autopilot udpin:127.0.0.1:14540", "external simulator"),
+    ("export-qgc absent.json -o x.plan", "no such plan file"),
+    ("import-qgc bad.json", "not a QGroundControl plan"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, straight_doc, args, fragment):
     (tmp_path / "plan.json").write_text(json.dumps(straight_doc))
     (tmp_path / "bad.json").write_text("{\"fileType\": 3")
-    if "import-qgc" in args:
+    if args.startswith("import-qgc"):
         (tmp_path / "bad.json").write_text("{\"fileType\": 3}")
     (tmp_path / "short.key").write_bytes(b"123")
-    run = _cli(args, tmp_path, timeout=60)
+    run = _cli(args.split(), tmp_path, timeout=60)
     assert run.returncode == 2, (run.stdout, run.stderr)
     assert fragment in run.stderr and run.stderr.count("\n") == 1 and "Traceback" not in run.stderr
 

@@ -189,94 +189,95 @@ def _assert_refused_in_one_line(proc: subprocess.CompletedProcess, code: int, ne
 SOLVE = "planner solve --set N1=4 --set N2=4 --scheme ben2"
 LONG_NAME = "x" * 256
 
-#: (command line, exit code, what stderr must name): each case once crashed, hung, replaced or
-#: wrote the wrong file, or ignored the value; now one line, and nothing changed.
+#: (command line, what stderr must name): each case once crashed, hung, replaced or wrote the
+#: wrong file, or ignored the value; now it is refused as bad input (exit 2) in one line, and
+#: nothing changed.
 HOSTILE_INPUTS = [
     # outputs: never replace a special file, never write over an input, never a wrong name
-    (f"{SOLVE} -o {{in}}/fifo", 2, "fifo: is a named pipe (FIFO), not a regular file"),
-    (f"{SOLVE} -o {{in}}/new_dir/", 2, "ends with '/'"),
-    (f"{SOLVE} -o {LONG_NAME}", 2, "the file name is longer than the file system allows"),
-    ("planner solve {in}/s.toml -o {in}/s.toml", 2, "s.toml: is also the scenario file of this command"),
-    ("linksim check {in}/plan.json --trials 2000 -o {in}/plan.json", 2, "plan.json: is also the plan file"),
-    ("linksim fly {in}/plan.json -o f.json --tlog f.json", 2, "f.json: is also the flight document"),
-    ("linksim export-qgc {in}/plan.json -o {in}/regfile/x.plan", 2, "regfile is not a directory"),
-    ("linksim export-qgc {in}/plan.json -o {in}/plan.json", 2, "is also the plan file"),
-    ("linksim import-qgc {in}/good.plan -o {in}/good.plan", 2, "is also the QGroundControl plan"),
-    ("verify campaign {in}/evil.toml", 2, "name: '../../etc/x' must be a plain name"),
-    ("verify campaign {in}/absolute.toml", 2, "name: '/tmp/x' must be a plain name"),
-    (f"verify campaign {{in}}/one.toml -o {'d' * 300}", 2, "the directory name is longer than the file system"),
-    ("linksim autopilot --plan {in}/plan.json --events {in}/plan.json", 2, "plan.json: is also the plan file"),
-    ("verify campaign {in}/one.toml -o {in}/user_dir", 2, "user_dir: not empty and not a campaign directory"),
-    ("verify certainty -o /proc/x", 2, "/proc/x: cannot write the price-of-certainty report"),
+    (f"{SOLVE} -o {{in}}/fifo", "fifo: is a named pipe (FIFO), not a regular file"),
+    (f"{SOLVE} -o {{in}}/new_dir/", "ends with '/'"),
+    (f"{SOLVE} -o {LONG_NAME}", "the file name is longer than the file system allows"),
+    ("planner solve {in}/s.toml -o {in}/s.toml", "s.toml: is also the scenario file of this command"),
+    ("linksim check {in}/plan.json --trials 2000 -o {in}/plan.json", "plan.json: is also the plan file"),
+    ("linksim fly {in}/plan.json -o f.json --tlog f.json", "f.json: is also the flight document"),
+    ("linksim export-qgc {in}/plan.json -o {in}/regfile/x.plan", "regfile is not a directory"),
+    ("linksim export-qgc {in}/plan.json -o {in}/plan.json", "is also the plan file"),
+    ("linksim import-qgc {in}/good.plan -o {in}/good.plan", "is also the QGroundControl plan"),
+    ("verify campaign {in}/evil.toml", "name: '../../etc/x' must be a plain name"),
+    ("verify campaign {in}/absolute.toml", "name: '/tmp/x' must be a plain name"),
+    (f"verify campaign {{in}}/one.toml -o {'d' * 300}", "the directory name is longer than the file system"),
+    ("linksim autopilot --plan {in}/plan.json --events {in}/plan.json", "plan.json: is also the plan file"),
+    ("verify campaign {in}/one.toml -o {in}/user_dir", "user_dir: not empty and not a campaign directory"),
+    ("verify certainty -o /proc/x", "/proc/x: cannot write the price-of-certainty report"),
     # inputs: regular files only (no hang), strict JSON and TOML, capped sizes
-    ("planner check {in}/fifo", 2, "fifo: is a named pipe (FIFO); a plan file must be a regular file"),
-    ("linksim check {in}/fifo", 2, "fifo: is a named pipe (FIFO)"),
-    ("planner scenario {in}/fifo", 2, "fifo: is a named pipe (FIFO); a scenario file must be"),
-    ("planner check {in}/plan.json --sign-key {in}/fifo", 2, "a key file must be a regular file"),
-    ("linksim autopilot --signing-key {in}/fifo", 2, "fifo: is a named pipe (FIFO); a signing key file must be a "
+    ("planner check {in}/fifo", "fifo: is a named pipe (FIFO); a plan file must be a regular file"),
+    ("linksim check {in}/fifo", "fifo: is a named pipe (FIFO)"),
+    ("planner scenario {in}/fifo", "fifo: is a named pipe (FIFO); a scenario file must be"),
+    ("planner check {in}/plan.json --sign-key {in}/fifo", "a key file must be a regular file"),
+    ("linksim autopilot --signing-key {in}/fifo", "fifo: is a named pipe (FIFO); a signing key file must be a "
                                                    "regular file"),
-    ("linksim fly {in}/plan.json --signing-key /dev/zero", 2, "/dev/zero: is a character device; a signing key file"),
-    ("planner check /dev/zero", 2, "/dev/zero: is a character device; a plan file must be a regular file"),
-    ("linksim check /dev/zero --sign-key /dev/zero", 2, "/dev/zero: is a character device"),
-    ("planner check {in}/dup_plan.json", 2, "'alpha' is given more than once in one object"),
-    ("linksim check {in}/dup_plan.json", 2, "'alpha' is given more than once"),
-    ("planner check {in}/bigint_plan.json", 2, "'P_S/0' is infinite (Infinity, or a number too large"),
-    ("linksim check {in}/bigint_plan.json", 2, "'P_S/0' is infinite"),
-    ("linksim export-qgc {in}/bigint_plan.json -o x.plan", 2, "'P_S/0' is infinite"),
-    ("linksim import-qgc {in}/bigint.plan", 2, "'mission/plannedHomePosition/0' is infinite"),
-    ("planner check {in}/huge_plan.json", 2, "'waypoints' has 1,000,001 entries; a plan has at most 2,001"),
-    ("planner scenario {in}/bigint.toml", 2, "bigint.toml: not valid TOML (an integer of thousands of digits"),
-    ("planner scenario {in}/int65.toml", 2, "key 'N1': integer out of range (TOML integers are 64-bit)"),
-    ("planner scenario {in}/deep.toml", 2, "deep.toml: not valid TOML (nested too deeply)"),
-    ("verify campaign {in}/deep.toml", 2, "deep.toml: not valid TOML (nested too deeply)"),
+    ("linksim fly {in}/plan.json --signing-key /dev/zero", "/dev/zero: is a character device; a signing key file"),
+    ("planner check /dev/zero", "/dev/zero: is a character device; a plan file must be a regular file"),
+    ("linksim check /dev/zero --sign-key /dev/zero", "/dev/zero: is a character device"),
+    ("planner check {in}/dup_plan.json", "'alpha' is given more than once in one object"),
+    ("linksim check {in}/dup_plan.json", "'alpha' is given more than once"),
+    ("planner check {in}/bigint_plan.json", "'P_S/0' is infinite (Infinity, or a number too large"),
+    ("linksim check {in}/bigint_plan.json", "'P_S/0' is infinite"),
+    ("linksim export-qgc {in}/bigint_plan.json -o x.plan", "'P_S/0' is infinite"),
+    ("linksim import-qgc {in}/bigint.plan", "'mission/plannedHomePosition/0' is infinite"),
+    ("planner check {in}/huge_plan.json", "'waypoints' has 1,000,001 entries; a plan has at most 2,001"),
+    ("planner scenario {in}/bigint.toml", "bigint.toml: not valid TOML (an integer of thousands of digits"),
+    ("planner scenario {in}/int65.toml", "key 'N1': integer out of range (TOML integers are 64-bit)"),
+    ("planner scenario {in}/deep.toml", "deep.toml: not valid TOML (nested too deeply)"),
+    ("verify campaign {in}/deep.toml", "deep.toml: not valid TOML (nested too deeply)"),
     # validation matches the solver: refused before any solve, the key named
-    (f"{SOLVE} --set sigma2_dB=4000", 2, "key 'sigma2_dB': must lie in [-300, 300] dB, got 4000"),
-    (f"{SOLVE} --set sigma2_dB=1e10", 2, "key 'sigma2_dB': must lie in [-300, 300] dB"),
-    (f"{SOLVE} --set T=1e308", 2, "key 'T': must be <= 100000"),
-    (f"{SOLVE} --set q_F=0,350", 2, "q_F: the final position must differ from the initial one"),
-    (f"{SOLVE} --set eta=1000", 2, "key 'eta': must be <= 10"),
-    (f"{SOLVE} --set U_tip=1e300", 2, "key 'U_tip': must be <= 1000"),
-    (f"{SOLVE} --set a_max=1e-300", 2, "key 'a_max': must be >= 0.01"),
-    (f"{SOLVE} --set q_W=1e300,0", 2, "key 'q_W': coordinates must lie within"),
-    ("planner solve --set N1=100000", 2, "key 'N1': must be <= 1000, got 100000"),
-    (f"planner solve --set N1={'9' * 5000}", 2, "--set 'N1': an integer of 5000 digits is out of range"),
-    ("planner solve --certify 99999999999999999999999", 2, "--certify: trials must lie in 1..1,000,000,000,000"),
-    ("planner solve --T-range 50 100", 2, "--T-range: only used with --optimize-T"),
-    ("linksim check {in}/plan.json --trials 99999999999999999999", 2, "setting 'trials': 99,999,999,999,999,999,999 "
+    (f"{SOLVE} --set sigma2_dB=4000", "key 'sigma2_dB': must lie in [-300, 300] dB, got 4000"),
+    (f"{SOLVE} --set sigma2_dB=1e10", "key 'sigma2_dB': must lie in [-300, 300] dB"),
+    (f"{SOLVE} --set T=1e308", "key 'T': must be <= 100000"),
+    (f"{SOLVE} --set q_F=0,350", "q_F: the final position must differ from the initial one"),
+    (f"{SOLVE} --set eta=1000", "key 'eta': must be <= 10"),
+    (f"{SOLVE} --set U_tip=1e300", "key 'U_tip': must be <= 1000"),
+    (f"{SOLVE} --set a_max=1e-300", "key 'a_max': must be >= 0.01"),
+    (f"{SOLVE} --set q_W=1e300,0", "key 'q_W': coordinates must lie within"),
+    ("planner solve --set N1=100000", "key 'N1': must be <= 1000, got 100000"),
+    (f"planner solve --set N1={'9' * 5000}", "--set 'N1': an integer of 5000 digits is out of range"),
+    ("planner solve --certify 99999999999999999999999", "--certify: trials must lie in 1..1,000,000,000,000"),
+    ("planner solve --T-range 50 100", "--T-range: only used with --optimize-T"),
+    ("linksim check {in}/plan.json --trials 99999999999999999999", "setting 'trials': 99,999,999,999,999,999,999 "
      "is more than max_trials"),
-    ("linksim check {in}/plan.json --rho-dB 1e308", 2, "setting 'rho_dB': must be <= 100 dB"),
-    ("verify campaign {in}/mc64.toml -o out", 2, "[montecarlo] workers: 64 is more than this machine's"),
-    ("verify certainty --workers 64", 2, "--workers: 64 is more than this machine's"),
-    ("linksim check {in}/plan.json --halfwidth 1e-300", 2, "setting 'halfwidth': must lie in [1e-06, 0.5)"),
-    ("linksim check {in}/plan.json --warden finite --finite-n 99999999999999999999", 2,
+    ("linksim check {in}/plan.json --rho-dB 1e308", "setting 'rho_dB': must be <= 100 dB"),
+    ("verify campaign {in}/mc64.toml -o out", "[montecarlo] workers: 64 is more than this machine's"),
+    ("verify certainty --workers 64", "--workers: 64 is more than this machine's"),
+    ("linksim check {in}/plan.json --halfwidth 1e-300", "setting 'halfwidth': must lie in [1e-06, 0.5)"),
+    ("linksim check {in}/plan.json --warden finite --finite-n 99999999999999999999",
      "setting 'finite_samples': sample counts must be <= 1e+09"),
-    ("linksim fly {in}/plan.json --gps-noise 1e308", 2, "gps_noise_h_m: at most 1000"),
-    ("linksim fly {in}/plan.json --vehicle-accel 1e308", 2, "vehicle_accel_mps2: at most 1000"),
-    ("linksim autopilot --v-max 1e308", 2, "v_max must be at most 1000"),
-    ("linksim autopilot --takeoff-alt 1e308", 2, "'takeoff_alt' must be at most 10000 m"),
-    ("linksim autopilot --events {in}/fifo", 2, "fifo: is a named pipe (FIFO), not a regular file; cannot write the "
+    ("linksim fly {in}/plan.json --gps-noise 1e308", "gps_noise_h_m: at most 1000"),
+    ("linksim fly {in}/plan.json --vehicle-accel 1e308", "vehicle_accel_mps2: at most 1000"),
+    ("linksim autopilot --v-max 1e308", "v_max must be at most 1000"),
+    ("linksim autopilot --takeoff-alt 1e308", "'takeoff_alt' must be at most 10000 m"),
+    ("linksim autopilot --events {in}/fifo", "fifo: is a named pipe (FIFO), not a regular file; cannot write the "
      "event log there"),
-    ("linksim autopilot --wind 1e308,1e308", 2, "wind: at most 70 m/s"),
-    ("linksim autopilot --gust 1e9", 2, "gust_std must be at most 30 m/s"),
-    ("linksim fly {in}/plan.json --speedup 1e9", 2, "speedup: our mock runs at most 10000 times real time"),
-    ("linksim import-qgc {in}/unknown_command.plan", 2, "item 3: command 31337 (unknown to MAVLink) is not one"),
-    ("linksim export-waypoints {in}/plan.json -o w.waypoints --fence-output /dev/full", 2,
+    ("linksim autopilot --wind 1e308,1e308", "wind: at most 70 m/s"),
+    ("linksim autopilot --gust 1e9", "gust_std must be at most 30 m/s"),
+    ("linksim fly {in}/plan.json --speedup 1e9", "speedup: our mock runs at most 10000 times real time"),
+    ("linksim import-qgc {in}/unknown_command.plan", "item 3: command 31337 (unknown to MAVLink) is not one"),
+    ("linksim export-waypoints {in}/plan.json -o w.waypoints --fence-output /dev/full",
      "/dev/full: cannot write (No space left on device)"),  # and no mission file left without its fence
-    ("verify report {in}/no_runs_table", 2, "table 'runs' is missing: not a usable campaign store"),
-    ("verify report {in}/corrupt_row", 2, "column 'metrics' is not valid JSON: the store is corrupt"),
-    ("verify report {in}/metrics_without_cse", 2, "campaign.sqlite: run "),
-    ("verify report {in}/metrics_without_cse", 2, "column 'metrics' lacks the number 'cse': the store is corrupt"),
-    ("verify report {in}/unknown_verdict", 2, "column 'verdicts' gives 'MAYBE' for 'planner:speed', not a verdict"),
+    ("verify report {in}/no_runs_table", "table 'runs' is missing: not a usable campaign store"),
+    ("verify report {in}/corrupt_row", "column 'metrics' is not valid JSON: the store is corrupt"),
+    ("verify report {in}/metrics_without_cse", "campaign.sqlite: run "),
+    ("verify report {in}/metrics_without_cse", "column 'metrics' lacks the number 'cse': the store is corrupt"),
+    ("verify report {in}/unknown_verdict", "column 'verdicts' gives 'MAYBE' for 'planner:speed', not a verdict"),
 ]
 
 
-@pytest.mark.parametrize("command, code, needle", HOSTILE_INPUTS, ids=[c[0][:60] for c in HOSTILE_INPUTS])
-def test_hostile_input_is_one_line_bounded_and_changes_nothing(inputs, tmp_path, command, code, needle):
+@pytest.mark.parametrize("command, needle", HOSTILE_INPUTS, ids=[c[0][:60] for c in HOSTILE_INPUTS])
+def test_hostile_input_is_one_line_bounded_and_changes_nothing(inputs, tmp_path, command, needle):
     package, *args = command.format(**{"in": inputs}).split()
     before = _snapshot(inputs)
     bound = 10 * load_factor()  # 10 s on an idle machine, scaled by how starved this one is now
     proc = _run(package, *args, cwd=tmp_path, timeout=bound)  # a hang fails here
-    _assert_refused_in_one_line(proc, code, needle, tmp_path)
+    _assert_refused_in_one_line(proc, 2, needle, tmp_path)
     assert _snapshot(inputs) == before  # nothing replaced, written or left behind among the inputs
 
 
