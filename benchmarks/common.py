@@ -4,6 +4,8 @@ benchmark writes its result (a JSON document and its Markdown rendering side by 
 from __future__ import annotations
 
 import json
+import os
+import platform
 from pathlib import Path
 
 from foundation.io import write_text_atomic
@@ -32,3 +34,17 @@ def json_with_token(doc, where: tuple, token: str) -> str:
         parent = parent[key]
     parent[where[-1]] = "@TOKEN@"
     return json.dumps(doc).replace('"@TOKEN@"', token)
+
+
+def machine() -> dict:
+    """The machine a benchmark runs on, as its result records it: platform, Python version, CPUs
+    and the 1-minute load average at the start."""
+    return {"platform": platform.platform(), "python": platform.python_version(), "cpus": os.cpu_count(),
+            "load_start": os.getloadavg()[0]}
+
+
+def machine_sentence(m: dict) -> str:
+    """The results header's words on the machine ``m`` (:func:`machine`): its cores are shared
+    with other jobs, so its load is part of every wall time."""
+    return (f"{m['platform']}, Python {m['python']}, {m['cpus']} CPUs shared with other jobs, load average "
+            f"at the start {m['load_start']:.2f}")

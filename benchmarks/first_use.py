@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import resource
 import subprocess
 import sys
@@ -27,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import RESULTS, ROOT, write_result
+from benchmarks.common import RESULTS, ROOT, machine, machine_sentence, write_result
 
 CHECK_TARGET_PER_CORE = 10e6
 FLY_TARGET_S = 30.0
@@ -81,9 +80,8 @@ def fly_runs(plan: Path, work: Path, flights: int) -> list[dict]:
 def _markdown(result: dict) -> str:
     m = result["machine"]
     lines = ["# First-use benchmark: `linksim check` and `linksim fly` on the flight-ready default plan", "",
-             f"flight-ready default prop plan (`planner solve --flight-ready`, N1 = N2 = 50); {m['platform']}, {m['cpus']} CPUs, load average at the start "
-             f"{m['load_start']:.2f} (the machine's cores are shared with other jobs: wall times include "
-             f"waiting for a core, CPU time does not).", "",
+             f"flight-ready default prop plan (`planner solve --flight-ready`, N1 = N2 = 50); "
+             f"{machine_sentence(m)} (wall times include waiting for a core, CPU time does not).", "",
              f"## `python -m linksim check plan.json --warden paper --trials 1000000` (target >= "
              f"{CHECK_TARGET_PER_CORE / 1e6:.0f} M samples/s per core)", "",
              "| workers | samples | verdict | wall (s) | CPU (s) | load | M samples/s per core (wall) | "
@@ -114,13 +112,12 @@ def main() -> int:
     parser.add_argument("--flights", type=int, default=3, help="flights at the default speed-up (default 3)")
     parser.add_argument("-o", "--output", default=str(RESULTS))
     args = parser.parse_args()
-    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "load_start": os.getloadavg()[0]}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         plan = work / "plan.json"  # solved as a user solves a plan for flight
         subprocess.run([sys.executable, "-m", "planner", "solve", "--flight-ready", "-o", str(plan)],
                        cwd=ROOT, check=True, capture_output=True, timeout=600)
-        result = {"machine": machine, "check": check_runs(plan, work), "fly": fly_runs(plan, work, args.flights)}
+        result = {"machine": machine(), "check": check_runs(plan, work), "fly": fly_runs(plan, work, args.flights)}
     write_result(Path(args.output), "first_use", result, _markdown(result))
     print(_markdown(result))
     return 0

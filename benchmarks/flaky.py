@@ -21,7 +21,6 @@ import argparse
 import json
 import multiprocessing
 import os
-import platform
 import signal
 import subprocess
 import sys
@@ -32,7 +31,7 @@ import xml.etree.ElementTree as ET
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from benchmarks.common import RESULTS, ROOT
+from benchmarks.common import RESULTS, ROOT, machine, machine_sentence
 
 #: The end-to-end tests: a mock autopilot (in-process or a subprocess) and a real client.
 DEFAULT_TESTS = ("tests/test_mavlink_faults.py", "tests/test_mavlink_mavsdk.py", "tests/test_flight_fly.py",
@@ -194,7 +193,7 @@ def write_markdown(doc: dict, path: Path) -> None:
     load = doc["load"]
     lines = ["# Stress harness: end-to-end MAVLink/flight tests on a busy machine", "",
              *([doc["note"], ""] if doc.get("note") else []),
-             f"{doc['machine']['python']}, {doc['machine']['cpus']} CPUs shared with other users; "
+             f"{machine_sentence(doc['machine'])}; "
              f"{doc['hogs']} CPU hog process(es) started here for the whole session, "
              f"{doc['workers']} pytest run(s) side by side; {doc['runs']} runs; commit {doc['commit']}.", "",
              f"Load while measuring (sampled every {doc['load_period_s']:g} s, {load['samples']} samples): "
@@ -281,7 +280,7 @@ def main(argv=None) -> int:
     doc = {
         "benchmark": "flaky", "commit": args.commit or _commit(), "runs": args.runs, "workers": args.workers, "hogs": args.hogs,
         "tests_selected": tests, "k": deselect,
-        "machine": {"python": f"Python {platform.python_version()}", "cpus": os.cpu_count()},
+        "machine": machine(),
         "load_period_s": args.load_period_s, "load": sampler.summary(), "wall_s": round(wall, 1),
         "run_wall_s": {"min": min(run_walls), "mean": round(sum(run_walls) / len(run_walls), 1), "max": max(run_walls)},
         "runs_detail": [{k: v for k, v in r.items() if k != "tests"} for r in runs],

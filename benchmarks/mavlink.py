@@ -21,13 +21,11 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
-import platform
 import statistics
 import sys
 import time
 
-from benchmarks.common import RESULTS, write_result
+from benchmarks.common import RESULTS, machine, machine_sentence, write_result
 from linksim.mavproto.dialect import mavlink
 from linksim.mock_autopilot.autopilot import MockAutopilot
 from linksim.mock_autopilot.launch import launch_autopilot
@@ -184,9 +182,7 @@ def free_running_rate(items, sim_seconds: float = 140.0) -> dict:
 def main() -> int:
     plan, slot_items = plan_mission()
     hundred = waypoint_mission(100)
-    out = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
-                       "load_avg_1min": round(os.getloadavg()[0], 2)},
-           "upload": {}, "flight": {}}
+    out = {"machine": machine(), "upload": {}, "flight": {}}
     for label, items in (("100 waypoints", hundred), (f"100-slot plan ({len(slot_items)} items)", slot_items)):
         for speedup in (1.0, 50.0):
             out["upload"][f"{label}, pymavlink, speed-up {speedup:g}"] = summary(upload_pymavlink(items, speedup))
@@ -215,8 +211,7 @@ def main() -> int:
 
 def render(out: dict) -> str:
     lines = ["# Mock autopilot benchmark", "",
-             f"Python {out['machine']['python']}, {out['machine']['cpus']} CPUs (shared), "
-             f"1-min load average at start {out['machine']['load_avg_1min']}.", "",
+             f"{machine_sentence(out['machine'])}.", "",
              "## Mission upload over loopback UDP", "", "| mission, client, vehicle speed-up | median (s) | max (s) | runs |",
              "|---|---|---|---|"]
     for key, v in out["upload"].items():

@@ -18,14 +18,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import RESULTS, ROOT, write_result
+from benchmarks.common import RESULTS, ROOT, machine, machine_sentence, write_result
 
 TARGET_PER_CORE = 10e6
 
@@ -125,8 +124,7 @@ def main(argv=None) -> int:
     per_core_1 = [r["samples_per_s_per_core"] for r in throughput if r["workers"] == 1]
     result = {
         "benchmark": "montecarlo",
-        "machine": {"platform": platform.platform(), "processor": platform.processor(),
-                    "cpus": os.cpu_count(), "load_average": os.getloadavg()},
+        "machine": machine(),
         "software": software_versions(),
         "plan": "default prop plan (N1 = N2 = 50)",
         "target_samples_per_s_per_core": TARGET_PER_CORE,
@@ -139,7 +137,7 @@ def main(argv=None) -> int:
         "numpy_version": np.__version__,
         "note": "A sample is one trial in one slot (one H0 and one H1 decision of the warden). "
                 "Wall times include generator set-up, process start-up and tally merging. The "
-                "machine's two cores are shared with other jobs (see load_average), so the wall "
+                "machine's two cores are shared with other jobs (see machine.load_start), so the wall "
                 "speed-up of two workers understates them; samples per CPU-second (this process "
                 "and its workers) is the per-core speed independent of that load.",
     }
@@ -150,8 +148,7 @@ def main(argv=None) -> int:
 
 def markdown(r: dict) -> str:
     lines = ["# Monte-Carlo verifier benchmark", "",
-             f"{r['plan']}; {r['machine']['platform']}, {r['machine']['cpus']} CPUs, load average "
-             f"{', '.join(f'{x:.2f}' for x in r['machine']['load_average'])}; numpy {r['numpy_version']}.",
+             f"{r['plan']}; {machine_sentence(r['machine'])}; numpy {r['numpy_version']}.",
              "", "## Throughput (target >= 10 M samples/s per core)", "",
              "| warden | placement | workers | samples | wall (s) | CPU (s) | M samples/s | "
              "M samples/s per core (wall) | M samples per CPU-second |",
