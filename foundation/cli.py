@@ -142,3 +142,16 @@ def integrity_args(p: argparse.ArgumentParser) -> None:
                         "instead of refusing it; the result says so")
     p.add_argument("--sign-key", metavar="FILE",
                    help="verify the plan's HMAC signature with this key file (refused if it does not match)")
+
+
+def mavlink_key_arg(p: argparse.ArgumentParser) -> None:
+    """``--signing-key``: the MAVLink 2 signing key of a command that talks MAVLink (``linksim fly``
+    and ``linksim autopilot``)."""
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="sign every message with this MAVLink 2 key (32 raw bytes or 64 hex digits)")
+
+
+def mock_seed_arg(p: argparse.ArgumentParser) -> None:
+    """``--seed``: the seed of the mock autopilot's randomness (``linksim autopilot``, and
+    ``linksim fly`` for the mock it starts)."""
+    p.add_argument("--seed", type=int, default=0, help="seed of wind and GPS noise (default 0)")

@@ -29,14 +29,22 @@ from verify.store import StoreError
 _QUICK_SOLVES = "change the base scenario (e.g. --set N1=20 --set N2=20 for quick, smaller solves)"
 
 
+def _executor_args(p: argparse.ArgumentParser, workers_help: str) -> None:
+    """``--workers``, ``--executor`` and ``--scheduler``: where a command's runs or solves execute.
+    The workers are checked against the cores only for a local pool (:func:`_check_local_workers`)."""
+    p.add_argument("--workers", type=positive_int, metavar="K", help=workers_help)
+    p.add_argument("--executor", choices=EXECUTORS, default="local",
+                   help="local: a process pool on this machine (default); dask: Dask distributed")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="with --executor dask: an existing scheduler (default: a LocalCluster on 127.0.0.1)")
+
+
 def _sweep_command(subparsers, name: str, help: str, description: str, output: str, set_help: str) -> None:
     """A command that solves many scenario points on an executor and writes its report into
     ``-o DIR`` (default ``output``): paper, certainty, flight-price."""
     p = subparsers.add_parser(name, help=help, description=description)
     p.add_argument("-o", "--output", default=output, metavar="DIR", help=f"output directory (default {output})")
-    p.add_argument("--workers", type=positive_int, metavar="K", help="parallel solves (default: all cores)")
-    p.add_argument("--executor", choices=EXECUTORS, default="local")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT")
+    _executor_args(p, "parallel solves (default: all cores)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides", help=set_help)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -52,12 +60,7 @@ def _campaign_command(subparsers) -> None:
                            "or with --resume the campaign stored in DIR")
     camp.add_argument("-o", "--output", metavar="DIR",
                       help="output directory (default: verify-runs/<name>-<date>-<time>; required with --resume)")
-    camp.add_argument("--workers", type=positive_int, metavar="K",
-                      help="parallel runs (default: all cores; with --scheduler: the cluster's threads)")
-    camp.add_argument("--executor", choices=EXECUTORS, default="local",
-                      help="local: a process pool on this machine (default); dask: Dask distributed")
-    camp.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                      help="with --executor dask: an existing scheduler (default: a LocalCluster on 127.0.0.1)")
+    _executor_args(camp, "parallel runs (default: all cores; with --scheduler: the cluster's threads)")
     camp.add_argument("--resume", action="store_true",
                       help="continue the campaign in DIR: finished runs are kept, unfinished ones are re-run")
     camp.add_argument("--retry-failed", action="store_true",

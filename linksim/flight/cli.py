@@ -15,7 +15,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from foundation.cli import ExitCode, bad_input, integrity_args, plan_command, verdict_exit_code
+from foundation.cli import (ExitCode, bad_input, integrity_args, mavlink_key_arg, mock_seed_arg, plan_command,
+                           verdict_exit_code)
 #: Simulated-clock rate of our own mock unless --speedup says otherwise: the default plan then
 #: flies in about 15 s wall and offboard setpoints keep the slot clock on 2 busy cores (every
 #: flight measured at 20x passed; at a load of 6, 30x missed the clock in one flight of two, 10x
@@ -74,14 +75,13 @@ def _register_fly(subparsers) -> None:
                           "timed mission (waypoint following: the vehicle's own guidance sets the pace)")
     fly.add_argument("--flavor", choices=("px4", "ardupilot"), default="px4",
                      help="firmware flavour of our own mock (ignored with --autopilot)")
-    fly.add_argument("--signing-key", metavar="FILE",
-                     help="sign every message with this MAVLink 2 key (32 raw bytes or 64 hex digits)")
+    mavlink_key_arg(fly)
     _frame_args(fly)
     fly.add_argument("--speedup", type=float, default=None, metavar="K",
                      help=f"our mock's simulated clock runs K times faster than real time (default "
                           f"{DEFAULT_MOCK_SPEEDUP:g}; 1 = real time; ignored with --autopilot, which flies "
                           f"in real time)")
-    fly.add_argument("--seed", type=int, default=0, help="our mock's random seed (default 0)")
+    mock_seed_arg(fly)
     fly.add_argument("--vehicle-accel", type=float, default=5.0, metavar="M/S2",
                      help="the vehicle's horizontal acceleration limit (default 5, PX4's MPC_ACC_HOR_MAX): "
                           "our mock is started with it; the offboard reference is shaped to it")

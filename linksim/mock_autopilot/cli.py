@@ -11,7 +11,7 @@ import signal
 import sys
 import threading
 
-from foundation.cli import bad_input
+from foundation.cli import bad_input, mavlink_key_arg, mock_seed_arg
 
 
 def register(subparsers, vehicle_source=None) -> None:
@@ -37,10 +37,8 @@ def register(subparsers, vehicle_source=None) -> None:
                         "without signing, e.g. MAVSDK); repeatable")
     p.add_argument("--speedup", type=float, default=1.0, metavar="K",
                    help="run the simulated clock K times faster than real time (default 1)")
-    p.add_argument("--signing-key", metavar="FILE",
-                   help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits): --url links "
-                        "then require signed messages")
-    p.add_argument("--seed", type=int, default=0, help="seed of wind and GPS noise (default 0)")
+    mavlink_key_arg(p)
+    mock_seed_arg(p)
     p.add_argument("--origin", metavar="LAT,LON,ALT",
                    help="home/origin in degrees and m AMSL (default PX4 SITL's 47.397742,8.545594,488)")
     if vehicle_source is not None:
