@@ -100,9 +100,7 @@ _TABLES = {
 def parameter_specs(flavor: Flavor) -> list[ParamSpec]:
     """The parameters of ``flavor``, in the order PARAM_REQUEST_LIST sends them (:data:`_TABLES`)."""
     specs = []
-    for row in _TABLES[Flavor(flavor)].split("\n"):
-        if not row.strip():
-            continue
+    for row in _TABLES[Flavor(flavor)].strip().splitlines():
         name, ptype, setting, scale, accepts = row.split()
         owner, field = setting.split(".")
         spec = ParamSpec(name, {"REAL32": REAL32, "INT32": INT32}[ptype], owner, field, float(scale))
