@@ -161,9 +161,10 @@ def _fmt(value, digits=2) -> str:
 RANDOM_DESIGN = (
     "*Best random* is the best φ the same AO (Prop's settings, run to convergence) reaches from K "
     "random smooth feasible starts of seed s, and its median and quartiles: phase 1 flies from q_I "
-    "over a random bend to a hub drawn uniformly in a disk around the midpoint of q_S and q̂_W (radius "
-    "|q_S − q̂_W|); phase 2 flies from the hub onto a circle of random radius (10 m to 40 % of "
-    "|q_D − q_F|) centred within half its radius of q_D, round it 0.25 to 2 times in a random "
+    "over a random bend to a hub drawn on the segment from the midpoint of q_S and q̂_W to q_D, "
+    "moved within 30 % of its length; phase 2 flies from the hub onto a circle of log-uniform radius "
+    "(the tightest turn at the minimum-power speed to 40 % of |q_D − q_F|) centred within its radius "
+    "plus 30 m of q_D, round it 0.25 up to the turns half of T would fly at that speed, in a random "
     "direction, and on to q_F; the polyline is rounded (Chaikin), laid out in N1 and N2 equal steps, "
     "pulled toward the straight line where it is too long for V_max, α is drawn uniformly in the "
     "interval where both phases respect V_max, and the closest trajectory meeting V_max and a_max at "

@@ -9,13 +9,15 @@ A random start (:func:`random_start`) is drawn as follows, every number from one
 ``numpy.random.Generator``:
 
 - **phase 1** flies from q_I over a *bend* point (the chord's midpoint pushed sideways by up to
-  40 % of the chord, either side) to a *hub* drawn uniformly in a disk around the midpoint of
-  q_S and q̂_W whose radius is |q_S - q̂_W| (at least 50 m) — where the relay hears S and jams W;
-- **phase 2** flies from the hub to a *loop*: a circle whose centre is drawn uniformly within
-  half its radius of q_D and whose radius is drawn uniformly between 10 m and 40 % of
-  |q_D - q_F| (at least 20 m); it enters the circle at the point nearest the hub, goes round it
-  a random 0.25 to 2 times, clockwise or counter-clockwise with equal chance, and leaves it
-  for q_F;
+  40 % of the chord, either side) to a *hub*: a point drawn uniformly on the segment from the
+  midpoint of q_S and q̂_W (where the relay hears S and jams W) to q_D, moved by a uniform draw
+  in a disk of 30 % of that segment's length;
+- **phase 2** flies from the hub to a *loop*: a circle whose radius is drawn log-uniformly
+  between the tightest turn at the minimum-power speed (v²/a_max, 5 m without a limit) and
+  40 % of |q_D - q_F|, and whose centre is drawn uniformly in a disk of that radius plus 30 m
+  around q_D; it enters the circle at the point nearest the hub, goes round it a uniform 0.25
+  to n times (n: the turns that half of T at the minimum-power speed would fly, at least 1),
+  clockwise or counter-clockwise with equal chance, and leaves it for q_F;
 - the polyline is rounded by Chaikin corner cutting, split at the point nearest the hub and
   laid out in N1 and N2 equal steps; α is drawn uniformly in the interval where both phases
   respect V_max (:func:`planner.solvers.initial.feasible_alpha_interval`). A path too long for
@@ -33,11 +35,13 @@ says how many). The starts depend on the seed only, never on how many workers ru
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from foundation.processes import stop_pool, worker_pool
-from planner.design import Design, violations
+from planner import model
+from planner.design import Design, propulsion_constants, violations
 from planner.scenario import Scenario
 from planner.solvers import initial
 from planner.solvers.ao import AOSettings
@@ -94,6 +98,12 @@ class RandomStart:
                 f"{abs(s.turns):.2f} turns {way}, shrink {self.shrink:g}, α = {self.design.alpha:.3f}")
 
 
+@lru_cache(maxsize=8)
+def _loiter_speed(scenario: Scenario) -> float:
+    """The minimum-power speed (m/s), within V_max: the speed a loop is best flown at."""
+    return min(model.minimum_power_speed(scenario.energy_model, **propulsion_constants(scenario)), scenario.V_max)
+
+
 def draw_shape(scenario: Scenario, rng: np.random.Generator) -> StartShape:
     """The random numbers of one start (see the module docstring)."""
     sc = scenario
@@ -104,14 +114,19 @@ def draw_shape(scenario: Scenario, rng: np.random.Generator) -> StartShape:
         r, angle = radius * np.sqrt(rng.uniform()), rng.uniform(0.0, 2 * np.pi)
         return r * np.array([np.cos(angle), np.sin(angle)])
 
-    hub = 0.5 * (q_S + q_W) + in_disk(max(np.linalg.norm(q_S - q_W), 50.0))
+    source_side = 0.5 * (q_S + q_W)
+    hub = source_side + rng.uniform() * (q_D - source_side) + in_disk(0.3 * np.linalg.norm(q_D - source_side))
     chord = hub - q_I
     normal = np.array([-chord[1], chord[0]])
     bend = q_I + 0.5 * chord + rng.uniform(-0.4, 0.4) * normal
-    radius = rng.uniform(10.0, max(0.4 * np.linalg.norm(q_F - q_D), 20.0))
-    centre = q_D + in_disk(0.5 * radius)
-    turns = rng.uniform(0.25, 2.0) * rng.choice((-1.0, 1.0))
-    return StartShape(hub=tuple(hub), bend=tuple(bend), centre=tuple(centre), radius=float(radius),
+    v_loiter = _loiter_speed(sc)
+    tightest = v_loiter**2 / sc.a_max if sc.a_max is not None else 5.0
+    widest = max(0.4 * np.linalg.norm(q_F - q_D), 2 * tightest)
+    radius = float(np.exp(rng.uniform(np.log(tightest), np.log(widest))))
+    centre = q_D + in_disk(radius + 30.0)
+    most_turns = max(0.5 * sc.T * v_loiter / (2 * np.pi * radius), 1.0)
+    turns = rng.uniform(0.25, most_turns) * rng.choice((-1.0, 1.0))
+    return StartShape(hub=tuple(hub), bend=tuple(bend), centre=tuple(centre), radius=radius,
                       turns=float(turns))
 
 
