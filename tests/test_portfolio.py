@@ -218,9 +218,10 @@ def test_every_start_runs_to_convergence_and_the_best_is_kept(small_scenario):
     plan = solve_plan(small_scenario, "prop")
     starts = [s for s in plan.starts if s["start"] != "ben2"]
     assert all(s["converged"] for s in starts)
-    # the grafts are those of the best converged starts
+    # the grafts are those of the best converged starts (the source bow, already on the orbit, has none)
     grafts = [s["start"] for s in starts if s["start"].startswith("orbit after")]
-    roots = sorted((s for s in starts if not s["start"].startswith("orbit after")), key=lambda s: -s["cse"])
+    roots = sorted((s for s in starts if not s["start"].startswith("orbit after") and s["start"] != "source bow"),
+                   key=lambda s: -s["cse"])
     assert grafts == [f"orbit after {s['start']}" for s in roots[:len(grafts)]]
     assert 0 < len(grafts) <= portfolio.GRAFTS
     used = [s for s in starts if s["used"]]

@@ -103,6 +103,23 @@ def detour_through_source(scenario: Scenario) -> tuple[np.ndarray, float] | None
     return None
 
 
+def source_bow(scenario: Scenario, hub_fraction: float = 0.2) -> np.ndarray:
+    """Phase 1 bent toward the source: q^I -> q_S -> a hub ``hub_fraction`` of the way from q_D
+    to q̂_W, corners rounded (Chaikin), in N1 equal steps; waypoints q[0..N1] (m).
+
+    Started from the straight line or the S/W detour, the AO leaves phase 1 close to the line
+    q^I -> D; where the covert constraint is tight (small P̂ or ε) a phase 1 bent further toward
+    S, which the AO reaches from this start, is worth up to 0.7 % more (the random-start column
+    of ``benchmarks/results/planner-quality.md``). The hub, close to D on the side of W, is where
+    the phase-1 ends of the converged plans lie; :func:`orbit_path` then takes phase 2 round D.
+    """
+    sc = scenario
+    q_D = sc.point("q_D")
+    hub = q_D + hub_fraction * (sc.point("q_W") - q_D)
+    curve = smooth_polyline([sc.point("q_I"), sc.point("q_S"), hub])
+    return resample_polyline(curve, sc.N1)
+
+
 def orbit_path(scenario: Scenario, alpha: float, orbit_speed: float, transit_speed: float,
                phase1=None) -> np.ndarray:
     """Phase 1 as given (default: straight to the S/W hub), phase 2 over to a circle around q_D,

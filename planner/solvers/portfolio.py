@@ -10,10 +10,13 @@ portfolio of feasible starts and keeps the best:
 - ``detour``: phase 1 through the S/W area, phase 2 over D (:func:`initial.detour_through_source`);
 - ``orbit``: phase 2 circling q_D at the minimum-power speed on the tightest circle a_max allows,
   the transit legs at the maximum-range speed, made flyable by :func:`flyable_trajectory`;
+- ``source bow``: the orbit with phase 1 bent toward q_S (:func:`initial.source_bow`), a basin
+  the other starts miss where the covert constraint is tight (small P̂ or ε);
 - ``warm``: a caller's design, e.g. the neighbouring point's plan inside a sweep.
 
-Two rounds: every start runs its AO to convergence; then the best :data:`GRAFTS` each get an
-orbit graft (their own phase 1, phase 2 on the orbit around q_D), which runs to convergence too.
+Two rounds: every start runs its AO to convergence; then the best :data:`GRAFTS` (not the source
+bow, which flies the orbit already) each get an orbit graft (their own phase 1, phase 2 on the
+orbit around q_D), which runs to convergence too.
 Nothing is dropped on a partial run, so no start that would have won is lost to a racing rule.
 
 Each start is an independent job: the rounds are fixed in advance and a job's result does not
@@ -50,6 +53,7 @@ class StartJob:
     label: str
     design: Design
     hold: bool = False  # α held until the AO converges, then released
+    graft: bool = True  # may get an orbit graft (a start whose phase 2 is the orbit need not)
     result: AOResult | None = None  # the AO's history once run
 
     @property
@@ -181,7 +185,7 @@ def run_portfolio(scenario: Scenario, jobs: list[StartJob], settings: AOSettings
     winner is the highest φ, ties going to the earlier job, whatever ``workers`` is."""
     with _Runner(workers) as runner:
         jobs = runner.map([(scenario, job, settings) for job in jobs])
-        leaders = sorted(range(len(jobs)), key=lambda k: (-jobs[k].cse, k))[:GRAFTS]
+        leaders = sorted((k for k in range(len(jobs)) if jobs[k].graft), key=lambda k: (-jobs[k].cse, k))[:GRAFTS]
         grafts = [g for g in (_graft(scenario, jobs[k]) for k in leaders) if g is not None]
         jobs += runner.map([(scenario, graft, settings) for graft in grafts])
     best = max(range(len(jobs)), key=lambda k: (jobs[k].cse, -k))
@@ -199,6 +203,9 @@ def portfolio(scenario: Scenario, ben2: Design, ben1_alpha: float,
     for label, start in (("detour", detour_start(scenario)), ("orbit", orbit_start(scenario))):
         if start is not None:
             jobs.append(StartJob(label, start))
+    bow = orbit_start(scenario, phase1=initial.source_bow(scenario))
+    if bow is not None:
+        jobs.append(StartJob("source bow", bow, graft=False))
     if warm is not None and not violations(scenario, warm):
         jobs.append(StartJob("warm", warm))
     return jobs
