@@ -75,3 +75,21 @@ def test_prop_runs_the_source_bow_and_is_not_below_its_own_ao_result(small_scena
     assert rows["source bow"]["cse"] == pytest.approx(own.cse, rel=1e-12)
     assert plan.evaluation().cse >= own.cse
     assert "orbit after source bow" not in rows  # it flies the orbit already: no graft
+
+
+def test_the_quality_table_shows_the_random_column_and_flags_prop_below_it():
+    from benchmarks.planner_quality import RANDOM_DESIGN, quality_markdown
+
+    def row(value, prop, best):
+        return {"axis": "T", "value": value, "a_max": 5.0, "prop": prop, "winner": "source bow", "wall_s": 1.0,
+                "iterations": 100, "ben1": {"0.5": 100.0}, "prop_not_below_ben1": True,
+                "random": {"best": best, "starts": 40, "seed": 0, "q1": 90.0, "median": 95.0, "q3": 99.0},
+                "prop_minus_random_pct": 100 * (prop / best - 1), "prop_not_below_random": prop >= best * 0.999}
+
+    results = {"workers": 1, "cpu_count": 2, "load_average_at_end": (1.0, 1.0, 1.0), "baseline_checkout": None,
+               "rows": [row(70.0, 110.0, 110.05), row(100.0, 110.0, 110.5)]}
+    text = quality_markdown(results)
+    assert RANDOM_DESIGN in text
+    assert "| 110.05 (40, 0) | 90.00 / 95.00 / 99.00 | -0.05 % |" in text
+    assert "| 110.50 (40, 0) | 90.00 / 95.00 / 99.00 | -0.45 % **below** |" in text
+    assert "more than 0.1 % below the best random start at 1 of 2" in text
