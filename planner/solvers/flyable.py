@@ -1,6 +1,6 @@
 """The flyable trajectory closest to a target path: speed and acceleration limits restored.
 
-A start built from geometry (an orbit, a detour), or an over-relaxed AO step, may ask for more
+A start built from geometry (an orbit), or an over-relaxed AO step, may ask for more
 speed or acceleration than the scenario allows at a given α. The closest flyable trajectory, in
 the least-squares sense over the waypoints, is a second-order cone program: endpoints fixed,
 |q[n] - q[n-1]| <= δk V_max and the acceleration constraint of the trajectory step at every

@@ -68,46 +68,11 @@ def smooth_polyline(points, iterations: int = 5) -> np.ndarray:
     return pts
 
 
-def _acceleration_ok(scenario: Scenario, waypoints, alpha: float) -> bool:
-    if scenario.a_max is None:
-        return True
-    acc = model.transition_accelerations(waypoints, alpha, scenario.T, scenario.N1, scenario.N2)
-    return bool(np.all(acc <= scenario.a_max))
-
-
-def detour_through_source(scenario: Scenario) -> tuple[np.ndarray, float] | None:
-    """Phase 1 flies q^I -> the S/W area, phase 2 flies on over D to q^F; (waypoints, α).
-
-    The phase-1 target is the midpoint of q_S and q̂_W, where the relay both hears S well and
-    jams W hard; phase 2 passes over q_D. Corners are rounded (Chaikin) and α makes the speed
-    equal in both phases, so an acceleration limit can be met. If the path does not fit the
-    speed and acceleration limits it is pulled toward the straight line; None if it never fits.
-    """
-    sc = scenario
-    q_I, q_F = sc.point("q_I"), sc.point("q_F")
-    hub = 0.5 * (sc.point("q_S") + sc.point("q_W"))
-    via_d = sc.point("q_D")
-    mid = q_I + 0.5 * (q_F - q_I)
-    for shrink in (1.0, 0.75, 0.5, 0.25, 0.1):
-        a = mid + shrink * (hub - mid)
-        d = mid + shrink * (via_d - mid)
-        curve = smooth_polyline([q_I, a, d, q_F])
-        k = int(np.argmin(np.linalg.norm(curve - a, axis=1)))
-        k = min(max(k, 1), len(curve) - 2)
-        waypoints = two_phase_path(sc, curve[:k + 1], curve[k:])
-        lengths = model.segment_lengths(waypoints)
-        alpha = float(lengths[:sc.N1].sum() / lengths.sum())
-        lo, hi = feasible_alpha_interval(sc, waypoints)
-        if lo <= alpha <= hi and 0 < alpha < 1 and _acceleration_ok(sc, waypoints, alpha):
-            return waypoints, alpha
-    return None
-
-
 def source_bow(scenario: Scenario, hub_fraction: float = 0.2) -> np.ndarray:
     """Phase 1 bent toward the source: q^I -> q_S -> a hub ``hub_fraction`` of the way from q_D
     to q̂_W, corners rounded (Chaikin), in N1 equal steps; waypoints q[0..N1] (m).
 
-    Started from the straight line or the S/W detour, the AO leaves phase 1 close to the line
+    Started from the straight line, the AO leaves phase 1 close to the line
     q^I -> D; where the covert constraint is tight (small P̂ or ε) a phase 1 bent further toward
     S, which the AO reaches from this start, is worth up to 0.7 % more (the random-start column
     of ``benchmarks/results/planner-quality.md``). The hub, close to D on the side of W, is where

@@ -7,17 +7,19 @@ portfolio of feasible starts and keeps the best:
 - ``hold α=a``: the straight line split at α = a with α *held* while trajectory and powers
   converge to ξ̂ — that run *is* Ben1 at α = a — then released; one per α of
   :data:`HOLD_ALPHAS` and one at the scheme's Ben1 α, so Prop is never below Ben1 at any of them;
-- ``detour``: phase 1 through the S/W area, phase 2 over D (:func:`initial.detour_through_source`);
-- ``orbit``: phase 2 circling q_D at the minimum-power speed on the tightest circle a_max allows,
-  the transit legs at the maximum-range speed, made flyable by :func:`flyable_trajectory`;
-- ``source bow``: the orbit with phase 1 bent toward q_S (:func:`initial.source_bow`), a basin
-  the other starts miss where the covert constraint is tight (small P̂ or ε);
+- ``source bow``: phase 1 bent toward q_S (:func:`initial.source_bow`), phase 2 on the orbit:
+  circling q_D at the minimum-power speed on the tightest circle a_max allows, the transit legs
+  at the maximum-range speed, made flyable by :func:`flyable_trajectory` — a basin the other
+  starts miss where the covert constraint is tight (small P̂ or ε);
 - ``warm``: a caller's design, e.g. the neighbouring point's plan inside a sweep.
 
 Two rounds: every start runs its AO to convergence; then the best :data:`GRAFTS` (not the source
 bow, which flies the orbit already) each get an orbit graft (their own phase 1, phase 2 on the
 orbit around q_D), which runs to convergence too.
 Nothing is dropped on a partial run, so no start that would have won is lost to a racing rule.
+Two earlier starts are not run: a detour through the S/W area and the orbit with phase 1 straight
+to the S/W hub each won at one of the 46 points of the quality table, by at most 0.04 % over the
+rest of the portfolio, for 17 % of its AO iterations.
 
 Each start is an independent job: the rounds are fixed in advance and a job's result does not
 depend on which process ran it, so the plan is identical for any number of workers.
@@ -40,7 +42,7 @@ from planner.solvers.trajectory import TrajectorySCA
 
 #: α values of the held starts (besides the scheme's Ben1 α).
 HOLD_ALPHAS = (0.2, 0.35)
-#: α of the orbit start.
+#: α of the orbit starts (the source bow; a graft keeps its own α).
 ORBIT_ALPHA = 0.25
 #: Converged starts, the best first, that get an orbit graft in the second round.
 GRAFTS = 2
@@ -90,11 +92,6 @@ def held_start(scenario: Scenario, alpha: float) -> Design | None:
         return None
     design = design_at(scenario, waypoints, alpha)
     return design if not violations(scenario, design) else None
-
-
-def detour_start(scenario: Scenario) -> Design | None:
-    found = initial.detour_through_source(scenario)
-    return None if found is None else design_at(scenario, *found)
 
 
 def joined(first: AOResult, rest: AOResult) -> AOResult:
@@ -200,9 +197,6 @@ def portfolio(scenario: Scenario, ben2: Design, ben1_alpha: float,
         start = held_start(scenario, a)
         if start is not None:
             jobs.append(StartJob(f"hold α={a:g}", start, hold=True))
-    for label, start in (("detour", detour_start(scenario)), ("orbit", orbit_start(scenario))):
-        if start is not None:
-            jobs.append(StartJob(label, start))
     bow = orbit_start(scenario, phase1=initial.source_bow(scenario))
     if bow is not None:
         jobs.append(StartJob("source bow", bow, graft=False))

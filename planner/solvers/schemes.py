@@ -2,9 +2,9 @@
 
 - ``ben2``: the straight-line trajectory fixed; α and powers optimized.
 - ``ben1``: α fixed (default 0.5); trajectory and powers optimized.
-- ``prop``: everything optimized, run from several feasible starts (the Ben2 solution, a detour
-  through the S/W area, the Ben1 solution) keeping the best, so it is never below either
-  benchmark on the same scenario (docs/model.md §8.6).
+- ``prop``: everything optimized, run from a portfolio of feasible starts (the Ben2 solution,
+  Ben1's solutions, the source bow, orbit grafts; :mod:`planner.solvers.portfolio`) keeping the
+  best, so it is never below either benchmark on the same scenario (docs/model.md §8.6).
 """
 
 from __future__ import annotations

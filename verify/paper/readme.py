@@ -82,8 +82,8 @@ Data behind every figure: `data/*.csv`; every solve with its metrics, trace and 
 ### Fig. 2 — convergence
 ![Fig. 2](fig02_convergence.png)
 
-Prop's curve is the AO run of the start Prop kept (Prop runs several starts: Ben2's solution, a
-detour through the S/W area, Ben1's solution — docs/model.md §8.6); its iteration 0 is that start's value.
+Prop's curve is the AO run of the start Prop kept (Prop runs several starts: Ben2's solution,
+Ben1's solutions, the source bow and orbit grafts — docs/model.md §8.6); its iteration 0 is that start's value.
 
 ### Fig. 3 — Prop's trajectory and source power for T ∈ {{{Ts}}} s
 ![Fig. 3](fig03_trajectory_power_T.png)
