@@ -27,6 +27,18 @@ def uniform_disk(center, radius, u_radius, u_angle):
     return center[0] + r * np.cos(theta), center[1] + r * np.sin(theta)
 
 
+def uniform_disk_rows_into(center, radius, u_radius, u_angle, out):
+    """:func:`uniform_disk`'s points, bit for bit, written into the rows of ``out`` (2, m) (x, then
+    y, each contiguous); ``u_radius`` and ``u_angle`` (m,) are overwritten. Returns ``out``, m."""
+    rho = np.sqrt(u_radius, out=u_radius)
+    rho *= radius
+    theta = np.multiply(u_angle, 2.0 * np.pi, out=u_angle)
+    for axis, function in ((0, np.cos), (1, np.sin)):
+        row = np.multiply(function(theta, out=out[axis]), rho, out=out[axis])
+        row += center[axis]
+    return out
+
+
 def uniform_disk_into(center, radius, u_radius, u_angle, out, work):
     """:func:`uniform_disk`'s points for the draws of the inner loops, written into ``out``.
 

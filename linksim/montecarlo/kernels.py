@@ -32,9 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from linksim.montecarlo.disks import uniform_disk, uniform_disk_into
+from linksim.montecarlo.disks import uniform_disk_into, uniform_disk_rows_into
 from linksim.montecarlo.physics import (
-    Radio, link_capacity, phase1_instantaneous_rate, relay_ground_gain, source_warden_mean_gain,
+    Radio, link_capacity, link_capacity_into, phase1_rate_into, relay_ground_gain, relay_ground_gain_into,
+    source_warden_mean_gain,
 )
 from linksim.montecarlo.streams import SHARED, Tally, job_key, generator
 from linksim.montecarlo.wardens import WardenModel, block_detection_error, infinite_sample_threshold
@@ -191,30 +192,30 @@ class WardenJob(_PhaseOneSlots):
         g_pj = [generator(seed, key, block, 1 + s, _V_PJ) for s in range(self.slots)]
         g_x = [generator(seed, key, block, 1 + s, _V_EXTRA) for s in range(self.slots)] if name == "instantaneous" else None
         relay = _RelayDraws(r, self.relay, seed, key, block, chunk)
-        xy_buf, u1, u2 = np.empty((chunk, 2)), np.empty(chunk), np.empty(chunk)
-        T_buf, X_buf = np.empty(chunk), np.empty(chunk)
-        fa = np.zeros(self.slots, dtype=np.int64)
-        md = np.zeros(self.slots, dtype=np.int64)
-        outage = np.zeros(self.slots, dtype=np.int64)
+        warden_buf, u1, u2 = np.empty((2, chunk)), np.empty(chunk), np.empty(chunk)
+        T_buf, X_buf, a_buf, jam_buf, tau_buf, b_buf = (np.empty(chunk) for _ in range(6))
+        mask_buf = np.empty(chunk, dtype=bool)
+        fa, md, outage = (np.zeros(self.slots, dtype=np.int64) for _ in range(3))
         center = np.asarray(r.q_W)
         for c0 in range(0, count, chunk):
             m = min(chunk, count - c0)
-            xy = xy_buf[:m]
+            warden = warden_buf[:, :m]  # rows x, y: each coordinate contiguous
             g_rad.random(out=u1[:m])
             g_ang.random(out=u2[:m])
-            xy[:, 0], xy[:, 1] = uniform_disk(center, r.r_W, u1[:m], u2[:m])
+            uniform_disk_rows_into(center, r.r_W, u1[:m], u2[:m], warden)
+            xy = warden.T  # (m, 2)
             mean_gain_SW = source_warden_mean_gain(r, xy)
+            T, a, jam_range, tau, b, mask = T_buf[:m], a_buf[:m], jam_buf[:m], tau_buf[:m], b_buf[:m], mask_buf[:m]
             for s in range(self.slots):
                 q_relay = relay.draw(s, m)
-                a = relay_ground_gain(r, q_relay, xy)
-                b = self.P_S[s] * mean_gain_SW
-                jam_range = r.P_J_max * a
-                tau = infinite_sample_threshold(a, r.P_J_max, r.sigma2)
-                T = T_buf[:m]
+                relay_ground_gain_into(r, q_relay, warden[0], warden[1], a, T)
+                np.multiply(r.P_J_max, a, out=jam_range)  # P̂ a
+                np.add(r.sigma2, jam_range, out=tau)  # the threshold τ* = σ² + P̂ a
+                np.multiply(self.P_S[s], mean_gain_SW, out=b)
                 g_pj[s].random(out=T)
                 T *= jam_range
                 T += r.sigma2
-                fa[s] += np.count_nonzero(T > tau)
+                fa[s] += np.count_nonzero(np.greater(T, tau, out=mask))
                 if name == "instantaneous":
                     X = X_buf[:m]
                     g_x[s].standard_exponential(out=X)
@@ -225,9 +226,10 @@ class WardenJob(_PhaseOneSlots):
                     outage[s] += np.count_nonzero(dep < 1.0 - r.eps)
                 else:
                     T += b
-                md[s] += np.count_nonzero(T < tau)
+                md[s] += np.count_nonzero(np.less(T, tau, out=mask))
                 # the worst drawn position: largest signal-to-jamming ratio λ = b / (P̂ a)
-                tally.minimum("neg_lambda", s, -(b / jam_range), start + c0, relay.witness(xy, q_relay))
+                neg_lambda = np.negative(np.divide(b, jam_range, out=b), out=b)
+                tally.minimum("neg_lambda", s, neg_lambda, start + c0, relay.witness(xy, q_relay))
         for s in range(self.slots):
             tally.count("false_alarms", s, fa[s])
             tally.count("misses", s, md[s])
@@ -334,27 +336,35 @@ class RelayRateJob(_SlotsWithAverage):
         r, key, S, tally = self._block_start()
         g_si = [generator(seed, key, block, 1 + s, _V_SI) for s in range(S)]
         g_pj = [generator(seed, key, block, 1 + s, _V_PJ) for s in range(S)]
-        si, pj, avg = np.empty(chunk), np.empty(chunk), np.empty(chunk)
+        signal = self.P_S * self.gain_SR  # P_S|h_SR|² per slot, W
+        weight = self.average_weight
+        average_reference = float(weight * np.sum(self.reference))
+        si, pj, worst_buf, avg, work = (np.empty(chunk) for _ in range(5))
         for c0 in range(0, count, chunk):
             m = min(chunk, count - c0)
-            h, u, y = si[:m], pj[:m], avg[:m]
+            h, u, worst, y, tmp = si[:m], pj[:m], worst_buf[:m], avg[:m], work[:m]
             y[:] = 0.0
             for s in range(S):
                 g_si[s].standard_exponential(out=h)
                 h *= r.psi  # |h_RR|², CN(0, ψ)
                 g_pj[s].random(out=u)
                 u *= r.P_J_max  # P_J
-                worst = phase1_instantaneous_rate(self.P_S[s], self.gain_SR[s], r.P_J_max, h, r.sigma2, r.B)
-                joint = phase1_instantaneous_rate(self.P_S[s], self.gain_SR[s], u, h, r.sigma2, r.B)
-                y += self.average_weight * (worst if self.claimed == "worst" else joint)
+                phase1_rate_into(signal[s], r.P_J_max, h, r.sigma2, r.B, worst)
+                joint = phase1_rate_into(signal[s], u, h, r.sigma2, r.B, u)  # P_J is not needed again
+                y += np.multiply(worst if self.claimed == "worst" else joint, weight, out=tmp)
                 for label, rate in (("worst", worst), ("joint", joint)):
-                    d = rate - self.reference[s]
-                    tally.add(f"{label}_sum", s, d)
-                    tally.add(f"{label}_sq", s, d * d)
-            d = y - float(self.average_weight * np.sum(self.reference))
+                    d = np.subtract(rate, self.reference[s], out=rate)
+                    tally.add(_SUM[label], s, d)
+                    tally.add(_SQUARES[label], s, np.multiply(d, d, out=tmp))
+            d = np.subtract(y, average_reference, out=y)
             tally.add("average_sum", S, d)
-            tally.add("average_sq", S, d * d)
+            tally.add("average_sq", S, np.multiply(d, d, out=tmp))
         return tally.compact()
+
+
+#: The tally names of the relay-rate sums, per jamming semantics.
+_SUM = {"worst": "worst_sum", "joint": "joint_sum"}
+_SQUARES = {"worst": "worst_sq", "joint": "joint_sq"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -386,27 +396,28 @@ class SecrecyRateJob(_SlotsWithAverage):
         r, key, S, tally = self._block_start()
         g_rad = generator(seed, key, block, SHARED, _V_RADIUS)
         g_ang = generator(seed, key, block, SHARED, _V_ANGLE)
-        xy_buf, u1, u2, acc = np.empty((chunk, 2)), np.empty(chunk), np.empty(chunk), np.empty(chunk)
+        e_buf, u1, u2, acc = np.empty((2, chunk)), np.empty(chunk), np.empty(chunk), np.empty(chunk)
+        rate_buf, work_buf, mask_buf = np.empty(chunk), np.empty(chunk), np.empty(chunk, dtype=bool)
         center, q_D = np.asarray(r.q_E), np.asarray(r.q_D)
         relay = _RelayDraws(r, self.relay, seed, key, block, chunk)
         no_relay = np.full((chunk, 2), np.nan)
         for c0 in range(0, count, chunk):
             m = min(chunk, count - c0)
-            xy, y = xy_buf[:m], acc[:m]
+            e, y, rate, work, mask = e_buf[:, :m], acc[:m], rate_buf[:m], work_buf[:m], mask_buf[:m]
             g_rad.random(out=u1[:m])
             g_ang.random(out=u2[:m])
-            xy[:, 0], xy[:, 1] = uniform_disk(center, r.r_E, u1[:m], u2[:m])
+            xy = uniform_disk_rows_into(center, r.r_E, u1[:m], u2[:m], e).T  # (m, 2), each coordinate contiguous
             y[:] = 0.0
             for s in range(S):
                 q_relay = relay.draw(s, m)
                 capacity_D = (link_capacity(self.P_R[s], relay_ground_gain(r, q_relay, q_D), r.sigma2, r.B)
                               if relay.active else self.capacity_D[s])
-                gain_RE = relay_ground_gain(r, q_relay, xy)
-                rate = capacity_D - link_capacity(self.P_R[s], gain_RE, r.sigma2, r.B)
-                margin = rate - self.claim[s]
-                tally.count("violations", s, np.count_nonzero(margin < -self.tolerance[s]))
+                gain_RE = relay_ground_gain_into(r, q_relay, e[0], e[1], rate, work)
+                rate = np.subtract(capacity_D, link_capacity_into(self.P_R[s], gain_RE, r.sigma2, r.B, rate), out=rate)
+                y += np.maximum(rate, 0.0, out=work)
+                margin = np.subtract(rate, self.claim[s], out=rate)
+                tally.count("violations", s, np.count_nonzero(np.less(margin, -self.tolerance[s], out=mask)))
                 tally.minimum("margin", s, margin, start + c0, relay.witness(xy, q_relay))
-                y += np.maximum(rate, 0.0)
             y *= self.average_weight
             margin = y - self.average_claim
             tally.count("violations", S, np.count_nonzero(margin < -self.average_tolerance))

@@ -57,6 +57,21 @@ def relay_ground_gain(radio: Radio, q_relay, ground_xy):
     return model.air_to_ground_gain(ground_xy, q_relay, radio.H, radio.beta0)
 
 
+def relay_ground_gain_into(radio: Radio, q_relay, ground_x, ground_y, out, work):
+    """:func:`relay_ground_gain` for ground nodes given by their coordinate rows ``ground_x``,
+    ``ground_y`` (m,), written into ``out`` (m,) with ``work`` (m,) as scratch: the same
+    operations in the same order as :func:`planner.model.air_to_ground_gain`, so the same
+    numbers bit for bit, without its six temporaries (the kernels' inner loops). ``q_relay`` is
+    one position (2,) or one per node (m, 2). Returns ``out``."""
+    q_relay = np.asarray(q_relay)
+    dx = np.subtract(q_relay[..., 0], ground_x, out=out)
+    np.multiply(dx, dx, out=out)
+    dy = np.subtract(q_relay[..., 1], ground_y, out=work)
+    out += np.multiply(dy, dy, out=work)
+    out += radio.H**2
+    return np.divide(radio.beta0, out, out=out)
+
+
 def source_warden_mean_gain(radio: Radio, warden_xy):
     """Mean S->W gain |h̄_SW|² = E|h_SW|² at the warden's true position(s) (``phase1StoW``)."""
     return model.ground_to_ground_mean_gain(np.asarray(radio.q_S), warden_xy, radio.beta0, radio.eta)
@@ -69,9 +84,35 @@ def phase1_instantaneous_rate(P_S, gain_SR, P_J, self_interference, sigma2, B):
     return B * np.log2(1.0 + P_S * gain_SR / (P_J * self_interference + sigma2))
 
 
+def phase1_rate_into(signal, P_J, self_interference, sigma2, B, out):
+    """:func:`phase1_instantaneous_rate` with the received power P_S|h_SR|² given as ``signal``
+    (W), written into ``out`` (m,), which may be ``P_J`` itself: the same operations in the same
+    order, so the same numbers bit for bit, without the five temporaries of the expression (the
+    relay-rate kernel's inner loop). Returns ``out``, bit/s."""
+    np.multiply(P_J, self_interference, out=out)
+    out += sigma2
+    np.divide(signal, out, out=out)
+    out += 1.0
+    np.log2(out, out=out)
+    out *= B
+    return out
+
+
 def link_capacity(P, gain, sigma2, B):
     """B log2(1 + P|h|²/σ²), bit/s, of one phase-2 link (``phase2rate``)."""
     return model.secrecy_capacity_term(P, gain, sigma2, B)
+
+
+def link_capacity_into(P, gain, sigma2, B, out):
+    """:func:`link_capacity` of one scalar power ``P`` written into ``out`` (m,), which may be
+    ``gain`` itself: the same operations in the same order as
+    :func:`planner.model.secrecy_capacity_term`, so the same numbers bit for bit. Returns ``out``, bit/s."""
+    np.multiply(P, gain, out=out)
+    out /= sigma2
+    out += 1.0
+    np.log2(out, out=out)
+    out *= B
+    return out
 
 
 def secrecy_rate(radio: Radio, P_R, q_relay, eavesdropper_xy):

@@ -92,12 +92,16 @@ class Tally:
     minima: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
 
     def count(self, name: str, row: int, value: int) -> None:
-        arr = self.counts.setdefault(name, np.zeros(self.slots, dtype=np.int64))
+        arr = self.counts.get(name)
+        if arr is None:  # not setdefault: its default would be built on every call
+            arr = self.counts[name] = np.zeros(self.slots, dtype=np.int64)
         arr[row] += int(value)
 
     def add(self, name: str, row: int, x: np.ndarray) -> None:
         """Add the samples ``x`` (one chunk of one block) to the sum ``name`` of ``row``."""
-        rows = self.pending.setdefault(name, [[] for _ in range(self.slots)])
+        rows = self.pending.get(name)
+        if rows is None:
+            rows = self.pending[name] = [[] for _ in range(self.slots)]
         rows[row].append(partial_sums(x))
 
     def minimum(self, name: str, row: int, x: np.ndarray, first_trial: int, witness: np.ndarray) -> None:
