@@ -21,12 +21,13 @@ data flow turning back.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import signal
 import sys
-from concurrent.futures import ProcessPoolExecutor
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
+
+if TYPE_CHECKING:  # the pool machinery loads with the first pool: a command that starts none skips it
+    from concurrent.futures import ProcessPoolExecutor
 
 #: ``prctl`` option asking for a signal when the parent dies (linux/prctl.h).
 PR_SET_PDEATHSIG = 1
@@ -125,6 +126,8 @@ def dask_setup(worker) -> None:
 def pool_context(start: str = "fork"):
     """The multiprocessing context for ``start`` ("fork": workers start in milliseconds with
     everything imported; used where the platform has it, else "spawn")."""
+    import multiprocessing
+
     if start == "fork" and not ("fork" in multiprocessing.get_all_start_methods() and sys.platform == "linux"):
         start = "spawn"
     return multiprocessing.get_context(start)
@@ -135,6 +138,8 @@ def worker_pool(workers: int, start: str = "fork", initializer: Callable | None 
     """A process pool of ``workers`` workers under the policy above (``initializer`` runs in each
     worker after it has asked to die with its parent). Raises ValueError (the reason, one line)
     for more workers than :func:`worker_limit`."""
+    from concurrent.futures import ProcessPoolExecutor
+
     problem = too_many_workers(workers)
     if problem:
         raise ValueError(problem)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import special  # not scipy.stats: its import alone costs about a second per check
 
 from foundation.verdicts import FAIL, INCONCLUSIVE, PASS
 
@@ -24,6 +23,8 @@ def clopper_pearson(successes, trials, alpha):
 
     Each tail has probability at most alpha/2. Vectorized over ``successes`` and ``trials``.
     """
+    from scipy import special  # here: loading scipy.special costs a few tenths of a second (not scipy.stats: a second)
+
     k = np.asarray(successes, dtype=float)
     n = np.asarray(trials, dtype=float)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -95,6 +96,8 @@ def zero_failure_upper(trials, alpha):
 
 def trials_to_decide(estimate, margin, alpha):
     """Rough number of trials that would make a Bernoulli-type interval narrower than |margin|."""
+    from scipy import special
+
     if margin == 0:
         return None
     z = -special.ndtri(alpha / 4)

@@ -30,7 +30,6 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import optimize
 
 from foundation import stats
 from planner.design import Design
@@ -72,6 +71,8 @@ def _smallest_margin(decides, what: str) -> float:
     if decides(top) < 0:
         raise ScenarioError(f"--certify: no margin below 1 lets the check decide {what}; "
                             f"raise the trial budget")
+    from scipy import optimize  # here: only a certification searches, and scipy.optimize loads in tenths of a second
+
     return float(optimize.brentq(decides, 0.0, top, xtol=1e-12))
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from montecarlo_fixtures import small_plan_doc  # noqa: F401  (session fixture)
 
-from linksim.montecarlo import check_plan, make_settings
+from linksim.montecarlo import check_plan, make_settings, trial_workers
 from linksim.montecarlo.streams import STREAM_BLOCK, SUM_BLOCK, Tally, block_ranges, generator, partial_sums
 
 ALL = ("paper", "instantaneous", "finite", "noise-uncertainty")
@@ -22,10 +22,28 @@ def reference(small_plan_doc):
 
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("workers,chunk", [(1, 1 << 10), (2, 1 << 13), (2, 1 << 16)])
-def test_identical_document_for_any_workers_and_chunk_size(small_plan_doc, reference, workers, chunk):
+def test_identical_document_for_any_workers_and_chunk_size(small_plan_doc, reference, workers, chunk, monkeypatch):
+    monkeypatch.setattr(trial_workers, "PARALLEL_MIN_SAMPLES", 0)  # two workers do start, however small the check
     out = check_plan(small_plan_doc, make_settings(trials=TRIALS, wardens=ALL, finite_samples=(2,), seed=9,
                                                    workers=workers, chunk_size=chunk))
     assert out == reference
+
+
+def test_small_work_runs_in_this_process_and_large_work_in_workers(small_plan_doc, monkeypatch):
+    started = []
+
+    def no_pool(workers, start="fork"):
+        started.append(workers)
+        raise RuntimeError("a pool was started")
+
+    monkeypatch.setattr("foundation.processes.worker_pool", no_pool)
+    small = make_settings(trials=1000, workers=2)  # four jobs of ten slots x 1000 trials: far below the threshold
+    assert check_plan(small_plan_doc, small) == check_plan(small_plan_doc, make_settings(trials=1000, workers=1))
+    assert started == []
+    monkeypatch.setattr(trial_workers, "PARALLEL_MIN_SAMPLES", 1000)  # negative control: now it is worth a pool
+    with pytest.raises(RuntimeError, match="a pool was started"):
+        check_plan(small_plan_doc, small)
+    assert started == [2]
 
 
 def test_another_seed_gives_other_draws(small_plan_doc, reference):

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import os
 import sys
-from concurrent.futures import FIRST_COMPLETED, wait
 
-from foundation.processes import stop_pool, worker_pool
 from linksim.montecarlo.streams import STREAM_BLOCK, Tally, block_ranges
+
+#: Fewer samples than this run in this process whatever the worker count: about a tenth of a
+#: second on one core, less than loading the pool machinery and forking workers costs.
+PARALLEL_MIN_SAMPLES = 1 << 22
 
 
 def _run_task(job, seed: int, block: int, start: int, count: int, chunk: int) -> Tally:
@@ -42,9 +44,10 @@ def run_jobs(jobs, seed: int, chunk: int, workers: int = 1, progress: bool = Fal
     # interleave jobs so the progress bar moves evenly
     tasks.sort(key=lambda t: (t[1], t[0]))
     tallies = [Tally(c.rows) for c in jobs]
-    bar = _progress_bar(sum(t[3] * jobs[t[0]].slots for t in tasks), progress)
+    samples = sum(t[3] * jobs[t[0]].slots for t in tasks)
+    bar = _progress_bar(samples, progress)
     try:
-        if workers <= 1 or len(tasks) <= 1:
+        if workers <= 1 or len(tasks) <= 1 or samples < PARALLEL_MIN_SAMPLES:
             for i, b, start, count in tasks:
                 tallies[i].merge(_run_task(jobs[i], seed, b, start, count, chunk))
                 bar.update(count * jobs[i].slots)
@@ -56,6 +59,10 @@ def run_jobs(jobs, seed: int, chunk: int, workers: int = 1, progress: bool = Fal
 
 
 def _run_parallel(jobs, tasks, tallies, seed, chunk, workers, bar):
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    from foundation.processes import stop_pool, worker_pool
+
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     pending = list(reversed(tasks))
     # workers die with this process and ignore Ctrl-C (foundation.processes)
