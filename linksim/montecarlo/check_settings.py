@@ -26,6 +26,9 @@ DEFAULT_TRIALS = 1_000_000
 #: Smallest and largest compute chunk, trials (powers of two; see streams.SUM_BLOCK, STREAM_BLOCK).
 MIN_CHUNK = 1 << 10
 MAX_CHUNK = 1 << 16
+#: The compute chunk by default, trials: half a seeding block, the fastest of the powers of two
+#: on the default plan (about 12 % less CPU time than 8192; its buffers still fit in cache).
+DEFAULT_CHUNK = 1 << 15
 
 
 #: Smallest halfwidth (even 10^-6 needs about 10^12 trials, far above max_trials).
@@ -87,7 +90,7 @@ class CheckSettings(BaseModel):
     rate_rtol: float = 1e-9  # relative tolerance of deterministic rate comparisons (float rounding)
     # execution only (never changes the result)
     workers: int = 1
-    chunk_size: int = 1 << 13
+    chunk_size: int = DEFAULT_CHUNK
     progress: bool = False
 
     @field_validator("wardens")

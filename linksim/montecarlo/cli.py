@@ -28,7 +28,7 @@ def _int_list(text: str) -> tuple[int, ...]:
 
 def register(subparsers) -> None:
     """Add the ``check`` sub-command (called by :mod:`linksim.cli`)."""
-    from linksim.montecarlo.check_settings import DEFAULT_TRIALS, WARDEN_MODELS, default_workers
+    from linksim.montecarlo.check_settings import DEFAULT_CHUNK, DEFAULT_TRIALS, WARDEN_MODELS, default_workers
 
     p = plan_command(
         subparsers, "check", "verify a plan's covertness and rate claims by Monte Carlo",
@@ -57,8 +57,8 @@ def register(subparsers) -> None:
     p.add_argument("--workers", type=worker_count, default=default_workers(), metavar="K",
                    help="worker processes (default: available cores, at most 2; at most the cores); "
                         "never changes the result")
-    p.add_argument("--chunk-size", type=positive_int, default=1 << 13, metavar="M",
-                   help="trials per vectorized chunk, a power of two 1024..65536 (default 8192); "
+    p.add_argument("--chunk-size", type=positive_int, default=DEFAULT_CHUNK, metavar="M",
+                   help=f"trials per vectorized chunk, a power of two 1024..65536 (default {DEFAULT_CHUNK}); "
                         "never changes the result")
     p.add_argument("--finite-n", type=_int_list, default=(1, 10, 100), metavar="N[,N...]",
                    help="radiometer sample counts of the finite warden (default 1,10,100)")
