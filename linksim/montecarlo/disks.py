@@ -67,9 +67,20 @@ def _unit_towards(origin, target):
     return np.where(norm > 0, d / safe, np.array([1.0, 0.0])), norm[..., 0]
 
 
+def _center_of_zero_disk(center, points):
+    """``center`` broadcast against ``points`` (a new array): what :func:`farthest_in_disk` and
+    :func:`nearest_in_disk` return for radius 0, where center + 0 · unit is exactly ``center``,
+    without computing the directions (the worst-case search asks for millions of them when the
+    relay has no error disk)."""
+    center = np.asarray(center, dtype=float)
+    return np.array(np.broadcast_to(center, np.broadcast_shapes(center.shape, np.shape(points))))
+
+
 def farthest_in_disk(center, radius, points):
     """The point(s) of the closed disk (``center`` (..., 2), ``radius``) farthest from ``points``
     (..., 2), broadcast: center + radius · unit(center - point). Exactly ``center`` for radius 0."""
+    if np.ndim(radius) == 0 and radius == 0:
+        return _center_of_zero_disk(center, points)
     unit, _ = _unit_towards(points, center)
     return np.asarray(center, dtype=float) + radius * unit
 
@@ -78,6 +89,8 @@ def nearest_in_disk(center, radius, points):
     """The point(s) of the closed disk (``center`` (..., 2), ``radius``) nearest ``points``
     (..., 2), broadcast: the point itself when inside, else center + radius · unit(point - center).
     Exactly ``center`` for radius 0."""
+    if np.ndim(radius) == 0 and radius == 0:
+        return _center_of_zero_disk(center, points)
     unit, norm = _unit_towards(center, points)
     return np.asarray(center, dtype=float) + np.minimum(radius, norm)[..., None] * unit
 
@@ -109,13 +122,16 @@ class DiskOptimum:
 
 
 def maximize_over_disk(objective: Callable[[np.ndarray], np.ndarray], center, radius,
-                       rings: int = 24, angles: int = 96, boundary: int = 1440) -> DiskOptimum:
+                       rings: int = 24, angles: int = 96, boundary: int = 1440,
+                       row_objective: Callable[[int, np.ndarray], np.ndarray] | None = None) -> DiskOptimum:
     """Maximize ``objective`` over the closed disk, separately for each of its S rows.
 
     ``objective(points (G, 2)) -> (S, G)``. Grid search (interior + boundary), then for each
     row a bounded L-BFGS-B refinement in polar coordinates from the best grid point and a
     bounded 1-D refinement along the boundary around the best boundary point. The returned
-    value is never below the best grid value.
+    value is never below the best grid value. ``row_objective(s, points (G, 2)) -> (G,)``, if
+    given, is row s of ``objective`` computed alone, bit for bit (the refinements evaluate one
+    row at a time, and computing all S rows for one point costs S times the work).
     """
     center = np.asarray(center, dtype=float)
     points, on_boundary = search_points(center, radius, rings, angles, boundary)
@@ -135,7 +151,8 @@ def maximize_over_disk(objective: Callable[[np.ndarray], np.ndarray], center, ra
         scale = abs(val[s]) if val[s] != 0 else 1.0
 
         def f_xy(p, s=s):
-            return float(objective(np.asarray(p, dtype=float)[None, :])[s, 0])
+            point = np.asarray(p, dtype=float)[None, :]
+            return float(row_objective(s, point)[0] if row_objective else objective(point)[s, 0])
 
         def f_polar(z, s=s):
             rho, phi = z

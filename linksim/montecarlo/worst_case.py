@@ -49,8 +49,12 @@ def search_warden(radio: Radio, q1: np.ndarray, P_S: np.ndarray, settings: Check
         gain = relay_ground_gain(radio, relay, points[None, :, :])
         return mean_gain[None, :] / gain
 
+    def ratio_of_slot(s, points):  # row s of ratio alone
+        relay = jamming_relay(radio, q1[s], points)
+        return source_warden_mean_gain(radio, points) / relay_ground_gain(radio, relay, points)
+
     opt = maximize_over_disk(ratio, radio.q_W, radio.r_W, settings.search_rings,
-                             settings.search_angles, settings.search_boundary)
+                             settings.search_angles, settings.search_boundary, row_objective=ratio_of_slot)
     relay = jamming_relay(radio, q1, opt.position)
     a = relay_ground_gain(radio, relay, opt.position)
     g = source_warden_mean_gain(radio, opt.position)
@@ -155,7 +159,10 @@ def per_slot_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, grid: t
         relay = eavesdropped_relay(radio, q2[:, None, :], points[None, :, :])
         return relay_ground_gain(radio, relay, points[None, :, :])
 
-    per_slot = maximize_over_disk(gain, radio.q_E, radio.r_E, *grid)
+    def gain_of_slot(s, points):  # row s of gain alone
+        return relay_ground_gain(radio, eavesdropped_relay(radio, q2[s], points), points)
+
+    per_slot = maximize_over_disk(gain, radio.q_E, radio.r_E, *grid, row_objective=gain_of_slot)
     position = per_slot.position
     relay = eavesdropped_relay(radio, q2, position)
     rate = secrecy_rate(radio, P_R, relay, position)
