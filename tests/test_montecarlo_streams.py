@@ -7,7 +7,7 @@ import pytest
 
 from montecarlo_fixtures import small_plan_doc  # noqa: F401  (session fixture)
 
-from linksim.montecarlo import check_plan, make_settings, trial_workers
+from linksim.montecarlo import check_plan, make_settings, prepare_check, trial_workers
 from linksim.montecarlo.streams import STREAM_BLOCK, SUM_BLOCK, Tally, block_ranges, generator, partial_sums
 
 ALL = ("paper", "instantaneous", "finite", "noise-uncertainty")
@@ -30,6 +30,8 @@ def test_identical_document_for_any_workers_and_chunk_size(small_plan_doc, refer
 
 
 def test_small_work_runs_in_this_process_and_large_work_in_workers(small_plan_doc, monkeypatch):
+    jobs = prepare_check(small_plan_doc, make_settings(trials=1000)).jobs.jobs  # four jobs of ten slots x 1000 trials
+    alone = trial_workers.run_jobs(jobs, seed=1, chunk=1 << 13, workers=1)
     started = []
 
     def no_pool(workers, start="fork"):
@@ -37,12 +39,13 @@ def test_small_work_runs_in_this_process_and_large_work_in_workers(small_plan_do
         raise RuntimeError("a pool was started")
 
     monkeypatch.setattr("foundation.processes.worker_pool", no_pool)
-    small = make_settings(trials=1000, workers=2)  # four jobs of ten slots x 1000 trials: far below the threshold
-    assert check_plan(small_plan_doc, small) == check_plan(small_plan_doc, make_settings(trials=1000, workers=1))
+    small = trial_workers.run_jobs(jobs, seed=1, chunk=1 << 13, workers=2)  # far below the threshold
+    assert [{k: v.tolist() for k, v in t.counts.items()} for t in small] == \
+        [{k: v.tolist() for k, v in t.counts.items()} for t in alone]
     assert started == []
     monkeypatch.setattr(trial_workers, "PARALLEL_MIN_SAMPLES", 1000)  # negative control: now it is worth a pool
     with pytest.raises(RuntimeError, match="a pool was started"):
-        check_plan(small_plan_doc, small)
+        trial_workers.run_jobs(jobs, seed=1, chunk=1 << 13, workers=2)
     assert started == [2]
 
 

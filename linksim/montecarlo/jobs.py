@@ -144,6 +144,26 @@ def simulate_looks(jobs: SimulationJobs, looks: list[TrialPlan],
         yield look, stage, dict(zip(jobs.keys, tallies))
 
 
+def search_worst_cases(inputs: CheckInputs, settings: CheckSettings) -> tuple[WardenWorstCase, EavesdropperWorstCase]:
+    """Both worst-case searches. With more than one worker the warden's runs in a worker process
+    while this one searches the eavesdropper's: they are independent, so the results are the same
+    and the wall time about halves (the searches are most of a small check's time)."""
+    warden_args = (inputs.radio, inputs.q1, inputs.P_S, settings)
+    eavesdropper_args = (inputs.radio, inputs.q2, inputs.P_R, inputs.alpha, settings)
+    if settings.workers <= 1:
+        return search_warden(*warden_args), search_eavesdropper(*eavesdropper_args)
+    from foundation.processes import stop_pool, worker_pool
+
+    with worker_pool(1) as pool:
+        try:
+            warden = pool.submit(search_warden, *warden_args)
+            eavesdropper = search_eavesdropper(*eavesdropper_args)
+            return warden.result(), eavesdropper
+        except BaseException:
+            stop_pool(pool)
+            raise
+
+
 @dataclass(frozen=True)
 class PreparedCheck:
     """What a check knows before it simulates: the plan's inputs, the warden models, both worst
@@ -165,8 +185,7 @@ def prepare_check(plan_doc: dict, settings: CheckSettings, source: str = "plan",
     :func:`planner.plan.check_integrity` takes them."""
     inputs = check_inputs(plan_doc, settings, source, allow_edited=allow_edited, sign_key=sign_key)
     trials = plan_trials(settings, inputs.N1, inputs.N2)
-    warden = search_warden(inputs.radio, inputs.q1, inputs.P_S, settings)
-    eavesdropper = search_eavesdropper(inputs.radio, inputs.q2, inputs.P_R, inputs.alpha, settings)
+    warden, eavesdropper = search_worst_cases(inputs, settings)
     models = simulated_models(settings, inputs.outage_max)
     return PreparedCheck(inputs=inputs, models=models, warden=warden, eavesdropper=eavesdropper, trials=trials,
                          jobs=build_jobs(inputs, models, warden, trials))
