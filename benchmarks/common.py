@@ -32,3 +32,12 @@ def json_with_token(doc, where: tuple, token: str) -> str:
         parent = parent[key]
     parent[where[-1]] = "@TOKEN@"
     return json.dumps(doc).replace('"@TOKEN@"', token)
+
+
+def warden_trial_slots(check_doc: dict) -> int:
+    """The warden trial-slots of a ``covert-relay-check`` document: warden trials per slot x N1,
+    one trial of the warden in one phase-1 slot (each is simulated at both placements of every
+    warden model asked for, and the rate jobs run beside them: the document's ``samples`` counts
+    all of that). The unit of the verifier's speed: per core = warden trial-slots / (wall time of
+    the whole command x worker processes)."""
+    return int(check_doc["trials"]["warden"]) * int(check_doc["plan"]["N1"])
