@@ -3,9 +3,11 @@
 
 Measures, each command in a fresh process exactly as a user types it:
 - ``python -m linksim check plan.json --warden paper --trials 1000000`` on one and two workers:
-  samples (from the check document) per second per core over the whole command, by wall time
-  (samples / wall / workers) and by CPU time of the command and its workers (what a core does
-  whatever else the machine runs); target >= 10 M samples/s per core;
+  warden trial-slots (:func:`benchmarks.common.warden_trial_slots`, the unit of
+  :mod:`benchmarks.montecarlo` as well) per second per core over the whole command, by wall time
+  (trial-slots / wall / workers) and by CPU time of the command and its workers (what a core does
+  whatever else the machine runs); target >= 12 M per core; the document's samples (every
+  simulation job) are listed beside;
 - ``python -m linksim fly plan.json -o flight.json`` on the built-in mock at its default
   speed-up, and at half and 1.5 times it for comparison: verdict and wall time; target PASS in
   <= 30 s wall.
@@ -27,9 +29,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.common import RESULTS, ROOT, write_result
+from benchmarks.common import RESULTS, ROOT, warden_trial_slots, write_result
 
-CHECK_TARGET_PER_CORE = 10e6
+CHECK_TARGET_PER_CORE = 12e6
 FLY_TARGET_S = 30.0
 
 
@@ -52,9 +54,9 @@ def check_runs(plan: Path, work: Path) -> list[dict]:
         row = _timed([sys.executable, "-m", "linksim", "check", str(plan), "--warden", "paper", "--trials",
                       "1000000", "--workers", str(workers), "-q", "-o", str(out)], work)
         doc = json.loads(out.read_text())
-        samples = doc["samples"]
-        row.update(workers=workers, samples=samples, overall=doc["overall"],
-                   per_core_wall=samples / row["wall_s"] / workers, per_cpu_s=samples / row["cpu_s"])
+        slots = warden_trial_slots(doc)
+        row.update(workers=workers, samples=doc["samples"], warden_trial_slots=slots, overall=doc["overall"],
+                   per_core_wall=slots / row["wall_s"] / workers, per_cpu_s=slots / row["cpu_s"])
         rows.append(row)
     return rows
 
@@ -85,14 +87,15 @@ def _markdown(result: dict) -> str:
              f"{m['load_start']:.2f} (the machine's cores are shared with other jobs: wall times include "
              f"waiting for a core, CPU time does not).", "",
              f"## `python -m linksim check plan.json --warden paper --trials 1000000` (target >= "
-             f"{CHECK_TARGET_PER_CORE / 1e6:.0f} M samples/s per core)", "",
-             "| workers | samples | verdict | wall (s) | CPU (s) | load | M samples/s per core (wall) | "
-             "M samples per CPU-second |", "|---|---|---|---|---|---|---|---|"]
+             f"{CHECK_TARGET_PER_CORE / 1e6:.0f} M warden trial-slots/s per core)", "",
+             "| workers | warden trial-slots | samples (all jobs) | verdict | wall (s) | CPU (s) | load | "
+             "M warden trial-slots/s per core (wall) | per CPU-second |", "|---|---|---|---|---|---|---|---|---|"]
     for r in result["check"]:
-        lines.append(f"| {r['workers']} | {r['samples']:,} | {r['overall']} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | "
+        lines.append(f"| {r['workers']} | {r['warden_trial_slots']:,} | {r['samples']:,} | {r['overall']} | "
+                     f"{r['wall_s']:.2f} | {r['cpu_s']:.2f} | "
                      f"{r['load']:.2f} | {r['per_core_wall'] / 1e6:.1f} | {r['per_cpu_s'] / 1e6:.1f} |")
     worst = min(min(r["per_core_wall"], r["per_cpu_s"]) for r in result["check"])
-    lines += ["", f"Slowest: {worst / 1e6:.1f} M samples/s per core over the whole command (imports, worst-case "
+    lines += ["", f"Slowest: {worst / 1e6:.1f} M warden trial-slots/s per core over the whole command (imports, worst-case "
               f"searches, simulation, statistics, writing): "
               f"{'meets' if worst >= CHECK_TARGET_PER_CORE else 'misses'} the target.", "",
               f"## `python -m linksim fly plan.json -o flight.json` on the built-in mock (target PASS in <= "
