@@ -38,7 +38,7 @@ from linksim.montecarlo.physics import (
     source_warden_mean_gain,
 )
 from linksim.montecarlo.streams import SHARED, Tally, job_key, generator
-from linksim.montecarlo.wardens import WardenModel, block_detection_error, infinite_sample_threshold
+from linksim.montecarlo.wardens import WardenModel, block_detection_error
 from planner import model
 
 # variate indices of the per-variate generators
@@ -210,7 +210,7 @@ class WardenJob(_PhaseOneSlots):
                 q_relay = relay.draw(s, m)
                 relay_ground_gain_into(r, q_relay, warden[0], warden[1], a, T)
                 np.multiply(r.P_J_max, a, out=jam_range)  # P̂ a
-                np.add(r.sigma2, jam_range, out=tau)  # the threshold τ* = σ² + P̂ a
+                np.add(r.sigma2, jam_range, out=tau)  # the threshold τ* = σ² + P̂ a (wardens.infinite_sample_threshold)
                 np.multiply(self.P_S[s], mean_gain_SW, out=b)
                 g_pj[s].random(out=T)
                 T *= jam_range
