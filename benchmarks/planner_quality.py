@@ -201,7 +201,7 @@ def _verdicts(rows: list[dict]) -> str:
         text += (f", more than {100 * RANDOM_TOLERANCE:g} % below the best random start at "
                  f"{sum(not r['prop_not_below_random'] for r in randomized)} of {len(randomized)}")
     if gains:
-        text += (f"; against the previous release it gained {100 * min(gains):.1f} % to "
+        text += (f"; against the previous release it gained {100 * min(gains):+.2f} % to "
                  f"{100 * max(gains):.1f} %")
     return text + "."
 
