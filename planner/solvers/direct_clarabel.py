@@ -4,10 +4,10 @@ cvxpy compiles a DPP problem once into a map from its parameters to the cone pro
 (A, b, q, P). Re-solving through ``Problem.solve`` then still validates every parameter value,
 runs the solving chain, builds the solver and unpacks every variable: about half the cost of a
 trajectory step at N = 100 besides Clarabel's own solve. This module keeps cvxpy's compile and
-its parameter-to-data map (:meth:`ParamConeProg.apply_parameters`, exactly as ``solve`` applies
-it) and does the rest itself: the same data, cones and settings reach Clarabel as through
-``solve``, so the answers are the same to the last digit, and only the variables asked for are
-read back from Clarabel's x.
+applies its parameter-to-data map itself (:class:`ConeDataMap`: the products
+:meth:`ParamConeProg.apply_parameters` computes, into sparsity patterns cut once): the same data,
+cones and settings reach Clarabel as through ``solve``, so the answers are the same to the last
+digit, and only the variables asked for are read back from Clarabel's x.
 
 The compile itself is cvxpy's, with one step replaced: ordering each cone's rows the way the
 solver wants them (t before x in a second-order cone). cvxpy does it by multiplying its
