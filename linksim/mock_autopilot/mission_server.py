@@ -251,9 +251,10 @@ class MissionProtocol:
         if up.retries >= self.settings.max_retries:
             self._upload = None
             self.uploads_cancelled += 1
-            self._ack(up.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
+            # logged before the ack goes out, so that whoever reads the ack finds the event
             self.log("mission_upload_timeout", expected_seq=len(up.items), count=up.count,
                      mission_type=up.mission_type)
+            self._ack(up.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
             return
         up.retries += 1
         self._request(up, len(up.items), now)
@@ -265,8 +266,8 @@ class MissionProtocol:
         kind = self.kinds.get(mission_type)
         if kind is None:
             result = mavlink.MAV_MISSION_UNSUPPORTED if count > 0 else mavlink.MAV_MISSION_ACCEPTED
-            self._ack(partner, result, mission_type)
             self.log("mission_type_refused", mission_type=mission_type, count=count)
+            self._ack(partner, result, mission_type)
             return
         up = self._upload
         if up is not None and up.partner != partner:
@@ -279,8 +280,8 @@ class MissionProtocol:
         if count == 0:
             self._upload = None
             kind.store.clear()
-            self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)
             self.log(f"{kind.name}_cleared", by="count0")
+            self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)
             kind.on_replaced()
             return
         # A (repeated) count restarts the transfer: our first request may have been lost.
@@ -326,17 +327,17 @@ class MissionProtocol:
         self._upload = None
         kind.store.replace(up.items)
         self._last_done = (partner, up.count, now)
-        self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, up.mission_type)
         self.log(f"{kind.name}_uploaded", count=up.count, checksum=mission_checksum(kind.store.items))
+        self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, up.mission_type)
         kind.on_replaced()
 
     def _refuse(self, up: _Upload, partner: Partner, item: MissionItem, result: int) -> None:
         """End an upload with the vehicle's error for ``item`` (the stored list is kept)."""
         self._upload = None
         self.uploads_cancelled += 1
-        self._ack(partner, result, up.mission_type)
         self.log(f"{self.kinds[up.mission_type].name}_item_rejected", seq=item.seq, command=item.command,
                  frame=item.frame, result=int(result))
+        self._ack(partner, result, up.mission_type)
 
     # ------------------------------------------------------------------ download
     def _on_mission_request_list(self, msg, partner: Partner, now: float) -> None:
