@@ -144,3 +144,12 @@ def test_direct_clarabel_step_is_the_cvxpy_solve_to_the_last_digit(small_scenari
         sca.values["g2"] = -sca.values["g2"]
         with pytest.raises(ValueError, match="g2: must be nonnegative"):
             sca.direct.solve(sca.values, {})
+
+
+def test_large_problems_keep_iterative_refinement_in_the_first_attempt():
+    """Up to REFINED_ABOVE_SLOTS the attempts are RETRY_SETTINGS as they are (the plans of every
+    committed scenario unchanged); above, only the first attempt's refinement switch differs."""
+    small = trajectory.attempt_settings(trajectory.REFINED_ABOVE_SLOTS)
+    large = trajectory.attempt_settings(trajectory.REFINED_ABOVE_SLOTS + 1)
+    assert small is trajectory.RETRY_SETTINGS and small[0]["iterative_refinement_enable"] is False
+    assert large[0] == {**small[0], "iterative_refinement_enable": True} and large[1:] == small[1:]

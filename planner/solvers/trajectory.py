@@ -55,6 +55,18 @@ RETRY_SETTINGS: tuple[dict, ...] = (
     {"equilibrate_enable": False, "tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-6,
      "max_iter": 500, "static_regularization_constant": 1e-7},
 )
+#: Above this N the first attempt keeps iterative refinement: without it most steps at N = 1000
+#: come back "almost solved" and fail the AO's exact check, ending starts early (φ 113.3, against
+#: 114.4 with it in less time); at N = 200 and 400 it gave the same plans in ~50 % more time.
+REFINED_ABOVE_SLOTS = 500
+
+
+def attempt_settings(slots: int) -> tuple[dict, ...]:
+    """The Clarabel settings a trajectory step tries in turn at N = ``slots``: :data:`RETRY_SETTINGS`,
+    with iterative refinement kept in the first above :data:`REFINED_ABOVE_SLOTS`."""
+    if slots <= REFINED_ABOVE_SLOTS:
+        return RETRY_SETTINGS
+    return ({**RETRY_SETTINGS[0], "iterative_refinement_enable": True},) + RETRY_SETTINGS[1:]
 
 
 @dataclass
@@ -394,7 +406,8 @@ class TrajectorySCA:
         sc = self.scenario
         if self.direct is None:
             assign_values(self.params, self.values)
-        for attempt, settings in enumerate(RETRY_SETTINGS):
+        attempts = attempt_settings(sc.N)
+        for attempt, settings in enumerate(attempts):
             status, inner, seconds = (self._solve_direct(settings) if self.direct is not None
                                       else self._solve_cvxpy(settings))
             solver_time += seconds
@@ -405,7 +418,7 @@ class TrajectorySCA:
             if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
                 waypoints = np.vstack([sc.point("q_I"), inner * LENGTH_UNIT, sc.point("q_F")])
                 return TrajectoryStep(waypoints, status, statuses, solver_time, attempt)
-        return TrajectoryStep(None, statuses[-1], statuses, solver_time, len(RETRY_SETTINGS) - 1)
+        return TrajectoryStep(None, statuses[-1], statuses, solver_time, len(attempts) - 1)
 
     def _solve_direct(self, settings: dict) -> tuple[str, np.ndarray | None, float]:
         """One attempt through :class:`DirectClarabel`: status, inner waypoints (scaled), the
