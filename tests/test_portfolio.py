@@ -9,7 +9,7 @@ import pytest
 
 from planner import model
 from planner.design import Requirement, evaluate, slot_gains, violations
-from planner.solvers import ao, portfolio
+from planner.solvers import ao, initial, portfolio
 from planner.solvers.ao import AOSettings, run_ao
 from planner.solvers.options import SolveOptions
 from planner.solvers.flyable import flyable_trajectory
@@ -124,8 +124,6 @@ def test_extrapolation_is_made_flyable_where_it_overshoots_the_acceleration_limi
 def test_joint_step_lets_phase1_leave_the_warden_where_the_paper_step_cannot(small_scenario):
     """With P_S at its covert cap the paper's cone is |q[n] - q̂_W| <= its current value: phase 1
     can only move toward W (the ratchet). The joint step moves P_S with q, so it can leave."""
-    from planner.solvers import initial
-
     sc = small_scenario.replace(a_max=None)
     # phase 1 ends over q̂_W, away from S: moving toward S pays, at the price of distance to W
     waypoints = initial.two_phase_path(sc, [sc.q_I, sc.q_W], [sc.q_W, sc.q_F])
@@ -172,7 +170,7 @@ def test_flyable_projection_restores_the_limits_and_keeps_a_flyable_target(small
 
 def test_orbit_start_circles_the_destination_within_the_limits(default_scenario):
     sc = default_scenario
-    start = portfolio.orbit_start(sc, 0.25)
+    start = portfolio.orbit_start(sc, initial.source_bow(sc), 0.25)
     assert start is not None and violations(sc, start) == []
     d = np.linalg.norm(start.waypoints[sc.N1 + 1:] - np.asarray(sc.q_D), axis=1)
     v = model.minimum_power_speed(sc.energy_model, **{k: getattr(sc, k) for k in

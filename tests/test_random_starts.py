@@ -67,7 +67,7 @@ def test_prop_runs_the_source_bow_and_is_not_below_its_own_ao_result(small_scena
     # bent toward S: phase 1 passes closer to q_S than the straight line does
     assert np.min(np.linalg.norm(phase1 - np.asarray(sc.q_S), axis=1)) < np.min(
         np.linalg.norm(initial.straight_line(sc, split=0.25)[:sc.N1 + 1] - np.asarray(sc.q_S), axis=1))
-    start = portfolio.orbit_start(sc, phase1=phase1)
+    start = portfolio.orbit_start(sc, phase1)
     assert start is not None and violations(sc, start) == []
     own = portfolio.advance(sc, portfolio.StartJob("source bow", start, graft=False), AOSettings()).result
     plan = solve_plan(sc, "prop")

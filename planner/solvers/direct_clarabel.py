@@ -127,7 +127,6 @@ class DirectClarabel:
             by_id[param.id] = value
         return self.data_map(by_id)
 
-
     def solve(self, values: dict, options: dict) -> DirectSolution:
         """Solve at the parameter ``values`` (by name) with Clarabel ``options`` (setting names)."""
         import clarabel

@@ -86,9 +86,9 @@ def source_bow(scenario: Scenario, hub_fraction: float = 0.2) -> np.ndarray:
 
 
 def orbit_path(scenario: Scenario, alpha: float, orbit_speed: float, transit_speed: float,
-               phase1=None) -> np.ndarray:
-    """Phase 1 as given (default: straight to the S/W hub), phase 2 over to a circle around q_D,
-    round it, and on to q^F.
+               phase1) -> np.ndarray:
+    """Phase 1 as given (waypoints q[0..N1], m), phase 2 over to a circle around q_D, round it,
+    and on to q^F.
 
     The circle's radius is v²/a_max (the tightest turn at the orbit speed; v δ2 / 2 without a
     limit). Phase 2's N2 equal-time segments are laid out by arc length: the transit legs at
@@ -96,9 +96,7 @@ def orbit_path(scenario: Scenario, alpha: float, orbit_speed: float, transit_spe
     flyable: :func:`planner.solvers.flyable.flyable_trajectory` makes it so.
     """
     sc = scenario
-    q_I, q_F, q_D = sc.point("q_I"), sc.point("q_F"), sc.point("q_D")
-    if phase1 is None:
-        phase1 = resample_polyline([q_I, 0.5 * (sc.point("q_S") + sc.point("q_W"))], sc.N1)
+    q_F, q_D = sc.point("q_F"), sc.point("q_D")
     phase1 = np.asarray(phase1, dtype=float)
     hub = phase1[-1]
     delta2 = float(model.slot_durations(alpha, sc.T, sc.N1, sc.N2)[1])

@@ -69,9 +69,9 @@ def design_at(scenario: Scenario, waypoints, alpha: float) -> Design:
     return Design(alpha=alpha, waypoints=waypoints, P_S=P_S, P_R=P_R)
 
 
-def orbit_start(scenario: Scenario, alpha: float = ORBIT_ALPHA, phase1=None) -> Design | None:
-    """The orbit start (see the module docstring), phase 1 straight to the S/W hub or
-    ``phase1`` (waypoints q[0..N1] of another start); None where no flyable version exists."""
+def orbit_start(scenario: Scenario, phase1, alpha: float = ORBIT_ALPHA) -> Design | None:
+    """A start flying ``phase1`` (waypoints q[0..N1], m), then the orbit round q_D (see the module
+    docstring); None where no flyable version exists."""
     sc = scenario
     constants = propulsion_constants(sc)
     v_orbit = min(model.minimum_power_speed(sc.energy_model, **constants), 0.9 * sc.V_max)
@@ -172,7 +172,7 @@ class PortfolioOutcome:
 def _graft(scenario: Scenario, job: StartJob) -> StartJob | None:
     """The orbit graft of a job: its phase 1, phase 2 on the orbit around q_D."""
     design = job.result.design
-    start = orbit_start(scenario, design.alpha, design.waypoints[:scenario.N1 + 1])
+    start = orbit_start(scenario, design.waypoints[:scenario.N1 + 1], design.alpha)
     return None if start is None else StartJob(f"orbit after {job.label}", start)
 
 
@@ -197,7 +197,7 @@ def portfolio(scenario: Scenario, ben2: Design, ben1_alpha: float,
         start = held_start(scenario, a)
         if start is not None:
             jobs.append(StartJob(f"hold α={a:g}", start, hold=True))
-    bow = orbit_start(scenario, phase1=initial.source_bow(scenario))
+    bow = orbit_start(scenario, initial.source_bow(scenario))
     if bow is not None:
         jobs.append(StartJob("source bow", bow, graft=False))
     if warm is not None and not violations(scenario, warm):
