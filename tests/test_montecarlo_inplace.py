@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from linksim.montecarlo.disks import farthest_in_disk, nearest_in_disk, uniform_disk, uniform_disk_rows_into
+from linksim.montecarlo.disks import farthest_in_disk, nearest_in_disk, uniform_disk, uniform_disk_into
 from linksim.montecarlo.physics import (
     Radio, link_capacity, link_capacity_into, phase1_instantaneous_rate, phase1_rate_into, relay_ground_gain,
     relay_ground_gain_into,
@@ -47,12 +47,12 @@ def test_rate_helpers_are_bit_identical():
         assert np.array_equal(got, expected)
 
 
-def test_uniform_disk_rows_into_is_bit_identical():
+def test_uniform_disk_into_in_double_precision_is_bit_identical():
     rng = np.random.default_rng(4)
     u1, u2 = rng.random(M), rng.random(M)
     x, y = uniform_disk(np.asarray(RADIO.q_W), RADIO.r_W, u1, u2)
-    out = uniform_disk_rows_into(np.asarray(RADIO.q_W), RADIO.r_W, u1.copy(), u2.copy(), np.empty((2, M)))
-    assert np.array_equal(out[0], x) and np.array_equal(out[1], y)
+    out = uniform_disk_into(np.asarray(RADIO.q_W), RADIO.r_W, u1.copy(), u2.copy(), np.empty((2, M)))
+    assert np.array_equal(out[:, 0], x) and np.array_equal(out[:, 1], y)
 
 
 def test_zero_radius_disk_is_its_centre_as_the_formula_gives():

@@ -27,33 +27,26 @@ def uniform_disk(center, radius, u_radius, u_angle):
     return center[0] + r * np.cos(theta), center[1] + r * np.sin(theta)
 
 
-def uniform_disk_rows_into(center, radius, u_radius, u_angle, out):
-    """:func:`uniform_disk`'s points, bit for bit, written into the rows of ``out`` (2, m) (x, then
-    y, each contiguous); ``u_radius`` and ``u_angle`` (m,) are overwritten. Returns ``out``, m."""
-    rho = np.sqrt(u_radius, out=u_radius)
-    rho *= radius
-    theta = np.multiply(u_angle, 2.0 * np.pi, out=u_angle)
-    for axis, function in ((0, np.cos), (1, np.sin)):
-        row = np.multiply(function(theta, out=out[axis]), rho, out=out[axis])
-        row += center[axis]
-    return out
-
-
-def uniform_disk_into(center, radius, u_radius, u_angle, out, work):
+def uniform_disk_into(center, radius, u_radius, u_angle, out, work=None):
     """:func:`uniform_disk`'s points for the draws of the inner loops, written into ``out``.
 
     The same rule, r = radius sqrt(u_radius), θ = 2π u_angle, with the angle, its cosine and its
-    sine in single precision: ``u_angle`` and ``work`` are float32 (m,), ``u_radius`` float64
-    (m,), all three overwritten; ``out`` is a float64 (2, m) buffer, so each coordinate is
-    contiguous. About three times cheaper than in double; the direction is off by ~1e-7 rad and
-    ~1e-7 in length, the point by ~1e-7 radius (a micrometre at 5 m), far below any physical
-    effect. Returns the (m, 2) view ``out.T``, m.
+    sine in the precision of ``u_angle``. ``u_radius`` is float64 (m,) and ``out`` a float64 (2, m)
+    buffer, so each coordinate is contiguous; ``u_radius``, ``u_angle`` and ``work`` are
+    overwritten. Two uses:
+
+    - ``u_angle`` float64 and no ``work``: :func:`uniform_disk`'s points bit for bit;
+    - ``u_angle`` and ``work`` float32 (m,): about three times cheaper; the direction is off by
+      ~1e-7 rad and ~1e-7 in length, the point by ~1e-7 radius (a micrometre at 5 m), far below
+      any physical effect.
+
+    Returns the (m, 2) view ``out.T``, m.
     """
     rho = np.sqrt(u_radius, out=u_radius)
     rho *= radius
-    theta = np.multiply(u_angle, np.float32(2.0 * np.pi), out=u_angle)
+    theta = np.multiply(u_angle, u_angle.dtype.type(2.0 * np.pi), out=u_angle)
     for axis, function in ((0, np.cos), (1, np.sin)):
-        row = np.multiply(function(theta, out=work), rho, out=out[axis])
+        row = np.multiply(function(theta, out=out[axis] if work is None else work), rho, out=out[axis])
         row += center[axis]
     return out.T
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from linksim.montecarlo.disks import uniform_disk_into, uniform_disk_rows_into
+from linksim.montecarlo.disks import uniform_disk_into
 from linksim.montecarlo.physics import (
     Radio, link_capacity, link_capacity_into, phase1_rate_into, relay_ground_gain, relay_ground_gain_into,
     source_warden_mean_gain,
@@ -202,8 +202,7 @@ class WardenJob(_PhaseOneSlots):
             warden = warden_buf[:, :m]  # rows x, y: each coordinate contiguous
             g_rad.random(out=u1[:m])
             g_ang.random(out=u2[:m])
-            uniform_disk_rows_into(center, r.r_W, u1[:m], u2[:m], warden)
-            xy = warden.T  # (m, 2)
+            xy = uniform_disk_into(center, r.r_W, u1[:m], u2[:m], warden)  # (m, 2)
             mean_gain_SW = source_warden_mean_gain(r, xy)
             T, a, jam_range, tau, b, mask = T_buf[:m], a_buf[:m], jam_buf[:m], tau_buf[:m], b_buf[:m], mask_buf[:m]
             for s in range(self.slots):
@@ -406,7 +405,7 @@ class SecrecyRateJob(_SlotsWithAverage):
             e, y, rate, work, mask = e_buf[:, :m], acc[:m], rate_buf[:m], work_buf[:m], mask_buf[:m]
             g_rad.random(out=u1[:m])
             g_ang.random(out=u2[:m])
-            xy = uniform_disk_rows_into(center, r.r_E, u1[:m], u2[:m], e).T  # (m, 2), each coordinate contiguous
+            xy = uniform_disk_into(center, r.r_E, u1[:m], u2[:m], e)  # (m, 2), each coordinate contiguous
             y[:] = 0.0
             for s in range(S):
                 q_relay = relay.draw(s, m)
