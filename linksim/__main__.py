@@ -1,8 +1,8 @@
 import os
 
 # One BLAS/OpenMP thread per process, set before numpy and scipy load their libraries (a value
-# the user set is kept): the check's parallelism is its worker processes, and OpenBLAS's thread
-# pool makes the worst-case search's L-BFGS-B on two variables about ten times slower on busy cores.
+# the user set is kept): the check's parallelism is its worker processes, and a BLAS thread pool
+# in each of them would only oversubscribe the cores.
 for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 

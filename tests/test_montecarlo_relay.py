@@ -63,8 +63,8 @@ def _differences(expected, actual, path=""):
 
 
 def test_without_relay_error_every_number_is_as_pinned(small_plan_doc):
-    """r_R = 0: the check document is identical to the last digit to the one recorded before the
-    relay disk existed (same random streams, same searches)."""
+    """r_R = 0: the check document is identical to the last digit to the one pinned (same random
+    streams, same searches: the relay disk draws and searches nothing)."""
     assert small_plan_doc["scenario"]["r_R"] == 0
     expected = json.loads(PIN.read_text())
     assert expected["plan"]["hash"] == plan_hash(small_plan_doc), \

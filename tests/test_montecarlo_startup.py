@@ -1,5 +1,5 @@
 """Start-up: ``python -m linksim check`` loads only what a check uses (no MAVLink stack, no flight
-package or mock autopilot, no plotting, no convex solver, no cluster, no rerun), and
+package or mock autopilot, no plotting, no convex solver or scipy optimizer, no cluster, no rerun), and
 ``python -m planner solve`` no plotting and nothing of the link simulator or the verifier.
 
 Each command runs in a fresh interpreter exactly as ``python -m`` runs it; the probe then lists
@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 #: Modules a Monte-Carlo check must not import.
 CHECK_UNUSED = ("pymavlink", "mavsdk", "linksim.flight", "linksim.mock_autopilot", "linksim.mavproto", "matplotlib",
-                "cvxpy", "clarabel", "dask", "rerun", "verify")
+                "cvxpy", "clarabel", "dask", "rerun", "verify", "scipy.optimize")
 #: Modules the planner's solve must not import.
 SOLVE_UNUSED = ("pymavlink", "mavsdk", "matplotlib", "linksim", "verify", "dask", "rerun")
 

@@ -2,8 +2,8 @@
 
 Random points can find a violation but cannot prove the worst case (docs/model.md §10), so the
 search evaluates a fixed polar grid of the disk's interior, a dense ring on its boundary, then
-refines the best candidates locally (interior in polar coordinates, boundary in angle) and keeps
-the best point seen. Where a second disk enters only through the distance to a point (the relay
+refines the best candidates locally (a compass search from the best grid point, a golden-section
+search along the boundary) and keeps the best point seen, every row of an objective at once. Where a second disk enters only through the distance to a point (the relay
 disk, for a given warden or eavesdropper position), its extreme points are exact:
 :func:`farthest_in_disk`, :func:`nearest_in_disk`. Positions in m.
 """
@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy import optimize
 
 
 def uniform_disk(center, radius, u_radius, u_angle):
@@ -114,65 +113,6 @@ class DiskOptimum:
     evaluations: int
 
 
-def maximize_over_disk(objective: Callable[[np.ndarray], np.ndarray], center, radius,
-                       rings: int = 24, angles: int = 96, boundary: int = 1440,
-                       row_objective: Callable[[int, np.ndarray], np.ndarray] | None = None) -> DiskOptimum:
-    """Maximize ``objective`` over the closed disk, separately for each of its S rows.
-
-    ``objective(points (G, 2)) -> (S, G)``. Grid search (interior + boundary), then for each
-    row a bounded L-BFGS-B refinement in polar coordinates from the best grid point and a
-    bounded 1-D refinement along the boundary around the best boundary point. The returned
-    value is never below the best grid value. ``row_objective(s, points (G, 2)) -> (G,)``, if
-    given, is row s of ``objective`` computed alone, bit for bit (the refinements evaluate one
-    row at a time, and computing all S rows for one point costs S times the work).
-    """
-    center = np.asarray(center, dtype=float)
-    points, on_boundary = search_points(center, radius, rings, angles, boundary)
-    values = np.asarray(objective(points), dtype=float)
-    n_rows = values.shape[0]
-    best = np.argmax(values, axis=1)
-    pos = points[best].copy()
-    val = values[np.arange(n_rows), best].copy()
-    evaluations = len(points)
-    if radius <= 0:
-        return DiskOptimum(position=np.repeat(center[None], n_rows, axis=0), value=val, evaluations=evaluations)
-
-    boundary_idx = np.flatnonzero(on_boundary)
-    best_b = boundary_idx[np.argmax(values[:, boundary_idx], axis=1)]
-    step = 2.0 * np.pi / len(boundary_idx)
-    for s in range(n_rows):
-        scale = abs(val[s]) if val[s] != 0 else 1.0
-
-        def f_xy(p, s=s):
-            point = np.asarray(p, dtype=float)[None, :]
-            return float(row_objective(s, point)[0] if row_objective else objective(point)[s, 0])
-
-        def f_polar(z, s=s):
-            rho, phi = z
-            return -f_xy(center + radius * rho * np.array([np.cos(phi), np.sin(phi)])) / scale
-
-        d = pos[s] - center
-        start = np.array([min(1.0, np.hypot(*d) / radius), np.arctan2(d[1], d[0])])
-        res = optimize.minimize(f_polar, start, method="L-BFGS-B", bounds=[(0.0, 1.0), (None, None)],
-                                options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 200})
-        evaluations += res.nfev
-        candidates = [(-res.fun * scale, center + radius * res.x[0] * np.array([np.cos(res.x[1]), np.sin(res.x[1])]))]
-
-        db = points[best_b[s]] - center
-        phi0 = np.arctan2(db[1], db[0])
-        res_b = optimize.minimize_scalar(lambda phi: f_polar((1.0, phi)), bounds=(phi0 - step, phi0 + step),
-                                         method="bounded", options={"xatol": 1e-10})
-        evaluations += res_b.nfev
-        candidates.append((-res_b.fun * scale, center + radius * np.array([np.cos(res_b.x), np.sin(res_b.x)])))
-        for v, p in candidates:
-            # recompute exactly at the point (and keep it only if it is inside the closed disk)
-            if np.hypot(*(p - center)) <= radius * (1 + 1e-12):
-                v = f_xy(p)
-                if v > val[s]:
-                    val[s], pos[s] = v, p
-    return DiskOptimum(position=pos, value=val, evaluations=evaluations)
-
-
 #: Golden-section and compass iterations of :func:`maximize_over_disks` (each one evaluation of all rows).
 _GOLDEN_ITERATIONS = 60
 _COMPASS_ITERATIONS = 200
@@ -236,8 +176,8 @@ def maximize_over_disks(objective: Callable[[np.ndarray], np.ndarray], centers, 
     around every centre, then, vectorized over the rows, a golden-section search along the
     boundary around each row's best boundary point and a compass search (steps halving on
     failure) from each row's best grid point, every candidate inside the disk. The returned value
-    is never below the best grid value. Where :func:`maximize_over_disk` refines row by row with
-    scipy, this costs a few hundred evaluations of all rows together.
+    is never below the best grid value. The refinements cost a few hundred evaluations of all rows
+    together, whatever the number of rows.
     """
     centers = np.asarray(centers, dtype=float)
     rows = np.arange(len(centers))

@@ -57,8 +57,8 @@ def worst_case_section(prepared: PreparedCheck) -> dict:
     violated = [d["slot"] for d in warden_slots if d["exact_margin"] < 0]
     invalid = [d["slot"] for d in warden_slots if d["robust_slack"] < -ROBUST_TOL]
     return {
-        "method": "polar grid of the disk interior, dense boundary ring, then bounded local "
-                  "refinement (L-BFGS-B in polar coordinates, Brent along the boundary)",
+        "method": "polar grid of the disk interior, dense boundary ring, then local refinement of "
+                  "every slot at once (compass search inside, golden section along the boundary)",
         "relay": {"radius": inputs.radio.r_R, "method": RELAY_SEARCH},
         "warden": {"objective": "maximize λ = P_S|h̄_SW|²/(P̂|h_RW|²), i.e. minimize the paper's DEP*",
                    "covert_violations": violated, "robust_bound_invalid": invalid,

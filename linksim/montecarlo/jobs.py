@@ -145,23 +145,9 @@ def simulate_looks(jobs: SimulationJobs, looks: list[TrialPlan],
 
 
 def search_worst_cases(inputs: CheckInputs, settings: CheckSettings) -> tuple[WardenWorstCase, EavesdropperWorstCase]:
-    """Both worst-case searches. With more than one worker the warden's runs in a worker process
-    while this one searches the eavesdropper's: they are independent, so the results are the same
-    and the wall time about halves (the searches are most of a small check's time)."""
-    warden_args = (inputs.radio, inputs.q1, inputs.P_S, settings)
-    eavesdropper_args = (inputs.radio, inputs.q2, inputs.P_R, inputs.alpha, settings)
-    if settings.workers <= 1:
-        return search_warden(*warden_args), search_eavesdropper(*eavesdropper_args)
-    from foundation.processes import stop_pool, worker_pool
-
-    with worker_pool(1) as pool:
-        try:
-            warden = pool.submit(search_warden, *warden_args)
-            eavesdropper = search_eavesdropper(*eavesdropper_args)
-            return warden.result(), eavesdropper
-        except BaseException:
-            stop_pool(pool)
-            raise
+    """Both worst-case searches (each vectorized over its slots: a small part of a check's time)."""
+    return (search_warden(inputs.radio, inputs.q1, inputs.P_S, settings),
+            search_eavesdropper(inputs.radio, inputs.q2, inputs.P_R, inputs.alpha, settings))
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, special
+from scipy import special
 
 from planner import model
 
@@ -144,6 +144,8 @@ def _minimize_on_grid(errors, grid):
     """
     def dep(t):
         return sum(errors(t))
+
+    from scipy import optimize  # only the finite and noise-uncertain wardens search a threshold
 
     values = np.array([dep(t) for t in grid])
     i = int(np.argmin(values))

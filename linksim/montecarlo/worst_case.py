@@ -14,7 +14,7 @@ import numpy as np
 
 from planner import model
 from linksim.montecarlo.check_settings import CheckSettings
-from linksim.montecarlo.disks import farthest_in_disk, maximize_over_disk, maximize_over_disks, nearest_in_disk
+from linksim.montecarlo.disks import farthest_in_disk, maximize_over_disks, nearest_in_disk
 from linksim.montecarlo.physics import Radio, relay_ground_gain, secrecy_rate, source_warden_mean_gain
 
 
@@ -32,6 +32,12 @@ class WardenWorstCase:
     evaluations: int
 
 
+def _one_disk_per_row(center, rows: int) -> np.ndarray:
+    """The centre of one error disk repeated for each of ``rows`` searches (rows, 2), m: the
+    warden's or eavesdropper's disk searched for every slot at once."""
+    return np.broadcast_to(np.asarray(center, dtype=float), (rows, 2))
+
+
 def jamming_relay(radio: Radio, q1: np.ndarray, warden_xy):
     """The relay position(s) in the disk of radius r_R around ``q1`` that jam a warden at
     ``warden_xy`` least: the disk point farthest from it (the LoS gain falls with distance)."""
@@ -43,18 +49,12 @@ def search_warden(radio: Radio, q1: np.ndarray, P_S: np.ndarray, settings: Check
     jointly with the relay's: for each candidate warden point the relay stands where it jams
     that point least, so the maximum over the warden disk is the joint maximum over both."""
 
-    def ratio(points):  # |h̄_SW|² / |h_RW|², independent of P_S so P_S = 0 slots stay defined
-        mean_gain = source_warden_mean_gain(radio, points)
-        relay = jamming_relay(radio, q1[:, None, :], points[None, :, :])
-        gain = relay_ground_gain(radio, relay, points[None, :, :])
-        return mean_gain[None, :] / gain
-
-    def ratio_of_slot(s, points):  # row s of ratio alone
-        relay = jamming_relay(radio, q1[s], points)
+    def ratio(points):  # (N1, G, 2) -> |h̄_SW|² / |h_RW|², independent of P_S so P_S = 0 slots stay defined
+        relay = jamming_relay(radio, q1[:, None, :], points)
         return source_warden_mean_gain(radio, points) / relay_ground_gain(radio, relay, points)
 
-    opt = maximize_over_disk(ratio, radio.q_W, radio.r_W, settings.search_rings,
-                             settings.search_angles, settings.search_boundary, row_objective=ratio_of_slot)
+    opt = maximize_over_disks(ratio, _one_disk_per_row(radio.q_W, len(q1)), radio.r_W, settings.search_rings,
+                              settings.search_angles, settings.search_boundary)
     relay = jamming_relay(radio, q1, opt.position)
     a = relay_ground_gain(radio, relay, opt.position)
     g = source_warden_mean_gain(radio, opt.position)
@@ -155,14 +155,10 @@ def per_slot_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, grid: t
     position (all slots at once, :func:`maximize_over_disks`); the smaller secrecy rate of the
     two is the worst case. ``grid``: rings, angles and boundary points of the search."""
 
-    def gain(points):
-        relay = eavesdropped_relay(radio, q2[:, None, :], points[None, :, :])
-        return relay_ground_gain(radio, relay, points[None, :, :])
+    def gain(points):  # (N2, G, 2) -> the R->E gain, the relay at its disk point nearest each point
+        return relay_ground_gain(radio, eavesdropped_relay(radio, q2[:, None, :], points), points)
 
-    def gain_of_slot(s, points):  # row s of gain alone
-        return relay_ground_gain(radio, eavesdropped_relay(radio, q2[s], points), points)
-
-    per_slot = maximize_over_disk(gain, radio.q_E, radio.r_E, *grid, row_objective=gain_of_slot)
+    per_slot = maximize_over_disks(gain, _one_disk_per_row(radio.q_E, len(q2)), radio.r_E, *grid)
     position = per_slot.position
     relay = eavesdropped_relay(radio, q2, position)
     rate = secrecy_rate(radio, P_R, relay, position)
@@ -188,11 +184,11 @@ def average_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, alpha: f
     average ((1-α)/N2)Σ[R2]^+, each slot's relay at its worst (:func:`worst_secrecy_rate`); with
     r_R > 0, at the position found, each slot's relay disk then searched in full."""
 
-    def neg_average(points):  # the phase-2 term of R̄ for E at each point, each slot's relay at its worst
-        rates, _ = worst_secrecy_rate(radio, P_R[:, None], q2[:, None, :], points[None, :, :])
+    def neg_average(points):  # (1, G, 2) -> the phase-2 term of R̄ for E at each point, each slot's relay at its worst
+        rates, _ = worst_secrecy_rate(radio, P_R[:, None], q2[:, None, :], points)
         return -model.phase2_average_rate(alpha, rates.T)[None, :]
 
-    avg = maximize_over_disk(neg_average, radio.q_E, radio.r_E, *grid)
+    avg = maximize_over_disks(neg_average, _one_disk_per_row(radio.q_E, 1), radio.r_E, *grid)
     e_avg, average = avg.position[0], float(-avg.value[0])
     avg_rates, avg_relay = worst_secrecy_rate(radio, P_R, q2, np.broadcast_to(e_avg, q2.shape))
     if radio.r_R <= 0:
