@@ -1,6 +1,13 @@
 """The committed JSON Schemas of the documents the project writes and reads (docs/interfaces.md):
 each is loaded once from its package's ``schemas/`` directory and checked with JSON Schema
-draft 2020-12."""
+draft 2020-12.
+
+Two validators share the work: ``jsonschema_rs`` (compiled, about a hundred times faster) decides
+whether a document is valid, and ``jsonschema`` (the reference implementation) finds and words
+the violations of a document the first one rejects, so every message is the reference's and a
+document is only ever rejected when the reference rejects it. Valid documents, every document the
+project writes among them, never load the reference.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +16,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from typing import Any
-
-import jsonschema
 
 from foundation.strict_parsing import key_path
 
@@ -48,9 +53,31 @@ def _load(schema: Schema) -> dict:
 
 
 @lru_cache(maxsize=None)
-def _validator(schema: Schema) -> jsonschema.Draft202012Validator:
+def _fast_validator(schema: Schema):
+    import jsonschema_rs
+
+    return jsonschema_rs.Draft202012Validator(_load(schema), validate_formats=False)
+
+
+@lru_cache(maxsize=None)
+def _reference_validator(schema: Schema):
+    import jsonschema
+
     return jsonschema.Draft202012Validator(_load(schema))
 
 
-def _errors(schema: Schema, doc: Any) -> list[jsonschema.ValidationError]:
-    return sorted(_validator(schema).iter_errors(doc), key=lambda e: list(e.absolute_path))
+def _passes_fast_check(schema: Schema, doc: Any) -> bool:
+    """True when the compiled validator accepts ``doc``; False when it rejects it or cannot read
+    it (a value that is not plain JSON data, e.g. a NumPy integer): the reference then decides."""
+    try:
+        return _fast_validator(schema).is_valid(doc)
+    except (ValueError, TypeError):
+        return False
+
+
+def _errors(schema: Schema, doc: Any) -> list:
+    """The reference's violations of ``doc`` in document order (none without asking it when the
+    compiled validator accepts ``doc``)."""
+    if _passes_fast_check(schema, doc):
+        return []
+    return sorted(_reference_validator(schema).iter_errors(doc), key=lambda e: list(e.absolute_path))
