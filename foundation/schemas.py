@@ -5,7 +5,8 @@ draft 2020-12.
 Two validators share the work: ``jsonschema_rs`` (compiled, about a hundred times faster) decides
 whether a document is valid, and ``jsonschema`` (the reference implementation) finds and words
 the violations of a document the first one rejects, so every message is the reference's and a
-document is only ever rejected when the reference rejects it. Valid documents, every document the
+document is only ever rejected when the reference rejects it. (One reading differs: a Python tuple
+passes as an array, as the JSON it is written as does.) Valid documents, every document the
 project writes among them, never load the reference.
 """
 
