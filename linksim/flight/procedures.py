@@ -130,7 +130,6 @@ class FlightRecord:
     gps: list = field(default_factory=list)  # (t, lat, lon, alt AMSL)
     sim_start: float = 0.0
     sim_end: float = 0.0
-    clock_rate: float = 1.0
     landing: tuple | None = None  # (lat, lon, rel alt) after touchdown
     fence: "FenceUpload | None" = None  # the operating-area fence as uploaded
     fence_breaches: list = field(default_factory=list)  # (t, count, breach_type) FENCE_STATUS reports
@@ -179,19 +178,27 @@ class BreachResponse:
             bridge.set_mode("land")
 
 
-def wait_landed_and_disarmed(bridge: MavlinkBridge, settings, sim_deadline: float, wall_deadline: float,
-                             what: str, check=None) -> None:
-    """Pump the link until the vehicle is on the ground and disarmed; BridgeError naming ``what``
-    past either deadline (vehicle time, wall time)."""
+def pump_until(bridge: MavlinkBridge, done, deadlines: tuple[float, float], check, failure: str) -> None:
+    """Pump the link (calling ``check`` after each pass) until ``done()``; BridgeError ``failure``
+    past either of ``deadlines`` (vehicle time, wall time)."""
+    sim_deadline, wall_deadline = deadlines
     while True:
         bridge.pump(wait_s=0.005)
         if check is not None:
             check()
-        if not bridge.armed and bridge.landed == mavlink.MAV_LANDED_STATE_ON_GROUND:
+        if done():
             return
         if bridge.now() > sim_deadline or time.monotonic() > wall_deadline:
-            raise BridgeError(f"{what} did not end with the vehicle landed and disarmed within "
-                              f"{settings.flight_timeout_s:g} s of flight")
+            raise BridgeError(failure)
+
+
+def wait_landed_and_disarmed(bridge: MavlinkBridge, settings, deadlines: tuple[float, float], what: str,
+                             check=None) -> None:
+    """Pump the link until the vehicle is on the ground and disarmed; BridgeError naming ``what``
+    past either deadline (vehicle time, wall time)."""
+    pump_until(bridge, lambda: not bridge.armed and bridge.landed == mavlink.MAV_LANDED_STATE_ON_GROUND,
+               deadlines, check, f"{what} did not end with the vehicle landed and disarmed within "
+                                 f"{settings.flight_timeout_s:g} s of flight")
 
 
 def flight_deadlines(bridge: MavlinkBridge, settings) -> tuple[float, float]:

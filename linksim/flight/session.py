@@ -144,7 +144,7 @@ def _fly_procedure(bridge: MavlinkBridge, gps: GpsRecorder, plan, profile, frame
     return FlightRecord(
         flavor=bridge.flavor, system_id=int(bridge.target_system), home=home, layout=layout, upload_s=upload_s,
         download_s=download_s, differences=differences, mode=settings.mode, schedule=schedule,
-        gps=list(gps.fixes), sim_start=sim_start, sim_end=bridge.now(), clock_rate=bridge.clock_rate,
+        gps=list(gps.fixes), sim_start=sim_start, sim_end=bridge.now(),
         landing=landing, fence=fence, fence_breaches=list(tel.fence_breaches))
 
 

@@ -153,15 +153,6 @@ class Connection:
         self.close(keep_tlog=exc_type is None)
 
     @property
-    def port(self) -> int | None:
-        """The local UDP port (for a ``udpin`` URL bound to port 0, the one the OS chose)."""
-        sock = getattr(self.conn, "port", None)
-        try:
-            return sock.getsockname()[1]
-        except (AttributeError, OSError):
-            return None
-
-    @property
     def clock_rate(self) -> float:
         """Measured vehicle seconds per wall second (1 for real time, K for a K-times SITL)."""
         return self._rate
@@ -328,14 +319,10 @@ class Connection:
                 self.pump(wait_s=0.002)
                 ack = self._acks.get(command)
                 if ack is not None and (accept_in_progress or ack.result != mavlink.MAV_RESULT_IN_PROGRESS):
-                    self._command_done(command, p, ack.result)
                     return ack.result
             if time.monotonic() > deadline:
                 raise BridgeError(f"command {command} not acknowledged within {timeout_s:g} s")
             confirmation = min(confirmation + 1, 255)
-
-    def _command_done(self, command: int, params: list, result: int) -> None:
-        """An acknowledged command (the telemetry service records it)."""
 
     def command_ok(self, command: int, *params: float, what: str, retries_when_rejected: int = 0,
                    before_retry=None, **kwargs) -> None:

@@ -23,12 +23,8 @@ class Telemetry:
     position_v_ne: list = field(default_factory=list)  # (north, east) ground velocity, m/s
     battery_t: list = field(default_factory=list)  # s (latest vehicle time at reception)
     battery_energy_J: list = field(default_factory=list)  # from energy_consumed (hJ)
-    battery_current_mAh: list = field(default_factory=list)
     reached: list = field(default_factory=list)  # (t, seq) MISSION_ITEM_REACHED
-    current: list = field(default_factory=list)  # (t, seq, mission_state)
     statustext: list = field(default_factory=list)  # (t, severity, text)
-    landed_state: list = field(default_factory=list)  # (t, landed_state)
-    commands_sent: list = field(default_factory=list)  # (t, command, params, result)
     acks: list = field(default_factory=list)  # (t, command, result) every COMMAND_ACK
     fence_breaches: list = field(default_factory=list)  # (t, breach_count, breach_type) new FENCE_STATUS breaches
     counts: dict = field(default_factory=dict)  # message type -> count
@@ -48,14 +44,10 @@ class TelemetryService(Connection):
         self.home: tuple[float, float, float] | None = None
         self.landed: int | None = None
         self.mission_state: int | None = None
-        self.mission_current: int | None = None
 
     def _count(self, mtype: str) -> None:
         counts = self.telemetry.counts
         counts[mtype] = counts.get(mtype, 0) + 1
-
-    def _command_done(self, command: int, params: list, result: int) -> None:
-        self.telemetry.commands_sent.append((self.vehicle_time, command, params, result))
 
     def _record(self, msg, mtype: str, t: float) -> None:
         tel = self.telemetry
@@ -69,16 +61,10 @@ class TelemetryService(Connection):
             if msg.energy_consumed >= 0:
                 tel.battery_t.append(t)
                 tel.battery_energy_J.append(msg.energy_consumed * 100.0)
-                tel.battery_current_mAh.append(msg.current_consumed)
         elif mtype == "EXTENDED_SYS_STATE":
-            if self.landed != msg.landed_state:
-                tel.landed_state.append((t, msg.landed_state))
             self.landed = msg.landed_state
         elif mtype == "MISSION_CURRENT":
-            state = getattr(msg, "mission_state", 0)
-            if (self.mission_current, self.mission_state) != (msg.seq, state):
-                tel.current.append((t, msg.seq, state))
-            self.mission_current, self.mission_state = msg.seq, state
+            self.mission_state = getattr(msg, "mission_state", 0)
         elif mtype == "MISSION_ITEM_REACHED":
             tel.reached.append((t, msg.seq))
         elif mtype == "STATUSTEXT":
