@@ -12,6 +12,7 @@ mission not verified: no verdict is possible; stderr says why in one line) — a
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -402,12 +403,7 @@ def run_import_qgc(args) -> int:
           f"delta1 = {d1:.4g} s, delta2 = {d2:.4g} s, altitude {sched.altitude:g} m, "
           f"P_S {sched.P_S.min():.4g}..{sched.P_S.max():.4g} W, P_R {sched.P_R.min():.4g}..{sched.P_R.max():.4g} W")
     if args.output is not None:
-        doc = {"home": home, "alpha": sched.alpha, "N1": sched.N1, "N2": sched.N2,
-               "slot_lengths": list(sched.slot_lengths), "altitude": sched.altitude,
-               "waypoints": sched.waypoints.tolist(), "speeds": sched.speeds.tolist(),
-               "phases": sched.phases.tolist(), "P_S": sched.P_S.tolist(), "P_R": sched.P_R.tolist(),
-               "P_J_max": sched.P_J_max, "runup_start": sched.runup_start.tolist(),
-               "frame": frame.as_dict()}
+        doc = {"home": home, **dataclasses.asdict(sched), "frame": frame.as_dict()}
         try:
             write_json_atomic(json_safe(doc), args.output)
         except FileError as err:

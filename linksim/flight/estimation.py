@@ -31,7 +31,7 @@ class TrackEstimate:
     """An estimated trajectory sampled at the measurement times (plan coordinates)."""
 
     t: np.ndarray  # (M,) s, non-decreasing
-    position: np.ndarray  # (M, 3) m, smoothed (or filtered, when smoothing is off)
+    position: np.ndarray  # (M, 3) m, smoothed
     velocity: np.ndarray  # (M, 3) m/s
     position_std: np.ndarray  # (M, 3) m, 1-σ from the state covariance
     filtered_position: np.ndarray  # (M, 3) m, the forward filter alone
@@ -72,7 +72,7 @@ def constant_velocity_matrices(dt: float, accel_std: float) -> tuple[np.ndarray,
 
 
 def estimate_track(t, positions, horizontal_std: float, vertical_std: float,
-                   accel_std: float = 3.0, smooth: bool = True) -> TrackEstimate:
+                   accel_std: float = 3.0) -> TrackEstimate:
     """Estimate the flown trajectory from position measurements.
 
     ``t`` (M,) in s (sorted here; duplicate times are kept, a zero step predicts nothing),
@@ -116,9 +116,8 @@ def estimate_track(t, positions, horizontal_std: float, vertical_std: float,
         kf.update(z[k].reshape(3, 1))  # (dim_z, 1) column: see the module docstring
         xs[k], Ps[k], Fs[k], Qs[k] = kf.x[:, 0], kf.P, F, Q
     filtered = xs[:, :3].copy()
-    if smooth:
-        xs_s, Ps_s, _, _ = kf.rts_smoother(xs.reshape(M, 6, 1), Ps, Fs, Qs)
-        xs, Ps = xs_s[:, :, 0], Ps_s
+    xs_s, Ps, _, _ = kf.rts_smoother(xs.reshape(M, 6, 1), Ps, Fs, Qs)
+    xs = xs_s[:, :, 0]
     std = np.sqrt(np.clip(np.diagonal(Ps, axis1=1, axis2=2)[:, :3], 0.0, None))
     return TrackEstimate(t=t, position=xs[:, :3].copy(), velocity=xs[:, 3:].copy(),
                          position_std=std, filtered_position=filtered)

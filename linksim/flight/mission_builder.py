@@ -271,19 +271,16 @@ def build_mission(profile: FlightProfile, frame: PlanFrame, *, home_item: bool =
     def speed(v):
         add(MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_MISSION, SPEED_TYPE_GROUND, v, -1.0, 0.0)
 
+    q0 = latlon(profile.waypoints[0])
     if home_item:
-        lat, lon = latlon(profile.waypoints[0])
-        add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, 0, 0, 0, 0, lat, lon, frame.origin.alt_m)
-    lat, lon = latlon(profile.waypoints[0])
-    add(MAV_CMD_NAV_TAKEOFF, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, lat, lon, H)
+        add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, 0, 0, 0, 0, *q0, frame.origin.alt_m)
+    add(MAV_CMD_NAV_TAKEOFF, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, *q0, H)
     speed(transit_speed)
-    lat, lon = latlon(profile.runup_start)
     runup = add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, runup_hold_s,
-                acceptance_radius_m, 0, nan, lat, lon, H)
+                acceptance_radius_m, 0, nan, *latlon(profile.runup_start), H)
     speed(profile.speeds[0])
-    lat, lon = latlon(profile.waypoints[0])
     waypoints = [add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, acceptance_radius_m,
-                     0, nan, lat, lon, H)]
+                     0, nan, *q0, H)]
     slots, phases = [], []
     for n in range(1, profile.N + 1):
         if n in (1, profile.N1 + 1):
@@ -291,11 +288,10 @@ def build_mission(profile: FlightProfile, frame: PlanFrame, *, home_item: bool =
                               *phase_command_params(profile, 1 if n == 1 else 2)))
         slots.append(add(MAV_CMD_USER_1, mavlink.MAV_FRAME_MISSION, *slot_command_params(profile, n)))
         speed(profile.speeds[n - 1])
-        lat, lon = latlon(profile.waypoints[n])
         waypoints.append(add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0,
-                             acceptance_radius_m, 0, nan, lat, lon, H))
-    lat, lon = latlon(profile.waypoints[-1])
-    land = add(MAV_CMD_NAV_LAND, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, lat, lon, 0.0)
+                             acceptance_radius_m, 0, nan, *latlon(profile.waypoints[n]), H))
+    land = add(MAV_CMD_NAV_LAND, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan,
+               *latlon(profile.waypoints[-1]), 0.0)
     return MissionLayout(items=tuple(items), runup_seq=runup,
                          waypoint_seq=tuple(waypoints), slot_seq=tuple(slots),
                          phase_seq=(phases[0], phases[1]), land_seq=land, home_item=home_item)

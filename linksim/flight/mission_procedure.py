@@ -110,8 +110,7 @@ def fly_mission(bridge: MavlinkBridge, layout: MissionLayout, settings, check=No
     try:
         bridge.arm(True)
         bridge.set_mode("mission")
-        sim_deadline, wall_deadline = flight_deadlines(bridge, settings)
-        wait_landed_and_disarmed(bridge, settings, sim_deadline, wall_deadline, "the mission", response)
+        wait_landed_and_disarmed(bridge, settings, flight_deadlines(bridge, settings), "the mission", response)
         t0_hint = _q_I_reached(bridge, layout, executed, response.breached)
         if bridge.mission_state not in (None, *LANDED_MISSION_STATES) and not response.breached:
             raise BridgeError(f"the vehicle landed with the mission in state {bridge.mission_state}, "

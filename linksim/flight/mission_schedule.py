@@ -21,20 +21,21 @@ class MissionSchedule:
     """What a mission carries back, decoded: the slot schedule a vehicle would fly.
 
     Positions are plan coordinates (x east, y north, m) through the plan frame; everything else is
-    read from the USER_1 / USER_2 / DO_CHANGE_SPEED items.
+    read from the USER_1 / USER_2 / DO_CHANGE_SPEED items. The fields are in the order
+    ``import-qgc`` writes them.
     """
 
-    waypoints: np.ndarray  # (N+1, 2) q[0..N], m
+    alpha: float
+    N1: int
+    N2: int
+    slot_lengths: tuple[float, float]  # (δ1, δ2), s
     altitude: float  # m above home
+    waypoints: np.ndarray  # (N+1, 2) q[0..N], m
     speeds: np.ndarray  # (N,) commanded ground speed of segment n, m/s
     phases: np.ndarray  # (N,) 1 or 2
     P_S: np.ndarray  # (N1,) W
     P_R: np.ndarray  # (N2,) W
     P_J_max: float  # W
-    alpha: float
-    slot_lengths: tuple[float, float]  # (δ1, δ2), s
-    N1: int
-    N2: int
     runup_start: np.ndarray  # (2,) m
 
     def segment_durations(self) -> np.ndarray:

@@ -23,7 +23,8 @@ from linksim.flight.bridge import MavlinkBridge
 from linksim.flight.bridge.connection import BridgeError, result_name
 from linksim.flight.mission_builder import (MAV_CMD_USER_1, MAV_CMD_USER_2, phase_command_params,
                                             reference_state, slot_command_params)
-from linksim.flight.procedures import BreachResponse, FlownSchedule, flight_deadlines, wait_landed_and_disarmed
+from linksim.flight.procedures import (BreachResponse, FlownSchedule, flight_deadlines, pump_until,
+                                       wait_landed_and_disarmed)
 from linksim.mavproto.dialect import mavlink
 
 
@@ -65,31 +66,20 @@ def _current_xy(bridge: MavlinkBridge, frame) -> np.ndarray:
 
 def _take_off(bridge: MavlinkBridge, home, H: float) -> None:
     """Arm and take off to H as a command (ArduPilot: in GUIDED, param7 relative; PX4: AMSL)."""
-    if bridge.flavor == "ardupilot":
+    ardupilot = bridge.flavor == "ardupilot"
+    if ardupilot:
         bridge.set_mode("guided")
-        bridge.arm(True)
-        bridge.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, H,
-                          what="take off")
-    else:
-        bridge.arm(True)
-        bridge.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
-                          home[2] + H, what="take off")  # PX4: param7 is AMSL
+    bridge.arm(True)
+    altitude = H if ardupilot else home[2] + H  # PX4: param7 is AMSL
+    bridge.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, altitude,
+                      what="take off")
 
 
 def _climb_to(bridge: MavlinkBridge, H: float, deadlines: tuple[float, float], check) -> None:
     """Wait until the vehicle is within 1 m below H (bounded by the flight's deadlines)."""
-    sim_deadline, wall_deadline = deadlines
-
-    def rel_alt():
-        tel = bridge.telemetry
-        return tel.position_rel_alt[-1] if tel.position_rel_alt else -math.inf
-
-    while rel_alt() < H - 1.0:
-        bridge.pump(wait_s=0.005)
-        if check is not None:
-            check()
-        if bridge.now() > sim_deadline or time.monotonic() > wall_deadline:
-            raise BridgeError(f"the vehicle did not climb to {H:g} m")
+    altitudes = bridge.telemetry.position_rel_alt
+    pump_until(bridge, lambda: bool(altitudes) and altitudes[-1] >= H - 1.0, deadlines, check,
+               f"the vehicle did not climb to {H:g} m")
 
 
 class _SetpointStream:
@@ -214,7 +204,7 @@ def fly_offboard(bridge: MavlinkBridge, profile, frame, settings, home, check=No
         _settle_over(bridge, frame, profile.waypoints[-1], stream, settings, check)
         bridge.command_ok(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan,
                           what="land")
-    wait_landed_and_disarmed(bridge, settings, *deadlines, "the landing", response)
+    wait_landed_and_disarmed(bridge, settings, deadlines, "the landing", response)
     return FlownSchedule(t0=timeline.t0, t0_hint=None,
                          t0_source="the bridge's slot clock (offboard reference at q_I)", commands=commands,
                          acks=ack_summary(bridge, (MAV_CMD_USER_1, MAV_CMD_USER_2)))

@@ -11,7 +11,7 @@ USER_2 items carrying the phase switch and the powers keep their layout (frame 2
 the flight's operating area (:mod:`linksim.flight.operating_area`) as QGroundControl writes a
 fence: ``polygons`` of ``{"inclusion", "polygon": [[lat, lon], ...], "version": 1}`` and
 ``circles`` of ``{"inclusion", "circle": {"center": [lat, lon], "radius"}, "version": 1}``;
-``rallyPoints`` its ``points`` as ``[lat, lon, alt]``.
+``rallyPoints`` an empty ``points`` list (a flight has no rally points).
 
 A ``.plan`` file has no place for the plan's local frame: :func:`read_qgc_plan` returns the
 items, and decoding them into plan coordinates needs the same ``--origin`` (and projection)
@@ -78,11 +78,9 @@ def geofence_json(fence: Geofence | None) -> dict[str, Any]:
 
 
 def qgc_plan_document(items, home_xy, frame: PlanFrame, *, flavor: str = "px4",
-                      cruise_speed: float = 15.0, hover_speed: float = 5.0,
-                      geofence: Geofence | None = None, rally_points=()) -> dict[str, Any]:
+                      geofence: Geofence | None = None) -> dict[str, Any]:
     """The ``.plan`` JSON document of mission ``items`` (a home item at seq 0 is left out:
-    QGroundControl keeps home in ``plannedHomePosition``), with ``geofence`` and
-    ``rally_points`` (:class:`~linksim.mavproto.fence.RallyPoint`) if given."""
+    QGroundControl keeps home in ``plannedHomePosition``), with ``geofence`` if given."""
     if flavor not in FIRMWARE_TYPES:
         raise QGCPlanError(f"flavor must be one of {sorted(FIRMWARE_TYPES)}, got {flavor!r}")
     lat, lon, _ = frame.to_geodetic(np.asarray(home_xy, dtype=float), 0.0)
@@ -92,17 +90,16 @@ def qgc_plan_document(items, home_xy, frame: PlanFrame, *, flavor: str = "px4",
         "geoFence": geofence_json(geofence),
         "groundStation": "QGroundControl",
         "mission": {
-            "cruiseSpeed": float(cruise_speed),
+            "cruiseSpeed": 15.0,
             "firmwareType": FIRMWARE_TYPES[flavor],
             "globalPlanAltitudeMode": ALTITUDE_MODE_RELATIVE,
-            "hoverSpeed": float(hover_speed),
+            "hoverSpeed": 5.0,
             "items": [_item_to_json(it, k + 1) for k, it in enumerate(mission_items)],
             "plannedHomePosition": [float(lat), float(lon), float(frame.origin.alt_m)],
             "vehicleType": MAV_TYPE_QUADROTOR,
             "version": 2,
         },
-        "rallyPoints": {"points": [[float(r.lat), float(r.lon), float(r.alt)] for r in rally_points],
-                        "version": 2},
+        "rallyPoints": {"points": [], "version": 2},
         "version": 1,
     }
 
@@ -154,11 +151,10 @@ def items_from_qgc_document(doc: Any, source: str = "plan") -> tuple[list[Missio
         if not (isinstance(params, list) and len(params) == 7):
             raise QGCPlanError(f"{where}: 'params' must be a list of 7 values")
         p = [_number(v, f"{where}/params/{i}") for i, v in enumerate(params)]
-        command, frame = raw.get("command"), raw.get("frame")
-        if not isinstance(command, int) or isinstance(command, bool):
-            raise QGCPlanError(f"{where}: 'command' must be an integer, got {command!r}")
-        if not isinstance(frame, int) or isinstance(frame, bool):
-            raise QGCPlanError(f"{where}: 'frame' must be an integer, got {frame!r}")
+        for key in ("command", "frame"):
+            if not isinstance(raw.get(key), int) or isinstance(raw.get(key), bool):
+                raise QGCPlanError(f"{where}: '{key}' must be an integer, got {raw.get(key)!r}")
+        command, frame = raw["command"], raw["frame"]
         if frame in GLOBAL_FRAMES:
             if math.isnan(p[4]) or math.isnan(p[5]):
                 raise QGCPlanError(f"{where}: a positional item needs latitude and longitude")

@@ -118,7 +118,7 @@ def _log_slots(rec, rr, slots: list[dict], eps: float) -> None:
 
 
 def write_flight_recording(path, plan, profile, *, track=None, measurements=None, t0: float = 0.0,
-                           slots=(), checks=(), recording_id: str | None = None) -> Path:
+                           slots=(), checks=()) -> Path:
     """Write the ``.rrd`` of a flight (layout in the module docstring); returns the path.
 
     ``track`` is the estimated flown trajectory (vehicle clock), ``measurements`` the raw
@@ -129,8 +129,7 @@ def write_flight_recording(path, plan, profile, *, track=None, measurements=None
 
     path = Path(path)
     out = AtomicOutput(path, "rerun recording")
-    rid = recording_id or str(uuid.uuid4())
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=rid, send_properties=False)
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()), send_properties=False)
     rec.save(out.temporary)
     try:
         _log_scene(rec, rr, plan, profile)

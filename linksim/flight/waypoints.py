@@ -74,5 +74,4 @@ def write_waypoints(path, items, *, home_at_seq0: bool = True) -> Path:
 def fence_companion_path(path) -> Path:
     """Where the fence file of mission file ``path`` goes: ``NAME.fence.waypoints`` beside it."""
     path = Path(path)
-    return path.with_name(path.stem + ".fence.waypoints") if path.suffix else \
-        path.with_name(path.name + ".fence.waypoints")
+    return path.with_name(path.stem + ".fence.waypoints")
