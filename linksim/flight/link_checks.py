@@ -61,14 +61,11 @@ def covertness_check(f: FlownPath) -> CheckEntry:
         {"value": float(ratio[k]), "tolerance": float(limit), "unit": "ε", "warden": "robust-radiometer"})
 
 
-def _planned_phase2_rate(f: FlownPath) -> float:
-    return float(model.phase2_average_rate(f.plan.design.alpha, f.planned.R2))
-
-
 def secrecy_check(f: FlownPath) -> CheckEntry:
     """The phase-2 term of R̄ at the flown positions >= the planned one (1 - ``secrecy_rtol``)."""
     tol, N1 = f.tolerances, f.plan.scenario.N1
-    planned, flown = _planned_phase2_rate(f), f.flown.phase2_rate
+    planned = float(model.phase2_average_rate(f.plan.design.alpha, f.planned.R2))
+    flown = f.flown.phase2_rate
     k = int(np.argmax(f.planned.R2 - f.flown.R2))
     rel = flown / planned - 1 if planned > 0 else 0.0
     return CheckEntry(

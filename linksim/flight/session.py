@@ -34,12 +34,11 @@ from linksim.flight.flight_settings import FlightSettings
 from linksim.flight.path_checks import geofence_check
 from linksim.flight.verification import overall_verdict, verify_flight
 from planner.model import waypoint_accelerations
-from foundation.io import json_safe
+from planner.plan import software_versions
+from foundation.io import json_safe, open_stream
+from foundation.processes import die_with_parent
 from foundation.schemas import Schema
 from foundation.verdicts import check_dicts
-from planner.plan import software_versions
-from foundation.io import open_stream
-from foundation.processes import die_with_parent
 
 #: The distributions a flight document's provenance names.
 FLIGHT_DISTRIBUTIONS = ("covert-relay", "numpy", "pymavlink", "filterpy", "rerun-sdk")
@@ -293,9 +292,7 @@ def _verify_record(plan, profile, frame, settings: FlightSettings, record: Fligh
                    track, t0: float) -> tuple[dict, int]:
     """:func:`~linksim.flight.verification.verify_flight` of one flight record, and how many
     battery samples it had."""
-    landing = None
-    if record.landing is not None:
-        landing = frame.to_plan(*record.landing)
+    landing = None if record.landing is None else frame.to_plan(*record.landing)
     commands = record.schedule.commands
     battery_t = np.asarray(telemetry.battery_t, dtype=float)
     battery_E = np.asarray(telemetry.battery_energy_J, dtype=float)

@@ -3,17 +3,8 @@ mission or by streamed setpoints), land, and hand back what the vehicle reported
 
 Everything here speaks plain MAVLink 2 through pymavlink, so it works with PX4 or ArduPilot
 SITL as with our mock; what it shares with the mock (dialect, positions, modes, mission items)
-comes from :mod:`linksim.mavproto`. One module per service, as MAVSDK's plugins:
-
-- :mod:`.connection` — the link, the vehicle's clock, the message loop, the command protocol,
-  the ``.tlog``;
-- :mod:`.telemetry` — what the vehicle reports (:class:`Telemetry`), message intervals, home;
-- :mod:`.mission` — mission upload and download;
-- :mod:`.action` — arm, disarm, mode changes;
-- :mod:`.params` — parameter writes, confirmed by PARAM_VALUE;
-- :mod:`.offboard` — streamed position setpoints.
-
-:class:`MavlinkBridge` is all of them on one link.
+comes from :mod:`linksim.mavproto`. One module per service, as MAVSDK's plugins (connection,
+telemetry, mission, action, params, offboard); :class:`MavlinkBridge` is all of them on one link.
 """
 
 from linksim.flight.bridge.action import ActionService

@@ -191,24 +191,20 @@ class Connection:
             self._last_heartbeat_wall = wall
 
     # ------------------------------------------------------------------ the message loop
-    def pump(self, wait_s: float = 0.0, max_messages: int | None = None) -> int:
+    def pump(self, wait_s: float = 0.0, max_messages: int | None = None) -> None:
         """Handle the messages waiting (after up to ``wait_s`` for the first), at most
-        ``max_messages`` of them (None: all); returns the count."""
-        n = 0
+        ``max_messages`` of them (None: all)."""
         if wait_s > 0:
             self.conn.select(wait_s)
-        drained = False
-        while max_messages is None or n < max_messages:
+        handled = 0
+        while max_messages is None or handled < max_messages:
             msg = self.conn.recv_msg()
-            if msg is None:
-                drained = True
+            if msg is None:  # judged only on an empty queue: a heartbeat still queued is not lost
+                self._check_link()
                 break
-            n += 1
+            handled += 1
             self._handle(msg)
-        if drained:  # judged only on an empty queue: a heartbeat still queued is not lost
-            self._check_link()
         self.heartbeat_tick()
-        return n
 
     def _check_link(self) -> None:
         """Raise :class:`BridgeError` once the vehicle's HEARTBEAT is missing for longer than
@@ -266,7 +262,7 @@ class Connection:
     def remove_listener(self, listener) -> None:
         self._listeners.remove(listener)
 
-    def wait_until(self, predicate, timeout_s: float, what: str, poll_s: float = 0.002):
+    def wait_until(self, predicate, timeout_s: float, what: str):
         """Pump until ``predicate()`` is truthy (returned) or ``timeout_s`` wall seconds pass."""
         deadline = time.monotonic() + timeout_s
         while True:
@@ -276,7 +272,7 @@ class Connection:
                 return value
             if time.monotonic() > deadline:
                 raise BridgeError(f"timed out after {timeout_s:g} s waiting for {what}")
-            self.conn.select(poll_s)
+            self.conn.select(0.002)
 
     # ------------------------------------------------------------------ vehicle identity
     @property
@@ -303,11 +299,11 @@ class Connection:
                 raise BridgeError(f"no autopilot HEARTBEAT on {self.url!r} within {timeout_s:g} s{hint}")
 
     # ------------------------------------------------------------------ command protocol
-    def command(self, command: int, *params: float, timeout_s: float | None = None,
-                accept_in_progress: bool = True) -> int:
-        """Send COMMAND_LONG until acknowledged; returns the MAV_RESULT (raises on timeout)."""
+    def command(self, command: int, *params: float) -> int:
+        """Send COMMAND_LONG until acknowledged (IN_PROGRESS counts); returns the MAV_RESULT
+        (raises after ``command_timeout_s``)."""
         p = list(params) + [0.0] * (7 - len(params))
-        timeout_s = timeout_s or self.command_timeout_s
+        timeout_s = self.command_timeout_s
         self._acks.pop(command, None)
         deadline = time.monotonic() + timeout_s
         confirmation = 0
@@ -318,23 +314,23 @@ class Connection:
             while time.monotonic() < resend:
                 self.pump(wait_s=0.002)
                 ack = self._acks.get(command)
-                if ack is not None and (accept_in_progress or ack.result != mavlink.MAV_RESULT_IN_PROGRESS):
+                if ack is not None:
                     return ack.result
             if time.monotonic() > deadline:
                 raise BridgeError(f"command {command} not acknowledged within {timeout_s:g} s")
             confirmation = min(confirmation + 1, 255)
 
     def command_ok(self, command: int, *params: float, what: str, retries_when_rejected: int = 0,
-                   before_retry=None, **kwargs) -> None:
+                   before_retry=None) -> None:
         """:meth:`command`, raising unless accepted. TEMPORARILY_REJECTED means "try again later"
         (MAVLink command protocol): with ``retries_when_rejected`` the command is sent again after
         calling ``before_retry`` (e.g. to stream more setpoints first)."""
-        result = self.command(command, *params, **kwargs)
+        result = self.command(command, *params)
         for _ in range(retries_when_rejected):
             if result != mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
                 break
             if before_retry is not None:
                 before_retry()
-            result = self.command(command, *params, **kwargs)
+            result = self.command(command, *params)
         if result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
             raise BridgeError(f"vehicle refused to {what}: {result_name('MAV_RESULT', result)}")
