@@ -364,11 +364,10 @@ def run_export_waypoints(args) -> int:
     try:
         plan, frame, layout, area = _export_mission(args, home_item=True, output=args.output,
                                                     what="waypoint file")
+        outputs = [(args.output, layout.items, True)]
         if area is not None:
             fence_path = fence_companion_path(args.output) if args.fence_output is None else args.fence_output
             ensure_writable(fence_path, "fence file", inputs={**_export_inputs(args), "waypoint file": args.output})
-        outputs = [(args.output, layout.items, True)]
-        if area is not None:
             outputs.append((fence_path, fence_items(area.geofence), False))
         # a device (/dev/full) may refuse data as it is written: write into it before any file
         for path, items, home in sorted(outputs, key=lambda out: output_target(out[0])[1] != "device"):

@@ -51,11 +51,8 @@ def geodetic_to_ecef(lat_deg, lon_deg, alt_m):
 
 
 def ecef_to_geodetic(ecef):
-    """ECEF (..., 3) in m -> (lat_deg, lon_deg, alt_m) on WGS-84 (Bowring, three iterations).
-
-    Three iterations of Bowring's method are exact to far below a millimetre for points within
-    a few hundred kilometres of the surface.
-    """
+    """ECEF (..., 3) in m -> (lat_deg, lon_deg, alt_m) on WGS-84: three iterations of Bowring's
+    method, exact to far below a millimetre within a few hundred kilometres of the surface."""
     ecef = np.asarray(ecef, dtype=float)
     x, y, z = ecef[..., 0], ecef[..., 1], ecef[..., 2]
     lon = np.arctan2(y, x)

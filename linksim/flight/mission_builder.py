@@ -222,8 +222,6 @@ class MissionLayout:
 
 def slot_command_params(profile: FlightProfile, n: int) -> tuple[float, float, float, float, int, int, float]:
     """(param1..param4, x, y, z) of MAV_CMD_USER_1 for slot ``n`` (1..N); layout in the module doc."""
-    if not 1 <= n <= profile.N:
-        raise MissionBuildError(f"slot {n} outside 1..{profile.N}")
     if n <= profile.N1:
         return (float(n), float(PHASE_RECEIVE_AND_JAM), float(profile.P_S[n - 1]), 0.0,
                 0, 0, float(profile.P_J_max))
@@ -234,10 +232,8 @@ def phase_command_params(profile: FlightProfile, phase: int) -> tuple[float, flo
     """(param1..param4, x, y, z) of MAV_CMD_USER_2 when ``phase`` (1 or 2) begins."""
     if phase == PHASE_RECEIVE_AND_JAM:
         return (1.0, 1.0, float(profile.durations[0]), float(profile.N1), 0, 0, profile.alpha)
-    if phase == PHASE_FORWARD:
-        return (2.0, float(profile.N1 + 1), float(profile.durations[-1]), float(profile.N2), 0, 0,
-                profile.alpha)
-    raise MissionBuildError(f"phase must be 1 or 2, got {phase!r}")
+    return (2.0, float(profile.N1 + 1), float(profile.durations[-1]), float(profile.N2), 0, 0,
+            profile.alpha)
 
 
 def build_mission(profile: FlightProfile, frame: PlanFrame, *, home_item: bool = False,
@@ -315,10 +311,6 @@ def as_transmitted(item: MissionItem) -> MissionItem:
                    param3=float32(item.param3), param4=float32(item.param4), z=float32(item.z))
 
 
-def _same_float(a: float, b: float) -> bool:
-    return (math.isnan(a) and math.isnan(b)) or a == b
-
-
 def item_differences(sent: MissionItem, received: MissionItem) -> list[str]:
     """Fields where a downloaded item differs from the uploaded one (float32-exact comparison)."""
     want = as_transmitted(sent)
@@ -328,7 +320,7 @@ def item_differences(sent: MissionItem, received: MissionItem) -> list[str]:
             out.append(f"{name} {getattr(received, name)!r} != {getattr(want, name)!r}")
     for name in ("param1", "param2", "param3", "param4", "z"):
         a, b = getattr(want, name), float32(getattr(received, name))
-        if not _same_float(a, b):
+        if not (a == b or (math.isnan(a) and math.isnan(b))):
             out.append(f"{name} {b!r} != {a!r}")
     return out
 

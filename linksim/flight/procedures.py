@@ -125,7 +125,6 @@ class FlightRecord:
     upload_s: float
     download_s: float
     differences: list
-    mode: str
     schedule: FlownSchedule
     gps: list = field(default_factory=list)  # (t, lat, lon, alt AMSL)
     sim_start: float = 0.0

@@ -142,7 +142,7 @@ def _fly_procedure(bridge: MavlinkBridge, gps: GpsRecorder, plan, profile, frame
     landing = (tel.position_lat[-1], tel.position_lon[-1], tel.position_rel_alt[-1]) if tel.position_t else None
     return FlightRecord(
         flavor=bridge.flavor, system_id=int(bridge.target_system), home=home, layout=layout, upload_s=upload_s,
-        download_s=download_s, differences=differences, mode=settings.mode, schedule=schedule,
+        download_s=download_s, differences=differences, schedule=schedule,
         gps=list(gps.fixes), sim_start=sim_start, sim_end=bridge.now(),
         landing=landing, fence=fence, fence_breaches=list(tel.fence_breaches))
 
@@ -233,7 +233,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
                 proc.stop()
             if log is not None:
                 log.close()
-    doc = _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
+    doc = _flight_document(plan, profile, frame, settings, record, telemetry, url, signed,
                            wall_start, plan_hash(plan_doc), feasibility,
                            mock_air=None if proc is None else proc.ready.get("environment"))
     doc["plan"]["integrity"] = integrity
@@ -304,7 +304,7 @@ def _verify_record(plan, profile, frame, settings: FlightSettings, record: Fligh
     return result, len(battery_t)
 
 
-def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
+def _flight_document(plan, profile, frame, settings, record, telemetry, url, signed,
                      wall_start, digest, feasibility, mock_air=None) -> dict:
     """The flight document; ``mock_air`` is the wind and turbulence our own mock reported in its
     ready line (None: an external autopilot, whose air the bridge does not know)."""
@@ -328,7 +328,7 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
         "vehicle": {"autopilot": url, "own_mock": settings.autopilot is None, "flavor": record.flavor,
                     "system_id": record.system_id, "signed": bool(signed),
                     "home": [float(v) for v in record.home], "environment": mock_air},
-        "mission": {"mode": record.mode, "items": len(record.layout.items), "upload_s": record.upload_s,
+        "mission": {"mode": settings.mode, "items": len(record.layout.items), "upload_s": record.upload_s,
                     "download_s": record.download_s, "verified": not record.differences,
                     "differences": list(record.differences)},
         "schedule": {"t0": float(t0), "T": profile.T,

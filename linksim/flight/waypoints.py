@@ -39,11 +39,9 @@ def _number(value: float) -> str:
 
 
 def _degrees(value_e7: int) -> str:
-    """A degE7 integer as exact decimal degrees (seven decimals)."""
-    value_e7 = int(value_e7)
-    sign = "-" if value_e7 < 0 else ""
-    whole, frac = divmod(abs(value_e7), 10**7)
-    return f"{sign}{whole}.{frac:07d}"
+    """A degE7 integer as exact decimal degrees (seven decimals: a double resolves 1e-7 degrees
+    far below their rounding)."""
+    return f"{int(value_e7) / 1e7:.7f}"
 
 
 def item_line(item: MissionItem, current: int = 0) -> str:

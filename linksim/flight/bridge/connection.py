@@ -34,6 +34,8 @@ from foundation.io import AtomicOutput
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 AUTOPILOT_COMPONENT_ID = 1
+#: The vehicle's flavour by its HEARTBEAT.autopilot ("other" for any else).
+FLAVORS = {mavlink.MAV_AUTOPILOT_PX4: "px4", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ardupilot"}
 
 
 class BridgeError(RuntimeError):
@@ -281,11 +283,7 @@ class Connection:
 
     @property
     def flavor(self) -> str:
-        if self.autopilot_type == mavlink.MAV_AUTOPILOT_PX4:
-            return "px4"
-        if self.autopilot_type == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
-            return "ardupilot"
-        return "other"
+        return FLAVORS.get(self.autopilot_type, "other")
 
     def connect(self, timeout_s: float) -> None:
         """Wait for the autopilot's HEARTBEAT (component 1) and make it the target."""
