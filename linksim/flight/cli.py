@@ -282,14 +282,11 @@ def run_fly(args) -> int:
         return bad_input(err, "fly")  # OperatingAreaError is a ValueError
     try:
         flight = fly_plan(doc, settings, allow_edited=args.allow_edited, sign_key=sign_key)
+        write_json_atomic(flight, args.output)
     except (FlightError, BridgeError) as err:
         print(f"fly: flight not completed: {' '.join(str(err).split())}", file=sys.stderr)
         return ExitCode.INCONCLUSIVE
-    except FileError as err:  # the telemetry log or recording could not be written (/dev/full)
-        return bad_input(err, "fly")
-    try:
-        write_json_atomic(flight, args.output)
-    except FileError as err:
+    except FileError as err:  # the telemetry log, recording or document refused (/dev/full)
         return bad_input(err, "fly")
     if flight["plan"]["integrity"] in ("edited", "unsealed"):
         print(f"note: {args.plan} is {flight['plan']['integrity']} (flown with --allow-edited); the "

@@ -103,21 +103,15 @@ def estimate_track(t, positions, horizontal_std: float, vertical_std: float,
     kf.P = np.diag([horizontal_std**2, horizontal_std**2, vertical_std**2, 2500.0, 2500.0, 2500.0])
 
     M = len(t)
-    xs = np.empty((M, 6))
-    Ps = np.empty((M, 6, 6))
-    Fs = np.empty((M, 6, 6))
-    Qs = np.empty((M, 6, 6))
-    Fs[0], Qs[0] = np.eye(6), np.zeros((6, 6))
-    kf.update(z[0].reshape(3, 1))
-    xs[0], Ps[0] = kf.x[:, 0], kf.P
+    Fs, Qs = np.empty((M, 6, 6)), np.empty((M, 6, 6))
+    Fs[0], Qs[0] = np.eye(6), np.zeros((6, 6))  # step 0 predicts nothing: z[0] updates the prior
     for k in range(1, M):
-        F, Q = constant_velocity_matrices(t[k] - t[k - 1], accel_std)
-        kf.predict(F=F, Q=Q)
-        kf.update(z[k].reshape(3, 1))  # (dim_z, 1) column: see the module docstring
-        xs[k], Ps[k], Fs[k], Qs[k] = kf.x[:, 0], kf.P, F, Q
-    filtered = xs[:, :3].copy()
-    xs_s, Ps, _, _ = kf.rts_smoother(xs.reshape(M, 6, 1), Ps, Fs, Qs)
-    xs = xs_s[:, :, 0]
+        Fs[k], Qs[k] = constant_velocity_matrices(t[k] - t[k - 1], accel_std)
+    # measurements as (dim_z, 1) columns: see the module docstring
+    xs, Ps, _, _ = kf.batch_filter(z.reshape(M, 3, 1), Fs=Fs, Qs=Qs)
+    filtered = xs[:, :3, 0].copy()
+    xs, Ps, _, _ = kf.rts_smoother(xs, Ps, Fs, Qs)
+    xs = xs[:, :, 0]
     std = np.sqrt(np.clip(np.diagonal(Ps, axis1=1, axis2=2)[:, :3], 0.0, None))
     return TrackEstimate(t=t, position=xs[:, :3].copy(), velocity=xs[:, 3:].copy(),
                          position_std=std, filtered_position=filtered)

@@ -121,15 +121,13 @@ def _send_slot_commands(bridge: MavlinkBridge, profile, t0: float, next_slot: in
     while next_slot < profile.N and now - t0 >= slot_starts[next_slot]:
         n = next_slot + 1
         planned = float(t0 + slot_starts[next_slot])
+        sends = [(MAV_CMD_USER_1, slot_command_params(profile, n))]
         if n in (1, profile.N1 + 1):
-            p = phase_command_params(profile, 1 if n == 1 else 2)
-            bridge.send("command_long_send", bridge.target_system, 1, MAV_CMD_USER_2, 0, *p)
-            commands.append({"command": MAV_CMD_USER_2, "params": list(p), "vehicle_time": now,
+            sends.insert(0, (MAV_CMD_USER_2, phase_command_params(profile, 1 if n == 1 else 2)))
+        for command, p in sends:
+            bridge.send("command_long_send", bridge.target_system, 1, command, 0, *p)
+            commands.append({"command": command, "params": list(p), "vehicle_time": now,
                              "planned_time": planned})
-        p = slot_command_params(profile, n)
-        bridge.send("command_long_send", bridge.target_system, 1, MAV_CMD_USER_1, 0, *p)
-        commands.append({"command": MAV_CMD_USER_1, "params": list(p), "vehicle_time": now,
-                         "planned_time": planned})
         next_slot += 1
     return next_slot
 

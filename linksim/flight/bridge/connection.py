@@ -35,7 +35,8 @@ GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 AUTOPILOT_COMPONENT_ID = 1
 #: The vehicle's flavour by its HEARTBEAT.autopilot ("other" for any else).
-FLAVORS = {mavlink.MAV_AUTOPILOT_PX4: "px4", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ardupilot"}
+FLAVOR_OF_AUTOPILOT = {mavlink.MAV_AUTOPILOT_PX4: "px4",
+                       mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ardupilot"}
 
 
 class BridgeError(RuntimeError):
@@ -283,7 +284,7 @@ class Connection:
 
     @property
     def flavor(self) -> str:
-        return FLAVORS.get(self.autopilot_type, "other")
+        return FLAVOR_OF_AUTOPILOT.get(self.autopilot_type, "other")
 
     def connect(self, timeout_s: float) -> None:
         """Wait for the autopilot's HEARTBEAT (component 1) and make it the target."""
