@@ -90,10 +90,9 @@ def _executed_commands(bridge: MavlinkBridge, layout: MissionLayout, executed: E
     """The phase and slot items by seq, with when (and by which report) the vehicle executed them."""
     by_seq = dict(executed.executed)
     reached_at = {seq: t for t, seq in bridge.telemetry.reached}
-    items = {it.seq: it for it in layout.items}
     commands = []
     for seq in sorted(list(layout.phase_seq) + list(layout.slot_seq)):
-        it = items[seq]
+        it = layout.items[seq]  # a built mission's seq is its index
         commands.append({"seq": seq, "command": it.command, "params": [it.param1, it.param2, it.param3,
                                                                        it.param4, it.x, it.y, it.z],
                          "vehicle_time": by_seq.get(seq, reached_at.get(seq)),

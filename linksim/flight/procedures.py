@@ -41,11 +41,6 @@ from linksim.mavproto.modes import Behaviour
 BREACH_GRACE_S = 3.0
 
 
-def _home_distance(frame, home, q_I) -> float:
-    xy = frame.to_plan(home[0], home[1], 0.0)[:2]
-    return float(np.linalg.norm(xy - np.asarray(q_I, dtype=float)))
-
-
 def prepare(bridge: MavlinkBridge, profile, frame, settings, q_I) -> tuple:
     """Connect, set rates, read home, build + upload + verify the mission.
 
@@ -63,7 +58,8 @@ def prepare(bridge: MavlinkBridge, profile, frame, settings, q_I) -> tuple:
     for msg_id in (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
         bridge.disable_stream(msg_id)
     home = bridge.request_home(settings.command_timeout_s)
-    dist = _home_distance(frame, home, q_I)
+    home_xy = frame.to_plan(home[0], home[1], 0.0)[:2]
+    dist = float(np.linalg.norm(home_xy - np.asarray(q_I, dtype=float)))
     if dist > settings.tolerances.endpoint_m:
         raise BridgeError(f"the vehicle's home is {dist:.1f} m from the plan's q_I: pass --origin so "
                           f"that q_I lies at the vehicle's home")

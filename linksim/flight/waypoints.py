@@ -32,10 +32,7 @@ HEADER = "QGC WPL 110"
 
 
 def _number(value: float) -> str:
-    value = float(value)
-    if math.isnan(value):
-        return "NaN"
-    return repr(value)
+    return "NaN" if math.isnan(value) else repr(float(value))
 
 
 def _degrees(value_e7: int) -> str:
