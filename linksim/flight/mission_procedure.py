@@ -107,9 +107,10 @@ def fly_mission(bridge: MavlinkBridge, layout: MissionLayout, settings, check=No
     bridge.add_listener(executed)
     response = BreachResponse(bridge, check)
     try:
-        bridge.arm(True)
+        bridge.arm()
         bridge.set_mode("mission")
-        wait_landed_and_disarmed(bridge, settings, flight_deadlines(bridge, settings), "the mission", response)
+        deadlines = flight_deadlines(bridge, settings)
+        wait_landed_and_disarmed(bridge, settings, deadlines, "the mission", response)
         t0_hint = _q_I_reached(bridge, layout, executed, response.breached)
         if bridge.mission_state not in (None, *LANDED_MISSION_STATES) and not response.breached:
             raise BridgeError(f"the vehicle landed with the mission in state {bridge.mission_state}, "

@@ -69,7 +69,7 @@ def _take_off(bridge: MavlinkBridge, home, H: float) -> None:
     ardupilot = bridge.flavor == "ardupilot"
     if ardupilot:
         bridge.set_mode("guided")
-    bridge.arm(True)
+    bridge.arm()
     altitude = H if ardupilot else home[2] + H  # PX4: param7 is AMSL
     bridge.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, altitude,
                       what="take off")

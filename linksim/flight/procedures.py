@@ -173,7 +173,8 @@ class BreachResponse:
             bridge.set_mode("land")
 
 
-def pump_until(bridge: MavlinkBridge, done, deadlines: tuple[float, float], check, failure: str) -> None:
+def pump_until(bridge: MavlinkBridge, done, deadlines: tuple[float, float], check,
+               failure: str) -> None:
     """Pump the link (calling ``check`` after each pass) until ``done()``; BridgeError ``failure``
     past either of ``deadlines`` (vehicle time, wall time)."""
     sim_deadline, wall_deadline = deadlines
@@ -191,9 +192,10 @@ def wait_landed_and_disarmed(bridge: MavlinkBridge, settings, deadlines: tuple[f
                              check=None) -> None:
     """Pump the link until the vehicle is on the ground and disarmed; BridgeError naming ``what``
     past either deadline (vehicle time, wall time)."""
-    pump_until(bridge, lambda: not bridge.armed and bridge.landed == mavlink.MAV_LANDED_STATE_ON_GROUND,
-               deadlines, check, f"{what} did not end with the vehicle landed and disarmed within "
-                                 f"{settings.flight_timeout_s:g} s of flight")
+    on_ground = mavlink.MAV_LANDED_STATE_ON_GROUND
+    pump_until(bridge, lambda: not bridge.armed and bridge.landed == on_ground, deadlines, check,
+               f"{what} did not end with the vehicle landed and disarmed within "
+               f"{settings.flight_timeout_s:g} s of flight")
 
 
 def flight_deadlines(bridge: MavlinkBridge, settings) -> tuple[float, float]:

@@ -1,4 +1,4 @@
-"""The action service: arm, disarm and switch modes (in the vehicle's own mode encoding, from
+"""The action service: arm and switch modes (in the vehicle's own mode encoding, from
 the shared tables of :mod:`linksim.mavproto.modes`)."""
 
 from __future__ import annotations
@@ -32,8 +32,7 @@ class ActionService(Connection):
         mode = ModeTable(Flavor(self.flavor)).from_custom_mode(self.custom_mode)
         return None if mode is None else mode.behaviour
 
-    def arm(self, arm: bool = True) -> None:
-        self.command_ok(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0,
-                        what="arm" if arm else "disarm")
-        self.wait_until(lambda: self.armed == arm, self.command_timeout_s,
-                        "the armed flag in HEARTBEAT" if arm else "disarm")
+    def arm(self) -> None:
+        """Arm and wait until HEARTBEAT says so (a flight ends disarmed by the vehicle itself)."""
+        self.command_ok(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, what="arm")
+        self.wait_until(lambda: self.armed, self.command_timeout_s, "the armed flag in HEARTBEAT")

@@ -56,28 +56,23 @@ class TlogWriter:
     (:class:`foundation.io.AtomicOutput`), so a reader never sees a partial log."""
 
     def __init__(self, path):
-        self.path = Path(path)
-        self._out = AtomicOutput(self.path, "telemetry log")
+        self._out = AtomicOutput(Path(path), "telemetry log")
         self._fh = open(self._out.temporary, "wb")
 
     def write(self, msg) -> None:
-        if self._fh is None:
-            return
         buf = msg.get_msgbuf()
         if buf:
             usec = int(time.time() * 1e6) & ~3
             self._fh.write(struct.pack(">Q", usec) + bytes(buf))
 
-    def close(self, keep: bool = True) -> None:
-        """Close the log; move it into place (``keep``) or remove it (a flight not completed
-        leaves no partial output)."""
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
-            if keep:
-                self._out.commit()
-            else:
-                self._out.discard()
+    def close(self, keep: bool) -> None:
+        """Close the log (once, when the link closes); move it into place (``keep``) or remove it
+        (a flight not completed leaves no partial output)."""
+        self._fh.close()
+        if keep:
+            self._out.commit()
+        else:
+            self._out.discard()
 
 
 def open_connection(url: str):
