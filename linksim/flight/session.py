@@ -293,15 +293,12 @@ def _verify_record(plan, profile, frame, settings: FlightSettings, record: Fligh
     """:func:`~linksim.flight.verification.verify_flight` of one flight record, and how many
     battery samples it had."""
     landing = None if record.landing is None else frame.to_plan(*record.landing)
-    commands = record.schedule.commands
-    battery_t = np.asarray(telemetry.battery_t, dtype=float)
-    battery_E = np.asarray(telemetry.battery_energy_J, dtype=float)
-    result = verify_flight(plan, profile, track, t0, battery_times=battery_t if len(battery_t) else None,
-                           battery_energy_J=battery_E if len(battery_E) else None,
-                           landing_position=landing,
-                           slot_command_times=_slot_command_times(commands, profile) if commands else None,
+    # no battery samples or slot reports verify as none given would (energy_between, schedule_check)
+    result = verify_flight(plan, profile, track, t0, battery_times=telemetry.battery_t,
+                           battery_energy_J=telemetry.battery_energy_J, landing_position=landing,
+                           slot_command_times=_slot_command_times(record.schedule.commands, profile),
                            tolerances=settings.tolerances)
-    return result, len(battery_t)
+    return result, len(telemetry.battery_t)
 
 
 def _flight_document(plan, profile, frame, settings, record, telemetry, url, signed,

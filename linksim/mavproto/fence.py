@@ -195,11 +195,10 @@ def rally_points_from_items(items: Sequence[MissionItem]) -> tuple[RallyPoint, .
     return tuple(points)
 
 
-def _item(seq: int, command: int, lat: float, lon: float, p1: float = 0.0, p2: float = 0.0,
-          z: float = 0.0, mission_type: int = MISSION_TYPE_FENCE) -> MissionItem:
+def _fence_item(seq: int, command: int, lat: float, lon: float, p1: float, p2: float) -> MissionItem:
     return MissionItem(seq=seq, frame=mavlink.MAV_FRAME_GLOBAL, command=command, autocontinue=0,
-                       param1=float(p1), param2=float(p2), x=deg_e7(lat), y=deg_e7(lon), z=float(z),
-                       mission_type=mission_type)
+                       param1=float(p1), param2=float(p2), x=deg_e7(lat), y=deg_e7(lon),
+                       mission_type=MISSION_TYPE_FENCE)
 
 
 def fence_items(fence: Geofence) -> list[MissionItem]:
@@ -208,10 +207,10 @@ def fence_items(fence: Geofence) -> list[MissionItem]:
     for p in fence.polygons:
         command = POLYGON_INCLUSION if p.inclusion else POLYGON_EXCLUSION
         for lat, lon in p.vertices:
-            items.append(_item(len(items), command, lat, lon, len(p.vertices), p.group))
+            items.append(_fence_item(len(items), command, lat, lon, len(p.vertices), p.group))
     for c in fence.circles:
         command = CIRCLE_INCLUSION if c.inclusion else CIRCLE_EXCLUSION
-        items.append(_item(len(items), command, c.center[0], c.center[1], c.radius_m, c.group))
+        items.append(_fence_item(len(items), command, c.center[0], c.center[1], c.radius_m, c.group))
     return items
 
 
