@@ -122,29 +122,11 @@ class FlightRecord:
     download_s: float
     differences: list
     schedule: FlownSchedule
-    gps: list = field(default_factory=list)  # (t, lat, lon, alt AMSL)
     sim_start: float = 0.0
     sim_end: float = 0.0
     landing: tuple | None = None  # (lat, lon, rel alt) after touchdown
     fence: "FenceUpload | None" = None  # the operating-area fence as uploaded
     fence_breaches: list = field(default_factory=list)  # (t, count, breach_type) FENCE_STATUS reports
-
-
-class GpsRecorder:
-    """Collects GPS_RAW_INT fixes (one per fix time) through a bridge message hook."""
-
-    def __init__(self):
-        self.fixes: list[tuple[float, float, float, float]] = []
-        self._last_t = None
-
-    def __call__(self, msg) -> None:
-        if msg.get_type() != "GPS_RAW_INT" or msg.fix_type < 3:
-            return
-        t = msg.time_usec / 1e6
-        if t == self._last_t:
-            return
-        self._last_t = t
-        self.fixes.append((t, msg.lat * 1e-7, msg.lon * 1e-7, msg.alt / 1000.0))
 
 
 class BreachResponse:

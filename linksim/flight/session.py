@@ -26,7 +26,7 @@ from linksim.flight.estimation import estimate_track
 from linksim.flight.operating_area import phase_clearances
 from linksim.flight.mission_procedure import fly_mission, is_execution_report
 from linksim.flight.offboard_procedure import fly_offboard
-from linksim.flight.procedures import FlightRecord, GpsRecorder, prepare, prepare_fence
+from linksim.flight.procedures import FlightRecord, prepare, prepare_fence
 from linksim.flight.geodesy import PlanFrame
 from linksim.flight.mission_builder import MAV_CMD_USER_1, MissionBuildError, flight_profile
 from linksim.flight.reference import reference_accel_limit, shape_reference
@@ -119,8 +119,8 @@ def _feasibility(plan, profile, settings: FlightSettings):
     return shaped, feasibility
 
 
-def _fly_procedure(bridge: MavlinkBridge, gps: GpsRecorder, plan, profile, frame, settings: FlightSettings,
-                   shaped, check) -> FlightRecord:
+def _fly_procedure(bridge: MavlinkBridge, plan, profile, frame, settings: FlightSettings, shaped,
+                   check) -> FlightRecord:
     """Prepare (home, upload, verify by download), fly in the configured mode, and record what
     happened."""
     layout, upload_s, download_s, differences, home = prepare(bridge, profile, frame, settings, plan.scenario.q_I)
@@ -143,7 +143,7 @@ def _fly_procedure(bridge: MavlinkBridge, gps: GpsRecorder, plan, profile, frame
     return FlightRecord(
         flavor=bridge.flavor, system_id=int(bridge.target_system), home=home, layout=layout, upload_s=upload_s,
         download_s=download_s, differences=differences, schedule=schedule,
-        gps=list(gps.fixes), sim_start=sim_start, sim_end=bridge.now(),
+        sim_start=sim_start, sim_end=bridge.now(),
         landing=landing, fence=fence, fence_breaches=list(tel.fence_breaches))
 
 
@@ -156,10 +156,8 @@ def _fly_over_mavlink(url: str, key, plan, profile, frame, settings: FlightSetti
                        mission_timeout_s=settings.mission_timeout_s,
                        item_timeout_s=settings.mission_item_timeout_s,
                        link_timeout_s=settings.link_timeout_s) as bridge:
-        gps = GpsRecorder()
-        bridge.add_listener(gps)
         try:
-            record = _fly_procedure(bridge, gps, plan, profile, frame, settings, shaped, check)
+            record = _fly_procedure(bridge, plan, profile, frame, settings, shaped, check)
         except BridgeError as err:
             tail = f" (mock autopilot: {_log_tail(autopilot_log)})" if autopilot_log is not None else ""
             raise FlightError(f"{err}{tail}") from None
@@ -243,9 +241,9 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
 def _positions(record: FlightRecord, telemetry, frame: PlanFrame, source: str):
     """Measurement times (s) and plan-coordinate positions (M, 3) for the estimator."""
     if source == "GPS_RAW_INT":
-        if not record.gps:
+        if not telemetry.gps:
             raise FlightError("no GPS_RAW_INT fixes were received")
-        g = np.asarray(record.gps, dtype=float)
+        g = np.asarray(telemetry.gps, dtype=float)
         t, lat, lon, alt = g[:, 0], g[:, 1], g[:, 2], g[:, 3] - record.home[2]
     else:
         t, lat, lon, alt = telemetry.positions()

@@ -21,6 +21,7 @@ class Telemetry:
     position_lon: list = field(default_factory=list)  # deg
     position_rel_alt: list = field(default_factory=list)  # m above home
     position_v_ne: list = field(default_factory=list)  # (north, east) ground velocity, m/s
+    gps: list = field(default_factory=list)  # (t, lat, lon, alt AMSL) 3-D fixes, one per fix time
     battery_t: list = field(default_factory=list)  # s (latest vehicle time at reception)
     battery_energy_J: list = field(default_factory=list)  # from energy_consumed (hJ)
     reached: list = field(default_factory=list)  # (t, seq) MISSION_ITEM_REACHED
@@ -57,6 +58,10 @@ class TelemetryService(Connection):
             tel.position_lon.append(msg.lon * 1e-7)
             tel.position_rel_alt.append(msg.relative_alt / 1000.0)
             tel.position_v_ne.append((msg.vx / 100.0, msg.vy / 100.0))
+        elif mtype == "GPS_RAW_INT":
+            fix_t = msg.time_usec / 1e6
+            if msg.fix_type >= 3 and not (tel.gps and tel.gps[-1][0] == fix_t):
+                tel.gps.append((fix_t, msg.lat * 1e-7, msg.lon * 1e-7, msg.alt / 1000.0))
         elif mtype == "BATTERY_STATUS":
             if msg.energy_consumed >= 0:
                 tel.battery_t.append(t)
