@@ -124,9 +124,7 @@ class FlightRecord:
     schedule: FlownSchedule
     sim_start: float = 0.0
     sim_end: float = 0.0
-    landing: tuple | None = None  # (lat, lon, rel alt) after touchdown
     fence: "FenceUpload | None" = None  # the operating-area fence as uploaded
-    fence_breaches: list = field(default_factory=list)  # (t, count, breach_type) FENCE_STATUS reports
 
 
 class BreachResponse:

@@ -136,15 +136,11 @@ def _fly_procedure(bridge: MavlinkBridge, plan, profile, frame, settings: Flight
         schedule = fly_mission(bridge, layout, settings, check)
     else:
         schedule = fly_offboard(bridge, profile, frame, settings, home, check, shaped)
-    # a last look at where it came to rest
-    bridge.pump(wait_s=0.05)
-    tel = bridge.telemetry
-    landing = (tel.position_lat[-1], tel.position_lon[-1], tel.position_rel_alt[-1]) if tel.position_t else None
+    bridge.pump(wait_s=0.05)  # a last look at where it came to rest
     return FlightRecord(
         flavor=bridge.flavor, system_id=int(bridge.target_system), home=home, layout=layout, upload_s=upload_s,
         download_s=download_s, differences=differences, schedule=schedule,
-        sim_start=sim_start, sim_end=bridge.now(),
-        landing=landing, fence=fence, fence_breaches=list(tel.fence_breaches))
+        sim_start=sim_start, sim_end=bridge.now(), fence=fence)
 
 
 def _fly_over_mavlink(url: str, key, plan, profile, frame, settings: FlightSettings, shaped, check,
@@ -290,7 +286,10 @@ def _verify_record(plan, profile, frame, settings: FlightSettings, record: Fligh
                    track, t0: float) -> tuple[dict, int]:
     """:func:`~linksim.flight.verification.verify_flight` of one flight record, and how many
     battery samples it had."""
-    landing = None if record.landing is None else frame.to_plan(*record.landing)
+    landing = None  # where the vehicle came to rest: its last reported position
+    if telemetry.position_t:
+        landing = frame.to_plan(telemetry.position_lat[-1], telemetry.position_lon[-1],
+                                telemetry.position_rel_alt[-1])
     # no battery samples or slot reports verify as none given would (energy_between, schedule_check)
     result = verify_flight(plan, profile, track, t0, battery_times=telemetry.battery_t,
                            battery_energy_J=telemetry.battery_energy_J, landing_position=landing,
@@ -309,7 +308,7 @@ def _flight_document(plan, profile, frame, settings, record, telemetry, url, sig
     schedule = record.schedule
     t0 = _schedule_start(track, profile, schedule.t0_hint) if schedule.t0 is None else schedule.t0
     result, battery_samples = _verify_record(plan, profile, frame, settings, record, telemetry, track, t0)
-    geofence, geofence_entries = _geofence(record, track, t, t0, profile)
+    geofence, geofence_entries = _geofence(record, telemetry, track, t, t0, profile)
     checks = result["checks"] + check_dicts(geofence_entries)
     commands = [dict(c, schedule_time=float(c["vehicle_time"] - t0)) if c.get("vehicle_time") is not None
                 else dict(c) for c in schedule.commands]
@@ -355,10 +354,11 @@ def _flight_document(plan, profile, frame, settings, record, telemetry, url, sig
     return doc
 
 
-def _geofence(record: FlightRecord, track, times, t0: float, profile) -> tuple[dict | None, list]:
+def _geofence(record: FlightRecord, telemetry, track, times, t0: float,
+              profile) -> tuple[dict | None, list]:
     """The document's ``geofence`` block and the geofence check of one flight (none without a fence)."""
     breaches = [{"vehicle_time": float(t), "schedule_time": float(t - t0), "count": count, "breach_type": kind}
-                for t, count, kind in record.fence_breaches]
+                for t, count, kind in telemetry.fence_breaches]
     if record.fence is None:
         return None, []
     pos, _ = track.at(np.asarray(times, dtype=float))
