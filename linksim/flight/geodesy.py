@@ -5,10 +5,9 @@ origin given by the user (``--origin LAT,LON,ALT``; ALT is the ground's height a
 ellipsoid, in m). The third coordinate ``up`` is the height above the origin's ground (MAVLink's
 relative altitude), so a relay flying at the plan's H has ``up = H``.
 
-Horizontal positions map to latitude and longitude through a :class:`PlanFrame`: by default
-PX4's own local projection (so the vehicle's metres are the plan's metres), or the exact
-WGS-84 east-north-up tangent plane (geodetic -> Earth-centred Earth-fixed (ECEF) -> rotation
-into ENU, and back with Bowring's iteration). Both are exact inverses of themselves to far
+Horizontal positions map to latitude and longitude through a :class:`PlanFrame` (PX4's local
+projection or the exact WGS-84 east-north-up tangent plane through Earth-centred Earth-fixed
+(ECEF) coordinates, see there). Both are exact inverses of themselves to far
 below a millimetre at the kilometre scale of a plan (tested by round trip), so no error of ours
 enters the flight checks. The origin (:class:`~linksim.mavproto.local_frame.Origin`), PX4's projection
 and MAVLink's 1e-7 degree integers are shared with the mock autopilot and live in

@@ -36,8 +36,7 @@ from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.fence import MISSION_TYPE_FENCE, fence_items
 from linksim.mavproto.modes import Behaviour
 
-#: Vehicle seconds the bridge leaves a vehicle after a fence breach before it asks a vehicle that
-#: is merely holding (or still flying the plan) to land.
+#: Vehicle seconds after a fence breach before :class:`BreachResponse` steps in.
 BREACH_GRACE_S = 3.0
 
 

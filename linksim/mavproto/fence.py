@@ -13,8 +13,7 @@ vertex or centre in degrees, as degE7 in MISSION_ITEM_INT):
 
 :class:`Geofence` and :class:`RallyPoint` are these items decoded; :func:`fence_items` and
 :func:`rally_items` encode them again (frame GLOBAL, as QGroundControl and pymavlink's ``mavwp``
-write them). :class:`FenceError` carries the ``MAV_MISSION_RESULT`` an autopilot answers a bad
-fence with.
+write them); :class:`FenceError` is how a bad list is refused.
 
 **Geometry** is in a local plane in metres (any right-handed orthonormal one: the mock's
 north/east, the plan's east/north), reached through a ``to_local(lat, lon) -> (u, v)`` function
