@@ -35,7 +35,6 @@ from linksim.mavproto.mission_items import GLOBAL_FRAMES, MissionItem
 
 #: MAV_AUTOPILOT values QGroundControl writes as ``firmwareType``.
 FIRMWARE_TYPES = {"px4": 12, "ardupilot": 3}
-MAV_TYPE_QUADROTOR = 2
 ALTITUDE_MODE_RELATIVE = 1
 
 
@@ -96,7 +95,7 @@ def qgc_plan_document(items, home_xy, frame: PlanFrame, *, flavor: str = "px4",
             "hoverSpeed": 5.0,
             "items": [_item_to_json(it, k + 1) for k, it in enumerate(mission_items)],
             "plannedHomePosition": [float(lat), float(lon), float(frame.origin.alt_m)],
-            "vehicleType": MAV_TYPE_QUADROTOR,
+            "vehicleType": mavlink.MAV_TYPE_QUADROTOR,
             "version": 2,
         },
         "rallyPoints": {"points": [], "version": 2},
