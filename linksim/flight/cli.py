@@ -12,6 +12,7 @@ mission not verified: no verdict is possible; stderr says why in one line) — a
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -281,14 +282,11 @@ def run_fly(args) -> int:
         return bad_input(err, "fly")  # OperatingAreaError is a ValueError
     try:
         flight = fly_plan(doc, settings, allow_edited=args.allow_edited, sign_key=sign_key)
+        write_json_atomic(flight, args.output)
     except (FlightError, BridgeError) as err:
         print(f"fly: flight not completed: {' '.join(str(err).split())}", file=sys.stderr)
         return ExitCode.INCONCLUSIVE
-    except FileError as err:  # the telemetry log or recording could not be written (/dev/full)
-        return bad_input(err, "fly")
-    try:
-        write_json_atomic(flight, args.output)
-    except FileError as err:
+    except FileError as err:  # the telemetry log, recording or document refused (/dev/full)
         return bad_input(err, "fly")
     if flight["plan"]["integrity"] in ("edited", "unsealed"):
         print(f"note: {args.plan} is {flight['plan']['integrity']} (flown with --allow-edited); the "
@@ -363,11 +361,10 @@ def run_export_waypoints(args) -> int:
     try:
         plan, frame, layout, area = _export_mission(args, home_item=True, output=args.output,
                                                     what="waypoint file")
+        outputs = [(args.output, layout.items, True)]
         if area is not None:
             fence_path = fence_companion_path(args.output) if args.fence_output is None else args.fence_output
             ensure_writable(fence_path, "fence file", inputs={**_export_inputs(args), "waypoint file": args.output})
-        outputs = [(args.output, layout.items, True)]
-        if area is not None:
             outputs.append((fence_path, fence_items(area.geofence), False))
         # a device (/dev/full) may refuse data as it is written: write into it before any file
         for path, items, home in sorted(outputs, key=lambda out: output_target(out[0])[1] != "device"):
@@ -402,12 +399,7 @@ def run_import_qgc(args) -> int:
           f"delta1 = {d1:.4g} s, delta2 = {d2:.4g} s, altitude {sched.altitude:g} m, "
           f"P_S {sched.P_S.min():.4g}..{sched.P_S.max():.4g} W, P_R {sched.P_R.min():.4g}..{sched.P_R.max():.4g} W")
     if args.output is not None:
-        doc = {"home": home, "alpha": sched.alpha, "N1": sched.N1, "N2": sched.N2,
-               "slot_lengths": list(sched.slot_lengths), "altitude": sched.altitude,
-               "waypoints": sched.waypoints.tolist(), "speeds": sched.speeds.tolist(),
-               "phases": sched.phases.tolist(), "P_S": sched.P_S.tolist(), "P_R": sched.P_R.tolist(),
-               "P_J_max": sched.P_J_max, "runup_start": sched.runup_start.tolist(),
-               "frame": frame.as_dict()}
+        doc = {"home": home, **dataclasses.asdict(sched), "frame": frame.as_dict()}
         try:
             write_json_atomic(json_safe(doc), args.output)
         except FileError as err:

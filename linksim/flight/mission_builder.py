@@ -222,8 +222,6 @@ class MissionLayout:
 
 def slot_command_params(profile: FlightProfile, n: int) -> tuple[float, float, float, float, int, int, float]:
     """(param1..param4, x, y, z) of MAV_CMD_USER_1 for slot ``n`` (1..N); layout in the module doc."""
-    if not 1 <= n <= profile.N:
-        raise MissionBuildError(f"slot {n} outside 1..{profile.N}")
     if n <= profile.N1:
         return (float(n), float(PHASE_RECEIVE_AND_JAM), float(profile.P_S[n - 1]), 0.0,
                 0, 0, float(profile.P_J_max))
@@ -234,10 +232,8 @@ def phase_command_params(profile: FlightProfile, phase: int) -> tuple[float, flo
     """(param1..param4, x, y, z) of MAV_CMD_USER_2 when ``phase`` (1 or 2) begins."""
     if phase == PHASE_RECEIVE_AND_JAM:
         return (1.0, 1.0, float(profile.durations[0]), float(profile.N1), 0, 0, profile.alpha)
-    if phase == PHASE_FORWARD:
-        return (2.0, float(profile.N1 + 1), float(profile.durations[-1]), float(profile.N2), 0, 0,
-                profile.alpha)
-    raise MissionBuildError(f"phase must be 1 or 2, got {phase!r}")
+    return (2.0, float(profile.N1 + 1), float(profile.durations[-1]), float(profile.N2), 0, 0,
+            profile.alpha)
 
 
 def build_mission(profile: FlightProfile, frame: PlanFrame, *, home_item: bool = False,
@@ -271,19 +267,16 @@ def build_mission(profile: FlightProfile, frame: PlanFrame, *, home_item: bool =
     def speed(v):
         add(MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_MISSION, SPEED_TYPE_GROUND, v, -1.0, 0.0)
 
+    q0 = latlon(profile.waypoints[0])
     if home_item:
-        lat, lon = latlon(profile.waypoints[0])
-        add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, 0, 0, 0, 0, lat, lon, frame.origin.alt_m)
-    lat, lon = latlon(profile.waypoints[0])
-    add(MAV_CMD_NAV_TAKEOFF, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, lat, lon, H)
+        add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, 0, 0, 0, 0, *q0, frame.origin.alt_m)
+    add(MAV_CMD_NAV_TAKEOFF, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, *q0, H)
     speed(transit_speed)
-    lat, lon = latlon(profile.runup_start)
     runup = add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, runup_hold_s,
-                acceptance_radius_m, 0, nan, lat, lon, H)
+                acceptance_radius_m, 0, nan, *latlon(profile.runup_start), H)
     speed(profile.speeds[0])
-    lat, lon = latlon(profile.waypoints[0])
     waypoints = [add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, acceptance_radius_m,
-                     0, nan, lat, lon, H)]
+                     0, nan, *q0, H)]
     slots, phases = [], []
     for n in range(1, profile.N + 1):
         if n in (1, profile.N1 + 1):
@@ -291,11 +284,10 @@ def build_mission(profile: FlightProfile, frame: PlanFrame, *, home_item: bool =
                               *phase_command_params(profile, 1 if n == 1 else 2)))
         slots.append(add(MAV_CMD_USER_1, mavlink.MAV_FRAME_MISSION, *slot_command_params(profile, n)))
         speed(profile.speeds[n - 1])
-        lat, lon = latlon(profile.waypoints[n])
         waypoints.append(add(MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0,
-                             acceptance_radius_m, 0, nan, lat, lon, H))
-    lat, lon = latlon(profile.waypoints[-1])
-    land = add(MAV_CMD_NAV_LAND, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan, lat, lon, 0.0)
+                             acceptance_radius_m, 0, nan, *latlon(profile.waypoints[n]), H))
+    land = add(MAV_CMD_NAV_LAND, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, nan,
+               *latlon(profile.waypoints[-1]), 0.0)
     return MissionLayout(items=tuple(items), runup_seq=runup,
                          waypoint_seq=tuple(waypoints), slot_seq=tuple(slots),
                          phase_seq=(phases[0], phases[1]), land_seq=land, home_item=home_item)
@@ -319,10 +311,6 @@ def as_transmitted(item: MissionItem) -> MissionItem:
                    param3=float32(item.param3), param4=float32(item.param4), z=float32(item.z))
 
 
-def _same_float(a: float, b: float) -> bool:
-    return (math.isnan(a) and math.isnan(b)) or a == b
-
-
 def item_differences(sent: MissionItem, received: MissionItem) -> list[str]:
     """Fields where a downloaded item differs from the uploaded one (float32-exact comparison)."""
     want = as_transmitted(sent)
@@ -332,7 +320,7 @@ def item_differences(sent: MissionItem, received: MissionItem) -> list[str]:
             out.append(f"{name} {getattr(received, name)!r} != {getattr(want, name)!r}")
     for name in ("param1", "param2", "param3", "param4", "z"):
         a, b = getattr(want, name), float32(getattr(received, name))
-        if not _same_float(a, b):
+        if not (a == b or (math.isnan(a) and math.isnan(b))):
             out.append(f"{name} {b!r} != {a!r}")
     return out
 

@@ -90,10 +90,9 @@ def _executed_commands(bridge: MavlinkBridge, layout: MissionLayout, executed: E
     """The phase and slot items by seq, with when (and by which report) the vehicle executed them."""
     by_seq = dict(executed.executed)
     reached_at = {seq: t for t, seq in bridge.telemetry.reached}
-    items = {it.seq: it for it in layout.items}
     commands = []
     for seq in sorted(list(layout.phase_seq) + list(layout.slot_seq)):
-        it = items[seq]
+        it = layout.items[seq]  # a built mission's seq is its index
         commands.append({"seq": seq, "command": it.command, "params": [it.param1, it.param2, it.param3,
                                                                        it.param4, it.x, it.y, it.z],
                          "vehicle_time": by_seq.get(seq, reached_at.get(seq)),
@@ -108,10 +107,10 @@ def fly_mission(bridge: MavlinkBridge, layout: MissionLayout, settings, check=No
     bridge.add_listener(executed)
     response = BreachResponse(bridge, check)
     try:
-        bridge.arm(True)
+        bridge.arm()
         bridge.set_mode("mission")
-        sim_deadline, wall_deadline = flight_deadlines(bridge, settings)
-        wait_landed_and_disarmed(bridge, settings, sim_deadline, wall_deadline, "the mission", response)
+        deadlines = flight_deadlines(bridge, settings)
+        wait_landed_and_disarmed(bridge, settings, deadlines, "the mission", response)
         t0_hint = _q_I_reached(bridge, layout, executed, response.breached)
         if bridge.mission_state not in (None, *LANDED_MISSION_STATES) and not response.breached:
             raise BridgeError(f"the vehicle landed with the mission in state {bridge.mission_state}, "

@@ -36,14 +36,8 @@ from linksim.mavproto.dialect import mavlink
 from linksim.mavproto.fence import MISSION_TYPE_FENCE, fence_items
 from linksim.mavproto.modes import Behaviour
 
-#: Vehicle seconds the bridge leaves a vehicle after a fence breach before it asks a vehicle that
-#: is merely holding (or still flying the plan) to land.
+#: Vehicle seconds after a fence breach before :class:`BreachResponse` steps in.
 BREACH_GRACE_S = 3.0
-
-
-def _home_distance(frame, home, q_I) -> float:
-    xy = frame.to_plan(home[0], home[1], 0.0)[:2]
-    return float(np.linalg.norm(xy - np.asarray(q_I, dtype=float)))
 
 
 def prepare(bridge: MavlinkBridge, profile, frame, settings, q_I) -> tuple:
@@ -63,7 +57,8 @@ def prepare(bridge: MavlinkBridge, profile, frame, settings, q_I) -> tuple:
     for msg_id in (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED):
         bridge.disable_stream(msg_id)
     home = bridge.request_home(settings.command_timeout_s)
-    dist = _home_distance(frame, home, q_I)
+    home_xy = frame.to_plan(home[0], home[1], 0.0)[:2]
+    dist = float(np.linalg.norm(home_xy - np.asarray(q_I, dtype=float)))
     if dist > settings.tolerances.endpoint_m:
         raise BridgeError(f"the vehicle's home is {dist:.1f} m from the plan's q_I: pass --origin so "
                           f"that q_I lies at the vehicle's home")
@@ -125,32 +120,10 @@ class FlightRecord:
     upload_s: float
     download_s: float
     differences: list
-    mode: str
     schedule: FlownSchedule
-    gps: list = field(default_factory=list)  # (t, lat, lon, alt AMSL)
     sim_start: float = 0.0
     sim_end: float = 0.0
-    clock_rate: float = 1.0
-    landing: tuple | None = None  # (lat, lon, rel alt) after touchdown
     fence: "FenceUpload | None" = None  # the operating-area fence as uploaded
-    fence_breaches: list = field(default_factory=list)  # (t, count, breach_type) FENCE_STATUS reports
-
-
-class GpsRecorder:
-    """Collects GPS_RAW_INT fixes (one per fix time) through a bridge message hook."""
-
-    def __init__(self):
-        self.fixes: list[tuple[float, float, float, float]] = []
-        self._last_t = None
-
-    def __call__(self, msg) -> None:
-        if msg.get_type() != "GPS_RAW_INT" or msg.fix_type < 3:
-            return
-        t = msg.time_usec / 1e6
-        if t == self._last_t:
-            return
-        self._last_t = t
-        self.fixes.append((t, msg.lat * 1e-7, msg.lon * 1e-7, msg.alt / 1000.0))
 
 
 class BreachResponse:
@@ -179,19 +152,29 @@ class BreachResponse:
             bridge.set_mode("land")
 
 
-def wait_landed_and_disarmed(bridge: MavlinkBridge, settings, sim_deadline: float, wall_deadline: float,
-                             what: str, check=None) -> None:
-    """Pump the link until the vehicle is on the ground and disarmed; BridgeError naming ``what``
-    past either deadline (vehicle time, wall time)."""
+def pump_until(bridge: MavlinkBridge, done, deadlines: tuple[float, float], check,
+               failure: str) -> None:
+    """Pump the link (calling ``check`` after each pass) until ``done()``; BridgeError ``failure``
+    past either of ``deadlines`` (vehicle time, wall time)."""
+    sim_deadline, wall_deadline = deadlines
     while True:
         bridge.pump(wait_s=0.005)
         if check is not None:
             check()
-        if not bridge.armed and bridge.landed == mavlink.MAV_LANDED_STATE_ON_GROUND:
+        if done():
             return
         if bridge.now() > sim_deadline or time.monotonic() > wall_deadline:
-            raise BridgeError(f"{what} did not end with the vehicle landed and disarmed within "
-                              f"{settings.flight_timeout_s:g} s of flight")
+            raise BridgeError(failure)
+
+
+def wait_landed_and_disarmed(bridge: MavlinkBridge, settings, deadlines: tuple[float, float], what: str,
+                             check=None) -> None:
+    """Pump the link until the vehicle is on the ground and disarmed; BridgeError naming ``what``
+    past either deadline (vehicle time, wall time)."""
+    on_ground = mavlink.MAV_LANDED_STATE_ON_GROUND
+    pump_until(bridge, lambda: not bridge.armed and bridge.landed == on_ground, deadlines, check,
+               f"{what} did not end with the vehicle landed and disarmed within "
+               f"{settings.flight_timeout_s:g} s of flight")
 
 
 def flight_deadlines(bridge: MavlinkBridge, settings) -> tuple[float, float]:

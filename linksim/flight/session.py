@@ -26,7 +26,7 @@ from linksim.flight.estimation import estimate_track
 from linksim.flight.operating_area import phase_clearances
 from linksim.flight.mission_procedure import fly_mission, is_execution_report
 from linksim.flight.offboard_procedure import fly_offboard
-from linksim.flight.procedures import FlightRecord, GpsRecorder, prepare, prepare_fence
+from linksim.flight.procedures import FlightRecord, prepare, prepare_fence
 from linksim.flight.geodesy import PlanFrame
 from linksim.flight.mission_builder import MAV_CMD_USER_1, MissionBuildError, flight_profile
 from linksim.flight.reference import reference_accel_limit, shape_reference
@@ -34,12 +34,11 @@ from linksim.flight.flight_settings import FlightSettings
 from linksim.flight.path_checks import geofence_check
 from linksim.flight.verification import overall_verdict, verify_flight
 from planner.model import waypoint_accelerations
-from foundation.io import json_safe
+from planner.plan import software_versions
+from foundation.io import json_safe, open_stream
+from foundation.processes import die_with_parent
 from foundation.schemas import Schema
 from foundation.verdicts import check_dicts
-from planner.plan import software_versions
-from foundation.io import open_stream
-from foundation.processes import die_with_parent
 
 #: The distributions a flight document's provenance names.
 FLIGHT_DISTRIBUTIONS = ("covert-relay", "numpy", "pymavlink", "filterpy", "rerun-sdk")
@@ -120,8 +119,8 @@ def _feasibility(plan, profile, settings: FlightSettings):
     return shaped, feasibility
 
 
-def _fly_procedure(bridge: MavlinkBridge, gps: GpsRecorder, plan, profile, frame, settings: FlightSettings,
-                   shaped, check) -> FlightRecord:
+def _fly_procedure(bridge: MavlinkBridge, plan, profile, frame, settings: FlightSettings, shaped,
+                   check) -> FlightRecord:
     """Prepare (home, upload, verify by download), fly in the configured mode, and record what
     happened."""
     layout, upload_s, download_s, differences, home = prepare(bridge, profile, frame, settings, plan.scenario.q_I)
@@ -137,15 +136,11 @@ def _fly_procedure(bridge: MavlinkBridge, gps: GpsRecorder, plan, profile, frame
         schedule = fly_mission(bridge, layout, settings, check)
     else:
         schedule = fly_offboard(bridge, profile, frame, settings, home, check, shaped)
-    # a last look at where it came to rest
-    bridge.pump(wait_s=0.05)
-    tel = bridge.telemetry
-    landing = (tel.position_lat[-1], tel.position_lon[-1], tel.position_rel_alt[-1]) if tel.position_t else None
+    bridge.pump(wait_s=0.05)  # a last look at where it came to rest
     return FlightRecord(
         flavor=bridge.flavor, system_id=int(bridge.target_system), home=home, layout=layout, upload_s=upload_s,
-        download_s=download_s, differences=differences, mode=settings.mode, schedule=schedule,
-        gps=list(gps.fixes), sim_start=sim_start, sim_end=bridge.now(), clock_rate=bridge.clock_rate,
-        landing=landing, fence=fence, fence_breaches=list(tel.fence_breaches))
+        download_s=download_s, differences=differences, schedule=schedule,
+        sim_start=sim_start, sim_end=bridge.now(), fence=fence)
 
 
 def _fly_over_mavlink(url: str, key, plan, profile, frame, settings: FlightSettings, shaped, check,
@@ -157,10 +152,8 @@ def _fly_over_mavlink(url: str, key, plan, profile, frame, settings: FlightSetti
                        mission_timeout_s=settings.mission_timeout_s,
                        item_timeout_s=settings.mission_item_timeout_s,
                        link_timeout_s=settings.link_timeout_s) as bridge:
-        gps = GpsRecorder()
-        bridge.add_listener(gps)
         try:
-            record = _fly_procedure(bridge, gps, plan, profile, frame, settings, shaped, check)
+            record = _fly_procedure(bridge, plan, profile, frame, settings, shaped, check)
         except BridgeError as err:
             tail = f" (mock autopilot: {_log_tail(autopilot_log)})" if autopilot_log is not None else ""
             raise FlightError(f"{err}{tail}") from None
@@ -234,7 +227,7 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
                 proc.stop()
             if log is not None:
                 log.close()
-    doc = _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
+    doc = _flight_document(plan, profile, frame, settings, record, telemetry, url, signed,
                            wall_start, plan_hash(plan_doc), feasibility,
                            mock_air=None if proc is None else proc.ready.get("environment"))
     doc["plan"]["integrity"] = integrity
@@ -244,9 +237,9 @@ def fly_plan(plan_doc: dict, settings: FlightSettings = FlightSettings(), *, all
 def _positions(record: FlightRecord, telemetry, frame: PlanFrame, source: str):
     """Measurement times (s) and plan-coordinate positions (M, 3) for the estimator."""
     if source == "GPS_RAW_INT":
-        if not record.gps:
+        if not telemetry.gps:
             raise FlightError("no GPS_RAW_INT fixes were received")
-        g = np.asarray(record.gps, dtype=float)
+        g = np.asarray(telemetry.gps, dtype=float)
         t, lat, lon, alt = g[:, 0], g[:, 1], g[:, 2], g[:, 3] - record.home[2]
     else:
         t, lat, lon, alt = telemetry.positions()
@@ -293,21 +286,19 @@ def _verify_record(plan, profile, frame, settings: FlightSettings, record: Fligh
                    track, t0: float) -> tuple[dict, int]:
     """:func:`~linksim.flight.verification.verify_flight` of one flight record, and how many
     battery samples it had."""
-    landing = None
-    if record.landing is not None:
-        landing = frame.to_plan(*record.landing)
-    commands = record.schedule.commands
-    battery_t = np.asarray(telemetry.battery_t, dtype=float)
-    battery_E = np.asarray(telemetry.battery_energy_J, dtype=float)
-    result = verify_flight(plan, profile, track, t0, battery_times=battery_t if len(battery_t) else None,
-                           battery_energy_J=battery_E if len(battery_E) else None,
-                           landing_position=landing,
-                           slot_command_times=_slot_command_times(commands, profile) if commands else None,
+    landing = None  # where the vehicle came to rest: its last reported position
+    if telemetry.position_t:
+        landing = frame.to_plan(telemetry.position_lat[-1], telemetry.position_lon[-1],
+                                telemetry.position_rel_alt[-1])
+    # no battery samples or slot reports verify as none given would (energy_between, schedule_check)
+    result = verify_flight(plan, profile, track, t0, battery_times=telemetry.battery_t,
+                           battery_energy_J=telemetry.battery_energy_J, landing_position=landing,
+                           slot_command_times=_slot_command_times(record.schedule.commands, profile),
                            tolerances=settings.tolerances)
-    return result, len(battery_t)
+    return result, len(telemetry.battery_t)
 
 
-def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry, url, signed,
+def _flight_document(plan, profile, frame, settings, record, telemetry, url, signed,
                      wall_start, digest, feasibility, mock_air=None) -> dict:
     """The flight document; ``mock_air`` is the wind and turbulence our own mock reported in its
     ready line (None: an external autopilot, whose air the bridge does not know)."""
@@ -317,7 +308,7 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
     schedule = record.schedule
     t0 = _schedule_start(track, profile, schedule.t0_hint) if schedule.t0 is None else schedule.t0
     result, battery_samples = _verify_record(plan, profile, frame, settings, record, telemetry, track, t0)
-    geofence, geofence_entries = _geofence(record, track, t, t0, profile)
+    geofence, geofence_entries = _geofence(record, telemetry, track, t, t0, profile)
     checks = result["checks"] + check_dicts(geofence_entries)
     commands = [dict(c, schedule_time=float(c["vehicle_time"] - t0)) if c.get("vehicle_time") is not None
                 else dict(c) for c in schedule.commands]
@@ -331,7 +322,7 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
         "vehicle": {"autopilot": url, "own_mock": settings.autopilot is None, "flavor": record.flavor,
                     "system_id": record.system_id, "signed": bool(signed),
                     "home": [float(v) for v in record.home], "environment": mock_air},
-        "mission": {"mode": record.mode, "items": len(record.layout.items), "upload_s": record.upload_s,
+        "mission": {"mode": settings.mode, "items": len(record.layout.items), "upload_s": record.upload_s,
                     "download_s": record.download_s, "verified": not record.differences,
                     "differences": list(record.differences)},
         "schedule": {"t0": float(t0), "T": profile.T,
@@ -363,10 +354,11 @@ def _flight_document(plan, plan_doc, profile, frame, settings, record, telemetry
     return doc
 
 
-def _geofence(record: FlightRecord, track, times, t0: float, profile) -> tuple[dict | None, list]:
+def _geofence(record: FlightRecord, telemetry, track, times, t0: float,
+              profile) -> tuple[dict | None, list]:
     """The document's ``geofence`` block and the geofence check of one flight (none without a fence)."""
     breaches = [{"vehicle_time": float(t), "schedule_time": float(t - t0), "count": count, "breach_type": kind}
-                for t, count, kind in record.fence_breaches]
+                for t, count, kind in telemetry.fence_breaches]
     if record.fence is None:
         return None, []
     pos, _ = track.at(np.asarray(times, dtype=float))

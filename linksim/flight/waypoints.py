@@ -32,18 +32,13 @@ HEADER = "QGC WPL 110"
 
 
 def _number(value: float) -> str:
-    value = float(value)
-    if math.isnan(value):
-        return "NaN"
-    return repr(value)
+    return "NaN" if math.isnan(value) else repr(float(value))
 
 
 def _degrees(value_e7: int) -> str:
-    """A degE7 integer as exact decimal degrees (seven decimals)."""
-    value_e7 = int(value_e7)
-    sign = "-" if value_e7 < 0 else ""
-    whole, frac = divmod(abs(value_e7), 10**7)
-    return f"{sign}{whole}.{frac:07d}"
+    """A degE7 integer as exact decimal degrees (seven decimals: a double resolves 1e-7 degrees
+    far below their rounding)."""
+    return f"{int(value_e7) / 1e7:.7f}"
 
 
 def item_line(item: MissionItem, current: int = 0) -> str:
@@ -74,5 +69,4 @@ def write_waypoints(path, items, *, home_at_seq0: bool = True) -> Path:
 def fence_companion_path(path) -> Path:
     """Where the fence file of mission file ``path`` goes: ``NAME.fence.waypoints`` beside it."""
     path = Path(path)
-    return path.with_name(path.stem + ".fence.waypoints") if path.suffix else \
-        path.with_name(path.name + ".fence.waypoints")
+    return path.with_name(path.stem + ".fence.waypoints")

@@ -34,6 +34,9 @@ from foundation.io import AtomicOutput
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 AUTOPILOT_COMPONENT_ID = 1
+#: The vehicle's flavour by its HEARTBEAT.autopilot ("other" for any else).
+FLAVOR_OF_AUTOPILOT = {mavlink.MAV_AUTOPILOT_PX4: "px4",
+                       mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: "ardupilot"}
 
 
 class BridgeError(RuntimeError):
@@ -53,28 +56,23 @@ class TlogWriter:
     (:class:`foundation.io.AtomicOutput`), so a reader never sees a partial log."""
 
     def __init__(self, path):
-        self.path = Path(path)
-        self._out = AtomicOutput(self.path, "telemetry log")
+        self._out = AtomicOutput(Path(path), "telemetry log")
         self._fh = open(self._out.temporary, "wb")
 
     def write(self, msg) -> None:
-        if self._fh is None:
-            return
         buf = msg.get_msgbuf()
         if buf:
             usec = int(time.time() * 1e6) & ~3
             self._fh.write(struct.pack(">Q", usec) + bytes(buf))
 
-    def close(self, keep: bool = True) -> None:
-        """Close the log; move it into place (``keep``) or remove it (a flight not completed
-        leaves no partial output)."""
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
-            if keep:
-                self._out.commit()
-            else:
-                self._out.discard()
+    def close(self, keep: bool) -> None:
+        """Close the log (once, when the link closes); move it into place (``keep``) or remove it
+        (a flight not completed leaves no partial output)."""
+        self._fh.close()
+        if keep:
+            self._out.commit()
+        else:
+            self._out.discard()
 
 
 def open_connection(url: str):
@@ -153,15 +151,6 @@ class Connection:
         self.close(keep_tlog=exc_type is None)
 
     @property
-    def port(self) -> int | None:
-        """The local UDP port (for a ``udpin`` URL bound to port 0, the one the OS chose)."""
-        sock = getattr(self.conn, "port", None)
-        try:
-            return sock.getsockname()[1]
-        except (AttributeError, OSError):
-            return None
-
-    @property
     def clock_rate(self) -> float:
         """Measured vehicle seconds per wall second (1 for real time, K for a K-times SITL)."""
         return self._rate
@@ -200,24 +189,20 @@ class Connection:
             self._last_heartbeat_wall = wall
 
     # ------------------------------------------------------------------ the message loop
-    def pump(self, wait_s: float = 0.0, max_messages: int | None = None) -> int:
+    def pump(self, wait_s: float = 0.0, max_messages: int | None = None) -> None:
         """Handle the messages waiting (after up to ``wait_s`` for the first), at most
-        ``max_messages`` of them (None: all); returns the count."""
-        n = 0
+        ``max_messages`` of them (None: all)."""
         if wait_s > 0:
             self.conn.select(wait_s)
-        drained = False
-        while max_messages is None or n < max_messages:
+        handled = 0
+        while max_messages is None or handled < max_messages:
             msg = self.conn.recv_msg()
-            if msg is None:
-                drained = True
+            if msg is None:  # judged only on an empty queue: a heartbeat still queued is not lost
+                self._check_link()
                 break
-            n += 1
+            handled += 1
             self._handle(msg)
-        if drained:  # judged only on an empty queue: a heartbeat still queued is not lost
-            self._check_link()
         self.heartbeat_tick()
-        return n
 
     def _check_link(self) -> None:
         """Raise :class:`BridgeError` once the vehicle's HEARTBEAT is missing for longer than
@@ -275,7 +260,7 @@ class Connection:
     def remove_listener(self, listener) -> None:
         self._listeners.remove(listener)
 
-    def wait_until(self, predicate, timeout_s: float, what: str, poll_s: float = 0.002):
+    def wait_until(self, predicate, timeout_s: float, what: str):
         """Pump until ``predicate()`` is truthy (returned) or ``timeout_s`` wall seconds pass."""
         deadline = time.monotonic() + timeout_s
         while True:
@@ -285,7 +270,7 @@ class Connection:
                 return value
             if time.monotonic() > deadline:
                 raise BridgeError(f"timed out after {timeout_s:g} s waiting for {what}")
-            self.conn.select(poll_s)
+            self.conn.select(0.002)
 
     # ------------------------------------------------------------------ vehicle identity
     @property
@@ -294,11 +279,7 @@ class Connection:
 
     @property
     def flavor(self) -> str:
-        if self.autopilot_type == mavlink.MAV_AUTOPILOT_PX4:
-            return "px4"
-        if self.autopilot_type == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
-            return "ardupilot"
-        return "other"
+        return FLAVOR_OF_AUTOPILOT.get(self.autopilot_type, "other")
 
     def connect(self, timeout_s: float) -> None:
         """Wait for the autopilot's HEARTBEAT (component 1) and make it the target."""
@@ -312,11 +293,11 @@ class Connection:
                 raise BridgeError(f"no autopilot HEARTBEAT on {self.url!r} within {timeout_s:g} s{hint}")
 
     # ------------------------------------------------------------------ command protocol
-    def command(self, command: int, *params: float, timeout_s: float | None = None,
-                accept_in_progress: bool = True) -> int:
-        """Send COMMAND_LONG until acknowledged; returns the MAV_RESULT (raises on timeout)."""
+    def command(self, command: int, *params: float) -> int:
+        """Send COMMAND_LONG until acknowledged (IN_PROGRESS counts); returns the MAV_RESULT
+        (raises after ``command_timeout_s``)."""
         p = list(params) + [0.0] * (7 - len(params))
-        timeout_s = timeout_s or self.command_timeout_s
+        timeout_s = self.command_timeout_s
         self._acks.pop(command, None)
         deadline = time.monotonic() + timeout_s
         confirmation = 0
@@ -327,27 +308,23 @@ class Connection:
             while time.monotonic() < resend:
                 self.pump(wait_s=0.002)
                 ack = self._acks.get(command)
-                if ack is not None and (accept_in_progress or ack.result != mavlink.MAV_RESULT_IN_PROGRESS):
-                    self._command_done(command, p, ack.result)
+                if ack is not None:
                     return ack.result
             if time.monotonic() > deadline:
                 raise BridgeError(f"command {command} not acknowledged within {timeout_s:g} s")
             confirmation = min(confirmation + 1, 255)
 
-    def _command_done(self, command: int, params: list, result: int) -> None:
-        """An acknowledged command (the telemetry service records it)."""
-
     def command_ok(self, command: int, *params: float, what: str, retries_when_rejected: int = 0,
-                   before_retry=None, **kwargs) -> None:
+                   before_retry=None) -> None:
         """:meth:`command`, raising unless accepted. TEMPORARILY_REJECTED means "try again later"
         (MAVLink command protocol): with ``retries_when_rejected`` the command is sent again after
         calling ``before_retry`` (e.g. to stream more setpoints first)."""
-        result = self.command(command, *params, **kwargs)
+        result = self.command(command, *params)
         for _ in range(retries_when_rejected):
             if result != mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
                 break
             if before_retry is not None:
                 before_retry()
-            result = self.command(command, *params, **kwargs)
+            result = self.command(command, *params)
         if result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
             raise BridgeError(f"vehicle refused to {what}: {result_name('MAV_RESULT', result)}")
