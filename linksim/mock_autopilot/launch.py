@@ -20,7 +20,7 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from linksim.mock_autopilot.links import LinkInfo
@@ -40,7 +40,6 @@ class AutopilotProcess:
     links: list
     ready: dict
     stopped: dict | None = None
-    _stdout_rest: list = field(default_factory=list)
 
     @property
     def pid(self) -> int:
@@ -57,13 +56,10 @@ class AutopilotProcess:
         return self.process.poll()
 
     def stop(self, timeout: float = 10.0, sig: int = signal.SIGTERM) -> int:
-        """Send ``sig`` to the process (by PID), wait up to ``timeout`` s, kill if needed;
-        returns the exit code. Reads the final ``stopped`` line when there is one."""
+        """Send ``sig`` to the process, wait up to ``timeout`` s, kill if needed; returns the
+        exit code. Reads the final ``stopped`` line when there is one."""
         if self.process.poll() is None:
-            try:
-                os.kill(self.process.pid, sig)
-            except ProcessLookupError:
-                pass
+            self.process.send_signal(sig)  # nothing is sent to a process already gone
             try:
                 self.process.wait(timeout)
             except subprocess.TimeoutExpired:
@@ -97,21 +93,6 @@ def _event(line: str, name: str) -> dict | None:
     return doc if doc.get("event") == name else None
 
 
-def autopilot_command(urls=(), *, flavor: str = "px4", speedup: float = 1.0, seed: int = 0,
-                      signing_key_file: str | Path | None = None, unsigned_urls=(),
-                      extra_args=(), python: str | None = None) -> list:
-    """The argv of ``python -m linksim autopilot`` with these options."""
-    argv = [python or sys.executable, "-m", "linksim", "autopilot", "--flavor", flavor,
-            "--speedup", repr(float(speedup)), "--seed", str(int(seed))]
-    for url in urls:
-        argv += ["--url", url]
-    for url in unsigned_urls:
-        argv += ["--unsigned-url", url]
-    if signing_key_file is not None:
-        argv += ["--signing-key", str(signing_key_file)]
-    return argv + [str(a) for a in extra_args]
-
-
 def launch_autopilot(urls=("udpin:127.0.0.1:0",), *, flavor: str = "px4", speedup: float = 1.0,
                      seed: int = 0, signing_key_file: str | Path | None = None, unsigned_urls=(),
                      extra_args=(), timeout: float = 60.0, python: str | None = None,
@@ -126,9 +107,13 @@ def launch_autopilot(urls=("udpin:127.0.0.1:0",), *, flavor: str = "px4", speedu
     (the flight bridge passes :func:`foundation.processes.die_with_parent`, so its own mock dies with
     it; this package imports nothing from the planner).
     """
-    argv = autopilot_command(urls, flavor=flavor, speedup=speedup, seed=seed,
-                             signing_key_file=signing_key_file, unsigned_urls=unsigned_urls,
-                             extra_args=extra_args, python=python)
+    argv = [python or sys.executable, "-m", "linksim", "autopilot", "--flavor", flavor,
+            "--speedup", repr(float(speedup)), "--seed", str(int(seed))]
+    argv += [arg for url in urls for arg in ("--url", url)]
+    argv += [arg for url in unsigned_urls for arg in ("--unsigned-url", url)]
+    if signing_key_file is not None:
+        argv += ["--signing-key", str(signing_key_file)]
+    argv += [str(a) for a in extra_args]
     run_env = dict(os.environ if env is None else env)
     run_env["PYTHONPATH"] = os.pathsep.join(
         [str(_REPO_ROOT)] + [p for p in run_env.get("PYTHONPATH", "").split(os.pathsep) if p])

@@ -177,9 +177,6 @@ class ParameterServer:
         self.on_set(name, value)
         return True
 
-    def names(self) -> list[str]:
-        return [spec.name for spec in self.specs]
-
     # ------------------------------------------------------------------ protocol
     def _value_message(self, index: int):
         spec = self.specs[index]

@@ -68,10 +68,6 @@ class PowerCurve:
         inside = h00 * p[i] + h10 * h * d[i] + h01 * p[i + 1] + h11 * h * d[i + 1]
         return np.where(x > v[-1], p[-1] + d[-1] * (x - v[-1]), inside)
 
-    def to_dict(self) -> dict:
-        return {"name": self.name, "speeds": list(self.speeds), "power_w": list(self.power_w),
-                "slope": list(self.slope)}
-
     @classmethod
     def from_dict(cls, doc: dict) -> "PowerCurve":
         try:
@@ -82,7 +78,7 @@ class PowerCurve:
 
     @classmethod
     def load(cls, path) -> "PowerCurve":
-        """Read a curve written by :meth:`to_dict` as JSON (ValueError with one line)."""
+        """Read a JSON curve in the form :meth:`from_dict` reads (ValueError with one line)."""
         try:
             doc = json.loads(Path(path).read_text(encoding="utf-8"))
         except (OSError, ValueError) as err:

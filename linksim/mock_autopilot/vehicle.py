@@ -145,6 +145,13 @@ class Setpoint:
     climb_rate: float | None = None  # overrides the vehicle's climb limit (m/s) if lower
     descent_rate: float | None = None  # overrides the vehicle's descent limit if lower
 
+    @property
+    def climbs(self) -> bool:
+        """Whether it asks to leave the ground: a target above 5 cm, or an upward rate."""
+        if self.down is not None:
+            return self.down < -0.05
+        return self.vd is not None and self.vd < 0.0
+
 
 IDLE = Setpoint()
 
@@ -211,11 +218,6 @@ class Vehicle:
         return self.ve + self.gust_e
 
     @property
-    def altitude(self) -> float:
-        """Height above home, m."""
-        return -self.down
-
-    @property
     def ground_speed(self) -> float:
         return math.hypot(self.ground_vn, self.ground_ve)
 
@@ -228,7 +230,7 @@ class Vehicle:
     def step(self, sp: Setpoint = IDLE) -> None:
         """Advance one step of ``dt`` seconds following ``sp``."""
         dt, lim = self.dt, self.limits
-        if not self.armed or (self.landed and not self._wants_to_climb(sp)):
+        if not self.armed or (self.landed and not sp.climbs):
             self._rest_on_ground(dt)
             return
         self.landed = False
@@ -292,11 +294,6 @@ class Vehicle:
                 dn, de = dn / norm * lim.v_max, de / norm * lim.v_max
             return dn, de
         return 0.0, 0.0
-
-    def _wants_to_climb(self, sp: Setpoint) -> bool:
-        if sp.down is not None:
-            return sp.down < -0.05
-        return sp.vd is not None and sp.vd < 0.0
 
     def _rest_on_ground(self, dt: float) -> None:
         if not self.landed:  # disarmed in the air: the mock drops it to the ground
