@@ -72,13 +72,6 @@ class LinkInfo:
                 "signing_required": self.signing_required}
 
 
-def check_url(url: str) -> None:
-    """Raise LinkError unless ``url`` looks like a pymavlink connection string."""
-    problem = url_problem(url)
-    if problem:
-        raise LinkError(problem)
-
-
 def _refuse_bound_udp_port(url: str) -> None:
     """Raise LinkError if the ``udpin``/``udp`` port of ``url`` is already bound by another
     socket. pymavlink binds with SO_REUSEADDR, with which Linux lets a second autopilot bind the
@@ -128,7 +121,9 @@ class Link:
     def __init__(self, url: str, index: int, *, system: int, component: int,
                  key: bytes | None = None, allow_unsigned: bool = False,
                  verifier: SignatureVerifier | None = None, peer_timeout: float = PEER_TIMEOUT_S):
-        check_url(url)
+        problem = url_problem(url)
+        if problem:
+            raise LinkError(problem)
         _refuse_bound_udp_port(url)
         self.url, self.index = url, index
         self.peer_timeout = peer_timeout
@@ -193,15 +188,14 @@ class Link:
             self.mav.signing.timestamp = max(self.mav.signing.timestamp, signing_timestamp())
 
     # ------------------------------------------------------------------ I/O
-    def forget_silent_peers(self, now: float | None = None) -> list:
-        """Drop the ``udpin`` peers silent for longer than :attr:`peer_timeout`; returns them."""
-        now = time.monotonic() if now is None else now
+    def forget_silent_peers(self, now: float) -> None:
+        """Drop the ``udpin`` peers silent for longer than :attr:`peer_timeout` at monotonic
+        time ``now``."""
         gone = [addr for addr, seen in self._peer_seen.items() if now - seen > self.peer_timeout]
         for addr in gone:
             del self._peer_seen[addr]
             self.conn.clients.discard(addr)
             self.conn.clients_last_alive.pop(addr, None)
-        return gone
 
     def send(self, msg) -> None:
         if self._peer_seen:
@@ -226,11 +220,7 @@ class Link:
                     data, addr = self.conn.port.recvfrom(65535)
                 else:
                     data, addr = self.conn.recv(4096), None
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError as err:
-                if err.errno in (errno.EAGAIN, errno.EWOULDBLOCK, errno.ECONNREFUSED):
-                    break
+            except OSError:  # nothing more waiting (EAGAIN), a refused or a broken connection
                 break
             if not data:
                 break

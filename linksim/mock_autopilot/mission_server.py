@@ -100,11 +100,9 @@ class MissionStore:
 
     def __init__(self):
         self.items: list[MissionItem] = []
-        self.version = 0  # bumped on every replacement
 
     def replace(self, items: list[MissionItem]) -> None:
         self.items = [replace(it, seq=i) for i, it in enumerate(items)]
-        self.version += 1
 
     def clear(self) -> None:
         self.replace([])
@@ -197,21 +195,14 @@ class MissionProtocol:
         self.uploads_cancelled = 0
 
     # ------------------------------------------------------------------ helpers
-    def _send(self, partner: Partner, msg) -> None:
-        partner.link.send(msg)
-
     def _ack(self, partner: Partner, result: int, mission_type: int) -> None:
-        self._send(partner, mavlink.MAVLink_mission_ack_message(
+        partner.link.send(mavlink.MAVLink_mission_ack_message(
             partner.system, partner.component, result, mission_type))
 
     def _request(self, up: _Upload, seq: int, now: float) -> None:
         cls = mavlink.MAVLink_mission_request_int_message if up.use_int else mavlink.MAVLink_mission_request_message
-        self._send(up.partner, cls(up.partner.system, up.partner.component, seq, up.mission_type))
+        up.partner.link.send(cls(up.partner.system, up.partner.component, seq, up.mission_type))
         up.last_request = now
-
-    @property
-    def busy(self) -> bool:
-        return self._upload is not None
 
     def stored_items_for_download(self, mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION) -> list[MissionItem]:
         kind = self.kinds.get(mission_type)
@@ -222,10 +213,7 @@ class MissionProtocol:
             return items
         home = self.home_item()
         if home is not None:
-            if items:
-                items[0] = home
-            else:
-                items = [home]
+            items[:1] = [home]  # seq 0 is the current home, stored or not
         return items
 
     # ------------------------------------------------------------------ dispatch
@@ -343,7 +331,7 @@ class MissionProtocol:
     def _on_mission_request_list(self, msg, partner: Partner, now: float) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
         count = len(self.stored_items_for_download(mission_type))
-        self._send(partner, mavlink.MAVLink_mission_count_message(
+        partner.link.send(mavlink.MAVLink_mission_count_message(
             partner.system, partner.component, count, mission_type))
 
     def _on_mission_request(self, msg, partner: Partner, now: float, use_int: bool) -> None:
@@ -355,7 +343,7 @@ class MissionProtocol:
             return
         item = items[seq]
         build = item.as_int_message if use_int else item.as_float_message
-        self._send(partner, build(partner.system, partner.component, seq))
+        partner.link.send(build(partner.system, partner.component, seq))
 
     def _on_mission_ack(self, msg, partner: Partner, now: float) -> None:
         up = self._upload
@@ -382,7 +370,7 @@ class MissionProtocol:
         if not ok:
             self.log("mission_set_current_refused", seq=int(msg.seq))
         if self.current_message is not None:
-            self._send(partner, self.current_message())
+            partner.link.send(self.current_message())
 
 
 def _with_partner(handler: Callable) -> Callable:

@@ -235,7 +235,7 @@ class Navigator:
         else:
             sp = self._hold_setpoint()
         # auto-disarm after touchdown unless the setpoint is about to climb out
-        if v.landed and self._landed_since is not None and not _climbs(sp) \
+        if v.landed and self._landed_since is not None and not sp.climbs \
                 and v.t - self._landed_since >= self.params.land_disarm_delay \
                 and self._was_airborne:
             self._disarm_after_landing()
@@ -410,10 +410,3 @@ class Navigator:
         cmd = ExecutedCommand(item.seq, item.command, item.params(), v.t, detail)
         self.executed.append(cmd)
         self.on_executed(cmd)
-
-
-
-def _climbs(sp: Setpoint) -> bool:
-    if sp.down is not None:
-        return sp.down < -0.05
-    return sp.vd is not None and sp.vd < 0
