@@ -29,7 +29,7 @@ import math
 import select
 import threading
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -89,11 +89,7 @@ class MockAutopilot:
     cannot be opened.
     """
 
-    def __init__(self, settings: AutopilotSettings | None = None, **overrides):
-        if settings is None:
-            settings = AutopilotSettings(**overrides)
-        elif overrides:
-            settings = replace(settings, **overrides)
+    def __init__(self, settings: AutopilotSettings = AutopilotSettings()):
         self.settings = s = settings
         self.flavor = Flavor(s.flavor)
         self.modes = ModeTable(self.flavor)

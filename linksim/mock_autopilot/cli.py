@@ -10,6 +10,7 @@ import os
 import signal
 import sys
 import threading
+from dataclasses import replace
 
 from foundation.cli import bad_input, mavlink_key_arg, mock_seed_arg
 
@@ -82,8 +83,6 @@ def _pair(text: str, name: str, n_min: int = 2) -> tuple:
 
 def settings_from_args(args):
     """AutopilotSettings from parsed arguments (raises ValueError with a one-line message)."""
-    from dataclasses import replace
-
     from foundation.keys import MAVLINK_SIGNING, read_key_file
     from linksim.mavproto.local_frame import PX4_SITL_HOME, parse_home
     from linksim.mock_autopilot.mission_server import TransferSettings
@@ -101,10 +100,8 @@ def settings_from_args(args):
     wind = _pair(args.wind, "wind") if args.wind else (0.0, 0.0)
     noise = _pair(args.gps_noise, "gps-noise", 1) if args.gps_noise else (0.0,)
     env = Environment(wind_north=wind[0], wind_east=wind[1], gust_std=args.gust,
-                      gps_noise_h=noise[0], gps_noise_v=noise[-1] if len(noise) > 1 else noise[0])
-    limits = VehicleLimits()
-    if args.accel is not None:
-        limits = replace(limits, a_max=args.accel)
+                      gps_noise_h=noise[0], gps_noise_v=noise[-1])  # one value: both
+    limits = VehicleLimits() if args.accel is None else VehicleLimits(a_max=args.accel)
     values = dict(
         flavor=args.flavor, urls=tuple(args.url), unsigned_urls=tuple(args.unsigned_url),
         speedup=args.speedup, seed=args.seed,
@@ -127,8 +124,6 @@ def settings_from_args(args):
 def _with_vehicle(settings, v_max=None, takeoff_alt=None, propulsion=None):
     """``settings`` flying a vehicle with speed limit ``v_max`` (the cruise speed capped at it),
     takeoff and RTL altitude ``takeoff_alt`` and the power model ``propulsion``, where given."""
-    from dataclasses import replace
-
     if v_max is not None:
         settings = replace(settings, limits=replace(settings.limits, v_max=v_max),
                            cruise_speed=min(settings.cruise_speed, v_max))

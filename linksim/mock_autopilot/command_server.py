@@ -41,12 +41,12 @@ from linksim.mavproto.local_frame import Origin, ned_from_global
 from linksim.mavproto.mission_items import GLOBAL_FRAMES, GLOBAL_FRAMES_AMSL
 from linksim.mavproto.modes import Behaviour, Flavor, Mode, ModeTable
 from linksim.mock_autopilot.routing import Route
+from linksim.mock_autopilot.telemetry_streams import REQUESTABLE, StreamTable, TelemetryBuilder
 
 if TYPE_CHECKING:
     from linksim.mock_autopilot.failsafe import GcsLinkFailsafe
     from linksim.mock_autopilot.navigator import Navigator
     from linksim.mock_autopilot.offboard_setpoints import OffboardInput
-    from linksim.mock_autopilot.telemetry_streams import StreamTable, TelemetryBuilder
     from linksim.mock_autopilot.vehicle import Vehicle
 
 M = mavlink
@@ -67,16 +67,15 @@ class CommandRequest:
 
     @classmethod
     def from_message(cls, msg) -> "CommandRequest":
-        sender = (msg.get_srcSystem(), msg.get_srcComponent())
         if msg.get_msgId() == M.MAVLINK_MSG_ID_COMMAND_LONG:
-            p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-            return cls(int(msg.command), tuple(float(x) for x in p), None, sender)
-        frame = int(msg.frame)
-        x, y = float(msg.x), float(msg.y)
-        if frame in GLOBAL_FRAMES:
-            x, y = x * 1e-7, y * 1e-7
-        p = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
-        return cls(int(msg.command), tuple(float(v) for v in p), frame, sender)
+            frame, x, y, z = None, msg.param5, msg.param6, msg.param7
+        else:
+            frame, x, y, z = int(msg.frame), float(msg.x), float(msg.y), msg.z
+            if frame in GLOBAL_FRAMES:
+                x, y = x * 1e-7, y * 1e-7
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, z)
+        return cls(int(msg.command), tuple(float(v) for v in p), frame,
+                   (msg.get_srcSystem(), msg.get_srcComponent()))
 
 
 def _as_int(x: float, low: int, high: int) -> int | None:
@@ -111,8 +110,8 @@ class CommandHandler:
         self._table = {
             c.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
             c.MAV_CMD_NAV_TAKEOFF: self._takeoff,
-            c.MAV_CMD_NAV_LAND: self._land,
-            c.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._rtl,
+            c.MAV_CMD_NAV_LAND: lambda req, link: self._enter_behaviour(Behaviour.LAND),
+            c.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda req, link: self._enter_behaviour(Behaviour.RTL),
             c.MAV_CMD_DO_SET_MODE: self._set_mode,
             c.MAV_CMD_MISSION_START: self._mission_start,
             c.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
@@ -147,8 +146,7 @@ class CommandHandler:
         self.record("command", command=req.command, result=int(result),
                     params=[finite_or_none(p) for p in req.p], link=link.index)
         if follow_up is not None:  # e.g. the message a REQUEST_MESSAGE asked for, after the ACK
-            for m in follow_up if isinstance(follow_up, list) else [follow_up]:
-                link.send(m)
+            link.send(follow_up)
 
     def handle_set_mode(self, msg, link, now: float) -> None:
         """The legacy SET_MODE message (acknowledged as COMMAND_ACK for command id 11)."""
@@ -189,6 +187,10 @@ class CommandHandler:
             return DENIED
         self._user_mode_change(mode)
         return ACCEPTED
+
+    def _enter_behaviour(self, behaviour: Behaviour) -> int:
+        """Enter the flavour's mode of ``behaviour`` (LAND, RTL, HOLD, MISSION)."""
+        return self._enter_mode(self.modes.for_behaviour(behaviour))
 
     # ------------------------------------------------------------------ commands
     def _arm_disarm(self, req: CommandRequest, link) -> int:
@@ -231,12 +233,6 @@ class CommandHandler:
         self.record("takeoff", altitude=altitude)
         return ACCEPTED
 
-    def _land(self, req, link) -> int:
-        return self._enter_mode(self.modes.for_behaviour(Behaviour.LAND))
-
-    def _rtl(self, req, link) -> int:
-        return self._enter_mode(self.modes.for_behaviour(Behaviour.RTL))
-
     def _set_mode(self, req: CommandRequest, link) -> int:
         mode = self.modes.from_do_set_mode(req.p[0], req.p[1], req.p[2])
         if mode is None:
@@ -251,7 +247,7 @@ class CommandHandler:
         first = _as_int(req.p[0], 1, len(nav.store) - 1)
         if first is not None and first >= nav.first_seq:
             nav.set_current(first)
-        return self._enter_mode(self.modes.for_behaviour(Behaviour.MISSION))
+        return self._enter_behaviour(Behaviour.MISSION)
 
     def _set_mission_current(self, req: CommandRequest, link):
         nav = self.nav
@@ -262,9 +258,9 @@ class CommandHandler:
 
     def _pause_continue(self, req: CommandRequest, link) -> int:
         if req.p[0] == 0:
-            return self._enter_mode(self.modes.for_behaviour(Behaviour.HOLD))
+            return self._enter_behaviour(Behaviour.HOLD)
         if req.p[0] == 1:
-            return self._enter_mode(self.modes.for_behaviour(Behaviour.MISSION))
+            return self._enter_behaviour(Behaviour.MISSION)
         return DENIED
 
     def _change_speed(self, req: CommandRequest, link) -> int:
@@ -335,10 +331,9 @@ class CommandHandler:
         msg_id = _as_int(req.p[0], 0, 2**24 - 1)
         if msg_id is None:
             return DENIED
-        tel = self.telemetry
-        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT or not tel.can_build(msg_id):
+        if msg_id not in REQUESTABLE:  # HEARTBEAT included: it runs on the wall clock
             return UNSUPPORTED
-        return ACCEPTED, tel.build(msg_id)
+        return ACCEPTED, self.telemetry.build(msg_id)
 
     def _request_capabilities(self, req: CommandRequest, link):
         if req.p[0] != 1:

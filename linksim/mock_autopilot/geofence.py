@@ -217,10 +217,8 @@ class FenceService:
         if action is BreachAction.HOLD:
             brake = self.modes.modes["BRAKE"] if self.flavor is Flavor.ARDUPILOT else None
             self.nav.stop_here("failsafe: geofence breach", brake)
-        else:
-            behaviour = {BreachAction.HOLD: Behaviour.HOLD, BreachAction.RTL: Behaviour.RTL,
-                         BreachAction.LAND: Behaviour.LAND}[action]
-            self.nav.switch(behaviour, "failsafe: geofence breach")
+        else:  # RTL or LAND: the behaviour of the same name
+            self.nav.switch(Behaviour(action.value), "failsafe: geofence breach")
 
     def fence_status(self, breach_type: int):
         """FENCE_STATUS as ArduPilot sends it (PX4 reports breaches by STATUSTEXT only; the mock

@@ -76,14 +76,9 @@ class SigningCounters:
 
     def count_rejection(self, verdict: Verdict) -> int:
         """Count one frame rejected with ``verdict``; returns that verdict's total."""
-        if verdict is Verdict.UNSIGNED:
-            self.rejected_unsigned += 1
-            return self.rejected_unsigned
-        if verdict is Verdict.REPLAYED:
-            self.rejected_replayed += 1
-            return self.rejected_replayed
-        self.rejected_bad_signature += 1
-        return self.rejected_bad_signature
+        counter = "rejected_" + verdict.value
+        setattr(self, counter, getattr(self, counter) + 1)
+        return getattr(self, counter)
 
     def add(self, other: "SigningCounters") -> "SigningCounters":
         return SigningCounters(**{k: getattr(self, k) + getattr(other, k) for k in self.__dataclass_fields__})

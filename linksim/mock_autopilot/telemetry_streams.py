@@ -60,6 +60,9 @@ DEFAULT_RATES_HZ = {
     M.MAVLINK_MSG_ID_VFR_HUD: 0.0,  # available on request
 }
 
+#: The messages REQUEST_MESSAGE may ask for: every stream, and AUTOPILOT_VERSION.
+REQUESTABLE = frozenset(DEFAULT_RATES_HZ) | {M.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
+
 #: Smallest interval a stream may be set to, s of simulated time.
 MIN_INTERVAL_S = 0.001
 
@@ -164,35 +167,15 @@ class TelemetryBuilder:
     loop_load: Callable[[], float]
     uid: int
 
-    def __post_init__(self):
-        self._builders = {
-            M.MAVLINK_MSG_ID_SYS_STATUS: self.sys_status,
-            M.MAVLINK_MSG_ID_GPS_RAW_INT: self.gps_raw_int,
-            M.MAVLINK_MSG_ID_ATTITUDE: self.attitude,
-            M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self.local_position_ned,
-            M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.global_position_int,
-            M.MAVLINK_MSG_ID_MISSION_CURRENT: self.mission_current,
-            M.MAVLINK_MSG_ID_BATTERY_STATUS: self.battery_status,
-            M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self.extended_sys_state,
-            M.MAVLINK_MSG_ID_HOME_POSITION: self.home_position,
-            M.MAVLINK_MSG_ID_VFR_HUD: self.vfr_hud,
-            M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
-            M.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat,
-        }
-
-    def can_build(self, msg_id: int) -> bool:
-        return msg_id in self._builders
-
     def build(self, msg_id: int):
-        return self._builders[msg_id]()
+        """Message ``msg_id`` (one of :data:`REQUESTABLE`) from the state now, by the method named
+        as the message in lower case."""
+        return getattr(self, M.mavlink_map[msg_id].msgname.lower())()
 
     # ------------------------------------------------------------------ helpers
     @property
     def _ms(self) -> int:
         return int(self.vehicle.t * 1000.0) & 0xFFFFFFFF
-
-    def _global(self, north: float, east: float):
-        return global_from_ned(north, east, self.origin)
 
     # ------------------------------------------------------------------ messages
     def heartbeat(self):
@@ -229,7 +212,7 @@ class TelemetryBuilder:
     def gps_raw_int(self):
         v = self.vehicle
         fix, env = v.gps, v.env
-        lat, lon = self._global(fix.north, fix.east)
+        lat, lon = global_from_ned(fix.north, fix.east, self.origin)
         alt_mm = int(round((self.origin.alt - fix.down) * 1000))
         vel = math.hypot(fix.vn, fix.ve)
         cog = int(round(math.degrees(math.atan2(fix.ve, fix.vn)) * 100)) % 36000 if vel > 0.1 else UINT16_MAX
@@ -250,7 +233,7 @@ class TelemetryBuilder:
 
     def global_position_int(self):
         v = self.vehicle
-        lat, lon = self._global(v.north, v.east)
+        lat, lon = global_from_ned(v.north, v.east, self.origin)
         hdg = int(round(math.degrees(v.yaw) * 100)) % 36000
         return M.MAVLink_global_position_int_message(
             self._ms, deg_e7(lat), deg_e7(lon), int(round((self.origin.alt - v.down) * 1000)),
@@ -289,7 +272,7 @@ class TelemetryBuilder:
 
     def home_position(self):
         hn, he, hd = self.nav.home
-        lat, lon = self._global(hn, he)
+        lat, lon = global_from_ned(hn, he, self.origin)
         return M.MAVLink_home_position_message(
             deg_e7(lat), deg_e7(lon), int(round((self.origin.alt - hd) * 1000)), hn, he, hd,
             [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(self.vehicle.t * 1e6))
