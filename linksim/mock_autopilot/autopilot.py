@@ -163,7 +163,7 @@ class MockAutopilot:
             self.gcs_failsafe, self.offboard, record=self.record, broadcast=self._broadcast,
             default_cruise_speed=s.cruise_speed)
         self.mission = MissionProtocol(
-            self.store, system=self.system, component=self.component, settings=s.mission,
+            self.store, settings=s.mission,
             home_item=self._home_item, on_replaced=self.nav.mission_replaced,
             on_set_current=self.nav.set_current, current_message=self.telemetry.mission_current,
             log=self.record, kinds=self.fences.mission_kinds())

@@ -75,14 +75,12 @@ def validate_item(item: MissionItem) -> int:
             return mavlink.MAV_MISSION_INVALID_PARAM1  # hold time
         if math.isfinite(item.param2) and item.param2 < 0:
             return mavlink.MAV_MISSION_INVALID_PARAM2  # acceptance radius
-    if item.command == NAV_LOITER_TIME and not (math.isfinite(item.param1) and item.param1 >= 0):
+    if item.command in (NAV_LOITER_TIME, NAV_DELAY) \
+            and not (math.isfinite(item.param1) and item.param1 >= 0):
+        # a time in s: NAV_DELAY's time of day (param1 = -1, hh:mm:ss in param2..4) is not simulated
         return mavlink.MAV_MISSION_INVALID_PARAM1
-    if item.command == NAV_DELAY and not (math.isfinite(item.param1) and item.param1 >= 0):
-        # time-of-day delays (param1 = -1, hh:mm:ss in param2..4) are not simulated
-        return mavlink.MAV_MISSION_INVALID_PARAM1
-    if item.command == DO_CHANGE_SPEED:
-        if not math.isfinite(item.param2):
-            return mavlink.MAV_MISSION_INVALID_PARAM2
+    if item.command == DO_CHANGE_SPEED and not math.isfinite(item.param2):
+        return mavlink.MAV_MISSION_INVALID_PARAM2
     return mavlink.MAV_MISSION_ACCEPTED
 
 
@@ -164,29 +162,23 @@ class TransferSettings:
 class MissionProtocol:
     """The vehicle side of the mission protocol over any number of links.
 
-    ``home_item()`` gives the ArduPilot seq-0 home item (None for PX4); ``on_replaced(store)``
-    is called after an accepted upload or a clear; ``on_set_current(seq) -> bool`` handles
-    MISSION_SET_CURRENT; ``current_message()`` builds the MISSION_CURRENT reply; ``log(kind,
-    **detail)`` records protocol events.
+    ``store`` holds the mission; ``home_item()`` gives the ArduPilot seq-0 home item (None for
+    PX4); ``on_replaced()`` is called after an accepted mission upload or a clear;
+    ``on_set_current(seq) -> bool`` handles MISSION_SET_CURRENT; ``current_message()`` builds the
+    MISSION_CURRENT reply; ``log(kind, **detail)`` records protocol events; ``kinds`` are the
+    other stored mission types.
     """
 
-    def __init__(self, store: MissionStore, *, system: int, component: int,
-                 settings: TransferSettings = TransferSettings(),
-                 home_item: Callable[[], MissionItem | None] = lambda: None,
-                 on_replaced: Callable[[], None] = lambda: None,
-                 on_set_current: Callable[[int], bool] = lambda seq: False,
-                 current_message: Callable[[], object] | None = None,
-                 log: Callable[..., None] = lambda kind, **detail: None,
-                 kinds: dict[int, MissionKind] | None = None):
-        self.store = store
+    def __init__(self, store: MissionStore, *, settings: TransferSettings,
+                 home_item: Callable[[], MissionItem | None], on_replaced: Callable[[], None],
+                 on_set_current: Callable[[int], bool], current_message: Callable[[], object],
+                 log: Callable[..., None], kinds: dict[int, MissionKind]):
         self.kinds: dict[int, MissionKind] = {
             mavlink.MAV_MISSION_TYPE_MISSION: MissionKind("mission", store, validate_item,
-                                                          on_replaced=lambda: self.on_replaced()),
-            **(kinds or {})}
-        self.system, self.component = system, component
+                                                          on_replaced=on_replaced),
+            **kinds}
         self.settings = settings
         self.home_item = home_item
-        self.on_replaced = on_replaced
         self.on_set_current = on_set_current
         self.current_message = current_message
         self.log = log
@@ -356,9 +348,8 @@ class MissionProtocol:
     # ------------------------------------------------------------------ clear / current
     def _on_mission_clear_all(self, msg, partner: Partner, now: float) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
-        cleared = self.kinds.items() if mission_type == mavlink.MAV_MISSION_TYPE_ALL \
-            else [(t, k) for t, k in self.kinds.items() if t == mission_type]
-        for _, kind in cleared:
+        cleared = [k for t, k in self.kinds.items() if mission_type in (t, mavlink.MAV_MISSION_TYPE_ALL)]
+        for kind in cleared:
             self._upload = None
             kind.store.clear()
             self.log(f"{kind.name}_cleared", by="clear_all")
@@ -366,11 +357,9 @@ class MissionProtocol:
         self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)
 
     def _on_mission_set_current(self, msg, partner: Partner, now: float) -> None:
-        ok = self.on_set_current(int(msg.seq))
-        if not ok:
+        if not self.on_set_current(int(msg.seq)):
             self.log("mission_set_current_refused", seq=int(msg.seq))
-        if self.current_message is not None:
-            partner.link.send(self.current_message())
+        partner.link.send(self.current_message())
 
 
 def _with_partner(handler: Callable) -> Callable:
