@@ -136,7 +136,7 @@ def launch_autopilot(urls=("udpin:127.0.0.1:0",), *, flavor: str = "px4", speedu
                 raise AutopilotLaunchError(f"mock autopilot exited with code {code} before it was ready")
             doc = _event(line, "ready")
             if doc is not None:
-                links = [LinkInfo(d["url"], d["host"], d["port"], d["signing_required"]) for d in doc["links"]]
+                links = [LinkInfo(**d) for d in doc["links"]]
                 return AutopilotProcess(proc, links, doc)
     except BaseException:
         if proc.poll() is None:

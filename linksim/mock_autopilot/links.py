@@ -13,7 +13,7 @@ from __future__ import annotations
 import errno
 import socket
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 from linksim.mavproto.dialect import mavlink, mavutil
 from linksim.mavproto.urls import url_problem
@@ -42,10 +42,7 @@ class LinkStats:
     signing: SigningCounters = field(default_factory=SigningCounters)
 
     def to_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in ("datagrams", "bytes", "messages", "bad_data", "unknown",
-                                           "mavlink1", "sent")}
-        d["signing"] = self.signing.to_dict()
-        return d
+        return {**asdict(self), "signing": self.signing.to_dict()}
 
 
 @dataclass(frozen=True)
@@ -68,8 +65,7 @@ class LinkInfo:
         return f"udpout:{host}:{self.port}" if style == "pymavlink" else f"udpout://{host}:{self.port}"
 
     def to_dict(self) -> dict:
-        return {"url": self.url, "host": self.host, "port": self.port,
-                "signing_required": self.signing_required}
+        return asdict(self)
 
 
 def _refuse_bound_udp_port(url: str) -> None:
@@ -130,7 +126,6 @@ class Link:
         self._peer_seen: dict = {}  # udpin peer -> monotonic time of its last valid frame
         self._next_expiry = 0.0
         self.system, self.component = system, component
-        self.key = key
         self.signing_required = key is not None and not allow_unsigned
         self.verifier = verifier
         self.stats = LinkStats()
@@ -142,7 +137,7 @@ class Link:
         except Exception as err:  # pymavlink raises many kinds (socket, serial, value errors)
             raise LinkError(f"connection string '{url}': cannot open ({err})") from None
         self.mav = self.conn.mav
-        if key is not None and not allow_unsigned:
+        if self.signing_required:
             self.mav.signing.secret_key = key
             self.mav.signing.link_id = index & 0xFF
             self.mav.signing.sign_outgoing = True

@@ -28,7 +28,7 @@ import enum
 import hashlib
 import struct
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 from linksim.mavproto.dialect import mavlink
 
@@ -84,9 +84,7 @@ class SigningCounters:
         return SigningCounters(**{k: getattr(self, k) + getattr(other, k) for k in self.__dataclass_fields__})
 
     def to_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
-        d["rejected"] = self.rejected
-        return d
+        return {**asdict(self), "rejected": self.rejected}
 
 
 @dataclass
