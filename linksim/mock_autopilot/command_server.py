@@ -356,8 +356,6 @@ class CommandHandler:
         msg_id = _as_int(req.p[0], 0, 65535)  # MESSAGE_INTERVAL.message_id is uint16
         if msg_id is None:
             return DENIED
-        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
-            interval = 1_000_000
-        else:
-            interval = self.streams.of(link).interval_us(msg_id)
+        heartbeat = msg_id == M.MAVLINK_MSG_ID_HEARTBEAT  # 1 Hz of wall time, not a stream
+        interval = 1_000_000 if heartbeat else self.streams.of(link).interval_us(msg_id)
         return ACCEPTED, M.MAVLink_message_interval_message(msg_id, interval)

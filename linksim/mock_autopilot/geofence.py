@@ -115,6 +115,7 @@ class FenceService:
         self.fence_store, self.rally_store = MissionStore(), MissionStore()
         self.fence = fz.Geofence()
         self.rally: tuple[fz.RallyPoint, ...] = ()
+        self._inclusion_rule = fz.INCLUSION_ANY if self.flavor is Flavor.PX4 else fz.INCLUSION_ALL
         self._local = self.fence.local(self._to_local, self._inclusion_rule)
         self._rally_ned: list[tuple[float, float]] = []
         self.breached = False
@@ -123,10 +124,6 @@ class FenceService:
         self._next_check = 0.0
 
     # ------------------------------------------------------------------ storage
-    @property
-    def _inclusion_rule(self) -> str:
-        return fz.INCLUSION_ANY if self.flavor is Flavor.PX4 else fz.INCLUSION_ALL
-
     def _to_local(self, lat, lon):
         return ned_from_global(lat, lon, self.origin)
 

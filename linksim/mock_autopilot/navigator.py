@@ -99,6 +99,9 @@ class Navigator:
         #: (north, east) -> (north, east, rally index or None): where RTL goes; default home
         self.rtl_destination: Callable[[float, float], tuple] = lambda n, e: (*self.home[:2], None)
         self._rtl_target = (0.0, 0.0)
+        self._setpoint_of = {  # the setpoint law of each behaviour but HOLD and GUIDED
+            Behaviour.MISSION: self._mission_setpoint, Behaviour.RTL: self._rtl_setpoint,
+            Behaviour.LAND: self._land_setpoint, Behaviour.TAKEOFF: self._takeoff_setpoint}
 
     # ------------------------------------------------------------------ mission bookkeeping
     @property
@@ -221,19 +224,10 @@ class Navigator:
             self._landed_since = None
         if not v.armed:
             return Setpoint()
-        b = self.mode.behaviour
-        if b is Behaviour.MISSION:
-            sp = self._mission_setpoint()
-        elif b is Behaviour.RTL:
-            sp = self._rtl_setpoint()
-        elif b is Behaviour.LAND:
-            sp = self._land_setpoint()
-        elif b is Behaviour.TAKEOFF:
-            sp = self._takeoff_setpoint()
-        elif b is Behaviour.GUIDED:
-            sp = self._guided if self._guided is not None else self._hold_setpoint()
-        else:
-            sp = self._hold_setpoint()
+        if self.mode.behaviour is Behaviour.GUIDED and self._guided is not None:
+            sp = self._guided
+        else:  # HOLD, and GUIDED without a setpoint yet: hold
+            sp = self._setpoint_of.get(self.mode.behaviour, self._hold_setpoint)()
         # auto-disarm after touchdown unless the setpoint is about to climb out
         if v.landed and self._landed_since is not None and not sp.climbs \
                 and v.t - self._landed_since >= self.params.land_disarm_delay \

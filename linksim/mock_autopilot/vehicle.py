@@ -153,9 +153,6 @@ class Setpoint:
         return self.vd is not None and self.vd < 0.0
 
 
-IDLE = Setpoint()
-
-
 @dataclass(frozen=True, kw_only=True)
 class NedState:
     """A NED position (m from home) and velocity (m/s)."""
@@ -205,8 +202,7 @@ class Vehicle:
         self._gust_index = 0
         self._gps_period = 1.0 / environment.gps_rate
         self._next_gps = 0.0
-        self.gps = GpsFix(t=0.0, north=0.0, east=0.0, down=0.0, vn=0.0, ve=0.0, vd=0.0)
-        self._sample_gps()
+        self._sample_gps()  # the first fix, at t = 0
 
     # ------------------------------------------------------------------ derived state
     @property
@@ -227,7 +223,7 @@ class Vehicle:
         return math.hypot(self.vn - self.env.wind_north, self.ve - self.env.wind_east)
 
     # ------------------------------------------------------------------ stepping
-    def step(self, sp: Setpoint = IDLE) -> None:
+    def step(self, sp: Setpoint) -> None:
         """Advance one step of ``dt`` seconds following ``sp``."""
         dt, lim = self.dt, self.limits
         if not self.armed or (self.landed and not sp.climbs):
@@ -284,8 +280,7 @@ class Vehicle:
                 return en / dist * speed, ee / dist * speed
             return 0.0, 0.0
         if sp.law == "track":
-            dn = (sp.vn or 0.0)
-            de = (sp.ve or 0.0)
+            dn, de = sp.vn or 0.0, sp.ve or 0.0
             if sp.north is not None and sp.east is not None:
                 dn += lim.position_gain * (sp.north - self.north)
                 de += lim.position_gain * (sp.east - self.east)
