@@ -1,11 +1,8 @@
 """The mock autopilot process: it builds the services, opens the links, and runs the loop that
 advances the simulated clock and hands every incoming message to the routing table.
 
-Services: :mod:`.command_server`, :mod:`.mission_server`, :mod:`.parameter_server`,
-:mod:`.offboard_setpoints` and :mod:`.failsafe` each declare the messages they handle
-(:mod:`.routing`) and get only what they use; :mod:`.telemetry_streams` builds the outgoing
-messages and schedules the streams; :mod:`.event_log` records what happened;
-:mod:`.probe` is the read-only view for tests.
+Each service declares the messages it handles (:mod:`.routing`) and gets only what it uses;
+:mod:`.telemetry_streams` builds the outgoing messages and schedules the streams.
 
 Clocks. The vehicle, the navigator and the telemetry streams run on *simulated* time, which
 advances ``speedup`` times faster than the wall clock in fixed physics steps (``physics_dt``);
