@@ -198,9 +198,8 @@ class CommandHandler:
         if req.p[0] >= 0.5:
             if v.armed:
                 return ACCEPTED
-            if nav.mode.behaviour in (Behaviour.RTL, Behaviour.LAND):
-                return DENIED
-            if v.battery.remaining(v.energy_j) <= 0.0:
+            if nav.mode.behaviour in (Behaviour.RTL, Behaviour.LAND) \
+                    or v.battery.remaining(v.energy_j) <= 0.0:
                 return DENIED
             self.set_armed(True, "command")
             return ACCEPTED
@@ -212,8 +211,7 @@ class CommandHandler:
         return ACCEPTED
 
     def _takeoff(self, req: CommandRequest, link) -> int:
-        v = self.vehicle
-        if not v.armed:
+        if not self.vehicle.armed:
             return DENIED
         p7 = req.p[6]
         if self.modes.flavor is Flavor.PX4:
@@ -306,9 +304,8 @@ class CommandHandler:
             north, east, down = self._target_ned(req)
         except ValueError:
             return DENIED
-        speed = req.p[0] if math.isfinite(req.p[0]) and req.p[0] > 0 else None
-        if speed is not None:
-            speed = min(speed, self.vehicle.limits.v_max)
+        wanted = req.p[0] if math.isfinite(req.p[0]) and req.p[0] > 0 else None
+        speed = None if wanted is None else min(wanted, self.vehicle.limits.v_max)
         self.nav.reposition(north, east, down, speed)
         return ACCEPTED
 
@@ -346,8 +343,7 @@ class CommandHandler:
             return DENIED
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             return DENIED  # heartbeat runs on the wall clock at 1 Hz
-        ok = self.streams.of(link).set_interval_us(msg_id, interval, self.vehicle.t)
-        if not ok:
+        if not self.streams.of(link).set_interval_us(msg_id, interval, self.vehicle.t):
             return UNSUPPORTED
         self.streams.changed()
         return ACCEPTED
