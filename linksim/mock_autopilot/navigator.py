@@ -186,8 +186,7 @@ class Navigator:
                  v.down if down is None else down)
         if self.modes.flavor is Flavor.ARDUPILOT:
             self.switch(Behaviour.GUIDED, "reposition")
-            self._guided = Setpoint("goto", point[0], point[1], point[2],
-                                    speed=speed or self.params.cruise_speed)
+            self._guided = Setpoint("goto", *point, speed=speed or self.params.cruise_speed)
         else:
             self.switch(Behaviour.HOLD, "reposition")
             self._hold_point = point

@@ -78,10 +78,7 @@ class AutopilotProbe:
         ap = self.autopilot
         with ap.lock:
             links = ap.open_links if link_index is None else [ap.open_links[link_index - 1]]
-            total = SigningCounters()
-            for link in links:
-                total = total.add(link.stats.signing)
-            return total
+            return sum((link.stats.signing for link in links), SigningCounters())
 
     def link_stats(self) -> list[dict]:
         with self.autopilot.lock:

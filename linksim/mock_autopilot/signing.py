@@ -80,7 +80,7 @@ class SigningCounters:
         setattr(self, counter, getattr(self, counter) + 1)
         return getattr(self, counter)
 
-    def add(self, other: "SigningCounters") -> "SigningCounters":
+    def __add__(self, other: "SigningCounters") -> "SigningCounters":
         return SigningCounters(**{k: getattr(self, k) + getattr(other, k) for k in self.__dataclass_fields__})
 
     def to_dict(self) -> dict:

@@ -59,6 +59,8 @@ DEFAULT_RATES_HZ = {
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     M.MAVLINK_MSG_ID_VFR_HUD: 0.0,  # available on request
 }
+#: The same as intervals, s of simulated time (None: not sent unless requested).
+DEFAULT_INTERVALS_S = {k: (1.0 / v if v > 0 else None) for k, v in DEFAULT_RATES_HZ.items()}
 
 #: The messages REQUEST_MESSAGE may ask for: every stream, and AUTOPILOT_VERSION.
 REQUESTABLE = frozenset(DEFAULT_RATES_HZ) | {M.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
@@ -79,8 +81,7 @@ _SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
 class StreamSchedule:
     """Stream intervals of one link (s of simulated time; None: disabled) and their due times."""
 
-    intervals: dict = field(default_factory=lambda: {
-        k: (1.0 / v if v > 0 else None) for k, v in DEFAULT_RATES_HZ.items()})
+    intervals: dict = field(default_factory=lambda: dict(DEFAULT_INTERVALS_S))
     due: dict = field(default_factory=dict)
 
     def set_interval_us(self, msg_id: int, interval_us: float, now: float) -> bool:
@@ -88,8 +89,7 @@ class StreamSchedule:
         if msg_id not in DEFAULT_RATES_HZ:
             return False
         if interval_us == 0:
-            rate = DEFAULT_RATES_HZ[msg_id]
-            self.intervals[msg_id] = 1.0 / rate if rate > 0 else None
+            self.intervals[msg_id] = DEFAULT_INTERVALS_S[msg_id]
         elif interval_us < 0:
             self.intervals[msg_id] = None
         else:
