@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from foundation.io import FileError
-from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.dialect import mavlink as M
 from linksim.mavproto.local_frame import global_from_ned
 from linksim.mavproto.mission_items import MissionItem
 from linksim.mavproto.modes import Flavor, Mode, ModeTable
@@ -51,7 +51,6 @@ from linksim.mock_autopilot.signing import SignatureVerifier, Verdict
 from linksim.mock_autopilot.telemetry_streams import StreamTable, TelemetryBuilder
 from linksim.mock_autopilot.vehicle import Vehicle
 
-M = mavlink
 log = logging.getLogger("linksim.mock_autopilot")
 
 AUTOPILOT_COMPONENT = M.MAV_COMP_ID_AUTOPILOT1
@@ -112,7 +111,6 @@ class MockAutopilot:
         self._thread: threading.Thread | None = None
         self._reject_log_times: dict = {}
         self.error: BaseException | None = None
-        # clocks
         self._wall0 = 0.0
         self._next_heartbeat = 0.0
         self.sim_lag = 0.0

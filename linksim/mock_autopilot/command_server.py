@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable
 
 from foundation.io import finite_or_none
-from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.dialect import mavlink as M
 from linksim.mavproto.limits import MAX_ALTITUDE
 from linksim.mavproto.local_frame import Origin, ned_from_global
 from linksim.mavproto.mission_items import GLOBAL_FRAMES, GLOBAL_FRAMES_AMSL
@@ -49,7 +49,6 @@ if TYPE_CHECKING:
     from linksim.mock_autopilot.offboard_setpoints import OffboardInput
     from linksim.mock_autopilot.vehicle import Vehicle
 
-M = mavlink
 ACCEPTED, DENIED, UNSUPPORTED, TEMPORARILY_REJECTED = (
     M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_UNSUPPORTED, M.MAV_RESULT_TEMPORARILY_REJECTED)
 FORCE_MAGIC = 21196
@@ -87,11 +86,9 @@ def _as_int(x: float, low: int, high: int) -> int | None:
 
 @dataclass(eq=False)
 class CommandHandler:
-    """Executes commands on what they act on and read: the vehicle, its navigator and modes,
-    the origin, the telemetry (replies) and the per-link streams, the failsafes a mode command
-    ends or needs, the event log's ``record``, ``broadcast(msg)`` to every link, and the
-    configured cruise speed (DO_CHANGE_SPEED -2 restores it), m/s. Targets above
-    MAX_ALTITUDE m are refused."""
+    """Executes commands on what they act on and read (its fields): ``broadcast(msg)`` sends to
+    every link, ``default_cruise_speed`` (m/s) is what DO_CHANGE_SPEED -2 restores. Targets
+    above MAX_ALTITUDE m are refused."""
 
     vehicle: Vehicle
     nav: Navigator
@@ -106,23 +103,22 @@ class CommandHandler:
     default_cruise_speed: float
 
     def __post_init__(self):
-        c = M
         self._table = {
-            c.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
-            c.MAV_CMD_NAV_TAKEOFF: self._takeoff,
-            c.MAV_CMD_NAV_LAND: lambda req, link: self._enter_behaviour(Behaviour.LAND),
-            c.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda req, link: self._enter_behaviour(Behaviour.RTL),
-            c.MAV_CMD_DO_SET_MODE: self._set_mode,
-            c.MAV_CMD_MISSION_START: self._mission_start,
-            c.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
-            c.MAV_CMD_DO_PAUSE_CONTINUE: self._pause_continue,
-            c.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
-            c.MAV_CMD_DO_REPOSITION: self._reposition,
-            c.MAV_CMD_DO_SET_HOME: self._set_home,
-            c.MAV_CMD_REQUEST_MESSAGE: self._request_message,
-            c.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
-            c.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
-            c.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_message_interval,
+            M.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
+            M.MAV_CMD_NAV_TAKEOFF: self._takeoff,
+            M.MAV_CMD_NAV_LAND: lambda req, link: self._enter_behaviour(Behaviour.LAND),
+            M.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda req, link: self._enter_behaviour(Behaviour.RTL),
+            M.MAV_CMD_DO_SET_MODE: self._set_mode,
+            M.MAV_CMD_MISSION_START: self._mission_start,
+            M.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
+            M.MAV_CMD_DO_PAUSE_CONTINUE: self._pause_continue,
+            M.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
+            M.MAV_CMD_DO_REPOSITION: self._reposition,
+            M.MAV_CMD_DO_SET_HOME: self._set_home,
+            M.MAV_CMD_REQUEST_MESSAGE: self._request_message,
+            M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
+            M.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
+            M.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_message_interval,
         }
 
     def routes(self) -> dict[int, Route]:

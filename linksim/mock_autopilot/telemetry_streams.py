@@ -33,7 +33,7 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable
 
-from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.dialect import mavlink as M
 from linksim.mavproto.local_frame import Origin, deg_e7, global_from_ned
 from linksim.mavproto.modes import Behaviour, Flavor, ModeTable
 
@@ -43,7 +43,6 @@ if TYPE_CHECKING:
     from linksim.mock_autopilot.navigator import Navigator
     from linksim.mock_autopilot.vehicle import Vehicle
 
-M = mavlink
 UINT16_MAX = 65535
 INT16_MAX = 32767
 
@@ -153,9 +152,8 @@ class StreamTable:
 
 @dataclass(eq=False)
 class TelemetryBuilder:
-    """Builds messages from what the telemetry reads: the vehicle and its navigator, the
-    flavour's modes, the origin, the geofence and the ground-link failsafe (their states), the
-    links' counters and the loop's busy fraction (callables), and the vehicle's unique id."""
+    """Builds messages from what the telemetry reads (its fields; the links' counters and the
+    loop's busy fraction are callables)."""
 
     vehicle: Vehicle
     nav: Navigator
