@@ -124,13 +124,12 @@ class Battery:
 
 @dataclass(frozen=True)
 class Setpoint:
-    """What the navigator asks for during one step.
+    """What the navigator asks for during one step (the laws: the module docstring).
 
-    Horizontal: ``law`` is ``"goto"`` (fly to ``north, east`` at ``speed``, braking to stop on
-    it when ``stop``), ``"track"`` (P on ``north, east`` when given plus ``vn, ve`` as
-    feed-forward) or ``"idle"`` (no horizontal command: brake to zero velocity).
-    Vertical: ``down`` (target, m, NED: negative is up) with ``vd`` as feed-forward, or only
-    ``vd`` (a rate), or neither (hold the vertical velocity at zero).
+    Horizontal ``law``: ``"goto"`` (to ``north, east`` at ``speed``), ``"track"`` (``north, east``
+    when given, ``vn, ve`` as feed-forward) or ``"idle"`` (brake to zero velocity). Vertical:
+    ``down`` (m, NED: negative is up) with ``vd`` as feed-forward, only ``vd`` (a rate), or
+    neither (hold the vertical velocity at zero).
     """
 
     law: str = "idle"
@@ -232,7 +231,6 @@ class Vehicle:
         self.landed = False
 
         dn, de = self._desired_ground_velocity(sp)
-        # acceleration limit
         ddn, dde = dn - self.vn, de - self.ve
         dv = math.hypot(ddn, dde)
         dv_max = lim.a_max * dt
