@@ -98,17 +98,13 @@ def _reset_parser(parser) -> None:
 
 def link_totals(links) -> dict:
     """Frames received and dropped over all ``links``, and the drops by cause (SYS_STATUS)."""
-    total = {"received": 0, "dropped": 0, "bad_data": 0, "rejected_unsigned": 0,
-             "rejected_bad_signature": 0, "rejected_replayed": 0}
-    for link in links:
-        st, sg = link.stats, link.stats.signing
-        total["received"] += st.messages + st.bad_data + st.mavlink1 + sg.rejected
-        total["dropped"] += st.bad_data + st.mavlink1 + sg.rejected
-        total["bad_data"] += st.bad_data
-        total["rejected_unsigned"] += sg.rejected_unsigned
-        total["rejected_bad_signature"] += sg.rejected_bad_signature
-        total["rejected_replayed"] += sg.rejected_replayed
-    return total
+    signing = sum((link.stats.signing for link in links), SigningCounters())
+    bad_data = sum(link.stats.bad_data for link in links)
+    dropped = bad_data + sum(link.stats.mavlink1 for link in links) + signing.rejected
+    return {"received": dropped + sum(link.stats.messages for link in links), "dropped": dropped,
+            "bad_data": bad_data, "rejected_unsigned": signing.rejected_unsigned,
+            "rejected_bad_signature": signing.rejected_bad_signature,
+            "rejected_replayed": signing.rejected_replayed}
 
 
 class Link:
