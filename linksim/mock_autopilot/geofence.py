@@ -114,7 +114,6 @@ class FenceService:
         self.record, self.broadcast, self.now_ms = record, broadcast, now_ms
         self.fence_store, self.rally_store = MissionStore(), MissionStore()
         self.fence = fz.Geofence()
-        self.rally: tuple[fz.RallyPoint, ...] = ()
         self._inclusion_rule = fz.INCLUSION_ANY if self.flavor is Flavor.PX4 else fz.INCLUSION_ALL
         self._local = self.fence.local(self._to_local, self._inclusion_rule)
         self._rally_ned: list[tuple[float, float]] = []
@@ -140,9 +139,9 @@ class FenceService:
         self.record("geofence_stored", polygons=len(self.fence.polygons), circles=len(self.fence.circles))
 
     def _rally_replaced(self) -> None:
-        self.rally = fz.rally_points_from_items(self.rally_store.items)
-        self._rally_ned = [tuple(map(float, self._to_local(p.lat, p.lon))) for p in self.rally]
-        self.record("rally_stored", points=len(self.rally))
+        rally = fz.rally_points_from_items(self.rally_store.items)
+        self._rally_ned = [tuple(map(float, self._to_local(p.lat, p.lon))) for p in rally]
+        self.record("rally_stored", points=len(rally))
 
     # ------------------------------------------------------------------ breach watch
     @property

@@ -58,7 +58,7 @@ DEFAULT_RATES_HZ = {
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     M.MAVLINK_MSG_ID_VFR_HUD: 0.0,  # available on request
 }
-#: The same as intervals, s of simulated time (None: not sent unless requested).
+#: The default rates as intervals, s of simulated time (None: sent only on request).
 DEFAULT_INTERVALS_S = {k: (1.0 / v if v > 0 else None) for k, v in DEFAULT_RATES_HZ.items()}
 
 #: The messages REQUEST_MESSAGE may ask for: every stream, and AUTOPILOT_VERSION.
