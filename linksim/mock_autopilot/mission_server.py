@@ -348,12 +348,12 @@ class MissionProtocol:
     # ------------------------------------------------------------------ clear / current
     def _on_mission_clear_all(self, msg, partner: Partner, now: float) -> None:
         mission_type = int(getattr(msg, "mission_type", 0))
-        cleared = [k for t, k in self.kinds.items() if mission_type in (t, mavlink.MAV_MISSION_TYPE_ALL)]
-        for kind in cleared:
-            self._upload = None
-            kind.store.clear()
-            self.log(f"{kind.name}_cleared", by="clear_all")
-            kind.on_replaced()
+        for stored_type, kind in self.kinds.items():
+            if mission_type in (stored_type, mavlink.MAV_MISSION_TYPE_ALL):
+                self._upload = None
+                kind.store.clear()
+                self.log(f"{kind.name}_cleared", by="clear_all")
+                kind.on_replaced()
         self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)
 
     def _on_mission_set_current(self, msg, partner: Partner, now: float) -> None:

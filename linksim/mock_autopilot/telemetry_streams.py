@@ -59,7 +59,8 @@ DEFAULT_RATES_HZ = {
     M.MAVLINK_MSG_ID_VFR_HUD: 0.0,  # available on request
 }
 #: The default rates as intervals, s of simulated time (None: sent only on request).
-DEFAULT_INTERVALS_S = {k: (1.0 / v if v > 0 else None) for k, v in DEFAULT_RATES_HZ.items()}
+DEFAULT_INTERVALS_S = {msg_id: (1.0 / rate if rate > 0 else None)
+                       for msg_id, rate in DEFAULT_RATES_HZ.items()}
 
 #: The messages REQUEST_MESSAGE may ask for: every stream, and AUTOPILOT_VERSION.
 REQUESTABLE = frozenset(DEFAULT_RATES_HZ) | {M.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
