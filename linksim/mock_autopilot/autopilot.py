@@ -1,11 +1,8 @@
 """The mock autopilot process: it builds the services, opens the links, and runs the loop that
 advances the simulated clock and hands every incoming message to the routing table.
 
-Services: :mod:`.command_server`, :mod:`.mission_server`, :mod:`.parameter_server`,
-:mod:`.offboard_setpoints` and :mod:`.failsafe` each declare the messages they handle
-(:mod:`.routing`) and get only what they use; :mod:`.telemetry_streams` builds the outgoing
-messages and schedules the streams; :mod:`.event_log` records what happened;
-:mod:`.probe` is the read-only view for tests.
+Each service declares the messages it handles (:mod:`.routing`) and gets only what it uses;
+:mod:`.telemetry_streams` builds the outgoing messages and schedules the streams.
 
 Clocks. The vehicle, the navigator and the telemetry streams run on *simulated* time, which
 advances ``speedup`` times faster than the wall clock in fixed physics steps (``physics_dt``);
@@ -29,12 +26,12 @@ import math
 import select
 import threading
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from foundation.io import FileError
-from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.dialect import mavlink as M
 from linksim.mavproto.local_frame import global_from_ned
 from linksim.mavproto.mission_items import MissionItem
 from linksim.mavproto.modes import Flavor, Mode, ModeTable
@@ -54,7 +51,6 @@ from linksim.mock_autopilot.signing import SignatureVerifier, Verdict
 from linksim.mock_autopilot.telemetry_streams import StreamTable, TelemetryBuilder
 from linksim.mock_autopilot.vehicle import Vehicle
 
-M = mavlink
 log = logging.getLogger("linksim.mock_autopilot")
 
 AUTOPILOT_COMPONENT = M.MAV_COMP_ID_AUTOPILOT1
@@ -89,11 +85,7 @@ class MockAutopilot:
     cannot be opened.
     """
 
-    def __init__(self, settings: AutopilotSettings | None = None, **overrides):
-        if settings is None:
-            settings = AutopilotSettings(**overrides)
-        elif overrides:
-            settings = replace(settings, **overrides)
+    def __init__(self, settings: AutopilotSettings = AutopilotSettings()):
         self.settings = s = settings
         self.flavor = Flavor(s.flavor)
         self.modes = ModeTable(self.flavor)
@@ -119,7 +111,6 @@ class MockAutopilot:
         self._thread: threading.Thread | None = None
         self._reject_log_times: dict = {}
         self.error: BaseException | None = None
-        # clocks
         self._wall0 = 0.0
         self._next_heartbeat = 0.0
         self.sim_lag = 0.0
@@ -167,7 +158,7 @@ class MockAutopilot:
             self.gcs_failsafe, self.offboard, record=self.record, broadcast=self._broadcast,
             default_cruise_speed=s.cruise_speed)
         self.mission = MissionProtocol(
-            self.store, system=self.system, component=self.component, settings=s.mission,
+            self.store, settings=s.mission,
             home_item=self._home_item, on_replaced=self.nav.mission_replaced,
             on_set_current=self.nav.set_current, current_message=self.telemetry.mission_current,
             log=self.record, kinds=self.fences.mission_kinds())

@@ -35,21 +35,20 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable
 
 from foundation.io import finite_or_none
-from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.dialect import mavlink as M
 from linksim.mavproto.limits import MAX_ALTITUDE
 from linksim.mavproto.local_frame import Origin, ned_from_global
 from linksim.mavproto.mission_items import GLOBAL_FRAMES, GLOBAL_FRAMES_AMSL
 from linksim.mavproto.modes import Behaviour, Flavor, Mode, ModeTable
 from linksim.mock_autopilot.routing import Route
+from linksim.mock_autopilot.telemetry_streams import REQUESTABLE, StreamTable, TelemetryBuilder
 
 if TYPE_CHECKING:
     from linksim.mock_autopilot.failsafe import GcsLinkFailsafe
     from linksim.mock_autopilot.navigator import Navigator
     from linksim.mock_autopilot.offboard_setpoints import OffboardInput
-    from linksim.mock_autopilot.telemetry_streams import StreamTable, TelemetryBuilder
     from linksim.mock_autopilot.vehicle import Vehicle
 
-M = mavlink
 ACCEPTED, DENIED, UNSUPPORTED, TEMPORARILY_REJECTED = (
     M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_UNSUPPORTED, M.MAV_RESULT_TEMPORARILY_REJECTED)
 FORCE_MAGIC = 21196
@@ -67,16 +66,15 @@ class CommandRequest:
 
     @classmethod
     def from_message(cls, msg) -> "CommandRequest":
-        sender = (msg.get_srcSystem(), msg.get_srcComponent())
         if msg.get_msgId() == M.MAVLINK_MSG_ID_COMMAND_LONG:
-            p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-            return cls(int(msg.command), tuple(float(x) for x in p), None, sender)
-        frame = int(msg.frame)
-        x, y = float(msg.x), float(msg.y)
-        if frame in GLOBAL_FRAMES:
-            x, y = x * 1e-7, y * 1e-7
-        p = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
-        return cls(int(msg.command), tuple(float(v) for v in p), frame, sender)
+            frame, x, y, z = None, msg.param5, msg.param6, msg.param7
+        else:
+            frame, x, y, z = int(msg.frame), float(msg.x), float(msg.y), msg.z
+            if frame in GLOBAL_FRAMES:
+                x, y = x * 1e-7, y * 1e-7
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, z)
+        return cls(int(msg.command), tuple(float(v) for v in p), frame,
+                   (msg.get_srcSystem(), msg.get_srcComponent()))
 
 
 def _as_int(x: float, low: int, high: int) -> int | None:
@@ -88,11 +86,9 @@ def _as_int(x: float, low: int, high: int) -> int | None:
 
 @dataclass(eq=False)
 class CommandHandler:
-    """Executes commands on what they act on and read: the vehicle, its navigator and modes,
-    the origin, the telemetry (replies) and the per-link streams, the failsafes a mode command
-    ends or needs, the event log's ``record``, ``broadcast(msg)`` to every link, and the
-    configured cruise speed (DO_CHANGE_SPEED -2 restores it), m/s. Targets above
-    MAX_ALTITUDE m are refused."""
+    """Executes commands on what they act on and read (its fields): ``broadcast(msg)`` sends to
+    every link, ``default_cruise_speed`` (m/s) is what DO_CHANGE_SPEED -2 restores. Targets
+    above MAX_ALTITUDE m are refused."""
 
     vehicle: Vehicle
     nav: Navigator
@@ -107,23 +103,22 @@ class CommandHandler:
     default_cruise_speed: float
 
     def __post_init__(self):
-        c = M
         self._table = {
-            c.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
-            c.MAV_CMD_NAV_TAKEOFF: self._takeoff,
-            c.MAV_CMD_NAV_LAND: self._land,
-            c.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._rtl,
-            c.MAV_CMD_DO_SET_MODE: self._set_mode,
-            c.MAV_CMD_MISSION_START: self._mission_start,
-            c.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
-            c.MAV_CMD_DO_PAUSE_CONTINUE: self._pause_continue,
-            c.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
-            c.MAV_CMD_DO_REPOSITION: self._reposition,
-            c.MAV_CMD_DO_SET_HOME: self._set_home,
-            c.MAV_CMD_REQUEST_MESSAGE: self._request_message,
-            c.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
-            c.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
-            c.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_message_interval,
+            M.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
+            M.MAV_CMD_NAV_TAKEOFF: self._takeoff,
+            M.MAV_CMD_NAV_LAND: lambda req, link: self._enter_behaviour(Behaviour.LAND),
+            M.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda req, link: self._enter_behaviour(Behaviour.RTL),
+            M.MAV_CMD_DO_SET_MODE: self._set_mode,
+            M.MAV_CMD_MISSION_START: self._mission_start,
+            M.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
+            M.MAV_CMD_DO_PAUSE_CONTINUE: self._pause_continue,
+            M.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
+            M.MAV_CMD_DO_REPOSITION: self._reposition,
+            M.MAV_CMD_DO_SET_HOME: self._set_home,
+            M.MAV_CMD_REQUEST_MESSAGE: self._request_message,
+            M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
+            M.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
+            M.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_message_interval,
         }
 
     def routes(self) -> dict[int, Route]:
@@ -147,8 +142,7 @@ class CommandHandler:
         self.record("command", command=req.command, result=int(result),
                     params=[finite_or_none(p) for p in req.p], link=link.index)
         if follow_up is not None:  # e.g. the message a REQUEST_MESSAGE asked for, after the ACK
-            for m in follow_up if isinstance(follow_up, list) else [follow_up]:
-                link.send(m)
+            link.send(follow_up)
 
     def handle_set_mode(self, msg, link, now: float) -> None:
         """The legacy SET_MODE message (acknowledged as COMMAND_ACK for command id 11)."""
@@ -190,15 +184,18 @@ class CommandHandler:
         self._user_mode_change(mode)
         return ACCEPTED
 
+    def _enter_behaviour(self, behaviour: Behaviour) -> int:
+        """Enter the flavour's mode of ``behaviour`` (LAND, RTL, HOLD, MISSION)."""
+        return self._enter_mode(self.modes.for_behaviour(behaviour))
+
     # ------------------------------------------------------------------ commands
     def _arm_disarm(self, req: CommandRequest, link) -> int:
         v, nav = self.vehicle, self.nav
         if req.p[0] >= 0.5:
             if v.armed:
                 return ACCEPTED
-            if nav.mode.behaviour in (Behaviour.RTL, Behaviour.LAND):
-                return DENIED
-            if v.battery.remaining(v.energy_j) <= 0.0:
+            if nav.mode.behaviour in (Behaviour.RTL, Behaviour.LAND) \
+                    or v.battery.remaining(v.energy_j) <= 0.0:
                 return DENIED
             self.set_armed(True, "command")
             return ACCEPTED
@@ -210,8 +207,7 @@ class CommandHandler:
         return ACCEPTED
 
     def _takeoff(self, req: CommandRequest, link) -> int:
-        v = self.vehicle
-        if not v.armed:
+        if not self.vehicle.armed:
             return DENIED
         p7 = req.p[6]
         if self.modes.flavor is Flavor.PX4:
@@ -231,12 +227,6 @@ class CommandHandler:
         self.record("takeoff", altitude=altitude)
         return ACCEPTED
 
-    def _land(self, req, link) -> int:
-        return self._enter_mode(self.modes.for_behaviour(Behaviour.LAND))
-
-    def _rtl(self, req, link) -> int:
-        return self._enter_mode(self.modes.for_behaviour(Behaviour.RTL))
-
     def _set_mode(self, req: CommandRequest, link) -> int:
         mode = self.modes.from_do_set_mode(req.p[0], req.p[1], req.p[2])
         if mode is None:
@@ -251,7 +241,7 @@ class CommandHandler:
         first = _as_int(req.p[0], 1, len(nav.store) - 1)
         if first is not None and first >= nav.first_seq:
             nav.set_current(first)
-        return self._enter_mode(self.modes.for_behaviour(Behaviour.MISSION))
+        return self._enter_behaviour(Behaviour.MISSION)
 
     def _set_mission_current(self, req: CommandRequest, link):
         nav = self.nav
@@ -262,9 +252,9 @@ class CommandHandler:
 
     def _pause_continue(self, req: CommandRequest, link) -> int:
         if req.p[0] == 0:
-            return self._enter_mode(self.modes.for_behaviour(Behaviour.HOLD))
+            return self._enter_behaviour(Behaviour.HOLD)
         if req.p[0] == 1:
-            return self._enter_mode(self.modes.for_behaviour(Behaviour.MISSION))
+            return self._enter_behaviour(Behaviour.MISSION)
         return DENIED
 
     def _change_speed(self, req: CommandRequest, link) -> int:
@@ -310,9 +300,8 @@ class CommandHandler:
             north, east, down = self._target_ned(req)
         except ValueError:
             return DENIED
-        speed = req.p[0] if math.isfinite(req.p[0]) and req.p[0] > 0 else None
-        if speed is not None:
-            speed = min(speed, self.vehicle.limits.v_max)
+        wanted = req.p[0] if math.isfinite(req.p[0]) and req.p[0] > 0 else None
+        speed = None if wanted is None else min(wanted, self.vehicle.limits.v_max)
         self.nav.reposition(north, east, down, speed)
         return ACCEPTED
 
@@ -335,10 +324,9 @@ class CommandHandler:
         msg_id = _as_int(req.p[0], 0, 2**24 - 1)
         if msg_id is None:
             return DENIED
-        tel = self.telemetry
-        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT or not tel.can_build(msg_id):
+        if msg_id not in REQUESTABLE:  # HEARTBEAT included: it runs on the wall clock
             return UNSUPPORTED
-        return ACCEPTED, tel.build(msg_id)
+        return ACCEPTED, self.telemetry.build(msg_id)
 
     def _request_capabilities(self, req: CommandRequest, link):
         if req.p[0] != 1:
@@ -351,8 +339,7 @@ class CommandHandler:
             return DENIED
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             return DENIED  # heartbeat runs on the wall clock at 1 Hz
-        ok = self.streams.of(link).set_interval_us(msg_id, interval, self.vehicle.t)
-        if not ok:
+        if not self.streams.of(link).set_interval_us(msg_id, interval, self.vehicle.t):
             return UNSUPPORTED
         self.streams.changed()
         return ACCEPTED
@@ -361,8 +348,6 @@ class CommandHandler:
         msg_id = _as_int(req.p[0], 0, 65535)  # MESSAGE_INTERVAL.message_id is uint16
         if msg_id is None:
             return DENIED
-        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
-            interval = 1_000_000
-        else:
-            interval = self.streams.of(link).interval_us(msg_id)
+        heartbeat = msg_id == M.MAVLINK_MSG_ID_HEARTBEAT  # 1 Hz of wall time, not a stream
+        interval = 1_000_000 if heartbeat else self.streams.of(link).interval_us(msg_id)
         return ACCEPTED, M.MAVLink_message_interval_message(msg_id, interval)

@@ -114,7 +114,7 @@ class FenceService:
         self.record, self.broadcast, self.now_ms = record, broadcast, now_ms
         self.fence_store, self.rally_store = MissionStore(), MissionStore()
         self.fence = fz.Geofence()
-        self.rally: tuple[fz.RallyPoint, ...] = ()
+        self._inclusion_rule = fz.INCLUSION_ANY if self.flavor is Flavor.PX4 else fz.INCLUSION_ALL
         self._local = self.fence.local(self._to_local, self._inclusion_rule)
         self._rally_ned: list[tuple[float, float]] = []
         self.breached = False
@@ -123,10 +123,6 @@ class FenceService:
         self._next_check = 0.0
 
     # ------------------------------------------------------------------ storage
-    @property
-    def _inclusion_rule(self) -> str:
-        return fz.INCLUSION_ANY if self.flavor is Flavor.PX4 else fz.INCLUSION_ALL
-
     def _to_local(self, lat, lon):
         return ned_from_global(lat, lon, self.origin)
 
@@ -143,9 +139,9 @@ class FenceService:
         self.record("geofence_stored", polygons=len(self.fence.polygons), circles=len(self.fence.circles))
 
     def _rally_replaced(self) -> None:
-        self.rally = fz.rally_points_from_items(self.rally_store.items)
-        self._rally_ned = [tuple(map(float, self._to_local(p.lat, p.lon))) for p in self.rally]
-        self.record("rally_stored", points=len(self.rally))
+        rally = fz.rally_points_from_items(self.rally_store.items)
+        self._rally_ned = [tuple(map(float, self._to_local(p.lat, p.lon))) for p in rally]
+        self.record("rally_stored", points=len(rally))
 
     # ------------------------------------------------------------------ breach watch
     @property
@@ -217,10 +213,8 @@ class FenceService:
         if action is BreachAction.HOLD:
             brake = self.modes.modes["BRAKE"] if self.flavor is Flavor.ARDUPILOT else None
             self.nav.stop_here("failsafe: geofence breach", brake)
-        else:
-            behaviour = {BreachAction.HOLD: Behaviour.HOLD, BreachAction.RTL: Behaviour.RTL,
-                         BreachAction.LAND: Behaviour.LAND}[action]
-            self.nav.switch(behaviour, "failsafe: geofence breach")
+        else:  # RTL or LAND: the behaviour of the same name
+            self.nav.switch(Behaviour(action.value), "failsafe: geofence breach")
 
     def fence_status(self, breach_type: int):
         """FENCE_STATUS as ArduPilot sends it (PX4 reports breaches by STATUSTEXT only; the mock

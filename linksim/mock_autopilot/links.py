@@ -13,7 +13,7 @@ from __future__ import annotations
 import errno
 import socket
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 from linksim.mavproto.dialect import mavlink, mavutil
 from linksim.mavproto.urls import url_problem
@@ -42,10 +42,7 @@ class LinkStats:
     signing: SigningCounters = field(default_factory=SigningCounters)
 
     def to_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in ("datagrams", "bytes", "messages", "bad_data", "unknown",
-                                           "mavlink1", "sent")}
-        d["signing"] = self.signing.to_dict()
-        return d
+        return {**asdict(self), "signing": self.signing.to_dict()}
 
 
 @dataclass(frozen=True)
@@ -68,15 +65,7 @@ class LinkInfo:
         return f"udpout:{host}:{self.port}" if style == "pymavlink" else f"udpout://{host}:{self.port}"
 
     def to_dict(self) -> dict:
-        return {"url": self.url, "host": self.host, "port": self.port,
-                "signing_required": self.signing_required}
-
-
-def check_url(url: str) -> None:
-    """Raise LinkError unless ``url`` looks like a pymavlink connection string."""
-    problem = url_problem(url)
-    if problem:
-        raise LinkError(problem)
+        return asdict(self)
 
 
 def _refuse_bound_udp_port(url: str) -> None:
@@ -109,17 +98,13 @@ def _reset_parser(parser) -> None:
 
 def link_totals(links) -> dict:
     """Frames received and dropped over all ``links``, and the drops by cause (SYS_STATUS)."""
-    total = {"received": 0, "dropped": 0, "bad_data": 0, "rejected_unsigned": 0,
-             "rejected_bad_signature": 0, "rejected_replayed": 0}
-    for link in links:
-        st, sg = link.stats, link.stats.signing
-        total["received"] += st.messages + st.bad_data + st.mavlink1 + sg.rejected
-        total["dropped"] += st.bad_data + st.mavlink1 + sg.rejected
-        total["bad_data"] += st.bad_data
-        total["rejected_unsigned"] += sg.rejected_unsigned
-        total["rejected_bad_signature"] += sg.rejected_bad_signature
-        total["rejected_replayed"] += sg.rejected_replayed
-    return total
+    signing = sum((link.stats.signing for link in links), SigningCounters())
+    bad_data = sum(link.stats.bad_data for link in links)
+    dropped = bad_data + sum(link.stats.mavlink1 for link in links) + signing.rejected
+    return {"received": dropped + sum(link.stats.messages for link in links), "dropped": dropped,
+            "bad_data": bad_data, "rejected_unsigned": signing.rejected_unsigned,
+            "rejected_bad_signature": signing.rejected_bad_signature,
+            "rejected_replayed": signing.rejected_replayed}
 
 
 class Link:
@@ -128,14 +113,15 @@ class Link:
     def __init__(self, url: str, index: int, *, system: int, component: int,
                  key: bytes | None = None, allow_unsigned: bool = False,
                  verifier: SignatureVerifier | None = None, peer_timeout: float = PEER_TIMEOUT_S):
-        check_url(url)
+        problem = url_problem(url)
+        if problem:
+            raise LinkError(problem)
         _refuse_bound_udp_port(url)
         self.url, self.index = url, index
         self.peer_timeout = peer_timeout
         self._peer_seen: dict = {}  # udpin peer -> monotonic time of its last valid frame
         self._next_expiry = 0.0
         self.system, self.component = system, component
-        self.key = key
         self.signing_required = key is not None and not allow_unsigned
         self.verifier = verifier
         self.stats = LinkStats()
@@ -147,7 +133,7 @@ class Link:
         except Exception as err:  # pymavlink raises many kinds (socket, serial, value errors)
             raise LinkError(f"connection string '{url}': cannot open ({err})") from None
         self.mav = self.conn.mav
-        if key is not None and not allow_unsigned:
+        if self.signing_required:
             self.mav.signing.secret_key = key
             self.mav.signing.link_id = index & 0xFF
             self.mav.signing.sign_outgoing = True
@@ -193,15 +179,14 @@ class Link:
             self.mav.signing.timestamp = max(self.mav.signing.timestamp, signing_timestamp())
 
     # ------------------------------------------------------------------ I/O
-    def forget_silent_peers(self, now: float | None = None) -> list:
-        """Drop the ``udpin`` peers silent for longer than :attr:`peer_timeout`; returns them."""
-        now = time.monotonic() if now is None else now
+    def forget_silent_peers(self, now: float) -> None:
+        """Drop the ``udpin`` peers silent for longer than :attr:`peer_timeout` at monotonic
+        time ``now``."""
         gone = [addr for addr, seen in self._peer_seen.items() if now - seen > self.peer_timeout]
         for addr in gone:
             del self._peer_seen[addr]
             self.conn.clients.discard(addr)
             self.conn.clients_last_alive.pop(addr, None)
-        return gone
 
     def send(self, msg) -> None:
         if self._peer_seen:
@@ -226,11 +211,7 @@ class Link:
                     data, addr = self.conn.port.recvfrom(65535)
                 else:
                     data, addr = self.conn.recv(4096), None
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError as err:
-                if err.errno in (errno.EAGAIN, errno.EWOULDBLOCK, errno.ECONNREFUSED):
-                    break
+            except OSError:  # nothing more waiting (EAGAIN), a refused or a broken connection
                 break
             if not data:
                 break

@@ -99,6 +99,9 @@ class Navigator:
         #: (north, east) -> (north, east, rally index or None): where RTL goes; default home
         self.rtl_destination: Callable[[float, float], tuple] = lambda n, e: (*self.home[:2], None)
         self._rtl_target = (0.0, 0.0)
+        self._setpoint_of = {  # the setpoint law of each behaviour but HOLD and GUIDED
+            Behaviour.MISSION: self._mission_setpoint, Behaviour.RTL: self._rtl_setpoint,
+            Behaviour.LAND: self._land_setpoint, Behaviour.TAKEOFF: self._takeoff_setpoint}
 
     # ------------------------------------------------------------------ mission bookkeeping
     @property
@@ -183,8 +186,7 @@ class Navigator:
                  v.down if down is None else down)
         if self.modes.flavor is Flavor.ARDUPILOT:
             self.switch(Behaviour.GUIDED, "reposition")
-            self._guided = Setpoint("goto", point[0], point[1], point[2],
-                                    speed=speed or self.params.cruise_speed)
+            self._guided = Setpoint("goto", *point, speed=speed or self.params.cruise_speed)
         else:
             self.switch(Behaviour.HOLD, "reposition")
             self._hold_point = point
@@ -221,21 +223,12 @@ class Navigator:
             self._landed_since = None
         if not v.armed:
             return Setpoint()
-        b = self.mode.behaviour
-        if b is Behaviour.MISSION:
-            sp = self._mission_setpoint()
-        elif b is Behaviour.RTL:
-            sp = self._rtl_setpoint()
-        elif b is Behaviour.LAND:
-            sp = self._land_setpoint()
-        elif b is Behaviour.TAKEOFF:
-            sp = self._takeoff_setpoint()
-        elif b is Behaviour.GUIDED:
-            sp = self._guided if self._guided is not None else self._hold_setpoint()
-        else:
-            sp = self._hold_setpoint()
+        if self.mode.behaviour is Behaviour.GUIDED and self._guided is not None:
+            sp = self._guided
+        else:  # HOLD, and GUIDED without a setpoint yet: hold
+            sp = self._setpoint_of.get(self.mode.behaviour, self._hold_setpoint)()
         # auto-disarm after touchdown unless the setpoint is about to climb out
-        if v.landed and self._landed_since is not None and not _climbs(sp) \
+        if v.landed and self._landed_since is not None and not sp.climbs \
                 and v.t - self._landed_since >= self.params.land_disarm_delay \
                 and self._was_airborne:
             self._disarm_after_landing()
@@ -410,10 +403,3 @@ class Navigator:
         cmd = ExecutedCommand(item.seq, item.command, item.params(), v.t, detail)
         self.executed.append(cmd)
         self.on_executed(cmd)
-
-
-
-def _climbs(sp: Setpoint) -> bool:
-    if sp.down is not None:
-        return sp.down < -0.05
-    return sp.vd is not None and sp.vd < 0

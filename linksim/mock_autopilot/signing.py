@@ -28,7 +28,7 @@ import enum
 import hashlib
 import struct
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 from linksim.mavproto.dialect import mavlink
 
@@ -76,22 +76,15 @@ class SigningCounters:
 
     def count_rejection(self, verdict: Verdict) -> int:
         """Count one frame rejected with ``verdict``; returns that verdict's total."""
-        if verdict is Verdict.UNSIGNED:
-            self.rejected_unsigned += 1
-            return self.rejected_unsigned
-        if verdict is Verdict.REPLAYED:
-            self.rejected_replayed += 1
-            return self.rejected_replayed
-        self.rejected_bad_signature += 1
-        return self.rejected_bad_signature
+        counter = "rejected_" + verdict.value
+        setattr(self, counter, getattr(self, counter) + 1)
+        return getattr(self, counter)
 
-    def add(self, other: "SigningCounters") -> "SigningCounters":
+    def __add__(self, other: "SigningCounters") -> "SigningCounters":
         return SigningCounters(**{k: getattr(self, k) + getattr(other, k) for k in self.__dataclass_fields__})
 
     def to_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
-        d["rejected"] = self.rejected
-        return d
+        return {**asdict(self), "rejected": self.rejected}
 
 
 @dataclass

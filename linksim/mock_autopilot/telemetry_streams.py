@@ -33,7 +33,7 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable
 
-from linksim.mavproto.dialect import mavlink
+from linksim.mavproto.dialect import mavlink as M
 from linksim.mavproto.local_frame import Origin, deg_e7, global_from_ned
 from linksim.mavproto.modes import Behaviour, Flavor, ModeTable
 
@@ -43,7 +43,6 @@ if TYPE_CHECKING:
     from linksim.mock_autopilot.navigator import Navigator
     from linksim.mock_autopilot.vehicle import Vehicle
 
-M = mavlink
 UINT16_MAX = 65535
 INT16_MAX = 32767
 
@@ -59,6 +58,12 @@ DEFAULT_RATES_HZ = {
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     M.MAVLINK_MSG_ID_VFR_HUD: 0.0,  # available on request
 }
+#: The default rates as intervals, s of simulated time (None: sent only on request).
+DEFAULT_INTERVALS_S = {msg_id: (1.0 / rate if rate > 0 else None)
+                       for msg_id, rate in DEFAULT_RATES_HZ.items()}
+
+#: The messages REQUEST_MESSAGE may ask for: every stream, and AUTOPILOT_VERSION.
+REQUESTABLE = frozenset(DEFAULT_RATES_HZ) | {M.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
 
 #: Smallest interval a stream may be set to, s of simulated time.
 MIN_INTERVAL_S = 0.001
@@ -76,8 +81,7 @@ _SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
 class StreamSchedule:
     """Stream intervals of one link (s of simulated time; None: disabled) and their due times."""
 
-    intervals: dict = field(default_factory=lambda: {
-        k: (1.0 / v if v > 0 else None) for k, v in DEFAULT_RATES_HZ.items()})
+    intervals: dict = field(default_factory=lambda: dict(DEFAULT_INTERVALS_S))
     due: dict = field(default_factory=dict)
 
     def set_interval_us(self, msg_id: int, interval_us: float, now: float) -> bool:
@@ -85,8 +89,7 @@ class StreamSchedule:
         if msg_id not in DEFAULT_RATES_HZ:
             return False
         if interval_us == 0:
-            rate = DEFAULT_RATES_HZ[msg_id]
-            self.intervals[msg_id] = 1.0 / rate if rate > 0 else None
+            self.intervals[msg_id] = DEFAULT_INTERVALS_S[msg_id]
         elif interval_us < 0:
             self.intervals[msg_id] = None
         else:
@@ -150,9 +153,8 @@ class StreamTable:
 
 @dataclass(eq=False)
 class TelemetryBuilder:
-    """Builds messages from what the telemetry reads: the vehicle and its navigator, the
-    flavour's modes, the origin, the geofence and the ground-link failsafe (their states), the
-    links' counters and the loop's busy fraction (callables), and the vehicle's unique id."""
+    """Builds messages from what the telemetry reads (its fields; the links' counters and the
+    loop's busy fraction are callables)."""
 
     vehicle: Vehicle
     nav: Navigator
@@ -164,35 +166,15 @@ class TelemetryBuilder:
     loop_load: Callable[[], float]
     uid: int
 
-    def __post_init__(self):
-        self._builders = {
-            M.MAVLINK_MSG_ID_SYS_STATUS: self.sys_status,
-            M.MAVLINK_MSG_ID_GPS_RAW_INT: self.gps_raw_int,
-            M.MAVLINK_MSG_ID_ATTITUDE: self.attitude,
-            M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self.local_position_ned,
-            M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.global_position_int,
-            M.MAVLINK_MSG_ID_MISSION_CURRENT: self.mission_current,
-            M.MAVLINK_MSG_ID_BATTERY_STATUS: self.battery_status,
-            M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self.extended_sys_state,
-            M.MAVLINK_MSG_ID_HOME_POSITION: self.home_position,
-            M.MAVLINK_MSG_ID_VFR_HUD: self.vfr_hud,
-            M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
-            M.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat,
-        }
-
-    def can_build(self, msg_id: int) -> bool:
-        return msg_id in self._builders
-
     def build(self, msg_id: int):
-        return self._builders[msg_id]()
+        """Message ``msg_id`` (one of :data:`REQUESTABLE`) from the state now, by the method named
+        as the message in lower case."""
+        return getattr(self, M.mavlink_map[msg_id].msgname.lower())()
 
     # ------------------------------------------------------------------ helpers
     @property
     def _ms(self) -> int:
         return int(self.vehicle.t * 1000.0) & 0xFFFFFFFF
-
-    def _global(self, north: float, east: float):
-        return global_from_ned(north, east, self.origin)
 
     # ------------------------------------------------------------------ messages
     def heartbeat(self):
@@ -229,7 +211,7 @@ class TelemetryBuilder:
     def gps_raw_int(self):
         v = self.vehicle
         fix, env = v.gps, v.env
-        lat, lon = self._global(fix.north, fix.east)
+        lat, lon = global_from_ned(fix.north, fix.east, self.origin)
         alt_mm = int(round((self.origin.alt - fix.down) * 1000))
         vel = math.hypot(fix.vn, fix.ve)
         cog = int(round(math.degrees(math.atan2(fix.ve, fix.vn)) * 100)) % 36000 if vel > 0.1 else UINT16_MAX
@@ -250,7 +232,7 @@ class TelemetryBuilder:
 
     def global_position_int(self):
         v = self.vehicle
-        lat, lon = self._global(v.north, v.east)
+        lat, lon = global_from_ned(v.north, v.east, self.origin)
         hdg = int(round(math.degrees(v.yaw) * 100)) % 36000
         return M.MAVLink_global_position_int_message(
             self._ms, deg_e7(lat), deg_e7(lon), int(round((self.origin.alt - v.down) * 1000)),
@@ -289,7 +271,7 @@ class TelemetryBuilder:
 
     def home_position(self):
         hn, he, hd = self.nav.home
-        lat, lon = self._global(hn, he)
+        lat, lon = global_from_ned(hn, he, self.origin)
         return M.MAVLink_home_position_message(
             deg_e7(lat), deg_e7(lon), int(round((self.origin.alt - hd) * 1000)), hn, he, hd,
             [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(self.vehicle.t * 1e6))

@@ -124,13 +124,12 @@ class Battery:
 
 @dataclass(frozen=True)
 class Setpoint:
-    """What the navigator asks for during one step.
+    """What the navigator asks for during one step (the laws: the module docstring).
 
-    Horizontal: ``law`` is ``"goto"`` (fly to ``north, east`` at ``speed``, braking to stop on
-    it when ``stop``), ``"track"`` (P on ``north, east`` when given plus ``vn, ve`` as
-    feed-forward) or ``"idle"`` (no horizontal command: brake to zero velocity).
-    Vertical: ``down`` (target, m, NED: negative is up) with ``vd`` as feed-forward, or only
-    ``vd`` (a rate), or neither (hold the vertical velocity at zero).
+    Horizontal ``law``: ``"goto"`` (to ``north, east`` at ``speed``), ``"track"`` (``north, east``
+    when given, ``vn, ve`` as feed-forward) or ``"idle"`` (brake to zero velocity). Vertical:
+    ``down`` (m, NED: negative is up) with ``vd`` as feed-forward, only ``vd`` (a rate), or
+    neither (hold the vertical velocity at zero).
     """
 
     law: str = "idle"
@@ -145,8 +144,12 @@ class Setpoint:
     climb_rate: float | None = None  # overrides the vehicle's climb limit (m/s) if lower
     descent_rate: float | None = None  # overrides the vehicle's descent limit if lower
 
-
-IDLE = Setpoint()
+    @property
+    def climbs(self) -> bool:
+        """Whether it asks to leave the ground: a target above 5 cm, or an upward rate."""
+        if self.down is not None:
+            return self.down < -0.05
+        return self.vd is not None and self.vd < 0.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -198,8 +201,7 @@ class Vehicle:
         self._gust_index = 0
         self._gps_period = 1.0 / environment.gps_rate
         self._next_gps = 0.0
-        self.gps = GpsFix(t=0.0, north=0.0, east=0.0, down=0.0, vn=0.0, ve=0.0, vd=0.0)
-        self._sample_gps()
+        self._sample_gps()  # the first fix, at t = 0
 
     # ------------------------------------------------------------------ derived state
     @property
@@ -211,11 +213,6 @@ class Vehicle:
         return self.ve + self.gust_e
 
     @property
-    def altitude(self) -> float:
-        """Height above home, m."""
-        return -self.down
-
-    @property
     def ground_speed(self) -> float:
         return math.hypot(self.ground_vn, self.ground_ve)
 
@@ -225,16 +222,15 @@ class Vehicle:
         return math.hypot(self.vn - self.env.wind_north, self.ve - self.env.wind_east)
 
     # ------------------------------------------------------------------ stepping
-    def step(self, sp: Setpoint = IDLE) -> None:
+    def step(self, sp: Setpoint) -> None:
         """Advance one step of ``dt`` seconds following ``sp``."""
         dt, lim = self.dt, self.limits
-        if not self.armed or (self.landed and not self._wants_to_climb(sp)):
+        if not self.armed or (self.landed and not sp.climbs):
             self._rest_on_ground(dt)
             return
         self.landed = False
 
         dn, de = self._desired_ground_velocity(sp)
-        # acceleration limit
         ddn, dde = dn - self.vn, de - self.ve
         dv = math.hypot(ddn, dde)
         dv_max = lim.a_max * dt
@@ -282,8 +278,7 @@ class Vehicle:
                 return en / dist * speed, ee / dist * speed
             return 0.0, 0.0
         if sp.law == "track":
-            dn = (sp.vn or 0.0)
-            de = (sp.ve or 0.0)
+            dn, de = sp.vn or 0.0, sp.ve or 0.0
             if sp.north is not None and sp.east is not None:
                 dn += lim.position_gain * (sp.north - self.north)
                 de += lim.position_gain * (sp.east - self.east)
@@ -292,11 +287,6 @@ class Vehicle:
                 dn, de = dn / norm * lim.v_max, de / norm * lim.v_max
             return dn, de
         return 0.0, 0.0
-
-    def _wants_to_climb(self, sp: Setpoint) -> bool:
-        if sp.down is not None:
-            return sp.down < -0.05
-        return sp.vd is not None and sp.vd < 0.0
 
     def _rest_on_ground(self, dt: float) -> None:
         if not self.landed:  # disarmed in the air: the mock drops it to the ground
