@@ -11,6 +11,7 @@ import pytest
 
 from linksim.mavproto.dialect import mavlink
 from linksim.mock_autopilot.mission_server import TransferSettings
+from linksim.mock_autopilot.telemetry_streams import REQUESTABLE, TelemetryBuilder
 from linksim.mavproto.local_frame import PX4_SITL_HOME, deg_e7, global_from_ned
 from tests.mavlink_fixtures import GroundStation, home_item, speed_item, user_item, vehicle_and_gcs, waypoint
 
@@ -378,3 +379,14 @@ def test_telemetry_matches_the_vehicle():
         assert bat.energy_consumed > 0 and 0 < bat.battery_remaining <= 100
         gps = gs.wait("GPS_RAW_INT", 3)
         assert gps.fix_type == 3 and gps.satellites_visible > 0
+
+
+def test_every_requestable_message_has_the_builder_its_name_gives():
+    """REQUEST_MESSAGE builds a message by the method named as it in lower case: each requestable
+    id has that method (VFR_HUD, sent only on request, among them)."""
+    names = {mavlink.mavlink_map[i].msgname.lower() for i in REQUESTABLE}
+    assert "vfr_hud" in names
+    assert [n for n in sorted(names) if not callable(getattr(TelemetryBuilder, n, None))] == []
+    # negative control: a message the mock does not build has no such method
+    assert getattr(TelemetryBuilder, mavlink.mavlink_map[mavlink.MAVLINK_MSG_ID_PARAM_VALUE].msgname.lower(),
+                   None) is None
