@@ -6,7 +6,7 @@ design through :func:`evaluate`, and every feasibility claim goes through :func:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 
 import numpy as np
@@ -20,10 +20,8 @@ FEASIBILITY_RTOL = 1e-9
 ENDPOINT_ATOL = 1e-6
 
 
-def _frozen(array, shape=None) -> np.ndarray:
+def _frozen(array) -> np.ndarray:
     out = np.array(array, dtype=float)
-    if shape is not None and out.shape != shape:
-        raise ValueError(f"expected shape {shape}, got {out.shape}")
     out.setflags(write=False)
     return out
 
@@ -39,14 +37,12 @@ class Design:
 
     def __post_init__(self):
         object.__setattr__(self, "alpha", float(self.alpha))
-        object.__setattr__(self, "waypoints", _frozen(self.waypoints))
-        object.__setattr__(self, "P_S", _frozen(self.P_S))
-        object.__setattr__(self, "P_R", _frozen(self.P_R))
+        for name in ("waypoints", "P_S", "P_R"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
 
     def with_(self, **changes) -> "Design":
-        values = {"alpha": self.alpha, "waypoints": self.waypoints, "P_S": self.P_S, "P_R": self.P_R}
-        values.update(changes)
-        return Design(**values)
+        """A copy with ``changes`` applied (validated as a new design)."""
+        return replace(self, **changes)
 
 
 @dataclass(frozen=True)
@@ -139,14 +135,10 @@ def design_energy(scenario: Scenario, waypoints, alpha, energy_model: str) -> fl
 
 
 @dataclass(frozen=True)
-class Evaluation:
-    """Exact value of a design under the planner's (robust) model."""
+class Evaluation(SlotBounds):
+    """Exact value of a design under the planner's (robust) model: its slot bounds at the
+    planned positions, R̄ (``rate_avg``), both energies and φ."""
 
-    R1: np.ndarray  # R1^sec(n), bit/s, N1 values
-    R2: np.ndarray  # R2^sec(n), bit/s, N2 values (may be negative)
-    dep_lower: np.ndarray  # robust DEP lower bound per phase-1 slot
-    covert_cap: np.ndarray  # robust covert power cap per phase-1 slot, W
-    rate_avg: float  # R̄, bit/s
     energy: float  # E_sum under the planning energy model, J
     energy_paper: float
     energy_exact: float
@@ -155,20 +147,16 @@ class Evaluation:
     speeds: np.ndarray = field(repr=False)
 
 
-def evaluate(scenario: Scenario, design: Design, energy_model: str | None = None) -> Evaluation:
+def evaluate(scenario: Scenario, design: Design) -> Evaluation:
     """Evaluate φ and every per-slot bound of ``design`` exactly (docs/model.md §2–§6)."""
     sc = scenario
-    energy_model = energy_model or sc.energy_model
     bounds = slot_bounds(sc, design, slot_gains(sc, design.waypoints))
-    rate = float(model.average_rate_lower_bound(design.alpha, bounds.R1, bounds.R2))
     energies = {m: design_energy(sc, design.waypoints, design.alpha, m) for m in ("paper", "exact")}
-    energy = energies[energy_model]
+    energy = energies[sc.energy_model]
     return Evaluation(
-        R1=bounds.R1, R2=bounds.R2, dep_lower=bounds.dep_lower, covert_cap=bounds.covert_cap,
-        rate_avg=rate, energy=energy,
-        energy_paper=energies["paper"], energy_exact=energies["exact"],
-        cse=float(model.covert_secure_energy_efficiency(rate, energy)),
-        bits_per_joule=float(model.bits_per_joule(rate, sc.T, energy)),
+        **vars(bounds), energy=energy, energy_paper=energies["paper"], energy_exact=energies["exact"],
+        cse=float(model.covert_secure_energy_efficiency(bounds.rate_avg, energy)),
+        bits_per_joule=float(model.bits_per_joule(bounds.rate_avg, sc.T, energy)),
         speeds=model.segment_speeds(design.waypoints, design.alpha, sc.T, sc.N1, sc.N2),
     )
 
@@ -179,9 +167,8 @@ def efficiency(scenario: Scenario, design: Design) -> float:
     (the AO compares candidates by this alone)."""
     sc = scenario
     bounds = slot_bounds(sc, design, slot_gains(sc, design.waypoints))
-    rate = min(bounds.phase1_rate, bounds.phase2_rate)  # R̄, as evaluate() has it
     energy = design_energy(sc, design.waypoints, design.alpha, sc.energy_model)
-    return float(model.covert_secure_energy_efficiency(rate, energy))
+    return float(model.covert_secure_energy_efficiency(bounds.rate_avg, energy))
 
 
 class Requirement(Enum):
