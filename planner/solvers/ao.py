@@ -56,10 +56,6 @@ RETIME_FRACTIONS = (1.0, 0.3, 0.1)
 RETIME_MIN_STEP = 1e-3
 
 
-def _feasible(scenario: Scenario, design: Design) -> bool:
-    return not violations(scenario, design)
-
-
 def _with_trajectory(scenario: Scenario, design: Design, waypoints, joint_power: bool) -> Design:
     """``design`` moved to ``waypoints``; with the joint step P_S follows at its closed form."""
     candidate = design.with_(waypoints=waypoints)
@@ -133,7 +129,7 @@ def _retimed(scenario: Scenario, design: Design, wanted_alpha: float, phi: float
             continue
         candidate = _with_trajectory(scenario, design.with_(alpha=alpha), step.waypoints,
                                      trajectory_solver.joint_power)
-        if _feasible(scenario, candidate):
+        if not violations(scenario, candidate):
             yield candidate
 
 
@@ -213,7 +209,7 @@ def run_ao(scenario: Scenario, start: Design, settings: AOSettings,
         nonlocal design, phi
         if new_phi is None:
             new_phi = efficiency(scenario, candidate)
-        if new_phi >= phi and (feasible or _feasible(scenario, candidate)):
+        if new_phi >= phi and (feasible or not violations(scenario, candidate)):
             design, phi = candidate, new_phi
             if settings.keep_history:
                 result.history.append(candidate)

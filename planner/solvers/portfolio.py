@@ -128,10 +128,6 @@ def advance(scenario: Scenario, job: StartJob, settings: AOSettings) -> StartJob
     return replace(job, result=result)
 
 
-def _advance_task(args):
-    return advance(*args)
-
-
 class _Runner:
     """Runs rounds of jobs in this process or in one pool of worker processes kept for all rounds
     (each worker compiles its trajectory step once; workers die with this process,
@@ -157,9 +153,9 @@ class _Runner:
 
     def map(self, tasks: list[tuple]) -> list[StartJob]:
         if self.pool is None or len(tasks) <= 1:
-            return [_advance_task(t) for t in tasks]
+            return [advance(*t) for t in tasks]
         order = sorted(range(len(tasks)), key=lambda k: (not tasks[k][1].hold, k))
-        futures = {k: self.pool.submit(_advance_task, tasks[k]) for k in order}
+        futures = {k: self.pool.submit(advance, *tasks[k]) for k in order}
         return [futures[k].result() for k in range(len(tasks))]
 
 

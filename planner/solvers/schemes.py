@@ -27,12 +27,8 @@ class InfeasibleScenario(ValueError):
 def straight_start(scenario: Scenario, alpha: float | None = None) -> Design:
     """The straight line flown at constant speed: N equal segments with α = N1/N (the Ben2
     trajectory), or, for a fixed ``alpha`` (Ben1), phase 1 covering that fraction of the line."""
-    if alpha is None:
-        w = initial.straight_line(scenario)
-        a = scenario.N1 / scenario.N
-    else:
-        w = initial.straight_line(scenario, split=alpha)
-        a = alpha
+    w = initial.straight_line(scenario, split=alpha)
+    a = scenario.N1 / scenario.N if alpha is None else alpha
     lo, hi = initial.feasible_alpha_interval(scenario, w)
     if not lo <= a <= hi:
         raise InfeasibleScenario(
