@@ -80,10 +80,6 @@ class TrajectoryStep:
     retries: int
 
 
-def _param(shape=(), **kw):
-    return cp.Parameter(shape, **kw)
-
-
 def _squared_norm_at_most(rows, bound):
     """|rows[n]|² <= bound[n] for an (n, k) or (n,) expression, as one second-order cone per row:
     |(2 x, b - 1)| <= b + 1. cvxpy's own canonicalization spends a cone and an auxiliary variable
@@ -110,7 +106,6 @@ class TrajectorySCA:
         # afresh through cvxpy's solve each time: the reference path the tests compare against
         self.compile_mode = compile_mode
         self.scenario = sc = scenario
-        self.energy_model = sc.energy_model
         L = LENGTH_UNIT
         self.q_I = sc.point("q_I") / L
         self.q_F = sc.point("q_F") / L
@@ -140,22 +135,22 @@ class TrajectorySCA:
         varpi = cp.Variable(N2, name="varpi")
         t1, t2, omega = cp.Variable(name="t1"), cp.Variable(name="t2"), cp.Variable(name="omega")
         p = self.params = {
-            "g2": _param(N2, nonneg=True),  # P_R β0 / σ², scaled
-            "w_kappa": _param(N2, nonneg=True),  # 1/κ^(l)
-            "w_varpi": _param(N2, nonneg=True),  # 1/(ϖ^(l) + g2)
-            "c2": _param(),
-            "F_slope": _param((N2, 2)),  # gradient of F(n) at q^(l)
-            "F_const": _param(N2),
-            "phi1": _param(nonneg=True),  # α/N1
-            "phi2": _param(nonneg=True),  # (1-α)/N2
+            "g2": cp.Parameter(N2, nonneg=True),  # P_R β0 / σ², scaled
+            "w_kappa": cp.Parameter(N2, nonneg=True),  # 1/κ^(l)
+            "w_varpi": cp.Parameter(N2, nonneg=True),  # 1/(ϖ^(l) + g2)
+            "c2": cp.Parameter(),
+            "F_slope": cp.Parameter((N2, 2)),  # gradient of F(n) at q^(l)
+            "F_const": cp.Parameter(N2),
+            "phi1": cp.Parameter(nonneg=True),  # α/N1
+            "phi2": cp.Parameter(nonneg=True),  # (1-α)/N2
             # φ-weighted energy coefficients, one per phase (every segment of phase k lasts δk)
-            **{f"{name}{k}": _param(nonneg=True) for name in ("e_blade", "e_induced", "e_parasite")
+            **{f"{name}{k}": cp.Parameter(nonneg=True) for name in ("e_blade", "e_induced", "e_parasite")
                for k in (1, 2)},
-            "dq_lin": _param((N, 2)),  # air displacement q^(l)[n] - q^(l)[n-1] - w δ_n
-            "dq_lin_sq": _param(N),
+            "dq_lin": cp.Parameter((N, 2)),  # air displacement q^(l)[n] - q^(l)[n-1] - w δ_n
+            "dq_lin_sq": cp.Parameter(N),
         }
         if self.windy:
-            p["wind_shift"] = _param((N, 2))  # w δ_n: the air's displacement over segment n
+            p["wind_shift"] = cp.Parameter((N, 2))  # w δ_n: the air's displacement over segment n
         # segment lengths |dq[n]| <= length[n]: one cone shared by the speed limit, the blade and
         # the parasite power (all only push length down, so it equals |dq[n]| wherever it
         # matters); the blade term length² is then a plain quadratic, where |dq|² would cost cvxpy
@@ -198,8 +193,8 @@ class TrajectorySCA:
         """
         p = self.params
         if self.log_minorant:
-            p["z_kappa"] = _param(self.scenario.N2, nonneg=True)  # κ^(l) + g2
-            p["z_varpi"] = _param(self.scenario.N2, nonneg=True)  # ϖ^(l)
+            p["z_kappa"] = cp.Parameter(self.scenario.N2, nonneg=True)  # κ^(l) + g2
+            p["z_varpi"] = cp.Parameter(self.scenario.N2, nonneg=True)  # ϖ^(l)
             # in ratios z/z0 (about 1 near the current point: κ + g2 is dominated by the SNR
             # g2, ~1e5 here, and the reciprocal of raw values is ill-scaled for the solver),
             # which also keeps the step DPP (no parameter times a parameter-dependent atom)
@@ -223,10 +218,10 @@ class TrajectorySCA:
             # so its tangent plane at (u^(l), ν^(l)) is a global lower bound: linear in u and ν.
             u = cp.Variable(N1, name="u")
             w_dist = cp.Variable(N1, name="w_dist")  # an upper bound on |q[n] - q̂_W|, scaled units
-            p["u_min"] = _param(nonneg=True)
-            p["r1_u"] = _param(N1, nonpos=True)  # ∂R1/∂u at (u^(l), ν^(l)), nat/s/Hz per unit
-            p["r1_nu"] = _param(N1, nonpos=True)  # ∂R1/∂ν
-            p["c1"] = _param()
+            p["u_min"] = cp.Parameter(nonneg=True)
+            p["r1_u"] = cp.Parameter(N1, nonpos=True)  # ∂R1/∂u at (u^(l), ν^(l)), nat/s/Hz per unit
+            p["r1_nu"] = cp.Parameter(N1, nonpos=True)  # ∂R1/∂ν
+            p["c1"] = cp.Parameter()
             cons += [
                 # w >= |q[n] - q̂_W| and (w + r_W)² + H² <= u: the same set, in cones without
                 # cvxpy's auxiliary variables (the bound is increasing in w >= 0)
@@ -236,10 +231,10 @@ class TrajectorySCA:
                 t1 <= p["r1_u"] @ u + p["r1_nu"] @ nu + p["c1"],
             ]
         else:
-            p["covert_radius"] = _param(N1, nonneg=True)
-            p["g1"] = _param(N1, nonneg=True)  # P_S β0 / (P̄_J ψ + σ²), scaled
-            p["w_nu"] = _param(N1, nonneg=True)  # 1/ν^(l)
-            p["c1"] = _param()
+            p["covert_radius"] = cp.Parameter(N1, nonneg=True)
+            p["g1"] = cp.Parameter(N1, nonneg=True)  # P_S β0 / (P̄_J ψ + σ²), scaled
+            p["w_nu"] = cp.Parameter(N1, nonneg=True)  # 1/ν^(l)
+            p["c1"] = cp.Parameter()
             cons += [
                 cp.norm(q1 - self.q_W[None, :], 2, axis=1) <= p["covert_radius"],  # P3.3.2e + P3.3.2i
                 # P3.3.3c: R1^{sec,2} - C(n), nat/s/Hz, with the gains divided by P̄_J ψ + σ²
@@ -261,16 +256,16 @@ class TrajectorySCA:
         # B(n): the tangent of the air displacement's |a|² at a^(l), written in dq (the wind's
         # shift folded into dq_lin_sq)
         linear_sq = 2 * cp.sum(cp.multiply(p["dq_lin"], dq), axis=1) - p["dq_lin_sq"]
-        if self.energy_model == "paper":
+        if self.scenario.energy_model == "paper":
             lam = cp.Variable(N, name="lambda", nonneg=True)
             cons.append(_squared_norm_at_most(lam, linear_sq))  # P3.3.3b: λ² <= B(n)
             energy = energy + self._per_phase("e_induced", cp.inv_pos(lam))
         else:
             # Zeng's slack: induced power P1 y, y >= 0, 1/y² <= y² + |v|²/v0² (right side linearized)
             y = cp.Variable(N, name="y", nonneg=True)
-            p["y_lin"] = _param(N, nonneg=True)  # y^(l)
-            p["y_dq"] = _param((N, 2))  # 2 (L/(δ v0))² dq^(l)
-            p["y_const"] = _param(N)  # -y^(l)² - (L/(δ v0))² |dq^(l)|²
+            p["y_lin"] = cp.Parameter(N, nonneg=True)  # y^(l)
+            p["y_dq"] = cp.Parameter((N, 2))  # 2 (L/(δ v0))² dq^(l)
+            p["y_const"] = cp.Parameter(N)  # -y^(l)² - (L/(δ v0))² |dq^(l)|²
             cons.append(cp.power(y, -2) <= 2 * cp.multiply(p["y_lin"], y)
                         + cp.sum(cp.multiply(p["y_dq"], dq), axis=1) + p["y_const"])
             energy = energy + self._per_phase("e_induced", y)
@@ -341,10 +336,10 @@ class TrajectorySCA:
         weight = phi * np.log(2.0) / sc.B * ENERGY_UNIT
         drag = model.parasite_drag_coefficient(sc.d0, sc.rho, sc.s, sc.A)
         durations = model.slot_durations(design.alpha, sc.T, sc.N1, sc.N2)  # (δ1, δ2)
+        delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
         air = dq  # air displacement over each segment at q^(l), scaled
         shift_sq = 0.0
         if self.windy:
-            delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
             shift = np.asarray(sc.wind, dtype=float)[None, :] * delta[:, None] / L
             v["wind_shift"] = shift
             air = dq - shift
@@ -354,10 +349,9 @@ class TrajectorySCA:
         for k, d in enumerate((float(d) for d in durations), 1):
             v[f"e_blade{k}"] = weight * 3 * sc.P0 * L**2 / (sc.U_tip**2 * d) / ENERGY_UNIT
             v[f"e_parasite{k}"] = weight * drag * L**3 / d**2 / ENERGY_UNIT
-            v[f"e_induced{k}"] = weight * (d**2 * sc.P1 * sc.v0 / L if self.energy_model == "paper"
-                                                 else d * sc.P1) / ENERGY_UNIT
-        if self.energy_model != "paper":
-            delta = model.segment_durations(design.alpha, sc.T, sc.N1, sc.N2)
+            v[f"e_induced{k}"] = weight * (d**2 * sc.P1 * sc.v0 / L if sc.energy_model == "paper"
+                                           else d * sc.P1) / ENERGY_UNIT
+        if sc.energy_model != "paper":
             speeds = np.linalg.norm(air, axis=1) * L / delta  # air speeds
             y_l = model.induced_power_exact(speeds, 1.0, sc.v0)
             scale = (L / (delta * sc.v0)) ** 2
