@@ -206,8 +206,7 @@ def exact_alpha(problem: AlphaProblem) -> float:
         return lo
     res = minimize_scalar(lambda a: -problem.objective(a), bounds=(lo, hi), method="bounded",
                           options={"xatol": 1e-12, "maxiter": 500})
-    candidates = [lo, hi, float(res.x)]
-    return max(candidates, key=problem.objective)
+    return max([lo, hi, float(res.x)], key=problem.objective)
 
 
 #: Grid points of the constrained α search used when PDSA's α breaks the acceleration limit.
@@ -236,12 +235,9 @@ def best_alpha(problem: AlphaProblem, current: float | None = None,
         return None
     values = np.where(ok, problem.objective(grid), -np.inf)
     k = int(np.argmax(values))
-    left, right = k, k
-    while left > 0 and ok[left - 1]:
-        left -= 1
-    while right < len(grid) - 1 and ok[right + 1]:
-        right += 1
-    a, b = grid[max(left, k - 1)], grid[min(right, k + 1)]
+    # refined between the best point's neighbours, where they are feasible
+    a = grid[k - 1] if k > 0 and ok[k - 1] else grid[k]
+    b = grid[k + 1] if k + 1 < len(grid) and ok[k + 1] else grid[k]
     best = float(grid[k])
     if b > a:
         res = minimize_scalar(lambda x: -problem.objective(x), bounds=(a, b), method="bounded",
