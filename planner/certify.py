@@ -132,18 +132,6 @@ def certification_margin(scenario: Scenario, trials: int, confidence: float = st
     return margin, record
 
 
-def certified_scenario(scenario: Scenario, trials: int, confidence: float = stats.DEFAULT_CONFIDENCE,
-                       looks: int = 1, option: str = "--certify") -> tuple[Scenario, dict]:
-    """``scenario`` with the certification margin for that check, and the record of how it was
-    chosen (the plan's ``covertness.certify``); the one way both ``planner solve`` and a
-    campaign run certify. ``option`` names the setting in the error of a scenario that sets a
-    margin itself."""
-    if scenario.covert_margin != 0:
-        raise ScenarioError(f"{option}: chooses covert_margin itself; do not set covert_margin too")
-    margin, record = certification_margin(scenario, trials, confidence, looks=looks)
-    return scenario.replace(covert_margin=margin), record
-
-
 def parse_certify(text: str) -> tuple[int, float]:
     """``TRIALS[,CONFIDENCE]`` of ``--certify`` (raises :class:`ScenarioError` naming the option)."""
     parts = [p.strip() for p in text.split(",")]
@@ -198,15 +186,16 @@ class CertifiedProblem:
 def certified_problem(scenario: Scenario, certify: Certify | None = None, flight_ready_gust: float | None = None,
                       option: str = "--certify") -> CertifiedProblem:
     """``scenario`` made flight-ready for gusts of ``flight_ready_gust`` m/s (None: as it is),
-    then certified for ``certify`` (None: not certified). ``option`` names the certification
-    setting in its errors."""
+    then given the margin certifying it for ``certify`` (None: not certified) with the record of
+    how it was chosen (the plan's ``covertness.certify``); ``option`` names the setting in errors."""
     if flight_ready_gust is not None:
         scenario = flight_ready_scenario(scenario, flight_ready_gust)
     if certify is None:
         return CertifiedProblem(scenario)
-    scenario, record = certified_scenario(scenario, certify.trials, certify.confidence, looks=certify.looks,
-                                          option=option)
-    return CertifiedProblem(scenario, record)
+    if scenario.covert_margin != 0:
+        raise ScenarioError(f"{option}: chooses covert_margin itself; do not set covert_margin too")
+    margin, record = certification_margin(scenario, certify.trials, certify.confidence, looks=certify.looks)
+    return CertifiedProblem(scenario.replace(covert_margin=margin), record)
 
 
 def certified_solve(scenario: Scenario, scheme: str = "prop", options: SolveOptions = SolveOptions(), *,
