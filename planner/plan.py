@@ -265,8 +265,8 @@ def read_plan_document(path: str | Path, *, allow_edited: bool = False, sign_key
 def load_plan(path: str | Path, *, allow_edited: bool = False, sign_key: bytes | None = None) -> Plan:
     """Load and validate a plan file (schema, scenario, sizes, integrity)."""
     path = Path(path)
-    doc = read_plan_document(path, allow_edited=allow_edited, sign_key=sign_key)
-    return plan_from_dict(doc, str(path), allow_edited=True)  # judged once, just above
+    return plan_from_dict(read_json_file(path, PlanError, "plan file"), str(path), allow_edited=allow_edited,
+                          sign_key=sign_key)
 
 
 #: What a plan hash covers: the plan itself (scenario, design, claims), not how long it took.
@@ -377,8 +377,6 @@ def claim_mismatches(doc: dict, rtol: float = 1e-9) -> list[str]:
 
 def write_plan(plan: Plan, path: str | Path, sign_key: bytes | None = None) -> Path:
     """Validate and atomically write a plan file (sealed; signed with ``sign_key``); returns the path."""
-    doc = plan_to_dict(plan)
-    if sign_key is not None:
-        doc = seal_plan_document(doc, sign_key)
+    doc = seal_plan_document(plan_to_dict(plan), sign_key)  # sealed again: signed with a key
     PLAN_SCHEMA.validate(doc, str(path), PlanError)
     return write_json_atomic(doc, path)
