@@ -210,11 +210,8 @@ class Scenario(BaseModel):
 
     def to_dict(self) -> dict[str, Any]:
         """Every key, resolved, SI units, JSON-ready (points as lists)."""
-        out = self.model_dump()
-        for key, value in out.items():
-            if isinstance(value, tuple):
-                out[key] = [float(v) for v in value]
-        return out
+        return {key: [float(v) for v in value] if isinstance(value, tuple) else value
+                for key, value in self.model_dump().items()}
 
 
 SCENARIO_KEYS: tuple[str, ...] = tuple(Scenario.model_fields)
@@ -224,13 +221,12 @@ def _format_validation_error(err: ValidationError, source: str) -> str:
     first = err.errors()[0]
     loc = first.get("loc", ())
     key = str(loc[0]) if loc else ""
-    msg = first.get("msg", "invalid")
-    msg = msg.removeprefix("Value error, ")
+    msg = first.get("msg", "invalid").removeprefix("Value error, ")
     if first.get("type") == "extra_forbidden":
         msg = f"unknown key (known keys: {', '.join(SCENARIO_KEYS)})"
     elif first.get("type") == "finite_number":
         msg = f"must be a finite number, got {first.get('input')!r}"
-    elif "input" in first and first.get("type") not in ("value_error",):
+    elif "input" in first and first.get("type") != "value_error":
         msg = f"{msg}, got {first['input']!r}"
     where = f"{source}: " if source else ""
     if msg.startswith(f"{key}:") or not key:
@@ -319,15 +315,11 @@ def load_scenario_file(path: str | Path) -> dict[str, Any]:
 def build_scenario(path: str | Path | None = None, overrides: Sequence[str] = (),
                    **changes: Any) -> Scenario:
     """Defaults <- TOML file <- ``--set`` overrides <- keyword changes, validated once."""
-    values: dict[str, Any] = {}
-    source = "scenario"
-    if path is not None:
-        values.update(load_scenario_file(path))
-        source = str(path)
-    for text in overrides:
-        key, value = parse_override(text)
-        values[key] = value
-        source = f"{source} with --set" if "--set" not in source else source
+    values = load_scenario_file(path) if path is not None else {}
+    source = "scenario" if path is None else str(path)
+    values.update(parse_override(text) for text in overrides)
+    if overrides and "--set" not in source:
+        source = f"{source} with --set"
     values.update(changes)
     return scenario_from_mapping(values, source)
 

@@ -73,22 +73,22 @@ def propulsion_power_slope(v, model, P0, P1, U_tip, v0, d0, rho, s, A):
     raise ValueError(f"energy model must be 'paper' or 'exact', got {model!r}")
 
 
+def _speed_minimizing(cost, v_max):
+    """argmin of ``cost(v)`` over speeds (0, v_max], m/s."""
+    from scipy.optimize import minimize_scalar  # a 1-D minimization; scipy only when asked
+
+    return float(minimize_scalar(cost, bounds=(1e-3, v_max), method="bounded", options={"xatol": 1e-8}).x)
+
+
 def minimum_power_speed(model, P0, P1, U_tip, v0, d0, rho, s, A, v_max=100.0):
     """Speed of least propulsion power, argmin_v P(v), m/s (the endurance speed; ``propulsionpower``).
 
     About 10.2 m/s (126.0 W) for the exact model with the default constants.
     """
-    from scipy.optimize import minimize_scalar  # a 1-D minimization; scipy only when asked
-
-    res = minimize_scalar(lambda v: float(propulsion_power(v, model, P0, P1, U_tip, v0, d0, rho, s, A)),
-                          bounds=(1e-3, v_max), method="bounded", options={"xatol": 1e-8})
-    return float(res.x)
+    return _speed_minimizing(lambda v: float(propulsion_power(v, model, P0, P1, U_tip, v0, d0, rho, s, A)), v_max)
 
 
 def maximum_range_speed(model, P0, P1, U_tip, v0, d0, rho, s, A, v_max=100.0):
     """Speed of least energy per metre, argmin_v P(v)/v, m/s (the range speed)."""
-    from scipy.optimize import minimize_scalar
-
-    res = minimize_scalar(lambda v: float(propulsion_power(v, model, P0, P1, U_tip, v0, d0, rho, s, A)) / v,
-                          bounds=(1e-3, v_max), method="bounded", options={"xatol": 1e-8})
-    return float(res.x)
+    return _speed_minimizing(lambda v: float(propulsion_power(v, model, P0, P1, U_tip, v0, d0, rho, s, A)) / v,
+                             v_max)
