@@ -204,7 +204,8 @@ def output_target(path: str | Path, what: str = "output") -> tuple[Path, str]:
     except FileNotFoundError:
         info = None
     except NotADirectoryError:
-        raise FileError(f"{path}: {_non_directory_parent(target)} is not a directory, cannot write the {what}") \
+        # nothing exists below the file in the way: the nearest existing ancestor is that file
+        raise FileError(f"{path}: {_existing_ancestor(target)} is not a directory, cannot write the {what}") \
             from None
     except OSError as err:
         if err.errno == errno.ENAMETOOLONG:
@@ -226,13 +227,6 @@ def output_target(path: str | Path, what: str = "output") -> tuple[Path, str]:
         raise FileError(f"{path}: the file name is longer than the file system allows "
                         f"({len(os.fsencode(target.name))} bytes, at most {_name_max(ancestor)})")
     return target, "file"
-
-
-def _non_directory_parent(path: Path) -> Path:
-    for parent in reversed(path.parents):
-        if os.path.lexists(parent) and not parent.is_dir():
-            return parent
-    return path.parent
 
 
 def _same_file(a: str | Path, b: str | Path) -> bool:
