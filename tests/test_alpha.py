@@ -2,12 +2,23 @@
 
 import numpy as np
 import pytest
+from scipy.optimize import minimize_scalar
 
 from planner.design import propulsion_constants
 from planner.scenario import DEFAULT
-from planner.solvers.alpha import AlphaProblem, alpha_problem, exact_alpha, pdsa
+from planner.solvers.alpha import AlphaProblem, alpha_problem, pdsa
 
 PROP = propulsion_constants(DEFAULT)
+
+
+def exact_alpha(problem: AlphaProblem) -> float:
+    """Reference maximizer of f on [β1, 1-β2] by bounded scalar search."""
+    lo, hi = problem.beta1, 1 - problem.beta2
+    if hi - lo < 1e-12:
+        return lo
+    res = minimize_scalar(lambda a: -problem.objective(a), bounds=(lo, hi), method="bounded",
+                          options={"xatol": 1e-12, "maxiter": 500})
+    return max([lo, hi, float(res.x)], key=problem.objective)
 
 
 def random_problem(rng, energy_model):

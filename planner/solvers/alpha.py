@@ -1,4 +1,4 @@
-"""The phase-switching sub-problem ``P2.1.2``: PDSA (Algorithm 1) and an exact 1-D reference.
+"""The phase-switching sub-problem ``P2.1.2``: PDSA (Algorithm 1) and the α step of the AO.
 
 With the trajectory and powers fixed, f(α) = min(α ρ1, (1-α) ρ2) - φ E_sum(α) is concave on
 [β1, 1-β2] (docs/model.md §8.4).
@@ -40,10 +40,6 @@ class AlphaProblem:
     wind: tuple[float, float] = (0.0, 0.0)  # mean wind, plan frame, m/s (needs ``segments``)
 
     @property
-    def _windy(self) -> bool:
-        return bool(np.any(self.wind))
-
-    @property
     def beta1(self) -> float:
         """β1 = N1 max_{n<=N1} |q[n]-q[n-1]| / (T V_max): the smallest α phase 1 can fly."""
         return self.N1 * float(self.lengths[:self.N1].max()) / (self.T * self.V_max)
@@ -57,7 +53,7 @@ class AlphaProblem:
         """Air speeds (..., Nk) of each phase's segments and the slot durations (...) at ``alpha``."""
         d1, d2 = model.slot_durations(alpha, self.T, self.N1, self.N2)
         d1, d2 = np.asarray(d1)[..., None], np.asarray(d2)[..., None]
-        if not self._windy:
+        if not np.any(self.wind):
             return (self.lengths[:self.N1] / d1, d1[..., 0]), (self.lengths[self.N1:] / d2, d2[..., 0])
         air1, air2 = self._air_velocities(d1, d2)
         return (np.linalg.norm(air1, axis=-1), d1[..., 0]), (np.linalg.norm(air2, axis=-1), d2[..., 0])
@@ -81,7 +77,7 @@ class AlphaProblem:
         v the ground and v_a = v - w the air velocity (in still air P(v) - v P'(v));
         vectorized over α."""
         (v1, _), (v2, _) = self._phase_speeds(alpha)
-        if self._windy:
+        if np.any(self.wind):
             # d/dδ [δ P(|q/δ - w|)] = P(v_a) - P'(v_a) (v_a · q/δ) / |v_a|
             d1, d2 = (np.asarray(d)[..., None] for d in model.slot_durations(alpha, self.T, self.N1, self.N2))
             air1, air2 = self._air_velocities(d1, d2)
@@ -197,16 +193,6 @@ def pdsa(problem: AlphaProblem) -> float:
     else:
         alpha = a3 if a3 <= upper else upper
     return float(alpha)
-
-
-def exact_alpha(problem: AlphaProblem) -> float:
-    """Reference maximizer of f on [β1, 1-β2] by bounded scalar search (for tests and checks)."""
-    lo, hi = problem.beta1, 1 - problem.beta2
-    if hi - lo < 1e-12:
-        return lo
-    res = minimize_scalar(lambda a: -problem.objective(a), bounds=(lo, hi), method="bounded",
-                          options={"xatol": 1e-12, "maxiter": 500})
-    return max([lo, hi, float(res.x)], key=problem.objective)
 
 
 #: Grid points of the constrained α search used when PDSA's α breaks the acceleration limit.
