@@ -100,11 +100,8 @@ def positive_int(text: str) -> int:
 
 
 def worker_count(text: str) -> int:
-    """argparse type: a number of local worker processes, 1 up to the cores (at least 2 allowed).
-
-    More processes than cores only slow a CPU-bound job down, and a typo such as 10000 would
-    fork thousands of processes.
-    """
+    """argparse type: a number of local worker processes, 1 up to the cores (at least 2 allowed;
+    :mod:`foundation.processes` says why)."""
     value = positive_int(text)
     problem = too_many_workers(value)
     if problem:

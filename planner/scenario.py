@@ -120,9 +120,8 @@ class Scenario(BaseModel):
     @field_validator("a_max", mode="before")
     @classmethod
     def _unlimited(cls, value):
-        if isinstance(value, str) and value.strip().lower() in ("none", "inf", "unlimited"):
-            return None
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and value == math.inf:
+        unlimited = isinstance(value, str) and value.strip().lower() in ("none", "inf", "unlimited")
+        if unlimited or value == math.inf:
             return None
         return value
 
