@@ -27,11 +27,8 @@ def speed_constraints(scenario: Scenario, dq, params: dict, length=None) -> list
     params.update(seg_max1=cp.Parameter(nonneg=True), seg_max2=cp.Parameter(nonneg=True))
     if length is None:
         length = cp.norm(dq, 2, axis=1)
-    N1 = scenario.N1
-    cons = [length[:N1] <= params["seg_max1"]]
-    if scenario.N2:
-        cons.append(length[N1:] <= params["seg_max2"])
-    return cons
+    N1 = scenario.N1  # both phases have at least one segment (N1, N2 >= 1)
+    return [length[:N1] <= params["seg_max1"], length[N1:] <= params["seg_max2"]]
 
 
 def acceleration_constraints(scenario: Scenario, dq, params: dict) -> list:
@@ -55,9 +52,8 @@ def acceleration_constraints(scenario: Scenario, dq, params: dict) -> list:
             cons.append(cp.SOC(params["turn_budget1"] * np.ones(N1 - 1), turn[:N1 - 1], axis=1))
         if N - 1 > N1:  # turns at waypoints N1+1..N-1, inside phase 2
             cons.append(cp.SOC(params["turn_budget2"] * np.ones(N - 1 - N1), turn[N1:], axis=1))
-        if N1 < N:
-            switch = params["delta1"] * dq[N1] - params["delta2"] * dq[N1 - 1]
-            cons.append(cp.SOC(params["switch_budget"], switch))
+        switch = params["delta1"] * dq[N1] - params["delta2"] * dq[N1 - 1]  # at waypoint N1 (N2 >= 1)
+        cons.append(cp.SOC(params["switch_budget"], switch))
     return cons
 
 
