@@ -325,11 +325,10 @@ def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output", mode
             os.fsync(fh.fileno())
         _give_usual_mode(tmp, mode)
         os.replace(tmp, target)
-    except OSError as err:
+    except BaseException as err:  # no temporary file left behind, whatever stopped the write
         Path(tmp).unlink(missing_ok=True)
-        raise FileError(f"{path}: cannot write ({err.strerror or err})") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        if isinstance(err, OSError):
+            raise FileError(f"{path}: cannot write ({err.strerror or err})") from None
         raise
     return path
 
@@ -374,11 +373,10 @@ class AtomicOutput:
                 return self.path
             _give_usual_mode(self.temporary)
             os.replace(self.temporary, self.target)
-        except OSError as err:
+        except BaseException as err:
             self.discard()
-            raise FileError(f"{self.path}: cannot write ({err.strerror or err})") from None
-        except BaseException:
-            self.discard()
+            if isinstance(err, OSError):
+                raise FileError(f"{self.path}: cannot write ({err.strerror or err})") from None
             raise
         return self.path
 
