@@ -50,23 +50,22 @@ class AlphaProblem:
         return self.N2 * float(self.lengths[self.N1:].max()) / (self.T * self.V_max)
 
     def _phase_speeds(self, alpha):
-        """Air speeds (..., Nk) of each phase's segments and the slot durations (...) at ``alpha``."""
+        """Air speeds (..., Nk), the slot duration (...) and the air velocities v_R(n) - w
+        (..., Nk, 2; None in still air) of each phase's segments at ``alpha``."""
         d1, d2 = model.slot_durations(alpha, self.T, self.N1, self.N2)
         d1, d2 = np.asarray(d1)[..., None], np.asarray(d2)[..., None]
         if not np.any(self.wind):
-            return (self.lengths[:self.N1] / d1, d1[..., 0]), (self.lengths[self.N1:] / d2, d2[..., 0])
-        air1, air2 = self._air_velocities(d1, d2)
-        return (np.linalg.norm(air1, axis=-1), d1[..., 0]), (np.linalg.norm(air2, axis=-1), d2[..., 0])
-
-    def _air_velocities(self, d1, d2):
-        """Air velocities v_R(n) - w (..., Nk, 2) of each phase at slot durations d1, d2 (..., 1)."""
+            return ((self.lengths[:self.N1] / d1, d1[..., 0], None),
+                    (self.lengths[self.N1:] / d2, d2[..., 0], None))
         wind = np.asarray(self.wind, dtype=float)
-        return (self.segments[:self.N1] / d1[..., None] - wind,
-                self.segments[self.N1:] / d2[..., None] - wind)
+        air1 = self.segments[:self.N1] / d1[..., None] - wind
+        air2 = self.segments[self.N1:] / d2[..., None] - wind
+        return ((np.linalg.norm(air1, axis=-1), d1[..., 0], air1),
+                (np.linalg.norm(air2, axis=-1), d2[..., 0], air2))
 
     def energy(self, alpha):
         """E_sum(α), J (``energyconsumption``, power at air speed); vectorized over an array of α."""
-        (v1, d1), (v2, d2) = self._phase_speeds(alpha)
+        (v1, d1, _), (v2, d2, _) = self._phase_speeds(alpha)
         power = model.propulsion_power
         out = (d1 * power(v1, self.energy_model, **self.propulsion).sum(axis=-1)
                + d2 * power(v2, self.energy_model, **self.propulsion).sum(axis=-1))
@@ -76,11 +75,9 @@ class AlphaProblem:
         """dE_sum/dα, J: Σ (T/Nk)(±)[P(v_a) - P'(v_a) (v_a · v)/|v_a|] over the two phases, with
         v the ground and v_a = v - w the air velocity (in still air P(v) - v P'(v));
         vectorized over α."""
-        (v1, _), (v2, _) = self._phase_speeds(alpha)
-        if np.any(self.wind):
+        (v1, _, air1), (v2, _, air2) = self._phase_speeds(alpha)
+        if air1 is not None:
             # d/dδ [δ P(|q/δ - w|)] = P(v_a) - P'(v_a) (v_a · q/δ) / |v_a|
-            d1, d2 = (np.asarray(d)[..., None] for d in model.slot_durations(alpha, self.T, self.N1, self.N2))
-            air1, air2 = self._air_velocities(d1, d2)
             wind = np.asarray(self.wind, dtype=float)
             lever1 = np.sum(air1 * (air1 + wind), axis=-1) / v1
             lever2 = np.sum(air2 * (air2 + wind), axis=-1) / v2
