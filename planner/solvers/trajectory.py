@@ -301,8 +301,7 @@ class TrajectorySCA:
         """Phase 2's rate surrogate (``P3.3.3d``, ``P3.3.3e``) at the current waypoints ``q2``
         (scaled): F(n), the squared nearest distance to the eavesdropper's disk, and its gradient."""
         sc, v, L = self.scenario, self.values, LENGTH_UNIT
-        P_R = np.asarray(design.P_R, dtype=float)
-        g2 = P_R * sc.beta0 / (sc.sigma2 * L**2)
+        g2 = design.P_R * sc.beta0 / (sc.sigma2 * L**2)
         kappa_l = model.farthest_squared_distance(q2, self.q_D, self.r_R) + self.H2
         rel_e = q2 - self.q_E
         dist_e = np.linalg.norm(rel_e, axis=1)
