@@ -187,9 +187,8 @@ def output_target(path: str | Path, what: str = "output") -> tuple[Path, str]:
     """Where an output named ``path`` is written and how: ``(target, "file")`` for a regular file
     or a new path (written atomically; ``target`` is a symbolic link's resolved target) or
     ``(target, "device")`` for a character device (written into directly). Raises
-    :class:`FileError` (one line) for a path that must not be written: a directory, a FIFO, a
-    socket, a block device, a path ending in ``/``, a name longer than the file system allows,
-    or a parent that is not a directory."""
+    :class:`FileError` (one line) for a path the module docstring refuses, or whose parent is
+    not a directory."""
     text = os.fspath(path)
     if not text:
         raise FileError(f"the {what}: an empty path")
@@ -396,9 +395,8 @@ class AtomicOutput:
 def open_stream(path: str | Path, what: str = "log", append: bool = False):
     """A binary file object for a stream written as it goes (a child process's stderr, a log):
     not atomic, since a reader wants what has been written so far. The path is judged as
-    :func:`output_target` judges an output (a FIFO or a directory is refused, a character device
-    is written into, a symbolic link's target is written); a regular file is truncated, or
-    appended to with ``append``. Raises :class:`FileError` (one line)."""
+    :func:`output_target` judges an output; a regular file is truncated, or appended to with
+    ``append``. Raises :class:`FileError` (one line)."""
     target, _ = output_target(path, what)
     flags = os.O_WRONLY | os.O_CREAT | (os.O_APPEND if append else os.O_TRUNC) | getattr(os, "O_NOCTTY", 0) \
         | getattr(os, "O_CLOEXEC", 0)

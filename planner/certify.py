@@ -18,10 +18,9 @@ The DEP (outage) at the worst position is at least (at most) its robust bound, w
 where the worst positions for the S->W and the relay->W gains coincide; the margin is computed
 from the robust bound, so the prediction holds in every slot whatever the trajectory.
 
-:func:`certified_solve` is the one way a plan is solved with a certification: the scenario made
-flight-ready and certified (:func:`certified_problem`), then solved (:meth:`CertifiedProblem.solve`,
-which carries the record into the plan). ``planner solve`` calls it; a campaign run calls its two
-halves, so that it records the certified scenario (and a failure's step) before the solve.
+:func:`certified_solve` is the one way a plan is solved with a certification:
+:func:`certified_problem`, then :meth:`CertifiedProblem.solve`. ``planner solve`` calls it; a
+campaign run calls its two halves, to record the certified scenario (and a failure's step) first.
 """
 
 from __future__ import annotations
