@@ -58,10 +58,6 @@ class StartJob:
     graft: bool = True  # may get an orbit graft (a start whose phase 2 is the orbit need not)
     result: AOResult | None = None  # the AO's history once run
 
-    @property
-    def cse(self) -> float:
-        return self.result.cse if self.result is not None else float("nan")
-
 
 def design_at(scenario: Scenario, waypoints, alpha: float) -> Design:
     """The design flying ``waypoints`` with phase split ``alpha`` at its closed-form powers."""
@@ -178,10 +174,11 @@ def run_portfolio(scenario: Scenario, jobs: list[StartJob], settings: AOSettings
     winner is the highest φ, ties going to the earlier job, whatever ``workers`` is."""
     with _Runner(workers) as runner:
         jobs = runner.map([(scenario, job, settings) for job in jobs])
-        leaders = sorted((k for k in range(len(jobs)) if jobs[k].graft), key=lambda k: (-jobs[k].cse, k))[:GRAFTS]
+        leaders = sorted((k for k in range(len(jobs)) if jobs[k].graft),
+                         key=lambda k: (-jobs[k].result.cse, k))[:GRAFTS]
         grafts = [g for g in (_graft(scenario, jobs[k]) for k in leaders) if g is not None]
         jobs += runner.map([(scenario, graft, settings) for graft in grafts])
-    best = max(range(len(jobs)), key=lambda k: (jobs[k].cse, -k))
+    best = max(range(len(jobs)), key=lambda k: (jobs[k].result.cse, -k))
     return PortfolioOutcome(best=jobs[best], jobs=jobs)
 
 
