@@ -320,21 +320,18 @@ def check_integrity(doc: dict, source: str = "plan", *, allow_edited: bool = Fal
     whatever ``allow_edited`` says: origin is what a signature proves.
     """
     integrity = doc.get("integrity")
-    if doc.get("version") == "1.0" or not isinstance(integrity, dict):
-        if not allow_edited:
-            raise PlanError(f"{source}: plan {doc.get('version')} file has no content hash, so edits cannot "
-                            f"be ruled out; solve it again, or pass --allow-edited to check it as it is")
-        if sign_key is not None:
-            raise PlanError(f"{source}: plan is not signed, but a signing key was given")
-        return "unsealed"
-    status = "sealed"
-    if integrity.get("content_sha256") != plan_hash(doc):
+    unsealed = doc.get("version") == "1.0" or not isinstance(integrity, dict)
+    if unsealed and not allow_edited:
+        raise PlanError(f"{source}: plan {doc.get('version')} file has no content hash, so edits cannot "
+                        f"be ruled out; solve it again, or pass --allow-edited to check it as it is")
+    status = "unsealed" if unsealed else "sealed"
+    if not unsealed and integrity.get("content_sha256") != plan_hash(doc):
         if not allow_edited:
             raise PlanError(f"{source}: {EDITED} (its content no longer matches integrity/content_sha256; "
                             f"pass --allow-edited to check it as edited)")
         status = "edited"
     if sign_key is not None:
-        signature = integrity.get("hmac_sha256")
+        signature = None if unsealed else integrity.get("hmac_sha256")
         if signature is None:
             raise PlanError(f"{source}: plan is not signed, but a signing key was given")
         if not hmac.compare_digest(signature, plan_signature(doc, sign_key)):
