@@ -85,7 +85,8 @@ def minimum_power_speed(model, P0, P1, U_tip, v0, d0, rho, s, A, v_max=100.0):
 
     About 10.2 m/s (126.0 W) for the exact model with the default constants.
     """
-    return _speed_minimizing(lambda v: float(propulsion_power(v, model, P0, P1, U_tip, v0, d0, rho, s, A)), v_max)
+    return _speed_minimizing(lambda v: float(propulsion_power(v, model, P0, P1, U_tip, v0, d0, rho, s, A)),
+                             v_max)
 
 
 def maximum_range_speed(model, P0, P1, U_tip, v0, d0, rho, s, A, v_max=100.0):
