@@ -187,9 +187,8 @@ def output_target(path: str | Path, what: str = "output") -> tuple[Path, str]:
     """Where an output named ``path`` is written and how: ``(target, "file")`` for a regular file
     or a new path (written atomically; ``target`` is a symbolic link's resolved target) or
     ``(target, "device")`` for a character device (written into directly). Raises
-    :class:`FileError` (one line) for a path that must not be written: a directory, a FIFO, a
-    socket, a block device, a path ending in ``/``, a name longer than the file system allows,
-    or a parent that is not a directory."""
+    :class:`FileError` (one line) for a path the module docstring refuses, or whose parent is
+    not a directory."""
     text = os.fspath(path)
     if not text:
         raise FileError(f"the {what}: an empty path")
@@ -204,7 +203,8 @@ def output_target(path: str | Path, what: str = "output") -> tuple[Path, str]:
     except FileNotFoundError:
         info = None
     except NotADirectoryError:
-        raise FileError(f"{path}: {_non_directory_parent(target)} is not a directory, cannot write the {what}") \
+        # nothing exists below the file in the way: the nearest existing ancestor is that file
+        raise FileError(f"{path}: {_existing_ancestor(target)} is not a directory, cannot write the {what}") \
             from None
     except OSError as err:
         if err.errno == errno.ENAMETOOLONG:
@@ -226,13 +226,6 @@ def output_target(path: str | Path, what: str = "output") -> tuple[Path, str]:
         raise FileError(f"{path}: the file name is longer than the file system allows "
                         f"({len(os.fsencode(target.name))} bytes, at most {_name_max(ancestor)})")
     return target, "file"
-
-
-def _non_directory_parent(path: Path) -> Path:
-    for parent in reversed(path.parents):
-        if os.path.lexists(parent) and not parent.is_dir():
-            return parent
-    return path.parent
 
 
 def _same_file(a: str | Path, b: str | Path) -> bool:
@@ -331,11 +324,10 @@ def write_bytes_atomic(path: str | Path, data: bytes, what: str = "output", mode
             os.fsync(fh.fileno())
         _give_usual_mode(tmp, mode)
         os.replace(tmp, target)
-    except OSError as err:
+    except BaseException as err:  # no temporary file left behind, whatever stopped the write
         Path(tmp).unlink(missing_ok=True)
-        raise FileError(f"{path}: cannot write ({err.strerror or err})") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        if isinstance(err, OSError):
+            raise FileError(f"{path}: cannot write ({err.strerror or err})") from None
         raise
     return path
 
@@ -380,11 +372,10 @@ class AtomicOutput:
                 return self.path
             _give_usual_mode(self.temporary)
             os.replace(self.temporary, self.target)
-        except OSError as err:
+        except BaseException as err:
             self.discard()
-            raise FileError(f"{self.path}: cannot write ({err.strerror or err})") from None
-        except BaseException:
-            self.discard()
+            if isinstance(err, OSError):
+                raise FileError(f"{self.path}: cannot write ({err.strerror or err})") from None
             raise
         return self.path
 
@@ -404,9 +395,8 @@ class AtomicOutput:
 def open_stream(path: str | Path, what: str = "log", append: bool = False):
     """A binary file object for a stream written as it goes (a child process's stderr, a log):
     not atomic, since a reader wants what has been written so far. The path is judged as
-    :func:`output_target` judges an output (a FIFO or a directory is refused, a character device
-    is written into, a symbolic link's target is written); a regular file is truncated, or
-    appended to with ``append``. Raises :class:`FileError` (one line)."""
+    :func:`output_target` judges an output; a regular file is truncated, or appended to with
+    ``append``. Raises :class:`FileError` (one line)."""
     target, _ = output_target(path, what)
     flags = os.O_WRONLY | os.O_CREAT | (os.O_APPEND if append else os.O_TRUNC) | getattr(os, "O_NOCTTY", 0) \
         | getattr(os, "O_CLOEXEC", 0)

@@ -265,8 +265,8 @@ def read_plan_document(path: str | Path, *, allow_edited: bool = False, sign_key
 def load_plan(path: str | Path, *, allow_edited: bool = False, sign_key: bytes | None = None) -> Plan:
     """Load and validate a plan file (schema, scenario, sizes, integrity)."""
     path = Path(path)
-    doc = read_plan_document(path, allow_edited=allow_edited, sign_key=sign_key)
-    return plan_from_dict(doc, str(path), allow_edited=True)  # judged once, just above
+    return plan_from_dict(read_json_file(path, PlanError, "plan file"), str(path), allow_edited=allow_edited,
+                          sign_key=sign_key)
 
 
 #: What a plan hash covers: the plan itself (scenario, design, claims), not how long it took.
@@ -320,21 +320,18 @@ def check_integrity(doc: dict, source: str = "plan", *, allow_edited: bool = Fal
     whatever ``allow_edited`` says: origin is what a signature proves.
     """
     integrity = doc.get("integrity")
-    if doc.get("version") == "1.0" or not isinstance(integrity, dict):
-        if not allow_edited:
-            raise PlanError(f"{source}: plan {doc.get('version')} file has no content hash, so edits cannot "
-                            f"be ruled out; solve it again, or pass --allow-edited to check it as it is")
-        if sign_key is not None:
-            raise PlanError(f"{source}: plan is not signed, but a signing key was given")
-        return "unsealed"
-    status = "sealed"
-    if integrity.get("content_sha256") != plan_hash(doc):
+    unsealed = doc.get("version") == "1.0" or not isinstance(integrity, dict)
+    if unsealed and not allow_edited:
+        raise PlanError(f"{source}: plan {doc.get('version')} file has no content hash, so edits cannot "
+                        f"be ruled out; solve it again, or pass --allow-edited to check it as it is")
+    status = "unsealed" if unsealed else "sealed"
+    if not unsealed and integrity.get("content_sha256") != plan_hash(doc):
         if not allow_edited:
             raise PlanError(f"{source}: {EDITED} (its content no longer matches integrity/content_sha256; "
                             f"pass --allow-edited to check it as edited)")
         status = "edited"
     if sign_key is not None:
-        signature = integrity.get("hmac_sha256")
+        signature = None if unsealed else integrity.get("hmac_sha256")
         if signature is None:
             raise PlanError(f"{source}: plan is not signed, but a signing key was given")
         if not hmac.compare_digest(signature, plan_signature(doc, sign_key)):
@@ -377,8 +374,6 @@ def claim_mismatches(doc: dict, rtol: float = 1e-9) -> list[str]:
 
 def write_plan(plan: Plan, path: str | Path, sign_key: bytes | None = None) -> Path:
     """Validate and atomically write a plan file (sealed; signed with ``sign_key``); returns the path."""
-    doc = plan_to_dict(plan)
-    if sign_key is not None:
-        doc = seal_plan_document(doc, sign_key)
+    doc = seal_plan_document(plan_to_dict(plan), sign_key)  # resealed, signed when a key is given
     PLAN_SCHEMA.validate(doc, str(path), PlanError)
     return write_json_atomic(doc, path)

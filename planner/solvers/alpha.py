@@ -1,4 +1,4 @@
-"""The phase-switching sub-problem ``P2.1.2``: PDSA (Algorithm 1) and an exact 1-D reference.
+"""The phase-switching sub-problem ``P2.1.2``: PDSA (Algorithm 1) and the α step of the AO.
 
 With the trajectory and powers fixed, f(α) = min(α ρ1, (1-α) ρ2) - φ E_sum(α) is concave on
 [β1, 1-β2] (docs/model.md §8.4).
@@ -40,10 +40,6 @@ class AlphaProblem:
     wind: tuple[float, float] = (0.0, 0.0)  # mean wind, plan frame, m/s (needs ``segments``)
 
     @property
-    def _windy(self) -> bool:
-        return bool(np.any(self.wind))
-
-    @property
     def beta1(self) -> float:
         """β1 = N1 max_{n<=N1} |q[n]-q[n-1]| / (T V_max): the smallest α phase 1 can fly."""
         return self.N1 * float(self.lengths[:self.N1].max()) / (self.T * self.V_max)
@@ -54,23 +50,22 @@ class AlphaProblem:
         return self.N2 * float(self.lengths[self.N1:].max()) / (self.T * self.V_max)
 
     def _phase_speeds(self, alpha):
-        """Air speeds (..., Nk) of each phase's segments and the slot durations (...) at ``alpha``."""
+        """Air speeds (..., Nk), the slot duration (...) and the air velocities v_R(n) - w
+        (..., Nk, 2; None in still air) of each phase's segments at ``alpha``."""
         d1, d2 = model.slot_durations(alpha, self.T, self.N1, self.N2)
         d1, d2 = np.asarray(d1)[..., None], np.asarray(d2)[..., None]
-        if not self._windy:
-            return (self.lengths[:self.N1] / d1, d1[..., 0]), (self.lengths[self.N1:] / d2, d2[..., 0])
-        air1, air2 = self._air_velocities(d1, d2)
-        return (np.linalg.norm(air1, axis=-1), d1[..., 0]), (np.linalg.norm(air2, axis=-1), d2[..., 0])
-
-    def _air_velocities(self, d1, d2):
-        """Air velocities v_R(n) - w (..., Nk, 2) of each phase at slot durations d1, d2 (..., 1)."""
+        if not np.any(self.wind):
+            return ((self.lengths[:self.N1] / d1, d1[..., 0], None),
+                    (self.lengths[self.N1:] / d2, d2[..., 0], None))
         wind = np.asarray(self.wind, dtype=float)
-        return (self.segments[:self.N1] / d1[..., None] - wind,
-                self.segments[self.N1:] / d2[..., None] - wind)
+        air1 = self.segments[:self.N1] / d1[..., None] - wind
+        air2 = self.segments[self.N1:] / d2[..., None] - wind
+        return ((np.linalg.norm(air1, axis=-1), d1[..., 0], air1),
+                (np.linalg.norm(air2, axis=-1), d2[..., 0], air2))
 
     def energy(self, alpha):
         """E_sum(α), J (``energyconsumption``, power at air speed); vectorized over an array of α."""
-        (v1, d1), (v2, d2) = self._phase_speeds(alpha)
+        (v1, d1, _), (v2, d2, _) = self._phase_speeds(alpha)
         power = model.propulsion_power
         out = (d1 * power(v1, self.energy_model, **self.propulsion).sum(axis=-1)
                + d2 * power(v2, self.energy_model, **self.propulsion).sum(axis=-1))
@@ -80,11 +75,9 @@ class AlphaProblem:
         """dE_sum/dα, J: Σ (T/Nk)(±)[P(v_a) - P'(v_a) (v_a · v)/|v_a|] over the two phases, with
         v the ground and v_a = v - w the air velocity (in still air P(v) - v P'(v));
         vectorized over α."""
-        (v1, _), (v2, _) = self._phase_speeds(alpha)
-        if self._windy:
+        (v1, _, air1), (v2, _, air2) = self._phase_speeds(alpha)
+        if air1 is not None:
             # d/dδ [δ P(|q/δ - w|)] = P(v_a) - P'(v_a) (v_a · q/δ) / |v_a|
-            d1, d2 = (np.asarray(d)[..., None] for d in model.slot_durations(alpha, self.T, self.N1, self.N2))
-            air1, air2 = self._air_velocities(d1, d2)
             wind = np.asarray(self.wind, dtype=float)
             lever1 = np.sum(air1 * (air1 + wind), axis=-1) / v1
             lever2 = np.sum(air2 * (air2 + wind), axis=-1) / v2
@@ -199,17 +192,6 @@ def pdsa(problem: AlphaProblem) -> float:
     return float(alpha)
 
 
-def exact_alpha(problem: AlphaProblem) -> float:
-    """Reference maximizer of f on [β1, 1-β2] by bounded scalar search (for tests and checks)."""
-    lo, hi = problem.beta1, 1 - problem.beta2
-    if hi - lo < 1e-12:
-        return lo
-    res = minimize_scalar(lambda a: -problem.objective(a), bounds=(lo, hi), method="bounded",
-                          options={"xatol": 1e-12, "maxiter": 500})
-    candidates = [lo, hi, float(res.x)]
-    return max(candidates, key=problem.objective)
-
-
 #: Grid points of the constrained α search used when PDSA's α breaks the acceleration limit.
 CONSTRAINED_GRID = 200
 
@@ -236,12 +218,9 @@ def best_alpha(problem: AlphaProblem, current: float | None = None,
         return None
     values = np.where(ok, problem.objective(grid), -np.inf)
     k = int(np.argmax(values))
-    left, right = k, k
-    while left > 0 and ok[left - 1]:
-        left -= 1
-    while right < len(grid) - 1 and ok[right + 1]:
-        right += 1
-    a, b = grid[max(left, k - 1)], grid[min(right, k + 1)]
+    # refined between the best point's neighbours, where they are feasible
+    a = grid[k - 1] if k > 0 and ok[k - 1] else grid[k]
+    b = grid[k + 1] if k + 1 < len(grid) and ok[k + 1] else grid[k]
     best = float(grid[k])
     if b > a:
         res = minimize_scalar(lambda x: -problem.objective(x), bounds=(a, b), method="bounded",
