@@ -68,3 +68,24 @@ def test_sca_reaches_the_closed_form(small_scenario, seed):
     assert again.P_S == pytest.approx(P_S, rel=1e-5)
     kept = evaluate(sc, start.with_(P_S=again.P_S, P_R=again.P_R))
     assert kept.rate_avg == pytest.approx(closed.rate_avg, rel=1e-6)
+
+
+def test_a_failing_sca_solve_keeps_the_powers_it_has_and_says_so(small_scenario, monkeypatch):
+    """Clarabel can raise on a sub-problem (InsufficientProgress): the SCA stops with the powers
+    of its last solved step, records why, and the AO goes on (no traceback from the CLI)."""
+    import cvxpy as cp
+
+    sc = small_scenario
+    w = wiggled(sc, np.random.default_rng(0), 30.0)
+    P_S, P_R = closed_form_powers(sc, w)
+    start = Design(0.4, w, 0.5 * P_S, P_R)
+    solved = sca_powers(sc, start, max_iterations=1)
+    assert solved.statuses == ("optimal",) and not np.array_equal(solved.P_S, start.P_S)
+
+    def fail(*args, **kwargs):
+        raise cp.error.SolverError("Solver 'CLARABEL' failed.")
+
+    monkeypatch.setattr(cp.Problem, "solve", fail)
+    failed = sca_powers(sc, start)
+    assert failed.statuses == ("solver_error (CLARABEL)",)
+    assert np.array_equal(failed.P_S, start.P_S) and np.array_equal(failed.P_R, start.P_R)

@@ -7,6 +7,7 @@ or 0 (docs/model.md §8.5). The SCA is kept to show it reaches the same point.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -91,7 +92,13 @@ def sca_powers(scenario: Scenario, design: Design, max_iterations: int = 30,
     for it in range(1, max_iterations + 1):
         e_slope.value = snr_e / (1 + p_r * snr_e)
         e_const.value = np.log1p(p_r * snr_e) - p_r * snr_e / (1 + p_r * snr_e)
-        problem.solve(solver=cp.CLARABEL, warm_start=False)  # see trajectory.py: no stale solver
+        try:
+            with warnings.catch_warnings():  # an inaccurate answer ends the SCA below; no need to warn
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=cp.CLARABEL, warm_start=False)  # see trajectory.py: no stale solver
+        except cp.error.SolverError:  # Clarabel's InsufficientProgress and the like: keep the last powers
+            statuses.append("solver_error (CLARABEL)")
+            break
         statuses.append(problem.status)
         solver_time += problem.solver_stats.solve_time or 0.0
         if problem.status != cp.OPTIMAL:
