@@ -22,7 +22,7 @@ def sweep_specs(tag: str, base: dict[str, Any], points: Sequence[tuple[dict[str,
 
     ``tag`` names the sweep in each run's identity, so that two sweeps never share a run id.
     """
-    planner = PlannerSettings().as_dict()
+    planner = PlannerSettings().model_dump()
     specs = []
     for point, changes in points:
         for scheme in schemes:

@@ -214,23 +214,11 @@ def _detail_rows(rows: list[dict], limit: int) -> list[dict]:
 
 
 def _flown_track(flight: dict | None):
-    """A flown (x, y) track in m from a flight document, if it carries one."""
-    if not flight:
-        return None
-    slots = flight.get("slots")
+    """The flown (x, y) track in m of a flight document's slots, if it has them."""
+    slots = (flight or {}).get("slots")
     if isinstance(slots, list) and slots and all(isinstance(e, dict) and isinstance(e.get("flown_xyz"), list)
                                                  for e in slots):
         return [(e["flown_xyz"][0], e["flown_xyz"][1]) for e in slots]
-    for key in ("track", "flown", "positions", "telemetry"):
-        value = flight.get(key)
-        if isinstance(value, dict):
-            xs, ys = value.get("x"), value.get("y")
-            if isinstance(xs, list) and isinstance(ys, list) and len(xs) == len(ys):
-                return list(zip(xs, ys))
-        if isinstance(value, list) and value and isinstance(value[0], (list, tuple)) and len(value[0]) >= 2:
-            return [(p[0], p[1]) for p in value]
-        if isinstance(value, list) and value and isinstance(value[0], dict) and {"x", "y"} <= set(value[0]):
-            return [(p["x"], p["y"]) for p in value]
     return None
 
 
@@ -271,10 +259,6 @@ def _run_detail(row: dict) -> dict:
 def _fmt_number(value: Any, digits: int = 4) -> str:
     if value is None:
         return "—"
-    if isinstance(value, bool):
-        return str(value)
-    if isinstance(value, int):
-        return str(value)
     if isinstance(value, float):
         if value == 0:
             return "0"

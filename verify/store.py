@@ -12,10 +12,10 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from contextlib import closing
+from contextlib import closing, contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any, Iterator
 
 from verify.campaign.model import Campaign, RunSpec
 
@@ -89,6 +89,18 @@ class StoreError(ValueError):
     """The output directory's store cannot be used as asked; ``str(err)`` is one line."""
 
 
+def campaign_directory(directory: Path) -> Path:
+    """``directory``, created if missing (a file there, or one that cannot be made, raises
+    :class:`StoreError`)."""
+    if directory.exists() and not directory.is_dir():
+        raise StoreError(f"{directory}: exists and is not a directory")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise StoreError(f"{directory}: cannot create the campaign directory ({err.strerror or err})") from None
+    return directory
+
+
 def utc_now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
 
@@ -123,16 +135,11 @@ class CampaignStore:
         path = directory / STORE_NAME
         if must_exist and not path.is_file():
             raise StoreError(f"{directory}: no campaign store ({STORE_NAME}) in this directory")
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise StoreError(f"{directory}: cannot create the campaign directory ({err.strerror or err})") from None
-        store = cls(path)
-        if must_exist and store.meta().get("format") != STORE_FORMAT:
-            store.close()
-            raise StoreError(f"{path}: not a covert-relay campaign store")
+        store = cls(campaign_directory(directory) / STORE_NAME)
         if must_exist:
             try:
+                if store.meta().get("format") != STORE_FORMAT:
+                    raise StoreError(f"{path}: not a covert-relay campaign store")
                 store.check_tables()
             except StoreError:
                 store.close()
@@ -154,20 +161,16 @@ class CampaignStore:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _tx(self):
+    @contextmanager
+    def _tx(self) -> Iterator[sqlite3.Connection]:
         """A write transaction (BEGIN IMMEDIATE ... COMMIT, ROLLBACK on error)."""
-        store = self
-
-        class _Tx:
-            def __enter__(self):
-                store.conn.execute("BEGIN IMMEDIATE")
-                return store.conn
-
-            def __exit__(self, exc_type, exc, tb):
-                store.conn.execute("ROLLBACK" if exc_type else "COMMIT")
-                return False
-
-        return _Tx()
+        self.conn.execute("BEGIN IMMEDIATE")
+        try:
+            yield self.conn
+        except BaseException:
+            self.conn.execute("ROLLBACK")
+            raise
+        self.conn.execute("COMMIT")
 
     # ------------------------------------------------------------------ campaign
     def meta(self) -> dict[str, str]:
@@ -245,15 +248,9 @@ class CampaignStore:
                 out[row["status"]] = row["n"]
         return out
 
-    def rows(self, statuses: Iterable[str] | None = None) -> Iterator[dict]:
+    def rows(self) -> Iterator[dict]:
         """Every run as a dict with JSON columns decoded, in campaign order."""
-        sql = "SELECT * FROM runs"
-        args: tuple = ()
-        if statuses is not None:
-            statuses = tuple(statuses)
-            sql += f" WHERE status IN ({','.join('?' * len(statuses))})"
-            args = statuses
-        with closing(self.conn.execute(sql + " ORDER BY idx", args)) as cur:
+        with closing(self.conn.execute("SELECT * FROM runs ORDER BY idx")) as cur:
             for row in cur:
                 out = dict(row)
                 for col in JSON_COLUMNS:
@@ -301,12 +298,10 @@ class CampaignStore:
 
     def sessions(self) -> list[dict]:
         with closing(self.conn.execute("SELECT * FROM sessions ORDER BY id")) as cur:
-            out = []
-            for row in cur:
-                d = dict(row)
-                d["provenance"] = self._decode(d["provenance"], f"session {d.get('id')} provenance")
-                out.append(d)
-            return out
+            sessions = [dict(row) for row in cur]
+        for session in sessions:
+            session["provenance"] = self._decode(session["provenance"], f"session {session.get('id')} provenance")
+        return sessions
 
 
 LOCK_NAME = "campaign.lock"

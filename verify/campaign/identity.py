@@ -21,18 +21,9 @@ if TYPE_CHECKING:
 RUN_FORMAT_VERSION = "1"
 
 
-def _canonical(value: Any) -> Any:
-    """JSON-ready copy with tuples as lists and ints that are whole floats left as written."""
-    if isinstance(value, Mapping):
-        return {str(k): _canonical(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_canonical(v) for v in value]
-    return value
-
-
 def config_hash(obj: Any) -> str:
-    """SHA-256 (hex) of the canonical, key-sorted JSON of ``obj``."""
-    text = json.dumps(_canonical(obj), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    """SHA-256 (hex) of the key-sorted JSON of ``obj`` (tuples as lists; 1 and 1.0 differ)."""
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -61,7 +52,7 @@ def run_id(scenario: Any, scheme: str, seed: int, planner: Mapping[str, Any],
 def campaign_hash(campaign: "Campaign") -> str:
     """SHA-256 of the campaign's meaning (not its formatting): what ``--resume`` must match."""
     identity = {"base": campaign.base_scenario, "grid": campaign.grid, "zip": campaign.zipped,
-                "schemes": campaign.schemes, "seeds": campaign.seeds, "planner": campaign.planner.as_dict(),
+                "schemes": campaign.schemes, "seeds": campaign.seeds, "planner": campaign.planner.model_dump(),
                 "montecarlo": campaign.montecarlo, "flight": campaign.flight,
                 "flight_schemes": campaign.flight_schemes, "format": RUN_FORMAT_VERSION}
     if campaign.variants:  # campaigns without variants keep their hash

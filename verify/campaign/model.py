@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -48,9 +49,6 @@ class PlannerSettings(BaseModel):
             raise ValueError(problem)
         return self
 
-    def as_dict(self) -> dict[str, Any]:
-        return self.model_dump()
-
 
 @dataclass(frozen=True)
 class RunSpec:
@@ -84,12 +82,10 @@ class RunSpec:
         return " ".join(parts)
 
     def as_dict(self) -> dict[str, Any]:
-        out = {"run_id": self.run_id, "index": self.index, "point": self.point,
-               "scenario": self.scenario, "scheme": self.scheme, "seed": self.seed,
-               "planner": self.planner, "montecarlo": self.montecarlo, "flight": self.flight,
-               "variant": self.variant, "certify": self.certify, "flight_ready": self.flight_ready}
-        if self.warm_start is not None:
-            out["warm_start"] = self.warm_start
+        """Every field, in field order; ``warm_start`` only when given."""
+        out = dataclasses.asdict(self)
+        if self.warm_start is None:
+            del out["warm_start"]
         return out
 
 
@@ -201,7 +197,7 @@ class Campaign:
         else:
             flight, flight_ready = variant.flight, variant.flight_ready
             certify = certify_budget if variant.certify else None
-        planner = self.planner.as_dict()
+        planner = self.planner.model_dump()
         run_id = identity.run_id(resolved, scheme, seed, planner, self.montecarlo, flight, certify, flight_ready)
         return RunSpec(run_id=run_id, index=index, point=dict(point), scenario=scenario, scheme=scheme,
                        seed=seed, planner=planner, montecarlo=self.montecarlo, flight=flight,

@@ -23,7 +23,7 @@ from verify.provenance import git_commit, machine, package_versions
 from verify.runs.steps import check_step_settings
 from verify.runs.workers import Executor, ExecutorError, LocalExecutor, execute_run, make_executor
 from verify.store import (LOCK_NAME, MARKER_NAME, CampaignStore, DirectoryLock, StoreError,
-                          check_campaign_directory)
+                          campaign_directory, check_campaign_directory)
 
 #: Seconds between checks for finished runs (also how quickly Ctrl-C is noticed).
 POLL_S = 0.5
@@ -48,7 +48,8 @@ class RunnerOptions:
 
 @dataclass(frozen=True)
 class CampaignOutcome:
-    output_dir: Path
+    """The store's status counts, the runs run now, the report's paths (None: not written)."""
+
     counts: dict
     ran: int
     report: dict | None
@@ -97,16 +98,6 @@ def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[Cam
         raise
 
 
-def _campaign_directory(out: Path) -> Path:
-    if out.exists() and not out.is_dir():
-        raise StoreError(f"{out}: exists and is not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise StoreError(f"{out}: cannot create the campaign directory ({err.strerror or err})") from None
-    return out
-
-
 def run_campaign(campaign: Campaign, options: RunnerOptions,
                  echo: Callable[[str], None] = print) -> CampaignOutcome:
     """Run (or resume) a campaign into ``options.output_dir`` and write its report.
@@ -121,7 +112,7 @@ def run_campaign(campaign: Campaign, options: RunnerOptions,
     created = not out.exists()
     check_campaign_directory(out)
     try:
-        with DirectoryLock(_campaign_directory(out)):
+        with DirectoryLock(campaign_directory(out)):
             return _run_locked(campaign, options, echo)
     finally:
         if created and out.is_dir() and {p.name for p in out.iterdir()} <= {LOCK_NAME}:
@@ -171,7 +162,7 @@ def _run_locked(campaign: Campaign, options: RunnerOptions, echo: Callable[[str]
         from verify.report import write_report
 
         report = write_report(options.output_dir)
-    return CampaignOutcome(Path(options.output_dir), counts, ran, report)
+    return CampaignOutcome(counts, ran, report)
 
 
 def execute_specs(specs: list[dict], executor: Executor, on_result: Callable[[dict], None],
@@ -208,7 +199,7 @@ def execute_specs(specs: list[dict], executor: Executor, on_result: Callable[[di
         for future in done:
             spec = in_flight.pop(future)
             try:
-                record = executor.result(future)
+                record = future.result()
             except BrokenProcessPool as err:
                 record, broken = _worker_failure(spec, err), True
             except Exception as err:  # e.g. a Dask worker lost mid-task

@@ -11,7 +11,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import logging
 import os
-from typing import Any, Callable, Iterable
 
 from foundation.processes import available_cores, dask_worker_options, stop_pool, worker_pool
 
@@ -28,12 +27,6 @@ def single_thread_environment() -> None:
         os.environ[key] = value
 
 
-def init_local_worker() -> None:
-    """Initializer of the local process pool's workers (which die with their parent and leave
-    Ctrl-C to it: :func:`foundation.processes.worker_pool`)."""
-    single_thread_environment()
-
-
 def execute_run(spec: dict) -> dict:
     """Run one campaign point (:func:`verify.runs.point.run_point`) and return its record."""
     from verify.runs.point import run_point
@@ -46,26 +39,11 @@ class ExecutorError(RuntimeError):
 
 
 class Executor:
-    """Submit tasks, wait for any to finish, read results."""
+    """Runs tasks on ``slots`` workers: ``submit(fn, arg, key)`` returns a future,
+    ``wait_any(futures, timeout)`` the (done, not done) sets, ``close()`` ends it and ``abort()``
+    stops it now (Ctrl-C: what is queued is cancelled, what runs is stopped)."""
 
-    name = "executor"
-    slots = 1
-
-    def submit(self, fn: Callable, arg: Any, key: str):
-        raise NotImplementedError
-
-    def wait_any(self, futures: Iterable, timeout: float | None = None) -> tuple[set, set]:
-        raise NotImplementedError
-
-    def result(self, future) -> Any:
-        return future.result()
-
-    def close(self) -> None:
-        pass
-
-    def abort(self) -> None:
-        """Stop now (Ctrl-C): cancel what is queued and stop what is running."""
-        self.close()
+    slots: int
 
     def __enter__(self):
         return self
@@ -78,9 +56,8 @@ class Executor:
 
 
 class LocalExecutor(Executor):
-    """A ``concurrent.futures`` process pool on this machine (spawned, single-threaded workers)."""
-
-    name = "local"
+    """A ``concurrent.futures`` process pool on this machine (spawned, single-threaded workers
+    that die with their parent and leave Ctrl-C to it: :func:`foundation.processes.worker_pool`)."""
 
     def __init__(self, workers: int | None = None):
         self.slots = workers or available_cores()  # the runs are single-threaded
@@ -89,7 +66,7 @@ class LocalExecutor(Executor):
 
     def _start(self) -> None:
         try:
-            self.pool = worker_pool(self.slots, "spawn", initializer=init_local_worker)
+            self.pool = worker_pool(self.slots, "spawn", initializer=single_thread_environment)
         except ValueError as err:
             raise ExecutorError(f"--workers: {err}") from None
 
@@ -115,8 +92,6 @@ class LocalExecutor(Executor):
 
 class DaskExecutor(Executor):
     """A Dask distributed client: a given scheduler, or a loopback ``LocalCluster``."""
-
-    name = "dask"
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None):
         single_thread_environment()
