@@ -41,6 +41,29 @@ def _kind(value: Any) -> str:
             int: "an integer", float: "a number"}.get(type(value), type(value).__name__)
 
 
+def _check_scenario(values: Mapping[str, Any], where: str) -> None:
+    """Raise :class:`CampaignError` (the scenario's one line, ``where`` first) unless ``values``
+    make a scenario."""
+    try:
+        scenario_from_mapping(values, where)
+    except ScenarioError as err:
+        raise CampaignError(str(err)) from None
+
+
+def _as_lists(table: Mapping[str, Any]) -> dict[str, Any]:
+    """``table`` with tuple values as lists, as a TOML file gives them."""
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in table.items()}
+
+
+def _step_settings(source: str, where: str, table: Mapping[str, Any], own_keys: tuple[str, ...]) -> dict:
+    """A step's settings table without verify's own keys; a seed is refused (runs take theirs)."""
+    settings = {k: v for k, v in table.items() if k not in own_keys}
+    if "seed" in settings:
+        raise CampaignError(f"{source}: {where} seed: each run's seed comes from the campaign's "
+                            f"top-level 'seeds' list; remove it here")
+    return settings
+
+
 def _prepared(values: Mapping[str, Any]) -> dict[str, Any]:
     """Scenario keyword arguments as ``scenario_from_mapping`` prepares them (dB resolved)."""
     out = {}
@@ -78,10 +101,7 @@ def _check_scenario_value(source: str, where: str, base: Mapping[str, Any], key:
               and not (key in DB_ALIASES and k == DB_ALIASES[key])}
     values[key] = value
     if _field_error(values):
-        try:
-            scenario_from_mapping(values, f"{source}: {where}")
-        except ScenarioError as err:
-            raise CampaignError(str(err)) from None
+        _check_scenario(values, f"{source}: {where}")
 
 
 def _expect(source: str, where: str, value: Any, kind: type | tuple, what: str) -> Any:
@@ -177,11 +197,8 @@ def _parse_montecarlo(source: str, table: Any) -> dict[str, Any] | None:
     _expect(source, "[montecarlo]", table, dict, "a table")
     if not _enabled(source, "[montecarlo]", table):
         return None
-    settings = {k: v for k, v in table.items() if k != "enabled"}
-    if "seed" in settings:
-        raise CampaignError(f"{source}: [montecarlo] seed: each run's seed comes from the campaign's "
-                            f"top-level 'seeds' list; remove it here")
-    return settings  # its keys are the Monte-Carlo check's: verify.runs.steps.check_step_settings
+    # its keys are the Monte-Carlo check's: verify.runs.steps.check_step_settings
+    return _step_settings(source, "[montecarlo]", table, ("enabled",))
 
 
 def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[dict | None, tuple]:
@@ -196,11 +213,7 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
         if scheme not in schemes:
             raise CampaignError(f"{source}: [flight] schemes: {scheme!r} is not among the campaign's "
                                 f"schemes ({', '.join(schemes)})")
-    settings = {k: v for k, v in table.items() if k not in FLIGHT_KEYS}
-    if "seed" in settings:
-        raise CampaignError(f"{source}: [flight] seed: each run's seed comes from the campaign's "
-                            f"top-level 'seeds' list; remove it here")
-    return settings, flown
+    return _step_settings(source, "[flight]", table, FLIGHT_KEYS), flown
 
 
 def _parse_flight_ready(source: str, where: str, table: Mapping[str, Any]) -> dict[str, Any] | None:
@@ -238,8 +251,7 @@ def _parse_variant_flight(source: str, where: str, table: Mapping[str, Any],
         if key in changes:
             raise CampaignError(f"{source}: {where} flight: '{key}' is not a flight setting here "
                                 f"(the variant's own schemes are flown, with the campaign's seeds)")
-    settings = {**flight, **changes}
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.items()}
+    return _as_lists({**flight, **changes})
 
 
 def _certified(source: str, where: str, table: Mapping[str, Any], montecarlo: Mapping[str, Any] | None,
@@ -283,16 +295,11 @@ def _parse_variants(source: str, value: Any, base: Mapping[str, Any], schemes: t
         chosen = _parse_schemes(source, f"{where} schemes", table["schemes"]) if "schemes" in table else schemes
         changes = table.get("scenario", {})
         _expect(source, f"{where} scenario", changes, dict, "a table of scenario keys")
-        try:
-            scenario_from_mapping({**base, **changes}, f"{source}: {where} scenario")
-        except ScenarioError as err:
-            raise CampaignError(str(err)) from None
+        _check_scenario({**base, **changes}, f"{source}: {where} scenario")
         flight_ready = _parse_flight_ready(source, where, table)
         certify = _certified(source, where, table, montecarlo, flight_ready)
-        out.append(Variant(name=name, schemes=chosen,
-                           scenario={k: (list(v) if isinstance(v, tuple) else v) for k, v in changes.items()},
-                           certify=certify, flight=_parse_variant_flight(source, where, table, flight),
-                           flight_ready=flight_ready))
+        out.append(Variant(name=name, schemes=chosen, scenario=_as_lists(changes), certify=certify,
+                           flight=_parse_variant_flight(source, where, table, flight), flight_ready=flight_ready))
     return tuple(out)
 
 
@@ -319,11 +326,8 @@ def parse_campaign(data: Mapping[str, Any], source: str, text: str = "",
     description = _expect(source, "description", data.get("description", ""), str, "a string")
     base = data.get("scenario", {})
     _expect(source, "[scenario]", base, dict, "a table of scenario keys")
-    try:
-        scenario_from_mapping(base, f"{source}: [scenario]")
-    except ScenarioError as err:
-        raise CampaignError(str(err)) from None
-    base = {k: (list(v) if isinstance(v, tuple) else v) for k, v in base.items()}
+    _check_scenario(base, f"{source}: [scenario]")
+    base = _as_lists(base)
     schemes = _parse_schemes(source, "schemes", data.get("schemes", ["prop"]))
     seeds = _parse_seeds(source, data.get("seeds", [0]))
     planner = _parse_planner(source, data.get("planner", {}))
