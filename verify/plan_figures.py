@@ -33,8 +33,8 @@ SCHEME_LABELS = {"prop": "Prop", "ben1": "Ben1", "ben2": "Ben2"}
 
 
 def new_figure(width: float = 6.4, height: float = 4.2, ncols: int = 1) -> tuple[Figure, Any]:
-    fig, axes = plt.subplots(1, ncols, figsize=(width, height), constrained_layout=True)
-    return fig, axes
+    """A figure of ``ncols`` axes side by side, ``width`` x ``height`` in inches."""
+    return plt.subplots(1, ncols, figsize=(width, height), constrained_layout=True)
 
 
 def to_png(fig: Figure, dpi: int = 110) -> bytes:

@@ -139,9 +139,8 @@ def _verdict_tables(rows: list[dict]) -> tuple[list[dict], list[dict]]:
     for key in sorted(table, key=row_sort_key):
         source, req, warden = parse_row_key(key)
         entry = table[key]
-        checked = entry["PASS"] + entry["FAIL"] + entry["INCONCLUSIVE"]
         verdict_table.append({"row": key, "label": row_label(key), "source": source, "requirement": req,
-                              "warden": warden, **entry, "not_checked": len(rows) - checked})
+                              "warden": warden, **entry, "not_checked": len(rows) - sum(entry.values())})
     worst_list = []
     for key in sorted(worst_cases, key=row_sort_key):
         check, row = worst_cases[key]["check"], worst_cases[key]["row"]
@@ -225,9 +224,7 @@ def _flown_track(flight: dict | None):
 def _empirical_dep(check_doc: dict | None) -> dict[str, dict[str, list[float]]]:
     """Per-slot Monte-Carlo DEP estimates (with interval) of each covertness check, keyed by warden."""
     out: dict[str, dict[str, list[float]]] = {}
-    if not check_doc:
-        return out
-    for check in check_doc.get("checks", []):
+    for check in (check_doc or {}).get("checks", []):
         slots = check.get("slots")
         if check.get("requirement") != "covertness" or not isinstance(slots, list) or not slots:
             continue
@@ -244,16 +241,13 @@ def _empirical_dep(check_doc: dict | None) -> dict[str, dict[str, list[float]]]:
 def _run_detail(row: dict) -> dict:
     plan = row["plan"]
     checks = [{"source": key.split(":", 1)[0], **c} for key, c in run_checks(row)]
-    figs = {
-        "trajectory": plan_figures.to_data_uri(plan_figures.trajectory_figure(plan, _flown_track(row.get("flight")))),
-        "power": plan_figures.to_data_uri(plan_figures.power_figure(plan)),
-        "convergence": plan_figures.to_data_uri(plan_figures.convergence_figure(plan)),
-        "dep_margin": plan_figures.to_data_uri(
-            plan_figures.dep_margin_figure(plan, _empirical_dep(row.get("montecarlo")))),
-    }
+    figures = {"trajectory": plan_figures.trajectory_figure(plan, _flown_track(row.get("flight"))),
+               "power": plan_figures.power_figure(plan), "convergence": plan_figures.convergence_figure(plan),
+               "dep_margin": plan_figures.dep_margin_figure(plan, _empirical_dep(row.get("montecarlo")))}
     return {"run_id": row["run_id"], "label": row["label"], "overall": row["overall"], "metrics": row["metrics"],
             "checks": sorted(checks, key=lambda c: (VERDICT_ORDER[c["verdict"]], c.get("id", ""))),
-            "figures": figs, "timings": row["timings"] or {}, "error": row["error"]}
+            "figures": {name: plan_figures.to_data_uri(fig) for name, fig in figures.items()},
+            "timings": row["timings"] or {}, "error": row["error"]}
 
 
 def _fmt_number(value: Any, digits: int = 4) -> str:
@@ -268,17 +262,14 @@ def _fmt_number(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
-def _environment() -> jinja2.Environment:
+def render_html(doc: dict, details: list[dict]) -> str:
+    """``report.html`` of a report document and its runs shown in detail (``templates/report.html.j2``)."""
     env = jinja2.Environment(loader=jinja2.PackageLoader("verify", "templates"),
                              autoescape=jinja2.select_autoescape(["html", "j2"]),
                              undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
     env.filters["num"] = _fmt_number
     env.filters["short"] = lambda s: (s or "")[:12]
-    return env
-
-
-def render_html(doc: dict, details: list[dict]) -> str:
-    return _environment().get_template("report.html.j2").render(report=doc, details=details)
+    return env.get_template("report.html.j2").render(report=doc, details=details)
 
 
 def render_markdown(doc: dict) -> str:

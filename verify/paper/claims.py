@@ -11,7 +11,7 @@ in the order the claims are reported.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -40,21 +40,19 @@ def largest_drop(y: Sequence[float]) -> tuple[float, int]:
     return worst, where
 
 
-def rises(y: Sequence[float]) -> tuple[bool, str]:
-    """φ rises overall (last >= first by TREND_RTOL) and never drops by more than FLAT_RTOL."""
+def rises(y: Sequence[float], sign: int = 1, against: str = "drop") -> tuple[bool, str]:
+    """φ rises overall (last >= first by TREND_RTOL) and never drops by more than FLAT_RTOL
+    (``sign`` -1: falls, and never rises by more than FLAT_RTOL)."""
     gain = _rel(y[-1], y[0])
-    drop, at = largest_drop(y)
-    ok = gain >= TREND_RTOL and drop <= FLAT_RTOL
-    text = f"overall change {gain:+.2%}, largest drop between neighbours {drop:.2%}"
-    return ok, text + (f" (at point {at + 1})" if drop > FLAT_RTOL else "")
+    back, at = largest_drop([sign * v for v in y])
+    ok = sign * gain >= TREND_RTOL and back <= FLAT_RTOL
+    text = f"overall change {gain:+.2%}, largest {against} between neighbours {back:.2%}"
+    return ok, text + (f" (at point {at + 1})" if back > FLAT_RTOL else "")
 
 
 def falls(y: Sequence[float]) -> tuple[bool, str]:
-    ok, text = rises([-v for v in y])
-    gain = _rel(y[-1], y[0])
-    rise, at = largest_drop([-v for v in y])
-    text = f"overall change {gain:+.2%}, largest rise between neighbours {rise:.2%}"
-    return ok, text + (f" (at point {at + 1})" if rise > FLAT_RTOL else "")
+    """φ falls overall (last <= first by TREND_RTOL) and never rises by more than FLAT_RTOL."""
+    return rises(y, -1, "rise")
 
 
 def rises_then_levels(x: Sequence[float], y: Sequence[float]) -> tuple[bool, str]:
@@ -85,10 +83,6 @@ class ClaimData:
     sweeps: dict[str, Sweep]  # by figure
     convergence_T: tuple[float, ...]
     max_iterations: int
-
-    @property
-    def base(self) -> dict[str, Any]:
-        return self.results.base
 
 
 ClaimTest = Callable[[ClaimData], list[dict]]
@@ -171,7 +165,7 @@ def convergence(data: ClaimData) -> list[dict]:
     worst = max(iters, key=iters.get)
     stop = claim_entry(
         "convergence-stop", "fig02", "Algorithm 2 converges within about 10 iterations",
-        f"the AO stopping rule (gain in φ <= ξ̂ = {data.base.get('xi', 0.01):g}) is met within {limit} "
+        f"the AO stopping rule (gain in φ <= ξ̂ = {data.results.base.get('xi', 0.01):g}) is met within {limit} "
         f"iterations for every T in {{{Ts}}} and scheme",
         max(iters.values()) <= limit,
         f"iterations to the stopping rule: {_listing(iters)}; most: {iters[worst]} ({SCHEME_LABELS[worst[1]]}, "

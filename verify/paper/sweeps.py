@@ -100,7 +100,7 @@ class Results:
 
     def done(self, changes: dict[str, float], scheme: str) -> dict | None:
         """The record of a finished solve at ``changes``, or None (missing or failed)."""
-        rec = self.records.get((point_name(changes, self.base), scheme))
+        rec = self.get(changes, scheme)
         return rec if rec is not None and rec["status"] == "done" else None
 
     def get(self, changes: dict[str, float], scheme: str) -> dict | None:

@@ -20,10 +20,6 @@ from verify.runs.point import run_point
 WARM_SCHEMES = ("prop", "ben1")
 
 
-def _design(plan_doc: dict) -> dict:
-    return {k: plan_doc[k] for k in ("alpha", "waypoints", "P_S", "P_R")}
-
-
 def warm_start_sweeps(records: dict[tuple[str, str], dict], specs: Sequence[dict], base: dict,
                       sweeps: Sequence[Sweep], echo: Callable[[str], None] = print) -> int:
     """Re-solve points below their tighter neighbour with its plan as a start; returns how many
@@ -46,7 +42,8 @@ def warm_start_sweeps(records: dict[tuple[str, str], dict], specs: Sequence[dict
                     continue
                 if previous is not None and rec["metrics"]["cse"] < previous["metrics"]["cse"]:
                     key = (point_name(changes, base), scheme)
-                    spec = {**by_key[key], "warm_start": _design(previous["plan"])}
+                    design = {k: previous["plan"][k] for k in ("alpha", "waypoints", "P_S", "P_R")}
+                    spec = {**by_key[key], "warm_start": design}
                     again = run_point(spec)
                     if again["status"] == "done" and again["metrics"]["cse"] > rec["metrics"]["cse"]:
                         again["warm_start_from"] = previous["point"]["point"] or "default"

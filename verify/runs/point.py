@@ -28,9 +28,6 @@ from verify.provenance import package_versions
 from verify.report_rows import run_verdicts, worst
 from verify.runs import steps
 
-STEPS = ("scenario", "solve", "planner_checks", "montecarlo", "flight")
-
-
 def _one_line(err: BaseException) -> str:
     text = " ".join(str(err).split()) or "(no message)"
     if isinstance(err, ScenarioError):
@@ -46,10 +43,11 @@ def _plan_metrics(plan) -> dict[str, Any]:
 
 
 class _StepLog:
-    """Which step of a run is under way (a failure names it) and how long the timed ones took."""
+    """Which step of a run is under way (a failure names it: scenario, solve, planner_checks,
+    montecarlo, flight) and how long the timed ones took."""
 
     def __init__(self, timings: dict[str, float]):
-        self.current = STEPS[0]
+        self.current = "scenario"
         self.timings = timings
 
     @contextmanager

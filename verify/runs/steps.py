@@ -21,19 +21,15 @@ VERDICTS = tuple(v.value for v in Verdict)
 CHECK_KEYS = ("id", "requirement", "verdict", "worst_slot", "margin", "message")
 
 
-def _with_seed(settings: Mapping[str, Any], seed: int) -> dict[str, Any]:
-    """The campaign's per-run seed goes into the settings (both classes have a ``seed``)."""
-    return {"seed": seed, **settings}
-
-
 def montecarlo_settings(settings: Mapping[str, Any], seed: int = 0) -> CheckSettings:
-    """``[montecarlo]`` settings of one run (raises ValueError with one line naming the key)."""
-    return build_settings(CheckSettings, _with_seed(settings, seed))
+    """``[montecarlo]`` settings of one run, with its seed (raises ValueError with one line naming
+    the key)."""
+    return build_settings(CheckSettings, {"seed": seed, **settings})
 
 
 def flight_settings(settings: Mapping[str, Any], seed: int = 0) -> FlightSettings:
-    """``[flight]`` settings of one run (raises ValueError with one line naming the key)."""
-    return build_settings(FlightSettings, _with_seed(settings, seed))
+    """``[flight]`` settings of one run, as :func:`montecarlo_settings`."""
+    return build_settings(FlightSettings, {"seed": seed, **settings})
 
 
 def check_step_settings(campaign: Campaign) -> None:
