@@ -106,4 +106,4 @@ def test_step_settings_are_linksims_own_classes_and_bad_ones_give_one_line():
         steps.montecarlo_settings({"trials": "many"})
     assert str(err.value) == "trials: Input should be a valid integer, unable to parse string as an integer"
     with pytest.raises(ValueError, match="^\\[flight\\] settings: speedup must be a finite number > 0"):
-        steps.run_flight({}, {"speedup": 0}, seed=1)
+        steps.run_step("flight", {}, {"speedup": 0}, seed=1)

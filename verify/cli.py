@@ -8,6 +8,7 @@ some verdict is not PASS), 2 bad input, 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from datetime import datetime
@@ -139,10 +140,8 @@ def _cmd_campaign(args) -> int:
     print(f"{c['done']} done, {c['failed']} failed to execute, {c['pending'] + c['running']} unfinished "
           f"({outcome.ran} run now); store: {output / 'campaign.sqlite'}")
     if outcome.report:
-        doc_path = outcome.report["html"]
-        overall = _overall_line(outcome.report["json"])
-        print(f"verdicts: {overall}")
-        print(f"report: {doc_path}")
+        print(f"verdicts: {_overall_line(outcome.report['json'])}")
+        print(f"report: {outcome.report['html']}")
     return campaign_exit_code(c, outcome.report["json"] if outcome.report else None, args.strict)
 
 
@@ -175,18 +174,13 @@ def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
 
 
 def _overall_line(json_path: Path) -> str:
-    import json
-
-    doc = json.loads(Path(json_path).read_text())
-    o = doc["overall"]
+    o = json.loads(Path(json_path).read_text())["overall"]
     return f"{o['PASS']} run(s) PASS, {o['FAIL']} FAIL, {o['INCONCLUSIVE']} INCONCLUSIVE"
 
 
 def _all_pass(json_path: Path) -> bool:
-    import json
-
-    doc = json.loads(Path(json_path).read_text())
-    return all(r["FAIL"] == 0 and r["INCONCLUSIVE"] == 0 for r in doc["verdict_table"])
+    rows = json.loads(Path(json_path).read_text())["verdict_table"]
+    return all(r["FAIL"] == 0 and r["INCONCLUSIVE"] == 0 for r in rows)
 
 
 def _cmd_report(args) -> int:

@@ -15,7 +15,7 @@ import sqlite3
 from contextlib import closing, contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterable, Iterator
 
 from verify.campaign.model import Campaign, RunSpec
 
@@ -227,13 +227,10 @@ class CampaignStore:
 
     def record_result(self, record: dict) -> None:
         """Store a finished run (``done`` or ``failed``) in one transaction."""
-        status = record.get("status")
-        if status not in ("done", "failed"):
-            raise StoreError(f"run {record.get('run_id', '?')[:12]}: cannot store status {status!r}")
         values = {col: _dumps(record.get(col)) for col in JSON_COLUMNS if col not in ("point", "spec")}
         values.update({"plan_hash": record.get("plan_hash"), "overall": record.get("overall"),
                        "failed_step": record.get("failed_step"), "error": record.get("error"),
-                       "traceback": record.get("traceback"), "status": status, "finished_at": utc_now()})
+                       "traceback": record.get("traceback"), "status": record["status"], "finished_at": utc_now()})
         assignments = ", ".join(f"{col} = ?" for col in values)
         with self._tx() as conn:
             cur = conn.execute(f"UPDATE runs SET {assignments} WHERE run_id = ? AND status != 'done'",
@@ -244,13 +241,18 @@ class CampaignStore:
     def counts(self) -> dict[str, int]:
         out = dict.fromkeys(STATUSES, 0)
         with closing(self.conn.execute("SELECT status, COUNT(*) AS n FROM runs GROUP BY status")) as cur:
-            for row in cur:
-                out[row["status"]] = row["n"]
+            out.update((row["status"], row["n"]) for row in cur)
         return out
 
-    def rows(self) -> Iterator[dict]:
-        """Every run as a dict with JSON columns decoded, in campaign order."""
-        with closing(self.conn.execute("SELECT * FROM runs ORDER BY idx")) as cur:
+    def rows(self, statuses: Iterable[str] | None = None) -> Iterator[dict]:
+        """Every run (or those with one of ``statuses``) as a dict with JSON columns decoded, in
+        campaign order."""
+        sql = "SELECT * FROM runs"
+        args: tuple = ()
+        if statuses is not None:
+            args = tuple(statuses)
+            sql += f" WHERE status IN ({','.join('?' * len(args))})"
+        with closing(self.conn.execute(sql + " ORDER BY idx", args)) as cur:
             for row in cur:
                 out = dict(row)
                 for col in JSON_COLUMNS:

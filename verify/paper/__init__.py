@@ -1,13 +1,8 @@
 """The paper's Figs. 2-8 regenerated with Prop, Ben1 and Ben2, and its qualitative claims tested.
 
-``python -m verify paper [-o reports/paper]`` (:func:`reproduce_paper`). Modules:
-
-- :mod:`.sweeps` — the figures' scenario points, their solves, the results keyed by point;
-- :mod:`.claims` — the registry of the paper's claims (:data:`~.claims.CLAIMS`), the trend
-  tests they use, and the solver's consistency checks;
-- :mod:`.figures` — every figure of the paper and the CSV data behind it;
-- :mod:`.readme` — the reproduction's ``README.md``;
-- :mod:`.reproduce` — the whole chain.
+``python -m verify paper [-o reports/paper]`` (:func:`reproduce_paper`): the figures' points
+(:mod:`.sweeps`), the claims (:mod:`.claims`), the figures (:mod:`.figures`), the README
+(:mod:`.readme`) and the whole chain (:mod:`.reproduce`).
 """
 
 from verify.paper.claims import evaluate_claims

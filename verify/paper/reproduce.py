@@ -15,12 +15,13 @@ import numpy as np
 from foundation.io import write_json_atomic, write_text_atomic
 from planner.model import average_rate_lower_bound
 from planner.scenario import ScenarioError, build_scenario
+from verify.campaign.model import CampaignError
 from verify.paper.claims import consistency_checks, evaluate_claims
 from verify.paper.figures import write_figures
 from verify.paper.readme import readme_markdown
 from verify.paper.warm import warm_start_sweeps
 from verify.paper.sweeps import (CONVERGENCE_T, PAPER_OVERRIDES, SCHEMES, SWEEPS, Results, Sweep, paper_points,
-                                 rec_point, run_specs, solve_points)
+                                 rec_point, solve_points)
 
 
 def rate_bottleneck(plan_doc: dict) -> str:
@@ -46,8 +47,6 @@ def _base_scenario(overrides: Sequence[str]) -> dict:
     try:
         return build_scenario(None, (*PAPER_OVERRIDES, *overrides)).to_dict()
     except ScenarioError as err:
-        from verify.campaign.model import CampaignError
-
         raise CampaignError(str(err)) from None
 
 
@@ -62,10 +61,9 @@ def reproduce_paper(output: Path, workers: int | None = None, executor: str = "l
 
     base = _base_scenario(overrides)
     points = paper_points(base, sweeps, convergence_T)
-    specs = run_specs(base, points)
-    echo(f"paper: {len(points)} scenario points x {len(SCHEMES)} schemes = {len(specs)} solves")
+    echo(f"paper: {len(points)} scenario points x {len(SCHEMES)} schemes = {len(points) * len(SCHEMES)} solves")
     t0 = time.perf_counter()
-    records = solve_points(specs, workers, executor, scheduler, progress)
+    specs, records = solve_points(base, points, workers, executor, scheduler, progress)
     warmed = warm_start_sweeps(records, specs, base, sweeps, echo)
     wall = time.perf_counter() - t0
 

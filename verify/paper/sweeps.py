@@ -73,22 +73,19 @@ def paper_points(base: dict[str, Any], sweeps: Sequence[Sweep] = SWEEPS,
     return points
 
 
-def run_specs(base: dict[str, Any], points: dict[str, dict[str, float]]) -> list[dict]:
-    """One planner-only campaign run per point and scheme."""
-    return sweep_specs("paper", base, [({"point": name, **changes}, changes) for name, changes in points.items()],
-                       SCHEMES)
-
-
 def rec_point(rec: dict) -> str:
     """The point name of a run record."""
     return rec["point"]["point"]
 
 
-def solve_points(specs: list[dict], workers: int | None, executor: str, scheduler: str | None,
-                 progress: bool) -> dict[tuple[str, str], dict]:
-    """Solve every run through the campaign executor; records keyed by (point name, scheme)."""
+def solve_points(base: dict[str, Any], points: dict[str, dict[str, float]], workers: int | None, executor: str,
+                 scheduler: str | None, progress: bool) -> tuple[list[dict], dict[tuple[str, str], dict]]:
+    """One planner-only campaign run per point and scheme, solved through the campaign executor:
+    the runs, and their records keyed by (point name, scheme)."""
+    specs = sweep_specs("paper", base, [({"point": name, **changes}, changes) for name, changes in points.items()],
+                        SCHEMES)
     records = solve_sweep(specs, "paper", workers, executor, scheduler, progress)
-    return {(rec_point(rec), rec["scheme"]): rec for rec in records}
+    return specs, {(rec_point(rec), rec["scheme"]): rec for rec in records}
 
 
 class Results:

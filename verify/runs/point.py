@@ -79,8 +79,7 @@ def _planned(spec: RunSpec, log: _StepLog, record: dict[str, Any]) -> Plan:
             from planner.design import Design
 
             warm = Design(**{k: spec.warm_start[k] for k in ("alpha", "waypoints", "P_S", "P_R")})
-        plan = problem.solve(spec.scheme, SolveOptions(**spec.planner), warm_start=warm)
-    return plan
+        return problem.solve(spec.scheme, SolveOptions(**spec.planner), warm_start=warm)
 
 
 def _new_record(spec: RunSpec) -> dict[str, Any]:
@@ -106,12 +105,10 @@ def _run_steps(spec: RunSpec, record: dict[str, Any], log: _StepLog) -> None:
     with log.step("planner_checks"):
         checks = plan_checks(plan, doc)
         record["planner_checks"] = {"checks": checks, "overall": worst(c["verdict"] for c in checks)}
-    if spec.montecarlo is not None:
-        with log.step("montecarlo"):
-            record["montecarlo"] = steps.run_montecarlo(doc, spec.montecarlo, spec.seed)
-    if spec.flight is not None:
-        with log.step("flight"):
-            record["flight"] = steps.run_flight(doc, spec.flight, spec.seed)
+    for step in steps.STEPS:  # the Monte-Carlo check, then the flight
+        if getattr(spec, step) is not None:
+            with log.step(step):
+                record[step] = steps.run_step(step, doc, getattr(spec, step), spec.seed)
 
 
 def run_point(spec: RunSpec | dict) -> dict[str, Any]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import shlex
 import sys
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -137,7 +138,7 @@ def _run_locked(campaign: Campaign, options: RunnerOptions, echo: Callable[[str]
         if resumed:
             c = store.counts()
             echo(f"resuming {options.output_dir}: {c['done']} done, {c['failed']} failed, {len(todo)} to run")
-        try:
+        with executor if executor is not None else nullcontext():  # Ctrl-C aborts it, else it closes
             if not resumed:
                 store.initialize(campaign, runs)
                 write_text_atomic(Path(options.output_dir) / MARKER_NAME,
@@ -148,14 +149,6 @@ def _run_locked(campaign: Campaign, options: RunnerOptions, echo: Callable[[str]
             if executor is not None:
                 ran = _execute(store, executor, todo, len(runs), campaign.name, options)
             store.finish_session(session)
-        except KeyboardInterrupt:
-            if executor is not None:
-                executor.abort()
-                executor = None
-            raise
-        finally:
-            if executor is not None:
-                executor.close()
         counts = store.counts()
     report = None
     if options.report:

@@ -47,8 +47,15 @@ def check_step_settings(campaign: Campaign) -> None:
             raise CampaignError(f"{campaign.source}: {where} {err}") from None
 
 
-def _run_step(what: str, build, produce, producer: str, plan_doc: dict, settings: Mapping[str, Any],
-              seed: int) -> dict:
+#: Each step: its settings builder, the function it runs, and that function's name in errors.
+STEPS = {"montecarlo": (montecarlo_settings, check_plan, "linksim.montecarlo.check_plan"),
+         "flight": (flight_settings, fly_plan, "linksim.flight.session.fly_plan")}
+
+
+def run_step(what: str, plan_doc: dict, settings: Mapping[str, Any], seed: int) -> dict:
+    """The Monte-Carlo check (``what`` = "montecarlo") or the mock flight ("flight") of a plan
+    document with one run's settings and seed (:data:`STEPS`)."""
+    build, produce, producer = STEPS[what]
     try:
         checked = build(settings, seed)
     except ValueError as err:
@@ -58,17 +65,6 @@ def _run_step(what: str, build, produce, producer: str, plan_doc: dict, settings
     if problem:
         raise ValueError(f"{what}: {producer}() returned a malformed result: {problem}")
     return doc
-
-
-def run_montecarlo(plan_doc: dict, settings: Mapping[str, Any], seed: int) -> dict:
-    """Monte-Carlo check of a plan document (``linksim.montecarlo.check_plan``)."""
-    return _run_step("montecarlo", montecarlo_settings, check_plan, "linksim.montecarlo.check_plan",
-                     plan_doc, settings, seed)
-
-
-def run_flight(plan_doc: dict, settings: Mapping[str, Any], seed: int) -> dict:
-    """Mock flight of a plan document (``linksim.flight.session.fly_plan``)."""
-    return _run_step("flight", flight_settings, fly_plan, "linksim.flight.session.fly_plan", plan_doc, settings, seed)
 
 
 def result_problem(doc: Any) -> str | None:

@@ -79,8 +79,7 @@ class LocalExecutor(Executor):
         return self.pool.submit(fn, arg)
 
     def wait_any(self, futures, timeout=None):
-        done, not_done = cf.wait(list(futures), timeout=timeout, return_when=cf.FIRST_COMPLETED)
-        return set(done), set(not_done)
+        return cf.wait(list(futures), timeout=timeout, return_when=cf.FIRST_COMPLETED)
 
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
@@ -130,10 +129,9 @@ class DaskExecutor(Executor):
 
         futures = list(futures)
         try:
-            done, not_done = wait(futures, timeout=timeout, return_when="FIRST_COMPLETED")
+            return wait(futures, timeout=timeout, return_when="FIRST_COMPLETED")
         except TimeoutError:
             return set(), set(futures)
-        return set(done), set(not_done)
 
     def close(self) -> None:
         self.client.close()
