@@ -21,9 +21,9 @@ from foundation.processes import too_many_workers
 from foundation.stats import DEFAULT_CONFIDENCE
 from planner.plan import PlanError
 from verify.campaign.model import MAX_RUNS, CampaignError
-from verify.campaign.parsing import default_campaign_text, load_campaign
+from verify.campaign.parsing import campaign_from_text, default_campaign_text, load_campaign
 from verify.runs.workers import EXECUTORS, ExecutorError
-from verify.store import StoreError
+from verify.store import CampaignStore, StoreError
 
 
 #: ``--set`` of the sweeps over the base scenario.
@@ -165,9 +165,6 @@ def _check_local_workers(args) -> None:
 
 def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
     """The campaign a store was created from (``--resume -o DIR`` without a campaign file)."""
-    from verify.campaign.parsing import campaign_from_text
-    from verify.store import CampaignStore
-
     with CampaignStore.open_dir(directory, must_exist=True) as store:
         meta = store.meta()
     return campaign_from_text(meta["campaign_text"], meta.get("campaign_source", str(directory)), max_runs)

@@ -42,12 +42,9 @@ def solve_sweep(specs: list[dict], desc: str, workers: int | None = None, execut
     from verify.runs.workers import make_executor
 
     records: list[dict] = []
-    bar = tqdm(total=len(specs), unit="solve", desc=desc, disable=not progress, dynamic_ncols=True)
-    try:
-        with make_executor(executor, workers, scheduler) as pool:
-            execute_specs(specs, pool, on_result=records.append, bar=bar)
-    finally:
-        bar.close()
+    with (tqdm(total=len(specs), unit="solve", desc=desc, disable=not progress, dynamic_ncols=True) as bar,
+          make_executor(executor, workers, scheduler) as pool):
+        execute_specs(specs, pool, on_result=records.append, bar=bar)
     return records
 
 

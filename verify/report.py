@@ -68,13 +68,6 @@ def stored_run(store: Path, row: dict):
     raise StoreError(f"{where}: {problem}: the store is corrupt")
 
 
-def checked_summary(store: Path, row: dict) -> dict:
-    """The report's summary of a stored run, whose fields are read as a campaign writes them
-    (else :class:`StoreError`, see :func:`stored_run`)."""
-    with stored_run(store, row):
-        return _run_summary(row)
-
-
 def _margin_rank(check: dict) -> tuple:
     margin = check.get("margin")
     return (VERDICT_ORDER[check["verdict"]], math.inf if margin is None else margin)
@@ -171,11 +164,13 @@ def _provenance(meta: dict, sessions: list[dict], rows: list[dict]) -> dict:
 
 def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
     """The report document of a campaign directory, and the store rows it was built from."""
-    directory = Path(directory)
     with CampaignStore.open_dir(directory, must_exist=True) as store:
         meta = store.meta()
         rows = list(store.rows())
-        runs = [checked_summary(store.path, row) for row in rows]  # refuses a corrupt row first
+        runs = []
+        for row in rows:  # a corrupt row is refused first
+            with stored_run(store.path, row):
+                runs.append(_run_summary(row))
         sessions = store.sessions()
         counts = store.counts()
     verdict_table, worst_list = _verdict_tables(rows)
@@ -307,9 +302,7 @@ def render_markdown(doc: dict) -> str:
         lines.append(f"| {r['label']} | {criterion} | {margin} | {cse} | {rel} | {trials} | {decided} | "
                      f"{r['overall'] or '—'} |")
     if doc["failures"]:
-        lines += ["", "## Failed runs", ""]
-        for f in doc["failures"]:
-            lines.append(f"- `{f['label']}`: {f['error']}")
+        lines += ["", "## Failed runs", "", *(f"- `{f['label']}`: {f['error']}" for f in doc["failures"])]
     prov = doc["provenance"]
     lines += ["", "## Provenance", ""]
     for s in prov["sessions"]:
@@ -321,8 +314,7 @@ def render_markdown(doc: dict) -> str:
     lines.append(f"- machine {m.get('hostname')} ({m.get('platform')}, {m.get('cpu_count')} CPUs)")
     lines.append(f"- seeds {prov['seeds']}")
     lines.append("- versions " + ", ".join(f"{k} {v}" for k, v in prov.get("versions", {}).items()))
-    lines.append("")
-    lines.append("Full detail with figures: `report.html`; data: `report.json`.")
+    lines += ["", "Full detail with figures: `report.html`; data: `report.json`."]
     return "\n".join(lines) + "\n"
 
 

@@ -14,13 +14,11 @@ from foundation.verdicts import SEVERITY, combine
 #: Verdicts from the most to the least severe, as the report orders them.
 VERDICT_ORDER = {str(v): i for i, v in enumerate(SEVERITY)}
 
-SOURCES = ("planner", "montecarlo", "flight")
+#: The sources of checks, in report order, and how the report names them.
 SOURCE_LABELS = {"planner": "plan re-check", "montecarlo": "Monte Carlo", "flight": "mock flight"}
+SOURCES = tuple(SOURCE_LABELS)
 
-#: Report order of requirements; anything else follows alphabetically.
-REQUIREMENT_ORDER = ("covertness", "covert_outage", "dep_claim", "rate_R1", "rate_R2", "rate_avg", "secrecy",
-                     "speed", "endpoint", "power", "energy", "tracking", "timing", "geofence", "plan_integrity",
-                     "design")
+#: The requirements in report order (anything else follows alphabetically), and their labels.
 REQUIREMENT_LABELS = {
     "covertness": "covertness DEP >= 1-ε",
     "covert_outage": "per-block covert outage <= δ",
@@ -39,6 +37,7 @@ REQUIREMENT_LABELS = {
     "plan_integrity": "plan integrity (claims = design)",
     "design": "design well-formed",
 }
+REQUIREMENT_ORDER = tuple(REQUIREMENT_LABELS)
 
 
 def worst(verdicts: Iterable[str]) -> str | None:

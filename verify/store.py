@@ -120,9 +120,8 @@ class CampaignStore:
             raise StoreError(f"{self.path}: cannot open the campaign store ({err})") from None
         try:
             self.conn.row_factory = sqlite3.Row
-            self.conn.execute("PRAGMA journal_mode=WAL")
-            self.conn.execute("PRAGMA synchronous=FULL")
-            self.conn.execute("PRAGMA foreign_keys=ON")
+            for pragma in ("journal_mode=WAL", "synchronous=FULL", "foreign_keys=ON"):
+                self.conn.execute(f"PRAGMA {pragma}")
             self.conn.execute("SELECT count(*) FROM sqlite_master").fetchone()  # reads the header
         except sqlite3.DatabaseError as err:
             self.conn.close()
@@ -179,9 +178,6 @@ class CampaignStore:
                 return {row["key"]: row["value"] for row in cur}
         except sqlite3.OperationalError:
             return {}
-
-    def has_campaign(self) -> bool:
-        return "campaign_hash" in self.meta()
 
     def initialize(self, campaign: Campaign, runs: list[RunSpec]) -> None:
         """Create the tables and one ``pending`` row per run, all in one transaction."""

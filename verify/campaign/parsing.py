@@ -104,8 +104,8 @@ def _check_scenario_value(source: str, where: str, base: Mapping[str, Any], key:
         _check_scenario(values, f"{source}: {where}")
 
 
-def _expect(source: str, where: str, value: Any, kind: type | tuple, what: str) -> Any:
-    if isinstance(value, bool) and bool not in (kind if isinstance(kind, tuple) else (kind,)):
+def _expect(source: str, where: str, value: Any, kind: type, what: str) -> Any:
+    if isinstance(value, bool) and kind is not bool:
         raise CampaignError(f"{source}: {where}: expected {what}, got {_kind(value)}")
     if not isinstance(value, kind):
         raise CampaignError(f"{source}: {where}: expected {what}, got {_kind(value)} {value!r}")
@@ -119,9 +119,7 @@ def _unknown(source: str, where: str, table: Mapping, known) -> None:
 
 
 def _enabled(source: str, where: str, table: Mapping) -> bool:
-    enabled = table.get("enabled", True)
-    _expect(source, f"{where} enabled", enabled, bool, "true or false")
-    return enabled
+    return _expect(source, f"{where} enabled", table.get("enabled", True), bool, "true or false")
 
 
 # ---------------------------------------------------------------------------------- parsing
@@ -218,9 +216,7 @@ def _parse_flight(source: str, table: Any, schemes: tuple[str, ...]) -> tuple[di
 
 def _parse_flight_ready(source: str, where: str, table: Mapping[str, Any]) -> dict[str, Any] | None:
     """A variant's ``flight_ready``: true (calm air) or a table {gust = S}; None when absent or false."""
-    if "flight_ready" not in table:
-        return None
-    value = table["flight_ready"]
+    value = table.get("flight_ready", False)
     if value is False:
         return None
     if value is True:

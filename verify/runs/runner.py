@@ -87,7 +87,7 @@ def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[Cam
     out = Path(options.output_dir)
     store = CampaignStore.open_dir(out)
     try:
-        if store.has_campaign():
+        if "campaign_hash" in store.meta():
             if not options.resume:
                 raise StoreError(f"{out}: already holds a campaign store; pass --resume to continue it "
                                  f"or choose another output directory with -o")
@@ -217,13 +217,10 @@ def _signed(record: dict, sign_key: bytes | None) -> dict:
 def _execute(store: CampaignStore, executor: Executor, todo: list[dict], total: int, name: str,
              options: RunnerOptions) -> int:
     failed = store.counts()["failed"] if not options.retry_failed else 0
-    bar = tqdm(total=total, initial=total - len(todo), unit="run", desc=name, disable=not options.progress,
-               dynamic_ncols=True, file=sys.stderr)
-    bar.set_postfix(failed=failed)
-    try:
+    with tqdm(total=total, initial=total - len(todo), unit="run", desc=name, disable=not options.progress,
+              dynamic_ncols=True, file=sys.stderr) as bar:
+        bar.set_postfix(failed=failed)
         return execute_specs(todo, executor, on_result=lambda record: store.record_result(
                                  _signed(record, options.sign_key)),
                              on_submit=lambda spec: store.mark_running(spec["run_id"]), bar=bar,
                              failed_before=failed)
-    finally:
-        bar.close()

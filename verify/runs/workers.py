@@ -23,8 +23,7 @@ SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_N
 
 def single_thread_environment() -> None:
     """Set the one-thread BLAS/OpenMP variables (inherited by processes started afterwards)."""
-    for key, value in SINGLE_THREAD_ENV.items():
-        os.environ[key] = value
+    os.environ.update(SINGLE_THREAD_ENV)
 
 
 def execute_run(spec: dict) -> dict:
@@ -94,10 +93,8 @@ class DaskExecutor(Executor):
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None):
         single_thread_environment()
-        try:
-            from distributed import Client, LocalCluster
-        except ImportError as err:  # pragma: no cover - dask is a declared dependency
-            raise ExecutorError(f"--executor dask needs dask[distributed] ({err})") from None
+        from distributed import Client, LocalCluster
+
         self.cluster = None
         try:
             if scheduler:
