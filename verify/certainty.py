@@ -44,14 +44,11 @@ def certainty_figure(rows: list[dict], certified_margin: float | None,
     for scheme in SCHEMES:
         style = {"color": plan_figures.SCHEME_COLORS[scheme], "marker": "o",
                  "label": plan_figures.SCHEME_LABELS[scheme]}
-        mean = sorted((r["covert_margin"], r["cse"]) for r in rows
-                      if r["scheme"] == scheme and r["criterion"] == "mean" and r["cse"] is not None)
-        outage = sorted((r["outage_max"], r["cse"]) for r in rows
-                        if r["scheme"] == scheme and r["criterion"] == "outage" and r["cse"] is not None)
-        if mean:
-            ax_m.plot(*zip(*mean), **style)
-        if outage:
-            ax_d.plot(*zip(*outage), **style)
+        for ax, criterion, key in ((ax_m, "mean", "covert_margin"), (ax_d, "outage", "outage_max")):
+            curve = sorted((r[key], r["cse"]) for r in rows
+                           if r["scheme"] == scheme and r["criterion"] == criterion and r["cse"] is not None)
+            if curve:
+                ax.plot(*zip(*curve), **style)
     if certified_margin is not None:
         n, c = CERTIFY_CHECK
         ax_m.axvline(certified_margin, color="gray", linestyle="--", linewidth=1.0,
