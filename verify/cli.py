@@ -8,6 +8,7 @@ some verdict is not PASS), 2 bad input, 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from datetime import datetime
@@ -20,9 +21,9 @@ from foundation.processes import too_many_workers
 from foundation.stats import DEFAULT_CONFIDENCE
 from planner.plan import PlanError
 from verify.campaign.model import MAX_RUNS, CampaignError
-from verify.campaign.parsing import default_campaign_text, load_campaign
+from verify.campaign.parsing import campaign_from_text, default_campaign_text, load_campaign
 from verify.runs.workers import EXECUTORS, ExecutorError
-from verify.store import StoreError
+from verify.store import CampaignStore, StoreError
 
 
 #: ``--set`` of the sweeps over the base scenario.
@@ -139,10 +140,8 @@ def _cmd_campaign(args) -> int:
     print(f"{c['done']} done, {c['failed']} failed to execute, {c['pending'] + c['running']} unfinished "
           f"({outcome.ran} run now); store: {output / 'campaign.sqlite'}")
     if outcome.report:
-        doc_path = outcome.report["html"]
-        overall = _overall_line(outcome.report["json"])
-        print(f"verdicts: {overall}")
-        print(f"report: {doc_path}")
+        print(f"verdicts: {_overall_line(outcome.report['json'])}")
+        print(f"report: {outcome.report['html']}")
     return campaign_exit_code(c, outcome.report["json"] if outcome.report else None, args.strict)
 
 
@@ -166,27 +165,19 @@ def _check_local_workers(args) -> None:
 
 def stored_campaign(directory: Path, max_runs: int = MAX_RUNS):
     """The campaign a store was created from (``--resume -o DIR`` without a campaign file)."""
-    from verify.campaign.parsing import campaign_from_text
-    from verify.store import CampaignStore
-
     with CampaignStore.open_dir(directory, must_exist=True) as store:
         meta = store.meta()
     return campaign_from_text(meta["campaign_text"], meta.get("campaign_source", str(directory)), max_runs)
 
 
 def _overall_line(json_path: Path) -> str:
-    import json
-
-    doc = json.loads(Path(json_path).read_text())
-    o = doc["overall"]
+    o = json.loads(Path(json_path).read_text())["overall"]
     return f"{o['PASS']} run(s) PASS, {o['FAIL']} FAIL, {o['INCONCLUSIVE']} INCONCLUSIVE"
 
 
 def _all_pass(json_path: Path) -> bool:
-    import json
-
-    doc = json.loads(Path(json_path).read_text())
-    return all(r["FAIL"] == 0 and r["INCONCLUSIVE"] == 0 for r in doc["verdict_table"])
+    rows = json.loads(Path(json_path).read_text())["verdict_table"]
+    return all(r["FAIL"] == 0 and r["INCONCLUSIVE"] == 0 for r in rows)
 
 
 def _cmd_report(args) -> int:

@@ -68,13 +68,6 @@ def stored_run(store: Path, row: dict):
     raise StoreError(f"{where}: {problem}: the store is corrupt")
 
 
-def checked_summary(store: Path, row: dict) -> dict:
-    """The report's summary of a stored run, whose fields are read as a campaign writes them
-    (else :class:`StoreError`, see :func:`stored_run`)."""
-    with stored_run(store, row):
-        return _run_summary(row)
-
-
 def _margin_rank(check: dict) -> tuple:
     margin = check.get("margin")
     return (VERDICT_ORDER[check["verdict"]], math.inf if margin is None else margin)
@@ -139,9 +132,8 @@ def _verdict_tables(rows: list[dict]) -> tuple[list[dict], list[dict]]:
     for key in sorted(table, key=row_sort_key):
         source, req, warden = parse_row_key(key)
         entry = table[key]
-        checked = entry["PASS"] + entry["FAIL"] + entry["INCONCLUSIVE"]
         verdict_table.append({"row": key, "label": row_label(key), "source": source, "requirement": req,
-                              "warden": warden, **entry, "not_checked": len(rows) - checked})
+                              "warden": warden, **entry, "not_checked": len(rows) - sum(entry.values())})
     worst_list = []
     for key in sorted(worst_cases, key=row_sort_key):
         check, row = worst_cases[key]["check"], worst_cases[key]["row"]
@@ -172,11 +164,13 @@ def _provenance(meta: dict, sessions: list[dict], rows: list[dict]) -> dict:
 
 def build_report(directory: str | Path) -> tuple[dict, list[dict]]:
     """The report document of a campaign directory, and the store rows it was built from."""
-    directory = Path(directory)
     with CampaignStore.open_dir(directory, must_exist=True) as store:
         meta = store.meta()
         rows = list(store.rows())
-        runs = [checked_summary(store.path, row) for row in rows]  # refuses a corrupt row first
+        runs = []
+        for row in rows:  # a corrupt row is refused first
+            with stored_run(store.path, row):
+                runs.append(_run_summary(row))
         sessions = store.sessions()
         counts = store.counts()
     verdict_table, worst_list = _verdict_tables(rows)
@@ -214,32 +208,18 @@ def _detail_rows(rows: list[dict], limit: int) -> list[dict]:
 
 
 def _flown_track(flight: dict | None):
-    """A flown (x, y) track in m from a flight document, if it carries one."""
-    if not flight:
-        return None
-    slots = flight.get("slots")
+    """The flown (x, y) track in m of a flight document's slots, if it has them."""
+    slots = (flight or {}).get("slots")
     if isinstance(slots, list) and slots and all(isinstance(e, dict) and isinstance(e.get("flown_xyz"), list)
                                                  for e in slots):
         return [(e["flown_xyz"][0], e["flown_xyz"][1]) for e in slots]
-    for key in ("track", "flown", "positions", "telemetry"):
-        value = flight.get(key)
-        if isinstance(value, dict):
-            xs, ys = value.get("x"), value.get("y")
-            if isinstance(xs, list) and isinstance(ys, list) and len(xs) == len(ys):
-                return list(zip(xs, ys))
-        if isinstance(value, list) and value and isinstance(value[0], (list, tuple)) and len(value[0]) >= 2:
-            return [(p[0], p[1]) for p in value]
-        if isinstance(value, list) and value and isinstance(value[0], dict) and {"x", "y"} <= set(value[0]):
-            return [(p["x"], p["y"]) for p in value]
     return None
 
 
 def _empirical_dep(check_doc: dict | None) -> dict[str, dict[str, list[float]]]:
     """Per-slot Monte-Carlo DEP estimates (with interval) of each covertness check, keyed by warden."""
     out: dict[str, dict[str, list[float]]] = {}
-    if not check_doc:
-        return out
-    for check in check_doc.get("checks", []):
+    for check in (check_doc or {}).get("checks", []):
         slots = check.get("slots")
         if check.get("requirement") != "covertness" or not isinstance(slots, list) or not slots:
             continue
@@ -256,25 +236,18 @@ def _empirical_dep(check_doc: dict | None) -> dict[str, dict[str, list[float]]]:
 def _run_detail(row: dict) -> dict:
     plan = row["plan"]
     checks = [{"source": key.split(":", 1)[0], **c} for key, c in run_checks(row)]
-    figs = {
-        "trajectory": plan_figures.to_data_uri(plan_figures.trajectory_figure(plan, _flown_track(row.get("flight")))),
-        "power": plan_figures.to_data_uri(plan_figures.power_figure(plan)),
-        "convergence": plan_figures.to_data_uri(plan_figures.convergence_figure(plan)),
-        "dep_margin": plan_figures.to_data_uri(
-            plan_figures.dep_margin_figure(plan, _empirical_dep(row.get("montecarlo")))),
-    }
+    figures = {"trajectory": plan_figures.trajectory_figure(plan, _flown_track(row.get("flight"))),
+               "power": plan_figures.power_figure(plan), "convergence": plan_figures.convergence_figure(plan),
+               "dep_margin": plan_figures.dep_margin_figure(plan, _empirical_dep(row.get("montecarlo")))}
     return {"run_id": row["run_id"], "label": row["label"], "overall": row["overall"], "metrics": row["metrics"],
             "checks": sorted(checks, key=lambda c: (VERDICT_ORDER[c["verdict"]], c.get("id", ""))),
-            "figures": figs, "timings": row["timings"] or {}, "error": row["error"]}
+            "figures": {name: plan_figures.to_data_uri(fig) for name, fig in figures.items()},
+            "timings": row["timings"] or {}, "error": row["error"]}
 
 
 def _fmt_number(value: Any, digits: int = 4) -> str:
     if value is None:
         return "—"
-    if isinstance(value, bool):
-        return str(value)
-    if isinstance(value, int):
-        return str(value)
     if isinstance(value, float):
         if value == 0:
             return "0"
@@ -284,17 +257,14 @@ def _fmt_number(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
-def _environment() -> jinja2.Environment:
+def render_html(doc: dict, details: list[dict]) -> str:
+    """``report.html`` of a report document and its runs shown in detail (``templates/report.html.j2``)."""
     env = jinja2.Environment(loader=jinja2.PackageLoader("verify", "templates"),
                              autoescape=jinja2.select_autoescape(["html", "j2"]),
                              undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
     env.filters["num"] = _fmt_number
     env.filters["short"] = lambda s: (s or "")[:12]
-    return env
-
-
-def render_html(doc: dict, details: list[dict]) -> str:
-    return _environment().get_template("report.html.j2").render(report=doc, details=details)
+    return env.get_template("report.html.j2").render(report=doc, details=details)
 
 
 def render_markdown(doc: dict) -> str:
@@ -332,9 +302,7 @@ def render_markdown(doc: dict) -> str:
         lines.append(f"| {r['label']} | {criterion} | {margin} | {cse} | {rel} | {trials} | {decided} | "
                      f"{r['overall'] or '—'} |")
     if doc["failures"]:
-        lines += ["", "## Failed runs", ""]
-        for f in doc["failures"]:
-            lines.append(f"- `{f['label']}`: {f['error']}")
+        lines += ["", "## Failed runs", "", *(f"- `{f['label']}`: {f['error']}" for f in doc["failures"])]
     prov = doc["provenance"]
     lines += ["", "## Provenance", ""]
     for s in prov["sessions"]:
@@ -346,8 +314,7 @@ def render_markdown(doc: dict) -> str:
     lines.append(f"- machine {m.get('hostname')} ({m.get('platform')}, {m.get('cpu_count')} CPUs)")
     lines.append(f"- seeds {prov['seeds']}")
     lines.append("- versions " + ", ".join(f"{k} {v}" for k, v in prov.get("versions", {}).items()))
-    lines.append("")
-    lines.append("Full detail with figures: `report.html`; data: `report.json`.")
+    lines += ["", "Full detail with figures: `report.html`; data: `report.json`."]
     return "\n".join(lines) + "\n"
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-from contextlib import closing
+from contextlib import closing, contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Iterable, Iterator
@@ -89,6 +89,18 @@ class StoreError(ValueError):
     """The output directory's store cannot be used as asked; ``str(err)`` is one line."""
 
 
+def campaign_directory(directory: Path) -> Path:
+    """``directory``, created if missing (a file there, or one that cannot be made, raises
+    :class:`StoreError`)."""
+    if directory.exists() and not directory.is_dir():
+        raise StoreError(f"{directory}: exists and is not a directory")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise StoreError(f"{directory}: cannot create the campaign directory ({err.strerror or err})") from None
+    return directory
+
+
 def utc_now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
 
@@ -108,9 +120,8 @@ class CampaignStore:
             raise StoreError(f"{self.path}: cannot open the campaign store ({err})") from None
         try:
             self.conn.row_factory = sqlite3.Row
-            self.conn.execute("PRAGMA journal_mode=WAL")
-            self.conn.execute("PRAGMA synchronous=FULL")
-            self.conn.execute("PRAGMA foreign_keys=ON")
+            for pragma in ("journal_mode=WAL", "synchronous=FULL", "foreign_keys=ON"):
+                self.conn.execute(f"PRAGMA {pragma}")
             self.conn.execute("SELECT count(*) FROM sqlite_master").fetchone()  # reads the header
         except sqlite3.DatabaseError as err:
             self.conn.close()
@@ -123,16 +134,11 @@ class CampaignStore:
         path = directory / STORE_NAME
         if must_exist and not path.is_file():
             raise StoreError(f"{directory}: no campaign store ({STORE_NAME}) in this directory")
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise StoreError(f"{directory}: cannot create the campaign directory ({err.strerror or err})") from None
-        store = cls(path)
-        if must_exist and store.meta().get("format") != STORE_FORMAT:
-            store.close()
-            raise StoreError(f"{path}: not a covert-relay campaign store")
+        store = cls(campaign_directory(directory) / STORE_NAME)
         if must_exist:
             try:
+                if store.meta().get("format") != STORE_FORMAT:
+                    raise StoreError(f"{path}: not a covert-relay campaign store")
                 store.check_tables()
             except StoreError:
                 store.close()
@@ -154,20 +160,16 @@ class CampaignStore:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _tx(self):
+    @contextmanager
+    def _tx(self) -> Iterator[sqlite3.Connection]:
         """A write transaction (BEGIN IMMEDIATE ... COMMIT, ROLLBACK on error)."""
-        store = self
-
-        class _Tx:
-            def __enter__(self):
-                store.conn.execute("BEGIN IMMEDIATE")
-                return store.conn
-
-            def __exit__(self, exc_type, exc, tb):
-                store.conn.execute("ROLLBACK" if exc_type else "COMMIT")
-                return False
-
-        return _Tx()
+        self.conn.execute("BEGIN IMMEDIATE")
+        try:
+            yield self.conn
+        except BaseException:
+            self.conn.execute("ROLLBACK")
+            raise
+        self.conn.execute("COMMIT")
 
     # ------------------------------------------------------------------ campaign
     def meta(self) -> dict[str, str]:
@@ -176,9 +178,6 @@ class CampaignStore:
                 return {row["key"]: row["value"] for row in cur}
         except sqlite3.OperationalError:
             return {}
-
-    def has_campaign(self) -> bool:
-        return "campaign_hash" in self.meta()
 
     def initialize(self, campaign: Campaign, runs: list[RunSpec]) -> None:
         """Create the tables and one ``pending`` row per run, all in one transaction."""
@@ -224,13 +223,10 @@ class CampaignStore:
 
     def record_result(self, record: dict) -> None:
         """Store a finished run (``done`` or ``failed``) in one transaction."""
-        status = record.get("status")
-        if status not in ("done", "failed"):
-            raise StoreError(f"run {record.get('run_id', '?')[:12]}: cannot store status {status!r}")
         values = {col: _dumps(record.get(col)) for col in JSON_COLUMNS if col not in ("point", "spec")}
         values.update({"plan_hash": record.get("plan_hash"), "overall": record.get("overall"),
                        "failed_step": record.get("failed_step"), "error": record.get("error"),
-                       "traceback": record.get("traceback"), "status": status, "finished_at": utc_now()})
+                       "traceback": record.get("traceback"), "status": record["status"], "finished_at": utc_now()})
         assignments = ", ".join(f"{col} = ?" for col in values)
         with self._tx() as conn:
             cur = conn.execute(f"UPDATE runs SET {assignments} WHERE run_id = ? AND status != 'done'",
@@ -241,18 +237,17 @@ class CampaignStore:
     def counts(self) -> dict[str, int]:
         out = dict.fromkeys(STATUSES, 0)
         with closing(self.conn.execute("SELECT status, COUNT(*) AS n FROM runs GROUP BY status")) as cur:
-            for row in cur:
-                out[row["status"]] = row["n"]
+            out.update((row["status"], row["n"]) for row in cur)
         return out
 
     def rows(self, statuses: Iterable[str] | None = None) -> Iterator[dict]:
-        """Every run as a dict with JSON columns decoded, in campaign order."""
+        """Every run (or those with one of ``statuses``) as a dict with JSON columns decoded, in
+        campaign order."""
         sql = "SELECT * FROM runs"
         args: tuple = ()
         if statuses is not None:
-            statuses = tuple(statuses)
-            sql += f" WHERE status IN ({','.join('?' * len(statuses))})"
-            args = statuses
+            args = tuple(statuses)
+            sql += f" WHERE status IN ({','.join('?' * len(args))})"
         with closing(self.conn.execute(sql + " ORDER BY idx", args)) as cur:
             for row in cur:
                 out = dict(row)
@@ -301,12 +296,10 @@ class CampaignStore:
 
     def sessions(self) -> list[dict]:
         with closing(self.conn.execute("SELECT * FROM sessions ORDER BY id")) as cur:
-            out = []
-            for row in cur:
-                d = dict(row)
-                d["provenance"] = self._decode(d["provenance"], f"session {d.get('id')} provenance")
-                out.append(d)
-            return out
+            sessions = [dict(row) for row in cur]
+        for session in sessions:
+            session["provenance"] = self._decode(session["provenance"], f"session {session.get('id')} provenance")
+        return sessions
 
 
 LOCK_NAME = "campaign.lock"

@@ -10,6 +10,7 @@ from __future__ import annotations
 import shlex
 import sys
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -23,7 +24,7 @@ from verify.provenance import git_commit, machine, package_versions
 from verify.runs.steps import check_step_settings
 from verify.runs.workers import Executor, ExecutorError, LocalExecutor, execute_run, make_executor
 from verify.store import (LOCK_NAME, MARKER_NAME, CampaignStore, DirectoryLock, StoreError,
-                          check_campaign_directory)
+                          campaign_directory, check_campaign_directory)
 
 #: Seconds between checks for finished runs (also how quickly Ctrl-C is noticed).
 POLL_S = 0.5
@@ -48,7 +49,8 @@ class RunnerOptions:
 
 @dataclass(frozen=True)
 class CampaignOutcome:
-    output_dir: Path
+    """The store's status counts, the runs run now, the report's paths (None: not written)."""
+
     counts: dict
     ran: int
     report: dict | None
@@ -85,7 +87,7 @@ def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[Cam
     out = Path(options.output_dir)
     store = CampaignStore.open_dir(out)
     try:
-        if store.has_campaign():
+        if "campaign_hash" in store.meta():
             if not options.resume:
                 raise StoreError(f"{out}: already holds a campaign store; pass --resume to continue it "
                                  f"or choose another output directory with -o")
@@ -95,16 +97,6 @@ def open_campaign_store(campaign: Campaign, options: RunnerOptions) -> tuple[Cam
     except BaseException:
         store.close()
         raise
-
-
-def _campaign_directory(out: Path) -> Path:
-    if out.exists() and not out.is_dir():
-        raise StoreError(f"{out}: exists and is not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise StoreError(f"{out}: cannot create the campaign directory ({err.strerror or err})") from None
-    return out
 
 
 def run_campaign(campaign: Campaign, options: RunnerOptions,
@@ -121,7 +113,7 @@ def run_campaign(campaign: Campaign, options: RunnerOptions,
     created = not out.exists()
     check_campaign_directory(out)
     try:
-        with DirectoryLock(_campaign_directory(out)):
+        with DirectoryLock(campaign_directory(out)):
             return _run_locked(campaign, options, echo)
     finally:
         if created and out.is_dir() and {p.name for p in out.iterdir()} <= {LOCK_NAME}:
@@ -146,7 +138,7 @@ def _run_locked(campaign: Campaign, options: RunnerOptions, echo: Callable[[str]
         if resumed:
             c = store.counts()
             echo(f"resuming {options.output_dir}: {c['done']} done, {c['failed']} failed, {len(todo)} to run")
-        try:
+        with executor if executor is not None else nullcontext():  # Ctrl-C aborts it, else it closes
             if not resumed:
                 store.initialize(campaign, runs)
                 write_text_atomic(Path(options.output_dir) / MARKER_NAME,
@@ -157,21 +149,13 @@ def _run_locked(campaign: Campaign, options: RunnerOptions, echo: Callable[[str]
             if executor is not None:
                 ran = _execute(store, executor, todo, len(runs), campaign.name, options)
             store.finish_session(session)
-        except KeyboardInterrupt:
-            if executor is not None:
-                executor.abort()
-                executor = None
-            raise
-        finally:
-            if executor is not None:
-                executor.close()
         counts = store.counts()
     report = None
     if options.report:
         from verify.report import write_report
 
         report = write_report(options.output_dir)
-    return CampaignOutcome(Path(options.output_dir), counts, ran, report)
+    return CampaignOutcome(counts, ran, report)
 
 
 def execute_specs(specs: list[dict], executor: Executor, on_result: Callable[[dict], None],
@@ -208,7 +192,7 @@ def execute_specs(specs: list[dict], executor: Executor, on_result: Callable[[di
         for future in done:
             spec = in_flight.pop(future)
             try:
-                record = executor.result(future)
+                record = future.result()
             except BrokenProcessPool as err:
                 record, broken = _worker_failure(spec, err), True
             except Exception as err:  # e.g. a Dask worker lost mid-task
@@ -233,13 +217,10 @@ def _signed(record: dict, sign_key: bytes | None) -> dict:
 def _execute(store: CampaignStore, executor: Executor, todo: list[dict], total: int, name: str,
              options: RunnerOptions) -> int:
     failed = store.counts()["failed"] if not options.retry_failed else 0
-    bar = tqdm(total=total, initial=total - len(todo), unit="run", desc=name, disable=not options.progress,
-               dynamic_ncols=True, file=sys.stderr)
-    bar.set_postfix(failed=failed)
-    try:
+    with tqdm(total=total, initial=total - len(todo), unit="run", desc=name, disable=not options.progress,
+              dynamic_ncols=True, file=sys.stderr) as bar:
+        bar.set_postfix(failed=failed)
         return execute_specs(todo, executor, on_result=lambda record: store.record_result(
                                  _signed(record, options.sign_key)),
                              on_submit=lambda spec: store.mark_running(spec["run_id"]), bar=bar,
                              failed_before=failed)
-    finally:
-        bar.close()

@@ -21,19 +21,15 @@ VERDICTS = tuple(v.value for v in Verdict)
 CHECK_KEYS = ("id", "requirement", "verdict", "worst_slot", "margin", "message")
 
 
-def _with_seed(settings: Mapping[str, Any], seed: int) -> dict[str, Any]:
-    """The campaign's per-run seed goes into the settings (both classes have a ``seed``)."""
-    return {"seed": seed, **settings}
-
-
 def montecarlo_settings(settings: Mapping[str, Any], seed: int = 0) -> CheckSettings:
-    """``[montecarlo]`` settings of one run (raises ValueError with one line naming the key)."""
-    return build_settings(CheckSettings, _with_seed(settings, seed))
+    """``[montecarlo]`` settings of one run, with its seed (raises ValueError with one line naming
+    the key)."""
+    return build_settings(CheckSettings, {"seed": seed, **settings})
 
 
 def flight_settings(settings: Mapping[str, Any], seed: int = 0) -> FlightSettings:
-    """``[flight]`` settings of one run (raises ValueError with one line naming the key)."""
-    return build_settings(FlightSettings, _with_seed(settings, seed))
+    """``[flight]`` settings of one run, as :func:`montecarlo_settings`."""
+    return build_settings(FlightSettings, {"seed": seed, **settings})
 
 
 def check_step_settings(campaign: Campaign) -> None:
@@ -51,8 +47,15 @@ def check_step_settings(campaign: Campaign) -> None:
             raise CampaignError(f"{campaign.source}: {where} {err}") from None
 
 
-def _run_step(what: str, build, produce, producer: str, plan_doc: dict, settings: Mapping[str, Any],
-              seed: int) -> dict:
+#: Each step: its settings builder, the function it runs, and that function's name in errors.
+STEPS = {"montecarlo": (montecarlo_settings, check_plan, "linksim.montecarlo.check_plan"),
+         "flight": (flight_settings, fly_plan, "linksim.flight.session.fly_plan")}
+
+
+def run_step(what: str, plan_doc: dict, settings: Mapping[str, Any], seed: int) -> dict:
+    """The Monte-Carlo check (``what`` = "montecarlo") or the mock flight ("flight") of a plan
+    document with one run's settings and seed (:data:`STEPS`)."""
+    build, produce, producer = STEPS[what]
     try:
         checked = build(settings, seed)
     except ValueError as err:
@@ -62,17 +65,6 @@ def _run_step(what: str, build, produce, producer: str, plan_doc: dict, settings
     if problem:
         raise ValueError(f"{what}: {producer}() returned a malformed result: {problem}")
     return doc
-
-
-def run_montecarlo(plan_doc: dict, settings: Mapping[str, Any], seed: int) -> dict:
-    """Monte-Carlo check of a plan document (``linksim.montecarlo.check_plan``)."""
-    return _run_step("montecarlo", montecarlo_settings, check_plan, "linksim.montecarlo.check_plan",
-                     plan_doc, settings, seed)
-
-
-def run_flight(plan_doc: dict, settings: Mapping[str, Any], seed: int) -> dict:
-    """Mock flight of a plan document (``linksim.flight.session.fly_plan``)."""
-    return _run_step("flight", flight_settings, fly_plan, "linksim.flight.session.fly_plan", plan_doc, settings, seed)
 
 
 def result_problem(doc: Any) -> str | None:

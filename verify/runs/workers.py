@@ -11,7 +11,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import logging
 import os
-from typing import Any, Callable, Iterable
 
 from foundation.processes import available_cores, dask_worker_options, stop_pool, worker_pool
 
@@ -24,14 +23,7 @@ SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_N
 
 def single_thread_environment() -> None:
     """Set the one-thread BLAS/OpenMP variables (inherited by processes started afterwards)."""
-    for key, value in SINGLE_THREAD_ENV.items():
-        os.environ[key] = value
-
-
-def init_local_worker() -> None:
-    """Initializer of the local process pool's workers (which die with their parent and leave
-    Ctrl-C to it: :func:`foundation.processes.worker_pool`)."""
-    single_thread_environment()
+    os.environ.update(SINGLE_THREAD_ENV)
 
 
 def execute_run(spec: dict) -> dict:
@@ -46,26 +38,11 @@ class ExecutorError(RuntimeError):
 
 
 class Executor:
-    """Submit tasks, wait for any to finish, read results."""
+    """Runs tasks on ``slots`` workers: ``submit(fn, arg, key)`` returns a future,
+    ``wait_any(futures, timeout)`` the (done, not done) sets, ``close()`` ends it and ``abort()``
+    stops it now (Ctrl-C: what is queued is cancelled, what runs is stopped)."""
 
-    name = "executor"
-    slots = 1
-
-    def submit(self, fn: Callable, arg: Any, key: str):
-        raise NotImplementedError
-
-    def wait_any(self, futures: Iterable, timeout: float | None = None) -> tuple[set, set]:
-        raise NotImplementedError
-
-    def result(self, future) -> Any:
-        return future.result()
-
-    def close(self) -> None:
-        pass
-
-    def abort(self) -> None:
-        """Stop now (Ctrl-C): cancel what is queued and stop what is running."""
-        self.close()
+    slots: int
 
     def __enter__(self):
         return self
@@ -78,9 +55,8 @@ class Executor:
 
 
 class LocalExecutor(Executor):
-    """A ``concurrent.futures`` process pool on this machine (spawned, single-threaded workers)."""
-
-    name = "local"
+    """A ``concurrent.futures`` process pool on this machine (spawned, single-threaded workers
+    that die with their parent and leave Ctrl-C to it: :func:`foundation.processes.worker_pool`)."""
 
     def __init__(self, workers: int | None = None):
         self.slots = workers or available_cores()  # the runs are single-threaded
@@ -89,7 +65,7 @@ class LocalExecutor(Executor):
 
     def _start(self) -> None:
         try:
-            self.pool = worker_pool(self.slots, "spawn", initializer=init_local_worker)
+            self.pool = worker_pool(self.slots, "spawn", initializer=single_thread_environment)
         except ValueError as err:
             raise ExecutorError(f"--workers: {err}") from None
 
@@ -102,8 +78,7 @@ class LocalExecutor(Executor):
         return self.pool.submit(fn, arg)
 
     def wait_any(self, futures, timeout=None):
-        done, not_done = cf.wait(list(futures), timeout=timeout, return_when=cf.FIRST_COMPLETED)
-        return set(done), set(not_done)
+        return cf.wait(list(futures), timeout=timeout, return_when=cf.FIRST_COMPLETED)
 
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
@@ -116,14 +91,10 @@ class LocalExecutor(Executor):
 class DaskExecutor(Executor):
     """A Dask distributed client: a given scheduler, or a loopback ``LocalCluster``."""
 
-    name = "dask"
-
     def __init__(self, workers: int | None = None, scheduler: str | None = None):
         single_thread_environment()
-        try:
-            from distributed import Client, LocalCluster
-        except ImportError as err:  # pragma: no cover - dask is a declared dependency
-            raise ExecutorError(f"--executor dask needs dask[distributed] ({err})") from None
+        from distributed import Client, LocalCluster
+
         self.cluster = None
         try:
             if scheduler:
@@ -155,10 +126,9 @@ class DaskExecutor(Executor):
 
         futures = list(futures)
         try:
-            done, not_done = wait(futures, timeout=timeout, return_when="FIRST_COMPLETED")
+            return wait(futures, timeout=timeout, return_when="FIRST_COMPLETED")
         except TimeoutError:
             return set(), set(futures)
-        return set(done), set(not_done)
 
     def close(self) -> None:
         self.client.close()
