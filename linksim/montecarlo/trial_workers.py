@@ -16,10 +16,6 @@ from linksim.montecarlo.streams import STREAM_BLOCK, Tally, block_ranges
 PARALLEL_MIN_SAMPLES = 1 << 22
 
 
-def _run_task(job, seed: int, block: int, start: int, count: int, chunk: int) -> Tally:
-    return job.run_block(seed, block, start, count, chunk)
-
-
 def total_samples(jobs) -> int:
     """Trials x slots over all jobs (what the progress bar and the benchmark count)."""
     return sum(c.trials * c.slots for c in jobs)
@@ -33,6 +29,8 @@ def run_jobs(jobs, seed: int, chunk: int, workers: int = 1, progress: bool = Fal
     earlier call already simulated: the blocks are the same whatever the total, so a longer run
     extends a shorter one (the sequential test relies on this).
     """
+    from tqdm import tqdm  # imported only when simulating
+
     first_trials = first_trials or [0] * len(jobs)
     for c, first in zip(jobs, first_trials):
         if first % STREAM_BLOCK and first < c.trials:
@@ -45,16 +43,14 @@ def run_jobs(jobs, seed: int, chunk: int, workers: int = 1, progress: bool = Fal
     tasks.sort(key=lambda t: (t[1], t[0]))
     tallies = [Tally(c.rows) for c in jobs]
     samples = sum(t[3] * jobs[t[0]].slots for t in tasks)
-    bar = _progress_bar(samples, progress)
-    try:
+    with tqdm(total=samples, unit="sample", unit_scale=True, file=sys.stderr, dynamic_ncols=True,
+              desc="simulating", leave=False, disable=not (progress and sys.stderr.isatty())) as bar:
         if workers <= 1 or len(tasks) <= 1 or samples < PARALLEL_MIN_SAMPLES:
             for i, b, start, count in tasks:
-                tallies[i].merge(_run_task(jobs[i], seed, b, start, count, chunk))
+                tallies[i].merge(jobs[i].run_block(seed, b, start, count, chunk))
                 bar.update(count * jobs[i].slots)
         else:
             _run_parallel(jobs, tasks, tallies, seed, chunk, workers, bar)
-    finally:
-        bar.close()
     return tallies
 
 
@@ -73,7 +69,7 @@ def _run_parallel(jobs, tasks, tallies, seed, chunk, workers, bar):
                 # keep a bounded queue: memory stays flat however many blocks there are
                 while pending and len(running) < 2 * workers:
                     i, b, start, count = pending.pop()
-                    fut = pool.submit(_run_task, jobs[i], seed, b, start, count, chunk)
+                    fut = pool.submit(jobs[i].run_block, seed, b, start, count, chunk)
                     running[fut] = (i, count)
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
                 for fut in done:
@@ -84,19 +80,3 @@ def _run_parallel(jobs, tasks, tallies, seed, chunk, workers, bar):
             stop_pool(pool)
             raise
 
-
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
-
-
-def _progress_bar(total: int, enabled: bool):
-    if not enabled or not sys.stderr.isatty():
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="sample", unit_scale=True, file=sys.stderr, dynamic_ncols=True,
-                desc="simulating", leave=False)
