@@ -28,27 +28,23 @@ from linksim.montecarlo.worst_case import (
 )
 
 
-def warden_models(settings: CheckSettings) -> list[WardenModel]:
-    """The warden models a check simulates (finite: one per sample count)."""
-    out = []
-    for name in settings.wardens:
-        if name == "finite":
-            out.extend(WardenModel("finite", samples=n) for n in settings.finite_samples)
-        elif name == "noise-uncertainty":
-            out.append(WardenModel("noise-uncertainty", rho_dB=settings.rho_dB))
-        else:
-            out.append(WardenModel(name))
-    return out
-
-
 def simulated_models(settings: CheckSettings, outage_max: float | None) -> list[WardenModel]:
-    """The models of :func:`warden_models` and those the checks need besides: the paper warden
-    (the dep_claim check) and, with an outage requirement, the instantaneous warden."""
-    models = warden_models(settings)
-    if not any(m.name == "paper" for m in models):
-        models = [WardenModel("paper")] + models
-    if outage_max is not None and not any(m.name == "instantaneous" for m in models):
-        models = models + [WardenModel("instantaneous")]
+    """The warden models a check simulates (finite: one per sample count): the settings' ones and
+    those the checks need besides, the paper warden first (the dep_claim check) and, with an
+    outage requirement, the instantaneous warden last."""
+    names = list(settings.wardens)
+    if "paper" not in names:
+        names.insert(0, "paper")
+    if outage_max is not None and "instantaneous" not in names:
+        names.append("instantaneous")
+    models = []
+    for name in names:
+        if name == "finite":
+            models.extend(WardenModel("finite", samples=n) for n in settings.finite_samples)
+        elif name == "noise-uncertainty":
+            models.append(WardenModel("noise-uncertainty", rho_dB=settings.rho_dB))
+        else:
+            models.append(WardenModel(name))
     return models
 
 
@@ -72,7 +68,7 @@ class SimulationJobs:
 
     jobs: tuple
     keys: tuple  # per job: its key, ("worst", model label), ("rate1",), ...
-    kinds: tuple  # per job: which trial count of a TrialPlan it runs ("warden", "rate_R1", "rate_R2")
+    kinds: tuple  # per job: the TrialPlan field of its trial count ("warden", "rate_R1", "rate_R2")
     exact: dict  # model label -> exact DEP of that model at the worst position, per slot
     relay_SR: np.ndarray  # (N1, 2) the relay at its disk point farthest from S, m
     rate_max_R1: np.ndarray  # (N1,) the relay's phase-1 rate there without jamming or self-interference, bit/s
@@ -81,7 +77,7 @@ class SimulationJobs:
 
     def at(self, look: TrialPlan) -> list:
         """The jobs with the trial counts of ``look``."""
-        return [replace(job, trials=look.of_kind(kind)) for job, kind in zip(self.jobs, self.kinds)]
+        return [replace(job, trials=getattr(look, kind)) for job, kind in zip(self.jobs, self.kinds)]
 
 
 def _warden_jobs(inputs: CheckInputs, wm: WardenModel, worst: WardenWorstCase, tau, n_w: int) -> dict:
@@ -144,12 +140,6 @@ def simulate_looks(jobs: SimulationJobs, looks: list[TrialPlan],
         yield look, stage, dict(zip(jobs.keys, tallies))
 
 
-def search_worst_cases(inputs: CheckInputs, settings: CheckSettings) -> tuple[WardenWorstCase, EavesdropperWorstCase]:
-    """Both worst-case searches (each vectorized over its slots: a small part of a check's time)."""
-    return (search_warden(inputs.radio, inputs.q1, inputs.P_S, settings),
-            search_eavesdropper(inputs.radio, inputs.q2, inputs.P_R, inputs.alpha, settings))
-
-
 @dataclass(frozen=True)
 class PreparedCheck:
     """What a check knows before it simulates: the plan's inputs, the warden models, both worst
@@ -171,7 +161,9 @@ def prepare_check(plan_doc: dict, settings: CheckSettings, source: str = "plan",
     :func:`planner.plan.check_integrity` takes them."""
     inputs = check_inputs(plan_doc, settings, source, allow_edited=allow_edited, sign_key=sign_key)
     trials = plan_trials(settings, inputs.N1, inputs.N2)
-    warden, eavesdropper = search_worst_cases(inputs, settings)
+    # both searches are vectorized over their slots: a small part of a check's time
+    warden = search_warden(inputs.radio, inputs.q1, inputs.P_S, settings)
+    eavesdropper = search_eavesdropper(inputs.radio, inputs.q2, inputs.P_R, inputs.alpha, settings)
     models = simulated_models(settings, inputs.outage_max)
     return PreparedCheck(inputs=inputs, models=models, warden=warden, eavesdropper=eavesdropper, trials=trials,
                          jobs=build_jobs(inputs, models, warden, trials))

@@ -22,9 +22,6 @@ class TrialPlan:
         return {"warden": self.warden, "outage_is": self.warden, "rate_R1": self.rate_R1,
                 "rate_R2": self.rate_R2, "rule": self.rule}
 
-    def of_kind(self, kind: str) -> int:
-        return {"warden": self.warden, "rate_R1": self.rate_R1, "rate_R2": self.rate_R2}[kind]
-
 
 @dataclass(frozen=True)
 class Look:
