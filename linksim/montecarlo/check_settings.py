@@ -105,7 +105,7 @@ class CheckSettings(BaseModel):
     @field_validator("workers")
     @classmethod
     def _workers(cls, value):
-        problem = too_many_workers(value) if value is not None else None
+        problem = too_many_workers(value)
         if problem:
             raise ValueError(problem)
         return value
@@ -164,10 +164,7 @@ class CheckSettings(BaseModel):
 
     def statistical(self) -> dict:
         """The settings that determine the result (everything but execution), JSON-ready."""
-        out = self.model_dump(exclude={"workers", "chunk_size", "progress"})
-        out["wardens"] = list(out["wardens"])
-        out["finite_samples"] = list(out["finite_samples"])
-        return out
+        return self.model_dump(mode="json", exclude={"workers", "chunk_size", "progress"})
 
 
 def make_settings(**values) -> CheckSettings:

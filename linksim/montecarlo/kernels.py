@@ -351,19 +351,14 @@ class RelayRateJob(_SlotsWithAverage):
                 phase1_rate_into(signal[s], r.P_J_max, h, r.sigma2, r.B, worst)
                 joint = phase1_rate_into(signal[s], u, h, r.sigma2, r.B, u)  # P_J is not needed again
                 y += np.multiply(worst if self.claimed == "worst" else joint, weight, out=tmp)
-                for label, rate in (("worst", worst), ("joint", joint)):
+                for label, rate in (("worst", worst), ("joint", joint)):  # the sums rates.py reads
                     d = np.subtract(rate, self.reference[s], out=rate)
-                    tally.add(_SUM[label], s, d)
-                    tally.add(_SQUARES[label], s, np.multiply(d, d, out=tmp))
+                    tally.add(f"{label}_sum", s, d)
+                    tally.add(f"{label}_sq", s, np.multiply(d, d, out=tmp))
             d = np.subtract(y, average_reference, out=y)
             tally.add("average_sum", S, d)
             tally.add("average_sq", S, np.multiply(d, d, out=tmp))
         return tally.compact()
-
-
-#: The tally names of the relay-rate sums, per jamming semantics.
-_SUM = {"worst": "worst_sum", "joint": "joint_sum"}
-_SQUARES = {"worst": "worst_sq", "joint": "joint_sq"}
 
 
 @dataclass(frozen=True, eq=False)

@@ -22,7 +22,7 @@ thresholds the simulated warden uses.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy import special
@@ -51,12 +51,7 @@ class WardenModel:
         return self.name
 
     def as_dict(self) -> dict:
-        out = {"name": self.name}
-        if self.samples is not None:
-            out["samples"] = self.samples
-        if self.rho_dB is not None:
-            out["rho_dB"] = self.rho_dB
-        return out
+        return {key: value for key, value in asdict(self).items() if value is not None}
 
 
 # ---------------------------------------------------------------------------- paper / instantaneous
