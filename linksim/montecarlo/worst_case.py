@@ -38,24 +38,19 @@ def _one_disk_per_row(center, rows: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(center, dtype=float), (rows, 2))
 
 
-def jamming_relay(radio: Radio, q1: np.ndarray, warden_xy):
-    """The relay position(s) in the disk of radius r_R around ``q1`` that jam a warden at
-    ``warden_xy`` least: the disk point farthest from it (the LoS gain falls with distance)."""
-    return farthest_in_disk(q1, radio.r_R, warden_xy)
-
-
 def search_warden(radio: Radio, q1: np.ndarray, P_S: np.ndarray, settings: CheckSettings) -> WardenWorstCase:
     """Deterministic search of the warden's disk (interior grid, boundary, local refinement),
     jointly with the relay's: for each candidate warden point the relay stands where it jams
-    that point least, so the maximum over the warden disk is the joint maximum over both."""
+    that point least (its disk point farthest from it: the LoS gain falls with distance), so the
+    maximum over the warden disk is the joint maximum over both."""
 
     def ratio(points):  # (N1, G, 2) -> |h̄_SW|² / |h_RW|², independent of P_S so P_S = 0 slots stay defined
-        relay = jamming_relay(radio, q1[:, None, :], points)
+        relay = farthest_in_disk(q1[:, None, :], radio.r_R, points)
         return source_warden_mean_gain(radio, points) / relay_ground_gain(radio, relay, points)
 
     opt = maximize_over_disks(ratio, _one_disk_per_row(radio.q_W, len(q1)), radio.r_W, settings.search_rings,
                               settings.search_angles, settings.search_boundary)
-    relay = jamming_relay(radio, q1, opt.position)
+    relay = farthest_in_disk(q1, radio.r_R, opt.position)
     a = relay_ground_gain(radio, relay, opt.position)
     g = source_warden_mean_gain(radio, opt.position)
     return WardenWorstCase(position=opt.position, relay=relay, gain_RW=a, mean_gain_SW=g,
@@ -89,17 +84,6 @@ class EavesdropperWorstCase:
 SECRECY_ARC_POINTS = 9
 
 
-def eavesdropped_relay(radio: Radio, q2: np.ndarray, eavesdropper_xy):
-    """The relay position(s) in the disk of radius r_R around ``q2`` nearest the eavesdropper at
-    ``eavesdropper_xy`` (largest R->E gain)."""
-    return nearest_in_disk(q2, radio.r_R, eavesdropper_xy)
-
-
-def nearest_eavesdropper(radio: Radio, relay_xy):
-    """The eavesdropper position(s) in its disk nearest the relay at ``relay_xy`` (largest R->E gain)."""
-    return nearest_in_disk(np.asarray(radio.q_E), radio.r_E, relay_xy)
-
-
 def secrecy_relay_candidates(radio: Radio, q2: np.ndarray, eavesdropper_xy) -> np.ndarray:
     """Relay positions (..., K, 2) to minimize the secrecy rate over, for an eavesdropper at
     ``eavesdropper_xy`` (q2 and it broadcast to (...)): the disk point nearest E, then K - 1
@@ -108,7 +92,7 @@ def secrecy_relay_candidates(radio: Radio, q2: np.ndarray, eavesdropper_xy) -> n
     lies there; a heuristic search, every candidate a physical position). One candidate, the
     waypoint, when r_R = 0."""
     q2 = np.asarray(q2, dtype=float)
-    nearest = eavesdropped_relay(radio, q2, eavesdropper_xy)
+    nearest = nearest_in_disk(q2, radio.r_R, eavesdropper_xy)
     if radio.r_R <= 0:
         return nearest[..., None, :]
     to_e = np.asarray(eavesdropper_xy, dtype=float) - q2
@@ -156,21 +140,21 @@ def per_slot_eavesdropper(radio: Radio, q2: np.ndarray, P_R: np.ndarray, grid: t
     two is the worst case. ``grid``: rings, angles and boundary points of the search."""
 
     def gain(points):  # (N2, G, 2) -> the R->E gain, the relay at its disk point nearest each point
-        return relay_ground_gain(radio, eavesdropped_relay(radio, q2[:, None, :], points), points)
+        return relay_ground_gain(radio, nearest_in_disk(q2[:, None, :], radio.r_R, points), points)
 
     per_slot = maximize_over_disks(gain, _one_disk_per_row(radio.q_E, len(q2)), radio.r_E, *grid)
     position = per_slot.position
-    relay = eavesdropped_relay(radio, q2, position)
+    relay = nearest_in_disk(q2, radio.r_R, position)
     rate = secrecy_rate(radio, P_R, relay, position)
     if radio.r_R <= 0:
         return position, relay, rate, per_slot.evaluations
 
     def neg_secrecy(relay_xy):  # E at its point nearest each relay position
-        return -secrecy_rate(radio, P_R[:, None], relay_xy, nearest_eavesdropper(radio, relay_xy))
+        return -secrecy_rate(radio, P_R[:, None], relay_xy, nearest_in_disk(radio.q_E, radio.r_E, relay_xy))
 
     joint = maximize_over_disks(neg_secrecy, q2, radio.r_R, *grid)
     r_j = joint.position
-    e_j = nearest_eavesdropper(radio, r_j)
+    e_j = nearest_in_disk(radio.q_E, radio.r_E, r_j)
     rate_j = secrecy_rate(radio, P_R, r_j, e_j)
     better = rate_j < rate
     return (np.where(better[:, None], e_j, position), np.where(better[:, None], r_j, relay),
