@@ -15,7 +15,7 @@ import numpy as np
 
 from linksim.montecarlo.check_settings import CheckSettings
 from linksim.montecarlo.inputs import CheckInputs, check_inputs
-from linksim.montecarlo.kernels import OutageImportanceJob, RelayRateJob, SecrecyRateJob, WardenJob
+from linksim.montecarlo.kernels import OutageImportanceJob, RelayRateJob, SecrecyRateJob, WardenJob, outage_log_scale
 from linksim.montecarlo.physics import link_capacity, phase1_instantaneous_rate, relay_ground_gain
 from linksim.montecarlo.streams import Tally
 from linksim.montecarlo.trial_workers import run_jobs
@@ -91,7 +91,8 @@ def _warden_jobs(inputs: CheckInputs, wm: WardenModel, worst: WardenWorstCase, t
                                              P_S=inputs.P_S, radio=r)
     if wm.name == "instantaneous" and inputs.settings.importance_sampling:
         jobs[("outage-is", wm.label)] = OutageImportanceJob(trials=n_w, relay=worst.relay, P_S=inputs.P_S,
-                                                            radio=r, position=worst.position)
+                                                            radio=r, position=worst.position,
+                                                            log_scale=outage_log_scale(worst.lam, inputs.eps))
     return jobs
 
 

@@ -39,7 +39,6 @@ from linksim.montecarlo.physics import (
 )
 from linksim.montecarlo.streams import SHARED, Tally, job_key, generator
 from linksim.montecarlo.wardens import WardenModel, block_detection_error
-from planner import model
 
 # variate indices of the per-variate generators
 _V_PJ, _V_EXTRA, _V_RADIUS, _V_ANGLE, _V_SI = 0, 1, 2, 3, 4
@@ -257,23 +256,16 @@ class OutageImportanceJob(_PhaseOneSlots):
     P_S: np.ndarray
     radio: Radio
     position: np.ndarray
+    log_scale: np.ndarray  # (S,) c = ε/λ at the position (:func:`outage_log_scale`)
 
     name = "outage-is/instantaneous/worst"
-
-    def log_scale(self) -> np.ndarray:
-        """c = ε/λ per slot (inf where λ = 0: no outage is possible)."""
-        r = self.radio
-        a = relay_ground_gain(r, self.relay, self.position)
-        lam = model.detection_ratio(self.P_S, source_warden_mean_gain(r, self.position), a, r.P_J_max)
-        return outage_log_scale(lam, r.eps)
 
     def run_block(self, seed, block, start, count, chunk) -> Tally:
         r, key = self.radio, job_key(self.name)
         tally = Tally(self.slots)
         X = np.empty(chunk)
-        c_all = self.log_scale()
         for s in range(self.slots):
-            c = float(c_all[s])
+            c = float(self.log_scale[s])
             if not np.isfinite(c):
                 continue
             a = float(relay_ground_gain(r, self.relay[s], self.position[s]))
