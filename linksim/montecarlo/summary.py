@@ -27,14 +27,7 @@ def summary_lines(doc: dict, wall_time: float | None = None) -> list[str]:
         slot = "-" if c["worst_slot"] is None else str(c["worst_slot"])
         rows.append((c["id"], c["verdict"], slot, _fmt_margin(c)))
     widths = [max(len(r[i]) for r in rows) for i in range(4)]
-    lines = [head, trials, ""]
-    for k, r in enumerate(rows):
-        lines.append("  ".join(r[i].ljust(widths[i]) for i in range(4)).rstrip())
-        if k == 0:
-            lines.append("  ".join("-" * w for w in widths))
-    lines.append("")
-    for c in doc["checks"]:
-        lines.append(f"{c['id']}: {c['message']}")
-    lines.append("")
-    lines.append(f"overall: {doc['overall']}")
-    return lines
+    rows.insert(1, tuple("-" * w for w in widths))  # the rule under the header
+    table = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]
+    messages = [f"{c['id']}: {c['message']}" for c in doc["checks"]]
+    return [head, trials, "", *table, "", *messages, "", f"overall: {doc['overall']}"]
