@@ -103,8 +103,7 @@ def run(args) -> int:
             confidence=args.confidence, seed=args.seed, workers=args.workers,
             chunk_size=args.chunk_size, finite_samples=args.finite_n, rho_dB=args.rho_dB,
             importance_sampling=not args.no_importance_sampling, sequential=args.sequential,
-            outage_max=args.outage_max,
-            progress=not args.quiet)
+            outage_max=args.outage_max, progress=not args.quiet)
         sign_key = read_key_file(args.sign_key, PLAN_SIGNING)
         doc = read_plan_document(args.plan, allow_edited=args.allow_edited, sign_key=sign_key)
         ensure_writable(args.output, "check document", inputs={"plan file": args.plan, "signing key": args.sign_key})

@@ -111,11 +111,9 @@ def _covert_message(inputs: CheckInputs, look: Look, wm, verdict, slots, worst_s
         n_fail = sum(1 for x in slots if x["verdict"] == FAIL)
         return (f"{wm.label}: DEP < 1 - ε in {n_fail} slot(s); worst {where}: DEP = {e['estimate']:.6f} "
                 f"(interval [{e['lower']:.6f}, {e['upper']:.6f}]) < {e['bound']:g}")
-    extra = ""
-    drawn = [x for x in slots if "disk" in x and x["disk"]["worst_drawn"]["lambda"]
+    drawn = [x["slot"] for x in slots if "disk" in x and x["disk"]["worst_drawn"]["lambda"]
              > worst.lam[x["slot"] - 1] * (1 + 1e-9)]
-    if drawn:
-        extra = f"; WARNING: a drawn position beat the searched worst in slot(s) {[x['slot'] for x in drawn][:5]}"
+    extra = f"; WARNING: a drawn position beat the searched worst in slot(s) {drawn[:5]}" if drawn else ""
     if verdict == INCONCLUSIVE:
         n_inc = sum(1 for x in slots if x["verdict"] == INCONCLUSIVE)
         need = stats.trials_to_decide(1.0 - e["estimate"], e["estimate"] - e["bound"], look.delta / inputs.N1)
