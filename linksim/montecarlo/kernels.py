@@ -90,20 +90,24 @@ class _Witness:
         return np.concatenate([p[i] for p in self.parts])
 
 
-class _PhaseOneSlots:
-    """A warden kernel: one tally row per phase-1 slot (the slots of ``P_S``)."""
+class _Slots:
+    """A kernel's tally rows: one per slot (the slots of its array field named ``per_slot``),
+    then ``extra_rows`` more (the rate kernels' per-trial phase average)."""
+
+    per_slot = "P_S"
+    extra_rows = 0
 
     @property
     def slots(self) -> int:
-        return len(self.P_S)
+        return len(getattr(self, self.per_slot))
 
     @property
     def rows(self) -> int:
-        return self.slots
+        return self.slots + self.extra_rows
 
 
 @dataclass(frozen=True, eq=False)
-class WardenJob(_PhaseOneSlots):
+class WardenJob(_Slots):
     """Radiometer decisions of one warden model in every phase-1 slot."""
 
     model: WardenModel
@@ -243,7 +247,7 @@ def outage_log_scale(lam, eps):
 
 
 @dataclass(frozen=True, eq=False)
-class OutageImportanceJob(_PhaseOneSlots):
+class OutageImportanceJob(_Slots):
     """Per-block covert outage of the instantaneous warden at the worst position, by importance
     sampling: X ~ Exp(θ) with θ = min(1, λ/ε) instead of Exp(1), weight e^{-(1-θ)X}/θ.
 
@@ -285,18 +289,10 @@ class OutageImportanceJob(_PhaseOneSlots):
         return tally.compact()
 
 
-class _SlotsWithAverage:
+class _SlotsWithAverage(_Slots):
     """A rate kernel: one tally row per slot and one extra row for the per-trial phase average."""
 
-    per_slot: str  # the name of a per-slot array field: its length is the number of slots
-
-    @property
-    def slots(self) -> int:
-        return len(getattr(self, self.per_slot))
-
-    @property
-    def rows(self) -> int:
-        return self.slots + 1
+    extra_rows = 1
 
     def _block_start(self):
         """The radio, this kernel's stream key, the slot count and an empty tally."""
@@ -321,7 +317,6 @@ class RelayRateJob(_SlotsWithAverage):
     radio: Radio
 
     name = "rate1"
-    per_slot = "P_S"
 
     def run_block(self, seed, block, start, count, chunk) -> Tally:
         r, key, S, tally = self._block_start()
