@@ -1,11 +1,10 @@
 """Error disks: uniform draws of true positions and the deterministic worst-case search.
 
 Random points can find a violation but cannot prove the worst case (docs/model.md §10), so the
-search evaluates a fixed polar grid of the disk's interior, a dense ring on its boundary, then
-refines the best candidates locally (a compass search from the best grid point, a golden-section
-search along the boundary) and keeps the best point seen, every row of an objective at once. Where a second disk enters only through the distance to a point (the relay
-disk, for a given warden or eavesdropper position), its extreme points are exact:
-:func:`farthest_in_disk`, :func:`nearest_in_disk`. Positions in m.
+search is a deterministic grid with local refinement (:func:`maximize_over_disks`). Where a second
+disk enters only through the distance to a point (the relay disk, for a given warden or
+eavesdropper position), its extreme points are exact: :func:`farthest_in_disk`,
+:func:`nearest_in_disk`. Positions in m.
 """
 
 from __future__ import annotations
