@@ -9,7 +9,6 @@ from foundation.verdicts import CheckEntry, check_dicts, combine
 from linksim.montecarlo.dep_claim import ROBUST_TOL
 from linksim.montecarlo.jobs import PreparedCheck
 from linksim.montecarlo.slot_rows import xy
-from linksim.montecarlo.trial_workers import total_samples
 from linksim.montecarlo.trials import Look, TrialPlan
 from linksim.montecarlo.worst_case import RELAY_SEARCH
 
@@ -105,7 +104,7 @@ def check_document(plan_doc: dict, prepared: PreparedCheck, looks: list[TrialPla
         "confidence": settings.confidence,
         "settings": settings.statistical(),
         "trials": last.trials.as_dict(),
-        "samples": total_samples(jobs),
+        "samples": sum(job.trials * job.slots for job in jobs),
         "wardens": [m.as_dict() for m in prepared.models if m.name != "paper" or "paper" in settings.wardens],
         "statistics": _statistics_section(prepared, looks, last, checks),
         "software": software_versions(),

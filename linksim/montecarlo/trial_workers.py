@@ -16,11 +16,6 @@ from linksim.montecarlo.streams import STREAM_BLOCK, Tally, block_ranges
 PARALLEL_MIN_SAMPLES = 1 << 22
 
 
-def total_samples(jobs) -> int:
-    """Trials x slots over all jobs (what the progress bar and the benchmark count)."""
-    return sum(c.trials * c.slots for c in jobs)
-
-
 def run_jobs(jobs, seed: int, chunk: int, workers: int = 1, progress: bool = False,
                   first_trials=None) -> list[Tally]:
     """Simulate every job; returns one merged :class:`Tally` per job, in order.
