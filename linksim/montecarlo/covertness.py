@@ -5,7 +5,8 @@ position, and the instantaneous warden's per-block covert outage P(DEP_block < 1
 from __future__ import annotations
 
 import math
-from enum import StrEnum
+from dataclasses import dataclass
+from enum import Enum, StrEnum
 
 import numpy as np
 from scipy.special import ndtri
@@ -37,9 +38,22 @@ METHOD_TEXT = {OutageMethod.COUNTING: "Clopper-Pearson on the outage count",
                OutageMethod.IMPORTANCE_SAMPLING: "importance sampling, empirical-Bernstein interval"}
 
 
-#: The notes of a slot where importance sampling gave no estimate.
-NO_OUTAGE_POSSIBLE = "no outage possible (no source power at W)"
-NO_EVENT_DRAWN = "no outage event drawn"
+class ImportanceOutcome(Enum):
+    """What importance sampling gave in one slot; the value is the note the document shows
+    when there is no estimate."""
+
+    ESTIMATED = None
+    NO_OUTAGE_POSSIBLE = "no outage possible (no source power at W)"
+    NO_EVENT_DRAWN = "no outage event drawn"
+
+
+@dataclass(frozen=True)
+class SlotOutage:
+    """One slot's outage estimates: the document's row, and how importance sampling fared
+    (None: it was not run)."""
+
+    row: dict
+    importance: ImportanceOutcome | None
 
 
 def _where(e: dict, relay=None) -> str:
@@ -82,7 +96,7 @@ def covertness_check(inputs: CheckInputs, look: Look, wm: WardenModel, worst: Wa
         if disk is not None:
             entry["disk"] = _disk_row(disk, s, n, alpha_slot)
         if outage is not None:
-            entry["outage"] = outage[s]
+            entry["outage"] = outage[s].row
         slots.append(entry)
     verdict, worst_slot, margin = summarize(verdicts, est, lo, hi, bound)
     reference = {"paper": "the paper's DEP* at the worst position",
@@ -91,9 +105,9 @@ def covertness_check(inputs: CheckInputs, look: Look, wm: WardenModel, worst: Wa
                  "noise-uncertainty": "exact noise-averaged error at the warden's optimal threshold"}[wm.name]
     msg = _covert_message(inputs, look, wm, verdict, slots, worst_slot, worst)
     if outage is not None:
-        k = max(range(S), key=lambda i: outage[i]["estimate"])
-        msg += (f"; per-block covert outage P(DEP < 1 - ε) up to {outage[k]['estimate']:.3g} "
-                f"(slot {k + 1}; closed form e^(-ε/λ) = {outage[k]['closed_form']:.3g})")
+        k = max(range(S), key=lambda i: outage[i].row["estimate"])
+        msg += (f"; per-block covert outage P(DEP < 1 - ε) up to {outage[k].row['estimate']:.3g} "
+                f"(slot {k + 1}; closed form e^(-ε/λ) = {outage[k].row['closed_form']:.3g})")
     return CheckEntry(
         f"covertness.{wm.name}" + (f".n{wm.samples}" if wm.samples else ""), "covertness", verdict,
         worst_slot + 1, margin, msg,
@@ -124,12 +138,13 @@ def _covert_message(inputs: CheckInputs, look: Look, wm, verdict, slots, worst_s
             f"confidence; smallest lower bound {e['lower']:.6f} at {where}{extra}")
 
 
-def _importance_row(c: float, w1: float, w2: float, events: int, n: int, alpha_slot: float) -> dict:
-    """The document row of one slot's importance-sampling outage estimate e^{-c} x mean weight,
-    from the first two moments w1, w2 of the scaled weights (a ``note`` where there is none)."""
+def _importance_row(c: float, w1: float, w2: float, events: int, n: int, alpha_slot: float):
+    """(document row, outcome) of one slot's importance-sampling outage estimate e^{-c} x mean
+    weight, from the first two moments w1, w2 of the scaled weights."""
     if not np.isfinite(c) or w1 == 0:
-        return {"estimate": 0.0, "log10_estimate": None, "relative_error": None, "events": int(events),
-                "trials": n, "note": NO_OUTAGE_POSSIBLE if not np.isfinite(c) else NO_EVENT_DRAWN}
+        outcome = ImportanceOutcome.NO_OUTAGE_POSSIBLE if not np.isfinite(c) else ImportanceOutcome.NO_EVENT_DRAWN
+        return ({"estimate": 0.0, "log10_estimate": None, "relative_error": None, "events": int(events),
+                 "trials": n, "note": outcome.value}, outcome)
     z = float(-ndtri(alpha_slot / 2))
     rel = math.sqrt(max(w2 - w1 * w1, 0.0) / n) / w1
     log10 = -c / math.log(10.0) + math.log10(w1)
@@ -138,14 +153,15 @@ def _importance_row(c: float, w1: float, w2: float, events: int, n: int, alpha_s
     theta = min(1.0, 1.0 / c)
     hw = float(stats.bernstein_halfwidth_from_moments(w1, w2, n, math.exp(theta * c) / theta, alpha_slot))
     scale = math.exp(-c)
-    return {"estimate": finite_or_none(10.0 ** log10) if log10 > -300 else 0.0, "log10_estimate": log10,
-            "relative_error": rel, "events": int(events), "trials": n,
-            "interval_approx": [max(0.0, 10.0 ** log10 * (1 - z * rel)), 10.0 ** log10 * (1 + z * rel)],
-            "interval": [scale * max(w1 - hw, 0.0), min(1.0, scale * (w1 + hw))]}
+    return ({"estimate": finite_or_none(10.0 ** log10) if log10 > -300 else 0.0, "log10_estimate": log10,
+             "relative_error": rel, "events": int(events), "trials": n,
+             "interval_approx": [max(0.0, 10.0 ** log10 * (1 - z * rel)), 10.0 ** log10 * (1 + z * rel)],
+             "interval": [scale * max(w1 - hw, 0.0), min(1.0, scale * (w1 + hw))]},
+            ImportanceOutcome.ESTIMATED)
 
 
 def outage_estimates(inputs: CheckInputs, look: Look, wm: WardenModel, worst: WardenWorstCase,
-                     tallies: dict) -> list[dict]:
+                     tallies: dict) -> list[SlotOutage]:
     """Per-block covert outage P(DEP_block < 1 - ε) of the instantaneous warden, per slot: by
     counting at the worst position and in the disk, and by importance sampling when it ran."""
     S, n = inputs.N1, look.trials.warden
@@ -167,10 +183,11 @@ def outage_estimates(inputs: CheckInputs, look: Look, wm: WardenModel, worst: Wa
                "upper": float(hi[s]), "closed_form": float(closed[s]), "block_dep_mean": float(block_mean[s]),
                "disk": {"count": int(kd[s]), "estimate": float(kd[s] / n), "lower": float(lo_d[s]),
                         "upper": float(hi_d[s]), "block_dep_mean": float(disk.total("block_dep")[s] / n)}}
+        outcome = None
         if importance is not None:
-            row["importance_sampling"] = _importance_row(c[s], w1[s], w2[s], events[s], n, alpha_slot)
+            row["importance_sampling"], outcome = _importance_row(c[s], w1[s], w2[s], events[s], n, alpha_slot)
             row["reported"] = "importance_sampling" if k[s] < RARE_EVENT_COUNT else "naive"
-        out.append(row)
+        out.append(SlotOutage(row, outcome))
     return out
 
 
@@ -185,16 +202,16 @@ def outage_method(settings: CheckSettings, trials: int, outage_max: float) -> Ou
     return OutageMethod.COUNTING
 
 
-def _decided_interval(method: OutageMethod, row: dict) -> tuple[float, float, float]:
-    """(estimate, lower, upper) of one slot's outage row by ``method``."""
+def _decided_interval(method: OutageMethod, outage: SlotOutage) -> tuple[float, float, float]:
+    """(estimate, lower, upper) of one slot's outage by ``method``."""
+    row = outage.row
     if method is OutageMethod.COUNTING:
         return row["estimate"], row["lower"], row["upper"]
-    importance = row["importance_sampling"]
-    if "interval" in importance:
-        lower, upper = importance["interval"]
-        return importance["estimate"], lower, upper
+    if outage.importance is ImportanceOutcome.ESTIMATED:
+        lower, upper = row["importance_sampling"]["interval"]
+        return row["importance_sampling"]["estimate"], lower, upper
     # no outage possible (P_S = 0): none; none drawn: the counting interval still bounds it
-    return 0.0, 0.0, 0.0 if importance["note"] == NO_OUTAGE_POSSIBLE else row["upper"]
+    return 0.0, 0.0, 0.0 if outage.importance is ImportanceOutcome.NO_OUTAGE_POSSIBLE else row["upper"]
 
 
 def outage_check(inputs: CheckInputs, look: Look, wm: WardenModel, worst: WardenWorstCase,
@@ -210,8 +227,8 @@ def outage_check(inputs: CheckInputs, look: Look, wm: WardenModel, worst: Warden
     verdicts = stats.verdict(-hi, -lo, -delta)
     slots = [{"slot": s + 1, "verdict": verdicts[s], "estimate": float(est[s]), "lower": float(lo[s]),
               "upper": float(hi[s]), "bound": float(delta), "margin": float(delta - est[s]),
-              "method": method, "count": outage[s]["count"], "trials": n,
-              "closed_form": outage[s]["closed_form"], "position": xy(worst.position[s])}
+              "method": method, "count": outage[s].row["count"], "trials": n,
+              "closed_form": outage[s].row["closed_form"], "position": xy(worst.position[s])}
              for s in range(S)]
     verdict, w, margin = summarize(verdicts, -est, -hi, -lo, -delta)
     return CheckEntry("covert_outage.instantaneous", "covert_outage", verdict, w + 1, margin,
