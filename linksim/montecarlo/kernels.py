@@ -39,7 +39,6 @@ from linksim.montecarlo.physics import (
 )
 from linksim.montecarlo.streams import SHARED, Tally, job_key, generator
 from linksim.montecarlo.wardens import WardenModel, block_detection_error
-from planner import model
 
 # variate indices of the per-variate generators
 _V_PJ, _V_EXTRA, _V_RADIUS, _V_ANGLE, _V_SI = 0, 1, 2, 3, 4
@@ -91,20 +90,24 @@ class _Witness:
         return np.concatenate([p[i] for p in self.parts])
 
 
-class _PhaseOneSlots:
-    """A warden kernel: one tally row per phase-1 slot (the slots of ``P_S``)."""
+class _Slots:
+    """A kernel's tally rows: one per slot (the slots of its array field named ``per_slot``),
+    then ``extra_rows`` more (the rate kernels' per-trial phase average)."""
+
+    per_slot = "P_S"
+    extra_rows = 0
 
     @property
     def slots(self) -> int:
-        return len(self.P_S)
+        return len(getattr(self, self.per_slot))
 
     @property
     def rows(self) -> int:
-        return self.slots
+        return self.slots + self.extra_rows
 
 
 @dataclass(frozen=True, eq=False)
-class WardenJob(_PhaseOneSlots):
+class WardenJob(_Slots):
     """Radiometer decisions of one warden model in every phase-1 slot."""
 
     model: WardenModel
@@ -244,7 +247,7 @@ def outage_log_scale(lam, eps):
 
 
 @dataclass(frozen=True, eq=False)
-class OutageImportanceJob(_PhaseOneSlots):
+class OutageImportanceJob(_Slots):
     """Per-block covert outage of the instantaneous warden at the worst position, by importance
     sampling: X ~ Exp(θ) with θ = min(1, λ/ε) instead of Exp(1), weight e^{-(1-θ)X}/θ.
 
@@ -257,23 +260,16 @@ class OutageImportanceJob(_PhaseOneSlots):
     P_S: np.ndarray
     radio: Radio
     position: np.ndarray
+    log_scale: np.ndarray  # (S,) c = ε/λ at the position (:func:`outage_log_scale`)
 
     name = "outage-is/instantaneous/worst"
-
-    def log_scale(self) -> np.ndarray:
-        """c = ε/λ per slot (inf where λ = 0: no outage is possible)."""
-        r = self.radio
-        a = relay_ground_gain(r, self.relay, self.position)
-        lam = model.detection_ratio(self.P_S, source_warden_mean_gain(r, self.position), a, r.P_J_max)
-        return outage_log_scale(lam, r.eps)
 
     def run_block(self, seed, block, start, count, chunk) -> Tally:
         r, key = self.radio, job_key(self.name)
         tally = Tally(self.slots)
         X = np.empty(chunk)
-        c_all = self.log_scale()
         for s in range(self.slots):
-            c = float(c_all[s])
+            c = float(self.log_scale[s])
             if not np.isfinite(c):
                 continue
             a = float(relay_ground_gain(r, self.relay[s], self.position[s]))
@@ -293,18 +289,10 @@ class OutageImportanceJob(_PhaseOneSlots):
         return tally.compact()
 
 
-class _SlotsWithAverage:
+class _SlotsWithAverage(_Slots):
     """A rate kernel: one tally row per slot and one extra row for the per-trial phase average."""
 
-    per_slot: str  # the name of a per-slot array field: its length is the number of slots
-
-    @property
-    def slots(self) -> int:
-        return len(getattr(self, self.per_slot))
-
-    @property
-    def rows(self) -> int:
-        return self.slots + 1
+    extra_rows = 1
 
     def _block_start(self):
         """The radio, this kernel's stream key, the slot count and an empty tally."""
@@ -329,7 +317,6 @@ class RelayRateJob(_SlotsWithAverage):
     radio: Radio
 
     name = "rate1"
-    per_slot = "P_S"
 
     def run_block(self, seed, block, start, count, chunk) -> Tally:
         r, key, S, tally = self._block_start()
@@ -351,19 +338,14 @@ class RelayRateJob(_SlotsWithAverage):
                 phase1_rate_into(signal[s], r.P_J_max, h, r.sigma2, r.B, worst)
                 joint = phase1_rate_into(signal[s], u, h, r.sigma2, r.B, u)  # P_J is not needed again
                 y += np.multiply(worst if self.claimed == "worst" else joint, weight, out=tmp)
-                for label, rate in (("worst", worst), ("joint", joint)):
+                for label, rate in (("worst", worst), ("joint", joint)):  # the sums rates.py reads
                     d = np.subtract(rate, self.reference[s], out=rate)
-                    tally.add(_SUM[label], s, d)
-                    tally.add(_SQUARES[label], s, np.multiply(d, d, out=tmp))
+                    tally.add(f"{label}_sum", s, d)
+                    tally.add(f"{label}_sq", s, np.multiply(d, d, out=tmp))
             d = np.subtract(y, average_reference, out=y)
             tally.add("average_sum", S, d)
             tally.add("average_sq", S, np.multiply(d, d, out=tmp))
         return tally.compact()
-
-
-#: The tally names of the relay-rate sums, per jamming semantics.
-_SUM = {"worst": "worst_sum", "joint": "joint_sum"}
-_SQUARES = {"worst": "worst_sq", "joint": "joint_sq"}
 
 
 @dataclass(frozen=True, eq=False)
