@@ -1,6 +1,7 @@
 """Start-up: ``python -m linksim check`` loads only what a check uses (no MAVLink stack, no flight
-package or mock autopilot, no plotting, no convex solver or scipy optimizer, no cluster, no rerun), and
-``python -m planner solve`` no plotting and nothing of the link simulator or the verifier.
+package or mock autopilot, no plotting, no convex solver or scipy optimizer, no cluster, no rerun,
+no progress bar off a terminal), and ``python -m planner solve`` no plotting and nothing of the
+link simulator or the verifier.
 
 Each command runs in a fresh interpreter exactly as ``python -m`` runs it; the probe then lists
 which of the heavy modules are in ``sys.modules``. Negative controls plant an import before the
@@ -25,7 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 #: Modules a Monte-Carlo check must not import.
 CHECK_UNUSED = ("pymavlink", "mavsdk", "linksim.flight", "linksim.mock_autopilot", "linksim.mavproto", "matplotlib",
-                "cvxpy", "clarabel", "dask", "rerun", "verify", "scipy.optimize")
+                "cvxpy", "clarabel", "dask", "rerun", "verify", "scipy.optimize", "tqdm")
 #: Modules the planner's solve must not import.
 SOLVE_UNUSED = ("pymavlink", "mavsdk", "matplotlib", "linksim", "verify", "dask", "rerun")
 

@@ -6,8 +6,10 @@ order-free), so the result is the same for any number of workers.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
+import types
 
 from linksim.montecarlo.streams import STREAM_BLOCK, Tally, block_ranges
 
@@ -24,8 +26,6 @@ def run_jobs(jobs, seed: int, chunk: int, workers: int = 1, progress: bool = Fal
     earlier call already simulated: the blocks are the same whatever the total, so a longer run
     extends a shorter one (the sequential test relies on this).
     """
-    from tqdm import tqdm  # imported only when simulating
-
     first_trials = first_trials or [0] * len(jobs)
     for c, first in zip(jobs, first_trials):
         if first % STREAM_BLOCK and first < c.trials:
@@ -38,8 +38,7 @@ def run_jobs(jobs, seed: int, chunk: int, workers: int = 1, progress: bool = Fal
     tasks.sort(key=lambda t: (t[1], t[0]))
     tallies = [Tally(c.rows) for c in jobs]
     samples = sum(t[3] * jobs[t[0]].slots for t in tasks)
-    with tqdm(total=samples, unit="sample", unit_scale=True, file=sys.stderr, dynamic_ncols=True,
-              desc="simulating", leave=False, disable=not (progress and sys.stderr.isatty())) as bar:
+    with _progress_bar(samples, progress and sys.stderr.isatty()) as bar:
         if workers <= 1 or len(tasks) <= 1 or samples < PARALLEL_MIN_SAMPLES:
             for i, b, start, count in tasks:
                 tallies[i].merge(jobs[i].run_block(seed, b, start, count, chunk))
@@ -75,3 +74,17 @@ def _run_parallel(jobs, tasks, tallies, seed, chunk, workers, bar):
             stop_pool(pool)
             raise
 
+
+#: What a hidden progress bar does with an update: nothing.
+_HIDDEN_BAR = types.SimpleNamespace(update=lambda n: None)
+
+
+def _progress_bar(total: int, shown: bool):
+    """tqdm's bar over ``total`` samples on a terminal; else one that ignores updates, without
+    importing tqdm (a small check's start-up)."""
+    if not shown:
+        return contextlib.nullcontext(_HIDDEN_BAR)
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="sample", unit_scale=True, file=sys.stderr, dynamic_ncols=True,
+                desc="simulating", leave=False)
