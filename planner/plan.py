@@ -374,6 +374,8 @@ def claim_mismatches(doc: dict, rtol: float = 1e-9) -> list[str]:
 
 def write_plan(plan: Plan, path: str | Path, sign_key: bytes | None = None) -> Path:
     """Validate and atomically write a plan file (sealed; signed with ``sign_key``); returns the path."""
-    doc = seal_plan_document(plan_to_dict(plan), sign_key)  # resealed, signed when a key is given
+    doc = plan_to_dict(plan)  # sealed, unsigned
+    if sign_key is not None:
+        doc = seal_plan_document(doc, sign_key)
     PLAN_SCHEMA.validate(doc, str(path), PlanError)
     return write_json_atomic(doc, path)
