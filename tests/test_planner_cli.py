@@ -97,6 +97,18 @@ def test_optimize_T_returns_the_best_of_its_curve(tmp_path):
     assert 20 < best["T"] < 160
 
 
+@pytest.mark.parametrize("T_range, n_grid", [((160.0, 20.0), 5), ((0.0, 100.0), 5), ((20.0, 160.0), 1)])
+def test_a_period_search_from_python_is_checked_before_any_solve(T_range, n_grid):
+    """The CLI checks --T-range and --T-points; a PeriodSearch built in Python is checked by the
+    search itself, before it solves anything."""
+    from planner.scenario import ScenarioError, build_scenario
+    from planner.solvers.flight_period import PeriodSearch, optimize_flight_period
+
+    scenario = build_scenario(overrides=("N1=6", "N2=6"))
+    with pytest.raises(ScenarioError, match=r"^--T-range: need 0 < LO < HI"):
+        optimize_flight_period(scenario, "ben2", PeriodSearch(T_range=T_range, n_grid=n_grid))
+
+
 def test_scenario_command_prints_resolved_toml(capsys, tmp_path):
     assert main(["scenario", "--set", "eps=0.02"]) == 0
     text = capsys.readouterr().out

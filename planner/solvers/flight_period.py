@@ -52,6 +52,8 @@ def optimize_flight_period(scenario: Scenario, scheme: str = "prop", search: Per
     """The best solution of ``scheme`` over T (see the module docstring)."""
     lo, hi = search.T_range if search.T_range is not None else default_T_range(scenario)
     n_grid = search.n_grid
+    if not (0 < lo < hi) or n_grid < 2:  # a PeriodSearch from Python is not checked by the CLI
+        raise ScenarioError(f"--T-range: need 0 < LO < HI and at least 2 grid points, got {lo}, {hi}, {n_grid}")
     solutions: dict[float, SchemeSolution] = {}
     curve: list[dict] = []
 
