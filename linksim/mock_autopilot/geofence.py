@@ -64,6 +64,11 @@ class BreachAction(enum.Enum):
     LAND = "land"
 
 
+#: The navigator behaviour a breach action that changes the mode switches to (HOLD stops in
+#: place, braking on ArduPilot, instead).
+BREACH_BEHAVIOUR = {BreachAction.RTL: Behaviour.RTL, BreachAction.LAND: Behaviour.LAND}
+
+
 #: Each flavour's action parameter values (PX4 GF_ACTION, ArduPilot FENCE_ACTION).
 ACTIONS = {
     Flavor.PX4: {0: BreachAction.NONE, 1: BreachAction.REPORT, 2: BreachAction.HOLD,
@@ -213,8 +218,8 @@ class FenceService:
         if action is BreachAction.HOLD:
             brake = self.modes.modes["BRAKE"] if self.flavor is Flavor.ARDUPILOT else None
             self.nav.stop_here("failsafe: geofence breach", brake)
-        else:  # RTL or LAND: the behaviour of the same name
-            self.nav.switch(Behaviour(action.value), "failsafe: geofence breach")
+        else:
+            self.nav.switch(BREACH_BEHAVIOUR[action], "failsafe: geofence breach")
 
     def fence_status(self, breach_type: int):
         """FENCE_STATUS as ArduPilot sends it (PX4 reports breaches by STATUSTEXT only; the mock
